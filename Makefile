@@ -1,0 +1,33 @@
+# Two commands do all the set-up on a fresh machine:
+#   make fly    simulated flight of the paper's scenario (ANFITSMC, lockstep), bag + report in runs/
+#   make test   the whole test suite
+PYTHON ?= python3
+VENV := .venv
+VPY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: venv fly compare test bench clean
+
+$(STAMP): requirements.txt setup.py
+	test -x $(VPY) || $(PYTHON) -m venv $(VENV)
+	$(VPY) -m pip install --quiet --upgrade pip
+	$(VPY) -m pip install --quiet -r requirements.txt
+	$(VPY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+fly: $(STAMP)
+	$(VPY) -m anfitsmc_ros.fly --output runs/paper
+
+compare: $(STAMP)
+	$(VPY) -m anfitsmc_ros.fly --controller all --output runs/compare
+
+test: $(STAMP)
+	$(VPY) -m pytest -q test
+
+bench: $(STAMP)
+	$(VPY) benchmarks/bench_core.py
+
+clean:
+	rm -rf build install log runs .pytest_cache

@@ -1,0 +1,1 @@
+"""ROS-free core: models, controllers, references, scenarios, metrics. Imports no rclpy."""

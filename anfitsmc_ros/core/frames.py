@@ -1,0 +1,103 @@
+"""Rotations: quaternions (w, x, y, z), ZYX Euler angles and their rates. No ROS.
+
+The quaternion ``q`` rotates body (FLU) vectors into the world (ENU): ``v_world = R(q) v_body``.
+Euler angles are ZYX: ``R = Rz(yaw) Ry(pitch) Rx(roll)``, the convention of the paper's model.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a ⊗ b`` of two (w, x, y, z) quaternions."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array([
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ])
+
+
+def quat_conjugate(q: np.ndarray) -> np.ndarray:
+    """The conjugate (the inverse of a unit quaternion)."""
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
+def quat_normalize(q: np.ndarray) -> np.ndarray:
+    """``q`` scaled to unit norm; raises ValueError for a zero or non-finite quaternion."""
+    norm = float(np.linalg.norm(q))
+    if not math.isfinite(norm) or norm < 1e-12:
+        raise ValueError(f'quaternion {q!r} cannot be normalised')
+    return np.asarray(q, dtype=float) / norm
+
+
+def quat_to_rotation_matrix(q: np.ndarray) -> np.ndarray:
+    """3x3 rotation matrix of a unit quaternion (body -> world)."""
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def euler_to_quat(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
+    """Quaternion of ZYX Euler angles."""
+    cr, sr = math.cos(roll_rad / 2), math.sin(roll_rad / 2)
+    cp, sp = math.cos(pitch_rad / 2), math.sin(pitch_rad / 2)
+    cy, sy = math.cos(yaw_rad / 2), math.sin(yaw_rad / 2)
+    return np.array([
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    ])
+
+
+def quat_to_euler(q: np.ndarray) -> np.ndarray:
+    """ZYX Euler angles ``[roll, pitch, yaw]`` (rad) of a unit quaternion."""
+    w, x, y, z = q
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.array([roll, pitch, yaw])
+
+
+def yaw_to_quat(yaw_rad: float) -> np.ndarray:
+    """Quaternion of a pure rotation about world z."""
+    return np.array([math.cos(yaw_rad / 2), 0.0, 0.0, math.sin(yaw_rad / 2)])
+
+
+def euler_rates_from_body_rates(euler_rad: np.ndarray, body_rates_radps: np.ndarray) -> np.ndarray:
+    """ZYX Euler-angle rates from body rates (p, q, r); singular at pitch = ±90°."""
+    roll, pitch, _ = euler_rad
+    p, q, r = body_rates_radps
+    sr, cr = math.sin(roll), math.cos(roll)
+    cp, tp = math.cos(pitch), math.tan(pitch)
+    return np.array([
+        p + (q * sr + r * cr) * tp,
+        q * cr - r * sr,
+        (q * sr + r * cr) / cp,
+    ])
+
+
+def body_rates_from_euler_rates(euler_rad: np.ndarray, euler_rates_radps: np.ndarray) -> np.ndarray:
+    """Body rates (p, q, r) from ZYX Euler-angle rates."""
+    roll, pitch, _ = euler_rad
+    droll, dpitch, dyaw = euler_rates_radps
+    sr, cr = math.sin(roll), math.cos(roll)
+    sp, cp = math.sin(pitch), math.cos(pitch)
+    return np.array([
+        droll - dyaw * sp,
+        dpitch * cr + dyaw * cp * sr,
+        -dpitch * sr + dyaw * cp * cr,
+    ])
+
+
+def wrap_angle(angle_rad: float) -> float:
+    """Angle wrapped into [-pi, pi)."""
+    return (angle_rad + math.pi) % (2 * math.pi) - math.pi

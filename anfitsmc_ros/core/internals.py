@@ -1,0 +1,60 @@
+"""The controller internals vector: one flat float64 array per control step, self-describing.
+
+Published on ``controller/internals`` as std_msgs/Float64MultiArray whose ``layout.dim`` lists
+one dimension per field (``label`` = field name, ``size`` = its length), so a bag stays readable
+without this package. The same layout feeds the batch simulator's log, so flights through ROS and
+without it are measured by one code path (core.metrics).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from anfitsmc_ros.core.types import Command, ReferenceSample
+
+#: (field name, length). Order is the wire order.
+INTERNALS_LAYOUT: tuple[tuple[str, int], ...] = (
+    ('stamp_s', 1),                  # time of the odometry answered (s)
+    ('position_desired_m', 3),       # reference position sampled at stamp_s
+    ('velocity_desired_mps', 3),
+    ('position_m', 3),               # measured position at stamp_s
+    ('euler_desired_rad', 3),        # roll_d, pitch_d (after the command filter), yaw_d
+    ('euler_rad', 3),                # measured roll, pitch, yaw
+    ('virtual_accel_mps2', 3),       # u_x, u_y, u_z (without gravity)
+    ('surface', 6),                  # s_i, axes in types.AXES order (zeros for PID)
+    ('k_hat', 6),                    # drag estimates (zeros for non-adaptive laws)
+    ('sigma_hat', 6),                # disturbance-bound estimates
+    ('saturated', 5),                # 1.0 where saturated, flags in types.SATURATION_FLAGS order
+    ('inputs', 4),                   # U1..U4 as commanded (N, N*m)
+)
+
+INTERNALS_SIZE = sum(size for _, size in INTERNALS_LAYOUT)
+
+
+def pack(stamp_s: float, reference: ReferenceSample, command: Command) -> np.ndarray:
+    """Flatten one update into the wire vector; missing internals are zeros."""
+    values = dict(command.internals)
+    values['stamp_s'] = stamp_s
+    values['position_desired_m'] = reference.position_m
+    values['velocity_desired_mps'] = reference.velocity_mps
+    values['inputs'] = command.inputs()
+    out = np.zeros(INTERNALS_SIZE)
+    offset = 0
+    for name, size in INTERNALS_LAYOUT:
+        if name in values:
+            out[offset:offset + size] = np.asarray(values[name], dtype=float).reshape(size)
+        offset += size
+    return out
+
+
+def unpack(vector: np.ndarray, labels: list[tuple[str, int]] | None = None) -> dict[str, np.ndarray]:
+    """Split a wire vector (or an (N, size) stack of them) back into named fields."""
+    labels = list(labels or INTERNALS_LAYOUT)
+    vector = np.asarray(vector, dtype=float)
+    out: dict[str, np.ndarray] = {}
+    offset = 0
+    for name, size in labels:
+        out[name] = vector[..., offset:offset + size]
+        offset += size
+    if vector.shape[-1] != offset:
+        raise ValueError(f'internals vector has {vector.shape[-1]} values, layout needs {offset}')
+    return out

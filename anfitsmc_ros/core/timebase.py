@@ -1,0 +1,31 @@
+"""Integer-nanosecond control time, so ROS stamps and the batch simulator agree bit for bit."""
+from __future__ import annotations
+
+NS_PER_S = 1_000_000_000
+
+
+def control_period_ns(control_rate_hz: float) -> int:
+    """The control period in whole nanoseconds (250 Hz -> 4_000_000)."""
+    if not control_rate_hz > 0:
+        raise ValueError(f'control rate must be > 0 Hz, got {control_rate_hz}')
+    return int(round(NS_PER_S / control_rate_hz))
+
+
+def step_time_ns(step: int, period_ns: int) -> int:
+    """Time of control step ``step``."""
+    return step * period_ns
+
+
+def ns_to_s(t_ns: int) -> float:
+    """Nanoseconds to float seconds, the one conversion every part uses."""
+    return t_ns / NS_PER_S
+
+
+def stamp_to_ns(sec: int, nanosec: int) -> int:
+    """A builtin_interfaces/Time (sec, nanosec) as integer nanoseconds."""
+    return int(sec) * NS_PER_S + int(nanosec)
+
+
+def ns_to_stamp(t_ns: int) -> tuple[int, int]:
+    """Integer nanoseconds as (sec, nanosec) for builtin_interfaces/Time."""
+    return divmod(int(t_ns), NS_PER_S)

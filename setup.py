@@ -1,0 +1,39 @@
+"""ament_python packaging for anfitsmc_ros (also installable with pip into a venv)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'anfitsmc_ros'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
+        ('share/' + PACKAGE + '/config/scenarios', glob('config/scenarios/*.yaml')),
+    ],
+    install_requires=['setuptools', 'numpy', 'PyYAML'],
+    zip_safe=True,
+    maintainer='anfitsmc_ros maintainers',
+    maintainer_email='maintainers@anfitsmc-ros.dev',
+    description='ANFITSMC quadcopter control for ROS 2 Jazzy: controller, plant simulator, '
+                'MAVLink bridge, flight recording and reports.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'controller = anfitsmc_ros.nodes.controller:main',
+            'plant_sim = anfitsmc_ros.nodes.plant_sim:main',
+            'reference = anfitsmc_ros.nodes.reference:main',
+            'mavlink_bridge = anfitsmc_ros.nodes.mavlink_bridge:main',
+            'mavlink_vehicle_sim = anfitsmc_ros.mavlink.vehicle_sim:main',
+            'recorder = anfitsmc_ros.nodes.recorder:main',
+            'fly = anfitsmc_ros.fly:main',
+            'sim = anfitsmc_ros.sim:main',
+            'report = anfitsmc_ros.report:main',
+        ],
+    },
+)

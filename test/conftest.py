@@ -1,0 +1,48 @@
+"""Shared fixtures: a private ROS_DOMAIN_ID per test and the environment for child processes."""
+from __future__ import annotations
+
+import fcntl
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+_LOCK_DIR = Path(os.environ.get('TMPDIR', '/tmp')) / 'anfitsmc_ros_domain_locks'
+_held_locks: list = []
+
+
+def _claim_domain_id() -> int:
+    """Claim a ROS_DOMAIN_ID no other test process on this machine holds (flock per id)."""
+    _LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    start = (os.getpid() * 7) % 200
+    for offset in range(200):
+        domain = 10 + (start + offset) % 200    # 10..209: stays clear of 0, the default
+        handle = open(_LOCK_DIR / f'{domain}.lock', 'w')
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        _held_locks.append(handle)
+        return domain
+    raise RuntimeError('no free ROS_DOMAIN_ID in 10..209')
+
+
+@pytest.fixture
+def ros_domain_id() -> int:
+    """A ROS_DOMAIN_ID private to this test (released when the test process ends)."""
+    return _claim_domain_id()
+
+
+@pytest.fixture
+def ros_env(ros_domain_id: int) -> dict[str, str]:
+    """Environment for child processes: own domain, localhost-only discovery, unbuffered output."""
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(ros_domain_id)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['PYTHONUNBUFFERED'] = '1'
+    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    env['PYTHONPATH'] = os.pathsep.join(filter(None, [str(REPO), env.get('PYTHONPATH', '')]))
+    return env
