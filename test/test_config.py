@@ -1,0 +1,59 @@
+"""Param-file loading without ROS: merge rules and errors that name file and key."""
+import pytest
+
+from anfitsmc_ros.core import config, timebase
+from anfitsmc_ros.core.config import ConfigError
+
+
+def test_node_section_merges_over_wildcard(tmp_path):
+    path = tmp_path / 'p.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    a: {x: 1, y: 2}\n    b: 3\n'
+                    'ctl:\n  ros__parameters:\n    a: {y: 20}\n    c: 4\n')
+    assert config.load_param_file(path, 'ctl') == {'a': {'x': 1, 'y': 20}, 'b': 3, 'c': 4}
+    assert config.load_param_file(path, 'other') == {'a': {'x': 1, 'y': 2}, 'b': 3}
+
+
+def test_missing_node_and_bad_yaml_name_the_file(tmp_path):
+    path = tmp_path / 'p.yaml'
+    path.write_text('ctl:\n  ros__parameters: {a: 1}\n')
+    with pytest.raises(ConfigError, match=r'p\.yaml: plant: no section'):
+        config.load_param_file(path, 'plant')
+    path.write_text('ctl: [unclosed\n')
+    with pytest.raises(ConfigError, match=r'p\.yaml: <file>: is not valid YAML'):
+        config.load_param_file(path, 'ctl')
+    path.write_text('ctl:\n  parameters: {a: 1}\n')
+    with pytest.raises(ConfigError, match="ctl: must be a mapping with a 'ros__parameters'"):
+        config.load_param_file(path, 'ctl')
+    with pytest.raises(ConfigError, match='cannot be read'):
+        config.load_yaml(tmp_path / 'absent.yaml')
+
+
+def test_flatten_unflatten_round_trip():
+    nested = {'anfitsmc': {'eta': [1.5, 3.0], 'epsilon': 1e-3}, 'controller_type': 'pid'}
+    flat = config.flatten(nested)
+    assert flat == {'anfitsmc.eta': [1.5, 3.0], 'anfitsmc.epsilon': 1e-3, 'controller_type': 'pid'}
+    assert config.unflatten(flat) == nested
+
+
+@pytest.mark.parametrize('value, rule', [(float('nan'), 'must be finite'), ('2', 'must be a number'),
+                                         (True, 'must be a number'), (-1.0, 'must be > 0')])
+def test_get_number_names_key_and_rule(value, rule):
+    with pytest.raises(ConfigError, match=f'f.yaml: gain: {rule}'):
+        config.get_number({'gain': value}, 'gain', 'f.yaml', positive=True)
+
+
+def test_get_vector_checks_length_and_elements():
+    assert config.get_vector({'v': [1, 2, 3]}, 'v', 'f', 3) == [1.0, 2.0, 3.0]
+    with pytest.raises(ConfigError, match='must be a list of 3 numbers'):
+        config.get_vector({'v': [1, 2]}, 'v', 'f', 3)
+    with pytest.raises(ConfigError, match=r'v\[1\]: must be >= 0'):
+        config.get_vector({'v': [1, -2, 3]}, 'v', 'f', 3, minimum=0.0)
+
+
+def test_timebase_is_exact_in_integer_nanoseconds():
+    assert timebase.control_period_ns(250.0) == 4_000_000
+    assert timebase.control_period_ns(1000.0) == 1_000_000
+    assert timebase.ns_to_stamp(timebase.step_time_ns(2501, 4_000_000)) == (10, 4_000_000)
+    assert timebase.stamp_to_ns(10, 4_000_000) == 10_004_000_000
+    with pytest.raises(ValueError, match='control rate must be > 0'):
+        timebase.control_period_ns(0.0)
