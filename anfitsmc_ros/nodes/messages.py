@@ -1,0 +1,298 @@
+"""Conversions between ROS messages and the core's types. No node logic here.
+
+Frames (REP-103/105): ``nav_msgs/Odometry`` carries the pose in ``odom`` (ENU) and the twist in
+``base_link`` (FLU), so the body velocity is ``R(q)^T v_world``; the core's ``VehicleState`` keeps
+the world velocity. Stamps are integer nanoseconds (``core.timebase``) so a ROS flight and the
+batch simulator use the very same times.
+"""
+from __future__ import annotations
+
+import math
+from typing import Iterable, Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Duration, Time
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from geometry_msgs.msg import (AccelStamped, QuaternionStamped, Transform, Twist,
+                               WrenchStamped)
+from nav_msgs.msg import Odometry
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+from anfitsmc_ros.core.frames import quat_to_rotation_matrix, yaw_to_quat
+from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SIZE
+from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_stamp, stamp_to_ns
+from anfitsmc_ros.core.types import Command, ReferenceSample, VehicleState
+
+WORLD_FRAME = 'odom'
+BODY_FRAME = 'base_link'
+
+
+# --- stamps -------------------------------------------------------------------------------
+
+def time_msg(t_ns: int) -> Time:
+    """``builtin_interfaces/Time`` of integer nanoseconds."""
+    sec, nanosec = ns_to_stamp(t_ns)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def time_ns(stamp: Time) -> int:
+    """Integer nanoseconds of a ``builtin_interfaces/Time`` (or Duration)."""
+    return stamp_to_ns(stamp.sec, stamp.nanosec)
+
+
+def duration_msg(t_ns: int) -> Duration:
+    """``builtin_interfaces/Duration`` of integer nanoseconds (>= 0)."""
+    sec, nanosec = ns_to_stamp(t_ns)
+    return Duration(sec=sec, nanosec=nanosec)
+
+
+# --- odometry -------------------------------------------------------------------------------
+
+def state_to_odometry(state: VehicleState, t_ns: int, frame_id: str = WORLD_FRAME,
+                      child_frame_id: str = BODY_FRAME) -> Odometry:
+    """``nav_msgs/Odometry`` of a state: pose in ``frame_id`` (ENU), twist in ``child_frame_id``.
+
+    Covariances stay zero: the simulated state is exact (a real source would fill them).
+    """
+    msg = Odometry()
+    msg.header.stamp = time_msg(t_ns)
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    p = state.position_m
+    q = state.quaternion_wxyz
+    pose = msg.pose.pose
+    pose.position.x, pose.position.y, pose.position.z = float(p[0]), float(p[1]), float(p[2])
+    pose.orientation.w, pose.orientation.x = float(q[0]), float(q[1])
+    pose.orientation.y, pose.orientation.z = float(q[2]), float(q[3])
+    velocity_body = quat_to_rotation_matrix(q).T @ np.asarray(state.velocity_mps, dtype=float)
+    twist = msg.twist.twist
+    twist.linear.x, twist.linear.y, twist.linear.z = (float(v) for v in velocity_body)
+    w = state.body_rates_radps
+    twist.angular.x, twist.angular.y, twist.angular.z = float(w[0]), float(w[1]), float(w[2])
+    return msg
+
+
+def odometry_to_state(msg: Odometry) -> VehicleState:
+    """The core state of an odometry message (world velocity = ``R(q) v_body``).
+
+    The quaternion is used as sent (not renormalised) so a round trip changes nothing; callers
+    check :meth:`VehicleState.is_finite` and the quaternion norm (:func:`quaternion_norm_error`).
+    """
+    pose = msg.pose.pose
+    twist = msg.twist.twist
+    q = np.array([pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z])
+    velocity_body = np.array([twist.linear.x, twist.linear.y, twist.linear.z])
+    if np.all(np.isfinite(q)) and np.all(np.isfinite(velocity_body)):
+        velocity_world = quat_to_rotation_matrix(q) @ velocity_body
+    else:
+        velocity_world = np.full(3, math.nan)
+    return VehicleState(
+        position_m=np.array([pose.position.x, pose.position.y, pose.position.z]),
+        velocity_mps=velocity_world,
+        quaternion_wxyz=q,
+        body_rates_radps=np.array([twist.angular.x, twist.angular.y, twist.angular.z]),
+    )
+
+
+def quaternion_norm_error(state: VehicleState) -> float:
+    """``| |q| - 1 |`` of the state's quaternion (NaN for a non-finite one)."""
+    return abs(float(np.linalg.norm(state.quaternion_wxyz)) - 1.0)
+
+
+# --- reference trajectory -------------------------------------------------------------------
+
+def knots_to_trajectory_msg(times_ns: Sequence[int], samples: Sequence[ReferenceSample],
+                            stamp_ns: int = 0, frame_id: str = WORLD_FRAME,
+                            joint_name: str = BODY_FRAME) -> MultiDOFJointTrajectory:
+    """A ``trajectory_msgs/MultiDOFJointTrajectory`` with one joint (``base_link``).
+
+    Per point: transform = position + yaw quaternion, velocities[0] = linear velocity with
+    ``angular.z`` = yaw rate, accelerations[0] = linear acceleration with ``angular.z`` = yaw
+    acceleration; ``time_from_start`` = knot time - ``stamp_ns``.
+    """
+    if len(times_ns) != len(samples):
+        raise ValueError(f'{len(times_ns)} knot times but {len(samples)} samples')
+    msg = MultiDOFJointTrajectory()
+    msg.header.stamp = time_msg(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.joint_names = [joint_name]
+    points = []
+    for t_ns, sample in zip(times_ns, samples):
+        point = MultiDOFJointTrajectoryPoint()
+        transform = Transform()
+        p = sample.position_m
+        transform.translation.x, transform.translation.y = float(p[0]), float(p[1])
+        transform.translation.z = float(p[2])
+        q = yaw_to_quat(float(sample.yaw_rad))
+        transform.rotation.w, transform.rotation.x = float(q[0]), float(q[1])
+        transform.rotation.y, transform.rotation.z = float(q[2]), float(q[3])
+        velocity = Twist()
+        v = sample.velocity_mps
+        velocity.linear.x, velocity.linear.y, velocity.linear.z = float(v[0]), float(v[1]), float(v[2])
+        velocity.angular.z = float(sample.yaw_rate_radps)
+        acceleration = Twist()
+        a = sample.acceleration_mps2
+        acceleration.linear.x, acceleration.linear.y = float(a[0]), float(a[1])
+        acceleration.linear.z = float(a[2])
+        acceleration.angular.z = float(sample.yaw_acceleration_radps2)
+        point.transforms = [transform]
+        point.velocities = [velocity]
+        point.accelerations = [acceleration]
+        point.time_from_start = duration_msg(int(t_ns) - int(stamp_ns))
+        points.append(point)
+    msg.points = points
+    return msg
+
+
+def trajectory_msg_to_knots(msg: MultiDOFJointTrajectory) -> tuple[np.ndarray, list[ReferenceSample]]:
+    """Knot times (integer ns, absolute) and samples of a reference message.
+
+    Raises ValueError naming the problem for an empty trajectory, times that do not strictly
+    increase, a non-finite value, or a point without exactly one transform. Yaw is recovered
+    from the quaternion and unwrapped along the knots, so a yaw turning past +-pi stays smooth.
+    """
+    points = msg.points
+    if len(points) == 0:
+        raise ValueError('reference trajectory is empty (no points)')
+    stamp_ns = time_ns(msg.header.stamp)
+    times_ns = np.empty(len(points), dtype=np.int64)
+    rows = np.empty((len(points), 12))
+    for i, point in enumerate(points):
+        if len(point.transforms) != 1:
+            raise ValueError(f'reference point {i} has {len(point.transforms)} transforms, '
+                             'expected exactly 1 (joint base_link)')
+        times_ns[i] = stamp_ns + time_ns(point.time_from_start)
+        tr = point.transforms[0]
+        vel = point.velocities[0] if point.velocities else Twist()
+        acc = point.accelerations[0] if point.accelerations else Twist()
+        q = tr.rotation
+        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        rows[i] = (tr.translation.x, tr.translation.y, tr.translation.z,
+                   vel.linear.x, vel.linear.y, vel.linear.z,
+                   acc.linear.x, acc.linear.y, acc.linear.z,
+                   yaw, vel.angular.z, acc.angular.z)
+    bad = ~np.all(np.isfinite(rows), axis=1)
+    if np.any(bad):
+        raise ValueError(f'reference point {int(np.argmax(bad))} has a non-finite value')
+    if len(times_ns) > 1 and np.any(np.diff(times_ns) <= 0):
+        i = int(np.argmax(np.diff(times_ns) <= 0))
+        raise ValueError(f'reference times do not strictly increase (point {i + 1} at '
+                         f'{times_ns[i + 1]} ns after point {i} at {times_ns[i]} ns)')
+    yaw = np.unwrap(rows[:, 9])
+    samples = [ReferenceSample(position_m=row[0:3].copy(), velocity_mps=row[3:6].copy(),
+                               acceleration_mps2=row[6:9].copy(), yaw_rad=float(yaw[i]),
+                               yaw_rate_radps=float(row[10]),
+                               yaw_acceleration_radps2=float(row[11]))
+               for i, row in enumerate(rows)]
+    return times_ns, samples
+
+
+# --- commands -------------------------------------------------------------------------------
+
+def command_to_wrench(command: Command, t_ns: int, frame_id: str = BODY_FRAME) -> WrenchStamped:
+    """``cmd_wrench``: force.z = U1 (N), torque = U2..U4 (N*m, FLU)."""
+    msg = WrenchStamped()
+    msg.header.stamp = time_msg(t_ns)
+    msg.header.frame_id = frame_id
+    msg.wrench.force.z = float(command.thrust_n)
+    tau = command.torque_nm
+    msg.wrench.torque.x, msg.wrench.torque.y = float(tau[0]), float(tau[1])
+    msg.wrench.torque.z = float(tau[2])
+    return msg
+
+
+def wrench_to_inputs(msg: WrenchStamped) -> np.ndarray:
+    """``[U1, U2, U3, U4]`` of a ``cmd_wrench`` message (force.x/y are not used by a quadcopter)."""
+    w = msg.wrench
+    return np.array([w.force.z, w.torque.x, w.torque.y, w.torque.z], dtype=float)
+
+
+def command_to_attitude(command: Command, t_ns: int, frame_id: str = WORLD_FRAME) -> QuaternionStamped:
+    """``cmd_attitude``: the desired attitude ENU <- FLU."""
+    msg = QuaternionStamped()
+    msg.header.stamp = time_msg(t_ns)
+    msg.header.frame_id = frame_id
+    q = command.attitude_wxyz
+    msg.quaternion.w, msg.quaternion.x = float(q[0]), float(q[1])
+    msg.quaternion.y, msg.quaternion.z = float(q[2]), float(q[3])
+    return msg
+
+
+def _labelled_dims(layout: Iterable[tuple[str, int]]) -> list[MultiArrayDimension]:
+    return [MultiArrayDimension(label=name, size=size, stride=size) for name, size in layout]
+
+
+_INTERNALS_DIMS = _labelled_dims(INTERNALS_LAYOUT)
+
+
+def internals_to_msg(vector: np.ndarray) -> Float64MultiArray:
+    """``controller/internals``: the packed vector, one ``layout.dim`` per field (label, size)."""
+    vector = np.asarray(vector, dtype=float)
+    if vector.shape != (INTERNALS_SIZE,):
+        raise ValueError(f'internals vector has shape {vector.shape}, expected ({INTERNALS_SIZE},)')
+    msg = Float64MultiArray()
+    msg.layout.dim = list(_INTERNALS_DIMS)
+    msg.data = vector.tolist()
+    return msg
+
+
+def msg_to_internals(msg: Float64MultiArray) -> tuple[np.ndarray, list[tuple[str, int]]]:
+    """The vector and its (label, size) layout as the message states it."""
+    layout = [(dim.label, int(dim.size)) for dim in msg.layout.dim]
+    return np.asarray(msg.data, dtype=float), layout
+
+
+def array_msg(values: Sequence[float], label: str) -> Float64MultiArray:
+    """A one-dimension ``Float64MultiArray`` (``plant/motor_speeds``)."""
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=label, size=len(values), stride=len(values))]
+    msg.data = [float(v) for v in values]
+    return msg
+
+
+def disturbance_to_accel(disturbance: np.ndarray, t_ns: int,
+                         frame_id: str = BODY_FRAME) -> AccelStamped:
+    """``plant/disturbance``: the lumped disturbance (6,), linear m/s^2 then angular rad/s^2."""
+    msg = AccelStamped()
+    msg.header.stamp = time_msg(t_ns)
+    msg.header.frame_id = frame_id
+    d = [float(v) for v in disturbance]
+    msg.accel.linear.x, msg.accel.linear.y, msg.accel.linear.z = d[0:3]
+    msg.accel.angular.x, msg.accel.angular.y, msg.accel.angular.z = d[3:6]
+    return msg
+
+
+# --- diagnostics ----------------------------------------------------------------------------
+
+LEVEL_OK = DiagnosticStatus.OK
+LEVEL_WARN = DiagnosticStatus.WARN
+LEVEL_ERROR = DiagnosticStatus.ERROR
+
+
+def diagnostic_status(name: str, level: int | bytes, message: str, values: dict,
+                      hardware_id: str = '') -> DiagnosticStatus:
+    """A ``DiagnosticStatus`` with ``values`` as key/value strings (floats with 6 significant digits)."""
+    status = DiagnosticStatus()
+    status.name = name
+    status.hardware_id = hardware_id
+    status.level = level if isinstance(level, bytes) else bytes([int(level)])
+    status.message = message
+    status.values = [KeyValue(key=str(k), value=(f'{v:.6g}' if isinstance(v, float) else str(v)))
+                     for k, v in values.items()]
+    return status
+
+
+def diagnostic_values(status: DiagnosticStatus) -> dict[str, str]:
+    """The key/value pairs of a status as a dict."""
+    return {kv.key: kv.value for kv in status.values}
+
+
+__all__ = [
+    'NS_PER_S', 'WORLD_FRAME', 'BODY_FRAME', 'time_msg', 'time_ns', 'duration_msg',
+    'state_to_odometry', 'odometry_to_state', 'quaternion_norm_error',
+    'knots_to_trajectory_msg', 'trajectory_msg_to_knots',
+    'command_to_wrench', 'wrench_to_inputs', 'command_to_attitude',
+    'internals_to_msg', 'msg_to_internals', 'array_msg', 'disturbance_to_accel',
+    'diagnostic_status', 'diagnostic_values', 'LEVEL_OK', 'LEVEL_WARN', 'LEVEL_ERROR',
+]
