@@ -1,0 +1,148 @@
+"""Message <-> core conversions: frames, stamps, trajectories, internals, against numpy."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose, assert_array_equal
+from rclpy.serialization import deserialize_message, serialize_message
+
+from anfitsmc_ros.core.frames import euler_to_quat, quat_to_rotation_matrix
+from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SIZE, pack
+from anfitsmc_ros.core.timebase import NS_PER_S
+from anfitsmc_ros.core.types import Command, ReferenceSample, VehicleState
+from anfitsmc_ros.nodes import messages
+from anfitsmc_ros.nodes.qos import TOPIC_QOS, TOPIC_TYPES, qos_for
+from nav_msgs.msg import Odometry
+from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+
+def _state(rng: np.random.Generator) -> VehicleState:
+    roll, pitch, yaw = rng.uniform(-1.0, 1.0, 3) * np.array([0.6, 0.6, 3.0])
+    return VehicleState(position_m=rng.normal(size=3), velocity_mps=rng.normal(size=3),
+                        quaternion_wxyz=euler_to_quat(roll, pitch, yaw),
+                        body_rates_radps=rng.normal(size=3))
+
+
+def test_odometry_twist_is_body_frame_and_round_trips():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        state = _state(rng)
+        t_ns = int(rng.integers(0, 100 * NS_PER_S))
+        msg = deserialize_message(serialize_message(messages.state_to_odometry(state, t_ns)),
+                                  Odometry)
+        assert msg.header.frame_id == 'odom' and msg.child_frame_id == 'base_link'
+        assert messages.time_ns(msg.header.stamp) == t_ns
+        # Independent check of the body velocity: rotate the world velocity by the inverse
+        # rotation built from the conjugate quaternion.
+        w, x, y, z = state.quaternion_wxyz
+        r_inverse = quat_to_rotation_matrix(np.array([w, -x, -y, -z]))
+        v_body = np.array([msg.twist.twist.linear.x, msg.twist.twist.linear.y,
+                           msg.twist.twist.linear.z])
+        assert_allclose(v_body, r_inverse @ state.velocity_mps, atol=1e-12)
+        back = messages.odometry_to_state(msg)
+        assert_array_equal(back.position_m, state.position_m)
+        assert_array_equal(back.quaternion_wxyz, state.quaternion_wxyz)
+        assert_array_equal(back.body_rates_radps, state.body_rates_radps)
+        assert_allclose(back.velocity_mps, state.velocity_mps, atol=1e-14)
+
+
+def test_nan_odometry_stays_non_finite():
+    msg = messages.state_to_odometry(_state(np.random.default_rng(1)), 0)
+    msg.twist.twist.linear.y = math.nan
+    assert not messages.odometry_to_state(msg).is_finite()
+    msg = messages.state_to_odometry(_state(np.random.default_rng(1)), 0)
+    msg.pose.pose.orientation.w = math.inf
+    assert not messages.odometry_to_state(msg).is_finite()
+
+
+def _knots(n: int, period_ns: int) -> tuple[list[int], list[ReferenceSample]]:
+    times_ns = [k * period_ns for k in range(n)]
+    samples = []
+    for k in range(n):
+        t = k * period_ns / NS_PER_S
+        samples.append(ReferenceSample(
+            position_m=np.array([math.cos(t), math.sin(t), 0.5 * t]),
+            velocity_mps=np.array([-math.sin(t), math.cos(t), 0.5]),
+            acceleration_mps2=np.array([-math.cos(t), -math.sin(t), 0.0]),
+            yaw_rad=1.5 * t, yaw_rate_radps=1.5, yaw_acceleration_radps2=0.0))
+    return times_ns, samples
+
+
+def test_trajectory_round_trip_unwraps_yaw():
+    period_ns = 4_000_000
+    times_ns, samples = _knots(1500, period_ns)     # 6 s: yaw goes to 9 rad, past +-pi
+    msg = messages.knots_to_trajectory_msg(times_ns, samples, stamp_ns=0)
+    msg = deserialize_message(serialize_message(msg), MultiDOFJointTrajectory)
+    assert msg.joint_names == ['base_link']
+    back_times, back = messages.trajectory_msg_to_knots(msg)
+    assert_array_equal(back_times, times_ns)
+    assert_allclose([s.yaw_rad for s in back], [s.yaw_rad for s in samples], atol=1e-12)
+    assert_array_equal(np.array([s.position_m for s in back]),
+                       np.array([s.position_m for s in samples]))
+    assert_array_equal(np.array([s.acceleration_mps2 for s in back]),
+                       np.array([s.acceleration_mps2 for s in samples]))
+    assert [s.yaw_rate_radps for s in back] == [1.5] * len(samples)
+
+
+def test_trajectory_stamp_offsets_knot_times():
+    times_ns, samples = _knots(3, 10_000_000)
+    msg = messages.knots_to_trajectory_msg([t + 2 * NS_PER_S for t in times_ns], samples,
+                                           stamp_ns=2 * NS_PER_S)
+    assert messages.time_ns(msg.points[1].time_from_start) == 10_000_000
+    back_times, _ = messages.trajectory_msg_to_knots(msg)
+    assert_array_equal(back_times, [2 * NS_PER_S + t for t in times_ns])
+
+
+def test_bad_trajectories_are_rejected_with_the_reason():
+    with pytest.raises(ValueError, match='empty'):
+        messages.trajectory_msg_to_knots(MultiDOFJointTrajectory())
+    times_ns, samples = _knots(4, 4_000_000)
+    msg = messages.knots_to_trajectory_msg([0, 8_000_000, 4_000_000, 12_000_000], samples)
+    with pytest.raises(ValueError, match='strictly increase'):
+        messages.trajectory_msg_to_knots(msg)
+    msg = messages.knots_to_trajectory_msg(times_ns, samples)
+    msg.points[2].transforms[0].translation.y = math.nan
+    with pytest.raises(ValueError, match='point 2 has a non-finite'):
+        messages.trajectory_msg_to_knots(msg)
+
+
+def test_command_messages_and_internals_layout():
+    command = Command(thrust_n=7.5, torque_nm=np.array([0.01, -0.02, 0.003]),
+                      attitude_wxyz=euler_to_quat(0.1, 0.0, 0.2),
+                      internals={'k_hat': np.arange(6.0)})
+    wrench = messages.command_to_wrench(command, 12_000_000)
+    assert wrench.header.frame_id == 'base_link'
+    assert messages.time_ns(wrench.header.stamp) == 12_000_000
+    assert_array_equal(messages.wrench_to_inputs(wrench), command.inputs())
+    attitude = messages.command_to_attitude(command, 12_000_000)
+    assert attitude.header.frame_id == 'odom'
+    assert_array_equal([attitude.quaternion.w, attitude.quaternion.x, attitude.quaternion.y,
+                        attitude.quaternion.z], command.attitude_wxyz)
+    reference = _knots(1, 4_000_000)[1][0]
+    vector = pack(0.012, reference, command)
+    msg = messages.internals_to_msg(vector)
+    back, layout = messages.msg_to_internals(msg)
+    assert layout == list(INTERNALS_LAYOUT)
+    assert sum(size for _, size in layout) == INTERNALS_SIZE
+    assert_array_equal(back, vector)
+    with pytest.raises(ValueError, match='shape'):
+        messages.internals_to_msg(vector[:-1])
+
+
+def test_diagnostic_status_levels_and_values():
+    status = messages.diagnostic_status('controller', messages.LEVEL_ERROR, 'odometry stale',
+                                        {'odom_age_s': 0.123456789, 'rejected': 3})
+    assert status.level == b'\x02'
+    assert messages.diagnostic_values(status) == {'odom_age_s': '0.123457', 'rejected': '3'}
+
+
+def test_qos_table_covers_every_topic():
+    assert set(TOPIC_QOS) == set(TOPIC_TYPES)
+    assert TOPIC_QOS['reference'].durability == DurabilityPolicy.TRANSIENT_LOCAL
+    for profile in TOPIC_QOS.values():
+        assert profile.reliability == ReliabilityPolicy.RELIABLE
+    assert qos_for('/uav1/reference') is TOPIC_QOS['reference']
+    assert qos_for('odom') is TOPIC_QOS['odom']
