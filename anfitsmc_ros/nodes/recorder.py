@@ -1,0 +1,284 @@
+"""``recorder``: every topic of a flight into a rosbag2 bag (MCAP storage), written with rosbags.
+
+Subscriptions are raw: the serialized CDR bytes go into the bag untouched, with the node clock's
+receive time (sim time under ``use_sim_time``) as the log time. The bag directory holds
+``metadata.yaml`` and ``<name>.mcap`` with every message definition embedded, so ``ros2 bag
+info/play``, Foxglove and the rosbags / mcap readers all open it.
+
+Shutdown: SIGINT and SIGTERM only set a flag (rclpy's own handlers are not installed), so a
+signal never interrupts a write; the spin loop then drains what already arrived and closes the
+bag. Against SIGKILL the open chunk is closed and flushed to the operating system every
+``flush_period_s``: a killed recorder leaves every message up to the last flush on disk, and
+``python -m anfitsmc_ros.bag --reindex DIR`` turns that into a complete bag (docs/REPORTS.md).
+"""
+from __future__ import annotations
+
+import importlib
+import signal
+import sys
+from datetime import datetime, timezone
+from pathlib import Path
+
+import rclpy
+import yaml
+from rcl_interfaces.msg import IntegerRange, FloatingPointRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+
+from anfitsmc_ros.nodes.qos import TOPIC_TYPES, qos_for
+
+#: The bridge's state topic: recorded when some node publishes it (its type is discovered).
+OPTIONAL_TOPICS = ('bridge/state',)
+#: Default ``topics`` parameter: every topic of a flight as ``name:type``, plus the optional ones.
+DEFAULT_TOPICS = [f'{name}:{msgtype}' for name, msgtype in TOPIC_TYPES.items()] + list(
+    OPTIONAL_TOPICS)
+#: Sidecar file in the bag directory describing the flight (phases, onsets); also custom_data.
+FLIGHT_INFO_FILE = 'flight.yaml'
+#: Key of the flight description in metadata.yaml's custom_data.
+FLIGHT_INFO_KEY = 'anfitsmc_ros.flight'
+#: rosbag2 metadata version written (Jazzy's rosbag2 reads and writes version 9).
+BAG_VERSION = 9
+
+
+def parse_topic_spec(spec: str) -> tuple[str, str]:
+    """``'odom:nav_msgs/msg/Odometry'`` -> ``('odom', 'nav_msgs/msg/Odometry')``.
+
+    A spec without a type (``'bridge/state'``) gives an empty type: the recorder subscribes once
+    a publisher of that topic appears and takes the type it announces.
+    """
+    name, _, msgtype = spec.strip().partition(':')
+    name, msgtype = name.strip(), msgtype.strip()
+    if not name:
+        raise ValueError(f'topics: empty topic name in {spec!r}')
+    if msgtype and msgtype.count('/') != 2:
+        raise ValueError(f"topics: type of {name!r} must look like 'package/msg/Name', "
+                         f'got {msgtype!r}')
+    return name, msgtype
+
+
+def message_class(msgtype: str):
+    """The rclpy message class of ``'package/msg/Name'``."""
+    package, kind, name = msgtype.split('/')
+    try:
+        return getattr(importlib.import_module(f'{package}.{kind}'), name)
+    except (ImportError, AttributeError) as err:
+        raise ValueError(f'message type {msgtype!r} is not installed ({err})') from err
+
+
+def to_bag_qos(profile: QoSProfile) -> Qos:
+    """An rclpy profile as the rosbags Qos stored in the bag as the publisher's offered QoS."""
+    def time(duration) -> QosTime:
+        sec, nsec = divmod(int(duration.nanoseconds), 1_000_000_000)
+        return QosTime(sec, nsec)
+    return Qos(
+        history=QosHistory(int(profile.history)),
+        depth=int(profile.depth),
+        reliability=QosReliability(int(profile.reliability)),
+        durability=QosDurability(int(profile.durability)),
+        deadline=time(profile.deadline),
+        lifespan=time(profile.lifespan),
+        liveliness=QosLiveliness(int(profile.liveliness)),
+        liveliness_lease_duration=time(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+def ensure_type(typestore, msgtype: str) -> None:
+    """Register ``msgtype`` from its installed ``.msg`` file when the typestore lacks it."""
+    if msgtype in typestore.fielddefs:
+        return
+    from ament_index_python.packages import get_package_share_directory
+    package, kind, name = msgtype.split('/')
+    path = Path(get_package_share_directory(package)) / kind / f'{name}.msg'
+    typestore.register(get_types_from_msg(path.read_text(encoding='utf-8'), msgtype))
+
+
+class Recorder(Node):
+    """Raw subscriptions to the flight's topics, written into one MCAP bag."""
+
+    def __init__(self):
+        super().__init__('recorder')
+        self.declare_parameter('output_dir', '', ParameterDescriptor(
+            description="bag directory to create (must not exist); '' = bags/flight_<UTC time>"))
+        self.declare_parameter('topics', DEFAULT_TOPICS, ParameterDescriptor(
+            description="topics as 'name:package/msg/Type' (relative names resolve in the node's "
+                        "namespace); a name without ':type' is recorded once it is published"))
+        self.declare_parameter('queue_depth', 5000, ParameterDescriptor(
+            description='subscription history depth per topic (messages): the buffer that '
+                        'absorbs bursts while the bag is written',
+            integer_range=[IntegerRange(from_value=1, to_value=1_000_000, step=1)]))
+        self.declare_parameter('flush_period_s', 0.5, ParameterDescriptor(
+            description='wall-clock period of closing the open MCAP chunk and flushing it to '
+                        'disk (s): the most a SIGKILL can lose',
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0, step=0.0)]))
+        self.declare_parameter('drain_timeout_s', 2.0, ParameterDescriptor(
+            description='after SIGINT/SIGTERM, keep taking queued messages until none came for '
+                        '0.2 s or this long has passed (s)',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=60.0, step=0.0)]))
+        self.declare_parameter('flight_info', '', ParameterDescriptor(
+            description='YAML mapping describing the flight (scenario, controller, phases_s, '
+                        'events); stored beside the bag and in its custom_data'))
+
+        self._queue_depth = self.get_parameter('queue_depth').value
+        self._drain_timeout_s = float(self.get_parameter('drain_timeout_s').value)
+        specs = [parse_topic_spec(s) for s in self.get_parameter('topics').value]
+        flight_info = self._parse_flight_info(self.get_parameter('flight_info').value)
+
+        output_dir = self.get_parameter('output_dir').value
+        if not output_dir:
+            output_dir = 'bags/flight_' + datetime.now(timezone.utc).strftime('%Y%m%dT%H%M%SZ')
+        self.bag_dir = Path(output_dir)
+        if self.bag_dir.exists():
+            raise ValueError(f'output_dir {str(self.bag_dir)!r} exists already; rosbag2 bags '
+                             'are never overwritten, give a new directory')
+        self.bag_dir.parent.mkdir(parents=True, exist_ok=True)
+
+        self._typestore = get_typestore(Stores.ROS2_JAZZY)
+        self._writer = Writer(self.bag_dir, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        if flight_info:
+            text = yaml.safe_dump(flight_info, sort_keys=False)
+            (self.bag_dir / FLIGHT_INFO_FILE).write_text(text, encoding='utf-8')
+            self._writer.set_custom_data(FLIGHT_INFO_KEY, text)
+        self._clock = self.get_clock()
+        self.counts: dict[str, int] = {}
+        self._raw_subscriptions = []
+        self._pending: dict[str, str] = {}      # resolved name -> '' (type to be discovered)
+        self._closed = False
+
+        # Subscriptions exist before the first spin: the plant counts odom's subscribers.
+        for name, msgtype in specs:
+            resolved = self.resolve_topic_name(name)
+            if msgtype:
+                self._subscribe(resolved, name, msgtype)
+            else:
+                self._pending[resolved] = name
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(float(self.get_parameter('flush_period_s').value), self.flush,
+                          clock=steady)
+        if self._pending:
+            self.create_timer(0.5, self._discover, clock=steady)
+        self.get_logger().info(f'recording {len(self._raw_subscriptions)} topics into {self.bag_dir}')
+
+    @staticmethod
+    def _parse_flight_info(text: str) -> dict:
+        if not text.strip():
+            return {}
+        try:
+            info = yaml.safe_load(text)
+        except yaml.YAMLError as err:
+            raise ValueError(f'flight_info is not valid YAML ({err})') from err
+        if not isinstance(info, dict):
+            raise ValueError(f'flight_info must be a YAML mapping, got {type(info).__name__}')
+        return info
+
+    def _subscribe(self, resolved: str, name: str, msgtype: str) -> None:
+        ensure_type(self._typestore, msgtype)
+        offered = qos_for(name)
+        connection = self._writer.add_connection(
+            resolved, msgtype, typestore=self._typestore,
+            offered_qos_profiles=[to_bag_qos(offered)])
+        # Same reliability and durability as the publisher, a much deeper history.
+        profile = QoSProfile(history=HistoryPolicy.KEEP_LAST,
+                             depth=max(self._queue_depth, offered.depth),
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=offered.durability)
+        self.counts[resolved] = 0
+        write = self._writer.write
+        now = self._clock.now
+        counts = self.counts
+
+        def on_message(data: bytes) -> None:
+            # Kept minimal: one append into the open chunk, nothing else on the hot path.
+            write(connection, now().nanoseconds, data)
+            counts[resolved] += 1
+
+        self._raw_subscriptions.append(self.create_subscription(
+            message_class(msgtype), resolved, on_message, profile, raw=True))
+
+    def _discover(self) -> None:
+        """Subscribe to optional topics once a publisher announces their type."""
+        if not self._pending:
+            return
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._pending and types:
+                name = self._pending.pop(topic)
+                try:
+                    self._subscribe(topic, name, types[0])
+                    self.get_logger().info(f'recording {topic} ({types[0]})')
+                except (ValueError, KeyError, OSError) as err:
+                    self.get_logger().error(f'cannot record {topic}: {err}')
+
+    def flush(self) -> None:
+        """Close the open MCAP chunk and hand it to the operating system (SIGKILL insurance)."""
+        storage = self._writer.storage
+        # rosbags keeps one chunk in memory until it reaches 1 MiB; closing it early is a
+        # valid MCAP layout (many small chunks) and bounds what a SIGKILL loses.
+        if storage is None or not getattr(storage, 'chunk', None) or not storage.chunk.msgs:
+            return
+        storage.close_chunk()
+        storage.bio.flush()
+
+    def drain(self, executor) -> None:
+        """Take what already arrived (publishers may stop at the same signal) before closing."""
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        deadline = steady.now().nanoseconds + int(self._drain_timeout_s * 1e9)
+        quiet_since = steady.now().nanoseconds
+        last = sum(self.counts.values())
+        while steady.now().nanoseconds < deadline:
+            executor.spin_once(timeout_sec=0.05)
+            total = sum(self.counts.values())
+            now_ns = steady.now().nanoseconds
+            if total != last:
+                last, quiet_since = total, now_ns
+            elif now_ns - quiet_since > 200_000_000:
+                return
+
+    def close(self) -> None:
+        """Finish the bag: summary and footer into the MCAP, then metadata.yaml. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        self._writer.close()
+        summary = ', '.join(f'{topic} {count}' for topic, count in self.counts.items())
+        self.get_logger().info(f'bag closed: {self.bag_dir} ({summary})')
+
+
+def main(args=None):
+    """Record until SIGINT/SIGTERM, then drain, close the bag and exit 0."""
+    # rclpy's handlers would shut the context down (or raise) in the middle of a write; ours
+    # only ask the loop below to stop.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda number, frame: stop.append(number))
+    recorder = None
+    try:
+        recorder = Recorder()
+        executor = SingleThreadedExecutor()
+        executor.add_node(recorder)
+        while not stop and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        recorder.drain(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, OSError) as err:
+        print(f'recorder: {err}', file=sys.stderr)
+        return 2
+    finally:
+        if recorder is not None:
+            recorder.close()
+            recorder.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
