@@ -1,0 +1,138 @@
+"""Vehicle models as right-hand sides ``f(t, x, u, params) -> dx/dt`` and an RK4 step.
+
+Two models, both taking the vehicle dict of :func:`anfitsmc_ros.core.vehicle.load_vehicle` as
+``params`` (python-control's ``updfcn(t, x, u, params)`` convention):
+
+* :func:`paper_model_rhs` -- the paper's model exactly as CONTROL.md section 1, second order in
+  position and ZYX Euler angles. State (12,) ``[x, y, z, vx, vy, vz, roll, pitch, yaw,
+  droll, dpitch, dyaw]`` (world ENU, rad, rad/s). Input (10,) ``[U1, U2, U3, U4, dx, dy, dz,
+  droll, dpitch, dyaw]``: the inputs as applied (after the additive actuator faults,
+  ``U_r = U_ra + f_r``) and the lumped disturbance accelerations (m/s^2, rad/s^2) added to the
+  right-hand side. A 4-element input means no disturbance.
+* :func:`rigid_body_rhs` -- a full rigid body: quaternion attitude (w, x, y, z; ENU <- FLU), body
+  rates (FLU), ``I w' = tau - w x I w - k w``, the same linear drag on world velocity, gravity.
+  State (13,) ``[position(3), velocity(3), quaternion(4), body_rates(3)]``. Input (14,)
+  ``[w1..w4 motor speeds (rad/s), e1..e4 motor effectiveness (1 = healthy), lumped disturbance
+  (6,)]`` (linear in world m/s^2, angular about body axes rad/s^2); 4 or 8 elements mean healthy
+  motors and no disturbance. Speeds are clipped to the motor limits; each rotor's thrust and
+  reaction torque are scaled by its effectiveness and mixed with :func:`mixer.mix`.
+
+Everything works on plain floats and returns lists: these run four times per physics step, and
+numpy's per-call overhead on 3-vectors would be most of the cost.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable, Sequence
+
+from anfitsmc_ros.core.mixer import mix
+
+PAPER_STATE_SIZE = 12
+RIGID_BODY_STATE_SIZE = 13
+_NO_DISTURBANCE = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+_HEALTHY = (1.0, 1.0, 1.0, 1.0)
+
+Rhs = Callable[[float, Sequence[float], Sequence[float], dict], list]
+
+
+def paper_model_rhs(t: float, x: Sequence[float], u: Sequence[float], params: dict) -> list:
+    """The paper's model (CONTROL.md section 1): time derivative of the 12-element state."""
+    m = params['mass_kg']
+    ixx, iyy, izz = params['inertia_kgm2']
+    kx, ky, kz = params['drag_linear']
+    k1, k2, k3 = params['drag_angular']
+    g = params['gravity_mps2']
+    _, _, _, vx, vy, vz, roll, pitch, yaw, droll, dpitch, dyaw = x
+    u1, u2, u3, u4 = u[0], u[1], u[2], u[3]
+    dx, dy, dz, dr, dp, dw = u[4:10] if len(u) > 4 else _NO_DISTURBANCE
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cw, sw = math.cos(yaw), math.sin(yaw)
+    a = u1 / m
+    return [
+        vx, vy, vz,
+        a * (cr * sp * cw + sr * sw) - kx / m * vx + dx,
+        a * (cr * sp * sw - sr * cw) - ky / m * vy + dy,
+        a * cr * cp - g - kz / m * vz + dz,
+        droll, dpitch, dyaw,
+        (iyy - izz) / ixx * dpitch * dyaw + u2 / ixx - k1 / ixx * droll + dr,
+        (izz - ixx) / iyy * droll * dyaw + u3 / iyy - k2 / iyy * dpitch + dp,
+        (ixx - iyy) / izz * droll * dpitch + u4 / izz - k3 / izz * dyaw + dw,
+    ]
+
+
+def rigid_body_rhs(t: float, x: Sequence[float], u: Sequence[float], params: dict) -> list:
+    """The rigid-body model driven by motor speeds: time derivative of the 13-element state."""
+    m = params['mass_kg']
+    ixx, iyy, izz = params['inertia_kgm2']
+    kx, ky, kz = params['drag_linear']
+    k1, k2, k3 = params['drag_angular']
+    g = params['gravity_mps2']
+    w_min = params['motor_speed_min_radps']
+    w_max = params['motor_speed_max_radps']
+    _, _, _, vx, vy, vz, qw, qx, qy, qz, p, q, r = x
+    n = len(u)
+    effectiveness = u[4:8] if n >= 8 else _HEALTHY
+    dx, dy, dz, dr, dp, dw = u[8:14] if n >= 14 else _NO_DISTURBANCE
+    w_sq = []
+    for i in range(4):
+        speed = min(max(u[i], w_min), w_max)
+        w_sq.append(effectiveness[i] * speed * speed)
+    thrust, tau_x, tau_y, tau_z = mix(w_sq, params['thrust_coeff'], params['arm_length_m'],
+                                      params['torque_coeff'])
+    a = thrust / m
+    return [
+        vx, vy, vz,
+        # Thrust along body z, rotated into the world: the third column of R(q).
+        a * 2.0 * (qx * qz + qw * qy) - kx / m * vx + dx,
+        a * 2.0 * (qy * qz - qw * qx) - ky / m * vy + dy,
+        a * (1.0 - 2.0 * (qx * qx + qy * qy)) - g - kz / m * vz + dz,
+        # q' = q (x) (0, w) / 2
+        -0.5 * (qx * p + qy * q + qz * r),
+        0.5 * (qw * p + qy * r - qz * q),
+        0.5 * (qw * q - qx * r + qz * p),
+        0.5 * (qw * r + qx * q - qy * p),
+        # Euler's equations: I w' = tau - w x (I w) - k w
+        ((iyy - izz) * q * r + tau_x - k1 * p) / ixx + dr,
+        ((izz - ixx) * p * r + tau_y - k2 * q) / iyy + dp,
+        ((ixx - iyy) * p * q + tau_z - k3 * r) / izz + dw,
+    ]
+
+
+def rk4_step(rhs: Rhs, t_s: float, x: Sequence[float], u, h_s: float, params: dict) -> list:
+    """One classical Runge-Kutta step of length ``h_s`` from ``(t_s, x)``.
+
+    Parameters
+    ----------
+    rhs : callable
+        ``rhs(t, x, u, params) -> dx/dt``.
+    u : sequence or callable
+        The input, constant over the step, or ``u(t)`` evaluated at each stage time (how the
+        plant applies time-varying disturbances and faults under a zero-order-held command).
+    """
+    if callable(u):
+        u1, u2, u4 = u(t_s), u(t_s + 0.5 * h_s), u(t_s + h_s)
+    else:
+        u1 = u2 = u4 = u
+    return rk4_step_stages(rhs, t_s, x, (u1, u2, u4), h_s, params)
+
+
+def rk4_step_stages(rhs: Rhs, t_s: float, x: Sequence[float], stage_inputs, h_s: float,
+                    params: dict, t_mid_s: float | None = None,
+                    t_end_s: float | None = None) -> list:
+    """RK4 with the inputs already evaluated at the start, middle and end of the step.
+
+    ``t_mid_s`` and ``t_end_s`` default to ``t_s + h/2`` and ``t_s + h``; the plant passes
+    them computed from integer nanoseconds so that stage times are exact.
+    """
+    u1, u2, u4 = stage_inputs
+    half = 0.5 * h_s
+    tm = t_s + half if t_mid_s is None else t_mid_s
+    te = t_s + h_s if t_end_s is None else t_end_s
+    k1 = rhs(t_s, x, u1, params)
+    k2 = rhs(tm, [a + half * b for a, b in zip(x, k1)], u2, params)
+    k3 = rhs(tm, [a + half * b for a, b in zip(x, k2)], u2, params)
+    k4 = rhs(te, [a + h_s * b for a, b in zip(x, k3)], u4, params)
+    sixth = h_s / 6.0
+    return [a + sixth * (b1 + 2.0 * (b2 + b3) + b4)
+            for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]

@@ -1,0 +1,334 @@
+"""Scenario files: reference, initial state, duration, disturbance and fault schedules, rates.
+
+A scenario is a plain YAML mapping (see ``config/scenarios/paper.yaml`` and docs/CORE.md)::
+
+    name: paper
+    duration_s: 20.0
+    physics_dt_s: 0.001
+    control_rate_hz: 250.0
+    model: paper                      # or rigid_body
+    initial_state: {position_m: [3.0, 0.0, 2.0]}   # velocity_mps, euler_rad, body_rates_radps
+    reference: {type: helix, ...}     # see reference.make_trajectory
+    disturbances:                     # lumped accelerations (m/s^2, rad/s^2)
+      - {start_s: 5.0, axes: [x, y, z], kind: sin, amplitude: 1.0, frequency_hz: 1.5}
+    actuator_faults:                  # additive f_r (N or N*m): U_r = U_ra + f_r
+      - {start_s: 10.0, input: thrust, kind: constant, amplitude: -2.0}
+    motor_faults:                     # rigid body only
+      - {start_s: 5.0, motor: 1, effectiveness: 0.7}
+    phases: [[0.0, 5.0], [5.0, 10.0], [10.0, 20.0]]
+
+Every malformed file fails at load with a ConfigError naming the file and the key; unknown keys
+are refused too, so a typo is never silently ignored.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from anfitsmc_ros.core.config import ConfigError, get_number, get_vector, load_yaml
+from anfitsmc_ros.core.frames import euler_to_quat
+from anfitsmc_ros.core.reference import Trajectory, make_trajectory
+from anfitsmc_ros.core.timebase import NS_PER_S, control_period_ns
+from anfitsmc_ros.core.types import AXES, INPUTS, VehicleState
+
+MODELS = ('paper', 'rigid_body')
+KINDS = ('sin', 'cos', 'constant')
+_REQUIRED = ('name', 'duration_s', 'physics_dt_s', 'control_rate_hz', 'model', 'initial_state',
+             'reference')
+_OPTIONAL = ('description', 'disturbances', 'actuator_faults', 'motor_faults', 'phases')
+_INITIAL_KEYS = ('position_m', 'velocity_mps', 'euler_rad', 'body_rates_radps')
+_TERM_KEYS = ('start_s', 'end_s', 'kind', 'amplitude', 'frequency_hz', 'phase_rad')
+_MOTOR_FAULT_KEYS = ('start_s', 'end_s', 'motor', 'effectiveness')
+
+
+@dataclass(frozen=True)
+class ScheduleTerm:
+    """One time-limited signal added to some channels: ``A sin(2 pi f t + phase)``, cos, or A.
+
+    Active for ``start_s <= t < end_s``; ``t`` is the scenario time, so the paper's
+    ``sin(3 pi t)`` from 5 s is ``kind: sin, frequency_hz: 1.5, start_s: 5``.
+    """
+
+    start_s: float
+    end_s: float
+    channels: tuple[int, ...]       # indices into the schedule's vector (AXES or INPUTS order)
+    kind: str
+    amplitude: float
+    frequency_hz: float = 0.0
+    phase_rad: float = 0.0
+
+    def value(self, t_s: float) -> float:
+        """The term's value at ``t_s`` (0 outside its window)."""
+        if not self.start_s <= t_s < self.end_s:
+            return 0.0
+        if self.kind == 'constant':
+            return self.amplitude
+        angle = 2.0 * math.pi * self.frequency_hz * t_s + self.phase_rad
+        return self.amplitude * (math.sin(angle) if self.kind == 'sin' else math.cos(angle))
+
+
+class Schedule:
+    """The sum of :class:`ScheduleTerm` s as a vector of ``size`` channels at any time."""
+
+    def __init__(self, terms: Sequence[ScheduleTerm], size: int):
+        self.terms = tuple(terms)
+        self.size = size
+        # Flattened for the plant's hot loop (evaluated at every RK4 stage).
+        self._compiled = tuple(
+            (term.start_s, term.end_s, KINDS.index(term.kind), term.amplitude,
+             2.0 * math.pi * term.frequency_hz, term.phase_rad, term.channels)
+            for term in self.terms)
+
+    def at(self, t_s: float) -> list[float]:
+        """The schedule's vector at ``t_s`` (a new list of floats)."""
+        out = [0.0] * self.size
+        sin, cos = math.sin, math.cos
+        for start, end, kind, amplitude, omega, phase, channels in self._compiled:
+            if start <= t_s < end:
+                if kind == 2:
+                    value = amplitude
+                elif kind == 0:
+                    value = amplitude * sin(omega * t_s + phase)
+                else:
+                    value = amplitude * cos(omega * t_s + phase)
+                for i in channels:
+                    out[i] += value
+        return out
+
+    def __bool__(self) -> bool:
+        return bool(self.terms)
+
+
+@dataclass(frozen=True)
+class MotorFault:
+    """Motor ``motor`` (1..4) produces ``effectiveness`` of its healthy thrust and torque."""
+
+    start_s: float
+    end_s: float
+    motor: int
+    effectiveness: float
+
+
+def motor_effectiveness_at(faults: Sequence[MotorFault], t_s: float) -> list[float]:
+    """Effectiveness of motors 1..4 at ``t_s`` (overlapping faults on one motor multiply)."""
+    out = [1.0, 1.0, 1.0, 1.0]
+    for fault in faults:
+        if fault.start_s <= t_s < fault.end_s:
+            out[fault.motor - 1] *= fault.effectiveness
+    return out
+
+
+@dataclass
+class Scenario:
+    """A loaded, validated scenario (see the module docstring for the file format)."""
+
+    name: str
+    duration_s: float
+    physics_dt_s: float
+    control_rate_hz: float
+    model: str
+    initial_state: VehicleState
+    reference: dict
+    trajectory: Trajectory
+    disturbances: Schedule
+    actuator_faults: Schedule
+    motor_faults: list[MotorFault]
+    phases: list[tuple[float, float]]
+    source: str = '<scenario>'
+    description: str = ''
+    physics_dt_ns: int = field(default=0)
+
+    @property
+    def control_period_ns(self) -> int:
+        """The control period in integer nanoseconds."""
+        return control_period_ns(self.control_rate_hz)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file and the key of the first problem found.
+    """
+    return scenario_from_dict(load_yaml(path), path)
+
+
+def scenario_from_dict(data: dict, source: str | Path = '<scenario>') -> Scenario:
+    """Validate a scenario mapping (the content of a scenario file)."""
+    source = str(source)
+    for key in data:
+        if key not in _REQUIRED and key not in _OPTIONAL:
+            raise ConfigError(source, str(key), 'unknown key (expected one of '
+                              f'{", ".join(_REQUIRED + _OPTIONAL)})')
+    for key in _REQUIRED:
+        if key not in data:
+            raise ConfigError(source, key, 'is missing')
+    name = data['name']
+    if not isinstance(name, str) or not name:
+        raise ConfigError(source, 'name', f'must be a non-empty string, got {name!r}')
+    description = data.get('description', '')
+    if not isinstance(description, str):
+        raise ConfigError(source, 'description', 'must be a string')
+    duration_s = get_number(data, 'duration_s', source, positive=True)
+    physics_dt_s = get_number(data, 'physics_dt_s', source, positive=True, maximum=0.1)
+    control_rate_hz = get_number(data, 'control_rate_hz', source, positive=True,
+                                 maximum=100_000.0)
+    physics_dt_ns = int(round(physics_dt_s * NS_PER_S))
+    if physics_dt_ns <= 0 or abs(physics_dt_s * NS_PER_S - physics_dt_ns) > 1e-3:
+        raise ConfigError(source, 'physics_dt_s',
+                          f'must be a whole number of nanoseconds, got {physics_dt_s}')
+    period_ns = control_period_ns(control_rate_hz)
+    if period_ns % physics_dt_ns != 0:
+        raise ConfigError(source, 'control_rate_hz',
+                          f'the control period ({period_ns} ns) must be a whole multiple of '
+                          f'physics_dt_s ({physics_dt_ns} ns)')
+    model = data['model']
+    if model not in MODELS:
+        raise ConfigError(source, 'model', f'must be one of {", ".join(MODELS)}, got {model!r}')
+    initial_state = _initial_state(data['initial_state'], source)
+    reference = data['reference']
+    trajectory = make_trajectory(reference, source, duration_s=duration_s)
+    disturbances = Schedule(_terms(data.get('disturbances', []), 'disturbances', 'axes', AXES,
+                                   source), len(AXES))
+    actuator_faults = Schedule(_terms(data.get('actuator_faults', []), 'actuator_faults',
+                                      'input', INPUTS, source), len(INPUTS))
+    motor_faults = _motor_faults(data.get('motor_faults', []), source)
+    if motor_faults and model != 'rigid_body':
+        raise ConfigError(source, 'motor_faults',
+                          "need model: rigid_body (the paper's model has no motors)")
+    phases = _phases(data.get('phases', [[0.0, duration_s]]), duration_s, source)
+    return Scenario(name=name, duration_s=duration_s, physics_dt_s=physics_dt_s,
+                    control_rate_hz=control_rate_hz, model=model, initial_state=initial_state,
+                    reference=dict(reference), trajectory=trajectory, disturbances=disturbances,
+                    actuator_faults=actuator_faults, motor_faults=motor_faults, phases=phases,
+                    source=source, description=description, physics_dt_ns=physics_dt_ns)
+
+
+def _initial_state(spec, source: str) -> VehicleState:
+    if not isinstance(spec, dict):
+        raise ConfigError(source, 'initial_state', 'must be a mapping with position_m')
+    for key in spec:
+        if key not in _INITIAL_KEYS:
+            raise ConfigError(source, f'initial_state.{key}',
+                              f'unknown key (expected {", ".join(_INITIAL_KEYS)})')
+    keyed = {f'initial_state.{k}': v for k, v in spec.items()}
+
+    def vector(key: str, required: bool = False) -> list[float]:
+        name = f'initial_state.{key}'
+        if key not in spec and not required:
+            return [0.0, 0.0, 0.0]
+        return get_vector(keyed, name, source, 3)
+
+    euler = vector('euler_rad')
+    if abs(euler[1]) >= math.pi / 2:
+        raise ConfigError(source, 'initial_state.euler_rad[1]',
+                          'pitch must be within (-pi/2, pi/2) (ZYX Euler angles are singular there)')
+    return VehicleState(np.array(vector('position_m', required=True)),
+                        np.array(vector('velocity_mps')), euler_to_quat(*euler),
+                        np.array(vector('body_rates_radps')))
+
+
+def _window(keyed: dict, key: str, source: str) -> tuple[float, float]:
+    start = get_number(keyed, f'{key}.start_s', source, minimum=0.0)
+    end = math.inf
+    if f'{key}.end_s' in keyed:
+        end = get_number(keyed, f'{key}.end_s', source)
+        if end <= start:
+            raise ConfigError(source, f'{key}.end_s', f'must be > start_s ({start}), got {end}')
+    return start, end
+
+
+def _entries(entries, list_key: str, source: str) -> list:
+    if entries is None:
+        return []
+    if not isinstance(entries, list):
+        raise ConfigError(source, list_key, 'must be a list of mappings')
+    for i, entry in enumerate(entries):
+        if not isinstance(entry, dict):
+            raise ConfigError(source, f'{list_key}[{i}]', 'must be a mapping')
+    return entries
+
+
+def _terms(entries, list_key: str, channel_key: str, names: tuple[str, ...],
+           source: str) -> list[ScheduleTerm]:
+    terms = []
+    allowed = _TERM_KEYS + (channel_key,)
+    for i, entry in enumerate(_entries(entries, list_key, source)):
+        key = f'{list_key}[{i}]'
+        for name in entry:
+            if name not in allowed:
+                raise ConfigError(source, f'{key}.{name}',
+                                  f'unknown key (expected {", ".join(allowed)})')
+        keyed = {f'{key}.{k}': v for k, v in entry.items()}
+        start, end = _window(keyed, key, source)
+        if channel_key not in entry:
+            raise ConfigError(source, f'{key}.{channel_key}', 'is missing')
+        raw = entry[channel_key]
+        # Disturbances name several axes ([x, y, z]); a fault names one input.
+        chosen = raw if channel_key == 'axes' else [raw]
+        if (channel_key == 'axes' and (not isinstance(raw, list) or not raw)) or any(
+                c not in names for c in chosen):
+            expected = (f'a non-empty list of {", ".join(names)}' if channel_key == 'axes'
+                        else f'one of {", ".join(names)}')
+            raise ConfigError(source, f'{key}.{channel_key}', f'must be {expected}, got {raw!r}')
+        if len(set(chosen)) != len(chosen):
+            raise ConfigError(source, f'{key}.{channel_key}', f'names a channel twice: {raw!r}')
+        kind = entry.get('kind')
+        if kind not in KINDS:
+            raise ConfigError(source, f'{key}.kind',
+                              f'must be one of {", ".join(KINDS)}, got {kind!r}')
+        amplitude = get_number(keyed, f'{key}.amplitude', source)
+        frequency_hz, phase_rad = 0.0, 0.0
+        if kind == 'constant':
+            for name in ('frequency_hz', 'phase_rad'):
+                if name in entry:
+                    raise ConfigError(source, f'{key}.{name}', 'has no meaning for kind constant')
+        else:
+            frequency_hz = get_number(keyed, f'{key}.frequency_hz', source, minimum=0.0)
+            if 'phase_rad' in entry:
+                phase_rad = get_number(keyed, f'{key}.phase_rad', source)
+        terms.append(ScheduleTerm(start, end, tuple(names.index(c) for c in chosen), kind,
+                                  amplitude, frequency_hz, phase_rad))
+    return terms
+
+
+def _motor_faults(entries, source: str) -> list[MotorFault]:
+    faults = []
+    for i, entry in enumerate(_entries(entries, 'motor_faults', source)):
+        key = f'motor_faults[{i}]'
+        for name in entry:
+            if name not in _MOTOR_FAULT_KEYS:
+                raise ConfigError(source, f'{key}.{name}',
+                                  f'unknown key (expected {", ".join(_MOTOR_FAULT_KEYS)})')
+        keyed = {f'{key}.{k}': v for k, v in entry.items()}
+        start, end = _window(keyed, key, source)
+        motor = entry.get('motor')
+        if isinstance(motor, bool) or motor not in (1, 2, 3, 4):
+            raise ConfigError(source, f'{key}.motor', f'must be 1, 2, 3 or 4, got {motor!r}')
+        effectiveness = get_number(keyed, f'{key}.effectiveness', source, minimum=0.0,
+                                   maximum=1.0)
+        faults.append(MotorFault(start, end, int(motor), effectiveness))
+    return faults
+
+
+def _phases(spec, duration_s: float, source: str) -> list[tuple[float, float]]:
+    if not isinstance(spec, list) or not spec:
+        raise ConfigError(source, 'phases', 'must be a non-empty list of [start_s, end_s]')
+    phases = []
+    for i, phase in enumerate(spec):
+        key = f'phases[{i}]'
+        if not isinstance(phase, list) or len(phase) != 2:
+            raise ConfigError(source, key, f'must be [start_s, end_s], got {phase!r}')
+        start, end = get_vector({key: phase}, key, source, 2, minimum=0.0, maximum=duration_s)
+        if end <= start:
+            raise ConfigError(source, key, f'end ({end}) must be > start ({start})')
+        if phases and start < phases[-1][1]:
+            raise ConfigError(source, key, f'overlaps or precedes {list(phases[-1])}')
+        phases.append((start, end))
+    return phases
