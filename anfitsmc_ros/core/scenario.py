@@ -22,6 +22,7 @@ are refused too, so a typo is never silently ignored.
 """
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -77,26 +78,51 @@ class Schedule:
     def __init__(self, terms: Sequence[ScheduleTerm], size: int):
         self.terms = tuple(terms)
         self.size = size
-        # Flattened for the plant's hot loop (evaluated at every RK4 stage).
-        self._compiled = tuple(
-            (term.start_s, term.end_s, KINDS.index(term.kind), term.amplitude,
-             2.0 * math.pi * term.frequency_hz, term.phase_rad, term.channels)
-            for term in self.terms)
+        self._compile()
+
+    def _compile(self) -> None:
+        """Pre-sum the terms between consecutive switching times.
+
+        The plant evaluates the schedule at every RK4 stage; within one segment the vector is
+        ``const + sum_w (a_w sin(omega_w t + phase_w) + b_w cos(omega_w t + phase_w))`` with one
+        entry per distinct (omega, phase), so each distinct wave costs one sin and one cos
+        however many terms and channels share it (the paper's six terms share one).
+        """
+        edges = sorted({0.0, *(t.start_s for t in self.terms),
+                        *(t.end_s for t in self.terms if math.isfinite(t.end_s))})
+        self._edges = edges
+        self._segments = []
+        for index, start in enumerate(edges):
+            end = edges[index + 1] if index + 1 < len(edges) else math.inf
+            const = [0.0] * self.size
+            waves: dict[tuple[float, float], tuple[list[float], list[float]]] = {}
+            for term in self.terms:
+                if not (term.start_s <= start and end <= term.end_s):
+                    continue
+                if term.kind == 'constant':
+                    for i in term.channels:
+                        const[i] += term.amplitude
+                    continue
+                a, b = waves.setdefault((2.0 * math.pi * term.frequency_hz, term.phase_rad),
+                                        ([0.0] * self.size, [0.0] * self.size))
+                for i in term.channels:
+                    (a if term.kind == 'sin' else b)[i] += term.amplitude
+            self._segments.append((const, tuple(
+                (omega, phase, tuple((i, a[i], b[i]) for i in range(self.size)
+                                     if a[i] or b[i]))
+                for (omega, phase), (a, b) in waves.items())))
 
     def at(self, t_s: float) -> list[float]:
-        """The schedule's vector at ``t_s`` (a new list of floats)."""
-        out = [0.0] * self.size
-        sin, cos = math.sin, math.cos
-        for start, end, kind, amplitude, omega, phase, channels in self._compiled:
-            if start <= t_s < end:
-                if kind == 2:
-                    value = amplitude
-                elif kind == 0:
-                    value = amplitude * sin(omega * t_s + phase)
-                else:
-                    value = amplitude * cos(omega * t_s + phase)
-                for i in channels:
-                    out[i] += value
+        """The schedule's vector at ``t_s`` (a new list of floats; zeros before t = 0)."""
+        if t_s < 0.0:
+            return [0.0] * self.size
+        const, waves = self._segments[bisect.bisect_right(self._edges, t_s) - 1]
+        out = list(const)
+        for omega, phase, gains in waves:
+            angle = omega * t_s + phase
+            s, c = math.sin(angle), math.cos(angle)
+            for i, a, b in gains:
+                out[i] += a * s + b * c
         return out
 
     def __bool__(self) -> bool:

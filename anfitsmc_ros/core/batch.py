@@ -1,0 +1,77 @@
+"""The ROS-free closed loop: plant and controller stepped in integer-nanosecond control steps.
+
+It follows the lockstep of SYSTEM.md section 3 exactly, so a flight through ROS reproduces it:
+at step k, ``t_k = ns_to_s(k * period_ns)``; the plant's state at t_k is the odometry; the
+reference is the scenario trajectory sampled at the knots the reference node sends
+(:func:`reference.trajectory_knots`, interpolated by :class:`reference.PiecewiseTrajectory`);
+the controller answers with a command stamped t_k; the plant integrates one control period with
+it held. The last step (t = duration) is answered and logged but not integrated further.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from anfitsmc_ros.core.internals import INTERNALS_SIZE, pack
+from anfitsmc_ros.core.metrics import FlightLog, state_diverged
+from anfitsmc_ros.core.plant import make_plant
+from anfitsmc_ros.core.reference import PiecewiseTrajectory, trajectory_knots
+from anfitsmc_ros.core.scenario import Scenario
+from anfitsmc_ros.core.timebase import ns_to_s
+from anfitsmc_ros.core.types import Controller
+from anfitsmc_ros.core.vehicle import load_vehicle
+
+
+def run_closed_loop(scenario: Scenario, controller_name: str, vehicle: dict | None = None,
+                    gains: dict | None = None, *,
+                    controller: Controller | None = None) -> tuple[FlightLog, bool]:
+    """Fly ``scenario`` with one controller, without ROS.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    controller_name : str
+        One of ``controllers.CONTROLLER_TYPES``.
+    vehicle : dict, optional
+        Vehicle parameters; default ``config/vehicle.yaml``. The plant and the controller share
+        them (the paper's setting: the controller knows the nominal model).
+    gains : dict, optional
+        The controller node's nested parameters; default ``config/controller.yaml``.
+    controller : Controller, optional
+        An already-built controller to use instead of ``make_controller(controller_name, ...)``
+        (its ``dt_s`` must be the scenario's control period).
+
+    Returns
+    -------
+    (FlightLog, bool)
+        The log (one row per control step actually taken) and whether the flight diverged
+        (state non-finite, > 50 m from the reference or tilted beyond 90 degrees; the loop
+        stops there).
+    """
+    vehicle = load_vehicle() if vehicle is None else vehicle
+    period_ns = scenario.control_period_ns
+    if controller is None:
+        from anfitsmc_ros.core.controllers import make_controller
+        controller = make_controller(controller_name, vehicle, gains, ns_to_s(period_ns))
+    plant = make_plant(scenario, vehicle)
+    times_s, samples = trajectory_knots(scenario.trajectory, scenario.duration_s, period_ns)
+    reference = PiecewiseTrajectory(times_s, samples)
+    last_step = len(times_s) - 1
+    rows = []
+    diverged = False
+    for k in range(last_step + 1):
+        t_s = ns_to_s(k * period_ns)
+        state = plant.state()
+        target = reference.sample(t_s)
+        if state_diverged(state, target):
+            diverged = True
+            break
+        command = controller.update(t_s, state, target)
+        rows.append(pack(t_s, target, command))
+        inputs = command.inputs()
+        if not np.all(np.isfinite(inputs)):
+            diverged = True
+            break
+        if k < last_step:
+            plant.step(inputs, period_ns)
+    stack = np.array(rows) if rows else np.zeros((0, INTERNALS_SIZE))
+    return FlightLog.from_internals(stack), diverged

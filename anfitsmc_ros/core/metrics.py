@@ -1,0 +1,183 @@
+"""Flight logs and the metrics of CONTROL.md section 7, per phase.
+
+A :class:`FlightLog` is the stack of controller-internals vectors (``core.internals``), one row
+per control step, whether it comes from the batch simulator or from a bag: one code path
+measures both.
+
+Definitions (per phase, over the log's samples in it; phases are ``[start, end)`` except the
+last, which is closed ``[start, end]``):
+
+* ``rmse_position_m``: sqrt(mean |p_d - p|^2), the Euclidean position error.
+* ``max_position_error_m``: max |p_d - p|.
+* ``rmse_attitude_rad``: sqrt(mean(e_roll^2 + e_pitch^2 + e_yaw^2)), errors of the measured
+  Euler angles against the desired ones (roll/pitch after the command filter), wrapped to
+  [-pi, pi).
+* ``rmse_yaw_rad``: sqrt(mean e_yaw^2).
+* ``effort[4]``: integral of |U_i| dt, each command held one control period (rectangle rule).
+* ``chattering_per_s[4]``: total variation sum |U_i[k+1] - U_i[k]| over consecutive samples of
+  the phase, divided by the time they span.
+* ``saturation_share``: fraction of samples with any saturation flag set.
+* ``k_hat_final[6]``, ``sigma_hat_final[6]``: the estimates at the phase's last sample.
+* ``samples``: how many samples the phase has (a phase without samples gives NaN metrics).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SIZE, unpack
+from anfitsmc_ros.core.types import ReferenceSample, VehicleState
+
+#: A flight has diverged once the position error exceeds this (m) ...
+DIVERGED_POSITION_ERROR_M = 50.0
+#: ... or the vehicle tilts beyond this (rad): body z pointing below the horizon.
+DIVERGED_TILT_RAD = math.pi / 2
+
+
+@dataclass
+class FlightLog:
+    """Per-control-step arrays, one field per entry of ``core.internals.INTERNALS_LAYOUT``.
+
+    ``stamp_s`` is (N,); every other field is (N, size), e.g. ``position_m`` (N, 3).
+    """
+
+    stamp_s: np.ndarray
+    position_desired_m: np.ndarray
+    velocity_desired_mps: np.ndarray
+    position_m: np.ndarray
+    euler_desired_rad: np.ndarray
+    euler_rad: np.ndarray
+    virtual_accel_mps2: np.ndarray
+    surface: np.ndarray
+    k_hat: np.ndarray
+    sigma_hat: np.ndarray
+    saturated: np.ndarray
+    inputs: np.ndarray
+
+    @classmethod
+    def from_internals(cls, stack, labels: list[tuple[str, int]] | None = None) -> 'FlightLog':
+        """Build a log from an (N, INTERNALS_SIZE) stack of internals vectors.
+
+        ``labels`` is the layout the vectors were written with (e.g. read from a bag's
+        ``layout.dim``); it must contain every field of :data:`INTERNALS_LAYOUT` with its size.
+        """
+        array = np.asarray(stack, dtype=float)
+        if array.size == 0:
+            array = np.zeros((0, INTERNALS_SIZE if labels is None
+                              else sum(size for _, size in labels)))
+        if array.ndim != 2:
+            raise ValueError(f'internals stack must be 2-D (N, size), got shape {array.shape}')
+        fields = unpack(array, labels)
+        values = {}
+        for name, size in INTERNALS_LAYOUT:
+            if name not in fields or fields[name].shape[-1] != size:
+                raise ValueError(f'internals stack has no field {name!r} of size {size}')
+            values[name] = fields[name][:, 0] if name == 'stamp_s' else fields[name]
+        return cls(**values)
+
+    def __len__(self) -> int:
+        return int(self.stamp_s.shape[0])
+
+    def position_error_m(self) -> np.ndarray:
+        """|p_d - p| per sample (N,)."""
+        return np.linalg.norm(self.position_desired_m - self.position_m, axis=1)
+
+    def attitude_error_rad(self) -> np.ndarray:
+        """Wrapped desired-minus-measured Euler angles (N, 3)."""
+        delta = self.euler_desired_rad - self.euler_rad
+        return (delta + np.pi) % (2.0 * np.pi) - np.pi
+
+    def control_period_s(self) -> float:
+        """The median spacing of the samples (0 for fewer than two)."""
+        return float(np.median(np.diff(self.stamp_s))) if len(self) >= 2 else 0.0
+
+
+def compute_metrics(log: FlightLog, phases) -> list[dict]:
+    """The CONTROL.md section 7 metrics of each phase (see the module docstring).
+
+    Parameters
+    ----------
+    log : FlightLog
+    phases : sequence of (start_s, end_s)
+
+    Returns
+    -------
+    list of dict
+        One dict per phase with ``start_s, end_s, samples, rmse_position_m,
+        max_position_error_m, rmse_attitude_rad, rmse_yaw_rad, effort, chattering_per_s,
+        saturation_share, k_hat_final, sigma_hat_final`` (vectors as lists of floats).
+    """
+    phases = [(float(a), float(b)) for a, b in phases]
+    t = log.stamp_s
+    dt_s = log.control_period_s()
+    position_error = log.position_error_m()
+    attitude_error = log.attitude_error_rad()
+    results = []
+    for index, (start, end) in enumerate(phases):
+        last = index == len(phases) - 1
+        mask = (t >= start) & ((t <= end) if last else (t < end))
+        n = int(np.count_nonzero(mask))
+        row: dict = {'start_s': start, 'end_s': end, 'samples': n}
+        if n == 0:
+            nan4, nan6 = [math.nan] * 4, [math.nan] * 6
+            row.update(rmse_position_m=math.nan, max_position_error_m=math.nan,
+                       rmse_attitude_rad=math.nan, rmse_yaw_rad=math.nan, effort=nan4,
+                       chattering_per_s=nan4, saturation_share=math.nan, k_hat_final=nan6,
+                       sigma_hat_final=nan6)
+            results.append(row)
+            continue
+        e_pos = position_error[mask]
+        e_att = attitude_error[mask]
+        inputs = log.inputs[mask]
+        times = t[mask]
+        span_s = float(times[-1] - times[0])
+        variation = np.abs(np.diff(inputs, axis=0)).sum(axis=0)
+        row.update(
+            rmse_position_m=float(np.sqrt(np.mean(e_pos ** 2))),
+            max_position_error_m=float(np.max(e_pos)),
+            rmse_attitude_rad=float(np.sqrt(np.mean(np.sum(e_att ** 2, axis=1)))),
+            rmse_yaw_rad=float(np.sqrt(np.mean(e_att[:, 2] ** 2))),
+            effort=(np.abs(inputs).sum(axis=0) * dt_s).tolist(),
+            chattering_per_s=((variation / span_s).tolist() if span_s > 0
+                              else [math.nan] * 4),
+            saturation_share=float(np.mean(np.any(log.saturated[mask] > 0.5, axis=1))),
+            k_hat_final=log.k_hat[mask][-1].tolist(),
+            sigma_hat_final=log.sigma_hat[mask][-1].tolist(),
+        )
+        results.append(row)
+    return results
+
+
+def _tilt_exceeded(cos_tilt) -> bool:
+    return bool(np.any(np.asarray(cos_tilt) < math.cos(DIVERGED_TILT_RAD) - 1e-12))
+
+
+def is_diverged(log: FlightLog) -> bool:
+    """True if any sample is non-finite, off by more than 50 m, or tilted beyond 90 degrees."""
+    if len(log) == 0:
+        return False
+    fields = (log.position_m, log.position_desired_m, log.euler_rad, log.inputs)
+    if not all(np.all(np.isfinite(f)) for f in fields):
+        return True
+    if np.any(log.position_error_m() > DIVERGED_POSITION_ERROR_M):
+        return True
+    roll, pitch = log.euler_rad[:, 0], log.euler_rad[:, 1]
+    return _tilt_exceeded(np.cos(roll) * np.cos(pitch))
+
+
+def state_diverged(state: VehicleState, reference: ReferenceSample) -> bool:
+    """The same test on one state: non-finite, > 50 m from the reference, or tilt > 90 deg."""
+    # Plain floats: the batch simulator asks this at every control step.
+    px, py, pz = state.position_m.tolist()
+    rx, ry, rz = reference.position_m.tolist()
+    values = (px, py, pz, *state.velocity_mps.tolist(), *state.quaternion_wxyz.tolist(),
+              *state.body_rates_radps.tolist())
+    if not all(math.isfinite(v) for v in values):
+        return True
+    if math.sqrt((rx - px) ** 2 + (ry - py) ** 2 + (rz - pz) ** 2) > DIVERGED_POSITION_ERROR_M:
+        return True
+    qx, qy = values[7], values[8]
+    # World-z component of the body z axis: cos(tilt).
+    return 1.0 - 2.0 * (qx * qx + qy * qy) < math.cos(DIVERGED_TILT_RAD) - 1e-12

@@ -1,0 +1,202 @@
+"""The simulated vehicle: a model, its disturbance and fault schedules, stepped in integer ns.
+
+``Plant.step(inputs, duration_ns)`` holds the commanded inputs ``U_ra`` constant over the
+interval (zero-order hold) and integrates with RK4 at the physics step. The disturbance, the
+additive actuator faults ``f_r`` (``U_r = U_ra + f_r``) and the motor effectiveness are evaluated
+at every RK4 stage time, so a schedule that switches on mid-step is seen where it switches.
+
+Time is an integer number of nanoseconds (``core.timebase``), so a flight driven over ROS (stamps
+in ns) and the batch simulator step through exactly the same instants.
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from anfitsmc_ros.core.config import ConfigError
+from anfitsmc_ros.core.dynamics import paper_model_rhs, rigid_body_rhs, rk4_step_stages
+from anfitsmc_ros.core.frames import (body_rates_from_euler_rates, euler_rates_from_body_rates,
+                                      euler_to_quat, quat_normalize, quat_to_euler)
+from anfitsmc_ros.core.mixer import unmix
+from anfitsmc_ros.core.scenario import (MODELS, MotorFault, Scenario, Schedule,
+                                        motor_effectiveness_at)
+from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
+from anfitsmc_ros.core.types import AXES, INPUTS, VehicleState
+
+
+class Plant:
+    """A vehicle model with its schedules, integrated by RK4 at ``physics_dt_ns``.
+
+    Parameters
+    ----------
+    model : {'paper', 'rigid_body'}
+        Which right-hand side of ``core.dynamics`` to integrate.
+    vehicle : dict
+        The vehicle parameters (``core.vehicle.load_vehicle``).
+    initial_state : VehicleState
+        The state at ``t_ns``; for the paper model converted to ZYX Euler angles and rates.
+    physics_dt_ns : int
+        The RK4 step.
+    disturbances, actuator_faults : Schedule, optional
+        Lumped disturbance (6 channels, ``types.AXES``) and additive input faults (4 channels,
+        ``types.INPUTS``).
+    motor_faults : sequence of MotorFault, optional
+        Loss of effectiveness per motor (rigid-body model only).
+    t_ns : int
+        The initial time.
+    """
+
+    def __init__(self, model: str, vehicle: dict, initial_state: VehicleState,
+                 physics_dt_ns: int, disturbances: Schedule | None = None,
+                 actuator_faults: Schedule | None = None,
+                 motor_faults: Sequence[MotorFault] = (), t_ns: int = 0):
+        if model not in MODELS:
+            raise ValueError(f'model must be one of {", ".join(MODELS)}, got {model!r}')
+        if int(physics_dt_ns) <= 0:
+            raise ValueError(f'physics_dt_ns must be > 0, got {physics_dt_ns}')
+        if motor_faults and model != 'rigid_body':
+            raise ValueError("motor faults need the rigid_body model (the paper's has no motors)")
+        self.model = model
+        self.vehicle = vehicle
+        self.physics_dt_ns = int(physics_dt_ns)
+        self.t_ns = int(t_ns)
+        self._disturbances = disturbances or Schedule((), len(AXES))
+        self._faults = actuator_faults or Schedule((), len(INPUTS))
+        self._motor_faults = tuple(motor_faults)
+        self._coeffs = (vehicle['thrust_coeff'], vehicle['arm_length_m'],
+                        vehicle['torque_coeff'])
+        self._speed_sq_limits = (vehicle['motor_speed_min_radps'] ** 2,
+                                 vehicle['motor_speed_max_radps'] ** 2)
+        self._inputs = [0.0, 0.0, 0.0, 0.0]
+        position = [float(v) for v in initial_state.position_m]
+        velocity = [float(v) for v in initial_state.velocity_mps]
+        if model == 'paper':
+            euler = quat_to_euler(quat_normalize(initial_state.quaternion_wxyz))
+            rates = euler_rates_from_body_rates(euler, initial_state.body_rates_radps)
+            self._x = position + velocity + euler.tolist() + rates.tolist()
+            self._rhs = paper_model_rhs
+        else:
+            quat = quat_normalize(initial_state.quaternion_wxyz)
+            self._x = (position + velocity + quat.tolist()
+                       + [float(v) for v in initial_state.body_rates_radps])
+            self._rhs = rigid_body_rhs
+        if not all(math.isfinite(v) for v in self._x):
+            raise ValueError(f'initial state is not finite: {initial_state}')
+
+    # ------------------------------------------------------------------------ read-out
+    @property
+    def t_s(self) -> float:
+        """The plant time in seconds."""
+        return ns_to_s(self.t_ns)
+
+    def raw_state(self) -> np.ndarray:
+        """The model's own state vector (12 for the paper model, 13 for the rigid body)."""
+        return np.array(self._x)
+
+    def state(self) -> VehicleState:
+        """The state as every controller sees it: ENU position/velocity, quaternion, FLU rates."""
+        x = self._x
+        if self.model == 'paper':
+            euler = x[6:9]
+            return VehicleState(np.array(x[0:3]), np.array(x[3:6]), euler_to_quat(*euler),
+                                body_rates_from_euler_rates(euler, x[9:12]))
+        return VehicleState(np.array(x[0:3]), np.array(x[3:6]), np.array(x[6:10]),
+                            np.array(x[10:13]))
+
+    def disturbance(self) -> np.ndarray:
+        """The lumped disturbance (6,) now: m/s^2 on x, y, z and rad/s^2 on roll, pitch, yaw."""
+        return np.array(self._disturbances.at(self.t_s))
+
+    def applied_inputs(self) -> np.ndarray:
+        """``U_r = U_ra + f_r`` now, from the inputs of the last step (zeros before any)."""
+        return np.array(self._applied(self.t_s))
+
+    def motor_speeds_radps(self) -> np.ndarray:
+        """Motor speeds (4,) now for the held inputs, within the motor limits.
+
+        For the rigid-body model these are the speeds that drive it; for the paper's model,
+        which has no motors, the speeds the mixer implies for the applied inputs.
+        """
+        return np.array(self._speeds(self._applied(self.t_s)))
+
+    # ------------------------------------------------------------------------ stepping
+    def step(self, inputs: Sequence[float], duration_ns: int) -> None:
+        """Hold ``inputs`` ``[U1..U4]`` (N, N*m) for ``duration_ns`` and integrate.
+
+        Raises
+        ------
+        ValueError
+            If the inputs are not four finite numbers or ``duration_ns`` is not a positive
+            multiple of the physics step.
+        """
+        values = [float(v) for v in inputs]
+        if len(values) != 4 or not all(math.isfinite(v) for v in values):
+            raise ValueError(f'plant inputs must be 4 finite numbers [U1..U4], got {inputs!r}')
+        duration_ns = int(duration_ns)
+        h_ns = self.physics_dt_ns
+        if duration_ns <= 0 or duration_ns % h_ns:
+            raise ValueError(f'step duration {duration_ns} ns must be a positive multiple of '
+                             f'the physics step {h_ns} ns')
+        self._inputs = values
+        h_s = h_ns / NS_PER_S
+        rhs, x, params = self._rhs, self._x, self.vehicle
+        stage_input = self._stage_input
+        t_ns = self.t_ns
+        rigid = self.model == 'rigid_body'
+        u_start = stage_input(ns_to_s(t_ns))
+        for _ in range(duration_ns // h_ns):
+            t_s = ns_to_s(t_ns)
+            t_mid_s = (2 * t_ns + h_ns) / (2 * NS_PER_S)
+            t_end_s = ns_to_s(t_ns + h_ns)
+            u_mid = stage_input(t_mid_s)
+            u_end = stage_input(t_end_s)
+            x = rk4_step_stages(rhs, t_s, x, (u_start, u_mid, u_end), h_s, params,
+                                t_mid_s, t_end_s)
+            if rigid:
+                # RK4 does not preserve the unit norm; renormalise so R(q) stays a rotation.
+                qw, qx, qy, qz = x[6:10]
+                norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+                if norm > 0.0 and math.isfinite(norm):
+                    x[6:10] = [qw / norm, qx / norm, qy / norm, qz / norm]
+            u_start = u_end
+            t_ns += h_ns
+        self._x = x
+        self.t_ns = t_ns
+
+    def _applied(self, t_s: float) -> list[float]:
+        if not self._faults:
+            return list(self._inputs)
+        return [u + f for u, f in zip(self._inputs, self._faults.at(t_s))]
+
+    def _speeds(self, applied: Sequence[float]) -> list[float]:
+        low, high = self._speed_sq_limits
+        return [math.sqrt(min(max(w_sq, low), high)) for w_sq in unmix(applied, *self._coeffs)]
+
+    def _stage_input(self, t_s: float) -> list[float]:
+        """The model input at one RK4 stage time."""
+        applied = self._applied(t_s)
+        disturbance = self._disturbances.at(t_s) if self._disturbances else [0.0] * 6
+        if self.model == 'paper':
+            return applied + disturbance
+        return (self._speeds(applied) + motor_effectiveness_at(self._motor_faults, t_s)
+                + disturbance)
+
+
+def make_plant(scenario: Scenario, vehicle: dict) -> Plant:
+    """The plant a scenario describes, at its initial state and t = 0.
+
+    Raises
+    ------
+    ConfigError
+        If the control period is not a whole multiple of the physics step.
+    """
+    period_ns = scenario.control_period_ns
+    physics_ns = scenario.physics_dt_ns or int(round(scenario.physics_dt_s * NS_PER_S))
+    if physics_ns <= 0 or period_ns % physics_ns:
+        raise ConfigError(scenario.source, 'control_rate_hz',
+                          f'the control period ({period_ns} ns) must be a whole multiple of '
+                          f'physics_dt_s ({physics_ns} ns)')
+    return Plant(scenario.model, vehicle, scenario.initial_state, physics_ns,
+                 scenario.disturbances, scenario.actuator_faults, scenario.motor_faults)
