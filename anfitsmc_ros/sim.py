@@ -1,0 +1,121 @@
+"""Batch simulation without ROS: fly a scenario with one or all controllers, print the metrics.
+
+    python -m anfitsmc_ros.sim --scenario config/scenarios/paper.yaml --controller all
+    python -m anfitsmc_ros.sim --scenario config/scenarios/paper.yaml --controller anfitsmc --json
+
+The table has one row per scenario phase and controller; ``--json`` prints one JSON object
+``{controller: {"diverged": bool, "phases": [{start_s, end_s, rmse_position_m, ...}, ...]}}``
+(non-finite values as null). A bad scenario, vehicle or gains file exits with status 2 and a
+message naming the file and the key.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+from anfitsmc_ros.core.batch import run_closed_loop
+from anfitsmc_ros.core.controllers import CONTROLLER_TYPES, load_gains
+from anfitsmc_ros.core.metrics import compute_metrics
+from anfitsmc_ros.core.scenario import load_scenario
+from anfitsmc_ros.core.vehicle import load_vehicle
+
+_COLUMNS = (  # (header, key, index into a per-input list or None, format)
+    ('rmse_pos_m', 'rmse_position_m', None, '{:10.4f}'),
+    ('max_err_m', 'max_position_error_m', None, '{:9.4f}'),
+    ('rmse_att_rad', 'rmse_attitude_rad', None, '{:12.4f}'),
+    ('rmse_yaw_rad', 'rmse_yaw_rad', None, '{:12.4f}'),
+    ('effort_U1', 'effort', 0, '{:9.1f}'),
+    ('chat_U1/s', 'chattering_per_s', 0, '{:9.2f}'),
+    ('chat_U2/s', 'chattering_per_s', 1, '{:9.3f}'),
+    ('sat_share', 'saturation_share', None, '{:9.3f}'),
+)
+
+
+def _finite_or_none(value):
+    """JSON has no NaN/Infinity: write them as null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, list):
+        return [_finite_or_none(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    return value
+
+
+def format_table(results: dict) -> str:
+    """The per-phase table of every controller in ``results`` (as :func:`run` returns)."""
+    header = f'{"controller":10} {"phase_s":>12} ' + ' '.join(h for h, *_ in _COLUMNS)
+    lines = [header, '-' * len(header)]
+    for name, result in results.items():
+        rows = result['phases']
+        for index, row in enumerate(rows):
+            # Phases are [start, end) except the last, which is closed.
+            closing = ']' if index == len(rows) - 1 else ')'
+            phase = f'[{row["start_s"]:g}, {row["end_s"]:g}{closing}'
+            cells = []
+            for title, key, index, fmt in _COLUMNS:
+                value = row[key] if index is None else row[key][index]
+                cells.append(fmt.format(value).rjust(len(title)))
+            lines.append(f'{name:10} {phase:>12} ' + ' '.join(cells))
+        if result['diverged']:
+            lines.append(f'{name:10} DIVERGED at t = {result["end_time_s"]:.3f} s')
+    return '\n'.join(lines)
+
+
+def run(scenario_path: str, controllers: list[str], vehicle_path: str | None = None,
+        gains_path: str | None = None) -> tuple[dict, object]:
+    """Fly the scenario with each controller; ``({name: {diverged, phases, ...}}, scenario)``."""
+    scenario = load_scenario(scenario_path)
+    vehicle = load_vehicle(vehicle_path)
+    gains = load_gains(gains_path)
+    results = {}
+    for name in controllers:
+        start = time.perf_counter()
+        log, diverged = run_closed_loop(scenario, name, vehicle, gains)
+        results[name] = {
+            'diverged': diverged,
+            'phases': compute_metrics(log, scenario.phases),
+            'end_time_s': float(log.stamp_s[-1]) if len(log) else 0.0,
+            'wall_time_s': time.perf_counter() - start,
+        }
+    return results, scenario
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point (``sim``); returns the exit status."""
+    parser = argparse.ArgumentParser(
+        prog='sim', description='Fly a scenario without ROS and print the per-phase metrics.')
+    parser.add_argument('--scenario', required=True, help='scenario YAML file')
+    parser.add_argument('--controller', default='anfitsmc',
+                        choices=list(CONTROLLER_TYPES) + ['all'],
+                        help='controller to fly, or all of them in turn (default anfitsmc)')
+    parser.add_argument('--vehicle', default=None,
+                        help='vehicle param file (default config/vehicle.yaml)')
+    parser.add_argument('--gains', default=None,
+                        help='controller param file (default config/controller.yaml)')
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+    args = parser.parse_args(argv)
+    names = list(CONTROLLER_TYPES) if args.controller == 'all' else [args.controller]
+    try:
+        results, scenario = run(args.scenario, names, args.vehicle, args.gains)
+    except ValueError as err:  # ConfigError and GainError are ValueErrors naming file and key
+        print(f'sim: error: {err}', file=sys.stderr)
+        return 2
+    if args.json:
+        out = {name: {'diverged': r['diverged'], 'phases': r['phases']}
+               for name, r in results.items()}
+        print(json.dumps(_finite_or_none(out), indent=1))
+    else:
+        print(f'scenario {scenario.name} ({scenario.model} model, {scenario.duration_s:g} s, '
+              f'control {scenario.control_rate_hz:g} Hz, physics {scenario.physics_dt_s:g} s)')
+        print(format_table(results))
+        walls = ', '.join(f'{n} {r["wall_time_s"]:.2f} s' for n, r in results.items())
+        print(f'wall time: {walls}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
