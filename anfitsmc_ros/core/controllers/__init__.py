@@ -1,0 +1,47 @@
+"""The controllers behind one small interface (``types.Controller``).
+
+``make_controller(name, vehicle, gains, dt_s)`` builds one of :data:`CONTROLLER_TYPES`; the gains
+are the nested ``ros__parameters`` of the ``controller`` node (``config/controller.yaml``, read by
+:func:`load_gains`). :func:`gain_rules` gives each parameter's description and rule; the ROS node
+turns them into ParameterDescriptors and refuses what :func:`validate_gains` refuses.
+"""
+from __future__ import annotations
+
+from anfitsmc_ros.core.controllers.anfitsmc import Anfitsmc
+from anfitsmc_ros.core.controllers.base import ControllerBase
+from anfitsmc_ros.core.controllers.ftsmc import Ftsmc
+from anfitsmc_ros.core.controllers.gains import (ALLOCATION, CONTROLLER_TYPES, GainError,
+                                                 GainRule, default_gains_path, gain_rules,
+                                                 load_gains, validate_gains, validate_section)
+from anfitsmc_ros.core.controllers.pid import Pid
+from anfitsmc_ros.core.controllers.tsmc import Tsmc
+
+_CLASSES = {'anfitsmc': Anfitsmc, 'tsmc': Tsmc, 'ftsmc': Ftsmc, 'pid': Pid}
+
+__all__ = ['ALLOCATION', 'CONTROLLER_TYPES', 'ControllerBase', 'GainError', 'GainRule',
+           'default_gains_path', 'gain_rules', 'load_gains', 'make_controller',
+           'validate_gains', 'validate_section']
+
+
+def make_controller(name: str, vehicle: dict, gains: dict | None, dt_s: float) -> ControllerBase:
+    """A controller of type ``name`` for ``vehicle`` running every ``dt_s`` seconds.
+
+    Parameters
+    ----------
+    name
+        One of :data:`CONTROLLER_TYPES`.
+    vehicle
+        The dict of ``core.vehicle.load_vehicle()``.
+    gains
+        The controller node's nested parameters; ``None`` reads ``config/controller.yaml``.
+    dt_s
+        Control period (s).
+
+    Raises
+    ------
+    GainError
+        For an unknown ``name`` or an invalid gain (the parameter and the rule are named).
+    """
+    if name not in _CLASSES:
+        raise GainError(f'controller_type = {name!r}: must be one of {", ".join(CONTROLLER_TYPES)}')
+    return _CLASSES[name](vehicle, load_gains() if gains is None else gains, dt_s)

@@ -1,0 +1,96 @@
+"""ANFITSMC: adaptive non-singular fast integral terminal sliding mode control (CONTROL.md §2-4).
+
+Per channel (e = reference - state, J = m or I, k the drag on the channel's rate):
+
+    s = ∫e + e + eta sig(e)^p + mu sig(de)^n
+    a = dd_ref + M (e + de) max(|de|, eps)^(1-n) + N |e|^(p-1) sig(de)^(2-n)
+        + (k_hat/J) rate + sigma_hat tanh(s/b) + h s,          M = 1/(mu n), N = eta p/(mu n)
+    d/dt k_hat     = (gamma/J) rate s           projected onto [0, k_max]
+    d/dt sigma_hat = lambda s tanh(s/b)         projected onto [0, sigma_max]
+
+States advance by explicit Euler with the controller's period; the surface of step k uses the
+integral up to step k-1, and the estimates used at step k are those after step k-1. While a
+channel's output saturates, its integral and its two estimates hold (anti-windup).
+"""
+from __future__ import annotations
+
+import math
+
+from anfitsmc_ros.core.controllers.base import ControllerBase
+
+
+class Anfitsmc(ControllerBase):
+    """The paper's controller with the corrections of CONTROL.md (see docs/CONTROLLERS.md)."""
+
+    name = 'anfitsmc'
+
+    def _configure(self, gains: dict) -> None:
+        self._eta = list(gains['eta'])
+        self._mu = list(gains['mu'])
+        self._p = list(gains['p'])
+        self._n = list(gains['n'])
+        self._b = list(gains['b'])
+        self._h = list(gains['h'])
+        self._eps = float(gains['epsilon'])
+        self._gamma_over_j = [g / j for g, j in zip(gains['gamma'], self._scale)]
+        self._lambda = list(gains['lambda'])
+        self._k_max = list(gains['k_max'])
+        self._sigma_max = list(gains['sigma_max'])
+        # Derived once: M, N and the exponents the law uses.
+        self._m_coef = [1.0 / (mu * n) for mu, n in zip(self._mu, self._n)]
+        self._n_coef = [eta * p / (mu * n) for eta, p, mu, n
+                        in zip(self._eta, self._p, self._mu, self._n)]
+        self._one_minus_n = [1.0 - n for n in self._n]
+        self._two_minus_n = [2.0 - n for n in self._n]
+        self._p_minus_one = [p - 1.0 for p in self._p]
+        self._inv_j = [1.0 / j for j in self._scale]
+
+    def _reset_estimates(self) -> None:
+        self.k_hat = [float(v) for v in self.gains['k_hat_initial']]
+        self.sigma_hat = [float(v) for v in self.gains['sigma_hat_initial']]
+        self._tanh = [0.0] * 6
+
+    def _axis_law(self, i: int, e: float, de: float, dd_ref: float, rate: float
+                  ) -> tuple[float, float]:
+        n = self._n[i]
+        abs_e = e if e >= 0.0 else -e
+        abs_de = de if de >= 0.0 else -de
+        # sig(e)^p, sig(de)^n, sig(de)^(2-n) share |.|^r * sign
+        sig_e_p = abs_e ** self._p[i]
+        if e < 0.0:
+            sig_e_p = -sig_e_p
+        pow_de_n = abs_de ** n
+        pow_de_2n = abs_de ** self._two_minus_n[i]
+        if de < 0.0:
+            pow_de_n, pow_de_2n = -pow_de_n, -pow_de_2n
+        s = self.integral[i] + e + self._eta[i] * sig_e_p + self._mu[i] * pow_de_n
+        floored = abs_de if abs_de > self._eps else self._eps
+        tanh_s = math.tanh(s / self._b[i])
+        self._tanh[i] = tanh_s
+        a = (dd_ref
+             + self._m_coef[i] * (e + de) * floored ** self._one_minus_n[i]
+             + self._n_coef[i] * abs_e ** self._p_minus_one[i] * pow_de_2n
+             + self.k_hat[i] * self._inv_j[i] * rate
+             + self.sigma_hat[i] * tanh_s
+             + self._h[i] * s)
+        return a, s
+
+    def _advance(self, errors: list, rates: list, surfaces: list, frozen: list) -> None:
+        self._integrate_errors(errors, frozen)
+        dt = self.dt_s
+        k_hat, sigma_hat = self.k_hat, self.sigma_hat
+        for i in range(6):
+            if frozen[i]:
+                # A saturated channel's surface grows because of the limit, not because of a
+                # disturbance: adapting on it would inflate sigma_hat (and with b = 0.02, the
+                # chattering amplitude) after every large transient.
+                continue
+            s = surfaces[i]
+            k = k_hat[i] + dt * self._gamma_over_j[i] * rates[i] * s
+            k_hat[i] = 0.0 if k < 0.0 else (self._k_max[i] if k > self._k_max[i] else k)
+            sig = sigma_hat[i] + dt * self._lambda[i] * s * self._tanh[i]
+            sigma_hat[i] = 0.0 if sig < 0.0 else (
+                self._sigma_max[i] if sig > self._sigma_max[i] else sig)
+
+    def _internals_estimates(self) -> tuple[tuple, tuple]:
+        return tuple(self.k_hat), tuple(self.sigma_hat)

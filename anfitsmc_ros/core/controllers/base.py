@@ -1,0 +1,200 @@
+"""What every law shares: errors, allocation, command filter, torque assembly, saturation.
+
+A law only supplies the commanded second derivative of each channel (:meth:`_axis_law`) and what
+it integrates after the update (:meth:`_advance`); the rest is here, done one way for all of
+them. Per-axis arithmetic uses plain floats and ``math`` (numpy on 3-vectors costs more than the
+arithmetic itself).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from anfitsmc_ros.core.controllers.allocation import allocate
+from anfitsmc_ros.core.controllers.command_filter import CommandFilter
+from anfitsmc_ros.core.controllers.gains import ALLOCATION, validate_gains
+from anfitsmc_ros.core.frames import euler_rates_from_body_rates, euler_to_quat, quat_to_euler
+from anfitsmc_ros.core.mixer import input_limits
+from anfitsmc_ros.core.types import Command, ReferenceSample, VehicleState
+
+_TWO_PI = 2.0 * math.pi
+_PI = math.pi
+
+
+def _floats(values) -> list[float]:
+    return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
+
+
+class ControllerBase:
+    """Shared part of the four laws; subclasses set :attr:`name` and the two hooks.
+
+    Parameters
+    ----------
+    vehicle
+        The dict of ``core.vehicle.load_vehicle()`` (mass_kg, inertia_kgm2, drag_linear, ...).
+    gains
+        The controller node's nested parameters (``{law: {...}, 'allocation': {...}}``);
+        validated here, GainError names the first bad parameter.
+    dt_s
+        The control period (s): integral and adaptive states advance by ``dt_s`` per update.
+    """
+
+    name = ''
+
+    def __init__(self, vehicle: dict, gains: dict, dt_s: float):
+        dt_s = float(dt_s)
+        if not math.isfinite(dt_s) or dt_s <= 0.0:
+            raise ValueError(f'dt_s = {dt_s}: the control period must be a finite number > 0')
+        self.dt_s = dt_s
+        checked = validate_gains(self.name, gains)
+        self.gains = checked[self.name]
+        alloc = checked[ALLOCATION]
+        self.mass_kg = float(vehicle['mass_kg'])
+        self.gravity_mps2 = float(vehicle['gravity_mps2'])
+        ixx, iyy, izz = (float(v) for v in vehicle['inertia_kgm2'])
+        # Scale J of each channel: mass for position, principal inertia for attitude.
+        self._scale = [self.mass_kg] * 3 + [ixx, iyy, izz]
+        drag = [float(v) for v in vehicle['drag_linear']] + \
+               [float(v) for v in vehicle['drag_angular']]
+        #: Nominal k/J of each channel: the model's drag acceleration per unit rate.
+        self._nominal_drag = [k / j for k, j in zip(drag, self._scale)]
+        # Gyroscopic coefficients H of the paper's attitude model.
+        self._gyro = ((iyy - izz) / ixx, (izz - ixx) / iyy, (ixx - iyy) / izz)
+        limits = input_limits(vehicle)
+        self.thrust_min_n = limits['thrust_min_n']
+        self.thrust_max_n = limits['thrust_max_n']
+        self.torque_max_nm = list(limits['torque_max_nm'])
+        self.tilt_max_rad = math.radians(alloc['tilt_max_deg'])
+        self.vertical_floor_mps2 = alloc['vertical_accel_floor_mps2']
+        wn, zeta = alloc['filter_natural_frequency_radps'], alloc['filter_damping']
+        self._roll_filter = CommandFilter(wn, zeta, dt_s)
+        self._pitch_filter = CommandFilter(wn, zeta, dt_s)
+        self.integral = [0.0] * 6
+        self._configure(self.gains)
+        self.reset()
+
+    # ----------------------------------------------------------------------------- hooks
+    def _configure(self, gains: dict) -> None:
+        """Copy the validated gains into plain float attributes."""
+
+    def _reset_estimates(self) -> None:
+        """Return adaptive estimates to their initial values."""
+
+    def _axis_law(self, i: int, e: float, de: float, dd_ref: float, rate: float
+                  ) -> tuple[float, float]:
+        """Commanded second derivative and surface of channel ``i``.
+
+        ``e`` = reference - state, ``de`` its rate, ``dd_ref`` the reference's second
+        derivative, ``rate`` the channel's own rate (for the drag term).
+        """
+        raise NotImplementedError
+
+    def _advance(self, errors: list, rates: list, surfaces: list, frozen: list) -> None:
+        """Integrate this law's states over one period (explicit Euler); default: nothing."""
+
+    # ----------------------------------------------------------------------------- helpers
+    def _integrate_errors(self, errors: list, frozen: list) -> None:
+        """Explicit Euler on the error integrals; anti-windup holds a saturated channel's."""
+        dt = self.dt_s
+        integral = self.integral
+        for i in range(6):
+            if not frozen[i]:
+                integral[i] += dt * errors[i]
+
+    def _internals_estimates(self) -> tuple[tuple, tuple]:
+        """(k_hat, sigma_hat) for the internals; zeros for a law that does not adapt."""
+        return (0.0,) * 6, (0.0,) * 6
+
+    def _report_surfaces(self, surfaces: list) -> tuple:
+        return tuple(surfaces)
+
+    # ----------------------------------------------------------------------------- interface
+    def reset(self) -> None:
+        """Zero the integrals, restart the command filters, reset the estimates."""
+        self.integral = [0.0] * 6
+        self._roll_filter.reset()
+        self._pitch_filter.reset()
+        self._reset_estimates()
+
+    def update(self, t_s: float, state: VehicleState, reference: ReferenceSample) -> Command:
+        """One control step: the command answering ``state`` for ``reference``.
+
+        Raises
+        ------
+        ValueError
+            When the state or the reference holds NaN or Inf (nothing is integrated then).
+        """
+        px, py, pz = _floats(state.position_m)
+        vx, vy, vz = _floats(state.velocity_mps)
+        quat = _floats(state.quaternion_wxyz)
+        body = _floats(state.body_rates_radps)
+        rx, ry, rz = _floats(reference.position_m)
+        rvx, rvy, rvz = _floats(reference.velocity_mps)
+        rax, ray, raz = _floats(reference.acceleration_mps2)
+        yaw_d = float(reference.yaw_rad)
+        dyaw_d = float(reference.yaw_rate_radps)
+        ddyaw_d = float(reference.yaw_acceleration_radps2)
+        # A sum of finite floats is finite; one NaN/Inf anywhere makes it NaN/Inf.
+        if not math.isfinite(px + py + pz + vx + vy + vz + sum(quat) + sum(body)):
+            raise ValueError('vehicle state holds NaN or Inf: refusing to compute a command')
+        if not math.isfinite(rx + ry + rz + rvx + rvy + rvz + rax + ray + raz
+                             + yaw_d + dyaw_d + ddyaw_d):
+            raise ValueError('reference holds NaN or Inf: refusing to compute a command')
+        roll, pitch, yaw = quat_to_euler(quat).tolist()
+        droll, dpitch, dyaw = euler_rates_from_body_rates((roll, pitch, yaw), body).tolist()
+
+        law = self._axis_law
+        e0, e1, e2 = rx - px, ry - py, rz - pz
+        de0, de1, de2 = rvx - vx, rvy - vy, rvz - vz
+        ux, s0 = law(0, e0, de0, rax, vx)
+        uy, s1 = law(1, e1, de1, ray, vy)
+        uz, s2 = law(2, e2, de2, raz, vz)
+
+        thrust_n, roll_cmd, pitch_cmd, sat_thrust, sat_tilt = allocate(
+            ux, uy, uz, yaw, self.mass_kg, self.gravity_mps2, self.thrust_min_n,
+            self.thrust_max_n, self.tilt_max_rad, self.vertical_floor_mps2)
+        roll_d, droll_d, ddroll_d = self._roll_filter.step(roll_cmd)
+        pitch_d, dpitch_d, ddpitch_d = self._pitch_filter.step(pitch_cmd)
+
+        e3, e4 = roll_d - roll, pitch_d - pitch
+        e5 = (yaw_d - yaw + _PI) % _TWO_PI - _PI        # wrapped into [-pi, pi)
+        de3, de4, de5 = droll_d - droll, dpitch_d - dpitch, dyaw_d - dyaw
+        a3, s3 = law(3, e3, de3, ddroll_d, droll)
+        a4, s4 = law(4, e4, de4, ddpitch_d, dpitch)
+        a5, s5 = law(5, e5, de5, ddyaw_d, dyaw)
+
+        # U = J (a - H qa qb): the model adds H qa qb, the law cancels it.
+        h_roll, h_pitch, h_yaw = self._gyro
+        scale = self._scale
+        limit = self.torque_max_nm
+        torque = [scale[3] * (a3 - h_roll * dpitch * dyaw),
+                  scale[4] * (a4 - h_pitch * droll * dyaw),
+                  scale[5] * (a5 - h_yaw * droll * dpitch)]
+        torque_sat = [False, False, False]
+        for j in range(3):
+            if torque[j] > limit[j]:
+                torque[j], torque_sat[j] = limit[j], True
+            elif torque[j] < -limit[j]:
+                torque[j], torque_sat[j] = -limit[j], True
+
+        position_frozen = sat_thrust or sat_tilt
+        frozen = [position_frozen, position_frozen, position_frozen, *torque_sat]
+        surfaces = [s0, s1, s2, s3, s4, s5]
+        self._advance([e0, e1, e2, e3, e4, e5], [vx, vy, vz, droll, dpitch, dyaw],
+                      surfaces, frozen)
+
+        k_hat, sigma_hat = self._internals_estimates()
+        internals = {
+            'position_m': (px, py, pz),
+            'euler_desired_rad': (roll_d, pitch_d, yaw_d),
+            'euler_rad': (roll, pitch, yaw),
+            'virtual_accel_mps2': (ux, uy, uz),
+            'surface': self._report_surfaces(surfaces),
+            'k_hat': k_hat,
+            'sigma_hat': sigma_hat,
+            'saturated': (float(sat_thrust), float(sat_tilt), float(torque_sat[0]),
+                          float(torque_sat[1]), float(torque_sat[2])),
+        }
+        return Command(thrust_n=thrust_n, torque_nm=np.array(torque),
+                       attitude_wxyz=euler_to_quat(roll_d, pitch_d, yaw_d), internals=internals)

@@ -1,0 +1,36 @@
+"""TSMC baseline (CONTROL.md §8): terminal sliding mode, no adaptation, no integral.
+
+    s = de + beta sig(e)^(q/p)                                    0 < q/p < 1
+    a = dd_ref + beta (q/p) max(|e|, eps)^(q/p - 1) de + k tanh(s/b) + (k_drag/J) rate
+
+With the nominal drag cancelled this gives ds/dt = -k tanh(s/b) - f away from the floor.
+"""
+from __future__ import annotations
+
+import math
+
+from anfitsmc_ros.core.controllers.base import ControllerBase
+
+
+class Tsmc(ControllerBase):
+    """Terminal sliding mode control with the shared allocation, filter and saturations."""
+
+    name = 'tsmc'
+
+    def _configure(self, gains: dict) -> None:
+        self._beta = list(gains['beta'])
+        self._qp = list(gains['q_over_p'])
+        self._k = list(gains['k'])
+        self._b = list(gains['b'])
+        self._eps = float(gains['epsilon'])
+
+    def _axis_law(self, i: int, e: float, de: float, dd_ref: float, rate: float
+                  ) -> tuple[float, float]:
+        qp = self._qp[i]
+        abs_e = e if e >= 0.0 else -e
+        sig_e = abs_e ** qp if e >= 0.0 else -(abs_e ** qp)
+        s = de + self._beta[i] * sig_e
+        floored = abs_e if abs_e > self._eps else self._eps
+        a = (dd_ref + self._beta[i] * qp * floored ** (qp - 1.0) * de
+             + self._k[i] * math.tanh(s / self._b[i]) + self._nominal_drag[i] * rate)
+        return a, s
