@@ -23,14 +23,17 @@ import rclpy
 import yaml
 from rcl_interfaces.msg import IntegerRange, FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
+from anfitsmc_ros.bag import FLIGHT_INFO_FILE, FLIGHT_INFO_KEY, make_flight_info
 from anfitsmc_ros.nodes.qos import TOPIC_TYPES, qos_for
 
 #: The bridge's state topic: recorded when some node publishes it (its type is discovered).
@@ -38,10 +41,6 @@ OPTIONAL_TOPICS = ('bridge/state',)
 #: Default ``topics`` parameter: every topic of a flight as ``name:type``, plus the optional ones.
 DEFAULT_TOPICS = [f'{name}:{msgtype}' for name, msgtype in TOPIC_TYPES.items()] + list(
     OPTIONAL_TOPICS)
-#: Sidecar file in the bag directory describing the flight (phases, onsets); also custom_data.
-FLIGHT_INFO_FILE = 'flight.yaml'
-#: Key of the flight description in metadata.yaml's custom_data.
-FLIGHT_INFO_KEY = 'anfitsmc_ros.flight'
 #: rosbag2 metadata version written (Jazzy's rosbag2 reads and writes version 9).
 BAG_VERSION = 9
 
@@ -121,14 +120,27 @@ class Recorder(Node):
             description='after SIGINT/SIGTERM, keep taking queued messages until none came for '
                         '0.2 s or this long has passed (s)',
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=60.0, step=0.0)]))
-        self.declare_parameter('flight_info', '', ParameterDescriptor(
-            description='YAML mapping describing the flight (scenario, controller, phases_s, '
-                        'events); stored beside the bag and in its custom_data'))
+        # The flight description (bag.flight_info; fly passes bag.recorder_parameters(info)):
+        # stored as flight.yaml beside the bag at once and in metadata.yaml's custom_data.
+        for name, kind, what in (
+                ('flight.scenario', Parameter.Type.STRING, 'scenario name'),
+                ('flight.controller', Parameter.Type.STRING, 'controller flown'),
+                ('flight.control_rate_hz', Parameter.Type.DOUBLE, 'control rate (Hz)'),
+                ('flight.duration_s', Parameter.Type.DOUBLE, 'scenario duration (s)'),
+                ('flight.phases_s', Parameter.Type.DOUBLE_ARRAY,
+                 'metric phases as flat [start0, end0, start1, end1, ...] (s)'),
+                ('flight.event_times_s', Parameter.Type.DOUBLE_ARRAY,
+                 'disturbance / fault onsets (s)'),
+                ('flight.event_labels', Parameter.Type.STRING_ARRAY, 'one label per onset')):
+            self.declare_parameter(name, kind, ParameterDescriptor(description=what))
 
         self._queue_depth = self.get_parameter('queue_depth').value
         self._drain_timeout_s = float(self.get_parameter('drain_timeout_s').value)
         specs = [parse_topic_spec(s) for s in self.get_parameter('topics').value]
-        flight_info = self._parse_flight_info(self.get_parameter('flight_info').value)
+        flight_info = make_flight_info(**{
+            name: self._optional('flight.' + name)
+            for name in ('scenario', 'controller', 'control_rate_hz', 'duration_s', 'phases_s',
+                         'event_times_s', 'event_labels')})
 
         output_dir = self.get_parameter('output_dir').value
         if not output_dir:
@@ -166,17 +178,11 @@ class Recorder(Node):
             self.create_timer(0.5, self._discover, clock=steady)
         self.get_logger().info(f'recording {len(self._raw_subscriptions)} topics into {self.bag_dir}')
 
-    @staticmethod
-    def _parse_flight_info(text: str) -> dict:
-        if not text.strip():
-            return {}
+    def _optional(self, name: str):
         try:
-            info = yaml.safe_load(text)
-        except yaml.YAMLError as err:
-            raise ValueError(f'flight_info is not valid YAML ({err})') from err
-        if not isinstance(info, dict):
-            raise ValueError(f'flight_info must be a YAML mapping, got {type(info).__name__}')
-        return info
+            return self.get_parameter(name).value
+        except ParameterUninitializedException:
+            return None
 
     def _subscribe(self, resolved: str, name: str, msgtype: str) -> None:
         ensure_type(self._typestore, msgtype)

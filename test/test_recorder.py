@@ -1,0 +1,259 @@
+"""The recorder against real publishers over DDS: complete bags, signals, and what SIGKILL leaves."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+from mcap_ros2.decoder import DecoderFactory
+from numpy.testing import assert_allclose
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from anfitsmc_ros import bag
+from anfitsmc_ros.core.internals import INTERNALS_SIZE
+
+from flight_publisher import PHASES_S, synthetic_internals
+
+REPO = Path(__file__).resolve().parents[1]
+PUBLISHER = Path(__file__).resolve().parent / 'flight_publisher.py'
+PERIOD_S = 0.004
+FLIGHT_INFO = {'scenario': 'synthetic', 'controller': 'anfitsmc', 'phases_s': PHASES_S,
+               'events': [{'t_s': 0.8, 'label': 'disturbance'}]}
+TYPES = {
+    'odom': 'nav_msgs/msg/Odometry', 'reference': 'trajectory_msgs/msg/MultiDOFJointTrajectory',
+    'cmd_wrench': 'geometry_msgs/msg/WrenchStamped',
+    'cmd_attitude': 'geometry_msgs/msg/QuaternionStamped',
+    'controller/internals': 'std_msgs/msg/Float64MultiArray',
+    'plant/disturbance': 'geometry_msgs/msg/AccelStamped',
+    'plant/motor_speeds': 'std_msgs/msg/Float64MultiArray',
+    '/clock': 'rosgraph_msgs/msg/Clock', '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+}
+
+
+def start_recorder(env, bag_dir: Path, *ros_args: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, '-m', 'anfitsmc_ros.nodes.recorder', '--ros-args',
+         '--params-file', str(REPO / 'config' / 'recorder.yaml'),
+         '-p', f'output_dir:={bag_dir}', '-p', 'use_sim_time:=true',
+         '-p', 'flush_period_s:=0.2', *bag.recorder_parameters(FLIGHT_INFO), *ros_args],
+        env=env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def start_publisher(env, steps: int, *args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, str(PUBLISHER), '--steps', str(steps), *args],
+                            env=env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+
+
+def publisher_counts(proc: subprocess.Popen) -> dict[str, int]:
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    return json.loads(out.strip().splitlines()[-1])['counts']
+
+
+def stop(proc: subprocess.Popen, signum=signal.SIGINT) -> str:
+    proc.send_signal(signum)
+    out, _ = proc.communicate(timeout=60)
+    return out
+
+
+def flushed_internals(mcap_path: Path) -> int:
+    """Internals messages already on disk, read the way a crash survivor would be read."""
+    if not mcap_path.exists():
+        return 0
+    schemas, channels, messages, _ = bag.scan_mcap(mcap_path)
+    ids = {cid for cid, ch in channels.items() if ch.topic.endswith('controller/internals')}
+    return sum(1 for cid, _, _ in messages if cid in ids)
+
+
+def wait_flushed(mcap_path: Path, count: int, proc: subprocess.Popen) -> None:
+    while flushed_internals(mcap_path) < count:
+        assert proc.poll() is None, proc.stdout.read()
+        time.sleep(0.1)
+
+
+def anyreader_messages(bag_dir: Path) -> dict[str, list]:
+    out: dict[str, list] = {}
+    with AnyReader([bag_dir], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn, t_ns, raw in reader.messages():
+            out.setdefault(conn.topic, []).append((t_ns, reader.deserialize(raw, conn.msgtype)))
+    return out
+
+
+def mcap_messages(bag_dir: Path) -> dict[str, list]:
+    """The independent reader: mcap's own indexed reader and its ROS 2 CDR decoder."""
+    out: dict[str, list] = {}
+    (path,) = bag_dir.glob('*.mcap')
+    with path.open('rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == 'ros2'
+        summary = reader.get_summary()
+        assert summary is not None, 'MCAP has no summary section'
+        for schema in summary.schemas.values():
+            assert schema.encoding == 'ros2msg' and schema.data, schema.name
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            assert channel.message_encoding == 'cdr'
+            out.setdefault(channel.topic, []).append((message.log_time, decoded, schema.name))
+    return out
+
+
+def check_internals_prefix(stack: np.ndarray) -> None:
+    """``stack`` is the publisher's first len(stack) steps: in order, nothing missing."""
+    assert stack.shape[1] == INTERNALS_SIZE
+    times = np.arange(len(stack)) * PERIOD_S
+    assert_allclose(stack, synthetic_internals(times), rtol=0, atol=1e-12)
+
+
+def test_flight_is_recorded_in_full_and_read_back_by_two_readers(ros_env, tmp_path):
+    bag_dir = tmp_path / 'flight'
+    recorder = start_recorder(ros_env, bag_dir, '-r', '__ns:=/uav1')
+    publisher = start_publisher(ros_env, 500, '--namespace', 'uav1')
+    published = publisher_counts(publisher)
+    log = stop(recorder)
+    assert recorder.returncode == 0, log
+    assert set(published) == {'/uav1/' + t if not t.startswith('/') else t for t in TYPES}
+
+    meta = yaml.safe_load((bag_dir / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['storage_identifier'] == 'mcap'
+    assert meta['version'] == 9
+    assert meta['relative_file_paths'] == ['flight.mcap']
+    assert (bag_dir / 'flight.mcap').stat().st_size > 0
+    topics = {e['topic_metadata']['name']: e for e in meta['topics_with_message_count']}
+    assert {name: e['message_count'] for name, e in topics.items()} == published
+    assert meta['message_count'] == sum(published.values())
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    for name, entry in topics.items():
+        relative = name.removeprefix('/uav1/')
+        metadata = entry['topic_metadata']
+        assert metadata['type'] == TYPES[relative if relative in TYPES else name]
+        assert metadata['serialization_format'] == 'cdr'
+        assert metadata['type_description_hash'] == typestore.hash_rihs01(metadata['type'])
+        (qos,) = metadata['offered_qos_profiles']
+        assert qos['reliability'] == 'reliable'
+        assert qos['durability'] == ('transient_local' if relative == 'reference' else 'volatile')
+    assert yaml.safe_load(meta['custom_data'][bag.FLIGHT_INFO_KEY]) == FLIGHT_INFO
+    assert bag.read_flight_info(bag_dir) == FLIGHT_INFO
+
+    first = anyreader_messages(bag_dir)
+    second = mcap_messages(bag_dir)
+    assert {t: len(m) for t, m in first.items()} == published
+    assert {t: len(m) for t, m in second.items()} == published
+
+    stack_a = np.array([m.data for _, m in first['/uav1/controller/internals']])
+    stack_b = np.array([list(m.data) for _, m, _ in second['/uav1/controller/internals']])
+    check_internals_prefix(stack_a)
+    assert_allclose(stack_b, stack_a, rtol=0, atol=0)
+    labels = [d.label for d in second['/uav1/controller/internals'][0][1].layout.dim]
+    assert labels[:2] == ['stamp_s', 'position_desired_m']
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+              for _, m, _ in second['/uav1/cmd_wrench']]
+    assert stamps == [k * 4_000_000 for k in range(500)]
+    # Receive times are the node's sim-time clock: they follow the published /clock.
+    log_times = np.array([t for t, _ in first['/uav1/odom']])
+    assert np.all(np.diff(log_times) >= 0) and log_times[-1] <= 499 * 4_000_000
+    assert log_times[-1] >= 400 * 4_000_000
+    assert_allclose(bag.read_internals(bag_dir), stack_a, rtol=0, atol=0)
+
+
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
+def test_signal_mid_flight_leaves_a_complete_bag(ros_env, tmp_path, signum):
+    bag_dir = tmp_path / 'flight'
+    recorder = start_recorder(ros_env, bag_dir)
+    publisher = start_publisher(ros_env, 5000)
+    try:
+        wait_flushed(bag_dir / 'flight.mcap', 100, recorder)
+        log = stop(recorder, signum)
+    finally:
+        publisher.kill()
+        publisher.communicate()
+    assert recorder.returncode == 0, log
+    assert 'bag closed' in log
+    counts = bag.topic_counts(bag_dir)
+    internals_count = counts['/controller/internals']
+    assert 100 <= internals_count < 5000
+    assert {t: len(m) for t, m in anyreader_messages(bag_dir).items()} == counts
+    assert {t: len(m) for t, m in mcap_messages(bag_dir).items()} == counts
+    check_internals_prefix(bag.read_internals(bag_dir))
+
+
+def test_sigkill_keeps_the_flushed_chunks_and_reindex_rebuilds_the_bag(ros_env, tmp_path):
+    bag_dir = tmp_path / 'flight'
+    mcap_path = bag_dir / 'flight.mcap'
+    recorder = start_recorder(ros_env, bag_dir)
+    publisher = start_publisher(ros_env, 5000)
+    try:
+        wait_flushed(mcap_path, 150, recorder)
+        recorder.kill()
+        recorder.communicate()
+    finally:
+        publisher.kill()
+        publisher.communicate()
+
+    # What a SIGKILL leaves: the MCAP up to the last flushed chunk (no summary, no footer), the
+    # sidecar flight.yaml, and no metadata.yaml.
+    assert not (bag_dir / 'metadata.yaml').exists()
+    assert yaml.safe_load((bag_dir / bag.FLIGHT_INFO_FILE).read_text()) == FLIGHT_INFO
+    schemas, channels, messages, complete = bag.scan_mcap(mcap_path)
+    assert not complete
+    survived = Counter(channels[cid].topic for cid, _, _ in messages)
+    assert survived['/controller/internals'] >= 150
+    with pytest.raises(bag.BagError, match='--reindex'):
+        bag.read_internals(bag_dir)
+    with mcap_path.open('rb') as stream:
+        kinds = Counter(type(r).__name__ for r in _records_until_truncated(stream))
+    assert kinds['Header'] == 1 and kinds['Footer'] == 0 and kinds['Message'] == len(messages)
+
+    repaired = subprocess.run([sys.executable, '-m', 'anfitsmc_ros.bag', '--reindex',
+                               str(bag_dir)], env=ros_env, cwd=REPO, capture_output=True,
+                              text=True, timeout=60)
+    assert repaired.returncode == 0, repaired.stderr
+    counts = bag.topic_counts(bag_dir)
+    assert counts == dict(survived) | {t: 0 for t in
+                                       {ch.topic for ch in channels.values()} - set(survived)}
+    assert {t: len(m) for t, m in mcap_messages(bag_dir).items()} == dict(survived)
+    assert {t: len(m) for t, m in anyreader_messages(bag_dir).items()} == dict(survived)
+    check_internals_prefix(bag.read_internals(bag_dir))
+    assert bag.read_flight_info(bag_dir) == FLIGHT_INFO
+    meta = bag.read_metadata(bag_dir)
+    assert meta['storage_identifier'] == 'mcap' and meta['relative_file_paths'] == ['flight.mcap']
+    assert not list(tmp_path.glob('.*reindex*'))
+
+
+def _records_until_truncated(stream):
+    from mcap.exceptions import EndOfFile
+    reader = StreamReader(stream)
+    try:
+        yield from reader.records
+    except EndOfFile:
+        return
+
+
+def test_existing_output_dir_is_refused(ros_env, tmp_path):
+    bag_dir = tmp_path / 'taken'
+    bag_dir.mkdir()
+    proc = start_recorder(ros_env, bag_dir)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode != 0
+    assert 'output_dir' in out and 'exists already' in out
+    assert list(bag_dir.iterdir()) == []
+
+
+def test_malformed_topic_and_flight_parameters_are_refused(ros_env, tmp_path):
+    proc = start_recorder(ros_env, tmp_path / 'a', '-p', "topics:=['odom:Odometry']")
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode != 0 and "'package/msg/Name'" in out
+    proc = start_recorder(ros_env, tmp_path / 'b', '-p', 'flight.phases_s:=[0.0,1.0,2.0]')
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode != 0 and 'flight.phases_s' in out
+    assert not (tmp_path / 'a').exists() and not (tmp_path / 'b').exists()
