@@ -1,0 +1,39 @@
+# The MAVLink bridge (mavlink_bridge): controller commands -> autopilot setpoints, telemetry -> odom.
+# Hardware: set connection (and baud) for your link, setpoint.mode for your firmware (docs/HARDWARE.md).
+mavlink_bridge:
+  ros__parameters:
+    connection: 'udpin:0.0.0.0:14540'      # pymavlink: /dev/ttyAMA0 (serial), udpin:ADDR:PORT, udpout:HOST:PORT, tcp:HOST:PORT
+    baud: 921600                           # serial links only (TELEM2 at MAV_1_CONFIG / SER_TEL2_BAUD)
+    system_id: 0                           # autopilot system id; 0 = the first autopilot heartbeat's
+    autopilot_component_id: 1
+    component_id: 191                      # MAV_COMP_ID_ONBOARD_COMPUTER; the system id is the vehicle's
+    autopilot: 'auto'                      # auto | px4 | ardupilot (a mismatch is refused)
+    ardupilot_mode: 'guided'               # guided (4) | guided_nogps (20)
+    telemetry_source: 'local_position'     # local_position (LOCAL_POSITION_NED + ATTITUDE_QUATERNION) | odometry (331)
+    telemetry_rate_hz: 250.0               # requested with MAV_CMD_SET_MESSAGE_INTERVAL
+    stream_before_mode_s: 1.2              # setpoints stream this long (s, > 1) before OFFBOARD / GUIDED is asked
+    mode_attempts: 3                       # a refused mode request is retried after another stream interval
+    setpoint_timeout_s: 0.3                # setpoints older than this (s): stop forwarding, failsafe_action
+    failsafe_action: 'land'                # land | hold
+    heartbeat_period_s: 1.0                # companion HEARTBEAT (type 18, autopilot 8)
+    heartbeat_timeout_s: 5.0               # no autopilot heartbeat this long (~5 missed): link lost, streaming stops
+    command_timeout_s: 0.5                 # wait for COMMAND_ACK before re-sending with confirmation + 1
+    command_retries: 3
+    arm_on_start: false                    # arm once the offboard mode is accepted (never by default)
+    offboard_on_start: false               # request the offboard mode once the stream has run
+    stamp_source: 'ros'                    # odom stamps: ros (node clock) | vehicle (autopilot time since boot)
+    vehicle_file: ''                       # '' = config/vehicle.yaml: mass and gravity for the normalisation
+    diagnostics_period_s: 1.0
+    signing:
+      key_file: ''                         # file with the 32-byte key (raw or 64 hex digits); '' = signing off
+      link_id: 1
+    setpoint:
+      mode: 'attitude'                     # attitude | rates | actuator (PX4 <= v1.13 only)
+      normalisation: 'hover'               # hover: norm = hover_thrust * U1 / (m g) | max: norm = U1 / max_thrust_n
+      hover_thrust: 0.5                    # the autopilot's hover throttle (PX4 MPC_THR_HOVER, ArduPilot MOT_THST_HOVER)
+      max_thrust_n: 60.0                   # normalisation max: thrust of a normalised 1.0 (N)
+      thrust_min: 0.0                      # clamp of the normalised thrust
+      thrust_max: 1.0
+      max_torque_nm: [1.0, 1.0, 0.2]       # actuator mode: torque of a normalised +-1 (N*m), roll pitch yaw
+      rate_gain_per_s: [6.0, 6.0, 4.0]     # rates mode: body rate (rad/s) per rad of attitude error
+      max_rate_radps: [3.5, 3.5, 2.0]      # rates mode clamp (rad/s)
