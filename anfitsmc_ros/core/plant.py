@@ -3,7 +3,10 @@
 ``Plant.step(inputs, duration_ns)`` holds the commanded inputs ``U_ra`` constant over the
 interval (zero-order hold) and integrates with RK4 at the physics step. The disturbance, the
 additive actuator faults ``f_r`` (``U_r = U_ra + f_r``) and the motor effectiveness are evaluated
-at every RK4 stage time, so a schedule that switches on mid-step is seen where it switches.
+at every RK4 stage time; at the end of a step they are taken as the limit from the left, so a
+term switching exactly on a physics-step boundary (the usual case: 5 s, 10 s) acts from that
+boundary on, without leaking into the step before it. A switch inside a step is smeared over
+that one step, as any fixed-step integrator does.
 
 Time is an integer number of nanoseconds (``core.timebase``), so a flight driven over ROS (stamps
 in ns) and the batch simulator step through exactly the same instants.
@@ -70,6 +73,9 @@ class Plant:
         self._speed_sq_limits = (vehicle['motor_speed_min_radps'] ** 2,
                                  vehicle['motor_speed_max_radps'] ** 2)
         self._inputs = [0.0, 0.0, 0.0, 0.0]
+        self._switch_times_s = frozenset(
+            self._disturbances.switch_times_s + self._faults.switch_times_s
+            + tuple(t for f in self._motor_faults for t in (f.start_s, f.end_s)))
         position = [float(v) for v in initial_state.position_m]
         velocity = [float(v) for v in initial_state.velocity_mps]
         if model == 'paper':
@@ -145,13 +151,18 @@ class Plant:
         stage_input = self._stage_input
         t_ns = self.t_ns
         rigid = self.model == 'rigid_body'
+        switches = self._switch_times_s
         u_start = stage_input(ns_to_s(t_ns))
         for _ in range(duration_ns // h_ns):
             t_s = ns_to_s(t_ns)
+            if t_s in switches:
+                # A schedule switches here: the step after it starts from the new value (the
+                # previous step ended on the value before the switch).
+                u_start = stage_input(t_s)
             t_mid_s = (2 * t_ns + h_ns) / (2 * NS_PER_S)
             t_end_s = ns_to_s(t_ns + h_ns)
             u_mid = stage_input(t_mid_s)
-            u_end = stage_input(t_end_s)
+            u_end = stage_input(t_end_s, True)
             x = rk4_step_stages(rhs, t_s, x, (u_start, u_mid, u_end), h_s, params,
                                 t_mid_s, t_end_s)
             if rigid:
@@ -165,22 +176,22 @@ class Plant:
         self._x = x
         self.t_ns = t_ns
 
-    def _applied(self, t_s: float) -> list[float]:
+    def _applied(self, t_s: float, left: bool = False) -> list[float]:
         if not self._faults:
             return list(self._inputs)
-        return [u + f for u, f in zip(self._inputs, self._faults.at(t_s))]
+        return [u + f for u, f in zip(self._inputs, self._faults.at(t_s, left))]
 
     def _speeds(self, applied: Sequence[float]) -> list[float]:
         low, high = self._speed_sq_limits
         return [math.sqrt(min(max(w_sq, low), high)) for w_sq in unmix(applied, *self._coeffs)]
 
-    def _stage_input(self, t_s: float) -> list[float]:
-        """The model input at one RK4 stage time."""
-        applied = self._applied(t_s)
-        disturbance = self._disturbances.at(t_s) if self._disturbances else [0.0] * 6
+    def _stage_input(self, t_s: float, left: bool = False) -> list[float]:
+        """The model input at one RK4 stage time (``left``: the limit from the left)."""
+        applied = self._applied(t_s, left)
+        disturbance = self._disturbances.at(t_s, left) if self._disturbances else [0.0] * 6
         if self.model == 'paper':
             return applied + disturbance
-        return (self._speeds(applied) + motor_effectiveness_at(self._motor_faults, t_s)
+        return (self._speeds(applied) + motor_effectiveness_at(self._motor_faults, t_s, left)
                 + disturbance)
 
 

@@ -112,11 +112,22 @@ class Schedule:
                                      if a[i] or b[i]))
                 for (omega, phase), (a, b) in waves.items())))
 
-    def at(self, t_s: float) -> list[float]:
-        """The schedule's vector at ``t_s`` (a new list of floats; zeros before t = 0)."""
-        if t_s < 0.0:
+    @property
+    def switch_times_s(self) -> tuple[float, ...]:
+        """The times at which a term starts or ends."""
+        return tuple(self._edges)
+
+    def at(self, t_s: float, left: bool = False) -> list[float]:
+        """The schedule's vector at ``t_s`` (a new list of floats; zeros before t = 0).
+
+        With ``left=True`` the limit from the left: at a switching time, the value just before
+        it. The plant uses it at the end of an RK4 step, so a term switching exactly on a step
+        boundary acts on the steps after it only.
+        """
+        if t_s < 0.0 or (left and t_s <= 0.0):
             return [0.0] * self.size
-        const, waves = self._segments[bisect.bisect_right(self._edges, t_s) - 1]
+        find = bisect.bisect_left if left else bisect.bisect_right
+        const, waves = self._segments[find(self._edges, t_s) - 1]
         out = list(const)
         for omega, phase, gains in waves:
             angle = omega * t_s + phase
@@ -139,11 +150,15 @@ class MotorFault:
     effectiveness: float
 
 
-def motor_effectiveness_at(faults: Sequence[MotorFault], t_s: float) -> list[float]:
-    """Effectiveness of motors 1..4 at ``t_s`` (overlapping faults on one motor multiply)."""
+def motor_effectiveness_at(faults: Sequence[MotorFault], t_s: float,
+                           left: bool = False) -> list[float]:
+    """Effectiveness of motors 1..4 at ``t_s`` (overlapping faults on one motor multiply).
+
+    ``left=True`` gives the limit from the left, as :meth:`Schedule.at`.
+    """
     out = [1.0, 1.0, 1.0, 1.0]
     for fault in faults:
-        if fault.start_s <= t_s < fault.end_s:
+        if (fault.start_s < t_s <= fault.end_s) if left else (fault.start_s <= t_s < fault.end_s):
             out[fault.motor - 1] *= fault.effectiveness
     return out
 
