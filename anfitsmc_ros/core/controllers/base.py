@@ -68,8 +68,10 @@ class ControllerBase:
         self.tilt_max_rad = math.radians(alloc['tilt_max_deg'])
         self.vertical_floor_mps2 = alloc['vertical_accel_floor_mps2']
         wn, zeta = alloc['filter_natural_frequency_radps'], alloc['filter_damping']
-        self._roll_filter = CommandFilter(wn, zeta, dt_s)
-        self._pitch_filter = CommandFilter(wn, zeta, dt_s)
+        #: Command filters of the desired roll and pitch (value, rate, acceleration after a step).
+        self.roll_filter = CommandFilter(wn, zeta, dt_s)
+        self.pitch_filter = CommandFilter(wn, zeta, dt_s)
+        #: Error integrals per axis (explicit Euler, anti-windup); used by ANFITSMC and PID.
         self.integral = [0.0] * 6
         self._configure(self.gains)
         self.reset()
@@ -113,8 +115,8 @@ class ControllerBase:
     def reset(self) -> None:
         """Zero the integrals, restart the command filters, reset the estimates."""
         self.integral = [0.0] * 6
-        self._roll_filter.reset()
-        self._pitch_filter.reset()
+        self.roll_filter.reset()
+        self.pitch_filter.reset()
         self._reset_estimates()
 
     def update(self, t_s: float, state: VehicleState, reference: ReferenceSample) -> Command:
@@ -154,8 +156,8 @@ class ControllerBase:
         thrust_n, roll_cmd, pitch_cmd, sat_thrust, sat_tilt = allocate(
             ux, uy, uz, yaw, self.mass_kg, self.gravity_mps2, self.thrust_min_n,
             self.thrust_max_n, self.tilt_max_rad, self.vertical_floor_mps2)
-        roll_d, droll_d, ddroll_d = self._roll_filter.step(roll_cmd)
-        pitch_d, dpitch_d, ddpitch_d = self._pitch_filter.step(pitch_cmd)
+        roll_d, droll_d, ddroll_d = self.roll_filter.step(roll_cmd)
+        pitch_d, dpitch_d, ddpitch_d = self.pitch_filter.step(pitch_cmd)
 
         e3, e4 = roll_d - roll, pitch_d - pitch
         e5 = (yaw_d - yaw + _PI) % _TWO_PI - _PI        # wrapped into [-pi, pi)

@@ -50,12 +50,14 @@ class CommandFilter:
         self._two_zeta_wn = 2.0 * zeta * wn
         self.value = 0.0
         self.rate = 0.0
+        self.acceleration = 0.0
         self._started = False
 
     def reset(self) -> None:
         """Forget the state; the next :meth:`step` starts at rest on its input."""
         self.value = 0.0
         self.rate = 0.0
+        self.acceleration = 0.0
         self._started = False
 
     def step(self, command: float) -> tuple[float, float, float]:
@@ -70,5 +72,5 @@ class CommandFilter:
             value, rate = self.value, self.rate
             self.value = self._a11 * value + self._a12 * rate + self._b1 * command
             self.rate = self._a21 * value + self._a22 * rate + self._b2 * command
-        acceleration = self._wn2 * (command - self.value) - self._two_zeta_wn * self.rate
-        return self.value, self.rate, acceleration
+        self.acceleration = self._wn2 * (command - self.value) - self._two_zeta_wn * self.rate
+        return self.value, self.rate, self.acceleration
