@@ -286,11 +286,6 @@ class Flight:
         """The controller flown, else the bag's directory name."""
         return str(self.info.get('controller') or self.bag_dir.name)
 
-    def fields(self) -> dict[str, np.ndarray]:
-        """The internals split into named (N, size) arrays (``core.internals.unpack``)."""
-        from anfitsmc_ros.core.internals import unpack
-        return unpack(self.internals)
-
 
 def read_flight(bag_dir: str | Path) -> Flight:
     """Everything the report needs from one bag."""
@@ -298,6 +293,59 @@ def read_flight(bag_dir: str | Path) -> Flight:
     return Flight(bag_dir=bag_dir, info=read_flight_info(bag_dir),
                   internals=read_internals(bag_dir), counts=topic_counts(bag_dir),
                   disturbance=read_disturbance(bag_dir))
+
+
+# --- writing without ROS ------------------------------------------------------------------
+
+def write_internals_bag(bag_dir: str | Path, stack: np.ndarray, info: dict | None = None,
+                        disturbance: np.ndarray | None = None) -> Path:
+    """A bag of a flight flown without ROS (batch simulator): internals, optional disturbance.
+
+    ``stack`` is the (N, INTERNALS_SIZE) internals stack (``stamp_s`` first); each message is
+    logged at its own stamp, as the recorder would under sim time. ``disturbance`` is (N, 6).
+    The result reads back with :func:`read_flight` and reports like a recorded flight.
+    """
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from anfitsmc_ros.core.internals import INTERNALS_SIZE
+    stack = np.asarray(stack, dtype=float)
+    if stack.ndim != 2 or stack.shape[1] != INTERNALS_SIZE:
+        raise ValueError(f'internals stack must be (N, {INTERNALS_SIZE}), got {stack.shape}')
+    typestore = _typestore()
+    types = typestore.types
+    dims = [types['std_msgs/msg/MultiArrayDimension'](label=name, size=size, stride=size)
+            for name, size in INTERNALS_LAYOUT]
+    layout = types['std_msgs/msg/MultiArrayLayout'](dim=dims, data_offset=0)
+    bag_dir = Path(bag_dir)
+    writer = Writer(bag_dir, version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.open()
+    if info:
+        text = yaml.safe_dump(info, sort_keys=False)
+        (bag_dir / FLIGHT_INFO_FILE).write_text(text, encoding='utf-8')
+        writer.set_custom_data(FLIGHT_INFO_KEY, text)
+    internals_type = 'std_msgs/msg/Float64MultiArray'
+    internals = writer.add_connection('/' + INTERNALS_TOPIC, internals_type, typestore=typestore)
+    accel = None
+    if disturbance is not None:
+        accel = writer.add_connection('/' + DISTURBANCE_TOPIC, 'geometry_msgs/msg/AccelStamped',
+                                      typestore=typestore)
+    for k, row in enumerate(stack):
+        t_ns = int(round(row[0] * NS_PER_S))
+        msg = types[internals_type](layout=layout, data=row.copy())
+        writer.write(internals, t_ns, typestore.serialize_cdr(msg, internals_type))
+        if accel is not None:
+            sec, nanosec = divmod(t_ns, NS_PER_S)
+            d = [float(v) for v in disturbance[k]]
+            msg = types['geometry_msgs/msg/AccelStamped'](
+                header=types['std_msgs/msg/Header'](
+                    stamp=types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec),
+                    frame_id='base_link'),
+                accel=types['geometry_msgs/msg/Accel'](
+                    linear=types['geometry_msgs/msg/Vector3'](x=d[0], y=d[1], z=d[2]),
+                    angular=types['geometry_msgs/msg/Vector3'](x=d[3], y=d[4], z=d[5])))
+            writer.write(accel, t_ns, typestore.serialize_cdr(msg, 'geometry_msgs/msg/AccelStamped'))
+    writer.close()
+    return bag_dir
 
 
 # --- repair -------------------------------------------------------------------------------
