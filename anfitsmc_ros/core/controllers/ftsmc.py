@@ -9,6 +9,7 @@ so that ds/dt = -k1 s - k2 sig(s)^r - f (the fast terminal reaching law) away fr
 from __future__ import annotations
 
 from anfitsmc_ros.core.controllers.base import ControllerBase
+from anfitsmc_ros.core.controllers.sliding import floored_power, sig
 
 
 class Ftsmc(ControllerBase):
@@ -28,12 +29,8 @@ class Ftsmc(ControllerBase):
     def _axis_law(self, i: int, e: float, de: float, dd_ref: float, rate: float
                   ) -> tuple[float, float]:
         qp = self._qp[i]
-        abs_e = e if e >= 0.0 else -e
-        sig_e = abs_e ** qp if e >= 0.0 else -(abs_e ** qp)
-        s = de + self._alpha[i] * e + self._beta[i] * sig_e
-        floored = abs_e if abs_e > self._eps else self._eps
-        abs_s = s if s >= 0.0 else -s
-        sig_s = abs_s ** self._r[i] if s >= 0.0 else -(abs_s ** self._r[i])
-        a = (dd_ref + self._alpha[i] * de + self._beta[i] * qp * floored ** (qp - 1.0) * de
-             + self._k1[i] * s + self._k2[i] * sig_s + self._nominal_drag[i] * rate)
+        s = de + self._alpha[i] * e + self._beta[i] * sig(e, qp)
+        a = (dd_ref + self._alpha[i] * de
+             + self._beta[i] * qp * floored_power(e, qp - 1.0, self._eps) * de
+             + self._k1[i] * s + self._k2[i] * sig(s, self._r[i]) + self._nominal_drag[i] * rate)
         return a, s

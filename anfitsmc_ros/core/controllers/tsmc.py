@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 from anfitsmc_ros.core.controllers.base import ControllerBase
+from anfitsmc_ros.core.controllers.sliding import floored_power, sig
 
 
 class Tsmc(ControllerBase):
@@ -27,10 +28,7 @@ class Tsmc(ControllerBase):
     def _axis_law(self, i: int, e: float, de: float, dd_ref: float, rate: float
                   ) -> tuple[float, float]:
         qp = self._qp[i]
-        abs_e = e if e >= 0.0 else -e
-        sig_e = abs_e ** qp if e >= 0.0 else -(abs_e ** qp)
-        s = de + self._beta[i] * sig_e
-        floored = abs_e if abs_e > self._eps else self._eps
-        a = (dd_ref + self._beta[i] * qp * floored ** (qp - 1.0) * de
+        s = de + self._beta[i] * sig(e, qp)
+        a = (dd_ref + self._beta[i] * qp * floored_power(e, qp - 1.0, self._eps) * de
              + self._k[i] * math.tanh(s / self._b[i]) + self._nominal_drag[i] * rate)
         return a, s

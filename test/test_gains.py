@@ -1,0 +1,141 @@
+"""Gains: the shipped file is valid and holds Table 2; invalid values are refused with the
+parameter and the rule named, by the same rules the ROS node uses."""
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+
+import pytest
+import yaml
+
+from anfitsmc_ros.core.config import ConfigError, load_param_file
+from anfitsmc_ros.core.controllers import (CONTROLLER_TYPES, GainError, default_gains_path,
+                                           gain_rules, load_gains, make_controller,
+                                           validate_gains)
+from anfitsmc_ros.core.vehicle import load_vehicle
+
+TABLE_2 = {
+    'eta': [1.5, 1.5, 1.5, 3, 3, 3],
+    'mu': [2, 2, 2, 2.5, 2.5, 2.5],
+    'p': [1.5, 1.5, 1.5, 1.6, 1.6, 1.6],
+    'n': [1.45, 1.45, 1.45, 1.52, 1.52, 1.52],
+    'gamma': [0.4, 2, 0.5, 0.05, 0.01, 0.01],
+    'lambda': [1.2, 1.2, 1.5, 0.01, 0.01, 0.01],
+    'b': [0.02] * 6,
+    'h': [5, 5, 5, 7, 7, 7],
+}
+
+
+def test_shipped_file_is_valid_and_anfitsmc_is_table_2():
+    gains = load_gains()
+    assert gains['controller_type'] == 'anfitsmc'
+    for key, values in TABLE_2.items():
+        assert gains['anfitsmc'][key] == [float(v) for v in values], key
+    assert gains['anfitsmc']['k_max'] == [1.0, 1.0, 1.0, 0.1, 0.1, 0.1]
+    assert gains['anfitsmc']['sigma_max'] == [50.0] * 6
+    assert gains['anfitsmc']['epsilon'] == 1e-3
+    assert gains['allocation']['tilt_max_deg'] == 35.0
+    assert gains['allocation']['filter_natural_frequency_radps'] == 40.0
+    assert gains['allocation']['filter_damping'] == 0.9
+    for name in CONTROLLER_TYPES:
+        validate_gains(name, gains)
+
+
+def test_every_parameter_in_the_file_has_a_rule_and_every_rule_a_parameter():
+    raw = load_param_file(default_gains_path(), 'controller')
+    for section in (*CONTROLLER_TYPES, 'allocation'):
+        assert set(raw[section]) == set(gain_rules(section)), section
+        for key, rule in gain_rules(section).items():
+            assert rule.description
+            value = raw[section][key]
+            # Doubles only, so ROS sees one type per parameter.
+            values = value if isinstance(value, list) else [value]
+            assert all(isinstance(v, float) for v in values), (section, key)
+
+
+@pytest.mark.parametrize('section, key, value, named, rule', [
+    ('anfitsmc', 'n', [1.45, 1.45, 1.45, 2.0, 1.52, 1.52], 'anfitsmc.n[3]', '1 < n < 2'),
+    ('anfitsmc', 'n', [1.0, 1.45, 1.45, 1.52, 1.52, 1.52], 'anfitsmc.n[0]', '1 < n < 2'),
+    ('anfitsmc', 'p', [1.5, 1.5, 1.5, 1.6, 2.0, 1.6], 'anfitsmc.p[4]', '1 < p < 2'),
+    ('anfitsmc', 'p', [1.5, 1.4, 1.5, 1.6, 1.6, 1.6], 'anfitsmc.n[1]', 'n < p'),
+    ('anfitsmc', 'p', [1.5, 1.45, 1.5, 1.6, 1.6, 1.6], 'anfitsmc.n[1]', 'n < p'),
+    ('anfitsmc', 'eta', [1.5, -1.5, 1.5, 3, 3, 3], 'anfitsmc.eta[1]', 'eta > 0'),
+    ('anfitsmc', 'h', [5, 5, 0.0, 7, 7, 7], 'anfitsmc.h[2]', 'h > 0'),
+    ('anfitsmc', 'gamma', [0.4, 2, 0.5, -0.05, 0.01, 0.01], 'anfitsmc.gamma[3]', 'gamma >= 0'),
+    ('anfitsmc', 'mu', [2, 2, 2, 2.5, math.nan, 2.5], 'anfitsmc.mu[4]', 'finite'),
+    ('anfitsmc', 'b', [0.02, 0.02, math.inf, 0.02, 0.02, 0.02], 'anfitsmc.b[2]', 'finite'),
+    ('anfitsmc', 'b', [0.02] * 5, 'anfitsmc.b', 'list of 6'),
+    ('anfitsmc', 'b', 0.02, 'anfitsmc.b', 'list of 6'),
+    ('anfitsmc', 'epsilon', 0.0, 'anfitsmc.epsilon', 'epsilon > 0'),
+    ('anfitsmc', 'epsilon', 'small', 'anfitsmc.epsilon', 'must be a number'),
+    ('anfitsmc', 'k_hat_initial', [2.0, 0, 0, 0, 0, 0], 'anfitsmc.k_hat_initial[0]',
+     'k_hat_initial <= k_max'),
+    ('tsmc', 'q_over_p', [0.6, 0.6, 1.0, 0.6, 0.6, 0.6], 'tsmc.q_over_p[2]',
+     '0 < q_over_p < 1'),
+    ('ftsmc', 'r', [0.5, 0.5, 0.5, 0.5, 0.5, 0.0], 'ftsmc.r[5]', '0 < r < 1'),
+    ('pid', 'kd', [4, 4, 4, 40, True, 20], 'pid.kd[4]', 'must be a number'),
+    ('allocation', 'tilt_max_deg', 95.0, 'allocation.tilt_max_deg', '0 < tilt_max_deg < 90'),
+])
+def test_invalid_gain_is_refused_naming_parameter_and_rule(section, key, value, named, rule):
+    gains = copy.deepcopy(load_gains())
+    gains[section][key] = value
+    law = section if section != 'allocation' else 'anfitsmc'
+    with pytest.raises(GainError) as err:
+        validate_gains(law, gains)
+    assert named in str(err.value)
+    assert rule in str(err.value)
+    # The controller refuses to be built from them too.
+    with pytest.raises(GainError):
+        make_controller(law, load_vehicle(), gains, 0.004)
+
+
+def test_unknown_and_missing_keys_and_sections_are_refused():
+    gains = copy.deepcopy(load_gains())
+    gains['anfitsmc']['etta'] = [1.0] * 6
+    with pytest.raises(GainError, match=r'anfitsmc\.etta: unknown gain'):
+        validate_gains('anfitsmc', gains)
+    gains = copy.deepcopy(load_gains())
+    del gains['pid']['ki']
+    with pytest.raises(GainError, match=r'pid\.ki: missing'):
+        validate_gains('pid', gains)
+    gains = copy.deepcopy(load_gains())
+    del gains['allocation']
+    with pytest.raises(GainError, match='allocation: missing section'):
+        validate_gains('tsmc', gains)
+    with pytest.raises(GainError, match='controller_type'):
+        validate_gains('lqr', load_gains())
+    with pytest.raises(GainError, match='controller_type'):
+        make_controller('lqr', load_vehicle(), load_gains(), 0.004)
+
+
+def test_bad_control_period_is_refused():
+    for dt in (0.0, -0.004, math.nan):
+        with pytest.raises(ValueError, match='dt_s'):
+            make_controller('anfitsmc', load_vehicle(), load_gains(), dt)
+
+
+def test_a_bad_file_fails_at_load_naming_file_and_parameter(tmp_path: Path):
+    data = yaml.safe_load(default_gains_path().read_text())
+    data['controller']['ros__parameters']['ftsmc']['k1'][2] = -5.0
+    bad = tmp_path / 'controller.yaml'
+    bad.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError) as err:
+        load_gains(bad)
+    assert str(bad) in str(err.value)
+    assert 'ftsmc.k1[2]' in str(err.value) and 'k1 > 0' in str(err.value)
+    data['controller']['ros__parameters']['ftsmc']['k1'][2] = 5.0
+    del data['controller']['ros__parameters']['pid']
+    bad.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match='pid'):
+        load_gains(bad)
+
+
+def test_rules_accept_their_boundaries_as_stated():
+    rules = gain_rules('anfitsmc')
+    assert rules['n'].text() == '1 < n < 2'
+    assert rules['gamma'].text() == 'gamma >= 0'
+    assert rules['gamma'].check('anfitsmc.gamma', [0.0] * 6) == [0.0] * 6
+    with pytest.raises(GainError):
+        rules['n'].check('anfitsmc.n', [2.0] * 6)
+    assert rules['n'].check('anfitsmc.n', [1.999] * 6) == [1.999] * 6
