@@ -19,9 +19,9 @@ mavlink_bridge:
     heartbeat_timeout_s: 5.0               # no autopilot heartbeat this long (~5 missed): link lost, streaming stops
     command_timeout_s: 0.5                 # wait for COMMAND_ACK before re-sending with confirmation + 1
     command_retries: 3
-    arm_on_start: false                    # arm once the offboard mode is accepted (never by default)
+    arm_on_start: false                    # arm as soon as the autopilot is found (never by default)
     offboard_on_start: false               # request the offboard mode once the stream has run
-    stamp_source: 'ros'                    # odom stamps: ros (node clock) | vehicle (autopilot time since boot)
+    stamp_source: 'offboard'               # odom stamps: offboard (flight time, 0 when the mode is accepted; negative before) | ros (node clock)
     vehicle_file: ''                       # '' = config/vehicle.yaml: mass and gravity for the normalisation
     diagnostics_period_s: 1.0
     signing:

@@ -12,7 +12,8 @@ Rules (SYSTEM.md section 5):
   latched. The offboard mode (PX4 OFFBOARD, ArduPilot GUIDED / GUIDED_NOGPS) is requested only
   after the stream has run for ``stream_before_mode_s``; a refusal is reported with its
   MAV_RESULT name and the request retried after another full stream interval.
-- Arming happens only when asked (:meth:`MavlinkLink.arm`, or ``arm_on_start``, default off).
+- Arming happens only when asked (:meth:`MavlinkLink.arm`, or ``arm_on_start``, default off,
+  which arms as soon as the autopilot is found, before any mode change).
 - Every COMMAND_LONG waits for its COMMAND_ACK; without one it is re-sent with
   ``confirmation + 1`` up to ``command_retries`` times.
 - Setpoints older than ``setpoint_timeout_s`` while the offboard mode is wanted or active: stop
@@ -244,7 +245,6 @@ class MavlinkLink:
         self._mode_ready_s: float | None = None
         self.mode_done = threading.Event()
         self.mode_text = ''
-        self._arm_after_mode = config.arm_on_start
         self._next_heartbeat_s = 0.0
         self._pending: dict[int, CommandRequest] = {}
         self._queued: list[CommandRequest] = []
@@ -360,6 +360,8 @@ class MavlinkLink:
                 self.conn.mav.srcSystem = src      # the companion shares the vehicle's system id
                 self._event('info', f'autopilot {flavour} found: system {src}, component {comp}')
                 self._request_telemetry()
+                if self.config.arm_on_start:
+                    self.arm(True)
             elif src != self.target_system:
                 return
             self.last_heartbeat_s = self._clock()
@@ -520,9 +522,6 @@ class MavlinkLink:
                 self.mode_text = f'{self._offboard_mode_name()} accepted'
                 self._event('info', self.mode_text)
                 self.mode_done.set()
-                if self._arm_after_mode:
-                    self._arm_after_mode = False
-                    self.arm(True)
                 return
             self._mode_attempt += 1
             self.mode_text = request.text or f'{request.label}: no answer'

@@ -228,8 +228,9 @@ class VehicleSim:
 
     # --- plant --------------------------------------------------------------------------------
 
-    def _new_plant(self, state: VehicleState) -> None:
-        t_ns = getattr(self, 'plant', None).t_ns if getattr(self, 'plant', None) else 0
+    def _new_plant(self, state: VehicleState, t_ns: int | None = None) -> None:
+        if t_ns is None:
+            t_ns = self.plant.t_ns if getattr(self, 'plant', None) else 0
         self.plant = Plant('rigid_body', self.vehicle, state, self.physics_ns,
                            self.scenario.disturbances, self.scenario.actuator_faults,
                            self.scenario.motor_faults, t_ns=t_ns)
@@ -409,7 +410,7 @@ class VehicleSim:
                         or now_s - self.last_setpoint_s > 0.5
                         or now_s - self.stream_start_s < self.config.offboard_stream_s):
                     return mavlink.MAV_RESULT_TEMPORARILY_REJECTED
-                self.custom_mode = modes.px4_custom_mode(main)
+                self._take_control(modes.px4_custom_mode(main))
                 return mavlink.MAV_RESULT_ACCEPTED
             if main == modes.PX4_MAIN_AUTO and sub == modes.PX4_SUB_AUTO_LAND:
                 self._enter_land()
@@ -420,8 +421,7 @@ class VehicleSim:
             return mavlink.MAV_RESULT_DENIED
         number = int(msg.param2)
         if number in (modes.APM_GUIDED, modes.APM_GUIDED_NOGPS):
-            self.custom_mode = number
-            self.setpoint = None
+            self._take_control(number)
             self.last_setpoint_s = now_s        # GUID_TIMEOUT counts from entering the mode
             return mavlink.MAV_RESULT_ACCEPTED
         if number == modes.APM_LAND:
@@ -431,6 +431,13 @@ class VehicleSim:
             self._enter_hold(number)
             return mavlink.MAV_RESULT_ACCEPTED
         return mavlink.MAV_RESULT_FAILED
+
+    def _take_control(self, custom_mode: int) -> None:
+        # The scenario's clock (its disturbance schedule) starts when the companion takes
+        # control, the instant the bridge's flight time starts too.
+        if not self.in_offboard():
+            self._new_plant(self.state(), t_ns=0)
+        self.custom_mode = custom_mode
 
     def _enter_hold(self, custom_mode: int) -> None:
         st = self.state()

@@ -1,0 +1,258 @@
+"""The ``mavlink_bridge`` node: controller commands to the autopilot, its telemetry back as ``odom``.
+
+A thin translator around ``anfitsmc_ros.mavlink.link.MavlinkLink`` (which holds every MAVLink
+rule: heartbeats, stream-before-mode, ACKs and retries, failsafes, signing):
+
+- ``cmd_wrench`` + ``cmd_attitude`` with the same stamp -> one setpoint of the configured mode
+  (``actuator`` needs the wrench only), sent at once.
+- Telemetry -> ``odom`` (pose ENU in ``odom``, twist FLU in ``base_link``). Stamps: ``offboard``
+  (default) counts from the moment the offboard mode was accepted, so a trajectory starts when
+  the companion takes control; before that the stamps are negative and the controller holds the
+  reference's first point. ``ros`` stamps with the node clock.
+- Services (std_srvs/Trigger): ``~/arm``, ``~/disarm``, ``~/start_offboard``, ``~/land``,
+  ``~/hold``; each answers once the autopilot has (or the wait ran out).
+- ``bridge/state`` (std_msgs/String, on change) and ``/diagnostics`` with the link counters.
+
+Parameters come from ``config/mavlink_bridge.yaml`` (the defaults) and a ``--params-file``.
+"""
+from __future__ import annotations
+
+import sys
+import threading
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import QuaternionStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from anfitsmc_ros.core.config import ConfigError, config_dir, flatten, load_param_file, unflatten
+from anfitsmc_ros.core.timebase import NS_PER_S
+from anfitsmc_ros.core.types import VehicleState
+from anfitsmc_ros.core.vehicle import load_vehicle
+from anfitsmc_ros.mavlink.link import LinkConfig, MavlinkLink
+from anfitsmc_ros.nodes import messages
+from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS
+
+NODE_NAME = 'mavlink_bridge'
+EXIT_BAD_PARAMETER = 2
+EXIT_NO_LINK = 3
+STAMP_SOURCES = ('offboard', 'ros')
+#: Before the offboard mode is accepted, odom stamps run this far below zero (s): far enough that
+#: no wait reaches 0, so stamps keep increasing through the switch to flight time.
+PRE_FLIGHT_OFFSET_S = 1.0e6
+STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+_DESCRIPTIONS = {
+    'connection': 'pymavlink connection string: /dev/ttyAMA0, udpin:ADDR:PORT, udpout:HOST:PORT, '
+                  'tcp:HOST:PORT',
+    'baud': 'serial baud rate (TELEM2: 921600)',
+    'system_id': "autopilot system id; 0 = the first autopilot heartbeat's",
+    'stamp_source': 'odom stamps: offboard (flight time from the offboard mode) | ros (node clock)',
+    'signing.key_file': 'file holding the 32-byte MAVLink 2 signing key; empty = signing off '
+                        '(the key itself is never a parameter)',
+    'setpoint.mode': 'attitude | rates | actuator (PX4 <= v1.13)',
+    'arm_on_start': 'arm as soon as the autopilot is found (never by default)',
+    'offboard_on_start': 'request the offboard mode once setpoints have streamed',
+}
+
+
+class MavlinkBridgeNode(Node):
+    """Subscribes the controller's commands, drives the link, publishes odometry and health."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        defaults = flatten(load_param_file(config_dir() / 'mavlink_bridge.yaml', NODE_NAME))
+        for name, value in defaults.items():
+            self.declare_parameter(name, value, ParameterDescriptor(
+                description=_DESCRIPTIONS.get(name, f'see config/mavlink_bridge.yaml: {name}'),
+                read_only=True))
+        params = unflatten({name: self._plain(self.get_parameter(name).value)
+                            for name in defaults})
+        vehicle = load_vehicle(params['vehicle_file'] or None)
+        self.stamp_source = params['stamp_source']
+        if self.stamp_source not in STAMP_SOURCES:
+            raise ConfigError('parameter', 'stamp_source',
+                              f'must be one of {STAMP_SOURCES}, got {self.stamp_source!r}')
+        config = LinkConfig.from_params(params, vehicle['mass_kg'], vehicle['gravity_mps2'],
+                                        'parameter')
+        self._needs_attitude = config.setpoint.mode != 'actuator'
+        self._flight_epoch_ns: int | None = None
+        self._start_ns = time.monotonic_ns()
+        self._last_stamp_ns = None
+        self._pending: dict[int, list] = {}
+        self._pending_lock = threading.Lock()
+        self._odom_pub = self.create_publisher(Odometry, 'odom', ODOM_QOS)
+        self._state_pub = self.create_publisher(String, 'bridge/state', STATE_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', DIAGNOSTICS_QOS)
+        self.link = MavlinkLink(config, on_state=self._on_state, on_event=self._on_event)
+        commands = MutuallyExclusiveCallbackGroup()
+        self.create_subscription(WrenchStamped, 'cmd_wrench', self._on_wrench, COMMAND_QOS,
+                                 callback_group=commands)
+        self.create_subscription(QuaternionStamped, 'cmd_attitude', self._on_attitude,
+                                 COMMAND_QOS, callback_group=commands)
+        services = MutuallyExclusiveCallbackGroup()
+        for name, handler in (('arm', self._srv_arm), ('disarm', self._srv_disarm),
+                              ('start_offboard', self._srv_offboard), ('land', self._srv_land),
+                              ('hold', self._srv_hold)):
+            self.create_service(Trigger, f'~/{name}', handler, callback_group=services)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._state = ''
+        self.create_timer(params['diagnostics_period_s'], self._publish_diagnostics, clock=steady,
+                          callback_group=services)
+        self.create_timer(0.05, self._publish_state, clock=steady)
+        self.link.open()
+        self.get_logger().info(f'{config.setpoint.mode} mode on {config.connection}, '
+                               f'stamps {self.stamp_source}; waiting for the autopilot heartbeat')
+
+    @staticmethod
+    def _plain(value):
+        return list(value) if isinstance(value, (list, tuple)) or hasattr(value, 'tolist') else value
+
+    # --- telemetry -------------------------------------------------------------------------
+
+    def _stamp_ns(self) -> int:
+        if self.stamp_source == 'ros':
+            return self.get_clock().now().nanoseconds
+        now_ns = time.monotonic_ns()
+        if self._flight_epoch_ns is None and self.link.mode_active:
+            self._flight_epoch_ns = now_ns
+            self.get_logger().info('offboard mode accepted: flight time 0')
+        if self._flight_epoch_ns is None:
+            return now_ns - self._start_ns - int(PRE_FLIGHT_OFFSET_S * NS_PER_S)
+        return now_ns - self._flight_epoch_ns
+
+    def _on_state(self, state: VehicleState) -> None:
+        stamp_ns = self._stamp_ns()
+        if self._last_stamp_ns is not None and stamp_ns <= self._last_stamp_ns:
+            stamp_ns = self._last_stamp_ns + 1
+        self._last_stamp_ns = stamp_ns
+        self._odom_pub.publish(messages.state_to_odometry(state, stamp_ns))
+
+    def _on_event(self, level: str, text: str) -> None:
+        log = self.get_logger()
+        {'info': log.info, 'warn': log.warning, 'error': log.error}.get(level, log.info)(text)
+
+    # --- commands --------------------------------------------------------------------------
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        self._collect(messages.time_ns(msg.header.stamp), 0, messages.wrench_to_inputs(msg))
+
+    def _on_attitude(self, msg: QuaternionStamped) -> None:
+        q = msg.quaternion
+        self._collect(messages.time_ns(msg.header.stamp), 1, [q.w, q.x, q.y, q.z])
+
+    def _collect(self, stamp_ns: int, slot: int, value) -> None:
+        with self._pending_lock:
+            entry = self._pending.setdefault(stamp_ns, [None, None])
+            entry[slot] = value
+            inputs, attitude = entry
+            if inputs is None or (self._needs_attitude and attitude is None):
+                if len(self._pending) > 8:              # unmatched halves: keep the newest only
+                    for old in sorted(self._pending)[:-8]:
+                        del self._pending[old]
+                return
+            for old in [s for s in self._pending if s <= stamp_ns]:
+                del self._pending[old]
+        self.link.submit(inputs[0], inputs[1:4], attitude if attitude is not None else [1.0, 0, 0, 0])
+
+    # --- services --------------------------------------------------------------------------
+
+    def _answer(self, response, request, wait_s: float):
+        request.wait(wait_s)
+        response.success = request.accepted
+        response.message = request.text or f'{request.label}: no answer within {wait_s:g} s'
+        return response
+
+    def _command_wait_s(self) -> float:
+        cfg = self.link.config
+        return cfg.command_timeout_s * (cfg.command_retries + 1) + 0.5
+
+    def _srv_arm(self, _request, response):
+        return self._answer(response, self.link.arm(True), self._command_wait_s())
+
+    def _srv_disarm(self, _request, response):
+        return self._answer(response, self.link.arm(False), self._command_wait_s())
+
+    def _srv_land(self, _request, response):
+        return self._answer(response, self.link.land(), self._command_wait_s())
+
+    def _srv_hold(self, _request, response):
+        return self._answer(response, self.link.hold(), self._command_wait_s())
+
+    def _srv_offboard(self, _request, response):
+        cfg = self.link.config
+        self.link.start_offboard()
+        wait_s = cfg.mode_attempts * (cfg.stream_before_mode_s + self._command_wait_s()) + 2.0
+        self.link.mode_done.wait(wait_s)
+        response.success = self.link.mode_active
+        response.message = self.link.mode_text or (
+            f'no offboard mode within {wait_s:g} s (stream running '
+            f'{self.link.stream_duration_s():.1f} s; is the controller publishing?)')
+        return response
+
+    # --- health ----------------------------------------------------------------------------
+
+    def _publish_state(self) -> None:
+        state = self.link.state_name()
+        if state != self._state:
+            self._state = state
+            self._state_pub.publish(String(data=state))
+
+    def _publish_diagnostics(self) -> None:
+        status = self.link.status()
+        state = status['state']
+        if state in ('link_lost', 'failsafe', 'waiting_heartbeat'):
+            level = messages.LEVEL_ERROR if state != 'waiting_heartbeat' else messages.LEVEL_WARN
+        elif status['commands_refused'] or status['rejected_unsigned'] or status['bad_crc']:
+            level = messages.LEVEL_WARN
+        else:
+            level = messages.LEVEL_OK
+        message = state if not status['last_error'] else f'{state}: {status["last_error"]}'
+        array = DiagnosticArray()
+        array.header.stamp = self.get_clock().now().to_msg()
+        array.status = [messages.diagnostic_status(f'{self.get_name()}: link', level, message,
+                                                   status, hardware_id=self.link.config.connection)]
+        self._diag_pub.publish(array)
+
+    def destroy_node(self) -> None:
+        self.link.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run anfitsmc_ros mavlink_bridge``."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = MavlinkBridgeNode()
+        executor = MultiThreadedExecutor(num_threads=3)
+        executor.add_node(node)
+        executor.spin()
+    except ConfigError as err:
+        print(f'{NODE_NAME}: invalid parameter: {err}', file=sys.stderr)
+        code = EXIT_BAD_PARAMETER
+    except ConnectionError as err:
+        print(f'{NODE_NAME}: {err}', file=sys.stderr)
+        code = EXIT_NO_LINK
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

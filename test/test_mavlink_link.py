@@ -1,0 +1,295 @@
+"""The bridge's link state machine against the simulated PX4/ArduPilot, over UDP on loopback.
+
+Real MAVLink 2 bytes through real sockets: the simulated vehicle runs in a thread with its own
+pymavlink endpoint (bound to port 0, so parallel runs never collide), the link under test
+connects to it with ``udpout:``.
+"""
+from __future__ import annotations
+
+import os
+import socket
+import time
+
+import numpy as np
+import pytest
+
+import anfitsmc_ros.mavlink  # noqa: F401
+from pymavlink.dialects.v20 import common as mavlink
+
+from anfitsmc_ros.core.config import ConfigError, config_dir, load_param_file
+from anfitsmc_ros.core.frames import euler_to_quat, quat_to_euler
+from anfitsmc_ros.mavlink.link import LinkConfig, MavlinkLink, read_signing_key
+from anfitsmc_ros.mavlink.vehicle_sim import SimConfig, VehicleSim
+
+HOVER_Q = np.array([1.0, 0.0, 0.0, 0.0])
+WEIGHT_N = 2.0 * 9.81
+
+
+def wait_for(condition, timeout_s: float, step=None) -> bool:
+    """Poll ``condition`` (calling ``step`` between polls) until true or the time is up."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if condition():
+            return True
+        if step is not None:
+            step()
+        time.sleep(0.004)
+    return bool(condition())
+
+
+def make_sim(**overrides) -> VehicleSim:
+    params = load_param_file(config_dir() / 'vehicle_sim.yaml', 'mavlink_vehicle_sim')
+    params.update({'connection': 'udpin:127.0.0.1:0', 'heartbeat_period_s': 0.2}, **overrides)
+    sim = VehicleSim(SimConfig.from_params(params))
+    sim.port = sim.open()
+    sim.start()
+    return sim
+
+
+def make_link(port: int, **overrides) -> tuple[MavlinkLink, list]:
+    params = load_param_file(config_dir() / 'mavlink_bridge.yaml', 'mavlink_bridge')
+    params.update({'connection': f'udpout:127.0.0.1:{port}', 'heartbeat_period_s': 0.2,
+                   'command_timeout_s': 0.2}, **overrides)
+    events: list = []
+    link = MavlinkLink(LinkConfig.from_params(params, 2.0, 9.81),
+                       on_event=lambda level, text: events.append((level, text)))
+    link.open()
+    return link, events
+
+
+@pytest.fixture
+def closing():
+    things = []
+    yield things.append
+    for thing in reversed(things):
+        (thing.close if isinstance(thing, MavlinkLink) else thing.stop)()
+
+
+def stream(link: MavlinkLink, thrust_n=WEIGHT_N, q=HOVER_Q):
+    return lambda: link.submit(thrust_n, np.zeros(3), q)
+
+
+def connect(closing, sim_overrides=None, link_overrides=None):
+    sim = make_sim(**(sim_overrides or {}))
+    closing(sim)
+    link, events = make_link(sim.port, **(link_overrides or {}))
+    closing(link)
+    assert wait_for(lambda: link.flavour is not None, 3.0), 'no autopilot heartbeat'
+    return sim, link, events
+
+
+def test_heartbeat_identity_and_detection(closing):
+    sim, link, _ = connect(closing)
+    assert link.flavour == 'px4' and link.target_system == 1
+    seen = []
+    original = sim._handle
+    sim._handle = lambda msg: (seen.append(msg), original(msg))[1]
+    assert wait_for(lambda: any(m.get_type() == 'HEARTBEAT' for m in seen), 2.0)
+    hb = next(m for m in seen if m.get_type() == 'HEARTBEAT')
+    assert (hb.type, hb.autopilot) == (mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID)
+    assert (hb.get_srcSystem(), hb.get_srcComponent()) == (1, 191)
+    # telemetry rates were requested with SET_MESSAGE_INTERVAL at 250 Hz
+    assert wait_for(lambda: abs(sim.intervals_s[mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED] - 0.004) < 1e-9, 2.0)
+
+
+def test_px4_refuses_offboard_before_the_stream_and_bridge_recovers(closing):
+    # The bridge asks after 0.1 s of stream, the vehicle wants 0.8 s: refused, then retried.
+    sim, link, events = connect(closing, {'offboard_stream_s': 0.8},
+                                {'stream_before_mode_s': 0.1, 'mode_attempts': 10})
+    link.start_offboard()
+    assert wait_for(lambda: link.mode_active, 8.0, stream(link)), link.mode_text
+    assert link.counters['commands_refused'] >= 1
+    assert any('MAV_RESULT_TEMPORARILY_REJECTED' in text for _, text in events)
+    assert sim.mode_name() == 'OFFBOARD'
+    # never armed: nobody asked
+    assert sim.counters['arm_requests'] == 0 and not sim.armed
+    assert wait_for(lambda: link.vehicle_mode == 'OFFBOARD' and not link.armed, 2.0, stream(link))
+
+
+def test_mode_is_not_requested_before_the_stream_has_run(closing):
+    sim, link, _ = connect(closing, {}, {'stream_before_mode_s': 1.2})
+    link.start_offboard()
+    start = time.monotonic()
+    assert wait_for(lambda: sim.counters['mode_requests'] > 0, 4.0, stream(link))
+    assert link.stream_duration_s() > 1.2
+    assert time.monotonic() - start > 1.2
+    assert wait_for(lambda: link.mode_active, 2.0, stream(link))
+
+
+def test_arming_only_on_request(closing):
+    sim, link, _ = connect(closing)
+    wait_for(lambda: False, 0.5, stream(link))
+    assert not sim.armed and sim.counters['arm_requests'] == 0
+    request = link.arm(True)
+    assert request.wait(2.0), request.text
+    assert sim.armed
+    assert wait_for(lambda: link.armed, 2.0)
+
+
+def test_stale_setpoints_request_land_and_stop_streaming(closing):
+    sim, link, events = connect(closing, {'offboard_loss_timeout_s': 30.0},
+                                {'stream_before_mode_s': 1.1, 'setpoint_timeout_s': 0.2})
+    assert link.arm(True).wait(2.0)
+    link.start_offboard()
+    assert wait_for(lambda: link.mode_active, 5.0, stream(link))
+    assert wait_for(lambda: link.failsafe, 2.0)            # no more setpoints
+    assert wait_for(lambda: sim.mode_name() == 'AUTO.LAND', 2.0)   # the bridge asked, not PX4's timer
+    assert sim.counters['failsafes'] == 0
+    assert link.state_name() == 'failsafe'
+    received = sim.counters['setpoints']
+    assert not link.submit(WEIGHT_N, np.zeros(3), HOVER_Q)          # streaming stopped
+    time.sleep(0.1)
+    assert sim.counters['setpoints'] == received
+    assert any('stale' in text for level, text in events if level == 'error')
+
+
+def test_px4_offboard_loss_failsafe_lands(closing):
+    sim, link, _ = connect(closing, {'offboard_loss_timeout_s': 0.3},
+                           {'setpoint_timeout_s': 20.0})
+    link.start_offboard()
+    assert wait_for(lambda: link.mode_active, 5.0, stream(link))
+    assert wait_for(lambda: sim.mode_name() == 'AUTO.LAND', 2.0)
+    assert sim.counters['failsafes'] == 1
+    assert wait_for(lambda: not link.mode_active and link.vehicle_mode == 'AUTO.LAND', 2.0)
+
+
+def test_autopilot_heartbeat_loss_is_detected(closing):
+    sim, link, events = connect(closing, {}, {'heartbeat_timeout_s': 1.0})
+    assert link.submit(WEIGHT_N, np.zeros(3), HOVER_Q)
+    sim.stop()
+    assert wait_for(lambda: link.link_lost, 3.0)
+    assert link.counters['heartbeat_losses'] == 1 and link.state_name() == 'link_lost'
+    assert not link.submit(WEIGHT_N, np.zeros(3), HOVER_Q)
+    assert any('heartbeat lost' in text for _, text in events)
+
+
+def _corrupted(frame: bytes) -> bytes:
+    broken = bytearray(frame)
+    broken[-1] ^= 0xFF                   # CRC no longer matches
+    return bytes(broken)
+
+
+def test_garbage_and_bad_crc_are_counted_and_skipped(closing):
+    peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    peer.bind(('127.0.0.1', 0))
+    peer.settimeout(2.0)
+    link, _ = make_link(peer.getsockname()[1])
+    closing(link)
+    _, address = peer.recvfrom(4096)            # the link's first heartbeat tells us where it is
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    heartbeat = mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 3, 3).pack(mav)
+    rng = np.random.default_rng(4)
+    garbage = bytes(b for b in rng.integers(0, 256, 3000, dtype=np.uint8) if b not in (0xFD, 0xFE))
+    for _ in range(5):
+        peer.sendto(garbage[:600], address)
+        peer.sendto(_corrupted(heartbeat), address)
+    peer.sendto(heartbeat, address)
+    assert wait_for(lambda: link.flavour == 'px4', 3.0)
+    assert link.counters['bad_crc'] == 5
+    assert link.counters['garbage_bytes'] == 5 * 600
+    # fully random bytes (markers included) never crash the link either
+    for _ in range(20):
+        peer.sendto(rng.integers(0, 256, 280, dtype=np.uint8).tobytes(), address)
+    peer.sendto(heartbeat, address)
+    time.sleep(0.3)
+    assert link._thread.is_alive() and link.flavour == 'px4'
+    peer.close()
+
+
+def test_vehicle_sim_survives_garbage(closing):
+    sim = make_sim()
+    closing(sim)
+    peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rng = np.random.default_rng(7)
+    for _ in range(30):
+        peer.sendto(rng.integers(0, 256, 300, dtype=np.uint8).tobytes(), ('127.0.0.1', sim.port))
+    link, _ = make_link(sim.port)
+    closing(link)
+    assert wait_for(lambda: link.flavour == 'px4', 3.0)
+    assert sim.counters['garbage_bytes'] + sim.counters['bad_crc'] + sim.counters['bad_frames'] > 0
+    peer.close()
+
+
+@pytest.fixture
+def key_file(tmp_path):
+    path = tmp_path / 'signing.key'
+    path.write_bytes(os.urandom(32))
+    path.chmod(0o600)
+    return str(path)
+
+
+def test_signing_rejects_unsigned_commands_accepts_signed(closing, key_file):
+    sim = make_sim(signing_key_file=key_file)
+    closing(sim)
+    unsigned, _ = make_link(sim.port)
+    closing(unsigned)
+    # HEARTBEATs pass unsigned both ways, so the autopilot is found ...
+    assert wait_for(lambda: unsigned.flavour == 'px4', 3.0)
+    # ... but its unsigned command is dropped: no ACK, not armed.
+    request = unsigned.arm(True)
+    request.wait(3.0)
+    assert not request.accepted and 'no COMMAND_ACK' in request.text
+    assert not sim.armed and sim.counters['arm_requests'] == 0
+    assert sim.counters['rejected_unsigned'] >= 4          # the command and its 3 retries
+    unsigned.close()
+    signed, _ = make_link(sim.port, signing={'key_file': key_file, 'link_id': 2})
+    closing(signed)
+    assert wait_for(lambda: signed.flavour == 'px4', 3.0)
+    assert signed.arm(True).wait(2.0)
+    assert sim.armed and sim.counters['arm_requests'] == 1
+
+
+def test_signed_link_rejects_unsigned_telemetry(closing, key_file):
+    sim = make_sim()
+    closing(sim)
+    link, _ = make_link(sim.port, signing={'key_file': key_file, 'link_id': 3})
+    closing(link)
+    assert wait_for(lambda: link.flavour == 'px4', 3.0)     # unsigned HEARTBEAT allowed
+    assert wait_for(lambda: link.counters['rejected_unsigned'] > 20, 3.0)
+    assert link.telemetry.state is None                     # unsigned telemetry never used
+
+
+def test_signing_key_file_rules(tmp_path):
+    hex_key = tmp_path / 'hex.key'
+    hex_key.write_text('ab' * 32 + '\n')
+    assert read_signing_key(hex_key) == bytes([0xAB]) * 32
+    short = tmp_path / 'short.key'
+    short.write_bytes(b'secret-secret')
+    with pytest.raises(ConfigError, match='32 raw bytes') as err:
+        read_signing_key(short)
+    assert 'secret' not in str(err.value)
+
+
+def test_ardupilot_thrust_semantics_follow_guid_options(closing):
+    climbs = {}
+    for options in (0, 8):
+        sim, link, _ = connect(closing, {'profile': 'ardupilot', 'guid_options': options},
+                               {'ardupilot_mode': 'guided_nogps', 'stream_before_mode_s': 1.05})
+        assert link.flavour == 'ardupilot'
+        assert link.arm(True).wait(2.0)
+        link.start_offboard()
+        # thrust field 0.75: a climb rate of 1.25 m/s (bit 3 clear) or 1.5 x hover thrust (set)
+        push = stream(link, thrust_n=1.5 * WEIGHT_N)
+        assert wait_for(lambda: link.mode_active, 5.0, push)
+        assert sim.mode_name() == 'GUIDED_NOGPS'
+        wait_for(lambda: False, 1.5, push)
+        climbs[options] = sim.state().velocity_mps[2]
+    assert climbs[0] == pytest.approx(1.25, abs=0.2)
+    assert climbs[8] > 3.0
+
+
+def test_ardupilot_guid_timeout_levels_and_holds_altitude(closing):
+    sim, link, _ = connect(closing, {'profile': 'ardupilot', 'guid_timeout_s': 0.3},
+                           {'stream_before_mode_s': 1.05, 'setpoint_timeout_s': 20.0})
+    assert link.arm(True).wait(2.0)
+    link.start_offboard()
+    tilt = euler_to_quat(0.3, 0.0, 0.0)
+    assert wait_for(lambda: link.mode_active, 5.0, stream(link, q=tilt))
+    wait_for(lambda: False, 0.4, stream(link, q=tilt))
+    assert quat_to_euler(sim.state().quaternion_wxyz)[0] == pytest.approx(0.3, abs=0.05)
+    time.sleep(1.5)                                           # > GUID_TIMEOUT without setpoints
+    state = sim.state()
+    roll, pitch, _ = quat_to_euler(state.quaternion_wxyz)
+    assert abs(roll) < 0.05 and abs(pitch) < 0.05
+    assert abs(state.velocity_mps[2]) < 0.2
