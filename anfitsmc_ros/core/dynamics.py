@@ -74,10 +74,8 @@ def rigid_body_rhs(t: float, x: Sequence[float], u: Sequence[float], params: dic
     n = len(u)
     effectiveness = u[4:8] if n >= 8 else _HEALTHY
     dx, dy, dz, dr, dp, dw = u[8:14] if n >= 14 else _NO_DISTURBANCE
-    w_sq = []
-    for i in range(4):
-        speed = min(max(u[i], w_min), w_max)
-        w_sq.append(effectiveness[i] * speed * speed)
+    w_sq = [e * (w_min if w < w_min else w_max if w > w_max else w) ** 2
+            for w, e in zip(u[0:4], effectiveness)]
     thrust, tau_x, tau_y, tau_z = mix(w_sq, params['thrust_coeff'], params['arm_length_m'],
                                       params['torque_coeff'])
     a = thrust / m

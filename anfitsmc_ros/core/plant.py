@@ -183,7 +183,8 @@ class Plant:
 
     def _speeds(self, applied: Sequence[float]) -> list[float]:
         low, high = self._speed_sq_limits
-        return [math.sqrt(min(max(w_sq, low), high)) for w_sq in unmix(applied, *self._coeffs)]
+        return [math.sqrt(low if w_sq < low else high if w_sq > high else w_sq)
+                for w_sq in unmix(applied, *self._coeffs)]
 
     def _stage_input(self, t_s: float, left: bool = False) -> list[float]:
         """The model input at one RK4 stage time (``left``: the limit from the left)."""
