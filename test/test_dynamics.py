@@ -98,8 +98,8 @@ def test_rk4_with_time_varying_input_evaluates_it_at_the_stage_times(vehicle):
 
     stepped = rk4_step(paper_model_rhs, 0.3, x, u_of_t, 0.01, vehicle)
     assert_allclose(times, [0.3, 0.305, 0.31])
-    staged = rk4_step_stages(paper_model_rhs, 0.3, x, [u_of_t(t) for t in (0.3, 0.305, 0.31)],
-                             0.01, vehicle)
+    staged = rk4_step_stages(lambda t, state, u: paper_model_rhs(t, state, u, vehicle), 0.3, x,
+                             [u_of_t(t) for t in (0.3, 0.305, 0.31)], 0.01)
     assert stepped == staged
 
 

@@ -18,7 +18,9 @@ Two models, both taking the vehicle dict of :func:`anfitsmc_ros.core.vehicle.loa
   reaction torque are scaled by its effectiveness and mixed with :func:`mixer.mix`.
 
 Everything works on plain floats and returns lists: these run four times per physics step, and
-numpy's per-call overhead on 3-vectors would be most of the cost.
+numpy's per-call overhead on 3-vectors would be most of the cost. :class:`PaperModel` and
+:class:`RigidBodyModel` hold the constants worked out once; the two functions are the same
+equations for one call.
 """
 from __future__ import annotations
 
@@ -35,66 +37,94 @@ _HEALTHY = (1.0, 1.0, 1.0, 1.0)
 Rhs = Callable[[float, Sequence[float], Sequence[float], dict], list]
 
 
+class PaperModel:
+    """The paper's model with its constants worked out once (the plant's hot path)."""
+
+    def __init__(self, params: dict):
+        m = params['mass_kg']
+        ixx, iyy, izz = params['inertia_kgm2']
+        kx, ky, kz = params['drag_linear']
+        k1, k2, k3 = params['drag_angular']
+        self._c = (1.0 / m, kx / m, ky / m, kz / m, params['gravity_mps2'],
+                   (iyy - izz) / ixx, (izz - ixx) / iyy, (ixx - iyy) / izz,
+                   1.0 / ixx, 1.0 / iyy, 1.0 / izz, k1 / ixx, k2 / iyy, k3 / izz)
+
+    def rhs(self, t: float, x: Sequence[float], u: Sequence[float]) -> list:
+        """dx/dt of the 12-element state for the 10- (or 4-) element input."""
+        inv_m, kxm, kym, kzm, g, h_roll, h_pitch, h_yaw, inv_ixx, inv_iyy, inv_izz, \
+            k1i, k2i, k3i = self._c
+        _, _, _, vx, vy, vz, roll, pitch, yaw, droll, dpitch, dyaw = x
+        if len(u) == 10:
+            u1, u2, u3, u4, dx, dy, dz, dr, dp, dw = u
+        else:
+            (u1, u2, u3, u4), (dx, dy, dz, dr, dp, dw) = u, _NO_DISTURBANCE
+        cr, sr = math.cos(roll), math.sin(roll)
+        cp, sp = math.cos(pitch), math.sin(pitch)
+        cw, sw = math.cos(yaw), math.sin(yaw)
+        a = u1 * inv_m
+        return [
+            vx, vy, vz,
+            a * (cr * sp * cw + sr * sw) - kxm * vx + dx,
+            a * (cr * sp * sw - sr * cw) - kym * vy + dy,
+            a * cr * cp - g - kzm * vz + dz,
+            droll, dpitch, dyaw,
+            h_roll * dpitch * dyaw + u2 * inv_ixx - k1i * droll + dr,
+            h_pitch * droll * dyaw + u3 * inv_iyy - k2i * dpitch + dp,
+            h_yaw * droll * dpitch + u4 * inv_izz - k3i * dyaw + dw,
+        ]
+
+
+class RigidBodyModel:
+    """The rigid-body model with its constants worked out once (the plant's hot path)."""
+
+    def __init__(self, params: dict):
+        m = params['mass_kg']
+        ixx, iyy, izz = params['inertia_kgm2']
+        kx, ky, kz = params['drag_linear']
+        k1, k2, k3 = params['drag_angular']
+        self._c = (1.0 / m, kx / m, ky / m, kz / m, params['gravity_mps2'],
+                   ixx, iyy, izz, k1, k2, k3)
+        self._limits = (params['motor_speed_min_radps'], params['motor_speed_max_radps'])
+        self._mixing = (params['thrust_coeff'], params['arm_length_m'], params['torque_coeff'])
+
+    def rhs(self, t: float, x: Sequence[float], u: Sequence[float]) -> list:
+        """dx/dt of the 13-element state for the 14- (or 8- or 4-) element input."""
+        inv_m, kxm, kym, kzm, g, ixx, iyy, izz, k1, k2, k3 = self._c
+        w_min, w_max = self._limits
+        _, _, _, vx, vy, vz, qw, qx, qy, qz, p, q, r = x
+        n = len(u)
+        effectiveness = u[4:8] if n >= 8 else _HEALTHY
+        dx, dy, dz, dr, dp, dw = u[8:14] if n >= 14 else _NO_DISTURBANCE
+        w_sq = [e * (w_min if w < w_min else w_max if w > w_max else w) ** 2
+                for w, e in zip(u[0:4], effectiveness)]
+        thrust, tau_x, tau_y, tau_z = mix(w_sq, *self._mixing)
+        a = thrust * inv_m
+        return [
+            vx, vy, vz,
+            # Thrust along body z, rotated into the world: the third column of R(q).
+            a * 2.0 * (qx * qz + qw * qy) - kxm * vx + dx,
+            a * 2.0 * (qy * qz - qw * qx) - kym * vy + dy,
+            a * (1.0 - 2.0 * (qx * qx + qy * qy)) - g - kzm * vz + dz,
+            # q' = q (x) (0, w) / 2
+            -0.5 * (qx * p + qy * q + qz * r),
+            0.5 * (qw * p + qy * r - qz * q),
+            0.5 * (qw * q - qx * r + qz * p),
+            0.5 * (qw * r + qx * q - qy * p),
+            # Euler's equations: I w' = tau - w x (I w) - k w
+            ((iyy - izz) * q * r + tau_x - k1 * p) / ixx + dr,
+            ((izz - ixx) * p * r + tau_y - k2 * q) / iyy + dp,
+            ((ixx - iyy) * p * q + tau_z - k3 * r) / izz + dw,
+        ]
+
+
 def paper_model_rhs(t: float, x: Sequence[float], u: Sequence[float], params: dict) -> list:
     """The paper's model (CONTROL.md section 1): time derivative of the 12-element state."""
-    m = params['mass_kg']
-    ixx, iyy, izz = params['inertia_kgm2']
-    kx, ky, kz = params['drag_linear']
-    k1, k2, k3 = params['drag_angular']
-    g = params['gravity_mps2']
-    _, _, _, vx, vy, vz, roll, pitch, yaw, droll, dpitch, dyaw = x
-    u1, u2, u3, u4 = u[0], u[1], u[2], u[3]
-    dx, dy, dz, dr, dp, dw = u[4:10] if len(u) > 4 else _NO_DISTURBANCE
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    cw, sw = math.cos(yaw), math.sin(yaw)
-    a = u1 / m
-    return [
-        vx, vy, vz,
-        a * (cr * sp * cw + sr * sw) - kx / m * vx + dx,
-        a * (cr * sp * sw - sr * cw) - ky / m * vy + dy,
-        a * cr * cp - g - kz / m * vz + dz,
-        droll, dpitch, dyaw,
-        (iyy - izz) / ixx * dpitch * dyaw + u2 / ixx - k1 / ixx * droll + dr,
-        (izz - ixx) / iyy * droll * dyaw + u3 / iyy - k2 / iyy * dpitch + dp,
-        (ixx - iyy) / izz * droll * dpitch + u4 / izz - k3 / izz * dyaw + dw,
-    ]
+    return PaperModel(params).rhs(t, x, u)
 
 
 def rigid_body_rhs(t: float, x: Sequence[float], u: Sequence[float], params: dict) -> list:
     """The rigid-body model driven by motor speeds: time derivative of the 13-element state."""
-    m = params['mass_kg']
-    ixx, iyy, izz = params['inertia_kgm2']
-    kx, ky, kz = params['drag_linear']
-    k1, k2, k3 = params['drag_angular']
-    g = params['gravity_mps2']
-    w_min = params['motor_speed_min_radps']
-    w_max = params['motor_speed_max_radps']
-    _, _, _, vx, vy, vz, qw, qx, qy, qz, p, q, r = x
-    n = len(u)
-    effectiveness = u[4:8] if n >= 8 else _HEALTHY
-    dx, dy, dz, dr, dp, dw = u[8:14] if n >= 14 else _NO_DISTURBANCE
-    w_sq = [e * (w_min if w < w_min else w_max if w > w_max else w) ** 2
-            for w, e in zip(u[0:4], effectiveness)]
-    thrust, tau_x, tau_y, tau_z = mix(w_sq, params['thrust_coeff'], params['arm_length_m'],
-                                      params['torque_coeff'])
-    a = thrust / m
-    return [
-        vx, vy, vz,
-        # Thrust along body z, rotated into the world: the third column of R(q).
-        a * 2.0 * (qx * qz + qw * qy) - kx / m * vx + dx,
-        a * 2.0 * (qy * qz - qw * qx) - ky / m * vy + dy,
-        a * (1.0 - 2.0 * (qx * qx + qy * qy)) - g - kz / m * vz + dz,
-        # q' = q (x) (0, w) / 2
-        -0.5 * (qx * p + qy * q + qz * r),
-        0.5 * (qw * p + qy * r - qz * q),
-        0.5 * (qw * q - qx * r + qz * p),
-        0.5 * (qw * r + qx * q - qy * p),
-        # Euler's equations: I w' = tau - w x (I w) - k w
-        ((iyy - izz) * q * r + tau_x - k1 * p) / ixx + dr,
-        ((izz - ixx) * p * r + tau_y - k2 * q) / iyy + dp,
-        ((ixx - iyy) * p * q + tau_z - k3 * r) / izz + dw,
-    ]
+    return RigidBodyModel(params).rhs(t, x, u)
 
 
 def rk4_step(rhs: Rhs, t_s: float, x: Sequence[float], u, h_s: float, params: dict) -> list:
@@ -112,13 +142,14 @@ def rk4_step(rhs: Rhs, t_s: float, x: Sequence[float], u, h_s: float, params: di
         u1, u2, u4 = u(t_s), u(t_s + 0.5 * h_s), u(t_s + h_s)
     else:
         u1 = u2 = u4 = u
-    return rk4_step_stages(rhs, t_s, x, (u1, u2, u4), h_s, params)
+    return rk4_step_stages(lambda t, state, inp: rhs(t, state, inp, params), t_s, x,
+                           (u1, u2, u4), h_s)
 
 
-def rk4_step_stages(rhs: Rhs, t_s: float, x: Sequence[float], stage_inputs, h_s: float,
-                    params: dict, t_mid_s: float | None = None,
+def rk4_step_stages(f: Callable[[float, Sequence[float], Sequence[float]], list], t_s: float,
+                    x: Sequence[float], stage_inputs, h_s: float, t_mid_s: float | None = None,
                     t_end_s: float | None = None) -> list:
-    """RK4 with the inputs already evaluated at the start, middle and end of the step.
+    """RK4 of ``f(t, x, u)`` with the inputs already evaluated at the start, middle and end.
 
     ``t_mid_s`` and ``t_end_s`` default to ``t_s + h/2`` and ``t_s + h``; the plant passes
     them computed from integer nanoseconds so that stage times are exact.
@@ -127,10 +158,10 @@ def rk4_step_stages(rhs: Rhs, t_s: float, x: Sequence[float], stage_inputs, h_s:
     half = 0.5 * h_s
     tm = t_s + half if t_mid_s is None else t_mid_s
     te = t_s + h_s if t_end_s is None else t_end_s
-    k1 = rhs(t_s, x, u1, params)
-    k2 = rhs(tm, [a + half * b for a, b in zip(x, k1)], u2, params)
-    k3 = rhs(tm, [a + half * b for a, b in zip(x, k2)], u2, params)
-    k4 = rhs(te, [a + h_s * b for a, b in zip(x, k3)], u4, params)
+    k1 = f(t_s, x, u1)
+    k2 = f(tm, [a + half * b for a, b in zip(x, k1)], u2)
+    k3 = f(tm, [a + half * b for a, b in zip(x, k2)], u2)
+    k4 = f(te, [a + h_s * b for a, b in zip(x, k3)], u4)
     sixth = h_s / 6.0
     return [a + sixth * (b1 + 2.0 * (b2 + b3) + b4)
             for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]

@@ -19,7 +19,7 @@ from typing import Sequence
 import numpy as np
 
 from anfitsmc_ros.core.config import ConfigError
-from anfitsmc_ros.core.dynamics import paper_model_rhs, rigid_body_rhs, rk4_step_stages
+from anfitsmc_ros.core.dynamics import PaperModel, RigidBodyModel, rk4_step_stages
 from anfitsmc_ros.core.frames import (body_rates_from_euler_rates, euler_rates_from_body_rates,
                                       euler_to_quat, quat_normalize, quat_to_euler)
 from anfitsmc_ros.core.mixer import unmix
@@ -82,12 +82,12 @@ class Plant:
             euler = quat_to_euler(quat_normalize(initial_state.quaternion_wxyz))
             rates = euler_rates_from_body_rates(euler, initial_state.body_rates_radps)
             self._x = position + velocity + euler.tolist() + rates.tolist()
-            self._rhs = paper_model_rhs
+            self._rhs = PaperModel(vehicle).rhs
         else:
             quat = quat_normalize(initial_state.quaternion_wxyz)
             self._x = (position + velocity + quat.tolist()
                        + [float(v) for v in initial_state.body_rates_radps])
-            self._rhs = rigid_body_rhs
+            self._rhs = RigidBodyModel(vehicle).rhs
         if not all(math.isfinite(v) for v in self._x):
             raise ValueError(f'initial state is not finite: {initial_state}')
 
@@ -147,7 +147,7 @@ class Plant:
                              f'the physics step {h_ns} ns')
         self._inputs = values
         h_s = h_ns / NS_PER_S
-        rhs, x, params = self._rhs, self._x, self.vehicle
+        rhs, x = self._rhs, self._x
         stage_input = self._stage_input
         t_ns = self.t_ns
         rigid = self.model == 'rigid_body'
@@ -163,8 +163,7 @@ class Plant:
             t_end_s = ns_to_s(t_ns + h_ns)
             u_mid = stage_input(t_mid_s)
             u_end = stage_input(t_end_s, True)
-            x = rk4_step_stages(rhs, t_s, x, (u_start, u_mid, u_end), h_s, params,
-                                t_mid_s, t_end_s)
+            x = rk4_step_stages(rhs, t_s, x, (u_start, u_mid, u_end), h_s, t_mid_s, t_end_s)
             if rigid:
                 # RK4 does not preserve the unit norm; renormalise so R(q) stays a rotation.
                 qw, qx, qy, qz = x[6:10]
