@@ -297,17 +297,29 @@ def read_flight(bag_dir: str | Path) -> Flight:
 
 # --- writing without ROS ------------------------------------------------------------------
 
-def write_internals_bag(bag_dir: str | Path, stack: np.ndarray, info: dict | None = None,
+def log_to_internals(log) -> np.ndarray:
+    """A ``core.metrics.FlightLog`` back as its (N, INTERNALS_SIZE) internals stack."""
+    columns = []
+    for name, size in INTERNALS_LAYOUT:
+        values = np.asarray(getattr(log, name), dtype=float)
+        columns.append(values.reshape(len(values), size))
+    return np.concatenate(columns, axis=1)
+
+
+def write_internals_bag(bag_dir: str | Path, stack, info: dict | None = None,
                         disturbance: np.ndarray | None = None) -> Path:
     """A bag of a flight flown without ROS (batch simulator): internals, optional disturbance.
 
-    ``stack`` is the (N, INTERNALS_SIZE) internals stack (``stamp_s`` first); each message is
-    logged at its own stamp, as the recorder would under sim time. ``disturbance`` is (N, 6).
-    The result reads back with :func:`read_flight` and reports like a recorded flight.
+    ``stack`` is the (N, INTERNALS_SIZE) internals stack (``stamp_s`` first) or a
+    ``FlightLog``; each message is logged at its own stamp, as the recorder would under sim
+    time. ``disturbance`` is (N, 6). The result reads back with :func:`read_flight` and
+    reports like a recorded flight.
     """
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     from anfitsmc_ros.core.internals import INTERNALS_SIZE
+    if hasattr(stack, 'stamp_s'):
+        stack = log_to_internals(stack)
     stack = np.asarray(stack, dtype=float)
     if stack.ndim != 2 or stack.shape[1] != INTERNALS_SIZE:
         raise ValueError(f'internals stack must be (N, {INTERNALS_SIZE}), got {stack.shape}')

@@ -96,12 +96,11 @@ def _mark(axes, info: dict) -> None:
         top = np.atleast_1d(axes).ravel()[0]
         for event in {float(e['t_s']): e for e in events}.values():
             top.annotate(str(event['label']), xy=(float(event['t_s']), 1.0),
-                         xycoords=('data', 'axes fraction'), xytext=(2, -10),
+                         xycoords=('data', 'axes fraction'), xytext=(2, 2),
                          textcoords='offset points', fontsize=7, color='tab:red')
 
 
 def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
     fig.savefig(path, dpi=FIGURE_DPI)
     plt.close(fig)
     return path
@@ -109,7 +108,7 @@ def _save(fig, path: Path) -> Path:
 
 def _time_figure(rows: int, title: str, cols: int = 1, width: float = 9.0):
     fig, axes = plt.subplots(rows, cols, sharex=True, figsize=(width, 1.9 * rows + 0.8),
-                             squeeze=False)
+                             squeeze=False, layout='constrained')
     fig.suptitle(title)
     for ax in axes[-1]:
         ax.set_xlabel('t (s)')
@@ -120,7 +119,7 @@ def _time_figure(rows: int, title: str, cols: int = 1, width: float = 9.0):
 
 def _trajectory_3d(curves, path: Path, title: str) -> Path:
     """``curves``: [(label, (N, 3) positions, style)]."""
-    fig = plt.figure(figsize=(7.5, 6.5))
+    fig = plt.figure(figsize=(7.5, 6.5), layout='constrained')
     ax = fig.add_subplot(projection='3d')
     for label, points, style in curves:
         ax.plot(points[:, 0], points[:, 1], points[:, 2], style, label=label, linewidth=1.2)

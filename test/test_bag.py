@@ -1,0 +1,138 @@
+"""Reading flights back from bag files, the flight description, and repairing torn bags."""
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from numpy.testing import assert_allclose
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from anfitsmc_ros import bag
+from anfitsmc_ros.core.internals import INTERNALS_LAYOUT
+from anfitsmc_ros.core.scenario import load_scenario
+
+from flight_publisher import synthetic_fields, synthetic_internals
+
+REPO = Path(__file__).resolve().parents[1]
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+ARRAY = 'std_msgs/msg/Float64MultiArray'
+
+
+def write_arrays(bag_dir: Path, topics: dict[str, list[tuple[list, np.ndarray]]]) -> None:
+    """A bag of Float64MultiArray messages: ``{topic: [(layout [(label, size)], data)]}``."""
+    types = TYPESTORE.types
+    with Writer(bag_dir, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        for topic, messages in topics.items():
+            conn = writer.add_connection(topic, ARRAY, typestore=TYPESTORE)
+            for k, (layout, data) in enumerate(messages):
+                dims = [types['std_msgs/msg/MultiArrayDimension'](label=n, size=s, stride=s)
+                        for n, s in layout]
+                msg = types[ARRAY](layout=types['std_msgs/msg/MultiArrayLayout'](
+                    dim=dims, data_offset=0), data=np.asarray(data, dtype=float))
+                writer.write(conn, k * 4_000_000, TYPESTORE.serialize_cdr(msg, ARRAY))
+
+
+def test_flight_info_of_the_paper_scenario_round_trips_through_recorder_parameters():
+    scenario = load_scenario(REPO / 'config' / 'scenarios' / 'paper.yaml')
+    info = bag.flight_info(scenario, 'anfitsmc')
+    assert info['phases_s'] == [[0.0, 5.0], [5.0, 10.0], [10.0, 20.0]]
+    assert info['events'] == [{'t_s': 5.0, 'label': 'disturbance'},
+                              {'t_s': 10.0, 'label': 'disturbance'}]
+    assert info['control_rate_hz'] == 250.0 and info['duration_s'] == 20.0
+    args = bag.recorder_parameters(info)
+    # ROS reads each -p value as YAML: do the same and rebuild the description.
+    values = {}
+    for flag, assignment in zip(args[::2], args[1::2]):
+        assert flag == '-p'
+        name, value = assignment.split(':=', 1)
+        values[name.removeprefix('flight.')] = yaml.safe_load(value)
+    assert isinstance(values['phases_s'][0], float)
+    assert bag.make_flight_info(**values) == info
+
+
+def test_make_flight_info_refuses_unpaired_values():
+    with pytest.raises(ValueError, match='phases_s'):
+        bag.make_flight_info(phases_s=[0.0, 1.0, 2.0])
+    with pytest.raises(ValueError, match='event_labels'):
+        bag.make_flight_info(event_times_s=[1.0, 2.0], event_labels=['a'])
+    with pytest.raises(ValueError, match='finite'):
+        bag.make_flight_info(phases_s=[0.0, float('nan')])
+
+
+def test_internals_are_read_by_label_whatever_the_wire_order(tmp_path):
+    times = np.arange(50) * 0.004
+    fields = synthetic_fields(times)
+    shuffled = list(reversed(INTERNALS_LAYOUT)) + [('extra_field', 2)]
+    messages = []
+    for k in range(len(times)):
+        data = np.concatenate([fields[n][k].reshape(s) for n, s in shuffled[:-1]] + [[7.0, 8.0]])
+        messages.append((shuffled, data))
+    write_arrays(tmp_path / 'shuffled', {'/uav1/controller/internals': messages})
+    assert_allclose(bag.read_internals(tmp_path / 'shuffled'), synthetic_internals(times),
+                    rtol=0, atol=0)
+    log = bag.read_flight_log(tmp_path / 'shuffled')
+    assert_allclose(log.stamp_s, times, rtol=0, atol=0)
+    assert_allclose(log.k_hat, fields['k_hat'], rtol=0, atol=0)
+
+
+def test_missing_field_and_ambiguous_topic_are_named(tmp_path):
+    layout = [(n, s) for n, s in INTERNALS_LAYOUT if n != 'sigma_hat']
+    size = sum(s for _, s in layout)
+    write_arrays(tmp_path / 'missing', {'/controller/internals': [(layout, np.zeros(size))]})
+    with pytest.raises(bag.BagError, match="'sigma_hat'"):
+        bag.read_internals(tmp_path / 'missing')
+    full = synthetic_internals(np.zeros(1))[0]
+    write_arrays(tmp_path / 'two', {'/a/controller/internals': [(INTERNALS_LAYOUT, full)],
+                                    '/b/controller/internals': [(INTERNALS_LAYOUT, full)]})
+    with pytest.raises(bag.BagError, match='ambiguous'):
+        bag.read_internals(tmp_path / 'two')
+    assert_allclose(bag.read_internals(tmp_path / 'two', '/b/controller/internals'), [full])
+    with pytest.raises(bag.BagError, match='no topic'):
+        bag.read_messages(tmp_path / 'two', 'odom')
+    with pytest.raises(bag.BagError, match='not a bag directory'):
+        bag.read_internals(tmp_path / 'nowhere')
+
+
+def test_reindex_recovers_the_whole_chunks_of_a_torn_file(tmp_path):
+    times = np.arange(6000) * 0.004
+    info = {'scenario': 'synthetic', 'controller': 'tsmc', 'phases_s': [[0.0, 24.0]]}
+    bag_dir = bag.write_internals_bag(tmp_path / 'flight', synthetic_internals(times), info,
+                                      disturbance=np.ones((len(times), 6)))
+    mcap_path = bag_dir / 'flight.mcap'
+    complete = mcap_path.read_bytes()
+    schemas, channels, messages, done = bag.scan_mcap(mcap_path)
+    assert done and len(messages) == 12000
+
+    # Idempotent on a complete bag.
+    assert bag.reindex(bag_dir) == {'/controller/internals': 6000, '/plant/disturbance': 6000}
+    assert_allclose(bag.read_internals(bag_dir), synthetic_internals(times), rtol=0, atol=0)
+
+    # A writer killed mid-chunk: the file stops part-way and metadata.yaml was never written.
+    torn = tmp_path / 'torn'
+    torn.mkdir()
+    (torn / 'torn.mcap').write_bytes(complete[:int(len(complete) * 0.6)])
+    shutil.copy(bag_dir / bag.FLIGHT_INFO_FILE, torn / bag.FLIGHT_INFO_FILE)
+    _, _, survived, done = bag.scan_mcap(torn / 'torn.mcap')
+    assert not done and 0 < len(survived) < 12000
+    with pytest.raises(bag.BagError, match='--reindex'):
+        bag.read_flight(torn)
+    counts = bag.reindex(torn)
+    assert sum(counts.values()) == len(survived)
+    stack = bag.read_internals(torn)
+    assert len(stack) == counts['/controller/internals']
+    assert_allclose(stack, synthetic_internals(times[:len(stack)]), rtol=0, atol=0)
+    assert bag.read_flight_info(torn) == info
+    assert bag.read_metadata(torn)['relative_file_paths'] == ['torn.mcap']
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['flight', 'torn']
+
+
+def test_reindex_refuses_a_folder_without_mcap(tmp_path):
+    with pytest.raises(bag.BagError, match='one .mcap'):
+        bag.reindex(tmp_path)
+    (tmp_path / 'x.mcap').write_bytes(b'\x89MCAP0\r\n')
+    with pytest.raises(bag.BagError, match='no channel'):
+        bag.reindex(tmp_path)
