@@ -1,0 +1,134 @@
+"""Tune a controller's gains the way every law in the comparison was tuned (CONTROL.md §8).
+
+Method (the same for every law, so the comparison is fair):
+
+* scenario: the paper's scenario (``config/scenarios/paper.yaml``) **without** its disturbances
+  and faults, at its control rate;
+* cost: position RMSE over the whole flight (m); a diverged flight costs infinity;
+* search: coordinate search over four knobs per law, each knob a common factor on one group of
+  gains (e.g. the position ``kp``); start from the file's gains; sweep every knob over the
+  factors ``FACTORS[sweep]`` keeping the best, ``SWEEPS`` sweeps;
+* budget: ``1 + SWEEPS * 4 * len(FACTORS[sweep])`` flights per law (33 by default).
+
+Run ``python -m anfitsmc_ros.core.controllers.tune --controller tsmc`` (or ``all``); it prints
+each evaluation and the tuned sections as YAML for ``config/controller.yaml``. The disturbed
+comparison is then ``python -m anfitsmc_ros.sim --scenario config/scenarios/paper.yaml
+--controller all``.
+"""
+from __future__ import annotations
+
+import argparse
+import copy
+import math
+import sys
+from pathlib import Path
+
+import yaml
+
+from anfitsmc_ros.core.config import config_dir, load_yaml
+from anfitsmc_ros.core.controllers.gains import CONTROLLER_TYPES, load_gains, validate_gains
+
+#: Per law, knob name -> (gain, axes it scales).
+POSITION = (0, 1, 2)
+ATTITUDE = (3, 4, 5)
+KNOBS: dict[str, dict[str, tuple[str, tuple[int, ...]]]] = {
+    'anfitsmc': {'h_position': ('h', POSITION), 'h_attitude': ('h', ATTITUDE),
+                 'mu_position': ('mu', POSITION), 'mu_attitude': ('mu', ATTITUDE)},
+    'tsmc': {'beta_position': ('beta', POSITION), 'beta_attitude': ('beta', ATTITUDE),
+             'k_position': ('k', POSITION), 'k_attitude': ('k', ATTITUDE)},
+    'ftsmc': {'alpha_position': ('alpha', POSITION), 'alpha_attitude': ('alpha', ATTITUDE),
+              'k1_position': ('k1', POSITION), 'k1_attitude': ('k1', ATTITUDE)},
+    'pid': {'kp_position': ('kp', POSITION), 'kd_position': ('kd', POSITION),
+            'kp_attitude': ('kp', ATTITUDE), 'kd_attitude': ('kd', ATTITUDE)},
+}
+#: Factors tried per sweep, relative to the best so far (1.0, the incumbent, is not re-run).
+FACTORS = ((0.25, 0.5, 2.0, 4.0), (0.7, 0.85, 1.2, 1.4))
+SWEEPS = len(FACTORS)
+
+
+def undisturbed_paper_scenario(path: str | Path | None = None):
+    """The paper's scenario with its disturbances and actuator faults removed."""
+    from anfitsmc_ros.core.scenario import scenario_from_dict
+    path = Path(path) if path is not None else config_dir() / 'scenarios' / 'paper.yaml'
+    data = load_yaml(path)
+    for key in ('disturbances', 'actuator_faults', 'motor_faults'):
+        data.pop(key, None)
+    data['name'] = f"{data.get('name', 'paper')}_undisturbed"
+    return scenario_from_dict(data, path)
+
+
+def flight_cost(scenario, name: str, gains: dict, vehicle: dict | None = None) -> float:
+    """Position RMSE (m) over the whole flight; infinity if it diverged."""
+    import numpy as np
+
+    from anfitsmc_ros.core.batch import run_closed_loop
+    log, diverged = run_closed_loop(scenario, name, vehicle, gains)
+    if diverged:
+        return math.inf
+    error = log.position_error_m()
+    return float(np.sqrt(np.mean(error ** 2)))
+
+
+def _scaled(gains: dict, name: str, knob: tuple[str, tuple[int, ...]], factor: float) -> dict:
+    key, axes = knob
+    out = copy.deepcopy(gains)
+    values = list(out[name][key])
+    for i in axes:
+        values[i] = values[i] * factor
+    out[name][key] = values
+    return out
+
+
+def tune(name: str, gains: dict | None = None, scenario=None, log=print) -> tuple[dict, float, int]:
+    """Coordinate search of the module docstring for law ``name``.
+
+    Returns
+    -------
+    (dict, float, int)
+        The tuned gains (whole nested dict), their cost (m) and the flights used.
+    """
+    gains = copy.deepcopy(gains if gains is not None else load_gains())
+    scenario = scenario if scenario is not None else undisturbed_paper_scenario()
+    best_cost = flight_cost(scenario, name, gains)
+    flights = 1
+    log(f'{name}: start cost {best_cost:.4f} m')
+    factor_of = {knob: 1.0 for knob in KNOBS[name]}
+    for sweep in range(SWEEPS):
+        for knob, spec in KNOBS[name].items():
+            incumbent, chosen = gains, 1.0
+            for factor in FACTORS[sweep]:
+                trial = _scaled(incumbent, name, spec, factor)
+                try:
+                    validate_gains(name, trial)
+                except ValueError:
+                    continue
+                cost = flight_cost(scenario, name, trial)
+                flights += 1
+                log(f'{name}: sweep {sweep + 1} {knob} x{factor:g} -> {cost:.4f} m')
+                if cost < best_cost:
+                    best_cost, gains, chosen = cost, trial, factor
+            factor_of[knob] *= chosen
+    log(f'{name}: tuned cost {best_cost:.4f} m after {flights} flights; factors '
+        + ', '.join(f'{k} x{v:.3g}' for k, v in factor_of.items()))
+    return gains, best_cost, flights
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--controller', default='all', choices=(*CONTROLLER_TYPES, 'all'))
+    parser.add_argument('--gains', default=None, help='controller param file to start from')
+    args = parser.parse_args(argv)
+    names = [n for n in CONTROLLER_TYPES if n != 'anfitsmc'] if args.controller == 'all' \
+        else [args.controller]
+    start = load_gains(args.gains)
+    tuned = {}
+    for name in names:
+        gains, _, _ = tune(name, start)
+        tuned[name] = {k: ([round(x, 4) for x in v] if isinstance(v, list) else v)
+                       for k, v in gains[name].items()}
+    sys.stdout.write(yaml.safe_dump(tuned, default_flow_style=None, sort_keys=False))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
