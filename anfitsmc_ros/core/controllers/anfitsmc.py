@@ -44,6 +44,10 @@ class Anfitsmc(ControllerBase):
         self._two_minus_n = [2.0 - n for n in self._n]
         self._p_minus_one = [p - 1.0 for p in self._p]
         self._inv_j = [1.0 / j for j in self._scale]
+        self._axis_constants = [
+            (self._eta[i], self._mu[i], self._p[i], self._n[i], self._two_minus_n[i],
+             self._one_minus_n[i], self._p_minus_one[i], self._m_coef[i], self._n_coef[i],
+             1.0 / self._b[i], self._h[i], self._inv_j[i]) for i in range(6)]
 
     def _reset_estimates(self) -> None:
         self.k_hat = [float(v) for v in self.gains['k_hat_initial']]
@@ -52,45 +56,48 @@ class Anfitsmc(ControllerBase):
 
     def _axis_law(self, i: int, e: float, de: float, dd_ref: float, rate: float
                   ) -> tuple[float, float]:
-        n = self._n[i]
+        # Inlined sig()/floored_power() (sliding.py) with per-axis constants in one tuple:
+        # function calls and attribute look-ups would be most of the 20 us budget.
+        eta, mu, p, n, two_minus_n, one_minus_n, p_minus_one, m_coef, n_coef, inv_b, h, \
+            inv_j = self._axis_constants[i]
         abs_e = e if e >= 0.0 else -e
         abs_de = de if de >= 0.0 else -de
-        # sig(e)^p, sig(de)^n, sig(de)^(2-n) share |.|^r * sign
-        sig_e_p = abs_e ** self._p[i]
+        sig_e_p = abs_e ** p
         if e < 0.0:
             sig_e_p = -sig_e_p
         pow_de_n = abs_de ** n
-        pow_de_2n = abs_de ** self._two_minus_n[i]
+        pow_de_2n = abs_de ** two_minus_n
         if de < 0.0:
             pow_de_n, pow_de_2n = -pow_de_n, -pow_de_2n
-        s = self.integral[i] + e + self._eta[i] * sig_e_p + self._mu[i] * pow_de_n
+        s = self.integral[i] + e + eta * sig_e_p + mu * pow_de_n
         floored = abs_de if abs_de > self._eps else self._eps
-        tanh_s = math.tanh(s / self._b[i])
+        tanh_s = math.tanh(s * inv_b)
         self._tanh[i] = tanh_s
         a = (dd_ref
-             + self._m_coef[i] * (e + de) * floored ** self._one_minus_n[i]
-             + self._n_coef[i] * abs_e ** self._p_minus_one[i] * pow_de_2n
-             + self.k_hat[i] * self._inv_j[i] * rate
+             + m_coef * (e + de) * floored ** one_minus_n
+             + n_coef * abs_e ** p_minus_one * pow_de_2n
+             + self.k_hat[i] * inv_j * rate
              + self.sigma_hat[i] * tanh_s
-             + self._h[i] * s)
+             + h * s)
         return a, s
 
     def _advance(self, errors: list, rates: list, surfaces: list, frozen: list) -> None:
-        self._integrate_errors(errors, frozen)
         dt = self.dt_s
-        k_hat, sigma_hat = self.k_hat, self.sigma_hat
+        integral, k_hat, sigma_hat, tanh_s = self.integral, self.k_hat, self.sigma_hat, self._tanh
+        gamma_over_j, lam = self._gamma_over_j, self._lambda
+        k_max, sigma_max = self._k_max, self._sigma_max
         for i in range(6):
             if frozen[i]:
-                # A saturated channel's surface grows because of the limit, not because of a
-                # disturbance: adapting on it would inflate sigma_hat (and with b = 0.02, the
+                # Anti-windup. A saturated channel's surface grows because of the limit, not a
+                # disturbance: adapting on it would inflate sigma_hat (and with b = 0.02 the
                 # chattering amplitude) after every large transient.
                 continue
             s = surfaces[i]
-            k = k_hat[i] + dt * self._gamma_over_j[i] * rates[i] * s
-            k_hat[i] = 0.0 if k < 0.0 else (self._k_max[i] if k > self._k_max[i] else k)
-            sig = sigma_hat[i] + dt * self._lambda[i] * s * self._tanh[i]
-            sigma_hat[i] = 0.0 if sig < 0.0 else (
-                self._sigma_max[i] if sig > self._sigma_max[i] else sig)
+            integral[i] += dt * errors[i]
+            k = k_hat[i] + dt * gamma_over_j[i] * rates[i] * s
+            k_hat[i] = 0.0 if k < 0.0 else (k_max[i] if k > k_max[i] else k)
+            sig = sigma_hat[i] + dt * lam[i] * s * tanh_s[i]
+            sigma_hat[i] = 0.0 if sig < 0.0 else (sigma_max[i] if sig > sigma_max[i] else sig)
 
     def _internals_estimates(self) -> tuple[tuple, tuple]:
         return tuple(self.k_hat), tuple(self.sigma_hat)
