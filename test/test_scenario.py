@@ -56,7 +56,7 @@ def test_disturbance_left_limit_at_a_switch(paper):
     assert paper.disturbances.at(5.0, left=True) == [0.0] * 6
 
 
-def test_motor_loss_scenario(tmp_path):
+def test_motor_loss_scenario():
     scenario = load_scenario(SCENARIOS / 'motor_loss.yaml')
     assert scenario.model == 'rigid_body'
     assert motor_effectiveness_at(scenario.motor_faults, 4.9) == [1.0] * 4
