@@ -107,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         out = {name: {'diverged': r['diverged'], 'phases': r['phases']}
                for name, r in results.items()}
-        print(json.dumps(_finite_or_none(out), indent=1))
+        print(json.dumps(_finite_or_none(out), indent=1, allow_nan=False))
     else:
         print(f'scenario {scenario.name} ({scenario.model} model, {scenario.duration_s:g} s, '
               f'control {scenario.control_rate_hz:g} Hz, physics {scenario.physics_dt_s:g} s)')

@@ -132,6 +132,13 @@ def test_loop_stops_when_the_flight_diverges(vehicle):
     assert len(log) < 2501
 
 
+def test_json_output_has_no_nan():
+    from anfitsmc_ros.sim import _finite_or_none
+    cleaned = _finite_or_none({'a': [1.0, math.nan], 'b': {'c': math.inf}, 'd': 2})
+    assert cleaned == {'a': [1.0, None], 'b': {'c': None}, 'd': 2}
+    json.dumps(cleaned, allow_nan=False)
+
+
 def _sim(*args):
     return subprocess.run([sys.executable, '-m', 'anfitsmc_ros.sim', *args], cwd=REPO,
                           capture_output=True, text=True, timeout=120)

@@ -149,6 +149,19 @@ class Plant:
         h_s = h_ns / NS_PER_S
         rhs, x = self._rhs, self._x
         stage_input = self._stage_input
+        if self.model == 'paper' and not self._faults:
+            # The common case, without the general path's per-stage copies: the held inputs
+            # followed by the disturbance at the stage time.
+            if self._disturbances:
+                disturbance_at = self._disturbances.at
+
+                def stage_input(t: float, left: bool = False) -> list[float]:
+                    return values + disturbance_at(t, left)
+            else:
+                constant = values + [0.0] * 6
+
+                def stage_input(t: float, left: bool = False) -> list[float]:
+                    return constant
         t_ns = self.t_ns
         rigid = self.model == 'rigid_body'
         switches = self._switch_times_s
