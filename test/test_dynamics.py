@@ -242,3 +242,23 @@ def test_plant_refuses_bad_inputs_and_durations(vehicle):
     with pytest.raises(ValueError, match='rigid_body'):
         _hover_plant(vehicle, 'paper', motor_faults=[MotorFault(0.0, math.inf, 1, 0.5)])
     assert plant.t_ns == 0
+
+
+def test_one_long_step_equals_several_short_ones_across_a_switch(vehicle):
+    """Holding inputs for 8 ms at once or as 8 x 1 ms gives the same state, switch included."""
+    schedule = Schedule([ScheduleTerm(0.004, math.inf, (0, 4), 'sin', 1.0, 1.5),
+                         ScheduleTerm(0.004, math.inf, (2,), 'constant', 0.3)], 6)
+    faults = Schedule([ScheduleTerm(0.002, 0.006, (1,), 'constant', 0.01)], 4)
+    inputs = [20.0, 0.001, -0.002, 0.0005]
+    for model in ('paper', 'rigid_body'):
+        extra = {'motor_faults': [MotorFault(0.005, math.inf, 3, 0.8)]} if model == 'rigid_body' \
+            else {}
+        once = Plant(model, vehicle, _state(), 1_000_000, disturbances=schedule,
+                     actuator_faults=faults, **extra)
+        split = Plant(model, vehicle, _state(), 1_000_000, disturbances=schedule,
+                      actuator_faults=faults, **extra)
+        once.step(inputs, 8_000_000)
+        for _ in range(8):
+            split.step(inputs, 1_000_000)
+        assert once.t_ns == split.t_ns == 8_000_000
+        assert np.array_equal(once.raw_state(), split.raw_state()), model
