@@ -3,7 +3,9 @@
 # give `topics: ['name:package/msg/Type', ...]` here or with -p to record others.
 recorder:
   ros__parameters:
-    queue_depth: 5000        # messages per topic held by the subscription while the bag is written
+    queue_depth: 10000       # messages per topic the subscription holds while the bag is written: a
+                             # whole 20 s flight at 250 Hz (5001 steps) fits twice, however fast it runs
     flush_period_s: 0.5      # s (wall clock): the open MCAP chunk is closed and flushed this often,
                              # so a SIGKILL loses at most this much of the flight
-    drain_timeout_s: 2.0     # s: after SIGINT/SIGTERM, queued messages are still written for up to this long
+    drain_timeout_s: 10.0    # s: after SIGINT/SIGTERM, queued messages are still written until none came
+                             # for 0.2 s, at most this long (full queues take ~7 s to write)

@@ -68,6 +68,9 @@ def main() -> int:
     parser.add_argument('--control-rate-hz', type=float, default=250.0,
                         help='sim-time spacing of the steps')
     parser.add_argument('--namespace', default='')
+    parser.add_argument('--bridge-state', action='store_true',
+                        help="also publish the bridge's bridge/state (std_msgs/String, transient "
+                             'local), once before any subscriber exists and every 100 steps')
     parser.add_argument('--subscribers', type=int, default=1,
                         help='wait for this many subscribers on every topic first')
     options = parser.parse_args()
@@ -85,6 +88,16 @@ def main() -> int:
     node = rclpy.create_node('flight_publisher', namespace=options.namespace or None)
     pubs = {name: node.create_publisher(message_class(TOPIC_TYPES[name]), name, TOPIC_QOS[name])
             for name in TOPIC_TYPES}
+    counts = {name: 0 for name in pubs}
+    if options.bridge_state:
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from std_msgs.msg import String
+        pubs['bridge/state'] = node.create_publisher(String, 'bridge/state', QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        # Before anyone listens: only transient-local delivery brings it to the recorder.
+        pubs['bridge/state'].publish(String(data='connecting'))
+        counts['bridge/state'] = 1
     deadline = time.monotonic() + 30.0
     while any(p.get_subscription_count() < options.subscribers for p in pubs.values()):
         if time.monotonic() > deadline:
@@ -96,7 +109,6 @@ def main() -> int:
     times_s = np.arange(options.steps) * period_ns / NS_PER_S
     stack = synthetic_internals(times_s)
     columns = synthetic_fields(times_s)
-    counts = {name: 0 for name in TOPIC_TYPES}
 
     def publish(name, msg):
         pubs[name].publish(msg)
@@ -140,6 +152,8 @@ def main() -> int:
         disturbance = np.full(6, np.sin(3 * np.pi * times_s[k]) if times_s[k] >= 0.8 else 0.0)
         publish('plant/disturbance', messages.disturbance_to_accel(disturbance, t_ns))
         publish('plant/motor_speeds', messages.array_msg([400.0 + k % 7] * 4, 'motor_speed_radps'))
+        if options.bridge_state and k % 100 == 99:
+            publish('bridge/state', String(data=f'offboard {k}'))
         if k % 250 == 0:
             status = messages.diagnostic_status('flight_publisher', 0, 'ok', {'step': k})
             array = message_class('diagnostic_msgs/msg/DiagnosticArray')(status=[status])

@@ -38,6 +38,7 @@ TYPES = {
     'plant/disturbance': 'geometry_msgs/msg/AccelStamped',
     'plant/motor_speeds': 'std_msgs/msg/Float64MultiArray',
     '/clock': 'rosgraph_msgs/msg/Clock', '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+    'bridge/state': 'std_msgs/msg/String',
 }
 
 
@@ -118,7 +119,7 @@ def check_internals_prefix(stack: np.ndarray) -> None:
 def test_flight_is_recorded_in_full_and_read_back_by_two_readers(ros_env, tmp_path):
     bag_dir = tmp_path / 'flight'
     recorder = start_recorder(ros_env, bag_dir, '-r', '__ns:=/uav1')
-    publisher = start_publisher(ros_env, 500, '--namespace', 'uav1')
+    publisher = start_publisher(ros_env, 500, '--namespace', 'uav1', '--bridge-state')
     published = publisher_counts(publisher)
     log = stop(recorder)
     assert recorder.returncode == 0, log
@@ -141,7 +142,8 @@ def test_flight_is_recorded_in_full_and_read_back_by_two_readers(ros_env, tmp_pa
         assert metadata['type_description_hash'] == typestore.hash_rihs01(metadata['type'])
         (qos,) = metadata['offered_qos_profiles']
         assert qos['reliability'] == 'reliable'
-        assert qos['durability'] == ('transient_local' if relative == 'reference' else 'volatile')
+        assert qos['durability'] == ('transient_local' if relative in ('reference', 'bridge/state')
+                                     else 'volatile')
     assert yaml.safe_load(meta['custom_data'][bag.FLIGHT_INFO_KEY]) == FLIGHT_INFO
     assert bag.read_flight_info(bag_dir) == FLIGHT_INFO
 
@@ -156,6 +158,10 @@ def test_flight_is_recorded_in_full_and_read_back_by_two_readers(ros_env, tmp_pa
     assert_allclose(stack_b, stack_a, rtol=0, atol=0)
     labels = [d.label for d in second['/uav1/controller/internals'][0][1].layout.dim]
     assert labels[:2] == ['stamp_s', 'position_desired_m']
+    # bridge/state was discovered (type and QoS from its publisher), its first message came
+    # from before the recorder subscribed.
+    states = [m.data for _, m, _ in second['/uav1/bridge/state']]
+    assert states == ['connecting'] + [f'offboard {k}' for k in range(99, 500, 100)]
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
               for _, m, _ in second['/uav1/cmd_wrench']]
     assert stamps == [k * 4_000_000 for k in range(500)]

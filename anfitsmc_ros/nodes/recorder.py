@@ -108,7 +108,7 @@ class Recorder(Node):
         self.declare_parameter('topics', DEFAULT_TOPICS, ParameterDescriptor(
             description="topics as 'name:package/msg/Type' (relative names resolve in the node's "
                         "namespace); a name without ':type' is recorded once it is published"))
-        self.declare_parameter('queue_depth', 5000, ParameterDescriptor(
+        self.declare_parameter('queue_depth', 10000, ParameterDescriptor(
             description='subscription history depth per topic (messages): the buffer that '
                         'absorbs bursts while the bag is written',
             integer_range=[IntegerRange(from_value=1, to_value=1_000_000, step=1)]))
@@ -116,7 +116,7 @@ class Recorder(Node):
             description='wall-clock period of closing the open MCAP chunk and flushing it to '
                         'disk (s): the most a SIGKILL can lose',
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0, step=0.0)]))
-        self.declare_parameter('drain_timeout_s', 2.0, ParameterDescriptor(
+        self.declare_parameter('drain_timeout_s', 10.0, ParameterDescriptor(
             description='after SIGINT/SIGTERM, keep taking queued messages until none came for '
                         '0.2 s or this long has passed (s)',
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=60.0, step=0.0)]))
@@ -184,16 +184,19 @@ class Recorder(Node):
         except ParameterUninitializedException:
             return None
 
-    def _subscribe(self, resolved: str, name: str, msgtype: str) -> None:
+    def _subscribe(self, resolved: str, name: str, msgtype: str,
+                   offered: QoSProfile | None = None) -> None:
+        """Record ``resolved``; ``offered`` is the publishers' QoS (default: the package's)."""
         ensure_type(self._typestore, msgtype)
-        offered = qos_for(name)
+        offered = offered or qos_for(name)
         connection = self._writer.add_connection(
             resolved, msgtype, typestore=self._typestore,
             offered_qos_profiles=[to_bag_qos(offered)])
-        # Same reliability and durability as the publisher, a much deeper history.
+        # Same reliability and durability as the publisher (a transient-local one hands over
+        # what it sent before we matched), a much deeper history.
         profile = QoSProfile(history=HistoryPolicy.KEEP_LAST,
                              depth=max(self._queue_depth, offered.depth),
-                             reliability=ReliabilityPolicy.RELIABLE,
+                             reliability=offered.reliability,
                              durability=offered.durability)
         self.counts[resolved] = 0
         write = self._writer.write
@@ -209,24 +212,38 @@ class Recorder(Node):
             message_class(msgtype), resolved, on_message, profile, raw=True))
 
     def _discover(self) -> None:
-        """Subscribe to optional topics once a publisher announces their type."""
+        """Subscribe to optional topics once a publisher announces their type and QoS."""
         if not self._pending:
             return
         for topic, types in self.get_topic_names_and_types():
-            if topic in self._pending and types:
-                name = self._pending.pop(topic)
-                try:
-                    self._subscribe(topic, name, types[0])
-                    self.get_logger().info(f'recording {topic} ({types[0]})')
-                except (ValueError, KeyError, OSError) as err:
-                    self.get_logger().error(f'cannot record {topic}: {err}')
+            if topic not in self._pending or not types:
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue
+            name = self._pending.pop(topic)
+            profiles = [info.qos_profile for info in publishers]
+            # Every publisher must match: reliable only if all are, transient local likewise.
+            offered = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST, depth=max(p.depth for p in profiles),
+                reliability=(ReliabilityPolicy.RELIABLE if all(
+                    p.reliability == ReliabilityPolicy.RELIABLE for p in profiles)
+                    else ReliabilityPolicy.BEST_EFFORT),
+                durability=(DurabilityPolicy.TRANSIENT_LOCAL if all(
+                    p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
+                    else DurabilityPolicy.VOLATILE))
+            try:
+                self._subscribe(topic, name, types[0], offered)
+                self.get_logger().info(f'recording {topic} ({types[0]})')
+            except (ValueError, KeyError, OSError) as err:
+                self.get_logger().error(f'cannot record {topic}: {err}')
 
     def flush(self) -> None:
         """Close the open MCAP chunk and hand it to the operating system (SIGKILL insurance)."""
         storage = self._writer.storage
         # rosbags keeps one chunk in memory until it reaches 1 MiB; closing it early is a
         # valid MCAP layout (many small chunks) and bounds what a SIGKILL loses.
-        if storage is None or not getattr(storage, 'chunk', None) or not storage.chunk.msgs:
+        if storage is None or not hasattr(storage, 'close_chunk') or not storage.chunk.msgs:
             return
         storage.close_chunk()
         storage.bio.flush()
