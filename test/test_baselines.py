@@ -1,4 +1,5 @@
-"""The baselines of CONTROL.md §8 against their reaching laws, and what they share with ANFITSMC."""
+"""The baselines of CONTROL.md §8 against their reaching laws, and what they share with
+ANFITSMC."""
 from __future__ import annotations
 
 import copy
@@ -22,8 +23,11 @@ EULER = np.array([0.04, -0.03, 0.45])
 EULER_RATES = np.array([0.2, -0.15, 0.1])
 STATE = VehicleState(np.array([2.97, 0.04, 2.03]), np.array([0.1, 2.8, 0.45]),
                      euler_to_quat(*EULER), body_rates_from_euler_rates(EULER, EULER_RATES))
+# Yaw: a small error with an error rate that nearly cancels it in the surfaces, so the tuned
+# (stiff) attitude gains stay inside the yaw torque limit.
 REF = ReferenceSample(np.array([3.0, 0.0, 2.0]), np.array([0.0, 3.0, 0.5]),
-                      np.array([-3.0, 0.0, 0.0]), 0.5, 0.2, 0.4)
+                      np.array([-3.0, 0.0, 0.0]), float(EULER[2]) + 0.002,
+                      float(EULER_RATES[2]) - 0.16, 0.4)
 
 
 def sig(a, r):
@@ -61,7 +65,7 @@ def test_tsmc_reaching_law(axis):
     beta, qp = g['beta'][axis], g['q_over_p'][axis]
     surface = lambda e_, de_: de_ + beta * sig(e_, qp)          # noqa: E731
     s = surface(e, de)
-    assert_allclose(command.internals['surface'][axis], s, rtol=1e-12)
+    assert_allclose(command.internals['surface'][axis], s, rtol=1e-12, atol=1e-12)
     assert abs(e) > g['epsilon']
     assert_allclose(fd_rate(surface, e, de, dd_ref - qdd),
                     -g['k'][axis] * math.tanh(s / g['b'][axis]), rtol=1e-5, atol=1e-9)
@@ -79,7 +83,7 @@ def test_ftsmc_reaching_law(axis):
     alpha, beta, qp = g['alpha'][axis], g['beta'][axis], g['q_over_p'][axis]
     surface = lambda e_, de_: de_ + alpha * e_ + beta * sig(e_, qp)   # noqa: E731
     s = surface(e, de)
-    assert_allclose(command.internals['surface'][axis], s, rtol=1e-12)
+    assert_allclose(command.internals['surface'][axis], s, rtol=1e-12, atol=1e-12)
     assert_allclose(fd_rate(surface, e, de, dd_ref - qdd),
                     -g['k1'][axis] * s - g['k2'][axis] * sig(s, g['r'][axis]),
                     rtol=1e-5, atol=1e-9)

@@ -59,7 +59,7 @@ class GainRule:
         return f'{self.symbol} finite'
 
     def check(self, name: str, value: Any) -> list[float] | float:
-        """``value`` as float(s) if it obeys the rule, else GainError naming ``name`` and the rule."""
+        """``value`` as float(s) if it obeys the rule, else GainError naming ``name``, the rule."""
         if self.length is None:
             return self._check_number(name, value)
         if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):

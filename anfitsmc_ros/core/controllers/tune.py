@@ -6,7 +6,8 @@ Method (the same for every law, so the comparison is fair):
   and faults, at its control rate;
 * cost: position RMSE over the whole flight (m); a diverged flight costs infinity;
 * search: coordinate search over four knobs per law, each knob a common factor on one group of
-  gains (e.g. the position ``kp``); start from the file's gains; sweep every knob over the
+  gains (e.g. the position ``kp``); start from :data:`START_POINTS` (ANFITSMC: the file's
+  Table 2); sweep every knob over the
   factors ``FACTORS[sweep]`` keeping the best, ``SWEEPS`` sweeps;
 * budget: ``1 + SWEEPS * 4 * len(FACTORS[sweep])`` flights per law (33 by default).
 
@@ -40,6 +41,17 @@ KNOBS: dict[str, dict[str, tuple[str, tuple[int, ...]]]] = {
               'k1_position': ('k1', POSITION), 'k1_attitude': ('k1', ATTITUDE)},
     'pid': {'kp_position': ('kp', POSITION), 'kd_position': ('kd', POSITION),
             'kp_attitude': ('kp', ATTITUDE), 'kd_attitude': ('kd', ATTITUDE)},
+}
+#: Hand-picked round-number start points of the baselines (position x3, then attitude x3).
+#: ANFITSMC starts from the file's gains (Table 2). Keys not listed keep the file's values.
+START_POINTS: dict[str, dict[str, list[float]]] = {
+    'tsmc': {'beta': [2.0] * 3 + [10.0] * 3, 'q_over_p': [0.6] * 6, 'k': [8.0] * 3 + [20.0] * 3,
+             'b': [0.1] * 6},
+    'ftsmc': {'alpha': [2.0] * 3 + [10.0] * 3, 'beta': [1.0] * 3 + [5.0] * 3,
+              'q_over_p': [0.6] * 6, 'k1': [5.0] * 3 + [20.0] * 3, 'k2': [2.0] * 3 + [5.0] * 3,
+              'r': [0.5] * 6},
+    'pid': {'kp': [4.0] * 3 + [400.0, 400.0, 100.0], 'ki': [0.5] * 3 + [0.0] * 3,
+            'kd': [4.0] * 3 + [40.0, 40.0, 20.0]},
 }
 #: Factors tried per sweep, relative to the best so far (1.0, the incumbent, is not re-run).
 FACTORS = ((0.25, 0.5, 2.0, 4.0), (0.7, 0.85, 1.2, 1.4))
@@ -88,6 +100,7 @@ def tune(name: str, gains: dict | None = None, scenario=None, log=print) -> tupl
         The tuned gains (whole nested dict), their cost (m) and the flights used.
     """
     gains = copy.deepcopy(gains if gains is not None else load_gains())
+    gains[name].update(copy.deepcopy(START_POINTS.get(name, {})))
     scenario = scenario if scenario is not None else undisturbed_paper_scenario()
     best_cost = flight_cost(scenario, name, gains)
     flights = 1
@@ -116,7 +129,8 @@ def tune(name: str, gains: dict | None = None, scenario=None, log=print) -> tupl
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--controller', default='all', choices=(*CONTROLLER_TYPES, 'all'))
-    parser.add_argument('--gains', default=None, help='controller param file to start from')
+    parser.add_argument('--gains', default=None,
+                        help='controller param file for the gains not in START_POINTS')
     args = parser.parse_args(argv)
     names = [n for n in CONTROLLER_TYPES if n != 'anfitsmc'] if args.controller == 'all' \
         else [args.controller]
