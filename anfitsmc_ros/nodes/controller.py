@@ -1,0 +1,354 @@
+"""The ``controller`` node: odometry + reference in, thrust/torque and attitude commands out.
+
+Every valid odometry message is answered by one ``cmd_wrench`` and one ``cmd_attitude`` with the
+odometry's stamp, and one ``controller/internals`` vector. The control time is the odometry stamp
+(integer ns -> s with ``core.timebase``), never the node clock, so a lockstep flight through ROS
+computes exactly what the batch simulator computes.
+
+Bad input (see docs/NODES.md): non-finite odometry is rejected and counted and answered with the
+last good command for at most ``odom_timeout_s`` (steady clock); after that, or when odometry
+stops arriving, the node stops commanding and reports ERROR on ``/diagnostics`` with the reason.
+Invalid gains are refused at start-up (exit code 2) and on ``set_parameters`` (the reason names
+the parameter and the rule; the old values stay in force).
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import QuaternionStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import (FloatingPointRange, ParameterDescriptor, ParameterType,
+                                SetParametersResult)
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from anfitsmc_ros.core.config import ConfigError, flatten, unflatten
+from anfitsmc_ros.core.controllers import (CONTROLLER_TYPES, GainError, gain_rules, load_gains,
+                                           make_controller, validate_gains)
+from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, pack
+from anfitsmc_ros.core.reference import PiecewiseTrajectory
+from anfitsmc_ros.core.timebase import control_period_ns, ns_to_s
+from anfitsmc_ros.core.vehicle import VEHICLE_KEYS, load_vehicle, validate_vehicle
+from anfitsmc_ros.nodes import make_executor, messages
+from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, INTERNALS_QOS, ODOM_QOS, \
+    REFERENCE_QOS
+
+#: Exit code of a node refused at start-up because of a parameter.
+EXIT_BAD_PARAMETER = 2
+
+_OFFSETS = {}
+_offset = 0
+for _name, _size in INTERNALS_LAYOUT:
+    _OFFSETS[_name] = slice(_offset, _offset + _size)
+    _offset += _size
+
+
+def _range(low: float, high: float) -> list[FloatingPointRange]:
+    return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
+
+
+def _as_plain(value):
+    """A parameter value as float / list of floats / str (rclpy gives array.array for arrays)."""
+    if isinstance(value, (str, bool, int, float)) or value is None:
+        return value
+    return [float(v) for v in value]
+
+
+class ControllerNode(Node):
+    """Runs one control law (``controller_type``) on each odometry message."""
+
+    def __init__(self) -> None:
+        super().__init__('controller')
+        self._gain_names = self._declare_parameters()
+        self._odom_timeout_s = self.get_parameter('odom_timeout_s').value
+        self._norm_tolerance = self.get_parameter('quaternion_norm_tolerance').value
+        dt_s = ns_to_s(control_period_ns(self.get_parameter('control_rate_hz').value))
+        self._dt_s = dt_s
+        # Start-up check: GainError / ConfigError propagate to main(), which exits non-zero.
+        self._vehicle = validate_vehicle(self._vehicle_from_parameters(), 'parameter vehicle')
+        self._kind, self._gains = self._gains_from_parameters({})
+        self._controller = make_controller(self._kind, self._vehicle, self._gains, dt_s)
+
+        self._wrench_pub = self.create_publisher(WrenchStamped, 'cmd_wrench', COMMAND_QOS)
+        self._attitude_pub = self.create_publisher(QuaternionStamped, 'cmd_attitude', COMMAND_QOS)
+        self._internals_pub = self.create_publisher(Float64MultiArray, 'controller/internals',
+                                                    INTERNALS_QOS)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
+                                                      DIAGNOSTICS_QOS)
+        self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference,
+                                 REFERENCE_QOS)
+        # The odometry subscription is created once a valid reference is in: a plant waiting
+        # for its odometry subscriber then knows the controller can answer from the first step.
+        self._odom_sub = None
+        self._trajectory: PiecewiseTrajectory | None = None
+
+        self._counts = dict(odometry_received=0, odometry_rejected=0, odometry_out_of_order=0,
+                            reference_rejected=0, commands_published=0, commands_held=0,
+                            commands_nonfinite=0, updates_saturated=0, updates=0)
+        self._last_good_wall = None        # steady-clock time of the last valid odometry
+        self._last_stamp_ns = None
+        self._last_messages = None         # (wrench, attitude) answering _last_stamp_ns
+        self._last_internals = None
+        self._stop_reason = ''             # non-empty: not commanding, ERROR on /diagnostics
+        self._last_rejection = ''
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(self.get_parameter('diagnostics_period_s').value,
+                          self._publish_diagnostics, clock=steady)
+        self.create_timer(max(self._odom_timeout_s / 5.0, 0.005), self._watchdog, clock=steady)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.get_logger().info(f'{self._kind} at {1.0 / dt_s:g} Hz, waiting for a reference')
+
+    # ------------------------------------------------------------------------ parameters
+    def _declare_parameters(self) -> list[str]:
+        self.declare_parameter('controller_type', CONTROLLER_TYPES[0], ParameterDescriptor(
+            description='control law', additional_constraints='one of ' +
+            ', '.join(CONTROLLER_TYPES)))
+        self.declare_parameter('control_rate_hz', 250.0, ParameterDescriptor(
+            description='control rate (Hz); must equal the rate the odometry arrives at, the '
+            'integral and adaptive states advance by 1/rate per update', read_only=True,
+            floating_point_range=_range(1.0, 10000.0)))
+        self.declare_parameter('odom_timeout_s', 0.5, ParameterDescriptor(
+            description='longest time (s, steady clock) without valid odometry before the '
+            'controller stops commanding', floating_point_range=_range(0.001, 60.0)))
+        self.declare_parameter('quaternion_norm_tolerance', 1e-3, ParameterDescriptor(
+            description='odometry whose quaternion norm differs from 1 by more is rejected (-)',
+            floating_point_range=_range(1e-9, 0.5)))
+        self.declare_parameter('diagnostics_period_s', 1.0, ParameterDescriptor(
+            description='period of the /diagnostics status (s, steady clock)', read_only=True,
+            floating_point_range=_range(0.01, 60.0)))
+        # Gains: defaults from the package's config/controller.yaml, overridden by the
+        # --params-file given; each descriptor carries the rule validate_gains enforces.
+        names = []
+        for name, value in flatten(load_gains()).items():
+            section, _, key = name.partition('.')
+            if not key:
+                continue        # controller_type, control_rate_hz: declared above
+            rule = gain_rules(section).get(key)
+            descriptor = ParameterDescriptor(
+                description=rule.description if rule else name,
+                additional_constraints=rule.text() if rule else '')
+            self.declare_parameter(name, value, descriptor)
+            names.append(name)
+        for key, value in flatten({'vehicle': load_vehicle()}).items():
+            self.declare_parameter(key, value, ParameterDescriptor(
+                description=f'vehicle parameter {key} (config/vehicle.yaml)', read_only=True))
+        return names
+
+    def _vehicle_from_parameters(self) -> dict:
+        return {key: _as_plain(self.get_parameter(f'vehicle.{key}').value) for key in VEHICLE_KEYS}
+
+    def _gains_from_parameters(self, changes: dict) -> tuple[str, dict]:
+        """(controller type, nested gains) with ``changes`` (name -> value) applied; validated."""
+        flat = {name: _as_plain(self.get_parameter(name).value) for name in self._gain_names}
+        kind = self.get_parameter('controller_type').value
+        for name, value in changes.items():
+            if name == 'controller_type':
+                kind = value
+            elif name in flat:
+                flat[name] = _as_plain(value)
+        gains = unflatten(flat)
+        validate_gains(kind, gains)
+        return kind, gains
+
+    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        changes = {p.name: p.value for p in parameters}
+        gain_changes = {k: v for k, v in changes.items()
+                        if k == 'controller_type' or k in self._gain_names}
+        if gain_changes:
+            try:
+                kind, gains = self._gains_from_parameters(gain_changes)
+                controller = make_controller(kind, self._vehicle, gains, self._dt_s)
+            except (GainError, ValueError) as err:
+                self.get_logger().warn(f'parameter change refused: {err}')
+                return SetParametersResult(successful=False, reason=str(err))
+            # A new law or new gains start from fresh integral and adaptive states.
+            self._kind, self._gains, self._controller = kind, gains, controller
+            self.get_logger().info(f'gains changed ({", ".join(sorted(gain_changes))}); '
+                                   f'{kind} restarted')
+        if 'odom_timeout_s' in changes:
+            self._odom_timeout_s = float(changes['odom_timeout_s'])
+        if 'quaternion_norm_tolerance' in changes:
+            self._norm_tolerance = float(changes['quaternion_norm_tolerance'])
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------------------- reference
+    def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
+        try:
+            times_ns, samples = messages.trajectory_msg_to_knots(msg)
+            trajectory = PiecewiseTrajectory([ns_to_s(int(t)) for t in times_ns], samples)
+        except ValueError as err:
+            self._counts['reference_rejected'] += 1
+            self._last_rejection = f'reference rejected: {err}'
+            self.get_logger().error(f'{self._last_rejection}; keeping the previous reference'
+                                    if self._trajectory else self._last_rejection)
+            return
+        self._trajectory = trajectory
+        self.get_logger().info(f'reference with {len(samples)} knots, '
+                               f'{ns_to_s(int(times_ns[0])):g} s to {ns_to_s(int(times_ns[-1])):g} s')
+        if self._odom_sub is None:
+            self._odom_sub = self.create_subscription(Odometry, 'odom', self._on_odometry,
+                                                      ODOM_QOS)
+
+    # -------------------------------------------------------------------------- odometry
+    def _on_odometry(self, msg: Odometry) -> None:
+        now = time.monotonic()
+        self._counts['odometry_received'] += 1
+        t_ns = messages.time_ns(msg.header.stamp)
+        state = messages.odometry_to_state(msg)
+        if not state.is_finite():
+            self._reject(t_ns, now, 'odometry rejected: non-finite value')
+            return
+        if messages.quaternion_norm_error(state) > self._norm_tolerance:
+            self._reject(t_ns, now, 'odometry rejected: quaternion norm '
+                         f'{np.linalg.norm(state.quaternion_wxyz):.6g} is not 1')
+            return
+        if self._last_stamp_ns is not None and t_ns <= self._last_stamp_ns:
+            if t_ns == self._last_stamp_ns and self._last_messages is not None \
+                    and not self._stop_reason:
+                # The same state again (a re-sent message): the same answer, states untouched.
+                self._wrench_pub.publish(self._last_messages[0])
+                self._attitude_pub.publish(self._last_messages[1])
+                return
+            self._counts['odometry_out_of_order'] += 1
+            self._reject(t_ns, now, f'odometry rejected: stamp {t_ns} ns is not after the last '
+                         f'one answered ({self._last_stamp_ns} ns)')
+            return
+        t_s = ns_to_s(t_ns)
+        reference = self._trajectory.sample(t_s)
+        command = self._controller.update(t_s, state, reference)
+        inputs = command.inputs()
+        if not (np.all(np.isfinite(inputs)) and np.all(np.isfinite(command.attitude_wxyz))):
+            self._counts['commands_nonfinite'] += 1
+            self._reject(t_ns, now, 'controller produced a non-finite command')
+            return
+        if self._stop_reason:
+            self.get_logger().info(f'valid odometry again after: {self._stop_reason}; commanding')
+            self._stop_reason = ''
+        self._last_good_wall = now
+        self._last_stamp_ns = t_ns
+        wrench = messages.command_to_wrench(command, t_ns)
+        attitude = messages.command_to_attitude(command, t_ns)
+        internals = pack(t_s, reference, command)
+        self._wrench_pub.publish(wrench)
+        self._attitude_pub.publish(attitude)
+        self._internals_pub.publish(messages.internals_to_msg(internals))
+        self._last_messages = (wrench, attitude)
+        self._last_internals = internals
+        self._counts['commands_published'] += 1
+        self._counts['updates'] += 1
+        if np.any(internals[_OFFSETS['saturated']] > 0.5):
+            self._counts['updates_saturated'] += 1
+
+    def _reject(self, t_ns: int, now: float, reason: str) -> None:
+        """Count a rejected input; hold the last good command while it is recent enough."""
+        if not reason.startswith('controller'):
+            self._counts['odometry_rejected'] += 1
+        if reason != self._last_rejection:
+            self.get_logger().warn(reason)
+        self._last_rejection = reason
+        if self._stop_reason:
+            return
+        age_s = math.inf if self._last_good_wall is None else now - self._last_good_wall
+        if self._last_messages is None or age_s > self._odom_timeout_s:
+            self._stop(f'{reason}; no valid odometry for {age_s:.3f} s '
+                       f'(odom_timeout_s = {self._odom_timeout_s:g})'
+                       if self._last_messages is not None else f'{reason}; no command to hold')
+            return
+        wrench, attitude = self._last_messages
+        stamp = messages.time_msg(t_ns)
+        wrench.header.stamp = stamp
+        attitude.header.stamp = stamp
+        self._wrench_pub.publish(wrench)
+        self._attitude_pub.publish(attitude)
+        self._counts['commands_held'] += 1
+
+    def _stop(self, reason: str) -> None:
+        self._stop_reason = reason
+        self.get_logger().error(f'stopped commanding: {reason}')
+        self._publish_diagnostics()
+
+    def _watchdog(self) -> None:
+        if self._stop_reason or self._last_good_wall is None:
+            return
+        age_s = time.monotonic() - self._last_good_wall
+        if age_s > self._odom_timeout_s:
+            self._stop(f'odometry stale: no valid odometry for {age_s:.3f} s '
+                       f'(odom_timeout_s = {self._odom_timeout_s:g})')
+
+    # ----------------------------------------------------------------------- diagnostics
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        if self._stop_reason:
+            level, message = messages.LEVEL_ERROR, self._stop_reason
+        elif self._trajectory is None:
+            level, message = messages.LEVEL_WARN, 'waiting for a reference'
+        elif self._last_good_wall is None:
+            level, message = messages.LEVEL_WARN, 'waiting for odometry'
+        elif self._counts['odometry_rejected'] or self._counts['reference_rejected']:
+            level, message = messages.LEVEL_WARN, f'commanding; last problem: {self._last_rejection}'
+        else:
+            level, message = messages.LEVEL_OK, 'commanding'
+        values = {'controller_type': self._kind,
+                  'odom_age_s': (now - self._last_good_wall) if self._last_good_wall else math.nan,
+                  'odom_timeout_s': self._odom_timeout_s,
+                  **self._counts,
+                  'last_stamp_s': ns_to_s(self._last_stamp_ns) if self._last_stamp_ns else 0.0}
+        if self._counts['updates']:
+            values['saturation_share'] = self._counts['updates_saturated'] / self._counts['updates']
+        values.update(self._estimates_at_bounds())
+        status = messages.diagnostic_status(f'{self.get_name()}: controller', level, message,
+                                            values, hardware_id=self._kind)
+        array = DiagnosticArray()
+        array.header.stamp = self.get_clock().now().to_msg()
+        array.status = [status]
+        self._diagnostics_pub.publish(array)
+
+    def _estimates_at_bounds(self) -> dict:
+        """How many k_hat / sigma_hat are at 0 or at their projection bound (adaptive law only)."""
+        if self._last_internals is None or self._kind != 'anfitsmc':
+            return {}
+        law = self._gains['anfitsmc']
+        out = {}
+        for field, bound in (('k_hat', 'k_max'), ('sigma_hat', 'sigma_max')):
+            values = self._last_internals[_OFFSETS[field]]
+            upper = np.asarray(law[bound], dtype=float)
+            at = np.isclose(values, upper, rtol=1e-9, atol=0.0) | (values <= 0.0)
+            out[f'{field}_at_bound'] = ','.join(a for a, hit in
+                                                zip(('x', 'y', 'z', 'roll', 'pitch', 'yaw'), at)
+                                                if hit) or 'none'
+        return out
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run anfitsmc_ros controller``."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = ControllerNode()
+        executor = make_executor()
+        executor.add_node(node)
+        executor.spin()
+    except (GainError, ConfigError) as err:
+        print(f'controller: invalid parameter: {err}', file=sys.stderr)
+        code = EXIT_BAD_PARAMETER
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,368 @@
+"""The ``plant_sim`` node: the simulated vehicle, and the clock of a simulated flight.
+
+Lockstep (default): publish ``/clock`` and ``odom`` at t_k, wait for the ``cmd_wrench`` stamped
+t_k, integrate one control period with ``core.plant`` and go on with t_{k+1}. A command that does
+not come within ``command_timeout_s`` is counted (``late_commands``) and the previous one held.
+The flight is deterministic and runs as fast as the nodes answer.
+
+Real time (``lockstep: false``): the plant free-runs on the steady clock at real-time factor 1,
+applying the newest command at each period, and measures odometry -> command latency (p50, p99,
+max) and missed control periods (no answer to odometry t_k before t_{k+1} is due).
+
+Before t_0 the node waits until ``wait_for_subscribers`` nodes subscribe to ``odom`` (the
+controller subscribes once it holds a reference; the recorder counts too). At the end of the
+scenario it publishes a final diagnostics summary, prints it as one JSON line on stdout and
+exits 0. Progress goes to stdout as JSON lines too (``{"event": "progress", ...}``), for ``fly``.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import AccelStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from std_msgs.msg import Float64MultiArray
+
+from anfitsmc_ros.core.config import ConfigError, flatten
+from anfitsmc_ros.core.metrics import state_diverged
+from anfitsmc_ros.core.plant import make_plant
+from anfitsmc_ros.core.scenario import load_scenario
+from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
+from anfitsmc_ros.core.vehicle import VEHICLE_KEYS, load_vehicle, validate_vehicle
+from anfitsmc_ros.nodes import make_executor, messages, scenario_path
+from anfitsmc_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS, \
+    PLANT_DATA_QOS
+
+EXIT_BAD_PARAMETER = 2
+EXIT_NO_PEERS = 3
+
+
+def _as_plain(value):
+    if isinstance(value, (str, bool, int, float)):
+        return value
+    return [float(v) for v in value]
+
+
+def _frange(low: float, high: float) -> list[FloatingPointRange]:
+    return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
+
+
+def latency_stats(latencies_s: list[float]) -> dict:
+    """p50 / p99 / max of latencies in milliseconds (NaN when there are none)."""
+    if not latencies_s:
+        return {'latency_p50_ms': math.nan, 'latency_p99_ms': math.nan,
+                'latency_max_ms': math.nan}
+    ms = np.asarray(latencies_s) * 1e3
+    return {'latency_p50_ms': float(np.percentile(ms, 50)),
+            'latency_p99_ms': float(np.percentile(ms, 99)), 'latency_max_ms': float(ms.max())}
+
+
+class PlantSimNode(Node):
+    """Steps ``core.plant`` one control period per command (lockstep) or per period (real time)."""
+
+    def __init__(self) -> None:
+        super().__init__('plant_sim')
+        self._declare_parameters()
+        get = lambda name: self.get_parameter(name).value  # noqa: E731
+        self._scenario_file = scenario_path(get('scenario'))
+        self.scenario = load_scenario(self._scenario_file)
+        self._vehicle = validate_vehicle(
+            {key: _as_plain(get(f'vehicle.{key}')) for key in VEHICLE_KEYS}, 'parameter vehicle')
+        self.plant = make_plant(self.scenario, self._vehicle)
+        self.lockstep = bool(get('lockstep'))
+        self._command_timeout_s = float(get('command_timeout_s'))
+        self._wait_for = int(get('wait_for_subscribers'))
+        self._start_timeout_s = float(get('start_timeout_s'))
+        self._settle_s = float(get('settle_s'))
+        self._progress_period_s = float(get('progress_period_s'))
+        self._diagnostics_period_s = float(get('diagnostics_period_s'))
+        self.period_ns = self.scenario.control_period_ns
+        self.steps = int(round(self.scenario.duration_s * NS_PER_S)) // self.period_ns
+
+        self._odom_pub = self.create_publisher(Odometry, 'odom', ODOM_QOS)
+        self._clock_pub = self.create_publisher(ClockMsg, '/clock', CLOCK_QOS)
+        self._disturbance_pub = self.create_publisher(AccelStamped, 'plant/disturbance',
+                                                      PLANT_DATA_QOS)
+        self._motors_pub = self.create_publisher(Float64MultiArray, 'plant/motor_speeds',
+                                                 PLANT_DATA_QOS)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
+                                                      DIAGNOSTICS_QOS)
+        self.create_subscription(WrenchStamped, 'cmd_wrench', self._on_command, COMMAND_QOS)
+
+        hover_n = self._vehicle['mass_kg'] * self._vehicle['gravity_mps2']
+        #: Held when no command has come yet: hover thrust, no torque.
+        self._inputs = np.array([hover_n, 0.0, 0.0, 0.0])
+        self._awaiting_ns: int | None = None      # stamp of the odometry being answered
+        self._answer: np.ndarray | None = None    # the command answering it
+        self._published_wall: dict[int, float] = {}
+        self.counts = dict(steps=0, commands=0, late_commands=0, stale_commands=0,
+                           rejected_commands=0, missed_periods=0, overruns=0)
+        self.latencies_s: list[float] = []
+        self._last_diagnostics = 0.0
+        self._last_progress = 0.0
+        self.wall_s = 0.0
+        self.diverged = False
+        self.get_logger().info(
+            f'scenario {self.scenario.name!r} ({self._scenario_file.name}): '
+            f'{self.scenario.duration_s:g} s, {self.steps} control periods of '
+            f'{ns_to_s(self.period_ns) * 1e3:g} ms, {"lockstep" if self.lockstep else "real time"}')
+
+    def _declare_parameters(self) -> None:
+        self.declare_parameter('scenario', '', ParameterDescriptor(
+            description="scenario file, or a name in config/scenarios ('' = paper)",
+            read_only=True))
+        self.declare_parameter('lockstep', True, ParameterDescriptor(
+            description='true: wait for the command of each step (deterministic, as fast as '
+            'possible); false: free-run on the wall clock at real-time factor 1', read_only=True))
+        self.declare_parameter('command_timeout_s', 1.0, ParameterDescriptor(
+            description='lockstep: longest wait for the command of a step (s, wall clock); '
+            'then the previous command is held and the step counted late',
+            floating_point_range=_frange(0.001, 600.0)))
+        self.declare_parameter('wait_for_subscribers', 1, ParameterDescriptor(
+            description='number of odom subscribers (controller, recorder, ...) to wait for '
+            'before t_0', integer_range=[IntegerRange(from_value=0, to_value=100, step=1)],
+            read_only=True))
+        self.declare_parameter('start_timeout_s', 60.0, ParameterDescriptor(
+            description='give up (exit 3) when the subscribers are not there after this (s)',
+            floating_point_range=_frange(0.1, 3600.0), read_only=True))
+        self.declare_parameter('settle_s', 0.5, ParameterDescriptor(
+            description='wait after the subscribers appear, so every other endpoint pair of '
+            'the flight is matched too before t_0 (s)',
+            floating_point_range=_frange(0.0, 60.0), read_only=True))
+        self.declare_parameter('progress_period_s', 1.0, ParameterDescriptor(
+            description='period of the progress lines on stdout (s, wall clock)',
+            floating_point_range=_frange(0.01, 3600.0)))
+        self.declare_parameter('diagnostics_period_s', 1.0, ParameterDescriptor(
+            description='period of the /diagnostics status (s, wall clock)',
+            floating_point_range=_frange(0.01, 3600.0)))
+        for key, value in flatten({'vehicle': load_vehicle()}).items():
+            self.declare_parameter(key, value, ParameterDescriptor(
+                description=f'vehicle parameter {key} (config/vehicle.yaml)', read_only=True))
+
+    # -------------------------------------------------------------------------- commands
+    def _on_command(self, msg: WrenchStamped) -> None:
+        t_ns = messages.time_ns(msg.header.stamp)
+        inputs = messages.wrench_to_inputs(msg)
+        if not np.all(np.isfinite(inputs)):
+            self.counts['rejected_commands'] += 1
+            return
+        if self.lockstep:
+            if t_ns != self._awaiting_ns or self._answer is not None:
+                self.counts['stale_commands'] += 1     # late answer to a step already taken
+                return
+            self._answer = inputs
+            return
+        sent = self._published_wall.pop(t_ns, None)
+        if sent is None:
+            self.counts['stale_commands'] += 1
+            return
+        self.latencies_s.append(time.monotonic() - sent)
+        if t_ns == self._awaiting_ns:
+            self._answer = inputs
+        self._inputs = inputs
+
+    # ------------------------------------------------------------------------ publishing
+    def _publish_state(self, t_ns: int) -> None:
+        stamp = messages.time_msg(t_ns)
+        self._clock_pub.publish(ClockMsg(clock=stamp))
+        self._odom_pub.publish(messages.state_to_odometry(self.plant.state(), t_ns))
+        self._disturbance_pub.publish(messages.disturbance_to_accel(self.plant.disturbance(), t_ns))
+        self._motors_pub.publish(messages.array_msg(self.plant.motor_speeds_radps(),
+                                                    'motor_speeds_radps'))
+
+    def summary(self) -> dict:
+        """Counters and (real time) latency figures of the flight so far."""
+        out = {'scenario': self.scenario.name, 'mode': 'lockstep' if self.lockstep else 'real_time',
+               't_s': ns_to_s(self.plant.t_ns), 'duration_s': self.scenario.duration_s,
+               'wall_s': self.wall_s, 'diverged': self.diverged, **self.counts}
+        if self.wall_s > 0:
+            out['real_time_factor'] = ns_to_s(self.plant.t_ns) / self.wall_s
+        if not self.lockstep:
+            out.update(latency_stats(self.latencies_s))
+            out['missed_share'] = self.counts['missed_periods'] / max(self.counts['steps'], 1)
+        return out
+
+    def publish_diagnostics(self, final: bool = False) -> None:
+        summary = self.summary()
+        problems = [f'{summary[k]} {k.replace("_", " ")}' for k in
+                    ('late_commands', 'rejected_commands', 'missed_periods') if summary[k]]
+        level = messages.LEVEL_WARN if problems else messages.LEVEL_OK
+        message = ('finished' if final else 'running') + (': ' + ', '.join(problems)
+                                                          if problems else '')
+        status = messages.diagnostic_status(f'{self.get_name()}: plant_sim', level, message,
+                                            summary, hardware_id=self.scenario.name)
+        array = DiagnosticArray()
+        array.header.stamp = messages.time_msg(self.plant.t_ns)
+        array.status = [status]
+        self._diagnostics_pub.publish(array)
+
+    def _periodic(self, wall: float, t_ns: int) -> None:
+        if wall - self._last_progress >= self._progress_period_s:
+            self._last_progress = wall
+            _emit({'event': 'progress', 't_s': ns_to_s(t_ns),
+                   'duration_s': self.scenario.duration_s})
+        if wall - self._last_diagnostics >= self._diagnostics_period_s:
+            self._last_diagnostics = wall
+            self.publish_diagnostics()
+
+    # ---------------------------------------------------------------------------- loops
+    def wait_for_peers(self, executor: SingleThreadedExecutor) -> None:
+        """Spin until ``wait_for_subscribers`` nodes subscribe to odom; SystemExit(3) on timeout."""
+        deadline = time.monotonic() + self._start_timeout_s
+        while self.count_subscribers('odom') < self._wait_for or \
+                (self.lockstep and self._wait_for > 0 and self.count_publishers('cmd_wrench') < 1):
+            if time.monotonic() > deadline:
+                self.get_logger().error(
+                    f'after {self._start_timeout_s:g} s: {self.count_subscribers("odom")} of '
+                    f'{self._wait_for} odom subscribers, {self.count_publishers("cmd_wrench")} '
+                    'cmd_wrench publishers; is the controller running and has it a reference?')
+                raise SystemExit(EXIT_NO_PEERS)
+            executor.spin_once(timeout_sec=0.02)
+        settle_until = time.monotonic() + self._settle_s
+        while time.monotonic() < settle_until:
+            executor.spin_once(timeout_sec=0.02)
+
+    def run_lockstep(self, executor: SingleThreadedExecutor) -> None:
+        """Fly the scenario step by step, each step waiting for its command.
+
+        As ``core.batch``: odometry at t_0 .. t_N (N = duration / period); the answer to t_N is
+        awaited (so every node has it) but not integrated. A diverged state ends the flight
+        before it is published, as the batch simulator stops there.
+        """
+        start = time.monotonic()
+        plant = self.plant
+        for k in range(self.steps + 1):
+            t_ns = k * self.period_ns
+            if self._check_diverged(t_ns):
+                break
+            self._awaiting_ns, self._answer = t_ns, None
+            self._publish_state(t_ns)
+            deadline = time.monotonic() + self._command_timeout_s
+            while self._answer is None:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0.0:
+                    self.counts['late_commands'] += 1
+                    if self.counts['late_commands'] <= 10:
+                        self.get_logger().warn(f'no command for t = {ns_to_s(t_ns):.3f} s within '
+                                               f'{self._command_timeout_s:g} s; holding the '
+                                               'previous one')
+                    break
+                executor.spin_once(timeout_sec=remaining)
+            if self._answer is not None:
+                self._inputs = self._answer
+                self.counts['commands'] += 1
+            if k < self.steps:
+                plant.step(self._inputs, self.period_ns)
+                self.counts['steps'] += 1
+            wall = time.monotonic()
+            self.wall_s = wall - start
+            self._periodic(wall, plant.t_ns)
+        self._awaiting_ns = None
+
+    def _check_diverged(self, t_ns: int) -> bool:
+        if self.diverged or not state_diverged(self.plant.state(),
+                                               self.scenario.trajectory.sample(ns_to_s(t_ns))):
+            return self.diverged
+        self.diverged = True
+        self.get_logger().error(f'the flight diverged at t = {ns_to_s(t_ns):.3f} s (state '
+                                'non-finite, > 50 m from the reference or tilted past 90 deg); '
+                                'ending it')
+        return True
+
+    def run_real_time(self, executor: SingleThreadedExecutor) -> None:
+        """Fly the scenario on the steady clock; the newest command is applied at each period."""
+        period_s = ns_to_s(self.period_ns)
+        plant = self.plant
+        start = time.monotonic()
+        for k in range(self.steps + 1):
+            t_ns = k * self.period_ns
+            due = start + k * period_s
+            if k > 0:
+                if self._answer is None:
+                    self.counts['missed_periods'] += 1
+                plant.step(self._inputs, self.period_ns)
+                self.counts['steps'] += 1
+            if self._check_diverged(t_ns):
+                break
+            now = time.monotonic()
+            if now > due + period_s:
+                self.counts['overruns'] += 1          # this loop itself is a period late
+            self._awaiting_ns, self._answer = t_ns, None
+            # Late answers still count for latency, up to 10 periods late.
+            self._published_wall.pop(t_ns - 10 * self.period_ns, None)
+            self._published_wall[t_ns] = time.monotonic()
+            self._publish_state(t_ns)
+            if k == self.steps:
+                break
+            next_due = due + period_s
+            while True:
+                remaining = next_due - time.monotonic()
+                if remaining <= 0.0:
+                    break
+                executor.spin_once(timeout_sec=remaining)
+            wall = time.monotonic()
+            self.wall_s = wall - start
+            self._periodic(wall, t_ns)
+        # Commands answering the last odometry may still be in flight: take them for latency.
+        drain_until = time.monotonic() + 0.1
+        while time.monotonic() < drain_until:
+            executor.spin_once(timeout_sec=0.01)
+        self.counts['commands'] = len(self.latencies_s)
+        self.wall_s = time.monotonic() - start
+
+
+def _emit(record: dict) -> None:
+    """One JSON line on stdout (read by ``fly``)."""
+    sys.stdout.write(json.dumps(record) + '\n')
+    sys.stdout.flush()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run anfitsmc_ros plant_sim``."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = PlantSimNode()
+        executor = make_executor()
+        executor.add_node(node)
+        node.wait_for_peers(executor)
+        if node.lockstep:
+            node.run_lockstep(executor)
+        else:
+            node.run_real_time(executor)
+        node.publish_diagnostics(final=True)
+        summary = node.summary()
+        _emit({'event': 'summary', **summary})
+        node.get_logger().info('finished: ' + ', '.join(
+            f'{k} = {v:.4g}' if isinstance(v, float) else f'{k} = {v}'
+            for k, v in summary.items()))
+        # Give the reliable writers a moment to deliver the last messages before exiting.
+        end = time.monotonic() + 0.2
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.02)
+    except ConfigError as err:
+        print(f'plant_sim: invalid parameter or scenario: {err}', file=sys.stderr)
+        code = EXIT_BAD_PARAMETER
+    except SystemExit as err:
+        code = int(err.code or 0)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
