@@ -290,7 +290,8 @@ class ControllerNode(Node):
         if self._stop_reason:
             level, message = messages.LEVEL_ERROR, self._stop_reason
         elif self._trajectory is None:
-            level, message = messages.LEVEL_WARN, 'waiting for a reference'
+            level, message = messages.LEVEL_WARN, 'waiting for a valid reference' + (
+                f'; {self._last_rejection}' if self._last_rejection else '')
         elif self._last_good_wall is None:
             level, message = messages.LEVEL_WARN, 'waiting for odometry'
         elif self._counts['odometry_rejected'] or self._counts['reference_rejected']:

@@ -1,0 +1,324 @@
+"""The controller node as a real process over DDS, driven by a test node playing the plant.
+
+Checks: one command of the odometry's stamp per odometry, equal to the core controller fed the
+same states; NaN odometry never gives a NaN command; stale odometry stops the commands and
+/diagnostics says why; refused gain changes (at start-up and at run time) name the rule and
+leave the old value in force; bad references are rejected.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import QuaternionStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from numpy.testing import assert_allclose
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from anfitsmc_ros.core.controllers import load_gains, make_controller
+from anfitsmc_ros.core.frames import euler_to_quat
+from anfitsmc_ros.core.internals import pack
+from anfitsmc_ros.core.reference import PiecewiseTrajectory, trajectory_knots
+from anfitsmc_ros.core.scenario import load_scenario
+from anfitsmc_ros.core.timebase import ns_to_s
+from anfitsmc_ros.core.types import VehicleState
+from anfitsmc_ros.core.vehicle import load_vehicle
+from anfitsmc_ros.nodes import messages
+from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, INTERNALS_QOS, ODOM_QOS, \
+    REFERENCE_QOS
+from node_harness import CONFIG, PERIOD_NS, RosPeer, node_argv, start, stop
+
+CONTROLLER_FILES = ['vehicle.yaml', 'controller.yaml', 'fly.yaml']
+
+
+class PlantPeer(RosPeer):
+    """Publishes reference and odometry, records what the controller answers."""
+
+    def __init__(self, domain_id: int):
+        super().__init__(domain_id)
+        node = self.node
+        self.reference_pub = node.create_publisher(MultiDOFJointTrajectory, 'reference',
+                                                   REFERENCE_QOS)
+        self.odom_pub = node.create_publisher(Odometry, 'odom', ODOM_QOS)
+        self.wrenches: list[WrenchStamped] = []
+        self.attitudes: list[QuaternionStamped] = []
+        self.internals: list[Float64MultiArray] = []
+        self.statuses: list[DiagnosticStatus] = []
+        self.wrench_sub = node.create_subscription(WrenchStamped, 'cmd_wrench',
+                                                   self.wrenches.append, COMMAND_QOS)
+        node.create_subscription(QuaternionStamped, 'cmd_attitude', self.attitudes.append,
+                                 COMMAND_QOS)
+        node.create_subscription(Float64MultiArray, 'controller/internals', self.internals.append,
+                                 INTERNALS_QOS)
+        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
+                                 DIAGNOSTICS_QOS)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        self.statuses.extend(s for s in msg.status if 'controller' in s.name)
+
+    def wait_for_controller(self) -> None:
+        """Until the controller reads the reference and odometry and publishes commands."""
+        assert self.spin_until(lambda: self.reference_pub.get_subscription_count() >= 1)
+        assert self.spin_until(lambda: self.odom_pub.get_subscription_count() >= 1), \
+            'the controller did not subscribe to odom (no valid reference?)'
+        assert self.spin_until(lambda: self.wrench_sub.get_publisher_count() >= 1)
+        self.spin_for(0.3)
+
+    def send(self, state: VehicleState, t_ns: int, answered: bool = True) -> None:
+        """Publish one odometry message; with ``answered``, wait for the wrench of that stamp."""
+        count = len(self.wrenches)
+        self.odom_pub.publish(messages.state_to_odometry(state, t_ns))
+        if answered:
+            assert self.spin_until(lambda: len(self.wrenches) > count), \
+                f'no cmd_wrench answering odometry {t_ns} ns'
+
+
+def _knots(duration_s: float = 2.0):
+    scenario = load_scenario(CONFIG / 'scenarios' / 'paper.yaml')
+    times_s, samples = trajectory_knots(scenario.trajectory, duration_s, PERIOD_NS)
+    times_ns = [k * PERIOD_NS for k in range(len(times_s))]
+    return times_ns, samples
+
+
+def _states(count: int, seed: int = 7) -> list[VehicleState]:
+    """States near the helix start, each a little different (an independent test input)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(count):
+        roll, pitch, yaw = rng.normal(0.0, 0.05, 3) + np.array([0.0, 0.0, 0.4])
+        out.append(VehicleState(position_m=np.array([3.0, 0.0, 2.0]) + rng.normal(0, 0.1, 3),
+                                velocity_mps=rng.normal(0, 0.2, 3),
+                                quaternion_wxyz=euler_to_quat(roll, pitch, yaw),
+                                body_rates_radps=rng.normal(0, 0.1, 3)))
+    return out
+
+
+def _reference_controller(times_ns, samples, gains=None):
+    """The core controller and trajectory, as the node builds them, in the test process."""
+    controller = make_controller('anfitsmc', load_vehicle(), gains or load_gains(),
+                                 ns_to_s(PERIOD_NS))
+    trajectory = PiecewiseTrajectory([ns_to_s(t) for t in times_ns], samples)
+    return controller, trajectory
+
+
+def _expected(controller, trajectory, state, t_ns):
+    # What the node computes: the state as it arrives over odometry, the stamp in seconds.
+    seen = messages.odometry_to_state(messages.state_to_odometry(state, t_ns))
+    t_s = ns_to_s(t_ns)
+    reference = trajectory.sample(t_s)
+    command = controller.update(t_s, seen, reference)
+    return command, pack(t_s, reference, command)
+
+
+@pytest.fixture
+def peer(ros_domain_id):
+    harness = PlantPeer(ros_domain_id)
+    yield harness
+    harness.close()
+
+
+@pytest.fixture
+def controller_process(ros_env, tmp_path):
+    started = []
+
+    def launch(*params: str):
+        process = start(node_argv('controller', CONTROLLER_FILES, 'use_sim_time:=true', *params),
+                        ros_env, tmp_path / f'controller{len(started)}.log')
+        started.append(process)
+        return process
+    yield launch
+    for process in started:
+        stop(process)
+
+
+def _set_parameter(peer: PlantPeer, parameter: Parameter):
+    client = peer.node.create_client(SetParameters, '/controller/set_parameters')
+    assert peer.spin_until(lambda: client.service_is_ready())
+    future = client.call_async(SetParameters.Request(parameters=[parameter.to_parameter_msg()]))
+    assert peer.spin_until(future.done)
+    return future.result().results[0]
+
+
+def _get_parameter(peer: PlantPeer, name: str):
+    client = peer.node.create_client(GetParameters, '/controller/get_parameters')
+    assert peer.spin_until(lambda: client.service_is_ready())
+    future = client.call_async(GetParameters.Request(names=[name]))
+    assert peer.spin_until(future.done)
+    return Parameter.from_parameter_msg(
+        ParameterMsg(name=name, value=future.result().values[0])).value
+
+
+def test_every_odometry_gets_one_command_of_its_stamp_equal_to_the_core(peer, controller_process):
+    times_ns, samples = _knots()
+    controller_process()
+    peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
+    peer.wait_for_controller()
+    core, trajectory = _reference_controller(times_ns, samples)
+    states = _states(40)
+    expected_inputs, expected_internals = [], []
+    for k, state in enumerate(states):
+        peer.send(state, k * PERIOD_NS)
+        command, internals = _expected(core, trajectory, state, k * PERIOD_NS)
+        expected_inputs.append(command.inputs())
+        expected_internals.append(internals)
+    assert peer.spin_until(lambda: len(peer.attitudes) >= len(states)
+                           and len(peer.internals) >= len(states))
+    peer.spin_for(0.2)
+    stamps = [k * PERIOD_NS for k in range(len(states))]
+    assert [messages.time_ns(m.header.stamp) for m in peer.wrenches] == stamps
+    assert [messages.time_ns(m.header.stamp) for m in peer.attitudes] == stamps
+    assert all(m.header.frame_id == 'base_link' for m in peer.wrenches)
+    assert all(m.header.frame_id == 'odom' for m in peer.attitudes)
+    assert_allclose([messages.wrench_to_inputs(m) for m in peer.wrenches], expected_inputs,
+                    rtol=1e-12, atol=1e-12)
+    assert_allclose([messages.msg_to_internals(m)[0] for m in peer.internals],
+                    expected_internals, rtol=1e-12, atol=1e-12)
+
+
+def test_refused_gain_change_names_the_rule_and_keeps_the_old_value(peer, controller_process):
+    times_ns, samples = _knots()
+    controller_process()
+    peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
+    peer.wait_for_controller()
+    old_n = list(load_gains()['anfitsmc']['n'])
+    result = _set_parameter(peer, Parameter('anfitsmc.n', Parameter.Type.DOUBLE_ARRAY,
+                                            [2.5] + old_n[1:]))
+    assert not result.successful
+    assert 'anfitsmc.n[0]' in result.reason and '1 < n < 2' in result.reason
+    result = _set_parameter(peer, Parameter('anfitsmc.p', Parameter.Type.DOUBLE_ARRAY,
+                                            [1.4] * 6))     # below n = 1.45: breaks n < p
+    assert not result.successful and 'n < p' in result.reason
+    assert list(_get_parameter(peer, 'anfitsmc.n')) == old_n
+    # The law still runs on the old gains: its commands equal the core's with the file's gains.
+    core, trajectory = _reference_controller(times_ns, samples)
+    for k, state in enumerate(_states(10, seed=3)):
+        peer.send(state, k * PERIOD_NS)
+        command, _ = _expected(core, trajectory, state, k * PERIOD_NS)
+        assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), command.inputs(),
+                        rtol=1e-12, atol=1e-12)
+    # An accepted change takes effect: the commands now follow the new gains.
+    gains = load_gains()
+    gains['anfitsmc']['h'] = [8.0] * 6
+    result = _set_parameter(peer, Parameter('anfitsmc.h', Parameter.Type.DOUBLE_ARRAY, [8.0] * 6))
+    assert result.successful, result.reason
+    core, trajectory = _reference_controller(times_ns, samples, gains)
+    for k, state in enumerate(_states(5, seed=4), start=10):
+        peer.send(state, k * PERIOD_NS)
+        command, _ = _expected(core, trajectory, state, k * PERIOD_NS)
+        assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), command.inputs(),
+                        rtol=1e-12, atol=1e-12)
+
+
+def _bad_odometry(state: VehicleState, t_ns: int, which: int) -> Odometry:
+    """Odometry of ``state`` with one non-finite field (position, twist, quaternion, rates)."""
+    msg = messages.state_to_odometry(state, t_ns)
+    value = math.nan if which % 2 else math.inf
+    if which % 4 == 0:
+        msg.pose.pose.position.y = value
+    elif which % 4 == 1:
+        msg.twist.twist.linear.y = value
+    elif which % 4 == 2:
+        msg.pose.pose.orientation.x = value
+    else:
+        msg.twist.twist.angular.y = value
+    return msg
+
+
+def test_nan_odometry_never_gives_a_nan_command(peer, controller_process):
+    times_ns, samples = _knots()
+    controller_process('controller:odom_timeout_s:=0.5')
+    peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
+    peer.wait_for_controller()
+    states = _states(6)
+    for k, state in enumerate(states):
+        peer.send(state, k * PERIOD_NS)
+    good = messages.wrench_to_inputs(peer.wrenches[-1])
+    # Non-finite odometry within the timeout: answered with the last good command, same stamp.
+    k = len(states)
+    for which in range(4):
+        count = len(peer.wrenches)
+        peer.odom_pub.publish(_bad_odometry(states[-1], k * PERIOD_NS, which))
+        assert peer.spin_until(lambda: len(peer.wrenches) > count)
+        assert messages.time_ns(peer.wrenches[-1].header.stamp) == k * PERIOD_NS
+        assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), good, rtol=0, atol=0)
+        k += 1
+    # Only non-finite odometry for longer than odom_timeout_s: ERROR, and no command any more.
+    def keep_sending_bad() -> bool:
+        nonlocal k
+        peer.odom_pub.publish(_bad_odometry(states[-1], k * PERIOD_NS, k))
+        k += 1
+        peer.spin_for(0.05)
+        return any(s.level == DiagnosticStatus.ERROR for s in peer.statuses)
+    assert peer.spin_until(keep_sending_bad)
+    peer.spin_for(0.2)
+    count = len(peer.wrenches)
+    for _ in range(3):
+        peer.odom_pub.publish(_bad_odometry(states[-1], k * PERIOD_NS, k))
+        k += 1
+    peer.spin_for(0.5)
+    assert len(peer.wrenches) == count
+    for m in peer.wrenches:
+        assert np.all(np.isfinite(messages.wrench_to_inputs(m)))
+    for m in peer.attitudes:
+        q = m.quaternion
+        assert np.all(np.isfinite([q.w, q.x, q.y, q.z]))
+    error = [s for s in peer.statuses if s.level == DiagnosticStatus.ERROR][-1]
+    assert 'odometry' in error.message and 'odom_timeout_s = 0.5' in error.message
+    assert int(messages.diagnostic_values(error)['odometry_rejected']) >= 4
+
+
+def test_stale_odometry_stops_the_commands_and_diagnostics_say_why(peer, controller_process):
+    times_ns, samples = _knots()
+    controller_process('controller:odom_timeout_s:=0.3')
+    peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
+    peer.wait_for_controller()
+    for k, state in enumerate(_states(5)):
+        peer.send(state, k * PERIOD_NS)
+    assert peer.spin_until(lambda: any(s.level == DiagnosticStatus.ERROR for s in peer.statuses))
+    error = [s for s in peer.statuses if s.level == DiagnosticStatus.ERROR][0]
+    assert 'stale' in error.message and 'odom_timeout_s = 0.3' in error.message
+    assert float(messages.diagnostic_values(error)['odom_age_s']) > 0.3
+    count = len(peer.wrenches)
+    peer.spin_for(0.5)
+    assert len(peer.wrenches) == count
+    # Valid odometry again: the controller commands again and says so.
+    peer.send(_states(1)[0], 10 * PERIOD_NS)
+    assert messages.time_ns(peer.wrenches[-1].header.stamp) == 10 * PERIOD_NS
+
+
+def test_invalid_gain_at_start_up_exits_naming_the_parameter_and_rule(ros_env, tmp_path):
+    n = list(load_gains()['anfitsmc']['n'])
+    n[3] = 2.0
+    log = tmp_path / 'controller.log'
+    process = start(node_argv('controller', CONTROLLER_FILES,
+                              'controller:anfitsmc.n:=[' + ','.join(repr(v) for v in n) + ']'),
+                    ros_env, log)
+    assert process.wait(timeout=60) == 2
+    text = log.read_text()
+    assert 'anfitsmc.n[3]' in text and '1 < n < 2' in text
+
+
+def test_empty_and_non_monotonic_references_are_rejected(peer, controller_process):
+    controller_process()
+    assert peer.spin_until(lambda: peer.reference_pub.get_subscription_count() >= 1)
+    times_ns, samples = _knots(0.1)
+    peer.reference_pub.publish(MultiDOFJointTrajectory())
+    peer.spin_for(0.3)
+    swapped = list(times_ns)
+    swapped[3], swapped[4] = swapped[4], swapped[3]
+    peer.reference_pub.publish(messages.knots_to_trajectory_msg(swapped, samples))
+    assert peer.spin_until(lambda: any(
+        int(messages.diagnostic_values(s).get('reference_rejected', 0)) >= 2
+        for s in peer.statuses))
+    status = peer.statuses[-1]
+    assert 'reference' in status.message and 'strictly increase' in status.message
+    # Without a valid reference it does not take odometry at all.
+    assert peer.odom_pub.get_subscription_count() == 0
+    peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
+    assert peer.spin_until(lambda: peer.odom_pub.get_subscription_count() >= 1)
