@@ -1,0 +1,117 @@
+"""fly as a user runs it: a child killed mid-flight, Ctrl-C, a bad scenario file."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from anfitsmc_ros.bag import read_flight_log
+from anfitsmc_ros.fly import node_command
+from node_harness import REPO
+from test_lockstep import short_paper_scenario
+
+
+def _children(pid: int) -> dict[int, str]:
+    """{pid: command line} of the processes whose parent is ``pid``."""
+    out = {}
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / 'stat').read_text()
+            cmdline = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
+        except OSError:
+            continue
+        # Field 4 (after the parenthesised name, which may hold spaces) is the parent pid.
+        if int(stat.rsplit(')', 1)[1].split()[1]) == pid:
+            out[int(entry.name)] = cmdline
+    return out
+
+
+def _start_fly(ros_env, ros_domain_id, tmp_path, duration_s):
+    scenario_file = short_paper_scenario(tmp_path / 'scenario.yaml', duration_s)
+    out = tmp_path / 'flights'
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'anfitsmc_ros.fly', '--scenario', str(scenario_file),
+         '--domain-id', str(ros_domain_id), '--output', str(out), '--no-report'],
+        env=ros_env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return process, out
+
+
+def _wait_until_flying(out: Path, process: subprocess.Popen) -> None:
+    """Until the controller has answered odometry for a while (its log says it has a reference
+    and the recorder's bag has grown)."""
+    log = out / 'anfitsmc' / 'logs' / 'controller.log'
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline and process.poll() is None:
+        if log.exists() and 'reference with' in log.read_text():
+            time.sleep(2.0)     # the plant's settle time, then some flight
+            return
+        time.sleep(0.1)
+    pytest.fail('the flight did not start')
+
+
+def test_fly_names_the_child_killed_mid_flight(ros_env, ros_domain_id, tmp_path):
+    process, out = _start_fly(ros_env, ros_domain_id, tmp_path, 20.0)
+    try:
+        _wait_until_flying(out, process)
+        victims = [pid for pid, cmd in _children(process.pid).items()
+                   if 'anfitsmc_ros.nodes.controller' in cmd]
+        assert len(victims) == 1, _children(process.pid)
+        os.kill(victims[0], signal.SIGKILL)
+        stdout, stderr = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 1, stdout + stderr
+    assert "child 'controller'" in stderr and 'exit code -9' in stderr and 'SIGKILL' in stderr
+    # Every other child was stopped and waited for: none is left, and the bag is complete.
+    assert _children(process.pid) == {}
+    assert len(read_flight_log(out / 'anfitsmc' / 'bag')) > 0
+
+
+def test_interrupt_stops_every_node_and_leaves_a_valid_bag(ros_env, ros_domain_id, tmp_path):
+    process, out = _start_fly(ros_env, ros_domain_id, tmp_path, 20.0)
+    try:
+        _wait_until_flying(out, process)
+        children = _children(process.pid)
+        assert len(children) == 4, children
+        process.send_signal(signal.SIGINT)
+        stdout, stderr = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 130, stdout + stderr
+    assert 'interrupted' in stderr
+    for pid in children:
+        assert not Path(f'/proc/{pid}').exists() or \
+            Path(f'/proc/{pid}/stat').read_text().split()[2] == 'Z'
+    log = read_flight_log(out / 'anfitsmc' / 'bag')
+    assert 0 < len(log) < 5001
+    assert (out / 'anfitsmc' / 'bag' / 'metadata.yaml').exists()
+
+
+def test_bad_scenario_file_is_named(tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('name: x\nduration_s: -1\n')
+    run = subprocess.run([sys.executable, '-m', 'anfitsmc_ros.fly', '--scenario', str(bad),
+                          '--output', str(tmp_path / 'out')],
+                         cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2
+    assert str(bad) in run.stderr
+
+
+def test_node_commands_qualify_overrides_with_the_node_name():
+    argv = node_command('controller', ['vehicle.yaml'], {'controller_type': 'pid',
+                                                        'control_rate_hz': 250.0,
+                                                        'lockstep': False})
+    assert argv[:4] == [sys.executable, '-m', 'anfitsmc_ros.nodes.controller', '--ros-args']
+    assert argv[4] == '--params-file' and argv[5].endswith('vehicle.yaml')
+    assert argv[6:] == ['-p', 'controller:controller_type:=pid',
+                        '-p', 'controller:control_rate_hz:=250.0',
+                        '-p', 'controller:lockstep:=false']

@@ -1,0 +1,65 @@
+"""A lockstep flight through ROS (fly: plant_sim, reference, controller, recorder as processes)
+equals the ROS-free batch simulator: same log, same per-phase metrics."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import yaml
+from numpy.testing import assert_allclose
+
+from anfitsmc_ros.bag import read_flight_log
+from anfitsmc_ros.core.batch import run_closed_loop
+from anfitsmc_ros.core.metrics import compute_metrics
+from anfitsmc_ros.core.scenario import load_scenario
+from node_harness import CONFIG, REPO
+
+
+def short_paper_scenario(path, duration_s: float = 4.0):
+    """The paper scenario cut to ``duration_s``, its disturbance onsets (5 s, 10 s) moved to
+    1.5 s and 3 s so the short flight still meets both."""
+    data = yaml.safe_load((CONFIG / 'scenarios' / 'paper.yaml').read_text())
+    data['name'] = 'paper_short'
+    data['duration_s'] = duration_s
+    for term in data['disturbances']:
+        term['start_s'] = {5.0: 1.5, 10.0: 3.0}[term['start_s']]
+    data['phases'] = [[0.0, 1.5], [1.5, 3.0], [3.0, duration_s]]
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_lockstep_flight_through_ros_equals_the_batch_simulator(ros_env, ros_domain_id, tmp_path):
+    scenario_file = short_paper_scenario(tmp_path / 'short.yaml')
+    out = tmp_path / 'flights'
+    run = subprocess.run(
+        [sys.executable, '-m', 'anfitsmc_ros.fly', '--scenario', str(scenario_file),
+         '--domain-id', str(ros_domain_id), '--output', str(out), '--no-report', '--quiet'],
+        env=ros_env, cwd=REPO, capture_output=True, text=True, timeout=180)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert '0 late commands' in run.stdout
+
+    scenario = load_scenario(scenario_file)
+    batch_log, diverged = run_closed_loop(scenario, 'anfitsmc')
+    assert not diverged
+    ros_log = read_flight_log(out / 'anfitsmc' / 'bag')
+    assert len(ros_log) == len(batch_log) == 1001
+    assert_allclose(ros_log.stamp_s, batch_log.stamp_s, rtol=0, atol=0)
+    assert_allclose(ros_log.position_desired_m, batch_log.position_desired_m, rtol=0, atol=0)
+    # The only difference: odometry carries the body-frame velocity, R^T v, rotated back by the
+    # controller (a few ulp); it stays at round-off level through the closed loop.
+    assert_allclose(ros_log.position_m, batch_log.position_m, rtol=0, atol=1e-9)
+    assert_allclose(ros_log.inputs, batch_log.inputs, rtol=0, atol=1e-6)
+
+    written = json.loads((out / 'anfitsmc' / 'metrics.json').read_text())
+    assert list(written) == ['anfitsmc'] and written['anfitsmc']['diverged'] is False
+    expected = compute_metrics(batch_log, scenario.phases)
+    assert len(written['anfitsmc']['phases']) == len(expected) == 3
+    for got, want in zip(written['anfitsmc']['phases'], expected):
+        assert (got['start_s'], got['end_s']) == (want['start_s'], want['end_s'])
+        assert abs(got['rmse_position_m'] - want['rmse_position_m']) <= 1e-6
+        assert_allclose(got['k_hat_final'], want['k_hat_final'], rtol=0, atol=1e-9)
+    # fly printed the same per-phase table the batch simulator prints.
+    assert f'{expected[0]["rmse_position_m"]:10.4f}'.strip() in run.stdout
+    assert np.isfinite(ros_log.inputs).all()
