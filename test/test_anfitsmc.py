@@ -10,12 +10,12 @@ import pytest
 from numpy.testing import assert_allclose
 
 from anfitsmc_ros.core.controllers import load_gains, make_controller
-from anfitsmc_ros.core.controllers.allocation import allocate
+from anfitsmc_ros.core.controllers.allocation import allocate, limit_torques
 from anfitsmc_ros.core.controllers.command_filter import CommandFilter
 from anfitsmc_ros.core.dynamics import paper_model_rhs
 from anfitsmc_ros.core.frames import body_rates_from_euler_rates, euler_to_quat
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, pack, unpack
-from anfitsmc_ros.core.mixer import input_limits
+from anfitsmc_ros.core.mixer import input_limits, unmix
 from anfitsmc_ros.core.types import ReferenceSample, VehicleState
 from anfitsmc_ros.core.vehicle import load_vehicle
 
@@ -199,7 +199,43 @@ def test_anti_windup_holds_integral_and_estimates_of_saturated_channels_only():
     # An unsaturated attitude channel keeps integrating.
     roll_e = command.internals['euler_desired_rad'][0] - command.internals['euler_rad'][0]
     assert_allclose(ctrl.integral[3], DT_S * roll_e, rtol=1e-12)
-    assert abs(command.torque_nm[2]) == pytest.approx(input_limits(VEHICLE)['torque_max_nm'][2])
+    # The yaw torque was clamped to what the rotors can add to the thrust: a motor on a limit.
+    w2 = np.array(unmix(command.inputs(), VEHICLE['thrust_coeff'], VEHICLE['arm_length_m'],
+                        VEHICLE['torque_coeff']))
+    assert np.min(w2) == pytest.approx(VEHICLE['motor_speed_min_radps'] ** 2, abs=1e-6)
+
+
+def test_torque_limits_are_what_the_rotors_can_add_to_the_thrust():
+    c, d, kp = VEHICLE['thrust_coeff'], VEHICLE['arm_length_m'], VEHICLE['torque_coeff']
+    low, high = VEHICLE['motor_speed_min_radps'] ** 2, VEHICLE['motor_speed_max_radps'] ** 2
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        thrust = rng.uniform(0.5, 59.0)
+        demand = rng.normal(0.0, [2.0, 2.0, 0.6])
+        roll, pitch, yaw, *flags = limit_torques(thrust, *demand, c, d, kp, low, high)
+        w2 = np.array(unmix([thrust, roll, pitch, yaw], c, d, kp))
+        assert np.all(w2 >= low - 1e-6) and np.all(w2 <= high + 1e-6)
+        for got, want, flag in zip((roll, pitch, yaw), demand, flags):
+            if flag:
+                assert abs(got) < abs(want) and np.sign(got) in (0.0, np.sign(want))
+            else:
+                assert got == pytest.approx(want, rel=1e-12)
+        # A clamped roll or pitch uses all the room its motor pair has around the thrust; a
+        # clamped yaw (given last) leaves a motor on a limit.
+        room = 2.0 * d * c * min(thrust / (4 * c) - low, high - thrust / (4 * c))
+        for j in (0, 1):
+            if flags[j]:
+                assert abs((roll, pitch)[j]) == pytest.approx(room, rel=1e-12)
+        if flags[2]:
+            assert np.any(np.isclose(w2, low, atol=1e-6 * high) |
+                          np.isclose(w2, high, atol=1e-6 * high))
+    # Never beyond the one-axis bounds of core.mixer.input_limits.
+    limits = input_limits(VEHICLE)['torque_max_nm']
+    half = 2.0 * c * (low + high)       # the thrust with the most room
+    got = limit_torques(half, 10.0, -10.0, 0.0, c, d, kp, low, high)
+    assert_allclose(got[:2], [limits[0], -limits[1]], rtol=1e-12)
+    got = limit_torques(half, 0.0, 0.0, 10.0, c, d, kp, low, high)
+    assert_allclose(got[2], limits[2], rtol=1e-12)
 
 
 def test_allocation_realises_the_virtual_acceleration_through_the_model():

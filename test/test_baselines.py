@@ -13,7 +13,7 @@ from anfitsmc_ros.core.controllers import load_gains, make_controller
 from anfitsmc_ros.core.controllers.allocation import allocate
 from anfitsmc_ros.core.dynamics import paper_model_rhs
 from anfitsmc_ros.core.frames import body_rates_from_euler_rates, euler_to_quat
-from anfitsmc_ros.core.mixer import input_limits
+from anfitsmc_ros.core.mixer import input_limits, unmix
 from anfitsmc_ros.core.types import ReferenceSample, VehicleState
 from anfitsmc_ros.core.vehicle import load_vehicle
 
@@ -23,29 +23,52 @@ EULER = np.array([0.04, -0.03, 0.45])
 EULER_RATES = np.array([0.2, -0.15, 0.1])
 STATE = VehicleState(np.array([2.97, 0.04, 2.03]), np.array([0.1, 2.8, 0.45]),
                      euler_to_quat(*EULER), body_rates_from_euler_rates(EULER, EULER_RATES))
-# Yaw: a small error with an error rate that nearly cancels it in the surfaces, so the tuned
-# (stiff) attitude gains stay inside the yaw torque limit.
 REF = ReferenceSample(np.array([3.0, 0.0, 2.0]), np.array([0.0, 3.0, 0.5]),
-                      np.array([-3.0, 0.0, 0.0]), float(EULER[2]) + 0.002,
-                      float(EULER_RATES[2]) - 0.16, 0.4)
+                      np.array([-3.0, 0.0, 0.0]), 0.5, 0.2, 0.4)
+# Yaw is checked in a hover (no position error, level) so roll and pitch leave the rotors room
+# for a yaw torque; yaw error 2 mrad with a rate error that keeps the law's surface small.
+HOVER = VehicleState(np.array([0.0, 0.0, 2.0]), np.zeros(3), euler_to_quat(0.0, 0.0, 0.45),
+                     body_rates_from_euler_rates(np.array([0.0, 0.0, 0.45]),
+                                                 np.array([0.0, 0.0, 0.1])))
+
+
+def yaw_reference(name: str, gains: dict) -> ReferenceSample:
+    e = 0.002
+    g = gains[name]
+    if name == 'tsmc':
+        de = -g['beta'][5] * e ** g['q_over_p'][5] + 0.003
+    elif name == 'ftsmc':
+        de = -(g['alpha'][5] * e + g['beta'][5] * e ** g['q_over_p'][5]) + 0.003
+    else:
+        de = -0.16
+    return ReferenceSample(np.array([0.0, 0.0, 2.0]), np.zeros(3), np.zeros(3), 0.45 + e,
+                           0.1 + de, 0.4)
 
 
 def sig(a, r):
     return np.sign(a) * np.abs(a) ** r
 
 
-def channel(command, axis):
+def channel(command, axis, ref):
     """(e, de, dd_ref, q'' of the paper model at the command) for a position or the yaw axis."""
-    x = [*STATE.position_m, *STATE.velocity_mps, *EULER, *EULER_RATES]
     if axis < 3:
         qdd = command.internals['virtual_accel_mps2'][axis] - \
             VEHICLE['drag_linear'][axis] / VEHICLE['mass_kg'] * STATE.velocity_mps[axis]
-        return (REF.position_m[axis] - STATE.position_m[axis],
-                REF.velocity_mps[axis] - STATE.velocity_mps[axis],
-                REF.acceleration_mps2[axis], qdd)
+        return (ref.position_m[axis] - STATE.position_m[axis],
+                ref.velocity_mps[axis] - STATE.velocity_mps[axis],
+                ref.acceleration_mps2[axis], qdd)
+    assert not command.internals['saturated'][4]      # a clamped yaw torque breaks the law
+    x = [*HOVER.position_m, *HOVER.velocity_mps, 0.0, 0.0, 0.45, 0.0, 0.0, 0.1]
     qdd = paper_model_rhs(0.0, x, command.inputs().tolist(), VEHICLE)[11]
-    return (REF.yaw_rad - EULER[2], REF.yaw_rate_radps - EULER_RATES[2],
-            REF.yaw_acceleration_radps2, qdd)
+    return (ref.yaw_rad - 0.45, ref.yaw_rate_radps - 0.1, ref.yaw_acceleration_radps2, qdd)
+
+
+def case(name, axis):
+    """(gains, state, reference) of one check: the helix state for x, y, z; the hover for yaw."""
+    gains = load_gains()
+    if axis < 3:
+        return gains, STATE, REF
+    return gains, HOVER, yaw_reference(name, gains)
 
 
 def fd_rate(surface, e, de, dde, h=1e-6):
@@ -55,13 +78,12 @@ def fd_rate(surface, e, de, dde, h=1e-6):
 
 @pytest.mark.parametrize('axis', [0, 1, 2, 5])
 def test_tsmc_reaching_law(axis):
-    gains = load_gains()
+    gains, state, ref = case('tsmc', axis)
     g = gains['tsmc']
-    command = make_controller('tsmc', VEHICLE, gains, DT_S).update(0.0, STATE, REF)
-    # Position channels are checked at the commanded acceleration, so only a torque limit
-    # could break the identity.
-    assert not command.internals['saturated'][4]
-    e, de, dd_ref, qdd = channel(command, axis)
+    # Position channels are checked at the commanded acceleration: thrust or tilt limits do
+    # not enter; only a clamped torque could break the identity (checked in channel()).
+    command = make_controller('tsmc', VEHICLE, gains, DT_S).update(0.0, state, ref)
+    e, de, dd_ref, qdd = channel(command, axis, ref)
     beta, qp = g['beta'][axis], g['q_over_p'][axis]
     surface = lambda e_, de_: de_ + beta * sig(e_, qp)          # noqa: E731
     s = surface(e, de)
@@ -73,13 +95,10 @@ def test_tsmc_reaching_law(axis):
 
 @pytest.mark.parametrize('axis', [0, 1, 2, 5])
 def test_ftsmc_reaching_law(axis):
-    gains = load_gains()
+    gains, state, ref = case('ftsmc', axis)
     g = gains['ftsmc']
-    command = make_controller('ftsmc', VEHICLE, gains, DT_S).update(0.0, STATE, REF)
-    # Position channels are checked at the commanded acceleration, so only a torque limit
-    # could break the identity.
-    assert not command.internals['saturated'][4]
-    e, de, dd_ref, qdd = channel(command, axis)
+    command = make_controller('ftsmc', VEHICLE, gains, DT_S).update(0.0, state, ref)
+    e, de, dd_ref, qdd = channel(command, axis, ref)
     alpha, beta, qp = g['alpha'][axis], g['beta'][axis], g['q_over_p'][axis]
     surface = lambda e_, de_: de_ + alpha * e_ + beta * sig(e_, qp)   # noqa: E731
     s = surface(e, de)
@@ -91,14 +110,14 @@ def test_ftsmc_reaching_law(axis):
 
 @pytest.mark.parametrize('axis', [0, 1, 2, 5])
 def test_pid_error_dynamics(axis):
-    gains = load_gains()
+    gains, state, ref = case('pid', axis)
     g = gains['pid']
     ctrl = make_controller('pid', VEHICLE, gains, DT_S)
-    ctrl.update(0.0, STATE, REF)
+    ctrl.update(0.0, state, ref)
     integral = ctrl.integral[axis]
     assert integral != 0.0
-    command = ctrl.update(DT_S, STATE, REF)
-    e, de, dd_ref, qdd = channel(command, axis)
+    command = ctrl.update(DT_S, state, ref)
+    e, de, dd_ref, qdd = channel(command, axis, ref)
     # e'' = -(kp e + ki ∫e + kd e') on the paper model with the nominal drag cancelled.
     assert_allclose(dd_ref - qdd, -(g['kp'][axis] * e + g['ki'][axis] * integral
                                     + g['kd'][axis] * de), rtol=1e-9, atol=1e-12)
@@ -118,9 +137,19 @@ def test_baselines_do_not_adapt_and_share_allocation_and_limits(name):
     thrust, *_ = allocate(ux, uy, uz, EULER[2], VEHICLE['mass_kg'], VEHICLE['gravity_mps2'],
                           limits['thrust_min_n'], limits['thrust_max_n'], math.radians(35.0), 1.0)
     assert_allclose(command.thrust_n, thrust, rtol=1e-12)
-    # A wild yaw demand hits the same torque limit for every law.
+    # A wild yaw demand is clamped to what the rotors can give, the same way for every law:
+    # every squared motor speed within its limits, one of them on a limit.
     wild = copy.deepcopy(REF)
     wild.yaw_rate_radps = 80.0
-    command = make_controller(name, VEHICLE, load_gains(), DT_S).update(0.0, STATE, wild)
+    command = make_controller(name, VEHICLE, load_gains(), DT_S).update(0.0, HOVER, wild)
     assert command.internals['saturated'][4] == 1.0
-    assert abs(command.torque_nm[2]) == pytest.approx(limits['torque_max_nm'][2])
+    assert_motors_at_a_limit(command.inputs())
+
+
+def assert_motors_at_a_limit(inputs):
+    w2 = np.array(unmix(inputs, VEHICLE['thrust_coeff'], VEHICLE['arm_length_m'],
+                        VEHICLE['torque_coeff']))
+    low, high = VEHICLE['motor_speed_min_radps'] ** 2, VEHICLE['motor_speed_max_radps'] ** 2
+    tol = 1e-6 * high
+    assert np.all(w2 >= low - tol) and np.all(w2 <= high + tol), w2
+    assert np.any(np.isclose(w2, low, atol=tol) | np.isclose(w2, high, atol=tol)), w2

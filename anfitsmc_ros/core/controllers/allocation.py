@@ -61,3 +61,46 @@ def allocate(ux: float, uy: float, uz: float, yaw_rad: float, mass_kg: float,
         thrust_n = thrust_min_n
         thrust_saturated = True
     return thrust_n, roll_rad, pitch_rad, thrust_saturated, tilt_saturated
+
+
+def limit_torques(thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: float,
+                  c: float, d: float, kp: float, w2_min: float, w2_max: float
+                  ) -> tuple[float, float, float, bool, bool, bool]:
+    """Torques clamped to what the four rotors can add to ``thrust_n`` within their speed limits.
+
+    With the paper's "+" mixer (``core.mixer``) the squared speeds are ``T -+ P + Y`` (motors 1,
+    3) and ``T -+ R - Y`` (motors 2, 4), ``T = U1/4c``, ``R = U2/2dc``, ``P = U3/2dc``,
+    ``Y = U4/4kp``. Roll and pitch use separate motor pairs, so each is clamped on its own to
+    ``|R|, |P| <= min(T - w2_min, w2_max - T)``; yaw gets what is left on every motor, so
+    the thrust is never traded for attitude and yaw (the weakest axis) gives way first.
+
+    Returns
+    -------
+    tuple
+        ``(roll_nm, pitch_nm, yaw_nm, roll_saturated, pitch_saturated, yaw_saturated)``.
+    """
+    t = thrust_n / (4.0 * c)
+    arm = 2.0 * d * c
+    r = roll_nm / arm
+    p = pitch_nm / arm
+    y = yaw_nm / (4.0 * kp)
+    room = min(t - w2_min, w2_max - t)
+    room = room if room > 0.0 else 0.0
+    roll_sat = pitch_sat = yaw_sat = False
+    if r > room:
+        r, roll_sat = room, True
+    elif r < -room:
+        r, roll_sat = -room, True
+    if p > room:
+        p, pitch_sat = room, True
+    elif p < -room:
+        p, pitch_sat = -room, True
+    abs_r = r if r >= 0.0 else -r
+    abs_p = p if p >= 0.0 else -p
+    y_max = min(w2_max - t - abs_p, t - abs_r - w2_min)
+    y_min = max(w2_min - t + abs_p, t + abs_r - w2_max)
+    if y > y_max:
+        y, yaw_sat = y_max, True
+    elif y < y_min:
+        y, yaw_sat = y_min, True
+    return r * arm, p * arm, y * 4.0 * kp, roll_sat, pitch_sat, yaw_sat

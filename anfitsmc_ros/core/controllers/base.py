@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from anfitsmc_ros.core.controllers.allocation import allocate
+from anfitsmc_ros.core.controllers.allocation import allocate, limit_torques
 from anfitsmc_ros.core.controllers.command_filter import CommandFilter
 from anfitsmc_ros.core.controllers.gains import ALLOCATION, validate_gains
 from anfitsmc_ros.core.frames import euler_rates_from_body_rates, euler_to_quat, quat_to_euler
@@ -65,6 +65,12 @@ class ControllerBase:
         self.thrust_min_n = limits['thrust_min_n']
         self.thrust_max_n = limits['thrust_max_n']
         self.torque_max_nm = list(limits['torque_max_nm'])
+        # (c, d, kp, w_min^2, w_max^2): the torques are limited to what the rotors can add to
+        # the commanded thrust (allocation.limit_torques), never beyond torque_max_nm.
+        self._rotor = (float(vehicle['thrust_coeff']), float(vehicle['arm_length_m']),
+                       float(vehicle['torque_coeff']),
+                       float(vehicle['motor_speed_min_radps']) ** 2,
+                       float(vehicle['motor_speed_max_radps']) ** 2)
         self.tilt_max_rad = math.radians(alloc['tilt_max_deg'])
         self.vertical_floor_mps2 = alloc['vertical_accel_floor_mps2']
         wn, zeta = alloc['filter_natural_frequency_radps'], alloc['filter_damping']
@@ -169,16 +175,13 @@ class ControllerBase:
         # U = J (a - H qa qb): the model adds H qa qb, the law cancels it.
         h_roll, h_pitch, h_yaw = self._gyro
         scale = self._scale
-        limit = self.torque_max_nm
-        torque = [scale[3] * (a3 - h_roll * dpitch * dyaw),
-                  scale[4] * (a4 - h_pitch * droll * dyaw),
-                  scale[5] * (a5 - h_yaw * droll * dpitch)]
-        torque_sat = [False, False, False]
-        for j in range(3):
-            if torque[j] > limit[j]:
-                torque[j], torque_sat[j] = limit[j], True
-            elif torque[j] < -limit[j]:
-                torque[j], torque_sat[j] = -limit[j], True
+        roll_t, pitch_t, yaw_t, sat_roll, sat_pitch, sat_yaw = limit_torques(
+            thrust_n,
+            scale[3] * (a3 - h_roll * dpitch * dyaw),
+            scale[4] * (a4 - h_pitch * droll * dyaw),
+            scale[5] * (a5 - h_yaw * droll * dpitch),
+            *self._rotor)
+        torque_sat = (sat_roll, sat_pitch, sat_yaw)
 
         position_frozen = sat_thrust or sat_tilt
         frozen = [position_frozen, position_frozen, position_frozen, *torque_sat]
@@ -198,5 +201,5 @@ class ControllerBase:
             'saturated': (float(sat_thrust), float(sat_tilt), float(torque_sat[0]),
                           float(torque_sat[1]), float(torque_sat[2])),
         }
-        return Command(thrust_n=thrust_n, torque_nm=np.array(torque),
+        return Command(thrust_n=thrust_n, torque_nm=np.array((roll_t, pitch_t, yaw_t)),
                        attitude_wxyz=euler_to_quat(roll_d, pitch_d, yaw_d), internals=internals)
