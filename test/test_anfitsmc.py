@@ -345,3 +345,28 @@ def test_reset_restores_the_initial_state():
     ctrl.update(DT_S, state, ref)
     ctrl.reset()
     assert_allclose(ctrl.update(0.0, state, ref).inputs(), first, rtol=0, atol=0)
+
+
+@pytest.mark.parametrize('e, de', [(0.1, 0.0), (-0.1, 0.0), (0.0, 0.2), (0.0, -0.2), (0.0, 0.0),
+                                   (-0.1, -0.0005), (0.07, 0.0004), (-0.05, 0.3)])
+def test_law_at_zero_and_negative_errors_uses_the_floor_only_below_epsilon(e, de):
+    gains = frozen_gains(sigma_hat=0.2, k_hat=(0.01,) * 6)
+    g = gains['anfitsmc']
+    ctrl = make_controller('anfitsmc', VEHICLE, gains, DT_S)
+    vx = 0.3
+    state = make_state([1.0 - e, 0.0, 2.0], [vx - de, 0.0, 0.0], [0, 0, 0], [0, 0, 0])
+    ref = ReferenceSample(np.array([1.0, 0.0, 2.0]), np.array([vx, 0.0, 0.0]),
+                          np.array([0.5, 0.0, 0.0]), 0.0)
+    command = ctrl.update(0.0, state, ref)
+    # Errors as the controller sees them (the subtraction rounds), then the law with numpy.
+    e = 1.0 - state.position_m[0]
+    de = vx - state.velocity_mps[0]
+    eta, mu, p, n, b, h = (g[k][0] for k in ('eta', 'mu', 'p', 'n', 'b', 'h'))
+    s = e + eta * np.sign(e) * abs(e) ** p + mu * np.sign(de) * abs(de) ** n
+    expected = (0.5 + (e + de) / (mu * n) * max(abs(de), g['epsilon']) ** (1 - n)
+                + eta * p / (mu * n) * abs(e) ** (p - 1) * np.sign(de) * abs(de) ** (2 - n)
+                + 0.01 / VEHICLE['mass_kg'] * state.velocity_mps[0]
+                + 0.2 * np.tanh(s / b) + h * s)
+    assert math.isfinite(command.internals['virtual_accel_mps2'][0])
+    assert_allclose(command.internals['surface'][0], s, rtol=1e-12, atol=1e-15)
+    assert_allclose(command.internals['virtual_accel_mps2'][0], expected, rtol=1e-12, atol=1e-12)
