@@ -653,8 +653,12 @@ class MavlinkLink:
             self.counters['packets_sent'] += 1
 
     def _event(self, level: str, text: str) -> None:
-        if self._on_event is not None:
+        if self._on_event is None:
+            return
+        try:
             self._on_event(level, text)
+        except Exception:  # a broken logger must not stop the link (and its failsafes)
+            pass
 
     def state_name(self) -> str:
         """One word for ``bridge/state``."""

@@ -281,12 +281,20 @@ class VehicleSim:
         while self._running and (duration_s is None or self._clock() - start < duration_s):
             self.step()
             next_s += period_s
-            wait = next_s - self._clock()
-            if wait > 0:
-                self.conn.select(wait)
-                # drain what arrived while waiting so a setpoint is applied at the next step
-            else:
-                next_s = self._clock()      # fell behind: do not try to catch up in a burst
+            if next_s < self._clock() - period_s:
+                next_s = self._clock()      # fell far behind: no burst of catch-up steps
+            # Wait out the period, taking messages as they come so a setpoint is never late.
+            while self._running and (wait := next_s - self._clock()) > 0:
+                if self.conn.select(wait):
+                    with self.lock:
+                        self._drain()
+
+    def _drain(self) -> None:
+        while True:
+            msg = self.conn.recv_msg()
+            if msg is None:
+                return
+            self._handle(msg)
 
     def _send(self, msg) -> None:
         self.conn.mav.send(msg)
@@ -300,11 +308,7 @@ class VehicleSim:
     def step(self) -> None:
         """Read messages, run the autopilot and the plant one period, send what is due."""
         with self.lock:
-            while True:
-                msg = self.conn.recv_msg()
-                if msg is None:
-                    break
-                self._handle(msg)
+            self._drain()
             now_s = self._clock()
             self._failsafes(now_s)
             if self.flying:

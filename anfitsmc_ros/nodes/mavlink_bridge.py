@@ -9,8 +9,10 @@ rule: heartbeats, stream-before-mode, ACKs and retries, failsafes, signing):
   (default) counts from the moment the offboard mode was accepted, so a trajectory starts when
   the companion takes control; before that the stamps are negative and the controller holds the
   reference's first point. ``ros`` stamps with the node clock.
-- Services (std_srvs/Trigger): ``~/arm``, ``~/disarm``, ``~/start_offboard``, ``~/land``,
-  ``~/hold``; each answers once the autopilot has (or the wait ran out).
+- Services (std_srvs/Trigger): ``mavlink_bridge/arm``, ``.../disarm``, ``.../start_offboard``,
+  ``.../land``, ``.../hold``; each answers once the autopilot has (or the wait ran out). They
+  are served by a companion node (``mavlink_bridge_services``) on its own executor thread, so a
+  call waiting for an ACK never delays the command stream.
 - ``bridge/state`` (std_msgs/String, on change) and ``/diagnostics`` with the link counters.
 
 Parameters come from ``config/mavlink_bridge.yaml`` (the defaults) and a ``--params-file``.
@@ -26,9 +28,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import QuaternionStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
@@ -39,7 +40,7 @@ from anfitsmc_ros.core.timebase import NS_PER_S
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.core.vehicle import load_vehicle
 from anfitsmc_ros.mavlink.link import LinkConfig, MavlinkLink
-from anfitsmc_ros.nodes import messages
+from anfitsmc_ros.nodes import make_executor, messages
 from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS
 
 NODE_NAME = 'mavlink_bridge'
@@ -95,20 +96,20 @@ class MavlinkBridgeNode(Node):
         self._state_pub = self.create_publisher(String, 'bridge/state', STATE_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', DIAGNOSTICS_QOS)
         self.link = MavlinkLink(config, on_state=self._on_state, on_event=self._on_event)
-        commands = MutuallyExclusiveCallbackGroup()
-        self.create_subscription(WrenchStamped, 'cmd_wrench', self._on_wrench, COMMAND_QOS,
-                                 callback_group=commands)
+        self.create_subscription(WrenchStamped, 'cmd_wrench', self._on_wrench, COMMAND_QOS)
         self.create_subscription(QuaternionStamped, 'cmd_attitude', self._on_attitude,
-                                 COMMAND_QOS, callback_group=commands)
-        services = MutuallyExclusiveCallbackGroup()
+                                 COMMAND_QOS)
+        # The services wait for the autopilot's answer, so they live on a second node with
+        # an executor of its own: a pending ACK never delays a setpoint.
+        self.service_node = rclpy.create_node(f'{self.get_name()}_services',
+                                              namespace=self.get_namespace())
         for name, handler in (('arm', self._srv_arm), ('disarm', self._srv_disarm),
                               ('start_offboard', self._srv_offboard), ('land', self._srv_land),
                               ('hold', self._srv_hold)):
-            self.create_service(Trigger, f'~/{name}', handler, callback_group=services)
+            self.service_node.create_service(Trigger, f'{self.get_name()}/{name}', handler)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._state = ''
-        self.create_timer(params['diagnostics_period_s'], self._publish_diagnostics, clock=steady,
-                          callback_group=services)
+        self.create_timer(params['diagnostics_period_s'], self._publish_diagnostics, clock=steady)
         self.create_timer(0.05, self._publish_state, clock=steady)
         self.link.open()
         self.get_logger().info(f'{config.setpoint.mode} mode on {config.connection}, '
@@ -132,6 +133,8 @@ class MavlinkBridgeNode(Node):
         return now_ns - self._flight_epoch_ns
 
     def _on_state(self, state: VehicleState) -> None:
+        if not self.context.ok():
+            return                      # shutting down: the link thread outlives the context
         stamp_ns = self._stamp_ns()
         if self._last_stamp_ns is not None and stamp_ns <= self._last_stamp_ns:
             stamp_ns = self._last_stamp_ns + 1
@@ -139,8 +142,13 @@ class MavlinkBridgeNode(Node):
         self._odom_pub.publish(messages.state_to_odometry(state, stamp_ns))
 
     def _on_event(self, level: str, text: str) -> None:
-        log = self.get_logger()
-        {'info': log.info, 'warn': log.warning, 'error': log.error}.get(level, log.info)(text)
+        # rclpy fixes one severity per call site: one call per level.
+        if level == 'error':
+            self.get_logger().error(text)
+        elif level == 'warn':
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
 
     # --- commands --------------------------------------------------------------------------
 
@@ -226,7 +234,15 @@ class MavlinkBridgeNode(Node):
 
     def destroy_node(self) -> None:
         self.link.close()
+        self.service_node.destroy_node()
         super().destroy_node()
+
+
+def _spin_quietly(executor) -> None:
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
 
 
 def main(args: list[str] | None = None) -> int:
@@ -236,7 +252,10 @@ def main(args: list[str] | None = None) -> int:
     code = 0
     try:
         node = MavlinkBridgeNode()
-        executor = MultiThreadedExecutor(num_threads=3)
+        service_executor = SingleThreadedExecutor()
+        service_executor.add_node(node.service_node)
+        threading.Thread(target=_spin_quietly, args=(service_executor,), daemon=True).start()
+        executor = make_executor()
         executor.add_node(node)
         executor.spin()
     except ConfigError as err:
