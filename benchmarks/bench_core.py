@@ -81,14 +81,18 @@ def main() -> None:
     print(f'plant alone (paper model, 20 000 RK4 steps with the schedules): '
           f'{statistics.median(plant_s):.3f} s')
 
+    # Wall time is the goal; the process CPU time beside it shows what other jobs sharing the
+    # cores added to it.
     for name in CONTROLLER_TYPES:
-        walls = []
+        walls, cpus = [], []
         for _ in range(args.repeats):
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             run_closed_loop(scenario, name, vehicle, gains)
             walls.append(time.perf_counter() - start)
+            cpus.append(time.process_time() - start_cpu)
         print(f'batch simulator, paper scenario, {name:8}: median {statistics.median(walls):.3f} s'
-              f' wall (min {min(walls):.3f}, max {max(walls):.3f}; goal <= 1 s)')
+              f' wall (min {min(walls):.3f}, max {max(walls):.3f}; goal <= 1 s), '
+              f'CPU {statistics.median(cpus):.3f} s')
 
 
 if __name__ == '__main__':
