@@ -395,6 +395,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         help='where bags, metrics, logs and the report go (default ./flights)')
     parser.add_argument('--no-report', action='store_true', help='skip the figures')
     parser.add_argument('--quiet', action='store_true', help='no progress line')
+    parser.add_argument('--mavlink', action='store_true',
+                        help='fly through the MAVLink bridge and the simulated vehicle over UDP '
+                             'loopback, in real time (anfitsmc_ros/mavlink/flight.py)')
     parser.add_argument('--timeout', type=float, default=None, metavar='S',
                         help='give up on a flight after S seconds of wall time')
     args = parser.parse_args(argv)
@@ -418,14 +421,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     # Ctrl-C and SIGTERM both end the flight the same way: children stopped in order.
     signal.signal(signal.SIGTERM, signal.default_int_handler)
     print(f'fly: scenario {scenario.name!r} ({scenario_file.name}, {scenario.duration_s:g} s at '
-          f'{scenario.control_rate_hz:g} Hz), {"real time" if args.real_time else "lockstep"}, '
+          f'{scenario.control_rate_hz:g} Hz), '
+          f'{"MAVLink, real time" if args.mavlink else "real time" if args.real_time else "lockstep"}, '
           f'ROS_DOMAIN_ID={env.get("ROS_DOMAIN_ID", "0")}, output {output}', flush=True)
     results: list[FlightResult] = []
     try:
         for controller in controllers:
-            results.append(fly_one(scenario, scenario_file, controller, output / controller, env,
-                                   real_time=args.real_time, quiet=args.quiet,
-                                   timeout_s=args.timeout))
+            if args.mavlink:
+                from anfitsmc_ros.mavlink.flight import fly_mavlink
+                results.append(fly_mavlink(scenario, scenario_file, controller,
+                                           output / controller, env, quiet=args.quiet,
+                                           timeout_s=args.timeout))
+            else:
+                results.append(fly_one(scenario, scenario_file, controller, output / controller,
+                                       env, real_time=args.real_time, quiet=args.quiet,
+                                       timeout_s=args.timeout))
             print_summary(results[-1])
     except ChildFailed as err:
         print(f'fly: error: {err}', file=sys.stderr)

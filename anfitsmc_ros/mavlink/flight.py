@@ -1,214 +1,151 @@
-"""A flight through MAVLink: controller -> bridge -> UDP loopback -> simulated vehicle -> back.
+"""``fly --mavlink``: controller -> bridge -> MAVLink over UDP loopback -> simulated vehicle -> back.
 
-The child processes, in start order (each a plain ``python -m`` command, as ``ros2 run`` would
-start the same executables):
+The child processes, in start order (``fly``'s own ``ProcessGroup``, so they are started,
+watched and stopped exactly as in a simulated flight):
 
-1. ``mavlink_vehicle_sim`` on ``udpin:127.0.0.1:0`` (it reports the port it got);
-2. ``mavlink_bridge`` with ``udpout:127.0.0.1:<port>``, ``offboard_on_start`` and
-   ``arm_on_start`` (a simulated vehicle: no human to press the button);
-3. ``reference`` and ``controller`` (the real-time flight: wall clock, no ``/clock``);
-4. ``recorder`` into ``<output>/bag``.
+1. ``recorder`` into ``<output>/bag`` (when installed);
+2. ``mavlink_vehicle_sim`` on ``udpin:127.0.0.1:0``: it prints the port it was given;
+3. ``mavlink_bridge`` with ``udpout:127.0.0.1:<port>``, ``offboard_on_start`` and
+   ``arm_on_start`` (a simulated vehicle has nobody to press the button);
+4. ``reference`` and ``controller`` on the wall clock (no ``/clock``: this is real time).
 
-The bridge stamps odometry with flight time (0 when OFFBOARD is accepted) and the simulated
-vehicle starts the scenario's disturbance clock at the same instant, so the phases and metrics
-mean what they mean in the batch simulator. ``run_flight`` waits for the offboard switch, flies
-the scenario's duration, stops the children (SIGINT, then SIGTERM) and computes the metrics
-from the bag. ``python -m anfitsmc_ros.mavlink.flight --output DIR`` does all of it.
+The bridge stamps odometry with flight time, 0 when OFFBOARD is accepted (negative before, when
+the controller holds the reference's first point), and the simulated vehicle starts the
+scenario's disturbance clock at that instant, so phases and metrics mean what they mean in the
+batch simulator. The flight lasts the scenario's duration from the switch; metrics come from the
+bag through ``fly.metrics_from_bag`` (one code path for every flight).
 """
 from __future__ import annotations
 
-import argparse
 import json
-import os
-import signal
-import subprocess
-import sys
+import shutil
 import threading
 import time
 from pathlib import Path
 
-from anfitsmc_ros.core.scenario import load_scenario
-from anfitsmc_ros.nodes import scenario_path
+from anfitsmc_ros.core.scenario import Scenario
 
-OFFBOARD_LINE = 'offboard mode accepted: flight time 0'
-
-
-def child_specs(port: int, scenario: str = 'paper', controller: str = 'anfitsmc',
-                mode: str = 'attitude', output_dir: str | Path | None = None,
-                profile: str = 'px4') -> list[dict]:
-    """The processes of a MAVLink flight, as ``{'name', 'argv'}`` (the vehicle sim excluded:
-    it comes first, see :func:`vehicle_sim_spec`, because its port feeds the bridge's)."""
-    py = sys.executable
-    specs = [
-        {'name': 'mavlink_bridge', 'argv': [
-            py, '-m', 'anfitsmc_ros.nodes.mavlink_bridge', '--ros-args',
-            '-p', f'connection:=udpout:127.0.0.1:{port}', '-p', 'offboard_on_start:=true',
-            '-p', 'arm_on_start:=true', '-p', f'setpoint.mode:={mode}',
-            '-p', f"autopilot:={profile}"]},
-        {'name': 'reference', 'argv': [
-            py, '-m', 'anfitsmc_ros.nodes.reference', '--ros-args', '-p', f'scenario:={scenario}']},
-        {'name': 'controller', 'argv': [
-            py, '-m', 'anfitsmc_ros.nodes.controller', '--ros-args',
-            '-p', f'controller_type:={controller}']},
-    ]
-    if output_dir is not None:
-        from anfitsmc_ros.bag import flight_info, recorder_parameters
-        info = flight_info(load_scenario(scenario_path(scenario)), controller)
-        specs.append({'name': 'recorder', 'argv': [
-            py, '-m', 'anfitsmc_ros.nodes.recorder', '--ros-args',
-            '-p', f'output_dir:={Path(output_dir) / "bag"}', *recorder_parameters(info)]})
-    return specs
+#: The bridge's stdout line when flight time starts (``{"event": "offboard", ...}``).
+OFFBOARD_EVENT = 'offboard'
+#: Seconds to wait for the vehicle sim's port and then for the offboard switch.
+START_TIMEOUT_S = (30.0, 60.0)
+#: Stop order: the command stream first (the bridge's stale-setpoint failsafe then lands the
+#: vehicle), the recorder last so it holds every message.
+STOP_ORDER = ('controller', 'reference', 'mavlink_bridge', 'mavlink_vehicle_sim', 'recorder')
 
 
-def vehicle_sim_spec(scenario: str = 'paper', profile: str = 'px4') -> dict:
-    """The simulated vehicle on a free loopback UDP port."""
-    return {'name': 'mavlink_vehicle_sim', 'argv': [
-        sys.executable, '-m', 'anfitsmc_ros.mavlink.vehicle_sim',
-        '--connection', 'udpin:127.0.0.1:0', '--scenario', scenario, '--profile', profile]}
+class _Lines:
+    """Collects one child's JSON stdout lines and signals the ones waited for."""
 
+    def __init__(self):
+        self.records: list[dict] = []
+        self.changed = threading.Event()
 
-class _Child:
-    def __init__(self, spec: dict, env: dict, log_dir: Path):
-        self.name = spec['name']
-        self.log_path = log_dir / f'{self.name}.log'
-        self.lines: list[str] = []
-        self.proc = subprocess.Popen(spec['argv'], env=env, stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, text=True, bufsize=1)
-        self._log = self.log_path.open('w', encoding='utf-8')
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
+    def __call__(self, line: str) -> None:
+        try:
+            record = json.loads(line)
+        except ValueError:
+            return
+        if isinstance(record, dict):
+            self.records.append(record)
+            self.changed.set()
 
-    def _read(self) -> None:
-        for line in self.proc.stdout:
-            self.lines.append(line.rstrip('\n'))
-            self._log.write(line)
-            self._log.flush()
-
-    def wait_line(self, predicate, timeout_s: float) -> str | None:
+    def wait(self, event: str, timeout_s: float, alive) -> dict | None:
         end = time.monotonic() + timeout_s
-        seen = 0
         while time.monotonic() < end:
-            while seen < len(self.lines):
-                line = self.lines[seen]
-                seen += 1
-                if predicate(line):
-                    return line
-            if self.proc.poll() is not None and seen >= len(self.lines):
+            for record in self.records:
+                if record.get('event') == event:
+                    return record
+            if not alive():
                 return None
-            time.sleep(0.02)
+            self.changed.wait(0.05)
+            self.changed.clear()
         return None
 
-    def stop(self, timeout_s: float = 5.0) -> int:
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(timeout_s)
-            except subprocess.TimeoutExpired:
-                self.proc.terminate()
-                try:
-                    self.proc.wait(timeout_s)
-                except subprocess.TimeoutExpired:
-                    self.proc.kill()
-                    self.proc.wait()
-        self._reader.join(timeout=2.0)
-        self._log.close()
-        return self.proc.returncode
+
+def vehicle_sim_argv(python: str, scenario_file: Path, profile: str = 'px4') -> list[str]:
+    """The simulated vehicle on a free loopback UDP port."""
+    return [python, '-m', 'anfitsmc_ros.mavlink.vehicle_sim', '--connection',
+            'udpin:127.0.0.1:0', '--scenario', str(scenario_file), '--profile', profile]
 
 
-class FlightError(RuntimeError):
-    """A child failed or the flight could not start; the message names which and why."""
+def bridge_params(port: int, mode: str = 'attitude') -> dict:
+    """The bridge's overrides for a flight against the simulated vehicle."""
+    return {'connection': f'udpout:127.0.0.1:{port}', 'offboard_on_start': True,
+            'arm_on_start': True, 'setpoint.mode': mode, 'stamp_source': 'offboard'}
 
 
-def run_flight(output_dir: str | Path, scenario: str = 'paper', controller: str = 'anfitsmc',
-               mode: str = 'attitude', profile: str = 'px4', env: dict | None = None,
-               duration_s: float | None = None, record: bool = True) -> dict:
-    """Fly one scenario through MAVLink in real time; returns ``{'metrics': [...], ...}``.
+def fly_mavlink(scenario: Scenario, scenario_file: Path, controller: str, out_dir: Path,
+                env: dict[str, str], record: bool = True, quiet: bool = False,
+                timeout_s: float | None = None, mode: str = 'attitude', profile: str = 'px4'):
+    """Fly ``scenario`` through MAVLink in real time; returns a ``fly.FlightResult``.
 
-    Writes ``<output>/bag`` (when ``record``), one log per child and ``metrics.json``.
+    Raises ``fly.ChildFailed`` naming a child that died, ``TimeoutError`` when the vehicle never
+    reached the offboard mode.
     """
-    output_dir = Path(output_dir)
-    output_dir.mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ if env is None else env)
-    env['PYTHONUNBUFFERED'] = '1'
-    loaded = load_scenario(scenario_path(scenario))
-    duration_s = loaded.duration_s if duration_s is None else duration_s
-    children: list[_Child] = []
+    import sys
+
+    from anfitsmc_ros import fly
+    out_dir.mkdir(parents=True, exist_ok=True)
+    record = record and fly._recorder_available()
+    bag_dir = out_dir / 'bag' if record else None
+    group = fly.ProcessGroup(out_dir / 'logs')
+    sim_lines, bridge_lines = _Lines(), _Lines()
+    control_rate_hz = float(scenario.control_rate_hz)
     try:
-        sim = _Child(vehicle_sim_spec(scenario, profile), env, output_dir)
-        children.append(sim)
-        line = sim.wait_line(lambda text: '"listening"' in text, 30.0)
-        if line is None:
-            raise FlightError(f'mavlink_vehicle_sim did not start: see {sim.log_path}')
-        port = json.loads(line)['port']
-        specs = child_specs(port, scenario, controller, mode, output_dir if record else None,
-                            profile)
-        for spec in specs[::-1] if record else specs:   # recorder first: it misses nothing
-            children.append(_Child(spec, env, output_dir))
-        bridge = next(c for c in children if c.name == 'mavlink_bridge')
-        if bridge.wait_line(lambda text: OFFBOARD_LINE in text, 60.0) is None:
-            raise FlightError(f'the bridge never reached OFFBOARD: see {bridge.log_path}')
-        end = time.monotonic() + duration_s + 0.2
-        while time.monotonic() < end:
-            for child in children:
-                if child.proc.poll() is not None:
-                    raise FlightError(f'{child.name} exited with {child.proc.returncode} '
-                                      f'during the flight: see {child.log_path}')
-            time.sleep(0.1)
-    finally:
-        # controller and bridge first (the bridge's stale-setpoint failsafe then lands the
-        # vehicle), the recorder last so it holds every message.
-        order = {'controller': 0, 'reference': 1, 'mavlink_bridge': 2, 'mavlink_vehicle_sim': 3,
-                 'recorder': 4}
-        codes = {c.name: c.stop() for c in sorted(children, key=lambda c: order.get(c.name, 9))}
-    result = {'scenario': loaded.name, 'controller': controller, 'mode': mode, 'profile': profile,
-              'exit_codes': codes}
-    if record:
-        from anfitsmc_ros.bag import read_flight_log
-        from anfitsmc_ros.core.metrics import compute_metrics
-        log = read_flight_log(output_dir / 'bag')
-        phases = [(a, min(b, duration_s)) for a, b in loaded.phases if a < duration_s]
-        result['metrics'] = _plain(compute_metrics(log, phases))
-    (output_dir / 'metrics.json').write_text(json.dumps(result, indent=2))
+        if record:
+            from anfitsmc_ros.bag import flight_info, recorder_parameters
+            if bag_dir.exists():
+                shutil.rmtree(bag_dir)
+            group.start(fly.ChildSpec('recorder', fly.node_command(
+                'recorder', ['recorder.yaml'], {'output_dir': str(bag_dir)},
+                extra=recorder_parameters(flight_info(scenario, controller))), env))
+        sim = group.start(fly.ChildSpec('mavlink_vehicle_sim', vehicle_sim_argv(
+            sys.executable, scenario_file, profile), env, on_line=sim_lines))
+        listening = sim_lines.wait('listening', START_TIMEOUT_S[0], lambda: sim.process.poll() is None)
+        if listening is None:
+            raise fly.ChildFailed(sim, sim.process.poll() or 0, 'did not open its port')
+        params = bridge_params(int(listening['port']), mode)
+        params['telemetry_rate_hz'] = control_rate_hz
+        bridge = group.start(fly.ChildSpec('mavlink_bridge', fly.node_command(
+            'mavlink_bridge', ['mavlink_bridge.yaml'], params), env, on_line=bridge_lines))
+        group.start(fly.ChildSpec('reference', fly.node_command(
+            'reference', ['reference.yaml'], {'scenario': str(scenario_file)}), env))
+        group.start(fly.ChildSpec('controller', fly.node_command(
+            'controller', ['vehicle.yaml', 'controller.yaml', 'fly.yaml'],
+            {'controller_type': controller, 'control_rate_hz': control_rate_hz}), env))
+        if bridge_lines.wait(OFFBOARD_EVENT, START_TIMEOUT_S[1],
+                             lambda: bridge.process.poll() is None) is None:
+            if bridge.process.poll() is not None:
+                raise fly.ChildFailed(bridge, bridge.process.returncode, 'exited before OFFBOARD')
+            raise TimeoutError(f'no OFFBOARD within {START_TIMEOUT_S[1]:g} s: see {bridge.log_path}')
+        if not quiet:
+            print(f'[{controller}] OFFBOARD through MAVLink: flying {scenario.duration_s:g} s '
+                  'in real time', flush=True)
+        flight_s = scenario.duration_s + 0.3
+        if timeout_s is not None:
+            flight_s = min(flight_s, timeout_s)
+        try:
+            group.watch(timeout_s=flight_s)      # no main child: the timeout ends the flight
+        except TimeoutError:
+            pass
+    except BaseException:
+        group.stop(order=list(STOP_ORDER))
+        raise
+    problems = group.stop(order=list(STOP_ORDER))
+    if problems:
+        raise problems[0]
+    summary = next((r for r in bridge_lines.records if r.get('event') == 'summary'), {})
+    result = fly.FlightResult(controller, out_dir, bag_dir, {})
+    if bag_dir is not None:
+        result.metrics = fly.metrics_from_bag(bag_dir, scenario, controller, {})
+        shaped = {name: {'diverged': entry['diverged'], 'phases': entry['phases']}
+                  for name, entry in result.metrics.items()}
+        (out_dir / 'metrics.json').write_text(
+            json.dumps(fly._json_safe(shaped), indent=1, allow_nan=False) + '\n', encoding='utf-8')
+    if not quiet and summary:
+        print(f'[{controller}] bridge: {summary.get("setpoints_sent", 0)} setpoints sent, '
+              f'{summary.get("packets_received", 0)} packets received, '
+              f'{summary.get("setpoints_rejected", 0)} setpoints rejected, '
+              f'{summary.get("bad_crc", 0)} bad CRC', flush=True)
     return result
-
-
-def _plain(value):
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if hasattr(value, 'tolist'):
-        return value.tolist()
-    return value
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m anfitsmc_ros.mavlink.flight --output DIR``: one flight through MAVLink."""
-    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    parser.add_argument('--output', required=True, help='directory for the bag, logs, metrics')
-    parser.add_argument('--scenario', default='paper')
-    parser.add_argument('--controller', default='anfitsmc')
-    parser.add_argument('--mode', default='attitude', choices=('attitude', 'rates', 'actuator'))
-    parser.add_argument('--profile', default='px4', choices=('px4', 'ardupilot'))
-    parser.add_argument('--duration', type=float, default=None, help='override the scenario duration (s)')
-    args = parser.parse_args(argv)
-    try:
-        result = run_flight(args.output, args.scenario, args.controller, args.mode, args.profile,
-                            duration_s=args.duration)
-    except FlightError as err:
-        print(f'flight failed: {err}', file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        return 130
-    for phase in result.get('metrics', []):
-        print(f"[{phase['start_s']:5.1f}, {phase['end_s']:5.1f}) s  position RMSE "
-              f"{phase['rmse_position_m']:.3f} m  max {phase['max_position_error_m']:.3f} m")
-    failed = {name: code for name, code in result['exit_codes'].items() if code not in (0, -2, 130)}
-    if failed:
-        print(f'children failed: {failed}', file=sys.stderr)
-        return 1
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -14,11 +14,14 @@ rule: heartbeats, stream-before-mode, ACKs and retries, failsafes, signing):
   are served by a companion node (``mavlink_bridge_services``) on its own executor thread, so a
   call waiting for an ACK never delays the command stream.
 - ``bridge/state`` (std_msgs/String, on change) and ``/diagnostics`` with the link counters.
+- stdout: JSON lines for ``fly``: ``{"event": "offboard"}`` when flight time starts and
+  ``{"event": "summary", ...counters}`` at exit.
 
 Parameters come from ``config/mavlink_bridge.yaml`` (the defaults) and a ``--params-file``.
 """
 from __future__ import annotations
 
+import json
 import sys
 import threading
 import time
@@ -128,6 +131,8 @@ class MavlinkBridgeNode(Node):
         if self._flight_epoch_ns is None and self.link.mode_active:
             self._flight_epoch_ns = now_ns
             self.get_logger().info('offboard mode accepted: flight time 0')
+            print(json.dumps({'event': 'offboard', 'vehicle_mode': self.link.vehicle_mode}),
+                  flush=True)
         if self._flight_epoch_ns is None:
             return now_ns - self._start_ns - int(PRE_FLIGHT_OFFSET_S * NS_PER_S)
         return now_ns - self._flight_epoch_ns
@@ -269,6 +274,8 @@ def main(args: list[str] | None = None) -> int:
     finally:
         if node is not None:
             node.destroy_node()
+            # one JSON line for fly (and anyone scripting a flight): the link's final counters
+            print(json.dumps({'event': 'summary', **node.link.status()}), flush=True)
         rclpy.try_shutdown()
     return code
 
