@@ -22,8 +22,8 @@ mavlink_vehicle_sim:
     hover_thrust: 0.5                      # normalised thrust that carries the weight (MPC_THR_HOVER / MOT_THST_HOVER)
     max_torque_nm: [1.0, 1.0, 0.2]         # actuator mode: torque (N*m) of a normalised +-1, roll pitch yaw
     # Inner loops of the simulated autopilot (per axis roll, pitch, yaw / x, y, z)
-    attitude_gain_per_s: [10.0, 10.0, 5.0]     # rate setpoint (rad/s) per rad of attitude error
-    rate_gain_per_s: [40.0, 40.0, 20.0]        # angular acceleration (rad/s^2) per rad/s of rate error
+    attitude_gain_per_s: [20.0, 20.0, 8.0]     # rate setpoint (rad/s) per rad of attitude error
+    rate_gain_per_s: [80.0, 80.0, 30.0]        # angular acceleration (rad/s^2) per rad/s of rate error
     max_rate_radps: [6.0, 6.0, 3.0]
     position_gain_per_s2: [2.0, 2.0, 4.0]      # own position hold (POSCTL, LOITER, LAND)
     velocity_gain_per_s: [2.5, 2.5, 3.5]

@@ -107,6 +107,7 @@ def fly_mavlink(scenario: Scenario, scenario_file: Path, controller: str, out_di
             raise fly.ChildFailed(sim, sim.process.poll() or 0, 'did not open its port')
         params = bridge_params(int(listening['port']), mode)
         params['telemetry_rate_hz'] = control_rate_hz
+        params['wait_for_subscribers'] = 2 if record else 1     # controller (+ recorder)
         bridge = group.start(fly.ChildSpec('mavlink_bridge', fly.node_command(
             'mavlink_bridge', ['mavlink_bridge.yaml'], params), env, on_line=bridge_lines))
         group.start(fly.ChildSpec('reference', fly.node_command(

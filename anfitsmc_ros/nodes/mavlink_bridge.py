@@ -67,6 +67,7 @@ _DESCRIPTIONS = {
     'setpoint.mode': 'attitude | rates | actuator (PX4 <= v1.13)',
     'arm_on_start': 'arm as soon as the autopilot is found (never by default)',
     'offboard_on_start': 'request the offboard mode once setpoints have streamed',
+    'wait_for_subscribers': 'offboard_on_start waits until this many nodes subscribe to odom',
 }
 
 
@@ -87,8 +88,12 @@ class MavlinkBridgeNode(Node):
         if self.stamp_source not in STAMP_SOURCES:
             raise ConfigError('parameter', 'stamp_source',
                               f'must be one of {STAMP_SOURCES}, got {self.stamp_source!r}')
-        config = LinkConfig.from_params(params, vehicle['mass_kg'], vehicle['gravity_mps2'],
-                                        'parameter')
+        # offboard_on_start is the node's to apply: only once enough nodes listen to odom (the
+        # controller, and the recorder when one runs), so a recorded flight is whole from t = 0.
+        self._offboard_pending = bool(params['offboard_on_start'])
+        self._wait_for_subscribers = int(params['wait_for_subscribers'])
+        config = LinkConfig.from_params({**params, 'offboard_on_start': False},
+                                        vehicle['mass_kg'], vehicle['gravity_mps2'], 'parameter')
         self._needs_attitude = config.setpoint.mode != 'actuator'
         self._flight_epoch_ns: int | None = None
         self._start_ns = time.monotonic_ns()
@@ -216,6 +221,11 @@ class MavlinkBridgeNode(Node):
     # --- health ----------------------------------------------------------------------------
 
     def _publish_state(self) -> None:
+        if self._offboard_pending and \
+                self._odom_pub.get_subscription_count() >= self._wait_for_subscribers:
+            self._offboard_pending = False
+            self.link.start_offboard()
+            self.get_logger().info('offboard_on_start: offboard mode wanted once the stream has run')
         state = self.link.state_name()
         if state != self._state:
             self._state = state

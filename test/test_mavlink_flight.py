@@ -1,0 +1,51 @@
+"""End to end through MAVLink: controller node -> bridge node -> UDP loopback -> simulated PX4
+-> telemetry -> bridge -> controller, real processes over DDS and UDP, in real time.
+
+Bounds are the errors measured on this 2-core machine (docs/HARDWARE.md) with a margin of
+about 2x for load from other processes; the batch simulator's are far tighter because it has no
+autopilot inner loop, no link and no scheduling jitter.
+"""
+from __future__ import annotations
+
+import json
+
+import pytest
+import yaml
+
+from anfitsmc_ros.core.config import config_dir
+from anfitsmc_ros.core.scenario import load_scenario
+from anfitsmc_ros.mavlink.flight import fly_mavlink
+
+
+def _helix_10s(tmp_path):
+    """The paper's helix and disturbances (the first one from 5 s), cut to 10 s."""
+    data = yaml.safe_load((config_dir() / 'scenarios' / 'paper.yaml').read_text())
+    data.update(name='helix_10s', duration_s=10.0, phases=[[0.0, 5.0], [5.0, 10.0]])
+    data['disturbances'] = [d for d in data['disturbances'] if d['start_s'] < 10.0]
+    path = tmp_path / 'helix_10s.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.mark.parametrize('name,bounds', [
+    # (rmse_m, max_m) per phase. Measured (docs/HARDWARE.md), load average 4..6 on 2 cores:
+    # hover 0.34 / 1.00 (the 1 m start offset), 0.03..0.06 / 0.06..0.14;
+    # helix 0.15..0.60 / 0.49..1.64, 0.05..0.22 / 0.09..0.80.
+    ('hover', [(0.6, 1.3), (0.15, 0.4)]),
+    ('helix', [(0.9, 2.0), (0.45, 1.2)]),
+])
+def test_flight_through_mavlink_tracks(name, bounds, ros_env, tmp_path):
+    path = config_dir() / 'scenarios' / 'hover.yaml' if name == 'hover' else _helix_10s(tmp_path)
+    scenario = load_scenario(path)
+    result = fly_mavlink(scenario, path, 'anfitsmc', tmp_path / 'flight', ros_env, quiet=True)
+    entry = result.metrics['anfitsmc']
+    phases = entry['phases']
+    print(json.dumps([{k: phase[k] for k in ('start_s', 'end_s', 'samples', 'rmse_position_m',
+                                             'max_position_error_m')} for phase in phases]))
+    assert not entry['diverged']
+    for phase, (rmse_m, max_m) in zip(phases, bounds):
+        assert phase['samples'] > 100          # the phase was flown, not skipped
+        assert phase['rmse_position_m'] < rmse_m, phase
+        assert phase['max_position_error_m'] < max_m, phase
+    assert (tmp_path / 'flight' / 'metrics.json').exists()
+    assert (tmp_path / 'flight' / 'bag' / 'metadata.yaml').exists()
