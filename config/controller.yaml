@@ -26,33 +26,34 @@ controller:
 
     # The three baselines were tuned by one method and budget (CONTROL.md §8; repeat with
     # `python -m anfitsmc_ros.core.controllers.tune --controller all`): coordinate search of four
-    # group factors per law, 33 flights each, on the paper scenario WITHOUT disturbances,
-    # cost = position RMSE over the 20 s; start points were hand-picked round numbers.
+    # group factors per law, 33 evaluations each, on the paper scenario WITHOUT disturbances,
+    # cost = the worse position RMSE over the 20 s at 100 and 250 Hz control; start points
+    # were hand-picked round numbers (tune.START_POINTS).
     # docs/CONTROLLERS.md gives the start points, the factors found and the costs.
 
     # TSMC baseline: s = de + beta sig(e)^(q/p), a = ... + k tanh(s/b).
     tsmc:
-      beta: [2.8, 2.8, 2.8, 12.0, 12.0, 12.0]      # surface weight (unit^(1-q/p)/s)
+      beta: [0.7, 0.7, 0.7, 48.0, 48.0, 48.0]      # surface weight (unit^(1-q/p)/s)
       q_over_p: [0.6, 0.6, 0.6, 0.6, 0.6, 0.6]     # 0 < q/p < 1
-      k: [6.8, 6.8, 6.8, 112.0, 112.0, 112.0]      # switching gain (m/s^2; rad/s^2)
+      k: [8.0, 8.0, 8.0, 112.0, 112.0, 112.0]      # switching gain (m/s^2; rad/s^2)
       b: [0.1, 0.1, 0.1, 0.1, 0.1, 0.1]            # tanh boundary layer (unit/s)
       epsilon: 1.0e-3                  # floor of |e| in |e|^(q/p-1) (unit)
 
     # FTSMC baseline: s = de + alpha e + beta sig(e)^(q/p), ds/dt = -k1 s - k2 sig(s)^r.
     ftsmc:
-      alpha: [6.8, 6.8, 6.8, 56.0, 56.0, 56.0]     # 1/s
+      alpha: [5.6, 5.6, 5.6, 56.0, 56.0, 56.0]     # 1/s
       beta: [1.0, 1.0, 1.0, 5.0, 5.0, 5.0]         # unit^(1-q/p)/s
       q_over_p: [0.6, 0.6, 0.6, 0.6, 0.6, 0.6]     # 0 < q/p < 1
-      k1: [5.0, 5.0, 5.0, 112.0, 112.0, 112.0]     # 1/s
+      k1: [7.0, 7.0, 7.0, 112.0, 112.0, 112.0]     # 1/s
       k2: [2.0, 2.0, 2.0, 5.0, 5.0, 5.0]           # unit^(1-r)/s^(2-r)
       r: [0.5, 0.5, 0.5, 0.5, 0.5, 0.5]            # 0 < r < 1
       epsilon: 1.0e-3                  # floor of |e| in |e|^(q/p-1) (unit)
 
     # Cascaded PID: position PID -> virtual acceleration, attitude PD (ki = 0) -> torque.
     pid:
-      kp: [22.4, 22.4, 22.4, 1120.0, 1120.0, 280.0]   # 1/s^2
+      kp: [22.4, 22.4, 22.4, 1920.0, 1920.0, 480.0]   # 1/s^2
       ki: [0.5, 0.5, 0.5, 0.0, 0.0, 0.0]              # 1/s^3
-      kd: [5.6, 5.6, 5.6, 7.0, 7.0, 3.5]              # 1/s
+      kd: [5.6, 5.6, 5.6, 10.0, 10.0, 5.0]              # 1/s
 
     # Shared by every law (CONTROL.md §5). Thrust and torque limits come from the motor limits
     # in config/vehicle.yaml: torques are limited to what the rotors can add to the thrust.

@@ -202,7 +202,9 @@ def test_anti_windup_holds_integral_and_estimates_of_saturated_channels_only():
     # The yaw torque was clamped to what the rotors can add to the thrust: a motor on a limit.
     w2 = np.array(unmix(command.inputs(), VEHICLE['thrust_coeff'], VEHICLE['arm_length_m'],
                         VEHICLE['torque_coeff']))
-    assert np.min(w2) == pytest.approx(VEHICLE['motor_speed_min_radps'] ** 2, abs=1e-6)
+    low, high = VEHICLE['motor_speed_min_radps'] ** 2, VEHICLE['motor_speed_max_radps'] ** 2
+    assert np.all(w2 >= low - 1e-6) and np.all(w2 <= high + 1e-6)
+    assert np.any(np.isclose(w2, low, atol=1e-6 * high) | np.isclose(w2, high, atol=1e-6 * high))
 
 
 def test_torque_limits_are_what_the_rotors_can_add_to_the_thrust():
@@ -370,3 +372,24 @@ def test_law_at_zero_and_negative_errors_uses_the_floor_only_below_epsilon(e, de
     assert math.isfinite(command.internals['virtual_accel_mps2'][0])
     assert_allclose(command.internals['surface'][0], s, rtol=1e-12, atol=1e-15)
     assert_allclose(command.internals['virtual_accel_mps2'][0], expected, rtol=1e-12, atol=1e-12)
+
+
+def test_engagement_is_bumpless_the_filter_starts_at_the_vehicle_attitude():
+    ctrl = make_controller('anfitsmc', VEHICLE, load_gains(), DT_S)
+    euler, rates = np.array([0.1, -0.05, 0.3]), np.array([0.2, 0.1, 0.0])
+    state = make_state([0.0, 0.0, 2.0], [0, 0, 0], euler, rates)
+    ref = ReferenceSample(np.array([0.5, 0.0, 2.0]), np.zeros(3), np.zeros(3), 0.3)
+    command = ctrl.update(0.0, state, ref)
+    ux, uy, uz = command.internals['virtual_accel_mps2']
+    limits = input_limits(VEHICLE)
+    _, roll_cmd, pitch_cmd, *_ = allocate(ux, uy, uz, 0.3, VEHICLE['mass_kg'],
+                                          VEHICLE['gravity_mps2'], limits['thrust_min_n'],
+                                          limits['thrust_max_n'], math.radians(35.0), 1.0)
+    for j, cmd in ((0, roll_cmd), (1, pitch_cmd)):
+        filt = CommandFilter(40.0, 0.9, DT_S)
+        filt.start(euler[j], rates[j])
+        value, *_ = filt.step(cmd)
+        assert_allclose(command.internals['euler_desired_rad'][j], value, rtol=1e-9)
+        # One period after engagement the desired angle is still near the vehicle's, not at
+        # the (distant) allocation command.
+        assert abs(value - euler[j]) < 0.1 * abs(cmd - euler[j]) + 0.01

@@ -11,6 +11,7 @@ from numpy.testing import assert_allclose
 
 from anfitsmc_ros.core.controllers import load_gains, make_controller
 from anfitsmc_ros.core.controllers.allocation import allocate
+from anfitsmc_ros.core.controllers.tune import START_POINTS
 from anfitsmc_ros.core.dynamics import paper_model_rhs
 from anfitsmc_ros.core.frames import body_rates_from_euler_rates, euler_to_quat
 from anfitsmc_ros.core.mixer import input_limits, unmix
@@ -64,10 +65,15 @@ def channel(command, axis, ref):
 
 
 def case(name, axis):
-    """(gains, state, reference) of one check: the helix state for x, y, z; the hover for yaw."""
+    """(gains, state, reference) of one check: the helix state for x, y, z; the hover for yaw.
+
+    Yaw uses the tuner's moderate start points: the shipped attitude gains are stiff enough
+    that any yaw error above the floor asks for more torque than the rotors have at hover.
+    """
     gains = load_gains()
     if axis < 3:
         return gains, STATE, REF
+    gains[name].update(copy.deepcopy(START_POINTS[name]))
     return gains, HOVER, yaw_reference(name, gains)
 
 

@@ -29,12 +29,10 @@ def test_anfitsmc_flies_the_disturbed_paper_scenario_at_every_rate(rate_hz):
     assert len(log) == int(round(PAPER.duration_s * rate_hz)) + 1
     assert [(p['start_s'], p['end_s']) for p in phases] == [(0.0, 5.0), (5.0, 10.0), (10.0, 20.0)]
     rmse = [p['rmse_position_m'] for p in phases]
-    # With the disturbances and faults on, the tracking error stays well under 0.5 m.
-    assert rmse[1] < 0.5 and rmse[2] < 0.5, rmse
-    # The first phase holds the start-up transient (at rest, 3 m/s behind the helix, 0.5 rad of
-    # yaw error, 35 deg tilt limit): Table 2's slow attitude surfaces leave about 0.8 m RMSE
-    # there, above the issue's 0.5 m goal (docs/CONTROLLERS.md); it must still stay bounded.
-    assert rmse[0] < 1.0, rmse
+    # Start-up (at rest, 3 m/s behind the helix), then disturbances, then disturbances and
+    # faults: every phase well under 0.5 m (CONTROL.md: ~0.1 m for a correct implementation).
+    assert max(rmse) < 0.5, rmse
+    assert rmse[1] < 0.15 and rmse[2] < 0.25, rmse
     assert max(p['max_position_error_m'] for p in phases[1:]) < 0.5
     # Projection keeps the estimates in their bounds through the whole flight.
     gains = load_gains()['anfitsmc']
@@ -44,9 +42,10 @@ def test_anfitsmc_flies_the_disturbed_paper_scenario_at_every_rate(rate_hz):
     assert np.all(np.isfinite(log.inputs))
 
 
+@pytest.mark.parametrize('rate_hz', [100.0, 250.0, 1000.0])
 @pytest.mark.parametrize('name', ['tsmc', 'ftsmc', 'pid'])
-def test_every_baseline_stays_bounded_on_the_disturbed_paper_scenario(name):
-    log, diverged, phases = fly(name, PAPER.control_rate_hz)
+def test_every_baseline_stays_bounded_on_the_disturbed_paper_scenario(name, rate_hz):
+    log, diverged, phases = fly(name, rate_hz)
     assert not diverged
     assert np.all(np.isfinite(log.inputs))
     for phase in phases:

@@ -162,6 +162,12 @@ class ControllerBase:
         thrust_n, roll_cmd, pitch_cmd, sat_thrust, sat_tilt = allocate(
             ux, uy, uz, yaw, self.mass_kg, self.gravity_mps2, self.thrust_min_n,
             self.thrust_max_n, self.tilt_max_rad, self.vertical_floor_mps2)
+        if not self.roll_filter.started:
+            # Bumpless engagement: the desired attitude starts where the vehicle is and moves
+            # to the allocation's command through the filter, so the first update does not put
+            # a step of up to tilt_max into the attitude errors.
+            self.roll_filter.start(roll, droll)
+            self.pitch_filter.start(pitch, dpitch)
         roll_d, droll_d, ddroll_d = self.roll_filter.step(roll_cmd)
         pitch_d, dpitch_d, ddpitch_d = self.pitch_filter.step(pitch_cmd)
 

@@ -60,11 +60,21 @@ class CommandFilter:
         self.acceleration = 0.0
         self._started = False
 
+    @property
+    def started(self) -> bool:
+        """False until :meth:`start` or the first :meth:`step` after a reset."""
+        return self._started
+
+    def start(self, value: float, rate: float = 0.0) -> None:
+        """Set the state, e.g. to the vehicle's attitude when the controller engages, so the
+        filtered command moves smoothly from there instead of stepping to the first input."""
+        self.value, self.rate, self.acceleration = float(value), float(rate), 0.0
+        self._started = True
+
     def step(self, command: float) -> tuple[float, float, float]:
         """Advance one period with ``command`` held; return (value, rate, acceleration) now.
 
-        The first call after a reset starts at rest on ``command`` so the first update does not
-        see a step.
+        A first call without :meth:`start` starts at rest on ``command``.
         """
         if not self._started:
             self.value, self.rate, self._started = command, 0.0, True

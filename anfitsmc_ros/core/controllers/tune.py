@@ -3,13 +3,15 @@
 Method (the same for every law, so the comparison is fair):
 
 * scenario: the paper's scenario (``config/scenarios/paper.yaml``) **without** its disturbances
-  and faults, at its control rate;
-* cost: position RMSE over the whole flight (m); a diverged flight costs infinity;
+  and faults, flown at each control rate of :data:`RATES_HZ`;
+* cost: the worst of the flights' position RMSE over the whole flight (m); a diverged flight
+  costs infinity (CONTROL.md §7: 100 Hz must stay as stable as 250 Hz);
 * search: coordinate search over four knobs per law, each knob a common factor on one group of
   gains (e.g. the position ``kp``); start from :data:`START_POINTS` (ANFITSMC: the file's
   Table 2); sweep every knob over the
   factors ``FACTORS[sweep]`` keeping the best, ``SWEEPS`` sweeps;
-* budget: ``1 + SWEEPS * 4 * len(FACTORS[sweep])`` flights per law (33 by default).
+* budget: ``1 + SWEEPS * 4 * len(FACTORS[sweep])`` evaluations per law (33 by default), each
+  ``len(RATES_HZ)`` flights.
 
 Run ``python -m anfitsmc_ros.core.controllers.tune --controller tsmc`` (or ``all``); it prints
 each evaluation and the tuned sections as YAML for ``config/controller.yaml``. The disturbed
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -53,6 +56,8 @@ START_POINTS: dict[str, dict[str, list[float]]] = {
     'pid': {'kp': [4.0] * 3 + [400.0, 400.0, 100.0], 'ki': [0.5] * 3 + [0.0] * 3,
             'kd': [4.0] * 3 + [40.0, 40.0, 20.0]},
 }
+#: Control rates every candidate is flown at; the cost is the worst of them.
+RATES_HZ = (100.0, 250.0)
 #: Factors tried per sweep, relative to the best so far (1.0, the incumbent, is not re-run).
 FACTORS = ((0.25, 0.5, 2.0, 4.0), (0.7, 0.85, 1.2, 1.4))
 SWEEPS = len(FACTORS)
@@ -81,6 +86,17 @@ def flight_cost(scenario, name: str, gains: dict, vehicle: dict | None = None) -
     return float(np.sqrt(np.mean(error ** 2)))
 
 
+def tuning_cost(scenario, name: str, gains: dict, rates_hz=RATES_HZ) -> float:
+    """The worst :func:`flight_cost` over the control rates ``rates_hz``."""
+    worst = 0.0
+    for rate in rates_hz:
+        cost = flight_cost(dataclasses.replace(scenario, control_rate_hz=rate), name, gains)
+        worst = max(worst, cost)
+        if math.isinf(worst):
+            break
+    return worst
+
+
 def _scaled(gains: dict, name: str, knob: tuple[str, tuple[int, ...]], factor: float) -> dict:
     key, axes = knob
     out = copy.deepcopy(gains)
@@ -97,13 +113,13 @@ def tune(name: str, gains: dict | None = None, scenario=None, log=print) -> tupl
     Returns
     -------
     (dict, float, int)
-        The tuned gains (whole nested dict), their cost (m) and the flights used.
+        The tuned gains (whole nested dict), their cost (m) and the evaluations used.
     """
     gains = copy.deepcopy(gains if gains is not None else load_gains())
     gains[name].update(copy.deepcopy(START_POINTS.get(name, {})))
     scenario = scenario if scenario is not None else undisturbed_paper_scenario()
-    best_cost = flight_cost(scenario, name, gains)
-    flights = 1
+    best_cost = tuning_cost(scenario, name, gains)
+    evaluations = 1
     log(f'{name}: start cost {best_cost:.4f} m')
     factor_of = {knob: 1.0 for knob in KNOBS[name]}
     for sweep in range(SWEEPS):
@@ -115,15 +131,15 @@ def tune(name: str, gains: dict | None = None, scenario=None, log=print) -> tupl
                     validate_gains(name, trial)
                 except ValueError:
                     continue
-                cost = flight_cost(scenario, name, trial)
-                flights += 1
+                cost = tuning_cost(scenario, name, trial)
+                evaluations += 1
                 log(f'{name}: sweep {sweep + 1} {knob} x{factor:g} -> {cost:.4f} m')
                 if cost < best_cost:
                     best_cost, gains, chosen = cost, trial, factor
             factor_of[knob] *= chosen
-    log(f'{name}: tuned cost {best_cost:.4f} m after {flights} flights; factors '
+    log(f'{name}: tuned cost {best_cost:.4f} m after {evaluations} evaluations; factors '
         + ', '.join(f'{k} x{v:.3g}' for k, v in factor_of.items()))
-    return gains, best_cost, flights
+    return gains, best_cost, evaluations
 
 
 def main(argv: list[str] | None = None) -> int:
