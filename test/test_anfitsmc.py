@@ -182,20 +182,22 @@ def test_sigma_hat_grows_with_either_sign_of_s_and_is_projected():
     assert ctrl.sigma_hat[0] == gains['anfitsmc']['sigma_max'][0]
 
 
-def test_anti_windup_holds_integral_and_estimates_of_saturated_channels_only():
+def test_anti_windup_holds_the_integral_of_saturated_channels_only():
     ctrl = make_controller('anfitsmc', VEHICLE, load_gains(), DT_S)
     # 40 m behind in x: tilt saturates; a yaw rate error saturates the yaw torque.
     state = make_state([-37.0, 0.0, 2.0], [0, 0, 0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
     ref = ReferenceSample(np.array([3.0, 0.0, 2.0]), np.zeros(3), np.zeros(3), 0.0, 50.0, 0.0)
-    before_k, before_sigma = list(ctrl.k_hat), list(ctrl.sigma_hat)
     command = ctrl.update(0.0, state, ref)
     flags = command.internals['saturated']
     assert flags[1] == 1.0 and flags[4] == 1.0          # tilt and yaw torque
     assert flags[2] == 0.0                              # roll torque free
     assert ctrl.integral[0:3] == [0.0, 0.0, 0.0]
     assert ctrl.integral[5] == 0.0
-    assert ctrl.sigma_hat[0:3] == before_sigma[0:3] and ctrl.k_hat[0:3] == before_k[0:3]
-    assert ctrl.sigma_hat[5] == before_sigma[5]
+    # The estimates are not held (CONTROL.md §4: only the integral); projection bounds them.
+    s_x = command.internals['surface'][0]
+    g = load_gains()['anfitsmc']
+    assert_allclose(ctrl.sigma_hat[0], DT_S * g['lambda'][0] * s_x * math.tanh(s_x / g['b'][0]),
+                    rtol=1e-12)
     # An unsaturated attitude channel keeps integrating.
     roll_e = command.internals['euler_desired_rad'][0] - command.internals['euler_rad'][0]
     assert_allclose(ctrl.integral[3], DT_S * roll_e, rtol=1e-12)

@@ -10,7 +10,8 @@ Per channel (e = reference - state, J = m or I, k the drag on the channel's rate
 
 States advance by explicit Euler with the controller's period; the surface of step k uses the
 integral up to step k-1, and the estimates used at step k are those after step k-1. While a
-channel's output saturates, its integral and its two estimates hold (anti-windup).
+channel's output saturates, its integral holds (anti-windup); the estimates keep adapting,
+bounded by the projection.
 """
 from __future__ import annotations
 
@@ -87,13 +88,9 @@ class Anfitsmc(ControllerBase):
         gamma_over_j, lam = self._gamma_over_j, self._lambda
         k_max, sigma_max = self._k_max, self._sigma_max
         for i in range(6):
-            if frozen[i]:
-                # Anti-windup. A saturated channel's surface grows because of the limit, not a
-                # disturbance: adapting on it would inflate sigma_hat (and with b = 0.02 the
-                # chattering amplitude) after every large transient.
-                continue
             s = surfaces[i]
-            integral[i] += dt * errors[i]
+            if not frozen[i]:               # anti-windup: a saturated channel's integral holds
+                integral[i] += dt * errors[i]
             k = k_hat[i] + dt * gamma_over_j[i] * rates[i] * s
             k_hat[i] = 0.0 if k < 0.0 else (k_max[i] if k > k_max[i] else k)
             sig = sigma_hat[i] + dt * lam[i] * s * tanh_s[i]
