@@ -3,20 +3,17 @@
     python benchmarks/bench_recorder.py [--repeats 3]
 
 The stand-in flight publisher (test/flight_publisher.py: every topic of a flight, 7 messages a
-control step) publishes over real DDS to a real ``recorder`` process on a private
-ROS_DOMAIN_ID; the recorder is then stopped with SIGINT and its bag compared with what was
-published. Two parts:
+control step) publishes over real DDS to a real ``recorder`` process (config/recorder.yaml) on
+a private ROS_DOMAIN_ID; the recorder is then stopped with SIGINT and its bag compared with
+what was published. Each pace (control steps per second; "burst" = a whole paper-length flight
+of 5001 steps as fast as the publisher can) runs twice: with the package's publisher QoS
+(nodes/qos.py) and with the publishers' history deepened to 1000, which tells drops on the
+publishing side (a reliable KEEP_LAST writer overwrites samples the recorder has not yet
+acknowledged) from drops in the recorder.
 
-1. sustained: a shallow subscription queue (``--sustained-depth`` messages per topic) so no
-   buffer hides a recorder that falls behind; the pace (control steps/s) rises until drops
-   appear. Zero drops at a pace = the recorder keeps up with it for as long as it lasts.
-2. burst: the shipped config (config/recorder.yaml, deep queue), a whole paper-length flight
-   (5001 steps) published as fast as the publisher can: the queue absorbs what the recorder
-   cannot write at once, the drain after SIGINT writes the rest.
-
-Printed per row (medians over the repeats): offered messages/s, recorded messages/s and MB/s
-(bag size over the publishing time), the worst run's drops, and the recorder's CPU time per
-message (start-up and close included, so an upper bound).
+Printed per row (medians over the repeats): offered and recorded messages/s, MB/s (bag size
+over the publishing time), the worst run's drops, and the recorder's CPU time per message
+(start-up and close included, so an upper bound). Last, what a SIGKILL loses at 250 steps/s.
 """
 from __future__ import annotations
 
@@ -46,17 +43,16 @@ def _children_cpu_s() -> float:
 
 
 def run_once(env: dict, rate_hz: float, steps: int, workdir: Path,
-             queue_depth: int | None = None) -> dict:
+             publisher_args: tuple = ()) -> dict:
     bag_dir = workdir / f'bag_{rate_hz:g}_{len(list(workdir.iterdir()))}'
-    depth = ['-p', f'queue_depth:={queue_depth}'] if queue_depth else []
     recorder = subprocess.Popen(
         [sys.executable, '-m', 'anfitsmc_ros.nodes.recorder', '--ros-args',
          '--params-file', str(REPO / 'config' / 'recorder.yaml'),
-         '-p', f'output_dir:={bag_dir}', '-p', 'use_sim_time:=true', *depth],
+         '-p', f'output_dir:={bag_dir}', '-p', 'use_sim_time:=true'],
         env=env, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     publisher = subprocess.run(
         [sys.executable, str(REPO / 'test' / 'flight_publisher.py'), '--steps', str(steps),
-         '--rate-hz', str(rate_hz)], env=env, cwd=REPO, capture_output=True, text=True,
+         '--rate-hz', str(rate_hz), *publisher_args], env=env, cwd=REPO, capture_output=True, text=True,
         timeout=600)
     if publisher.returncode != 0:
         recorder.kill()
@@ -82,10 +78,38 @@ def run_once(env: dict, rate_hz: float, steps: int, workdir: Path,
     }
 
 
+def sigkill_loss(env: dict, workdir: Path) -> tuple[int, float]:
+    """Steps published before a SIGKILL of the recorder that reindex cannot bring back."""
+    import time
+    import yaml
+    bag_dir = workdir / f'killed_{len(list(workdir.iterdir()))}'
+    config = REPO / 'config' / 'recorder.yaml'
+    flush_s = yaml.safe_load(config.read_text())['recorder']['ros__parameters']['flush_period_s']
+    recorder = subprocess.Popen(
+        [sys.executable, '-m', 'anfitsmc_ros.nodes.recorder', '--ros-args', '--params-file',
+         str(config), '-p', f'output_dir:={bag_dir}', '-p', 'use_sim_time:=true'],
+        env=env, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    publisher = subprocess.Popen(
+        [sys.executable, str(REPO / 'test' / 'flight_publisher.py'), '--steps', '2000',
+         '--rate-hz', '250'], env=env, cwd=REPO, stdout=subprocess.PIPE, text=True)
+    mcap = bag_dir / f'{bag_dir.name}.mcap'
+    while not mcap.exists() or mcap.stat().st_size < 1_000_000:
+        time.sleep(0.05)
+    time.sleep(1.234)   # somewhere between two flushes
+    killed_at = time.monotonic()
+    recorder.kill()
+    recorder.wait()
+    out, _ = publisher.communicate(timeout=120)
+    start = json.loads(out.strip().splitlines()[-1])['start_monotonic']
+    sent = int((killed_at - start) * 250) + 1
+    recovered = bag.reindex(bag_dir)['/controller/internals']
+    return sent - recovered, flush_s
+
+
 def _row(label: str, runs: list[dict]) -> str:
     median = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
     drops = max(r['drops'] for r in runs)
-    return (f'{label:>24} {median["messages"]:8.0f} {drops:7d} {median["offered_per_s"]:10.0f} '
+    return (f'{label:>34} {median["messages"]:8.0f} {drops:7d} {median["offered_per_s"]:10.0f} '
             f'{median["recorded_per_s"]:10.0f} {median["mb_per_s"]:6.2f} '
             f'{median["cpu_us_per_msg"]:8.1f}')
 
@@ -93,11 +117,9 @@ def _row(label: str, runs: list[dict]) -> str:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument('--repeats', type=int, default=3)
-    parser.add_argument('--rates', default='250,500,1000,1500,2000',
-                        help='sustained paces in control steps per second')
-    parser.add_argument('--seconds', type=float, default=4.0, help='length of a sustained run')
-    parser.add_argument('--sustained-depth', type=int, default=200,
-                        help='subscription depth (messages per topic) in the sustained part')
+    parser.add_argument('--rates', default='250,1000,2000,0',
+                        help='paces in control steps per second (0 = burst)')
+    parser.add_argument('--seconds', type=float, default=4.0, help='length of a paced run')
     options = parser.parse_args()
 
     env = dict(os.environ)
@@ -107,15 +129,21 @@ def main() -> int:
     print(f'machine: {platform.platform()}, {platform.processor() or platform.machine()}, '
           f'{os.cpu_count()} CPUs, Python {platform.python_version()}, '
           f'load average {os.getloadavg()[0]:.1f}')
-    print(f'{"run":>24} {"messages":>8} {"drops":>7} {"offered/s":>10} {"recorded/s":>10} '
+    print(f'{"run":>34} {"messages":>8} {"drops":>7} {"offered/s":>10} {"recorded/s":>10} '
           f'{"MB/s":>6} {"CPU us/msg":>8}')
     with tempfile.TemporaryDirectory() as tmp:
         for rate in (float(r) for r in options.rates.split(',')):
-            runs = [run_once(env, rate, int(rate * options.seconds), Path(tmp),
-                             options.sustained_depth) for _ in range(options.repeats)]
-            print(_row(f'sustained {rate:g} steps/s', runs), flush=True)
-        runs = [run_once(env, 0.0, 5001, Path(tmp)) for _ in range(options.repeats)]
-        print(_row('burst 5001 steps unpaced', runs), flush=True)
+            steps = int(rate * options.seconds) if rate else 5001
+            label = f'{rate:g} steps/s' if rate else 'burst 5001 steps'
+            for publisher_args, qos in (((), 'package QoS'),
+                                        (('--publisher-depth', '1000'), 'pub. depth 1000')):
+                runs = [run_once(env, rate, steps, Path(tmp), publisher_args=publisher_args)
+                        for _ in range(options.repeats)]
+                print(_row(f'{label}, {qos}', runs), flush=True)
+        losses = [sigkill_loss(env, Path(tmp)) for _ in range(options.repeats)]
+        print(f'SIGKILL at 250 steps/s, flush_period_s {losses[0][1]:g}: steps lost '
+              f'{[loss for loss, _ in losses]} (median {statistics.median(l for l, _ in losses):g}'
+              f' = {statistics.median(l for l, _ in losses) / 250:.2f} s of flight)')
     return 0
 
 

@@ -7,5 +7,5 @@ recorder:
                              # whole 20 s flight at 250 Hz (5001 steps) fits twice, however fast it runs
     flush_period_s: 0.5      # s (wall clock): the open MCAP chunk is closed and flushed this often,
                              # so a SIGKILL loses at most this much of the flight
-    drain_timeout_s: 10.0    # s: after SIGINT/SIGTERM, queued messages are still written until none came
-                             # for 0.2 s, at most this long (full queues take ~7 s to write)
+    drain_timeout_s: 8.0     # s: after SIGINT/SIGTERM, queued messages are still written until none came
+                             # for 0.2 s, at most this long (inside fly's 10 s SIGINT grace period)

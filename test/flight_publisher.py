@@ -71,12 +71,15 @@ def main() -> int:
     parser.add_argument('--bridge-state', action='store_true',
                         help="also publish the bridge's bridge/state (std_msgs/String, transient "
                              'local), once before any subscriber exists and every 100 steps')
+    parser.add_argument('--publisher-depth', type=int, default=0,
+                        help='override the publishers\' history depth (0 = the package QoS)')
     parser.add_argument('--subscribers', type=int, default=1,
                         help='wait for this many subscribers on every topic first')
     options = parser.parse_args()
 
     import rclpy
     from rclpy.duration import Duration
+    from rclpy.qos import QoSProfile
     from rosgraph_msgs.msg import Clock
 
     from anfitsmc_ros.core.types import ReferenceSample
@@ -86,11 +89,18 @@ def main() -> int:
 
     rclpy.init()
     node = rclpy.create_node('flight_publisher', namespace=options.namespace or None)
-    pubs = {name: node.create_publisher(message_class(TOPIC_TYPES[name]), name, TOPIC_QOS[name])
+    def profile(name):
+        qos = TOPIC_QOS[name]
+        if options.publisher_depth and name != 'reference':
+            qos = QoSProfile(history=qos.history, depth=options.publisher_depth,
+                             reliability=qos.reliability, durability=qos.durability)
+        return qos
+
+    pubs = {name: node.create_publisher(message_class(TOPIC_TYPES[name]), name, profile(name))
             for name in TOPIC_TYPES}
     counts = {name: 0 for name in pubs}
     if options.bridge_state:
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
         from std_msgs.msg import String
         pubs['bridge/state'] = node.create_publisher(String, 'bridge/state', QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -165,7 +175,10 @@ def main() -> int:
             print(f'flight_publisher: {pub.topic_name} not acknowledged', file=sys.stderr)
             return 1
     resolved = {node.resolve_topic_name(name): n for name, n in counts.items()}
-    print(json.dumps({'counts': resolved, 'wall_s': wall_s}), flush=True)
+    # start_monotonic: CLOCK_MONOTONIC is system-wide, so another process can tell which steps
+    # were out at a given moment (step k leaves at start + k / rate).
+    print(json.dumps({'counts': resolved, 'wall_s': wall_s, 'start_monotonic': start}),
+          flush=True)
     node.destroy_node()
     rclpy.shutdown()
     return 0

@@ -172,10 +172,11 @@ def test_flight_is_recorded_in_full_and_read_back_by_two_readers(ros_env, tmp_pa
     assert_allclose(bag.read_internals(bag_dir), stack_a, rtol=0, atol=0)
 
 
-@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_signal_mid_flight_leaves_a_complete_bag(ros_env, tmp_path, signum):
     bag_dir = tmp_path / 'flight'
-    recorder = start_recorder(ros_env, bag_dir)
+    # The publisher goes on publishing: the drain would run its whole timeout.
+    recorder = start_recorder(ros_env, bag_dir, '-p', 'drain_timeout_s:=1.0')
     publisher = start_publisher(ros_env, 5000)
     try:
         wait_flushed(bag_dir / 'flight.mcap', 100, recorder)
@@ -262,4 +263,11 @@ def test_malformed_topic_and_flight_parameters_are_refused(ros_env, tmp_path):
     proc = start_recorder(ros_env, tmp_path / 'b', '-p', 'flight.phases_s:=[0.0,1.0,2.0]')
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode != 0 and 'flight.phases_s' in out
-    assert not (tmp_path / 'a').exists() and not (tmp_path / 'b').exists()
+    proc = start_recorder(ros_env, tmp_path / 'c', '-p', "topics:=['odom:no_such_msgs/msg/Odom']")
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 2 and "'no_such_msgs/msg/Odom' is not installed" in out
+    twice = "topics:=['odom:nav_msgs/msg/Odometry', '/odom:nav_msgs/msg/Odometry']"
+    proc = start_recorder(ros_env, tmp_path / 'd', '-p', twice)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 2 and "['/odom'] listed more than once" in out
+    assert not any((tmp_path / name).exists() for name in 'abcd')

@@ -163,3 +163,37 @@ def test_command_line_writes_the_report_and_names_an_unfinished_bag(ros_env, tmp
                             capture_output=True, text=True, timeout=120)
     assert failed.returncode == 1
     assert '--reindex' in failed.stderr and str(bag_dir) in failed.stderr
+
+
+def test_report_of_a_lockstep_flight_through_ros_has_the_batch_simulator_metrics(
+        ros_env, ros_domain_id, tmp_path):
+    from test_lockstep import short_paper_scenario
+    scenario_file = short_paper_scenario(tmp_path / 'short.yaml')
+    out = tmp_path / 'flights'
+    run = subprocess.run(
+        [sys.executable, '-m', 'anfitsmc_ros.fly', '--scenario', str(scenario_file),
+         '--domain-id', str(ros_domain_id), '--output', str(out), '--quiet'],
+        env=ros_env, cwd=REPO, capture_output=True, text=True, timeout=180)
+    assert run.returncode == 0, run.stdout + run.stderr
+
+    scenario = load_scenario(scenario_file)
+    batch_log, diverged = run_closed_loop(scenario, 'anfitsmc')
+    assert not diverged
+    written = json.loads((out / 'report' / 'metrics.json').read_text())
+    assert written['info']['phases_s'] == [[0.0, 1.5], [1.5, 3.0], [3.0, 4.0]]
+    assert [e['t_s'] for e in written['info']['events']] == [1.5, 3.0]
+    assert written['samples'] == len(batch_log) == 1001
+    expected = compute_metrics(batch_log, scenario.phases)
+    for got, want in zip(written['metrics'], expected, strict=True):
+        assert (got['start_s'], got['end_s'], got['samples']) == \
+            (want['start_s'], want['end_s'], want['samples'])
+        # Equal up to the round-off the odometry's body-frame velocity brings (see
+        # test_lockstep): positions agree to 1e-9 m, inputs to 1e-6.
+        for key in ('rmse_position_m', 'max_position_error_m', 'rmse_attitude_rad',
+                    'rmse_yaw_rad'):
+            assert_allclose(got[key], want[key], rtol=0, atol=1e-8, err_msg=key)
+        for key in ('effort', 'chattering_per_s', 'k_hat_final', 'sigma_hat_final'):
+            assert_allclose(got[key], want[key], rtol=1e-6, atol=1e-8, err_msg=key)
+        assert got['saturation_share'] == want['saturation_share']
+    for path in written['figures']:
+        check_png(Path(path))

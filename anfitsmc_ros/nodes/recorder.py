@@ -89,13 +89,21 @@ def to_bag_qos(profile: QoSProfile) -> Qos:
 
 
 def ensure_type(typestore, msgtype: str) -> None:
-    """Register ``msgtype`` from its installed ``.msg`` file when the typestore lacks it."""
+    """Register ``msgtype`` from its installed ``.msg`` file when the typestore lacks it.
+
+    The bag embeds each type's full definition, so the typestore must know it and its fields.
+    """
     if msgtype in typestore.fielddefs:
         return
     from ament_index_python.packages import get_package_share_directory
     package, kind, name = msgtype.split('/')
-    path = Path(get_package_share_directory(package)) / kind / f'{name}.msg'
-    typestore.register(get_types_from_msg(path.read_text(encoding='utf-8'), msgtype))
+    try:
+        path = Path(get_package_share_directory(package)) / kind / f'{name}.msg'
+        typestore.register(get_types_from_msg(path.read_text(encoding='utf-8'), msgtype))
+        typestore.generate_msgdef(msgtype, ros_version=2)
+    except Exception as err:  # ament index, file system or parser: all mean "cannot embed it"
+        raise ValueError(f'message type {msgtype!r}: no definition to embed in the bag '
+                         f'({type(err).__name__}: {err})') from err
 
 
 class Recorder(Node):
@@ -116,7 +124,7 @@ class Recorder(Node):
             description='wall-clock period of closing the open MCAP chunk and flushing it to '
                         'disk (s): the most a SIGKILL can lose',
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0, step=0.0)]))
-        self.declare_parameter('drain_timeout_s', 10.0, ParameterDescriptor(
+        self.declare_parameter('drain_timeout_s', 8.0, ParameterDescriptor(
             description='after SIGINT/SIGTERM, keep taking queued messages until none came for '
                         '0.2 s or this long has passed (s)',
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=60.0, step=0.0)]))
@@ -137,6 +145,10 @@ class Recorder(Node):
         self._queue_depth = self.get_parameter('queue_depth').value
         self._drain_timeout_s = float(self.get_parameter('drain_timeout_s').value)
         specs = [parse_topic_spec(s) for s in self.get_parameter('topics').value]
+        resolved_names = [self.resolve_topic_name(name) for name, _ in specs]
+        repeated = sorted({n for n in resolved_names if resolved_names.count(n) > 1})
+        if repeated:
+            raise ValueError(f'topics: {repeated} listed more than once')
         flight_info = make_flight_info(**{
             name: self._optional('flight.' + name)
             for name in ('scenario', 'controller', 'control_rate_hz', 'duration_s', 'phases_s',
@@ -151,7 +163,12 @@ class Recorder(Node):
                              'are never overwritten, give a new directory')
         self.bag_dir.parent.mkdir(parents=True, exist_ok=True)
 
+        # Every configured type is checked before the bag directory exists.
         self._typestore = get_typestore(Stores.ROS2_JAZZY)
+        for _, msgtype in specs:
+            if msgtype:
+                message_class(msgtype)
+                ensure_type(self._typestore, msgtype)
         self._writer = Writer(self.bag_dir, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
         self._writer.open()
         if flight_info:
@@ -161,16 +178,19 @@ class Recorder(Node):
         self._clock = self.get_clock()
         self.counts: dict[str, int] = {}
         self._raw_subscriptions = []
-        self._pending: dict[str, str] = {}      # resolved name -> '' (type to be discovered)
+        self._pending: dict[str, str] = {}      # resolved name -> configured name (no type yet)
         self._closed = False
 
         # Subscriptions exist before the first spin: the plant counts odom's subscribers.
-        for name, msgtype in specs:
-            resolved = self.resolve_topic_name(name)
-            if msgtype:
-                self._subscribe(resolved, name, msgtype)
-            else:
-                self._pending[resolved] = name
+        try:
+            for (name, msgtype), resolved in zip(specs, resolved_names):
+                if msgtype:
+                    self._subscribe(resolved, name, msgtype)
+                else:
+                    self._pending[resolved] = name
+        except Exception:
+            self.close()    # a finished (empty) bag rather than a torn one
+            raise
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(float(self.get_parameter('flush_period_s').value), self.flush,
                           clock=steady)
