@@ -355,7 +355,8 @@ def write_internals_bag(bag_dir: str | Path, stack, info: dict | None = None,
                 accel=types['geometry_msgs/msg/Accel'](
                     linear=types['geometry_msgs/msg/Vector3'](x=d[0], y=d[1], z=d[2]),
                     angular=types['geometry_msgs/msg/Vector3'](x=d[3], y=d[4], z=d[5])))
-            writer.write(accel, t_ns, typestore.serialize_cdr(msg, 'geometry_msgs/msg/AccelStamped'))
+            writer.write(accel, t_ns,
+                         typestore.serialize_cdr(msg, 'geometry_msgs/msg/AccelStamped'))
     writer.close()
     return bag_dir
 

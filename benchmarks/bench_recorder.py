@@ -52,8 +52,8 @@ def run_once(env: dict, rate_hz: float, steps: int, workdir: Path,
         env=env, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     publisher = subprocess.run(
         [sys.executable, str(REPO / 'test' / 'flight_publisher.py'), '--steps', str(steps),
-         '--rate-hz', str(rate_hz), *publisher_args], env=env, cwd=REPO, capture_output=True, text=True,
-        timeout=600)
+         '--rate-hz', str(rate_hz), *publisher_args], env=env, cwd=REPO, capture_output=True,
+        text=True, timeout=600)
     if publisher.returncode != 0:
         recorder.kill()
         raise RuntimeError(f'publisher failed: {publisher.stderr}')

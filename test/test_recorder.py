@@ -1,8 +1,7 @@
-"""The recorder against real publishers over DDS: complete bags, signals, and what SIGKILL leaves."""
+"""The recorder against real publishers over DDS: complete bags, signals, what SIGKILL leaves."""
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys

@@ -29,7 +29,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
+                                QosTime)
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
@@ -196,7 +197,8 @@ class Recorder(Node):
                           clock=steady)
         if self._pending:
             self.create_timer(0.5, self._discover, clock=steady)
-        self.get_logger().info(f'recording {len(self._raw_subscriptions)} topics into {self.bag_dir}')
+        self.get_logger().info(
+            f'recording {len(self._raw_subscriptions)} topics into {self.bag_dir}')
 
     def _optional(self, name: str):
         try:
