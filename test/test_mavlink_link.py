@@ -293,3 +293,73 @@ def test_ardupilot_guid_timeout_levels_and_holds_altitude(closing):
     roll, pitch, _ = quat_to_euler(state.quaternion_wxyz)
     assert abs(roll) < 0.05 and abs(pitch) < 0.05
     assert abs(state.velocity_mps[2]) < 0.2
+
+
+def test_actuator_setpoints_are_applied_as_frd_torques(closing):
+    scale = [0.5, 0.5, 0.1]          # bridge and vehicle must agree on the torque of +-1
+    setpoint = load_param_file(config_dir() / 'mavlink_bridge.yaml', 'mavlink_bridge')['setpoint']
+    sim, link, _ = connect(closing, {'offboard_loss_timeout_s': 30.0, 'max_torque_nm': scale},
+                           {'setpoint': {**setpoint, 'mode': 'actuator', 'max_torque_nm': scale},
+                            'stream_before_mode_s': 1.05})
+    torque_flu = np.array([0.01, -0.02, 0.004])
+    level = lambda: link.submit(WEIGHT_N, np.zeros(3), HOVER_Q)  # noqa: E731
+    assert link.arm(True).wait(2.0)
+    link.start_offboard()
+    assert wait_for(lambda: link.mode_active, 5.0, level)
+    samples = []
+    end = time.monotonic() + 0.4
+    while time.monotonic() < end:
+        link.submit(WEIGHT_N, torque_flu, HOVER_Q)
+        with sim.lock:
+            samples.append((sim.plant.t_s, np.array(sim.state().body_rates_radps)))
+        time.sleep(0.004)
+    # Independent prediction: each axis I w' = tau - k w (no coupling while only small rates
+    # build up), solved exactly from the first sample after the torque took effect.
+    vehicle = sim.vehicle
+    inertia = np.array(vehicle['inertia_kgm2'])
+    damping = np.array(vehicle['drag_angular'])
+    (t0, w0), (t1, w1) = samples[5], samples[-1]
+    decay = np.exp(-damping * (t1 - t0) / inertia)
+    predicted = w0 * decay + torque_flu / damping * (1.0 - decay)
+    np.testing.assert_allclose(w1, predicted, rtol=0.15, atol=0.02)
+    assert w1[0] > 0.2 and w1[1] < -0.2 and w1[2] > 0.05     # the FLU way the controller asked
+
+
+def test_odometry_telemetry_matches_the_vehicle(closing):
+    sim, link, _ = connect(closing, {}, {'telemetry_source': 'odometry'})
+    assert link.arm(True).wait(2.0)
+    assert link.land().wait(2.0)                 # descending: a velocity to check
+    assert wait_for(lambda: link.telemetry.state is not None
+                    and link.telemetry.state.velocity_mps[2] < -0.3, 3.0)
+    with sim.lock:
+        truth = sim.state()
+    seen = link.telemetry.state
+    np.testing.assert_allclose(seen.position_m, truth.position_m, atol=0.05)
+    np.testing.assert_allclose(seen.velocity_mps, truth.velocity_mps, atol=0.1)
+    np.testing.assert_allclose(np.abs(seen.quaternion_wxyz @ truth.quaternion_wxyz), 1.0, atol=1e-3)
+
+
+def test_link_config_errors_name_the_key():
+    params = load_param_file(config_dir() / 'mavlink_bridge.yaml', 'mavlink_bridge')
+    assert LinkConfig.from_params(params, 2.0, 9.81).component_id == 191
+    for key, value, match in (('connection', '', 'connection'),
+                              ('failsafe_action', 'crash', 'failsafe_action'),
+                              ('heartbeat_timeout_s', 1.5, 'heartbeat_timeout_s'),
+                              ('system_id', 300, 'system_id')):
+        with pytest.raises(ConfigError, match=match):
+            LinkConfig.from_params({**params, key: value}, 2.0, 9.81)
+
+
+def test_rates_mode_turns_the_vehicle_toward_the_desired_attitude(closing):
+    setpoint = load_param_file(config_dir() / 'mavlink_bridge.yaml', 'mavlink_bridge')['setpoint']
+    sim, link, _ = connect(closing, {'offboard_loss_timeout_s': 30.0},
+                           {'setpoint': {**setpoint, 'mode': 'rates'}, 'stream_before_mode_s': 1.05})
+    assert wait_for(lambda: link.telemetry.state is not None, 2.0)
+    assert link.arm(True).wait(2.0)
+    link.start_offboard()
+    assert wait_for(lambda: link.mode_active, 5.0, stream(link))
+    target = euler_to_quat(0.0, 0.0, 0.4)        # 0.4 rad to the left of the start yaw (0)
+    assert wait_for(lambda: abs(quat_to_euler(sim.state().quaternion_wxyz)[2] - 0.4) < 0.02,
+                    5.0, stream(link, q=target))
+    roll, pitch, _ = quat_to_euler(sim.state().quaternion_wxyz)
+    assert abs(roll) < 0.05 and abs(pitch) < 0.05
