@@ -42,6 +42,17 @@ from anfitsmc_ros.mavlink.link import LinkConfig, MavlinkLink  # noqa: E402
 from conftest import _claim_domain_id  # noqa: E402  (the tests' private-domain lock)
 
 WEIGHT_N = 2.0 * 9.81
+HOVER_THRUST = 0.5           # config/mavlink_bridge.yaml setpoint.hover_thrust
+STEPS_CODED = 1000           # the command's step number rides in its thrust (mod 1000)
+
+
+def thrust_of(step: int) -> float:
+    """A thrust (N) whose normalised value tells the step: 0.25 + 0.5 * (step % 1000) / 1000."""
+    return WEIGHT_N / HOVER_THRUST * (0.25 + 0.5 * (step % STEPS_CODED) / STEPS_CODED)
+
+
+def step_of(thrust: float) -> int:
+    return int(round((thrust - 0.25) / 0.5 * STEPS_CODED)) % STEPS_CODED
 
 
 class AutopilotPeer:
@@ -75,7 +86,7 @@ class AutopilotPeer:
                 self.address = address
                 for msg in self._parser.parse_buffer(data) or []:
                     if msg.get_type() == 'SET_ATTITUDE_TARGET':
-                        self.arrivals_ns.append(now_ns)
+                        self.arrivals_ns.append((step_of(msg.thrust), now_ns))
             if self.address and time.monotonic() >= next_heartbeat:
                 next_heartbeat = time.monotonic() + 1.0
                 self.sock.sendto(self._heartbeat, self.address)
@@ -87,22 +98,32 @@ class AutopilotPeer:
 
 
 def _paced(rate_hz: float, seconds: float, action) -> list[int]:
-    """Call ``action()`` at ``rate_hz`` for ``seconds``; the monotonic ns of each call."""
+    """Call ``action(step)`` at ``rate_hz`` for ``seconds``; the monotonic ns of each call."""
     period_ns = int(1e9 / rate_hz)
     sent = []
     next_ns = time.monotonic_ns()
-    for _ in range(int(seconds * rate_hz)):
+    for step in range(int(seconds * rate_hz)):
         while time.monotonic_ns() < next_ns:
             time.sleep(max(0.0, (next_ns - time.monotonic_ns()) / 1e9 - 0.0002))
         sent.append(time.monotonic_ns())
-        action()
+        action(step)
         next_ns += period_ns
     return sent
 
 
-def _latencies(sent_ns: list[int], arrivals_ns: list[int]) -> np.ndarray:
-    n = min(len(sent_ns), len(arrivals_ns))
-    return (np.asarray(arrivals_ns[-n:]) - np.asarray(sent_ns[-n:])) / 1e6
+def _latencies(sent_ns: list[int], arrivals: list[tuple[int, int]]) -> np.ndarray:
+    """Latency (ms) of each command whose packet arrived, matched by the coded step."""
+    pending: dict[int, list[int]] = {}
+    for step, t_ns in enumerate(sent_ns):
+        pending.setdefault(step % STEPS_CODED, []).append(t_ns)
+    latency = []
+    for code, t_ns in arrivals:
+        queue = pending.get(code)
+        while queue and t_ns - queue[0] > 0.5e9 * STEPS_CODED / 250 / 2:
+            queue.pop(0)             # a command whose packet never came
+        if queue:
+            latency.append((t_ns - queue.pop(0)) / 1e6)
+    return np.asarray(latency)
 
 
 def _row(label: str, latency_ms: np.ndarray, offered: int, extra: str = '') -> None:
@@ -125,7 +146,7 @@ def bench_link(rate_hz: float, seconds: float) -> np.ndarray:
             raise RuntimeError('the link never saw the peer heartbeat')
         q = np.array([1.0, 0.0, 0.0, 0.0])
         torque = np.zeros(3)
-        sent = _paced(rate_hz, seconds, lambda: link.submit(WEIGHT_N, torque, q))
+        sent = _paced(rate_hz, seconds, lambda step: link.submit(thrust_of(step), torque, q))
         time.sleep(0.2)
         latency = _latencies(sent, peer.arrivals_ns)
         _row('link', latency, len(sent))
@@ -166,14 +187,11 @@ def bench_node(rate_hz: float, seconds: float) -> tuple[np.ndarray, float]:
         if not ready:
             raise RuntimeError('the bridge did not come up')
         time.sleep(1.5)                       # heartbeat seen, telemetry requests done
-        step = [0]
-
-        def publish():
-            step[0] += 1
+        def publish(step: int):
             wrench, attitude = WrenchStamped(), QuaternionStamped()
-            wrench.header.stamp.sec = attitude.header.stamp.sec = step[0] // 250
-            wrench.header.stamp.nanosec = attitude.header.stamp.nanosec = (step[0] % 250) * 4_000_000
-            wrench.wrench.force.z = WEIGHT_N
+            wrench.header.stamp.sec = attitude.header.stamp.sec = 1 + step // 250
+            wrench.header.stamp.nanosec = attitude.header.stamp.nanosec = (step % 250) * 4_000_000
+            wrench.wrench.force.z = thrust_of(step)
             attitude.quaternion.w = 1.0
             wrench_pub.publish(wrench)
             attitude_pub.publish(attitude)

@@ -286,7 +286,7 @@ class MavlinkLink:
     def _run(self) -> None:
         while self._running:
             try:
-                self.conn.select(0.002)
+                self.conn.select(0.01)    # returns at once when a packet arrives
                 self.poll()
                 self.tick()
             except Exception as err:  # a link must survive anything the wire throws at it

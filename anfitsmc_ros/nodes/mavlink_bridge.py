@@ -53,6 +53,8 @@ STAMP_SOURCES = ('offboard', 'ros')
 #: Before the offboard mode is accepted, odom stamps run this far below zero (s): far enough that
 #: no wait reaches 0, so stamps keep increasing through the switch to flight time.
 PRE_FLIGHT_OFFSET_S = 1.0e6
+#: Commands (stamps) waiting for their other half; 64 = 0.26 s at 250 Hz, longer is stale anyway.
+PAIRING_WINDOW = 64
 STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -175,8 +177,8 @@ class MavlinkBridgeNode(Node):
             entry[slot] = value
             inputs, attitude = entry
             if inputs is None or (self._needs_attitude and attitude is None):
-                if len(self._pending) > 8:              # unmatched halves: keep the newest only
-                    for old in sorted(self._pending)[:-8]:
+                if len(self._pending) > PAIRING_WINDOW:     # unmatched halves: newest only
+                    for old in sorted(self._pending)[:-PAIRING_WINDOW]:
                         del self._pending[old]
                 return
             for old in [s for s in self._pending if s <= stamp_ns]:
