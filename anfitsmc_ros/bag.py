@@ -36,6 +36,8 @@ from anfitsmc_ros.core.timebase import NS_PER_S
 FLIGHT_INFO_FILE = 'flight.yaml'
 #: Key of the same description in metadata.yaml's custom_data.
 FLIGHT_INFO_KEY = 'anfitsmc_ros.flight'
+#: Key in custom_data of the messages DDS reported lost per topic (YAML mapping, ``{}`` = none).
+LOST_KEY = 'anfitsmc_ros.lost_messages'
 INTERNALS_TOPIC = 'controller/internals'
 DISTURBANCE_TOPIC = 'plant/disturbance'
 
@@ -176,6 +178,21 @@ def read_flight_info(bag_dir: str | Path) -> dict:
     return info
 
 
+def lost_messages(bag_dir: str | Path) -> dict[str, int] | None:
+    """Messages DDS reported lost on their way to the recorder, per topic (only nonzero ones).
+
+    ``{}`` means none was lost; None means the bag does not say (not written by the recorder,
+    or rebuilt by :func:`reindex` after a killed recorder).
+    """
+    text = (read_metadata(bag_dir).get('custom_data') or {}).get(LOST_KEY)
+    if text is None:
+        return None
+    lost = yaml.safe_load(text) or {}
+    if not isinstance(lost, dict):
+        raise BagError(f'{bag_dir}: custom_data {LOST_KEY} is not a mapping')
+    return {str(topic): int(n) for topic, n in lost.items()}
+
+
 def topic_counts(bag_dir: str | Path) -> dict[str, int]:
     """Messages per topic as metadata.yaml states them."""
     return {entry['topic_metadata']['name']: int(entry['message_count'])
@@ -280,6 +297,7 @@ class Flight:
     internals: np.ndarray                       # (N, INTERNALS_SIZE), current layout order
     counts: dict[str, int] = field(default_factory=dict)
     disturbance: tuple[np.ndarray, np.ndarray] | None = None
+    lost: dict[str, int] | None = None          # see lost_messages
 
     @property
     def name(self) -> str:
@@ -292,7 +310,7 @@ def read_flight(bag_dir: str | Path) -> Flight:
     bag_dir = _check_bag_dir(bag_dir)
     return Flight(bag_dir=bag_dir, info=read_flight_info(bag_dir),
                   internals=read_internals(bag_dir), counts=topic_counts(bag_dir),
-                  disturbance=read_disturbance(bag_dir))
+                  disturbance=read_disturbance(bag_dir), lost=lost_messages(bag_dir))
 
 
 # --- writing without ROS ------------------------------------------------------------------

@@ -279,6 +279,11 @@ def comparison_markdown(entries: list[dict]) -> str:
         for m in entry['metrics']:
             cells = ' | '.join(_fmt(m[key], pattern) for key, _, pattern in TABLE_COLUMNS)
             lines.append(f"| {entry['name']} | {m['start_s']:g}-{m['end_s']:g} | {cells} |")
+    incomplete = [e for e in entries if e.get('lost_messages')]
+    if incomplete:
+        lines.append('')
+        lines += [f"- {e['name']}: incomplete recording, DDS reported lost messages "
+                  f"{e['lost_messages']}" for e in incomplete]
     return '\n'.join(lines) + '\n'
 
 
@@ -289,10 +294,13 @@ def _report_one(flight: Flight, log: FlightLog, out_dir: Path) -> dict:
     metrics = _json_safe(compute_metrics(log, flight_phases(flight, log)))
     figures = flight_figures(flight, log, out_dir)
     entry = {'bag': str(flight.bag_dir), 'name': flight.name, 'info': flight.info,
-             'samples': len(log), 'topic_counts': flight.counts, 'metrics': metrics,
-             'figures': [str(p) for p in figures]}
-    (out_dir / 'metrics.md').write_text(metrics_markdown(flight.name, metrics, flight.info),
-                                        encoding='utf-8')
+             'samples': len(log), 'topic_counts': flight.counts, 'lost_messages': flight.lost,
+             'metrics': metrics, 'figures': [str(p) for p in figures]}
+    markdown = metrics_markdown(flight.name, metrics, flight.info)
+    if flight.lost:
+        markdown += (f'\n**Incomplete recording**: DDS reported messages lost before they '
+                     f'reached the recorder: {flight.lost}.\n')
+    (out_dir / 'metrics.md').write_text(markdown, encoding='utf-8')
     (out_dir / 'metrics.json').write_text(json.dumps(entry, indent=2) + '\n', encoding='utf-8')
     entry['tables'] = [str(out_dir / 'metrics.md'), str(out_dir / 'metrics.json')]
     return entry
@@ -313,9 +321,9 @@ def write_report(bag_dirs: Sequence[str | Path], out_dir: str | Path) -> dict:
     Returns
     -------
     dict
-        ``{'flights': [{'bag', 'name', 'info', 'samples', 'topic_counts', 'metrics' (the
-        compute_metrics list, NaN as None), 'figures', 'tables'}], 'comparison': None or
-        {'figures', 'tables'}}``.
+        ``{'flights': [{'bag', 'name', 'info', 'samples', 'topic_counts', 'lost_messages'
+        (bag.lost_messages), 'metrics' (the compute_metrics list, NaN as None), 'figures',
+        'tables'}], 'comparison': None or {'figures', 'tables'}}``.
 
     Raises
     ------

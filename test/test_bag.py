@@ -126,6 +126,7 @@ def test_reindex_recovers_the_whole_chunks_of_a_torn_file(tmp_path):
     assert len(stack) == counts['/controller/internals']
     assert_allclose(stack, synthetic_internals(times[:len(stack)]), rtol=0, atol=0)
     assert bag.read_flight_info(torn) == info
+    assert bag.lost_messages(torn) is None
     assert bag.read_metadata(torn)['relative_file_paths'] == ['torn.mcap']
     assert sorted(p.name for p in tmp_path.iterdir()) == ['flight', 'torn']
 

@@ -144,6 +144,7 @@ def test_flight_is_recorded_in_full_and_read_back_by_two_readers(ros_env, tmp_pa
         assert qos['durability'] == ('transient_local' if relative in ('reference', 'bridge/state')
                                      else 'volatile')
     assert yaml.safe_load(meta['custom_data'][bag.FLIGHT_INFO_KEY]) == FLIGHT_INFO
+    assert bag.lost_messages(bag_dir) == {}
     assert bag.read_flight_info(bag_dir) == FLIGHT_INFO
 
     first = anyreader_messages(bag_dir)
@@ -191,6 +192,20 @@ def test_signal_mid_flight_leaves_a_complete_bag(ros_env, tmp_path, signum):
     assert {t: len(m) for t, m in anyreader_messages(bag_dir).items()} == counts
     assert {t: len(m) for t, m in mcap_messages(bag_dir).items()} == counts
     check_internals_prefix(bag.read_internals(bag_dir))
+
+
+def test_messages_lost_on_the_way_are_counted_in_the_bag(ros_env, tmp_path):
+    # Unpaced, the publishers' shallow KEEP_LAST history overwrites samples the recorder has
+    # not received yet (docs/REPORTS.md section 6): DDS reports them lost, and so must the bag.
+    bag_dir = tmp_path / 'flight'
+    recorder = start_recorder(ros_env, bag_dir)
+    published = publisher_counts(start_publisher(ros_env, 3000, '--rate-hz', '0'))
+    stop(recorder)
+    assert recorder.returncode == 0
+    recorded = bag.topic_counts(bag_dir)
+    missing = {t: n - recorded[t] for t, n in published.items() if n != recorded[t]}
+    assert bag.lost_messages(bag_dir) == missing
+    assert all(n > 0 for n in missing.values())
 
 
 def test_sigkill_keeps_the_flushed_chunks_and_reindex_rebuilds_the_bag(ros_env, tmp_path):

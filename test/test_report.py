@@ -10,6 +10,7 @@ from pathlib import Path
 import matplotlib.image
 import numpy as np
 import pytest
+import yaml
 from numpy.testing import assert_allclose
 
 from anfitsmc_ros import bag, report
@@ -92,6 +93,7 @@ def test_report_of_a_recorded_flight_matches_an_independent_computation(ros_env,
     assert_metrics_close(on_disk['metrics'], want)
     assert on_disk['info'] == FLIGHT_INFO
     assert on_disk['topic_counts']['/controller/internals'] == 500
+    assert on_disk['lost_messages'] == {}
 
     names = sorted(Path(p).name for p in entry['figures'])
     assert names == sorted(FLIGHT_FIGURES + ('disturbance.png',))
@@ -129,8 +131,18 @@ def test_comparison_of_several_bags_gives_one_figure_per_quantity_and_one_table(
         info = {'controller': name, 'phases_s': [[0.0, 0.8], [0.8, 1.596]],
                 'events': [{'t_s': 0.8, 'label': 'fault'}]}
         bags.append(bag.write_internals_bag(tmp_path / f'bag{index}', stack, info))
+    # The third recording says DDS lost three odometry messages on the way.
+    meta_path = bags[2] / 'metadata.yaml'
+    meta = yaml.safe_load(meta_path.read_text())
+    meta['rosbag2_bagfile_information']['custom_data'][bag.LOST_KEY] = '/odom: 3\n'
+    meta_path.write_text(yaml.safe_dump(meta))
     out = tmp_path / 'compare'
     result = report.write_report(bags, out)
+    assert [f['lost_messages'] for f in result['flights']] == [None, None, {'/odom': 3}]
+    assert 'Incomplete recording' in (out / 'pid_2' / 'metrics.md').read_text()
+    assert 'Incomplete recording' not in (out / 'pid' / 'metrics.md').read_text()
+    assert "- pid: incomplete recording, DDS reported lost messages {'/odom': 3}" in \
+        (out / 'comparison.md').read_text()
     assert [Path(p).name for p in result['comparison']['figures']] == list(COMPARISON_FIGURES)
     for path in result['comparison']['figures']:
         check_png(out / Path(path).name)

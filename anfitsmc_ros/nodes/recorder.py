@@ -24,6 +24,7 @@ import yaml
 from rcl_interfaces.msg import IntegerRange, FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterUninitializedException
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -34,7 +35,7 @@ from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, Q
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
-from anfitsmc_ros.bag import FLIGHT_INFO_FILE, FLIGHT_INFO_KEY, make_flight_info
+from anfitsmc_ros.bag import FLIGHT_INFO_FILE, FLIGHT_INFO_KEY, LOST_KEY, make_flight_info
 from anfitsmc_ros.nodes.qos import TOPIC_TYPES, qos_for
 
 #: The bridge's state topic: recorded when some node publishes it (its type is discovered).
@@ -178,6 +179,7 @@ class Recorder(Node):
             self._writer.set_custom_data(FLIGHT_INFO_KEY, text)
         self._clock = self.get_clock()
         self.counts: dict[str, int] = {}
+        self.lost: dict[str, int] = {}
         self._raw_subscriptions = []
         self._pending: dict[str, str] = {}      # resolved name -> configured name (no type yet)
         self._closed = False
@@ -230,8 +232,17 @@ class Recorder(Node):
             write(connection, now().nanoseconds, data)
             counts[resolved] += 1
 
+        self.lost[resolved] = 0
+
+        def on_lost(status) -> None:
+            # DDS SAMPLE_LOST: a sample this reader will never get (e.g. a KEEP_LAST writer
+            # dropped it before delivery). Counted per topic and stored with the bag.
+            self.lost[resolved] += int(status.total_count_change)
+
+        events = SubscriptionEventCallbacks(message_lost=on_lost)
         self._raw_subscriptions.append(self.create_subscription(
-            message_class(msgtype), resolved, on_message, profile, raw=True))
+            message_class(msgtype), resolved, on_message, profile, raw=True,
+            event_callbacks=events))
 
     def _discover(self) -> None:
         """Subscribe to optional topics once a publisher announces their type and QoS."""
@@ -290,9 +301,13 @@ class Recorder(Node):
         if self._closed:
             return
         self._closed = True
+        lost = {topic: n for topic, n in self.lost.items() if n}
+        self._writer.set_custom_data(LOST_KEY, yaml.safe_dump(lost) if lost else '{}')
         self._writer.close()
         summary = ', '.join(f'{topic} {count}' for topic, count in self.counts.items())
         self.get_logger().info(f'bag closed: {self.bag_dir} ({summary})')
+        if lost:
+            self.get_logger().warning(f'messages lost before they reached the recorder: {lost}')
 
 
 def main(args=None):
