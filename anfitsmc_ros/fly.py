@@ -50,11 +50,19 @@ except OSError:
     _LIBC = None
 
 
-def _die_with_parent() -> None:
-    """In the child before exec: get SIGTERM if fly dies, so no node outlives it (Linux)."""
-    prctl = getattr(_LIBC, 'prctl', None)
-    if prctl is not None:
-        prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+def _child_setup(rt_priority: int) -> Callable[[], None]:
+    """What a child does before exec: die with fly (SIGTERM if fly dies, so no node outlives
+    it) and, when asked, run SCHED_FIFO so a loaded machine does not delay its wake-ups."""
+    def setup() -> None:
+        prctl = getattr(_LIBC, 'prctl', None)
+        if prctl is not None:
+            prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+        if rt_priority > 0:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(rt_priority))
+            except (PermissionError, OSError):
+                pass    # fly sees the policy did not change and says so
+    return setup
 
 
 # --------------------------------------------------------------------------- child processes
@@ -72,6 +80,8 @@ class ChildSpec:
     env: dict[str, str]
     main: bool = False
     on_line: Callable[[str], None] | None = None
+    #: SCHED_FIFO priority (1..99) for a node on the control path; 0 = normal scheduling.
+    rt_priority: int = 0
 
 
 @dataclass
@@ -115,6 +125,7 @@ class ProcessGroup:
     def __init__(self, log_dir: Path):
         self.log_dir = log_dir
         self.children: list[Child] = []
+        self._warned_priority = False
 
     def start(self, spec: ChildSpec) -> Child:
         """Start one child; stdout and stderr go to ``log_dir/<name>.log`` (stdout to
@@ -126,9 +137,20 @@ class ProcessGroup:
         process = subprocess.Popen(
             spec.argv, env=spec.env, stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE if spec.on_line else log, stderr=log,
-            start_new_session=True, preexec_fn=_die_with_parent, text=True, bufsize=1)
+            start_new_session=True, preexec_fn=_child_setup(spec.rt_priority), text=True,
+            bufsize=1)
         log.close()
         child = Child(spec, process, log_path)
+        if spec.rt_priority > 0 and not self._warned_priority:
+            try:
+                fifo = os.sched_getscheduler(process.pid) == os.SCHED_FIFO
+            except OSError:
+                fifo = True     # already gone: watch() reports it
+            if not fifo:
+                self._warned_priority = True
+                print(f'fly: warning: SCHED_FIFO priority {spec.rt_priority} not permitted '
+                      '(needs root or CAP_SYS_NICE); the nodes run at normal priority',
+                      file=sys.stderr)
         if spec.on_line:
             child.reader = threading.Thread(target=self._read, args=(process, spec.on_line),
                                             daemon=True)
@@ -303,7 +325,8 @@ class FlightResult:
 
 def fly_one(scenario: Scenario, scenario_file: Path, controller: str, out_dir: Path,
             env: dict[str, str], real_time: bool = False, record: bool = True,
-            quiet: bool = False, timeout_s: float | None = None) -> FlightResult:
+            quiet: bool = False, timeout_s: float | None = None,
+            rt_priority: int = 0) -> FlightResult:
     """Fly ``scenario`` once with ``controller``; raise ChildFailed if a node fails."""
     out_dir.mkdir(parents=True, exist_ok=True)
     record = record and _recorder_available()
@@ -324,11 +347,12 @@ def fly_one(scenario: Scenario, scenario_file: Path, controller: str, out_dir: P
     specs.append(ChildSpec('controller', node_command(
         'controller', ['vehicle.yaml', 'controller.yaml', 'fly.yaml'],
         {'controller_type': controller, 'control_rate_hz': float(scenario.control_rate_hz)},
-        extra=['-p', 'use_sim_time:=true']), env))
+        extra=['-p', 'use_sim_time:=true']), env, rt_priority=rt_priority))
     specs.append(ChildSpec('plant_sim', node_command(
         'plant_sim', ['vehicle.yaml', 'plant_sim.yaml'],
         {'scenario': str(scenario_file), 'lockstep': not real_time,
-         'wait_for_subscribers': 2 if record else 1}), env, main=True, on_line=progress))
+         'wait_for_subscribers': 2 if record else 1}), env, main=True, on_line=progress,
+        rt_priority=rt_priority))
     group = ProcessGroup(out_dir / 'logs')
     try:
         for spec in specs:
@@ -398,9 +422,14 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument('--mavlink', action='store_true',
                         help='fly through the MAVLink bridge and the simulated vehicle over UDP '
                              'loopback, in real time (anfitsmc_ros/mavlink/flight.py)')
+    parser.add_argument('--rt-priority', type=int, default=0, metavar='P',
+                        help='run plant_sim and controller SCHED_FIFO at priority P (1..99; '
+                        'needs root or CAP_SYS_NICE): steadier latency on a busy machine')
     parser.add_argument('--timeout', type=float, default=None, metavar='S',
                         help='give up on a flight after S seconds of wall time')
     args = parser.parse_args(argv)
+    if not 0 <= args.rt_priority <= 99:
+        parser.error(f'--rt-priority {args.rt_priority}: must be 0..99')
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         parser.error(f'--domain-id {args.domain_id}: must be 0..232')
     return args
