@@ -481,6 +481,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f'{bag_dir}: {sum(counts.values())} messages')
             for topic, count in counts.items():
                 print(f'  {topic}: {count}')
+            lost = lost_messages(bag_dir)
+            print('  lost on the way: ' + ('unknown' if lost is None else str(lost or 'none')))
     except BagError as err:
         print(f'error: {err}', file=sys.stderr)
         return 1
