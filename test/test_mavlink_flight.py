@@ -8,6 +8,8 @@ autopilot inner loop, no link and no scheduling jitter.
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 
 import pytest
 import yaml
@@ -35,10 +37,21 @@ def _helix_10s(tmp_path):
     ('helix', [(0.9, 2.0), (0.45, 1.2)]),
 ])
 def test_flight_through_mavlink_tracks(name, bounds, ros_env, tmp_path):
-    path = config_dir() / 'scenarios' / 'hover.yaml' if name == 'hover' else _helix_10s(tmp_path)
-    scenario = load_scenario(path)
-    result = fly_mavlink(scenario, path, 'anfitsmc', tmp_path / 'flight', ros_env, quiet=True)
-    entry = result.metrics['anfitsmc']
+    if name == 'hover':
+        # the user's entry point: fly --mavlink, metrics.json read back
+        run = subprocess.run([sys.executable, '-m', 'anfitsmc_ros.fly', '--mavlink',
+                              '--scenario', 'hover', '--output', str(tmp_path), '--no-report',
+                              '--quiet'], env=ros_env, capture_output=True, text=True,
+                             timeout=120)
+        assert run.returncode == 0, run.stdout + run.stderr
+        assert 'MAVLink, real time' in run.stdout
+        (tmp_path / 'anfitsmc').rename(tmp_path / 'flight')
+        entry = json.loads((tmp_path / 'flight' / 'metrics.json').read_text())['anfitsmc']
+    else:
+        path = _helix_10s(tmp_path)
+        result = fly_mavlink(load_scenario(path), path, 'anfitsmc', tmp_path / 'flight', ros_env,
+                             quiet=True)
+        entry = result.metrics['anfitsmc']
     phases = entry['phases']
     print(json.dumps([{k: phase[k] for k in ('start_s', 'end_s', 'samples', 'rmse_position_m',
                                              'max_position_error_m')} for phase in phases]))
