@@ -415,7 +415,7 @@ def reindex(bag_dir: str | Path) -> dict[str, int]:
 
     Every message in the intact chunks is kept with its schema, channel QoS and log time; the
     sidecar ``flight.yaml`` goes back into custom_data. A bag that is already complete is
-    rewritten the same way (idempotent). Returns messages per topic.
+    rewritten with the same messages and custom_data (idempotent). Returns messages per topic.
     """
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.rosbag2.metadata import parse_qos
@@ -439,9 +439,15 @@ def reindex(bag_dir: str | Path) -> dict[str, int]:
     work = scratch / source.stem
     writer = Writer(work, version=9, storage_plugin=StoragePlugin.MCAP)
     writer.open()
+    # A complete bag keeps its custom_data; a torn one gets the description from the sidecar.
+    custom = {}
+    if (bag_dir / 'metadata.yaml').is_file():
+        custom = dict(read_metadata(bag_dir).get('custom_data') or {})
     info_file = bag_dir / FLIGHT_INFO_FILE
-    if info_file.is_file():
-        writer.set_custom_data(FLIGHT_INFO_KEY, info_file.read_text(encoding='utf-8'))
+    if FLIGHT_INFO_KEY not in custom and info_file.is_file():
+        custom[FLIGHT_INFO_KEY] = info_file.read_text(encoding='utf-8')
+    for key, value in custom.items():
+        writer.set_custom_data(str(key), str(value))
     connections = {}
     for channel_id, channel in sorted(channels.items()):
         schema = schemas[channel.schema_id]

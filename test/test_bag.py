@@ -107,8 +107,12 @@ def test_reindex_recovers_the_whole_chunks_of_a_torn_file(tmp_path):
     schemas, channels, messages, done = bag.scan_mcap(mcap_path)
     assert done and len(messages) == 12000
 
-    # Idempotent on a complete bag.
+    # Idempotent on a complete bag, custom_data included.
+    before = bag.read_metadata(bag_dir)
     assert bag.reindex(bag_dir) == {'/controller/internals': 6000, '/plant/disturbance': 6000}
+    after = bag.read_metadata(bag_dir)
+    assert after['custom_data'] == before['custom_data']
+    assert after['topics_with_message_count'] == before['topics_with_message_count']
     assert_allclose(bag.read_internals(bag_dir), synthetic_internals(times), rtol=0, atol=0)
 
     # A writer killed mid-chunk: the file stops part-way and metadata.yaml was never written.
