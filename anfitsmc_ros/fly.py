@@ -464,7 +464,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             else:
                 results.append(fly_one(scenario, scenario_file, controller, output / controller,
                                        env, real_time=args.real_time, quiet=args.quiet,
-                                       timeout_s=args.timeout))
+                                       timeout_s=args.timeout, rt_priority=args.rt_priority))
             print_summary(results[-1])
     except ChildFailed as err:
         print(f'fly: error: {err}', file=sys.stderr)
