@@ -39,7 +39,8 @@ def wait_for(condition, timeout_s: float, step=None) -> bool:
 
 def make_sim(**overrides) -> VehicleSim:
     params = load_param_file(config_dir() / 'vehicle_sim.yaml', 'mavlink_vehicle_sim')
-    params.update({'connection': 'udpin:127.0.0.1:0', 'heartbeat_period_s': 0.2}, **overrides)
+    params.update({'connection': 'udpin:127.0.0.1:0', 'heartbeat_period_s': 0.2})
+    params.update(overrides)
     sim = VehicleSim(SimConfig.from_params(params))
     sim.port = sim.open()
     sim.start()
@@ -49,7 +50,8 @@ def make_sim(**overrides) -> VehicleSim:
 def make_link(port: int, **overrides) -> tuple[MavlinkLink, list]:
     params = load_param_file(config_dir() / 'mavlink_bridge.yaml', 'mavlink_bridge')
     params.update({'connection': f'udpout:127.0.0.1:{port}', 'heartbeat_period_s': 0.2,
-                   'command_timeout_s': 0.2}, **overrides)
+                   'command_timeout_s': 0.2})
+    params.update(overrides)
     events: list = []
     link = MavlinkLink(LinkConfig.from_params(params, 2.0, 9.81),
                        on_event=lambda level, text: events.append((level, text)))
@@ -363,3 +365,49 @@ def test_rates_mode_turns_the_vehicle_toward_the_desired_attitude(closing):
                     5.0, stream(link, q=target))
     roll, pitch, _ = quat_to_euler(sim.state().quaternion_wxyz)
     assert abs(roll) < 0.05 and abs(pitch) < 0.05
+
+
+def test_tcp_connection_string(closing):
+    probe = socket.socket()
+    probe.bind(('127.0.0.1', 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    sim = make_sim(connection=f'tcpin:127.0.0.1:{port}')
+    closing(sim)
+    link, _ = make_link(0, connection=f'tcp:127.0.0.1:{port}')
+    closing(link)
+    assert wait_for(lambda: link.flavour == 'px4' and link.telemetry.state is not None, 5.0)
+    assert link.arm(True).wait(2.0) and sim.armed
+
+
+def test_serial_link_at_921600_on_a_pseudo_terminal(closing):
+    import tty
+    master, slave = os.openpty()
+    tty.setraw(master)
+    tty.setraw(slave)
+    link, _ = make_link(0, connection=os.ttyname(slave))
+    closing(link)
+    assert link.conn.baud == 921600
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    os.write(master, mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 3, 3).pack(mav))
+    assert wait_for(lambda: link.flavour == 'px4', 3.0)
+    assert link.submit(WEIGHT_N, np.zeros(3), HOVER_Q)
+    parser = mavlink.MAVLink(None)
+    parser.robust_parsing = True
+    os.set_blocking(master, False)
+    seen = []
+
+    def read():
+        try:
+            seen.extend(parser.parse_buffer(os.read(master, 65536)) or [])
+        except BlockingIOError:
+            pass
+    assert wait_for(lambda: any(m.get_type() == 'SET_ATTITUDE_TARGET' for m in seen)
+                    and any(m.get_type() == 'HEARTBEAT' and m.get_srcComponent() == 191
+                            for m in seen), 2.0, read)
+    target = next(m for m in seen if m.get_type() == 'SET_ATTITUDE_TARGET')
+    assert target.thrust == pytest.approx(0.5) and target.type_mask == 7
+    link.close()
+    os.close(master)
+    os.close(slave)

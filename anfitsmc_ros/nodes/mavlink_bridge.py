@@ -266,12 +266,15 @@ def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run anfitsmc_ros mavlink_bridge``."""
     rclpy.init(args=args)
     node = None
+    service_executor = service_thread = None
     code = 0
     try:
         node = MavlinkBridgeNode()
         service_executor = SingleThreadedExecutor()
         service_executor.add_node(node.service_node)
-        threading.Thread(target=_spin_quietly, args=(service_executor,), daemon=True).start()
+        service_thread = threading.Thread(target=_spin_quietly, args=(service_executor,),
+                                          daemon=True)
+        service_thread.start()
         executor = make_executor()
         executor.add_node(node)
         executor.spin()
@@ -284,6 +287,11 @@ def main(args: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if service_executor is not None:
+            # stop the service thread before its node goes: destroying a node another thread
+            # still spins aborts the process
+            service_executor.shutdown(timeout_sec=2.0)
+            service_thread.join(timeout=2.0)
         if node is not None:
             node.destroy_node()
             # one JSON line for fly (and anyone scripting a flight): the link's final counters
