@@ -107,7 +107,8 @@ def test_bridge_node_services_odometry_diagnostics_and_failsafe(ros_env, ros_dom
         assert (last.header.frame_id, last.child_frame_id) == ('odom', 'base_link')
         p = last.pose.pose.position
         assert_allclose([p.x, p.y, p.z], vehicle.state().position_m, atol=1e-3)
-        assert last.header.stamp.sec < 0          # before OFFBOARD: pre-flight time
+        pre_flight_s = last.header.stamp.sec + last.header.stamp.nanosec * 1e-9
+        assert -10.0 <= pre_flight_s < 0.0         # before OFFBOARD: pre-flight time
         answer = ctl.call(peer, 'start_offboard')
         assert answer.success, answer.message
         assert 'OFFBOARD' in answer.message and vehicle.mode_name() == 'OFFBOARD'

@@ -50,9 +50,11 @@ NODE_NAME = 'mavlink_bridge'
 EXIT_BAD_PARAMETER = 2
 EXIT_NO_LINK = 3
 STAMP_SOURCES = ('offboard', 'ros')
-#: Before the offboard mode is accepted, odom stamps run this far below zero (s): far enough that
-#: no wait reaches 0, so stamps keep increasing through the switch to flight time.
-PRE_FLIGHT_OFFSET_S = 1.0e6
+#: Before the offboard mode is accepted, odom stamps start this far below zero (s) and count up;
+#: a longer wait holds them just below 0 (1 ns apart), so they keep increasing through the
+#: switch to flight time and a bag's time axis stays readable.
+PRE_FLIGHT_OFFSET_S = 10.0
+_PRE_FLIGHT_LATEST_NS = -1_000_000
 #: Commands (stamps) waiting for their other half; 64 = 0.26 s at 250 Hz, longer is stale anyway.
 PAIRING_WINDOW = 64
 STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -141,7 +143,8 @@ class MavlinkBridgeNode(Node):
             print(json.dumps({'event': 'offboard', 'vehicle_mode': self.link.vehicle_mode}),
                   flush=True)
         if self._flight_epoch_ns is None:
-            return now_ns - self._start_ns - int(PRE_FLIGHT_OFFSET_S * NS_PER_S)
+            return min(now_ns - self._start_ns - int(PRE_FLIGHT_OFFSET_S * NS_PER_S),
+                       _PRE_FLIGHT_LATEST_NS)
         return now_ns - self._flight_epoch_ns
 
     def _on_state(self, state: VehicleState) -> None:
