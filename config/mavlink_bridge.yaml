@@ -9,6 +9,7 @@ mavlink_bridge:
     component_id: 191                      # MAV_COMP_ID_ONBOARD_COMPUTER; the system id is the vehicle's
     autopilot: 'auto'                      # auto | px4 | ardupilot (a mismatch is refused)
     ardupilot_mode: 'guided'               # guided (4) | guided_nogps (20)
+    check_guid_options: true               # ArduPilot: refuse GUIDED unless GUID_OPTIONS bit 3 (thrust is thrust)
     telemetry_source: 'local_position'     # local_position (LOCAL_POSITION_NED + ATTITUDE_QUATERNION) | odometry (331)
     telemetry_rate_hz: 250.0               # requested with MAV_CMD_SET_MESSAGE_INTERVAL
     stream_before_mode_s: 1.2              # setpoints stream this long (s, > 1) before OFFBOARD / GUIDED is asked

@@ -266,8 +266,10 @@ def test_signing_key_file_rules(tmp_path):
 def test_ardupilot_thrust_semantics_follow_guid_options(closing):
     climbs = {}
     for options in (0, 8):
+        # options 0 is flown only because the check is switched off for the experiment
         sim, link, _ = connect(closing, {'profile': 'ardupilot', 'guid_options': options},
-                               {'ardupilot_mode': 'guided_nogps', 'stream_before_mode_s': 1.05})
+                               {'ardupilot_mode': 'guided_nogps', 'stream_before_mode_s': 1.05,
+                                'check_guid_options': options != 0})
         assert link.flavour == 'ardupilot'
         assert link.arm(True).wait(2.0)
         link.start_offboard()
@@ -411,3 +413,14 @@ def test_serial_link_at_921600_on_a_pseudo_terminal(closing):
     link.close()
     os.close(master)
     os.close(slave)
+
+
+def test_ardupilot_guided_refused_while_thrust_would_be_a_climb_rate(closing):
+    sim, link, events = connect(closing, {'profile': 'ardupilot', 'guid_options': 0,
+                                          'angle_boost': True}, {'stream_before_mode_s': 1.05})
+    link.start_offboard()
+    assert wait_for(link.mode_done.is_set, 5.0, stream(link))
+    assert not link.mode_active and 'GUID_OPTIONS = 0' in link.mode_text
+    assert sim.counters['mode_requests'] == 0 and sim.mode_name() == 'LOITER'
+    assert link.autopilot_params == {'GUID_OPTIONS': 0.0, 'ATC_ANGLE_BOOST': 1.0}
+    assert any(level == 'warn' and 'ATC_ANGLE_BOOST' in text for level, text in events)

@@ -19,6 +19,8 @@ Rules (SYSTEM.md section 5):
 - Setpoints older than ``setpoint_timeout_s`` while the offboard mode is wanted or active: stop
   forwarding (latched until the mode is requested again) and ask for LAND (or hold).
 - No autopilot heartbeat for ``heartbeat_timeout_s``: report, stop streaming.
+- ArduPilot: GUID_OPTIONS and ATC_ANGLE_BOOST are read first; GUIDED is not requested unless
+  GUID_OPTIONS bit 3 makes ``thrust`` a thrust (``check_guid_options``), a boost is warned about.
 - Optional MAVLink 2 signing (key from a file); unsigned or badly signed packets are rejected
   except HEARTBEAT and RADIO_STATUS. Garbage, bad-CRC and rejected packets are counted.
 """
@@ -50,6 +52,10 @@ AUTOPILOTS = ('auto', modes.PX4, modes.ARDUPILOT)
 #: Messages accepted unsigned while signing is on (MAVLink signing spec).
 UNSIGNED_ALLOWED = (mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_RADIO_STATUS)
 SIGNING_KEY_BYTES = 32
+#: ArduPilot parameters the bridge reads before GUIDED: thrust semantics and angle boost.
+ARDUPILOT_PARAMS = ('GUID_OPTIONS', 'ATC_ANGLE_BOOST')
+GUID_OPTIONS_THRUST = 8           # bit 3: SET_ATTITUDE_TARGET.thrust is thrust, not climb rate
+PARAM_READ_ATTEMPTS = 5
 _NOT_AUTOPILOT_TYPES = (mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER)
 COUNTER_NAMES = ('packets_sent', 'packets_received', 'setpoints_sent', 'setpoints_rejected',
                  'bad_crc', 'garbage_bytes', 'bad_frames', 'rejected_unsigned',
@@ -82,6 +88,7 @@ class LinkConfig:
     signing_link_id: int = 1
     arm_on_start: bool = False
     offboard_on_start: bool = False
+    check_guid_options: bool = True       # ArduPilot: refuse GUIDED unless GUID_OPTIONS bit 3
     setpoint: SetpointConfig = field(default_factory=SetpointConfig)
 
     @classmethod
@@ -145,6 +152,7 @@ class LinkConfig:
             signing_link_id=link_id,
             arm_on_start=flag('arm_on_start'),
             offboard_on_start=flag('offboard_on_start'),
+            check_guid_options=flag('check_guid_options'),
             setpoint=SetpointConfig.from_params(params.get('setpoint', {}), mass_kg, gravity_mps2,
                                                 source),
         )
@@ -249,6 +257,9 @@ class MavlinkLink:
         self._pending: dict[int, CommandRequest] = {}
         self._queued: list[CommandRequest] = []
         self.last_error = ''
+        self.autopilot_params: dict[str, float] = {}
+        self._param_reads = 0
+        self._next_param_read_s = 0.0
 
     # --- life cycle ------------------------------------------------------------------------
 
@@ -322,6 +333,8 @@ class MavlinkLink:
             return
         if kind == 'COMMAND_ACK':
             self._handle_ack(msg)
+        elif kind == 'PARAM_VALUE':
+            self._handle_param(msg)
         elif kind == 'STATUSTEXT':
             self._event('info', f'autopilot: {msg.text}')
         else:
@@ -376,6 +389,47 @@ class MavlinkLink:
                 self.mode_active = False
                 self._event('warn', f'autopilot left {self._offboard_mode_name()} (now {mode})')
             self.vehicle_mode, self.armed = mode, armed
+
+    def _handle_param(self, msg) -> None:
+        name = msg.param_id.decode() if isinstance(msg.param_id, bytes) else str(msg.param_id)
+        if name not in ARDUPILOT_PARAMS or name in self.autopilot_params:
+            return
+        with self._lock:
+            self.autopilot_params[name] = float(msg.param_value)
+            self._event('info', f'autopilot {name} = {msg.param_value:g}')
+            if name == 'ATC_ANGLE_BOOST' and msg.param_value >= 0.5:
+                self._event('warn', 'ATC_ANGLE_BOOST is on: ArduPilot divides the thrust by '
+                            'cos(tilt) again; set ATC_ANGLE_BOOST = 0 (docs/HARDWARE.md)')
+
+    def _read_ardupilot_params(self, now_s: float) -> None:
+        if self.flavour != modes.ARDUPILOT or self._param_reads >= PARAM_READ_ATTEMPTS:
+            return
+        if all(name in self.autopilot_params for name in ARDUPILOT_PARAMS):
+            return
+        if now_s < self._next_param_read_s:
+            return
+        self._param_reads += 1
+        self._next_param_read_s = now_s + 1.0
+        for name in ARDUPILOT_PARAMS:
+            if name not in self.autopilot_params:
+                self._write(self.conn.mav.param_request_read_encode(
+                    self.target_system, self.target_component, name.encode(), -1))
+
+    def _guid_options_problem(self) -> str | None:
+        """Why GUIDED must not be requested (thrust would be read as a climb rate), if so."""
+        if (self.flavour != modes.ARDUPILOT or not self.config.check_guid_options
+                or self.config.setpoint.mode == 'actuator'):
+            return None
+        value = self.autopilot_params.get('GUID_OPTIONS')
+        if value is None:
+            if self._param_reads < PARAM_READ_ATTEMPTS:
+                return ''                       # not known yet: wait
+            return ('GUID_OPTIONS could not be read: cannot tell whether ArduPilot takes the '
+                    'thrust as thrust (set check_guid_options false only if you know it does)')
+        if not int(value) & GUID_OPTIONS_THRUST:
+            return (f'GUID_OPTIONS = {int(value)}: bit 3 (8) is clear, so ArduPilot would read '
+                    'the thrust as a climb rate; set GUID_OPTIONS to include 8')
+        return None
 
     def _handle_ack(self, msg) -> None:
         with self._lock:
@@ -587,6 +641,7 @@ class MavlinkLink:
                     mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                     mavlink.MAV_STATE_ACTIVE))
             self._retry_commands(now_s)
+            self._read_ardupilot_params(now_s)
             self._check_heartbeat(now_s)
             self._check_setpoints(now_s)
             self._maybe_request_mode(now_s)
@@ -634,6 +689,15 @@ class MavlinkLink:
         if self.stream_duration_s() <= self.config.stream_before_mode_s:
             return
         if self._mode_ready_s is not None and now_s < self._mode_ready_s:
+            return
+        problem = self._guid_options_problem()
+        if problem == '':
+            return
+        if problem:
+            self.mode_wanted = False
+            self.mode_text = self.last_error = problem
+            self._event('error', problem)
+            self.mode_done.set()
             return
         if self.flavour not in (modes.PX4, modes.ARDUPILOT):
             self.mode_wanted = False

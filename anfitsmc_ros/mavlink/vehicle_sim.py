@@ -16,6 +16,7 @@ ArduPilot profile (autopilot 3, custom_mode = Copter mode number)
     - ATC_ANGLE_BOOST: the thrust is divided by cos(tilt) (bounded) when it is on.
     - GUID_TIMEOUT: without an attitude target for that long the vehicle levels and holds its
       altitude. SET_ACTUATOR_CONTROL_TARGET is not supported (ignored).
+    - PARAM_REQUEST_READ of GUID_OPTIONS and ATC_ANGLE_BOOST is answered with PARAM_VALUE.
 
 Both: arming only on MAV_CMD_COMPONENT_ARM_DISARM; every command answered with COMMAND_ACK;
 telemetry (LOCAL_POSITION_NED, ATTITUDE_QUATERNION, ODOMETRY) at the rates of
@@ -338,6 +339,8 @@ class VehicleSim:
             self._command(msg)
         elif kind == 'SET_ATTITUDE_TARGET':
             self._setpoint('attitude_target', msg, now_s)
+        elif kind == 'PARAM_REQUEST_READ' and self.config.profile == modes.ARDUPILOT:
+            self._param_value(msg)
         elif kind == 'SET_ACTUATOR_CONTROL_TARGET':
             if self.config.profile == modes.PX4 and msg.group_mlx == 0:
                 self._setpoint('actuator', msg, now_s)
@@ -353,6 +356,15 @@ class VehicleSim:
             self.stream_start_s = now_s     # a gap starts a new stream (PX4 needs > 2 Hz)
         self.last_setpoint_s = now_s
         self.setpoint = (kind, msg, now_s)
+
+    def _param_value(self, msg) -> None:
+        name = msg.param_id.decode() if isinstance(msg.param_id, bytes) else str(msg.param_id)
+        values = {'GUID_OPTIONS': float(self.config.guid_options),
+                  'ATC_ANGLE_BOOST': 1.0 if self.config.angle_boost else 0.0}
+        if name in values:
+            self._send(mavlink.MAVLink_param_value_message(
+                name.encode(), values[name], mavlink.MAV_PARAM_TYPE_INT32, len(values),
+                list(values).index(name)))
 
     # --- commands -----------------------------------------------------------------------------
 
