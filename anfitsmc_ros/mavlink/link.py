@@ -56,6 +56,7 @@ SIGNING_KEY_BYTES = 32
 ARDUPILOT_PARAMS = ('GUID_OPTIONS', 'ATC_ANGLE_BOOST')
 GUID_OPTIONS_THRUST = 8           # bit 3: SET_ATTITUDE_TARGET.thrust is thrust, not climb rate
 PARAM_READ_ATTEMPTS = 5
+MODE_SETTLE_S = 1.5
 _NOT_AUTOPILOT_TYPES = (mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER)
 COUNTER_NAMES = ('packets_sent', 'packets_received', 'setpoints_sent', 'setpoints_rejected',
                  'bad_crc', 'garbage_bytes', 'bad_frames', 'rejected_unsigned',
@@ -257,6 +258,7 @@ class MavlinkLink:
         self._pending: dict[int, CommandRequest] = {}
         self._queued: list[CommandRequest] = []
         self.last_error = ''
+        self._mode_accepted_s = 0.0
         self.autopilot_params: dict[str, float] = {}
         self._param_reads = 0
         self._next_param_read_s = 0.0
@@ -308,15 +310,15 @@ class MavlinkLink:
 
     # --- receiving -------------------------------------------------------------------------
 
-    def poll(self) -> int:
-        """Read and handle every message available now; returns how many were handled."""
-        handled = 0
-        while True:
+    def poll(self, max_messages: int = 500) -> int:
+        """Read and handle the messages available now (at most ``max_messages``, so a flood
+        never keeps the heartbeat and failsafe checks from running); returns how many."""
+        for handled in range(max_messages):
             msg = self.conn.recv_msg()
             if msg is None:
                 return handled
             self.handle(msg)
-            handled += 1
+        return max_messages
 
     def handle(self, msg) -> None:
         """Dispatch one received message (or BAD_DATA record)."""
@@ -385,7 +387,10 @@ class MavlinkLink:
             armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
             if mode != self.vehicle_mode or armed != self.armed:
                 self._event('info', f'autopilot mode {mode}, {"armed" if armed else "disarmed"}')
-            if self.mode_active and mode != self._offboard_mode_name():
+            # A heartbeat sent just before the switch may arrive after its ACK: give the
+            # autopilot one of its (1 Hz) heartbeat periods and a half to show the new mode.
+            settled = self._clock() - self._mode_accepted_s > MODE_SETTLE_S
+            if self.mode_active and settled and mode != self._offboard_mode_name():
                 self.mode_active = False
                 self._event('warn', f'autopilot left {self._offboard_mode_name()} (now {mode})')
             self.vehicle_mode, self.armed = mode, armed
@@ -573,6 +578,7 @@ class MavlinkLink:
             if request.accepted:
                 self.mode_wanted = False
                 self.mode_active = True
+                self._mode_accepted_s = self._clock()
                 self.mode_text = f'{self._offboard_mode_name()} accepted'
                 self._event('info', self.mode_text)
                 self.mode_done.set()

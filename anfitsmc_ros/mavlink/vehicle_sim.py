@@ -290,8 +290,8 @@ class VehicleSim:
                     with self.lock:
                         self._drain()
 
-    def _drain(self) -> None:
-        while True:
+    def _drain(self, max_messages: int = 500) -> None:
+        for _ in range(max_messages):      # bounded: a flood must not stop the physics
             msg = self.conn.recv_msg()
             if msg is None:
                 return
