@@ -424,3 +424,43 @@ def test_ardupilot_guided_refused_while_thrust_would_be_a_climb_rate(closing):
     assert sim.counters['mode_requests'] == 0 and sim.mode_name() == 'LOITER'
     assert link.autopilot_params == {'GUID_OPTIONS': 0.0, 'ATC_ANGLE_BOOST': 1.0}
     assert any(level == 'warn' and 'ATC_ANGLE_BOOST' in text for level, text in events)
+
+
+def test_commands_retry_with_confirmation_and_name_the_refusal(closing):
+    peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    peer.bind(('127.0.0.1', 0))
+    peer.settimeout(0.05)
+    link, _ = make_link(peer.getsockname()[1], command_retries=3, command_timeout_s=0.1)
+    closing(link)
+    peer.settimeout(2.0)
+    _, address = peer.recvfrom(4096)
+    peer.settimeout(0.05)
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    parser = mavlink.MAVLink(None)
+    peer.sendto(mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 3, 3).pack(mav), address)
+    assert wait_for(lambda: link.flavour == 'px4', 2.0)
+    arms: list = []
+
+    def receive(answer=None):
+        try:
+            data, _ = peer.recvfrom(4096)
+        except socket.timeout:
+            return
+        for msg in parser.parse_buffer(data) or []:
+            if msg.get_type() == 'COMMAND_LONG' and msg.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+                arms.append(msg.confirmation)
+                if answer is not None:
+                    peer.sendto(mavlink.MAVLink_command_ack_message(msg.command, answer).pack(mav),
+                                address)
+    silent = link.arm(True)                     # never answered: 1 + 3 retries, then given up
+    assert wait_for(silent.done.is_set, 3.0, receive)
+    assert arms == [0, 1, 2, 3]
+    assert not silent.accepted and 'no COMMAND_ACK after 4 attempts' in silent.text
+    assert silent.result is None and link.counters['commands_timed_out'] >= 1
+    arms.clear()
+    refused = link.arm(True)
+    assert wait_for(refused.done.is_set, 3.0, lambda: receive(mavlink.MAV_RESULT_DENIED))
+    assert arms == [0] and refused.text == 'arm refused: MAV_RESULT_DENIED'
+    assert link.counters['commands_refused'] == 1
+    peer.close()
