@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import sys
 import threading
 import time
 from pathlib import Path
@@ -83,9 +84,7 @@ def fly_mavlink(scenario: Scenario, scenario_file: Path, controller: str, out_di
     Raises ``fly.ChildFailed`` naming a child that died, ``TimeoutError`` when the vehicle never
     reached the offboard mode.
     """
-    import sys
-
-    from anfitsmc_ros import fly
+    from anfitsmc_ros import fly     # here: fly imports this module for --mavlink
     out_dir.mkdir(parents=True, exist_ok=True)
     record = record and fly._recorder_available()
     bag_dir = out_dir / 'bag' if record else None
