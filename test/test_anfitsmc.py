@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from anfitsmc_ros.core.batch import run_closed_loop
+from anfitsmc_ros.core.config import config_dir, load_yaml
 from anfitsmc_ros.core.controllers import load_gains, make_controller
 from anfitsmc_ros.core.controllers.allocation import allocate, limit_torques
 from anfitsmc_ros.core.controllers.command_filter import CommandFilter
@@ -16,6 +18,7 @@ from anfitsmc_ros.core.dynamics import paper_model_rhs
 from anfitsmc_ros.core.frames import body_rates_from_euler_rates, euler_to_quat
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, pack, unpack
 from anfitsmc_ros.core.mixer import input_limits, unmix
+from anfitsmc_ros.core.scenario import scenario_from_dict
 from anfitsmc_ros.core.types import ReferenceSample, VehicleState
 from anfitsmc_ros.core.vehicle import load_vehicle
 
@@ -395,3 +398,47 @@ def test_engagement_is_bumpless_the_filter_starts_at_the_vehicle_attitude():
         # One period after engagement the desired angle is still near the vehicle's, not at
         # the (distant) allocation command.
         assert abs(value - euler[j]) < 0.1 * abs(cmd - euler[j]) + 0.01
+
+
+def static_error(rhs, eta, p):
+    """The e > 0 with e + eta e^p = rhs (bisection; the left side increases with e)."""
+    lo, hi = 0.0, max(1.0, rhs)
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if mid + eta * mid ** p < rhs else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def test_constant_torque_fault_is_carried_by_h_s_and_the_integral_takes_it_over():
+    """Why large torque faults defeat Table 2 (docs/CONTROLLERS.md, "Actuator faults beyond the
+    paper's scenario"): a constant fault f is rejected by h s + sigma_hat tanh(s/b) alone, so s
+    is pinned near s* = -(f/J - sigma_hat)/h; the attitude error holds s* until the integral in
+    s has grown to it. Hover on the paper model, +0.05 N*m pitch torque from 1 s."""
+    fault_nm, start_s = 0.05, 1.0
+    data = load_yaml(config_dir() / 'scenarios' / 'hover.yaml')
+    data.update(duration_s=13.0, phases=[[0.0, 13.0]], disturbances=[],
+                initial_state={'position_m': [0.0, 0.0, 2.0]},
+                actuator_faults=[{'start_s': start_s, 'input': 'pitch_torque',
+                                  'kind': 'constant', 'amplitude': fault_nm}])
+    log, diverged = run_closed_loop(scenario_from_dict(data), 'anfitsmc')
+    assert not diverged
+    g = load_gains()['anfitsmc']
+    iyy, h = VEHICLE['inertia_kgm2'][1], g['h'][4]
+    t = log.stamp_s
+    s = log.surface[:, 4]
+    e = log.euler_desired_rad[:, 1] - log.euler_rad[:, 1]
+    s_star = -(fault_nm / iyy - log.sigma_hat[:, 4]) / h        # sigma_hat adapts slowly
+    assert np.all(log.saturated[:, 3] == 0.0)                   # never a pitch torque limit
+    # Within a second of the fault the surface sits near s* and stays there on average.
+    after = t >= start_s + 1.0
+    assert_allclose(np.mean(s[after]), np.mean(s_star[after]), rtol=0.1)
+    # At the end the commanded torque cancels the fault, e is back near 0 and the integral
+    # holds the whole of s* (the steady law: h s + sigma_hat tanh(s/b) = -f/J, tanh = -1).
+    end = t >= t[-1] - 0.5
+    assert_allclose(log.inputs[end, 2], -fault_nm, atol=2e-3)
+    assert_allclose(s[end], s_star[end], rtol=0.01)
+    assert np.max(np.abs(e[end])) < 0.01
+    # Meanwhile the pitch error carried it: at its peak e + eta e^p is most of |s*|, an error
+    # of the order of 0.44 rad for this small fault (a stiff loop would need ~0.01 rad).
+    e_star = static_error(-s_star[t >= start_s][0], g['eta'][4], g['p'][4])
+    assert 0.5 * e_star < np.max(np.abs(e[t >= start_s])) <= 1.05 * e_star

@@ -1,5 +1,5 @@
 """The paper scenario through the batch simulator: ANFITSMC at 100, 250 and 1000 Hz, and every
-baseline, on the disturbed flight (CONTROL.md §7)."""
+baseline, on the disturbed flight (CONTROL.md §7); ANFITSMC under actuator faults beyond it."""
 from __future__ import annotations
 
 import dataclasses
@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from anfitsmc_ros.core.batch import run_closed_loop
-from anfitsmc_ros.core.config import config_dir
+from anfitsmc_ros.core.config import config_dir, load_yaml
 from anfitsmc_ros.core.controllers import load_gains
 from anfitsmc_ros.core.metrics import compute_metrics
-from anfitsmc_ros.core.scenario import load_scenario
+from anfitsmc_ros.core.scenario import load_scenario, scenario_from_dict
 
 PAPER = load_scenario(config_dir() / 'scenarios' / 'paper.yaml')
 
@@ -53,3 +53,73 @@ def test_every_baseline_stays_bounded_on_the_disturbed_paper_scenario(name, rate
         assert phase['max_position_error_m'] < 1.5, (name, phase)
     # Baselines do not adapt.
     assert np.all(log.k_hat == 0.0) and np.all(log.sigma_hat == 0.0)
+
+
+# Actuator faults beyond the paper's scenario (docs/CONTROLLERS.md): Table 2's attitude loop
+# carries a constant torque fault f in its surface, s ~ -(f/I)/h with h = 7, so the attitude
+# error must hold it until the integral takes over; the tracking bound measured by bisection is
+# +0.088 N*m of pitch torque on the paper model and 8 % loss of motor 1 on the rigid body.
+MOTOR_LOSS = load_scenario(config_dir() / 'scenarios' / 'motor_loss.yaml')
+FAULT_TOLERANT = load_gains(config_dir() / 'controller_fault_tolerant.yaml')
+
+
+def paper_with_pitch_fault(fault_nm: float, rate_hz: float = 250.0):
+    """The disturbed paper scenario plus a constant pitch-torque fault from 5 s."""
+    data = load_yaml(config_dir() / 'scenarios' / 'paper.yaml')
+    data.update(control_rate_hz=rate_hz,
+                actuator_faults=[{'start_s': 5.0, 'input': 'pitch_torque', 'kind': 'constant',
+                                  'amplitude': fault_nm}])
+    return scenario_from_dict(data)
+
+
+def worst_error_after(log, start_s: float) -> float:
+    return float(np.max(log.position_error_m()[log.stamp_s >= start_s]))
+
+
+def test_table2_pitch_fault_bound_is_the_documented_one():
+    # Inside the documented bound the helix is kept...
+    log, diverged = run_closed_loop(paper_with_pitch_fault(0.075), 'anfitsmc')
+    assert not diverged
+    assert worst_error_after(log, 5.0) < 1.0
+    # ... and at the 0.33 N*m a 30 % motor loss amounts to, Table 2 is lost while the baselines
+    # fly on. If this changes, re-measure and update docs/CONTROLLERS.md.
+    scenario = paper_with_pitch_fault(0.33)
+    _, diverged = run_closed_loop(scenario, 'anfitsmc')
+    assert diverged, 'ANFITSMC (Table 2) now survives 0.33 N*m: the documented bound changed'
+    for name in ('ftsmc', 'pid'):
+        log, diverged = run_closed_loop(scenario, name)
+        assert not diverged and worst_error_after(log, 5.0) < 1.0, name
+
+
+@pytest.mark.parametrize('rate_hz', [100.0, 250.0, 1000.0])
+def test_fault_tolerant_gains_fly_the_motor_loss_at_every_rate(rate_hz):
+    scenario = dataclasses.replace(MOTOR_LOSS, control_rate_hz=rate_hz)
+    log, diverged = run_closed_loop(scenario, 'anfitsmc', gains=FAULT_TOLERANT)
+    assert not diverged
+    phases = compute_metrics(log, scenario.phases)
+    assert max(p['rmse_position_m'] for p in phases) < 0.5, phases
+    assert worst_error_after(log, 5.0) < 0.5
+    assert np.all(np.isfinite(log.inputs))
+
+
+def test_fault_tolerant_gains_differ_from_table2_only_in_the_attitude_h():
+    shipped = load_gains()
+    for section, values in shipped.items():
+        if section != 'anfitsmc':
+            assert FAULT_TOLERANT[section] == values, section
+    for key, values in shipped['anfitsmc'].items():
+        if key != 'h':
+            assert FAULT_TOLERANT['anfitsmc'][key] == values, key
+    assert FAULT_TOLERANT['anfitsmc']['h'][:3] == shipped['anfitsmc']['h'][:3]
+    assert FAULT_TOLERANT['anfitsmc']['h'][3:] == [16.0 * h for h in shipped['anfitsmc']['h'][3:]]
+
+
+def test_fault_tolerant_gains_keep_the_paper_scenario_and_a_large_pitch_fault():
+    log, diverged = run_closed_loop(PAPER, 'anfitsmc', gains=FAULT_TOLERANT)
+    assert not diverged
+    rmse = [p['rmse_position_m'] for p in compute_metrics(log, PAPER.phases)]
+    assert max(rmse) < 0.5 and rmse[1] < 0.15 and rmse[2] < 0.25, rmse
+    log, diverged = run_closed_loop(paper_with_pitch_fault(0.33), 'anfitsmc',
+                                    gains=FAULT_TOLERANT)
+    assert not diverged
+    assert worst_error_after(log, 5.0) < 1.0
