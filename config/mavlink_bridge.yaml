@@ -36,6 +36,6 @@ mavlink_bridge:
       max_thrust_n: 60.0                   # normalisation max: thrust of a normalised 1.0 (N)
       thrust_min: 0.0                      # clamp of the normalised thrust
       thrust_max: 1.0
-      max_torque_nm: [1.0, 1.0, 0.2]       # actuator mode: torque of a normalised +-1 (N*m), roll pitch yaw
+      max_torque_nm: [3.37, 3.37, 1.146]   # actuator mode: torque of a normalised +-1 (N*m), roll pitch yaw: the rotor limits of config/vehicle.yaml
       rate_gain_per_s: [6.0, 6.0, 4.0]     # rates mode: body rate (rad/s) per rad of attitude error
       max_rate_radps: [3.5, 3.5, 2.0]      # rates mode clamp (rad/s)

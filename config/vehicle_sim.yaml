@@ -20,7 +20,7 @@ mavlink_vehicle_sim:
     offboard_loss_action: 'land'           # COM_OBL_RC_ACT: land | hold
     # Setpoint decoding; must match config/mavlink_bridge.yaml (setpoint.hover_thrust, max_torque_nm)
     hover_thrust: 0.5                      # normalised thrust that carries the weight (MPC_THR_HOVER / MOT_THST_HOVER)
-    max_torque_nm: [1.0, 1.0, 0.2]         # actuator mode: torque (N*m) of a normalised +-1, roll pitch yaw
+    max_torque_nm: [3.37, 3.37, 1.146]     # actuator mode: torque (N*m) of a normalised +-1, roll pitch yaw (rotor limits)
     # Inner loops of the simulated autopilot (per axis roll, pitch, yaw / x, y, z)
     attitude_gain_per_s: [20.0, 20.0, 8.0]     # rate setpoint (rad/s) per rad of attitude error
     rate_gain_per_s: [80.0, 80.0, 30.0]        # angular acceleration (rad/s^2) per rad/s of rate error

@@ -234,6 +234,7 @@ class MavlinkLink:
         self._lock = threading.RLock()      # guards the state below and every write
         self._thread: threading.Thread | None = None
         self._running = False
+        self._closed = False
         self._start_s = clock()
         # autopilot
         self.target_system = config.system_id
@@ -289,11 +290,13 @@ class MavlinkLink:
             self._thread.start()
 
     def close(self) -> None:
-        """Stop the thread and close the connection."""
+        """Stop the thread and close the connection (twice is harmless)."""
         self._running = False
         if self._thread is not None:
             self._thread.join(timeout=2.0)
-        if self.conn is not None:
+            self._thread = None
+        if self.conn is not None and not self._closed:
+            self._closed = True
             self.conn.close()
 
     def _run(self) -> None:

@@ -268,8 +268,7 @@ def _spin_quietly(executor) -> None:
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run anfitsmc_ros mavlink_bridge``."""
     rclpy.init(args=args)
-    node = None
-    service_executor = service_thread = None
+    node = executor = service_executor = service_thread = None
     code = 0
     try:
         node = MavlinkBridgeNode()
@@ -290,10 +289,15 @@ def main(args: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if service_executor is not None:
-            # stop the service thread before its node goes: destroying a node another thread
-            # still spins aborts the process
-            service_executor.shutdown(timeout_sec=2.0)
+        # Order matters: first nothing may publish any more (the link thread), then every
+        # executor stops and joins its threads, and only then the nodes go. Destroying a node
+        # an executor still holds aborts or crashes the process at exit.
+        if node is not None:
+            node.link.close()
+        for spinner in (service_executor, executor):
+            if spinner is not None:
+                spinner.shutdown(timeout_sec=2.0)
+        if service_thread is not None:
             service_thread.join(timeout=2.0)
         if node is not None:
             node.destroy_node()
