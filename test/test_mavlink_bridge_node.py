@@ -15,10 +15,12 @@ from nav_msgs.msg import Odometry
 from numpy.testing import assert_allclose
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
+from rcl_interfaces.srv import DescribeParameters
 from std_srvs.srv import Trigger
 
 from anfitsmc_ros.core.config import config_dir, load_param_file
 from anfitsmc_ros.mavlink.vehicle_sim import SimConfig, VehicleSim
+from anfitsmc_ros.nodes.mavlink_bridge import parameter_comments
 from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS
 
 from node_harness import RosPeer, node_argv, start, stop
@@ -108,6 +110,15 @@ def test_bridge_node_services_odometry_diagnostics_and_failsafe(ros_env, ros_dom
         assert_allclose([p.x, p.y, p.z], vehicle.state().position_m, atol=1e-3)
         pre_flight_s = last.header.stamp.sec + last.header.stamp.nanosec * 1e-9
         assert -10.0 <= pre_flight_s < 0.0         # before OFFBOARD: pre-flight time
+        # Parameters carry the param file's comments as descriptors, read-only.
+        describe = peer.node.create_client(DescribeParameters, 'mavlink_bridge/describe_parameters')
+        assert peer.spin_until(describe.service_is_ready, 10.0)
+        names = ['connection', 'setpoint.mode', 'signing.key_file']
+        future = describe.call_async(DescribeParameters.Request(names=names))
+        assert peer.spin_until(future.done, 10.0)
+        comments = parameter_comments(config_dir() / 'mavlink_bridge.yaml')
+        for descriptor in future.result().descriptors:
+            assert descriptor.read_only and descriptor.description == comments[descriptor.name]
         answer = ctl.call(peer, 'start_offboard')
         assert answer.success, answer.message
         assert 'OFFBOARD' in answer.message and vehicle.mode_name() == 'OFFBOARD'

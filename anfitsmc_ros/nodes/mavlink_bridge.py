@@ -25,6 +25,7 @@ import json
 import sys
 import threading
 import time
+from pathlib import Path
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -60,19 +61,27 @@ PAIRING_WINDOW = 64
 STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
-_DESCRIPTIONS = {
-    'connection': 'pymavlink connection string: /dev/ttyAMA0, udpin:ADDR:PORT, udpout:HOST:PORT, '
-                  'tcp:HOST:PORT',
-    'baud': 'serial baud rate (TELEM2: 921600)',
-    'system_id': "autopilot system id; 0 = the first autopilot heartbeat's",
-    'stamp_source': 'odom stamps: offboard (flight time from the offboard mode) | ros (node clock)',
-    'signing.key_file': 'file holding the 32-byte MAVLink 2 signing key; empty = signing off '
-                        '(the key itself is never a parameter)',
-    'setpoint.mode': 'attitude | rates | actuator (PX4 <= v1.13)',
-    'arm_on_start': 'arm as soon as the autopilot is found (never by default)',
-    'offboard_on_start': 'request the offboard mode once setpoints have streamed',
-    'wait_for_subscribers': 'offboard_on_start waits until this many nodes subscribe to odom',
-}
+def parameter_comments(path) -> dict[str, str]:
+    """``{dotted parameter name: its end-of-line comment}`` of a ROS 2 param file.
+
+    The param file's comments are the parameters' documentation; reading them here makes them
+    the descriptors too, so ``ros2 param describe`` and the file never disagree.
+    """
+    comments: dict[str, str] = {}
+    stack: list[tuple[int, str]] = []
+    for line in Path(path).read_text(encoding='utf-8').splitlines():
+        body, _, comment = line.partition(' #')
+        if not body.strip() or body.lstrip().startswith('#') or ':' not in body:
+            continue
+        indent = len(body) - len(body.lstrip())
+        key = body.strip().split(':', 1)[0].strip()
+        while stack and stack[-1][0] >= indent:
+            stack.pop()
+        stack.append((indent, key))
+        names = [k for _, k in stack]
+        if len(names) > 2 and comment.strip():     # below <node>: ros__parameters:
+            comments['.'.join(names[2:])] = comment.strip()
+    return comments
 
 
 class MavlinkBridgeNode(Node):
@@ -80,10 +89,12 @@ class MavlinkBridgeNode(Node):
 
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
-        defaults = flatten(load_param_file(config_dir() / 'mavlink_bridge.yaml', NODE_NAME))
+        defaults_file = config_dir() / 'mavlink_bridge.yaml'
+        defaults = flatten(load_param_file(defaults_file, NODE_NAME))
+        comments = parameter_comments(defaults_file)
         for name, value in defaults.items():
             self.declare_parameter(name, value, ParameterDescriptor(
-                description=_DESCRIPTIONS.get(name, f'see config/mavlink_bridge.yaml: {name}'),
+                description=comments.get(name, f'see config/mavlink_bridge.yaml: {name}'),
                 read_only=True))
         params = unflatten({name: self._plain(self.get_parameter(name).value)
                             for name in defaults})
