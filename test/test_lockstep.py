@@ -6,7 +6,6 @@ import json
 import subprocess
 import sys
 
-import numpy as np
 import yaml
 from numpy.testing import assert_allclose
 
@@ -47,10 +46,11 @@ def test_lockstep_flight_through_ros_equals_the_batch_simulator(ros_env, ros_dom
     assert len(ros_log) == len(batch_log) == 1001
     assert_allclose(ros_log.stamp_s, batch_log.stamp_s, rtol=0, atol=0)
     assert_allclose(ros_log.position_desired_m, batch_log.position_desired_m, rtol=0, atol=0)
-    # The only difference: odometry carries the body-frame velocity, R^T v, rotated back by the
-    # controller (a few ulp); it stays at round-off level through the closed loop.
-    assert_allclose(ros_log.position_m, batch_log.position_m, rtol=0, atol=1e-9)
-    assert_allclose(ros_log.inputs, batch_log.inputs, rtol=0, atol=1e-6)
+    # Bit for bit: the batch loop also sees the velocity as odometry carries it (body frame),
+    # doubles cross DDS unchanged, and both sides use the same conversions and the same knots.
+    for name in ('position_m', 'euler_rad', 'inputs', 'k_hat', 'sigma_hat', 'surface'):
+        assert_allclose(getattr(ros_log, name), getattr(batch_log, name), rtol=0, atol=0,
+                        err_msg=name)
 
     written = json.loads((out / 'anfitsmc' / 'metrics.json').read_text())
     assert list(written) == ['anfitsmc'] and written['anfitsmc']['diverged'] is False
@@ -58,8 +58,7 @@ def test_lockstep_flight_through_ros_equals_the_batch_simulator(ros_env, ros_dom
     assert len(written['anfitsmc']['phases']) == len(expected) == 3
     for got, want in zip(written['anfitsmc']['phases'], expected):
         assert (got['start_s'], got['end_s']) == (want['start_s'], want['end_s'])
-        assert abs(got['rmse_position_m'] - want['rmse_position_m']) <= 1e-6
-        assert_allclose(got['k_hat_final'], want['k_hat_final'], rtol=0, atol=1e-9)
+        assert got['rmse_position_m'] == want['rmse_position_m']
+        assert got['k_hat_final'] == list(want['k_hat_final'])
     # fly printed the same per-phase table the batch simulator prints.
     assert f'{expected[0]["rmse_position_m"]:10.4f}'.strip() in run.stdout
-    assert np.isfinite(ros_log.inputs).all()

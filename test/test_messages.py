@@ -146,3 +146,67 @@ def test_qos_table_covers_every_topic():
         assert profile.reliability == ReliabilityPolicy.RELIABLE
     assert qos_for('/uav1/reference') is TOPIC_QOS['reference']
     assert qos_for('odom') is TOPIC_QOS['odom']
+
+
+# --- the serialized fast path (nodes/cdr.py) against rclpy's own serializer -----------------
+
+def test_cdr_encoders_decode_with_rclpy_to_the_message_objects():
+    from geometry_msgs.msg import AccelStamped, QuaternionStamped, WrenchStamped
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64MultiArray
+
+    from anfitsmc_ros.core.frames import world_to_body
+    from anfitsmc_ros.nodes import cdr
+    rng = np.random.default_rng(11)
+    for t_ns in (0, 4_000_000, 123 * NS_PER_S + 456_789):
+        state = _state(rng)
+        body = world_to_body(state.quaternion_wxyz, state.velocity_mps)
+        data = cdr.OdometryEncoder('odom', 'base_link').encode(
+            state.position_m, state.quaternion_wxyz, body, state.body_rates_radps, t_ns)
+        assert deserialize_message(data, Odometry) == messages.state_to_odometry(state, t_ns)
+        command = Command(thrust_n=float(rng.uniform(5, 30)), torque_nm=rng.normal(size=3),
+                          attitude_wxyz=state.quaternion_wxyz)
+        u = command.inputs()
+        data = cdr.VectorPairEncoder('base_link').encode([0.0, 0.0, *u], t_ns)
+        assert deserialize_message(data, WrenchStamped) == messages.command_to_wrench(command, t_ns)
+        data = cdr.QuaternionEncoder('odom').encode(command.attitude_wxyz, t_ns)
+        assert deserialize_message(data, QuaternionStamped) == \
+            messages.command_to_attitude(command, t_ns)
+        disturbance = rng.normal(size=6)
+        data = cdr.VectorPairEncoder('base_link').encode(disturbance, t_ns)
+        assert deserialize_message(data, AccelStamped) == \
+            messages.disturbance_to_accel(disturbance, t_ns)
+        vector = rng.normal(size=INTERNALS_SIZE)
+        encoder = cdr.Float64ArrayEncoder([(name, size, size) for name, size in INTERNALS_LAYOUT])
+        assert deserialize_message(encoder.encode(vector), Float64MultiArray) == \
+            messages.internals_to_msg(vector)
+        speeds = rng.uniform(0, 700, 4)
+        data = cdr.Float64ArrayEncoder([('motor_speeds_radps', 4, 4)]).encode(speeds)
+        assert deserialize_message(data, Float64MultiArray) == \
+            messages.array_msg(speeds, 'motor_speeds_radps')
+        assert deserialize_message(cdr.clock_to_cdr(t_ns), Clock).clock == messages.time_msg(t_ns)
+
+
+def test_cdr_decoders_read_what_rclpy_serializes():
+    from anfitsmc_ros.nodes import cdr
+    rng = np.random.default_rng(5)
+    for frame in ('odom', 'o', 'a_longer_world_frame'):     # string padding varies with length
+        state = _state(rng)
+        msg = messages.state_to_odometry(state, 77_000_001, frame_id=frame,
+                                         child_frame_id=frame + '_b')
+        t_ns, back = cdr.odometry_from_cdr(serialize_message(msg))
+        assert t_ns == 77_000_001
+        reference = messages.odometry_to_state(msg)
+        for name in ('position_m', 'velocity_mps', 'quaternion_wxyz', 'body_rates_radps'):
+            assert_array_equal(getattr(back, name), getattr(reference, name))
+        command = Command(thrust_n=12.5, torque_nm=rng.normal(size=3),
+                          attitude_wxyz=np.array([1.0, 0, 0, 0]))
+        wrench = messages.command_to_wrench(command, 8_000_000, frame_id=frame)
+        t_ns, inputs = cdr.wrench_inputs_from_cdr(serialize_message(wrench))
+        assert t_ns == 8_000_000
+        assert_array_equal(inputs, command.inputs())
+    data = serialize_message(messages.state_to_odometry(_state(rng), 0))
+    with pytest.raises(ValueError, match='little-endian'):
+        cdr.odometry_from_cdr(b'\x00\x00\x00\x00' + data[4:])
+    with pytest.raises(ValueError, match='layout'):
+        cdr.odometry_from_cdr(data[:-8])

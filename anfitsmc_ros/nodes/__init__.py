@@ -25,6 +25,7 @@ def scenario_path(value: str | Path = '') -> Path:
 
 
 
+
 def make_executor():
     """The executor every node of the package spins with: rclpy's SingleThreadedExecutor.
 
@@ -33,3 +34,74 @@ def make_executor():
     """
     from rclpy.executors import SingleThreadedExecutor
     return SingleThreadedExecutor()
+
+
+class HotPath:
+    """Waits on the per-step subscriptions directly; the rest of the node via the executor.
+
+    rclpy's executor rebuilds its wait set from every entity of the node (parameter services,
+    timers, event handlers, ...) on each wake-up: a few hundred microseconds of Python per
+    message, more than the control law. A lockstep step needs one message per node, so those
+    subscriptions are waited on in a wait set of their own (what ``rclpy.wait_for_message``
+    does) and their callbacks run at once; the executor still serves everything else (reference,
+    parameters, timers, /clock) every ``service_period_s``.
+    """
+
+    def __init__(self, node, executor, service_period_s: float = 0.01):
+        import time
+
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+        from rclpy.signals import SignalHandlerGuardCondition
+        self._time = time.monotonic
+        self._impl = rclpy_implementation
+        self._node = node
+        self._executor = executor
+        self._period_s = service_period_s
+        self._next_service_s = 0.0
+        self._subscriptions: list = []
+        self._wait_set = None
+        self._sigint = SignalHandlerGuardCondition(context=node.context)
+
+    def add(self, subscription) -> None:
+        """Handle ``subscription`` on the hot path from now on."""
+        self._subscriptions.append(subscription)
+        self._wait_set = None
+
+    def spin_once(self, timeout_s: float) -> int:
+        """Wait at most ``timeout_s`` for hot messages and handle them (and the executor's work
+        when due); the number of hot messages handled."""
+        now = self._time()
+        if now >= self._next_service_s:
+            self._next_service_s = now + self._period_s
+            self._executor.spin_once(timeout_sec=0.0)
+            timeout_s = min(timeout_s, self._period_s)
+        else:
+            timeout_s = min(timeout_s, self._next_service_s - now)
+        if not self._subscriptions:
+            self._executor.spin_once(timeout_sec=max(timeout_s, 0.0))
+            return 0
+        if self._wait_set is None:
+            self._wait_set = self._impl.WaitSet(len(self._subscriptions), 1, 0, 0, 0, 0,
+                                                self._node.context.handle)
+        wait_set = self._wait_set
+        wait_set.clear_entities()
+        for subscription in self._subscriptions:
+            wait_set.add_subscription(subscription.handle)
+        wait_set.add_guard_condition(self._sigint.handle)
+        wait_set.wait(max(int(timeout_s * 1e9), 0))
+        ready = wait_set.get_ready_entities('subscription')
+        handled = 0
+        for subscription in self._subscriptions:
+            if subscription.handle.pointer in ready:
+                taken = subscription.handle.take_message(subscription.msg_type,
+                                                         subscription.raw)
+                if taken is not None:
+                    subscription.callback(taken[0])
+                    handled += 1
+        return handled
+
+    def spin(self) -> None:
+        """Until the context shuts down (SIGINT, SIGTERM)."""
+        context = self._node.context
+        while context.ok():
+            self.spin_once(self._period_s)

@@ -28,6 +28,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -38,9 +39,9 @@ from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, pack
 from anfitsmc_ros.core.reference import PiecewiseTrajectory
 from anfitsmc_ros.core.timebase import control_period_ns, ns_to_s
 from anfitsmc_ros.core.vehicle import VEHICLE_KEYS, load_vehicle, validate_vehicle
-from anfitsmc_ros.nodes import make_executor, messages
+from anfitsmc_ros.nodes import HotPath, cdr, make_executor, messages
 from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, INTERNALS_QOS, ODOM_QOS, \
-    REFERENCE_QOS
+    REFERENCE_QOS, no_events_publisher, no_events_subscription
 
 #: Exit code of a node refused at start-up because of a parameter.
 EXIT_BAD_PARAMETER = 2
@@ -78,10 +79,15 @@ class ControllerNode(Node):
         self._kind, self._gains = self._gains_from_parameters({})
         self._controller = make_controller(self._kind, self._vehicle, self._gains, dt_s)
 
-        self._wrench_pub = self.create_publisher(WrenchStamped, 'cmd_wrench', COMMAND_QOS)
-        self._attitude_pub = self.create_publisher(QuaternionStamped, 'cmd_attitude', COMMAND_QOS)
+        # Per-step topics: no QoS event handlers (see qos.no_events_publisher).
+        self._wrench_pub = self.create_publisher(WrenchStamped, 'cmd_wrench', COMMAND_QOS,
+                                                 event_callbacks=no_events_publisher())
+        self._attitude_pub = self.create_publisher(QuaternionStamped, 'cmd_attitude',
+                                                   COMMAND_QOS,
+                                                   event_callbacks=no_events_publisher())
         self._internals_pub = self.create_publisher(Float64MultiArray, 'controller/internals',
-                                                    INTERNALS_QOS)
+                                                    INTERNALS_QOS,
+                                                    event_callbacks=no_events_publisher())
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
                                                       DIAGNOSTICS_QOS)
         self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference,
@@ -89,6 +95,8 @@ class ControllerNode(Node):
         # The odometry subscription is created once a valid reference is in: a plant waiting
         # for its odometry subscriber then knows the controller can answer from the first step.
         self._odom_sub = None
+        #: Set by main(): the odometry subscription is waited on there, not in the executor.
+        self.hot_path: HotPath | None = None
         self._trajectory: PiecewiseTrajectory | None = None
 
         self._counts = dict(odometry_received=0, odometry_rejected=0, odometry_out_of_order=0,
@@ -96,7 +104,11 @@ class ControllerNode(Node):
                             commands_nonfinite=0, updates_saturated=0, updates=0)
         self._last_good_wall = None        # steady-clock time of the last valid odometry
         self._last_stamp_ns = None
-        self._last_messages = None         # (wrench, attitude) answering _last_stamp_ns
+        self._last_command = None          # (wrench values, attitude) answering _last_stamp_ns
+        self._wrench_cdr = cdr.VectorPairEncoder(messages.BODY_FRAME)
+        self._attitude_cdr = cdr.QuaternionEncoder(messages.WORLD_FRAME)
+        self._internals_cdr = cdr.Float64ArrayEncoder(
+            [(name, size, size) for name, size in INTERNALS_LAYOUT])
         self._last_internals = None
         self._stop_reason = ''             # non-empty: not commanding, ERROR on /diagnostics
         self._last_rejection = ''
@@ -195,15 +207,22 @@ class ControllerNode(Node):
         self.get_logger().info(f'reference with {len(samples)} knots, '
                                f'{ns_to_s(int(times_ns[0])):g} s to {ns_to_s(int(times_ns[-1])):g} s')
         if self._odom_sub is None:
-            self._odom_sub = self.create_subscription(Odometry, 'odom', self._on_odometry,
-                                                      ODOM_QOS)
+            # Raw: the bytes are decoded by cdr.odometry_from_cdr, no message object per step.
+            self._odom_sub = self.create_subscription(
+                Odometry, 'odom', self._on_odometry, ODOM_QOS, raw=True,
+                event_callbacks=no_events_subscription())
+            if self.hot_path is not None:
+                self.hot_path.add(self._odom_sub)
 
     # -------------------------------------------------------------------------- odometry
-    def _on_odometry(self, msg: Odometry) -> None:
+    def _on_odometry(self, data: bytes) -> None:
         now = time.monotonic()
         self._counts['odometry_received'] += 1
-        t_ns = messages.time_ns(msg.header.stamp)
-        state = messages.odometry_to_state(msg)
+        try:
+            t_ns, state = cdr.odometry_from_cdr(data)
+        except ValueError:      # not little-endian CDR: let rclpy decode it
+            msg = deserialize_message(data, Odometry)
+            t_ns, state = messages.time_ns(msg.header.stamp), messages.odometry_to_state(msg)
         if not state.is_finite():
             self._reject(t_ns, now, 'odometry rejected: non-finite value')
             return
@@ -212,11 +231,10 @@ class ControllerNode(Node):
                          f'{np.linalg.norm(state.quaternion_wxyz):.6g} is not 1')
             return
         if self._last_stamp_ns is not None and t_ns <= self._last_stamp_ns:
-            if t_ns == self._last_stamp_ns and self._last_messages is not None \
+            if t_ns == self._last_stamp_ns and self._last_command is not None \
                     and not self._stop_reason:
                 # The same state again (a re-sent message): the same answer, states untouched.
-                self._wrench_pub.publish(self._last_messages[0])
-                self._attitude_pub.publish(self._last_messages[1])
+                self._send(t_ns, *self._last_command)
                 return
             self._counts['odometry_out_of_order'] += 1
             self._reject(t_ns, now, f'odometry rejected: stamp {t_ns} ns is not after the last '
@@ -235,13 +253,12 @@ class ControllerNode(Node):
             self._stop_reason = ''
         self._last_good_wall = now
         self._last_stamp_ns = t_ns
-        wrench = messages.command_to_wrench(command, t_ns)
-        attitude = messages.command_to_attitude(command, t_ns)
+        # cmd_wrench first: the plant waits for it alone.
+        self._last_command = ((0.0, 0.0, inputs[0], inputs[1], inputs[2], inputs[3]),
+                              command.attitude_wxyz)
+        self._send(t_ns, *self._last_command)
         internals = pack(t_s, reference, command)
-        self._wrench_pub.publish(wrench)
-        self._attitude_pub.publish(attitude)
-        self._internals_pub.publish(messages.internals_to_msg(internals))
-        self._last_messages = (wrench, attitude)
+        self._internals_pub.publish(self._internals_cdr.encode(internals))
         self._last_internals = internals
         self._counts['commands_published'] += 1
         self._counts['updates'] += 1
@@ -258,18 +275,18 @@ class ControllerNode(Node):
         if self._stop_reason:
             return
         age_s = math.inf if self._last_good_wall is None else now - self._last_good_wall
-        if self._last_messages is None or age_s > self._odom_timeout_s:
+        if self._last_command is None or age_s > self._odom_timeout_s:
             self._stop(f'{reason}; no valid odometry for {age_s:.3f} s '
                        f'(odom_timeout_s = {self._odom_timeout_s:g})'
-                       if self._last_messages is not None else f'{reason}; no command to hold')
+                       if self._last_command is not None else f'{reason}; no command to hold')
             return
-        wrench, attitude = self._last_messages
-        stamp = messages.time_msg(t_ns)
-        wrench.header.stamp = stamp
-        attitude.header.stamp = stamp
-        self._wrench_pub.publish(wrench)
-        self._attitude_pub.publish(attitude)
+        self._send(t_ns, *self._last_command)
         self._counts['commands_held'] += 1
+
+    def _send(self, t_ns: int, wrench_values, attitude_wxyz) -> None:
+        """cmd_wrench (force x, y, z, torque x, y, z) and cmd_attitude stamped ``t_ns``."""
+        self._wrench_pub.publish(self._wrench_cdr.encode(wrench_values, t_ns))
+        self._attitude_pub.publish(self._attitude_cdr.encode(attitude_wxyz, t_ns))
 
     def _stop(self, reason: str) -> None:
         self._stop_reason = reason
@@ -338,7 +355,8 @@ def main(args: list[str] | None = None) -> int:
         node = ControllerNode()
         executor = make_executor()
         executor.add_node(node)
-        executor.spin()
+        node.hot_path = HotPath(node, executor)
+        node.hot_path.spin()
     except (GainError, ConfigError) as err:
         print(f'controller: invalid parameter: {err}', file=sys.stderr)
         code = EXIT_BAD_PARAMETER

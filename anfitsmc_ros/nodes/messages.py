@@ -19,7 +19,7 @@ from nav_msgs.msg import Odometry
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from anfitsmc_ros.core.frames import quat_to_rotation_matrix, yaw_to_quat
+from anfitsmc_ros.core.frames import body_to_world, world_to_body, yaw_to_quat
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SIZE
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_stamp, stamp_to_ns
 from anfitsmc_ros.core.types import Command, ReferenceSample, VehicleState
@@ -65,7 +65,7 @@ def state_to_odometry(state: VehicleState, t_ns: int, frame_id: str = WORLD_FRAM
     pose.position.x, pose.position.y, pose.position.z = float(p[0]), float(p[1]), float(p[2])
     pose.orientation.w, pose.orientation.x = float(q[0]), float(q[1])
     pose.orientation.y, pose.orientation.z = float(q[2]), float(q[3])
-    velocity_body = quat_to_rotation_matrix(q).T @ np.asarray(state.velocity_mps, dtype=float)
+    velocity_body = world_to_body(q, state.velocity_mps)
     twist = msg.twist.twist
     twist.linear.x, twist.linear.y, twist.linear.z = (float(v) for v in velocity_body)
     w = state.body_rates_radps
@@ -82,11 +82,7 @@ def odometry_to_state(msg: Odometry) -> VehicleState:
     pose = msg.pose.pose
     twist = msg.twist.twist
     q = np.array([pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z])
-    velocity_body = np.array([twist.linear.x, twist.linear.y, twist.linear.z])
-    if np.all(np.isfinite(q)) and np.all(np.isfinite(velocity_body)):
-        velocity_world = quat_to_rotation_matrix(q) @ velocity_body
-    else:
-        velocity_world = np.full(3, math.nan)
+    velocity_world = body_to_world(q, (twist.linear.x, twist.linear.y, twist.linear.z))
     return VehicleState(
         position_m=np.array([pose.position.x, pose.position.y, pose.position.z]),
         velocity_mps=velocity_world,

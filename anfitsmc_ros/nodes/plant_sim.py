@@ -29,18 +29,20 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64MultiArray
 
 from anfitsmc_ros.core.config import ConfigError, flatten
+from anfitsmc_ros.core.frames import world_to_body
 from anfitsmc_ros.core.metrics import state_diverged
 from anfitsmc_ros.core.plant import make_plant
 from anfitsmc_ros.core.scenario import load_scenario
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
 from anfitsmc_ros.core.vehicle import VEHICLE_KEYS, load_vehicle, validate_vehicle
-from anfitsmc_ros.nodes import make_executor, messages, scenario_path
+from anfitsmc_ros.nodes import HotPath, cdr, make_executor, messages, scenario_path
 from anfitsmc_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS, \
-    PLANT_DATA_QOS
+    PLANT_DATA_QOS, no_events_publisher, no_events_subscription
 
 EXIT_BAD_PARAMETER = 2
 EXIT_NO_PEERS = 3
@@ -88,15 +90,24 @@ class PlantSimNode(Node):
         self.period_ns = self.scenario.control_period_ns
         self.steps = int(round(self.scenario.duration_s * NS_PER_S)) // self.period_ns
 
-        self._odom_pub = self.create_publisher(Odometry, 'odom', ODOM_QOS)
-        self._clock_pub = self.create_publisher(ClockMsg, '/clock', CLOCK_QOS)
+        # Per-step topics: no QoS event handlers (see qos.no_events_publisher).
+        events = no_events_publisher
+        self._odom_pub = self.create_publisher(Odometry, 'odom', ODOM_QOS,
+                                               event_callbacks=events())
+        self._clock_pub = self.create_publisher(ClockMsg, '/clock', CLOCK_QOS,
+                                                event_callbacks=events())
         self._disturbance_pub = self.create_publisher(AccelStamped, 'plant/disturbance',
-                                                      PLANT_DATA_QOS)
+                                                      PLANT_DATA_QOS, event_callbacks=events())
         self._motors_pub = self.create_publisher(Float64MultiArray, 'plant/motor_speeds',
-                                                 PLANT_DATA_QOS)
+                                                 PLANT_DATA_QOS, event_callbacks=events())
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
                                                       DIAGNOSTICS_QOS)
-        self.create_subscription(WrenchStamped, 'cmd_wrench', self._on_command, COMMAND_QOS)
+        self.command_subscription = self.create_subscription(
+            WrenchStamped, 'cmd_wrench', self._on_command, COMMAND_QOS, raw=True,
+            event_callbacks=no_events_subscription())
+        self._odom_cdr = cdr.OdometryEncoder(messages.WORLD_FRAME, messages.BODY_FRAME)
+        self._disturbance_cdr = cdr.VectorPairEncoder(messages.BODY_FRAME)
+        self._motors_cdr = cdr.Float64ArrayEncoder([('motor_speeds_radps', 4, 4)])
 
         hover_n = self._vehicle['mass_kg'] * self._vehicle['gravity_mps2']
         #: Held when no command has come yet: hover thrust, no torque.
@@ -149,9 +160,12 @@ class PlantSimNode(Node):
                 description=f'vehicle parameter {key} (config/vehicle.yaml)', read_only=True))
 
     # -------------------------------------------------------------------------- commands
-    def _on_command(self, msg: WrenchStamped) -> None:
-        t_ns = messages.time_ns(msg.header.stamp)
-        inputs = messages.wrench_to_inputs(msg)
+    def _on_command(self, data: bytes) -> None:
+        try:
+            t_ns, inputs = cdr.wrench_inputs_from_cdr(data)
+        except ValueError:      # not little-endian CDR: let rclpy decode it
+            msg = deserialize_message(data, WrenchStamped)
+            t_ns, inputs = messages.time_ns(msg.header.stamp), messages.wrench_to_inputs(msg)
         if not np.all(np.isfinite(inputs)):
             self.counts['rejected_commands'] += 1
             return
@@ -172,12 +186,17 @@ class PlantSimNode(Node):
 
     # ------------------------------------------------------------------------ publishing
     def _publish_state(self, t_ns: int) -> None:
-        stamp = messages.time_msg(t_ns)
-        self._clock_pub.publish(ClockMsg(clock=stamp))
-        self._odom_pub.publish(messages.state_to_odometry(self.plant.state(), t_ns))
-        self._disturbance_pub.publish(messages.disturbance_to_accel(self.plant.disturbance(), t_ns))
-        self._motors_pub.publish(messages.array_msg(self.plant.motor_speeds_radps(),
-                                                    'motor_speeds_radps'))
+        # Serialized directly (nodes/cdr.py): /clock first, so nodes on sim time are at t_k
+        # when the odometry of t_k arrives; then what the controller waits for.
+        self._clock_pub.publish(cdr.clock_to_cdr(t_ns))
+        state = self.plant.state()
+        q = state.quaternion_wxyz
+        velocity_body = world_to_body(q, state.velocity_mps)
+        self._odom_pub.publish(self._odom_cdr.encode(state.position_m, q, velocity_body,
+                                                     state.body_rates_radps, t_ns))
+        self._disturbance_pub.publish(self._disturbance_cdr.encode(self.plant.disturbance(),
+                                                                   t_ns))
+        self._motors_pub.publish(self._motors_cdr.encode(self.plant.motor_speeds_radps()))
 
     def summary(self) -> dict:
         """Counters and (real time) latency figures of the flight so far."""
@@ -231,7 +250,7 @@ class PlantSimNode(Node):
         while time.monotonic() < settle_until:
             executor.spin_once(timeout_sec=0.02)
 
-    def run_lockstep(self, executor: SingleThreadedExecutor) -> None:
+    def run_lockstep(self, hot: HotPath) -> None:
         """Fly the scenario step by step, each step waiting for its command.
 
         As ``core.batch``: odometry at t_0 .. t_N (N = duration / period); the answer to t_N is
@@ -256,7 +275,7 @@ class PlantSimNode(Node):
                                                f'{self._command_timeout_s:g} s; holding the '
                                                'previous one')
                     break
-                executor.spin_once(timeout_sec=remaining)
+                hot.spin_once(remaining)
             if self._answer is not None:
                 self._inputs = self._answer
                 self.counts['commands'] += 1
@@ -278,7 +297,7 @@ class PlantSimNode(Node):
                                 'ending it')
         return True
 
-    def run_real_time(self, executor: SingleThreadedExecutor) -> None:
+    def run_real_time(self, hot: HotPath) -> None:
         """Fly the scenario on the steady clock; the newest command is applied at each period."""
         period_s = ns_to_s(self.period_ns)
         plant = self.plant
@@ -308,14 +327,14 @@ class PlantSimNode(Node):
                 remaining = next_due - time.monotonic()
                 if remaining <= 0.0:
                     break
-                executor.spin_once(timeout_sec=remaining)
+                hot.spin_once(remaining)
             wall = time.monotonic()
             self.wall_s = wall - start
             self._periodic(wall, t_ns)
         # Commands answering the last odometry may still be in flight: take them for latency.
         drain_until = time.monotonic() + 0.1
         while time.monotonic() < drain_until:
-            executor.spin_once(timeout_sec=0.01)
+            hot.spin_once(0.01)
         self.counts['commands'] = len(self.latencies_s)
         self.wall_s = time.monotonic() - start
 
@@ -336,10 +355,12 @@ def main(args: list[str] | None = None) -> int:
         executor = make_executor()
         executor.add_node(node)
         node.wait_for_peers(executor)
+        hot = HotPath(node, executor)
+        hot.add(node.command_subscription)
         if node.lockstep:
-            node.run_lockstep(executor)
+            node.run_lockstep(hot)
         else:
-            node.run_real_time(executor)
+            node.run_real_time(hot)
         node.publish_diagnostics(final=True)
         summary = node.summary()
         _emit({'event': 'summary', **summary})

@@ -13,18 +13,23 @@ def _reliable(depth: int, durability: DurabilityPolicy = DurabilityPolicy.VOLATI
                       reliability=ReliabilityPolicy.RELIABLE, durability=durability)
 
 
+#: History of the per-step topics. A reliable KEEP_LAST writer overwrites samples a slow reader
+#: has not acknowledged yet; 1000 samples are 4 s at 250 Hz (about 1 s of a lockstep flight at
+#: 4x real time) of slack for the recorder before anything could be lost.
+PER_STEP_DEPTH = 1000
+
 #: ``odom``: every state matters in lockstep (a lost one would stall the loop), so reliable.
-ODOM_QOS = _reliable(10)
+ODOM_QOS = _reliable(PER_STEP_DEPTH)
 #: ``reference``: published once; transient local so a node that starts late still gets it.
 REFERENCE_QOS = _reliable(1, DurabilityPolicy.TRANSIENT_LOCAL)
 #: ``cmd_wrench`` / ``cmd_attitude``: one per odometry message, none may be lost.
-COMMAND_QOS = _reliable(10)
-#: ``controller/internals``: at the control rate; deep history so a slow recorder drops nothing.
-INTERNALS_QOS = _reliable(100)
+COMMAND_QOS = _reliable(PER_STEP_DEPTH)
+#: ``controller/internals``: at the control rate, what every metric is computed from.
+INTERNALS_QOS = _reliable(PER_STEP_DEPTH)
 #: ``plant/disturbance`` and ``plant/motor_speeds``.
-PLANT_DATA_QOS = _reliable(10)
-#: ``/clock``: reliable like rclpy's own clock subscription expects.
-CLOCK_QOS = _reliable(10)
+PLANT_DATA_QOS = _reliable(PER_STEP_DEPTH)
+#: ``/clock``: reliable, one per step as well.
+CLOCK_QOS = _reliable(PER_STEP_DEPTH)
 #: ``/diagnostics``: about 1 Hz per node.
 DIAGNOSTICS_QOS = _reliable(10)
 
@@ -59,7 +64,7 @@ TOPIC_TYPES: dict[str, str] = {
 def qos_for(topic: str) -> QoSProfile:
     """The profile of ``topic`` (a relative name as above, with or without a namespace).
 
-    Unknown topics get the command profile (reliable, volatile, depth 10).
+    Unknown topics get the command profile (reliable, volatile, per-step depth).
     """
     if topic in TOPIC_QOS:
         return TOPIC_QOS[topic]
@@ -67,3 +72,20 @@ def qos_for(topic: str) -> QoSProfile:
         if not name.startswith('/') and topic.endswith('/' + name):
             return profile
     return COMMAND_QOS
+
+
+def no_events_publisher():
+    """Publisher event callbacks that install no handlers.
+
+    rclpy's default handlers (incompatible QoS/type warnings) add waitables to every wait of the
+    executor: for the per-step topics that costs more than the control law itself. Both ends of
+    every topic take their profile from this module, so they cannot be incompatible.
+    """
+    from rclpy.event_handler import PublisherEventCallbacks
+    return PublisherEventCallbacks(use_default_callbacks=False)
+
+
+def no_events_subscription():
+    """Subscription event callbacks that install no handlers (see :func:`no_events_publisher`)."""
+    from rclpy.event_handler import SubscriptionEventCallbacks
+    return SubscriptionEventCallbacks(use_default_callbacks=False)
