@@ -13,7 +13,8 @@ import yaml
 from numpy.testing import assert_allclose
 
 from anfitsmc_ros.core.batch import run_closed_loop
-from anfitsmc_ros.core.frames import euler_rates_from_body_rates, euler_to_quat, quat_to_euler
+from anfitsmc_ros.core.frames import (euler_rates_from_body_rates, euler_to_quat,
+                                      odometry_velocity, quat_to_euler)
 from anfitsmc_ros.core.internals import pack
 from anfitsmc_ros.core.plant import make_plant
 from anfitsmc_ros.core.reference import PiecewiseTrajectory, trajectory_knots
@@ -100,7 +101,9 @@ def test_loop_is_the_lockstep_of_odometry_command_and_one_period(vehicle):
         assert plant.t_ns == k * period_ns
         t_s = ns_to_s(k * period_ns)
         target = reference.sample(t_s)
-        command = controller.update(t_s, plant.state(), target)
+        state = plant.state()      # as odometry carries it: twist in the body frame
+        state.velocity_mps = odometry_velocity(state.quaternion_wxyz, state.velocity_mps)
+        command = controller.update(t_s, state, target)
         rows.append(pack(t_s, target, command))
         if k < steps:
             plant.step(command.inputs(), period_ns)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from anfitsmc_ros.core.frames import odometry_velocity
 from anfitsmc_ros.core.internals import INTERNALS_SIZE, pack
 from anfitsmc_ros.core.metrics import FlightLog, state_diverged
 from anfitsmc_ros.core.plant import make_plant
@@ -61,6 +62,9 @@ def run_closed_loop(scenario: Scenario, controller_name: str, vehicle: dict | No
     for k in range(last_step + 1):
         t_s = ns_to_s(k * period_ns)
         state = plant.state()
+        # The controller sees the state as odometry carries it (twist in the body frame), so
+        # a flight through ROS computes bit for bit the same (frames.odometry_velocity).
+        state.velocity_mps = odometry_velocity(state.quaternion_wxyz, state.velocity_mps)
         target = reference.sample(t_s)
         if state_diverged(state, target):
             diverged = True

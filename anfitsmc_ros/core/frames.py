@@ -101,3 +101,30 @@ def body_rates_from_euler_rates(euler_rad: np.ndarray, euler_rates_radps: np.nda
 def wrap_angle(angle_rad: float) -> float:
     """Angle wrapped into [-pi, pi)."""
     return (angle_rad + math.pi) % (2 * math.pi) - math.pi
+
+
+def world_to_body(q: np.ndarray, v_world: np.ndarray) -> np.ndarray:
+    """``R(q)^T v``: a world (ENU) vector in the body frame (FLU), as odometry's twist carries it."""
+    return quat_to_rotation_matrix(q).T @ np.asarray(v_world, dtype=float)
+
+
+def body_to_world(q, v_body) -> np.ndarray:
+    """``R(q) v``: a body (FLU) vector in the world (ENU); R of :func:`quat_to_rotation_matrix`
+    written out in plain floats (it runs once per odometry message)."""
+    w, x, y, z = (float(c) for c in q)
+    vx, vy, vz = (float(c) for c in v_body)
+    return np.array([
+        (1 - 2 * (y * y + z * z)) * vx + 2 * (x * y - w * z) * vy + 2 * (x * z + w * y) * vz,
+        2 * (x * y + w * z) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z - w * x) * vz,
+        2 * (x * z - w * y) * vx + 2 * (y * z + w * x) * vy + (1 - 2 * (x * x + y * y)) * vz,
+    ])
+
+
+def odometry_velocity(q: np.ndarray, v_world: np.ndarray) -> np.ndarray:
+    """The world velocity as a controller fed by nav_msgs/Odometry sees it.
+
+    Odometry carries the twist in the body frame: ``body_to_world(q, world_to_body(q, v))``,
+    which differs from ``v`` by round-off only. The batch simulator applies it too, so a flight
+    through ROS and one without compute bit for bit the same.
+    """
+    return body_to_world(q, world_to_body(q, v_world))
