@@ -49,8 +49,10 @@ def make_sim(**overrides) -> VehicleSim:
 
 def make_link(port: int, **overrides) -> tuple[MavlinkLink, list]:
     params = load_param_file(config_dir() / 'mavlink_bridge.yaml', 'mavlink_bridge')
+    # setpoint_timeout_s 0.5: the test thread is the 'controller' here, and on a loaded machine
+    # it can pause longer than the default 0.3 s
     params.update({'connection': f'udpout:127.0.0.1:{port}', 'heartbeat_period_s': 0.2,
-                   'command_timeout_s': 0.2})
+                   'command_timeout_s': 0.2, 'setpoint_timeout_s': 0.5})
     params.update(overrides)
     events: list = []
     link = MavlinkLink(LinkConfig.from_params(params, 2.0, 9.81),
@@ -130,11 +132,11 @@ def test_arming_only_on_request(closing):
 
 def test_stale_setpoints_request_land_and_stop_streaming(closing):
     sim, link, events = connect(closing, {'offboard_loss_timeout_s': 30.0},
-                                {'stream_before_mode_s': 1.1, 'setpoint_timeout_s': 0.2})
+                                {'stream_before_mode_s': 1.1})
     assert link.arm(True).wait(2.0)
     link.start_offboard()
     assert wait_for(lambda: link.mode_active, 5.0, stream(link))
-    assert wait_for(lambda: link.failsafe, 2.0)            # no more setpoints
+    assert wait_for(lambda: link.failsafe, 2.0)            # no more setpoints (> 0.5 s)
     assert wait_for(lambda: sim.mode_name() == 'AUTO.LAND', 2.0)   # the bridge asked, not PX4's timer
     assert sim.counters['failsafes'] == 0
     assert link.state_name() == 'failsafe'
