@@ -206,7 +206,7 @@ class ProcessGroup:
 
 
 def _stop_process(process: subprocess.Popen) -> int:
-    for sig, timeout_s in ((signal.SIGINT, STOP_TIMEOUTS_S[0]), (signal.SIGTERM, STOP_TIMEOUTS_S[1])):
+    for sig, timeout_s in zip((signal.SIGINT, signal.SIGTERM), STOP_TIMEOUTS_S):
         try:
             process.send_signal(sig)
         except ProcessLookupError:

@@ -1,4 +1,4 @@
-"""Thin rclpy nodes: each translates messages to and from the ROS-free core (``anfitsmc_ros.core``)."""
+"""Thin rclpy nodes: each translates messages to and from the ROS-free core (anfitsmc_ros.core)."""
 
 from __future__ import annotations
 

@@ -22,8 +22,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import QuaternionStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import (FloatingPointRange, ParameterDescriptor, ParameterType,
-                                SetParametersResult)
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -204,8 +203,9 @@ class ControllerNode(Node):
                                     if self._trajectory else self._last_rejection)
             return
         self._trajectory = trajectory
-        self.get_logger().info(f'reference with {len(samples)} knots, '
-                               f'{ns_to_s(int(times_ns[0])):g} s to {ns_to_s(int(times_ns[-1])):g} s')
+        first_s, last_s = ns_to_s(int(times_ns[0])), ns_to_s(int(times_ns[-1]))
+        self.get_logger().info(f'reference with {len(samples)} knots, {first_s:g} s to '
+                               f'{last_s:g} s')
         if self._odom_sub is None:
             # Raw: the bytes are decoded by cdr.odometry_from_cdr, no message object per step.
             self._odom_sub = self.create_subscription(
@@ -312,7 +312,8 @@ class ControllerNode(Node):
         elif self._last_good_wall is None:
             level, message = messages.LEVEL_WARN, 'waiting for odometry'
         elif self._counts['odometry_rejected'] or self._counts['reference_rejected']:
-            level, message = messages.LEVEL_WARN, f'commanding; last problem: {self._last_rejection}'
+            level = messages.LEVEL_WARN
+            message = f'commanding; last problem: {self._last_rejection}'
         else:
             level, message = messages.LEVEL_OK, 'commanding'
         values = {'controller_type': self._kind,

@@ -21,7 +21,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectory
 
 from anfitsmc_ros.core.frames import body_to_world, world_to_body, yaw_to_quat
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SIZE
-from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_stamp, stamp_to_ns
+from anfitsmc_ros.core.timebase import ns_to_stamp, stamp_to_ns
 from anfitsmc_ros.core.types import Command, ReferenceSample, VehicleState
 
 WORLD_FRAME = 'odom'
@@ -125,7 +125,8 @@ def knots_to_trajectory_msg(times_ns: Sequence[int], samples: Sequence[Reference
         transform.rotation.y, transform.rotation.z = float(q[2]), float(q[3])
         velocity = Twist()
         v = sample.velocity_mps
-        velocity.linear.x, velocity.linear.y, velocity.linear.z = float(v[0]), float(v[1]), float(v[2])
+        velocity.linear.x, velocity.linear.y = float(v[0]), float(v[1])
+        velocity.linear.z = float(v[2])
         velocity.angular.z = float(sample.yaw_rate_radps)
         acceleration = Twist()
         a = sample.acceleration_mps2
@@ -141,7 +142,8 @@ def knots_to_trajectory_msg(times_ns: Sequence[int], samples: Sequence[Reference
     return msg
 
 
-def trajectory_msg_to_knots(msg: MultiDOFJointTrajectory) -> tuple[np.ndarray, list[ReferenceSample]]:
+def trajectory_msg_to_knots(
+        msg: MultiDOFJointTrajectory) -> tuple[np.ndarray, list[ReferenceSample]]:
     """Knot times (integer ns, absolute) and samples of a reference message.
 
     Raises ValueError naming the problem for an empty trajectory, times that do not strictly
@@ -204,7 +206,8 @@ def wrench_to_inputs(msg: WrenchStamped) -> np.ndarray:
     return np.array([w.force.z, w.torque.x, w.torque.y, w.torque.z], dtype=float)
 
 
-def command_to_attitude(command: Command, t_ns: int, frame_id: str = WORLD_FRAME) -> QuaternionStamped:
+def command_to_attitude(command: Command, t_ns: int,
+                        frame_id: str = WORLD_FRAME) -> QuaternionStamped:
     """``cmd_attitude``: the desired attitude ENU <- FLU."""
     msg = QuaternionStamped()
     msg.header.stamp = time_msg(t_ns)
@@ -268,7 +271,7 @@ LEVEL_ERROR = DiagnosticStatus.ERROR
 
 def diagnostic_status(name: str, level: int | bytes, message: str, values: dict,
                       hardware_id: str = '') -> DiagnosticStatus:
-    """A ``DiagnosticStatus`` with ``values`` as key/value strings (floats with 6 significant digits)."""
+    """A ``DiagnosticStatus`` with ``values`` as key/value strings (floats to 6 digits)."""
     status = DiagnosticStatus()
     status.name = name
     status.hardware_id = hardware_id
@@ -285,7 +288,7 @@ def diagnostic_values(status: DiagnosticStatus) -> dict[str, str]:
 
 
 __all__ = [
-    'NS_PER_S', 'WORLD_FRAME', 'BODY_FRAME', 'time_msg', 'time_ns', 'duration_msg',
+    'WORLD_FRAME', 'BODY_FRAME', 'time_msg', 'time_ns', 'duration_msg',
     'state_to_odometry', 'odometry_to_state', 'quaternion_norm_error',
     'knots_to_trajectory_msg', 'trajectory_msg_to_knots',
     'command_to_wrench', 'wrench_to_inputs', 'command_to_attitude',
