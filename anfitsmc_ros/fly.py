@@ -346,7 +346,8 @@ def fly_one(scenario: Scenario, scenario_file: Path, controller: str, out_dir: P
         'reference', ['reference.yaml'], {'scenario': str(scenario_file)}), env))
     specs.append(ChildSpec('controller', node_command(
         'controller', ['vehicle.yaml', 'controller.yaml', 'fly.yaml'],
-        {'controller_type': controller, 'control_rate_hz': float(scenario.control_rate_hz)},
+        {'controller_type': controller, 'control_rate_hz': float(scenario.control_rate_hz),
+         'internals_subscribers': 1 if record else 0},
         extra=['-p', 'use_sim_time:=true']), env, rt_priority=rt_priority))
     specs.append(ChildSpec('plant_sim', node_command(
         'plant_sim', ['vehicle.yaml', 'plant_sim.yaml'],

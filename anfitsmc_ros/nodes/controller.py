@@ -22,7 +22,8 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import QuaternionStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -94,6 +95,7 @@ class ControllerNode(Node):
         # The odometry subscription is created once a valid reference is in: a plant waiting
         # for its odometry subscriber then knows the controller can answer from the first step.
         self._odom_sub = None
+        self._readiness_timer = None
         #: Set by main(): the odometry subscription is waited on there, not in the executor.
         self.hot_path: HotPath | None = None
         self._trajectory: PiecewiseTrajectory | None = None
@@ -133,6 +135,10 @@ class ControllerNode(Node):
         self.declare_parameter('quaternion_norm_tolerance', 1e-3, ParameterDescriptor(
             description='odometry whose quaternion norm differs from 1 by more is rejected (-)',
             floating_point_range=_range(1e-9, 0.5)))
+        self.declare_parameter('internals_subscribers', 0, ParameterDescriptor(
+            description='subscribe to odom only once controller/internals has this many '
+            'subscribers (fly: 1, the recorder), so a recording holds every step',
+            read_only=True, integer_range=[IntegerRange(from_value=0, to_value=100, step=1)]))
         self.declare_parameter('diagnostics_period_s', 1.0, ParameterDescriptor(
             description='period of the /diagnostics status (s, steady clock)', read_only=True,
             floating_point_range=_range(0.01, 60.0)))
@@ -206,13 +212,28 @@ class ControllerNode(Node):
         first_s, last_s = ns_to_s(int(times_ns[0])), ns_to_s(int(times_ns[-1]))
         self.get_logger().info(f'reference with {len(samples)} knots, {first_s:g} s to '
                                f'{last_s:g} s')
-        if self._odom_sub is None:
-            # Raw: the bytes are decoded by cdr.odometry_from_cdr, no message object per step.
-            self._odom_sub = self.create_subscription(
-                Odometry, 'odom', self._on_odometry, ODOM_QOS, raw=True,
-                event_callbacks=no_events_subscription())
-            if self.hot_path is not None:
-                self.hot_path.add(self._odom_sub)
+        self._subscribe_odometry()
+
+    def _subscribe_odometry(self) -> None:
+        """Take odometry once there is a reference and ``internals_subscribers`` readers."""
+        if self._odom_sub is not None:
+            return
+        wanted = self.get_parameter('internals_subscribers').value
+        if self._internals_pub.get_subscription_count() < wanted:
+            if self._readiness_timer is None:
+                self.get_logger().info(f'waiting for {wanted} controller/internals subscriber(s)')
+                self._readiness_timer = self.create_timer(
+                    0.05, self._subscribe_odometry, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            return
+        if self._readiness_timer is not None:
+            self.destroy_timer(self._readiness_timer)
+            self._readiness_timer = None
+        # Raw: the bytes are decoded by cdr.odometry_from_cdr, no message object per step.
+        self._odom_sub = self.create_subscription(
+            Odometry, 'odom', self._on_odometry, ODOM_QOS, raw=True,
+            event_callbacks=no_events_subscription())
+        if self.hot_path is not None:
+            self.hot_path.add(self._odom_sub)
 
     # -------------------------------------------------------------------------- odometry
     def _on_odometry(self, data: bytes) -> None:
