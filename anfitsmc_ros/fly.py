@@ -183,11 +183,13 @@ class ProcessGroup:
                 raise TimeoutError(f'the flight did not end within {timeout_s:g} s')
             time.sleep(poll_s)
 
-    def stop(self, order: Sequence[str] | None = None) -> list[ChildFailed]:
+    def stop(self, order: Sequence[str] | None = None,
+             timeouts_s: tuple[float, float] = STOP_TIMEOUTS_S) -> list[ChildFailed]:
         """Stop every running child: SIGINT, then SIGTERM, then SIGKILL, each after a timeout.
 
-        ``order`` names children to stop first, one after the other (e.g. the recorder last, so
-        it records everything the others sent). Returns the children that did not stop cleanly.
+        ``order`` names children to stop one after the other (the others first; e.g. the
+        recorder last, so it records everything the others sent). ``timeouts_s``: the waits
+        after SIGINT and after SIGTERM. Returns the children that did not stop cleanly.
         """
         ranked = sorted(self.children, key=lambda c: (list(order or []).index(c.spec.name)
                                                       if order and c.spec.name in order else -1))
@@ -196,7 +198,7 @@ class ProcessGroup:
             if child.process.poll() is not None:
                 continue
             child.stopped_by_us = True
-            code = _stop_process(child.process)
+            code = _stop_process(child.process, timeouts_s)
             if code not in _CLEAN_STOP:
                 problems.append(ChildFailed(child, code, 'did not stop cleanly'))
         for child in self.children:
@@ -205,8 +207,8 @@ class ProcessGroup:
         return problems
 
 
-def _stop_process(process: subprocess.Popen) -> int:
-    for sig, timeout_s in zip((signal.SIGINT, signal.SIGTERM), STOP_TIMEOUTS_S):
+def _stop_process(process: subprocess.Popen, timeouts_s: tuple[float, float]) -> int:
+    for sig, timeout_s in zip((signal.SIGINT, signal.SIGTERM), timeouts_s):
         try:
             process.send_signal(sig)
         except ProcessLookupError:

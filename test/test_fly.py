@@ -115,3 +115,34 @@ def test_node_commands_qualify_overrides_with_the_node_name():
     assert argv[6:] == ['-p', 'controller:controller_type:=pid',
                         '-p', 'controller:control_rate_hz:=250.0',
                         '-p', 'controller:lockstep:=false']
+
+
+_STUBBORN = '''
+import signal, sys, time
+ignored = [getattr(signal, name) for name in sys.argv[1:]]
+for sig in ignored:
+    signal.signal(sig, signal.SIG_IGN)
+print('ready', flush=True)
+time.sleep(60)
+'''
+
+
+@pytest.mark.parametrize('ignored, expected', [
+    ([], -signal.SIGINT),                          # stops on SIGINT
+    (['SIGINT'], -signal.SIGTERM),                 # needs SIGTERM
+    (['SIGINT', 'SIGTERM'], -signal.SIGKILL),      # needs SIGKILL
+])
+def test_children_are_stopped_with_sigint_then_sigterm_then_sigkill(tmp_path, ignored, expected):
+    from anfitsmc_ros.fly import ChildSpec, ProcessGroup
+    lines = []
+    group = ProcessGroup(tmp_path / 'logs')
+    child = group.start(ChildSpec('stubborn', [sys.executable, '-c', _STUBBORN, *ignored],
+                                  dict(os.environ), on_line=lines.append))
+    deadline = time.monotonic() + 30
+    while 'ready' not in lines and time.monotonic() < deadline:
+        time.sleep(0.02)
+    problems = group.stop(timeouts_s=(0.5, 0.5))
+    assert child.process.returncode == expected
+    # A child that needed SIGKILL did not stop cleanly, and that is reported by name.
+    assert [p.child.spec.name for p in problems] == (['stubborn'] if expected == -signal.SIGKILL
+                                                     else [])

@@ -9,7 +9,7 @@ import sys
 import yaml
 from numpy.testing import assert_allclose
 
-from anfitsmc_ros.bag import read_flight_log
+from anfitsmc_ros.bag import read_flight_log, topic_counts
 from anfitsmc_ros.core.batch import run_closed_loop
 from anfitsmc_ros.core.metrics import compute_metrics
 from anfitsmc_ros.core.scenario import load_scenario
@@ -43,6 +43,11 @@ def test_lockstep_flight_through_ros_equals_the_batch_simulator(ros_env, ros_dom
     batch_log, diverged = run_closed_loop(scenario, 'anfitsmc')
     assert not diverged
     ros_log = read_flight_log(out / 'anfitsmc' / 'bag')
+    # The recorder missed nothing: every per-step topic has one message per step.
+    counts = topic_counts(out / 'anfitsmc' / 'bag')
+    for topic in ('odom', 'cmd_wrench', 'cmd_attitude', 'controller/internals',
+                  'plant/disturbance', 'plant/motor_speeds', 'clock'):
+        assert counts['/' + topic] == 1001, counts
     assert len(ros_log) == len(batch_log) == 1001
     assert_allclose(ros_log.stamp_s, batch_log.stamp_s, rtol=0, atol=0)
     assert_allclose(ros_log.position_desired_m, batch_log.position_desired_m, rtol=0, atol=0)
