@@ -100,8 +100,8 @@ class HotPath:
                     handled += 1
         return handled
 
-    def spin(self) -> None:
-        """Until the context shuts down (SIGINT, SIGTERM)."""
+    def spin(self, stop=lambda: False) -> None:
+        """Until the context shuts down or ``stop()`` is true."""
         context = self._node.context
-        while context.ok():
+        while context.ok() and not stop():
             self.spin_once(self._period_s)

@@ -14,6 +14,7 @@ the parameter and the rule; the old values stay in force).
 from __future__ import annotations
 
 import math
+import signal
 import sys
 import time
 
@@ -25,10 +26,12 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -322,6 +325,16 @@ class ControllerNode(Node):
             self._stop(f'odometry stale: no valid odometry for {age_s:.3f} s '
                        f'(odom_timeout_s = {self._odom_timeout_s:g})')
 
+    def wait_for_delivery(self, timeout_s: float) -> bool:
+        """Until every subscriber acknowledged every command and internals vector."""
+        deadline = time.monotonic() + timeout_s
+        done = True
+        for publisher in (self._wrench_pub, self._attitude_pub, self._internals_pub):
+            remaining = max(deadline - time.monotonic(), 0.0)
+            done = publisher.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9))) \
+                and done
+        return done
+
     # ----------------------------------------------------------------------- diagnostics
     def _publish_diagnostics(self) -> None:
         now = time.monotonic()
@@ -370,7 +383,12 @@ class ControllerNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run anfitsmc_ros controller``."""
-    rclpy.init(args=args)
+    # SIGINT / SIGTERM only set a flag, so the last commands and internals can still be
+    # delivered (acknowledged) to a recorder before the context goes down.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stopping = []
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stopping.append(True))
     node = None
     code = 0
     try:
@@ -378,7 +396,11 @@ def main(args: list[str] | None = None) -> int:
         executor = make_executor()
         executor.add_node(node)
         node.hot_path = HotPath(node, executor)
-        node.hot_path.spin()
+        node.hot_path.spin(stop=lambda: bool(stopping))
+        if node.get_parameter('internals_subscribers').value > 0:
+            # A recorder is part of the flight: it gets the last steps before this node goes.
+            # (Acknowledgements follow the writer's heartbeats: this takes up to ~3 s.)
+            node.wait_for_delivery(timeout_s=5.0)
     except (GainError, ConfigError) as err:
         print(f'controller: invalid parameter: {err}', file=sys.stderr)
         code = EXIT_BAD_PARAMETER

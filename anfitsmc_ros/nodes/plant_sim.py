@@ -28,6 +28,7 @@ from geometry_msgs.msg import AccelStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -233,6 +234,19 @@ class PlantSimNode(Node):
             self._last_diagnostics = wall
             self.publish_diagnostics()
 
+    def wait_for_delivery(self, timeout_s: float) -> bool:
+        """Until every subscriber acknowledged everything published (reliable QoS)."""
+        deadline = time.monotonic() + timeout_s
+        done = True
+        for publisher in (self._clock_pub, self._odom_pub, self._disturbance_pub,
+                          self._motors_pub, self._diagnostics_pub):
+            remaining = max(deadline - time.monotonic(), 0.0)
+            done = publisher.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9))) \
+                and done
+        if not done:
+            self.get_logger().warn(f'not every message was acknowledged within {timeout_s:g} s')
+        return done
+
     # ---------------------------------------------------------------------------- loops
     def wait_for_peers(self, executor: SingleThreadedExecutor) -> None:
         """Spin until ``wait_for_subscribers`` nodes subscribe to odom; SystemExit(3) on timeout."""
@@ -367,10 +381,8 @@ def main(args: list[str] | None = None) -> int:
         node.get_logger().info('finished: ' + ', '.join(
             f'{k} = {v:.4g}' if isinstance(v, float) else f'{k} = {v}'
             for k, v in summary.items()))
-        # Give the reliable writers a moment to deliver the last messages before exiting.
-        end = time.monotonic() + 0.2
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.02)
+        # A lagging recorder still holds unacknowledged samples: deliver them before exiting.
+        node.wait_for_delivery(timeout_s=10.0)
     except ConfigError as err:
         print(f'plant_sim: invalid parameter or scenario: {err}', file=sys.stderr)
         code = EXIT_BAD_PARAMETER
