@@ -182,6 +182,24 @@ def read_signing_key(path: str | Path) -> bytes:
                       f'{2 * SIGNING_KEY_BYTES} hex digits ({len(data)} bytes found)')
 
 
+def count_bad_data(counters: dict[str, int], msg) -> None:
+    """Count one pymavlink BAD_DATA record by its cause.
+
+    pymavlink says why only in the ``reason`` text: bytes before a frame start (``garbage_bytes``,
+    counted in bytes), a bad checksum (``bad_crc``), a missing or wrong signature
+    (``rejected_unsigned``), anything else (``bad_frames``, one per record).
+    """
+    reason = getattr(msg, 'reason', '')
+    if reason.startswith('Bad prefix'):
+        counters['garbage_bytes'] += len(msg.data)
+    elif 'CRC' in reason:
+        counters['bad_crc'] += 1
+    elif 'signature' in reason:
+        counters['rejected_unsigned'] += 1
+    else:
+        counters['bad_frames'] += 1
+
+
 class CommandRequest:
     """One COMMAND_LONG in flight: wait on :meth:`wait`, then read ``result`` / ``text``."""
 
@@ -327,7 +345,7 @@ class MavlinkLink:
         """Dispatch one received message (or BAD_DATA record)."""
         kind = msg.get_type()
         if kind == 'BAD_DATA':
-            self._count_bad(msg)
+            count_bad_data(self.counters, msg)
             return
         self.counters['packets_received'] += 1
         src = msg.get_srcSystem()
@@ -347,17 +365,6 @@ class MavlinkLink:
             self.counters['telemetry_rejected'] = self.telemetry.rejected
             if state is not None and self._on_state is not None:
                 self._on_state(state)
-
-    def _count_bad(self, msg) -> None:
-        reason = getattr(msg, 'reason', '')
-        if reason.startswith('Bad prefix'):
-            self.counters['garbage_bytes'] += len(msg.data)
-        elif 'CRC' in reason:
-            self.counters['bad_crc'] += 1
-        elif 'signature' in reason:
-            self.counters['rejected_unsigned'] += 1
-        else:
-            self.counters['bad_frames'] += 1
 
     def _handle_heartbeat(self, msg) -> None:
         if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID or msg.type in _NOT_AUTOPILOT_TYPES:
@@ -765,5 +772,5 @@ def _allow_unsigned(mav, msg_id: int) -> bool:
     return msg_id in UNSIGNED_ALLOWED
 
 
-__all__ = ['LinkConfig', 'MavlinkLink', 'CommandRequest', 'read_signing_key', 'COUNTER_NAMES',
-           'UNSIGNED_ALLOWED', 'FAILSAFE_ACTIONS']
+__all__ = ['LinkConfig', 'MavlinkLink', 'CommandRequest', 'read_signing_key', 'count_bad_data',
+           'COUNTER_NAMES', 'UNSIGNED_ALLOWED', 'FAILSAFE_ACTIONS']

@@ -56,7 +56,7 @@ from anfitsmc_ros.core.vehicle import load_vehicle
 from anfitsmc_ros.mavlink import modes
 from anfitsmc_ros.mavlink.frames import (enu_to_ned, flu_to_frd, frd_to_flu,
                                          quat_enu_flu_to_ned_frd, quat_ned_frd_to_enu_flu)
-from anfitsmc_ros.mavlink.link import UNSIGNED_ALLOWED, read_signing_key
+from anfitsmc_ros.mavlink.link import UNSIGNED_ALLOWED, count_bad_data, read_signing_key
 from anfitsmc_ros.mavlink.setpoints import attitude_error_flu
 from anfitsmc_ros.nodes import scenario_path
 
@@ -321,15 +321,7 @@ class VehicleSim:
     def _handle(self, msg) -> None:
         kind = msg.get_type()
         if kind == 'BAD_DATA':
-            reason = getattr(msg, 'reason', '')
-            if reason.startswith('Bad prefix'):
-                self.counters['garbage_bytes'] += len(msg.data)
-            elif 'CRC' in reason:
-                self.counters['bad_crc'] += 1
-            elif 'signature' in reason:
-                self.counters['rejected_unsigned'] += 1
-            else:
-                self.counters['bad_frames'] += 1
+            count_bad_data(self.counters, msg)
             return
         target = getattr(msg, 'target_system', self.config.system_id)
         if target not in (0, self.config.system_id):
