@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
+from typing import Any, Callable
 
-from anfitsmc_ros.core.config import config_dir
+from anfitsmc_ros.core.config import ConfigError, config_dir
 
 #: The scenario flown when none is named.
 DEFAULT_SCENARIO = 'paper'
+#: Exit status of a node given a bad parameter (or scenario or vehicle file).
+EXIT_BAD_PARAMETER = 2
 
 
 def scenario_path(value: str | Path = '') -> Path:
@@ -24,6 +28,45 @@ def scenario_path(value: str | Path = '') -> Path:
     return config_dir() / 'scenarios' / f'{text}.yaml'
 
 
+def run_node(name: str, make_node: Callable[[], Any],
+             run: Callable[[Any], int | None] | None = None, args: list[str] | None = None, *,
+             bad_parameter: tuple[type[Exception], ...] = (ConfigError,),
+             signal_handler_options=None) -> int:
+    """The body of a node's ``main()``: init rclpy, build the node, run it, always clean up.
+
+    ``make_node()`` builds the node (its constructor reads and checks the parameters);
+    ``run(node)`` runs it and may return an exit status (default: spin it with
+    :func:`make_executor` until the context shuts down). Exit status: what ``run`` returned, or
+    0, also on Ctrl-C (KeyboardInterrupt) and when the context is shut down from outside
+    (ExternalShutdownException); :data:`EXIT_BAD_PARAMETER` after printing
+    ``<name>: invalid parameter: <error>`` on stderr when building or running raises one of
+    ``bad_parameter``. Then the node is destroyed and rclpy shut down.
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=args, signal_handler_options=signal_handler_options)
+    node = None
+    code = 0
+    try:
+        node = make_node()
+        code = (run or _spin)(node) or 0
+    except bad_parameter as err:
+        print(f'{name}: invalid parameter: {err}', file=sys.stderr)
+        code = EXIT_BAD_PARAMETER
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def _spin(node) -> None:
+    executor = make_executor()
+    executor.add_node(node)
+    executor.spin()
 
 
 def make_executor():

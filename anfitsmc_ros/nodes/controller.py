@@ -19,7 +19,6 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import QuaternionStamped, WrenchStamped
 from nav_msgs.msg import Odometry
@@ -27,7 +26,6 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
@@ -42,12 +40,9 @@ from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, pack
 from anfitsmc_ros.core.reference import PiecewiseTrajectory
 from anfitsmc_ros.core.timebase import control_period_ns, ns_to_s
 from anfitsmc_ros.core.vehicle import VEHICLE_KEYS, load_vehicle, validate_vehicle
-from anfitsmc_ros.nodes import HotPath, cdr, make_executor, messages
+from anfitsmc_ros.nodes import HotPath, cdr, make_executor, messages, run_node
 from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, INTERNALS_QOS, ODOM_QOS, \
     REFERENCE_QOS, no_events_publisher, no_events_subscription
-
-#: Exit code of a node refused at start-up because of a parameter.
-EXIT_BAD_PARAMETER = 2
 
 _OFFSETS = {}
 _offset = 0
@@ -385,14 +380,11 @@ def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run anfitsmc_ros controller``."""
     # SIGINT / SIGTERM only set a flag, so the last commands and internals can still be
     # delivered (acknowledged) to a recorder before the context goes down.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stopping = []
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stopping.append(True))
-    node = None
-    code = 0
-    try:
-        node = ControllerNode()
+
+    def run(node: ControllerNode) -> None:
         executor = make_executor()
         executor.add_node(node)
         node.hot_path = HotPath(node, executor)
@@ -401,16 +393,10 @@ def main(args: list[str] | None = None) -> int:
             # A recorder is part of the flight: it gets the last steps before this node goes.
             # (Acknowledgements follow the writer's heartbeats: this takes up to ~3 s.)
             node.wait_for_delivery(timeout_s=5.0)
-    except (GainError, ConfigError) as err:
-        print(f'controller: invalid parameter: {err}', file=sys.stderr)
-        code = EXIT_BAD_PARAMETER
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+
+    return run_node('controller', ControllerNode, run, args,
+                    bad_parameter=(GainError, ConfigError),
+                    signal_handler_options=SignalHandlerOptions.NO)
 
 
 if __name__ == '__main__':

@@ -44,11 +44,10 @@ from anfitsmc_ros.core.timebase import NS_PER_S
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.core.vehicle import load_vehicle
 from anfitsmc_ros.mavlink.link import LinkConfig, MavlinkLink
-from anfitsmc_ros.nodes import make_executor, messages
+from anfitsmc_ros.nodes import EXIT_BAD_PARAMETER, make_executor, messages
 from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS
 
 NODE_NAME = 'mavlink_bridge'
-EXIT_BAD_PARAMETER = 2
 EXIT_NO_LINK = 3
 STAMP_SOURCES = ('offboard', 'ros')
 #: Before the offboard mode is accepted, odom stamps start this far below zero (s) and count up;

@@ -22,30 +22,28 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64MultiArray
 
-from anfitsmc_ros.core.config import ConfigError, flatten
+from anfitsmc_ros.core.config import flatten
 from anfitsmc_ros.core.frames import world_to_body
 from anfitsmc_ros.core.metrics import state_diverged
 from anfitsmc_ros.core.plant import make_plant
 from anfitsmc_ros.core.scenario import load_scenario
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
 from anfitsmc_ros.core.vehicle import VEHICLE_KEYS, load_vehicle, validate_vehicle
-from anfitsmc_ros.nodes import HotPath, cdr, make_executor, messages, scenario_path
+from anfitsmc_ros.nodes import HotPath, cdr, make_executor, messages, run_node, scenario_path
 from anfitsmc_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS, \
     PLANT_DATA_QOS, no_events_publisher, no_events_subscription
 
-EXIT_BAD_PARAMETER = 2
 EXIT_NO_PEERS = 3
 
 
@@ -248,8 +246,8 @@ class PlantSimNode(Node):
         return done
 
     # ---------------------------------------------------------------------------- loops
-    def wait_for_peers(self, executor: SingleThreadedExecutor) -> None:
-        """Spin until ``wait_for_subscribers`` nodes subscribe to odom; SystemExit(3) on timeout."""
+    def wait_for_peers(self, executor: SingleThreadedExecutor) -> bool:
+        """Spin until ``wait_for_subscribers`` nodes subscribe to odom; False on timeout."""
         deadline = time.monotonic() + self._start_timeout_s
         while self.count_subscribers('odom') < self._wait_for or \
                 (self.lockstep and self._wait_for > 0 and self.count_publishers('cmd_wrench') < 1):
@@ -258,11 +256,12 @@ class PlantSimNode(Node):
                     f'after {self._start_timeout_s:g} s: {self.count_subscribers("odom")} of '
                     f'{self._wait_for} odom subscribers, {self.count_publishers("cmd_wrench")} '
                     'cmd_wrench publishers; is the controller running and has it a reference?')
-                raise SystemExit(EXIT_NO_PEERS)
+                return False
             executor.spin_once(timeout_sec=0.02)
         settle_until = time.monotonic() + self._settle_s
         while time.monotonic() < settle_until:
             executor.spin_once(timeout_sec=0.02)
+        return True
 
     def run_lockstep(self, hot: HotPath) -> None:
         """Fly the scenario step by step, each step waiting for its command.
@@ -359,42 +358,32 @@ def _emit(record: dict) -> None:
     sys.stdout.flush()
 
 
+def _fly(node: PlantSimNode) -> int:
+    """Wait for the peers, fly the scenario, report and deliver; the exit status."""
+    executor = make_executor()
+    executor.add_node(node)
+    if not node.wait_for_peers(executor):
+        return EXIT_NO_PEERS
+    hot = HotPath(node, executor)
+    hot.add(node.command_subscription)
+    if node.lockstep:
+        node.run_lockstep(hot)
+    else:
+        node.run_real_time(hot)
+    node.publish_diagnostics(final=True)
+    summary = node.summary()
+    _emit({'event': 'summary', **summary})
+    node.get_logger().info('finished: ' + ', '.join(
+        f'{k} = {v:.4g}' if isinstance(v, float) else f'{k} = {v}'
+        for k, v in summary.items()))
+    # A lagging recorder still holds unacknowledged samples: deliver them before exiting.
+    node.wait_for_delivery(timeout_s=10.0)
+    return 0
+
+
 def main(args: list[str] | None = None) -> int:
-    """Entry point of ``ros2 run anfitsmc_ros plant_sim``."""
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = PlantSimNode()
-        executor = make_executor()
-        executor.add_node(node)
-        node.wait_for_peers(executor)
-        hot = HotPath(node, executor)
-        hot.add(node.command_subscription)
-        if node.lockstep:
-            node.run_lockstep(hot)
-        else:
-            node.run_real_time(hot)
-        node.publish_diagnostics(final=True)
-        summary = node.summary()
-        _emit({'event': 'summary', **summary})
-        node.get_logger().info('finished: ' + ', '.join(
-            f'{k} = {v:.4g}' if isinstance(v, float) else f'{k} = {v}'
-            for k, v in summary.items()))
-        # A lagging recorder still holds unacknowledged samples: deliver them before exiting.
-        node.wait_for_delivery(timeout_s=10.0)
-    except ConfigError as err:
-        print(f'plant_sim: invalid parameter or scenario: {err}', file=sys.stderr)
-        code = EXIT_BAD_PARAMETER
-    except SystemExit as err:
-        code = int(err.code or 0)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    """Entry point of ``ros2 run anfitsmc_ros plant_sim``: fly the scenario once, then exit."""
+    return run_node('plant_sim', PlantSimNode, _fly, args)
 
 
 if __name__ == '__main__':

@@ -9,20 +9,15 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from anfitsmc_ros.core.config import ConfigError
 from anfitsmc_ros.core.reference import trajectory_knots
 from anfitsmc_ros.core.scenario import load_scenario
 from anfitsmc_ros.core.timebase import NS_PER_S, control_period_ns
-from anfitsmc_ros.nodes import make_executor, messages, scenario_path
+from anfitsmc_ros.nodes import messages, run_node, scenario_path
 from anfitsmc_ros.nodes.qos import REFERENCE_QOS
-
-EXIT_BAD_PARAMETER = 2
 
 
 class ReferenceNode(Node):
@@ -58,25 +53,8 @@ class ReferenceNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point of ``ros2 run anfitsmc_ros reference``."""
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = ReferenceNode()
-        executor = make_executor()
-        executor.add_node(node)
-        executor.spin()
-    except ConfigError as err:
-        print(f'reference: invalid parameter or scenario: {err}', file=sys.stderr)
-        code = EXIT_BAD_PARAMETER
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    """Entry point of ``ros2 run anfitsmc_ros reference``: spins until Ctrl-C or shutdown."""
+    return run_node('reference', ReferenceNode, args=args)
 
 
 if __name__ == '__main__':
