@@ -39,28 +39,26 @@ def allocate(ux: float, uy: float, uz: float, yaw_rad: float, mass_kg: float,
     ratio = (ux * s_psi - uy * c_psi) / norm      # |ratio| <= 1 up to rounding
     roll_rad = math.asin(1.0 if ratio > 1.0 else (-1.0 if ratio < -1.0 else ratio))
     pitch_rad = math.atan2(ux * c_psi + uy * s_psi, vertical)
-    tilt_saturated = False
-    if roll_rad > tilt_max_rad:
-        roll_rad, tilt_saturated = tilt_max_rad, True
-    elif roll_rad < -tilt_max_rad:
-        roll_rad, tilt_saturated = -tilt_max_rad, True
-    if pitch_rad > tilt_max_rad:
-        pitch_rad, tilt_saturated = tilt_max_rad, True
-    elif pitch_rad < -tilt_max_rad:
-        pitch_rad, tilt_saturated = -tilt_max_rad, True
+    roll_rad, roll_clamped = _clamp(roll_rad, -tilt_max_rad, tilt_max_rad)
+    pitch_rad, pitch_clamped = _clamp(pitch_rad, -tilt_max_rad, tilt_max_rad)
+    tilt_saturated = roll_clamped or pitch_clamped
     if tilt_saturated:
         # Vertical priority: with the tilt clamped, the full |m u| would turn the horizontal
         # demand it cannot meet into climb; thrust for the vertical demand instead.
         thrust_n = mass_kg * vertical / (math.cos(roll_rad) * math.cos(pitch_rad))
     else:
         thrust_n = mass_kg * norm
-    if thrust_n > thrust_max_n:
-        thrust_n = thrust_max_n
-        thrust_saturated = True
-    elif thrust_n < thrust_min_n:
-        thrust_n = thrust_min_n
-        thrust_saturated = True
-    return thrust_n, roll_rad, pitch_rad, thrust_saturated, tilt_saturated
+    thrust_n, thrust_clamped = _clamp(thrust_n, thrust_min_n, thrust_max_n)
+    return thrust_n, roll_rad, pitch_rad, thrust_saturated or thrust_clamped, tilt_saturated
+
+
+def _clamp(value: float, low: float, high: float) -> tuple[float, bool]:
+    """``value`` within ``[low, high]`` (``high`` wins if they cross) and whether it was moved."""
+    if value > high:
+        return high, True
+    if value < low:
+        return low, True
+    return value, False
 
 
 def limit_torques(thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: float,
@@ -86,21 +84,11 @@ def limit_torques(thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: floa
     y = yaw_nm / (4.0 * kp)
     room = min(t - w2_min, w2_max - t)
     room = room if room > 0.0 else 0.0
-    roll_sat = pitch_sat = yaw_sat = False
-    if r > room:
-        r, roll_sat = room, True
-    elif r < -room:
-        r, roll_sat = -room, True
-    if p > room:
-        p, pitch_sat = room, True
-    elif p < -room:
-        p, pitch_sat = -room, True
+    r, roll_sat = _clamp(r, -room, room)
+    p, pitch_sat = _clamp(p, -room, room)
     abs_r = r if r >= 0.0 else -r
     abs_p = p if p >= 0.0 else -p
     y_max = min(w2_max - t - abs_p, t - abs_r - w2_min)
     y_min = max(w2_min - t + abs_p, t + abs_r - w2_max)
-    if y > y_max:
-        y, yaw_sat = y_max, True
-    elif y < y_min:
-        y, yaw_sat = y_min, True
+    y, yaw_sat = _clamp(y, y_min, y_max)
     return r * arm, p * arm, y * 4.0 * kp, roll_sat, pitch_sat, yaw_sat
