@@ -254,10 +254,7 @@ def scenario_from_dict(data: dict, source: str | Path = '<scenario>') -> Scenari
 def _initial_state(spec, source: str) -> VehicleState:
     if not isinstance(spec, dict):
         raise ConfigError(source, 'initial_state', 'must be a mapping with position_m')
-    for key in spec:
-        if key not in _INITIAL_KEYS:
-            raise ConfigError(source, f'initial_state.{key}',
-                              f'unknown key (expected {", ".join(_INITIAL_KEYS)})')
+    _reject_unknown_keys(spec, 'initial_state', _INITIAL_KEYS, source)
     keyed = {f'initial_state.{k}': v for k, v in spec.items()}
 
     def vector(key: str, required: bool = False) -> list[float]:
@@ -273,6 +270,13 @@ def _initial_state(spec, source: str) -> VehicleState:
     return VehicleState(np.array(vector('position_m', required=True)),
                         np.array(vector('velocity_mps')), euler_to_quat(*euler),
                         np.array(vector('body_rates_radps')))
+
+
+def _reject_unknown_keys(spec: dict, key: str, allowed: tuple[str, ...], source: str) -> None:
+    for name in spec:
+        if name not in allowed:
+            raise ConfigError(source, f'{key}.{name}',
+                              f'unknown key (expected {", ".join(allowed)})')
 
 
 def _window(keyed: dict, key: str, source: str) -> tuple[float, float]:
@@ -302,10 +306,7 @@ def _terms(entries, list_key: str, channel_key: str, names: tuple[str, ...],
     allowed = _TERM_KEYS + (channel_key,)
     for i, entry in enumerate(_entries(entries, list_key, source)):
         key = f'{list_key}[{i}]'
-        for name in entry:
-            if name not in allowed:
-                raise ConfigError(source, f'{key}.{name}',
-                                  f'unknown key (expected {", ".join(allowed)})')
+        _reject_unknown_keys(entry, key, allowed, source)
         keyed = {f'{key}.{k}': v for k, v in entry.items()}
         start, end = _window(keyed, key, source)
         if channel_key not in entry:
@@ -343,10 +344,7 @@ def _motor_faults(entries, source: str) -> list[MotorFault]:
     faults = []
     for i, entry in enumerate(_entries(entries, 'motor_faults', source)):
         key = f'motor_faults[{i}]'
-        for name in entry:
-            if name not in _MOTOR_FAULT_KEYS:
-                raise ConfigError(source, f'{key}.{name}',
-                                  f'unknown key (expected {", ".join(_MOTOR_FAULT_KEYS)})')
+        _reject_unknown_keys(entry, key, _MOTOR_FAULT_KEYS, source)
         keyed = {f'{key}.{k}': v for k, v in entry.items()}
         start, end = _window(keyed, key, source)
         motor = entry.get('motor')
