@@ -13,7 +13,9 @@ printed, and written to ``DIR/<controller>/metrics.json`` in the batch simulator
 
 Children are stopped with SIGINT, then SIGTERM, then SIGKILL (each after a timeout); a child
 that dies early stops the flight, and ``fly`` exits 1 naming it, its exit code and the end of its
-log. Ctrl-C stops every child the same way, so the bag is closed and valid.
+log. Ctrl-C stops every child the same way, so the bag is closed and valid. A flight that
+diverged is written out like any other (bag, metrics.json, report), then ``fly`` exits 3 naming
+its controller.
 """
 from __future__ import annotations
 
@@ -38,7 +40,11 @@ from anfitsmc_ros.core.scenario import Scenario, load_scenario
 from anfitsmc_ros.nodes import scenario_path
 
 #: Exit codes of fly.
-EXIT_OK, EXIT_CHILD_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_CHILD_FAILED, EXIT_USAGE, EXIT_DIVERGED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+#: The exit codes as ``fly --help`` lists them.
+EXIT_CODES_HELP = ('exit codes: 0 done; 1 a child failed (or the report could not be written); '
+                   '2 bad arguments or scenario; 3 a flight diverged (everything is still '
+                   'written: bag, metrics.json, report); 130 interrupted')
 #: Seconds a child gets after SIGINT, then after SIGTERM, before the next signal.
 STOP_TIMEOUTS_S = (10.0, 3.0)
 #: Exit statuses of a child stopped by fly that count as a clean stop.
@@ -408,7 +414,8 @@ def print_summary(result: FlightResult) -> None:
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog='fly', description='Fly a scenario through ROS 2 (plant, reference, controller and '
-        'recorder as child processes) and print the per-phase metrics computed from the bag.')
+        'recorder as child processes) and print the per-phase metrics computed from the bag.',
+        epilog=EXIT_CODES_HELP)
     parser.add_argument('--controller', default='anfitsmc',
                         choices=list(CONTROLLER_TYPES) + ['all'],
                         help='control law, or all of them in turn (default anfitsmc)')
@@ -498,7 +505,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         except Exception as err:  # the flight and its metrics stand even if plotting fails
             print(f'fly: report not written: {err}', file=sys.stderr)
             return EXIT_CHILD_FAILED
+    diverged = diverged_controllers(results)
+    if diverged:
+        flights = 'the flight with' if len(diverged) == 1 else 'the flights with'
+        print(f'fly: {flights} {", ".join(diverged)} diverged', file=sys.stderr)
+        return EXIT_DIVERGED
     return EXIT_OK
+
+
+def diverged_controllers(results: Sequence[FlightResult]) -> list[str]:
+    """The controllers whose flight diverged: as its metrics say, else as the plant reported."""
+    names = []
+    for result in results:
+        if result.metrics:
+            diverged = any(entry['diverged'] for entry in result.metrics.values())
+        else:
+            diverged = bool(result.summary.get('diverged', False))
+        if diverged:
+            names.append(result.controller)
+    return names
 
 
 if __name__ == '__main__':

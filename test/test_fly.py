@@ -1,6 +1,7 @@
 """fly as a user runs it: a child killed mid-flight, Ctrl-C, a bad scenario file."""
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -104,6 +105,54 @@ def test_bad_scenario_file_is_named(tmp_path):
                          cwd=REPO, capture_output=True, text=True, timeout=60)
     assert run.returncode == 2
     assert str(bad) in run.stderr
+
+
+_DIVERGING = """\
+name: diverge
+description: Hover with a roll push (1000 rad/s^2) no law can hold; the tilt passes 90 deg at once.
+duration_s: 1.0
+physics_dt_s: 0.001
+control_rate_hz: 250.0
+model: paper
+initial_state:
+  position_m: [0.0, 0.0, 2.0]
+reference:
+  type: hover
+  position_m: [0.0, 0.0, 2.0]
+  yaw_rad: 0.0
+disturbances:
+  - {start_s: 0.0, axes: [roll], kind: constant, amplitude: 1000.0}
+phases: [[0.0, 1.0]]
+"""
+
+
+def test_a_diverged_flight_is_written_out_then_exits_3_naming_the_controller(
+        ros_env, ros_domain_id, tmp_path):
+    from anfitsmc_ros.core.batch import run_closed_loop
+    from anfitsmc_ros.core.scenario import load_scenario
+    scenario_file = tmp_path / 'diverge.yaml'
+    scenario_file.write_text(_DIVERGING)
+    _, batch_diverged = run_closed_loop(load_scenario(scenario_file), 'pid')
+    assert batch_diverged          # the scenario does what it is for, without ROS too
+    out = tmp_path / 'flights'
+    run = subprocess.run(
+        [sys.executable, '-m', 'anfitsmc_ros.fly', '--scenario', str(scenario_file),
+         '--controller', 'pid', '--domain-id', str(ros_domain_id), '--output', str(out)],
+        env=ros_env, cwd=REPO, capture_output=True, text=True, timeout=180)
+    assert run.returncode == 3, run.stdout + run.stderr
+    assert 'fly: the flight with pid diverged' in run.stderr
+    assert 'DIVERGED' in run.stdout
+    # Everything was still written: the bag, metrics.json and the report.
+    assert json.loads((out / 'pid' / 'metrics.json').read_text())['pid']['diverged'] is True
+    assert len(read_flight_log(out / 'pid' / 'bag')) > 0
+    assert (out / 'report').is_dir() and any((out / 'report').iterdir())
+
+
+def test_fly_help_lists_the_exit_codes():
+    run = subprocess.run([sys.executable, '-m', 'anfitsmc_ros.fly', '--help'],
+                         cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0
+    assert '3 a flight diverged' in ' '.join(run.stdout.split())
 
 
 def test_node_commands_qualify_overrides_with_the_node_name():
