@@ -37,6 +37,8 @@ import anfitsmc_ros
 from anfitsmc_ros.core.config import ConfigError, config_dir
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES
 from anfitsmc_ros.core.scenario import Scenario, load_scenario
+from anfitsmc_ros.mavlink.modes import PROFILES as MAVLINK_PROFILES
+from anfitsmc_ros.mavlink.setpoints import MODES as MAVLINK_MODES
 from anfitsmc_ros.nodes import scenario_path
 
 #: Exit codes of fly.
@@ -432,6 +434,11 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument('--mavlink', action='store_true',
                         help='fly through the MAVLink bridge and the simulated vehicle over UDP '
                              'loopback, in real time (anfitsmc_ros/mavlink/flight.py)')
+    parser.add_argument('--bridge-mode', choices=MAVLINK_MODES, default='attitude',
+                        help='with --mavlink: the setpoint the bridge sends (docs/HARDWARE.md); '
+                             'actuator = SET_ACTUATOR_CONTROL_TARGET, PX4 up to v1.13 only')
+    parser.add_argument('--autopilot', choices=MAVLINK_PROFILES, default=MAVLINK_PROFILES[0],
+                        help='with --mavlink: which autopilot the simulated vehicle behaves as')
     parser.add_argument('--rt-priority', type=int, default=0, metavar='P',
                         help='run plant_sim and controller SCHED_FIFO at priority P (1..99; '
                         'needs root or CAP_SYS_NICE): steadier latency on a busy machine')
@@ -440,6 +447,12 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     if not 0 <= args.rt_priority <= 99:
         parser.error(f'--rt-priority {args.rt_priority}: must be 0..99')
+    if not args.mavlink and (args.bridge_mode != 'attitude'
+                             or args.autopilot != MAVLINK_PROFILES[0]):
+        parser.error('--bridge-mode and --autopilot only apply with --mavlink')
+    if args.bridge_mode == 'actuator' and args.autopilot != 'px4':
+        parser.error('--bridge-mode actuator needs --autopilot px4: ArduPilot has no '
+                     'SET_ACTUATOR_CONTROL_TARGET')
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         parser.error(f'--domain-id {args.domain_id}: must be 0..232')
     return args
@@ -470,7 +483,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 from anfitsmc_ros.mavlink.flight import fly_mavlink
                 results.append(fly_mavlink(scenario, scenario_file, controller,
                                            output / controller, env, quiet=args.quiet,
-                                           timeout_s=args.timeout))
+                                           timeout_s=args.timeout, mode=args.bridge_mode,
+                                           profile=args.autopilot))
             else:
                 results.append(fly_one(scenario, scenario_file, controller, output / controller,
                                        env, real_time=args.real_time, quiet=args.quiet,

@@ -195,3 +195,26 @@ def test_children_are_stopped_with_sigint_then_sigterm_then_sigkill(tmp_path, ig
     # A child that needed SIGKILL did not stop cleanly, and that is reported by name.
     assert [p.child.spec.name for p in problems] == (['stubborn'] if expected == -signal.SIGKILL
                                                      else [])
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['--bridge-mode', 'rates'], '--bridge-mode and --autopilot only apply with --mavlink'),
+    (['--autopilot', 'ardupilot'], '--bridge-mode and --autopilot only apply with --mavlink'),
+    (['--mavlink', '--bridge-mode', 'actuator', '--autopilot', 'ardupilot'],
+     'ArduPilot has no SET_ACTUATOR_CONTROL_TARGET'),
+    (['--mavlink', '--bridge-mode', 'thrust'], "invalid choice: 'thrust'"),
+])
+def test_mavlink_options_are_refused_where_they_cannot_apply(argv, message, capsys):
+    from anfitsmc_ros.fly import parse_args
+    with pytest.raises(SystemExit) as exit_info:
+        parse_args(argv)
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_mavlink_options_reach_the_flight():
+    from anfitsmc_ros.fly import parse_args
+    args = parse_args(['--mavlink', '--bridge-mode', 'actuator', '--autopilot', 'px4'])
+    assert (args.bridge_mode, args.autopilot) == ('actuator', 'px4')
+    args = parse_args(['--mavlink', '--autopilot', 'ardupilot'])
+    assert (args.bridge_mode, args.autopilot) == ('attitude', 'ardupilot')

@@ -11,6 +11,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 PX4 = 'px4'
 ARDUPILOT = 'ardupilot'
+#: The autopilots the simulated vehicle can behave as (and the bridge knows).
+PROFILES = (PX4, ARDUPILOT)
 #: HEARTBEAT.autopilot -> firmware flavour.
 AUTOPILOT_FLAVOURS = {mavlink.MAV_AUTOPILOT_PX4: PX4, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: ARDUPILOT}
 

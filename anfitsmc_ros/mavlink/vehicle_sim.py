@@ -62,7 +62,7 @@ from anfitsmc_ros.nodes import scenario_path
 
 mavutil.set_dialect('common')
 
-PROFILES = (modes.PX4, modes.ARDUPILOT)
+PROFILES = modes.PROFILES
 NODE_NAME = 'mavlink_vehicle_sim'
 TELEMETRY_IDS = {'LOCAL_POSITION_NED': mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
                  'ATTITUDE_QUATERNION': mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
