@@ -120,7 +120,8 @@ def fly_mavlink(scenario: Scenario, scenario_file: Path, controller: str, out_di
                 raise fly.ChildFailed(bridge, bridge.process.returncode, 'exited before OFFBOARD')
             raise TimeoutError(f'no OFFBOARD within {START_TIMEOUT_S[1]:g} s: see {bridge.log_path}')
         if not quiet:
-            print(f'[{controller}] {"OFFBOARD" if profile == "px4" else "GUIDED"} through MAVLink: flying {scenario.duration_s:g} s '
+            mode_name = 'OFFBOARD' if profile == 'px4' else 'GUIDED'
+            print(f'[{controller}] {mode_name} through MAVLink: flying {scenario.duration_s:g} s '
                   'in real time', flush=True)
         flight_s = scenario.duration_s + 0.3
         if timeout_s is not None:
