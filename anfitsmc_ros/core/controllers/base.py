@@ -114,9 +114,6 @@ class ControllerBase:
         """(k_hat, sigma_hat) for the internals; zeros for a law that does not adapt."""
         return (0.0,) * 6, (0.0,) * 6
 
-    def _report_surfaces(self, surfaces: list) -> tuple:
-        return tuple(surfaces)
-
     # ----------------------------------------------------------------------------- interface
     def reset(self) -> None:
         """Zero the integrals, restart the command filters, reset the estimates."""
@@ -201,7 +198,7 @@ class ControllerBase:
             'euler_desired_rad': (roll_d, pitch_d, yaw_d),
             'euler_rad': (roll, pitch, yaw),
             'virtual_accel_mps2': (ux, uy, uz),
-            'surface': self._report_surfaces(surfaces),
+            'surface': tuple(surfaces),
             'k_hat': k_hat,
             'sigma_hat': sigma_hat,
             'saturated': (float(sat_thrust), float(sat_tilt), float(torque_sat[0]),

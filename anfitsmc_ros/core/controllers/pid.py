@@ -31,6 +31,3 @@ class Pid(ControllerBase):
 
     def _advance(self, errors: list, rates: list, surfaces: list, frozen: list) -> None:
         self._integrate_errors(errors, frozen)
-
-    def _report_surfaces(self, surfaces: list) -> tuple:
-        return (0.0,) * 6
