@@ -14,12 +14,10 @@ import numpy as np
 from anfitsmc_ros.core.controllers.allocation import allocate, limit_torques
 from anfitsmc_ros.core.controllers.command_filter import CommandFilter
 from anfitsmc_ros.core.controllers.gains import ALLOCATION, validate_gains
-from anfitsmc_ros.core.frames import euler_rates_from_body_rates, euler_to_quat, quat_to_euler
+from anfitsmc_ros.core.frames import (euler_rates_from_body_rates, euler_to_quat, quat_to_euler,
+                                      wrap_angle)
 from anfitsmc_ros.core.mixer import input_limits
 from anfitsmc_ros.core.types import Command, ReferenceSample, VehicleState
-
-_TWO_PI = 2.0 * math.pi
-_PI = math.pi
 
 
 def _floats(values) -> list[float]:
@@ -169,7 +167,7 @@ class ControllerBase:
         pitch_d, dpitch_d, ddpitch_d = self.pitch_filter.step(pitch_cmd)
 
         e3, e4 = roll_d - roll, pitch_d - pitch
-        e5 = (yaw_d - yaw + _PI) % _TWO_PI - _PI        # wrapped into [-pi, pi)
+        e5 = wrap_angle(yaw_d - yaw)
         de3, de4, de5 = droll_d - droll, dpitch_d - dpitch, dyaw_d - dyaw
         a3, s3 = law(3, e3, de3, ddroll_d, droll)
         a4, s4 = law(4, e4, de4, ddpitch_d, dpitch)
