@@ -26,29 +26,17 @@ class Anfitsmc(ControllerBase):
     name = 'anfitsmc'
 
     def _configure(self, gains: dict) -> None:
-        self._eta = list(gains['eta'])
-        self._mu = list(gains['mu'])
-        self._p = list(gains['p'])
-        self._n = list(gains['n'])
-        self._b = list(gains['b'])
-        self._h = list(gains['h'])
         self._eps = float(gains['epsilon'])
         self._gamma_over_j = [g / j for g, j in zip(gains['gamma'], self._scale)]
         self._lambda = list(gains['lambda'])
         self._k_max = list(gains['k_max'])
         self._sigma_max = list(gains['sigma_max'])
-        # Derived once: M, N and the exponents the law uses.
-        self._m_coef = [1.0 / (mu * n) for mu, n in zip(self._mu, self._n)]
-        self._n_coef = [eta * p / (mu * n) for eta, p, mu, n
-                        in zip(self._eta, self._p, self._mu, self._n)]
-        self._one_minus_n = [1.0 - n for n in self._n]
-        self._two_minus_n = [2.0 - n for n in self._n]
-        self._p_minus_one = [p - 1.0 for p in self._p]
-        self._inv_j = [1.0 / j for j in self._scale]
+        # Per axis, derived once: the exponents, M = 1/(mu n), N = eta p/(mu n), 1/b and 1/J.
         self._axis_constants = [
-            (self._eta[i], self._mu[i], self._p[i], self._n[i], self._two_minus_n[i],
-             self._one_minus_n[i], self._p_minus_one[i], self._m_coef[i], self._n_coef[i],
-             1.0 / self._b[i], self._h[i], self._inv_j[i]) for i in range(6)]
+            (eta, mu, p, n, 2.0 - n, 1.0 - n, p - 1.0, 1.0 / (mu * n), eta * p / (mu * n),
+             1.0 / b, h, 1.0 / j)
+            for eta, mu, p, n, b, h, j in zip(gains['eta'], gains['mu'], gains['p'], gains['n'],
+                                              gains['b'], gains['h'], self._scale)]
 
     def _reset_estimates(self) -> None:
         self.k_hat = [float(v) for v in self.gains['k_hat_initial']]
