@@ -28,6 +28,54 @@ def scenario_path(value: str | Path = '') -> Path:
     return config_dir() / 'scenarios' / f'{text}.yaml'
 
 
+def float_range(low: float, high: float) -> list:
+    """The ``floating_point_range`` of a ParameterDescriptor: ``low`` to ``high``, any step."""
+    from rcl_interfaces.msg import FloatingPointRange
+    return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
+
+
+def plain_value(value: Any) -> Any:
+    """A parameter value as str / bool / int / float / list of floats.
+
+    rclpy gives array.array for double-array parameters; the core wants plain values.
+    """
+    if isinstance(value, (str, bool, int, float)) or value is None:
+        return value
+    return [float(v) for v in value]
+
+
+def declare_vehicle_parameters(node: Any) -> None:
+    """Declare ``vehicle.<key>`` read-only, defaults from the package's config/vehicle.yaml."""
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    from anfitsmc_ros.core.config import flatten
+    from anfitsmc_ros.core.vehicle import load_vehicle
+    for key, value in flatten({'vehicle': load_vehicle()}).items():
+        node.declare_parameter(key, value, ParameterDescriptor(
+            description=f'vehicle parameter {key} (config/vehicle.yaml)', read_only=True))
+
+
+def vehicle_from_parameters(node: Any) -> dict:
+    """The vehicle of the ``vehicle.<key>`` parameters, validated (ConfigError names the key)."""
+    from anfitsmc_ros.core.vehicle import VEHICLE_KEYS, validate_vehicle
+    return validate_vehicle({key: plain_value(node.get_parameter(f'vehicle.{key}').value)
+                             for key in VEHICLE_KEYS}, 'parameter vehicle')
+
+
+def wait_for_acks(publishers: list, timeout_s: float) -> bool:
+    """Until every subscriber of every publisher acknowledged everything (reliable QoS), at
+    most ``timeout_s`` in all; whether all were."""
+    import time
+
+    from rclpy.duration import Duration
+    deadline = time.monotonic() + timeout_s
+    done = True
+    for publisher in publishers:
+        remaining = max(deadline - time.monotonic(), 0.0)
+        done = publisher.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9))) and done
+    return done
+
+
 def run_node(name: str, make_node: Callable[[], Any],
              run: Callable[[Any], int | None] | None = None, args: list[str] | None = None, *,
              bad_parameter: tuple[type[Exception], ...] = (ConfigError,),

@@ -22,10 +22,8 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import QuaternionStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
@@ -39,8 +37,8 @@ from anfitsmc_ros.core.controllers import (CONTROLLER_TYPES, GainError, gain_rul
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, pack
 from anfitsmc_ros.core.reference import PiecewiseTrajectory
 from anfitsmc_ros.core.timebase import control_period_ns, ns_to_s
-from anfitsmc_ros.core.vehicle import VEHICLE_KEYS, load_vehicle, validate_vehicle
-from anfitsmc_ros.nodes import HotPath, cdr, make_executor, messages, run_node
+from anfitsmc_ros.nodes import HotPath, cdr, declare_vehicle_parameters, float_range, \
+    make_executor, messages, plain_value, run_node, vehicle_from_parameters, wait_for_acks
 from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, INTERNALS_QOS, ODOM_QOS, \
     REFERENCE_QOS, no_events_publisher, no_events_subscription
 
@@ -49,17 +47,6 @@ _offset = 0
 for _name, _size in INTERNALS_LAYOUT:
     _OFFSETS[_name] = slice(_offset, _offset + _size)
     _offset += _size
-
-
-def _range(low: float, high: float) -> list[FloatingPointRange]:
-    return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
-
-
-def _as_plain(value):
-    """A parameter value as float / list of floats / str (rclpy gives array.array for arrays)."""
-    if isinstance(value, (str, bool, int, float)) or value is None:
-        return value
-    return [float(v) for v in value]
 
 
 class ControllerNode(Node):
@@ -73,7 +60,7 @@ class ControllerNode(Node):
         dt_s = ns_to_s(control_period_ns(self.get_parameter('control_rate_hz').value))
         self._dt_s = dt_s
         # Start-up check: GainError / ConfigError propagate to main(), which exits non-zero.
-        self._vehicle = validate_vehicle(self._vehicle_from_parameters(), 'parameter vehicle')
+        self._vehicle = vehicle_from_parameters(self)
         self._kind, self._gains = self._gains_from_parameters({})
         self._controller = make_controller(self._kind, self._vehicle, self._gains, dt_s)
 
@@ -126,20 +113,20 @@ class ControllerNode(Node):
         self.declare_parameter('control_rate_hz', 250.0, ParameterDescriptor(
             description='control rate (Hz); must equal the rate the odometry arrives at, the '
             'integral and adaptive states advance by 1/rate per update', read_only=True,
-            floating_point_range=_range(1.0, 10000.0)))
+            floating_point_range=float_range(1.0, 10000.0)))
         self.declare_parameter('odom_timeout_s', 0.5, ParameterDescriptor(
             description='longest time (s, steady clock) without valid odometry before the '
-            'controller stops commanding', floating_point_range=_range(0.001, 60.0)))
+            'controller stops commanding', floating_point_range=float_range(0.001, 60.0)))
         self.declare_parameter('quaternion_norm_tolerance', 1e-3, ParameterDescriptor(
             description='odometry whose quaternion norm differs from 1 by more is rejected (-)',
-            floating_point_range=_range(1e-9, 0.5)))
+            floating_point_range=float_range(1e-9, 0.5)))
         self.declare_parameter('internals_subscribers', 0, ParameterDescriptor(
             description='subscribe to odom only once controller/internals has this many '
             'subscribers (fly: 1, the recorder), so a recording holds every step',
             read_only=True, integer_range=[IntegerRange(from_value=0, to_value=100, step=1)]))
         self.declare_parameter('diagnostics_period_s', 1.0, ParameterDescriptor(
             description='period of the /diagnostics status (s, steady clock)', read_only=True,
-            floating_point_range=_range(0.01, 60.0)))
+            floating_point_range=float_range(0.01, 60.0)))
         # Gains: defaults from the package's config/controller.yaml, overridden by the
         # --params-file given; each descriptor carries the rule validate_gains enforces.
         names = []
@@ -153,23 +140,18 @@ class ControllerNode(Node):
                 additional_constraints=rule.text() if rule else '')
             self.declare_parameter(name, value, descriptor)
             names.append(name)
-        for key, value in flatten({'vehicle': load_vehicle()}).items():
-            self.declare_parameter(key, value, ParameterDescriptor(
-                description=f'vehicle parameter {key} (config/vehicle.yaml)', read_only=True))
+        declare_vehicle_parameters(self)
         return names
-
-    def _vehicle_from_parameters(self) -> dict:
-        return {key: _as_plain(self.get_parameter(f'vehicle.{key}').value) for key in VEHICLE_KEYS}
 
     def _gains_from_parameters(self, changes: dict) -> tuple[str, dict]:
         """(controller type, nested gains) with ``changes`` (name -> value) applied; validated."""
-        flat = {name: _as_plain(self.get_parameter(name).value) for name in self._gain_names}
+        flat = {name: plain_value(self.get_parameter(name).value) for name in self._gain_names}
         kind = self.get_parameter('controller_type').value
         for name, value in changes.items():
             if name == 'controller_type':
                 kind = value
             elif name in flat:
-                flat[name] = _as_plain(value)
+                flat[name] = plain_value(value)
         gains = unflatten(flat)
         validate_gains(kind, gains)
         return kind, gains
@@ -322,13 +304,8 @@ class ControllerNode(Node):
 
     def wait_for_delivery(self, timeout_s: float) -> bool:
         """Until every subscriber acknowledged every command and internals vector."""
-        deadline = time.monotonic() + timeout_s
-        done = True
-        for publisher in (self._wrench_pub, self._attitude_pub, self._internals_pub):
-            remaining = max(deadline - time.monotonic(), 0.0)
-            done = publisher.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9))) \
-                and done
-        return done
+        return wait_for_acks((self._wrench_pub, self._attitude_pub, self._internals_pub),
+                             timeout_s)
 
     # ----------------------------------------------------------------------- diagnostics
     def _publish_diagnostics(self) -> None:

@@ -25,36 +25,24 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64MultiArray
 
-from anfitsmc_ros.core.config import flatten
 from anfitsmc_ros.core.frames import world_to_body
 from anfitsmc_ros.core.metrics import state_diverged
 from anfitsmc_ros.core.plant import make_plant
 from anfitsmc_ros.core.scenario import load_scenario
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
-from anfitsmc_ros.core.vehicle import VEHICLE_KEYS, load_vehicle, validate_vehicle
-from anfitsmc_ros.nodes import HotPath, cdr, make_executor, messages, run_node, scenario_path
+from anfitsmc_ros.nodes import HotPath, cdr, declare_vehicle_parameters, float_range, \
+    make_executor, messages, run_node, scenario_path, vehicle_from_parameters, wait_for_acks
 from anfitsmc_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS, \
     PLANT_DATA_QOS, no_events_publisher, no_events_subscription
 
 EXIT_NO_PEERS = 3
-
-
-def _as_plain(value):
-    if isinstance(value, (str, bool, int, float)):
-        return value
-    return [float(v) for v in value]
-
-
-def _frange(low: float, high: float) -> list[FloatingPointRange]:
-    return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
 
 
 def latency_stats(latencies_s: list[float]) -> dict:
@@ -76,8 +64,7 @@ class PlantSimNode(Node):
         get = lambda name: self.get_parameter(name).value  # noqa: E731
         self._scenario_file = scenario_path(get('scenario'))
         self.scenario = load_scenario(self._scenario_file)
-        self._vehicle = validate_vehicle(
-            {key: _as_plain(get(f'vehicle.{key}')) for key in VEHICLE_KEYS}, 'parameter vehicle')
+        self._vehicle = vehicle_from_parameters(self)
         self.plant = make_plant(self.scenario, self._vehicle)
         self.lockstep = bool(get('lockstep'))
         self._command_timeout_s = float(get('command_timeout_s'))
@@ -136,27 +123,25 @@ class PlantSimNode(Node):
         self.declare_parameter('command_timeout_s', 1.0, ParameterDescriptor(
             description='lockstep: longest wait for the command of a step (s, wall clock); '
             'then the previous command is held and the step counted late',
-            floating_point_range=_frange(0.001, 600.0)))
+            floating_point_range=float_range(0.001, 600.0)))
         self.declare_parameter('wait_for_subscribers', 1, ParameterDescriptor(
             description='number of odom subscribers (controller, recorder, ...) to wait for '
             'before t_0', integer_range=[IntegerRange(from_value=0, to_value=100, step=1)],
             read_only=True))
         self.declare_parameter('start_timeout_s', 60.0, ParameterDescriptor(
             description='give up (exit 3) when the subscribers are not there after this (s)',
-            floating_point_range=_frange(0.1, 3600.0), read_only=True))
+            floating_point_range=float_range(0.1, 3600.0), read_only=True))
         self.declare_parameter('settle_s', 0.5, ParameterDescriptor(
             description='wait after the subscribers appear, so every other endpoint pair of '
             'the flight is matched too before t_0 (s)',
-            floating_point_range=_frange(0.0, 60.0), read_only=True))
+            floating_point_range=float_range(0.0, 60.0), read_only=True))
         self.declare_parameter('progress_period_s', 1.0, ParameterDescriptor(
             description='period of the progress lines on stdout (s, wall clock)',
-            floating_point_range=_frange(0.01, 3600.0)))
+            floating_point_range=float_range(0.01, 3600.0)))
         self.declare_parameter('diagnostics_period_s', 1.0, ParameterDescriptor(
             description='period of the /diagnostics status (s, wall clock)',
-            floating_point_range=_frange(0.01, 3600.0)))
-        for key, value in flatten({'vehicle': load_vehicle()}).items():
-            self.declare_parameter(key, value, ParameterDescriptor(
-                description=f'vehicle parameter {key} (config/vehicle.yaml)', read_only=True))
+            floating_point_range=float_range(0.01, 3600.0)))
+        declare_vehicle_parameters(self)
 
     # -------------------------------------------------------------------------- commands
     def _on_command(self, data: bytes) -> None:
@@ -234,13 +219,8 @@ class PlantSimNode(Node):
 
     def wait_for_delivery(self, timeout_s: float) -> bool:
         """Until every subscriber acknowledged everything published (reliable QoS)."""
-        deadline = time.monotonic() + timeout_s
-        done = True
-        for publisher in (self._clock_pub, self._odom_pub, self._disturbance_pub,
-                          self._motors_pub, self._diagnostics_pub):
-            remaining = max(deadline - time.monotonic(), 0.0)
-            done = publisher.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9))) \
-                and done
+        done = wait_for_acks((self._clock_pub, self._odom_pub, self._disturbance_pub,
+                              self._motors_pub, self._diagnostics_pub), timeout_s)
         if not done:
             self.get_logger().warn(f'not every message was acknowledged within {timeout_s:g} s')
         return done

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import rclpy
 import yaml
-from rcl_interfaces.msg import IntegerRange, FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -36,6 +36,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
 from anfitsmc_ros.bag import FLIGHT_INFO_FILE, FLIGHT_INFO_KEY, LOST_KEY, make_flight_info
+from anfitsmc_ros.nodes import float_range
 from anfitsmc_ros.nodes.qos import TOPIC_TYPES, qos_for
 
 #: The bridge's state topic: recorded when some node publishes it (its type is discovered).
@@ -125,11 +126,11 @@ class Recorder(Node):
         self.declare_parameter('flush_period_s', 0.5, ParameterDescriptor(
             description='wall-clock period of closing the open MCAP chunk and flushing it to '
                         'disk (s): the most a SIGKILL can lose',
-            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0, step=0.0)]))
+            floating_point_range=float_range(0.01, 60.0)))
         self.declare_parameter('drain_timeout_s', 8.0, ParameterDescriptor(
             description='after SIGINT/SIGTERM, keep taking queued messages until none came for '
                         '0.2 s or this long has passed (s)',
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=60.0, step=0.0)]))
+            floating_point_range=float_range(0.0, 60.0)))
         # The flight description (bag.flight_info; fly passes bag.recorder_parameters(info)):
         # stored as flight.yaml beside the bag at once and in metadata.yaml's custom_data.
         for name, kind, what in (

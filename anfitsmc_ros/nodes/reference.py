@@ -9,14 +9,14 @@ from __future__ import annotations
 
 import sys
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from anfitsmc_ros.core.reference import trajectory_knots
 from anfitsmc_ros.core.scenario import load_scenario
 from anfitsmc_ros.core.timebase import NS_PER_S, control_period_ns
-from anfitsmc_ros.nodes import messages, run_node, scenario_path
+from anfitsmc_ros.nodes import float_range, messages, run_node, scenario_path
 from anfitsmc_ros.nodes.qos import REFERENCE_QOS
 
 
@@ -31,12 +31,11 @@ class ReferenceNode(Node):
         self.declare_parameter('knot_rate_hz', 0.0, ParameterDescriptor(
             description="rate the trajectory is sampled at (Hz); 0 = the scenario's control "
             'rate (the knots then fall exactly on the control steps)', read_only=True,
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10000.0,
-                                                     step=0.0)]))
+            floating_point_range=float_range(0.0, 10000.0)))
         self.declare_parameter('start_time_s', 0.0, ParameterDescriptor(
             description='time (s, sim or wall clock) of the first knot: header.stamp',
             read_only=True,
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e9, step=0.0)]))
+            floating_point_range=float_range(0.0, 1e9)))
         path = scenario_path(self.get_parameter('scenario').value)
         scenario = load_scenario(path)
         rate_hz = self.get_parameter('knot_rate_hz').value or scenario.control_rate_hz
