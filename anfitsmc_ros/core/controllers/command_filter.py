@@ -48,10 +48,7 @@ class CommandFilter:
         self._b1, self._b2 = float(bd[0]), float(bd[1])
         self._wn2 = wn * wn
         self._two_zeta_wn = 2.0 * zeta * wn
-        self.value = 0.0
-        self.rate = 0.0
-        self.acceleration = 0.0
-        self._started = False
+        self.reset()
 
     def reset(self) -> None:
         """Forget the state; the next :meth:`step` starts at rest on its input."""
