@@ -34,6 +34,8 @@ from anfitsmc_ros.core.types import ReferenceSample, VehicleState
 DIVERGED_POSITION_ERROR_M = 50.0
 #: ... or the vehicle tilts beyond this (rad): body z pointing below the horizon.
 DIVERGED_TILT_RAD = math.pi / 2
+# cos(tilt) below this is beyond DIVERGED_TILT_RAD; the margin keeps exactly 90 deg inside.
+_COS_TILT_LIMIT = math.cos(DIVERGED_TILT_RAD) - 1e-12
 
 
 @dataclass
@@ -151,7 +153,7 @@ def compute_metrics(log: FlightLog, phases) -> list[dict]:
 
 
 def _tilt_exceeded(cos_tilt) -> bool:
-    return bool(np.any(np.asarray(cos_tilt) < math.cos(DIVERGED_TILT_RAD) - 1e-12))
+    return bool(np.any(np.asarray(cos_tilt) < _COS_TILT_LIMIT))
 
 
 def is_diverged(log: FlightLog) -> bool:
@@ -180,4 +182,4 @@ def state_diverged(state: VehicleState, reference: ReferenceSample) -> bool:
         return True
     qx, qy = values[7], values[8]
     # World-z component of the body z axis: cos(tilt).
-    return 1.0 - 2.0 * (qx * qx + qy * qy) < math.cos(DIVERGED_TILT_RAD) - 1e-12
+    return 1.0 - 2.0 * (qx * qx + qy * qy) < _COS_TILT_LIMIT
