@@ -19,10 +19,10 @@ import time
 from anfitsmc_ros.core.batch import run_closed_loop
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES, load_gains
 from anfitsmc_ros.core.metrics import compute_metrics
-from anfitsmc_ros.core.scenario import load_scenario
+from anfitsmc_ros.core.scenario import Scenario, load_scenario
 from anfitsmc_ros.core.vehicle import load_vehicle
 
-_COLUMNS = (  # (header, key, index into a per-input list or None, format)
+_COLUMNS = (  # (header, key, channel of a per-input list or None, format)
     ('rmse_pos_m', 'rmse_position_m', None, '{:10.4f}'),
     ('max_err_m', 'max_position_error_m', None, '{:9.4f}'),
     ('rmse_att_rad', 'rmse_attitude_rad', None, '{:12.4f}'),
@@ -34,7 +34,7 @@ _COLUMNS = (  # (header, key, index into a per-input list or None, format)
 )
 
 
-def _finite_or_none(value):
+def _finite_or_none(value: object) -> object:
     """JSON has no NaN/Infinity: write them as null."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
@@ -56,8 +56,8 @@ def format_table(results: dict) -> str:
             closing = ']' if index == len(rows) - 1 else ')'
             phase = f'[{row["start_s"]:g}, {row["end_s"]:g}{closing}'
             cells = []
-            for title, key, index, fmt in _COLUMNS:
-                value = row[key] if index is None else row[key][index]
+            for title, key, channel, fmt in _COLUMNS:
+                value = row[key] if channel is None else row[key][channel]
                 cells.append(fmt.format(value).rjust(len(title)))
             lines.append(f'{name:10} {phase:>12} ' + ' '.join(cells))
         if result['diverged']:
@@ -66,7 +66,7 @@ def format_table(results: dict) -> str:
 
 
 def run(scenario_path: str, controllers: list[str], vehicle_path: str | None = None,
-        gains_path: str | None = None) -> tuple[dict, object]:
+        gains_path: str | None = None) -> tuple[dict, Scenario]:
     """Fly the scenario with each controller; ``({name: {diverged, phases, ...}}, scenario)``."""
     scenario = load_scenario(scenario_path)
     vehicle = load_vehicle(vehicle_path)
