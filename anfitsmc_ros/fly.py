@@ -342,16 +342,7 @@ def fly_one(scenario: Scenario, scenario_file: Path, controller: str, out_dir: P
     record = record and _recorder_available()
     bag_dir = out_dir / 'bag' if record else None
     progress = Progress(controller, quiet)
-    specs = []
-    if record:
-        from anfitsmc_ros.bag import flight_info, recorder_parameters
-        import shutil
-        if bag_dir.exists():
-            shutil.rmtree(bag_dir)      # a bag is never appended to: a new flight, a new bag
-        specs.append(ChildSpec('recorder', node_command(
-            'recorder', ['recorder.yaml'], {'output_dir': str(bag_dir)},
-            extra=['-p', 'use_sim_time:=true',
-                   *recorder_parameters(flight_info(scenario, controller))]), env))
+    specs = [recorder_spec(bag_dir, scenario, controller, env, sim_time=True)] if record else []
     specs.append(ChildSpec('reference', node_command(
         'reference', ['reference.yaml'], {'scenario': str(scenario_file)}), env))
     specs.append(ChildSpec('controller', node_command(
@@ -378,13 +369,36 @@ def fly_one(scenario: Scenario, scenario_file: Path, controller: str, out_dir: P
     if problems:
         raise problems[0]
     result = FlightResult(controller, out_dir, bag_dir, progress.summary or {})
-    if bag_dir is not None:
-        result.metrics = metrics_from_bag(bag_dir, scenario, controller, result.summary)
-        shaped = {name: {'diverged': entry['diverged'], 'phases': entry['phases']}
-                  for name, entry in result.metrics.items()}
-        (out_dir / 'metrics.json').write_text(
-            json.dumps(_json_safe(shaped), indent=1, allow_nan=False) + '\n', encoding='utf-8')
+    write_metrics(result, scenario)
     return result
+
+
+def recorder_spec(bag_dir: Path, scenario: Scenario, controller: str, env: dict[str, str],
+                  sim_time: bool) -> ChildSpec:
+    """The recorder child of a flight into a new ``bag_dir`` (an old bag there is removed: a
+    bag is never appended to); ``sim_time``: stamp on ``/clock`` (a simulated flight)."""
+    import shutil
+
+    from anfitsmc_ros.bag import flight_info, recorder_parameters
+    if bag_dir.exists():
+        shutil.rmtree(bag_dir)
+    extra = ['-p', 'use_sim_time:=true'] if sim_time else []
+    return ChildSpec('recorder', node_command(
+        'recorder', ['recorder.yaml'], {'output_dir': str(bag_dir)},
+        extra=[*extra, *recorder_parameters(flight_info(scenario, controller))]), env)
+
+
+def write_metrics(result: FlightResult, scenario: Scenario) -> None:
+    """Fill ``result.metrics`` from its bag (if any) and write ``metrics.json`` beside it in the
+    batch simulator's shape (``{controller: {"diverged", "phases"}}``, NaN as null)."""
+    if result.bag_dir is None:
+        return
+    result.metrics = metrics_from_bag(result.bag_dir, scenario, result.controller,
+                                      result.summary)
+    shaped = {name: {'diverged': entry['diverged'], 'phases': entry['phases']}
+              for name, entry in result.metrics.items()}
+    (result.out_dir / 'metrics.json').write_text(
+        json.dumps(_json_safe(shaped), indent=1, allow_nan=False) + '\n', encoding='utf-8')
 
 
 def metrics_from_bag(bag_dir: Path, scenario: Scenario, controller: str, summary: dict) -> dict:

@@ -18,7 +18,6 @@ bag through ``fly.metrics_from_bag`` (one code path for every flight).
 from __future__ import annotations
 
 import json
-import shutil
 import sys
 import threading
 import time
@@ -93,12 +92,7 @@ def fly_mavlink(scenario: Scenario, scenario_file: Path, controller: str, out_di
     control_rate_hz = float(scenario.control_rate_hz)
     try:
         if record:
-            from anfitsmc_ros.bag import flight_info, recorder_parameters
-            if bag_dir.exists():
-                shutil.rmtree(bag_dir)
-            group.start(fly.ChildSpec('recorder', fly.node_command(
-                'recorder', ['recorder.yaml'], {'output_dir': str(bag_dir)},
-                extra=recorder_parameters(flight_info(scenario, controller))), env))
+            group.start(fly.recorder_spec(bag_dir, scenario, controller, env, sim_time=False))
         sim = group.start(fly.ChildSpec('mavlink_vehicle_sim', vehicle_sim_argv(
             sys.executable, scenario_file, profile), env, on_line=sim_lines))
         listening = sim_lines.wait('listening', START_TIMEOUT_S[0], lambda: sim.process.poll() is None)
@@ -138,12 +132,7 @@ def fly_mavlink(scenario: Scenario, scenario_file: Path, controller: str, out_di
         raise problems[0]
     summary = next((r for r in bridge_lines.records if r.get('event') == 'summary'), {})
     result = fly.FlightResult(controller, out_dir, bag_dir, {})
-    if bag_dir is not None:
-        result.metrics = fly.metrics_from_bag(bag_dir, scenario, controller, {})
-        shaped = {name: {'diverged': entry['diverged'], 'phases': entry['phases']}
-                  for name, entry in result.metrics.items()}
-        (out_dir / 'metrics.json').write_text(
-            json.dumps(fly._json_safe(shaped), indent=1, allow_nan=False) + '\n', encoding='utf-8')
+    fly.write_metrics(result, scenario)
     if not quiet and summary:
         print(f'[{controller}] bridge: {summary.get("setpoints_sent", 0)} setpoints sent, '
               f'{summary.get("packets_received", 0)} packets received, '
