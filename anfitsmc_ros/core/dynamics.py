@@ -37,17 +37,21 @@ _HEALTHY = (1.0, 1.0, 1.0, 1.0)
 Rhs = Callable[[float, Sequence[float], Sequence[float], dict], list]
 
 
+def _translation_constants(params: dict) -> tuple[float, float, float, float, float]:
+    """``(1/m, kx/m, ky/m, kz/m, g)``: what both models' translational equations use."""
+    m = params['mass_kg']
+    kx, ky, kz = params['drag_linear']
+    return (1.0 / m, kx / m, ky / m, kz / m, params['gravity_mps2'])
+
+
 class PaperModel:
     """The paper's model with its constants worked out once (the plant's hot path)."""
 
     def __init__(self, params: dict):
-        m = params['mass_kg']
-        ixx, iyy, izz = params['inertia_kgm2']
-        kx, ky, kz = params['drag_linear']
-        k1, k2, k3 = params['drag_angular']
-        self._c = (1.0 / m, kx / m, ky / m, kz / m, params['gravity_mps2'],
-                   (iyy - izz) / ixx, (izz - ixx) / iyy, (ixx - iyy) / izz,
-                   1.0 / ixx, 1.0 / iyy, 1.0 / izz, k1 / ixx, k2 / iyy, k3 / izz)
+        (ixx, iyy, izz), (k1, k2, k3) = params['inertia_kgm2'], params['drag_angular']
+        self._c = _translation_constants(params) + (
+            (iyy - izz) / ixx, (izz - ixx) / iyy, (ixx - iyy) / izz,
+            1.0 / ixx, 1.0 / iyy, 1.0 / izz, k1 / ixx, k2 / iyy, k3 / izz)
 
     def rhs(self, t: float, x: Sequence[float], u: Sequence[float]) -> list:
         """dx/dt of the 12-element state for the 10- (or 4-) element input."""
@@ -78,12 +82,8 @@ class RigidBodyModel:
     """The rigid-body model with its constants worked out once (the plant's hot path)."""
 
     def __init__(self, params: dict):
-        m = params['mass_kg']
-        ixx, iyy, izz = params['inertia_kgm2']
-        kx, ky, kz = params['drag_linear']
-        k1, k2, k3 = params['drag_angular']
-        self._c = (1.0 / m, kx / m, ky / m, kz / m, params['gravity_mps2'],
-                   ixx, iyy, izz, k1, k2, k3)
+        (ixx, iyy, izz), (k1, k2, k3) = params['inertia_kgm2'], params['drag_angular']
+        self._c = _translation_constants(params) + (ixx, iyy, izz, k1, k2, k3)
         self._limits = (params['motor_speed_min_radps'], params['motor_speed_max_radps'])
         self._mixing = (params['thrust_coeff'], params['arm_length_m'], params['torque_coeff'])
 
