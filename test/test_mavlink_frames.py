@@ -160,3 +160,23 @@ def test_non_finite_telemetry_is_rejected_and_counted():
         1, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_GLOBAL, 0.0, 0.0, 0.0,
         [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, nan21, nan21, 0, 0, 100))
     assert asm.update(bad_frame) is None and 'child_frame_id' in asm.last_error
+
+
+def test_local_position_with_non_finite_velocity_is_rejected_whole():
+    # PX4 sends NaN for a velocity it does not know: the message must be dropped as a whole,
+    # not leave a new position paired with no (or an older) velocity.
+    asm = TelemetryAssembler('local_position')
+    q_ned = quat_enu_flu_to_ned_frd(euler_to_quat(0.0, 0.0, 0.0))
+    asm.update(_wire(mavlink.MAVLink_local_position_ned_message(
+        5, 1.0, 2.0, -3.0, math.nan, 0.0, 0.0)))
+    assert asm.rejected == 1 and 'velocity' in asm.last_error
+    assert asm.update(_wire(mavlink.MAVLink_attitude_quaternion_message(
+        6, *q_ned, 0.0, 0.0, 0.0, [0, 0, 0, 0]))) is None      # still no position
+    asm.update(_wire(mavlink.MAVLink_local_position_ned_message(7, 1.0, 2.0, -3.0, 0.5, -0.5, 1.0)))
+    asm.update(_wire(mavlink.MAVLink_local_position_ned_message(
+        8, 9.0, 9.0, -9.0, math.nan, 0.0, 0.0)))
+    state = asm.update(_wire(mavlink.MAVLink_attitude_quaternion_message(
+        9, *q_ned, 0.0, 0.0, 0.0, [0, 0, 0, 0])))
+    assert asm.rejected == 2
+    assert_allclose(state.position_m, [2.0, 1.0, 3.0], atol=1e-6)     # of message 7, not 8
+    assert_allclose(state.velocity_mps, [-0.5, 0.5, -1.0], atol=1e-6)

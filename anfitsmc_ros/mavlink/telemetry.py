@@ -102,8 +102,10 @@ class TelemetryAssembler:
                     return None
                 state = odometry_to_state(msg)
             elif kind == 'LOCAL_POSITION_NED':
-                self._position_ned = _finite(np.array([msg.x, msg.y, msg.z]), 'LOCAL_POSITION_NED position')
-                self._velocity_ned = _finite(np.array([msg.vx, msg.vy, msg.vz]), 'LOCAL_POSITION_NED velocity')
+                # Both checked before either is kept: a position never pairs with an older velocity.
+                position = _finite(np.array([msg.x, msg.y, msg.z]), 'LOCAL_POSITION_NED position')
+                velocity = _finite(np.array([msg.vx, msg.vy, msg.vz]), 'LOCAL_POSITION_NED velocity')
+                self._position_ned, self._velocity_ned = position, velocity
                 return None
             elif kind == 'ATTITUDE_QUATERNION':
                 if self._position_ned is None:
