@@ -34,6 +34,11 @@ def _sample(p, v, a, yaw, yaw_rate, yaw_acc) -> ReferenceSample:
                            np.array(a, dtype=float), float(yaw), float(yaw_rate), float(yaw_acc))
 
 
+def _at_rest(p, yaw) -> ReferenceSample:
+    """A held setpoint: position and yaw with every derivative zero."""
+    return _sample(p, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), yaw, 0.0, 0.0)
+
+
 class Helix:
     """``x = cx + r cos(w t)``, ``y = cy + r sin(w t)``, ``z = z0 + vz t``, yaw = yaw0 + yaw_rate t.
 
@@ -74,7 +79,7 @@ class Hover:
         self.duration_s = float(duration_s)
 
     def sample(self, t_s: float) -> ReferenceSample:
-        return _sample(self.position_m, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), self.yaw_rad, 0.0, 0.0)
+        return _at_rest(self.position_m, self.yaw_rad)
 
 
 def _minimum_jerk(tau: float) -> tuple[float, float, float]:
@@ -107,9 +112,9 @@ class Waypoints:
     def sample(self, t_s: float) -> ReferenceSample:
         times = self.times_s
         if t_s <= times[0] or len(times) == 1:
-            return _sample(self.positions_m[0], (0, 0, 0), (0, 0, 0), self.yaws_rad[0], 0, 0)
+            return _at_rest(self.positions_m[0], self.yaws_rad[0])
         if t_s >= times[-1]:
-            return _sample(self.positions_m[-1], (0, 0, 0), (0, 0, 0), self.yaws_rad[-1], 0, 0)
+            return _at_rest(self.positions_m[-1], self.yaws_rad[-1])
         i = bisect.bisect_right(times, t_s) - 1
         span = times[i + 1] - times[i]
         s, ds, dds = _minimum_jerk((t_s - times[i]) / span)
@@ -162,8 +167,8 @@ class PiecewiseTrajectory:
                                  f'times_s[{i + 1}] = {b} follows times_s[{i}] = {a}')
         self.duration_s = self.times_s[-1]
         first, last = self.samples[0], self.samples[-1]
-        self._before = _sample(first.position_m, (0, 0, 0), (0, 0, 0), first.yaw_rad, 0, 0)
-        self._after = _sample(last.position_m, (0, 0, 0), (0, 0, 0), last.yaw_rad, 0, 0)
+        self._before = _at_rest(first.position_m, first.yaw_rad)
+        self._after = _at_rest(last.position_m, last.yaw_rad)
 
     def sample(self, t_s: float) -> ReferenceSample:
         times = self.times_s
