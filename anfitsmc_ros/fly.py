@@ -305,6 +305,7 @@ class Progress:
             print(text, flush=True)
 
     def done(self) -> None:
+        """End the updating line (the flight is over)."""
         if self._tty and not self.quiet:
             print()
 
@@ -428,6 +429,7 @@ def print_summary(result: FlightResult) -> None:
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    """``fly``'s options, checked (a bad combination exits 2 naming it)."""
     parser = argparse.ArgumentParser(
         prog='fly', description='Fly a scenario through ROS 2 (plant, reference, controller and '
         'recorder as child processes) and print the per-phase metrics computed from the bag.',

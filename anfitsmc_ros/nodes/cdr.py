@@ -11,6 +11,7 @@ and anything that is not little-endian CDR is decoded by rclpy instead.
 from __future__ import annotations
 
 import struct
+from typing import Sequence
 
 import numpy as np
 
@@ -113,7 +114,8 @@ class VectorPairEncoder:
         self._frame = _string(frame_id)
         self._pad = _pad(8 + len(self._frame), 8)
 
-    def encode(self, values, t_ns: int) -> bytes:
+    def encode(self, values: Sequence[float], t_ns: int) -> bytes:
+        """The six ``values`` (linear x, y, z, angular x, y, z) stamped ``t_ns``."""
         sec, nanosec = divmod(int(t_ns), NS_PER_S)
         return b''.join((_LITTLE_ENDIAN_CDR, _STAMP.pack(sec, nanosec), self._frame, self._pad,
                          _TWIST.pack(*(float(v) for v in values))))
@@ -139,7 +141,8 @@ class QuaternionEncoder:
         self._pad = _pad(8 + len(self._frame), 8)
         self._values = struct.Struct('<4d')
 
-    def encode(self, quaternion_wxyz, t_ns: int) -> bytes:
+    def encode(self, quaternion_wxyz: Sequence[float], t_ns: int) -> bytes:
+        """``quaternion_wxyz`` (w first, as the core has it) stamped ``t_ns``."""
         sec, nanosec = divmod(int(t_ns), NS_PER_S)
         w, x, y, z = (float(v) for v in quaternion_wxyz)
         return b''.join((_LITTLE_ENDIAN_CDR, _STAMP.pack(sec, nanosec), self._frame, self._pad,
@@ -166,6 +169,7 @@ class Float64ArrayEncoder:
         self._length = length
 
     def encode(self, data: np.ndarray) -> bytes:
+        """The message holding ``data`` under this encoder's layout."""
         data = np.ascontiguousarray(data, dtype='<f8')
         # data: uint32 count (offset already 4-aligned), then the doubles 8-aligned.
         return b''.join((self._prefix, _U32.pack(data.size), _pad(self._length + 4, 8),

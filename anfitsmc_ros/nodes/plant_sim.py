@@ -195,6 +195,7 @@ class PlantSimNode(Node):
         return out
 
     def publish_diagnostics(self, final: bool = False) -> None:
+        """The summary on ``/diagnostics``: WARN naming late, rejected or missed commands."""
         summary = self.summary()
         problems = [f'{summary[k]} {k.replace("_", " ")}' for k in
                     ('late_commands', 'rejected_commands', 'missed_periods') if summary[k]]

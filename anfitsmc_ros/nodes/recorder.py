@@ -311,7 +311,7 @@ class Recorder(Node):
             self.get_logger().warning(f'messages lost before they reached the recorder: {lost}')
 
 
-def main(args=None):
+def main(args: list[str] | None = None) -> int:
     """Record until SIGINT/SIGTERM, then drain, close the bag and exit 0."""
     # rclpy's handlers would shut the context down (or raise) in the middle of a write; ours
     # only ask the loop below to stop.
