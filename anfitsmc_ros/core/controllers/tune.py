@@ -26,11 +26,15 @@ import dataclasses
 import math
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import yaml
 
 from anfitsmc_ros.core.config import config_dir, load_yaml
 from anfitsmc_ros.core.controllers.gains import CONTROLLER_TYPES, load_gains, validate_gains
+
+if TYPE_CHECKING:
+    from anfitsmc_ros.core.scenario import Scenario
 
 #: Per law, knob name -> (gain, axes it scales).
 POSITION = (0, 1, 2)
@@ -63,7 +67,7 @@ FACTORS = ((0.25, 0.5, 2.0, 4.0), (0.7, 0.85, 1.2, 1.4))
 SWEEPS = len(FACTORS)
 
 
-def undisturbed_paper_scenario(path: str | Path | None = None):
+def undisturbed_paper_scenario(path: str | Path | None = None) -> Scenario:
     """The paper's scenario with its disturbances and actuator faults removed."""
     from anfitsmc_ros.core.scenario import scenario_from_dict
     path = Path(path) if path is not None else config_dir() / 'scenarios' / 'paper.yaml'
@@ -74,7 +78,8 @@ def undisturbed_paper_scenario(path: str | Path | None = None):
     return scenario_from_dict(data, path)
 
 
-def flight_cost(scenario, name: str, gains: dict, vehicle: dict | None = None) -> float:
+def flight_cost(scenario: Scenario, name: str, gains: dict,
+                vehicle: dict | None = None) -> float:
     """Position RMSE (m) over the whole flight; infinity if it diverged."""
     import numpy as np
 
@@ -86,7 +91,8 @@ def flight_cost(scenario, name: str, gains: dict, vehicle: dict | None = None) -
     return float(np.sqrt(np.mean(error ** 2)))
 
 
-def tuning_cost(scenario, name: str, gains: dict, rates_hz=RATES_HZ) -> float:
+def tuning_cost(scenario: Scenario, name: str, gains: dict,
+                rates_hz: Sequence[float] = RATES_HZ) -> float:
     """The worst :func:`flight_cost` over the control rates ``rates_hz``."""
     worst = 0.0
     for rate in rates_hz:
@@ -107,7 +113,8 @@ def _scaled(gains: dict, name: str, knob: tuple[str, tuple[int, ...]], factor: f
     return out
 
 
-def tune(name: str, gains: dict | None = None, scenario=None, log=print) -> tuple[dict, float, int]:
+def tune(name: str, gains: dict | None = None, scenario: Scenario | None = None,
+         log: Callable[[str], object] = print) -> tuple[dict, float, int]:
     """Coordinate search of the module docstring for law ``name``.
 
     Returns
@@ -143,6 +150,7 @@ def tune(name: str, gains: dict | None = None, scenario=None, log=print) -> tupl
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point: tune the chosen laws, print their sections as YAML."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--controller', default='all', choices=(*CONTROLLER_TYPES, 'all'))
     parser.add_argument('--gains', default=None,
