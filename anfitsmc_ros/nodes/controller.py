@@ -247,7 +247,7 @@ class ControllerNode(Node):
         inputs = command.inputs()
         if not (np.all(np.isfinite(inputs)) and np.all(np.isfinite(command.attitude_wxyz))):
             self._counts['commands_nonfinite'] += 1
-            self._reject(t_ns, now, 'controller produced a non-finite command')
+            self._reject(t_ns, now, 'controller produced a non-finite command', odometry=False)
             return
         if self._stop_reason:
             self.get_logger().info(f'valid odometry again after: {self._stop_reason}; commanding')
@@ -266,9 +266,10 @@ class ControllerNode(Node):
         if np.any(internals[_OFFSETS['saturated']] > 0.5):
             self._counts['updates_saturated'] += 1
 
-    def _reject(self, t_ns: int, now: float, reason: str) -> None:
-        """Count a rejected input; hold the last good command while it is recent enough."""
-        if not reason.startswith('controller'):
+    def _reject(self, t_ns: int, now: float, reason: str, odometry: bool = True) -> None:
+        """Count a rejected input (``odometry``: the odometry, else the law's own output); hold
+        the last good command while it is recent enough."""
+        if odometry:
             self._counts['odometry_rejected'] += 1
         if reason != self._last_rejection:
             self.get_logger().warn(reason)
