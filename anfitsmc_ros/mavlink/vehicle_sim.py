@@ -623,13 +623,14 @@ class VehicleSim:
 
     def telemetry_message(self, msg_id: int, st: VehicleState, t_ms: int):
         """LOCAL_POSITION_NED, ATTITUDE_QUATERNION or ODOMETRY of a state (NED/FRD)."""
+        # Only the conversions the message needs: this runs for every message sent.
         p = enu_to_ned(st.position_m)
-        v = enu_to_ned(st.velocity_mps)
-        q = quat_enu_flu_to_ned_frd(st.quaternion_wxyz)
-        w = flu_to_frd(st.body_rates_radps)
         if msg_id == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
+            v = enu_to_ned(st.velocity_mps)
             return mavlink.MAVLink_local_position_ned_message(t_ms, *(float(x) for x in p),
                                                               *(float(x) for x in v))
+        q = quat_enu_flu_to_ned_frd(st.quaternion_wxyz)
+        w = flu_to_frd(st.body_rates_radps)
         if msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
             return mavlink.MAVLink_attitude_quaternion_message(
                 t_ms, *(float(x) for x in q), *(float(x) for x in w), [0.0, 0.0, 0.0, 0.0])
@@ -638,6 +639,7 @@ class VehicleSim:
             v = flu_to_frd(quat_to_rotation_matrix(st.quaternion_wxyz).T @ st.velocity_mps)
         else:
             child = mavlink.MAV_FRAME_LOCAL_NED
+            v = enu_to_ned(st.velocity_mps)
         nan21 = [math.nan] * 21
         return mavlink.MAVLink_odometry_message(
             t_ms * 1000, mavlink.MAV_FRAME_LOCAL_NED, child, *(float(x) for x in p),
