@@ -217,7 +217,7 @@ def make_plant(scenario: Scenario, vehicle: dict) -> Plant:
         If the control period is not a whole multiple of the physics step.
     """
     period_ns = scenario.control_period_ns
-    physics_ns = scenario.physics_dt_ns or int(round(scenario.physics_dt_s * NS_PER_S))
+    physics_ns = scenario.physics_dt_ns
     if physics_ns <= 0 or period_ns % physics_ns:
         raise ConfigError(scenario.source, 'control_rate_hz',
                           f'the control period ({period_ns} ns) must be a whole multiple of '

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
@@ -181,7 +181,11 @@ class Scenario:
     phases: list[tuple[float, float]]
     source: str = '<scenario>'
     description: str = ''
-    physics_dt_ns: int = field(default=0)
+
+    @property
+    def physics_dt_ns(self) -> int:
+        """The physics step in integer nanoseconds."""
+        return int(round(self.physics_dt_s * NS_PER_S))
 
     @property
     def control_period_ns(self) -> int:
@@ -248,7 +252,7 @@ def scenario_from_dict(data: dict, source: str | Path = '<scenario>') -> Scenari
                     control_rate_hz=control_rate_hz, model=model, initial_state=initial_state,
                     reference=dict(reference), trajectory=trajectory, disturbances=disturbances,
                     actuator_faults=actuator_faults, motor_faults=motor_faults, phases=phases,
-                    source=source, description=description, physics_dt_ns=physics_dt_ns)
+                    source=source, description=description)
 
 
 def _initial_state(spec, source: str) -> VehicleState:
