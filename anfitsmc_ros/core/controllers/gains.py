@@ -193,8 +193,8 @@ def validate_section(section: str, values: Any) -> dict:
     for owner, small, large, text in _ORDER_RULES:
         if owner != section:
             continue
+        strict = '<=' not in text
         for i, (a, b) in enumerate(zip(checked[small], checked[large])):
-            strict = '<=' not in text
             if a > b or (strict and a == b):
                 raise GainError(f'{section}.{small}[{i}] = {a:g} and {section}.{large}[{i}] = '
                                 f'{b:g} break the rule {text}')
