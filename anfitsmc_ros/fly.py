@@ -506,10 +506,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                        env, real_time=args.real_time, quiet=args.quiet,
                                        timeout_s=args.timeout, rt_priority=args.rt_priority))
             print_summary(results[-1])
-    except ChildFailed as err:
-        print(f'fly: error: {err}', file=sys.stderr)
-        return EXIT_CHILD_FAILED
-    except TimeoutError as err:
+    except (ChildFailed, TimeoutError) as err:
         print(f'fly: error: {err}', file=sys.stderr)
         return EXIT_CHILD_FAILED
     except KeyboardInterrupt:
