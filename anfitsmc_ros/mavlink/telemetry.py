@@ -104,7 +104,8 @@ class TelemetryAssembler:
             elif kind == 'LOCAL_POSITION_NED':
                 # Both checked before either is kept: a position never pairs with an older velocity.
                 position = _finite(np.array([msg.x, msg.y, msg.z]), 'LOCAL_POSITION_NED position')
-                velocity = _finite(np.array([msg.vx, msg.vy, msg.vz]), 'LOCAL_POSITION_NED velocity')
+                velocity = _finite(np.array([msg.vx, msg.vy, msg.vz]),
+                                   'LOCAL_POSITION_NED velocity')
                 self._position_ned, self._velocity_ned = position, velocity
                 return None
             elif kind == 'ATTITUDE_QUATERNION':
