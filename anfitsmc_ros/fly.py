@@ -36,6 +36,7 @@ from typing import Callable, Sequence
 import anfitsmc_ros
 from anfitsmc_ros.core.config import ConfigError, config_dir
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES
+from anfitsmc_ros.core.metrics import json_safe
 from anfitsmc_ros.core.scenario import Scenario, load_scenario
 from anfitsmc_ros.mavlink.modes import PROFILES as MAVLINK_PROFILES
 from anfitsmc_ros.mavlink.setpoints import MODES as MAVLINK_MODES
@@ -310,18 +311,6 @@ class Progress:
             print()
 
 
-def _json_safe(value):
-    """numpy and non-finite values as plain JSON (NaN/Inf -> null), as the batch simulator."""
-    if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    if hasattr(value, 'tolist'):
-        return _json_safe(value.tolist())
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
 
 @dataclass
 class FlightResult:
@@ -399,7 +388,7 @@ def write_metrics(result: FlightResult, scenario: Scenario) -> None:
     shaped = {name: {'diverged': entry['diverged'], 'phases': entry['phases']}
               for name, entry in result.metrics.items()}
     (result.out_dir / 'metrics.json').write_text(
-        json.dumps(_json_safe(shaped), indent=1, allow_nan=False) + '\n', encoding='utf-8')
+        json.dumps(json_safe(shaped), indent=1, allow_nan=False) + '\n', encoding='utf-8')
 
 
 def metrics_from_bag(bag_dir: Path, scenario: Scenario, controller: str, summary: dict) -> dict:

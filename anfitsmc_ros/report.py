@@ -29,7 +29,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from anfitsmc_ros.bag import BagError, Flight, read_flight  # noqa: E402
-from anfitsmc_ros.core.metrics import FlightLog, compute_metrics  # noqa: E402
+from anfitsmc_ros.core.metrics import FlightLog, compute_metrics, json_safe  # noqa: E402
 from anfitsmc_ros.core.types import AXES  # noqa: E402
 
 FIGURE_DPI = 110
@@ -57,18 +57,6 @@ def flight_phases(flight: Flight, log: FlightLog) -> list[tuple[float, float]]:
         return [(float(a), float(b)) for a, b in phases]
     return [(float(log.stamp_s[0]), float(log.stamp_s[-1]))]
 
-
-def _json_safe(value):
-    """NaN/inf -> None (JSON has no NaN), numpy -> Python, recursively."""
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, (np.floating, float)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    return value
 
 
 def _fmt(value, pattern: str) -> str:
@@ -291,7 +279,7 @@ def comparison_markdown(entries: list[dict]) -> str:
 
 def _report_one(flight: Flight, log: FlightLog, out_dir: Path) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
-    metrics = _json_safe(compute_metrics(log, flight_phases(flight, log)))
+    metrics = json_safe(compute_metrics(log, flight_phases(flight, log)))
     figures = flight_figures(flight, log, out_dir)
     entry = {'bag': str(flight.bag_dir), 'name': flight.name, 'info': flight.info,
              'samples': len(log), 'topic_counts': flight.counts, 'lost_messages': flight.lost,

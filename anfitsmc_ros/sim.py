@@ -12,13 +12,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 
 from anfitsmc_ros.core.batch import run_closed_loop
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES, load_gains
-from anfitsmc_ros.core.metrics import compute_metrics
+from anfitsmc_ros.core.metrics import compute_metrics, json_safe
 from anfitsmc_ros.core.scenario import Scenario, load_scenario
 from anfitsmc_ros.core.vehicle import load_vehicle
 
@@ -32,17 +31,6 @@ _COLUMNS = (  # (header, key, channel of a per-input list or None, format)
     ('chat_U2/s', 'chattering_per_s', 1, '{:9.3f}'),
     ('sat_share', 'saturation_share', None, '{:9.3f}'),
 )
-
-
-def _finite_or_none(value: object) -> object:
-    """JSON has no NaN/Infinity: write them as null."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, list):
-        return [_finite_or_none(v) for v in value]
-    if isinstance(value, dict):
-        return {k: _finite_or_none(v) for k, v in value.items()}
-    return value
 
 
 def format_table(results: dict) -> str:
@@ -107,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         out = {name: {'diverged': r['diverged'], 'phases': r['phases']}
                for name, r in results.items()}
-        print(json.dumps(_finite_or_none(out), indent=1, allow_nan=False))
+        print(json.dumps(json_safe(out), indent=1, allow_nan=False))
     else:
         print(f'scenario {scenario.name} ({scenario.model} model, {scenario.duration_s:g} s, '
               f'control {scenario.control_rate_hz:g} Hz, physics {scenario.physics_dt_s:g} s)')

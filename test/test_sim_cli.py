@@ -136,9 +136,12 @@ def test_loop_stops_when_the_flight_diverges(vehicle):
 
 
 def test_json_output_has_no_nan():
-    from anfitsmc_ros.sim import _finite_or_none
-    cleaned = _finite_or_none({'a': [1.0, math.nan], 'b': {'c': math.inf}, 'd': 2})
-    assert cleaned == {'a': [1.0, None], 'b': {'c': None}, 'd': 2}
+    from anfitsmc_ros.core.metrics import json_safe
+    cleaned = json_safe({'a': [1.0, math.nan], 'b': {'c': math.inf}, 'd': 2,
+                         'e': np.array([0.5, np.inf]), 'f': np.float64(np.nan), 'g': np.int64(3)})
+    assert cleaned == {'a': [1.0, None], 'b': {'c': None}, 'd': 2, 'e': [0.5, None], 'f': None,
+                       'g': 3}
+    assert type(cleaned['g']) is int
     json.dumps(cleaned, allow_nan=False)
 
 

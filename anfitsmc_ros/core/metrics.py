@@ -183,3 +183,20 @@ def state_diverged(state: VehicleState, reference: ReferenceSample) -> bool:
     qx, qy = values[7], values[8]
     # World-z component of the body z axis: cos(tilt).
     return 1.0 - 2.0 * (qx * qx + qy * qy) < _COS_TILT_LIMIT
+
+
+def json_safe(value):
+    """Metrics as plain JSON values: numpy to Python, NaN/Inf to ``None`` (JSON has no NaN).
+
+    Every writer of metrics JSON (``sim --json``, fly's ``metrics.json``, the report) uses this,
+    so the files have one shape.
+    """
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if hasattr(value, 'tolist'):            # numpy arrays and scalars
+        return json_safe(value.tolist())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
