@@ -311,7 +311,6 @@ class Progress:
             print()
 
 
-
 @dataclass
 class FlightResult:
     """What one flight produced."""

@@ -58,7 +58,6 @@ def flight_phases(flight: Flight, log: FlightLog) -> list[tuple[float, float]]:
     return [(float(log.stamp_s[0]), float(log.stamp_s[-1]))]
 
 
-
 def _fmt(value, pattern: str) -> str:
     if isinstance(value, (list, tuple)):
         return ' / '.join(_fmt(v, pattern) for v in value)
