@@ -409,9 +409,11 @@ def print_summary(result: FlightResult) -> None:
             f'{s.get("wall_s", 0):.2f} s wall ({s.get("real_time_factor", math.nan):.2f}x real '
             f'time), {s.get("late_commands", 0)} late commands')
     if s.get('mode') == 'real_time':
-        line += (f', latency p50 {s.get("latency_p50_ms", math.nan):.3f} ms, p99 '
-                 f'{s.get("latency_p99_ms", math.nan):.3f} ms, max '
-                 f'{s.get("latency_max_ms", math.nan):.3f} ms, {s.get("missed_periods", 0)} '
+        def ms(key: str) -> str:
+            value = s.get(key)
+            return 'n/a' if value is None else f'{value:.3f} ms'
+        line += (f', latency p50 {ms("latency_p50_ms")}, p99 {ms("latency_p99_ms")}, max '
+                 f'{ms("latency_max_ms")}, {s.get("missed_periods", 0)} '
                  f'missed periods of {s.get("steps", 0)}')
     print(line)
 

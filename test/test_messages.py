@@ -139,6 +139,13 @@ def test_diagnostic_status_levels_and_values():
     assert messages.diagnostic_values(status) == {'odom_age_s': '0.123457', 'rejected': '3'}
 
 
+def test_diagnostic_status_leaves_out_non_finite_values():
+    status = messages.diagnostic_status('plant_sim', messages.LEVEL_OK, 'running',
+                                        {'latency_p50_ms': float('nan'), 'odom_age_s': float('inf'),
+                                         'steps': 5, 'wall_s': 1.5})
+    assert messages.diagnostic_values(status) == {'steps': '5', 'wall_s': '1.5'}
+
+
 def test_qos_table_covers_every_topic():
     assert set(TOPIC_QOS) == set(TOPIC_TYPES)
     assert TOPIC_QOS['reference'].durability == DurabilityPolicy.TRANSIENT_LOCAL

@@ -160,3 +160,13 @@ def test_bad_scenario_exits_2_naming_the_file_and_key(ros_env, tmp_path):
     assert process.wait(timeout=60) == 2
     text = log.read_text()
     assert str(bad) in text and 'physics_dt_s' in text
+
+
+def test_summary_line_is_strict_json_without_nan(capsys):
+    from anfitsmc_ros.nodes.plant_sim import _emit, latency_stats
+    _emit({'event': 'summary', 'steps': 3, **latency_stats([])})
+    line = capsys.readouterr().out.strip()
+    assert 'NaN' not in line
+    record = json.loads(line, parse_constant=lambda name: pytest.fail(f'{name} in {line}'))
+    assert record == {'event': 'summary', 'steps': 3, 'latency_p50_ms': None,
+                      'latency_p99_ms': None, 'latency_max_ms': None}

@@ -271,14 +271,19 @@ LEVEL_ERROR = DiagnosticStatus.ERROR
 
 def diagnostic_status(name: str, level: int | bytes, message: str, values: dict,
                       hardware_id: str = '') -> DiagnosticStatus:
-    """A ``DiagnosticStatus`` with ``values`` as key/value strings (floats to 6 digits)."""
+    """A ``DiagnosticStatus`` with ``values`` as key/value strings (floats to 6 digits).
+
+    A non-finite float (an odometry age before any odometry, a latency with nothing measured)
+    is left out: no NaN leaves a node, not even as text, and the message says what is missing.
+    """
     status = DiagnosticStatus()
     status.name = name
     status.hardware_id = hardware_id
     status.level = level if isinstance(level, bytes) else bytes([int(level)])
     status.message = message
     status.values = [KeyValue(key=str(k), value=(f'{v:.6g}' if isinstance(v, float) else str(v)))
-                     for k, v in values.items()]
+                     for k, v in values.items()
+                     if not (isinstance(v, float) and not math.isfinite(v))]
     return status
 
 

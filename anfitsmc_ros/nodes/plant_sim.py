@@ -33,7 +33,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64MultiArray
 
 from anfitsmc_ros.core.frames import world_to_body
-from anfitsmc_ros.core.metrics import state_diverged
+from anfitsmc_ros.core.metrics import json_safe, state_diverged
 from anfitsmc_ros.core.plant import make_plant
 from anfitsmc_ros.core.scenario import load_scenario
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
@@ -335,7 +335,8 @@ class PlantSimNode(Node):
 
 def _emit(record: dict) -> None:
     """One JSON line on stdout (read by ``fly``)."""
-    sys.stdout.write(json.dumps(record) + '\n')
+    # Strict JSON: a figure with nothing to measure (no latency without answers) is null.
+    sys.stdout.write(json.dumps(json_safe(record), allow_nan=False) + '\n')
     sys.stdout.flush()
 
 
