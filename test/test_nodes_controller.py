@@ -309,7 +309,11 @@ def test_empty_and_non_monotonic_references_are_rejected(peer, controller_proces
     assert peer.spin_until(lambda: peer.reference_pub.get_subscription_count() >= 1)
     times_ns, samples = _knots(0.1)
     peer.reference_pub.publish(MultiDOFJointTrajectory())
-    peer.spin_for(0.3)
+    # The reference topic keeps one sample: wait until the empty one was taken (and refused)
+    # before replacing it, or a controller still completing discovery would only see the next.
+    assert peer.spin_until(lambda: any(
+        int(messages.diagnostic_values(s).get('reference_rejected', 0)) >= 1
+        for s in peer.statuses))
     swapped = list(times_ns)
     swapped[3], swapped[4] = swapped[4], swapped[3]
     peer.reference_pub.publish(messages.knots_to_trajectory_msg(swapped, samples))
