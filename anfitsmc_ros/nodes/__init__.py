@@ -34,6 +34,12 @@ def float_range(low: float, high: float) -> list:
     return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
 
 
+def integer_range(low: int, high: int) -> list:
+    """The ``integer_range`` of a ParameterDescriptor: ``low`` to ``high`` in steps of 1."""
+    from rcl_interfaces.msg import IntegerRange
+    return [IntegerRange(from_value=low, to_value=high, step=1)]
+
+
 def plain_value(value: Any) -> Any:
     """A parameter value as str / bool / int / float / list of floats.
 

@@ -22,7 +22,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import QuaternionStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -37,8 +37,9 @@ from anfitsmc_ros.core.controllers import (CONTROLLER_TYPES, GainError, gain_rul
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, pack
 from anfitsmc_ros.core.reference import PiecewiseTrajectory
 from anfitsmc_ros.core.timebase import control_period_ns, ns_to_s
-from anfitsmc_ros.nodes import HotPath, cdr, declare_vehicle_parameters, float_range, \
-    make_executor, messages, plain_value, run_node, vehicle_from_parameters, wait_for_acks
+from anfitsmc_ros.nodes import (
+    HotPath, cdr, declare_vehicle_parameters, float_range, integer_range, make_executor,
+    messages, plain_value, run_node, vehicle_from_parameters, wait_for_acks)
 from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, INTERNALS_QOS, ODOM_QOS, \
     REFERENCE_QOS, no_events_publisher, no_events_subscription
 
@@ -123,7 +124,7 @@ class ControllerNode(Node):
         self.declare_parameter('internals_subscribers', 0, ParameterDescriptor(
             description='subscribe to odom only once controller/internals has this many '
             'subscribers (fly: 1, the recorder), so a recording holds every step',
-            read_only=True, integer_range=[IntegerRange(from_value=0, to_value=100, step=1)]))
+            read_only=True, integer_range=integer_range(0, 100)))
         self.declare_parameter('diagnostics_period_s', 1.0, ParameterDescriptor(
             description='period of the /diagnostics status (s, steady clock)', read_only=True,
             floating_point_range=float_range(0.01, 60.0)))

@@ -25,7 +25,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -37,8 +37,9 @@ from anfitsmc_ros.core.metrics import json_safe, state_diverged
 from anfitsmc_ros.core.plant import make_plant
 from anfitsmc_ros.core.scenario import load_scenario
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
-from anfitsmc_ros.nodes import HotPath, cdr, declare_vehicle_parameters, float_range, \
-    make_executor, messages, run_node, scenario_path, vehicle_from_parameters, wait_for_acks
+from anfitsmc_ros.nodes import (
+    HotPath, cdr, declare_vehicle_parameters, float_range, integer_range, make_executor,
+    messages, run_node, scenario_path, vehicle_from_parameters, wait_for_acks)
 from anfitsmc_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS, \
     PLANT_DATA_QOS, no_events_publisher, no_events_subscription
 
@@ -126,7 +127,7 @@ class PlantSimNode(Node):
             floating_point_range=float_range(0.001, 600.0)))
         self.declare_parameter('wait_for_subscribers', 1, ParameterDescriptor(
             description='number of odom subscribers (controller, recorder, ...) to wait for '
-            'before t_0', integer_range=[IntegerRange(from_value=0, to_value=100, step=1)],
+            'before t_0', integer_range=integer_range(0, 100),
             read_only=True))
         self.declare_parameter('start_timeout_s', 60.0, ParameterDescriptor(
             description='give up (exit 3) when the subscribers are not there after this (s)',

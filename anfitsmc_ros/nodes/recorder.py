@@ -21,7 +21,7 @@ from pathlib import Path
 
 import rclpy
 import yaml
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -36,7 +36,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
 from anfitsmc_ros.bag import FLIGHT_INFO_FILE, FLIGHT_INFO_KEY, LOST_KEY, make_flight_info
-from anfitsmc_ros.nodes import float_range
+from anfitsmc_ros.nodes import float_range, integer_range
 from anfitsmc_ros.nodes.qos import TOPIC_TYPES, qos_for
 
 #: The bridge's state topic: recorded when some node publishes it (its type is discovered).
@@ -122,7 +122,7 @@ class Recorder(Node):
         self.declare_parameter('queue_depth', 10000, ParameterDescriptor(
             description='subscription history depth per topic (messages): the buffer that '
                         'absorbs bursts while the bag is written',
-            integer_range=[IntegerRange(from_value=1, to_value=1_000_000, step=1)]))
+            integer_range=integer_range(1, 1_000_000)))
         self.declare_parameter('flush_period_s', 0.5, ParameterDescriptor(
             description='wall-clock period of closing the open MCAP chunk and flushing it to '
                         'disk (s): the most a SIGKILL can lose',
