@@ -196,7 +196,7 @@ class VehicleSim:
         self._clock = clock
         self._boot_s = clock()
         self.period_ns = int(round(NS_PER_S / config.rate_hz))
-        self.physics_ns = self.scenario.physics_dt_ns or int(round(self.scenario.physics_dt_s * NS_PER_S))
+        self.physics_ns = self.scenario.physics_dt_ns
         if self.period_ns % self.physics_ns:
             raise ConfigError('<vehicle_sim>', 'rate_hz', f'the period ({self.period_ns} ns) must be '
                               f'a whole multiple of the scenario physics step ({self.physics_ns} ns)')
