@@ -1,4 +1,6 @@
-"""Flight reports from bags: PNG figures and the CONTROL.md section 7 metrics (Markdown + JSON).
+"""Flight reports from bags: PNG figures and the per-phase metrics (Markdown + JSON).
+
+The metrics are those of docs/CONTROL_LAW.md#metrics-and-phases.
 
 One bag::
 

@@ -2,8 +2,8 @@
 
     python benchmarks/bench_core.py [--repeats 5]
 
-Prints medians over the repeats and the machine. Goals (SYSTEM.md section 7): ANFITSMC update
-<= 20 us; the paper's 20 s scenario (RK4 1 kHz, control 250 Hz) <= 1 s wall.
+Prints medians over the repeats and the machine. Goals (docs/SYSTEM_RULES.md#performance-goals):
+ANFITSMC update <= 20 us; the paper's 20 s scenario (RK4 1 kHz, control 250 Hz) <= 1 s wall.
 """
 from __future__ import annotations
 

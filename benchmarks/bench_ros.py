@@ -4,7 +4,8 @@
                                    [--rt-priority 20]
 
 1. Lockstep speed: the paper scenario (20 s, control 250 Hz, RK4 1 kHz) in lockstep, with and
-   without the recorder; median wall time and real-time factor (goal >= 4x, SYSTEM.md section 7).
+   without the recorder; median wall time and real-time factor (goal >= 4x,
+   docs/SYSTEM_RULES.md#performance-goals).
 2. Real time at 250 Hz: odometry -> command latency p50 / p99 / max as the plant measures it
    (publish of odometry to receipt of the answering cmd_wrench, steady clock) and the share of
    missed control periods (goal p99 <= 2 ms, < 0.1 % missed).

@@ -1,4 +1,4 @@
-# Controller node parameters: the law to fly and every law's gains (CONTROL.md §2-§8).
+# Controller node parameters: the law to fly and every law's gains (docs/CONTROL_LAW.md).
 # Per-axis gains are lists of six in the order x, y, z, roll, pitch, yaw.
 # Position channels work in m, m/s, m/s^2; attitude channels in rad, rad/s, rad/s^2.
 # Every number is a double (written with a decimal point) so ROS sees one type per parameter.
@@ -8,7 +8,8 @@ controller:
     controller_type: anfitsmc          # anfitsmc | tsmc | ftsmc | pid
     control_rate_hz: 250.0             # Hz; 100..1000 Hz all stay stable on the paper scenario
 
-    # ANFITSMC: Table 2 of the paper (CONTROL.md §6); bounds and floor from CONTROL.md §3-§4.
+    # ANFITSMC: Table 2 of the paper (docs/CONTROL_LAW.md#gains); bounds and floor from
+    # docs/CONTROL_LAW.md#adaptive-laws and #the-epsilon-floor.
     anfitsmc:
       eta: [1.5, 1.5, 1.5, 3.0, 3.0, 3.0]          # weight of sig(e)^p (-)
       mu: [2.0, 2.0, 2.0, 2.5, 2.5, 2.5]           # weight of sig(de)^n (s^n per unit^(n-1))
@@ -24,11 +25,11 @@ controller:
       sigma_hat_initial: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
       epsilon: 1.0e-3                  # floor of |de| in |de|^(1-n) (unit/s)
 
-    # The three baselines were tuned by one method and budget (CONTROL.md §8; repeat with
-    # `python -m anfitsmc_ros.core.controllers.tune --controller all`): coordinate search of four
-    # group factors per law, 33 evaluations each, on the paper scenario WITHOUT disturbances,
-    # cost = the worse position RMSE over the 20 s at 100 and 250 Hz control; start points
-    # were hand-picked round numbers (tune.START_POINTS).
+    # The three baselines were tuned by one method and budget (docs/CONTROL_LAW.md#baselines;
+    # repeat with `python -m anfitsmc_ros.core.controllers.tune --controller all`): coordinate
+    # search of four group factors per law, 33 evaluations each, on the paper scenario WITHOUT
+    # disturbances, cost = the worse position RMSE over the 20 s at 100 and 250 Hz control;
+    # start points were hand-picked round numbers (tune.START_POINTS).
     # docs/CONTROLLERS.md gives the start points, the factors found and the costs.
 
     # TSMC baseline: s = de + beta sig(e)^(q/p), a = ... + k tanh(s/b).
@@ -55,8 +56,9 @@ controller:
       ki: [0.5, 0.5, 0.5, 0.0, 0.0, 0.0]              # 1/s^3
       kd: [5.6, 5.6, 5.6, 10.0, 10.0, 5.0]              # 1/s
 
-    # Shared by every law (CONTROL.md §5). Thrust and torque limits come from the motor limits
-    # in config/vehicle.yaml: torques are limited to what the rotors can add to the thrust.
+    # Shared by every law (docs/CONTROL_LAW.md#allocation). Thrust and torque limits come from
+    # the motor limits in config/vehicle.yaml: torques are limited to what the rotors can add to
+    # the thrust.
     allocation:
       tilt_max_deg: 35.0                       # largest commanded |roll|, |pitch| (deg)
       vertical_accel_floor_mps2: 1.0           # floor of u_z + g (m/s^2): never inverted

@@ -1,4 +1,5 @@
-# The vehicle: Table 1 of the paper plus the rotor constants it does not give (CONTROL.md section 1).
+# The vehicle: Table 1 of the paper plus the rotor constants it does not give
+# (docs/CONTROL_LAW.md#plant-model, #rotor-mixing-and-input-limits).
 # ROS 2 parameter-file layout so the controller and plant_sim nodes read the same file.
 # Every number is a double (written with a decimal point) so ROS sees one type per parameter.
 /**:

@@ -1,5 +1,5 @@
-"""ANFITSMC against CONTROL.md §3-§5: the reaching identity, adaptive laws, anti-windup, and the
-shared parts (allocation, command filter, internals) every law uses."""
+"""ANFITSMC against docs/CONTROL_LAW.md: the reaching identity, adaptive laws, anti-windup, and
+the shared parts (allocation, command filter, internals) every law uses."""
 from __future__ import annotations
 
 import copy
@@ -62,7 +62,10 @@ def fd_surface_rate(integral, e, de, dde, gains, axis, h=1e-5):
 
 
 def predicted_rate(s, de, rate, gains, axis, k_true, scale):
-    """ρ(−h s − σ̂ tanh(s/b)) + ρ (k̃/J) q̇ with ρ = μ n |ė|^(n−1) (CONTROL.md §3)."""
+    """ρ(−h s − σ̂ tanh(s/b)) + ρ (k̃/J) q̇ with ρ = μ n |ė|^(n−1).
+
+    The reaching identity of docs/CONTROL_LAW.md#the-reaching-identity.
+    """
     g = gains
     rho = g['mu'][axis] * g['n'][axis] * abs(de) ** (g['n'][axis] - 1.0)
     k_tilde = k_true - g['k_hat_initial'][axis]
@@ -196,7 +199,8 @@ def test_anti_windup_holds_the_integral_of_saturated_channels_only():
     assert flags[2] == 0.0                              # roll torque free
     assert ctrl.integral[0:3] == [0.0, 0.0, 0.0]
     assert ctrl.integral[5] == 0.0
-    # The estimates are not held (CONTROL.md §4: only the integral); projection bounds them.
+    # The estimates are not held (docs/CONTROL_LAW.md#anti-windup: only the integral);
+    # projection bounds them.
     s_x = command.internals['surface'][0]
     g = load_gains()['anfitsmc']
     assert_allclose(ctrl.sigma_hat[0], DT_S * g['lambda'][0] * s_x * math.tanh(s_x / g['b'][0]),

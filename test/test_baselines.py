@@ -1,5 +1,5 @@
-"""The baselines of CONTROL.md §8 against their reaching laws, and what they share with
-ANFITSMC."""
+"""The baselines of docs/CONTROL_LAW.md#baselines against their reaching laws, and what they
+share with ANFITSMC."""
 from __future__ import annotations
 
 import copy

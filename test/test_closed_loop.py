@@ -1,5 +1,6 @@
 """The paper scenario through the batch simulator: ANFITSMC at 100, 250 and 1000 Hz, and every
-baseline, on the disturbed flight (CONTROL.md §7); ANFITSMC under actuator faults beyond it."""
+baseline, on the disturbed flight (docs/CONTROL_LAW.md#paper-scenario); ANFITSMC under actuator
+faults beyond it."""
 from __future__ import annotations
 
 import dataclasses
@@ -30,7 +31,8 @@ def test_anfitsmc_flies_the_disturbed_paper_scenario_at_every_rate(rate_hz):
     assert [(p['start_s'], p['end_s']) for p in phases] == [(0.0, 5.0), (5.0, 10.0), (10.0, 20.0)]
     rmse = [p['rmse_position_m'] for p in phases]
     # Start-up (at rest, 3 m/s behind the helix), then disturbances, then disturbances and
-    # faults: every phase well under 0.5 m (CONTROL.md: ~0.1 m for a correct implementation).
+    # faults: every phase well under 0.5 m (~0.1 m for a correct implementation,
+    # docs/CONTROL_LAW.md#metrics-and-phases).
     assert max(rmse) < 0.5, rmse
     assert rmse[1] < 0.15 and rmse[2] < 0.25, rmse
     assert max(p['max_position_error_m'] for p in phases[1:]) < 0.5

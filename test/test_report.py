@@ -29,7 +29,7 @@ COMPARISON_FIGURES = ('compare_trajectory_3d.png', 'compare_position_error.png',
 
 
 def expected_metrics(times: np.ndarray, fields: dict, phases) -> list[dict]:
-    """CONTROL.md section 7 written out again with numpy, independently of core.metrics."""
+    """docs/CONTROL_LAW.md#metrics-and-phases written again with numpy, apart from core.metrics."""
     out = []
     dt = times[1] - times[0]
     for i, (start, end) in enumerate(phases):

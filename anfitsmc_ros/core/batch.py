@@ -1,8 +1,8 @@
 """The ROS-free closed loop: plant and controller stepped in integer-nanosecond control steps.
 
-It follows the lockstep of SYSTEM.md section 3 exactly, so a flight through ROS reproduces it:
-at step k, ``t_k = ns_to_s(k * period_ns)``; the plant's state at t_k is the odometry; the
-reference is the scenario trajectory sampled at the knots the reference node sends
+It follows the lockstep of docs/SYSTEM_RULES.md#lockstep exactly, so a flight through ROS
+reproduces it: at step k, ``t_k = ns_to_s(k * period_ns)``; the plant's state at t_k is the
+odometry; the reference is the scenario trajectory sampled at the knots the reference node sends
 (:func:`reference.trajectory_knots`, interpolated by :class:`reference.PiecewiseTrajectory`);
 the controller answers with a command stamped t_k; the plant integrates one control period with
 it held. The last step (t = duration) is answered and logged but not integrated further.

@@ -3,7 +3,7 @@
 Two models, both taking the vehicle dict of :func:`anfitsmc_ros.core.vehicle.load_vehicle` as
 ``params`` (python-control's ``updfcn(t, x, u, params)`` convention):
 
-* :func:`paper_model_rhs` -- the paper's model exactly as CONTROL.md section 1, second order in
+* :func:`paper_model_rhs` -- the paper's model (docs/CONTROL_LAW.md#plant-model), second order in
   position and ZYX Euler angles. State (12,) ``[x, y, z, vx, vy, vz, roll, pitch, yaw,
   droll, dpitch, dyaw]`` (world ENU, rad, rad/s). Input (10,) ``[U1, U2, U3, U4, dx, dy, dz,
   droll, dpitch, dyaw]``: the inputs as applied (after the additive actuator faults,
@@ -118,7 +118,7 @@ class RigidBodyModel:
 
 
 def paper_model_rhs(t: float, x: Sequence[float], u: Sequence[float], params: dict) -> list:
-    """The paper's model (CONTROL.md section 1): time derivative of the 12-element state."""
+    """The paper's model (docs/CONTROL_LAW.md#plant-model): d/dt of the 12-element state."""
     return PaperModel(params).rhs(t, x, u)
 
 

@@ -1,4 +1,4 @@
-"""Flight logs and the metrics of CONTROL.md section 7, per phase.
+"""Flight logs and the per-phase metrics of docs/CONTROL_LAW.md#metrics-and-phases.
 
 A :class:`FlightLog` is the stack of controller-internals vectors (``core.internals``), one row
 per control step, whether it comes from the batch simulator or from a bag: one code path
@@ -97,7 +97,7 @@ class FlightLog:
 
 
 def compute_metrics(log: FlightLog, phases) -> list[dict]:
-    """The CONTROL.md section 7 metrics of each phase (see the module docstring).
+    """The metrics of each phase (see the module docstring).
 
     Parameters
     ----------

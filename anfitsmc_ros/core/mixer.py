@@ -1,4 +1,6 @@
-"""The paper's "+" rotor mixing (CONTROL.md section 1) and the input limits it implies.
+"""The paper's "+" rotor mixing and the input limits it implies.
+
+See docs/CONTROL_LAW.md#rotor-mixing-and-input-limits.
 
 Motors: 1 front (+x), 2 right (-y), 3 back (-x), 4 left (+y), FLU body frame::
 

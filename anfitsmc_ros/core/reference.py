@@ -42,7 +42,7 @@ def _at_rest(p, yaw) -> ReferenceSample:
 class Helix:
     """``x = cx + r cos(w t)``, ``y = cy + r sin(w t)``, ``z = z0 + vz t``, yaw = yaw0 + yaw_rate t.
 
-    The paper's reference (CONTROL.md section 7) is r = 3 m, w = 1 rad/s, z0 = 2 m,
+    The paper's reference (docs/CONTROL_LAW.md#paper-scenario) is r = 3 m, w = 1 rad/s, z0 = 2 m,
     vz = 0.5 m/s, yaw 0.5 rad.
     """
 

@@ -6,7 +6,7 @@ companion HEARTBEAT, command retries, the stream-before-mode rule and both fails
 are sent from the caller's thread the moment they are submitted, so command -> packet latency is
 one message build and one write.
 
-Rules (SYSTEM.md section 5):
+Rules (docs/SYSTEM_RULES.md#mavlink-bridge, docs/HARDWARE.md#5-the-bridge):
 
 - Setpoints are forwarded only while the autopilot's heartbeat is alive and the failsafe is not
   latched. The offboard mode (PX4 OFFBOARD, ArduPilot GUIDED / GUIDED_NOGPS) is requested only

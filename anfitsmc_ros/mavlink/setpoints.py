@@ -1,6 +1,6 @@
 """Building the setpoint messages the autopilot takes, from the controller's command (ENU/FLU).
 
-Modes (SYSTEM.md section 5):
+Modes (docs/SYSTEM_RULES.md#mavlink-bridge, docs/HARDWARE.md#1-which-mode-for-which-firmware):
 
 - ``attitude``: SET_ATTITUDE_TARGET with the desired attitude (NED<-FRD) and the normalised
   thrust; body rates ignored.

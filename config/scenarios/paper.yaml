@@ -1,4 +1,4 @@
-# The paper's simulation scenario (CONTROL.md section 7).
+# The paper's simulation scenario (docs/CONTROL_LAW.md#paper-scenario).
 name: paper
 description: >-
   Helix x = 3 cos t, y = 3 sin t, z = 2 + 0.5 t, yaw 0.5 rad for 20 s on the paper's model.

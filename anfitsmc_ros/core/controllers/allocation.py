@@ -1,4 +1,4 @@
-"""From virtual accelerations to collective thrust and desired roll/pitch (CONTROL.md §5).
+"""From virtual accelerations to collective thrust and desired roll/pitch (docs/CONTROL_LAW.md).
 
 Plain floats and ``math``: this runs once per control update. The thrust and torque limits come
 from :func:`anfitsmc_ros.core.mixer.input_limits` (the motor speed limits).

@@ -1,4 +1,6 @@
-"""ANFITSMC: adaptive non-singular fast integral terminal sliding mode control (CONTROL.md §2-4).
+"""ANFITSMC: adaptive non-singular fast integral terminal sliding mode control.
+
+Written out, with the derivation of M and N, in docs/CONTROL_LAW.md.
 
 Per channel (e = reference - state, J = m or I, k the drag on the channel's rate):
 
@@ -21,7 +23,7 @@ from anfitsmc_ros.core.controllers.base import ControllerBase
 
 
 class Anfitsmc(ControllerBase):
-    """The paper's controller with the corrections of CONTROL.md (see docs/CONTROLLERS.md)."""
+    """The paper's controller with the corrections of docs/CONTROL_LAW.md."""
 
     name = 'anfitsmc'
 

@@ -1,4 +1,4 @@
-"""Second-order command filter for the desired roll and pitch (CONTROL.md §5).
+"""Second-order command filter for the desired roll and pitch (docs/CONTROL_LAW.md).
 
 ``x'' = wn^2 (u - x) - 2 zeta wn x'`` discretised exactly for an input held over one control
 period (zero-order hold), so it is stable and accurate at any control rate. It yields the

@@ -1,4 +1,4 @@
-"""FTSMC baseline (CONTROL.md §8): fast terminal sliding mode, no adaptation, no integral.
+"""FTSMC baseline (docs/CONTROL_LAW.md#baselines): fast terminal sliding mode, no adaptation.
 
     s = de + alpha e + beta sig(e)^(q/p)                          0 < q/p < 1
     a = dd_ref + alpha de + beta (q/p) max(|e|, eps)^(q/p - 1) de

@@ -1,4 +1,4 @@
-"""Cascaded PID baseline (CONTROL.md §8), the structure PX4 flies.
+"""Cascaded PID baseline (docs/CONTROL_LAW.md#baselines), the structure PX4 flies.
 
 Outer loop: position PID with acceleration feed-forward gives the virtual acceleration; the
 shared allocation turns it into thrust and desired roll/pitch; inner loop: attitude PD (PID if

@@ -1,4 +1,4 @@
-"""TSMC baseline (CONTROL.md §8): terminal sliding mode, no adaptation, no integral.
+"""TSMC baseline (docs/CONTROL_LAW.md#baselines): terminal sliding mode, no adaptation.
 
     s = de + beta sig(e)^(q/p)                                    0 < q/p < 1
     a = dd_ref + beta (q/p) max(|e|, eps)^(q/p - 1) de + k tanh(s/b) + (k_drag/J) rate

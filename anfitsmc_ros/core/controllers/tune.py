@@ -1,11 +1,13 @@
-"""Tune a controller's gains the way every law in the comparison was tuned (CONTROL.md §8).
+"""Tune a controller's gains the way every law in the comparison was tuned.
+
+Why one method for all: docs/CONTROL_LAW.md#baselines; results: docs/CONTROLLERS.md.
 
 Method (the same for every law, so the comparison is fair):
 
 * scenario: the paper's scenario (``config/scenarios/paper.yaml``) **without** its disturbances
   and faults, flown at each control rate of :data:`RATES_HZ`;
 * cost: the worst of the flights' position RMSE over the whole flight (m); a diverged flight
-  costs infinity (CONTROL.md §7: 100 Hz must stay as stable as 250 Hz);
+  costs infinity (docs/CONTROL_LAW.md#paper-scenario: 100 Hz must stay as stable as 250 Hz);
 * search: coordinate search over four knobs per law, each knob a common factor on one group of
   gains (e.g. the position ``kp``); start from :data:`START_POINTS` (ANFITSMC: the file's
   Table 2); sweep every knob over the
