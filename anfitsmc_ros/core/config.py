@@ -6,6 +6,7 @@ Parameter files use the ROS 2 layout ``node_name: {ros__parameters: {...}}``; th
 from __future__ import annotations
 
 import math
+from dataclasses import MISSING, fields
 from pathlib import Path
 from typing import Any
 
@@ -132,3 +133,100 @@ def get_vector(params: dict, key: str, source: str | Path, length: int, **bounds
         raise ConfigError(source, key, f'must be a list of {length} numbers, got {value!r}')
     return [get_number({f'{key}[{i}]': v}, f'{key}[{i}]', source, **bounds)
             for i, v in enumerate(value)]
+
+
+def get_integer(params: dict, key: str, source: str | Path, low: int, high: int) -> int:
+    """``params[key]`` as an integer in ``[low, high]`` (a bool is not one), else ConfigError."""
+    if key not in params:
+        raise ConfigError(source, key, 'is missing')
+    value = params[key]
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ConfigError(source, key, f'must be an integer in [{low}, {high}], got {value!r}')
+    return value
+
+
+def get_choice(params: dict, key: str, source: str | Path, allowed: tuple) -> Any:
+    """``params[key]`` if it is one of ``allowed``, else ConfigError listing them."""
+    if key not in params:
+        raise ConfigError(source, key, 'is missing')
+    value = params[key]
+    if value not in allowed:
+        raise ConfigError(source, key, f'must be one of {allowed}, got {value!r}')
+    return value
+
+
+def get_flag(params: dict, key: str, source: str | Path) -> bool:
+    """``params[key]`` as a bool (YAML ``true``/``false`` only, not 0/1), else ConfigError."""
+    if key not in params:
+        raise ConfigError(source, key, 'is missing')
+    value = params[key]
+    if not isinstance(value, bool):
+        raise ConfigError(source, key, f'must be true or false, got {value!r}')
+    return value
+
+
+def get_text(params: dict, key: str, source: str | Path, rule: str,
+             allow_empty: bool = True) -> str:
+    """``params[key]`` as a string (non-empty unless ``allow_empty``), else ConfigError(rule)."""
+    if key not in params:
+        raise ConfigError(source, key, 'is missing')
+    value = params[key]
+    if not isinstance(value, str) or not (allow_empty or value):
+        raise ConfigError(source, key, rule)
+    return value
+
+
+class ParamReader:
+    """Checked reads of one parameter mapping whose missing keys fall back to defaults.
+
+    The settings dataclasses (the MAVLink link's, the simulated vehicle's) validate through
+    this, so every key is read, checked and reported (ConfigError naming key and rule) alike.
+
+    Parameters
+    ----------
+    params : dict
+        The parameters given (nested as in the param file).
+    source : str or Path
+        Named in every error (the file, or ``'parameter'``).
+    defaults : dict
+        The value of each key that ``params`` may leave out.
+    """
+
+    def __init__(self, params: dict, source: str | Path, defaults: dict):
+        self.values = {**defaults, **params}
+        self.source = source
+
+    def number(self, key: str, **bounds) -> float:
+        """A float as :func:`get_number`."""
+        return get_number(self.values, key, self.source, **bounds)
+
+    def vector(self, key: str, length: int, **bounds) -> tuple[float, ...]:
+        """A tuple of floats as :func:`get_vector`."""
+        return tuple(get_vector(self.values, key, self.source, length, **bounds))
+
+    def integer(self, key: str, low: int, high: int) -> int:
+        """An integer as :func:`get_integer`."""
+        return get_integer(self.values, key, self.source, low, high)
+
+    def choice(self, key: str, allowed: tuple) -> Any:
+        """One of ``allowed`` as :func:`get_choice`."""
+        return get_choice(self.values, key, self.source, allowed)
+
+    def flag(self, key: str) -> bool:
+        """A bool as :func:`get_flag`."""
+        return get_flag(self.values, key, self.source)
+
+    def text(self, key: str, rule: str, allow_empty: bool = True) -> str:
+        """A string as :func:`get_text`."""
+        return get_text(self.values, key, self.source, rule, allow_empty)
+
+
+def dataclass_defaults(cls: type) -> dict[str, Any]:
+    """``{field name: default}`` of a dataclass's fields that have a default."""
+    defaults: dict[str, Any] = {}
+    for item in fields(cls):
+        if item.default is not MISSING:
+            defaults[item.name] = item.default
+        elif item.default_factory is not MISSING:
+            defaults[item.name] = item.default_factory()
+    return defaults

@@ -30,7 +30,7 @@ from typing import Sequence
 
 import numpy as np
 
-from anfitsmc_ros.core.config import ConfigError, get_number, get_vector, load_yaml
+from anfitsmc_ros.core.config import ConfigError, config_dir, get_number, get_vector, load_yaml
 from anfitsmc_ros.core.frames import euler_to_quat
 from anfitsmc_ros.core.reference import Trajectory, make_trajectory
 from anfitsmc_ros.core.timebase import NS_PER_S, control_period_ns
@@ -191,6 +191,24 @@ class Scenario:
     def control_period_ns(self) -> int:
         """The control period in integer nanoseconds."""
         return control_period_ns(self.control_rate_hz)
+
+
+#: The scenario flown when none is named.
+DEFAULT_SCENARIO = 'paper'
+
+
+def scenario_path(value: str | Path = '') -> Path:
+    """The scenario file a node or ``fly`` is asked for.
+
+    ``''`` is the paper scenario; a bare name (``hover``) is ``config/scenarios/<name>.yaml``;
+    anything else is a path. A path that does not exist is returned as is, so loading it fails
+    with the file named.
+    """
+    text = str(value).strip() or DEFAULT_SCENARIO
+    path = Path(text).expanduser()
+    if path.exists() or path.suffix in ('.yaml', '.yml') or len(path.parts) > 1:
+        return path
+    return config_dir() / 'scenarios' / f'{text}.yaml'
 
 
 def load_scenario(path: str | Path) -> Scenario:
