@@ -38,7 +38,8 @@ import anfitsmc_ros.mavlink  # noqa: E402,F401
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from anfitsmc_ros.core.config import config_dir, load_param_file  # noqa: E402
-from anfitsmc_ros.mavlink.link import LinkConfig, MavlinkLink  # noqa: E402
+from anfitsmc_ros.mavlink.config import LinkConfig  # noqa: E402
+from anfitsmc_ros.mavlink.link import MavlinkLink  # noqa: E402
 from conftest import _claim_domain_id  # noqa: E402  (the tests' private-domain lock)
 
 WEIGHT_N = 2.0 * 9.81

@@ -18,7 +18,9 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from anfitsmc_ros.core.config import ConfigError, config_dir, load_param_file
 from anfitsmc_ros.core.frames import euler_to_quat, quat_to_euler
-from anfitsmc_ros.mavlink.link import LinkConfig, MavlinkLink, read_signing_key
+from anfitsmc_ros.mavlink.config import LinkConfig
+from anfitsmc_ros.mavlink.link import MavlinkLink
+from anfitsmc_ros.mavlink.wire import read_signing_key
 from anfitsmc_ros.mavlink.vehicle_sim import SimConfig, VehicleSim
 
 HOVER_Q = np.array([1.0, 0.0, 0.0, 0.0])
@@ -101,7 +103,7 @@ def test_px4_refuses_offboard_before_the_stream_and_bridge_recovers(closing):
     sim, link, events = connect(closing, {'offboard_stream_s': 0.8},
                                 {'stream_before_mode_s': 0.1, 'mode_attempts': 10})
     link.start_offboard()
-    assert wait_for(lambda: link.mode_active, 8.0, stream(link)), link.mode_text
+    assert wait_for(lambda: link.offboard.active, 8.0, stream(link)), link.offboard.text
     assert link.counters['commands_refused'] >= 1
     assert any('MAV_RESULT_TEMPORARILY_REJECTED' in text for _, text in events)
     assert sim.mode_name() == 'OFFBOARD'
@@ -117,7 +119,7 @@ def test_mode_is_not_requested_before_the_stream_has_run(closing):
     assert wait_for(lambda: sim.counters['mode_requests'] > 0, 4.0, stream(link))
     assert link.stream_duration_s() > 1.2
     assert time.monotonic() - start > 1.2
-    assert wait_for(lambda: link.mode_active, 2.0, stream(link))
+    assert wait_for(lambda: link.offboard.active, 2.0, stream(link))
 
 
 def test_arming_only_on_request(closing):
@@ -135,7 +137,7 @@ def test_stale_setpoints_request_land_and_stop_streaming(closing):
                                 {'stream_before_mode_s': 1.1})
     assert link.arm(True).wait(2.0)
     link.start_offboard()
-    assert wait_for(lambda: link.mode_active, 5.0, stream(link))
+    assert wait_for(lambda: link.offboard.active, 5.0, stream(link))
     assert wait_for(lambda: link.failsafe, 2.0)            # no more setpoints (> 0.5 s)
     assert wait_for(lambda: sim.mode_name() == 'AUTO.LAND', 2.0)   # the bridge asked, not PX4's timer
     assert sim.counters['failsafes'] == 0
@@ -151,10 +153,10 @@ def test_px4_offboard_loss_failsafe_lands(closing):
     sim, link, _ = connect(closing, {'offboard_loss_timeout_s': 0.3},
                            {'setpoint_timeout_s': 20.0})
     link.start_offboard()
-    assert wait_for(lambda: link.mode_active, 5.0, stream(link))
+    assert wait_for(lambda: link.offboard.active, 5.0, stream(link))
     assert wait_for(lambda: sim.mode_name() == 'AUTO.LAND', 2.0)
     assert sim.counters['failsafes'] == 1
-    assert wait_for(lambda: not link.mode_active and link.vehicle_mode == 'AUTO.LAND', 2.0)
+    assert wait_for(lambda: not link.offboard.active and link.vehicle_mode == 'AUTO.LAND', 2.0)
 
 
 def test_autopilot_heartbeat_loss_is_detected(closing):
@@ -277,7 +279,7 @@ def test_ardupilot_thrust_semantics_follow_guid_options(closing):
         link.start_offboard()
         # thrust field 0.75: a climb rate of 1.25 m/s (bit 3 clear) or 1.5 x hover thrust (set)
         push = stream(link, thrust_n=1.5 * WEIGHT_N)
-        assert wait_for(lambda: link.mode_active, 5.0, push)
+        assert wait_for(lambda: link.offboard.active, 5.0, push)
         assert sim.mode_name() == 'GUIDED_NOGPS'
         wait_for(lambda: False, 1.5, push)
         climbs[options] = sim.state().velocity_mps[2]
@@ -291,7 +293,7 @@ def test_ardupilot_guid_timeout_levels_and_holds_altitude(closing):
     assert link.arm(True).wait(2.0)
     link.start_offboard()
     tilt = euler_to_quat(0.3, 0.0, 0.0)
-    assert wait_for(lambda: link.mode_active, 5.0, stream(link, q=tilt))
+    assert wait_for(lambda: link.offboard.active, 5.0, stream(link, q=tilt))
     wait_for(lambda: False, 0.4, stream(link, q=tilt))
     assert quat_to_euler(sim.state().quaternion_wxyz)[0] == pytest.approx(0.3, abs=0.05)
     time.sleep(1.5)                                           # > GUID_TIMEOUT without setpoints
@@ -311,7 +313,7 @@ def test_actuator_setpoints_are_applied_as_frd_torques(closing):
     level = lambda: link.submit(WEIGHT_N, np.zeros(3), HOVER_Q)  # noqa: E731
     assert link.arm(True).wait(2.0)
     link.start_offboard()
-    assert wait_for(lambda: link.mode_active, 5.0, level)
+    assert wait_for(lambda: link.offboard.active, 5.0, level)
     samples = []
     end = time.monotonic() + 0.4
     while time.monotonic() < end:
@@ -363,7 +365,7 @@ def test_rates_mode_turns_the_vehicle_toward_the_desired_attitude(closing):
     assert wait_for(lambda: link.telemetry.state is not None, 2.0)
     assert link.arm(True).wait(2.0)
     link.start_offboard()
-    assert wait_for(lambda: link.mode_active, 5.0, stream(link))
+    assert wait_for(lambda: link.offboard.active, 5.0, stream(link))
     target = euler_to_quat(0.0, 0.0, 0.4)        # 0.4 rad to the left of the start yaw (0)
     assert wait_for(lambda: abs(quat_to_euler(sim.state().quaternion_wxyz)[2] - 0.4) < 0.02,
                     5.0, stream(link, q=target))
@@ -421,10 +423,10 @@ def test_ardupilot_guided_refused_while_thrust_would_be_a_climb_rate(closing):
     sim, link, events = connect(closing, {'profile': 'ardupilot', 'guid_options': 0,
                                           'angle_boost': True}, {'stream_before_mode_s': 1.05})
     link.start_offboard()
-    assert wait_for(link.mode_done.is_set, 5.0, stream(link))
-    assert not link.mode_active and 'GUID_OPTIONS = 0' in link.mode_text
+    assert wait_for(link.offboard.done.is_set, 5.0, stream(link))
+    assert not link.offboard.active and 'GUID_OPTIONS = 0' in link.offboard.text
     assert sim.counters['mode_requests'] == 0 and sim.mode_name() == 'LOITER'
-    assert link.autopilot_params == {'GUID_OPTIONS': 0.0, 'ATC_ANGLE_BOOST': 1.0}
+    assert link.ardupilot.values == {'GUID_OPTIONS': 0.0, 'ATC_ANGLE_BOOST': 1.0}
     assert any(level == 'warn' and 'ATC_ANGLE_BOOST' in text for level, text in events)
 
 

@@ -71,3 +71,92 @@ def command_name(command: int) -> str:
     """MAV_CMD name of a command id (``MAV_CMD_DO_SET_MODE``)."""
     entry = mavlink.enums['MAV_CMD'].get(int(command))
     return entry.name if entry is not None else f'MAV_CMD({int(command)})'
+
+
+#: GUID_OPTIONS bit 3 (8): ArduPilot reads SET_ATTITUDE_TARGET.thrust as thrust, not climb rate.
+GUID_OPTIONS_THRUST = 8
+#: ArduPilot Copter BRAKE: one of the holding modes.
+APM_BRAKE = 17
+
+
+# --- the companion's requests ---------------------------------------------------------------
+
+def offboard_mode_name(flavour: str, ardupilot_mode: str) -> str:
+    """The mode the companion flies in: ``OFFBOARD``, ``GUIDED`` or ``GUIDED_NOGPS``."""
+    if flavour == ARDUPILOT:
+        return APM_NAMES[APM_OFFBOARD_MODES[ardupilot_mode]]
+    return 'OFFBOARD'
+
+
+def offboard_mode_params(flavour: str, ardupilot_mode: str) -> tuple:
+    """MAV_CMD_DO_SET_MODE params 1.. that request the offboard mode."""
+    flag = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    if flavour == ARDUPILOT:
+        return (flag, APM_OFFBOARD_MODES[ardupilot_mode])
+    return (flag, PX4_MAIN_OFFBOARD)
+
+
+def hold_mode_params(flavour: str, ardupilot_mode: str) -> tuple:
+    """MAV_CMD_DO_SET_MODE params of a position hold: AUTO.LOITER, LOITER (ALT_HOLD no GPS)."""
+    flag = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    if flavour == ARDUPILOT:
+        return (flag, APM_ALT_HOLD if ardupilot_mode == 'guided_nogps' else APM_LOITER)
+    return (flag, PX4_MAIN_AUTO, PX4_SUB_AUTO_LOITER)
+
+
+# --- the autopilot's side (the simulated vehicle) -------------------------------------------
+
+OFFBOARD = 'offboard'
+LAND = 'land'
+HOLD = 'hold'
+
+
+def requested_mode(profile: str, param2: float, param3: float) -> tuple[str, int] | None:
+    """What a DO_SET_MODE (custom mode) asks of an autopilot: ``(kind, custom_mode)``.
+
+    ``kind`` is :data:`OFFBOARD`, :data:`LAND` or :data:`HOLD`; None for a mode this autopilot
+    does not fly.
+    """
+    if profile == PX4:
+        main, sub = int(param2), int(param3)
+        if main == PX4_MAIN_OFFBOARD:
+            return OFFBOARD, px4_custom_mode(main)
+        if main == PX4_MAIN_AUTO and sub == PX4_SUB_AUTO_LAND:
+            return LAND, px4_custom_mode(main, sub)
+        if main in (PX4_MAIN_POSCTL, PX4_MAIN_AUTO):
+            return HOLD, px4_custom_mode(main, sub)
+        return None
+    number = int(param2)
+    if number in (APM_GUIDED, APM_GUIDED_NOGPS):
+        return OFFBOARD, number
+    if number == APM_LAND:
+        return LAND, number
+    if number in (APM_LOITER, APM_ALT_HOLD, APM_BRAKE):
+        return HOLD, number
+    return None
+
+
+def is_offboard(profile: str, custom_mode: int) -> bool:
+    """True in PX4 OFFBOARD or ArduPilot GUIDED / GUIDED_NOGPS."""
+    if profile == PX4:
+        return px4_mode_parts(custom_mode)[0] == PX4_MAIN_OFFBOARD
+    return custom_mode in (APM_GUIDED, APM_GUIDED_NOGPS)
+
+
+def land_mode(profile: str) -> int:
+    """custom_mode of landing: PX4 AUTO.LAND, ArduPilot LAND."""
+    if profile == PX4:
+        return px4_custom_mode(PX4_MAIN_AUTO, PX4_SUB_AUTO_LAND)
+    return APM_LAND
+
+
+def start_mode(profile: str) -> int:
+    """custom_mode of a vehicle just powered on: PX4 POSCTL, ArduPilot LOITER."""
+    return px4_custom_mode(PX4_MAIN_POSCTL) if profile == PX4 else APM_LOITER
+
+
+def loiter_mode(profile: str) -> int:
+    """custom_mode of the position hold a failsafe enters: PX4 AUTO.LOITER, ArduPilot LOITER."""
+    if profile == PX4:
+        return px4_custom_mode(PX4_MAIN_AUTO, PX4_SUB_AUTO_LOITER)
+    return APM_LOITER

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from anfitsmc_ros.core.config import ConfigError, get_number, get_vector
+from anfitsmc_ros.core.config import ConfigError, ParamReader
 from anfitsmc_ros.core.frames import quat_conjugate, quat_multiply, quat_normalize
 from anfitsmc_ros.mavlink.frames import flu_to_frd, quat_enu_flu_to_ned_frd
 
@@ -61,27 +61,23 @@ class SetpointConfig:
     def from_params(cls, params: dict, mass_kg: float, gravity_mps2: float,
                     source: str = '<mavlink_bridge>') -> 'SetpointConfig':
         """Validate the ``setpoint`` mapping; ConfigError names the key and the rule."""
-        mode = params.get('mode', 'attitude')
-        if mode not in MODES:
-            raise ConfigError(source, 'setpoint.mode', f'must be one of {MODES}, got {mode!r}')
-        normalisation = params.get('normalisation', 'hover')
-        if normalisation not in NORMALISATIONS:
-            raise ConfigError(source, 'setpoint.normalisation',
-                              f'must be one of {NORMALISATIONS}, got {normalisation!r}')
-        p = {f'setpoint.{k}': v for k, v in params.items()}
-        thrust_min = get_number(p, 'setpoint.thrust_min', source, minimum=0.0, maximum=1.0)
-        thrust_max = get_number(p, 'setpoint.thrust_max', source, minimum=0.0, maximum=1.0)
+        read = ParamReader({f'setpoint.{k}': v for k, v in params.items()}, source,
+                           {'setpoint.mode': 'attitude', 'setpoint.normalisation': 'hover'})
+        mode = read.choice('setpoint.mode', MODES)
+        normalisation = read.choice('setpoint.normalisation', NORMALISATIONS)
+        thrust_min = read.number('setpoint.thrust_min', minimum=0.0, maximum=1.0)
+        thrust_max = read.number('setpoint.thrust_max', minimum=0.0, maximum=1.0)
         if thrust_max <= thrust_min:
             raise ConfigError(source, 'setpoint.thrust_max', 'must be > setpoint.thrust_min')
         return cls(
             mode=mode, normalisation=normalisation,
-            hover_thrust=get_number(p, 'setpoint.hover_thrust', source, minimum=0.05, maximum=0.95),
+            hover_thrust=read.number('setpoint.hover_thrust', minimum=0.05, maximum=0.95),
             mass_kg=float(mass_kg), gravity_mps2=float(gravity_mps2),
-            max_thrust_n=get_number(p, 'setpoint.max_thrust_n', source, positive=True),
+            max_thrust_n=read.number('setpoint.max_thrust_n', positive=True),
             thrust_min=thrust_min, thrust_max=thrust_max,
-            max_torque_nm=tuple(get_vector(p, 'setpoint.max_torque_nm', source, 3, positive=True)),
-            rate_gain_per_s=tuple(get_vector(p, 'setpoint.rate_gain_per_s', source, 3, minimum=0.0)),
-            max_rate_radps=tuple(get_vector(p, 'setpoint.max_rate_radps', source, 3, positive=True)),
+            max_torque_nm=read.vector('setpoint.max_torque_nm', 3, positive=True),
+            rate_gain_per_s=read.vector('setpoint.rate_gain_per_s', 3, minimum=0.0),
+            max_rate_radps=read.vector('setpoint.max_rate_radps', 3, positive=True),
         )
 
 

@@ -56,9 +56,9 @@ from anfitsmc_ros.core.vehicle import load_vehicle
 from anfitsmc_ros.mavlink import modes
 from anfitsmc_ros.mavlink.frames import (enu_to_ned, flu_to_frd, frd_to_flu,
                                          quat_enu_flu_to_ned_frd, quat_ned_frd_to_enu_flu)
-from anfitsmc_ros.mavlink.link import UNSIGNED_ALLOWED, count_bad_data, read_signing_key
+from anfitsmc_ros.mavlink.wire import UNSIGNED_ALLOWED, count_bad_data, read_signing_key
 from anfitsmc_ros.mavlink.setpoints import attitude_error_flu
-from anfitsmc_ros.nodes import scenario_path
+from anfitsmc_ros.core.scenario import scenario_path
 
 mavutil.set_dialect('common')
 

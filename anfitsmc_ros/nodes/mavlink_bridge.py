@@ -43,7 +43,8 @@ from anfitsmc_ros.core.config import ConfigError, config_dir, flatten, load_para
 from anfitsmc_ros.core.timebase import NS_PER_S
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.core.vehicle import load_vehicle
-from anfitsmc_ros.mavlink.link import LinkConfig, MavlinkLink
+from anfitsmc_ros.mavlink.config import LinkConfig
+from anfitsmc_ros.mavlink.link import MavlinkLink
 from anfitsmc_ros.nodes import EXIT_BAD_PARAMETER, make_executor, messages
 from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS
 
@@ -147,7 +148,7 @@ class MavlinkBridgeNode(Node):
         if self.stamp_source == 'ros':
             return self.get_clock().now().nanoseconds
         now_ns = time.monotonic_ns()
-        if self._flight_epoch_ns is None and self.link.mode_active:
+        if self._flight_epoch_ns is None and self.link.offboard.active:
             self._flight_epoch_ns = now_ns
             self.get_logger().info('offboard mode accepted: flight time 0')
             print(json.dumps({'event': 'offboard', 'vehicle_mode': self.link.vehicle_mode}),
@@ -226,9 +227,9 @@ class MavlinkBridgeNode(Node):
         cfg = self.link.config
         self.link.start_offboard()
         wait_s = cfg.mode_attempts * (cfg.stream_before_mode_s + self._command_wait_s()) + 2.0
-        self.link.mode_done.wait(wait_s)
-        response.success = self.link.mode_active
-        response.message = self.link.mode_text or (
+        self.link.offboard.done.wait(wait_s)
+        response.success = self.link.offboard.active
+        response.message = self.link.offboard.text or (
             f'no offboard mode within {wait_s:g} s (stream running '
             f'{self.link.stream_duration_s():.1f} s; is the controller publishing?)')
         return response

@@ -1,0 +1,137 @@
+"""COMMAND_LONG with acknowledgement: send, wait for COMMAND_ACK, re-send, give up.
+
+Every COMMAND_LONG waits for its COMMAND_ACK; without one within ``timeout_s`` it is re-sent
+with ``confirmation + 1``, up to ``retries`` times. One command of each id is in flight at a
+time (an ACK names only the command id); later ones queue behind it. MAV_RESULT_IN_PROGRESS
+restarts the wait.
+"""
+from __future__ import annotations
+
+import threading
+from typing import Callable
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from anfitsmc_ros.mavlink import modes
+
+
+class CommandRequest:
+    """One COMMAND_LONG in flight: wait on :meth:`wait`, then read ``result`` / ``text``."""
+
+    def __init__(self, command: int, params: tuple, label: str):
+        self.command = command
+        self.params = params
+        self.label = label
+        self.confirmation = 0
+        self.deadline_s = 0.0
+        self.result: int | None = None      # MAV_RESULT, or None while pending / on timeout
+        self.text = ''
+        self.done = threading.Event()
+        self.on_done: Callable[['CommandRequest'], None] | None = None
+
+    @property
+    def accepted(self) -> bool:
+        """True when the autopilot answered MAV_RESULT_ACCEPTED."""
+        return self.result == mavlink.MAV_RESULT_ACCEPTED
+
+    def wait(self, timeout_s: float | None = None) -> bool:
+        """Block until answered or given up; True when accepted."""
+        self.done.wait(timeout_s)
+        return self.accepted
+
+
+class CommandEngine:
+    """The commands in flight to one autopilot, their retries and their answers.
+
+    Not thread-safe on its own: the link calls every method under its lock.
+
+    Parameters
+    ----------
+    send : callable
+        ``send(request)`` writes the request's COMMAND_LONG (with its current confirmation).
+    clock : callable
+        Monotonic seconds.
+    timeout_s : float
+        How long to wait for a COMMAND_ACK before re-sending.
+    retries : int
+        Re-sends before giving up.
+    counters : dict
+        The link's counters: ``commands_sent``, ``commands_refused``, ``commands_timed_out``.
+    on_problem : callable
+        ``on_problem(text)`` for a refusal or a command given up.
+    """
+
+    def __init__(self, send: Callable[[CommandRequest], None], clock: Callable[[], float],
+                 timeout_s: float, retries: int, counters: dict[str, int],
+                 on_problem: Callable[[str], None]):
+        self._send = send
+        self._clock = clock
+        self._timeout_s = timeout_s
+        self._retries = retries
+        self._counters = counters
+        self._on_problem = on_problem
+        self._pending: dict[int, CommandRequest] = {}
+        self._queued: list[CommandRequest] = []
+
+    def submit(self, command: int, params: tuple, label: str | None = None,
+               on_done: Callable[[CommandRequest], None] | None = None) -> CommandRequest:
+        """Send a COMMAND_LONG (params 1..7, the rest 0) now, or queue it behind its id."""
+        params = tuple(float(p) for p in params) + (0.0,) * (7 - len(params))
+        request = CommandRequest(command, params, label or modes.command_name(command))
+        request.on_done = on_done
+        if command in self._pending:
+            self._queued.append(request)
+        else:
+            self._transmit(request)
+        return request
+
+    def handle_ack(self, msg) -> None:
+        """Answer the pending request a COMMAND_ACK names (others are ignored)."""
+        request = self._pending.get(msg.command)
+        if request is None:
+            return
+        if msg.result == mavlink.MAV_RESULT_IN_PROGRESS:
+            request.deadline_s = self._clock() + self._timeout_s
+            return
+        del self._pending[msg.command]
+        request.result = msg.result
+        if request.accepted:
+            request.text = f'{request.label}: accepted'
+        else:
+            self._counters['commands_refused'] += 1
+            request.text = f'{request.label} refused: {modes.result_name(msg.result)}'
+            self._on_problem(request.text)
+        self._finish(request)
+
+    def retry(self, now_s: float) -> None:
+        """Re-send each request whose ACK is overdue; give up after the last retry."""
+        for request in list(self._pending.values()):
+            if now_s < request.deadline_s:
+                continue
+            if request.confirmation < self._retries:
+                request.confirmation += 1
+                request.deadline_s = now_s + self._timeout_s
+                self._send(request)
+                self._counters['commands_sent'] += 1
+            else:
+                del self._pending[request.command]
+                self._counters['commands_timed_out'] += 1
+                request.text = (f'{request.label}: no COMMAND_ACK after '
+                                f'{request.confirmation + 1} attempts')
+                self._on_problem(request.text)
+                self._finish(request)
+
+    def _transmit(self, request: CommandRequest) -> None:
+        self._pending[request.command] = request
+        request.deadline_s = self._clock() + self._timeout_s
+        self._send(request)
+        self._counters['commands_sent'] += 1
+
+    def _finish(self, request: CommandRequest) -> None:
+        request.done.set()
+        if request.on_done is not None:
+            request.on_done(request)
+        for queued in list(self._queued):
+            if queued.command not in self._pending:
+                self._queued.remove(queued)
+                self._transmit(queued)
