@@ -19,7 +19,7 @@ from rcl_interfaces.srv import DescribeParameters
 from std_srvs.srv import Trigger
 
 from anfitsmc_ros.core.config import config_dir, load_param_file
-from anfitsmc_ros.mavlink.vehicle_sim import SimConfig, VehicleSim
+from anfitsmc_ros.mavlink.sim import SimConfig, VehicleSim
 from anfitsmc_ros.nodes.mavlink_bridge import parameter_comments
 from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS
 

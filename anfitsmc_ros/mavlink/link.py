@@ -111,7 +111,8 @@ class MavlinkLink:
                 cfg.connection, baud=cfg.baud, source_system=source_system,
                 source_component=cfg.component_id, dialect='common', autoreconnect=True)
         except Exception as err:  # pymavlink raises bare OSError/SerialException/ValueError
-            raise ConnectionError(f'cannot open MAVLink connection {cfg.connection!r}: {err}') from err
+            raise ConnectionError(
+                f'cannot open MAVLink connection {cfg.connection!r}: {err}') from err
         if cfg.signing_key_file:
             enable_signing(self.conn, cfg.signing_key_file, cfg.signing_link_id)
             self.report('info', f'MAVLink 2 signing on (link id {cfg.signing_link_id})')

@@ -1,0 +1,402 @@
+"""The simulated vehicle: its autopilot's rules in front of the rigid-body plant.
+
+See :mod:`anfitsmc_ros.mavlink.sim` for the rules it keeps.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import numpy as np
+
+import anfitsmc_ros.mavlink  # noqa: F401  (MAVLink 2 before mavutil loads a dialect)
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink
+
+from anfitsmc_ros.core.config import ConfigError
+from anfitsmc_ros.core.frames import euler_to_quat, quat_to_euler
+from anfitsmc_ros.core.plant import Plant
+from anfitsmc_ros.core.scenario import load_scenario, scenario_path
+from anfitsmc_ros.core.timebase import NS_PER_S
+from anfitsmc_ros.core.types import VehicleState
+from anfitsmc_ros.core.vehicle import load_vehicle
+from anfitsmc_ros.mavlink import modes
+from anfitsmc_ros.mavlink.frames import frd_to_flu, quat_ned_frd_to_enu_flu
+from anfitsmc_ros.mavlink.sim.config import TELEMETRY_IDS, SimConfig
+from anfitsmc_ros.mavlink.sim.control import InnerLoops
+from anfitsmc_ros.mavlink.sim.telemetry import heartbeat, telemetry_message
+from anfitsmc_ros.mavlink.wire import count_bad_data, enable_signing, param_name
+
+mavutil.set_dialect('common')
+
+DISARM_FORCE_MAGIC = 21196       # MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm
+#: A setpoint gap longer than this (s) starts a new stream (PX4 needs more than 2 Hz).
+STREAM_GAP_S = 0.5
+
+
+class VehicleSim:
+    """The simulated autopilot + plant: ``step()`` runs one period, ``run()`` paces them.
+
+    Parameters
+    ----------
+    config : SimConfig
+    vehicle : dict, optional
+        Vehicle parameters (default ``config/vehicle.yaml``).
+    clock : callable
+        Monotonic seconds.
+    """
+
+    def __init__(self, config: SimConfig, vehicle: dict | None = None, clock=time.monotonic):
+        self.config = config
+        self.vehicle = vehicle or load_vehicle()
+        self.scenario = load_scenario(scenario_path(config.scenario))
+        self._clock = clock
+        self._boot_s = clock()
+        self.period_ns = int(round(NS_PER_S / config.rate_hz))
+        self.physics_ns = self.scenario.physics_dt_ns
+        if self.period_ns % self.physics_ns:
+            raise ConfigError('<vehicle_sim>', 'rate_hz',
+                              f'the period ({self.period_ns} ns) must be a whole multiple of '
+                              f'the scenario physics step ({self.physics_ns} ns)')
+        self.loops = InnerLoops(config, self.vehicle)
+        self._new_plant(self.scenario.initial_state)
+        self.armed = False
+        self.flying = False          # plant integrating (armed and off the stand)
+        self.custom_mode = modes.start_mode(config.profile)
+        self.hold_position = np.array(self.scenario.initial_state.position_m, dtype=float)
+        self.hold_yaw = float(quat_to_euler(self.scenario.initial_state.quaternion_wxyz)[2])
+        self.setpoint = None              # (kind, payload, receive time)
+        self.stream_start_s: float | None = None
+        self.last_setpoint_s: float | None = None
+        self.intervals_s = {mid: (1.0 / r if r > 0 else 0.0)
+                            for mid, r in zip(TELEMETRY_IDS.values(), config.telemetry_rates_hz)}
+        self._next_due = {mid: 0.0 for mid in self.intervals_s}
+        self._next_heartbeat_s = 0.0
+        self.counters = {'setpoints': 0, 'commands': 0, 'arm_requests': 0, 'mode_requests': 0,
+                         'rejected_unsigned': 0, 'bad_crc': 0, 'garbage_bytes': 0,
+                         'bad_frames': 0, 'telemetry_sent': 0, 'failsafes': 0}
+        self.events: list[str] = []        # STATUSTEXTs sent, for tests and logs
+        self.conn = None
+        self._running = False
+        self._thread = None
+        self.lock = threading.Lock()
+
+    # --- plant --------------------------------------------------------------------------------
+
+    def _new_plant(self, state: VehicleState, t_ns: int | None = None) -> None:
+        if t_ns is None:
+            t_ns = self.plant.t_ns if getattr(self, 'plant', None) else 0
+        self.plant = Plant('rigid_body', self.vehicle, state, self.physics_ns,
+                           self.scenario.disturbances, self.scenario.actuator_faults,
+                           self.scenario.motor_faults, t_ns=t_ns)
+
+    def state(self) -> VehicleState:
+        """The vehicle state now (ENU/FLU)."""
+        return self.plant.state()
+
+    def time_boot_ms(self) -> int:
+        return int((self._clock() - self._boot_s) * 1000.0) & 0xFFFFFFFF
+
+    # --- connection ---------------------------------------------------------------------------
+
+    def open(self) -> int:
+        """Open the endpoint; returns the bound UDP port (0 for other transports)."""
+        cfg = self.config
+        self.conn = mavutil.mavlink_connection(cfg.connection, source_system=cfg.system_id,
+                                               source_component=cfg.component_id,
+                                               dialect='common')
+        if cfg.signing_key_file:
+            enable_signing(self.conn, cfg.signing_key_file, link_id=0)
+        port = getattr(self.conn, 'port', None)
+        if port is not None and hasattr(port, 'getsockname'):
+            return int(port.getsockname()[1])
+        return 0
+
+    def start(self) -> None:
+        """Run in a background thread (tests)."""
+        self._running = True
+        self._thread = threading.Thread(target=self.run, name='vehicle-sim', daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._running = False
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        if self.conn is not None:
+            self.conn.close()
+
+    def run(self, duration_s: float | None = None) -> None:
+        """Step at ``rate_hz`` on the wall clock until stopped (or ``duration_s``)."""
+        self._running = True
+        period_s = self.period_ns / NS_PER_S
+        start = self._clock()
+        next_s = start
+        while self._running and (duration_s is None or self._clock() - start < duration_s):
+            self.step()
+            next_s += period_s
+            if next_s < self._clock() - period_s:
+                next_s = self._clock()      # fell far behind: no burst of catch-up steps
+            # Wait out the period, taking messages as they come so a setpoint is never late.
+            while self._running and (wait := next_s - self._clock()) > 0:
+                if self.conn.select(wait):
+                    with self.lock:
+                        self._drain()
+
+    def _drain(self, max_messages: int = 500) -> None:
+        for _ in range(max_messages):      # bounded: a flood must not stop the physics
+            msg = self.conn.recv_msg()
+            if msg is None:
+                return
+            self._handle(msg)
+
+    def _send(self, msg) -> None:
+        self.conn.mav.send(msg)
+
+    def _statustext(self, text: str, severity: int = mavlink.MAV_SEVERITY_WARNING) -> None:
+        self.events.append(text)
+        self._send(mavlink.MAVLink_statustext_message(severity, text.encode()[:50]))
+
+    # --- one period ---------------------------------------------------------------------------
+
+    def step(self) -> None:
+        """Read messages, run the autopilot and the plant one period, send what is due."""
+        with self.lock:
+            self._drain()
+            now_s = self._clock()
+            self._failsafes(now_s)
+            if self.flying:
+                inputs = self._control(now_s)
+                self.plant.step(inputs, self.period_ns)
+                self._ground_contact()
+            self._send_due(now_s)
+
+    def _handle(self, msg) -> None:
+        kind = msg.get_type()
+        if kind == 'BAD_DATA':
+            count_bad_data(self.counters, msg)
+            return
+        target = getattr(msg, 'target_system', self.config.system_id)
+        if target not in (0, self.config.system_id):
+            return
+        now_s = self._clock()
+        if kind == 'COMMAND_LONG':
+            self._command(msg)
+        elif kind == 'SET_ATTITUDE_TARGET':
+            self._setpoint('attitude_target', msg, now_s)
+        elif kind == 'PARAM_REQUEST_READ' and self.config.profile == modes.ARDUPILOT:
+            self._param_value(msg)
+        elif kind == 'SET_ACTUATOR_CONTROL_TARGET':
+            if self.config.profile == modes.PX4 and msg.group_mlx == 0:
+                self._setpoint('actuator', msg, now_s)
+
+    def _setpoint(self, kind: str, msg, now_s: float) -> None:
+        values = list(msg.q) + [msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate,
+                                msg.thrust] if kind == 'attitude_target' else list(msg.controls)
+        if not all(math.isfinite(v) for v in values):
+            self.counters['bad_frames'] += 1
+            return
+        self.counters['setpoints'] += 1
+        if self.last_setpoint_s is None or now_s - self.last_setpoint_s > STREAM_GAP_S:
+            self.stream_start_s = now_s     # a gap starts a new stream (PX4 needs > 2 Hz)
+        self.last_setpoint_s = now_s
+        self.setpoint = (kind, msg, now_s)
+
+    def _param_value(self, msg) -> None:
+        name = param_name(msg)
+        values = {'GUID_OPTIONS': float(self.config.guid_options),
+                  'ATC_ANGLE_BOOST': 1.0 if self.config.angle_boost else 0.0}
+        if name in values:
+            self._send(mavlink.MAVLink_param_value_message(
+                name.encode(), values[name], mavlink.MAV_PARAM_TYPE_INT32, len(values),
+                list(values).index(name)))
+
+    # --- commands -----------------------------------------------------------------------------
+
+    def _ack(self, msg, result: int) -> None:
+        self._send(mavlink.MAVLink_command_ack_message(msg.command, result))
+
+    def _command(self, msg) -> None:
+        self.counters['commands'] += 1
+        cmd = msg.command
+        if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            self.counters['arm_requests'] += 1
+            self._ack(msg, self._arm(msg.param1 > 0.5, int(msg.param2) == DISARM_FORCE_MAGIC))
+        elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
+            self.counters['mode_requests'] += 1
+            self._ack(msg, self._set_mode(msg))
+        elif cmd == mavlink.MAV_CMD_NAV_LAND:
+            self._enter_land()
+            self._ack(msg, mavlink.MAV_RESULT_ACCEPTED)
+        elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            mid, interval_us = int(msg.param1), msg.param2
+            if mid not in self.intervals_s:
+                self._ack(msg, mavlink.MAV_RESULT_DENIED)
+                return
+            if interval_us < 0:
+                self.intervals_s[mid] = 0.0
+            elif interval_us > 0:
+                self.intervals_s[mid] = interval_us * 1e-6
+            self._next_due[mid] = 0.0
+            self._ack(msg, mavlink.MAV_RESULT_ACCEPTED)
+        else:
+            self._ack(msg, mavlink.MAV_RESULT_UNSUPPORTED)
+
+    def _arm(self, arm: bool, force: bool) -> int:
+        if arm:
+            if not self.armed:
+                self.armed = True
+                self.flying = True
+                st = self.state()
+                self.hold_position = np.array(st.position_m)
+                self.hold_yaw = float(quat_to_euler(st.quaternion_wxyz)[2])
+            return mavlink.MAV_RESULT_ACCEPTED
+        airborne = self.state().position_m[2] > self.config.ground_z_m + 0.05
+        if self.flying and not force and airborne:
+            return mavlink.MAV_RESULT_DENIED     # PX4 and ArduPilot refuse to disarm in the air
+        self._disarm()
+        return mavlink.MAV_RESULT_ACCEPTED
+
+    def _disarm(self) -> None:
+        self.armed = False
+        self.flying = False
+
+    def _set_mode(self, msg) -> int:
+        if int(msg.param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED == 0:
+            return mavlink.MAV_RESULT_UNSUPPORTED
+        request = modes.requested_mode(self.config.profile, msg.param2, msg.param3)
+        if request is None:    # PX4's commander denies an unknown mode, ArduPilot fails it
+            return (mavlink.MAV_RESULT_DENIED if self.config.profile == modes.PX4
+                    else mavlink.MAV_RESULT_FAILED)
+        kind, custom_mode = request
+        now_s = self._clock()
+        if kind == modes.LAND:
+            self._enter_land()
+        elif kind == modes.HOLD:
+            self._enter_hold(custom_mode)
+        elif self.config.profile == modes.PX4:
+            if (self.stream_start_s is None or self.last_setpoint_s is None
+                    or now_s - self.last_setpoint_s > STREAM_GAP_S
+                    or now_s - self.stream_start_s < self.config.offboard_stream_s):
+                return mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+            self._take_control(custom_mode)
+        else:
+            self._take_control(custom_mode)
+            self.last_setpoint_s = now_s        # GUID_TIMEOUT counts from entering the mode
+        return mavlink.MAV_RESULT_ACCEPTED
+
+    def _take_control(self, custom_mode: int) -> None:
+        # The scenario's clock (its disturbance schedule) starts when the companion takes
+        # control, the instant the bridge's flight time starts too.
+        if not self.in_offboard():
+            self._new_plant(self.state(), t_ns=0)
+        self.custom_mode = custom_mode
+
+    def _enter_hold(self, custom_mode: int) -> None:
+        st = self.state()
+        self.hold_position = np.array(st.position_m)
+        self.hold_yaw = float(quat_to_euler(st.quaternion_wxyz)[2])
+        self.custom_mode = custom_mode
+
+    def _enter_land(self) -> None:
+        st = self.state()
+        self.hold_position = np.array(st.position_m)
+        self.hold_yaw = float(quat_to_euler(st.quaternion_wxyz)[2])
+        self.custom_mode = modes.land_mode(self.config.profile)
+
+    # --- modes ------------------------------------------------------------------------------
+
+    def mode_name(self) -> str:
+        """The present mode's name (``OFFBOARD``, ``AUTO.LAND``, ``GUIDED``)."""
+        return modes.mode_name(self.config.profile, self.custom_mode)
+
+    def in_offboard(self) -> bool:
+        """True while the companion flies the vehicle (OFFBOARD, GUIDED, GUIDED_NOGPS)."""
+        return modes.is_offboard(self.config.profile, self.custom_mode)
+
+    def landing(self) -> bool:
+        """True in AUTO.LAND / LAND."""
+        return self.custom_mode == modes.land_mode(self.config.profile)
+
+    def _failsafes(self, now_s: float) -> None:
+        if not self.in_offboard() or self.config.profile != modes.PX4:
+            return
+        timeout_s = self.config.offboard_loss_timeout_s
+        if self.last_setpoint_s is None or now_s - self.last_setpoint_s > timeout_s:
+            self.counters['failsafes'] += 1
+            if self.config.offboard_loss_action == 'land':
+                self._enter_land()
+            else:
+                self._enter_hold(modes.loiter_mode(modes.PX4))
+            self._statustext(f'Failsafe: offboard lost, {self.mode_name()}')
+
+    # --- control ------------------------------------------------------------------------------
+
+    def _control(self, now_s: float) -> list[float]:
+        """The plant inputs [U1..U4] this period, from the mode and the setpoint."""
+        st = self.state()
+        cfg = self.config
+        if self.in_offboard():
+            if self.config.profile == modes.PX4 and self.setpoint is not None:
+                return self._track_setpoint(st)
+            if self.config.profile == modes.ARDUPILOT:
+                fresh = (self.setpoint is not None and self.last_setpoint_s is not None
+                         and now_s - self.last_setpoint_s <= cfg.guid_timeout_s)
+                if fresh:
+                    return self._track_setpoint(st)
+                # GUID_TIMEOUT: level, hold yaw, zero climb rate.
+                yaw = float(quat_to_euler(st.quaternion_wxyz)[2])
+                thrust = self.loops.climb_rate_thrust(st, 0.0)
+                return self.loops.attitude(st, euler_to_quat(0.0, 0.0, yaw), thrust)
+        target = self.hold_position.copy()
+        velocity_sp = np.zeros(3)
+        if self.landing():
+            target[2] = st.position_m[2]
+            velocity_sp[2] = -cfg.land_speed_mps
+        return self.loops.position(st, target, velocity_sp, self.hold_yaw, self.landing())
+
+    def _track_setpoint(self, st: VehicleState) -> list[float]:
+        kind, msg, _ = self.setpoint
+        loops = self.loops
+        if kind == 'actuator':
+            torque_flu = frd_to_flu(np.asarray(msg.controls[0:3])
+                                    * np.asarray(self.config.max_torque_nm))
+            return loops.output(loops.thrust_from_norm(min(max(msg.controls[3], 0.0), 1.0)),
+                                torque_flu)
+        thrust_n = loops.attitude_target_thrust(st, msg.thrust)
+        if msg.type_mask & mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
+            rates_flu = frd_to_flu(np.array([msg.body_roll_rate, msg.body_pitch_rate,
+                                             msg.body_yaw_rate]))
+            return loops.rates(st, rates_flu, thrust_n)
+        return loops.attitude(st, quat_ned_frd_to_enu_flu(np.asarray(msg.q)), thrust_n)
+
+    def _ground_contact(self) -> None:
+        st = self.state()
+        ground = self.config.ground_z_m
+        if st.position_m[2] > ground:
+            return
+        position = np.array(st.position_m)
+        position[2] = ground
+        rest = VehicleState(position, np.zeros(3),
+                            euler_to_quat(0.0, 0.0, float(quat_to_euler(st.quaternion_wxyz)[2])),
+                            np.zeros(3))
+        self._new_plant(rest)
+        if self.landing():
+            self._disarm()
+            self._statustext('Landing detected, disarmed', mavlink.MAV_SEVERITY_INFO)
+
+    # --- telemetry ----------------------------------------------------------------------------
+
+    def _send_due(self, now_s: float) -> None:
+        if now_s >= self._next_heartbeat_s:
+            self._next_heartbeat_s = now_s + self.config.heartbeat_period_s
+            self._send(heartbeat(self.config.profile, self.armed, self.custom_mode))
+        st = self.state()
+        t_ms = self.time_boot_ms()
+        for mid in TELEMETRY_IDS.values():      # position before attitude: see telemetry.py
+            interval = self.intervals_s[mid]
+            if interval <= 0.0 or now_s < self._next_due[mid]:
+                continue
+            self._next_due[mid] = max(self._next_due[mid] + interval, now_s - interval)
+            self._send(telemetry_message(mid, st, t_ms, self.config.odometry_child_frame))
+            self.counters['telemetry_sent'] += 1
