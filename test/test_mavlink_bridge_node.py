@@ -18,9 +18,9 @@ from std_msgs.msg import String
 from rcl_interfaces.srv import DescribeParameters
 from std_srvs.srv import Trigger
 
-from anfitsmc_ros.core.config import config_dir, load_param_file
+from anfitsmc_ros.core.config import config_dir, flatten, load_param_file
 from anfitsmc_ros.mavlink.sim import SimConfig, VehicleSim
-from anfitsmc_ros.nodes.mavlink_bridge import parameter_comments
+from anfitsmc_ros.nodes.mavlink_bridge import NODE_NAME, PARAMETERS
 from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS
 
 from node_harness import RosPeer, node_argv, start, stop
@@ -37,6 +37,16 @@ def vehicle():
     sim.start()
     yield sim
     sim.stop()
+
+
+def test_parameter_table_is_the_param_file():
+    """Each key of config/mavlink_bridge.yaml has a row in the table, and nothing else does."""
+    defaults = flatten(load_param_file(config_dir() / 'mavlink_bridge.yaml', NODE_NAME))
+    assert sorted(defaults) == sorted(name for name, *_ in PARAMETERS)
+    for name, _, bounds, text in PARAMETERS:
+        assert text, name
+        if bounds is not None:
+            assert bounds[0] <= defaults[name] <= bounds[1], name
 
 
 class StandInController:
@@ -110,15 +120,20 @@ def test_bridge_node_services_odometry_diagnostics_and_failsafe(ros_env, ros_dom
         assert_allclose([p.x, p.y, p.z], vehicle.state().position_m, atol=1e-3)
         pre_flight_s = last.header.stamp.sec + last.header.stamp.nanosec * 1e-9
         assert -10.0 <= pre_flight_s < 0.0         # before OFFBOARD: pre-flight time
-        # Parameters carry the param file's comments as descriptors, read-only.
+        # Parameters carry the table's descriptors: read-only, typed, with its ranges.
         describe = peer.node.create_client(DescribeParameters, 'mavlink_bridge/describe_parameters')
         assert peer.spin_until(describe.service_is_ready, 10.0)
-        names = ['connection', 'setpoint.mode', 'signing.key_file']
+        table = {name: (kind, bounds, text) for name, kind, bounds, text in PARAMETERS}
+        names = ['connection', 'baud', 'setpoint.hover_thrust', 'signing.key_file']
         future = describe.call_async(DescribeParameters.Request(names=names))
         assert peer.spin_until(future.done, 10.0)
-        comments = parameter_comments(config_dir() / 'mavlink_bridge.yaml')
         for descriptor in future.result().descriptors:
-            assert descriptor.read_only and descriptor.description == comments[descriptor.name]
+            kind, bounds, text = table[descriptor.name]
+            assert descriptor.read_only and descriptor.description == text
+            assert descriptor.type == kind
+            ranges = [(r.from_value, r.to_value) for r in
+                      (*descriptor.integer_range, *descriptor.floating_point_range)]
+            assert ranges == ([bounds] if bounds else [])
         answer = ctl.call(peer, 'start_offboard')
         assert answer.success, answer.message
         assert 'OFFBOARD' in answer.message and vehicle.mode_name() == 'OFFBOARD'

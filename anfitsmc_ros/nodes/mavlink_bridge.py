@@ -25,27 +25,29 @@ import json
 import sys
 import threading
 import time
-from pathlib import Path
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import QuaternionStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from anfitsmc_ros.core.config import ConfigError, config_dir, flatten, load_param_file, unflatten
+from anfitsmc_ros.core.config import (ConfigError, config_dir, flatten, get_choice,
+                                      load_param_file, unflatten)
 from anfitsmc_ros.core.timebase import NS_PER_S
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.core.vehicle import load_vehicle
 from anfitsmc_ros.mavlink.config import LinkConfig
 from anfitsmc_ros.mavlink.link import MavlinkLink
-from anfitsmc_ros.nodes import EXIT_BAD_PARAMETER, make_executor, messages
+from anfitsmc_ros.nodes import (EXIT_BAD_PARAMETER, float_range, integer_range, make_executor,
+                               messages)
 from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS
 
 NODE_NAME = 'mavlink_bridge'
@@ -61,27 +63,77 @@ PAIRING_WINDOW = 64
 STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
-def parameter_comments(path) -> dict[str, str]:
-    """``{dotted parameter name: its end-of-line comment}`` of a ROS 2 param file.
+S, I, D, B, DA = (ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_INTEGER,
+                  ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_BOOL,
+                  ParameterType.PARAMETER_DOUBLE_ARRAY)
+#: Every parameter of the bridge: (name, type, (low, high) or None, description). The defaults
+#: are config/mavlink_bridge.yaml's; LinkConfig checks the rules a range cannot say.
+PARAMETERS = (
+    ('connection', S, None, 'pymavlink connection: /dev/ttyAMA0 (serial), udpin:ADDR:PORT, '
+     'udpout:HOST:PORT, tcp:HOST:PORT'),
+    ('baud', I, (1200, 12_000_000), 'serial links only (TELEM2 at MAV_1_CONFIG / SER_TEL2_BAUD)'),
+    ('system_id', I, (0, 255), "autopilot system id; 0 = the first autopilot heartbeat's"),
+    ('autopilot_component_id', I, (0, 255),
+     'component of the autopilot the commands go to (1 = MAV_COMP_ID_AUTOPILOT1)'),
+    ('component_id', I, (1, 255),
+     "this companion's component (191 = MAV_COMP_ID_ONBOARD_COMPUTER); its system id is the "
+     "vehicle's"),
+    ('autopilot', S, None, 'auto | px4 | ardupilot (a mismatch is refused)'),
+    ('ardupilot_mode', S, None, 'guided (4) | guided_nogps (20)'),
+    ('check_guid_options', B, None,
+     'ArduPilot: refuse GUIDED unless GUID_OPTIONS bit 3 (thrust is thrust)'),
+    ('telemetry_source', S, None, 'local_position (LOCAL_POSITION_NED + ATTITUDE_QUATERNION) | '
+     'odometry (331)'),
+    ('telemetry_rate_hz', D, (0.0, 1000.0), 'requested with MAV_CMD_SET_MESSAGE_INTERVAL (Hz)'),
+    ('stream_before_mode_s', D, (0.0, 3600.0),
+     'setpoints stream this long (s) before OFFBOARD / GUIDED is asked'),
+    ('mode_attempts', I, (1, 100),
+     'a refused mode request is retried after another stream interval, this many times in all'),
+    ('setpoint_timeout_s', D, None,
+     'setpoints older than this (s): stop forwarding, failsafe_action'),
+    ('failsafe_action', S, None, 'land | hold'),
+    ('heartbeat_period_s', D, None, 'companion HEARTBEAT period (s; type 18, autopilot 8)'),
+    ('heartbeat_timeout_s', D, None,
+     'no autopilot heartbeat this long (s, > 2 periods): link lost, streaming stops'),
+    ('command_timeout_s', D, None, 'wait for COMMAND_ACK (s) before re-sending'),
+    ('command_retries', I, (0, 20), 're-sends of a COMMAND_LONG without COMMAND_ACK'),
+    ('arm_on_start', B, None, 'arm as soon as the autopilot is found (never by default)'),
+    ('offboard_on_start', B, None, 'request the offboard mode once the stream has run'),
+    ('wait_for_subscribers', I, (0, 100),
+     'offboard_on_start waits for this many odom subscribers (controller, recorder)'),
+    ('stamp_source', S, None, 'odom stamps: offboard (flight time, 0 when the mode is accepted; '
+     'negative before) | ros (node clock)'),
+    ('vehicle_file', S, None, "'' = config/vehicle.yaml: mass and gravity for the normalisation"),
+    ('diagnostics_period_s', D, (0.01, 3600.0), '/diagnostics period (s)'),
+    ('signing.key_file', S, None,
+     "file with the 32-byte key (raw or 64 hex digits); '' = signing off"),
+    ('signing.link_id', I, (0, 255), 'MAVLink 2 signing link id of this companion'),
+    ('setpoint.mode', S, None, 'attitude | rates | actuator (PX4 <= v1.13 only)'),
+    ('setpoint.normalisation', S, None, 'hover: norm = hover_thrust * U1 / (m g) | '
+     'max: norm = U1 / max_thrust_n'),
+    ('setpoint.hover_thrust', D, (0.05, 0.95),
+     "the autopilot's hover throttle (PX4 MPC_THR_HOVER, ArduPilot MOT_THST_HOVER)"),
+    ('setpoint.max_thrust_n', D, None, 'normalisation max: thrust (N) of a normalised 1.0'),
+    ('setpoint.thrust_min', D, (0.0, 1.0), 'lower clamp of the normalised thrust'),
+    ('setpoint.thrust_max', D, (0.0, 1.0), 'upper clamp of the normalised thrust'),
+    ('setpoint.max_torque_nm', DA, None, 'actuator mode: torque (N*m) of a normalised +-1, '
+     'roll pitch yaw'),
+    ('setpoint.rate_gain_per_s', DA, None,
+     'rates mode: body rate (rad/s) per rad of attitude error, roll pitch yaw'),
+    ('setpoint.max_rate_radps', DA, None, 'rates mode clamp (rad/s), roll pitch yaw'),
+)
 
-    The param file's comments are the parameters' documentation; reading them here makes them
-    the descriptors too, so ``ros2 param describe`` and the file never disagree.
-    """
-    comments: dict[str, str] = {}
-    stack: list[tuple[int, str]] = []
-    for line in Path(path).read_text(encoding='utf-8').splitlines():
-        body, _, comment = line.partition(' #')
-        if not body.strip() or body.lstrip().startswith('#') or ':' not in body:
-            continue
-        indent = len(body) - len(body.lstrip())
-        key = body.strip().split(':', 1)[0].strip()
-        while stack and stack[-1][0] >= indent:
-            stack.pop()
-        stack.append((indent, key))
-        names = [k for _, k in stack]
-        if len(names) > 2 and comment.strip():     # below <node>: ros__parameters:
-            comments['.'.join(names[2:])] = comment.strip()
-    return comments
+
+def parameter_descriptor(name: str, kind: int, bounds: tuple | None,
+                         description: str) -> ParameterDescriptor:
+    """The read-only descriptor of one :data:`PARAMETERS` entry (its range, if it has one)."""
+    descriptor = ParameterDescriptor(name=name, type=kind, description=description,
+                                     read_only=True)
+    if bounds is not None and kind == ParameterType.PARAMETER_INTEGER:
+        descriptor.integer_range = integer_range(*bounds)
+    elif bounds is not None:
+        descriptor.floating_point_range = float_range(*bounds)
+    return descriptor
 
 
 class MavlinkBridgeNode(Node):
@@ -91,18 +143,17 @@ class MavlinkBridgeNode(Node):
         super().__init__(NODE_NAME)
         defaults_file = config_dir() / 'mavlink_bridge.yaml'
         defaults = flatten(load_param_file(defaults_file, NODE_NAME))
-        comments = parameter_comments(defaults_file)
-        for name, value in defaults.items():
-            self.declare_parameter(name, value, ParameterDescriptor(
-                description=comments.get(name, f'see config/mavlink_bridge.yaml: {name}'),
-                read_only=True))
-        params = unflatten({name: self._plain(self.get_parameter(name).value)
-                            for name in defaults})
+        unknown = set(defaults) - {entry[0] for entry in PARAMETERS}
+        if unknown:
+            raise ConfigError(defaults_file, sorted(unknown)[0], 'is not a bridge parameter')
+        for entry in PARAMETERS:
+            if entry[0] not in defaults:
+                raise ConfigError(defaults_file, entry[0], 'is missing')
+            self.declare_parameter(entry[0], defaults[entry[0]], parameter_descriptor(*entry))
+        params = unflatten({entry[0]: self._plain(self.get_parameter(entry[0]).value)
+                            for entry in PARAMETERS})
         vehicle = load_vehicle(params['vehicle_file'] or None)
-        self.stamp_source = params['stamp_source']
-        if self.stamp_source not in STAMP_SOURCES:
-            raise ConfigError('parameter', 'stamp_source',
-                              f'must be one of {STAMP_SOURCES}, got {self.stamp_source!r}')
+        self.stamp_source = get_choice(params, 'stamp_source', 'parameter', STAMP_SOURCES)
         # offboard_on_start is the node's to apply: only once enough nodes listen to odom (the
         # controller, and the recorder when one runs), so a recorded flight is whole from t = 0.
         self._offboard_pending = bool(params['offboard_on_start'])
@@ -291,7 +342,7 @@ def main(args: list[str] | None = None) -> int:
         executor = make_executor()
         executor.add_node(node)
         executor.spin()
-    except ConfigError as err:
+    except (ConfigError, InvalidParameterValueException) as err:
         print(f'{NODE_NAME}: invalid parameter: {err}', file=sys.stderr)
         code = EXIT_BAD_PARAMETER
     except ConnectionError as err:
