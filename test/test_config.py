@@ -1,4 +1,6 @@
 """Param-file loading without ROS: merge rules and errors that name file and key."""
+import re
+
 import pytest
 
 from anfitsmc_ros.core import config, timebase
@@ -57,3 +59,25 @@ def test_timebase_is_exact_in_integer_nanoseconds():
     assert timebase.stamp_to_ns(10, 4_000_000) == 10_004_000_000
     with pytest.raises(ValueError, match='control rate must be > 0'):
         timebase.control_period_ns(0.0)
+
+
+@pytest.mark.parametrize('value, rule', [(True, 'integer in [0, 10]'), (2.0, 'integer'),
+                                         (11, 'integer in [0, 10]'), (-1, 'integer')])
+def test_get_integer_refuses_bools_floats_and_out_of_range(value, rule):
+    with pytest.raises(ConfigError, match=re.escape(rule)) as err:
+        config.get_integer({'n': value}, 'n', 'f.yaml', 0, 10)
+    assert err.value.key == 'n'
+    assert config.get_integer({'n': 10}, 'n', 'f.yaml', 0, 10) == 10
+
+
+def test_param_reader_falls_back_to_defaults_and_names_the_key():
+    read = config.ParamReader({'mode': 'b', 'flag': 1}, 'f.yaml', {'mode': 'a', 'n': 3})
+    assert read.choice('mode', ('a', 'b')) == 'b'
+    assert read.integer('n', 0, 5) == 3                      # from the defaults
+    with pytest.raises(ConfigError, match="one of \\('a',\\)"):
+        read.choice('mode', ('a',))
+    with pytest.raises(ConfigError, match='true or false') as err:
+        read.flag('flag')                                    # 1 is not a YAML bool
+    assert err.value.key == 'flag'
+    with pytest.raises(ConfigError, match='is missing'):
+        read.number('absent')

@@ -20,8 +20,8 @@ from anfitsmc_ros.core.config import ConfigError, config_dir, load_param_file
 from anfitsmc_ros.core.frames import euler_to_quat, quat_to_euler
 from anfitsmc_ros.mavlink.config import LinkConfig
 from anfitsmc_ros.mavlink.link import MavlinkLink
-from anfitsmc_ros.mavlink.wire import read_signing_key
 from anfitsmc_ros.mavlink.sim import SimConfig, VehicleSim
+from anfitsmc_ros.mavlink.wire import read_signing_key
 
 HOVER_Q = np.array([1.0, 0.0, 0.0, 0.0])
 WEIGHT_N = 2.0 * 9.81
