@@ -121,7 +121,8 @@ def test_bridge_node_services_odometry_diagnostics_and_failsafe(ros_env, ros_dom
         pre_flight_s = last.header.stamp.sec + last.header.stamp.nanosec * 1e-9
         assert -10.0 <= pre_flight_s < 0.0         # before OFFBOARD: pre-flight time
         # Parameters carry the table's descriptors: read-only, typed, with its ranges.
-        describe = peer.node.create_client(DescribeParameters, 'mavlink_bridge/describe_parameters')
+        describe = peer.node.create_client(DescribeParameters,
+                                           'mavlink_bridge/describe_parameters')
         assert peer.spin_until(describe.service_is_ready, 10.0)
         table = {name: (kind, bounds, text) for name, kind, bounds, text in PARAMETERS}
         names = ['connection', 'baud', 'setpoint.hover_thrust', 'signing.key_file']
