@@ -19,10 +19,11 @@ from anfitsmc_ros.core.reference import PiecewiseTrajectory, trajectory_knots
 from anfitsmc_ros.core.scenario import Scenario
 from anfitsmc_ros.core.timebase import ns_to_s
 from anfitsmc_ros.core.types import Controller
-from anfitsmc_ros.core.vehicle import load_vehicle
+from anfitsmc_ros.core.vehicle import VehicleParams, load_vehicle
 
 
-def run_closed_loop(scenario: Scenario, controller_name: str, vehicle: dict | None = None,
+def run_closed_loop(scenario: Scenario, controller_name: str,
+                    vehicle: VehicleParams | None = None,
                     gains: dict | None = None, *,
                     controller: Controller | None = None) -> tuple[FlightLog, bool]:
     """Fly ``scenario`` with one controller, without ROS.
@@ -32,7 +33,7 @@ def run_closed_loop(scenario: Scenario, controller_name: str, vehicle: dict | No
     scenario : Scenario
     controller_name : str
         One of ``controllers.CONTROLLER_TYPES``.
-    vehicle : dict, optional
+    vehicle : VehicleParams, optional
         Vehicle parameters; default ``config/vehicle.yaml``. The plant and the controller share
         them (the paper's setting: the controller knows the nominal model).
     gains : dict, optional

@@ -1,7 +1,8 @@
 """Vehicle models as right-hand sides ``f(t, x, u, params) -> dx/dt`` and an RK4 step.
 
-Two models, both taking the vehicle dict of :func:`anfitsmc_ros.core.vehicle.load_vehicle` as
-``params`` (python-control's ``updfcn(t, x, u, params)`` convention):
+Two models, both taking the :class:`~anfitsmc_ros.core.vehicle.VehicleParams` of
+:func:`~anfitsmc_ros.core.vehicle.load_vehicle` as ``params`` (python-control's
+``updfcn(t, x, u, params)`` convention):
 
 * :func:`paper_model_rhs` -- the paper's model exactly as CONTROL.md section 1, second order in
   position and ZYX Euler angles. State (12,) ``[x, y, z, vx, vy, vz, roll, pitch, yaw,
@@ -27,28 +28,29 @@ from __future__ import annotations
 import math
 from typing import Callable, Sequence
 
-from anfitsmc_ros.core.mixer import mix
+from anfitsmc_ros.core.mixer import mix, rotor_coefficients
+from anfitsmc_ros.core.vehicle import VehicleParams
 
 PAPER_STATE_SIZE = 12
 RIGID_BODY_STATE_SIZE = 13
 _NO_DISTURBANCE = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 _HEALTHY = (1.0, 1.0, 1.0, 1.0)
 
-Rhs = Callable[[float, Sequence[float], Sequence[float], dict], list]
+Rhs = Callable[[float, Sequence[float], Sequence[float], VehicleParams], list]
 
 
-def _translation_constants(params: dict) -> tuple[float, float, float, float, float]:
+def _translation_constants(params: VehicleParams) -> tuple[float, float, float, float, float]:
     """``(1/m, kx/m, ky/m, kz/m, g)``: what both models' translational equations use."""
-    m = params['mass_kg']
-    kx, ky, kz = params['drag_linear']
-    return (1.0 / m, kx / m, ky / m, kz / m, params['gravity_mps2'])
+    m = params.mass_kg
+    kx, ky, kz = params.drag_linear_n_s_per_m
+    return (1.0 / m, kx / m, ky / m, kz / m, params.gravity_mps2)
 
 
 class PaperModel:
     """The paper's model with its constants worked out once (the plant's hot path)."""
 
-    def __init__(self, params: dict):
-        (ixx, iyy, izz), (k1, k2, k3) = params['inertia_kgm2'], params['drag_angular']
+    def __init__(self, params: VehicleParams):
+        (ixx, iyy, izz), (k1, k2, k3) = params.inertia_kgm2, params.drag_angular_nm_s_per_rad
         self._c = _translation_constants(params) + (
             (iyy - izz) / ixx, (izz - ixx) / iyy, (ixx - iyy) / izz,
             1.0 / ixx, 1.0 / iyy, 1.0 / izz, k1 / ixx, k2 / iyy, k3 / izz)
@@ -81,11 +83,11 @@ class PaperModel:
 class RigidBodyModel:
     """The rigid-body model with its constants worked out once (the plant's hot path)."""
 
-    def __init__(self, params: dict):
-        (ixx, iyy, izz), (k1, k2, k3) = params['inertia_kgm2'], params['drag_angular']
+    def __init__(self, params: VehicleParams):
+        (ixx, iyy, izz), (k1, k2, k3) = params.inertia_kgm2, params.drag_angular_nm_s_per_rad
         self._c = _translation_constants(params) + (ixx, iyy, izz, k1, k2, k3)
-        self._limits = (params['motor_speed_min_radps'], params['motor_speed_max_radps'])
-        self._mixing = (params['thrust_coeff'], params['arm_length_m'], params['torque_coeff'])
+        self._limits = (params.motor_speed_min_radps, params.motor_speed_max_radps)
+        self._mixing = rotor_coefficients(params)
 
     def rhs(self, t: float, x: Sequence[float], u: Sequence[float]) -> list:
         """dx/dt of the 13-element state for the 14- (or 8- or 4-) element input."""
@@ -117,17 +119,20 @@ class RigidBodyModel:
         ]
 
 
-def paper_model_rhs(t: float, x: Sequence[float], u: Sequence[float], params: dict) -> list:
+def paper_model_rhs(t: float, x: Sequence[float], u: Sequence[float],
+                    params: VehicleParams) -> list:
     """The paper's model (CONTROL.md section 1): time derivative of the 12-element state."""
     return PaperModel(params).rhs(t, x, u)
 
 
-def rigid_body_rhs(t: float, x: Sequence[float], u: Sequence[float], params: dict) -> list:
+def rigid_body_rhs(t: float, x: Sequence[float], u: Sequence[float],
+                   params: VehicleParams) -> list:
     """The rigid-body model driven by motor speeds: time derivative of the 13-element state."""
     return RigidBodyModel(params).rhs(t, x, u)
 
 
-def rk4_step(rhs: Rhs, t_s: float, x: Sequence[float], u, h_s: float, params: dict) -> list:
+def rk4_step(rhs: Rhs, t_s: float, x: Sequence[float], u, h_s: float,
+             params: VehicleParams) -> list:
     """One classical Runge-Kutta step of length ``h_s`` from ``(t_s, x)``.
 
     Parameters

@@ -22,11 +22,12 @@ from anfitsmc_ros.core.config import ConfigError
 from anfitsmc_ros.core.dynamics import PaperModel, RigidBodyModel, rk4_step_stages
 from anfitsmc_ros.core.frames import (body_rates_from_euler_rates, euler_rates_from_body_rates,
                                       euler_to_quat, quat_normalize, quat_to_euler)
-from anfitsmc_ros.core.mixer import unmix
+from anfitsmc_ros.core.mixer import rotor_coefficients, unmix
 from anfitsmc_ros.core.scenario import (MODELS, MotorFault, Scenario, Schedule,
                                         motor_effectiveness_at)
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
 from anfitsmc_ros.core.types import AXES, INPUTS, VehicleState
+from anfitsmc_ros.core.vehicle import VehicleParams
 
 
 class Plant:
@@ -36,7 +37,7 @@ class Plant:
     ----------
     model : {'paper', 'rigid_body'}
         Which right-hand side of ``core.dynamics`` to integrate.
-    vehicle : dict
+    vehicle : VehicleParams
         The vehicle parameters (``core.vehicle.load_vehicle``).
     initial_state : VehicleState
         The state at ``t_ns``; for the paper model converted to ZYX Euler angles and rates.
@@ -51,7 +52,7 @@ class Plant:
         The initial time.
     """
 
-    def __init__(self, model: str, vehicle: dict, initial_state: VehicleState,
+    def __init__(self, model: str, vehicle: VehicleParams, initial_state: VehicleState,
                  physics_dt_ns: int, disturbances: Schedule | None = None,
                  actuator_faults: Schedule | None = None,
                  motor_faults: Sequence[MotorFault] = (), t_ns: int = 0):
@@ -68,10 +69,9 @@ class Plant:
         self._disturbances = disturbances or Schedule((), len(AXES))
         self._faults = actuator_faults or Schedule((), len(INPUTS))
         self._motor_faults = tuple(motor_faults)
-        self._coeffs = (vehicle['thrust_coeff'], vehicle['arm_length_m'],
-                        vehicle['torque_coeff'])
-        self._speed_sq_limits = (vehicle['motor_speed_min_radps'] ** 2,
-                                 vehicle['motor_speed_max_radps'] ** 2)
+        self._coeffs = rotor_coefficients(vehicle)
+        self._speed_sq_limits = (vehicle.motor_speed_min_radps ** 2,
+                                 vehicle.motor_speed_max_radps ** 2)
         self._inputs = [0.0, 0.0, 0.0, 0.0]
         self._switch_times_s = frozenset(
             self._disturbances.switch_times_s + self._faults.switch_times_s
@@ -208,7 +208,7 @@ class Plant:
                 + disturbance)
 
 
-def make_plant(scenario: Scenario, vehicle: dict) -> Plant:
+def make_plant(scenario: Scenario, vehicle: VehicleParams) -> Plant:
     """The plant a scenario describes, at its initial state and t = 0.
 
     Raises

@@ -1,31 +1,138 @@
 """The vehicle parameters (Table 1 and the rotor constants) from ``config/vehicle.yaml``.
 
 The file is a ROS 2 parameter file (``/**: ros__parameters: vehicle: {...}``) so that the
-controller and plant nodes read the very file the batch simulator reads.
+controller and plant nodes read the very file the batch simulator reads. Its keys, the ROS
+parameters ``vehicle.<name>`` and the fields of :class:`VehicleParams` are the same names.
 """
 from __future__ import annotations
 
+import dataclasses
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Mapping
 
 from anfitsmc_ros.core.config import (ConfigError, config_dir, get_number, get_vector,
                                       load_param_file)
 
-#: Keys of the vehicle mapping, each with its validation (units in the names or the YAML).
-_SCALARS = {
-    'mass_kg': {'positive': True},
-    'gravity_mps2': {'positive': True},
-    'thrust_coeff': {'positive': True},          # c (N*s^2)
-    'arm_length_m': {'positive': True},          # d (m)
-    'torque_coeff': {'positive': True},          # kp (N*m*s^2)
-    'motor_speed_min_radps': {'minimum': 0.0},
-    'motor_speed_max_radps': {'positive': True},
-}
-_VECTORS = {
-    'inertia_kgm2': {'positive': True},          # Ixx, Iyy, Izz
-    'drag_linear': {'minimum': 0.0},             # kx, ky, kz (N*s/m)
-    'drag_angular': {'minimum': 0.0},            # k1, k2, k3 (N*m*s/rad)
-}
-VEHICLE_KEYS = tuple(_SCALARS) + tuple(_VECTORS)
+
+def _checked(length: int | None = None, **bounds: Any) -> Any:
+    """A dataclass field whose metadata says how :meth:`VehicleParams.from_mapping` checks it.
+
+    ``length`` is None for a scalar, the number of entries for a vector; ``bounds`` are the
+    keyword arguments of :func:`~anfitsmc_ros.core.config.get_number`.
+    """
+    return field(metadata={'length': length, 'bounds': bounds})
+
+
+Vector3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """The quadcopter's physical parameters: the paper's Table 1 plus the rotor constants.
+
+    Build it with :func:`load_vehicle` or :meth:`from_mapping`, which validate every value;
+    make a modified copy (a mass error, no drag) with :func:`dataclasses.replace`, which does
+    not validate.
+
+    Attributes
+    ----------
+    mass_kg : float
+        Mass m (kg), > 0.
+    gravity_mps2 : float
+        Gravitational acceleration g (m/s^2), > 0.
+    thrust_coeff_n_s2 : float
+        Rotor thrust coefficient c (N*s^2): one rotor's thrust is ``c * omega^2``, > 0.
+    arm_length_m : float
+        Distance d from a rotor to the centre, "+" frame (m), > 0.
+    torque_coeff_nm_s2 : float
+        Rotor drag-torque coefficient (N*m*s^2): one rotor's reaction torque about body z is
+        ``torque_coeff_nm_s2 * omega^2`` (the paper's kp), > 0.
+    motor_speed_min_radps, motor_speed_max_radps : float
+        Motor speed limits (rad/s), ``0 <= min < max``; at ``max`` the four rotors lift more
+        than the weight.
+    inertia_kgm2 : tuple of 3 float
+        Principal moments of inertia Ixx, Iyy, Izz (kg*m^2), each > 0.
+    drag_linear_n_s_per_m : tuple of 3 float
+        Translational drag kx, ky, kz on world velocity (N*s/m), each >= 0.
+    drag_angular_nm_s_per_rad : tuple of 3 float
+        Rotational damping k1, k2, k3 about body axes (N*m*s/rad), each >= 0.
+    """
+
+    mass_kg: float = _checked(positive=True)
+    gravity_mps2: float = _checked(positive=True)
+    thrust_coeff_n_s2: float = _checked(positive=True)
+    arm_length_m: float = _checked(positive=True)
+    torque_coeff_nm_s2: float = _checked(positive=True)
+    motor_speed_min_radps: float = _checked(minimum=0.0)
+    motor_speed_max_radps: float = _checked(positive=True)
+    inertia_kgm2: Vector3 = _checked(3, positive=True)
+    drag_linear_n_s_per_m: Vector3 = _checked(3, minimum=0.0)
+    drag_angular_nm_s_per_rad: Vector3 = _checked(3, minimum=0.0)
+
+    @classmethod
+    def from_mapping(cls, section: Mapping[str, Any],
+                     source: str | Path = '<vehicle>') -> VehicleParams:
+        """Validate a mapping of field names to values and build the parameters from it.
+
+        Parameters
+        ----------
+        section : mapping
+            The ``vehicle`` mapping of a parameter file (or of the ``vehicle.*`` parameters):
+            field name -> number, or list of 3 numbers for the vectors.
+        source : str or Path
+            Where the mapping came from, named in errors (a file, ``parameter vehicle``).
+
+        Returns
+        -------
+        VehicleParams
+            Floats, and tuples of floats for the vectors.
+
+        Raises
+        ------
+        ConfigError
+            Naming the source and the key (``vehicle.mass_kg``) of any missing, unknown or
+            invalid value; an unknown key's message lists the expected ones.
+        """
+        unknown = sorted(set(section) - set(VEHICLE_KEYS))
+        if unknown:
+            raise ConfigError(source, f'vehicle.{unknown[0]}',
+                              f'unknown key (expected one of {", ".join(VEHICLE_KEYS)})')
+        prefixed = {f'vehicle.{key}': value for key, value in section.items()}
+        values: dict[str, Any] = {}
+        for spec in dataclasses.fields(cls):
+            key, length = f'vehicle.{spec.name}', spec.metadata['length']
+            bounds = spec.metadata['bounds']
+            values[spec.name] = (get_number(prefixed, key, source, **bounds) if length is None
+                                 else tuple(get_vector(prefixed, key, source, length, **bounds)))
+        vehicle = cls(**values)
+        if vehicle.motor_speed_max_radps <= vehicle.motor_speed_min_radps:
+            raise ConfigError(source, 'vehicle.motor_speed_max_radps',
+                              'must be > vehicle.motor_speed_min_radps')
+        weight_n = vehicle.mass_kg * vehicle.gravity_mps2
+        max_thrust_n = 4.0 * vehicle.thrust_coeff_n_s2 * vehicle.motor_speed_max_radps ** 2
+        if max_thrust_n <= weight_n:
+            raise ConfigError(source, 'vehicle.motor_speed_max_radps',
+                              f'the rotors give at most {max_thrust_n:.2f} N, not more than the '
+                              f'weight {weight_n:.2f} N: the vehicle cannot hover')
+        return vehicle
+
+    def to_mapping(self) -> dict[str, float | list[float]]:
+        """The parameters as a parameter file holds them: the inverse of :meth:`from_mapping`.
+
+        Returns
+        -------
+        dict
+            Field name -> float, or list of floats for the vectors (YAML and ROS parameters
+            take lists).
+        """
+        return {key: list(value) if isinstance(value, tuple) else value
+                for key, value in ((spec.name, getattr(self, spec.name))
+                                   for spec in dataclasses.fields(self))}
+
+
+#: The keys of the ``vehicle`` mapping: the fields of :class:`VehicleParams`, in order.
+VEHICLE_KEYS = tuple(spec.name for spec in dataclasses.fields(VehicleParams))
 
 
 def default_vehicle_path() -> Path:
@@ -33,7 +140,7 @@ def default_vehicle_path() -> Path:
     return config_dir() / 'vehicle.yaml'
 
 
-def load_vehicle(path: str | Path | None = None) -> dict:
+def load_vehicle(path: str | Path | None = None) -> VehicleParams:
     """Read and validate the vehicle parameters.
 
     Parameters
@@ -43,10 +150,8 @@ def load_vehicle(path: str | Path | None = None) -> dict:
 
     Returns
     -------
-    dict
-        ``mass_kg, inertia_kgm2[3], drag_linear[3], drag_angular[3], gravity_mps2,
-        thrust_coeff, arm_length_m, torque_coeff, motor_speed_min_radps,
-        motor_speed_max_radps`` as floats and lists of floats.
+    VehicleParams
+        The validated parameters (:meth:`VehicleParams.from_mapping`).
 
     Raises
     ------
@@ -59,28 +164,4 @@ def load_vehicle(path: str | Path | None = None) -> dict:
     section = params.get('vehicle')
     if not isinstance(section, dict):
         raise ConfigError(path, 'vehicle', 'must be a mapping of vehicle parameters')
-    return validate_vehicle(section, path)
-
-
-def validate_vehicle(section: dict, source: str | Path = '<vehicle>') -> dict:
-    """Check a vehicle mapping (as :func:`load_vehicle` returns) and return a clean copy."""
-    unknown = sorted(set(section) - set(VEHICLE_KEYS))
-    if unknown:
-        raise ConfigError(source, f'vehicle.{unknown[0]}',
-                          f'unknown key (expected one of {", ".join(VEHICLE_KEYS)})')
-    prefixed = {f'vehicle.{key}': value for key, value in section.items()}
-    vehicle: dict = {}
-    for key, bounds in _SCALARS.items():
-        vehicle[key] = get_number(prefixed, f'vehicle.{key}', source, **bounds)
-    for key, bounds in _VECTORS.items():
-        vehicle[key] = get_vector(prefixed, f'vehicle.{key}', source, 3, **bounds)
-    if vehicle['motor_speed_max_radps'] <= vehicle['motor_speed_min_radps']:
-        raise ConfigError(source, 'vehicle.motor_speed_max_radps',
-                          'must be > vehicle.motor_speed_min_radps')
-    weight_n = vehicle['mass_kg'] * vehicle['gravity_mps2']
-    max_thrust_n = 4.0 * vehicle['thrust_coeff'] * vehicle['motor_speed_max_radps'] ** 2
-    if max_thrust_n <= weight_n:
-        raise ConfigError(source, 'vehicle.motor_speed_max_radps',
-                          f'the rotors give at most {max_thrust_n:.2f} N, not more than the '
-                          f'weight {weight_n:.2f} N: the vehicle cannot hover')
-    return vehicle
+    return VehicleParams.from_mapping(section, path)

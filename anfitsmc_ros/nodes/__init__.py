@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from anfitsmc_ros.core.config import ConfigError, config_dir
+
+if TYPE_CHECKING:
+    from anfitsmc_ros.core.vehicle import VehicleParams
 
 #: The scenario flown when none is named.
 DEFAULT_SCENARIO = 'paper'
@@ -51,21 +54,25 @@ def plain_value(value: Any) -> Any:
 
 
 def declare_vehicle_parameters(node: Any) -> None:
-    """Declare ``vehicle.<key>`` read-only, defaults from the package's config/vehicle.yaml."""
+    """Declare ``vehicle.<field>`` read-only, defaults from the package's config/vehicle.yaml.
+
+    One parameter per field of :class:`~anfitsmc_ros.core.vehicle.VehicleParams`, same name.
+    """
     from rcl_interfaces.msg import ParameterDescriptor
 
-    from anfitsmc_ros.core.config import flatten
     from anfitsmc_ros.core.vehicle import load_vehicle
-    for key, value in flatten({'vehicle': load_vehicle()}).items():
-        node.declare_parameter(key, value, ParameterDescriptor(
-            description=f'vehicle parameter {key} (config/vehicle.yaml)', read_only=True))
+    for key, value in load_vehicle().to_mapping().items():
+        node.declare_parameter(f'vehicle.{key}', value, ParameterDescriptor(
+            description=f'vehicle parameter vehicle.{key} (config/vehicle.yaml)',
+            read_only=True))
 
 
-def vehicle_from_parameters(node: Any) -> dict:
-    """The vehicle of the ``vehicle.<key>`` parameters, validated (ConfigError names the key)."""
-    from anfitsmc_ros.core.vehicle import VEHICLE_KEYS, validate_vehicle
-    return validate_vehicle({key: plain_value(node.get_parameter(f'vehicle.{key}').value)
-                             for key in VEHICLE_KEYS}, 'parameter vehicle')
+def vehicle_from_parameters(node: Any) -> VehicleParams:
+    """The vehicle of the ``vehicle.<field>`` parameters, validated (ConfigError names the key)."""
+    from anfitsmc_ros.core.vehicle import VEHICLE_KEYS, VehicleParams
+    return VehicleParams.from_mapping(
+        {key: plain_value(node.get_parameter(f'vehicle.{key}').value) for key in VEHICLE_KEYS},
+        'parameter vehicle')
 
 
 def wait_for_acks(publishers: list, timeout_s: float) -> bool:

@@ -107,7 +107,7 @@ class MavlinkBridgeNode(Node):
         self._offboard_pending = bool(params['offboard_on_start'])
         self._wait_for_subscribers = int(params['wait_for_subscribers'])
         config = LinkConfig.from_params({**params, 'offboard_on_start': False},
-                                        vehicle['mass_kg'], vehicle['gravity_mps2'], 'parameter')
+                                        vehicle.mass_kg, vehicle.gravity_mps2, 'parameter')
         self._needs_attitude = config.setpoint.mode != 'actuator'
         self._flight_epoch_ns: int | None = None
         self._start_ns = time.monotonic_ns()

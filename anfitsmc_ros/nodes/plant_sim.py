@@ -96,7 +96,7 @@ class PlantSimNode(Node):
         self._disturbance_cdr = cdr.VectorPairEncoder(messages.BODY_FRAME)
         self._motors_cdr = cdr.Float64ArrayEncoder([('motor_speeds_radps', 4, 4)])
 
-        hover_n = self._vehicle['mass_kg'] * self._vehicle['gravity_mps2']
+        hover_n = self._vehicle.mass_kg * self._vehicle.gravity_mps2
         #: Held when no command has come yet: hover thrust, no torque.
         self._inputs = np.array([hover_n, 0.0, 0.0, 0.0])
         self._awaiting_ns: int | None = None      # stamp of the odometry being answered

@@ -15,6 +15,7 @@ from anfitsmc_ros.core.controllers.gains import (ALLOCATION, CONTROLLER_TYPES, G
                                                  load_gains, validate_gains, validate_section)
 from anfitsmc_ros.core.controllers.pid import Pid
 from anfitsmc_ros.core.controllers.tsmc import Tsmc
+from anfitsmc_ros.core.vehicle import VehicleParams
 
 _CLASSES = {'anfitsmc': Anfitsmc, 'tsmc': Tsmc, 'ftsmc': Ftsmc, 'pid': Pid}
 
@@ -23,7 +24,8 @@ __all__ = ['ALLOCATION', 'CONTROLLER_TYPES', 'ControllerBase', 'GainError', 'Gai
            'validate_gains', 'validate_section']
 
 
-def make_controller(name: str, vehicle: dict, gains: dict | None, dt_s: float) -> ControllerBase:
+def make_controller(name: str, vehicle: VehicleParams, gains: dict | None,
+                    dt_s: float) -> ControllerBase:
     """A controller of type ``name`` for ``vehicle`` running every ``dt_s`` seconds.
 
     Parameters
@@ -31,7 +33,7 @@ def make_controller(name: str, vehicle: dict, gains: dict | None, dt_s: float) -
     name
         One of :data:`CONTROLLER_TYPES`.
     vehicle
-        The dict of ``core.vehicle.load_vehicle()``.
+        The vehicle parameters (``core.vehicle.load_vehicle()``).
     gains
         The controller node's nested parameters; ``None`` reads ``config/controller.yaml``.
     dt_s

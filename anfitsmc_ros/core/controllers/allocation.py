@@ -62,13 +62,13 @@ def _clamp(value: float, low: float, high: float) -> tuple[float, bool]:
 
 
 def limit_torques(thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: float,
-                  c: float, d: float, kp: float, w2_min: float, w2_max: float
-                  ) -> tuple[float, float, float, bool, bool, bool]:
+                  thrust_coeff_n_s2: float, arm_length_m: float, torque_coeff_nm_s2: float,
+                  w2_min: float, w2_max: float) -> tuple[float, float, float, bool, bool, bool]:
     """Torques clamped to what the four rotors can add to ``thrust_n`` within their speed limits.
 
-    With the paper's "+" mixer (``core.mixer``) the squared speeds are ``T -+ P + Y`` (motors 1,
-    3) and ``T -+ R - Y`` (motors 2, 4), ``T = U1/4c``, ``R = U2/2dc``, ``P = U3/2dc``,
-    ``Y = U4/4kp``. Roll and pitch use separate motor pairs, so each is clamped on its own to
+    With the paper's "+" mixer (``core.mixer``: ``c`` thrust coefficient, ``d`` arm length,
+    ``k`` rotor drag-torque coefficient) the squared speeds are ``T -+ P + Y`` (motors 1, 3) and
+    ``T -+ R - Y`` (motors 2, 4), ``T = U1/4c``, ``R = U2/2dc``, ``P = U3/2dc``, ``Y = U4/4k``. Roll and pitch use separate motor pairs, so each is clamped on its own to
     ``|R|, |P| <= min(T - w2_min, w2_max - T)``; yaw gets what is left on every motor, so
     the thrust is never traded for attitude and yaw (the weakest axis) gives way first.
 
@@ -77,11 +77,12 @@ def limit_torques(thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: floa
     tuple
         ``(roll_nm, pitch_nm, yaw_nm, roll_saturated, pitch_saturated, yaw_saturated)``.
     """
+    c = thrust_coeff_n_s2
     t = thrust_n / (4.0 * c)
-    arm = 2.0 * d * c
+    arm = 2.0 * arm_length_m * c
     r = roll_nm / arm
     p = pitch_nm / arm
-    y = yaw_nm / (4.0 * kp)
+    y = yaw_nm / (4.0 * torque_coeff_nm_s2)
     room = min(t - w2_min, w2_max - t)
     room = room if room > 0.0 else 0.0
     r, roll_sat = _clamp(r, -room, room)
@@ -91,4 +92,4 @@ def limit_torques(thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: floa
     y_max = min(w2_max - t - abs_p, t - abs_r - w2_min)
     y_min = max(w2_min - t + abs_p, t + abs_r - w2_max)
     y, yaw_sat = _clamp(y, y_min, y_max)
-    return r * arm, p * arm, y * 4.0 * kp, roll_sat, pitch_sat, yaw_sat
+    return r * arm, p * arm, y * 4.0 * torque_coeff_nm_s2, roll_sat, pitch_sat, yaw_sat

@@ -16,8 +16,9 @@ from anfitsmc_ros.core.controllers.command_filter import CommandFilter
 from anfitsmc_ros.core.controllers.gains import ALLOCATION, validate_gains
 from anfitsmc_ros.core.frames import (euler_rates_from_body_rates, euler_to_quat, quat_to_euler,
                                       wrap_angle)
-from anfitsmc_ros.core.mixer import input_limits
+from anfitsmc_ros.core.mixer import input_limits, rotor_coefficients
 from anfitsmc_ros.core.types import Command, ReferenceSample, VehicleState
+from anfitsmc_ros.core.vehicle import VehicleParams
 
 
 def _floats(values) -> list[float]:
@@ -30,7 +31,7 @@ class ControllerBase:
     Parameters
     ----------
     vehicle
-        The dict of ``core.vehicle.load_vehicle()`` (mass_kg, inertia_kgm2, drag_linear, ...).
+        The vehicle parameters (``core.vehicle.load_vehicle()``).
     gains
         The controller node's nested parameters (``{law: {...}, 'allocation': {...}}``);
         validated here, GainError names the first bad parameter.
@@ -40,7 +41,7 @@ class ControllerBase:
 
     name = ''
 
-    def __init__(self, vehicle: dict, gains: dict, dt_s: float):
+    def __init__(self, vehicle: VehicleParams, gains: dict, dt_s: float):
         dt_s = float(dt_s)
         if not math.isfinite(dt_s) or dt_s <= 0.0:
             raise ValueError(f'dt_s = {dt_s}: the control period must be a finite number > 0')
@@ -48,13 +49,13 @@ class ControllerBase:
         checked = validate_gains(self.name, gains)
         self.gains = checked[self.name]
         alloc = checked[ALLOCATION]
-        self.mass_kg = float(vehicle['mass_kg'])
-        self.gravity_mps2 = float(vehicle['gravity_mps2'])
-        ixx, iyy, izz = (float(v) for v in vehicle['inertia_kgm2'])
+        self.mass_kg = float(vehicle.mass_kg)
+        self.gravity_mps2 = float(vehicle.gravity_mps2)
+        ixx, iyy, izz = (float(v) for v in vehicle.inertia_kgm2)
         # Scale J of each channel: mass for position, principal inertia for attitude.
         self._scale = [self.mass_kg] * 3 + [ixx, iyy, izz]
-        drag = [float(v) for v in vehicle['drag_linear']] + \
-               [float(v) for v in vehicle['drag_angular']]
+        drag = [float(v) for v in vehicle.drag_linear_n_s_per_m] + \
+               [float(v) for v in vehicle.drag_angular_nm_s_per_rad]
         #: Nominal k/J of each channel: the model's drag acceleration per unit rate.
         self._nominal_drag = [k / j for k, j in zip(drag, self._scale)]
         # Gyroscopic coefficients H of the paper's attitude model.
@@ -63,12 +64,12 @@ class ControllerBase:
         self.thrust_min_n = limits['thrust_min_n']
         self.thrust_max_n = limits['thrust_max_n']
         self.torque_max_nm = list(limits['torque_max_nm'])
-        # (c, d, kp, w_min^2, w_max^2): the torques are limited to what the rotors can add to
-        # the commanded thrust (allocation.limit_torques), never beyond torque_max_nm.
-        self._rotor = (float(vehicle['thrust_coeff']), float(vehicle['arm_length_m']),
-                       float(vehicle['torque_coeff']),
-                       float(vehicle['motor_speed_min_radps']) ** 2,
-                       float(vehicle['motor_speed_max_radps']) ** 2)
+        # (c, d, torque coefficient, w_min^2, w_max^2): the torques are limited to what the
+        # rotors can add to the commanded thrust (allocation.limit_torques), never beyond
+        # torque_max_nm.
+        self._rotor = (*(float(v) for v in rotor_coefficients(vehicle)),
+                       float(vehicle.motor_speed_min_radps) ** 2,
+                       float(vehicle.motor_speed_max_radps) ** 2)
         self.tilt_max_rad = math.radians(alloc['tilt_max_deg'])
         self.vertical_floor_mps2 = alloc['vertical_accel_floor_mps2']
         wn, zeta = alloc['filter_natural_frequency_radps'], alloc['filter_damping']

@@ -35,6 +35,7 @@ from anfitsmc_ros.core.controllers.gains import CONTROLLER_TYPES, load_gains, va
 
 if TYPE_CHECKING:
     from anfitsmc_ros.core.scenario import Scenario
+    from anfitsmc_ros.core.vehicle import VehicleParams
 
 #: Per law, knob name -> (gain, axes it scales).
 POSITION = (0, 1, 2)
@@ -79,7 +80,7 @@ def undisturbed_paper_scenario(path: str | Path | None = None) -> Scenario:
 
 
 def flight_cost(scenario: Scenario, name: str, gains: dict,
-                vehicle: dict | None = None) -> float:
+                vehicle: VehicleParams | None = None) -> float:
     """Position RMSE (m) over the whole flight; infinity if it diverged."""
     import numpy as np
 
