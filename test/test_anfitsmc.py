@@ -17,7 +17,7 @@ from anfitsmc_ros.core.controllers.command_filter import CommandFilter
 from anfitsmc_ros.core.dynamics import paper_model_rhs
 from anfitsmc_ros.core.frames import body_rates_from_euler_rates, euler_to_quat
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, pack, unpack
-from anfitsmc_ros.core.mixer import input_limits, unmix
+from anfitsmc_ros.core.mixer import input_limits, rotor_coefficients, unmix
 from anfitsmc_ros.core.scenario import scenario_from_dict
 from anfitsmc_ros.core.types import ReferenceSample, VehicleState
 from anfitsmc_ros.core.vehicle import load_vehicle
@@ -81,12 +81,12 @@ def test_reaching_identity_position_axis():
     command = ctrl.update(0.0, state, ref)
     assert not any(command.internals['saturated'])
     g = gains['anfitsmc']
-    m = VEHICLE['mass_kg']
+    m = VEHICLE.mass_kg
     for axis in range(3):
         a_cmd = command.internals['virtual_accel_mps2'][axis]
         rate = state.velocity_mps[axis]
         # The paper model's channel at the commanded second derivative: q'' = a - (k/m) q'.
-        k_true = VEHICLE['drag_linear'][axis]
+        k_true = VEHICLE.drag_linear_n_s_per_m[axis]
         qdd = a_cmd - k_true / m * rate
         e = ref.position_m[axis] - state.position_m[axis]
         de = ref.velocity_mps[axis] - rate
@@ -131,8 +131,8 @@ def test_reaching_identity_attitude_axes(axis):
     dde = ddq_d - qdd
     s = surface(integral, e, de, g['eta'][axis], g['mu'][axis], g['p'][axis], g['n'][axis])
     assert_allclose(command.internals['surface'][axis], s, rtol=1e-12)
-    inertia = VEHICLE['inertia_kgm2'][axis - 3]
-    k_true = VEHICLE['drag_angular'][axis - 3]
+    inertia = VEHICLE.inertia_kgm2[axis - 3]
+    k_true = VEHICLE.drag_angular_nm_s_per_rad[axis - 3]
     fd = fd_surface_rate(integral, e, de, dde, g, axis)
     assert_allclose(fd, predicted_rate(s, de, euler_rates[axis - 3], g, axis, k_true, inertia),
                     rtol=1e-6)
@@ -149,7 +149,7 @@ def test_k_hat_grows_when_rate_times_surface_is_positive_and_is_projected():
     assert not command.internals['saturated'][0] and not command.internals['saturated'][1]
     s_x = command.internals['surface'][0]
     assert s_x > 0.0
-    expected = DT_S * gains['anfitsmc']['gamma'][0] / VEHICLE['mass_kg'] * 0.5 * s_x
+    expected = DT_S * gains['anfitsmc']['gamma'][0] / VEHICLE.mass_kg * 0.5 * s_x
     assert_allclose(ctrl.k_hat[0], expected, rtol=1e-12)
     assert ctrl.k_hat[0] > 0.0
     # Moving backwards (x' < 0, s > 0): the law drives k_hat down, projection stops it at 0.
@@ -205,22 +205,22 @@ def test_anti_windup_holds_the_integral_of_saturated_channels_only():
     roll_e = command.internals['euler_desired_rad'][0] - command.internals['euler_rad'][0]
     assert_allclose(ctrl.integral[3], DT_S * roll_e, rtol=1e-12)
     # The yaw torque was clamped to what the rotors can add to the thrust: a motor on a limit.
-    w2 = np.array(unmix(command.inputs(), VEHICLE['thrust_coeff'], VEHICLE['arm_length_m'],
-                        VEHICLE['torque_coeff']))
-    low, high = VEHICLE['motor_speed_min_radps'] ** 2, VEHICLE['motor_speed_max_radps'] ** 2
+    w2 = np.array(unmix(command.inputs(), *rotor_coefficients(VEHICLE)))
+    low, high = VEHICLE.motor_speed_min_radps ** 2, VEHICLE.motor_speed_max_radps ** 2
     assert np.all(w2 >= low - 1e-6) and np.all(w2 <= high + 1e-6)
     assert np.any(np.isclose(w2, low, atol=1e-6 * high) | np.isclose(w2, high, atol=1e-6 * high))
 
 
 def test_torque_limits_are_what_the_rotors_can_add_to_the_thrust():
-    c, d, kp = VEHICLE['thrust_coeff'], VEHICLE['arm_length_m'], VEHICLE['torque_coeff']
-    low, high = VEHICLE['motor_speed_min_radps'] ** 2, VEHICLE['motor_speed_max_radps'] ** 2
+    rotor = rotor_coefficients(VEHICLE)
+    c, d, _ = rotor
+    low, high = VEHICLE.motor_speed_min_radps ** 2, VEHICLE.motor_speed_max_radps ** 2
     rng = np.random.default_rng(7)
     for _ in range(300):
         thrust = rng.uniform(0.5, 59.0)
         demand = rng.normal(0.0, [2.0, 2.0, 0.6])
-        roll, pitch, yaw, *flags = limit_torques(thrust, *demand, c, d, kp, low, high)
-        w2 = np.array(unmix([thrust, roll, pitch, yaw], c, d, kp))
+        roll, pitch, yaw, *flags = limit_torques(thrust, *demand, *rotor, low, high)
+        w2 = np.array(unmix([thrust, roll, pitch, yaw], *rotor))
         assert np.all(w2 >= low - 1e-6) and np.all(w2 <= high + 1e-6)
         for got, want, flag in zip((roll, pitch, yaw), demand, flags):
             if flag:
@@ -239,14 +239,14 @@ def test_torque_limits_are_what_the_rotors_can_add_to_the_thrust():
     # Never beyond the one-axis bounds of core.mixer.input_limits.
     limits = input_limits(VEHICLE)['torque_max_nm']
     half = 2.0 * c * (low + high)       # the thrust with the most room
-    got = limit_torques(half, 10.0, -10.0, 0.0, c, d, kp, low, high)
+    got = limit_torques(half, 10.0, -10.0, 0.0, *rotor, low, high)
     assert_allclose(got[:2], [limits[0], -limits[1]], rtol=1e-12)
-    got = limit_torques(half, 0.0, 0.0, 10.0, c, d, kp, low, high)
+    got = limit_torques(half, 0.0, 0.0, 10.0, *rotor, low, high)
     assert_allclose(got[2], limits[2], rtol=1e-12)
 
 
 def test_allocation_realises_the_virtual_acceleration_through_the_model():
-    m, g = VEHICLE['mass_kg'], VEHICLE['gravity_mps2']
+    m, g = VEHICLE.mass_kg, VEHICLE.gravity_mps2
     limits = input_limits(VEHICLE)
     for ux, uy, uz, yaw in ((1.0, -2.0, 0.5, 0.5), (-3.0, 0.5, -1.0, -2.0), (0.0, 0.0, 0.0, 1.0)):
         thrust, roll, pitch, sat_t, sat_tilt = allocate(
@@ -260,7 +260,7 @@ def test_allocation_realises_the_virtual_acceleration_through_the_model():
 
 
 def test_allocation_clamps_tilt_with_vertical_priority_and_floors_the_vertical():
-    m, g = VEHICLE['mass_kg'], VEHICLE['gravity_mps2']
+    m, g = VEHICLE.mass_kg, VEHICLE.gravity_mps2
     tilt = math.radians(35.0)
     thrust, roll, pitch, sat_t, sat_tilt = allocate(0.0, 40.0, 0.0, 0.0, m, g, 0.0, 60.0,
                                                     tilt, 1.0)
@@ -372,7 +372,7 @@ def test_law_at_zero_and_negative_errors_uses_the_floor_only_below_epsilon(e, de
     s = e + eta * np.sign(e) * abs(e) ** p + mu * np.sign(de) * abs(de) ** n
     expected = (0.5 + (e + de) / (mu * n) * max(abs(de), g['epsilon']) ** (1 - n)
                 + eta * p / (mu * n) * abs(e) ** (p - 1) * np.sign(de) * abs(de) ** (2 - n)
-                + 0.01 / VEHICLE['mass_kg'] * state.velocity_mps[0]
+                + 0.01 / VEHICLE.mass_kg * state.velocity_mps[0]
                 + 0.2 * np.tanh(s / b) + h * s)
     assert math.isfinite(command.internals['virtual_accel_mps2'][0])
     assert_allclose(command.internals['surface'][0], s, rtol=1e-12, atol=1e-15)
@@ -387,8 +387,8 @@ def test_engagement_is_bumpless_the_filter_starts_at_the_vehicle_attitude():
     command = ctrl.update(0.0, state, ref)
     ux, uy, uz = command.internals['virtual_accel_mps2']
     limits = input_limits(VEHICLE)
-    _, roll_cmd, pitch_cmd, *_ = allocate(ux, uy, uz, 0.3, VEHICLE['mass_kg'],
-                                          VEHICLE['gravity_mps2'], limits['thrust_min_n'],
+    _, roll_cmd, pitch_cmd, *_ = allocate(ux, uy, uz, 0.3, VEHICLE.mass_kg,
+                                          VEHICLE.gravity_mps2, limits['thrust_min_n'],
                                           limits['thrust_max_n'], math.radians(35.0), 1.0)
     for j, cmd in ((0, roll_cmd), (1, pitch_cmd)):
         filt = CommandFilter(40.0, 0.9, DT_S)
@@ -423,7 +423,7 @@ def test_constant_torque_fault_is_carried_by_h_s_and_the_integral_takes_it_over(
     log, diverged = run_closed_loop(scenario_from_dict(data), 'anfitsmc')
     assert not diverged
     g = load_gains()['anfitsmc']
-    iyy, h = VEHICLE['inertia_kgm2'][1], g['h'][4]
+    iyy, h = VEHICLE.inertia_kgm2[1], g['h'][4]
     t = log.stamp_s
     s = log.surface[:, 4]
     e = log.euler_desired_rad[:, 1] - log.euler_rad[:, 1]

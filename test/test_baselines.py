@@ -14,7 +14,7 @@ from anfitsmc_ros.core.controllers.allocation import allocate
 from anfitsmc_ros.core.controllers.tune import START_POINTS
 from anfitsmc_ros.core.dynamics import paper_model_rhs
 from anfitsmc_ros.core.frames import body_rates_from_euler_rates, euler_to_quat
-from anfitsmc_ros.core.mixer import input_limits, unmix
+from anfitsmc_ros.core.mixer import input_limits, rotor_coefficients, unmix
 from anfitsmc_ros.core.types import ReferenceSample, VehicleState
 from anfitsmc_ros.core.vehicle import load_vehicle
 
@@ -54,7 +54,7 @@ def channel(command, axis, ref):
     """(e, de, dd_ref, q'' of the paper model at the command) for a position or the yaw axis."""
     if axis < 3:
         qdd = command.internals['virtual_accel_mps2'][axis] - \
-            VEHICLE['drag_linear'][axis] / VEHICLE['mass_kg'] * STATE.velocity_mps[axis]
+            VEHICLE.drag_linear_n_s_per_m[axis] / VEHICLE.mass_kg * STATE.velocity_mps[axis]
         return (ref.position_m[axis] - STATE.position_m[axis],
                 ref.velocity_mps[axis] - STATE.velocity_mps[axis],
                 ref.acceleration_mps2[axis], qdd)
@@ -140,7 +140,7 @@ def test_baselines_do_not_adapt_and_share_allocation_and_limits(name):
     assert list(command.internals['sigma_hat']) == [0.0] * 6
     ux, uy, uz = command.internals['virtual_accel_mps2']
     limits = input_limits(VEHICLE)
-    thrust, *_ = allocate(ux, uy, uz, EULER[2], VEHICLE['mass_kg'], VEHICLE['gravity_mps2'],
+    thrust, *_ = allocate(ux, uy, uz, EULER[2], VEHICLE.mass_kg, VEHICLE.gravity_mps2,
                           limits['thrust_min_n'], limits['thrust_max_n'], math.radians(35.0), 1.0)
     assert_allclose(command.thrust_n, thrust, rtol=1e-12)
     # A wild yaw demand is clamped to what the rotors can give, the same way for every law:
@@ -153,9 +153,8 @@ def test_baselines_do_not_adapt_and_share_allocation_and_limits(name):
 
 
 def assert_motors_at_a_limit(inputs):
-    w2 = np.array(unmix(inputs, VEHICLE['thrust_coeff'], VEHICLE['arm_length_m'],
-                        VEHICLE['torque_coeff']))
-    low, high = VEHICLE['motor_speed_min_radps'] ** 2, VEHICLE['motor_speed_max_radps'] ** 2
+    w2 = np.array(unmix(inputs, *rotor_coefficients(VEHICLE)))
+    low, high = VEHICLE.motor_speed_min_radps ** 2, VEHICLE.motor_speed_max_radps ** 2
     tol = 1e-6 * high
     assert np.all(w2 >= low - tol) and np.all(w2 <= high + tol), w2
     assert np.any(np.isclose(w2, low, atol=tol) | np.isclose(w2, high, atol=tol)), w2

@@ -1,6 +1,7 @@
 """The paper model, the rigid body, RK4 and the plant against independent computations."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -30,10 +31,10 @@ def _state(position=(0.0, 0.0, 2.0), velocity=(0.0, 0.0, 0.0), euler=(0.0, 0.0, 
 
 
 def test_paper_model_against_a_hand_computation(vehicle):
-    m, g = vehicle['mass_kg'], vehicle['gravity_mps2']
-    inertia = np.array(vehicle['inertia_kgm2'])
-    drag = np.array(vehicle['drag_linear'])
-    damping = np.array(vehicle['drag_angular'])
+    m, g = vehicle.mass_kg, vehicle.gravity_mps2
+    inertia = np.array(vehicle.inertia_kgm2)
+    drag = np.array(vehicle.drag_linear_n_s_per_m)
+    damping = np.array(vehicle.drag_angular_nm_s_per_rad)
     x = np.array([1.0, -2.0, 3.0, 0.4, -0.3, 0.2, 0.1, -0.2, 0.7, 0.5, -0.4, 0.3])
     u = np.array([23.0, 0.05, -0.04, 0.01, 0.3, -0.2, 0.1, 1.5, -2.5, 0.7])
     # Translation: thrust along body z rotated into the world by the ZYX rotation matrix.
@@ -58,7 +59,7 @@ def test_paper_model_against_a_hand_computation(vehicle):
 
 def _falling_body(params, z0, v0, thrust, t):
     """z(t), v(t) of z'' = (T/m) - g - (k/m) z' (exact)."""
-    m, k, g = params['mass_kg'], params['drag_linear'][2], params['gravity_mps2']
+    m, k, g = params.mass_kg, params.drag_linear_n_s_per_m[2], params.gravity_mps2
     a = thrust / m - g
     rate = k / m
     v_inf = a / rate
@@ -75,7 +76,8 @@ def _integrate(params, h_s, t_end_s, x0, u):
 
 
 def test_rk4_against_a_falling_body_with_drag(vehicle):
-    params = dict(vehicle, drag_linear=[0.5, 0.5, 1.5])   # strong drag: a visible exponential
+    # Strong drag: a visible exponential.
+    params = dataclasses.replace(vehicle, drag_linear_n_s_per_m=(0.5, 0.5, 1.5))
     x0 = [0.0, 0.0, 10.0, 0.0, 0.0, 3.0] + [0.0] * 6
     thrust = 4.0
     z, v = _falling_body(params, 10.0, 3.0, thrust, 2.0)
@@ -94,7 +96,7 @@ def test_rk4_with_time_varying_input_evaluates_it_at_the_stage_times(vehicle):
 
     def u_of_t(t):
         times.append(t)
-        return [vehicle['mass_kg'] * vehicle['gravity_mps2'] + t, 0.0, 0.0, 0.0]
+        return [vehicle.mass_kg * vehicle.gravity_mps2 + t, 0.0, 0.0, 0.0]
 
     stepped = rk4_step(paper_model_rhs, 0.3, x, u_of_t, 0.01, vehicle)
     assert_allclose(times, [0.3, 0.305, 0.31])
@@ -108,7 +110,7 @@ def _hover_plant(vehicle, model, **kwargs):
 
 
 def test_rigid_body_hovers_at_the_mixer_trim(vehicle):
-    weight = vehicle['mass_kg'] * vehicle['gravity_mps2']
+    weight = vehicle.mass_kg * vehicle.gravity_mps2
     hover_speed = mixer.hover_motor_speed_radps(vehicle)
     state = [0.0, 0.0, 2.0, 0, 0, 0, 1.0, 0, 0, 0, 0, 0, 0]
     assert_allclose(rigid_body_rhs(0.0, state, [hover_speed] * 4, vehicle), np.zeros(13),
@@ -128,7 +130,7 @@ def test_rigid_body_hovers_at_the_mixer_trim(vehicle):
 
 
 def test_rigid_body_and_paper_model_agree_for_small_motions(vehicle):
-    weight = vehicle['mass_kg'] * vehicle['gravity_mps2']
+    weight = vehicle.mass_kg * vehicle.gravity_mps2
     inputs = [weight * 1.01, 2e-4, -1.5e-4, 1e-4]
     start = {'euler': (0.01, -0.02, 0.4), 'rates': (0.01, 0.0, -0.01)}
     paper = _hover_plant(vehicle, 'paper', state=dict(start))
@@ -150,9 +152,9 @@ def test_rigid_body_and_paper_model_agree_for_small_motions(vehicle):
 
 
 def test_motor_loss_reduces_thrust_and_tilts_toward_the_weak_motor(vehicle):
-    c, d, kp = vehicle['thrust_coeff'], vehicle['arm_length_m'], vehicle['torque_coeff']
-    m, g = vehicle['mass_kg'], vehicle['gravity_mps2']
-    iyy, izz = vehicle['inertia_kgm2'][1:]
+    c, d, k = vehicle.thrust_coeff_n_s2, vehicle.arm_length_m, vehicle.torque_coeff_nm_s2
+    m, g = vehicle.mass_kg, vehicle.gravity_mps2
+    iyy, izz = vehicle.inertia_kgm2[1:]
     w = mixer.hover_motor_speed_radps(vehicle)
     state = [0.0, 0.0, 2.0, 0, 0, 0, 1.0, 0, 0, 0, 0, 0, 0]
     healthy = rigid_body_rhs(0.0, state, [w] * 4 + [1.0] * 4, vehicle)
@@ -160,13 +162,13 @@ def test_motor_loss_reduces_thrust_and_tilts_toward_the_weak_motor(vehicle):
     assert_allclose(healthy[5], 0.0, atol=1e-12)
     assert_allclose(weak[5], 3.7 * c * w * w / m - g, rtol=1e-12)
     assert weak[5] < healthy[5]
-    # Motor 1 (front) weaker: net pitch torque d*c*0.3*w^2 about +y, yaw torque -0.3*kp*w^2.
+    # Motor 1 (front) weaker: net pitch torque d*c*0.3*w^2 about +y, yaw torque -0.3*k*w^2.
     assert_allclose(weak[11], d * c * 0.3 * w * w / iyy, rtol=1e-12)
-    assert_allclose(weak[12], -0.3 * kp * w * w / izz, rtol=1e-12)
+    assert_allclose(weak[12], -0.3 * k * w * w / izz, rtol=1e-12)
 
 
 def test_motor_fault_switches_on_at_its_time_in_the_plant(vehicle):
-    weight = vehicle['mass_kg'] * vehicle['gravity_mps2']
+    weight = vehicle.mass_kg * vehicle.gravity_mps2
     plant = _hover_plant(vehicle, 'rigid_body', motor_faults=[MotorFault(1.0, math.inf, 2, 0.7)])
     for _ in range(250):
         plant.step([weight, 0.0, 0.0, 0.0], 4_000_000)
@@ -180,7 +182,7 @@ def test_motor_fault_switches_on_at_its_time_in_the_plant(vehicle):
 
 
 def test_quaternion_stays_unit_while_rotating(vehicle):
-    weight = vehicle['mass_kg'] * vehicle['gravity_mps2']
+    weight = vehicle.mass_kg * vehicle.gravity_mps2
     plant = _hover_plant(vehicle, 'rigid_body', state={'rates': (3.0, -2.0, 5.0)})
     for _ in range(500):
         plant.step([weight, 0.01, -0.02, 0.005], 4_000_000)
@@ -189,10 +191,10 @@ def test_quaternion_stays_unit_while_rotating(vehicle):
 
 def test_plant_applies_a_sine_disturbance_at_the_stage_times(vehicle):
     """x'' = A sin(w t) on a drag-free vehicle: x(t) = A/w (t - sin(w t)/w)."""
-    params = dict(vehicle, drag_linear=[0.0, 0.0, 0.0])
+    params = dataclasses.replace(vehicle, drag_linear_n_s_per_m=(0.0, 0.0, 0.0))
     amplitude, frequency = 2.0, 1.5
     schedule = Schedule([ScheduleTerm(0.0, math.inf, (0,), 'sin', amplitude, frequency)], 6)
-    weight = params['mass_kg'] * params['gravity_mps2']
+    weight = params.mass_kg * params.gravity_mps2
     plant = Plant('paper', params, _state(), 1_000_000, disturbances=schedule)
     for _ in range(500):
         plant.step([weight, 0.0, 0.0, 0.0], 4_000_000)
@@ -207,13 +209,13 @@ def test_plant_applies_a_sine_disturbance_at_the_stage_times(vehicle):
 
 def test_plant_adds_actuator_faults_to_the_commanded_inputs(vehicle):
     """U_r = U_ra + f_r: a -m g/2 thrust fault from 0.5 s halves the net thrust."""
-    params = dict(vehicle, drag_linear=[0.0, 0.0, 0.0])
-    weight = params['mass_kg'] * params['gravity_mps2']
+    params = dataclasses.replace(vehicle, drag_linear_n_s_per_m=(0.0, 0.0, 0.0))
+    weight = params.mass_kg * params.gravity_mps2
     faults = Schedule([ScheduleTerm(0.5, math.inf, (0,), 'constant', -weight / 2)], 4)
     plant = Plant('paper', params, _state(), 1_000_000, actuator_faults=faults)
     for _ in range(250):                                   # 1 s, fault for the last 0.5 s
         plant.step([weight, 0.0, 0.0, 0.0], 4_000_000)
-    g = params['gravity_mps2']
+    g = params.gravity_mps2
     assert_allclose(plant.state().position_m[2], 2.0 - 0.5 * (g / 2) * 0.5 ** 2, atol=1e-10)
     assert_allclose(plant.applied_inputs(), [weight / 2, 0, 0, 0])
 

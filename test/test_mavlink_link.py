@@ -322,8 +322,8 @@ def test_actuator_setpoints_are_applied_as_frd_torques(closing):
     # Independent prediction: each axis I w' = tau - k w (no coupling while only small rates
     # build up), solved exactly from the first sample after the torque took effect.
     vehicle = sim.vehicle
-    inertia = np.array(vehicle['inertia_kgm2'])
-    damping = np.array(vehicle['drag_angular'])
+    inertia = np.array(vehicle.inertia_kgm2)
+    damping = np.array(vehicle.drag_angular_nm_s_per_rad)
     (t0, w0), (t1, w1) = samples[5], samples[-1]
     decay = np.exp(-damping * (t1 - t0) / inertia)
     predicted = w0 * decay + torque_flu / damping * (1.0 - decay)

@@ -46,7 +46,7 @@ class StandInPD:
 
     def update(self, t_s, state, reference):
         self.calls.append((t_s, reference))
-        m, g = self.vehicle['mass_kg'], self.vehicle['gravity_mps2']
+        m, g = self.vehicle.mass_kg, self.vehicle.gravity_mps2
         accel = (4.0 * (reference.position_m - state.position_m)
                  + 3.0 * (reference.velocity_mps - state.velocity_mps)
                  + reference.acceleration_mps2)
@@ -58,7 +58,7 @@ class StandInPD:
         rates = euler_rates_from_body_rates(euler, state.body_rates_radps)
         error = np.array([roll_d, pitch_d, yaw_d]) - euler
         error[2] = (error[2] + math.pi) % (2 * math.pi) - math.pi
-        torque = np.array(self.vehicle['inertia_kgm2']) * (400.0 * error - 40.0 * rates)
+        torque = np.array(self.vehicle.inertia_kgm2) * (400.0 * error - 40.0 * rates)
         return Command(self.thrust_scale * thrust, torque, euler_to_quat(roll_d, pitch_d, yaw_d),
                        internals={'position_m': state.position_m, 'euler_rad': euler,
                                   'euler_desired_rad': [roll_d, pitch_d, yaw_d],
