@@ -28,7 +28,7 @@ from anfitsmc_ros.core.reference import PiecewiseTrajectory, trajectory_knots
 from anfitsmc_ros.core.scenario import load_scenario
 from anfitsmc_ros.core.timebase import ns_to_s
 from anfitsmc_ros.core.types import VehicleState
-from anfitsmc_ros.core.vehicle import load_vehicle
+from anfitsmc_ros.core.vehicle import VEHICLE_KEYS, load_vehicle
 from anfitsmc_ros.nodes import messages
 from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, INTERNALS_QOS, ODOM_QOS, \
     REFERENCE_QOS
@@ -302,6 +302,23 @@ def test_invalid_gain_at_start_up_exits_naming_the_parameter_and_rule(ros_env, t
     assert process.wait(timeout=60) == 2
     text = log.read_text()
     assert 'anfitsmc.n[3]' in text and '1 < n < 2' in text
+
+
+def test_vehicle_parameters_are_named_after_the_vehicle_fields(peer, controller_process):
+    controller_process()
+    declared = {key: _get_parameter(peer, f'vehicle.{key}') for key in VEHICLE_KEYS}
+    expected = load_vehicle().to_mapping()
+    assert {key: value if isinstance(value, float) else list(value)
+            for key, value in declared.items()} == expected
+
+
+def test_invalid_vehicle_parameter_at_start_up_exits_naming_it(ros_env, tmp_path):
+    log = tmp_path / 'controller.log'
+    process = start(node_argv('controller', CONTROLLER_FILES,
+                              'controller:vehicle.motor_speed_max_radps:=100.0'), ros_env, log)
+    assert process.wait(timeout=60) == 2
+    text = log.read_text()
+    assert 'parameter vehicle: vehicle.motor_speed_max_radps' in text and 'cannot hover' in text
 
 
 def test_empty_and_non_monotonic_references_are_rejected(peer, controller_process):
