@@ -353,10 +353,11 @@ def write_report(bag_dirs: Sequence[str | Path], out_dir: str | Path) -> dict:
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m anfitsmc_ros.report BAG... [--output DIR]``."""
     if argv is None:
-        # Under ``ros2 run`` the wheels may append ROS arguments; they are not ours.
-        argv = sys.argv[1:]
-        if '--ros-args' in argv:
-            argv = argv[:argv.index('--ros-args')]
+        # Under ``ros2 run`` the command line may hold ROS arguments (``--ros-args ... [--]``),
+        # which are not ours; rclpy knows their syntax. Imported here, not at module level:
+        # the report is a command-line tool and needs rclpy for nothing else.
+        from rclpy.utilities import remove_ros_args
+        argv = remove_ros_args(sys.argv)[1:]
     parser = argparse.ArgumentParser(
         prog='report', description='Figures and metrics (Markdown + JSON) from flight bags; '
                                    'several bags also give a comparison.')

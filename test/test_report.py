@@ -177,6 +177,19 @@ def test_command_line_writes_the_report_and_names_an_unfinished_bag(ros_env, tmp
     assert '--reindex' in failed.stderr and str(bag_dir) in failed.stderr
 
 
+def test_command_line_drops_ros_arguments_and_keeps_its_own_after_them(ros_env, tmp_path):
+    """``--ros-args ... --`` ends the ROS arguments: an option after it is the report's."""
+    bag_dir = bag.write_internals_bag(tmp_path / 'one', synthetic_internals(np.arange(50) * 0.004))
+    out = tmp_path / 'chosen'
+    done = subprocess.run([sys.executable, '-m', 'anfitsmc_ros.report', str(bag_dir),
+                           '--ros-args', '-p', 'use_sim_time:=true', '-r', '__node:=report',
+                           '--', '--output', str(out)],
+                          env=ros_env, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert json.loads((out / 'metrics.json').read_text())['metrics'][0]['samples'] == 50
+    assert not (tmp_path / 'report').exists()
+
+
 def test_report_of_a_lockstep_flight_through_ros_has_the_batch_simulator_metrics(
         ros_env, ros_domain_id, tmp_path):
     from test_lockstep import short_paper_scenario
