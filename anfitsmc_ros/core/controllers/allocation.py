@@ -68,7 +68,8 @@ def limit_torques(thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: floa
 
     With the paper's "+" mixer (``core.mixer``: ``c`` thrust coefficient, ``d`` arm length,
     ``k`` rotor drag-torque coefficient) the squared speeds are ``T -+ P + Y`` (motors 1, 3) and
-    ``T -+ R - Y`` (motors 2, 4), ``T = U1/4c``, ``R = U2/2dc``, ``P = U3/2dc``, ``Y = U4/4k``. Roll and pitch use separate motor pairs, so each is clamped on its own to
+    ``T -+ R - Y`` (motors 2, 4), ``T = U1/4c``, ``R = U2/2dc``, ``P = U3/2dc``, ``Y = U4/4k``.
+    Roll and pitch use separate motor pairs, so each is clamped on its own to
     ``|R|, |P| <= min(T - w2_min, w2_max - T)``; yaw gets what is left on every motor, so
     the thrust is never traded for attitude and yaw (the weakest axis) gives way first.
 
