@@ -54,8 +54,8 @@ def test_cli_refuses_ros_arguments_it_cannot_honour(ros_env):
 
 def _squared_speeds_within_limits(inputs, vehicle) -> bool:
     w2 = inputs_to_motor_speeds_sq(inputs, vehicle)
-    low = vehicle['motor_speed_min_radps'] ** 2
-    high = vehicle['motor_speed_max_radps'] ** 2
+    low = vehicle.motor_speed_min_radps ** 2
+    high = vehicle.motor_speed_max_radps ** 2
     return bool(np.all(w2 >= low * (1 - 1e-9)) and np.all(w2 <= high * (1 + 1e-9)))
 
 
@@ -64,7 +64,7 @@ def test_rate_loop_asks_only_what_the_rotors_can_do(rates_flu):
     vehicle = load_vehicle()
     loops = InnerLoops(SimConfig.from_params(sim_params()), vehicle)
     level = VehicleState(np.zeros(3), np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(3))
-    weight_n = vehicle['mass_kg'] * vehicle['gravity_mps2']
+    weight_n = vehicle.mass_kg * vehicle.gravity_mps2
     inputs = loops.rates(level, np.array(rates_flu, dtype=float), weight_n)
     assert inputs[0] == pytest.approx(weight_n)       # the thrust is never traded for torque
     assert _squared_speeds_within_limits(inputs, vehicle)

@@ -12,8 +12,9 @@ import numpy as np
 
 from anfitsmc_ros.core.controllers.allocation import allocate, limit_torques
 from anfitsmc_ros.core.frames import euler_to_quat, quat_to_rotation_matrix
-from anfitsmc_ros.core.mixer import input_limits
+from anfitsmc_ros.core.mixer import input_limits, rotor_coefficients
 from anfitsmc_ros.core.types import VehicleState
+from anfitsmc_ros.core.vehicle import VehicleParams
 from anfitsmc_ros.mavlink import modes
 from anfitsmc_ros.mavlink.setpoints import attitude_error_flu
 from anfitsmc_ros.mavlink.sim.config import SimConfig
@@ -32,22 +33,20 @@ class InnerLoops:
     Parameters
     ----------
     config : SimConfig
-    vehicle : dict
+    vehicle : VehicleParams
         Vehicle parameters (``config/vehicle.yaml``).
     """
 
-    def __init__(self, config: SimConfig, vehicle: dict):
+    def __init__(self, config: SimConfig, vehicle: VehicleParams):
         self.config = config
         self.vehicle = vehicle
-        self.weight_n = self.vehicle['mass_kg'] * self.vehicle['gravity_mps2']
-        self.inertia = np.asarray(self.vehicle['inertia_kgm2'])
+        self.weight_n = vehicle.mass_kg * vehicle.gravity_mps2
+        self.inertia = np.asarray(vehicle.inertia_kgm2)
         limits = input_limits(vehicle)
         self.thrust_min_n = limits['thrust_min_n']
         self.thrust_max_n = limits['thrust_max_n']
-        self._rotor = (float(vehicle['thrust_coeff']), float(vehicle['arm_length_m']),
-                       float(vehicle['torque_coeff']),
-                       float(vehicle['motor_speed_min_radps']) ** 2,
-                       float(vehicle['motor_speed_max_radps']) ** 2)
+        self._rotor = (*rotor_coefficients(vehicle), vehicle.motor_speed_min_radps ** 2,
+                       vehicle.motor_speed_max_radps ** 2)
 
     def thrust_from_norm(self, norm: float) -> float:
         """Thrust (N) of a normalised thrust: ``hover_thrust`` carries the weight."""
@@ -72,7 +71,7 @@ class InnerLoops:
     def climb_rate_thrust(self, st: VehicleState, climb_rate_mps: float) -> float:
         """Thrust (N) that holds a climb rate (m/s, ENU up) at the present tilt."""
         accel = self.config.velocity_gain_per_s[2] * (climb_rate_mps - st.velocity_mps[2])
-        return (self.vehicle['mass_kg'] * (self.vehicle['gravity_mps2'] + accel)
+        return (self.vehicle.mass_kg * (self.vehicle.gravity_mps2 + accel)
                 / max(cos_tilt(st), COS_TILT_FLOOR))
 
     def position(self, st: VehicleState, target_m: np.ndarray, velocity_sp: np.ndarray,
@@ -83,8 +82,8 @@ class InnerLoops:
                  + np.asarray(cfg.velocity_gain_per_s) * (velocity_sp - st.velocity_mps))
         if landing:
             accel[2] = cfg.velocity_gain_per_s[2] * (velocity_sp[2] - st.velocity_mps[2])
-        g = self.vehicle['gravity_mps2']
-        m = self.vehicle['mass_kg']
+        g = self.vehicle.gravity_mps2
+        m = self.vehicle.mass_kg
         thrust_n, roll, pitch, _, _ = allocate(
             float(accel[0]), float(accel[1]), float(accel[2]), yaw_rad, m, g,
             self.thrust_min_n, self.thrust_max_n, cfg.max_tilt_rad, VERTICAL_FLOOR_G * g)

@@ -20,7 +20,7 @@ from anfitsmc_ros.core.plant import Plant
 from anfitsmc_ros.core.scenario import load_scenario, scenario_path
 from anfitsmc_ros.core.timebase import NS_PER_S
 from anfitsmc_ros.core.types import VehicleState
-from anfitsmc_ros.core.vehicle import load_vehicle
+from anfitsmc_ros.core.vehicle import VehicleParams, load_vehicle
 from anfitsmc_ros.mavlink import modes
 from anfitsmc_ros.mavlink.frames import frd_to_flu, quat_ned_frd_to_enu_flu
 from anfitsmc_ros.mavlink.sim.config import TELEMETRY_IDS, SimConfig
@@ -47,7 +47,7 @@ class VehicleSim:
         Monotonic seconds.
     """
 
-    def __init__(self, config: SimConfig, vehicle: dict | None = None, clock=time.monotonic):
+    def __init__(self, config: SimConfig, vehicle: VehicleParams | None = None, clock=time.monotonic):
         self.config = config
         self.vehicle = vehicle or load_vehicle()
         self.scenario = load_scenario(scenario_path(config.scenario))
