@@ -30,12 +30,15 @@ from typing import Sequence
 
 import numpy as np
 
-from anfitsmc_ros.core.config import ConfigError, get_number, get_vector, load_yaml
+from anfitsmc_ros.core.config import (ConfigError, config_dir, get_number, get_vector,
+                                      load_yaml)
 from anfitsmc_ros.core.frames import euler_to_quat
 from anfitsmc_ros.core.reference import Trajectory, make_trajectory
 from anfitsmc_ros.core.timebase import NS_PER_S, control_period_ns
 from anfitsmc_ros.core.types import AXES, INPUTS, VehicleState
 
+#: The scenario flown when none is named.
+DEFAULT_SCENARIO = 'paper'
 MODELS = ('paper', 'rigid_body')
 KINDS = ('sin', 'cos', 'constant')
 _REQUIRED = ('name', 'duration_s', 'physics_dt_s', 'control_rate_hz', 'model', 'initial_state',
@@ -191,6 +194,28 @@ class Scenario:
     def control_period_ns(self) -> int:
         """The control period in integer nanoseconds."""
         return control_period_ns(self.control_rate_hz)
+
+
+def scenario_path(value: str | Path = '') -> Path:
+    """The scenario file a node or ``fly`` is asked for.
+
+    ``''`` is the paper scenario; a bare name (``hover``) is ``config/scenarios/<name>.yaml``;
+    anything else is a path. A path that does not exist is returned as is, so loading it fails
+    with the file named.
+    """
+    text = str(value).strip() or DEFAULT_SCENARIO
+    path = Path(text).expanduser()
+    if path.exists() or path.suffix in ('.yaml', '.yml') or len(path.parts) > 1:
+        return path
+    return config_dir() / 'scenarios' / f'{text}.yaml'
+
+
+def disturbance_onset_s(scenario: Scenario) -> float | None:
+    """When the first disturbance or fault (actuator or motor) starts; None if it has none."""
+    starts = [term.start_s for term in scenario.disturbances.terms]
+    starts += [term.start_s for term in scenario.actuator_faults.terms]
+    starts += [fault.start_s for fault in scenario.motor_faults]
+    return min(starts) if starts else None
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -3,29 +3,13 @@
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 from typing import Any, Callable
 
-from anfitsmc_ros.core.config import ConfigError, config_dir
+from anfitsmc_ros.core.config import ConfigError
+from anfitsmc_ros.core.scenario import scenario_path  # noqa: F401 (the nodes' lookup)
 
-#: The scenario flown when none is named.
-DEFAULT_SCENARIO = 'paper'
 #: Exit status of a node given a bad parameter (or scenario or vehicle file).
 EXIT_BAD_PARAMETER = 2
-
-
-def scenario_path(value: str | Path = '') -> Path:
-    """The scenario file a node or ``fly`` is asked for.
-
-    ``''`` is the paper scenario; a bare name (``hover``) is ``config/scenarios/<name>.yaml``;
-    anything else is a path. A path that does not exist is returned as is, so loading it fails
-    with the file named.
-    """
-    text = str(value).strip() or DEFAULT_SCENARIO
-    path = Path(text).expanduser()
-    if path.exists() or path.suffix in ('.yaml', '.yml') or len(path.parts) > 1:
-        return path
-    return config_dir() / 'scenarios' / f'{text}.yaml'
 
 
 def float_range(low: float, high: float) -> list:

@@ -21,7 +21,6 @@ Parameters come from ``config/mavlink_bridge.yaml`` (the defaults) and a ``--par
 """
 from __future__ import annotations
 
-import json
 import sys
 import threading
 import time
@@ -39,7 +38,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
+from anfitsmc_ros.core import events
 from anfitsmc_ros.core.config import ConfigError, config_dir, flatten, load_param_file, unflatten
+from anfitsmc_ros.core.events import emit_event
 from anfitsmc_ros.core.timebase import NS_PER_S
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.core.vehicle import load_vehicle
@@ -150,8 +151,7 @@ class MavlinkBridgeNode(Node):
         if self._flight_epoch_ns is None and self.link.mode_active:
             self._flight_epoch_ns = now_ns
             self.get_logger().info('offboard mode accepted: flight time 0')
-            print(json.dumps({'event': 'offboard', 'vehicle_mode': self.link.vehicle_mode}),
-                  flush=True)
+            emit_event(events.OFFBOARD, {'vehicle_mode': self.link.vehicle_mode})
         if self._flight_epoch_ns is None:
             return min(now_ns - self._start_ns - int(PRE_FLIGHT_OFFSET_S * NS_PER_S),
                        _PRE_FLIGHT_LATEST_NS)
@@ -312,7 +312,7 @@ def main(args: list[str] | None = None) -> int:
         if node is not None:
             node.destroy_node()
             # one JSON line for fly (and anyone scripting a flight): the link's final counters
-            print(json.dumps({'event': 'summary', **node.link.status()}), flush=True)
+            emit_event(events.SUMMARY, node.link.status())
         rclpy.try_shutdown()
     return code
 

@@ -16,7 +16,6 @@ exits 0. Progress goes to stdout as JSON lines too (``{"event": "progress", ...}
 """
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -32,8 +31,10 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64MultiArray
 
+from anfitsmc_ros.core import events
+from anfitsmc_ros.core.events import emit_event
 from anfitsmc_ros.core.frames import world_to_body
-from anfitsmc_ros.core.metrics import json_safe, state_diverged
+from anfitsmc_ros.core.metrics import state_diverged
 from anfitsmc_ros.core.plant import make_plant
 from anfitsmc_ros.core.scenario import load_scenario
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
@@ -213,8 +214,8 @@ class PlantSimNode(Node):
     def _periodic(self, wall: float, t_ns: int) -> None:
         if wall - self._last_progress >= self._progress_period_s:
             self._last_progress = wall
-            _emit({'event': 'progress', 't_s': ns_to_s(t_ns),
-                   'duration_s': self.scenario.duration_s})
+            emit_event(events.PROGRESS, {'t_s': ns_to_s(t_ns),
+                                         'duration_s': self.scenario.duration_s})
         if wall - self._last_diagnostics >= self._diagnostics_period_s:
             self._last_diagnostics = wall
             self.publish_diagnostics()
@@ -334,13 +335,6 @@ class PlantSimNode(Node):
         self.wall_s = time.monotonic() - start
 
 
-def _emit(record: dict) -> None:
-    """One JSON line on stdout (read by ``fly``)."""
-    # Strict JSON: a figure with nothing to measure (no latency without answers) is null.
-    sys.stdout.write(json.dumps(json_safe(record), allow_nan=False) + '\n')
-    sys.stdout.flush()
-
-
 def _fly(node: PlantSimNode) -> int:
     """Wait for the peers, fly the scenario, report and deliver; the exit status."""
     executor = make_executor()
@@ -355,7 +349,8 @@ def _fly(node: PlantSimNode) -> int:
         node.run_real_time(hot)
     node.publish_diagnostics(final=True)
     summary = node.summary()
-    _emit({'event': 'summary', **summary})
+    # Strict JSON: a figure with nothing to measure (no latency without answers) is null.
+    emit_event(events.SUMMARY, summary)
     node.get_logger().info('finished: ' + ', '.join(
         f'{k} = {v:.4g}' if isinstance(v, float) else f'{k} = {v}'
         for k, v in summary.items()))

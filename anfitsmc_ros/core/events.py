@@ -1,0 +1,62 @@
+"""The event lines a child process prints on stdout for ``fly``: one JSON object per line.
+
+A line is ``{"event": NAME, ...fields}`` in strict JSON (numpy values as plain numbers, NaN and
+infinities as ``null``), so any JSON reader takes it. Emitters (plant_sim, the MAVLink bridge,
+the simulated vehicle) write with :func:`emit_event`; ``fly`` reads with :func:`parse_event`.
+Any other stdout line (a log line, a partial line) is not an event and is ignored by the reader.
+
+Events in use:
+
+* ``progress`` (plant_sim): ``t_s``, ``duration_s``.
+* ``summary`` (plant_sim, the bridge): the counters at the end of a run.
+* ``offboard`` (the bridge): flight time starts (OFFBOARD/GUIDED accepted), ``vehicle_mode``.
+* ``listening`` (the simulated vehicle): ``port``, ``profile`` once its socket is open.
+* ``stopped`` (the simulated vehicle): its counters at exit.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from typing import Any, Mapping, TextIO
+
+from anfitsmc_ros.core.metrics import json_safe
+
+PROGRESS, SUMMARY, OFFBOARD, LISTENING, STOPPED = (
+    'progress', 'summary', 'offboard', 'listening', 'stopped')
+#: The key that names the event in a line.
+EVENT_KEY = 'event'
+
+
+def format_event(name: str, fields: Mapping[str, Any] | None = None) -> str:
+    """One event line (no newline): ``{"event": name, **fields}`` as strict JSON.
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is empty or ``fields`` has a key ``event`` (it would hide the name).
+    """
+    if not name:
+        raise ValueError('an event needs a name')
+    fields = dict(fields or {})
+    if EVENT_KEY in fields:
+        raise ValueError(f'event {name!r}: a field may not be called {EVENT_KEY!r}')
+    return json.dumps(json_safe({EVENT_KEY: name, **fields}), allow_nan=False)
+
+
+def emit_event(name: str, fields: Mapping[str, Any] | None = None,
+               stream: TextIO | None = None) -> None:
+    """Write one event line to ``stream`` (default stdout) and flush it (``fly`` waits on it)."""
+    stream = sys.stdout if stream is None else stream
+    stream.write(format_event(name, fields) + '\n')
+    stream.flush()
+
+
+def parse_event(line: str) -> dict | None:
+    """The event of one stdout line (a dict with a str ``event`` key), or None if it is none."""
+    try:
+        record = json.loads(line)
+    except (ValueError, RecursionError):    # a child's line is not trusted to be anything
+        return None
+    if not isinstance(record, dict) or not isinstance(record.get(EVENT_KEY), str):
+        return None
+    return record
