@@ -25,8 +25,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from anfitsmc_ros.core.scenario import load_scenario  # noqa: E402
-from anfitsmc_ros.fly import child_env, fly_one  # noqa: E402
-from anfitsmc_ros.nodes import scenario_path  # noqa: E402
+from anfitsmc_ros.flight.processes import child_env  # noqa: E402
+from anfitsmc_ros.flight.simulated_flight import fly_one  # noqa: E402
+from anfitsmc_ros.core.scenario import scenario_path  # noqa: E402
 
 
 def _cut(scenario_file: Path, duration_s: float, out: Path) -> Path:

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from anfitsmc_ros.bag import read_flight_log
-from anfitsmc_ros.fly import node_command
+from anfitsmc_ros.flight.commands import node_command
 from node_harness import REPO
 from test_lockstep import short_paper_scenario
 
@@ -182,7 +182,7 @@ time.sleep(60)
     (['SIGINT', 'SIGTERM'], -signal.SIGKILL),      # needs SIGKILL
 ])
 def test_children_are_stopped_with_sigint_then_sigterm_then_sigkill(tmp_path, ignored, expected):
-    from anfitsmc_ros.fly import ChildSpec, ProcessGroup
+    from anfitsmc_ros.flight.processes import ChildSpec, ProcessGroup
     lines = []
     group = ProcessGroup(tmp_path / 'logs')
     child = group.start(ChildSpec('stubborn', [sys.executable, '-c', _STUBBORN, *ignored],

@@ -16,7 +16,7 @@ import yaml
 
 from anfitsmc_ros.core.config import config_dir
 from anfitsmc_ros.core.scenario import load_scenario
-from anfitsmc_ros.mavlink.flight import fly_mavlink
+from anfitsmc_ros.flight.mavlink_flight import fly_mavlink
 
 
 def _helix_10s(tmp_path):

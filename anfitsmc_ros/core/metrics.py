@@ -200,3 +200,18 @@ def json_safe(value):
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
+
+
+def worst_position_error(log: FlightLog, from_s: float = 0.0) -> tuple[float, float]:
+    """The largest |p_d - p| at or after ``from_s`` and when it was, ``(error_m, t_s)``.
+
+    NaN for both when the log has no sample from ``from_s`` on; a non-finite error counts as
+    the worst (a NaN position is never "within" a bound).
+    """
+    mask = log.stamp_s >= from_s
+    if not np.any(mask):
+        return math.nan, math.nan
+    errors = log.position_error_m()[mask]
+    errors = np.where(np.isfinite(errors), errors, np.inf)
+    index = int(np.argmax(errors))
+    return float(errors[index]), float(log.stamp_s[mask][index])

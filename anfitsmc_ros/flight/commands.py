@@ -1,0 +1,70 @@
+"""The command lines of a flight's children: the nodes, the recorder, the simulated vehicle.
+
+Each node runs as ``python -m anfitsmc_ros.nodes.<name> --ros-args`` with the param files of
+``config/``, so a flight works from a source tree or venv as well as after ``colcon build``.
+"""
+from __future__ import annotations
+
+import shutil
+import sys
+from pathlib import Path
+from typing import Sequence
+
+import anfitsmc_ros
+from anfitsmc_ros.core.config import config_dir
+from anfitsmc_ros.core.scenario import Scenario
+from anfitsmc_ros.flight.processes import ChildSpec
+
+
+def node_command(name: str, param_files: Sequence[str], params: dict[str, object],
+                 node_name: str | None = None, extra: Sequence[str] = ()) -> list[str]:
+    """``python -m anfitsmc_ros.nodes.<name> --ros-args --params-file ... -p node:key:=value``.
+
+    Overrides are node-qualified (``controller:controller_type:=pid``): rcl lets a node's own
+    param-file section win over a plain ``-p`` when a ``/**`` file came first.
+    """
+    config = config_dir()
+    node_name = node_name or name
+    argv = [sys.executable, '-m', f'anfitsmc_ros.nodes.{name}', '--ros-args']
+    for param_file in param_files:
+        argv += ['--params-file', str(config / param_file)]
+    for key, value in params.items():
+        if isinstance(value, bool):
+            text = 'true' if value else 'false'
+        elif isinstance(value, float):
+            text = repr(value)
+        else:
+            text = str(value)
+        argv += ['-p', f'{node_name}:{key}:={text}']
+    return argv + list(extra)
+
+
+def recorder_available() -> bool:
+    """Whether this installation has the recorder (and the bag reader metrics need)."""
+    here = Path(anfitsmc_ros.__file__).resolve().parent
+    return (here / 'nodes' / 'recorder.py').exists() and (here / 'bag.py').exists()
+
+
+def recorder_spec(bag_dir: Path, scenario: Scenario, controller: str, env: dict[str, str],
+                  sim_time: bool) -> ChildSpec:
+    """The recorder child of a flight into a new ``bag_dir`` (an old bag there is removed: a
+    bag is never appended to); ``sim_time``: stamp on ``/clock`` (a simulated flight)."""
+    from anfitsmc_ros.bag import flight_info, recorder_parameters
+    if bag_dir.exists():
+        shutil.rmtree(bag_dir)
+    extra = ['-p', 'use_sim_time:=true'] if sim_time else []
+    return ChildSpec('recorder', node_command(
+        'recorder', ['recorder.yaml'], {'output_dir': str(bag_dir)},
+        extra=[*extra, *recorder_parameters(flight_info(scenario, controller))]), env)
+
+
+def vehicle_sim_argv(python: str, scenario_file: Path, profile: str = 'px4') -> list[str]:
+    """The simulated vehicle on a free loopback UDP port."""
+    return [python, '-m', 'anfitsmc_ros.mavlink.vehicle_sim', '--connection',
+            'udpin:127.0.0.1:0', '--scenario', str(scenario_file), '--profile', profile]
+
+
+def bridge_params(port: int, mode: str = 'attitude') -> dict:
+    """The bridge's overrides for a flight against the simulated vehicle."""
+    return {'connection': f'udpout:127.0.0.1:{port}', 'offboard_on_start': True,
+            'arm_on_start': True, 'setpoint.mode': mode, 'stamp_source': 'offboard'}

@@ -1,0 +1,44 @@
+"""The event stream from one child to ``fly``: its stdout lines, parsed (``core.events``)."""
+from __future__ import annotations
+
+import threading
+import time
+from typing import Callable
+
+from anfitsmc_ros.core.events import parse_event
+
+
+class EventStream:
+    """Collects the events of one child's stdout (a :class:`ChildSpec` ``on_line``).
+
+    ``on_event`` (optional) is called with each event as it arrives (the progress display);
+    lines that are not events are ignored.
+    """
+
+    def __init__(self, on_event: Callable[[dict], None] | None = None):
+        self.events: list[dict] = []
+        self._on_event = on_event
+        self._changed = threading.Event()
+
+    def __call__(self, line: str) -> None:
+        event = parse_event(line)
+        if event is None:
+            return
+        self.events.append(event)
+        self._changed.set()
+        if self._on_event is not None:
+            self._on_event(event)
+
+    def first(self, name: str) -> dict | None:
+        """The first event called ``name`` so far, or None."""
+        return next((e for e in self.events if e['event'] == name), None)
+
+    def wait(self, name: str, timeout_s: float, alive: Callable[[], bool]) -> dict | None:
+        """The first event called ``name``, waiting at most ``timeout_s`` while ``alive()``."""
+        end = time.monotonic() + timeout_s
+        while True:
+            event = self.first(name)
+            if event is not None or not alive() or time.monotonic() >= end:
+                return event
+            self._changed.wait(0.05)
+            self._changed.clear()

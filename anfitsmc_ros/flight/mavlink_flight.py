@@ -1,0 +1,100 @@
+"""``fly --mavlink``: controller -> bridge -> MAVLink over UDP loopback -> simulated vehicle -> back.
+
+The child processes, in start order (one :class:`ProcessGroup`, so they are started, watched
+and stopped exactly as in a simulated flight):
+
+1. ``recorder`` into ``<output>/bag`` (when installed);
+2. ``mavlink_vehicle_sim`` on ``udpin:127.0.0.1:0``: it prints the port it was given (a
+   ``listening`` event);
+3. ``mavlink_bridge`` with ``udpout:127.0.0.1:<port>``, ``offboard_on_start`` and
+   ``arm_on_start`` (a simulated vehicle has nobody to press the button);
+4. ``reference`` and ``controller`` on the wall clock (no ``/clock``: this is real time).
+
+The bridge stamps odometry with flight time, 0 when OFFBOARD is accepted (its ``offboard``
+event; negative before, when the controller holds the reference's first point), and the
+simulated vehicle starts the scenario's disturbance clock at that instant, so phases and metrics
+mean what they mean in the batch simulator. The flight lasts the scenario's duration from the
+switch; metrics come from the bag as for every flight (``flight.results``).
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from anfitsmc_ros.core import events
+from anfitsmc_ros.core.scenario import Scenario
+from anfitsmc_ros.flight.commands import (bridge_params, node_command, recorder_available,
+                                          recorder_spec, vehicle_sim_argv)
+from anfitsmc_ros.flight.event_stream import EventStream
+from anfitsmc_ros.flight.processes import ChildFailed, ChildSpec, ProcessGroup
+from anfitsmc_ros.flight.results import DEFAULT_MAX_ERROR_M, FlightResult, write_metrics
+
+#: Seconds to wait for the vehicle sim's port and then for the offboard switch.
+START_TIMEOUT_S = (30.0, 60.0)
+#: Stop order: the command stream first (the bridge's stale-setpoint failsafe then lands the
+#: vehicle), the recorder last so it holds every message.
+STOP_ORDER = ('controller', 'reference', 'mavlink_bridge', 'mavlink_vehicle_sim', 'recorder')
+
+
+def fly_mavlink(scenario: Scenario, scenario_file: Path, controller: str, out_dir: Path,
+                env: dict[str, str], record: bool = True, quiet: bool = False,
+                timeout_s: float | None = None, mode: str = 'attitude', profile: str = 'px4',
+                max_error_m: float = DEFAULT_MAX_ERROR_M) -> FlightResult:
+    """Fly ``scenario`` through MAVLink in real time.
+
+    Raises ``ChildFailed`` naming a child that died, ``TimeoutError`` when the vehicle never
+    reached the offboard mode, ``Interrupted`` on Ctrl-C.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    record = record and recorder_available()
+    bag_dir = out_dir / 'bag' if record else None
+    sim_events, bridge_events = EventStream(), EventStream()
+    control_rate_hz = float(scenario.control_rate_hz)
+    group = ProcessGroup(out_dir / 'logs', stop_order=STOP_ORDER)
+    with group:     # stops every child on the way out, whatever ended the flight
+        if record:
+            group.start(recorder_spec(bag_dir, scenario, controller, env, sim_time=False))
+        sim = group.start(ChildSpec('mavlink_vehicle_sim', vehicle_sim_argv(
+            sys.executable, scenario_file, profile), env, on_line=sim_events))
+        listening = sim_events.wait(events.LISTENING, START_TIMEOUT_S[0],
+                                    lambda: sim.process.poll() is None)
+        if listening is None:
+            raise ChildFailed(sim, sim.process.poll(), 'did not open its port')
+        params = bridge_params(int(listening['port']), mode)
+        params['telemetry_rate_hz'] = control_rate_hz
+        params['wait_for_subscribers'] = 2 if record else 1     # controller (+ recorder)
+        bridge = group.start(ChildSpec('mavlink_bridge', node_command(
+            'mavlink_bridge', ['mavlink_bridge.yaml'], params), env, on_line=bridge_events))
+        group.start(ChildSpec('reference', node_command(
+            'reference', ['reference.yaml'], {'scenario': str(scenario_file)}), env))
+        group.start(ChildSpec('controller', node_command(
+            'controller', ['vehicle.yaml', 'controller.yaml', 'fly.yaml'],
+            {'controller_type': controller, 'control_rate_hz': control_rate_hz}), env))
+        if bridge_events.wait(events.OFFBOARD, START_TIMEOUT_S[1],
+                              lambda: bridge.process.poll() is None) is None:
+            if bridge.process.poll() is not None:
+                raise ChildFailed(bridge, bridge.process.returncode, 'exited before OFFBOARD')
+            raise TimeoutError(f'no OFFBOARD within {START_TIMEOUT_S[1]:g} s: see '
+                               f'{bridge.log_path}')
+        if not quiet:
+            mode_name = 'OFFBOARD' if profile == 'px4' else 'GUIDED'
+            print(f'[{controller}] {mode_name} through MAVLink: flying {scenario.duration_s:g} s '
+                  'in real time', flush=True)
+        flight_s = scenario.duration_s + 0.3
+        if timeout_s is not None:
+            flight_s = min(flight_s, timeout_s)
+        try:
+            group.watch(timeout_s=flight_s)      # no main child: the timeout ends the flight
+        except TimeoutError:
+            pass
+    if group.problems:
+        raise group.problems[0]
+    result = FlightResult(controller, out_dir, bag_dir, {})
+    write_metrics(result, scenario, max_error_m)
+    summary = bridge_events.first(events.SUMMARY)
+    if not quiet and summary:
+        print(f'[{controller}] bridge: {summary.get("setpoints_sent", 0)} setpoints sent, '
+              f'{summary.get("packets_received", 0)} packets received, '
+              f'{summary.get("setpoints_rejected", 0)} setpoints rejected, '
+              f'{summary.get("bad_crc", 0)} bad CRC', flush=True)
+    return result

@@ -1,0 +1,62 @@
+"""A simulated flight: recorder, reference, controller and plant_sim as child processes.
+
+plant_sim is the main child: when it exits 0 the flight is over, and the others are stopped
+(controller, reference, then the recorder so it holds everything). In lockstep the flight
+equals the batch simulator bit for bit.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from anfitsmc_ros.core import events
+from anfitsmc_ros.core.scenario import Scenario
+from anfitsmc_ros.flight.commands import node_command, recorder_available, recorder_spec
+from anfitsmc_ros.flight.event_stream import EventStream
+from anfitsmc_ros.flight.processes import ChildSpec, ProcessGroup
+from anfitsmc_ros.flight.progress import Progress
+from anfitsmc_ros.flight.results import DEFAULT_MAX_ERROR_M, FlightResult, write_metrics
+
+#: Stop order: the plant first (if still running), the recorder last.
+STOP_ORDER = ('plant_sim', 'controller', 'reference', 'recorder')
+
+
+def fly_one(scenario: Scenario, scenario_file: Path, controller: str, out_dir: Path,
+            env: dict[str, str], real_time: bool = False, record: bool = True,
+            quiet: bool = False, timeout_s: float | None = None, rt_priority: int = 0,
+            max_error_m: float = DEFAULT_MAX_ERROR_M) -> FlightResult:
+    """Fly ``scenario`` once with ``controller``; its bag, metrics and logs go to ``out_dir``.
+
+    Raises ``ChildFailed`` if a node fails, ``TimeoutError`` after ``timeout_s`` of wall time,
+    ``Interrupted`` (a KeyboardInterrupt naming each child's fate) on Ctrl-C.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    record = record and recorder_available()
+    bag_dir = out_dir / 'bag' if record else None
+    progress = Progress(controller, quiet)
+    plant_events = EventStream(on_event=progress)
+    specs = [recorder_spec(bag_dir, scenario, controller, env, sim_time=True)] if record else []
+    specs.append(ChildSpec('reference', node_command(
+        'reference', ['reference.yaml'], {'scenario': str(scenario_file)}), env))
+    specs.append(ChildSpec('controller', node_command(
+        'controller', ['vehicle.yaml', 'controller.yaml', 'fly.yaml'],
+        {'controller_type': controller, 'control_rate_hz': float(scenario.control_rate_hz),
+         'internals_subscribers': 1 if record else 0},
+        extra=['-p', 'use_sim_time:=true']), env, rt_priority=rt_priority))
+    specs.append(ChildSpec('plant_sim', node_command(
+        'plant_sim', ['vehicle.yaml', 'plant_sim.yaml'],
+        {'scenario': str(scenario_file), 'lockstep': not real_time,
+         'wait_for_subscribers': 2 if record else 1}), env, main=True, on_line=plant_events,
+        rt_priority=rt_priority))
+    group = ProcessGroup(out_dir / 'logs', stop_order=STOP_ORDER)
+    try:
+        with group:     # stops every child on the way out, whatever ended the flight
+            for spec in specs:
+                group.start(spec)
+            group.watch(timeout_s=timeout_s)
+    finally:
+        progress.done()
+    if group.problems:
+        raise group.problems[0]
+    result = FlightResult(controller, out_dir, bag_dir, plant_events.first(events.SUMMARY) or {})
+    write_metrics(result, scenario, max_error_m)
+    return result
