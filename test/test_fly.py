@@ -218,3 +218,175 @@ def test_mavlink_options_reach_the_flight():
     assert (args.bridge_mode, args.autopilot) == ('actuator', 'px4')
     args = parse_args(['--mavlink', '--autopilot', 'ardupilot'])
     assert (args.bridge_mode, args.autopilot) == ('attitude', 'ardupilot')
+
+
+@pytest.mark.parametrize('option', ['--timeout', '--max-error-m'])
+@pytest.mark.parametrize('value', ['-1', '0', 'nan', 'inf', '-inf', 'ten'])
+def test_numeric_options_refuse_non_positive_and_non_finite_values(option, value, capsys):
+    from anfitsmc_ros.fly import parse_args
+    with pytest.raises(SystemExit) as exit_info:
+        parse_args([f'{option}={value}'])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert f'argument {option}: ' in err and repr(value) in err
+
+
+def test_numeric_options_take_positive_finite_values():
+    from anfitsmc_ros.fly import parse_args
+    args = parse_args(['--timeout', '2.5', '--max-error-m', '0.3'])
+    assert (args.timeout, args.max_error_m) == (2.5, 0.3)
+    assert parse_args([]).max_error_m == 2.0
+
+
+_HOVER_PUSH = """\
+name: hover_push
+description: A short hover with a push on x from 0.2 s (what the error bound is measured after).
+duration_s: 0.6
+physics_dt_s: 0.001
+control_rate_hz: 250.0
+model: paper
+initial_state:
+  position_m: [0.0, 0.0, 2.0]
+reference:
+  type: hover
+  position_m: [0.0, 0.0, 2.0]
+  yaw_rad: 0.0
+disturbances:
+  - {start_s: 0.2, axes: [x], kind: constant, amplitude: 0.5}
+phases: [[0.0, 0.2], [0.2, 0.6]]
+"""
+
+
+def _fly(tmp_path, ros_env, ros_domain_id, *options, timeout_s=180):
+    scenario_file = tmp_path / 'hover_push.yaml'
+    scenario_file.write_text(_HOVER_PUSH)
+    return subprocess.run(
+        [sys.executable, '-m', 'anfitsmc_ros.fly', '--scenario', str(scenario_file),
+         '--domain-id', str(ros_domain_id), '--quiet', *options],
+        env=ros_env, cwd=REPO, capture_output=True, text=True, timeout=timeout_s)
+
+
+def test_output_folder_that_is_not_flys_is_refused_unless_overwrite(
+        ros_env, ros_domain_id, tmp_path):
+    out = tmp_path / 'mine'
+    out.mkdir()
+    (out / 'notes.txt').write_text('mine')
+    run = _fly(tmp_path, ros_env, ros_domain_id, '--output', str(out), '--no-report')
+    assert run.returncode == 2, run.stdout + run.stderr
+    assert f'--output {out}: the folder holds files and is not an earlier output' in run.stderr
+    assert sorted(p.name for p in out.iterdir()) == ['notes.txt']    # nothing touched
+    run = _fly(tmp_path, ros_env, ros_domain_id, '--output', str(out), '--no-report',
+               '--overwrite')
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert (out / 'notes.txt').read_text() == 'mine'
+    assert len(read_flight_log(out / 'anfitsmc' / 'bag')) > 0
+
+
+@pytest.mark.parametrize('kind', ['file', 'unwritable'])
+def test_output_that_cannot_be_written_is_a_clear_error(kind, tmp_path):
+    if kind == 'file':
+        out = tmp_path / 'a_file'
+        out.write_text('x')
+        expected = f'--output {out}: is a file, not a folder'
+    else:
+        out = Path('/sys/anfitsmc_flights')     # sysfs: nobody, root included, creates here
+        expected = f'--output {out}: cannot write there'
+    run = subprocess.run([sys.executable, '-m', 'anfitsmc_ros.fly', '--output', str(out)],
+                         cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2, run.stdout + run.stderr
+    assert f'fly: error: {expected}' in run.stderr and 'Traceback' not in run.stderr
+
+
+def test_an_earlier_output_is_replaced_whole_per_controller(ros_env, ros_domain_id, tmp_path):
+    # What an earlier `fly --controller all` left (the layout, before flight.json existed).
+    out = tmp_path / 'flights'
+    for controller in ('anfitsmc', 'tsmc'):
+        (out / controller / 'bag').mkdir(parents=True)
+        (out / controller / 'bag' / 'stale_0.mcap').write_text('old')
+        (out / controller / 'logs').mkdir()
+        (out / controller / 'logs' / 'old_node.log').write_text('old')
+        (out / controller / 'metrics.json').write_text('{}')
+    (out / 'report').mkdir()
+    (out / 'report' / 'comparison.md').write_text('old comparison')
+    run = _fly(tmp_path, ros_env, ros_domain_id, '--output', str(out), '--no-report')
+    assert run.returncode == 0, run.stdout + run.stderr
+    # The controller flown now: a new folder, nothing of the old one left in it.
+    assert not (out / 'anfitsmc' / 'bag' / 'stale_0.mcap').exists()
+    assert not (out / 'anfitsmc' / 'logs' / 'old_node.log').exists()
+    assert len(read_flight_log(out / 'anfitsmc' / 'bag')) > 0
+    # No stale comparison mixed with the new flight; the other flight is left as it was.
+    assert not (out / 'report').exists()
+    assert (out / 'tsmc' / 'bag' / 'stale_0.mcap').exists()
+    marker = json.loads((out / 'flight.json').read_text())
+    assert marker['written_by'] == 'anfitsmc_ros.fly' and marker['controllers'] == ['anfitsmc']
+    assert marker['flights']['anfitsmc']['error_bound']['exceeded'] is False
+
+
+def test_a_flight_past_the_error_bound_is_written_out_then_exits_3(
+        ros_env, ros_domain_id, tmp_path):
+    out = tmp_path / 'flights'
+    run = _fly(tmp_path, ros_env, ros_domain_id, '--output', str(out), '--max-error-m', '1e-6')
+    assert run.returncode == 3, run.stdout + run.stderr
+    assert 'fly: the flight with anfitsmc passed the error bound: ' in run.stderr
+    assert '(bound 1e-06 m from 0.2 s, --max-error-m)' in run.stderr
+    entry = json.loads((out / 'anfitsmc' / 'metrics.json').read_text())['anfitsmc']
+    assert entry['diverged'] is False
+    bound = json.loads((out / 'flight.json').read_text())['flights']['anfitsmc']['error_bound']
+    assert bound['exceeded'] is True and bound['from_s'] == 0.2 and bound['at_s'] >= 0.2
+    assert len(read_flight_log(out / 'anfitsmc' / 'bag')) > 0
+    assert (out / 'report').is_dir() and any((out / 'report').iterdir())
+
+
+def _wait_for_line(lines: list[str], text: str, process: subprocess.Popen) -> None:
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline:
+        if any(text in line for line in lines):
+            return
+        if process.poll() is not None:
+            break
+        time.sleep(0.05)
+    pytest.fail(f'fly never said {text!r}; it said: {lines}')
+
+
+def test_triple_ctrl_c_says_which_nodes_were_killed(ros_env, ros_domain_id, tmp_path):
+    import threading
+    process, out = _start_fly(ros_env, ros_domain_id, tmp_path, 20.0)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(process.stderr.readline, '')),
+                              daemon=True)
+    try:
+        _wait_until_flying(out, process)
+        children = _children(process.pid)
+        pids = {name: pid for pid, cmd in children.items()
+                for name in ('plant_sim', 'controller', 'reference', 'recorder')
+                if f'anfitsmc_ros.nodes.{name} ' in cmd}
+        assert len(pids) == 4, children
+        # A node that cannot react to SIGINT or SIGTERM: stopped (SIGSTOP) until killed.
+        os.kill(pids['reference'], signal.SIGSTOP)
+        reader.start()
+        process.send_signal(signal.SIGINT)
+        _wait_for_line(lines, 'fly: stopping the nodes', process)
+        # The stop reaches the frozen reference after plant_sim and controller are gone.
+        deadline = time.monotonic() + 60
+        while (time.monotonic() < deadline
+               and any(pid in _children(process.pid) for pid in
+                       (pids['plant_sim'], pids['controller']))):
+            time.sleep(0.05)
+        process.send_signal(signal.SIGINT)
+        _wait_for_line(lines, 'fly: hurrying: reference', process)
+        process.send_signal(signal.SIGINT)
+        process.wait(timeout=60)
+        reader.join(timeout=10)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    stderr = ''.join(lines)
+    assert process.returncode == 130, stderr
+    assert 'every node was stopped' not in stderr
+    verdict = next(line for line in lines if 'fly: interrupted;' in line)
+    assert 'killed with SIGKILL: recorder, reference' in verdict, verdict
+    assert 'stopped: controller, plant_sim' in verdict, verdict
+    assert 'bag --reindex' in verdict
+    for pid in pids.values():       # nothing left running, whatever fly said
+        assert not Path(f'/proc/{pid}').exists() or \
+            Path(f'/proc/{pid}/stat').read_text().split()[2] == 'Z'

@@ -62,3 +62,33 @@ def test_flight_through_mavlink_tracks(name, bounds, ros_env, tmp_path):
         assert phase['max_position_error_m'] < max_m, phase
     assert (tmp_path / 'flight' / 'metrics.json').exists()
     assert (tmp_path / 'flight' / 'bag' / 'metadata.yaml').exists()
+
+
+@pytest.mark.parametrize('victim', ['mavlink_vehicle_sim', 'mavlink_bridge'])
+def test_fly_mavlink_names_a_child_that_died(victim, ros_env, tmp_path):
+    import os
+    import signal
+
+    from test_fly import _children
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'anfitsmc_ros.fly', '--mavlink', '--scenario', 'hover',
+         '--output', str(tmp_path / 'out'), '--no-report'],
+        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for line in process.stdout:         # until flight time has started
+            if 'OFFBOARD through MAVLink' in line:
+                break
+        module = {'mavlink_vehicle_sim': 'anfitsmc_ros.mavlink.vehicle_sim',
+                  'mavlink_bridge': 'anfitsmc_ros.nodes.mavlink_bridge'}[victim]
+        pids = [pid for pid, cmd in _children(process.pid).items() if f'{module} ' in cmd]
+        assert len(pids) == 1, _children(process.pid)
+        os.kill(pids[0], signal.SIGKILL)
+        stdout, stderr = process.communicate(timeout=90)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 1, stderr
+    assert 'Traceback' not in stderr, stderr
+    assert (f"fly: error: child '{victim}' exited during the flight with exit code -9 "
+            '(killed by SIGKILL); end of ') in stderr
+    assert _children(process.pid) == {}

@@ -151,3 +151,20 @@ def test_divergence_of_states():
     assert not state_diverged(state(euler=(1.2, 1.2, 0.0)), reference)          # 82 deg tilt
     assert state_diverged(state(euler=(2.0, 0.3, 0.0)), reference)              # 113 deg
     assert state_diverged(state(position=(np.nan, 0.0, 0.0)), reference)
+
+
+def test_worst_position_error_counts_from_the_given_time_only():
+    from anfitsmc_ros.core.batch import run_closed_loop
+    from anfitsmc_ros.core.metrics import worst_position_error
+    from anfitsmc_ros.core.scenario import disturbance_onset_s, load_scenario, scenario_path
+    scenario = load_scenario(scenario_path('hover'))     # starts 1 m below, push from 5 s
+    assert disturbance_onset_s(scenario) == 5.0
+    log, _ = run_closed_loop(scenario, 'anfitsmc')
+    error_m = log.position_error_m()
+    whole_m, whole_at_s = worst_position_error(log)
+    assert (whole_m, whole_at_s) == (float(error_m.max()), float(log.stamp_s[error_m.argmax()]))
+    assert whole_at_s == 0.0 and whole_m == pytest.approx(1.0)
+    after_m, after_at_s = worst_position_error(log, 5.0)
+    assert after_at_s >= 5.0 and after_m == float(error_m[log.stamp_s >= 5.0].max())
+    assert after_m < 0.5 * whole_m
+    assert all(math.isnan(v) for v in worst_position_error(log, 1e9))

@@ -127,7 +127,7 @@ class Child:
     fate: str = RUNNING
 
     def tail(self, lines: int = 12) -> str:
-        """The end of the child's log (its stderr, and stdout unless fly reads it)."""
+        """The end of the child's log (its stderr and stdout)."""
         try:
             text = self.log_path.read_text(encoding='utf-8', errors='replace')
         except OSError:
@@ -218,12 +218,15 @@ class ProcessGroup:
         return False
 
     def start(self, spec: ChildSpec) -> Child:
-        """Start one child; stdout and stderr go to ``log_dir/<name>.log`` (stdout to
-        ``spec.on_line`` instead when given). Children run in their own session so a Ctrl-C
+        """Start one child; stdout and stderr go to ``log_dir/<name>.log`` (stdout through
+        ``spec.on_line`` too when given). Children run in their own session so a Ctrl-C
         reaches fly only, which then stops them in order."""
         self.log_dir.mkdir(parents=True, exist_ok=True)
         log_path = self.log_dir / f'{spec.name}.log'
-        log = log_path.open('w', encoding='utf-8')
+        # Append mode for both writers (the child's stderr, fly's copy of its stdout), so
+        # neither overwrites the other.
+        log_path.write_text('', encoding='utf-8')
+        log = log_path.open('a', encoding='utf-8')
         process = subprocess.Popen(
             spec.argv, env=spec.env, stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE if spec.on_line else log, stderr=log,
@@ -243,15 +246,19 @@ class ProcessGroup:
                       '(needs root or CAP_SYS_NICE); the nodes run at normal priority',
                       file=sys.stderr)
         if spec.on_line:
-            child.reader = threading.Thread(target=self._read, args=(process, spec.on_line),
-                                            daemon=True)
+            child.reader = threading.Thread(target=self._read,
+                                            args=(process, spec.on_line, log_path), daemon=True)
             child.reader.start()
         return child
 
     @staticmethod
-    def _read(process: subprocess.Popen, on_line: Callable[[str], None]) -> None:
-        for line in process.stdout:
-            on_line(line.rstrip('\n'))
+    def _read(process: subprocess.Popen, on_line: Callable[[str], None], log_path: Path) -> None:
+        # The log keeps stdout too, so a failed child's last output is in its tail.
+        with log_path.open('a', encoding='utf-8') as log:
+            for line in process.stdout:
+                log.write(line)
+                log.flush()
+                on_line(line.rstrip('\n'))
 
     def watch(self, poll_s: float = _POLL_S, timeout_s: float | None = None) -> None:
         """Return when the main child exits 0; ChildFailed when any child exits otherwise.
