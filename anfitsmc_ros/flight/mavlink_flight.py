@@ -1,4 +1,4 @@
-"""``fly --mavlink``: controller -> bridge -> MAVLink over UDP loopback -> simulated vehicle -> back.
+"""``fly --mavlink``: controller -> bridge -> MAVLink (UDP loopback) -> simulated vehicle -> back.
 
 The child processes, in start order (one :class:`ProcessGroup`, so they are started, watched
 and stopped exactly as in a simulated flight):
