@@ -163,8 +163,9 @@ def test_bad_scenario_exits_2_naming_the_file_and_key(ros_env, tmp_path):
 
 
 def test_summary_line_is_strict_json_without_nan(capsys):
-    from anfitsmc_ros.nodes.plant_sim import _emit, latency_stats
-    _emit({'event': 'summary', 'steps': 3, **latency_stats([])})
+    from anfitsmc_ros.core.events import SUMMARY, emit_event
+    from anfitsmc_ros.nodes.plant_sim import latency_stats
+    emit_event(SUMMARY, {'steps': 3, **latency_stats([])})
     line = capsys.readouterr().out.strip()
     assert 'NaN' not in line
     record = json.loads(line, parse_constant=lambda name: pytest.fail(f'{name} in {line}'))
