@@ -36,6 +36,8 @@ from anfitsmc_ros.core.reference import Trajectory, make_trajectory
 from anfitsmc_ros.core.timebase import NS_PER_S, control_period_ns
 from anfitsmc_ros.core.types import AXES, INPUTS, VehicleState
 
+#: The scenario flown when none is named.
+DEFAULT_SCENARIO = 'paper'
 MODELS = ('paper', 'rigid_body')
 KINDS = ('sin', 'cos', 'constant')
 _REQUIRED = ('name', 'duration_s', 'physics_dt_s', 'control_rate_hz', 'model', 'initial_state',
@@ -193,10 +195,6 @@ class Scenario:
         return control_period_ns(self.control_rate_hz)
 
 
-#: The scenario flown when none is named.
-DEFAULT_SCENARIO = 'paper'
-
-
 def scenario_path(value: str | Path = '') -> Path:
     """The scenario file a node or ``fly`` is asked for.
 
@@ -209,6 +207,14 @@ def scenario_path(value: str | Path = '') -> Path:
     if path.exists() or path.suffix in ('.yaml', '.yml') or len(path.parts) > 1:
         return path
     return config_dir() / 'scenarios' / f'{text}.yaml'
+
+
+def disturbance_onset_s(scenario: Scenario) -> float | None:
+    """When the first disturbance or fault (actuator or motor) starts; None if it has none."""
+    starts = [term.start_s for term in scenario.disturbances.terms]
+    starts += [term.start_s for term in scenario.actuator_faults.terms]
+    starts += [fault.start_s for fault in scenario.motor_faults]
+    return min(starts) if starts else None
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -8,10 +8,11 @@
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Any
 
-if TYPE_CHECKING:  # only for the annotations: link.py imports this module
-    from anfitsmc_ros.mavlink.link import MavlinkLink
+#: The link the checks act on (:class:`~anfitsmc_ros.mavlink.link.MavlinkLink`): typed loosely
+#: because link.py imports this module, and an import back would close a circle.
+MavlinkLink = Any
 
 
 def check_heartbeat(link: MavlinkLink, now_s: float) -> None:

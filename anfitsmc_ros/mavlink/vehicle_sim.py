@@ -8,11 +8,11 @@ socket is open, and ``{"event": "stopped", ...counters}`` at exit.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 from anfitsmc_ros.core.config import ConfigError, config_dir, load_param_file
+from anfitsmc_ros.core.events import LISTENING, STOPPED, emit_event
 from anfitsmc_ros.mavlink.modes import PROFILES
 from anfitsmc_ros.mavlink.sim import SimConfig, VehicleSim
 
@@ -51,14 +51,13 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, OSError, ValueError) as err:
         print(f'{NODE_NAME}: {err}', file=sys.stderr)
         return 2
-    print(json.dumps({'event': 'listening', 'port': port, 'profile': sim.config.profile}),
-          flush=True)
+    emit_event(LISTENING, {'port': port, 'profile': sim.config.profile})
     try:
         sim.run(args.duration)
     except KeyboardInterrupt:
         pass
     finally:
-        print(json.dumps({'event': 'stopped', **sim.counters}), flush=True)
+        emit_event(STOPPED, sim.counters)
         sim.conn.close()
     return 0
 
