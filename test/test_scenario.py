@@ -146,6 +146,22 @@ MALFORMED = [
     ('phases overlap', _set(['phases'], [[0.0, 6.0], [5.0, 20.0]]), 'phases[1]'),
     ('phase beyond the end', _set(['phases'], [[0.0, 25.0]]), 'phases[0][1]'),
     ('phase not a pair', _set(['phases'], [[0.0, 5.0, 9.0]]), 'phases[0]'),
+    # Bounds against files that would exhaust memory or time (scenario.MAX_*).
+    ('duration of 1e7 s', _set(['duration_s'], 1e7), 'duration_s'),
+    ('too many control steps', lambda d: d.update(duration_s=3600.0, control_rate_hz=500.0),
+     'duration_s'),
+    ('too many physics steps', _set(['physics_dt_s'], 1e-6), 'physics_dt_s'),
+    ('control rate of 1 MHz', _set(['control_rate_hz'], 1e6), 'control_rate_hz'),
+    ('a million disturbances', lambda d: d.update(disturbances=d['disturbances'] * 300),
+     'disturbances'),
+    ('a thousand and one phases', _set(['phases'], [[0.0, 1.0]] * 1001), 'phases'),
+    ('infinite duration', _set(['duration_s'], math.inf), 'duration_s'),
+    ('NaN amplitude', _set(['disturbances', 0, 'amplitude'], math.nan),
+     'disturbances[0].amplitude'),
+    ('integer beyond float', _set(['reference', 'radius_m'], 10 ** 400), 'reference.radius_m'),
+    ('list as model', _set(['model'], ['paper']), 'model'),
+    ('list as reference type', _set(['reference', 'type'], ['helix']), 'reference.type'),
+    ('numeric key in the reference', _set(['reference', 7], 1.0), 'reference.7'),
 ]
 
 
@@ -183,3 +199,27 @@ def test_files_that_are_not_scenarios(tmp_path):
     path.write_text('name: [unclosed\n')
     with pytest.raises(ConfigError, match='not valid YAML'):
         load_scenario(path)
+
+
+@pytest.mark.parametrize('content, key, problem', [
+    ('name: caf\xe9\n'.encode('latin-1'), '<file>', 'is not UTF-8 text (byte 0xe9 at offset 9)'),
+    (bytes(range(256)), '<file>', 'is not UTF-8 text'),
+    (b'', '<file>', 'is empty'),
+    (b'- 1\n- 2\n', '<file>', 'must contain a YAML mapping at the top level, got list'),
+    (b'name: a\nduration_s: 1.0\nduration_s: 1e7\n', 'duration_s',
+     'duplicate key (lines 2 and 3)'),
+    (b'name: a\nreference: {type: hover, position_m: [0, 0, 1], yaw_rad: 0, yaw_rad: 1}\n',
+     'reference.yaw_rad', 'duplicate key'),
+    (b'a: &a [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]\n' + b''.join(
+        b'%c: &%c [%s]\n' % (98 + i, 98 + i, b', '.join([b'*%c' % (97 + i)] * 10))
+        for i in range(6)), '<file>', 'expands to more than'),
+    (b'a: ' + b'[' * 1000 + b']' * 1000 + b'\n', '<file>', 'nests deeper than'),
+    (b'name: !!python/object/apply:os.system [true]\n', '<file>', 'is not valid YAML'),
+])
+def test_hostile_files_are_refused_naming_the_file(tmp_path, content, key, problem):
+    path = tmp_path / 'hostile.yaml'
+    path.write_bytes(content)
+    with pytest.raises(ConfigError) as err:
+        load_scenario(path)
+    assert (err.value.source, err.value.key) == (str(path), key)
+    assert problem in err.value.problem

@@ -6,6 +6,7 @@ Parameter files use the ROS 2 layout ``node_name: {ros__parameters: {...}}``; th
 from __future__ import annotations
 
 import math
+import reprlib
 from pathlib import Path
 from typing import Any
 
@@ -34,18 +35,147 @@ def config_dir() -> Path:
     return Path(__file__).resolve().parents[2] / 'config'
 
 
+#: Largest YAML file read (bytes): every config file of the package is a few kB.
+MAX_YAML_BYTES = 1_000_000
+#: Most nodes a YAML document may expand to, counting each alias as a copy of what it names:
+#: bounds anchor/alias bombs ("billion laughs") before anything walks the data.
+MAX_YAML_NODES = 100_000
+#: Deepest nesting of YAML collections (the composer recurses once per level).
+MAX_YAML_DEPTH = 64
+
+
+class _DuplicateKey(yaml.YAMLError):
+    """A mapping that names one key twice (raised while loading; load_yaml names the file)."""
+
+    def __init__(self, key: str, first_line: int, second_line: int):
+        self.key = key
+        super().__init__(f'duplicate key (lines {first_line} and {second_line})')
+
+
+class _TooLarge(yaml.YAMLError):
+    """A document beyond MAX_YAML_NODES or MAX_YAML_DEPTH (or that contains itself)."""
+
+
+class SafeLoader(yaml.SafeLoader):
+    """PyYAML's SafeLoader that refuses duplicate keys and bounds the document's size.
+
+    ``yaml.safe_load`` keeps the last of two equal keys, so a copy-paste slip silently
+    changes a gain; here the second one is an error. The composed node graph is checked before
+    construction: at most :data:`MAX_YAML_NODES` nodes with aliases expanded, at most
+    :data:`MAX_YAML_DEPTH` levels, and no alias inside the node it names.
+    """
+
+    def get_single_node(self):  # noqa: D102 (PyYAML's hook)
+        node = super().get_single_node()
+        if node is not None:
+            self._check(node)
+        return node
+
+    def compose_node(self, parent, index):  # noqa: D102 (PyYAML's hook)
+        # The composer recurses once per nesting level: stop before Python's recursion limit.
+        self._depth = getattr(self, '_depth', 0) + 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                raise _TooLarge(f'nests deeper than {MAX_YAML_DEPTH} levels')
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def _check(self, root) -> None:
+        """Expanded size and duplicate keys of the node graph, each node visited once."""
+        sizes: dict[int, int] = {}
+        open_nodes: set[int] = set()
+
+        def size(node, path: str) -> int:
+            known = sizes.get(id(node))
+            if known is not None:
+                return known
+            if id(node) in open_nodes:
+                raise _TooLarge(f'{path or "<root>"}: an alias refers to a node that contains it')
+            open_nodes.add(id(node))
+            total = 1
+            if isinstance(node, yaml.MappingNode):
+                seen: dict = {}
+                for key_node, value_node in node.value:
+                    name = self._key_name(key_node)
+                    child = f'{path}.{name}' if path else name
+                    if isinstance(key_node, yaml.ScalarNode) and key_node.tag != \
+                            'tag:yaml.org,2002:merge':
+                        ident = (key_node.tag, self.construct_object(key_node))
+                        if ident in seen:
+                            raise _DuplicateKey(child, seen[ident] + 1,
+                                                key_node.start_mark.line + 1)
+                        seen[ident] = key_node.start_mark.line
+                    total += size(key_node, child) + size(value_node, child)
+            elif isinstance(node, yaml.SequenceNode):
+                for i, item in enumerate(node.value):
+                    total += size(item, f'{path}[{i}]')
+            if total > MAX_YAML_NODES:
+                raise _TooLarge(f'expands to more than {MAX_YAML_NODES} nodes (aliases '
+                                'counted as copies)')
+            open_nodes.discard(id(node))
+            sizes[id(node)] = total
+            return total
+
+        size(root, '')
+
+    @staticmethod
+    def _key_name(key_node) -> str:
+        if isinstance(key_node, yaml.ScalarNode):
+            return str(key_node.value)[:80]
+        return '<complex key>'
+
+
+def parse_yaml(text: str, source: str | Path = '<yaml>'):
+    """Parse YAML text with :class:`SafeLoader`; ConfigError names ``source`` and the key.
+
+    Duplicate keys, alias bombs, nesting beyond :data:`MAX_YAML_DEPTH` and invalid YAML are
+    refused. The result is whatever the document holds (``None`` for an empty one).
+    """
+    loader = SafeLoader(text)
+    try:
+        return loader.get_single_data()
+    except _DuplicateKey as err:
+        raise ConfigError(source, err.key, str(err)) from err
+    except _TooLarge as err:
+        raise ConfigError(source, '<file>', str(err)) from err
+    except yaml.YAMLError as err:
+        raise ConfigError(source, '<file>', f'is not valid YAML ({err})') from err
+    finally:
+        loader.dispose()
+
+
 def load_yaml(path: str | Path) -> dict:
-    """Read a YAML mapping; raise ConfigError naming the file for unreadable or non-mapping files."""
+    """Read a YAML mapping through :class:`SafeLoader`, the one loader of the package's files.
+
+    Vehicle, gains, param and scenario files all come through here.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file (and the key where there is one) for a file that cannot be read, is
+        larger than :data:`MAX_YAML_BYTES`, is not UTF-8 text, is not valid YAML, holds a
+        duplicate key or an alias bomb, or is not a mapping at the top level.
+    """
     path = Path(path)
     try:
-        with path.open('r', encoding='utf-8') as stream:
-            data = yaml.safe_load(stream)
+        with path.open('rb') as stream:
+            raw = stream.read(MAX_YAML_BYTES + 1)
     except OSError as err:
-        raise ConfigError(path, '<file>', f'cannot be read ({err.strerror})') from err
-    except yaml.YAMLError as err:
-        raise ConfigError(path, '<file>', f'is not valid YAML ({err})') from err
+        raise ConfigError(path, '<file>', f'cannot be read ({err.strerror or err})') from err
+    if len(raw) > MAX_YAML_BYTES:
+        raise ConfigError(path, '<file>', f'is larger than {MAX_YAML_BYTES} bytes')
+    try:
+        text = raw.decode('utf-8')
+    except UnicodeDecodeError as err:
+        raise ConfigError(path, '<file>', f'is not UTF-8 text (byte 0x{raw[err.start]:02x} at '
+                          f'offset {err.start})') from err
+    data = parse_yaml(text, path)
+    if data is None:
+        raise ConfigError(path, '<file>', 'is empty (a YAML mapping is needed)')
     if not isinstance(data, dict):
-        raise ConfigError(path, '<file>', 'must contain a YAML mapping at the top level')
+        raise ConfigError(path, '<file>', 'must contain a YAML mapping at the top level, got '
+                          f'{type(data).__name__}')
     return data
 
 
@@ -103,6 +233,15 @@ def unflatten(flat: dict[str, Any]) -> dict:
     return nested
 
 
+_BRIEF = reprlib.Repr()
+_BRIEF.maxstring = _BRIEF.maxother = 60
+
+
+def brief(value: Any) -> str:
+    """``repr(value)`` cut short, for error messages about values of any size."""
+    return _BRIEF.repr(value)
+
+
 def get_number(params: dict, key: str, source: str | Path, *, minimum: float | None = None,
                maximum: float | None = None, positive: bool = False) -> float:
     """``params[key]`` as a finite float within bounds, else ConfigError naming key and rule."""
@@ -110,8 +249,11 @@ def get_number(params: dict, key: str, source: str | Path, *, minimum: float | N
         raise ConfigError(source, key, 'is missing')
     value = params[key]
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(source, key, f'must be a number, got {value!r}')
-    value = float(value)
+        raise ConfigError(source, key, f'must be a number, got {brief(value)}')
+    try:
+        value = float(value)
+    except OverflowError:       # a YAML integer beyond the largest float
+        value = math.inf
     if not math.isfinite(value):
         raise ConfigError(source, key, f'must be finite, got {value}')
     if positive and value <= 0.0:
@@ -124,11 +266,12 @@ def get_number(params: dict, key: str, source: str | Path, *, minimum: float | N
 
 
 def get_vector(params: dict, key: str, source: str | Path, length: int, **bounds) -> list[float]:
-    """``params[key]`` as a list of ``length`` finite floats, each checked as :func:`get_number`."""
+    """``params[key]`` as a list of ``length`` finite floats, each checked as get_number."""
     if key not in params:
         raise ConfigError(source, key, 'is missing')
     value = params[key]
     if not isinstance(value, (list, tuple)) or len(value) != length:
-        raise ConfigError(source, key, f'must be a list of {length} numbers, got {value!r}')
+        raise ConfigError(source, key,
+                          f'must be a list of {length} numbers, got {brief(value)}')
     return [get_number({f'{key}[{i}]': v}, f'{key}[{i}]', source, **bounds)
             for i, v in enumerate(value)]

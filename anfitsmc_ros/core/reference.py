@@ -15,7 +15,7 @@ from typing import Protocol, Sequence
 
 import numpy as np
 
-from anfitsmc_ros.core.config import ConfigError, get_number, get_vector
+from anfitsmc_ros.core.config import ConfigError, brief, get_number, get_vector
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
 from anfitsmc_ros.core.types import ReferenceSample
 
@@ -218,6 +218,8 @@ _REFERENCE_KEYS = {
     'waypoints': {'type', 'waypoints'},
 }
 _WAYPOINT_KEYS = {'time_s', 'position_m', 'yaw_rad'}
+#: Most waypoints a reference may list (a file is a few kB; this bounds a hostile one).
+MAX_WAYPOINTS = 1000
 
 
 def make_trajectory(spec: dict, source: str | Path = '<reference>',
@@ -234,10 +236,11 @@ def make_trajectory(spec: dict, source: str | Path = '<reference>',
     if not isinstance(spec, dict):
         raise ConfigError(source, 'reference', 'must be a mapping with a type')
     kind = spec.get('type')
-    if kind not in _REFERENCE_KEYS:
+    if not isinstance(kind, str) or kind not in _REFERENCE_KEYS:
         raise ConfigError(source, 'reference.type',
-                          f'must be one of {", ".join(_REFERENCE_KEYS)}, got {kind!r}')
-    unknown = sorted(set(spec) - _REFERENCE_KEYS[kind])
+                          f'must be one of {", ".join(_REFERENCE_KEYS)}, got {brief(kind)}')
+    # Keys as text: YAML keys may be numbers or null, which do not sort with strings.
+    unknown = sorted(str(k) for k in set(spec) - _REFERENCE_KEYS[kind])
     if unknown:
         raise ConfigError(source, f'reference.{unknown[0]}',
                           f'unknown key for a {kind} reference (expected '
@@ -262,12 +265,15 @@ def make_trajectory(spec: dict, source: str | Path = '<reference>',
     if not isinstance(points, list) or not points:
         raise ConfigError(source, 'reference.waypoints',
                           'must be a non-empty list of {time_s, position_m, yaw_rad}')
+    if len(points) > MAX_WAYPOINTS:
+        raise ConfigError(source, 'reference.waypoints',
+                          f'has {len(points)} points, more than the limit {MAX_WAYPOINTS}')
     times, positions, yaws = [], [], []
     for i, point in enumerate(points):
         key = f'reference.waypoints[{i}]'
         if not isinstance(point, dict):
             raise ConfigError(source, key, 'must be a mapping {time_s, position_m, yaw_rad}')
-        unknown = sorted(set(point) - _WAYPOINT_KEYS)
+        unknown = sorted(str(k) for k in set(point) - _WAYPOINT_KEYS)
         if unknown:
             raise ConfigError(source, f'{key}.{unknown[0]}',
                               'unknown key (expected time_s, position_m, yaw_rad)')

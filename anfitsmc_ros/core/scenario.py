@@ -18,7 +18,10 @@ A scenario is a plain YAML mapping (see ``config/scenarios/paper.yaml`` and docs
     phases: [[0.0, 5.0], [5.0, 10.0], [10.0, 20.0]]
 
 Every malformed file fails at load with a ConfigError naming the file and the key; unknown keys
-are refused too, so a typo is never silently ignored.
+are refused too, so a typo is never silently ignored. A scenario is bounded so that no file can
+exhaust memory or time: ``duration_s <= MAX_DURATION_S``, ``control_rate_hz <=
+MAX_CONTROL_RATE_HZ``, at most ``MAX_CONTROL_STEPS`` control steps and ``MAX_PHYSICS_STEPS``
+physics steps over the duration, at most ``MAX_LIST_ENTRIES`` entries in each list.
 """
 from __future__ import annotations
 
@@ -30,13 +33,23 @@ from typing import Sequence
 
 import numpy as np
 
-from anfitsmc_ros.core.config import ConfigError, get_number, get_vector, load_yaml
+from anfitsmc_ros.core.config import ConfigError, brief, get_number, get_vector, load_yaml
 from anfitsmc_ros.core.frames import euler_to_quat
 from anfitsmc_ros.core.reference import Trajectory, make_trajectory
 from anfitsmc_ros.core.timebase import NS_PER_S, control_period_ns
 from anfitsmc_ros.core.types import AXES, INPUTS, VehicleState
 
 MODELS = ('paper', 'rigid_body')
+#: Longest scenario (s): one hour.
+MAX_DURATION_S = 3600.0
+#: Fastest control rate (Hz): the controller node's own limit.
+MAX_CONTROL_RATE_HZ = 10_000.0
+#: Most control steps (duration x rate): each is a logged row (~0.5 kB) and a reference knot.
+MAX_CONTROL_STEPS = 1_000_000
+#: Most RK4 steps (duration / physics_dt_s): an hour at 0.36 ms, tens of minutes of CPU.
+MAX_PHYSICS_STEPS = 10_000_000
+#: Most entries of disturbances, actuator_faults, motor_faults and phases (each).
+MAX_LIST_ENTRIES = 1000
 KINDS = ('sin', 'cos', 'constant')
 _REQUIRED = ('name', 'duration_s', 'physics_dt_s', 'control_rate_hz', 'model', 'initial_state',
              'reference')
@@ -216,14 +229,14 @@ def scenario_from_dict(data: dict, source: str | Path = '<scenario>') -> Scenari
             raise ConfigError(source, key, 'is missing')
     name = data['name']
     if not isinstance(name, str) or not name:
-        raise ConfigError(source, 'name', f'must be a non-empty string, got {name!r}')
+        raise ConfigError(source, 'name', f'must be a non-empty string, got {brief(name)}')
     description = data.get('description', '')
     if not isinstance(description, str):
         raise ConfigError(source, 'description', 'must be a string')
-    duration_s = get_number(data, 'duration_s', source, positive=True)
+    duration_s = get_number(data, 'duration_s', source, positive=True, maximum=MAX_DURATION_S)
     physics_dt_s = get_number(data, 'physics_dt_s', source, positive=True, maximum=0.1)
     control_rate_hz = get_number(data, 'control_rate_hz', source, positive=True,
-                                 maximum=100_000.0)
+                                 maximum=MAX_CONTROL_RATE_HZ)
     physics_dt_ns = int(round(physics_dt_s * NS_PER_S))
     if physics_dt_ns <= 0 or abs(physics_dt_s * NS_PER_S - physics_dt_ns) > 1e-3:
         raise ConfigError(source, 'physics_dt_s',
@@ -233,9 +246,19 @@ def scenario_from_dict(data: dict, source: str | Path = '<scenario>') -> Scenari
         raise ConfigError(source, 'control_rate_hz',
                           f'the control period ({period_ns} ns) must be a whole multiple of '
                           f'physics_dt_s ({physics_dt_ns} ns)')
+    duration_ns = int(round(duration_s * NS_PER_S))
+    if duration_ns // period_ns + 1 > MAX_CONTROL_STEPS:
+        raise ConfigError(source, 'duration_s',
+                          f'{duration_s:g} s at {control_rate_hz:g} Hz is more than '
+                          f'{MAX_CONTROL_STEPS} control steps')
+    if duration_ns // physics_dt_ns > MAX_PHYSICS_STEPS:
+        raise ConfigError(source, 'physics_dt_s',
+                          f'{duration_s:g} s in steps of {physics_dt_s:g} s is more than '
+                          f'{MAX_PHYSICS_STEPS} physics steps')
     model = data['model']
-    if model not in MODELS:
-        raise ConfigError(source, 'model', f'must be one of {", ".join(MODELS)}, got {model!r}')
+    if not isinstance(model, str) or model not in MODELS:
+        raise ConfigError(source, 'model',
+                          f'must be one of {", ".join(MODELS)}, got {brief(model)}')
     initial_state = _initial_state(data['initial_state'], source)
     reference = data['reference']
     trajectory = make_trajectory(reference, source, duration_s=duration_s)
@@ -298,6 +321,9 @@ def _entries(entries, list_key: str, source: str) -> list:
         return []
     if not isinstance(entries, list):
         raise ConfigError(source, list_key, 'must be a list of mappings')
+    if len(entries) > MAX_LIST_ENTRIES:
+        raise ConfigError(source, list_key,
+                          f'has {len(entries)} entries, more than the limit {MAX_LIST_ENTRIES}')
     for i, entry in enumerate(entries):
         if not isinstance(entry, dict):
             raise ConfigError(source, f'{list_key}[{i}]', 'must be a mapping')
@@ -322,13 +348,15 @@ def _terms(entries, list_key: str, channel_key: str, names: tuple[str, ...],
                 c not in names for c in chosen):
             expected = (f'a non-empty list of {", ".join(names)}' if channel_key == 'axes'
                         else f'one of {", ".join(names)}')
-            raise ConfigError(source, f'{key}.{channel_key}', f'must be {expected}, got {raw!r}')
+            raise ConfigError(source, f'{key}.{channel_key}',
+                              f'must be {expected}, got {brief(raw)}')
         if len(set(chosen)) != len(chosen):
-            raise ConfigError(source, f'{key}.{channel_key}', f'names a channel twice: {raw!r}')
+            raise ConfigError(source, f'{key}.{channel_key}',
+                              f'names a channel twice: {brief(raw)}')
         kind = entry.get('kind')
         if kind not in KINDS:
             raise ConfigError(source, f'{key}.kind',
-                              f'must be one of {", ".join(KINDS)}, got {kind!r}')
+                              f'must be one of {", ".join(KINDS)}, got {brief(kind)}')
         amplitude = get_number(keyed, f'{key}.amplitude', source)
         frequency_hz, phase_rad = 0.0, 0.0
         if kind == 'constant':
@@ -353,7 +381,8 @@ def _motor_faults(entries, source: str) -> list[MotorFault]:
         start, end = _window(keyed, key, source)
         motor = entry.get('motor')
         if isinstance(motor, bool) or motor not in (1, 2, 3, 4):
-            raise ConfigError(source, f'{key}.motor', f'must be 1, 2, 3 or 4, got {motor!r}')
+            raise ConfigError(source, f'{key}.motor',
+                              f'must be 1, 2, 3 or 4, got {brief(motor)}')
         effectiveness = get_number(keyed, f'{key}.effectiveness', source, minimum=0.0,
                                    maximum=1.0)
         faults.append(MotorFault(start, end, int(motor), effectiveness))
@@ -363,11 +392,14 @@ def _motor_faults(entries, source: str) -> list[MotorFault]:
 def _phases(spec, duration_s: float, source: str) -> list[tuple[float, float]]:
     if not isinstance(spec, list) or not spec:
         raise ConfigError(source, 'phases', 'must be a non-empty list of [start_s, end_s]')
+    if len(spec) > MAX_LIST_ENTRIES:
+        raise ConfigError(source, 'phases',
+                          f'has {len(spec)} entries, more than the limit {MAX_LIST_ENTRIES}')
     phases = []
     for i, phase in enumerate(spec):
         key = f'phases[{i}]'
         if not isinstance(phase, list) or len(phase) != 2:
-            raise ConfigError(source, key, f'must be [start_s, end_s], got {phase!r}')
+            raise ConfigError(source, key, f'must be [start_s, end_s], got {brief(phase)}')
         start, end = get_vector({key: phase}, key, source, 2, minimum=0.0, maximum=duration_s)
         if end <= start:
             raise ConfigError(source, key, f'end ({end}) must be > start ({start})')

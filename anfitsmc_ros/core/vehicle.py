@@ -64,7 +64,8 @@ def load_vehicle(path: str | Path | None = None) -> dict:
 
 def validate_vehicle(section: dict, source: str | Path = '<vehicle>') -> dict:
     """Check a vehicle mapping (as :func:`load_vehicle` returns) and return a clean copy."""
-    unknown = sorted(set(section) - set(VEHICLE_KEYS))
+    # Keys as text: YAML keys may be numbers or null, which do not sort with strings.
+    unknown = sorted(str(k) for k in set(section) - set(VEHICLE_KEYS))
     if unknown:
         raise ConfigError(source, f'vehicle.{unknown[0]}',
                           f'unknown key (expected one of {", ".join(VEHICLE_KEYS)})')
