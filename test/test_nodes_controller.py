@@ -273,6 +273,39 @@ def test_nan_odometry_never_gives_a_nan_command(peer, controller_process):
     assert int(messages.diagnostic_values(error)['odometry_rejected']) >= 4
 
 
+def test_huge_finite_odometry_is_refused_and_the_last_command_held(peer, controller_process):
+    # Finite but absurd odometry (1e210 m; 1e300 m/s) overflows the ANFITSMC arithmetic: the
+    # node holds its last command and lives on, and the law's states are untouched, so the next
+    # valid odometry gets exactly what the core gives without the absurd ones.
+    times_ns, samples = _knots()
+    controller_process('controller:odom_timeout_s:=5.0')
+    peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
+    peer.wait_for_controller()
+    core, trajectory = _reference_controller(times_ns, samples)
+    states = _states(4)
+    for k, state in enumerate(states[:3]):
+        peer.send(state, k * PERIOD_NS)
+        _expected(core, trajectory, state, k * PERIOD_NS)
+    good = messages.wrench_to_inputs(peer.wrenches[-1])
+    far = VehicleState(np.array([1e210, 0.0, 1.0]), states[2].velocity_mps,
+                       states[2].quaternion_wxyz, states[2].body_rates_radps)
+    fast = VehicleState(states[2].position_m, np.array([1e300, 0.0, 0.0]),
+                        states[2].quaternion_wxyz, states[2].body_rates_radps)
+    for k, state in ((3, far), (4, fast)):
+        count = len(peer.wrenches)
+        peer.odom_pub.publish(messages.state_to_odometry(state, k * PERIOD_NS))
+        assert peer.spin_until(lambda: len(peer.wrenches) > count)
+        assert messages.time_ns(peer.wrenches[-1].header.stamp) == k * PERIOD_NS
+        assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), good, rtol=0, atol=0)
+    peer.send(states[3], 5 * PERIOD_NS)
+    command, _ = _expected(core, trajectory, states[3], 5 * PERIOD_NS)
+    assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), command.inputs(), rtol=0,
+                    atol=0)
+    assert peer.spin_until(lambda: any(
+        'rejected by the control law' in s.message and
+        int(messages.diagnostic_values(s)['odometry_rejected']) == 2 for s in peer.statuses))
+
+
 def test_stale_odometry_stops_the_commands_and_diagnostics_say_why(peer, controller_process):
     times_ns, samples = _knots()
     controller_process('controller:odom_timeout_s:=0.3')

@@ -187,3 +187,23 @@ def test_cli_refuses_a_bad_scenario_naming_file_and_key(tmp_path):
     assert result.stdout == ''
     result = _sim('--scenario', str(path), '--controller', 'lqr')
     assert result.returncode == 2 and 'lqr' in result.stderr
+
+
+def test_cli_names_a_file_that_is_not_utf8_text(tmp_path):
+    path = tmp_path / 'latin1.yaml'
+    path.write_bytes((SCENARIOS / 'hover.yaml').read_bytes() + '# café\n'.encode('latin-1'))
+    result = _sim('--scenario', str(path), '--controller', 'pid')
+    assert result.returncode == 2
+    assert f'{path}: <file>: is not UTF-8 text' in result.stderr
+    assert 'Traceback' not in result.stderr and result.stdout == ''
+
+
+def test_cli_reports_divergence_for_a_huge_finite_initial_state(tmp_path):
+    data = yaml.safe_load((SCENARIOS / 'hover.yaml').read_text())
+    data['initial_state']['position_m'] = [1e210, -1e300, 1e300]
+    path = tmp_path / 'far.yaml'
+    path.write_text(yaml.safe_dump(data))
+    result = _sim('--scenario', str(path), '--controller', 'all', '--json')
+    assert result.returncode == 0, result.stderr
+    assert {name: entry['diverged'] for name, entry in json.loads(result.stdout).items()} == \
+        {'anfitsmc': True, 'tsmc': True, 'ftsmc': True, 'pid': True}

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from anfitsmc_ros.core.controllers.base import InputRefused
 from anfitsmc_ros.core.frames import odometry_velocity
 from anfitsmc_ros.core.internals import INTERNALS_SIZE, pack
 from anfitsmc_ros.core.metrics import FlightLog, state_diverged
@@ -45,8 +46,9 @@ def run_closed_loop(scenario: Scenario, controller_name: str, vehicle: dict | No
     -------
     (FlightLog, bool)
         The log (one row per control step actually taken) and whether the flight diverged
-        (state non-finite, > 50 m from the reference or tilted beyond 90 degrees; the loop
-        stops there).
+        (state non-finite, > 50 m from the reference or tilted beyond 90 degrees, or a state
+        the controller refuses, ``InputRefused``; the loop stops there). Never raises for a
+        loaded scenario, however large its finite numbers: a blow-up is a divergence.
     """
     vehicle = load_vehicle() if vehicle is None else vehicle
     period_ns = scenario.control_period_ns
@@ -69,7 +71,11 @@ def run_closed_loop(scenario: Scenario, controller_name: str, vehicle: dict | No
         if state_diverged(state, target):
             diverged = True
             break
-        command = controller.update(t_s, state, target)
+        try:
+            command = controller.update(t_s, state, target)
+        except InputRefused:    # a state too large for the law's arithmetic: it has diverged
+            diverged = True
+            break
         rows.append(pack(t_s, target, command))
         inputs = command.inputs()
         if not np.all(np.isfinite(inputs)):

@@ -170,7 +170,11 @@ def is_diverged(log: FlightLog) -> bool:
 
 
 def state_diverged(state: VehicleState, reference: ReferenceSample) -> bool:
-    """The same test on one state: non-finite, > 50 m from the reference, or tilt > 90 deg."""
+    """The same test on one state: non-finite, > 50 m from the reference, or tilt > 90 deg.
+
+    Total on any input: a huge finite state (1e300 m) is diverged, never an exception; a
+    reference with NaN or Inf counts as diverged too.
+    """
     # Plain floats: the batch simulator asks this at every control step.
     px, py, pz = state.position_m.tolist()
     rx, ry, rz = reference.position_m.tolist()
@@ -178,7 +182,13 @@ def state_diverged(state: VehicleState, reference: ReferenceSample) -> bool:
               *state.body_rates_radps.tolist())
     if not all(math.isfinite(v) for v in values):
         return True
-    if math.sqrt((rx - px) ** 2 + (ry - py) ** 2 + (rz - pz) ** 2) > DIVERGED_POSITION_ERROR_M:
+    dx, dy, dz = rx - px, ry - py, rz - pz
+    # One component beyond the limit is enough, and below it the squares cannot overflow
+    # (** raises OverflowError on a huge float, e.g. a position of 1e210 m).
+    limit = DIVERGED_POSITION_ERROR_M
+    if not (-limit <= dx <= limit and -limit <= dy <= limit and -limit <= dz <= limit):
+        return True
+    if math.sqrt(dx ** 2 + dy ** 2 + dz ** 2) > limit:
         return True
     qx, qy = values[7], values[8]
     # World-z component of the body z axis: cos(tilt).

@@ -106,8 +106,12 @@ class Plant:
         x = self._x
         if self.model == 'paper':
             euler = x[6:9]
-            return VehicleState(np.array(x[0:3]), np.array(x[3:6]), euler_to_quat(*euler),
-                                body_rates_from_euler_rates(euler, x[9:12]))
+            try:
+                quat = euler_to_quat(*euler)
+                body_rates = body_rates_from_euler_rates(euler, x[9:12])
+            except (ArithmeticError, ValueError):   # an infinite angle: math.cos(inf) raises
+                quat, body_rates = np.full(4, math.nan), np.full(3, math.nan)
+            return VehicleState(np.array(x[0:3]), np.array(x[3:6]), quat, body_rates)
         return VehicleState(np.array(x[0:3]), np.array(x[3:6]), np.array(x[6:10]),
                             np.array(x[10:13]))
 
@@ -130,6 +134,9 @@ class Plant:
     # ------------------------------------------------------------------------ stepping
     def step(self, inputs: Sequence[float], duration_ns: int) -> None:
         """Hold ``inputs`` ``[U1..U4]`` (N, N*m) for ``duration_ns`` and integrate.
+
+        A state that overflows on the way is set to NaN (the plant reports divergence through
+        :meth:`state`; it does not raise for any finite inputs).
 
         Raises
         ------
@@ -165,26 +172,33 @@ class Plant:
         t_ns = self.t_ns
         rigid = self.model == 'rigid_body'
         switches = self._switch_times_s
-        u_start = stage_input(ns_to_s(t_ns))
-        for _ in range(duration_ns // h_ns):
-            t_s = ns_to_s(t_ns)
-            if t_s in switches:
-                # A schedule switches here: the step after it starts from the new value (the
-                # previous step ended on the value before the switch).
-                u_start = stage_input(t_s)
-            t_mid_s = (2 * t_ns + h_ns) / (2 * NS_PER_S)
-            t_end_s = ns_to_s(t_ns + h_ns)
-            u_mid = stage_input(t_mid_s)
-            u_end = stage_input(t_end_s, True)
-            x = rk4_step_stages(rhs, t_s, x, (u_start, u_mid, u_end), h_s, t_mid_s, t_end_s)
-            if rigid:
-                # RK4 does not preserve the unit norm; renormalise so R(q) stays a rotation.
-                qw, qx, qy, qz = x[6:10]
-                norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-                if norm > 0.0 and math.isfinite(norm):
-                    x[6:10] = [qw / norm, qx / norm, qy / norm, qz / norm]
-            u_start = u_end
-            t_ns += h_ns
+        # A state that leaves the floats (a huge or non-finite state or input makes math.cos
+        # or ** fail) becomes NaN: the plant then reports divergence through its state
+        # (metrics.state_diverged) instead of raising. try costs nothing while nothing fails.
+        try:
+            u_start = stage_input(ns_to_s(t_ns))
+            for _ in range(duration_ns // h_ns):
+                t_s = ns_to_s(t_ns)
+                if t_s in switches:
+                    # A schedule switches here: the step after it starts from the new value (the
+                    # previous step ended on the value before the switch).
+                    u_start = stage_input(t_s)
+                t_mid_s = (2 * t_ns + h_ns) / (2 * NS_PER_S)
+                t_end_s = ns_to_s(t_ns + h_ns)
+                u_mid = stage_input(t_mid_s)
+                u_end = stage_input(t_end_s, True)
+                x = rk4_step_stages(rhs, t_s, x, (u_start, u_mid, u_end), h_s, t_mid_s, t_end_s)
+                if rigid:
+                    # RK4 does not preserve the unit norm; renormalise so R(q) stays a rotation.
+                    qw, qx, qy, qz = x[6:10]
+                    norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+                    if norm > 0.0 and math.isfinite(norm):
+                        x[6:10] = [qw / norm, qx / norm, qy / norm, qz / norm]
+                u_start = u_end
+                t_ns += h_ns
+        except (ArithmeticError, ValueError):
+            x = [math.nan] * len(self._x)
+            t_ns = self.t_ns + duration_ns
         self._x = x
         self.t_ns = t_ns
 

@@ -5,11 +5,12 @@ odometry's stamp, and one ``controller/internals`` vector. The control time is t
 (integer ns -> s with ``core.timebase``), never the node clock, so a lockstep flight through ROS
 computes exactly what the batch simulator computes.
 
-Bad input (see docs/NODES.md): non-finite odometry is rejected and counted and answered with the
-last good command for at most ``odom_timeout_s`` (steady clock); after that, or when odometry
-stops arriving, the node stops commanding and reports ERROR on ``/diagnostics`` with the reason.
-Invalid gains are refused at start-up (exit code 2) and on ``set_parameters`` (the reason names
-the parameter and the rule; the old values stay in force).
+Bad input (see docs/NODES.md): non-finite odometry, and odometry the control law refuses
+(``InputRefused``: finite but too large for its arithmetic), is rejected and counted and
+answered with the last good command for at most ``odom_timeout_s`` (steady clock); after that,
+or when odometry stops arriving, the node stops commanding and reports ERROR on ``/diagnostics``
+with the reason. Invalid gains are refused at start-up (exit code 2) and on ``set_parameters``
+(the reason names the parameter and the rule; the old values stay in force).
 """
 from __future__ import annotations
 
@@ -32,8 +33,8 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from anfitsmc_ros.core.config import ConfigError, flatten, unflatten
-from anfitsmc_ros.core.controllers import (CONTROLLER_TYPES, GainError, gain_rules, load_gains,
-                                           make_controller, validate_gains)
+from anfitsmc_ros.core.controllers import (CONTROLLER_TYPES, GainError, InputRefused, gain_rules,
+                                           load_gains, make_controller, validate_gains)
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, pack
 from anfitsmc_ros.core.reference import PiecewiseTrajectory
 from anfitsmc_ros.core.timebase import control_period_ns, ns_to_s
@@ -244,7 +245,11 @@ class ControllerNode(Node):
             return
         t_s = ns_to_s(t_ns)
         reference = self._trajectory.sample(t_s)
-        command = self._controller.update(t_s, state, reference)
+        try:
+            command = self._controller.update(t_s, state, reference)
+        except InputRefused as err:     # e.g. a finite position of 1e210 m: states untouched
+            self._reject(t_ns, now, f'odometry rejected by the control law: {err}')
+            return
         inputs = command.inputs()
         if not (np.all(np.isfinite(inputs)) and np.all(np.isfinite(command.attitude_wxyz))):
             self._counts['commands_nonfinite'] += 1

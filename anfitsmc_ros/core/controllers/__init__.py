@@ -8,7 +8,7 @@ turns them into ParameterDescriptors and refuses what :func:`validate_gains` ref
 from __future__ import annotations
 
 from anfitsmc_ros.core.controllers.anfitsmc import Anfitsmc
-from anfitsmc_ros.core.controllers.base import ControllerBase
+from anfitsmc_ros.core.controllers.base import ControllerBase, InputRefused
 from anfitsmc_ros.core.controllers.ftsmc import Ftsmc
 from anfitsmc_ros.core.controllers.gains import (ALLOCATION, CONTROLLER_TYPES, GainError,
                                                  GainRule, default_gains_path, gain_rules,
@@ -19,7 +19,7 @@ from anfitsmc_ros.core.controllers.tsmc import Tsmc
 _CLASSES = {'anfitsmc': Anfitsmc, 'tsmc': Tsmc, 'ftsmc': Ftsmc, 'pid': Pid}
 
 __all__ = ['ALLOCATION', 'CONTROLLER_TYPES', 'ControllerBase', 'GainError', 'GainRule',
-           'default_gains_path', 'gain_rules', 'load_gains', 'make_controller',
+           'InputRefused', 'default_gains_path', 'gain_rules', 'load_gains', 'make_controller',
            'validate_gains', 'validate_section']
 
 

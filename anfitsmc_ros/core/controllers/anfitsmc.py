@@ -70,6 +70,9 @@ class Anfitsmc(ControllerBase):
              + h * s)
         return a, s
 
+    def _estimates(self) -> tuple:
+        return self.k_hat, self.sigma_hat, self._tanh
+
     def _advance(self, errors: list, rates: list, surfaces: list, frozen: list) -> None:
         dt = self.dt_s
         integral, k_hat, sigma_hat, tanh_s = self.integral, self.k_hat, self.sigma_hat, self._tanh

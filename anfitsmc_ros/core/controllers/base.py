@@ -24,6 +24,22 @@ def _floats(values) -> list[float]:
     return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
 
 
+def _largest(values) -> float:
+    return max(abs(float(v)) for v in values)
+
+
+def _largest_difference(a, b) -> float:
+    return max(abs(float(x) - float(y)) for x, y in zip(a, b))
+
+
+class InputRefused(ValueError):
+    """A controller refused one state/reference pair; ``str(err)`` is the reason.
+
+    Raised by :meth:`ControllerBase.update` for non-finite input and for finite input too
+    large for the law's arithmetic; the controller's states are untouched.
+    """
+
+
 class ControllerBase:
     """Shared part of the four laws; subclasses set :attr:`name` and the two hooks.
 
@@ -123,11 +139,69 @@ class ControllerBase:
     def update(self, t_s: float, state: VehicleState, reference: ReferenceSample) -> Command:
         """One control step: the command answering ``state`` for ``reference``.
 
+        The contract, for any values of ``state`` and ``reference``: either a Command whose
+        inputs, attitude and internals are all finite, or :class:`InputRefused` with the
+        reason, and then nothing changed (integrals, estimates and command filters are as
+        before the call, so the next valid input continues the flight as if this one never
+        came). Nothing else is raised. A caller that must keep commanding holds its last
+        command on a refusal (the controller node does, for at most ``odom_timeout_s``).
+
         Raises
         ------
-        ValueError
-            When the state or the reference holds NaN or Inf (nothing is integrated then).
+        InputRefused
+            When the state or the reference holds NaN or Inf, or is so large (finite, e.g.
+            1e300 m) that the law's arithmetic overflows or yields a non-finite value.
         """
+        saved = self._save_states()
+        try:
+            command = self._update(t_s, state, reference)
+            # A sum of finite floats is finite; one NaN/Inf anywhere makes it NaN/Inf. The
+            # saturations bound the inputs, so a huge state can hide in the surfaces or the
+            # integrated states only: they are checked too.
+            internals = command.internals
+            if math.isfinite(command.thrust_n + sum(command.torque_nm.tolist())
+                             + sum(internals['surface']) + sum(internals['virtual_accel_mps2'])
+                             + sum(internals['euler_desired_rad']) + sum(self.integral)
+                             + sum(internals['k_hat']) + sum(internals['sigma_hat'])
+                             + self.roll_filter.rate + self.pitch_filter.rate):
+                return command
+            problem = 'the law yields a non-finite value'
+        except InputRefused:
+            self._restore_states(saved)
+            raise
+        except (ArithmeticError, ValueError) as err:    # OverflowError of ** on huge floats
+            problem = f'the law\'s arithmetic fails ({type(err).__name__})'
+        self._restore_states(saved)
+        raise InputRefused(f'{self.name}: {problem} for position error '
+                           f'{_largest_difference(reference.position_m, state.position_m):.3g} m'
+                           f', velocity error '
+                           f'{_largest_difference(reference.velocity_mps, state.velocity_mps):.3g}'
+                           f' m/s, body rates up to {_largest(state.body_rates_radps):.3g} '
+                           'rad/s: refusing the input, states untouched')
+
+    def _save_states(self) -> tuple:
+        """Everything one update changes, to restore after a refusal."""
+        roll, pitch = self.roll_filter, self.pitch_filter
+        return (list(self.integral), list(self._estimates()),
+                (roll.value, roll.rate, roll.acceleration, roll.started),
+                (pitch.value, pitch.rate, pitch.acceleration, pitch.started))
+
+    def _restore_states(self, saved: tuple) -> None:
+        integral, estimates, roll, pitch = saved
+        self.integral[:] = integral
+        for current, before in zip(self._estimates(), estimates):
+            current[:] = before
+        for channel, (value, rate, acceleration, started) in ((self.roll_filter, roll),
+                                                              (self.pitch_filter, pitch)):
+            channel.value, channel.rate, channel.acceleration = value, rate, acceleration
+            channel._started = started
+
+    def _estimates(self) -> tuple:
+        """The law's own mutable per-axis lists (adaptive estimates); default: none."""
+        return ()
+
+    def _update(self, t_s: float, state: VehicleState, reference: ReferenceSample) -> Command:
+        """The control step proper (:meth:`update` guards it)."""
         px, py, pz = _floats(state.position_m)
         vx, vy, vz = _floats(state.velocity_mps)
         quat = _floats(state.quaternion_wxyz)
@@ -140,10 +214,10 @@ class ControllerBase:
         ddyaw_d = float(reference.yaw_acceleration_radps2)
         # A sum of finite floats is finite; one NaN/Inf anywhere makes it NaN/Inf.
         if not math.isfinite(px + py + pz + vx + vy + vz + sum(quat) + sum(body)):
-            raise ValueError('vehicle state holds NaN or Inf: refusing to compute a command')
+            raise InputRefused('vehicle state holds NaN or Inf: refusing to compute a command')
         if not math.isfinite(rx + ry + rz + rvx + rvy + rvz + rax + ray + raz
                              + yaw_d + dyaw_d + ddyaw_d):
-            raise ValueError('reference holds NaN or Inf: refusing to compute a command')
+            raise InputRefused('reference holds NaN or Inf: refusing to compute a command')
         roll, pitch, yaw = quat_to_euler(quat).tolist()
         droll, dpitch, dyaw = euler_rates_from_body_rates((roll, pitch, yaw), body).tolist()
 
