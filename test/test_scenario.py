@@ -204,6 +204,7 @@ def test_files_that_are_not_scenarios(tmp_path):
 @pytest.mark.parametrize('content, key, problem', [
     ('name: caf\xe9\n'.encode('latin-1'), '<file>', 'is not UTF-8 text (byte 0xe9 at offset 9)'),
     (bytes(range(256)), '<file>', 'is not UTF-8 text'),
+    (b'name: a\x00\n', '<file>', 'is not valid YAML'),
     (b'', '<file>', 'is empty'),
     (b'- 1\n- 2\n', '<file>', 'must contain a YAML mapping at the top level, got list'),
     (b'name: a\nduration_s: 1.0\nduration_s: 1e7\n', 'duration_s',

@@ -132,8 +132,9 @@ def parse_yaml(text: str, source: str | Path = '<yaml>'):
     Duplicate keys, alias bombs, nesting beyond :data:`MAX_YAML_DEPTH` and invalid YAML are
     refused. The result is whatever the document holds (``None`` for an empty one).
     """
-    loader = SafeLoader(text)
+    loader = None
     try:
+        loader = SafeLoader(text)   # its reader already refuses control characters
         return loader.get_single_data()
     except _DuplicateKey as err:
         raise ConfigError(source, err.key, str(err)) from err
@@ -142,7 +143,8 @@ def parse_yaml(text: str, source: str | Path = '<yaml>'):
     except yaml.YAMLError as err:
         raise ConfigError(source, '<file>', f'is not valid YAML ({err})') from err
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 def load_yaml(path: str | Path) -> dict:

@@ -182,7 +182,7 @@ class ControllerBase:
     def _save_states(self) -> tuple:
         """Everything one update changes, to restore after a refusal."""
         roll, pitch = self.roll_filter, self.pitch_filter
-        return (list(self.integral), list(self._estimates()),
+        return (list(self.integral), [list(values) for values in self._estimates()],
                 (roll.value, roll.rate, roll.acceleration, roll.started),
                 (pitch.value, pitch.rate, pitch.acceleration, pitch.started))
 
