@@ -71,7 +71,8 @@ class Anfitsmc(ControllerBase):
         return a, s
 
     def _estimates(self) -> tuple:
-        return self.k_hat, self.sigma_hat, self._tanh
+        # _tanh is scratch of one update (set by _axis_law, used by _advance): not a state.
+        return self.k_hat, self.sigma_hat
 
     def _advance(self, errors: list, rates: list, surfaces: list, frozen: list) -> None:
         dt = self.dt_s

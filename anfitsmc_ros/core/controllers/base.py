@@ -32,6 +32,10 @@ def _largest_difference(a, b) -> float:
     return max(abs(float(x) - float(y)) for x, y in zip(a, b))
 
 
+class _NotFinite(ArithmeticError):
+    """An output of the law is NaN or Inf (raised inside an update, turned into a refusal)."""
+
+
 class InputRefused(ValueError):
     """A controller refused one state/reference pair; ``str(err)`` is the reason.
 
@@ -152,23 +156,29 @@ class ControllerBase:
             When the state or the reference holds NaN or Inf, or is so large (finite, e.g.
             1e300 m) that the law's arithmetic overflows or yields a non-finite value.
         """
-        saved = self._save_states()
+        # Everything an update changes, to restore on a refusal: plain copies, since the
+        # happy path pays for them at every call.
+        estimates = self._estimates()
+        roll, pitch = self.roll_filter, self.pitch_filter
+        saved = (self.integral[:], [values[:] for values in estimates],
+                 (roll.value, roll.rate, roll.acceleration, roll.started),
+                 (pitch.value, pitch.rate, pitch.acceleration, pitch.started))
         try:
             command = self._update(t_s, state, reference)
-            # A sum of finite floats is finite; one NaN/Inf anywhere makes it NaN/Inf. The
-            # saturations bound the inputs, so a huge state can hide in the surfaces or the
-            # integrated states only: they are checked too.
-            internals = command.internals
-            if math.isfinite(command.thrust_n + sum(command.torque_nm.tolist())
-                             + sum(internals['surface']) + sum(internals['virtual_accel_mps2'])
-                             + sum(internals['euler_desired_rad']) + sum(self.integral)
-                             + sum(internals['k_hat']) + sum(internals['sigma_hat'])
-                             + self.roll_filter.rate + self.pitch_filter.rate):
+            # The outputs were checked before the integration (_NotFinite); the integrated
+            # states are checked here. A sum of finite floats is finite (or overflows, which
+            # refuses input that is absurd anyway); one NaN/Inf makes it NaN/Inf.
+            total = sum(self.integral)
+            for values in estimates:
+                total += sum(values)
+            if math.isfinite(total):
                 return command
-            problem = 'the law yields a non-finite value'
+            problem = 'the integrated states overflow'
         except InputRefused:
             self._restore_states(saved)
             raise
+        except _NotFinite:
+            problem = 'the law yields a non-finite value'
         except (ArithmeticError, ValueError) as err:    # OverflowError of ** on huge floats
             problem = f'the law\'s arithmetic fails ({type(err).__name__})'
         self._restore_states(saved)
@@ -178,13 +188,6 @@ class ControllerBase:
                            f'{_largest_difference(reference.velocity_mps, state.velocity_mps):.3g}'
                            f' m/s, body rates up to {_largest(state.body_rates_radps):.3g} '
                            'rad/s: refusing the input, states untouched')
-
-    def _save_states(self) -> tuple:
-        """Everything one update changes, to restore after a refusal."""
-        roll, pitch = self.roll_filter, self.pitch_filter
-        return (list(self.integral), [list(values) for values in self._estimates()],
-                (roll.value, roll.rate, roll.acceleration, roll.started),
-                (pitch.value, pitch.rate, pitch.acceleration, pitch.started))
 
     def _restore_states(self, saved: tuple) -> None:
         integral, estimates, roll, pitch = saved
@@ -197,7 +200,7 @@ class ControllerBase:
             channel._started = started
 
     def _estimates(self) -> tuple:
-        """The law's own mutable per-axis lists (adaptive estimates); default: none."""
+        """The law's own per-axis lists that persist between updates; default: none."""
         return ()
 
     def _update(self, t_s: float, state: VehicleState, reference: ReferenceSample) -> Command:
@@ -258,6 +261,10 @@ class ControllerBase:
             *self._rotor)
         torque_sat = (sat_roll, sat_pitch, sat_yaw)
 
+        # Every output and surface finite, else nothing is integrated (update() refuses).
+        if not math.isfinite(thrust_n + roll_t + pitch_t + yaw_t + ux + uy + uz + s0 + s1 + s2
+                             + s3 + s4 + s5 + roll_d + pitch_d + droll_d + dpitch_d):
+            raise _NotFinite
         position_frozen = sat_thrust or sat_tilt
         frozen = [position_frozen, position_frozen, position_frozen, *torque_sat]
         surfaces = [s0, s1, s2, s3, s4, s5]
