@@ -94,7 +94,8 @@ class VehicleParams:
             Naming the source and the key (``vehicle.mass_kg``) of any missing, unknown or
             invalid value; an unknown key's message lists the expected ones.
         """
-        unknown = sorted(set(section) - set(VEHICLE_KEYS))
+        # Keys as text: YAML keys may be numbers or null, which do not sort with strings.
+        unknown = sorted(str(k) for k in set(section) - set(VEHICLE_KEYS))
         if unknown:
             raise ConfigError(source, f'vehicle.{unknown[0]}',
                               f'unknown key (expected one of {", ".join(VEHICLE_KEYS)})')

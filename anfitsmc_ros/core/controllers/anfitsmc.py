@@ -72,6 +72,10 @@ class Anfitsmc(ControllerBase):
              + h * s)
         return a, s
 
+    def _estimates(self) -> tuple:
+        # _tanh is scratch of one update (set by _axis_law, used by _advance): not a state.
+        return self.k_hat, self.sigma_hat
+
     def _advance(self, errors: list, rates: list, surfaces: list, frozen: list) -> None:
         dt = self.dt_s
         integral, k_hat, sigma_hat, tanh_s = self.integral, self.k_hat, self.sigma_hat, self._tanh

@@ -25,6 +25,26 @@ def _floats(values) -> list[float]:
     return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
 
 
+def _largest(values) -> float:
+    return max(abs(float(v)) for v in values)
+
+
+def _largest_difference(a, b) -> float:
+    return max(abs(float(x) - float(y)) for x, y in zip(a, b))
+
+
+class _NotFinite(ArithmeticError):
+    """An output of the law is NaN or Inf (raised inside an update, turned into a refusal)."""
+
+
+class InputRefused(ValueError):
+    """A controller refused one state/reference pair; ``str(err)`` is the reason.
+
+    Raised by :meth:`ControllerBase.update` for non-finite input and for finite input too
+    large for the law's arithmetic; the controller's states are untouched.
+    """
+
+
 class ControllerBase:
     """Shared part of the four laws; subclasses set :attr:`name` and the two hooks.
 
@@ -124,11 +144,68 @@ class ControllerBase:
     def update(self, t_s: float, state: VehicleState, reference: ReferenceSample) -> Command:
         """One control step: the command answering ``state`` for ``reference``.
 
+        The contract, for any values of ``state`` and ``reference``: either a Command whose
+        inputs, attitude and internals are all finite, or :class:`InputRefused` with the
+        reason, and then nothing changed (integrals, estimates and command filters are as
+        before the call, so the next valid input continues the flight as if this one never
+        came). Nothing else is raised. A caller that must keep commanding holds its last
+        command on a refusal (the controller node does, for at most ``odom_timeout_s``).
+
         Raises
         ------
-        ValueError
-            When the state or the reference holds NaN or Inf (nothing is integrated then).
+        InputRefused
+            When the state or the reference holds NaN or Inf, or is so large (finite, e.g.
+            1e300 m) that the law's arithmetic overflows or yields a non-finite value.
         """
+        # Everything an update changes, to restore on a refusal: plain copies, since the
+        # happy path pays for them at every call.
+        estimates = self._estimates()
+        roll, pitch = self.roll_filter, self.pitch_filter
+        saved = (self.integral[:], [values[:] for values in estimates],
+                 (roll.value, roll.rate, roll.acceleration, roll.started),
+                 (pitch.value, pitch.rate, pitch.acceleration, pitch.started))
+        try:
+            command = self._update(t_s, state, reference)
+            # The outputs were checked before the integration (_NotFinite); the integrated
+            # states are checked here. A sum of finite floats is finite (or overflows, which
+            # refuses input that is absurd anyway); one NaN/Inf makes it NaN/Inf.
+            total = sum(self.integral)
+            for values in estimates:
+                total += sum(values)
+            if math.isfinite(total):
+                return command
+            problem = 'the integrated states overflow'
+        except InputRefused:
+            self._restore_states(saved)
+            raise
+        except _NotFinite:
+            problem = 'the law yields a non-finite value'
+        except (ArithmeticError, ValueError) as err:    # OverflowError of ** on huge floats
+            problem = f'the law\'s arithmetic fails ({type(err).__name__})'
+        self._restore_states(saved)
+        raise InputRefused(f'{self.name}: {problem} for position error '
+                           f'{_largest_difference(reference.position_m, state.position_m):.3g} m'
+                           f', velocity error '
+                           f'{_largest_difference(reference.velocity_mps, state.velocity_mps):.3g}'
+                           f' m/s, body rates up to {_largest(state.body_rates_radps):.3g} '
+                           'rad/s: refusing the input, states untouched')
+
+    def _restore_states(self, saved: tuple) -> None:
+        integral, estimates, roll, pitch = saved
+        self.integral[:] = integral
+        for current, before in zip(self._estimates(), estimates):
+            current[:] = before
+        for channel, (value, rate, acceleration, started) in ((self.roll_filter, roll),
+                                                              (self.pitch_filter, pitch)):
+            channel.value, channel.rate, channel.acceleration = value, rate, acceleration
+            channel._started = started
+
+    def _estimates(self) -> tuple:
+        """The law's own per-axis lists that persist between updates; default: none."""
+        return ()
+
+    def _update(self, t_s: float, state: VehicleState, reference: ReferenceSample) -> Command:
+        """The control step proper (:meth:`update` guards it)."""
         px, py, pz = _floats(state.position_m)
         vx, vy, vz = _floats(state.velocity_mps)
         quat = _floats(state.quaternion_wxyz)
@@ -141,10 +218,10 @@ class ControllerBase:
         ddyaw_d = float(reference.yaw_acceleration_radps2)
         # A sum of finite floats is finite; one NaN/Inf anywhere makes it NaN/Inf.
         if not math.isfinite(px + py + pz + vx + vy + vz + sum(quat) + sum(body)):
-            raise ValueError('vehicle state holds NaN or Inf: refusing to compute a command')
+            raise InputRefused('vehicle state holds NaN or Inf: refusing to compute a command')
         if not math.isfinite(rx + ry + rz + rvx + rvy + rvz + rax + ray + raz
                              + yaw_d + dyaw_d + ddyaw_d):
-            raise ValueError('reference holds NaN or Inf: refusing to compute a command')
+            raise InputRefused('reference holds NaN or Inf: refusing to compute a command')
         roll, pitch, yaw = quat_to_euler(quat).tolist()
         droll, dpitch, dyaw = euler_rates_from_body_rates((roll, pitch, yaw), body).tolist()
 
@@ -185,6 +262,10 @@ class ControllerBase:
             *self._rotor)
         torque_sat = (sat_roll, sat_pitch, sat_yaw)
 
+        # Every output and surface finite, else nothing is integrated (update() refuses).
+        if not math.isfinite(thrust_n + roll_t + pitch_t + yaw_t + ux + uy + uz + s0 + s1 + s2
+                             + s3 + s4 + s5 + roll_d + pitch_d + droll_d + dpitch_d):
+            raise _NotFinite
         position_frozen = sat_thrust or sat_tilt
         frozen = [position_frozen, position_frozen, position_frozen, *torque_sat]
         surfaces = [s0, s1, s2, s3, s4, s5]
