@@ -19,7 +19,12 @@ ROS-free: rosbags and the mcap library only.
 from __future__ import annotations
 
 import argparse
+import functools
+import hashlib
+import io
+import json
 import math
+import os
 import shutil
 import sys
 from dataclasses import dataclass, field
@@ -333,8 +338,6 @@ def write_internals_bag(bag_dir: str | Path, stack, info: dict | None = None,
     time. ``disturbance`` is (N, 6). The result reads back with :func:`read_flight` and
     reports like a recorded flight.
     """
-    from rosbags.rosbag2 import StoragePlugin, Writer
-
     from anfitsmc_ros.core.internals import INTERNALS_SIZE
     if hasattr(stack, 'stamp_s'):
         stack = log_to_internals(stack)
@@ -347,8 +350,7 @@ def write_internals_bag(bag_dir: str | Path, stack, info: dict | None = None,
             for name, size in INTERNALS_LAYOUT]
     layout = types['std_msgs/msg/MultiArrayLayout'](dim=dims, data_offset=0)
     bag_dir = Path(bag_dir)
-    writer = Writer(bag_dir, version=9, storage_plugin=StoragePlugin.MCAP)
-    writer.open()
+    writer = open_writer(bag_dir)
     if info:
         text = yaml.safe_dump(info, sort_keys=False)
         (bag_dir / FLIGHT_INFO_FILE).write_text(text, encoding='utf-8')
@@ -379,90 +381,424 @@ def write_internals_bag(bag_dir: str | Path, stack, info: dict | None = None,
     return bag_dir
 
 
+# --- rosbag2 (Jazzy) fidelity -------------------------------------------------------------
+
+#: What rosbag2 writes as ``ros_distro`` in metadata.yaml (the ROS distribution of the wheels).
+ROS_DISTRO = 'jazzy'
+#: MCAP channel metadata key of the RIHS01 type hash, as rosbag2 Jazzy's MCAP storage writes it.
+TYPE_HASH_KEY = 'topic_type_hash'
+
+
+def _share_prefixes() -> list[Path]:
+    """Install prefixes whose ``share/`` may hold message packages (ament's, then the venv)."""
+    prefixes = [Path(p) for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    return prefixes + [Path(sys.prefix)]
+
+
+def _rihs01(description: dict) -> str:
+    """RIHS01 of a ``type_description_msg`` mapping, computed the way rosidl does.
+
+    SHA-256 of the type and its referenced types as compact-but-spaced JSON, with the fields'
+    default values left out (they do not change the wire format).
+    """
+    def strip(type_description: dict) -> dict:
+        return {'type_name': type_description['type_name'],
+                'fields': [{k: v for k, v in f.items() if k != 'default_value'}
+                           for f in type_description['fields']]}
+    hashable = {'type_description': strip(description['type_description']),
+                'referenced_type_descriptions': [
+                    strip(t) for t in description['referenced_type_descriptions']]}
+    text = json.dumps(hashable, ensure_ascii=True, allow_nan=False, separators=(', ', ': '))
+    return 'RIHS01_' + hashlib.sha256(text.encode('utf-8')).hexdigest()
+
+
+@functools.lru_cache(maxsize=None)
+def type_hash(msgtype: str) -> str:
+    """The RIHS01 type hash of ``'package/msg/Name'``, as rosbag2 stores it.
+
+    Read from the type description the message package ships
+    (``share/<package>/msg/<Name>.json``), recomputed from that description and checked
+    against the hash stored beside it.
+
+    Raises
+    ------
+    BagError
+        No description file in any install prefix, or its hash does not match its content.
+    """
+    package, kind, name = msgtype.split('/')
+    searched = [prefix / 'share' / package / kind / f'{name}.json'
+                for prefix in _share_prefixes()]
+    path = next((p for p in searched if p.is_file()), None)
+    if path is None:
+        raise BagError(f'{msgtype}: no type description to take its RIHS01 hash from (looked '
+                       f'for {", ".join(str(p) for p in searched)}); install its message '
+                       f'package')
+    data = json.loads(path.read_text(encoding='utf-8'))
+    stored = next((h['hash_string'] for h in data.get('type_hashes', [])
+                   if h.get('type_name') == msgtype), None)
+    computed = _rihs01(data['type_description_msg'])
+    if stored != computed:
+        raise BagError(f'{path}: stored type hash {stored} does not match its description '
+                       f'({computed})')
+    return computed
+
+
+def _bag_writer_class():
+    """rosbags' Writer with what rosbag2 Jazzy adds: ``topic_type_hash`` and ``ros_distro``."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2.storage_mcap import Channel, McapWriter, write_channel, write_string
+
+    class Rosbag2McapWriter(McapWriter):
+        def add_connection(self, connection, offered_qos_profiles: str) -> None:
+            # rosbag2's MCAP storage: both keys on every channel (a map, sorted by key).
+            metadata = io.BytesIO()
+            for key, value in (('offered_qos_profiles', offered_qos_profiles),
+                               (TYPE_HASH_KEY, connection.digest)):
+                write_string(metadata, key)
+                write_string(metadata, value)
+            self.channels.append(Channel(connection.id, connection.msgtype, connection.topic,
+                                         connection.ext.serialization_format,
+                                         metadata.getvalue()))
+            self.channel_stats[connection.id] = 0
+            write_channel(self.chunk.bio, self.channels[-1], self.schemas)
+
+        def close(self, version: int, metadata: str) -> None:
+            super().close(version, _with_distro(metadata))
+
+    class BagWriter(Writer):
+        STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: Rosbag2McapWriter}
+
+        def __init__(self, path) -> None:
+            super().__init__(path, version=9, storage_plugin=StoragePlugin.MCAP)
+
+        def add_connection(self, topic: str, msgtype: str, **kwargs):
+            kwargs['rihs01'] = type_hash(msgtype)
+            if 'msgdef' not in kwargs:
+                kwargs['msgdef'] = kwargs['typestore'].generate_msgdef(msgtype, ros_version=2)[0]
+            return super().add_connection(topic, msgtype, **kwargs)
+
+        def close(self) -> None:
+            super().close()
+            text = self.metapath.read_text(encoding='utf-8')
+            tmp = self.metapath.with_suffix('.yaml.tmp')
+            tmp.write_text(_with_distro(text), encoding='utf-8')
+            tmp.replace(self.metapath)
+
+    return BagWriter
+
+
+def _with_distro(metadata_text: str) -> str:
+    """rosbags' metadata YAML with ``ros_distro`` set to :data:`ROS_DISTRO`, else unchanged."""
+    lines = metadata_text.split('\n')
+    for i, line in enumerate(lines):
+        if line.strip() == 'ros_distro: rosbags':
+            lines[i] = line.replace('rosbags', ROS_DISTRO)
+    return '\n'.join(lines)
+
+
+def open_writer(bag_dir: str | Path):
+    """A rosbag2 version 9 MCAP writer (rosbags) for a new ``bag_dir``, opened.
+
+    It writes what rosbag2 Jazzy writes beyond rosbags' defaults: every channel carries the
+    ``topic_type_hash`` (see :func:`type_hash`; ``add_connection`` takes it from there, which
+    fails loudly for a type without an installed description) and metadata.yaml says
+    ``ros_distro: jazzy``. Close it with ``close()``.
+    """
+    writer = _bag_writer_class()(Path(bag_dir))
+    writer.open()
+    return writer
+
+
+def open_chunk_bytes(writer) -> int:
+    """Bytes of messages waiting in ``writer``'s open MCAP chunk (in memory, not on disk)."""
+    return writer.storage.chunk.bio.tell() if writer.storage is not None else 0
+
+
+def flush_writer(writer, fsync: bool = True) -> bool:
+    """Put everything ``writer`` holds in memory on disk: close the open chunk, flush, fsync.
+
+    Closing a chunk early is valid MCAP (many small chunks, each with its message index).
+    ``fsync`` also survives an operating-system crash; a SIGKILL only needs the flush.
+    Returns whether there was anything to write.
+    """
+    storage = writer.storage
+    if storage is None or not storage.chunk.bio.tell():
+        return False
+    storage.close_chunk()
+    storage.bio.flush()
+    if fsync:
+        os.fsync(storage.bio.fileno())
+    return True
+
+
 # --- repair -------------------------------------------------------------------------------
 
-def scan_mcap(path: str | Path) -> tuple[dict, dict, list, bool]:
-    """Read an MCAP file record by record as far as it is intact.
+#: Key in custom_data of what ``--reindex`` found: YAML mapping (see :func:`reindex`).
+REINDEX_KEY = 'anfitsmc_ros.reindex'
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK, _OP_FOOTER = 0x03, 0x04, 0x05, 0x06, 0x02
 
-    Returns ``(schemas {id: Schema}, channels {id: Channel}, messages [(channel_id, log_time,
-    data)], complete)``; ``complete`` is False when the file ends early (no footer), as when
-    the writer was killed. Only whole chunks are read (a torn last chunk is dropped).
-    """
-    from mcap.exceptions import McapError
-    from mcap.records import Channel, Footer, Message, Schema
-    from mcap.stream_reader import StreamReader
 
-    schemas, channels, messages = {}, {}, []
-    complete = False
-    with open(path, 'rb') as stream:
+@dataclass
+class McapSchema:
+    """An MCAP Schema record."""
+
+    id: int
+    name: str
+    encoding: str
+    data: bytes
+
+
+@dataclass
+class McapChannel:
+    """An MCAP Channel record (``metadata`` decoded into a dict)."""
+
+    id: int
+    schema_id: int
+    topic: str
+    message_encoding: str
+    metadata: dict[str, str]
+
+
+@dataclass
+class McapScan:
+    """What :func:`scan_mcap` found, record by record."""
+
+    schemas: dict[int, McapSchema]
+    channels: dict[int, McapChannel]
+    messages: list[tuple[int, int, bytes]]      # (channel id, log time ns, data), file order
+    complete: bool                              # the footer was reached
+    size_bytes: int                             # of the file
+    intact_bytes: int                           # up to the end of the last complete record
+    unreadable_chunks: int = 0                  # torn compressed chunks (cannot be decoded)
+
+
+class _Cut(Exception):
+    """The bytes end inside a record."""
+
+
+class _Cursor:
+    def __init__(self, data, pos: int = 0, end: int | None = None):
+        self.data, self.pos = data, pos
+        self.end = len(data) if end is None else end
+
+    def take(self, size: int):
+        if size < 0 or self.pos + size > self.end:
+            raise _Cut
+        start = self.pos
+        self.pos += size
+        return self.data[start:self.pos]
+
+    def u16(self) -> int:
+        return int.from_bytes(self.take(2), 'little')
+
+    def u32(self) -> int:
+        return int.from_bytes(self.take(4), 'little')
+
+    def u64(self) -> int:
+        return int.from_bytes(self.take(8), 'little')
+
+    def string(self) -> str:
+        return bytes(self.take(self.u32())).decode('utf-8')
+
+
+def _parse_records(cursor: _Cursor, scan: McapScan, top_level: bool) -> int:
+    """Parse records until the cursor's end or a cut; returns the end of the last whole one."""
+    intact = cursor.pos
+    while cursor.pos < cursor.end:
+        opcode = cursor.take(1)[0] if cursor.pos + 9 <= cursor.end else None
+        if opcode is None:
+            break
+        length = cursor.u64()
+        if cursor.pos + length > cursor.end:
+            if top_level and opcode == _OP_CHUNK:
+                intact = _parse_torn_chunk(_Cursor(cursor.data, cursor.pos, cursor.end),
+                                           scan) or intact
+            break
+        body = _Cursor(cursor.data, cursor.pos, cursor.pos + length)
+        cursor.pos += length
         try:
-            for record in StreamReader(stream, skip_magic=False).records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Message):
-                    messages.append((record.channel_id, record.log_time, bytes(record.data)))
-                elif isinstance(record, Footer):
-                    complete = True
-        except McapError:
-            pass    # truncated (EndOfFile) or torn: keep what came before
-    return schemas, channels, messages, complete
+            if opcode == _OP_SCHEMA:
+                schema = McapSchema(body.u16(), body.string(), body.string(),
+                                    bytes(body.take(body.u32())))
+                scan.schemas[schema.id] = schema
+            elif opcode == _OP_CHANNEL:
+                channel_id, schema_id = body.u16(), body.u16()
+                topic, encoding = body.string(), body.string()
+                meta, meta_end = {}, body.u32()
+                items = _Cursor(body.take(meta_end))
+                while items.pos < items.end:
+                    key = items.string()
+                    meta[key] = items.string()
+                scan.channels[channel_id] = McapChannel(channel_id, schema_id, topic,
+                                                        encoding, meta)
+            elif opcode == _OP_MESSAGE:
+                channel_id, _sequence, log_time = body.u16(), body.u32(), body.u64()
+                body.u64()      # publish time
+                scan.messages.append((channel_id, log_time, bytes(body.take(body.end
+                                                                            - body.pos))))
+            elif opcode == _OP_CHUNK and top_level:
+                _parse_chunk(body, scan)
+            elif opcode == _OP_FOOTER and top_level:
+                scan.complete = True
+        except _Cut:
+            break       # a record shorter than its own fields: what follows is not trusted
+        intact = cursor.pos
+    return intact
+
+
+def _chunk_records(body: _Cursor) -> tuple[str, _Cursor]:
+    body.u64(), body.u64(), body.u64(), body.u32()      # times, uncompressed size and CRC
+    compression = body.string()
+    length = body.u64()
+    return compression, _Cursor(body.data, body.pos, min(body.pos + length, body.end))
+
+
+def _parse_chunk(body: _Cursor, scan: McapScan) -> None:
+    compression, records = _chunk_records(body)
+    if compression == '':
+        _parse_records(records, scan, top_level=False)
+        return
+    if compression != 'zstd':
+        raise BagError(f'MCAP chunk compression {compression!r} is not supported')
+    import zstandard
+    inner = zstandard.ZstdDecompressor().decompress(bytes(records.take(records.end
+                                                                       - records.pos)))
+    _parse_records(_Cursor(inner), scan, top_level=False)
+
+
+def _parse_torn_chunk(body: _Cursor, scan: McapScan) -> int | None:
+    """The whole records at the start of a chunk the file ends in (uncompressed ones only).
+
+    Returns the file offset just past the last whole record in it (None: none readable).
+    """
+    try:
+        compression, records = _chunk_records(body)
+    except _Cut:
+        return None
+    if compression:
+        scan.unreadable_chunks += 1
+        return None
+    start = records.pos
+    end = _parse_records(records, scan, top_level=False)
+    return end if end > start else None
+
+
+def scan_mcap(path: str | Path) -> McapScan:
+    """Read an MCAP file record by record as far as it is intact; never fails on a cut.
+
+    Every complete Message record before the end of the file counts, those inside a torn last
+    chunk included (chunks the recorder writes are uncompressed; a torn compressed chunk
+    cannot be decoded and is counted in ``unreadable_chunks``). A record cut short ends the
+    scan. ``complete`` is True when the footer was reached.
+
+    Raises
+    ------
+    BagError
+        The file does not start like an MCAP file.
+    """
+    data = Path(path).read_bytes()
+    scan = McapScan({}, {}, [], False, len(data), 0)
+    if data[:len(MCAP_MAGIC)] != MCAP_MAGIC[:len(data)]:
+        raise BagError(f'{path}: not an MCAP file (bad magic)')
+    if len(data) < len(MCAP_MAGIC):
+        return scan
+    intact = _parse_records(_Cursor(memoryview(data), len(MCAP_MAGIC)), scan, top_level=True)
+    # Complete = the footer and the closing magic after it: the file as its writer ended it.
+    scan.complete = scan.complete and data[intact:] == MCAP_MAGIC
+    if scan.complete:
+        intact += len(MCAP_MAGIC)
+    scan.intact_bytes = intact
+    return scan
 
 
 def reindex(bag_dir: str | Path) -> dict[str, int]:
-    """Rebuild a bag whose recorder died: a complete MCAP (summary, footer) and metadata.yaml.
+    """Rebuild a bag from whatever of its MCAP reached the disk; the bag says what it lost.
 
-    Every message in the intact chunks is kept with its schema, channel QoS and log time; the
-    sidecar ``flight.yaml`` goes back into custom_data. A bag that is already complete is
-    rewritten with the same messages and custom_data (idempotent). Returns messages per topic.
+    Every complete message record before the point where the file ends (see
+    :func:`scan_mcap`) is kept, with its schema, channel, offered QoS, type hash and log time;
+    a complete MCAP (summary, footer) replaces the old one and ``metadata.yaml`` is written
+    last, so a directory with ``metadata.yaml`` is always a complete bag. custom_data keeps
+    what the old metadata.yaml had (else the sidecar's flight description) and, for a file
+    that did not end in a footer, gets :data:`REINDEX_KEY`: ``{'source_bytes',
+    'bytes_discarded', 'footer_found', 'messages_recovered' {topic: n},
+    'last_log_time_ns', 'messages_lost' ({topic: n} or 'unknown'),
+    'unreadable_chunks'}``. Messages lost are known when the old metadata.yaml gave the
+    counts (the file was cut later); they are then added to :data:`LOST_KEY`, and
+    :func:`lost_messages` is None when they are unknown (a killed recorder). A complete bag is
+    rewritten unchanged (idempotent). Returns the messages per topic now in the bag.
     """
-    from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.rosbag2.metadata import parse_qos
-    from rosbags.typesys import get_types_from_msg
 
     bag_dir = Path(bag_dir)
     mcaps = sorted(bag_dir.glob('*.mcap'))
     if len(mcaps) != 1:
         raise BagError(f'{bag_dir}: expected one .mcap file to reindex, found {len(mcaps)}')
     source = mcaps[0]
-    schemas, channels, messages, _ = scan_mcap(source)
-    if not channels:
-        raise BagError(f'{source}: no channel reached the disk; nothing to recover')
+    scan = scan_mcap(source)
+    old_meta = None
+    if (bag_dir / 'metadata.yaml').is_file():
+        try:
+            old_meta = read_metadata(bag_dir)
+        except (BagError, yaml.YAMLError):
+            old_meta = None     # a torn metadata.yaml says nothing to rely on
+    custom = {str(k): str(v) for k, v in ((old_meta or {}).get('custom_data') or {}).items()}
+    info_file = bag_dir / FLIGHT_INFO_FILE
+    if FLIGHT_INFO_KEY not in custom and info_file.is_file():
+        custom[FLIGHT_INFO_KEY] = info_file.read_text(encoding='utf-8')
 
-    typestore = _typestore()
+    counts = {channel.topic: 0 for _, channel in sorted(scan.channels.items())}
+    for channel_id, _, _ in scan.messages:
+        counts[scan.channels[channel_id].topic] += 1
+    if not scan.complete:
+        before = None
+        if old_meta is not None:
+            before = {e['topic_metadata']['name']: int(e['message_count'])
+                      for e in old_meta.get('topics_with_message_count') or []}
+        lost: dict | str = 'unknown'
+        if before is not None:
+            lost = {t: n - counts.get(t, 0) for t, n in before.items() if n > counts.get(t, 0)}
+            earlier = yaml.safe_load(custom.get(LOST_KEY, '{}') or '{}') or {}
+            total = {t: int(earlier.get(t, 0)) + lost.get(t, 0) for t in {*earlier, *lost}}
+            custom[LOST_KEY] = yaml.safe_dump({t: n for t, n in sorted(total.items()) if n}
+                                              ) if any(total.values()) else '{}'
+        else:
+            custom.pop(LOST_KEY, None)
+        record = {
+            'source_bytes': scan.size_bytes,
+            'bytes_discarded': scan.size_bytes - scan.intact_bytes,
+            'footer_found': False,
+            'messages_recovered': counts,
+            'last_log_time_ns': max((t for _, t, _ in scan.messages), default=None),
+            'messages_lost': lost,
+            'unreadable_chunks': scan.unreadable_chunks,
+        }
+        custom[REINDEX_KEY] = yaml.safe_dump(record, sort_keys=False)
+
     # Written under the bag's own name (the MCAP embeds its file name) in a scratch folder.
     scratch = bag_dir.parent / f'.{bag_dir.name}.reindex'
     if scratch.exists():
         shutil.rmtree(scratch)
     scratch.mkdir()
     work = scratch / source.stem
-    writer = Writer(work, version=9, storage_plugin=StoragePlugin.MCAP)
-    writer.open()
-    # A complete bag keeps its custom_data; a torn one gets the description from the sidecar.
-    custom = {}
-    if (bag_dir / 'metadata.yaml').is_file():
-        custom = dict(read_metadata(bag_dir).get('custom_data') or {})
-    info_file = bag_dir / FLIGHT_INFO_FILE
-    if FLIGHT_INFO_KEY not in custom and info_file.is_file():
-        custom[FLIGHT_INFO_KEY] = info_file.read_text(encoding='utf-8')
+    writer = open_writer(work)
     for key, value in custom.items():
-        writer.set_custom_data(str(key), str(value))
+        writer.set_custom_data(key, value)
     connections = {}
-    for channel_id, channel in sorted(channels.items()):
-        schema = schemas[channel.schema_id]
-        if schema.name not in typestore.fielddefs:
-            typestore.register(get_types_from_msg(schema.data.decode(), schema.name))
-        qos_text = channel.metadata.get('offered_qos_profiles', '')
+    for channel_id, channel in sorted(scan.channels.items()):
+        schema = scan.schemas.get(channel.schema_id)
+        if schema is None:
+            raise BagError(f'{source}: channel {channel.topic!r} has no schema record')
+        hash_text = channel.metadata.get(TYPE_HASH_KEY) or type_hash(schema.name)
         connections[channel_id] = writer.add_connection(
-            channel.topic, schema.name, msgdef=schema.data.decode(),
-            rihs01=typestore.hash_rihs01(schema.name),
+            channel.topic, schema.name, msgdef=schema.data.decode('utf-8'),
             serialization_format=channel.message_encoding,
-            offered_qos_profiles=parse_qos(qos_text))
-    counts = {channel.topic: 0 for channel in channels.values()}
-    for channel_id, log_time, data in messages:
+            offered_qos_profiles=parse_qos(channel.metadata.get('offered_qos_profiles', '')))
+        if hash_text != connections[channel_id].digest:
+            raise BagError(f'{source}: channel {channel.topic!r} has type hash {hash_text}, '
+                           f'the installed {schema.name} has {connections[channel_id].digest}')
+    for channel_id, log_time, data in scan.messages:
         writer.write(connections[channel_id], log_time, data)
-        counts[channels[channel_id].topic] += 1
     writer.close()
     rebuilt = work / source.name
     # The MCAP first, then metadata.yaml: a bag with metadata.yaml is always a complete one.
@@ -470,6 +806,12 @@ def reindex(bag_dir: str | Path) -> dict[str, int]:
     (work / 'metadata.yaml').replace(bag_dir / 'metadata.yaml')
     shutil.rmtree(scratch)
     return counts
+
+
+def reindex_record(bag_dir: str | Path) -> dict | None:
+    """What ``--reindex`` recorded about a torn bag (see :func:`reindex`), or None."""
+    text = (read_metadata(bag_dir).get('custom_data') or {}).get(REINDEX_KEY)
+    return yaml.safe_load(text) if text else None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -488,7 +830,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             for topic, count in counts.items():
                 print(f'  {topic}: {count}')
             lost = lost_messages(bag_dir)
-            print('  lost on the way: ' + ('unknown' if lost is None else str(lost or 'none')))
+            print('  lost: ' + ('unknown' if lost is None else str(lost or 'none')))
+            record = reindex_record(bag_dir)
+            if record:
+                print(f"  repaired: {record['bytes_discarded']} of {record['source_bytes']} "
+                      f"bytes discarded, last complete message at "
+                      f"{record['last_log_time_ns']} ns")
     except BagError as err:
         print(f'error: {err}', file=sys.stderr)
         return 1

@@ -1,6 +1,7 @@
 """Reading flights back from bag files, the flight description, and repairing torn bags."""
 from __future__ import annotations
 
+import io
 import shutil
 from pathlib import Path
 
@@ -104,8 +105,9 @@ def test_reindex_recovers_the_whole_chunks_of_a_torn_file(tmp_path):
                                       disturbance=np.ones((len(times), 6)))
     mcap_path = bag_dir / 'flight.mcap'
     complete = mcap_path.read_bytes()
-    schemas, channels, messages, done = bag.scan_mcap(mcap_path)
-    assert done and len(messages) == 12000
+    scan = bag.scan_mcap(mcap_path)
+    assert scan.complete and len(scan.messages) == 12000
+    assert scan.intact_bytes == scan.size_bytes == len(complete)
 
     # Idempotent on a complete bag, custom_data included.
     before = bag.read_metadata(bag_dir)
@@ -120,8 +122,9 @@ def test_reindex_recovers_the_whole_chunks_of_a_torn_file(tmp_path):
     torn.mkdir()
     (torn / 'torn.mcap').write_bytes(complete[:int(len(complete) * 0.6)])
     shutil.copy(bag_dir / bag.FLIGHT_INFO_FILE, torn / bag.FLIGHT_INFO_FILE)
-    _, _, survived, done = bag.scan_mcap(torn / 'torn.mcap')
-    assert not done and 0 < len(survived) < 12000
+    scan = bag.scan_mcap(torn / 'torn.mcap')
+    survived = scan.messages
+    assert not scan.complete and 0 < len(survived) < 12000
     with pytest.raises(bag.BagError, match='--reindex'):
         bag.read_flight(torn)
     counts = bag.reindex(torn)
@@ -135,9 +138,128 @@ def test_reindex_recovers_the_whole_chunks_of_a_torn_file(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ['flight', 'torn']
 
 
-def test_reindex_refuses_a_folder_without_mcap(tmp_path):
+def test_reindex_refuses_what_is_not_an_mcap_and_empties_what_holds_nothing(tmp_path):
     with pytest.raises(bag.BagError, match='one .mcap'):
         bag.reindex(tmp_path)
-    (tmp_path / 'x.mcap').write_bytes(b'\x89MCAP0\r\n')
-    with pytest.raises(bag.BagError, match='no channel'):
+    (tmp_path / 'x.mcap').write_bytes(b'PK\x03\x04 a zip file')
+    with pytest.raises(bag.BagError, match='not an MCAP file'):
         bag.reindex(tmp_path)
+    # Only the magic reached the disk: an empty, valid bag that says so.
+    (tmp_path / 'x.mcap').write_bytes(b'\x89MCAP0\r\n')
+    assert bag.reindex(tmp_path) == {}
+    assert bag.topic_counts(tmp_path) == {}
+    record = bag.reindex_record(tmp_path)
+    assert record['messages_recovered'] == {} and record['messages_lost'] == 'unknown'
+    assert record['bytes_discarded'] == 0 and record['last_log_time_ns'] is None
+
+
+# --- every cut point -------------------------------------------------------------------------
+
+def _write_chunked_bag(bag_dir: Path, steps: int, chunk_messages: int) -> None:
+    """A short two-topic flight in many small chunks, as the recorder flushes them."""
+    types = TYPESTORE.types
+    writer = bag.open_writer(bag_dir)
+    internals = writer.add_connection('/controller/internals', ARRAY, typestore=TYPESTORE)
+    clock = writer.add_connection('/clock', 'rosgraph_msgs/msg/Clock', typestore=TYPESTORE)
+    stack = synthetic_internals(np.arange(steps) * 0.004)
+    dims = [types['std_msgs/msg/MultiArrayDimension'](label=n, size=s, stride=s)
+            for n, s in INTERNALS_LAYOUT]
+    layout = types['std_msgs/msg/MultiArrayLayout'](dim=dims, data_offset=0)
+    written = 0
+    for k, row in enumerate(stack):
+        t_ns = k * 4_000_000
+        stamp = types['builtin_interfaces/msg/Time'](sec=0, nanosec=t_ns)
+        writer.write(clock, t_ns, TYPESTORE.serialize_cdr(
+            types['rosgraph_msgs/msg/Clock'](clock=stamp), 'rosgraph_msgs/msg/Clock'))
+        writer.write(internals, t_ns, TYPESTORE.serialize_cdr(
+            types[ARRAY](layout=layout, data=row.copy()), ARRAY))
+        written += 2
+        if written % chunk_messages == 0:
+            bag.flush_writer(writer, fsync=False)
+    writer.close()
+
+
+def _message_ends(mcap_path: Path) -> list[tuple[int, str, bytes]]:
+    """``(file offset just past the record, topic, data)`` of every message, from the index.
+
+    Independent of ``bag.scan_mcap``: the mcap library's summary (chunk indexes) and each
+    chunk's message index, as the writer recorded them, place every message record.
+    """
+    from mcap.reader import make_reader
+    from mcap.records import MessageIndex
+    raw = mcap_path.read_bytes()
+    with mcap_path.open('rb') as stream:
+        summary = make_reader(stream).get_summary()
+    topics = {cid: ch.topic for cid, ch in summary.channels.items()}
+    ends = []
+    for chunk in summary.chunk_indexes:
+        # opcode, length, 3 x u64 times/size, u32 crc, compression string, u64 records length
+        records_start = (chunk.chunk_start_offset + 1 + 8 + 3 * 8 + 4 + 4
+                         + len(chunk.compression) + 8)
+        index_bytes = raw[chunk.chunk_start_offset + chunk.chunk_length:][
+            :chunk.message_index_length]
+        for index in _records(index_bytes):
+            assert isinstance(index, MessageIndex)
+            for _, offset in index.records:
+                start = records_start + offset
+                length = int.from_bytes(raw[start + 1:start + 9], 'little')
+                data = raw[start + 9 + 2 + 4 + 8 + 8:start + 9 + length]
+                ends.append((start + 9 + length, topics[index.channel_id], data))
+    return sorted(ends)
+
+
+def _records(data: bytes) -> list:
+    """The records of a run of MCAP records (no magic, no footer), by the mcap library."""
+    from mcap.exceptions import EndOfFile
+    from mcap.stream_reader import StreamReader
+    records = []
+    try:
+        for record in StreamReader(io.BytesIO(data), skip_magic=True).records:
+            records.append(record)
+    except EndOfFile:
+        pass
+    return records
+
+
+def test_reindex_of_every_cut_point_recovers_exactly_the_complete_messages(tmp_path):
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+    original = tmp_path / 'original'
+    _write_chunked_bag(original, steps=24, chunk_messages=10)
+    mcap_bytes = (original / 'original.mcap').read_bytes()
+    metadata = (original / 'metadata.yaml').read_text()
+    ends = _message_ends(original / 'original.mcap')
+    assert len(ends) == 48
+    size = len(mcap_bytes)
+    # Every offset of the header and schemas and of the last 200 bytes (summary, footer), a
+    # stride through the chunks in between (a prime, so it lands everywhere in a record).
+    cuts = sorted(set(range(0, 64)) | set(range(64, size - 200, 131)) | set(range(size - 200,
+                                                                                  size)))
+    torn = tmp_path / 'cut'
+    for n, cut in enumerate(cuts):
+        if torn.exists():
+            shutil.rmtree(torn)
+        torn.mkdir()
+        (torn / 'cut.mcap').write_bytes(mcap_bytes[:cut])
+        (torn / 'metadata.yaml').write_text(metadata)    # the bag was complete, then cut
+        expected = [(topic, data) for end, topic, data in ends if end <= cut]
+        counts = bag.reindex(torn)
+        want = {t: sum(1 for topic, _ in expected if topic == t)
+                for t in ('/controller/internals', '/clock')}
+        assert {t: n for t, n in counts.items() if n} == {t: n for t, n in want.items() if n}, cut
+        assert bag.topic_counts(torn) == counts, cut
+        record = bag.reindex_record(torn)
+        assert record['messages_recovered'] == counts, cut
+        assert record['source_bytes'] == cut
+        last_end = max((end for end, _, _ in ends if end <= cut), default=0)
+        assert 0 <= record['bytes_discarded'] <= cut - last_end, cut
+        lost = {t: 24 - want[t] for t in want if want[t] < 24}
+        assert record['messages_lost'] == lost, cut
+        assert bag.lost_messages(torn) == lost, cut
+        if n % 25 == 0 or cut > size - 40:
+            with (torn / 'cut.mcap').open('rb') as stream:
+                rebuilt = [(ch.topic, bytes(m.data))
+                           for _, ch, m in make_reader(stream).iter_messages(log_time_order=False)]
+            assert sorted(rebuilt) == sorted(expected), cut
+            with AnyReader([torn], default_typestore=TYPESTORE) as reader:
+                assert sum(1 for _ in reader.messages()) == len(expected), cut
