@@ -72,9 +72,9 @@ def flushed_internals(mcap_path: Path) -> int:
     """Internals messages already on disk, read the way a crash survivor would be read."""
     if not mcap_path.exists():
         return 0
-    schemas, channels, messages, _ = bag.scan_mcap(mcap_path)
-    ids = {cid for cid, ch in channels.items() if ch.topic.endswith('controller/internals')}
-    return sum(1 for cid, _, _ in messages if cid in ids)
+    scan = bag.scan_mcap(mcap_path)
+    ids = {cid for cid, ch in scan.channels.items() if ch.topic.endswith('controller/internals')}
+    return sum(1 for cid, _, _ in scan.messages if cid in ids)
 
 
 def wait_flushed(mcap_path: Path, count: int, proc: subprocess.Popen) -> None:
@@ -225,8 +225,9 @@ def test_sigkill_keeps_the_flushed_chunks_and_reindex_rebuilds_the_bag(ros_env, 
     # sidecar flight.yaml, and no metadata.yaml.
     assert not (bag_dir / 'metadata.yaml').exists()
     assert yaml.safe_load((bag_dir / bag.FLIGHT_INFO_FILE).read_text()) == FLIGHT_INFO
-    schemas, channels, messages, complete = bag.scan_mcap(mcap_path)
-    assert not complete
+    scan = bag.scan_mcap(mcap_path)
+    channels, messages = scan.channels, scan.messages
+    assert not scan.complete
     survived = Counter(channels[cid].topic for cid, _, _ in messages)
     assert survived['/controller/internals'] >= 150
     with pytest.raises(bag.BagError, match='--reindex'):

@@ -7,15 +7,18 @@ info/play``, Foxglove and the rosbags / mcap readers all open it.
 
 Shutdown: SIGINT and SIGTERM only set a flag (rclpy's own handlers are not installed), so a
 signal never interrupts a write; the spin loop then drains what already arrived and closes the
-bag. Against SIGKILL the open chunk is closed and flushed to the operating system every
-``flush_period_s``: a killed recorder leaves every message up to the last flush on disk, and
-``python -m anfitsmc_ros.bag --reindex DIR`` turns that into a complete bag (docs/REPORTS.md).
+bag. Against SIGKILL the open chunk is closed, flushed and fsynced as soon as it is
+``flush_period_s`` old or ``flush_chunk_bytes`` large (checked at every message, and by a timer
+when none comes): a killed recorder leaves every message it had taken before the last flush on
+disk, and ``python -m anfitsmc_ros.bag --reindex DIR`` turns that into a complete bag. Each flush
+is logged at debug level as ``flushed: N messages on disk`` (docs/REPORTS.md section 2).
 """
 from __future__ import annotations
 
 import importlib
 import signal
 import sys
+import time
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -28,14 +31,16 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.duration import Duration
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
+                       ReliabilityPolicy)
 from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
                                 QosTime)
-from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
-from anfitsmc_ros.bag import FLIGHT_INFO_FILE, FLIGHT_INFO_KEY, LOST_KEY, make_flight_info
+from anfitsmc_ros.bag import (FLIGHT_INFO_FILE, FLIGHT_INFO_KEY, LOST_KEY, flush_writer,
+                              make_flight_info, open_chunk_bytes, open_writer)
 from anfitsmc_ros.nodes import float_range, integer_range
 from anfitsmc_ros.nodes.qos import TOPIC_TYPES, qos_for
 
@@ -44,8 +49,9 @@ OPTIONAL_TOPICS = ('bridge/state',)
 #: Default ``topics`` parameter: every topic of a flight as ``name:type``, plus the optional ones.
 DEFAULT_TOPICS = [f'{name}:{msgtype}' for name, msgtype in TOPIC_TYPES.items()] + list(
     OPTIONAL_TOPICS)
-#: rosbag2 metadata version written (Jazzy's rosbag2 reads and writes version 9).
-BAG_VERSION = 9
+#: Messages taken from one subscription in one callback when several are queued: a recorder
+#: that fell behind catches up without a wait-set round trip per message.
+TAKE_BURST = 200
 
 
 def parse_topic_spec(spec: str) -> tuple[str, str]:
@@ -73,8 +79,32 @@ def message_class(msgtype: str):
         raise ValueError(f'message type {msgtype!r} is not installed ({err})') from err
 
 
+def offered_profile(profile: QoSProfile) -> QoSProfile:
+    """``profile`` as a publisher actually offers it: the middleware's defaults filled in.
+
+    A publisher created with liveliness SYSTEM_DEFAULT and zero (default) deadline, lifespan
+    and lease duration offers AUTOMATIC and infinite ones: that is what DDS discovery reports
+    and what rosbag2 records.
+    """
+    def resolved(duration: Duration) -> Duration:
+        return Duration.Infinite() if duration.nanoseconds == 0 else duration
+    liveliness = profile.liveliness
+    if liveliness == LivelinessPolicy.SYSTEM_DEFAULT:
+        liveliness = LivelinessPolicy.AUTOMATIC
+    return QoSProfile(
+        history=profile.history, depth=profile.depth, reliability=profile.reliability,
+        durability=profile.durability, deadline=resolved(profile.deadline),
+        lifespan=resolved(profile.lifespan), liveliness=liveliness,
+        liveliness_lease_duration=resolved(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions)
+
+
 def to_bag_qos(profile: QoSProfile) -> Qos:
-    """An rclpy profile as the rosbags Qos stored in the bag as the publisher's offered QoS."""
+    """An offered rclpy profile as the rosbags Qos that rosbag2 would store for it.
+
+    Durations are ``rmw_time_t`` seconds and nanoseconds; infinity is RMW_DURATION_INFINITE
+    (9223372036 s, 854775807 ns), as rosbag2 Jazzy writes it.
+    """
     def time(duration) -> QosTime:
         sec, nsec = divmod(int(duration.nanoseconds), 1_000_000_000)
         return QosTime(sec, nsec)
@@ -123,10 +153,16 @@ class Recorder(Node):
             description='subscription history depth per topic (messages): the buffer that '
                         'absorbs bursts while the bag is written',
             integer_range=integer_range(1, 1_000_000)))
-        self.declare_parameter('flush_period_s', 0.5, ParameterDescriptor(
-            description='wall-clock period of closing the open MCAP chunk and flushing it to '
-                        'disk (s): the most a SIGKILL can lose',
+        self.declare_parameter('flush_period_s', 0.25, ParameterDescriptor(
+            description='the open MCAP chunk is closed, flushed and fsynced once it is this old '
+                        '(s, wall clock): the most a SIGKILL can lose of what was taken',
             floating_point_range=float_range(0.01, 60.0)))
+        self.declare_parameter('flush_chunk_bytes', 262144, ParameterDescriptor(
+            description='... or once it holds this many bytes (at most 1 MiB, where rosbags '
+                        'closes a chunk itself without flushing it)',
+            integer_range=integer_range(1024, 1 << 20)))
+        self.declare_parameter('fsync', True, ParameterDescriptor(
+            description='fsync the bag at every flush (survives an OS crash, not only SIGKILL)'))
         self.declare_parameter('drain_timeout_s', 8.0, ParameterDescriptor(
             description='after SIGINT/SIGTERM, keep taking queued messages until none came for '
                         '0.2 s or this long has passed (s)',
@@ -172,8 +208,11 @@ class Recorder(Node):
             if msgtype:
                 message_class(msgtype)
                 ensure_type(self._typestore, msgtype)
-        self._writer = Writer(self.bag_dir, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
-        self._writer.open()
+        self._writer = open_writer(self.bag_dir)
+        self._flush_period_ns = int(float(self.get_parameter('flush_period_s').value) * 1e9)
+        self._flush_chunk_bytes = int(self.get_parameter('flush_chunk_bytes').value)
+        self._fsync = bool(self.get_parameter('fsync').value)
+        self._flush_due_ns = time.monotonic_ns() + self._flush_period_ns
         if flight_info:
             text = yaml.safe_dump(flight_info, sort_keys=False)
             (self.bag_dir / FLIGHT_INFO_FILE).write_text(text, encoding='utf-8')
@@ -196,7 +235,8 @@ class Recorder(Node):
             self.close()    # a finished (empty) bag rather than a torn one
             raise
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(float(self.get_parameter('flush_period_s').value), self.flush,
+        # The messages check the flush policy themselves; the timer covers a quiet topic set.
+        self.create_timer(min(0.05, self._flush_period_ns / 4e9), self._flush_if_due,
                           clock=steady)
         if self._pending:
             self.create_timer(0.5, self._discover, clock=steady)
@@ -213,25 +253,41 @@ class Recorder(Node):
                    offered: QoSProfile | None = None) -> None:
         """Record ``resolved``; ``offered`` is the publishers' QoS (default: the package's)."""
         ensure_type(self._typestore, msgtype)
-        offered = offered or qos_for(name)
+        offered = offered or [offered_profile(qos_for(name))]
         connection = self._writer.add_connection(
             resolved, msgtype, typestore=self._typestore,
-            offered_qos_profiles=[to_bag_qos(offered)])
+            offered_qos_profiles=[to_bag_qos(p) for p in offered])
+        depth = max(p.depth for p in offered)
+        reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+        transient = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
         # Same reliability and durability as the publisher (a transient-local one hands over
         # what it sent before we matched), a much deeper history.
-        profile = QoSProfile(history=HistoryPolicy.KEEP_LAST,
-                             depth=max(self._queue_depth, offered.depth),
-                             reliability=offered.reliability,
-                             durability=offered.durability)
+        # Every publisher must match: reliable only if all are, transient local likewise.
+        profile = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=max(self._queue_depth, depth),
+            reliability=(ReliabilityPolicy.RELIABLE if reliable
+                         else ReliabilityPolicy.BEST_EFFORT),
+            durability=(DurabilityPolicy.TRANSIENT_LOCAL if transient
+                        else DurabilityPolicy.VOLATILE))
         self.counts[resolved] = 0
         write = self._writer.write
         now = self._clock.now
         counts = self.counts
+        msg_class = message_class(msgtype)
+        subscription = []
 
         def on_message(data: bytes) -> None:
-            # Kept minimal: one append into the open chunk, nothing else on the hot path.
-            write(connection, now().nanoseconds, data)
-            counts[resolved] += 1
+            # One append into the open chunk per message; then whatever else is queued on this
+            # topic, so a backlog costs one executor round trip per burst, not per message.
+            for _ in range(TAKE_BURST):
+                write(connection, now().nanoseconds, data)
+                counts[resolved] += 1
+                self._flush_if_due()
+                with subscription[0].handle:
+                    taken = subscription[0].handle.take_message(msg_class, True)
+                if taken is None:
+                    return
+                data = taken[0]
 
         self.lost[resolved] = 0
 
@@ -241,9 +297,9 @@ class Recorder(Node):
             self.lost[resolved] += int(status.total_count_change)
 
         events = SubscriptionEventCallbacks(message_lost=on_lost)
-        self._raw_subscriptions.append(self.create_subscription(
-            message_class(msgtype), resolved, on_message, profile, raw=True,
-            event_callbacks=events))
+        subscription.append(self.create_subscription(
+            msg_class, resolved, on_message, profile, raw=True, event_callbacks=events))
+        self._raw_subscriptions.append(subscription[0])
 
     def _discover(self) -> None:
         """Subscribe to optional topics once a publisher announces their type and QoS."""
@@ -256,31 +312,28 @@ class Recorder(Node):
             if not publishers:
                 continue
             name = self._pending.pop(topic)
-            profiles = [info.qos_profile for info in publishers]
-            # Every publisher must match: reliable only if all are, transient local likewise.
-            offered = QoSProfile(
-                history=HistoryPolicy.KEEP_LAST, depth=max(p.depth for p in profiles),
-                reliability=(ReliabilityPolicy.RELIABLE if all(
-                    p.reliability == ReliabilityPolicy.RELIABLE for p in profiles)
-                    else ReliabilityPolicy.BEST_EFFORT),
-                durability=(DurabilityPolicy.TRANSIENT_LOCAL if all(
-                    p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
-                    else DurabilityPolicy.VOLATILE))
+            # As rosbag2 records them: each publisher's profile as discovery reports it.
+            offered = [info.qos_profile for info in publishers]
             try:
                 self._subscribe(topic, name, types[0], offered)
                 self.get_logger().info(f'recording {topic} ({types[0]})')
             except (ValueError, KeyError, OSError) as err:
                 self.get_logger().error(f'cannot record {topic}: {err}')
 
+    def _flush_if_due(self) -> None:
+        """Flush when the open chunk is ``flush_period_s`` old or ``flush_chunk_bytes`` big."""
+        if (time.monotonic_ns() >= self._flush_due_ns
+                or open_chunk_bytes(self._writer) >= self._flush_chunk_bytes):
+            self.flush()
+
     def flush(self) -> None:
-        """Close the open MCAP chunk and hand it to the operating system (SIGKILL insurance)."""
-        storage = self._writer.storage
+        """Put every message taken so far on disk (SIGKILL insurance); logs the count."""
         # rosbags keeps one chunk in memory until it reaches 1 MiB; closing it early is a
         # valid MCAP layout (many small chunks) and bounds what a SIGKILL loses.
-        if storage is None or not hasattr(storage, 'close_chunk') or not storage.chunk.msgs:
+        self._flush_due_ns = time.monotonic_ns() + self._flush_period_ns
+        if self._closed or not flush_writer(self._writer, fsync=self._fsync):
             return
-        storage.close_chunk()
-        storage.bio.flush()
+        self.get_logger().debug(f'flushed: {sum(self.counts.values())} messages on disk')
 
     def drain(self, executor) -> None:
         """Take what already arrived (publishers may stop at the same signal) before closing."""
