@@ -31,7 +31,7 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.duration import Duration
+from rclpy.duration import Duration, Infinite
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
 from rclpy.signals import SignalHandlerOptions
@@ -87,7 +87,7 @@ def offered_profile(profile: QoSProfile) -> QoSProfile:
     and what rosbag2 records.
     """
     def resolved(duration: Duration) -> Duration:
-        return Duration.Infinite() if duration.nanoseconds == 0 else duration
+        return Infinite if duration.nanoseconds == 0 else duration
     liveliness = profile.liveliness
     if liveliness == LivelinessPolicy.SYSTEM_DEFAULT:
         liveliness = LivelinessPolicy.AUTOMATIC
@@ -279,15 +279,17 @@ class Recorder(Node):
         def on_message(data: bytes) -> None:
             # One append into the open chunk per message; then whatever else is queued on this
             # topic, so a backlog costs one executor round trip per burst, not per message.
-            for _ in range(TAKE_BURST):
-                write(connection, now().nanoseconds, data)
-                counts[resolved] += 1
-                self._flush_if_due()
+            write(connection, now().nanoseconds, data)
+            counts[resolved] += 1
+            self._flush_if_due()
+            for _ in range(TAKE_BURST - 1):
                 with subscription[0].handle:
                     taken = subscription[0].handle.take_message(msg_class, True)
                 if taken is None:
                     return
-                data = taken[0]
+                write(connection, now().nanoseconds, taken[0])
+                counts[resolved] += 1
+                self._flush_if_due()
 
         self.lost[resolved] = 0
 
