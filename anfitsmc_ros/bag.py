@@ -51,6 +51,15 @@ class BagError(ValueError):
     """A bag is missing, unfinished or lacks what was asked for; the message says which."""
 
 
+class TornBagError(BagError):
+    """A bag whose MCAP was not finished or was cut: ``--reindex`` repairs it."""
+
+
+def _torn(bag_dir: Path, problem: str) -> TornBagError:
+    return TornBagError(f'{problem}; repair it with: python -m anfitsmc_ros.bag --reindex '
+                        f'{bag_dir}')
+
+
 # --- the flight description -----------------------------------------------------------------
 
 def flight_info(scenario, controller: str) -> dict:
@@ -150,9 +159,8 @@ def _check_bag_dir(bag_dir: str | Path) -> Path:
         raise BagError(f'{bag_dir}: not a bag directory')
     if not (bag_dir / 'metadata.yaml').is_file():
         if list(bag_dir.glob('*.mcap')):
-            raise BagError(f'{bag_dir}: no metadata.yaml, the recorder did not close this bag '
-                           f'(killed?); repair it with: python -m anfitsmc_ros.bag --reindex '
-                           f'{bag_dir}')
+            raise _torn(bag_dir, f'{bag_dir}: no metadata.yaml, the recorder did not close '
+                                 f'this bag (killed?)')
         raise BagError(f'{bag_dir}: no metadata.yaml and no .mcap file: not a rosbag2 bag')
     return bag_dir
 
@@ -221,9 +229,15 @@ def read_messages(bag_dir: str | Path, topic: str) -> list[tuple[int, Any]]:
 
     ``topic`` may be relative (``odom``) and matches a namespaced recording (``/uav1/odom``).
     """
-    from rosbags.highlevel import AnyReader
+    from rosbags.highlevel import AnyReader, AnyReaderError
     bag_dir = _check_bag_dir(bag_dir)
-    with AnyReader([bag_dir], default_typestore=_typestore()) as reader:
+    reader = AnyReader([bag_dir], default_typestore=_typestore())
+    try:
+        reader.open()
+    except AnyReaderError as err:
+        files = ', '.join(str(p) for p in sorted(bag_dir.glob('*.mcap'))) or str(bag_dir)
+        raise _torn(bag_dir, f'{files}: the MCAP file is cut short or damaged ({err})') from None
+    try:
         name = _match((c.topic for c in reader.connections), topic)
         if name is None:
             raise BagError(f'{bag_dir}: no topic {topic!r} (has '
@@ -231,6 +245,8 @@ def read_messages(bag_dir: str | Path, topic: str) -> list[tuple[int, Any]]:
         connections = [c for c in reader.connections if c.topic == name]
         return [(t_ns, reader.deserialize(raw, c.msgtype))
                 for c, t_ns, raw in reader.messages(connections=connections)]
+    finally:
+        reader.close()
 
 
 def read_internals(bag_dir: str | Path, topic: str = INTERNALS_TOPIC) -> np.ndarray:

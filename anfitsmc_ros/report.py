@@ -28,7 +28,7 @@ matplotlib.use('Agg')   # files only: no display on a companion computer or in C
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from anfitsmc_ros.bag import BagError, Flight, read_flight  # noqa: E402
+from anfitsmc_ros.bag import BagError, Flight, TornBagError, read_flight  # noqa: E402
 from anfitsmc_ros.core.metrics import FlightLog, compute_metrics, json_safe  # noqa: E402
 from anfitsmc_ros.core.types import AXES  # noqa: E402
 
@@ -367,6 +367,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     out_dir = options.output or options.bags[0].resolve().parent / 'report'
     try:
         result = write_report(options.bags, out_dir)
+    except TornBagError as err:
+        # Not a bad argument but a bag to repair first: its own exit status, and the fix.
+        print(f'report: {err}', file=sys.stderr)
+        return 2
     except (BagError, ValueError) as err:
         print(f'report: {err}', file=sys.stderr)
         return 1

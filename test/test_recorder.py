@@ -108,6 +108,29 @@ def mcap_messages(bag_dir: Path) -> dict[str, list]:
     return out
 
 
+#: RMW_DURATION_INFINITE as rmw_time_t, which rosbag2 writes for an infinite duration.
+INFINITE = {'sec': 9223372036, 'nsec': 854775807}
+
+
+def shipped_type_hash(msgtype: str) -> str:
+    """The RIHS01 hash the message package ships in ``share/<pkg>/msg/<Name>.json``."""
+    package, kind, name = msgtype.split('/')
+    data = json.loads((Path(sys.prefix) / 'share' / package / kind / f'{name}.json').read_text())
+    (hash_string,) = [h['hash_string'] for h in data['type_hashes']
+                      if h['type_name'] == msgtype]
+    return hash_string
+
+
+def mcap_channels_and_metadata(bag_dir: Path) -> tuple[dict, dict]:
+    """Channel metadata per topic and the MCAP metadata records, read by the mcap library."""
+    (path,) = bag_dir.glob('*.mcap')
+    with path.open('rb') as stream:
+        reader = make_reader(stream)
+        channels = {ch.topic: dict(ch.metadata) for ch in reader.get_summary().channels.values()}
+        records = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    return channels, records
+
+
 def check_internals_prefix(stack: np.ndarray) -> None:
     """``stack`` is the publisher's first len(stack) steps: in order, nothing missing."""
     assert stack.shape[1] == INTERNALS_SIZE
@@ -143,9 +166,23 @@ def test_flight_is_recorded_in_full_and_read_back_by_two_readers(ros_env, tmp_pa
         assert qos['reliability'] == 'reliable'
         assert qos['durability'] == ('transient_local' if relative in ('reference', 'bridge/state')
                                      else 'volatile')
+        # What the publishers offer (DDS resolves the defaults), as rosbag2 Jazzy writes it.
+        assert qos['liveliness'] == 'automatic'
+        for key in ('deadline', 'lifespan', 'liveliness_lease_duration'):
+            assert qos[key] == INFINITE, (name, key)
+        assert metadata['type_description_hash'] == shipped_type_hash(metadata['type'])
+    assert meta['ros_distro'] == 'jazzy'
     assert yaml.safe_load(meta['custom_data'][bag.FLIGHT_INFO_KEY]) == FLIGHT_INFO
     assert bag.lost_messages(bag_dir) == {}
     assert bag.read_flight_info(bag_dir) == FLIGHT_INFO
+
+    channels, records = mcap_channels_and_metadata(bag_dir)
+    for name, entry in topics.items():
+        metadata = entry['topic_metadata']
+        assert channels[name]['topic_type_hash'] == metadata['type_description_hash']
+        assert yaml.safe_load(channels[name]['offered_qos_profiles']) == metadata[
+            'offered_qos_profiles']
+    assert yaml.safe_load(records['rosbag2']['serialized_metadata'])['ros_distro'] == 'jazzy'
 
     first = anyreader_messages(bag_dir)
     second = mcap_messages(bag_dir)
@@ -250,6 +287,48 @@ def test_sigkill_keeps_the_flushed_chunks_and_reindex_rebuilds_the_bag(ros_env, 
     meta = bag.read_metadata(bag_dir)
     assert meta['storage_identifier'] == 'mcap' and meta['relative_file_paths'] == ['flight.mcap']
     assert not list(tmp_path.glob('.*reindex*'))
+
+
+def flushed_counts(recorder: subprocess.Popen, lines: list) -> None:
+    """Collect the recorder's ``flushed: N messages on disk`` debug lines (a reader thread)."""
+    for line in recorder.stdout:
+        if 'flushed: ' in line:
+            lines.append(int(line.split('flushed: ')[1].split()[0]))
+
+
+@pytest.mark.parametrize('policy', ['age', 'size'])
+def test_sigkill_keeps_every_message_taken_before_the_last_flush(ros_env, tmp_path, policy):
+    # The bound that docs/REPORTS.md documents, asserted on structure, not on timing: the
+    # recorder reports each flush with the number of messages it has written so far; after a
+    # SIGKILL the repaired bag holds at least the last number reported, in publishing order.
+    import threading
+    bag_dir = tmp_path / 'flight'
+    flush = (['-p', 'flush_period_s:=0.25'] if policy == 'age' else
+             ['-p', 'flush_period_s:=60.0', '-p', 'flush_chunk_bytes:=16384'])
+    recorder = start_recorder(ros_env, bag_dir, *flush, '--log-level', 'recorder:=debug')
+    lines: list[int] = []
+    reader = threading.Thread(target=flushed_counts, args=(recorder, lines), daemon=True)
+    reader.start()
+    publisher = start_publisher(ros_env, 5000)
+    try:
+        while len(lines) < 4:      # several flushes while messages keep coming
+            assert recorder.poll() is None and publisher.poll() is None
+            time.sleep(0.05)
+        recorder.kill()
+        recorder.wait()
+        reader.join(timeout=10)
+    finally:
+        publisher.kill()
+        publisher.communicate()
+    assert lines == sorted(lines) and lines[-1] > lines[0] > 0
+    subprocess.run([sys.executable, '-m', 'anfitsmc_ros.bag', '--reindex', str(bag_dir)],
+                   env=ros_env, cwd=REPO, check=True, capture_output=True, timeout=60)
+    counts = bag.topic_counts(bag_dir)
+    assert sum(counts.values()) >= lines[-1]
+    check_internals_prefix(bag.read_internals(bag_dir))
+    record = bag.reindex_record(bag_dir)
+    assert record['messages_recovered'] == counts and record['messages_lost'] == 'unknown'
+    assert bag.lost_messages(bag_dir) is None
 
 
 def _records_until_truncated(stream):

@@ -169,11 +169,23 @@ def test_command_line_writes_the_report_and_names_an_unfinished_bag(ros_env, tmp
     assert len(metrics) == 1 and metrics[0]['samples'] == 100
     assert metrics[0]['end_s'] == pytest.approx(0.396)
 
+    # A cut .mcap beside its metadata.yaml (a copy that stopped half-way): the file is named,
+    # and the fix, with exit status 2 and no traceback.
+    mcap_path = bag_dir / 'one.mcap'
+    whole = mcap_path.read_bytes()
+    mcap_path.write_bytes(whole[:len(whole) // 2])
+    failed = subprocess.run([sys.executable, '-m', 'anfitsmc_ros.report', str(bag_dir),
+                             '--output', str(tmp_path / 'cut')], env=ros_env,
+                            capture_output=True, text=True, timeout=120)
+    assert failed.returncode == 2, failed.stderr
+    assert str(mcap_path) in failed.stderr and 'Traceback' not in failed.stderr
+    assert f'python -m anfitsmc_ros.bag --reindex {bag_dir}' in failed.stderr
+
     (bag_dir / 'metadata.yaml').unlink()
     failed = subprocess.run([sys.executable, '-m', 'anfitsmc_ros.report', str(bag_dir),
                              '--output', str(tmp_path / 'again')], env=ros_env,
                             capture_output=True, text=True, timeout=120)
-    assert failed.returncode == 1
+    assert failed.returncode == 2
     assert '--reindex' in failed.stderr and str(bag_dir) in failed.stderr
 
 
