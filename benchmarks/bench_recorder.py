@@ -13,7 +13,8 @@ acknowledged) from drops in the recorder.
 
 Printed per row (medians over the repeats): offered and recorded messages/s, MB/s (bag size
 over the publishing time), the worst run's drops, and the recorder's CPU time per message
-(start-up and close included, so an upper bound). Last, what a SIGKILL loses at 250 steps/s.
+(start-up and close included, so an upper bound). Last, what a SIGKILL loses at 250 steps/s:
+median and maximum steps lost over ``--kills`` runs (``--sigkill-only`` runs just that part).
 """
 from __future__ import annotations
 
@@ -120,6 +121,9 @@ def main() -> int:
     parser.add_argument('--rates', default='250,1000,2000,0',
                         help='paces in control steps per second (0 = burst)')
     parser.add_argument('--seconds', type=float, default=4.0, help='length of a paced run')
+    parser.add_argument('--kills', type=int, default=5, help='SIGKILL runs')
+    parser.add_argument('--sigkill-only', action='store_true',
+                        help='skip the throughput rows, measure only what a SIGKILL loses')
     options = parser.parse_args()
 
     env = dict(os.environ)
@@ -132,7 +136,8 @@ def main() -> int:
     print(f'{"run":>34} {"messages":>8} {"drops":>7} {"offered/s":>10} {"recorded/s":>10} '
           f'{"MB/s":>6} {"CPU us/msg":>8}')
     with tempfile.TemporaryDirectory() as tmp:
-        for rate in (float(r) for r in options.rates.split(',')):
+        rates = [] if options.sigkill_only else options.rates.split(',')
+        for rate in (float(r) for r in rates):
             steps = int(rate * options.seconds) if rate else 5001
             label = f'{rate:g} steps/s' if rate else 'burst 5001 steps'
             for publisher_args, qos in (((), 'package QoS'),
@@ -140,10 +145,12 @@ def main() -> int:
                 runs = [run_once(env, rate, steps, Path(tmp), publisher_args=publisher_args)
                         for _ in range(options.repeats)]
                 print(_row(f'{label}, {qos}', runs), flush=True)
-        losses = [sigkill_loss(env, Path(tmp)) for _ in range(options.repeats)]
-        print(f'SIGKILL at 250 steps/s, flush_period_s {losses[0][1]:g}: steps lost '
-              f'{[loss for loss, _ in losses]} (median {statistics.median(l for l, _ in losses):g}'
-              f' = {statistics.median(l for l, _ in losses) / 250:.2f} s of flight)')
+        losses = [sigkill_loss(env, Path(tmp)) for _ in range(options.kills)]
+        steps = [loss for loss, _ in losses]
+        print(f'SIGKILL at 250 steps/s, flush_period_s {losses[0][1]:g}, {len(steps)} kills: '
+              f'steps lost {steps}: median {statistics.median(steps):g} '
+              f'({statistics.median(steps) / 250:.3f} s of flight), max {max(steps)} '
+              f'({max(steps) / 250:.3f} s); load average {os.getloadavg()[0]:.1f}')
     return 0
 
 
