@@ -41,7 +41,7 @@ from anfitsmc_ros.core.timebase import NS_PER_S
 FLIGHT_INFO_FILE = 'flight.yaml'
 #: Key of the same description in metadata.yaml's custom_data.
 FLIGHT_INFO_KEY = 'anfitsmc_ros.flight'
-#: Key in custom_data of the messages DDS reported lost per topic (YAML mapping, ``{}`` = none).
+#: Key in custom_data of the messages lost per topic (YAML mapping, ``{}`` = none).
 LOST_KEY = 'anfitsmc_ros.lost_messages'
 INTERNALS_TOPIC = 'controller/internals'
 DISTURBANCE_TOPIC = 'plant/disturbance'
@@ -192,10 +192,11 @@ def read_flight_info(bag_dir: str | Path) -> dict:
 
 
 def lost_messages(bag_dir: str | Path) -> dict[str, int] | None:
-    """Messages DDS reported lost on their way to the recorder, per topic (only nonzero ones).
+    """Messages missing from the bag per topic (only nonzero ones).
 
-    ``{}`` means none was lost; None means the bag does not say (not written by the recorder,
-    or rebuilt by :func:`reindex` after a killed recorder).
+    DDS-reported losses on the way to the recorder, plus those :func:`reindex` found cut off a
+    once-complete file. ``{}`` means none was lost; None means the bag does not say (not written
+    by the recorder, or rebuilt by :func:`reindex` after a killed recorder).
     """
     text = (read_metadata(bag_dir).get('custom_data') or {}).get(LOST_KEY)
     if text is None:
