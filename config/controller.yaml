@@ -3,7 +3,7 @@
 # Position channels work in m, m/s, m/s^2; attitude channels in rad, rad/s, rad/s^2.
 # Every number is a double (written with a decimal point) so ROS sees one type per parameter.
 # Rules (checked at load, at start-up and on `ros2 param set`): anfitsmc.gain_rules().
-controller:
+/**/controller:
   ros__parameters:
     controller_type: anfitsmc          # anfitsmc | tsmc | ftsmc | pid
     control_rate_hz: 250.0             # Hz; 100..1000 Hz all stay stable on the paper scenario

@@ -1,6 +1,6 @@
 # plant_sim node: the simulated vehicle and the clock of a simulated flight (docs/NODES.md).
 # The vehicle itself comes from config/vehicle.yaml (pass both with --params-file).
-plant_sim:
+/**/plant_sim:
   ros__parameters:
     scenario: ''                 # file, or a name in config/scenarios; '' = paper
     lockstep: true               # false = free-run on the wall clock (real-time factor 1)

@@ -1,5 +1,5 @@
 # reference node: the scenario's trajectory, sampled into knots and published once (latched).
-reference:
+/**/reference:
   ros__parameters:
     scenario: ''                 # file, or a name in config/scenarios; '' = paper
     knot_rate_hz: 0.0            # 0 = the scenario's control rate (knots on the control steps)

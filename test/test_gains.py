@@ -117,15 +117,15 @@ def test_bad_control_period_is_refused():
 
 def test_a_bad_file_fails_at_load_naming_file_and_parameter(tmp_path: Path):
     data = yaml.safe_load(default_gains_path().read_text())
-    data['controller']['ros__parameters']['ftsmc']['k1'][2] = -5.0
+    data['/**/controller']['ros__parameters']['ftsmc']['k1'][2] = -5.0
     bad = tmp_path / 'controller.yaml'
     bad.write_text(yaml.safe_dump(data))
     with pytest.raises(ConfigError) as err:
         load_gains(bad)
     assert str(bad) in str(err.value)
     assert 'ftsmc.k1[2]' in str(err.value) and 'k1 > 0' in str(err.value)
-    data['controller']['ros__parameters']['ftsmc']['k1'][2] = 5.0
-    del data['controller']['ros__parameters']['pid']
+    data['/**/controller']['ros__parameters']['ftsmc']['k1'][2] = 5.0
+    del data['/**/controller']['ros__parameters']['pid']
     bad.write_text(yaml.safe_dump(data))
     with pytest.raises(ConfigError, match='pid'):
         load_gains(bad)

@@ -6,6 +6,7 @@ Parameter files use the ROS 2 layout ``node_name: {ros__parameters: {...}}``; th
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -49,24 +50,47 @@ def load_yaml(path: str | Path) -> dict:
     return data
 
 
+def node_name_matches(pattern: str, fully_qualified_name: str) -> bool:
+    """Whether a param file's node key (``/**``, ``/**/controller``, ``/uav1/controller``,
+    ``controller``) applies to the node ``fully_qualified_name``, as rcl matches it.
+
+    A key without a leading ``/`` is a name in the root namespace; ``/**`` stands for any
+    number of namespace levels (none included) and ``/*`` for exactly one.
+    """
+    if not pattern.startswith('/'):
+        pattern = '/' + pattern
+    regex = ''
+    for part in re.split(r'(/\*\*|/\*)', pattern):
+        if part == '/**':
+            regex += r'(?:/[^/]+)*'
+        elif part == '/*':
+            regex += r'/[^/]+'
+        else:
+            regex += re.escape(part)
+    return re.fullmatch(regex, fully_qualified_name) is not None
+
+
 def load_param_file(path: str | Path, node_name: str) -> dict:
     """The ``ros__parameters`` of ``node_name`` in a ROS 2 param file, merged over ``/**``.
 
+    ``node_name`` is a node's name, or its fully qualified name (``/uav1/controller``); every
+    section whose key applies to it (:func:`node_name_matches`: ``/**``, ``/**/controller``,
+    ``controller`` ...) is merged in file order, the ``/**`` sections first, as rcl does.
     Nested mappings are kept nested (``{'anfitsmc': {'eta': [...]}}``); ROS sees them as dotted
     names (``anfitsmc.eta``), see :func:`flatten`.
     """
     data = load_yaml(path)
+    fully_qualified = node_name if node_name.startswith('/') else '/' + node_name
+    names = [name for name in data if isinstance(name, str)
+             and node_name_matches(name, fully_qualified)]
+    names.sort(key=lambda name: name != '/**')       # stable: file order after the wildcard
     merged: dict = {}
-    found = False
-    for name in ('/**', node_name, '/' + node_name.lstrip('/')):
-        section = data.get(name)
-        if section is None:
-            continue
+    for name in names:
+        section = data[name]
         if not isinstance(section, dict) or not isinstance(section.get('ros__parameters'), dict):
             raise ConfigError(path, name, "must be a mapping with a 'ros__parameters' mapping")
         _deep_merge(merged, section['ros__parameters'])
-        found = True
-    if not found:
+    if not names:
         raise ConfigError(path, node_name, "no section for this node (nor '/**')")
     return merged
 

@@ -50,14 +50,18 @@ def plain_value(value: Any) -> Any:
     return [float(v) for v in value]
 
 
-def declare_vehicle_parameters(node: Any) -> None:
-    """Declare ``vehicle.<key>`` read-only, defaults from the package's config/vehicle.yaml."""
+def declare_vehicle_parameters(parameters: Any) -> None:
+    """Declare ``vehicle.<key>`` read-only, defaults from the package's config/vehicle.yaml.
+
+    ``parameters`` is the node's :class:`~anfitsmc_ros.nodes.params.NodeParameters`: each
+    value is checked for its type as it is declared.
+    """
     from rcl_interfaces.msg import ParameterDescriptor
 
     from anfitsmc_ros.core.config import flatten
     from anfitsmc_ros.core.vehicle import load_vehicle
     for key, value in flatten({'vehicle': load_vehicle()}).items():
-        node.declare_parameter(key, value, ParameterDescriptor(
+        parameters.declare(key, value, ParameterDescriptor(
             description=f'vehicle parameter {key} (config/vehicle.yaml)', read_only=True))
 
 
@@ -92,22 +96,37 @@ def run_node(name: str, make_node: Callable[[], Any],
     ``run(node)`` runs it and may return an exit status (default: spin it with
     :func:`make_executor` until the context shuts down). Exit status: what ``run`` returned, or
     0, also on Ctrl-C (KeyboardInterrupt) and when the context is shut down from outside
-    (ExternalShutdownException); :data:`EXIT_BAD_PARAMETER` after printing
-    ``<name>: invalid parameter: <error>`` on stderr when building or running raises one of
-    ``bad_parameter``. Then the node is destroyed and rclpy shut down.
+    (ExternalShutdownException); :data:`EXIT_BAD_PARAMETER` after printing one line
+    ``<name>: invalid parameter: <error>`` on stderr when the param files or ``-p`` values are
+    malformed (checked by :func:`~anfitsmc_ros.nodes.params.preflight` before rclpy reads
+    them), when rclpy refuses them, or when building or running raises one of
+    ``bad_parameter`` or a :class:`~anfitsmc_ros.nodes.params.ParameterError`. Then the node is
+    destroyed and rclpy shut down.
     """
     import rclpy
+    from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException
 
-    rclpy.init(args=args, signal_handler_options=signal_handler_options)
+    from anfitsmc_ros.nodes.params import ParameterError, preflight
+
+    def refuse(err: Exception) -> int:
+        # One line, whatever the error's text: fly and users read the first line of stderr.
+        text = ' '.join(str(err).split())
+        print(f'{name}: invalid parameter: {text}', file=sys.stderr)
+        return EXIT_BAD_PARAMETER
+
+    try:
+        preflight(sys.argv if args is None else args)
+        rclpy.init(args=args, signal_handler_options=signal_handler_options)
+    except (ParameterError, RuntimeError) as err:      # RCLError is a RuntimeError
+        return refuse(err)
     node = None
     code = 0
     try:
         node = make_node()
         code = (run or _spin)(node) or 0
-    except bad_parameter as err:
-        print(f'{name}: invalid parameter: {err}', file=sys.stderr)
-        code = EXIT_BAD_PARAMETER
+    except (ParameterError, ParameterException, *bad_parameter) as err:
+        code = refuse(err)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -5,18 +5,22 @@ odometry's stamp, and one ``controller/internals`` vector. The control time is t
 (integer ns -> s with ``core.timebase``), never the node clock, so a lockstep flight through ROS
 computes exactly what the batch simulator computes.
 
-Bad input (see docs/NODES.md): non-finite odometry is rejected and counted and answered with the
-last good command for at most ``odom_timeout_s`` (steady clock); after that, or when odometry
-stops arriving, the node stops commanding and reports ERROR on ``/diagnostics`` with the reason.
-Invalid gains are refused at start-up (exit code 2) and on ``set_parameters`` (the reason names
-the parameter and the rule; the old values stay in force).
+Bad input (see docs/NODES.md): non-finite odometry, and odometry stamped in the future of the
+node clock (or jumping ahead on another clock), is rejected and counted and answered with the
+last good command for at most ``odom_timeout_s`` (steady clock); it never becomes the stamp the
+next odometry is compared with. After that, or when odometry stops arriving, the node stops
+commanding and reports ERROR on ``/diagnostics`` with the reason (OK when the plant_sim of its
+namespace finished the flight). Invalid parameters are refused at start-up (exit code 2) and on
+``set_parameters`` (the reason names the parameter and the rule; the old values stay in force).
 """
 from __future__ import annotations
 
 import math
 import signal
+import struct
 import sys
 import time
+from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -26,20 +30,24 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from anfitsmc_ros.core.config import ConfigError, flatten, unflatten
-from anfitsmc_ros.core.controllers import (CONTROLLER_TYPES, GainError, gain_rules, load_gains,
-                                           make_controller, validate_gains)
+from anfitsmc_ros.core.controllers import (CONTROLLER_TYPES, GainError, gain_rules,
+                                           load_gains, make_controller, validate_gains,
+                                           validate_section)
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, pack
 from anfitsmc_ros.core.reference import PiecewiseTrajectory
 from anfitsmc_ros.core.timebase import control_period_ns, ns_to_s
 from anfitsmc_ros.nodes import (
     HotPath, cdr, declare_vehicle_parameters, float_range, integer_range, make_executor,
     messages, plain_value, run_node, vehicle_from_parameters, wait_for_acks)
+from anfitsmc_ros.nodes.params import NodeParameters
 from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, INTERNALS_QOS, ODOM_QOS, \
     REFERENCE_QOS, no_events_publisher, no_events_subscription
 
@@ -49,15 +57,31 @@ for _name, _size in INTERNALS_LAYOUT:
     _OFFSETS[_name] = slice(_offset, _offset + _size)
     _offset += _size
 
+#: A warning of one kind (a stable key, not its text) is logged at most once per this (s).
+WARN_REPEAT_S = 5.0
+#: /clock as rclpy's own TimeSource reads it: the newest sample only.
+_CLOCK_PROBE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+
 
 class ControllerNode(Node):
-    """Runs one control law (``controller_type``) on each odometry message."""
+    """Runs one control law (``controller_type``) on each odometry message.
 
-    def __init__(self) -> None:
-        super().__init__('controller')
+    Parameters
+    ----------
+    argv
+        The node's command line (default ``sys.argv``): its ``-p`` overrides win over the
+        param files (:class:`~anfitsmc_ros.nodes.params.NodeParameters`).
+    **node_options
+        Passed to rclpy's Node (``context=`` for a node in a test process).
+    """
+
+    def __init__(self, argv: list[str] | None = None, **node_options: Any) -> None:
+        super().__init__('controller', **node_options)
+        self._params = NodeParameters(self, argv)
         self._gain_names = self._declare_parameters()
         self._odom_timeout_s = self.get_parameter('odom_timeout_s').value
         self._norm_tolerance = self.get_parameter('quaternion_norm_tolerance').value
+        self._future_tolerance_s = self.get_parameter('odom_future_tolerance_s').value
         dt_s = ns_to_s(control_period_ns(self.get_parameter('control_rate_hz').value))
         self._dt_s = dt_s
         # Start-up check: GainError / ConfigError propagate to main(), which exits non-zero.
@@ -78,6 +102,18 @@ class ControllerNode(Node):
                                                       DIAGNOSTICS_QOS)
         self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference,
                                  REFERENCE_QOS)
+        # The end of a simulated flight: the final status of the plant_sim of this namespace.
+        namespace = self.get_namespace().rstrip('/')
+        self._plant_status_name = f'{namespace}/plant_sim: plant_sim'
+        self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
+                                 DIAGNOSTICS_QOS)
+        # On sim time the node clock follows /clock through the executor, up to a service
+        # period late; a stamp that looks ahead of it is checked against the newest /clock.
+        self._sim_time = bool(self.get_parameter('use_sim_time').value)
+        self._clock_probe = self.create_subscription(
+            ClockMsg, '/clock', self._on_clock, _CLOCK_PROBE_QOS, raw=True) \
+            if self._sim_time else None
+        self._probe_ns = 0
         # The odometry subscription is created once a valid reference is in: a plant waiting
         # for its odometry subscriber then knows the controller can answer from the first step.
         self._odom_sub = None
@@ -87,8 +123,9 @@ class ControllerNode(Node):
         self._trajectory: PiecewiseTrajectory | None = None
 
         self._counts = dict(odometry_received=0, odometry_rejected=0, odometry_out_of_order=0,
-                            reference_rejected=0, commands_published=0, commands_held=0,
-                            commands_nonfinite=0, updates_saturated=0, updates=0)
+                            odometry_future=0, reference_rejected=0, commands_published=0,
+                            commands_held=0, commands_nonfinite=0, law_restarts=0,
+                            updates_saturated=0, updates=0)
         self._last_good_wall = None        # steady-clock time of the last valid odometry
         self._last_stamp_ns = None
         self._last_command = None          # (wrench values, attitude) answering _last_stamp_ns
@@ -97,35 +134,46 @@ class ControllerNode(Node):
         self._internals_cdr = cdr.Float64ArrayEncoder(
             [(name, size, size) for name, size in INTERNALS_LAYOUT])
         self._last_internals = None
-        self._stop_reason = ''             # non-empty: not commanding, ERROR on /diagnostics
+        # Not commanding when set: (cause, with_age); the text is rebuilt at each publish.
+        self._stopped: tuple[str, bool] | None = None
+        self._flight_finished = False      # the plant_sim of this namespace ended the flight
         self._last_rejection = ''
+        self._warned: dict[str, list] = {}    # warning key -> [steady time logged, suppressed]
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.get_parameter('diagnostics_period_s').value,
                           self._publish_diagnostics, clock=steady)
         self.create_timer(max(self._odom_timeout_s / 5.0, 0.005), self._watchdog, clock=steady)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        # Added last, so it runs first: the node never sees a value of the wrong type or range.
+        self._params.finish()
+        self._params.log_start()
         self.get_logger().info(f'{self._kind} at {1.0 / dt_s:g} Hz, waiting for a reference')
 
     # ------------------------------------------------------------------------ parameters
     def _declare_parameters(self) -> list[str]:
-        self.declare_parameter('controller_type', CONTROLLER_TYPES[0], ParameterDescriptor(
+        declare = self._params.declare
+        declare('controller_type', CONTROLLER_TYPES[0], ParameterDescriptor(
             description='control law', additional_constraints='one of ' +
             ', '.join(CONTROLLER_TYPES)))
-        self.declare_parameter('control_rate_hz', 250.0, ParameterDescriptor(
+        declare('control_rate_hz', 250.0, ParameterDescriptor(
             description='control rate (Hz); must equal the rate the odometry arrives at, the '
             'integral and adaptive states advance by 1/rate per update', read_only=True,
             floating_point_range=float_range(1.0, 10000.0)))
-        self.declare_parameter('odom_timeout_s', 0.5, ParameterDescriptor(
+        declare('odom_timeout_s', 0.5, ParameterDescriptor(
             description='longest time (s, steady clock) without valid odometry before the '
             'controller stops commanding', floating_point_range=float_range(0.001, 60.0)))
-        self.declare_parameter('quaternion_norm_tolerance', 1e-3, ParameterDescriptor(
+        declare('odom_future_tolerance_s', 0.5, ParameterDescriptor(
+            description='odometry stamped further than this (s) ahead of the node clock (sim '
+            'time on use_sim_time), or jumping further ahead of the last one answered than the '
+            'steady time since, is rejected', floating_point_range=float_range(0.001, 3600.0)))
+        declare('quaternion_norm_tolerance', 1e-3, ParameterDescriptor(
             description='odometry whose quaternion norm differs from 1 by more is rejected (-)',
             floating_point_range=float_range(1e-9, 0.5)))
-        self.declare_parameter('internals_subscribers', 0, ParameterDescriptor(
+        declare('internals_subscribers', 0, ParameterDescriptor(
             description='subscribe to odom only once controller/internals has this many '
             'subscribers (fly: 1, the recorder), so a recording holds every step',
             read_only=True, integer_range=integer_range(0, 100)))
-        self.declare_parameter('diagnostics_period_s', 1.0, ParameterDescriptor(
+        declare('diagnostics_period_s', 1.0, ParameterDescriptor(
             description='period of the /diagnostics status (s, steady clock)', read_only=True,
             floating_point_range=float_range(0.01, 60.0)))
         # Gains: defaults from the package's config/controller.yaml, overridden by the
@@ -139,13 +187,15 @@ class ControllerNode(Node):
             descriptor = ParameterDescriptor(
                 description=rule.description if rule else name,
                 additional_constraints=rule.text() if rule else '')
-            self.declare_parameter(name, value, descriptor)
+            declare(name, value, descriptor)
             names.append(name)
-        declare_vehicle_parameters(self)
+        declare_vehicle_parameters(self._params)
         return names
 
     def _gains_from_parameters(self, changes: dict) -> tuple[str, dict]:
-        """(controller type, nested gains) with ``changes`` (name -> value) applied; validated."""
+        """(controller type, nested gains) with ``changes`` (name -> value) applied; validated:
+        the active law's sections, and every section a change touches (a law switched to
+        later must not find a gain that was let in broken)."""
         flat = {name: plain_value(self.get_parameter(name).value) for name in self._gain_names}
         kind = self.get_parameter('controller_type').value
         for name, value in changes.items():
@@ -155,6 +205,8 @@ class ControllerNode(Node):
                 flat[name] = plain_value(value)
         gains = unflatten(flat)
         validate_gains(kind, gains)
+        for section in sorted({name.partition('.')[0] for name in changes if '.' in name}):
+            validate_section(section, gains[section])
         return kind, gains
 
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
@@ -164,18 +216,27 @@ class ControllerNode(Node):
         if gain_changes:
             try:
                 kind, gains = self._gains_from_parameters(gain_changes)
-                controller = make_controller(kind, self._vehicle, gains, self._dt_s)
+                used_now = validate_gains(self._kind, self._gains)
+                used_next = validate_gains(kind, gains)
+                controller = make_controller(kind, self._vehicle, gains, self._dt_s) \
+                    if (kind, used_next) != (self._kind, used_now) else None
             except (GainError, ValueError) as err:
                 self.get_logger().warn(f'parameter change refused: {err}')
                 return SetParametersResult(successful=False, reason=str(err))
-            # A new law or new gains start from fresh integral and adaptive states.
-            self._kind, self._gains, self._controller = kind, gains, controller
-            self.get_logger().info(f'gains changed ({", ".join(sorted(gain_changes))}); '
-                                   f'{kind} restarted')
+            self._kind, self._gains = kind, gains
+            # Only a value the active law uses restarts it (fresh integral and adaptive
+            # states): a `ros2 param load` of a dump, or a gain of another law, leaves it be.
+            if controller is not None:
+                self._controller = controller
+                self._counts['law_restarts'] += 1
+                self.get_logger().info(f'gains changed ({", ".join(sorted(gain_changes))}); '
+                                       f'{kind} restarted')
         if 'odom_timeout_s' in changes:
             self._odom_timeout_s = float(changes['odom_timeout_s'])
         if 'quaternion_norm_tolerance' in changes:
             self._norm_tolerance = float(changes['quaternion_norm_tolerance'])
+        if 'odom_future_tolerance_s' in changes:
+            self._future_tolerance_s = float(changes['odom_future_tolerance_s'])
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------------- reference
@@ -226,21 +287,27 @@ class ControllerNode(Node):
             msg = deserialize_message(data, Odometry)
             t_ns, state = messages.time_ns(msg.header.stamp), messages.odometry_to_state(msg)
         if not state.is_finite():
-            self._reject(t_ns, now, 'odometry rejected: non-finite value')
+            self._reject(t_ns, now, 'odometry_nonfinite', 'odometry rejected: non-finite value')
             return
         if messages.quaternion_norm_error(state) > self._norm_tolerance:
-            self._reject(t_ns, now, 'odometry rejected: quaternion norm '
+            self._reject(t_ns, now, 'odometry_quaternion', 'odometry rejected: quaternion norm '
                          f'{np.linalg.norm(state.quaternion_wxyz):.6g} is not 1')
             return
         if self._last_stamp_ns is not None and t_ns <= self._last_stamp_ns:
             if t_ns == self._last_stamp_ns and self._last_command is not None \
-                    and not self._stop_reason:
+                    and not self._stopped:
                 # The same state again (a re-sent message): the same answer, states untouched.
                 self._send(t_ns, *self._last_command)
                 return
             self._counts['odometry_out_of_order'] += 1
-            self._reject(t_ns, now, f'odometry rejected: stamp {t_ns} ns is not after the last '
-                         f'one answered ({self._last_stamp_ns} ns)')
+            self._reject(t_ns, now, 'odometry_out_of_order', f'odometry rejected: stamp {t_ns} '
+                         f'ns is not after the last one answered ({self._last_stamp_ns} ns)')
+            return
+        future = self._future_stamp(t_ns, now)
+        if future:
+            # Never kept as the last stamp: the next valid odometry is answered as usual.
+            self._counts['odometry_future'] += 1
+            self._reject(t_ns, now, 'odometry_future', future)
             return
         t_s = ns_to_s(t_ns)
         reference = self._trajectory.sample(t_s)
@@ -248,11 +315,14 @@ class ControllerNode(Node):
         inputs = command.inputs()
         if not (np.all(np.isfinite(inputs)) and np.all(np.isfinite(command.attitude_wxyz))):
             self._counts['commands_nonfinite'] += 1
-            self._reject(t_ns, now, 'controller produced a non-finite command', odometry=False)
+            self._reject(t_ns, now, 'command_nonfinite', 'controller produced a non-finite '
+                         'command', odometry=False)
             return
-        if self._stop_reason:
-            self.get_logger().info(f'valid odometry again after: {self._stop_reason}; commanding')
-            self._stop_reason = ''
+        if self._stopped:
+            self.get_logger().info(f'valid odometry again after: {self._stop_text(now)}; '
+                                   'commanding')
+            self._stopped = None
+            self._flight_finished = False
         self._last_good_wall = now
         self._last_stamp_ns = t_ns
         # cmd_wrench first: the plant waits for it alone.
@@ -267,21 +337,79 @@ class ControllerNode(Node):
         if np.any(internals[_OFFSETS['saturated']] > 0.5):
             self._counts['updates_saturated'] += 1
 
-    def _reject(self, t_ns: int, now: float, reason: str, odometry: bool = True) -> None:
+    def _future_stamp(self, t_ns: int, now: float) -> str:
+        """Why the stamp ``t_ns`` cannot be from the clock of this flight ('' if it can be).
+
+        Ahead of the node clock by more than ``odom_future_tolerance_s``; or, for a node whose
+        clock says nothing about the stamps (wall clock, flight-time stamps), ahead of the last
+        stamp answered by more than the steady time since plus the tolerance.
+        """
+        tolerance_ns = int(self._future_tolerance_s * 1e9)
+        clock_ns = self.get_clock().now().nanoseconds
+        if t_ns > clock_ns + tolerance_ns and self._clock_probe is not None:
+            clock_ns = max(clock_ns, self._newest_clock_ns())
+        if t_ns > clock_ns + tolerance_ns:
+            return (f'odometry rejected: stamp {ns_to_s(t_ns):.9g} s is '
+                    f'{ns_to_s(t_ns - clock_ns):.6g} s ahead of the node clock '
+                    f'({"sim" if self._sim_time else "system"} time '
+                    f'{ns_to_s(clock_ns):.9g} s; odom_future_tolerance_s = '
+                    f'{self._future_tolerance_s:g})')
+        if self._last_stamp_ns is None or self._last_good_wall is None:
+            return ''
+        elapsed_ns = int((now - self._last_good_wall) * 1e9)
+        jump_ns = t_ns - self._last_stamp_ns
+        if jump_ns > elapsed_ns + tolerance_ns:
+            return (f'odometry rejected: stamp {ns_to_s(t_ns):.9g} s jumps '
+                    f'{ns_to_s(jump_ns):.6g} s ahead of the last one answered within '
+                    f'{ns_to_s(elapsed_ns):.3g} s (another clock?; odom_future_tolerance_s = '
+                    f'{self._future_tolerance_s:g})')
+        return ''
+
+    def _on_clock(self, data: bytes) -> None:
+        if data[:4] == b'\x00\x01\x00\x00' and len(data) == 12:     # little-endian CDR
+            sec, nanosec = struct.unpack_from('<iI', data, 4)
+            t_ns = sec * 1_000_000_000 + nanosec
+        else:
+            t_ns = messages.time_ns(deserialize_message(data, ClockMsg).clock)
+        self._probe_ns = max(self._probe_ns, t_ns)
+
+    def _newest_clock_ns(self) -> int:
+        """The newest /clock waiting in the probe (taken now, not at the executor's turn)."""
+        while True:
+            taken = self._clock_probe.handle.take_message(ClockMsg, True)
+            if taken is None:
+                return self._probe_ns
+            self._on_clock(taken[0])
+
+    def _warn(self, key: str, text: str) -> None:
+        """Log ``text`` unless a warning of kind ``key`` was logged less than WARN_REPEAT_S ago
+        (texts carry stamps, so the kind, not the text, is what repeats)."""
+        now = time.monotonic()
+        last = self._warned.get(key)
+        if last is not None and now - last[0] < WARN_REPEAT_S:
+            last[1] += 1
+            return
+        suppressed = last[1] if last is not None else 0
+        self._warned[key] = [now, 0]
+        self.get_logger().warn(text + (f' ({suppressed} more like it in the last '
+                                       f'{WARN_REPEAT_S:g} s not logged)' if suppressed else ''))
+
+    def _reject(self, t_ns: int, now: float, key: str, reason: str,
+                odometry: bool = True) -> None:
         """Count a rejected input (``odometry``: the odometry, else the law's own output); hold
         the last good command while it is recent enough."""
         if odometry:
             self._counts['odometry_rejected'] += 1
-        if reason != self._last_rejection:
-            self.get_logger().warn(reason)
+        self._warn(key, reason)
         self._last_rejection = reason
-        if self._stop_reason:
+        if self._stopped:
             return
         age_s = math.inf if self._last_good_wall is None else now - self._last_good_wall
-        if self._last_command is None or age_s > self._odom_timeout_s:
-            self._stop(f'{reason}; no valid odometry for {age_s:.3f} s '
-                       f'(odom_timeout_s = {self._odom_timeout_s:g})'
-                       if self._last_command is not None else f'{reason}; no command to hold')
+        if self._last_command is None:
+            self._stop(f'{reason}; no command to hold', with_age=False)
+            return
+        if age_s > self._odom_timeout_s:
+            self._stop(reason)
             return
         self._send(t_ns, *self._last_command)
         self._counts['commands_held'] += 1
@@ -291,18 +419,35 @@ class ControllerNode(Node):
         self._wrench_pub.publish(self._wrench_cdr.encode(wrench_values, t_ns))
         self._attitude_pub.publish(self._attitude_cdr.encode(attitude_wxyz, t_ns))
 
-    def _stop(self, reason: str) -> None:
-        self._stop_reason = reason
-        self.get_logger().error(f'stopped commanding: {reason}')
+    def _stop_text(self, now: float) -> str:
+        """Why the node is not commanding, with the odometry age as of ``now``."""
+        cause, with_age = self._stopped
+        if not with_age:
+            return cause
+        age_s = math.inf if self._last_good_wall is None else now - self._last_good_wall
+        return (f'{cause}; no valid odometry for {age_s:.3f} s '
+                f'(odom_timeout_s = {self._odom_timeout_s:g})')
+
+    def _stop(self, cause: str, with_age: bool = True) -> None:
+        self._stopped = (cause, with_age)
+        text = self._stop_text(time.monotonic())
+        if self._flight_finished:
+            self.get_logger().info(f'flight ended (plant_sim finished); not commanding: {text}')
+        else:
+            self.get_logger().error(f'stopped commanding: {text}')
         self._publish_diagnostics()
 
     def _watchdog(self) -> None:
-        if self._stop_reason or self._last_good_wall is None:
+        if self._stopped or self._last_good_wall is None:
             return
         age_s = time.monotonic() - self._last_good_wall
         if age_s > self._odom_timeout_s:
-            self._stop(f'odometry stale: no valid odometry for {age_s:.3f} s '
-                       f'(odom_timeout_s = {self._odom_timeout_s:g})')
+            self._stop('odometry stale')
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == self._plant_status_name and status.message.startswith('finished'):
+                self._flight_finished = True
 
     def wait_for_delivery(self, timeout_s: float) -> bool:
         """Until every subscriber acknowledged every command and internals vector."""
@@ -312,8 +457,11 @@ class ControllerNode(Node):
     # ----------------------------------------------------------------------- diagnostics
     def _publish_diagnostics(self) -> None:
         now = time.monotonic()
-        if self._stop_reason:
-            level, message = messages.LEVEL_ERROR, self._stop_reason
+        if self._stopped and self._flight_finished:
+            level = messages.LEVEL_OK
+            message = f'flight ended (plant_sim finished); not commanding: {self._stop_text(now)}'
+        elif self._stopped:
+            level, message = messages.LEVEL_ERROR, self._stop_text(now)
         elif self._trajectory is None:
             level, message = messages.LEVEL_WARN, 'waiting for a valid reference' + (
                 f'; {self._last_rejection}' if self._last_rejection else '')
@@ -332,9 +480,10 @@ class ControllerNode(Node):
         if self._counts['updates']:
             values['saturation_share'] = self._counts['updates_saturated'] / self._counts['updates']
         values.update(self._estimates_at_bounds())
-        status = messages.diagnostic_status(f'{self.get_name()}: controller', level, message,
-                                            values, hardware_id=self._kind)
+        status = messages.diagnostic_status(f'{self.get_fully_qualified_name()}: controller',
+                                            level, message, values, hardware_id=self._kind)
         array = DiagnosticArray()
+        # The node clock: sim time on use_sim_time, as every other node of a flight stamps.
         array.header.stamp = self.get_clock().now().to_msg()
         array.status = [status]
         self._diagnostics_pub.publish(array)
@@ -373,7 +522,7 @@ def main(args: list[str] | None = None) -> int:
             # (Acknowledgements follow the writer's heartbeats: this takes up to ~3 s.)
             node.wait_for_delivery(timeout_s=5.0)
 
-    return run_node('controller', ControllerNode, run, args,
+    return run_node('controller', lambda: ControllerNode(args), run, args,
                     bad_parameter=(GainError, ConfigError),
                     signal_handler_options=SignalHandlerOptions.NO)
 

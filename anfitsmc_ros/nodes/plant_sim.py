@@ -20,6 +20,7 @@ import json
 import math
 import sys
 import time
+from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -40,6 +41,7 @@ from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
 from anfitsmc_ros.nodes import (
     HotPath, cdr, declare_vehicle_parameters, float_range, integer_range, make_executor,
     messages, run_node, scenario_path, vehicle_from_parameters, wait_for_acks)
+from anfitsmc_ros.nodes.params import NodeParameters
 from anfitsmc_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS, \
     PLANT_DATA_QOS, no_events_publisher, no_events_subscription
 
@@ -57,11 +59,23 @@ def latency_stats(latencies_s: list[float]) -> dict:
 
 
 class PlantSimNode(Node):
-    """Steps ``core.plant`` one control period per command (lockstep) or per period (real time)."""
+    """Steps ``core.plant`` one control period per command (lockstep) or per period (real time).
 
-    def __init__(self) -> None:
-        super().__init__('plant_sim')
+    Parameters
+    ----------
+    argv
+        The node's command line (default ``sys.argv``): its ``-p`` overrides win over the
+        param files (:class:`~anfitsmc_ros.nodes.params.NodeParameters`).
+    **node_options
+        Passed to rclpy's Node (``context=`` for a node in a test process).
+    """
+
+    def __init__(self, argv: list[str] | None = None, **node_options: Any) -> None:
+        super().__init__('plant_sim', **node_options)
+        self._params = NodeParameters(self, argv)
         self._declare_parameters()
+        self._params.finish()
+        self._params.log_start()
         get = lambda name: self.get_parameter(name).value  # noqa: E731
         self._scenario_file = scenario_path(get('scenario'))
         self.scenario = load_scenario(self._scenario_file)
@@ -115,34 +129,35 @@ class PlantSimNode(Node):
             f'{ns_to_s(self.period_ns) * 1e3:g} ms, {"lockstep" if self.lockstep else "real time"}')
 
     def _declare_parameters(self) -> None:
-        self.declare_parameter('scenario', '', ParameterDescriptor(
+        declare = self._params.declare
+        declare('scenario', '', ParameterDescriptor(
             description="scenario file, or a name in config/scenarios ('' = paper)",
             read_only=True))
-        self.declare_parameter('lockstep', True, ParameterDescriptor(
+        declare('lockstep', True, ParameterDescriptor(
             description='true: wait for the command of each step (deterministic, as fast as '
             'possible); false: free-run on the wall clock at real-time factor 1', read_only=True))
-        self.declare_parameter('command_timeout_s', 1.0, ParameterDescriptor(
+        declare('command_timeout_s', 1.0, ParameterDescriptor(
             description='lockstep: longest wait for the command of a step (s, wall clock); '
             'then the previous command is held and the step counted late',
             floating_point_range=float_range(0.001, 600.0)))
-        self.declare_parameter('wait_for_subscribers', 1, ParameterDescriptor(
+        declare('wait_for_subscribers', 1, ParameterDescriptor(
             description='number of odom subscribers (controller, recorder, ...) to wait for '
             'before t_0', integer_range=integer_range(0, 100),
             read_only=True))
-        self.declare_parameter('start_timeout_s', 60.0, ParameterDescriptor(
+        declare('start_timeout_s', 60.0, ParameterDescriptor(
             description='give up (exit 3) when the subscribers are not there after this (s)',
             floating_point_range=float_range(0.1, 3600.0), read_only=True))
-        self.declare_parameter('settle_s', 0.5, ParameterDescriptor(
+        declare('settle_s', 0.5, ParameterDescriptor(
             description='wait after the subscribers appear, so every other endpoint pair of '
             'the flight is matched too before t_0 (s)',
             floating_point_range=float_range(0.0, 60.0), read_only=True))
-        self.declare_parameter('progress_period_s', 1.0, ParameterDescriptor(
+        declare('progress_period_s', 1.0, ParameterDescriptor(
             description='period of the progress lines on stdout (s, wall clock)',
             floating_point_range=float_range(0.01, 3600.0)))
-        self.declare_parameter('diagnostics_period_s', 1.0, ParameterDescriptor(
+        declare('diagnostics_period_s', 1.0, ParameterDescriptor(
             description='period of the /diagnostics status (s, wall clock)',
             floating_point_range=float_range(0.01, 3600.0)))
-        declare_vehicle_parameters(self)
+        declare_vehicle_parameters(self._params)
 
     # -------------------------------------------------------------------------- commands
     def _on_command(self, data: bytes) -> None:
@@ -203,10 +218,14 @@ class PlantSimNode(Node):
         level = messages.LEVEL_WARN if problems else messages.LEVEL_OK
         message = ('finished' if final else 'running') + (': ' + ', '.join(problems)
                                                           if problems else '')
-        status = messages.diagnostic_status(f'{self.get_name()}: plant_sim', level, message,
-                                            summary, hardware_id=self.scenario.name)
+        # Named by the fully qualified name: /diagnostics is one topic for every namespace, and
+        # the controller of this namespace reads "finished" as the normal end of the flight.
+        status = messages.diagnostic_status(f'{self.get_fully_qualified_name()}: plant_sim',
+                                            level, message, summary,
+                                            hardware_id=self.scenario.name)
         array = DiagnosticArray()
-        array.header.stamp = messages.time_msg(self.plant.t_ns)
+        # The node clock (sim time on use_sim_time), as every node of a flight stamps.
+        array.header.stamp = self.get_clock().now().to_msg()
         array.status = [status]
         self._diagnostics_pub.publish(array)
 
@@ -366,7 +385,7 @@ def _fly(node: PlantSimNode) -> int:
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run anfitsmc_ros plant_sim``: fly the scenario once, then exit."""
-    return run_node('plant_sim', PlantSimNode, _fly, args)
+    return run_node('plant_sim', lambda: PlantSimNode(args), _fly, args)
 
 
 if __name__ == '__main__':

@@ -8,6 +8,7 @@ node stays up holding it, and a subscriber that starts later still receives it.
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
@@ -17,25 +18,39 @@ from anfitsmc_ros.core.reference import trajectory_knots
 from anfitsmc_ros.core.scenario import load_scenario
 from anfitsmc_ros.core.timebase import NS_PER_S, control_period_ns
 from anfitsmc_ros.nodes import float_range, messages, run_node, scenario_path
+from anfitsmc_ros.nodes.params import NodeParameters
 from anfitsmc_ros.nodes.qos import REFERENCE_QOS
 
 
 class ReferenceNode(Node):
-    """Publishes one MultiDOFJointTrajectory and keeps it available (transient local)."""
+    """Publishes one MultiDOFJointTrajectory and keeps it available (transient local).
 
-    def __init__(self) -> None:
-        super().__init__('reference')
-        self.declare_parameter('scenario', '', ParameterDescriptor(
+    Parameters
+    ----------
+    argv
+        The node's command line (default ``sys.argv``): its ``-p`` overrides win over the
+        param files (:class:`~anfitsmc_ros.nodes.params.NodeParameters`).
+    **node_options
+        Passed to rclpy's Node (``context=`` for a node in a test process).
+    """
+
+    def __init__(self, argv: list[str] | None = None, **node_options: Any) -> None:
+        super().__init__('reference', **node_options)
+        params = NodeParameters(self, argv)
+        declare = params.declare
+        declare('scenario', '', ParameterDescriptor(
             description="scenario file, or a name in config/scenarios ('' = paper)",
             read_only=True))
-        self.declare_parameter('knot_rate_hz', 0.0, ParameterDescriptor(
+        declare('knot_rate_hz', 0.0, ParameterDescriptor(
             description="rate the trajectory is sampled at (Hz); 0 = the scenario's control "
             'rate (the knots then fall exactly on the control steps)', read_only=True,
             floating_point_range=float_range(0.0, 10000.0)))
-        self.declare_parameter('start_time_s', 0.0, ParameterDescriptor(
+        declare('start_time_s', 0.0, ParameterDescriptor(
             description='time (s, sim or wall clock) of the first knot: header.stamp',
             read_only=True,
             floating_point_range=float_range(0.0, 1e9)))
+        params.finish()
+        params.log_start()
         path = scenario_path(self.get_parameter('scenario').value)
         scenario = load_scenario(path)
         rate_hz = self.get_parameter('knot_rate_hz').value or scenario.control_rate_hz
@@ -53,7 +68,7 @@ class ReferenceNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run anfitsmc_ros reference``: spins until Ctrl-C or shutdown."""
-    return run_node('reference', ReferenceNode, args=args)
+    return run_node('reference', lambda: ReferenceNode(args), args=args)
 
 
 if __name__ == '__main__':

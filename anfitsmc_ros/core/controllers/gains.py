@@ -24,6 +24,9 @@ ALLOCATION = 'allocation'
 NODE_NAME = 'controller'
 
 N_AXES = len(AXES)
+#: Largest magnitude any gain may have: beyond it a value is a typo or an overflow in waiting
+#: (``h = 1e300`` times a surface of 1e9 is inf), never a tuning.
+GAIN_MAGNITUDE_MAX = 1e6
 
 
 class GainError(ValueError):
@@ -76,6 +79,9 @@ class GainRule:
         number = float(value)
         if not math.isfinite(number):
             raise GainError(f'{name} = {number}: must be finite ({self.text()})')
+        if abs(number) > GAIN_MAGNITUDE_MAX:
+            raise GainError(f'{name} = {number:g}: must be at most {GAIN_MAGNITUDE_MAX:g} in '
+                            f'magnitude ({self.text()})')
         if self.lower is not None and (number < self.lower or
                                        (number == self.lower and not self.lower_closed)):
             raise GainError(f'{name} = {number:g} breaks the rule {self.text()}')

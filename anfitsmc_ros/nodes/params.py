@@ -1,0 +1,417 @@
+"""Node parameters that no param file, override or ``set_parameters`` can turn into a traceback.
+
+rcl resolves a node's parameters from its ``--params-file``s and ``-p`` overrides; the nodes of
+this package add, on top (docs/NODES.md, "Bad input"):
+
+- :func:`preflight`, before rclpy starts: every param file must be YAML whose lists hold one
+  type, and so must every ``-p`` value (rcl would end in an RCLError traceback); the error names
+  the file, the key and the value.
+- precedence: ``-p name:=value`` (or ``-p <node>:name:=value``) on the node's own command line
+  wins over every param file, in any namespace. rcl lets a node's own file section
+  (``/**/controller:``) win over a plain ``-p``, and drops ``-p controller:name:=...`` under
+  ``-r __ns:=/uav1`` (it matches the fully qualified name), both silently.
+- :class:`NodeParameters`: each declared value is checked against its descriptor (type, finite,
+  range) at start-up and on ``set_parameters``; an integer is taken for a double when it is
+  exactly representable (``-p control_rate_hz:=250``); an unknown name under a known prefix
+  (``anfitsmc.hh``), or in a section or override meant for this very node, is refused.
+"""
+from __future__ import annotations
+
+import math
+import re
+import sys
+from array import array
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from anfitsmc_ros.core.config import ConfigError, flatten, load_yaml, node_name_matches
+
+
+class ParameterError(ValueError):
+    """A bad parameter; the message names the parameter, its value and the rule it breaks."""
+
+
+@dataclass
+class RosArguments:
+    """What a ``--ros-args`` command line says about parameters."""
+
+    #: ``--params-file`` paths, in order.
+    param_files: list[str] = field(default_factory=list)
+    #: ``-p`` overrides as (node name or '', parameter name, value text), in order.
+    overrides: list[tuple[str, str, str]] = field(default_factory=list)
+    #: ``-r __ns:=...``, '' when not given.
+    namespace: str = ''
+
+
+# ros2 options that take one argument (so that argument is not read as an option).
+_WITH_ARGUMENT = {'-r', '--remap', '-e', '--enclave', '--log-level', '--log-file-name',
+                  '--log-config-file'}
+
+
+def ros_arguments(argv: list[str] | None = None) -> RosArguments:
+    """The param files, ``-p`` overrides and namespace of ``argv`` (default ``sys.argv``)."""
+    argv = sys.argv if argv is None else argv
+    out = RosArguments()
+    inside = False
+    tokens = iter(argv)
+    for token in tokens:
+        if token == '--ros-args':
+            inside = True
+        elif token == '--':
+            inside = False
+        elif not inside:
+            continue
+        elif token in ('-p', '--param'):
+            rule = next(tokens, '')
+            head, _, text = rule.partition(':=')
+            node, _, name = head.rpartition(':')
+            out.overrides.append((node, name, text))
+        elif token == '--params-file':
+            out.param_files.append(next(tokens, ''))
+        elif token in _WITH_ARGUMENT:
+            argument = next(tokens, '')
+            if token in ('-r', '--remap') and argument.startswith('__ns:='):
+                out.namespace = argument.partition(':=')[2]
+    return out
+
+
+# ----------------------------------------------------------------------- rcl's YAML typing
+_TRUE = {'y', 'Y', 'yes', 'Yes', 'YES', 'true', 'True', 'TRUE', 'on', 'On', 'ON'}
+_FALSE = {'n', 'N', 'no', 'No', 'NO', 'false', 'False', 'FALSE', 'off', 'Off', 'OFF'}
+_SPECIAL = {'.nan': math.nan, '.NaN': math.nan, '.NAN': math.nan, '.inf': math.inf,
+            '.Inf': math.inf, '.INF': math.inf, '+.inf': math.inf, '+.Inf': math.inf,
+            '+.INF': math.inf, '-.inf': -math.inf, '-.Inf': -math.inf, '-.INF': -math.inf}
+_INTEGER = re.compile(r'[-+]?(0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)')
+_DOUBLE = re.compile(r'[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?|[-+]?(inf|infinity|nan)',
+                     re.IGNORECASE)
+
+
+def _scalar(text: str, quoted: bool) -> Any:
+    """A YAML scalar typed as rcl types it: quoted = string, then bool, int, double, string."""
+    if quoted:
+        return text
+    if text in _TRUE or text in _FALSE:
+        return text in _TRUE
+    if _INTEGER.fullmatch(text):
+        body = text.lstrip('+-')
+        number = int(body, 16) if body[:2] in ('0x', '0X') else int(body, 8 if
+                                                                    body.startswith('0') else 10)
+        return -number if text.startswith('-') else number
+    if text in _SPECIAL:
+        return _SPECIAL[text]
+    if _DOUBLE.fullmatch(text):
+        number = float(text)
+        # strtod reports an overflow (1e400) as an error: rcl keeps the text as a string.
+        return number if math.isfinite(number) or not _DOUBLE.fullmatch(text).group(1) \
+            else text
+    return text
+
+
+def _typed(node: yaml.Node) -> Any:
+    if isinstance(node, yaml.ScalarNode):
+        return _scalar(node.value, node.style in ('"', "'"))
+    if isinstance(node, yaml.SequenceNode):
+        return [_typed(item) for item in node.value]
+    if isinstance(node, yaml.MappingNode):
+        return {_typed(key): _typed(value) for key, value in node.value}
+    return None
+
+
+def parse_value(text: str) -> Any:
+    """A ``-p name:=<text>`` value as rcl reads it (``250`` int, ``1e-3`` float, ``abc`` str).
+
+    Raises
+    ------
+    ParameterError
+        When the text is not YAML.
+    """
+    try:
+        node = yaml.compose(text)
+    except yaml.YAMLError as err:
+        raise ParameterError(f'{text!r} is not a YAML value ({err})'.replace('\n', ' ')) from err
+    return None if node is None else _typed(node)
+
+
+def _kind(value: Any) -> str:
+    if isinstance(value, bool):
+        return 'bool'
+    if isinstance(value, int):
+        return 'integer'
+    if isinstance(value, float):
+        return 'double'
+    if isinstance(value, str):
+        return 'string'
+    return type(value).__name__
+
+
+def _check_list(where: str, name: str, value: Any) -> None:
+    if isinstance(value, list):
+        kinds = sorted({_kind(v) for v in value})
+        if len(kinds) > 1:
+            raise ParameterError(f'{where}{name} = {value!r}: a list must hold values of one '
+                                 f'type, this one mixes {" and ".join(kinds)} (write every '
+                                 'number of a list of doubles with a decimal point)')
+        if any(isinstance(v, (list, dict)) for v in value):
+            raise ParameterError(f'{where}{name} = {value!r}: a list must hold plain values')
+
+
+def preflight(argv: list[str] | None = None) -> RosArguments:
+    """Check the param files and ``-p`` values of ``argv`` as rcl will need them.
+
+    Returns
+    -------
+    RosArguments
+        What ``argv`` says about parameters.
+
+    Raises
+    ------
+    ParameterError
+        Naming the file, the section and the parameter: a file that cannot be read or is not
+        YAML, a section without ``ros__parameters``, a list mixing types, a ``-p`` value that
+        is not YAML.
+    """
+    args = ros_arguments(argv)
+    for path in args.param_files:
+        try:
+            data = load_yaml(path)
+        except ConfigError as err:
+            raise ParameterError(f'parameter file {err}'.replace('\n', ' ')) from err
+        with open(path, encoding='utf-8') as stream:
+            typed = _typed(yaml.compose(stream))
+        for key, section in typed.items():
+            if not isinstance(section, dict) or not isinstance(section.get('ros__parameters'),
+                                                               dict):
+                raise ParameterError(f"parameter file {path}: {key}: must be a mapping with a "
+                                     "'ros__parameters' mapping")
+            for name, value in flatten(section['ros__parameters']).items():
+                _check_list(f'parameter file {path}: {key}: ', name, value)
+        del data
+    for node, name, text in args.overrides:
+        value = parse_value(text)
+        _check_list('-p ', f'{node}:{name}' if node else name, value)
+    return args
+
+
+# ------------------------------------------------------------------ checks per descriptor
+def _type_word(kind: int) -> str:
+    from rcl_interfaces.msg import ParameterType as T
+    return {T.PARAMETER_DOUBLE: 'a number (a double such as 250.0; an integer is taken when '
+                                'exactly representable)',
+            T.PARAMETER_INTEGER: 'an integer', T.PARAMETER_BOOL: 'true or false',
+            T.PARAMETER_STRING: 'a string',
+            T.PARAMETER_DOUBLE_ARRAY: 'a non-empty list of numbers',
+            T.PARAMETER_INTEGER_ARRAY: 'a list of integers',
+            T.PARAMETER_STRING_ARRAY: 'a list of strings',
+            T.PARAMETER_BOOL_ARRAY: 'a list of true/false'}.get(kind, f'of type {kind}')
+
+
+def _double(name: str, value: Any, rule: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f'{name} = {value!r}: must be {rule}')
+    try:
+        number = float(value)
+    except OverflowError:
+        number = math.inf
+    if isinstance(value, int) and (not math.isfinite(number) or int(number) != value):
+        raise ParameterError(f'{name} = {value!r}: this integer is not exactly a double')
+    if not math.isfinite(number):
+        raise ParameterError(f'{name} = {number}: must be finite')
+    return number
+
+
+def checked_value(name: str, value: Any, descriptor: Any) -> Any:
+    """``value`` for the parameter ``name`` as its descriptor's type, checked.
+
+    The type is the descriptor's; an integer (or a list of them) is accepted for a double (a
+    list of doubles) when exactly representable. Doubles must be finite and inside the
+    descriptor's ``floating_point_range``, integers inside its ``integer_range``.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``name``, the value and the rule.
+    """
+    from rcl_interfaces.msg import ParameterType as T
+    kind = descriptor.type
+    rule = _type_word(kind)
+    if isinstance(value, array):
+        value = value.tolist()
+    if isinstance(value, tuple):
+        value = list(value)
+    if kind == T.PARAMETER_DOUBLE:
+        value = _double(name, value, rule)
+        for bounds in descriptor.floating_point_range:
+            if not bounds.from_value <= value <= bounds.to_value:
+                raise ParameterError(f'{name} = {value!r}: must be within '
+                                     f'[{bounds.from_value:g}, {bounds.to_value:g}]')
+        return value
+    if kind == T.PARAMETER_INTEGER:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ParameterError(f'{name} = {value!r}: must be {rule}')
+        for bounds in descriptor.integer_range:
+            if not bounds.from_value <= value <= bounds.to_value:
+                raise ParameterError(f'{name} = {value!r}: must be within '
+                                     f'[{bounds.from_value}, {bounds.to_value}]')
+        return value
+    if kind == T.PARAMETER_BOOL:
+        if not isinstance(value, bool):
+            raise ParameterError(f'{name} = {value!r}: must be {rule}')
+        return value
+    if kind == T.PARAMETER_STRING:
+        if not isinstance(value, str):
+            raise ParameterError(f'{name} = {value!r}: must be {rule}')
+        return value
+    if kind == T.PARAMETER_DOUBLE_ARRAY:
+        if not isinstance(value, list) or not value:
+            raise ParameterError(f'{name} = {value!r}: must be {rule}')
+        return [_double(f'{name}[{i}]', v, 'a number') for i, v in enumerate(value)]
+    element = {T.PARAMETER_INTEGER_ARRAY: int, T.PARAMETER_STRING_ARRAY: str,
+               T.PARAMETER_BOOL_ARRAY: bool}.get(kind)
+    if element is not None:
+        if not isinstance(value, list) or not all(
+                isinstance(v, element) and (element is bool or not isinstance(v, bool))
+                for v in value):
+            raise ParameterError(f'{name} = {value!r}: must be {rule}')
+    return value
+
+
+class NodeParameters:
+    """Declares a node's parameters, checked, with its own command line winning; then guards
+    ``set_parameters`` with the same checks.
+
+    Parameters
+    ----------
+    node
+        The rclpy node (built with its context's arguments).
+    argv
+        The command line the node was started with (default ``sys.argv``): its ``-p``
+        overrides win over the param files.
+    """
+
+    def __init__(self, node: Any, argv: list[str] | None = None) -> None:
+        self._node = node
+        args = ros_arguments(argv)
+        fqn = node.get_fully_qualified_name()
+        #: Overrides from the node's own command line (plain or ``<node name>:``), typed.
+        self.command_line: dict[str, Any] = {}
+        for target, name, text in args.overrides:
+            if target in ('', node.get_name()):
+                self.command_line[name] = parse_value(text)
+        #: The param files with at least one section that applies to this node.
+        self.files_applied: list[str] = []
+        # Names meant for this very node: an unknown one is a typo, never another node's.
+        self._meant: set[str] = set(self.command_line)
+        for path in args.param_files:
+            data = load_yaml(path)
+            keys = [key for key in data if isinstance(key, str) and node_name_matches(key, fqn)]
+            if keys:
+                self.files_applied.append(str(path))
+            for key in keys:
+                section = data[key]
+                if key != '/**' and isinstance(section, dict) and \
+                        isinstance(section.get('ros__parameters'), dict):
+                    self._meant.update(flatten(section['ros__parameters']))
+        self._descriptors: dict[str, Any] = {}
+
+    def declare(self, name: str, default: Any, descriptor: Any) -> Any:
+        """Declare ``name`` (type of ``default``) with its checked value; that value.
+
+        The value is the node's own ``-p`` override, else what rcl resolved from the param
+        files, else ``default``. Raises ParameterError naming the parameter, value and rule.
+        """
+        from rclpy.parameter import Parameter
+        descriptor.type = Parameter.Type.from_parameter_value(default).value
+        overrides = _rcl_overrides(self._node)
+        if name in self.command_line:
+            value = self.command_line[name]
+        elif name in overrides:
+            value = overrides[name].value
+        else:
+            value = default
+        if value is None:
+            raise ParameterError(f'{name} has no value (an empty list or null): must be '
+                                 f'{_type_word(descriptor.type)}')
+        value = checked_value(name, value, descriptor)
+        self._node.declare_parameter(name, value, descriptor, ignore_override=True)
+        self._descriptors[name] = descriptor
+        return value
+
+    def finish(self) -> None:
+        """Refuse unknown overrides, then guard ``set_parameters`` with the declaration checks.
+
+        Call once every parameter is declared and after the node's own on-set callback is
+        added (this one then runs first, so the node never sees a value it would refuse).
+
+        Raises
+        ------
+        ParameterError
+            For an override the node does not know: named in a section or on a command line
+            meant for this node, or under a prefix it knows (``anfitsmc.hh``).
+        """
+        node = self._node
+        prefixes = {name.split('.')[0] + '.' for name in self._descriptors if '.' in name}
+        for name in sorted(set(_rcl_overrides(node)) | set(self.command_line)):
+            if node.has_parameter(name):
+                continue
+            prefix = name.split('.')[0] + '.'
+            if name in self._meant or prefix in prefixes:
+                known = sorted(n for n in self._descriptors if n.startswith(prefix)) \
+                    if prefix in prefixes else []
+                raise ParameterError(
+                    f'{name}: unknown parameter of {node.get_fully_qualified_name()}' +
+                    (f' (known under {prefix[:-1]}: '
+                     f'{", ".join(n[len(prefix):] for n in known)})' if known else ''))
+        node.add_pre_set_parameters_callback(self._integers_as_doubles)
+        node.add_on_set_parameters_callback(self._check)
+
+    def _integers_as_doubles(self, parameters: list) -> list:
+        """``ros2 param set rate 250`` on a double: the exact double, so rclpy's type check
+        takes it."""
+        from rcl_interfaces.msg import ParameterType as T
+        from rclpy.parameter import Parameter
+        out = []
+        for parameter in parameters:
+            descriptor = self._descriptors.get(parameter.name)
+            value = parameter.value
+            if descriptor is not None and descriptor.type in (T.PARAMETER_DOUBLE,
+                                                              T.PARAMETER_DOUBLE_ARRAY):
+                try:
+                    value = checked_value(parameter.name, value, descriptor)
+                except ParameterError:
+                    pass            # refused with its reason by _check
+                else:
+                    parameter = Parameter(parameter.name, value=value)
+            out.append(parameter)
+        return out
+
+    def _check(self, parameters: list) -> Any:
+        from rcl_interfaces.msg import SetParametersResult
+        for parameter in parameters:
+            descriptor = self._descriptors.get(parameter.name)
+            if descriptor is None:
+                continue
+            try:
+                checked_value(parameter.name, parameter.value, descriptor)
+            except ParameterError as err:
+                self._node.get_logger().warn(f'parameter change refused: {err}')
+                return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    def log_start(self) -> None:
+        """One line: the fully qualified name, the param files applied, the own overrides."""
+        files = ', '.join(Path(f).name for f in self.files_applied) or 'none'
+        overrides = ', '.join(sorted(self.command_line)) or 'none'
+        self._node.get_logger().info(f'{self._node.get_fully_qualified_name()}: param files '
+                                     f'applied: {files}; command-line overrides: {overrides}')
+
+
+def _rcl_overrides(node: Any) -> dict:
+    """What rcl resolved for this node from its files and ``-p`` (name -> rclpy Parameter).
+
+    rclpy keeps it in ``Node._parameter_overrides`` and has no public accessor; reading it lets
+    a wrong type end in one ParameterError instead of rclpy's exception at declare time.
+    """
+    return node._parameter_overrides
