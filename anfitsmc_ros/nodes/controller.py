@@ -478,7 +478,8 @@ class ControllerNode(Node):
                   **self._counts,
                   'last_stamp_s': ns_to_s(self._last_stamp_ns) if self._last_stamp_ns else 0.0}
         if self._counts['updates']:
-            values['saturation_share'] = self._counts['updates_saturated'] / self._counts['updates']
+            values['saturation_share'] = (self._counts['updates_saturated'] /
+                                          self._counts['updates'])
         values.update(self._estimates_at_bounds())
         status = messages.diagnostic_status(f'{self.get_fully_qualified_name()}: controller',
                                             level, message, values, hardware_id=self._kind)
