@@ -100,13 +100,14 @@ def run_node(name: str, make_node: Callable[[], Any],
     ``<name>: invalid parameter: <error>`` on stderr when the param files or ``-p`` values are
     malformed (checked by :func:`~anfitsmc_ros.nodes.params.preflight` before rclpy reads
     them), when rclpy refuses them, or when building or running raises one of
-    ``bad_parameter`` or a :class:`~anfitsmc_ros.nodes.params.ParameterError`. Then the node is
-    destroyed and rclpy shut down.
+    ``bad_parameter``, a ParameterError, a GainError or an rclpy ParameterException. Then the
+    node is destroyed and rclpy shut down.
     """
     import rclpy
     from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException
 
+    from anfitsmc_ros.core.controllers import GainError
     from anfitsmc_ros.nodes.params import ParameterError, preflight
 
     def refuse(err: Exception) -> int:
@@ -125,7 +126,7 @@ def run_node(name: str, make_node: Callable[[], Any],
     try:
         node = make_node()
         code = (run or _spin)(node) or 0
-    except (ParameterError, ParameterException, *bad_parameter) as err:
+    except (ParameterError, GainError, ParameterException, *bad_parameter) as err:
         code = refuse(err)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
