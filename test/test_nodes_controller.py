@@ -1,9 +1,11 @@
 """The controller node as a real process over DDS, driven by a test node playing the plant.
 
 Checks: one command of the odometry's stamp per odometry, equal to the core controller fed the
-same states; NaN odometry never gives a NaN command; stale odometry stops the commands and
-/diagnostics says why; refused gain changes (at start-up and at run time) name the rule and
-leave the old value in force; bad references are rejected.
+same states; NaN odometry never gives a NaN command; odometry from the future is rejected and
+never blocks the next; stale odometry stops the commands and /diagnostics says why, with the age
+of now; the plant's end of flight is no error; refused parameter changes (at start-up and at run
+time) name the rule and leave the old value in force; only a change the active law uses restarts
+it; repeated warnings are throttled; bad references are rejected.
 """
 from __future__ import annotations
 
@@ -18,9 +20,11 @@ from numpy.testing import assert_allclose
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from anfitsmc_ros.core.config import flatten
 from anfitsmc_ros.core.controllers import load_gains, make_controller
 from anfitsmc_ros.core.frames import euler_to_quat
 from anfitsmc_ros.core.internals import pack
@@ -30,8 +34,8 @@ from anfitsmc_ros.core.timebase import ns_to_s
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.core.vehicle import load_vehicle
 from anfitsmc_ros.nodes import messages
-from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, INTERNALS_QOS, ODOM_QOS, \
-    REFERENCE_QOS
+from anfitsmc_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, INTERNALS_QOS, \
+    ODOM_QOS, REFERENCE_QOS
 from node_harness import CONFIG, PERIOD_NS, RosPeer, node_argv, start, stop
 
 CONTROLLER_FILES = ['vehicle.yaml', 'controller.yaml', 'fly.yaml']
@@ -326,3 +330,155 @@ def test_empty_and_non_monotonic_references_are_rejected(peer, controller_proces
     assert peer.odom_pub.get_subscription_count() == 0
     peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
     assert peer.spin_until(lambda: peer.odom_pub.get_subscription_count() >= 1)
+
+
+def _set_parameters(peer: PlantPeer, parameters: list[Parameter]) -> list:
+    client = peer.node.create_client(SetParameters, '/controller/set_parameters')
+    assert peer.spin_until(lambda: client.service_is_ready())
+    future = client.call_async(SetParameters.Request(
+        parameters=[p.to_parameter_msg() for p in parameters]))
+    assert peer.spin_until(future.done)
+    return future.result().results
+
+
+def _latest_values(peer: PlantPeer) -> dict:
+    return messages.diagnostic_values(peer.statuses[-1])
+
+
+@pytest.mark.parametrize('sim_time', [True, False])
+def test_future_stamped_odometry_is_rejected_and_never_blocks_the_next(peer, controller_process,
+                                                                       sim_time):
+    times_ns, samples = _knots()
+    controller_process(f'use_sim_time:={"true" if sim_time else "false"}')
+    clock_pub = peer.node.create_publisher(Clock, '/clock', CLOCK_QOS)
+    peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
+    peer.wait_for_controller()
+    core, trajectory = _reference_controller(times_ns, samples)
+    states = _states(12, seed=5)
+    future_ns = [1_000_000 * 10 ** 9, 1_300_000_000]        # 1e6 s ahead, 1.3 s ahead
+    for k, state in enumerate(states):
+        clock_pub.publish(Clock(clock=messages.time_msg(k * PERIOD_NS)))
+        if k in (4, 8):
+            # From the future: answered (held command, its own stamp) but never kept.
+            bad_ns = k * PERIOD_NS + future_ns[k // 8]
+            peer.send(state, bad_ns)
+            assert messages.time_ns(peer.wrenches[-1].header.stamp) == bad_ns
+        peer.send(state, k * PERIOD_NS)
+        command, _ = _expected(core, trajectory, state, k * PERIOD_NS)
+        assert messages.time_ns(peer.wrenches[-1].header.stamp) == k * PERIOD_NS
+        assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), command.inputs(),
+                        rtol=1e-12, atol=1e-12)
+    assert peer.spin_until(lambda: peer.statuses and
+                           int(_latest_values(peer)['odometry_future']) == 2)
+    values = _latest_values(peer)
+    assert int(values['odometry_out_of_order']) == 0
+    assert int(values['commands_published']) == len(states)
+
+
+def test_unchanged_values_and_other_laws_gains_do_not_restart_the_law(peer, controller_process):
+    times_ns, samples = _knots()
+    controller_process()
+    peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
+    peer.wait_for_controller()
+    core, trajectory = _reference_controller(times_ns, samples)
+    states = _states(16, seed=9)
+
+    def fly(ks) -> None:
+        for k in ks:
+            peer.send(states[k], k * PERIOD_NS)
+            command, _ = _expected(core, trajectory, states[k], k * PERIOD_NS)
+            assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), command.inputs(),
+                            rtol=1e-12, atol=1e-12)
+    fly(range(0, 6))
+    # A `ros2 param load` of a dump: every gain as it is, plus a gain of a law not flying.
+    dump = [Parameter(name, value=value) for name, value in flatten(load_gains()).items()
+            if '.' in name]
+    dump.append(Parameter('tsmc.k', value=[9.0] * 6))
+    results = _set_parameters(peer, dump)
+    assert all(r.successful for r in results), [r.reason for r in results]
+    fly(range(6, 11))          # the same law, its integral and adaptive states kept
+    assert peer.spin_until(lambda: peer.statuses and int(_latest_values(peer)['updates']) >= 11)
+    assert int(_latest_values(peer)['law_restarts']) == 0
+    # A value the active law uses: it restarts, once, and the count says so.
+    result = _set_parameter(peer, Parameter('anfitsmc.h', value=[6.0] * 6))
+    assert result.successful, result.reason
+    assert peer.spin_until(lambda: int(_latest_values(peer)['law_restarts']) == 1)
+
+
+def test_bad_values_at_run_time_are_refused_with_the_reason(peer, controller_process):
+    controller_process()
+    old_h = list(load_gains()['anfitsmc']['h'])
+    for parameter, reason in [
+            (Parameter('anfitsmc.h', value=[1e300] + old_h[1:]), 'at most 1e+06'),
+            (Parameter('anfitsmc.h', value=[math.nan] + old_h[1:]), 'finite'),
+            (Parameter('odom_timeout_s', value=math.nan), 'odom_timeout_s'),
+            (Parameter('odom_timeout_s', value='abc'), 'type'),
+            (Parameter('tsmc.k', value=[-1.0] * 6), 'tsmc.k[0]')]:
+        result = _set_parameter(peer, parameter)
+        assert not result.successful and reason in result.reason, (parameter.name,
+                                                                   result.reason)
+    assert list(_get_parameter(peer, 'anfitsmc.h')) == old_h
+    assert list(_get_parameter(peer, 'tsmc.k')) == list(load_gains()['tsmc']['k'])
+    # An integer for a double: taken, as the exact double (`ros2 param set ... 1`).
+    result = _set_parameter(peer, Parameter('odom_timeout_s', value=1))
+    assert result.successful, result.reason
+    assert _get_parameter(peer, 'odom_timeout_s') == 1.0
+
+
+def test_diagnostics_text_follows_the_odometry_age(peer, controller_process):
+    times_ns, samples = _knots()
+    controller_process('odom_timeout_s:=0.2', 'diagnostics_period_s:=0.2')
+    peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
+    peer.wait_for_controller()
+    for k, state in enumerate(_states(3)):
+        peer.send(state, k * PERIOD_NS)
+    assert peer.spin_until(lambda: sum(s.level == DiagnosticStatus.ERROR
+                                       for s in peer.statuses) >= 6)
+    errors = [s for s in peer.statuses if s.level == DiagnosticStatus.ERROR]
+    ages = []
+    for status in errors[-3:]:
+        # "...; no valid odometry for 1.234 s (odom_timeout_s = 0.2)" and odom_age_s agree.
+        said = float(status.message.split('no valid odometry for ')[1].split(' s')[0])
+        age = float(messages.diagnostic_values(status)['odom_age_s'])
+        assert abs(said - age) < 1.5e-3, status.message
+        ages.append(said)
+    assert ages == sorted(ages) and ages[-1] > ages[0]
+
+
+def test_the_plants_end_of_flight_is_not_an_error(peer, controller_process, tmp_path):
+    times_ns, samples = _knots()
+    controller_process('odom_timeout_s:=0.2', 'diagnostics_period_s:=0.2')
+    peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
+    peer.wait_for_controller()
+    for k, state in enumerate(_states(3)):
+        peer.send(state, k * PERIOD_NS)
+    # What plant_sim publishes at the end of its flight (its fully qualified name).
+    final = DiagnosticArray()
+    final.status = [messages.diagnostic_status('/plant_sim: plant_sim', messages.LEVEL_OK,
+                                               'finished', {'steps': 2})]
+    diagnostics_pub = peer.node.create_publisher(DiagnosticArray, '/diagnostics',
+                                                 DIAGNOSTICS_QOS)
+    assert peer.spin_until(lambda: diagnostics_pub.get_subscription_count() >= 1)
+    diagnostics_pub.publish(final)
+    assert peer.spin_until(lambda: any('flight ended' in s.message for s in peer.statuses))
+    peer.spin_for(0.5)
+    ours = [s for s in peer.statuses if s.name == '/controller: controller']
+    assert ours and all(s.level != DiagnosticStatus.ERROR for s in ours)
+    assert ours[-1].level == DiagnosticStatus.OK and 'flight ended' in ours[-1].message
+    assert 'stopped commanding' not in (tmp_path / 'controller0.log').read_text()
+
+
+def test_repeated_warnings_are_throttled_by_kind_not_text(peer, controller_process, tmp_path):
+    times_ns, samples = _knots()
+    controller_process('odom_timeout_s:=60.0')
+    peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
+    peer.wait_for_controller()
+    state = _states(1)[0]
+    peer.send(state, 110 * PERIOD_NS)     # within the future tolerance of sim time 0
+    for k in range(100):          # each older than the last answered, each stamp different
+        peer.send(state, k * PERIOD_NS)
+    assert peer.spin_until(lambda: peer.statuses and
+                           int(_latest_values(peer)['odometry_out_of_order']) == 100)
+    log = (tmp_path / 'controller0.log').read_text()
+    warned = [line for line in log.splitlines() if 'is not after the last one' in line]
+    assert 1 <= len(warned) <= 2, warned
