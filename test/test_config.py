@@ -57,3 +57,13 @@ def test_timebase_is_exact_in_integer_nanoseconds():
     assert timebase.stamp_to_ns(10, 4_000_000) == 10_004_000_000
     with pytest.raises(ValueError, match='control rate must be > 0'):
         timebase.control_period_ns(0.0)
+
+
+def test_node_keys_with_wildcards_apply_in_any_namespace(tmp_path):
+    path = tmp_path / 'p.yaml'
+    path.write_text('/**:\n  ros__parameters: {a: 1}\n'
+                    '/**/ctl:\n  ros__parameters: {b: 2}\n'
+                    '/uav1/ctl:\n  ros__parameters: {c: 3}\n')
+    assert config.load_param_file(path, 'ctl') == {'a': 1, 'b': 2}
+    assert config.load_param_file(path, '/uav1/ctl') == {'a': 1, 'b': 2, 'c': 3}
+    assert config.load_param_file(path, '/uav2/other') == {'a': 1}

@@ -62,6 +62,8 @@ def test_every_parameter_in_the_file_has_a_rule_and_every_rule_a_parameter():
     ('anfitsmc', 'p', [1.5, 1.45, 1.5, 1.6, 1.6, 1.6], 'anfitsmc.n[1]', 'n < p'),
     ('anfitsmc', 'eta', [1.5, -1.5, 1.5, 3, 3, 3], 'anfitsmc.eta[1]', 'eta > 0'),
     ('anfitsmc', 'h', [5, 5, 0.0, 7, 7, 7], 'anfitsmc.h[2]', 'h > 0'),
+    ('anfitsmc', 'h', [1e300, 5, 5, 7, 7, 7], 'anfitsmc.h[0]', 'at most 1e+06'),
+    ('pid', 'kp', [22.4, 22.4, 22.4, 1920.0, -2e6, 480.0], 'pid.kp[4]', 'at most 1e+06'),
     ('anfitsmc', 'gamma', [0.4, 2, 0.5, -0.05, 0.01, 0.01], 'anfitsmc.gamma[3]', 'gamma >= 0'),
     ('anfitsmc', 'mu', [2, 2, 2, 2.5, math.nan, 2.5], 'anfitsmc.mu[4]', 'finite'),
     ('anfitsmc', 'b', [0.02, 0.02, math.inf, 0.02, 0.02, 0.02], 'anfitsmc.b[2]', 'finite'),

@@ -2,10 +2,12 @@
 from __future__ import annotations
 
 import json
+import time
 
 import numpy as np
 import pytest
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from numpy.testing import assert_allclose
@@ -16,7 +18,8 @@ from anfitsmc_ros.core.scenario import load_scenario
 from anfitsmc_ros.core.types import Command
 from anfitsmc_ros.core.vehicle import load_vehicle
 from anfitsmc_ros.nodes import messages
-from anfitsmc_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, ODOM_QOS, PLANT_DATA_QOS
+from anfitsmc_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS, \
+    PLANT_DATA_QOS
 from node_harness import CONFIG, PERIOD_NS, RosPeer, node_argv, start, stop
 
 STEPS = 50
@@ -53,6 +56,9 @@ class ControllerPeer(RosPeer):
                                       CLOCK_QOS)
         self.node.create_subscription(AccelStamped, 'plant/disturbance', self.disturbance.append,
                                       PLANT_DATA_QOS)
+        self.diagnostics: list[DiagnosticArray] = []
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append,
+                                      DIAGNOSTICS_QOS)
 
     def _on_odometry(self, msg: Odometry) -> None:
         self.odometry.append(msg)
@@ -123,6 +129,21 @@ def test_lockstep_steps_the_core_plant_with_each_command_and_counts_a_late_one(
     accel = [[m.accel.linear.x, m.accel.angular.z] for m in peer.disturbance]
     assert len(accel) == STEPS + 1
     assert np.all(np.array(accel[:25]) == 0.0) and np.any(np.array(accel[25:]) != 0.0)
+
+
+def test_diagnostics_carry_the_node_clock_and_the_fully_qualified_name(ros_domain_id,
+                                                                       plant_run):
+    peer = ControllerPeer(ros_domain_id)
+    try:
+        plant_run(peer, 'plant_sim:diagnostics_period_s:=0.05')
+    finally:
+        peer.close()
+    ours = [(array.header.stamp, status) for array in peer.diagnostics
+            for status in array.status if status.name == '/plant_sim: plant_sim']
+    assert ours and ours[-1][1].message.startswith('finished')
+    # Not on sim time: stamped with the wall clock like every other node, not with t_k.
+    for stamp, _ in ours:
+        assert abs(messages.time_ns(stamp) / 1e9 - time.time()) < 120.0
 
 
 def test_real_time_reports_latency_and_missed_periods(ros_domain_id, plant_run):
