@@ -114,6 +114,7 @@ class ControllerNode(Node):
             ClockMsg, '/clock', self._on_clock, _CLOCK_PROBE_QOS, raw=True) \
             if self._sim_time else None
         self._probe_ns = 0
+        self._jump: tuple[int, float] | None = None   # last rejected jump: (stamp, steady time)
         # The odometry subscription is created once a valid reference is in: a plant waiting
         # for its odometry subscriber then knows the controller can answer from the first step.
         self._odom_sub = None
@@ -342,7 +343,10 @@ class ControllerNode(Node):
 
         Ahead of the node clock by more than ``odom_future_tolerance_s``; or, for a node whose
         clock says nothing about the stamps (wall clock, flight-time stamps), ahead of the last
-        stamp answered by more than the steady time since plus the tolerance.
+        stamp answered by more than the steady time since plus the tolerance. Two exceptions
+        keep a stream that really moved on from stalling: flight time starting (from a negative
+        pre-flight stamp to 0 .. tolerance, the MAVLink convention), and a stamp that continues
+        the previous rejected jump (a new timeline, adopted at its second sample).
         """
         tolerance_ns = int(self._future_tolerance_s * 1e9)
         clock_ns = self.get_clock().now().nanoseconds
@@ -358,12 +362,23 @@ class ControllerNode(Node):
             return ''
         elapsed_ns = int((now - self._last_good_wall) * 1e9)
         jump_ns = t_ns - self._last_stamp_ns
-        if jump_ns > elapsed_ns + tolerance_ns:
-            return (f'odometry rejected: stamp {ns_to_s(t_ns):.9g} s jumps '
-                    f'{ns_to_s(jump_ns):.6g} s ahead of the last one answered within '
-                    f'{ns_to_s(elapsed_ns):.3g} s (another clock?; odom_future_tolerance_s = '
-                    f'{self._future_tolerance_s:g})')
-        return ''
+        if jump_ns <= elapsed_ns + tolerance_ns or \
+                (self._last_stamp_ns < 0 and 0 <= t_ns <= tolerance_ns):
+            self._jump = None
+            return ''
+        if self._jump is not None:
+            jumped_ns, jumped_wall = self._jump
+            if 0 < t_ns - jumped_ns <= int((now - jumped_wall) * 1e9) + tolerance_ns:
+                self._jump = None
+                self.get_logger().warn(
+                    f'odometry stamps moved on to a new timeline at {ns_to_s(t_ns):.9g} s '
+                    f'(from {ns_to_s(self._last_stamp_ns):.9g} s)')
+                return ''
+        self._jump = (t_ns, now)
+        return (f'odometry rejected: stamp {ns_to_s(t_ns):.9g} s jumps '
+                f'{ns_to_s(jump_ns):.6g} s ahead of the last one answered within '
+                f'{ns_to_s(elapsed_ns):.3g} s (another clock?; odom_future_tolerance_s = '
+                f'{self._future_tolerance_s:g})')
 
     def _on_clock(self, data: bytes) -> None:
         if data[:4] == b'\x00\x01\x00\x00' and len(data) == 12:     # little-endian CDR

@@ -102,12 +102,14 @@ def _scalar(text: str, quoted: bool) -> Any:
         return -number if text.startswith('-') else number
     if text in _SPECIAL:
         return _SPECIAL[text]
-    if _DOUBLE.fullmatch(text):
-        number = float(text)
-        # strtod reports an overflow (1e400) as an error: rcl keeps the text as a string.
-        return number if math.isfinite(number) or not _DOUBLE.fullmatch(text).group(1) \
-            else text
-    return text
+    match = _DOUBLE.fullmatch(text)
+    if match is None:
+        return text
+    number = float(text)
+    # strtod reports an overflow (1e400) as an error: rcl keeps the text as a string. The
+    # words inf and nan are strtod's own and stay numbers.
+    overflow = match.group(1) is not None and not math.isfinite(number)
+    return text if overflow else number
 
 
 def _typed(node: yaml.Node) -> Any:
@@ -176,7 +178,7 @@ def preflight(argv: list[str] | None = None) -> RosArguments:
     args = ros_arguments(argv)
     for path in args.param_files:
         try:
-            data = load_yaml(path)
+            load_yaml(path)         # readable, YAML, a mapping: else the error names the file
         except ConfigError as err:
             raise ParameterError(f'parameter file {err}'.replace('\n', ' ')) from err
         with open(path, encoding='utf-8') as stream:
@@ -188,7 +190,6 @@ def preflight(argv: list[str] | None = None) -> RosArguments:
                                      "'ros__parameters' mapping")
             for name, value in flatten(section['ros__parameters']).items():
                 _check_list(f'parameter file {path}: {key}: ', name, value)
-        del data
     for node, name, text in args.overrides:
         value = parse_value(text)
         _check_list('-p ', f'{node}:{name}' if node else name, value)
