@@ -81,3 +81,13 @@ def test_param_reader_falls_back_to_defaults_and_names_the_key():
     assert err.value.key == 'flag'
     with pytest.raises(ConfigError, match='is missing'):
         read.number('absent')
+
+
+def test_node_keys_with_wildcards_apply_in_any_namespace(tmp_path):
+    path = tmp_path / 'p.yaml'
+    path.write_text('/**:\n  ros__parameters: {a: 1}\n'
+                    '/**/ctl:\n  ros__parameters: {b: 2}\n'
+                    '/uav1/ctl:\n  ros__parameters: {c: 3}\n')
+    assert config.load_param_file(path, 'ctl') == {'a': 1, 'b': 2}
+    assert config.load_param_file(path, '/uav1/ctl') == {'a': 1, 'b': 2, 'c': 3}
+    assert config.load_param_file(path, '/uav2/other') == {'a': 1}
