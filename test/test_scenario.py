@@ -183,3 +183,43 @@ def test_files_that_are_not_scenarios(tmp_path):
     path.write_text('name: [unclosed\n')
     with pytest.raises(ConfigError, match='not valid YAML'):
         load_scenario(path)
+
+
+@pytest.mark.parametrize('spec, key', [
+    ({'scal': {}}, 'plant_vehicle.scal'),
+    ({'scale': {'mass': 1.1}}, 'plant_vehicle.scale.mass'),
+    ({'scale': {'mass_kg': 0.0}}, 'plant_vehicle.scale.mass_kg'),
+    ({'scale': {'inertia_kgm2': 1.1}}, 'plant_vehicle.scale.inertia_kgm2'),
+    ({'scale': {'inertia_kgm2': [1.0, -1.0, 1.0]}}, 'plant_vehicle.scale.inertia_kgm2[1]'),
+    ([1.1], 'plant_vehicle'),
+])
+def test_malformed_plant_vehicle(tmp_path, paper_data, spec, key):
+    paper_data['plant_vehicle'] = spec
+    with pytest.raises(ConfigError) as err:
+        _load(tmp_path, paper_data)
+    assert err.value.key == key
+
+
+def test_plant_vehicle_scales_the_plant_only(tmp_path, paper_data):
+    from anfitsmc_ros.core.plant import make_plant
+    from anfitsmc_ros.core.vehicle import load_vehicle
+    assert load_scenario(SCENARIOS / 'paper.yaml').plant_vehicle_scale == {}
+    paper_data['plant_vehicle'] = {'scale': {'mass_kg': 1.25, 'inertia_kgm2': [2.0, 1.0, 0.5]}}
+    scenario = _load(tmp_path, paper_data)
+    nominal = load_vehicle()
+    plant = make_plant(scenario, nominal)
+    assert plant.vehicle['mass_kg'] == nominal['mass_kg'] * 1.25
+    assert plant.vehicle['inertia_kgm2'] == [nominal['inertia_kgm2'][0] * 2.0,
+                                             nominal['inertia_kgm2'][1],
+                                             nominal['inertia_kgm2'][2] * 0.5]
+    assert plant.vehicle['thrust_coeff'] == nominal['thrust_coeff']
+    assert nominal == load_vehicle()            # the controller's vehicle is left nominal
+
+
+def test_plant_vehicle_that_cannot_hover_is_refused(tmp_path, paper_data):
+    from anfitsmc_ros.core.plant import make_plant
+    from anfitsmc_ros.core.vehicle import load_vehicle
+    paper_data['plant_vehicle'] = {'scale': {'mass_kg': 100.0}}
+    scenario = _load(tmp_path, paper_data)
+    with pytest.raises(ConfigError, match='cannot hover'):
+        make_plant(scenario, load_vehicle())

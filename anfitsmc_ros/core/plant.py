@@ -27,6 +27,7 @@ from anfitsmc_ros.core.scenario import (MODELS, MotorFault, Scenario, Schedule,
                                         motor_effectiveness_at)
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
 from anfitsmc_ros.core.types import AXES, INPUTS, VehicleState
+from anfitsmc_ros.core.vehicle import scaled_vehicle
 
 
 class Plant:
@@ -211,10 +212,14 @@ class Plant:
 def make_plant(scenario: Scenario, vehicle: dict) -> Plant:
     """The plant a scenario describes, at its initial state and t = 0.
 
+    ``vehicle`` is the nominal vehicle (the controller's); the scenario's
+    ``plant_vehicle_scale``, if any, is applied to a copy for the plant.
+
     Raises
     ------
     ConfigError
-        If the control period is not a whole multiple of the physics step.
+        If the control period is not a whole multiple of the physics step, or the scaled
+        vehicle is invalid.
     """
     period_ns = scenario.control_period_ns
     physics_ns = scenario.physics_dt_ns
@@ -222,5 +227,9 @@ def make_plant(scenario: Scenario, vehicle: dict) -> Plant:
         raise ConfigError(scenario.source, 'control_rate_hz',
                           f'the control period ({period_ns} ns) must be a whole multiple of '
                           f'physics_dt_s ({physics_ns} ns)')
+    if scenario.plant_vehicle_scale:
+        # The plant flies its own vehicle; the caller's (the controller's) stays nominal.
+        vehicle = scaled_vehicle(vehicle, scenario.plant_vehicle_scale,
+                                 f'{scenario.source} (plant_vehicle.scale)')
     return Plant(scenario.model, vehicle, scenario.initial_state, physics_ns,
                  scenario.disturbances, scenario.actuator_faults, scenario.motor_faults)

@@ -15,6 +15,8 @@ A scenario is a plain YAML mapping (see ``config/scenarios/paper.yaml`` and docs
       - {start_s: 10.0, input: thrust, kind: constant, amplitude: -2.0}
     motor_faults:                     # rigid body only
       - {start_s: 5.0, motor: 1, effectiveness: 0.7}
+    plant_vehicle:                    # the plant's vehicle against the controller's
+      scale: {mass_kg: 1.2, inertia_kgm2: [1.1, 1.1, 1.0]}
     phases: [[0.0, 5.0], [5.0, 10.0], [10.0, 20.0]]
 
 Every malformed file fails at load with a ConfigError naming the file and the key; unknown keys
@@ -24,7 +26,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
@@ -35,12 +37,14 @@ from anfitsmc_ros.core.frames import euler_to_quat
 from anfitsmc_ros.core.reference import Trajectory, make_trajectory
 from anfitsmc_ros.core.timebase import NS_PER_S, control_period_ns
 from anfitsmc_ros.core.types import AXES, INPUTS, VehicleState
+from anfitsmc_ros.core.vehicle import SCALAR_KEYS, VECTOR_KEYS
 
 MODELS = ('paper', 'rigid_body')
 KINDS = ('sin', 'cos', 'constant')
 _REQUIRED = ('name', 'duration_s', 'physics_dt_s', 'control_rate_hz', 'model', 'initial_state',
              'reference')
-_OPTIONAL = ('description', 'disturbances', 'actuator_faults', 'motor_faults', 'phases')
+_OPTIONAL = ('description', 'disturbances', 'actuator_faults', 'motor_faults', 'phases',
+             'plant_vehicle')
 _INITIAL_KEYS = ('position_m', 'velocity_mps', 'euler_rad', 'body_rates_radps')
 _TERM_KEYS = ('start_s', 'end_s', 'kind', 'amplitude', 'frequency_hz', 'phase_rad')
 _MOTOR_FAULT_KEYS = ('start_s', 'end_s', 'motor', 'effectiveness')
@@ -181,6 +185,9 @@ class Scenario:
     phases: list[tuple[float, float]]
     source: str = '<scenario>'
     description: str = ''
+    #: Factors on the vehicle parameters for the plant only (``plant_vehicle.scale``): the
+    #: controller keeps the nominal vehicle, so these are its model errors. Empty: none.
+    plant_vehicle_scale: dict = field(default_factory=dict)
 
     @property
     def physics_dt_ns(self) -> int:
@@ -248,11 +255,13 @@ def scenario_from_dict(data: dict, source: str | Path = '<scenario>') -> Scenari
         raise ConfigError(source, 'motor_faults',
                           "need model: rigid_body (the paper's model has no motors)")
     phases = _phases(data.get('phases', [[0.0, duration_s]]), duration_s, source)
+    plant_vehicle_scale = _plant_vehicle_scale(data.get('plant_vehicle', {}), source)
     return Scenario(name=name, duration_s=duration_s, physics_dt_s=physics_dt_s,
                     control_rate_hz=control_rate_hz, model=model, initial_state=initial_state,
                     reference=dict(reference), trajectory=trajectory, disturbances=disturbances,
                     actuator_faults=actuator_faults, motor_faults=motor_faults, phases=phases,
-                    source=source, description=description)
+                    source=source, description=description,
+                    plant_vehicle_scale=plant_vehicle_scale)
 
 
 def _initial_state(spec, source: str) -> VehicleState:
@@ -358,6 +367,24 @@ def _motor_faults(entries, source: str) -> list[MotorFault]:
                                    maximum=1.0)
         faults.append(MotorFault(start, end, int(motor), effectiveness))
     return faults
+
+
+def _plant_vehicle_scale(spec, source: str) -> dict:
+    if not isinstance(spec, dict):
+        raise ConfigError(source, 'plant_vehicle', 'must be a mapping with a scale mapping')
+    _reject_unknown_keys(spec, 'plant_vehicle', ('scale',), source)
+    scale = spec.get('scale', {})
+    if not isinstance(scale, dict):
+        raise ConfigError(source, 'plant_vehicle.scale',
+                          'must be a mapping of vehicle parameter -> factor')
+    _reject_unknown_keys(scale, 'plant_vehicle.scale', SCALAR_KEYS + VECTOR_KEYS, source)
+    keyed = {f'plant_vehicle.scale.{k}': v for k, v in scale.items()}
+    factors: dict = {}
+    for name in scale:
+        key = f'plant_vehicle.scale.{name}'
+        factors[name] = (get_vector(keyed, key, source, 3, positive=True) if name in VECTOR_KEYS
+                         else get_number(keyed, key, source, positive=True))
+    return factors
 
 
 def _phases(spec, duration_s: float, source: str) -> list[tuple[float, float]]:

@@ -25,7 +25,9 @@ _VECTORS = {
     'drag_linear': {'minimum': 0.0},             # kx, ky, kz (N*s/m)
     'drag_angular': {'minimum': 0.0},            # k1, k2, k3 (N*m*s/rad)
 }
-VEHICLE_KEYS = tuple(_SCALARS) + tuple(_VECTORS)
+SCALAR_KEYS = tuple(_SCALARS)
+VECTOR_KEYS = tuple(_VECTORS)
+VEHICLE_KEYS = SCALAR_KEYS + VECTOR_KEYS
 
 
 def default_vehicle_path() -> Path:
@@ -84,3 +86,30 @@ def validate_vehicle(section: dict, source: str | Path = '<vehicle>') -> dict:
                           f'the rotors give at most {max_thrust_n:.2f} N, not more than the '
                           f'weight {weight_n:.2f} N: the vehicle cannot hover')
     return vehicle
+
+
+def scaled_vehicle(vehicle: dict, scale: dict, source: str | Path = '<vehicle>') -> dict:
+    """A copy of ``vehicle`` with parameters multiplied by ``scale`` (vectors element-wise).
+
+    Parameters
+    ----------
+    vehicle : dict
+        Vehicle parameters as :func:`load_vehicle` returns them.
+    scale : dict
+        Factors by parameter name: a number for a scalar, a list of 3 for a vector.
+    source : str or Path
+        Named in the error if the scaled vehicle is invalid.
+
+    Raises
+    ------
+    ConfigError
+        If the scaled vehicle breaks a rule of :func:`validate_vehicle` (e.g. cannot hover).
+    """
+    scaled = {key: (list(value) if isinstance(value, list) else value)
+              for key, value in vehicle.items()}
+    for key, factor in scale.items():
+        if key in _VECTORS:
+            scaled[key] = [v * f for v, f in zip(vehicle[key], factor)]
+        else:
+            scaled[key] = vehicle[key] * factor
+    return validate_vehicle(scaled, source)
