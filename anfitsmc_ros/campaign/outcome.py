@@ -1,0 +1,107 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""One case of a campaign: draw sample ``i``, build its scenario, fly it, measure the outcome.
+
+The draws of sample ``i`` come from ``numpy.random.SeedSequence(seed).spawn(n)[i]`` (the same
+child for every ``n > i``), so a sample's values depend on the seed and its id only: not on the
+number of samples, the workers or the order in which the cases run. Every controller flies the
+same drawn cases.
+"""
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+
+from anfitsmc_ros.campaign.columns import OUTCOME_COLUMNS, PHASE_METRICS, phase_column
+from anfitsmc_ros.campaign.spec import Campaign, parse_path, set_path
+from anfitsmc_ros.core.batch import run_closed_loop
+from anfitsmc_ros.core.config import ConfigError
+from anfitsmc_ros.core.controllers import load_gains
+from anfitsmc_ros.core.metrics import compute_metrics
+from anfitsmc_ros.core.scenario import Scenario, scenario_from_dict
+from anfitsmc_ros.core.vehicle import load_vehicle
+
+
+def sample_seed(seed: int, sample_id: int) -> np.random.SeedSequence:
+    """Return the seed of one sample: the ``sample_id``-th child of ``SeedSequence(seed)``.
+
+    ``SeedSequence(seed).spawn(n)[i]`` is ``SeedSequence(seed, spawn_key=(i,))``; built
+    directly, a sample needs no list of the others.
+    """
+    if sample_id < 0:
+        raise ValueError(f'sample ids start at 0, got {sample_id}')
+    return np.random.SeedSequence(seed, spawn_key=(int(sample_id),))
+
+
+def draw_sample(campaign: Campaign, sample_id: int) -> dict:
+    """Draw the varied quantities of one sample, in file order: ``{name: value}``."""
+    rng = np.random.default_rng(sample_seed(campaign.seed, sample_id))
+    return {quantity.name: quantity.draw(rng) for quantity in campaign.vary}
+
+
+def sample_scenario(campaign: Campaign, sample_id: int) -> tuple[Scenario, dict]:
+    """Return the scenario of one sample and its draws.
+
+    Raises
+    ------
+    ConfigError
+        If the drawn values together make the scenario invalid (each alone was checked at
+        load), naming the campaign file and the sample.
+    """
+    draws = draw_sample(campaign, sample_id)
+    data = copy.deepcopy(campaign.base)
+    for quantity in campaign.vary:
+        for text in quantity.at:
+            set_path(data, parse_path(text), draws[quantity.name])
+    try:
+        scenario = scenario_from_dict(data, f'{campaign.scenario_path} (sample {sample_id})')
+    except ConfigError as err:
+        raise ConfigError(campaign.source, f'sample {sample_id}', f'the draws {draws} give an '
+                          f'invalid scenario: {err.key}: {err.problem}') from err
+    return scenario, draws
+
+
+def table_columns(campaign: Campaign) -> list[str]:
+    """Return the table's columns: ids, varied quantities, outcomes, per-phase metrics."""
+    columns = list(OUTCOME_COLUMNS[:2]) + [q.name for q in campaign.vary]
+    columns += OUTCOME_COLUMNS[2:]
+    for index in range(len(campaign.phases)):
+        columns += [phase_column(index, suffix) for suffix, _, _ in PHASE_METRICS]
+    return columns
+
+
+def fly_case(campaign: Campaign, controller: str, sample_id: int) -> dict:
+    """Fly one sample with one controller through the batch simulator; the table row.
+
+    Returns
+    -------
+    dict
+        ``{column: value}`` in :func:`table_columns` order: the draws, whether the flight
+        diverged (and when), the success rule's verdict and the per-phase metrics.
+    """
+    scenario, draws = sample_scenario(campaign, sample_id)
+    vehicle = load_vehicle(campaign.vehicle_path)
+    gains = load_gains(campaign.gains_path)
+    log, diverged = run_closed_loop(scenario, controller, vehicle, gains)
+    error_m = log.position_error_m()
+    end_time_s = float(log.stamp_s[-1]) if len(log) else 0.0
+    from_s = campaign.success.start_s(scenario)
+    after = error_m[log.stamp_s >= from_s]
+    max_after_m = float(np.max(after)) if after.size else math.nan
+    row: dict = {'controller': controller, 'sample': int(sample_id), **draws}
+    row.update(
+        success=bool(not diverged and max_after_m < campaign.success.position_error_below_m),
+        diverged=bool(diverged),
+        diverged_at_s=end_time_s if diverged else math.nan,
+        end_time_s=end_time_s,
+        success_from_s=float(from_s),
+        max_position_error_after_from_m=max_after_m,
+        rmse_position_m=float(np.sqrt(np.mean(error_m ** 2))) if len(log) else math.nan,
+    )
+    for index, phase in enumerate(compute_metrics(log, campaign.phases)):
+        for suffix, key, channel in PHASE_METRICS:
+            value = phase[key] if channel is None else phase[key][channel]
+            row[phase_column(index, suffix)] = float(value)
+    return row

@@ -1,0 +1,183 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Running the cases of a campaign: in this process, on an embedded Dask cluster, or remote.
+
+Each case (controller, sample) is one task; results are put back in (controller, sample)
+order, and a case's numbers depend on the seed and its id only, so the table is the same
+bit for bit whatever the workers.
+"""
+from __future__ import annotations
+
+import csv
+import math
+import os
+import sys
+import tempfile
+import time
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Callable, Iterator, TextIO
+
+from anfitsmc_ros.campaign.outcome import fly_case
+from anfitsmc_ros.campaign.spec import Campaign
+
+#: The folder that holds the ``anfitsmc_ros`` package: on the workers' PYTHONPATH.
+PACKAGE_ROOT = Path(__file__).resolve().parents[2]
+
+
+def default_workers() -> int:
+    """Return the number of cores this process may run on (one worker process each)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:     # not Linux
+        return os.cpu_count() or 1
+
+
+class Progress:
+    """A progress bar on a stream (stderr): redrawn in place on a terminal, else every 10 %."""
+
+    def __init__(self, total: int, stream: TextIO | None = None, enabled: bool = True,
+                 label: str = 'campaign'):
+        self.total = total
+        self.stream = sys.stderr if stream is None else stream
+        self.enabled = enabled
+        self.label = label
+        self.done = 0
+        self._start = time.monotonic()
+        self._tty = bool(getattr(self.stream, 'isatty', lambda: False)())
+        self._last_draw = -math.inf
+        self._last_tenth = -1
+
+    def advance(self, count: int = 1) -> None:
+        """Count finished flights and redraw."""
+        self.done += count
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        finished = self.done >= self.total
+        if self._tty:
+            if finished or now - self._last_draw >= 0.1:   # at most 10 redraws a second
+                self._last_draw = now
+                self.stream.write('\r' + self.line(now))
+                if finished:
+                    self.stream.write('\n')
+                self.stream.flush()
+        else:
+            tenth = (10 * self.done) // max(self.total, 1)
+            if tenth != self._last_tenth:
+                self._last_tenth = tenth
+                self.stream.write(self.line(now) + '\n')
+                self.stream.flush()
+
+    def line(self, now: float | None = None) -> str:
+        """Return the bar as text: ``campaign [####------] 12/40 flights 0:05 ETA 0:12``."""
+        now = time.monotonic() if now is None else now
+        elapsed_s = now - self._start
+        share = self.done / self.total if self.total else 1.0
+        filled = int(round(30 * share))
+        eta = ('--:--' if self.done == 0
+               else _clock(elapsed_s * (self.total - self.done) / self.done))
+        return (f'{self.label} [{"#" * filled}{"-" * (30 - filled)}] {self.done}/{self.total} '
+                f'flights {_clock(elapsed_s)} ETA {eta}')
+
+
+def _clock(seconds: float) -> str:
+    minutes, secs = divmod(int(round(seconds)), 60)
+    return f'{minutes}:{secs:02d}'
+
+
+def run_cases(campaign: Campaign, controllers: list[str], *, workers: int | None = None,
+              scheduler: str | None = None,
+              advance: Callable[[int], None] | None = None) -> list[dict]:
+    """Fly every (controller, sample) of the campaign and return the rows in that order.
+
+    Parameters
+    ----------
+    campaign : Campaign
+        With ``samples`` and ``seed`` as they should be run.
+    controllers : list of str
+    workers : int, optional
+        Embedded LocalCluster of this many worker processes (default: one per core); 0 flies
+        the cases in this process, without Dask.
+    scheduler : str, optional
+        The address of a running Dask scheduler (``tcp://host:8786``); ``workers`` is then
+        ignored. Its workers must be able to import this package.
+    advance : callable, optional
+        Called with 1 after each finished case (the progress bar).
+    """
+    cases = [(name, sample) for name in controllers for sample in range(campaign.samples)]
+    tick = advance or (lambda count: None)
+    if scheduler is None and workers == 0:
+        rows = []
+        for name, sample in cases:
+            rows.append(fly_case(campaign, name, sample))
+            tick(1)
+        return rows
+    from distributed import as_completed
+    with dask_client(workers, scheduler) as client:
+        # Sent once to every worker instead of once per task.
+        shared = client.scatter(campaign, broadcast=True)
+        futures = client.map(fly_case, [shared] * len(cases), [c for c, _ in cases],
+                             [s for _, s in cases], pure=False)
+        order = {future.key: index for index, future in enumerate(futures)}
+        rows: list[dict | None] = [None] * len(cases)
+        for future in as_completed(futures):
+            rows[order[future.key]] = future.result()
+            tick(1)
+    return rows
+
+
+@contextmanager
+def dask_client(workers: int | None = None, scheduler: str | None = None) -> Iterator:
+    """Yield a Dask client: to ``scheduler``, or to an embedded LocalCluster of ``workers``.
+
+    The embedded workers are processes (the flights are pure Python: threads would share one
+    interpreter lock) with one thread each, started with this package on their PYTHONPATH
+    and their scratch space in the temporary folder, not the current one.
+    """
+    import logging
+
+    from distributed import Client, LocalCluster
+    if scheduler is not None:
+        with Client(scheduler) as client:
+            _check_workers_import(client)
+            yield client
+        return
+    path = os.pathsep.join(p for p in (str(PACKAGE_ROOT), os.environ.get('PYTHONPATH', ''))
+                           if p)
+    count = default_workers() if workers is None else int(workers)
+    if count < 1:
+        raise ValueError(f'an embedded cluster needs at least 1 worker, got {count}')
+    cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=logging.ERROR,
+                           local_directory=tempfile.gettempdir(), env={'PYTHONPATH': path})
+    with cluster, Client(cluster) as client:
+        yield client
+
+
+def _worker_can_import() -> str:
+    import anfitsmc_ros.campaign.outcome as outcome
+    return outcome.__file__
+
+
+def _check_workers_import(client) -> None:
+    """Fail early, naming the workers, when the remote ones cannot import the package."""
+    try:
+        client.run(_worker_can_import)
+    except ImportError as err:
+        raise RuntimeError('the Dask workers cannot import anfitsmc_ros: install this package '
+                           f'(same version) on every worker ({err})') from err
+
+
+def write_table(path: str | Path, columns: list[str], rows: list[dict]) -> None:
+    """Write the rows as CSV: floats in their shortest round-trip form, NaN as ``nan``.
+
+    ``repr`` of a float reads back to the same float, so the file holds the numbers bit for
+    bit (pandas reads it; ``True``/``False`` come back as booleans).
+    """
+    with Path(path).open('w', encoding='utf-8', newline='') as stream:
+        writer = csv.writer(stream, lineterminator='\n')
+        writer.writerow(columns)
+        for row in rows:
+            writer.writerow([repr(row[c]) if isinstance(row[c], float) else row[c]
+                             for c in columns])
