@@ -134,10 +134,12 @@ def format_summary(summary: dict) -> str:
         share = f'{result["successes"]}/{result["samples"]} ({100 * rate:.0f} %)'
         low, high = result['success_ci95']
         cells = []
-        for phase in result['phases']:
+        for index, phase in enumerate(result['phases']):
             stats = phase['rmse_position_m']
-            p50, p90 = (_fmt(stats['p50']), _fmt(stats['p90']))
-            cells.append(f'[{phase["start_s"]:g}, {phase["end_s"]:g}] {p50} / {p90}')
+            # Phases are [start, end) except the last, which is closed (core.metrics).
+            closing = ']' if index == len(result['phases']) - 1 else ')'
+            cells.append(f'[{phase["start_s"]:g}, {phase["end_s"]:g}{closing} '
+                         f'{_fmt(stats["p50"])} / {_fmt(stats["p90"])}')
         lines.append(f'{name:10} {share:>14} {f"[{low:.2f}, {high:.2f}]":>15} '
                      f'{result["diverged"]:>8}  ' + '; '.join(cells))
         lines.append(f'{"":10} worst samples: {", ".join(map(str, result["worst"]))}')
