@@ -37,7 +37,7 @@ def _cli(*args: str, cwd: Path = REPO) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope='module')
 def smoke_runs(tmp_path_factory):
-    """The smoke campaign run by the command line in this process and on two Dask workers."""
+    """Run the smoke campaign by the command line in this process and on two Dask workers."""
     runs = {}
     for label, workers in (('single', '0'), ('dask', '2')):
         output = tmp_path_factory.mktemp(label)
@@ -341,7 +341,7 @@ def test_progress_bar_goes_to_stderr(smoke_runs):
 
 # ----------------------------------------------------------------------------- statistics
 def _wilson_by_bisection(successes: int, trials: int, z: float) -> tuple[float, float]:
-    """The Wilson interval as its definition: the p whose score test does not reject."""
+    """Compute the Wilson interval as defined: the p whose score test does not reject."""
     p_hat = successes / trials
 
     def inside(p: float) -> bool:
