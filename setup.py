@@ -14,6 +14,7 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
         ('share/' + PACKAGE + '/config/scenarios', glob('config/scenarios/*.yaml')),
+        ('share/' + PACKAGE + '/config/campaigns', glob('config/campaigns/*.yaml')),
     ],
     install_requires=['setuptools', 'numpy', 'PyYAML'],
     zip_safe=True,
@@ -34,6 +35,7 @@ setup(
             'fly = anfitsmc_ros.fly:main',
             'sim = anfitsmc_ros.sim:main',
             'report = anfitsmc_ros.report:main',
+            'campaign = anfitsmc_ros.campaign.cli:main',
         ],
     },
 )
