@@ -206,6 +206,21 @@ def test_two_dask_workers_give_the_single_process_numbers_bit_for_bit(smoke_runs
     assert table['rmse_position_m'].nunique() == len(table)
 
 
+def test_an_external_scheduler_gives_the_same_rows(tmp_path, smoke_runs):
+    import logging
+
+    from distributed import LocalCluster
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None, silence_logs=logging.ERROR) as cluster:
+        result = _cli('--campaign', str(SMOKE), '--controller', 'pid', '--quiet',
+                      '--scheduler', cluster.scheduler_address, '--output', str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    header, *rows = (tmp_path / 'samples.csv').read_text().splitlines()
+    single = (smoke_runs['single'][0] / 'samples.csv').read_text().splitlines()
+    assert header == single[0]
+    assert rows == [line for line in single[1:] if line.startswith('pid,')]
+
+
 def test_table_has_a_row_per_controller_and_sample_and_every_column(smoke_runs):
     campaign = load_campaign(SMOKE)
     table = pd.read_csv(smoke_runs['single'][0] / 'samples.csv')
