@@ -134,6 +134,10 @@ class VehicleParams:
 
 #: The keys of the ``vehicle`` mapping: the fields of :class:`VehicleParams`, in order.
 VEHICLE_KEYS = tuple(spec.name for spec in dataclasses.fields(VehicleParams))
+#: The scalar and the 3-vector fields (the vectors scale element-wise).
+SCALAR_KEYS = tuple(spec.name for spec in dataclasses.fields(VehicleParams)
+                    if spec.metadata['length'] is None)
+VECTOR_KEYS = tuple(key for key in VEHICLE_KEYS if key not in SCALAR_KEYS)
 
 
 def default_vehicle_path() -> Path:
@@ -166,3 +170,31 @@ def load_vehicle(path: str | Path | None = None) -> VehicleParams:
     if not isinstance(section, dict):
         raise ConfigError(path, 'vehicle', 'must be a mapping of vehicle parameters')
     return VehicleParams.from_mapping(section, path)
+
+
+def scaled_vehicle(vehicle: VehicleParams, scale: Mapping[str, Any],
+                   source: str | Path = '<vehicle>') -> VehicleParams:
+    """A copy of ``vehicle`` with parameters multiplied by ``scale`` (vectors element-wise).
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+        The nominal parameters.
+    scale : mapping
+        Factors by field name: a number for a scalar, a list of 3 for a vector.
+    source : str or Path
+        Named in the error if the scaled vehicle is invalid.
+
+    Raises
+    ------
+    ConfigError
+        If the scaled vehicle breaks a rule of :meth:`VehicleParams.from_mapping` (e.g. it
+        cannot hover).
+    """
+    scaled = vehicle.to_mapping()
+    for key, factor in scale.items():
+        if key in VECTOR_KEYS:
+            scaled[key] = [v * f for v, f in zip(scaled[key], factor)]
+        else:
+            scaled[key] = scaled[key] * factor
+    return VehicleParams.from_mapping(scaled, source)
