@@ -4,7 +4,8 @@ The layers, bottom up (docs/ARCHITECTURE.md draws them):
 
 - ``core``: models, controllers, references, scenarios, metrics; numpy and the standard library.
 - ``mavlink`` (pymavlink) and ``bag`` (rosbags): each on the core only.
-- ``tools``: the ROS-free command lines ``sim`` and ``report``.
+- ``tools``: the ROS-free command lines ``sim``, ``report`` and ``campaign``; ``sim`` may fly
+  the MAVLink closed loop in process, so tools may import ``mavlink``.
 - ``nodes``: the rclpy translators; the only importers of ``nodes``.
 - ``flight``: the orchestration of child processes for ``fly``; starts nodes by their command
   lines, never imports them.
@@ -34,7 +35,7 @@ MAY_IMPORT = {
     'core': {'core'},
     'mavlink': {'core', 'mavlink'},
     'bag': {'core', 'bag'},
-    'tools': {'core', 'bag', 'tools'},
+    'tools': {'core', 'bag', 'mavlink', 'tools'},
     'nodes': {'core', 'mavlink', 'bag', 'nodes'},
     'flight': {'core', 'mavlink', 'bag', 'tools', 'flight'},
     'cli': {'core', 'mavlink', 'bag', 'tools', 'flight', 'cli'},
