@@ -182,9 +182,9 @@ def test_sigma_hat_grows_with_either_sign_of_s_and_is_projected():
         assert np.sign(s_x) == -np.sign(dx)
         assert_allclose(ctrl.sigma_hat[0], DT_S * lam * s_x * math.tanh(s_x / b), rtol=1e-12)
         assert ctrl.sigma_hat[0] > 0.0
-    gains['anfitsmc']['lambda'] = [1e9] * 6
+    gains['anfitsmc']['lambda'] = [1e6] * 6          # the largest gain the rules allow
     ctrl = make_controller('anfitsmc', VEHICLE, gains, DT_S)
-    ctrl.update(0.0, make_state([3.1, 0.0, 2.0], [0, 0, 0], [0, 0, 0], [0, 0, 0]), ref)
+    ctrl.update(0.0, make_state([4.0, 0.0, 2.0], [0, 0, 0], [0, 0, 0], [0, 0, 0]), ref)
     assert ctrl.sigma_hat[0] == gains['anfitsmc']['sigma_max'][0]
 
 
