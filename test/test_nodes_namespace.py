@@ -50,17 +50,18 @@ def test_two_vehicles_in_two_namespaces_fly_their_own_scenarios(ros_env, ros_dom
     odometry = {v: [] for v in HOVER_X_M}
     wrenches = {v: [] for v in HOVER_X_M}
     statuses = []
+    wrench_subs = []
     for vehicle in HOVER_X_M:
         peer.node.create_subscription(Odometry, f'/{vehicle}/odom', odometry[vehicle].append,
                                       ODOM_QOS)
-        peer.node.create_subscription(WrenchStamped, f'/{vehicle}/cmd_wrench',
-                                      wrenches[vehicle].append, COMMAND_QOS)
+        wrench_subs.append(peer.node.create_subscription(
+            WrenchStamped, f'/{vehicle}/cmd_wrench', wrenches[vehicle].append, COMMAND_QOS))
     peer.node.create_subscription(DiagnosticArray, '/diagnostics',
                                   lambda m: statuses.extend(m.status), DIAGNOSTICS_QOS)
     # uav2's law comes from a param file keyed like the shipped ones (any namespace).
     ftsmc = tmp_path / 'ftsmc.yaml'
     ftsmc.write_text('/**/controller:\n  ros__parameters:\n    controller_type: ftsmc\n')
-    processes, plants = [], {}
+    processes, plants, plant_argv = [], {}, {}
     try:
         for vehicle in HOVER_X_M:
             ns = ['-r', f'__ns:=/{vehicle}']
@@ -76,12 +77,17 @@ def test_two_vehicles_in_two_namespaces_fly_their_own_scenarios(ros_env, ros_dom
             plant = node_argv('plant_sim', ['vehicle.yaml', 'plant_sim.yaml'],
                               f'scenario:={scenario}', 'wait_for_subscribers:=2',
                               'settle_s:=0.3') + ns
-            for name, argv in (('reference', reference), ('controller', controller),
-                               ('plant_sim', plant)):
-                process = start(argv, ros_env, tmp_path / f'{vehicle}_{name}.log')
-                processes.append(process)
-                if name == 'plant_sim':
-                    plants[vehicle] = process
+            for name, argv in (('reference', reference), ('controller', controller)):
+                processes.append(start(argv, ros_env, tmp_path / f'{vehicle}_{name}.log'))
+            plant_argv[vehicle] = plant
+        # plant_sim waits for its odometry subscribers (controller and this peer), but nothing
+        # waits for this peer to match the controllers' commands: do that before any flight
+        # starts, so that on a slow machine no command flies by unseen.
+        assert peer.spin_until(lambda: all(sub.get_publisher_count() == 1
+                                           for sub in wrench_subs), timeout_s=60)
+        for vehicle, argv in plant_argv.items():
+            plants[vehicle] = start(argv, ros_env, tmp_path / f'{vehicle}_plant_sim.log')
+            processes.append(plants[vehicle])
         assert peer.spin_until(lambda: all(p.poll() is not None for p in plants.values()),
                                timeout_s=180), 'the flights did not end'
         peer.spin_for(0.5)
