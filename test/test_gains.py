@@ -45,9 +45,15 @@ def test_shipped_file_is_valid_and_anfitsmc_is_table_2():
 def test_every_parameter_in_the_file_has_a_rule_and_every_rule_a_parameter():
     raw = load_param_file(default_gains_path(), 'controller')
     for section in (*CONTROLLER_TYPES, 'allocation'):
-        assert set(raw[section]) == set(gain_rules(section)), section
-        for key, rule in gain_rules(section).items():
+        rules = gain_rules(section)
+        required = {key for key, rule in rules.items() if rule.default is None}
+        # Optional parameters (robust adaptation, anti-windup mode) may be absent: they then
+        # take their default, the paper's behaviour.
+        assert required <= set(raw[section]) <= set(rules), section
+        for key, rule in rules.items():
             assert rule.description
+            if key not in raw[section]:
+                continue
             value = raw[section][key]
             # Doubles only, so ROS sees one type per parameter.
             values = value if isinstance(value, list) else [value]
@@ -141,3 +147,25 @@ def test_rules_accept_their_boundaries_as_stated():
     with pytest.raises(GainError):
         rules['n'].check('anfitsmc.n', [2.0] * 6)
     assert rules['n'].check('anfitsmc.n', [1.999] * 6) == [1.999] * 6
+
+
+def test_optional_gains_default_to_the_paper_and_are_checked_when_given():
+    gains = load_gains()
+    # Absent from config/controller.yaml (Table 2): filled in as off.
+    assert gains['anfitsmc']['sigma_leakage'] == [0.0] * 6
+    assert gains['anfitsmc']['k_leakage'] == [0.0] * 6
+    assert gains['anfitsmc']['adaptation_deadzone'] == [0.0] * 6
+    assert gains['allocation']['anti_windup_per_channel'] == 0.0
+    assert gain_rules('allocation')['anti_windup_per_channel'].text() == \
+        'anti_windup_per_channel in {0, 1}'
+    for section, key, value, named in (
+            ('anfitsmc', 'sigma_leakage', [0.0, 0.0, 0.0, -0.1, 0.0, 0.0],
+             'anfitsmc.sigma_leakage[3]'),
+            ('anfitsmc', 'adaptation_deadzone', [0.0] * 5, 'anfitsmc.adaptation_deadzone'),
+            ('allocation', 'anti_windup_per_channel', 0.5, 'allocation.anti_windup_per_channel'),
+            ('allocation', 'anti_windup_per_channel', True,
+             'allocation.anti_windup_per_channel')):
+        bad = copy.deepcopy(gains)
+        bad[section][key] = value
+        with pytest.raises(GainError, match=named.replace('[', r'\[').replace(']', r'\]')):
+            validate_gains('anfitsmc', bad)

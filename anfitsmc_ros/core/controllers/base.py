@@ -92,6 +92,7 @@ class ControllerBase:
                        float(vehicle.motor_speed_max_radps) ** 2)
         self.tilt_max_rad = math.radians(alloc['tilt_max_deg'])
         self.vertical_floor_mps2 = alloc['vertical_accel_floor_mps2']
+        self._per_channel_anti_windup = alloc['anti_windup_per_channel'] == 1.0
         wn, zeta = alloc['filter_natural_frequency_radps'], alloc['filter_damping']
         #: Command filters of the desired roll and pitch (value, rate, acceleration after a step).
         self.roll_filter = CommandFilter(wn, zeta, dt_s)
@@ -266,8 +267,11 @@ class ControllerBase:
         if not math.isfinite(thrust_n + roll_t + pitch_t + yaw_t + ux + uy + uz + s0 + s1 + s2
                              + s3 + s4 + s5 + roll_d + pitch_d + droll_d + dpitch_d):
             raise _NotFinite
-        position_frozen = sat_thrust or sat_tilt
-        frozen = [position_frozen, position_frozen, position_frozen, *torque_sat]
+        horizontal_frozen = sat_thrust or sat_tilt
+        # Per channel, z holds on the thrust only: with the tilt clamped the allocation still
+        # meets the vertical demand (vertical priority), so z's integral is not winding up.
+        vertical_frozen = sat_thrust if self._per_channel_anti_windup else horizontal_frozen
+        frozen = [horizontal_frozen, horizontal_frozen, vertical_frozen, *torque_sat]
         surfaces = [s0, s1, s2, s3, s4, s5]
         self._advance([e0, e1, e2, e3, e4, e5], [vx, vy, vz, droll, dpitch, dyaw],
                       surfaces, frozen)

@@ -38,7 +38,10 @@ class GainRule:
     """How one parameter must look.
 
     ``length`` is ``N_AXES`` for a per-axis list, ``None`` for a scalar. Bounds are open
-    (strict) unless ``*_closed`` says otherwise; ``None`` means unbounded.
+    (strict) unless ``*_closed`` says otherwise; ``None`` means unbounded. ``choices``, when
+    set, lists the only values allowed (a switch written as a double). ``default``, when set,
+    makes the parameter optional: a gain file without it gets this value (every optional
+    parameter defaults to the paper's behaviour, so older gain files fly as before).
     """
 
     symbol: str
@@ -48,9 +51,13 @@ class GainRule:
     upper: float | None = None
     lower_closed: bool = False
     upper_closed: bool = False
+    choices: tuple[float, ...] | None = None
+    default: float | None = None
 
     def text(self) -> str:
         """The rule as a user reads it, e.g. ``1 < n < 2`` or ``gamma >= 0``."""
+        if self.choices is not None:
+            return f'{self.symbol} in {{{", ".join(_fmt(c) for c in self.choices)}}}'
         low = '<=' if self.lower_closed else '<'
         up = '<=' if self.upper_closed else '<'
         if self.lower is not None and self.upper is not None:
@@ -88,7 +95,15 @@ class GainRule:
         if self.upper is not None and (number > self.upper or
                                        (number == self.upper and not self.upper_closed)):
             raise GainError(f'{name} = {number:g} breaks the rule {self.text()}')
+        if self.choices is not None and number not in self.choices:
+            raise GainError(f'{name} = {number:g} breaks the rule {self.text()}')
         return number
+
+    def default_value(self) -> list[float] | float:
+        """The value an absent optional parameter takes (a list of six for a per-axis one)."""
+        if self.default is None:
+            raise GainError(f'{self.symbol} has no default: it is required')
+        return float(self.default) if self.length is None else [float(self.default)] * self.length
 
 
 def _fmt(bound: float) -> str:
@@ -129,6 +144,15 @@ _RULES: dict[str, dict[str, GainRule]] = {
                                    '0 <= sigma_hat <= sigma_max', **_NON_NEGATIVE),
         'epsilon': _scalar('epsilon', 'floor of |de| in |de|^(1-n) (axis unit per s)',
                            **_POSITIVE),
+        # Robust adaptation (docs/CONTROL_LAW.md#robust-adaptation); 0 = off = the paper.
+        'sigma_leakage': _axes('sigma_leakage', 'leakage rate of sigma_hat toward '
+                               'sigma_hat_initial, sigma-modification (1/s; 0 = none)',
+                               default=0.0, **_NON_NEGATIVE),
+        'k_leakage': _axes('k_leakage', 'leakage rate of k_hat toward k_hat_initial, '
+                           'sigma-modification (1/s; 0 = none)', default=0.0, **_NON_NEGATIVE),
+        'adaptation_deadzone': _axes('adaptation_deadzone', 'no adaptation of k_hat, sigma_hat '
+                                     'while |s| < this (surface units; 0 = none)',
+                                     default=0.0, **_NON_NEGATIVE),
     },
     'tsmc': {
         'beta': _axes('beta', 'weight of sig(e)^(q/p) in the surface', **_POSITIVE),
@@ -165,6 +189,10 @@ _RULES: dict[str, dict[str, GainRule]] = {
             'filter (rad/s)', **_POSITIVE),
         'filter_damping': _scalar('filter_damping', 'damping ratio of the roll/pitch command '
                                   'filter (-)', **_POSITIVE),
+        'anti_windup_per_channel': _scalar(
+            'anti_windup_per_channel', 'anti-windup: 0 holds the x, y, z integrals together on '
+            'a thrust or tilt clamp (the paper), 1 holds x, y on either and z on the thrust only',
+            choices=(0.0, 1.0), default=0.0),
     },
 }
 
@@ -185,17 +213,21 @@ def gain_rules(name: str) -> dict[str, GainRule]:
 
 
 def validate_section(section: str, values: Any) -> dict:
-    """One section's gains as floats (lists for per-axis gains); GainError when any is invalid."""
+    """One section's gains as floats (lists for per-axis gains); GainError when any is invalid.
+
+    An optional parameter (``GainRule.default``) absent from ``values`` gets its default.
+    """
     rules = gain_rules(section)
     if not isinstance(values, dict):
         raise GainError(f'{section}: must be a mapping of gains, got {values!r}')
     unknown = sorted(set(values) - set(rules))
     if unknown:
         raise GainError(f'{section}.{unknown[0]}: unknown gain (known: {", ".join(rules)})')
-    missing = [key for key in rules if key not in values]
+    missing = [key for key, rule in rules.items() if key not in values and rule.default is None]
     if missing:
         raise GainError(f'{section}.{missing[0]}: missing ({rules[missing[0]].description})')
-    checked = {key: rule.check(f'{section}.{key}', values[key]) for key, rule in rules.items()}
+    checked = {key: rule.check(f'{section}.{key}', values[key]) if key in values
+               else rule.default_value() for key, rule in rules.items()}
     for owner, small, large, text in _ORDER_RULES:
         if owner != section:
             continue
