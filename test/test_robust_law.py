@@ -119,3 +119,35 @@ def motor_loss(loss: float):
 
 def worst_error_after(log, start_s: float) -> float:
     return float(np.max(log.position_error_m()[log.stamp_s >= start_s]))
+
+
+def test_table2_loses_the_vehicle_at_a_motor_loss_the_robust_file_keeps():
+    # Measured (docs/CONTROLLERS.md#robust-law-attitude-stiffness-leakage-dead-zone): Table 2
+    # tracks below 10 % loss of motor 1 and diverges above 14 %; the robust file, whose
+    # attitude surface is stiff (eta_att = 200), tracks to about 55 %. 30 % sits well inside
+    # both margins: the soft attitude surface, not the loss itself, loses the vehicle.
+    scenario = motor_loss(0.30)
+    _, diverged = run_closed_loop(scenario, 'anfitsmc', gains=TABLE2)
+    assert diverged, 'Table 2 now survives 30 % motor loss: re-measure docs/CONTROLLERS.md'
+    log, diverged = run_closed_loop(scenario, 'anfitsmc', gains=ROBUST)
+    assert not diverged
+    assert worst_error_after(log, 5.0) < 0.5
+    # The same flight with only eta_att back at Table 2's 3 is lost: eta is the mechanism.
+    soft = copy.deepcopy(ROBUST)
+    soft['anfitsmc']['eta'] = TABLE2['anfitsmc']['eta']
+    _, diverged = run_closed_loop(scenario, 'anfitsmc', gains=soft)
+    assert diverged
+
+
+def test_robust_file_differs_from_table2_only_where_its_header_says():
+    for section, values in TABLE2.items():
+        if section not in ('anfitsmc', 'allocation'):
+            assert ROBUST[section] == values, section
+    changed = {key for key, values in TABLE2['anfitsmc'].items()
+               if ROBUST['anfitsmc'][key] != values}
+    assert changed == {'eta', 'sigma_leakage', 'adaptation_deadzone'}
+    assert ROBUST['anfitsmc']['eta'][:3] == TABLE2['anfitsmc']['eta'][:3]
+    assert {key for key, value in TABLE2['allocation'].items()
+            if ROBUST['allocation'][key] != value} == {'anti_windup_per_channel'}
+    # And Table 2's file holds exactly the package's current gains.
+    assert TABLE2 == load_gains()
