@@ -21,10 +21,73 @@ mavlink_vehicle_sim:
     # Setpoint decoding; must match config/mavlink_bridge.yaml (setpoint.hover_thrust, max_torque_nm)
     hover_thrust: 0.5                      # normalised thrust that carries the weight (MPC_THR_HOVER / MOT_THST_HOVER)
     max_torque_nm: [3.37, 3.37, 1.146]     # actuator mode: torque (N*m) of a normalised +-1, roll pitch yaw (rotor limits)
-    # Inner loops of the simulated autopilot (per axis roll, pitch, yaw / x, y, z)
-    attitude_gain_per_s: [20.0, 20.0, 8.0]     # rate setpoint (rad/s) per rad of attitude error
-    rate_gain_per_s: [80.0, 80.0, 30.0]        # angular acceleration (rad/s^2) per rad/s of rate error
-    max_rate_radps: [6.0, 6.0, 3.0]
+    # Inner loops: the firmware's attitude and rate controllers with its parameters, by name and
+    # in its units (docs/HARDWARE.md#the-simulated-vehicles-inner-loops); the values are the
+    # published defaults. Run at rate_hz. A name not listed keeps its default.
+    px4:                                   # mc_att_control, mc_rate_control (profile px4)
+      MC_ROLL_P: 6.5                       # attitude P (1/s)
+      MC_PITCH_P: 6.5
+      MC_YAW_P: 2.8
+      MC_YAW_WEIGHT: 0.4                   # share of the yaw error taken with roll/pitch (0..1)
+      MC_ROLLRATE_MAX: 220.0               # rate setpoint limits (deg/s)
+      MC_PITCHRATE_MAX: 220.0
+      MC_YAWRATE_MAX: 200.0
+      MC_ROLLRATE_P: 0.15                  # rate PID, normalised torque per rad/s
+      MC_ROLLRATE_I: 0.2
+      MC_ROLLRATE_D: 0.003                 # D on the measured angular acceleration
+      MC_ROLLRATE_FF: 0.0
+      MC_ROLLRATE_K: 1.0                   # scales P, I and D
+      MC_RR_INT_LIM: 0.3                   # integrator limit (normalised torque)
+      MC_PITCHRATE_P: 0.15
+      MC_PITCHRATE_I: 0.2
+      MC_PITCHRATE_D: 0.003
+      MC_PITCHRATE_FF: 0.0
+      MC_PITCHRATE_K: 1.0
+      MC_PR_INT_LIM: 0.3
+      MC_YAWRATE_P: 0.2
+      MC_YAWRATE_I: 0.1
+      MC_YAWRATE_D: 0.0
+      MC_YAWRATE_FF: 0.0
+      MC_YAWRATE_K: 1.0
+      MC_YR_INT_LIM: 0.3
+      MC_YAW_TQ_CUTOFF: 2.0                # yaw torque low pass (Hz, 0 = off)
+      IMU_DGYRO_CUTOFF: 30.0               # angular acceleration (D term) low pass (Hz, 0 = off)
+    ardupilot:                             # AC_AttitudeControl_Multi (profile ardupilot)
+      ATC_ANG_RLL_P: 4.5                   # angle P (1/s), through the square-root controller
+      ATC_ANG_PIT_P: 4.5
+      ATC_ANG_YAW_P: 4.5
+      ATC_ACCEL_R_MAX: 110000.0            # acceleration limits (cdeg/s^2, 0 = none)
+      ATC_ACCEL_P_MAX: 110000.0
+      ATC_ACCEL_Y_MAX: 27000.0
+      ATC_RATE_R_MAX: 0.0                  # rate target limits (deg/s, 0 = none)
+      ATC_RATE_P_MAX: 0.0
+      ATC_RATE_Y_MAX: 0.0
+      ATC_INPUT_TC: 0.15                   # attitude input time constant (s)
+      ATC_RATE_FF_ENAB: 1.0                # 1: shaped target, rate feed-forward; 0: steps
+      ATC_RAT_RLL_P: 0.135                 # rate PID, normalised motor output per rad/s
+      ATC_RAT_RLL_I: 0.135
+      ATC_RAT_RLL_D: 0.0036
+      ATC_RAT_RLL_FF: 0.0
+      ATC_RAT_RLL_IMAX: 0.5
+      ATC_RAT_RLL_FLTT: 20.0               # target, error, derivative filters (Hz, 0 = off)
+      ATC_RAT_RLL_FLTE: 0.0
+      ATC_RAT_RLL_FLTD: 20.0
+      ATC_RAT_PIT_P: 0.135
+      ATC_RAT_PIT_I: 0.135
+      ATC_RAT_PIT_D: 0.0036
+      ATC_RAT_PIT_FF: 0.0
+      ATC_RAT_PIT_IMAX: 0.5
+      ATC_RAT_PIT_FLTT: 20.0
+      ATC_RAT_PIT_FLTE: 0.0
+      ATC_RAT_PIT_FLTD: 20.0
+      ATC_RAT_YAW_P: 0.18
+      ATC_RAT_YAW_I: 0.018
+      ATC_RAT_YAW_D: 0.0
+      ATC_RAT_YAW_FF: 0.0
+      ATC_RAT_YAW_IMAX: 0.5
+      ATC_RAT_YAW_FLTT: 20.0
+      ATC_RAT_YAW_FLTE: 2.5
+      ATC_RAT_YAW_FLTD: 20.0
     position_gain_per_s2: [2.0, 2.0, 4.0]      # own position hold (POSCTL, LOITER, LAND)
     velocity_gain_per_s: [2.5, 2.5, 3.5]
     max_tilt_rad: 0.6

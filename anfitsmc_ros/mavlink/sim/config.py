@@ -1,7 +1,12 @@
-"""The simulated vehicle's settings: :class:`SimConfig` (config/vehicle_sim.yaml)."""
+"""The simulated vehicle's settings: :class:`SimConfig` (config/vehicle_sim.yaml).
+
+The inner loops' gains are the firmware's own parameters, under their firmware names and in the
+firmware's units (:data:`PX4_DEFAULTS`, :data:`ARDUPILOT_DEFAULTS`: the published defaults), so a
+parameter dump of a real vehicle can be pasted into ``config/vehicle_sim.yaml``.
+"""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -12,6 +17,54 @@ from anfitsmc_ros.mavlink import modes
 TELEMETRY_IDS = {'LOCAL_POSITION_NED': mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
                  'ATTITUDE_QUATERNION': mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
                  'ODOMETRY': mavlink.MAVLINK_MSG_ID_ODOMETRY}
+
+#: PX4 mc_att_control and mc_rate_control (v1.14+ defaults; gains in normalised torque per
+#: rad/s, rate limits in deg/s, cutoffs in Hz). IMU_DGYRO_CUTOFF filters the measured angular
+#: acceleration the D term acts on (PX4's vehicle_angular_velocity).
+PX4_DEFAULTS = {
+    'MC_ROLL_P': 6.5, 'MC_PITCH_P': 6.5, 'MC_YAW_P': 2.8, 'MC_YAW_WEIGHT': 0.4,
+    'MC_ROLLRATE_MAX': 220.0, 'MC_PITCHRATE_MAX': 220.0, 'MC_YAWRATE_MAX': 200.0,
+    'MC_ROLLRATE_P': 0.15, 'MC_ROLLRATE_I': 0.2, 'MC_ROLLRATE_D': 0.003,
+    'MC_ROLLRATE_FF': 0.0, 'MC_ROLLRATE_K': 1.0, 'MC_RR_INT_LIM': 0.3,
+    'MC_PITCHRATE_P': 0.15, 'MC_PITCHRATE_I': 0.2, 'MC_PITCHRATE_D': 0.003,
+    'MC_PITCHRATE_FF': 0.0, 'MC_PITCHRATE_K': 1.0, 'MC_PR_INT_LIM': 0.3,
+    'MC_YAWRATE_P': 0.2, 'MC_YAWRATE_I': 0.1, 'MC_YAWRATE_D': 0.0,
+    'MC_YAWRATE_FF': 0.0, 'MC_YAWRATE_K': 1.0, 'MC_YR_INT_LIM': 0.3,
+    'MC_YAW_TQ_CUTOFF': 2.0, 'IMU_DGYRO_CUTOFF': 30.0,
+}
+#: ArduPilot Copter AC_AttitudeControl_Multi (4.5 defaults; angle P in 1/s, accelerations in
+#: cdeg/s^2 (0: no limit), rate limits in deg/s (0: none), ATC_INPUT_TC in s, rate PID in
+#: normalised motor output per rad/s, filters in Hz (0: off)).
+ARDUPILOT_DEFAULTS = {
+    'ATC_ANG_RLL_P': 4.5, 'ATC_ANG_PIT_P': 4.5, 'ATC_ANG_YAW_P': 4.5,
+    'ATC_ACCEL_R_MAX': 110000.0, 'ATC_ACCEL_P_MAX': 110000.0, 'ATC_ACCEL_Y_MAX': 27000.0,
+    'ATC_RATE_R_MAX': 0.0, 'ATC_RATE_P_MAX': 0.0, 'ATC_RATE_Y_MAX': 0.0,
+    'ATC_INPUT_TC': 0.15, 'ATC_RATE_FF_ENAB': 1.0,
+    'ATC_RAT_RLL_P': 0.135, 'ATC_RAT_RLL_I': 0.135, 'ATC_RAT_RLL_D': 0.0036,
+    'ATC_RAT_RLL_FF': 0.0, 'ATC_RAT_RLL_IMAX': 0.5,
+    'ATC_RAT_RLL_FLTT': 20.0, 'ATC_RAT_RLL_FLTE': 0.0, 'ATC_RAT_RLL_FLTD': 20.0,
+    'ATC_RAT_PIT_P': 0.135, 'ATC_RAT_PIT_I': 0.135, 'ATC_RAT_PIT_D': 0.0036,
+    'ATC_RAT_PIT_FF': 0.0, 'ATC_RAT_PIT_IMAX': 0.5,
+    'ATC_RAT_PIT_FLTT': 20.0, 'ATC_RAT_PIT_FLTE': 0.0, 'ATC_RAT_PIT_FLTD': 20.0,
+    'ATC_RAT_YAW_P': 0.18, 'ATC_RAT_YAW_I': 0.018, 'ATC_RAT_YAW_D': 0.0,
+    'ATC_RAT_YAW_FF': 0.0, 'ATC_RAT_YAW_IMAX': 0.5,
+    'ATC_RAT_YAW_FLTT': 20.0, 'ATC_RAT_YAW_FLTE': 2.5, 'ATC_RAT_YAW_FLTD': 20.0,
+}
+#: Parameters that are weights or switches in [0, 1]; every other one is >= 0 (gains, limits).
+_UNIT_INTERVAL = ('MC_YAW_WEIGHT', 'ATC_RATE_FF_ENAB')
+
+
+def _firmware_params(params: dict, key: str, defaults: dict, source: str) -> dict:
+    """``params[key]`` (a mapping of firmware parameter names) over ``defaults``, checked."""
+    given = params.get(key, {})
+    if not isinstance(given, dict) or set(given) - set(defaults):
+        unknown = sorted(set(given) - set(defaults)) if isinstance(given, dict) else given
+        raise ConfigError(source, key, f'must map firmware parameter names ({len(defaults)} '
+                          f'known) to numbers; unknown: {unknown}')
+    read = ParamReader(given, source, defaults)
+    return {name: read.number(name, minimum=0.0,
+                              maximum=1.0 if name in _UNIT_INTERVAL else None)
+            for name in defaults}
 
 
 @dataclass
@@ -33,9 +86,10 @@ class SimConfig:
     offboard_loss_action: str = 'land'
     hover_thrust: float = 0.5
     max_torque_nm: tuple = (1.0, 1.0, 0.2)
-    attitude_gain_per_s: tuple = (10.0, 10.0, 5.0)
-    rate_gain_per_s: tuple = (40.0, 40.0, 20.0)
-    max_rate_radps: tuple = (6.0, 6.0, 3.0)
+    #: PX4 inner-loop parameters by firmware name (:data:`PX4_DEFAULTS`)
+    px4: dict = field(default_factory=lambda: dict(PX4_DEFAULTS))
+    #: ArduPilot inner-loop parameters by firmware name (:data:`ARDUPILOT_DEFAULTS`)
+    ardupilot: dict = field(default_factory=lambda: dict(ARDUPILOT_DEFAULTS))
     position_gain_per_s2: tuple = (2.0, 2.0, 4.0)
     velocity_gain_per_s: tuple = (2.5, 2.5, 3.5)
     max_tilt_rad: float = 0.6
@@ -52,7 +106,8 @@ class SimConfig:
     def from_params(cls, params: dict, source: str = '<vehicle_sim>') -> 'SimConfig':
         """Validate the sim's parameters; ConfigError names the key and the rule."""
         defaults = dataclass_defaults(cls)
-        read = ParamReader({k: v for k, v in params.items() if k != 'telemetry_rates_hz'},
+        nested = ('telemetry_rates_hz', 'px4', 'ardupilot')
+        read = ParamReader({k: v for k, v in params.items() if k not in nested},
                            source, defaults)
         rates = params.get('telemetry_rates_hz', {})
         if not isinstance(rates, dict) or set(rates) - set(TELEMETRY_IDS):
@@ -76,9 +131,8 @@ class SimConfig:
             offboard_loss_action=read.choice('offboard_loss_action', ('land', 'hold')),
             hover_thrust=read.number('hover_thrust', minimum=0.05, maximum=0.95),
             max_torque_nm=read.vector('max_torque_nm', 3, positive=True),
-            attitude_gain_per_s=read.vector('attitude_gain_per_s', 3, minimum=0.0),
-            rate_gain_per_s=read.vector('rate_gain_per_s', 3, minimum=0.0),
-            max_rate_radps=read.vector('max_rate_radps', 3, positive=True),
+            px4=_firmware_params(params, 'px4', PX4_DEFAULTS, source),
+            ardupilot=_firmware_params(params, 'ardupilot', ARDUPILOT_DEFAULTS, source),
             position_gain_per_s2=read.vector('position_gain_per_s2', 3, minimum=0.0),
             velocity_gain_per_s=read.vector('velocity_gain_per_s', 3, minimum=0.0),
             max_tilt_rad=read.number('max_tilt_rad', positive=True, maximum=1.2),
