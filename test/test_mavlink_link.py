@@ -294,7 +294,8 @@ def test_ardupilot_guid_timeout_levels_and_holds_altitude(closing):
     link.start_offboard()
     tilt = euler_to_quat(0.3, 0.0, 0.0)
     assert wait_for(lambda: link.offboard.active, 5.0, stream(link, q=tilt))
-    wait_for(lambda: False, 0.4, stream(link, q=tilt))
+    # ArduPilot's shaped attitude target (ATC_INPUT_TC 0.15 s) settles within about a second.
+    wait_for(lambda: False, 1.0, stream(link, q=tilt))
     assert quat_to_euler(sim.state().quaternion_wxyz)[0] == pytest.approx(0.3, abs=0.05)
     time.sleep(1.5)                                           # > GUID_TIMEOUT without setpoints
     state = sim.state()
