@@ -159,7 +159,7 @@ def _canonical(q: np.ndarray) -> np.ndarray:
 
 
 def quat_from_rotation_vector(v: np.ndarray) -> np.ndarray:
-    """Unit quaternion of a rotation vector (axis times angle, rad)."""
+    """Return the unit quaternion of a rotation vector (axis times angle, rad)."""
     angle = float(np.linalg.norm(v))
     if angle < 1e-12:
         return np.array([1.0, 0.0, 0.0, 0.0])
@@ -168,7 +168,7 @@ def quat_from_rotation_vector(v: np.ndarray) -> np.ndarray:
 
 
 def rotation_vector(q: np.ndarray) -> np.ndarray:
-    """Rotation vector of a unit quaternion, its angle wrapped to [-pi, pi]."""
+    """Return the rotation vector of a unit quaternion, its angle wrapped to [-pi, pi]."""
     sin_half = float(np.linalg.norm(q[1:]))
     if sin_half < 1e-12:
         return np.zeros(3)
@@ -597,5 +597,5 @@ class InnerLoops:
 
 
 def cos_tilt(st: VehicleState) -> float:
-    """cos of the angle between the body z axis and the vertical."""
+    """Return the cosine of the angle between the body z axis and the vertical."""
     return float(quat_to_rotation_matrix(st.quaternion_wxyz)[2, 2])
