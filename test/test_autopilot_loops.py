@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The simulated vehicle's PX4 and ArduPilot inner loops against computations of their own.
 
 Each loop's first outputs are worked out by hand from the firmware's published equations and

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The simulated vehicle's settings: :class:`SimConfig` (config/vehicle_sim.yaml).
 
 The inner loops' gains are the firmware's own parameters, under their firmware names and in the

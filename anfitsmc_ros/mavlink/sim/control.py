@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The simulated autopilot's own loops: position -> attitude -> body rates -> torques, thrust.
 
 The attitude and rate loops are those of the firmware the profile stands for, with its
