@@ -2,7 +2,10 @@
 # Hardware: set connection (and baud) for your link, setpoint.mode for your firmware (docs/HARDWARE.md).
 mavlink_bridge:
   ros__parameters:
-    connection: 'udpin:0.0.0.0:14540'      # pymavlink: /dev/ttyAMA0 (serial), udpin:ADDR:PORT, udpout:HOST:PORT, tcp:HOST:PORT
+    # connection: /dev/ttyAMA0 (serial), udpin:ADDR:PORT, udpout:HOST:PORT, tcp:HOST:PORT.
+    # The default listens on this host only; read docs/HARDWARE.md before 0.0.0.0.
+    connection: 'udpin:127.0.0.1:14540'
+    peer_address: ''                       # udpin: the one peer (HOST:PORT); '' = first valid
     baud: 921600                           # serial links only (TELEM2 at MAV_1_CONFIG / SER_TEL2_BAUD)
     system_id: 0                           # autopilot system id; 0 = the first autopilot heartbeat's
     autopilot_component_id: 1              # component of the autopilot the commands go to (1 = MAV_COMP_ID_AUTOPILOT1)

@@ -2,7 +2,9 @@
 # the rigid-body plant of config/vehicle.yaml, flying a scenario's initial state and disturbances.
 mavlink_vehicle_sim:
   ros__parameters:
-    connection: 'udpin:127.0.0.1:14540'   # where the bridge reaches it (udpin: it answers the sender)
+    connection: 'udpin:127.0.0.1:14540'   # where the bridge reaches it (udpin: one peer)
+    peer_address: ''                       # udpin: the one companion (HOST:PORT); '' = first valid
+    peer_timeout_s: 3.0                    # udpin: a peer silent this long (s) is released
     profile: 'px4'                         # px4 | ardupilot: whose rules the autopilot keeps
     system_id: 1
     component_id: 1

@@ -4,6 +4,12 @@ Every COMMAND_LONG waits for its COMMAND_ACK; without one within ``timeout_s`` i
 with ``confirmation + 1``, up to ``retries`` times. One command of each id is in flight at a
 time (an ACK names only the command id); later ones queue behind it. MAV_RESULT_IN_PROGRESS
 restarts the wait.
+
+An ACK answers our request only when it is addressed to us: its target_system /
+target_component (MAVLink 2 extension fields) are our ids, or 0/0. PX4 addresses every ACK to
+the command's sender; ArduPilot does too (GCS_MAVLINK::handle_command_long), but a MAVLink 1
+ACK has no target fields and some ArduPilot ACKs (the one sent before a reboot) leave them 0.
+An ACK of the same command id for a ground station on the same link is not ours.
 """
 from __future__ import annotations
 
@@ -56,7 +62,8 @@ class CommandEngine:
     retries : int
         Re-sends before giving up.
     counters : dict
-        The link's counters: ``commands_sent``, ``commands_refused``, ``commands_timed_out``.
+        The link's counters: ``commands_sent``, ``commands_refused``, ``commands_timed_out``,
+        ``acks_ignored``.
     on_problem : callable
         ``on_problem(text)`` for a refusal or a command given up.
     """
@@ -85,10 +92,16 @@ class CommandEngine:
             self._transmit(request)
         return request
 
-    def handle_ack(self, msg) -> None:
-        """Answer the pending request a COMMAND_ACK names (others are ignored)."""
+    def handle_ack(self, msg, own_ids: tuple[int, int]) -> None:
+        """Answer the pending request a COMMAND_ACK names, if the ACK is addressed to us.
+
+        ``own_ids`` is our (system, component); an ACK for anyone else, or for no request in
+        flight, is counted in ``acks_ignored``. The caller checks that the autopilot sent it.
+        """
+        target = (getattr(msg, 'target_system', 0), getattr(msg, 'target_component', 0))
         request = self._pending.get(msg.command)
-        if request is None:
+        if request is None or target not in (own_ids, (0, 0)):
+            self._counters['acks_ignored'] += 1
             return
         if msg.result == mavlink.MAV_RESULT_IN_PROGRESS:
             request.deadline_s = self._clock() + self._timeout_s

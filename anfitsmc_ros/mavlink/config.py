@@ -7,6 +7,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from anfitsmc_ros.core.config import ConfigError, ParamReader, dataclass_defaults
 from anfitsmc_ros.mavlink import modes
+from anfitsmc_ros.mavlink.endpoint import parse_udp_address
 from anfitsmc_ros.mavlink.setpoints import SetpointConfig
 from anfitsmc_ros.mavlink.telemetry import SOURCES
 
@@ -19,6 +20,7 @@ class LinkConfig:
     """Validated link settings (config/mavlink_bridge.yaml, see its comments for units)."""
 
     connection: str
+    peer_address: str = ''               # udpin: the one peer (HOST:PORT); '' = first valid
     baud: int = 921600
     system_id: int = 0                   # 0: take it from the first autopilot heartbeat
     autopilot_component_id: int = 1
@@ -48,7 +50,7 @@ class LinkConfig:
         """Validate the bridge's parameters (nested as in the param file)."""
         read = ParamReader(params, source, {**dataclass_defaults(cls), 'connection': ''})
         connection = read.text('connection', 'must be a pymavlink connection string '
-                               '(/dev/ttyAMA0, udpin:0.0.0.0:14540, udpout:HOST:PORT, '
+                               '(/dev/ttyAMA0, udpin:127.0.0.1:14540, udpout:HOST:PORT, '
                                'tcp:HOST:PORT)', allow_empty=False)
         # signing.* is nested in the param file: read it with its dotted names in errors.
         signing = ParamReader(
@@ -60,8 +62,17 @@ class LinkConfig:
         heartbeat_timeout = read.number('heartbeat_timeout_s', positive=True)
         if heartbeat_timeout <= 2 * heartbeat_period:
             raise ConfigError(source, 'heartbeat_timeout_s', 'must exceed two heartbeat periods')
+        peer_address = read.text('peer_address', 'must be HOST:PORT (udpin only) or empty')
+        if peer_address:
+            try:
+                parse_udp_address(peer_address)
+            except ValueError as err:
+                raise ConfigError(source, 'peer_address', f'must be HOST:PORT ({err})') from err
+            if not connection.startswith('udpin:'):
+                raise ConfigError(source, 'peer_address', 'applies to udpin connections only')
         return cls(
             connection=connection,
+            peer_address=peer_address,
             baud=read.integer('baud', 1200, 12_000_000),
             system_id=read.integer('system_id', 0, 255),
             autopilot_component_id=read.integer('autopilot_component_id', 0, 255),

@@ -2,9 +2,13 @@
 
 - No autopilot heartbeat for ``heartbeat_timeout_s``: report, stop streaming (the stream resumes
   with the next heartbeat).
-- Setpoints older than ``setpoint_timeout_s`` while the offboard mode is wanted or active: stop
-  forwarding (latched until the mode is requested again) and ask for LAND (or hold). Stale
-  setpoints while nothing flies on them are only a pause of the stream.
+- Setpoints older than ``setpoint_timeout_s`` while the bridge holds control (the autopilot
+  accepted our OFFBOARD / GUIDED request and has not left the mode since): stop forwarding
+  (latched until the mode is requested again) and ask for LAND (or hold).
+- Stale setpoints before that are a stall of the stream, not a failsafe: the stream stops (a
+  wanted mode is asked for only after a new stream has run ``stream_before_mode_s``), the stall
+  is reported and counted (``stream_stalls``), and nothing is commanded. The autopilot is then
+  still in the pilot's mode (POSCTL, LOITER): a LAND there would land a vehicle flown by hand.
 """
 from __future__ import annotations
 
@@ -31,19 +35,26 @@ def check_heartbeat(link: MavlinkLink, now_s: float) -> None:
 
 
 def check_setpoints(link: MavlinkLink, now_s: float) -> None:
-    """Latch the failsafe and ask for the failsafe action when the setpoints went stale."""
+    """On stale setpoints: the failsafe action while we hold control, else stop the stream."""
     cfg = link.config
-    if link.last_setpoint_s is None or link.stream_start_s is None:
+    if link.last_setpoint_s is None or link.failsafe:
         return
     age_s = now_s - link.last_setpoint_s
     if age_s <= cfg.setpoint_timeout_s:
         return
+    if not link.offboard.active:
+        if link.stream_start_s is not None:
+            link.stream_start_s = None
+            link.counters['stream_stalls'] += 1
+            waiting = ('; the mode is asked for once a new stream has run'
+                       if link.offboard.wanted else '')
+            link.report('warn', f'setpoint stream stalled ({age_s:.2f} s > '
+                        f'{cfg.setpoint_timeout_s} s) before the bridge holds control: stream '
+                        f'stopped, nothing commanded{waiting}')
+        return
     link.stream_start_s = None
-    if not (link.offboard.active or link.offboard.wanted):
-        return                      # nothing flies on our setpoints: just a pause
     link.failsafe = True
     link.counters['failsafes'] += 1
-    was_wanted = link.offboard.wanted
     link.last_error = (f'setpoints stale ({age_s:.2f} s > {cfg.setpoint_timeout_s} s): '
                        f'forwarding stopped, {cfg.failsafe_action} requested')
     link.report('error', link.last_error)
@@ -51,5 +62,3 @@ def check_setpoints(link: MavlinkLink, now_s: float) -> None:
         link.land()
     else:
         link.hold()
-    if was_wanted:
-        link.offboard.give_up('stream stopped before the mode was accepted', level='')

@@ -15,10 +15,16 @@ module:
 - Arming happens only when asked (:meth:`MavlinkLink.arm`, or ``arm_on_start``, default off,
   which arms as soon as the autopilot is found, before any mode change).
 - Every COMMAND_LONG waits for its COMMAND_ACK (:mod:`~anfitsmc_ros.mavlink.commands`).
-- Stale setpoints and a lost heartbeat (:mod:`~anfitsmc_ros.mavlink.failsafe`).
-- Optional MAVLink 2 signing (:mod:`~anfitsmc_ros.mavlink.wire`); unsigned or badly signed
-  packets are rejected except HEARTBEAT and RADIO_STATUS. Garbage, bad-CRC and rejected packets
-  are counted.
+  A COMMAND_ACK counts only when it comes from the autopilot commanded and is addressed to this
+  companion (or to 0/0, as MAVLink 1 and some ArduPilot ACKs are).
+- Stale setpoints and a lost heartbeat (:mod:`~anfitsmc_ros.mavlink.failsafe`); the stale
+  setpoint failsafe commands something only while the bridge holds control.
+- Every byte comes through :class:`~anfitsmc_ros.mavlink.endpoint.Endpoint`: a UDP datagram is
+  parsed on its own, UDP has one peer, and with signing on each signed frame's signature is
+  checked before pymavlink sees it. With signing on only verified frames touch the link's
+  state: an unsigned HEARTBEAT (which pymavlink lets through) is counted and ignored. Signed
+  traffic that fails the key, with no verified autopilot heartbeat, is the state
+  ``signing_mismatch``. Garbage, bad-CRC, partial, foreign and rejected packets are counted.
 """
 from __future__ import annotations
 
@@ -29,27 +35,26 @@ from typing import Callable
 import numpy as np
 
 import anfitsmc_ros.mavlink  # noqa: F401  (selects MAVLink 2 before mavutil loads a dialect)
-from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
+from anfitsmc_ros.core.config import ConfigError
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.mavlink import failsafe, modes
 from anfitsmc_ros.mavlink.commands import CommandEngine, CommandRequest
 from anfitsmc_ros.mavlink.config import LinkConfig
+from anfitsmc_ros.mavlink.endpoint import ENDPOINT_COUNTERS, Endpoint
 from anfitsmc_ros.mavlink.offboard import ArduPilotParams, OffboardMode
 from anfitsmc_ros.mavlink.setpoints import build_setpoint
 from anfitsmc_ros.mavlink.telemetry import SOURCE_MESSAGES, TelemetryAssembler
-from anfitsmc_ros.mavlink.wire import count_bad_data, enable_signing, param_name
-
-mavutil.set_dialect('common')
+from anfitsmc_ros.mavlink.wire import count_bad_data, param_name
 
 #: ArduPilot mode changes show in its (1 Hz) heartbeat this long after their ACK.
 MODE_SETTLE_S = 1.5
 _NOT_AUTOPILOT_TYPES = (mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER)
 COUNTER_NAMES = ('packets_sent', 'packets_received', 'setpoints_sent', 'setpoints_rejected',
-                 'bad_crc', 'garbage_bytes', 'bad_frames', 'rejected_unsigned',
+                 *ENDPOINT_COUNTERS, 'unsigned_ignored', 'acks_ignored',
                  'commands_sent', 'commands_refused', 'commands_timed_out',
-                 'telemetry_rejected', 'heartbeat_losses', 'failsafes')
+                 'telemetry_rejected', 'heartbeat_losses', 'failsafes', 'stream_stalls')
 
 
 class MavlinkLink:
@@ -76,7 +81,7 @@ class MavlinkLink:
         self._clock = clock
         self.counters = {name: 0 for name in COUNTER_NAMES}
         self.telemetry = TelemetryAssembler(config.telemetry_source)
-        self.conn = None
+        self.conn: Endpoint | None = None
         self._lock = threading.RLock()      # guards the state below and every write
         self._thread: threading.Thread | None = None
         self._running = False
@@ -104,18 +109,25 @@ class MavlinkLink:
     # --- life cycle ------------------------------------------------------------------------
 
     def open(self, start_thread: bool = True) -> None:
-        """Open the connection (and signing), then start the link thread."""
+        """Open the connection (and signing), then start the link thread.
+
+        Raises ConfigError for an unusable signing key file, ConnectionError when the
+        connection cannot be opened.
+        """
         cfg = self.config
         source_system = cfg.system_id or 1
         try:
-            self.conn = mavutil.mavlink_connection(
-                cfg.connection, baud=cfg.baud, source_system=source_system,
-                source_component=cfg.component_id, dialect='common', autoreconnect=True)
+            self.conn = Endpoint(cfg.connection, source_system, cfg.component_id, self.counters,
+                                 baud=cfg.baud, signing_key_file=cfg.signing_key_file,
+                                 signing_link_id=cfg.signing_link_id,
+                                 peer_address=cfg.peer_address,
+                                 peer_timeout_s=cfg.heartbeat_timeout_s, clock=self._clock)
+        except ConfigError:
+            raise
         except Exception as err:  # pymavlink raises bare OSError/SerialException/ValueError
             raise ConnectionError(
                 f'cannot open MAVLink connection {cfg.connection!r}: {err}') from err
         if cfg.signing_key_file:
-            enable_signing(self.conn, cfg.signing_key_file, cfg.signing_link_id)
             self.report('info', f'MAVLink 2 signing on (link id {cfg.signing_link_id})')
         if cfg.offboard_on_start:
             self.start_offboard()
@@ -151,12 +163,10 @@ class MavlinkLink:
     def poll(self, max_messages: int = 500) -> int:
         """Read and handle the messages available now (at most ``max_messages``, so a flood
         never keeps the heartbeat and failsafe checks from running); returns how many."""
-        for handled in range(max_messages):
-            msg = self.conn.recv_msg()
-            if msg is None:
-                return handled
+        messages = self.conn.receive(max_messages)
+        for msg in messages:
             self.handle(msg)
-        return max_messages
+        return len(messages)
 
     def handle(self, msg) -> None:
         """Dispatch one received message (or BAD_DATA record)."""
@@ -165,6 +175,11 @@ class MavlinkLink:
             count_bad_data(self.counters, msg)
             return
         self.counters['packets_received'] += 1
+        if self.conn.key is not None and not msg.get_signed():
+            # pymavlink lets unsigned HEARTBEAT / RADIO_STATUS through; anyone can send one, so
+            # with signing on they say nothing about the vehicle's liveness, mode or arming.
+            self.counters['unsigned_ignored'] += 1
+            return
         src = msg.get_srcSystem()
         if kind == 'HEARTBEAT':
             self._handle_heartbeat(msg)
@@ -173,7 +188,11 @@ class MavlinkLink:
             return
         if kind == 'COMMAND_ACK':
             with self._lock:
-                self.commands.handle_ack(msg)
+                if self.target_component and msg.get_srcComponent() != self.target_component:
+                    self.counters['acks_ignored'] += 1      # not the component we commanded
+                    return
+                self.commands.handle_ack(msg, (self.conn.mav.srcSystem,
+                                               self.config.component_id))
         elif kind == 'PARAM_VALUE':
             with self._lock:
                 self.ardupilot.handle(param_name(msg), msg.param_value)
@@ -390,7 +409,7 @@ class MavlinkLink:
 
     def _write(self, msg) -> None:
         with self._lock:
-            self.conn.mav.send(msg)
+            self.conn.send(msg)
             self.counters['packets_sent'] += 1
 
     def report(self, level: str, text: str) -> None:
@@ -404,6 +423,8 @@ class MavlinkLink:
 
     def state_name(self) -> str:
         """One word for ``bridge/state``."""
+        if (self.flavour is None or self.link_lost) and self._signing_mismatch():
+            return 'signing_mismatch'
         if self.flavour is None:
             return 'waiting_heartbeat'
         if self.link_lost:
@@ -417,6 +438,12 @@ class MavlinkLink:
         if self.stream_start_s is not None:
             return 'streaming'
         return 'connected'
+
+    def _signing_mismatch(self) -> bool:
+        # Signed traffic failing our key lately: the autopilot (or someone) signs with another.
+        seen_s = self.conn.last_bad_signature_s if self.conn is not None else None
+        return seen_s is not None and \
+            self._clock() - seen_s <= self.config.heartbeat_timeout_s
 
     def status(self) -> dict:
         """A snapshot for diagnostics: state, autopilot, mode, armed, counters, last error."""

@@ -1,11 +1,13 @@
-"""What both ends of a link do alike on the wire: MAVLink 2 signing, bad-data counting.
+"""What both ends of a link do alike on the wire: the signing key, bad-data counting.
 
 The companion link (:mod:`anfitsmc_ros.mavlink.link`) and the simulated vehicle
-(:mod:`anfitsmc_ros.mavlink.sim`) use these, so both sign, accept and count the same way.
+(:mod:`anfitsmc_ros.mavlink.sim`) use these through :mod:`anfitsmc_ros.mavlink.endpoint`, so
+both sign, accept and count the same way.
 """
 from __future__ import annotations
 
 import binascii
+import stat
 from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -20,10 +22,16 @@ SIGNING_KEY_BYTES = 32
 def read_signing_key(path: str | Path) -> bytes:
     """The 32-byte signing key of a file: 32 raw bytes, or 64 hex digits (whitespace ignored).
 
-    The key itself never appears in an error message.
+    A file that its group or others may read is refused: whoever reads the key can fly the
+    vehicle. The key itself never appears in an error message.
     """
     path = Path(path)
     try:
+        mode = path.stat().st_mode
+        if mode & (stat.S_IRGRP | stat.S_IROTH):
+            raise ConfigError(path, 'signing.key_file',
+                              f'must be readable by its owner only (mode {mode & 0o777:o}; '
+                              f'chmod 600 {path})')
         data = path.read_bytes()
     except OSError as err:
         raise ConfigError(path, 'signing.key_file', f'cannot be read ({err.strerror})') from err
@@ -40,22 +48,13 @@ def read_signing_key(path: str | Path) -> bytes:
                       f'{2 * SIGNING_KEY_BYTES} hex digits ({len(data)} bytes found)')
 
 
-def enable_signing(conn, key_file: str | Path, link_id: int) -> None:
-    """Sign what ``conn`` sends and reject unsigned packets except :data:`UNSIGNED_ALLOWED`."""
-    conn.setup_signing(read_signing_key(key_file), sign_outgoing=True,
-                       allow_unsigned_callback=_allow_unsigned, link_id=link_id)
-
-
-def _allow_unsigned(mav, msg_id: int) -> bool:
-    return msg_id in UNSIGNED_ALLOWED
-
-
 def count_bad_data(counters: dict[str, int], msg) -> None:
     """Count one pymavlink BAD_DATA record by its cause.
 
     pymavlink says why only in the ``reason`` text: bytes before a frame start (``garbage_bytes``,
-    counted in bytes), a bad checksum (``bad_crc``), a missing or wrong signature
-    (``rejected_unsigned``), anything else (``bad_frames``, one per record).
+    counted in bytes), a bad checksum (``bad_crc``), a missing signature or a replayed timestamp
+    (``rejected_unsigned``; a wrong signature never gets this far: ``bad_signature``), anything
+    else (``bad_frames``, one per record).
     """
     reason = getattr(msg, 'reason', '')
     if reason.startswith('Bad prefix'):
@@ -70,4 +69,6 @@ def count_bad_data(counters: dict[str, int], msg) -> None:
 
 def param_name(msg) -> str:
     """The ``param_id`` of a PARAM_VALUE / PARAM_REQUEST_READ as text (pymavlink gives either)."""
-    return msg.param_id.decode() if isinstance(msg.param_id, bytes) else str(msg.param_id)
+    if isinstance(msg.param_id, bytes):      # any 16 bytes are legal: never fail on them
+        return msg.param_id.decode('utf-8', 'replace').rstrip('\x00')
+    return str(msg.param_id)

@@ -71,6 +71,8 @@ S, I, D, B, DA = (ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_INTEGE
 PARAMETERS = (
     ('connection', S, None, 'pymavlink connection: /dev/ttyAMA0 (serial), udpin:ADDR:PORT, '
      'udpout:HOST:PORT, tcp:HOST:PORT'),
+    ('peer_address', S, None, "udpin: the one autopilot address (HOST:PORT) accepted; '' = the "
+     'first sender of a valid frame'),
     ('baud', I, (1200, 12_000_000), 'serial links only (TELEM2 at MAV_1_CONFIG / SER_TEL2_BAUD)'),
     ('system_id', I, (0, 255), "autopilot system id; 0 = the first autopilot heartbeat's"),
     ('autopilot_component_id', I, (0, 255),
@@ -301,9 +303,10 @@ class MavlinkBridgeNode(Node):
     def _publish_diagnostics(self) -> None:
         status = self.link.status()
         state = status['state']
-        if state in ('link_lost', 'failsafe', 'waiting_heartbeat'):
+        if state in ('link_lost', 'failsafe', 'waiting_heartbeat', 'signing_mismatch'):
             level = messages.LEVEL_ERROR if state != 'waiting_heartbeat' else messages.LEVEL_WARN
-        elif status['commands_refused'] or status['rejected_unsigned'] or status['bad_crc']:
+        elif any(status[key] for key in ('commands_refused', 'rejected_unsigned', 'bad_crc',
+                                          'bad_signature', 'foreign_datagrams')):
             level = messages.LEVEL_WARN
         else:
             level = messages.LEVEL_OK

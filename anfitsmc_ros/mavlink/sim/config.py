@@ -19,6 +19,8 @@ class SimConfig:
     """The simulated vehicle's settings (config/vehicle_sim.yaml documents each one)."""
 
     connection: str = 'udpin:127.0.0.1:14540'
+    peer_address: str = ''
+    peer_timeout_s: float = 3.0
     profile: str = modes.PX4
     system_id: int = 1
     component_id: int = 1
@@ -62,6 +64,8 @@ class SimConfig:
         return cls(
             connection=read.text('connection', 'must be a pymavlink connection string',
                                  allow_empty=False),
+            peer_address=read.text('peer_address', 'must be HOST:PORT (udpin only) or empty'),
+            peer_timeout_s=read.number('peer_timeout_s', positive=True),
             profile=read.choice('profile', modes.PROFILES),
             system_id=read.integer('system_id', 1, 255),
             component_id=read.integer('component_id', 1, 255),

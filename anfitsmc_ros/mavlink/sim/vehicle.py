@@ -4,14 +4,15 @@ See :mod:`anfitsmc_ros.mavlink.sim` for the rules it keeps.
 """
 from __future__ import annotations
 
+import json
 import math
 import threading
 import time
+from typing import Callable
 
 import numpy as np
 
 import anfitsmc_ros.mavlink  # noqa: F401  (MAVLink 2 before mavutil loads a dialect)
-from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 from anfitsmc_ros.core.config import ConfigError
@@ -22,17 +23,32 @@ from anfitsmc_ros.core.timebase import NS_PER_S
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.core.vehicle import load_vehicle
 from anfitsmc_ros.mavlink import modes
+from anfitsmc_ros.mavlink.endpoint import ENDPOINT_COUNTERS, Endpoint
 from anfitsmc_ros.mavlink.frames import frd_to_flu, quat_ned_frd_to_enu_flu
 from anfitsmc_ros.mavlink.sim.config import TELEMETRY_IDS, SimConfig
 from anfitsmc_ros.mavlink.sim.control import InnerLoops
 from anfitsmc_ros.mavlink.sim.telemetry import heartbeat, telemetry_message
-from anfitsmc_ros.mavlink.wire import count_bad_data, enable_signing, param_name
-
-mavutil.set_dialect('common')
+from anfitsmc_ros.mavlink.wire import param_name
 
 DISARM_FORCE_MAGIC = 21196       # MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm
 #: A setpoint gap longer than this (s) starts a new stream (PX4 needs more than 2 Hz).
 STREAM_GAP_S = 0.5
+_INT32_LIMIT = 2 ** 31
+
+
+def whole(value: float) -> int | None:
+    """A float command parameter as an integer; None for NaN, infinities and out-of-range.
+
+    NaN is legal in any COMMAND_LONG parameter ("unused", as MAVSDK sends param2 of an arm).
+    """
+    if not math.isfinite(value) or abs(value) >= _INT32_LIMIT:
+        return None
+    return int(value)
+
+
+def print_event(event: dict) -> None:
+    """Print one event as a JSON line (the command line's output format)."""
+    print(json.dumps(event), flush=True)
 
 
 class VehicleSim:
@@ -45,10 +61,15 @@ class VehicleSim:
         Vehicle parameters (default ``config/vehicle.yaml``).
     clock : callable
         Monotonic seconds.
+    on_event : callable
+        ``on_event(dict)`` for what goes wrong inside (a handler's exception); default: a JSON
+        line on stdout.
     """
 
-    def __init__(self, config: SimConfig, vehicle: dict | None = None, clock=time.monotonic):
+    def __init__(self, config: SimConfig, vehicle: dict | None = None, clock=time.monotonic,
+                 on_event: Callable[[dict], None] = print_event):
         self.config = config
+        self._on_event = on_event
         self.vehicle = vehicle or load_vehicle()
         self.scenario = load_scenario(scenario_path(config.scenario))
         self._clock = clock
@@ -74,10 +95,10 @@ class VehicleSim:
         self._next_due = {mid: 0.0 for mid in self.intervals_s}
         self._next_heartbeat_s = 0.0
         self.counters = {'setpoints': 0, 'commands': 0, 'arm_requests': 0, 'mode_requests': 0,
-                         'rejected_unsigned': 0, 'bad_crc': 0, 'garbage_bytes': 0,
-                         'bad_frames': 0, 'telemetry_sent': 0, 'failsafes': 0}
+                         'telemetry_sent': 0, 'failsafes': 0, 'handler_errors': 0,
+                         **{name: 0 for name in ENDPOINT_COUNTERS}}
         self.events: list[str] = []        # STATUSTEXTs sent, for tests and logs
-        self.conn = None
+        self.conn: Endpoint | None = None
         self._running = False
         self._thread = None
         self.lock = threading.Lock()
@@ -103,15 +124,10 @@ class VehicleSim:
     def open(self) -> int:
         """Open the endpoint; returns the bound UDP port (0 for other transports)."""
         cfg = self.config
-        self.conn = mavutil.mavlink_connection(cfg.connection, source_system=cfg.system_id,
-                                               source_component=cfg.component_id,
-                                               dialect='common')
-        if cfg.signing_key_file:
-            enable_signing(self.conn, cfg.signing_key_file, link_id=0)
-        port = getattr(self.conn, 'port', None)
-        if port is not None and hasattr(port, 'getsockname'):
-            return int(port.getsockname()[1])
-        return 0
+        self.conn = Endpoint(cfg.connection, cfg.system_id, cfg.component_id, self.counters,
+                             signing_key_file=cfg.signing_key_file, signing_link_id=0,
+                             peer_address=cfg.peer_address, peer_timeout_s=cfg.peer_timeout_s)
+        return self.conn.local_port
 
     def start(self) -> None:
         """Run in a background thread (tests)."""
@@ -144,14 +160,17 @@ class VehicleSim:
                         self._drain()
 
     def _drain(self, max_messages: int = 500) -> None:
-        for _ in range(max_messages):      # bounded: a flood must not stop the physics
-            msg = self.conn.recv_msg()
-            if msg is None:
-                return
-            self._handle(msg)
+        # bounded: a flood must not stop the physics
+        for msg in self.conn.receive(max_messages):
+            try:
+                self._handle(msg)
+            except Exception as err:  # no message may stop the vehicle: count, tell, go on
+                self.counters['handler_errors'] += 1
+                self._on_event({'event': 'handler_error', 'message': msg.get_type(),
+                                'error': f'{type(err).__name__}: {err}'})
 
     def _send(self, msg) -> None:
-        self.conn.mav.send(msg)
+        self.conn.send(msg)
 
     def _statustext(self, text: str, severity: int = mavlink.MAV_SEVERITY_WARNING) -> None:
         self.events.append(text)
@@ -173,9 +192,6 @@ class VehicleSim:
 
     def _handle(self, msg) -> None:
         kind = msg.get_type()
-        if kind == 'BAD_DATA':
-            count_bad_data(self.counters, msg)
-            return
         target = getattr(msg, 'target_system', self.config.system_id)
         if target not in (0, self.config.system_id):
             return
@@ -214,14 +230,16 @@ class VehicleSim:
     # --- commands -----------------------------------------------------------------------------
 
     def _ack(self, msg, result: int) -> None:
-        self._send(mavlink.MAVLink_command_ack_message(msg.command, result))
+        # Addressed to the sender, as PX4 and ArduPilot address theirs.
+        self._send(mavlink.MAVLink_command_ack_message(
+            msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
 
     def _command(self, msg) -> None:
         self.counters['commands'] += 1
         cmd = msg.command
         if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             self.counters['arm_requests'] += 1
-            self._ack(msg, self._arm(msg.param1 > 0.5, int(msg.param2) == DISARM_FORCE_MAGIC))
+            self._ack(msg, self._arm(msg.param1 > 0.5, whole(msg.param2) == DISARM_FORCE_MAGIC))
         elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
             self.counters['mode_requests'] += 1
             self._ack(msg, self._set_mode(msg))
@@ -229,8 +247,8 @@ class VehicleSim:
             self._enter_land()
             self._ack(msg, mavlink.MAV_RESULT_ACCEPTED)
         elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-            mid, interval_us = int(msg.param1), msg.param2
-            if mid not in self.intervals_s:
+            mid, interval_us = whole(msg.param1), msg.param2
+            if mid not in self.intervals_s or not math.isfinite(interval_us):
                 self._ack(msg, mavlink.MAV_RESULT_DENIED)
                 return
             if interval_us < 0:
@@ -262,9 +280,13 @@ class VehicleSim:
         self.flying = False
 
     def _set_mode(self, msg) -> int:
-        if int(msg.param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED == 0:
+        flags, main, sub = whole(msg.param1), whole(msg.param2), whole(msg.param3)
+        if flags is None or flags & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED == 0:
             return mavlink.MAV_RESULT_UNSUPPORTED
-        request = modes.requested_mode(self.config.profile, msg.param2, msg.param3)
+        if main is None:
+            return mavlink.MAV_RESULT_DENIED
+        # PX4 reads a missing sub mode as none; ArduPilot has no sub mode.
+        request = modes.requested_mode(self.config.profile, main, sub or 0)
         if request is None:    # PX4's commander denies an unknown mode, ArduPilot fails it
             return (mavlink.MAV_RESULT_DENIED if self.config.profile == modes.PX4
                     else mavlink.MAV_RESULT_FAILED)
