@@ -228,16 +228,19 @@ def key_file(tmp_path):
 def test_signing_rejects_unsigned_commands_accepts_signed(closing, key_file):
     sim = make_sim(signing_key_file=key_file)
     closing(sim)
-    unsigned, _ = make_link(sim.port)
-    closing(unsigned)
-    # HEARTBEATs pass unsigned both ways, so the autopilot is found ...
-    assert wait_for(lambda: unsigned.flavour == 'px4', 3.0)
-    # ... but its unsigned command is dropped: no ACK, not armed.
-    request = unsigned.arm(True)
-    request.wait(3.0)
-    assert not request.accepted and 'no COMMAND_ACK' in request.text
+    # An unsigned companion's command is dropped: no ACK, not armed. Its frames never make it
+    # the signing vehicle's peer, so it hears nothing back either.
+    unsigned = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    unsigned.settimeout(0.5)
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+    for _ in range(4):
+        unsigned.sendto(mavlink.MAVLink_command_long_message(
+            1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0, *[0.0] * 6).pack(mav),
+            ('127.0.0.1', sim.port))
+    assert wait_for(lambda: sim.counters['rejected_unsigned'] >= 4, 2.0)
+    with pytest.raises(socket.timeout):
+        unsigned.recvfrom(4096)
     assert not sim.armed and sim.counters['arm_requests'] == 0
-    assert sim.counters['rejected_unsigned'] >= 4          # the command and its 3 retries
     unsigned.close()
     signed, _ = make_link(sim.port, signing={'key_file': key_file, 'link_id': 2})
     closing(signed)
@@ -246,22 +249,27 @@ def test_signing_rejects_unsigned_commands_accepts_signed(closing, key_file):
     assert sim.armed and sim.counters['arm_requests'] == 1
 
 
-def test_signed_link_rejects_unsigned_telemetry(closing, key_file):
+def test_signed_link_ignores_an_unsigned_vehicle(closing, key_file):
     sim = make_sim()
     closing(sim)
     link, _ = make_link(sim.port, signing={'key_file': key_file, 'link_id': 3})
     closing(link)
-    assert wait_for(lambda: link.flavour == 'px4', 3.0)     # unsigned HEARTBEAT allowed
+    # pymavlink lets the unsigned HEARTBEATs through; the link does not take them as the
+    # vehicle's, and the unsigned telemetry is rejected.
     assert wait_for(lambda: link.counters['rejected_unsigned'] > 20, 3.0)
+    assert link.counters['unsigned_ignored'] > 0
+    assert link.flavour is None and link.state_name() == 'waiting_heartbeat'
     assert link.telemetry.state is None                     # unsigned telemetry never used
 
 
 def test_signing_key_file_rules(tmp_path):
     hex_key = tmp_path / 'hex.key'
     hex_key.write_text('ab' * 32 + '\n')
+    hex_key.chmod(0o600)
     assert read_signing_key(hex_key) == bytes([0xAB]) * 32
     short = tmp_path / 'short.key'
     short.write_bytes(b'secret-secret')
+    short.chmod(0o600)
     with pytest.raises(ConfigError, match='32 raw bytes') as err:
         read_signing_key(short)
     assert 'secret' not in str(err.value)
@@ -393,7 +401,7 @@ def test_serial_link_at_921600_on_a_pseudo_terminal(closing):
     tty.setraw(slave)
     link, _ = make_link(0, connection=os.ttyname(slave))
     closing(link)
-    assert link.conn.baud == 921600
+    assert link.conn.transport.baud == 921600
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     os.write(master, mavlink.MAVLink_heartbeat_message(
         mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 3, 3).pack(mav))
