@@ -485,3 +485,52 @@ def test_vehicle_sim_config_errors_name_the_key():
                        ('telemetry_rates_hz', {'GPS_RAW_INT': 5.0})):
         with pytest.raises(ConfigError, match=key):
             SimConfig.from_params({**params, key: value})
+
+
+def test_stream_stall_before_control_commands_nothing(closing):
+    # offboard_on_start's situation: the mode is wanted, the stream has not yet run long
+    # enough to ask for it, and the controller pauses. The vehicle is still the pilot's.
+    sim, link, events = connect(closing, {}, {'stream_before_mode_s': 1.2})
+    link.start_offboard()
+    wait_for(lambda: False, 0.3, stream(link))
+    time.sleep(0.8)                                          # > setpoint_timeout_s 0.5
+    assert wait_for(lambda: link.counters['stream_stalls'] == 1, 1.0)
+    assert not wait_for(lambda: sim.mode_name() != 'POSCTL', 0.5)     # no LAND, no HOLD
+    assert not link.failsafe and link.counters['failsafes'] == 0
+    assert sim.counters['mode_requests'] == 0
+    assert any(level == 'warn' and 'nothing commanded' in text for level, text in events)
+    # The stream resumes: the mode is asked for once it has run its full interval again.
+    resumed_s = time.monotonic()
+    assert wait_for(lambda: link.offboard.active, 5.0, stream(link))
+    assert time.monotonic() - resumed_s > 1.2 and sim.mode_name() == 'OFFBOARD'
+
+
+def test_only_acks_addressed_to_the_bridge_answer_its_commands(closing):
+    peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    peer.bind(('127.0.0.1', 0))
+    peer.settimeout(2.0)
+    link, _ = make_link(peer.getsockname()[1], command_timeout_s=2.0)
+    closing(link)
+    _, address = peer.recvfrom(4096)
+    autopilot = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    camera = mavlink.MAVLink(None, srcSystem=1, srcComponent=100)
+    peer.sendto(mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 3, 3).pack(autopilot),
+        address)
+    assert wait_for(lambda: link.flavour == 'px4', 2.0)
+    arm = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+
+    def ack(mav, target_system, target_component):
+        return mavlink.MAVLink_command_ack_message(
+            arm, mavlink.MAV_RESULT_ACCEPTED, 0, 0, target_system, target_component).pack(mav)
+    request = link.arm(True)
+    peer.sendto(ack(autopilot, 255, 190), address)     # the ground station's arm, not ours
+    peer.sendto(ack(camera, 1, 191), address)          # not the component we commanded
+    assert wait_for(lambda: link.counters['acks_ignored'] == 2, 2.0)
+    assert not request.done.is_set()
+    peer.sendto(ack(autopilot, 1, 191), address)       # PX4: addressed to the sender
+    assert request.wait(2.0) and request.accepted
+    broadcast = link.arm(False)
+    peer.sendto(ack(autopilot, 0, 0), address)         # MAVLink 1 / older ArduPilot: 0/0
+    assert broadcast.wait(2.0)
+    peer.close()

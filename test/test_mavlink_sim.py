@@ -6,12 +6,18 @@ config/vehicle.yaml (what the core's allocation allows), not against their own f
 from __future__ import annotations
 
 import json
+import math
+import socket
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
 import yaml
+
+import anfitsmc_ros.mavlink  # noqa: F401
+from pymavlink.dialects.v20 import common as mavlink
 
 from anfitsmc_ros.core.config import config_dir, load_param_file
 from anfitsmc_ros.core.frames import euler_to_quat, quat_to_euler
@@ -19,8 +25,9 @@ from anfitsmc_ros.core.mixer import inputs_to_motor_speeds_sq
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.core.vehicle import load_vehicle
 from anfitsmc_ros.mavlink.offboard import ArduPilotParams, PARAM_READ_ATTEMPTS
-from anfitsmc_ros.mavlink.sim import SimConfig
+from anfitsmc_ros.mavlink.sim import SimConfig, VehicleSim
 from anfitsmc_ros.mavlink.sim.control import InnerLoops
+from anfitsmc_ros.mavlink.sim.vehicle import print_event
 
 NODE = 'mavlink_vehicle_sim'
 
@@ -100,3 +107,121 @@ def test_guid_options_are_waited_for_then_judged():
     for attempt in range(PARAM_READ_ATTEMPTS):
         assert silent.waiting() and silent.due(float(attempt))
     assert not silent.waiting() and 'could not be read' in silent.guid_options_problem()
+
+
+def _fuzzed_messages(rng: np.random.Generator, count: int) -> list:
+    """Legal messages with hostile values: NaN, infinities, huge numbers, any target."""
+    specials = [math.nan, math.inf, -math.inf, 3.4e38, -3.4e38, 0.0, 1.0, -1.0, 21196.0,
+                2.0 ** 31, 6.0, 4.0]
+    known = [mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_CMD_DO_SET_MODE,
+             mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL]
+
+    def value() -> float:
+        return float(rng.choice(specials)) if rng.random() < 0.7 else float(rng.normal(0, 1e6))
+
+    def target() -> tuple[int, int]:
+        return int(rng.choice([0, 1, 2, 255])), int(rng.choice([0, 1, 191, 255]))
+    messages = []
+    for i in range(count):
+        kind = i % 5
+        if kind < 3:
+            command = known[i % len(known)] if kind < 2 else int(rng.integers(0, 65536))
+            messages.append(mavlink.MAVLink_command_long_message(
+                *target(), command, int(rng.integers(0, 256)), *[value() for _ in range(7)]))
+        elif kind == 3:
+            messages.append(mavlink.MAVLink_set_attitude_target_message(
+                0, *target(), int(rng.integers(0, 256)), [value() for _ in range(4)],
+                value(), value(), value(), value()))
+        else:
+            messages.append(mavlink.MAVLink_param_request_read_message(
+                *target(), bytes(rng.integers(1, 256, 16, dtype=np.uint8)), -1))
+    return messages
+
+
+@pytest.mark.parametrize('profile', ['px4', 'ardupilot'])
+def test_no_legal_message_crashes_the_vehicle(profile):
+    sim = VehicleSim(SimConfig.from_params(sim_params(connection='udpin:127.0.0.1:0',
+                                                      profile=profile,
+                                                      heartbeat_period_s=0.2)))
+    port = sim.open()
+    sim.start()
+    peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    peer.settimeout(0.05)
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+    parser = mavlink.MAVLink(None)
+    parser.robust_parsing = True
+    seen: list = []
+
+    def receive() -> None:
+        try:
+            seen.extend(parser.parse_buffer(peer.recvfrom(65536)[0]) or [])
+        except socket.timeout:
+            pass
+    try:
+        fuzz = _fuzzed_messages(np.random.default_rng(11), 1500)
+        # MAVSDK's arm: param2 NaN means "unused".
+        fuzz.append(mavlink.MAVLink_command_long_message(
+            1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0, math.nan, *[0.0] * 5))
+        ours = sum(1 for m in fuzz if m.get_type() == 'COMMAND_LONG' and m.target_system in (0, 1))
+        frames = [m.pack(mav) for m in fuzz]
+        for i in range(0, len(frames), 20):   # 20 frames a datagram: no socket buffer overflows
+            peer.sendto(b''.join(frames[i:i + 20]), ('127.0.0.1', port))
+        deadline = time.monotonic() + 5.0
+        while sim.counters['commands'] < ours and time.monotonic() < deadline:
+            receive()
+        assert sim._thread.is_alive() and sim.counters['commands'] == ours
+        assert sim.counters['handler_errors'] == 0
+        seen.clear()
+        # Afterwards it still answers: a command from another component of ours (so its ACK,
+        # addressed to the sender, cannot be confused with the answers to the fuzz).
+        probe = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
+        peer.sendto(mavlink.MAVLink_command_long_message(
+            1, 1, probe, 0, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 1e5,
+            *[0.0] * 5).pack(mavlink.MAVLink(None, srcSystem=1, srcComponent=190)),
+            ('127.0.0.1', port))
+
+        def probe_acks() -> list:
+            return [m for m in seen if m.get_type() == 'COMMAND_ACK' and m.command == probe
+                    and (m.target_system, m.target_component) == (1, 190)]
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline and not (
+                any(m.get_type() == 'HEARTBEAT' for m in seen) and probe_acks()):
+            receive()
+        assert [m.result for m in probe_acks()] == [mavlink.MAV_RESULT_ACCEPTED]
+        assert any(m.get_type() == 'HEARTBEAT' for m in seen)
+    finally:
+        peer.close()
+        sim.stop()
+
+
+def test_an_exception_in_a_handler_is_counted_and_reported():
+    events: list = []
+    sim = VehicleSim(SimConfig.from_params(sim_params(connection='udpin:127.0.0.1:0')),
+                     on_event=events.append)
+    port = sim.open()
+
+    def broken(msg):
+        raise RuntimeError('handler bug')
+    sim._command = broken                 # stands in for any handler that has a bug
+    sim.start()
+    peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+    try:
+        for _ in range(3):
+            peer.sendto(mavlink.MAVLink_command_long_message(
+                1, 1, mavlink.MAV_CMD_NAV_LAND, 0, *[0.0] * 7).pack(mav), ('127.0.0.1', port))
+        deadline = time.monotonic() + 3.0
+        while sim.counters['handler_errors'] < 3 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert sim.counters['handler_errors'] == 3 and sim._thread.is_alive()
+        assert events[0] == {'event': 'handler_error', 'message': 'COMMAND_LONG',
+                             'error': 'RuntimeError: handler bug'}
+    finally:
+        peer.close()
+        sim.stop()
+
+
+def test_handler_errors_print_as_json_lines(capsys):
+    print_event({'event': 'handler_error', 'message': 'COMMAND_LONG', 'error': 'E: x'})
+    assert json.loads(capsys.readouterr().out) == {'event': 'handler_error',
+                                                   'message': 'COMMAND_LONG', 'error': 'E: x'}
