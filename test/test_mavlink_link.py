@@ -257,8 +257,8 @@ def test_signed_link_ignores_an_unsigned_vehicle(closing, key_file):
     # pymavlink lets the unsigned HEARTBEATs through; the link does not take them as the
     # vehicle's, and the unsigned telemetry is rejected.
     assert wait_for(lambda: link.counters['rejected_unsigned'] > 20, 3.0)
-    assert link.counters['unsigned_ignored'] > 0
     assert link.flavour is None and link.state_name() == 'waiting_heartbeat'
+    assert link.counters['unsigned_ignored'] > 0
     assert link.telemetry.state is None                     # unsigned telemetry never used
 
 
@@ -494,9 +494,10 @@ def test_stream_stall_before_control_commands_nothing(closing):
     link.start_offboard()
     wait_for(lambda: False, 0.3, stream(link))
     time.sleep(0.8)                                          # > setpoint_timeout_s 0.5
-    assert wait_for(lambda: link.counters['stream_stalls'] == 1, 1.0)
+    assert wait_for(lambda: link.stream_start_s is None, 1.0)          # the stall is seen
     assert not wait_for(lambda: sim.mode_name() != 'POSCTL', 0.5)     # no LAND, no HOLD
     assert not link.failsafe and link.counters['failsafes'] == 0
+    assert link.counters['stream_stalls'] == 1
     assert sim.counters['mode_requests'] == 0
     assert any(level == 'warn' and 'nothing commanded' in text for level, text in events)
     # The stream resumes: the mode is asked for once it has run its full interval again.
@@ -526,8 +527,13 @@ def test_only_acks_addressed_to_the_bridge_answer_its_commands(closing):
     request = link.arm(True)
     peer.sendto(ack(autopilot, 255, 190), address)     # the ground station's arm, not ours
     peer.sendto(ack(camera, 1, 191), address)          # not the component we commanded
-    assert wait_for(lambda: link.counters['acks_ignored'] == 2, 2.0)
+    # a HEARTBEAT after them: once its mode shows, both ACKs were handled
+    peer.sendto(mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 1, 3 << 16, 3, 3).pack(autopilot),
+        address)
+    assert wait_for(lambda: link.vehicle_mode == 'POSCTL', 2.0)
     assert not request.done.is_set()
+    assert link.counters['acks_ignored'] == 2
     peer.sendto(ack(autopilot, 1, 191), address)       # PX4: addressed to the sender
     assert request.wait(2.0) and request.accepted
     broadcast = link.arm(False)

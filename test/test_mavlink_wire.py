@@ -221,9 +221,11 @@ def test_partial_frame_is_not_joined_to_the_next_datagram(closing):
     peer.sendto(heartbeat('px4', True, OFFBOARD).pack(mav) + landing[:7], address)
     peer.sendto(landing[7:], address)
     peer.sendto(heartbeat('px4', True, OFFBOARD).pack(mav), address)
-    assert wait_for(lambda: link.counters['partial_frames'] == 1, 2.0)
-    assert wait_for(lambda: link.counters['packets_received'] >= 3, 2.0)
-    assert link.vehicle_mode == 'OFFBOARD'
+    # the last HEARTBEAT says POSCTL: once it is seen, every datagram before it was handled
+    peer.sendto(heartbeat('px4', True, POSCTL).pack(mav), address)
+    assert wait_for(lambda: link.vehicle_mode == 'POSCTL', 2.0)
+    assert link.counters['packets_received'] == 4           # no reassembled AUTO.LAND among them
+    assert link.counters['partial_frames'] == 1
     peer.close()
 
 
@@ -248,11 +250,11 @@ def test_vehicle_sim_streams_to_its_one_peer(closing):
         stranger.sendto(heartbeat('px4', False, POSCTL).pack(encoder(7, 191)),
                         ('127.0.0.1', sim.port))
         strangers.append(stranger)
-    assert wait_for(lambda: sim.counters['foreign_datagrams'] == 5, 2.0)
     for stranger in strangers:
         with pytest.raises(socket.timeout):
             stranger.recvfrom(4096)
         stranger.close()
+    assert sim.counters['foreign_datagrams'] == 5
     assert link.arm(True).wait(2.0)        # the peer is still served
 
 
