@@ -7,6 +7,10 @@ the bridge's std_srvs services as a user would.
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import time
+import tty
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -18,8 +22,12 @@ from std_msgs.msg import String
 from rcl_interfaces.srv import DescribeParameters
 from std_srvs.srv import Trigger
 
+import anfitsmc_ros.mavlink  # noqa: F401
+from pymavlink.dialects.v20 import common as mavlink
+
 from anfitsmc_ros.core.config import config_dir, flatten, load_param_file
 from anfitsmc_ros.mavlink.sim import SimConfig, VehicleSim
+from anfitsmc_ros.nodes import messages
 from anfitsmc_ros.nodes.mavlink_bridge import NODE_NAME, PARAMETERS
 from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS
 
@@ -163,4 +171,65 @@ def test_bridge_node_services_odometry_diagnostics_and_failsafe(ros_env, ros_dom
     finally:
         peer.close()
         code = stop(bridge)
+    assert code == 0, (tmp_path / 'bridge.log').read_text()
+
+
+def test_bridge_refuses_an_open_key_and_reports_a_signing_mismatch(ros_env, ros_domain_id,
+                                                                   tmp_path):
+    key = tmp_path / 'signing.key'
+    key.write_bytes(os.urandom(32))
+    key.chmod(0o644)
+    # A key file others may read: refused before anything is opened (exit 2).
+    refused = subprocess.run(node_argv('mavlink_bridge', ['mavlink_bridge.yaml'],
+                                       f'mavlink_bridge:signing.key_file:={key}'),
+                             env=ros_env, capture_output=True, text=True, timeout=60,
+                             stdin=subprocess.DEVNULL)
+    assert refused.returncode == 2 and 'chmod 600' in refused.stderr, refused.stderr
+    key.chmod(0o600)
+    master, slave = os.openpty()
+    tty.setraw(master)
+    tty.setraw(slave)
+    os.set_blocking(master, False)
+    bridge = start(node_argv('mavlink_bridge', ['mavlink_bridge.yaml'],
+                             f'mavlink_bridge:connection:={os.ttyname(slave)}',
+                             f'mavlink_bridge:signing.key_file:={key}',
+                             'mavlink_bridge:diagnostics_period_s:=0.3'),
+                   ros_env, tmp_path / 'bridge.log')
+    peer = RosPeer(ros_domain_id)
+    states: list[str] = []
+    reports: list = []
+    peer.node.create_subscription(String, 'bridge/state', lambda m: states.append(m.data),
+                                  QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                             durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    peer.node.create_subscription(
+        DiagnosticArray, '/diagnostics',
+        lambda m: reports.extend(s for s in m.status if s.name.startswith('mavlink_bridge')),
+        DIAGNOSTICS_QOS)
+    # An autopilot that signs with another key: its heartbeats are signed, and wrong.
+    other = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    other.signing.secret_key = os.urandom(32)
+    other.signing.sign_outgoing = True
+    other.signing.timestamp = int((time.time() - 1420070400) * 100_000)
+    beat = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR,
+                                             mavlink.MAV_AUTOPILOT_PX4, 0, 0, 3, 3)
+
+    def mismatch_reported() -> bool:
+        os.write(master, beat.pack(other))
+        try:
+            os.read(master, 65536)           # what the bridge sends: keep the pty flowing
+        except BlockingIOError:
+            pass
+        return bool(states and states[-1] == 'signing_mismatch' and reports
+                    and reports[-1].message.startswith('signing_mismatch'))
+    try:
+        assert peer.spin_until(mismatch_reported, 20.0), (tmp_path / 'bridge.log').read_text()
+        last = reports[-1]
+        assert last.level == messages.LEVEL_ERROR
+        values = {kv.key: kv.value for kv in last.values}
+        assert int(values['bad_signature']) > 0 and values['autopilot'] == ''
+    finally:
+        peer.close()
+        code = stop(bridge)
+        os.close(master)
+        os.close(slave)
     assert code == 0, (tmp_path / 'bridge.log').read_text()
