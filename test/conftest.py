@@ -46,3 +46,12 @@ def ros_env(ros_domain_id: int) -> dict[str, str]:
     env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
     env['PYTHONPATH'] = os.pathsep.join(filter(None, [str(REPO), env.get('PYTHONPATH', '')]))
     return env
+
+
+@pytest.fixture
+def closing():
+    """Register links (``close``) and simulated vehicles (``stop``) to end after the test."""
+    things: list = []
+    yield things.append
+    for thing in reversed(things):
+        (thing.close if hasattr(thing, 'close') else thing.stop)()

@@ -63,14 +63,6 @@ def make_link(port: int, **overrides) -> tuple[MavlinkLink, list]:
     return link, events
 
 
-@pytest.fixture
-def closing():
-    things = []
-    yield things.append
-    for thing in reversed(things):
-        (thing.close if isinstance(thing, MavlinkLink) else thing.stop)()
-
-
 def stream(link: MavlinkLink, thrust_n=WEIGHT_N, q=HOVER_Q):
     return lambda: link.submit(thrust_n, np.zeros(3), q)
 

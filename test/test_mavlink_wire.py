@@ -26,7 +26,7 @@ from anfitsmc_ros.mavlink.link import MavlinkLink
 from anfitsmc_ros.mavlink.sim.telemetry import heartbeat, telemetry_message
 from anfitsmc_ros.mavlink.wire import read_signing_key
 
-from test_mavlink_link import closing, make_link, make_sim, wait_for  # noqa: F401
+from test_mavlink_link import make_link, make_sim, wait_for
 
 STATE = VehicleState(np.array([1.0, 2.0, 3.0]), np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]),
                      np.zeros(3))
@@ -43,7 +43,7 @@ def signing_timestamp_now() -> int:
 
 def encoder(system: int, component: int, key: bytes | None = None, link_id: int = 0,
             timestamp: int | None = None) -> mavlink.MAVLink:
-    """A pymavlink encoder with this identity; signing when ``key`` is given."""
+    """Make a pymavlink encoder with this identity; signing when ``key`` is given."""
     mav = mavlink.MAVLink(None, srcSystem=system, srcComponent=component)
     if key is not None:
         mav.signing.secret_key = key

@@ -79,7 +79,7 @@ def split_frames(data: bytes | bytearray,
 
 
 def is_signed(frame: bytes) -> bool:
-    """True for a MAVLink 2 frame that carries a signature block."""
+    """Tell whether ``frame`` is a MAVLink 2 frame that carries a signature block."""
     return frame[0] == MARKER_V2 and bool(frame[2] & IFLAG_SIGNED)
 
 
@@ -93,7 +93,7 @@ def signature_ok(frame: bytes, key: bytes) -> bool:
 
 
 def crc_ok(frame: bytes) -> bool:
-    """True when a MAVLink 2 frame's X.25 checksum (with its message's CRC_EXTRA) matches."""
+    """Tell whether a MAVLink 2 frame's X.25 checksum (with its message's CRC_EXTRA) matches."""
     if frame[0] != MARKER_V2:
         return False
     length = frame[1]
@@ -229,7 +229,7 @@ class Endpoint:
             return False
 
     def receive(self, max_messages: int = 500) -> list:
-        """The messages that arrived (at most about ``max_messages``); BAD_DATA is counted."""
+        """Return the messages that arrived (at most about ``max_messages``); count BAD_DATA."""
         out: list = []
         if self.sock is None:
             data = self.transport.recv(4096)
@@ -297,7 +297,7 @@ class Endpoint:
         self.mav.send(msg)
 
     def write(self, buf: bytes) -> None:
-        """pymavlink's file interface: one datagram to the peer (nothing before there is one)."""
+        """Write one datagram to the peer (nothing before there is one): pymavlink's file API."""
         if self.sock is None:
             self.transport.write(buf)
             return

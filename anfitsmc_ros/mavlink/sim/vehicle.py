@@ -37,7 +37,7 @@ _INT32_LIMIT = 2 ** 31
 
 
 def whole(value: float) -> int | None:
-    """A float command parameter as an integer; None for NaN, infinities and out-of-range.
+    """Read a float command parameter as an integer; None for NaN, infinities, out of range.
 
     NaN is legal in any COMMAND_LONG parameter ("unused", as MAVSDK sends param2 of an arm).
     """
