@@ -18,9 +18,13 @@ ArduPilot profile (autopilot 3, custom_mode = Copter mode number)
       altitude. SET_ACTUATOR_CONTROL_TARGET is not supported (ignored).
     - PARAM_REQUEST_READ of GUID_OPTIONS and ATC_ANGLE_BOOST is answered with PARAM_VALUE.
 
-Both: arming only on MAV_CMD_COMPONENT_ARM_DISARM; every command answered with COMMAND_ACK;
-telemetry (LOCAL_POSITION_NED, ATTITUDE_QUATERNION, ODOMETRY) at the rates of
-MAV_CMD_SET_MESSAGE_INTERVAL; optional MAVLink 2 signing. Until it is armed the vehicle is held
+Both: arming only on MAV_CMD_COMPONENT_ARM_DISARM; every command answered with COMMAND_ACK
+addressed to its sender; telemetry (LOCAL_POSITION_NED, ATTITUDE_QUATERNION, ODOMETRY) at the
+rates of MAV_CMD_SET_MESSAGE_INTERVAL; optional MAVLink 2 signing. The wire goes through
+:class:`~anfitsmc_ros.mavlink.endpoint.Endpoint` (signatures checked first, one datagram at a
+time, one UDP peer). No legal message stops it: NaN parameters read as "unused", infinite or
+huge ones are refused, and an exception in a handler is counted (``handler_errors``) and
+reported (``on_event``, a JSON line on stdout by default). Until it is armed the vehicle is held
 at the scenario's initial state (as on a stand); its own position hold flies every non-offboard
 mode, LAND descends and disarms on the ground.
 
