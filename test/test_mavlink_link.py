@@ -63,14 +63,6 @@ def make_link(port: int, **overrides) -> tuple[MavlinkLink, list]:
     return link, events
 
 
-@pytest.fixture
-def closing():
-    things = []
-    yield things.append
-    for thing in reversed(things):
-        (thing.close if isinstance(thing, MavlinkLink) else thing.stop)()
-
-
 def stream(link: MavlinkLink, thrust_n=WEIGHT_N, q=HOVER_Q):
     return lambda: link.submit(thrust_n, np.zeros(3), q)
 
@@ -228,16 +220,19 @@ def key_file(tmp_path):
 def test_signing_rejects_unsigned_commands_accepts_signed(closing, key_file):
     sim = make_sim(signing_key_file=key_file)
     closing(sim)
-    unsigned, _ = make_link(sim.port)
-    closing(unsigned)
-    # HEARTBEATs pass unsigned both ways, so the autopilot is found ...
-    assert wait_for(lambda: unsigned.flavour == 'px4', 3.0)
-    # ... but its unsigned command is dropped: no ACK, not armed.
-    request = unsigned.arm(True)
-    request.wait(3.0)
-    assert not request.accepted and 'no COMMAND_ACK' in request.text
+    # An unsigned companion's command is dropped: no ACK, not armed. Its frames never make it
+    # the signing vehicle's peer, so it hears nothing back either.
+    unsigned = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    unsigned.settimeout(0.5)
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+    for _ in range(4):
+        unsigned.sendto(mavlink.MAVLink_command_long_message(
+            1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0, *[0.0] * 6).pack(mav),
+            ('127.0.0.1', sim.port))
+    assert wait_for(lambda: sim.counters['rejected_unsigned'] >= 4, 2.0)
+    with pytest.raises(socket.timeout):
+        unsigned.recvfrom(4096)
     assert not sim.armed and sim.counters['arm_requests'] == 0
-    assert sim.counters['rejected_unsigned'] >= 4          # the command and its 3 retries
     unsigned.close()
     signed, _ = make_link(sim.port, signing={'key_file': key_file, 'link_id': 2})
     closing(signed)
@@ -246,22 +241,27 @@ def test_signing_rejects_unsigned_commands_accepts_signed(closing, key_file):
     assert sim.armed and sim.counters['arm_requests'] == 1
 
 
-def test_signed_link_rejects_unsigned_telemetry(closing, key_file):
+def test_signed_link_ignores_an_unsigned_vehicle(closing, key_file):
     sim = make_sim()
     closing(sim)
     link, _ = make_link(sim.port, signing={'key_file': key_file, 'link_id': 3})
     closing(link)
-    assert wait_for(lambda: link.flavour == 'px4', 3.0)     # unsigned HEARTBEAT allowed
+    # pymavlink lets the unsigned HEARTBEATs through; the link does not take them as the
+    # vehicle's, and the unsigned telemetry is rejected.
     assert wait_for(lambda: link.counters['rejected_unsigned'] > 20, 3.0)
+    assert link.flavour is None and link.state_name() == 'waiting_heartbeat'
+    assert link.counters['unsigned_ignored'] > 0
     assert link.telemetry.state is None                     # unsigned telemetry never used
 
 
 def test_signing_key_file_rules(tmp_path):
     hex_key = tmp_path / 'hex.key'
     hex_key.write_text('ab' * 32 + '\n')
+    hex_key.chmod(0o600)
     assert read_signing_key(hex_key) == bytes([0xAB]) * 32
     short = tmp_path / 'short.key'
     short.write_bytes(b'secret-secret')
+    short.chmod(0o600)
     with pytest.raises(ConfigError, match='32 raw bytes') as err:
         read_signing_key(short)
     assert 'secret' not in str(err.value)
@@ -394,7 +394,7 @@ def test_serial_link_at_921600_on_a_pseudo_terminal(closing):
     tty.setraw(slave)
     link, _ = make_link(0, connection=os.ttyname(slave))
     closing(link)
-    assert link.conn.baud == 921600
+    assert link.conn.transport.baud == 921600
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     os.write(master, mavlink.MAVLink_heartbeat_message(
         mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 3, 3).pack(mav))
@@ -478,3 +478,58 @@ def test_vehicle_sim_config_errors_name_the_key():
                        ('telemetry_rates_hz', {'GPS_RAW_INT': 5.0})):
         with pytest.raises(ConfigError, match=key):
             SimConfig.from_params({**params, key: value})
+
+
+def test_stream_stall_before_control_commands_nothing(closing):
+    # offboard_on_start's situation: the mode is wanted, the stream has not yet run long
+    # enough to ask for it, and the controller pauses. The vehicle is still the pilot's.
+    sim, link, events = connect(closing, {}, {'stream_before_mode_s': 1.2})
+    link.start_offboard()
+    wait_for(lambda: False, 0.3, stream(link))
+    time.sleep(0.8)                                          # > setpoint_timeout_s 0.5
+    assert wait_for(lambda: link.stream_start_s is None, 1.0)          # the stall is seen
+    assert not wait_for(lambda: sim.mode_name() != 'POSCTL', 0.5)     # no LAND, no HOLD
+    assert not link.failsafe and link.counters['failsafes'] == 0
+    assert link.counters['stream_stalls'] == 1
+    assert sim.counters['mode_requests'] == 0
+    assert any(level == 'warn' and 'nothing commanded' in text for level, text in events)
+    # The stream resumes: the mode is asked for once it has run its full interval again.
+    resumed_s = time.monotonic()
+    assert wait_for(lambda: link.offboard.active, 5.0, stream(link))
+    assert time.monotonic() - resumed_s > 1.2 and sim.mode_name() == 'OFFBOARD'
+
+
+def test_only_acks_addressed_to_the_bridge_answer_its_commands(closing):
+    peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    peer.bind(('127.0.0.1', 0))
+    peer.settimeout(2.0)
+    link, _ = make_link(peer.getsockname()[1], command_timeout_s=2.0)
+    closing(link)
+    _, address = peer.recvfrom(4096)
+    autopilot = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    camera = mavlink.MAVLink(None, srcSystem=1, srcComponent=100)
+    peer.sendto(mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 3, 3).pack(autopilot),
+        address)
+    assert wait_for(lambda: link.flavour == 'px4', 2.0)
+    arm = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+
+    def ack(mav, target_system, target_component):
+        return mavlink.MAVLink_command_ack_message(
+            arm, mavlink.MAV_RESULT_ACCEPTED, 0, 0, target_system, target_component).pack(mav)
+    request = link.arm(True)
+    peer.sendto(ack(autopilot, 255, 190), address)     # the ground station's arm, not ours
+    peer.sendto(ack(camera, 1, 191), address)          # not the component we commanded
+    # a HEARTBEAT after them: once its mode shows, both ACKs were handled
+    peer.sendto(mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 1, 3 << 16, 3, 3).pack(autopilot),
+        address)
+    assert wait_for(lambda: link.vehicle_mode == 'POSCTL', 2.0)
+    assert not request.done.is_set()
+    assert link.counters['acks_ignored'] == 2
+    peer.sendto(ack(autopilot, 1, 191), address)       # PX4: addressed to the sender
+    assert request.wait(2.0) and request.accepted
+    broadcast = link.arm(False)
+    peer.sendto(ack(autopilot, 0, 0), address)         # MAVLink 1 / older ArduPilot: 0/0
+    assert broadcast.wait(2.0)
+    peer.close()
