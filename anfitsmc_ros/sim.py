@@ -2,6 +2,12 @@
 
     python -m anfitsmc_ros.sim --scenario config/scenarios/paper.yaml --controller all
     python -m anfitsmc_ros.sim --scenario config/scenarios/paper.yaml --controller anfitsmc --json
+    python -m anfitsmc_ros.sim --scenario config/scenarios/paper.yaml --autopilot px4 \
+        --bridge-mode attitude
+
+With ``--autopilot`` it flies the batch twin of the lockstep MAVLink flight
+(:mod:`anfitsmc_ros.mavlink.twin`: the bridge's encoding, the simulated autopilot's loops and
+its rigid-body plant, the telemetry decoding), which ``fly --mavlink`` equals.
 
 The table has one row per scenario phase and controller; ``--json`` prints one JSON object
 ``{controller: {"diverged": bool, "phases": [{start_s, end_s, rmse_position_m, ...}, ...]}}``
@@ -20,6 +26,8 @@ from anfitsmc_ros.core.controllers import CONTROLLER_TYPES, load_gains
 from anfitsmc_ros.core.metrics import compute_metrics, json_safe
 from anfitsmc_ros.core.scenario import Scenario, load_scenario
 from anfitsmc_ros.core.vehicle import load_vehicle
+from anfitsmc_ros.mavlink.modes import PROFILES as AUTOPILOTS
+from anfitsmc_ros.mavlink.setpoints import MODES as BRIDGE_MODES
 
 _COLUMNS = (  # (header, key, channel of a per-input list or None, format)
     ('rmse_pos_m', 'rmse_position_m', None, '{:10.4f}'),
@@ -54,20 +62,30 @@ def format_table(results: dict) -> str:
 
 
 def run(scenario_path: str, controllers: list[str], vehicle_path: str | None = None,
-        gains_path: str | None = None) -> tuple[dict, Scenario]:
-    """Fly the scenario with each controller; ``({name: {diverged, phases, ...}}, scenario)``."""
+        gains_path: str | None = None, autopilot: str | None = None,
+        bridge_mode: str = 'attitude') -> tuple[dict, Scenario]:
+    """Fly the scenario with each controller; ``({name: {diverged, phases, ...}}, scenario)``.
+
+    ``autopilot`` (``px4``, ``ardupilot``) flies the MAVLink twin with ``bridge_mode``.
+    """
     scenario = load_scenario(scenario_path)
     vehicle = load_vehicle(vehicle_path)
     gains = load_gains(gains_path)
     results = {}
     for name in controllers:
         start = time.perf_counter()
-        log, diverged = run_closed_loop(scenario, name, vehicle, gains)
+        if autopilot is None:
+            log, diverged = run_closed_loop(scenario, name, vehicle, gains)
+        else:
+            from anfitsmc_ros.mavlink.twin import run_mavlink_twin
+            log, diverged = run_mavlink_twin(scenario_path, name, autopilot, bridge_mode,
+                                             vehicle, gains)
         results[name] = {
             'diverged': diverged,
             'phases': compute_metrics(log, scenario.phases),
             'end_time_s': float(log.stamp_s[-1]) if len(log) else 0.0,
             'wall_time_s': time.perf_counter() - start,
+            'log': log,
         }
     return results, scenario
 
@@ -85,13 +103,31 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--gains', default=None,
                         help='controller param file (default config/controller.yaml)')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
+    parser.add_argument('--autopilot', choices=AUTOPILOTS, default=None,
+                        help='fly the MAVLink closed loop (the twin of a lockstep fly --mavlink) '
+                             'with the simulated vehicle behaving as this autopilot')
+    parser.add_argument('--bridge-mode', choices=BRIDGE_MODES, default='attitude',
+                        help='with --autopilot: the setpoint the bridge sends (default attitude)')
+    parser.add_argument('--positions', default=None,
+                        help='with --json: also write each flight\'s stamps and positions '
+                             '(.npz, arrays <controller>_stamp_s, <controller>_position_m)')
     args = parser.parse_args(argv)
+    if args.autopilot is None and args.bridge_mode != 'attitude':
+        parser.error('--bridge-mode only applies with --autopilot')
+    if args.bridge_mode == 'actuator' and args.autopilot == 'ardupilot':
+        parser.error('--bridge-mode actuator needs --autopilot px4')
     names = list(CONTROLLER_TYPES) if args.controller == 'all' else [args.controller]
     try:
-        results, scenario = run(args.scenario, names, args.vehicle, args.gains)
+        results, scenario = run(args.scenario, names, args.vehicle, args.gains,
+                                args.autopilot, args.bridge_mode)
     except ValueError as err:  # ConfigError and GainError are ValueErrors naming file and key
         print(f'sim: error: {err}', file=sys.stderr)
         return 2
+    if args.positions:
+        import numpy as np
+        np.savez(args.positions, **{f'{n}_{key}': getattr(r['log'], key)
+                                    for n, r in results.items()
+                                    for key in ('stamp_s', 'position_m')})
     if args.json:
         out = {name: {'diverged': r['diverged'], 'phases': r['phases']}
                for name, r in results.items()}

@@ -24,6 +24,7 @@ mavlink_bridge:
     offboard_on_start: false               # request the offboard mode once the stream has run
     wait_for_subscribers: 1                # offboard_on_start waits for this many odom subscribers (controller, recorder)
     stamp_source: 'offboard'               # odom stamps: offboard (flight time, 0 when the mode is accepted; negative before) | ros (node clock)
+    lockstep: false                        # against a lockstep vehicle sim: sim time, /clock
     vehicle_file: ''                       # '' = config/vehicle.yaml: mass and gravity for the normalisation
     diagnostics_period_s: 1.0              # /diagnostics period (s)
     signing:

@@ -49,7 +49,7 @@ _NOT_AUTOPILOT_TYPES = (mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLE
 COUNTER_NAMES = ('packets_sent', 'packets_received', 'setpoints_sent', 'setpoints_rejected',
                  'bad_crc', 'garbage_bytes', 'bad_frames', 'rejected_unsigned',
                  'commands_sent', 'commands_refused', 'commands_timed_out',
-                 'telemetry_rejected', 'heartbeat_losses', 'failsafes')
+                 'telemetry_rejected', 'heartbeat_losses', 'failsafes', 'setpoints_resent')
 
 
 class MavlinkLink:
@@ -92,6 +92,7 @@ class MavlinkLink:
         self.link_lost = False
         # streaming and modes
         self.last_setpoint_s: float | None = None
+        self.last_setpoint = None           # the last setpoint message written
         self.stream_start_s: float | None = None
         self.failsafe = False
         self.offboard = OffboardMode(self.report)
@@ -306,8 +307,12 @@ class MavlinkLink:
         """True when submitted setpoints go out on the wire."""
         return self.flavour is not None and not self.link_lost and not self.failsafe
 
-    def submit(self, thrust_n: float, torque_nm: np.ndarray, attitude_wxyz: np.ndarray) -> bool:
+    def submit(self, thrust_n: float, torque_nm: np.ndarray, attitude_wxyz: np.ndarray,
+               time_us: int | None = None) -> bool:
         """Forward one controller command (ENU/FLU) now; True when a packet was sent.
+
+        ``time_us`` (lockstep) is the telemetry stamp the command answers, sent in the
+        setpoint's time field (the link's own clock otherwise).
 
         A non-finite or otherwise unusable command is counted in ``setpoints_rejected`` and
         not sent (the previous setpoint stays the last one on the wire; staleness applies).
@@ -318,9 +323,11 @@ class MavlinkLink:
                 return False
             current = self.telemetry.state.quaternion_wxyz if self.telemetry.state else None
             try:
+                if time_us is None:
+                    time_us = int((now_s - self._start_s) * 1e6)
                 msg = build_setpoint(self.config.setpoint, thrust_n, torque_nm, attitude_wxyz,
-                                     int((now_s - self._start_s) * 1e6), self.target_system,
-                                     self.target_component, current)
+                                     time_us, self.target_system, self.target_component,
+                                     current)
             except ValueError as err:
                 self.counters['setpoints_rejected'] += 1
                 self.last_error = f'setpoint rejected: {err}'
@@ -329,7 +336,17 @@ class MavlinkLink:
                 self.stream_start_s = now_s
             self.last_setpoint_s = now_s
             self._write(msg)
+            self.last_setpoint = msg
             self.counters['setpoints_sent'] += 1
+            return True
+
+    def resend_setpoint(self) -> bool:
+        """Send the last setpoint again (lockstep: the answer to a re-sent telemetry stamp)."""
+        with self._lock:
+            if self.last_setpoint is None or not self.forwarding():
+                return False
+            self._write(self.last_setpoint)
+            self.counters['setpoints_resent'] += 1
             return True
 
     def stream_duration_s(self) -> float:

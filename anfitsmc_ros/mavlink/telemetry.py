@@ -90,6 +90,8 @@ class TelemetryAssembler:
         self.rejected = 0               # messages that could not become a state
         self.last_error = ''
         self.state: VehicleState | None = None
+        #: the autopilot's stamp (us since boot) of the message that completed ``state``
+        self.stamp_us: int | None = None
         self._position_ned: np.ndarray | None = None
         self._velocity_ned: np.ndarray | None = None
 
@@ -101,6 +103,7 @@ class TelemetryAssembler:
                 if kind != 'ODOMETRY':
                     return None
                 state = odometry_to_state(msg)
+                stamp_us = int(msg.time_usec)
             elif kind == 'LOCAL_POSITION_NED':
                 # Both checked before either is kept: a position never pairs with an older velocity.
                 position = _finite(np.array([msg.x, msg.y, msg.z]), 'LOCAL_POSITION_NED position')
@@ -117,11 +120,12 @@ class TelemetryAssembler:
                 state = VehicleState(position_m=ned_to_enu(self._position_ned),
                                      velocity_mps=ned_to_enu(self._velocity_ned),
                                      quaternion_wxyz=q_enu, body_rates_radps=frd_to_flu(rates))
+                stamp_us = int(msg.time_boot_ms) * 1000
             else:
                 return None
         except TelemetryError as err:
             self.rejected += 1
             self.last_error = str(err)
             return None
-        self.state = state
+        self.state, self.stamp_us = state, stamp_us
         return state

@@ -33,7 +33,13 @@ def parser() -> argparse.ArgumentParser:
     cli.add_argument('--connection', help='override: pymavlink connection string')
     cli.add_argument('--profile', choices=PROFILES, help='override: autopilot to behave as')
     cli.add_argument('--scenario', help='override: scenario name or file')
-    cli.add_argument('--duration', type=float, default=None, help='stop after this many s')
+    cli.add_argument('--duration', type=float, default=None,
+                     help='stop after this many s (lockstep: of flight time, once its last '
+                          'step is answered)')
+    cli.add_argument('--lockstep', action='store_true',
+                     help='sim time: each step waits for the setpoint answering its telemetry')
+    cli.add_argument('--resend-s', type=float, default=0.2,
+                     help='lockstep: re-send a step unanswered this long (s, wall clock)')
     return cli
 
 
@@ -46,14 +52,17 @@ def main(argv: list[str] | None = None) -> int:
         for key in ('connection', 'profile', 'scenario'):
             if getattr(args, key):
                 params[key] = getattr(args, key)
-        sim = VehicleSim(SimConfig.from_params(params, str(path)))
+        sim = VehicleSim(SimConfig.from_params(params, str(path)), lockstep=args.lockstep)
         port = sim.open()
     except (ConfigError, OSError, ValueError) as err:
         print(f'{NODE_NAME}: {err}', file=sys.stderr)
         return 2
     emit_event(LISTENING, {'port': port, 'profile': sim.config.profile})
     try:
-        sim.run(args.duration)
+        if args.lockstep:
+            sim.run_lockstep(args.duration, args.resend_s)
+        else:
+            sim.run(args.duration)
     except KeyboardInterrupt:
         pass
     finally:

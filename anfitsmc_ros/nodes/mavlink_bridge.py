@@ -16,6 +16,13 @@ rule: heartbeats, stream-before-mode, ACKs and retries, failsafes, signing):
 - ``bridge/state`` (std_msgs/String, on change) and ``/diagnostics`` with the link counters.
 - stdout: JSON lines for ``fly``: ``{"event": "offboard"}`` when flight time starts and
   ``{"event": "summary", ...counters}`` at exit.
+- ``lockstep`` (against a simulated vehicle in lockstep, docs/HARDWARE.md#lockstep-mavlink):
+  the link's clock is the telemetry's sim time; the bridge publishes ``/clock`` (flight time,
+  plant_sim's CLOCK_QOS) and then ``odom`` for each new telemetry stamp, carries the stamp
+  answered back in the setpoint, re-sends its last setpoint for a re-sent stamp (the controller
+  is not asked again), and streams a hold setpoint before flight time starts.
+- Real time: telemetry gaps longer than 1.5 telemetry periods are counted
+  (``telemetry_late``, ``telemetry_missed`` in diagnostics and the summary).
 
 Parameters come from ``config/mavlink_bridge.yaml`` (the defaults) and a ``--params-file``.
 """
@@ -45,11 +52,14 @@ from anfitsmc_ros.core.events import emit_event
 from anfitsmc_ros.core.timebase import NS_PER_S
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.core.vehicle import load_vehicle
+from anfitsmc_ros.mavlink import companion
 from anfitsmc_ros.mavlink.config import LinkConfig
 from anfitsmc_ros.mavlink.link import MavlinkLink
-from anfitsmc_ros.nodes import (EXIT_BAD_PARAMETER, float_range, integer_range, make_executor,
-                               messages)
-from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from anfitsmc_ros.nodes import (EXIT_BAD_PARAMETER, cdr, float_range, integer_range,
+                                make_executor, messages)
+from anfitsmc_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS
 
 NODE_NAME = 'mavlink_bridge'
 EXIT_NO_LINK = 3
@@ -59,8 +69,8 @@ STAMP_SOURCES = ('offboard', 'ros')
 #: switch to flight time and a bag's time axis stays readable.
 PRE_FLIGHT_OFFSET_S = 10.0
 _PRE_FLIGHT_LATEST_NS = -1_000_000
-#: Commands (stamps) waiting for their other half; 64 = 0.26 s at 250 Hz, longer is stale anyway.
-PAIRING_WINDOW = 64
+#: Real time: a telemetry gap longer than this many telemetry periods counts as late.
+LATE_PERIODS = 1.5
 STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -109,6 +119,8 @@ PARAMETERS = (
     ('signing.key_file', S, None,
      "file with the 32-byte key (raw or 64 hex digits); '' = signing off"),
     ('signing.link_id', I, (0, 255), 'MAVLink 2 signing link id of this companion'),
+    ('lockstep', B, None, 'against a lockstep vehicle: sim time from the telemetry, /clock, '
+     'the answered stamp in each setpoint'),
     ('setpoint.mode', S, None, 'attitude | rates | actuator (PX4 <= v1.13 only)'),
     ('setpoint.normalisation', S, None, 'hover: norm = hover_thrust * U1 / (m g) | '
      'max: norm = U1 / max_thrust_n'),
@@ -161,16 +173,29 @@ class MavlinkBridgeNode(Node):
         self._wait_for_subscribers = int(params['wait_for_subscribers'])
         config = LinkConfig.from_params({**params, 'offboard_on_start': False},
                                         vehicle.mass_kg, vehicle.gravity_mps2, 'parameter')
-        self._needs_attitude = config.setpoint.mode != 'actuator'
+        self._weight = (vehicle.mass_kg, vehicle.gravity_mps2)
+        self._pairer = companion.CommandPairer(config.setpoint.mode != 'actuator')
         self._flight_epoch_ns: int | None = None
         self._start_ns = time.monotonic_ns()
         self._last_stamp_ns = None
-        self._pending: dict[int, list] = {}
-        self._pending_lock = threading.Lock()
+        self.lockstep = bool(params['lockstep'])
+        self._stamps = companion.LockstepStamps(config.telemetry_rate_hz) if self.lockstep \
+            else None
+        self._sim_s = 0.0               # lockstep: the newest telemetry's sim time (s)
+        self._answered_us: int | None = None     # lockstep: the last telemetry stamp answered
+        self._late = {'telemetry_late': 0, 'telemetry_missed': 0, 'telemetry_repeated': 0,
+                      'commands_dropped': 0}
+        self._telemetry_period_s = 1.0 / config.telemetry_rate_hz
+        self._last_telemetry_s: float | None = None
         self._odom_pub = self.create_publisher(Odometry, 'odom', ODOM_QOS)
+        self._clock_pub = self.create_publisher(ClockMsg, '/clock', CLOCK_QOS) \
+            if self.lockstep else None
         self._state_pub = self.create_publisher(String, 'bridge/state', STATE_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', DIAGNOSTICS_QOS)
-        self.link = MavlinkLink(config, on_state=self._on_state, on_event=self._on_event)
+        # Lockstep: every clock of the link (heartbeats, retries, stream, failsafes) is sim time.
+        link_clock = (lambda: self._sim_s) if self.lockstep else time.monotonic
+        self.link = MavlinkLink(config, on_state=self._on_state, on_event=self._on_event,
+                                clock=link_clock)
         self.create_subscription(WrenchStamped, 'cmd_wrench', self._on_wrench, COMMAND_QOS)
         self.create_subscription(QuaternionStamped, 'cmd_attitude', self._on_attitude,
                                  COMMAND_QOS)
@@ -212,11 +237,50 @@ class MavlinkBridgeNode(Node):
     def _on_state(self, state: VehicleState) -> None:
         if not self.context.ok():
             return                      # shutting down: the link thread outlives the context
+        if self.lockstep:
+            self._on_lockstep_state(state, self.link.telemetry.stamp_us)
+            return
+        now_s = time.monotonic()
+        if self._last_telemetry_s is not None:
+            gap_periods = (now_s - self._last_telemetry_s) / self._telemetry_period_s
+            if gap_periods > LATE_PERIODS:
+                self._late['telemetry_late'] += 1
+                self._late['telemetry_missed'] += max(int(round(gap_periods)) - 1, 0)
+        self._last_telemetry_s = now_s
         stamp_ns = self._stamp_ns()
         if self._last_stamp_ns is not None and stamp_ns <= self._last_stamp_ns:
             stamp_ns = self._last_stamp_ns + 1
         self._last_stamp_ns = stamp_ns
         self._odom_pub.publish(messages.state_to_odometry(state, stamp_ns))
+
+    def _on_lockstep_state(self, state: VehicleState, stamp_us: int) -> None:
+        """One telemetry sample in lockstep (the link thread): answer, repeat or start."""
+        self._sim_s = stamp_us * 1e-6
+        kind, flight_ns = self._stamps.update(stamp_us, self.link.offboard.active)
+        if kind == companion.REPEAT:
+            # A re-sent step: the same setpoint again if there is one (never a second
+            # controller update); otherwise the controller's answer is still on its way.
+            self._late['telemetry_repeated'] += 1
+            if stamp_us == self._answered_us:
+                self.link.resend_setpoint()
+            return
+        if kind == companion.STALE:
+            return
+        if kind == companion.PREFLIGHT:
+            # Streamed only once the flight is wanted (the controller listens): the stream
+            # before the mode switch then lasts stream_before_mode_s of sim time.
+            if self.link.offboard.wanted:
+                thrust_n, torque_nm, attitude = companion.preflight_command(state, *self._weight)
+                if self.link.submit(thrust_n, torque_nm, attitude, time_us=stamp_us):
+                    self._answered_us = stamp_us
+            return
+        if self._flight_epoch_ns is None:
+            self._flight_epoch_ns = flight_ns
+            self.get_logger().info('offboard mode accepted: flight time 0 (lockstep)')
+            emit_event(events.OFFBOARD, {'vehicle_mode': self.link.vehicle_mode})
+        # As plant_sim does: /clock first, so the controller's clock has reached the stamp.
+        self._clock_pub.publish(cdr.clock_to_cdr(flight_ns))
+        self._odom_pub.publish(messages.state_to_odometry(state, flight_ns))
 
     def _on_event(self, level: str, text: str) -> None:
         # rclpy fixes one severity per call site: one call per level.
@@ -237,18 +301,21 @@ class MavlinkBridgeNode(Node):
         self._collect(messages.time_ns(msg.header.stamp), 1, [q.w, q.x, q.y, q.z])
 
     def _collect(self, stamp_ns: int, slot: int, value) -> None:
-        with self._pending_lock:
-            entry = self._pending.setdefault(stamp_ns, [None, None])
-            entry[slot] = value
-            inputs, attitude = entry
-            if inputs is None or (self._needs_attitude and attitude is None):
-                if len(self._pending) > PAIRING_WINDOW:     # unmatched halves: newest only
-                    for old in sorted(self._pending)[:-PAIRING_WINDOW]:
-                        del self._pending[old]
-                return
-            for old in [s for s in self._pending if s <= stamp_ns]:
-                del self._pending[old]
-        self.link.submit(inputs[0], inputs[1:4], attitude if attitude is not None else [1.0, 0, 0, 0])
+        command = self._pairer.add(stamp_ns, slot, value)
+        self._late['commands_dropped'] = self._pairer.dropped
+        if command is None:
+            return
+        inputs, attitude = command
+        if not self.lockstep:
+            self.link.submit(inputs[0], inputs[1:4], attitude)
+            return
+        if self._stamps.epoch_us is None:
+            return      # not a flight stamp
+        stamp_us = self._stamps.stamp_us(stamp_ns)
+        if stamp_us == self._answered_us:
+            return      # a repeated answer: the vehicle has it (or gets it re-sent)
+        if self.link.submit(inputs[0], inputs[1:4], attitude, time_us=stamp_us):
+            self._answered_us = stamp_us
 
     # --- services --------------------------------------------------------------------------
 
@@ -299,7 +366,7 @@ class MavlinkBridgeNode(Node):
             self._state_pub.publish(String(data=state))
 
     def _publish_diagnostics(self) -> None:
-        status = self.link.status()
+        status = {**self.link.status(), **self._late, 'lockstep': self.lockstep}
         state = status['state']
         if state in ('link_lost', 'failsafe', 'waiting_heartbeat'):
             level = messages.LEVEL_ERROR if state != 'waiting_heartbeat' else messages.LEVEL_WARN
@@ -364,7 +431,7 @@ def main(args: list[str] | None = None) -> int:
         if node is not None:
             node.destroy_node()
             # one JSON line for fly (and anyone scripting a flight): the link's final counters
-            emit_event(events.SUMMARY, node.link.status())
+            emit_event(events.SUMMARY, {**node.link.status(), **node._late})
         rclpy.try_shutdown()
     return code
 

@@ -30,6 +30,7 @@ from anfitsmc_ros.mavlink.wire import count_bad_data, enable_signing, param_name
 
 mavutil.set_dialect('common')
 
+NS_PER_MS = 1_000_000
 DISARM_FORCE_MAGIC = 21196       # MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm
 #: A setpoint gap longer than this (s) starts a new stream (PX4 needs more than 2 Hz).
 STREAM_GAP_S = 0.5
@@ -44,21 +45,39 @@ class VehicleSim:
     vehicle : dict, optional
         Vehicle parameters (default ``config/vehicle.yaml``).
     clock : callable
-        Monotonic seconds.
+        Monotonic seconds (real time only).
+    lockstep : bool
+        Sim time (``sim_ns``, advanced by :meth:`end_step`) instead of ``clock``: every clock
+        of the autopilot (heartbeats, streams, failsafes, telemetry stamps) reads it, and a
+        step is taken only once the setpoint answering its telemetry has arrived
+        (:meth:`run_lockstep`, or a caller such as the batch twin driving the step methods).
     """
 
-    def __init__(self, config: SimConfig, vehicle: VehicleParams | None = None, clock=time.monotonic):
+    def __init__(self, config: SimConfig, vehicle: VehicleParams | None = None,
+                 clock=time.monotonic, lockstep: bool = False):
         self.config = config
         self.vehicle = vehicle or load_vehicle()
         self.scenario = load_scenario(scenario_path(config.scenario))
-        self._clock = clock
-        self._boot_s = clock()
+        self.lockstep = bool(lockstep)
+        self.sim_ns = 0                   # lockstep: sim time since boot (integer ns)
+        self._clock = (lambda: self.sim_ns / NS_PER_S) if self.lockstep else clock
+        self._boot_s = self._clock()
         self.period_ns = int(round(NS_PER_S / config.rate_hz))
         self.physics_ns = self.scenario.physics_dt_ns
         if self.period_ns % self.physics_ns:
             raise ConfigError('<vehicle_sim>', 'rate_hz',
                               f'the period ({self.period_ns} ns) must be a whole multiple of '
                               f'the scenario physics step ({self.physics_ns} ns)')
+        if self.lockstep and self.period_ns % NS_PER_MS:
+            # The answered stamp travels in milliseconds (SET_ATTITUDE_TARGET.time_boot_ms).
+            raise ConfigError('<vehicle_sim>', 'rate_hz',
+                              f'lockstep needs a period of whole milliseconds, not '
+                              f'{self.period_ns} ns')
+        #: lockstep: the mode a DO_SET_MODE took, applied at the end of the step (a mode and
+        #: its new plant clock start at a step boundary, so flight step 0 is a whole step).
+        self._pending_mode: int | None = None
+        #: lockstep: sim time (ns since boot) of flight time 0, once the companion has control.
+        self.flight_epoch_ns: int | None = None
         self.loops = InnerLoops(config, self.vehicle)
         self._new_plant(self.scenario.initial_state)
         self.armed = False
@@ -75,7 +94,8 @@ class VehicleSim:
         self._next_heartbeat_s = 0.0
         self.counters = {'setpoints': 0, 'commands': 0, 'arm_requests': 0, 'mode_requests': 0,
                          'rejected_unsigned': 0, 'bad_crc': 0, 'garbage_bytes': 0,
-                         'bad_frames': 0, 'telemetry_sent': 0, 'failsafes': 0}
+                         'bad_frames': 0, 'telemetry_sent': 0, 'failsafes': 0,
+                         'setpoints_stale': 0, 'telemetry_resent': 0, 'lockstep_steps': 0}
         self.events: list[str] = []        # STATUSTEXTs sent, for tests and logs
         self.conn = None
         self._running = False
@@ -96,7 +116,16 @@ class VehicleSim:
         return self.plant.state()
 
     def time_boot_ms(self) -> int:
+        """time_boot_ms of what is sent now: sim time in lockstep, else the monotonic clock."""
+        if self.lockstep:
+            return (self.sim_ns // NS_PER_MS) & 0xFFFFFFFF
         return int((self._clock() - self._boot_s) * 1000.0) & 0xFFFFFFFF
+
+    def flight_ns(self) -> int | None:
+        """Lockstep: flight time of the present step (ns), None before the companion took over."""
+        if self.flight_epoch_ns is None:
+            return None
+        return self.sim_ns - self.flight_epoch_ns
 
     # --- connection ---------------------------------------------------------------------------
 
@@ -160,16 +189,108 @@ class VehicleSim:
     # --- one period ---------------------------------------------------------------------------
 
     def step(self) -> None:
-        """Read messages, run the autopilot and the plant one period, send what is due."""
+        """Real time: read messages, run the autopilot and the plant one period, send what is due.
+        """
         with self.lock:
             self._drain()
             now_s = self._clock()
-            self._failsafes(now_s)
-            if self.flying:
-                inputs = self._control(now_s)
-                self.plant.step(inputs, self.period_ns)
-                self._ground_contact()
+            self.advance(now_s)
             self._send_due(now_s)
+
+    def advance(self, now_s: float) -> None:
+        """The autopilot's and the plant's work of one period (failsafes, loops, physics)."""
+        self._failsafes(now_s)
+        if self.flying:
+            inputs = self._control(now_s)
+            self.plant.step(inputs, self.period_ns)
+            self._ground_contact()
+
+    # --- lockstep -----------------------------------------------------------------------------
+
+    def lockstep_messages(self) -> list:
+        """Lockstep: what step ``sim_ns`` sends: the HEARTBEAT when due, then its telemetry.
+
+        Every telemetry message with a non-zero interval goes out at every step (lockstep
+        needs one sample per step), stamped with the step's sim time.
+        """
+        now_s = self._clock()
+        out = []
+        if now_s >= self._next_heartbeat_s:
+            self._next_heartbeat_s = now_s + self.config.heartbeat_period_s
+            out.append(heartbeat(self.config.profile, self.armed, self.custom_mode))
+        st = self.state()
+        t_ms = self.time_boot_ms()
+        for mid in TELEMETRY_IDS.values():      # position before attitude: see telemetry.py
+            if self.intervals_s[mid] > 0.0:
+                out.append(telemetry_message(mid, st, t_ms, self.config.odometry_child_frame))
+                self.counters['telemetry_sent'] += 1
+        return out
+
+    def receive(self, msg) -> None:
+        """Handle one message from the companion (a decoded pymavlink message)."""
+        with self.lock:
+            self._handle(msg)
+
+    def answered(self) -> bool:
+        """Lockstep: True once the setpoint answering this step's telemetry has arrived."""
+        return self.setpoint is not None and self.setpoint[2] == self._clock()
+
+    def end_step(self) -> None:
+        """Lockstep: fly the step with the setpoint that answered it, then move sim time on.
+
+        A mode taken during the step starts at the next one (with the scenario's clock at 0:
+        flight time 0 is the next step's telemetry).
+        """
+        with self.lock:
+            self.advance(self._clock())
+            if self._pending_mode is not None:
+                self._apply_control(self._pending_mode)
+                self._pending_mode = None
+                self.flight_epoch_ns = self.sim_ns + self.period_ns
+            self.sim_ns += self.period_ns
+            self.counters['lockstep_steps'] += 1
+
+    def run_lockstep(self, duration_s: float | None = None, resend_s: float = 0.2) -> None:
+        """Lockstep over the connection until stopped, or flight time ``duration_s`` answered.
+
+        Each step sends its messages, waits for the setpoint that answers them and only then
+        flies the period. A wait longer than ``resend_s`` (wall clock: a lost datagram, a
+        companion not listening yet) sends the same bytes again, as often as needed.
+        """
+        self._running = True
+        end_ns = None if duration_s is None else int(round(duration_s * NS_PER_S))
+        while self._running:
+            with self.lock:
+                batch = [self._pack(msg) for msg in self.lockstep_messages()]
+            self._write_all(batch)
+            deadline = time.monotonic() + resend_s
+            while self._running and not self.answered():
+                wait = deadline - time.monotonic()
+                if wait <= 0.0:
+                    self._write_all(batch)
+                    self.counters['telemetry_resent'] += 1
+                    deadline = time.monotonic() + resend_s
+                elif self.conn.select(wait):
+                    with self.lock:
+                        self._drain()
+            flight_ns = self.flight_ns()
+            if end_ns is not None and flight_ns is not None and flight_ns >= end_ns:
+                return      # the answer to the last step is in: logged, not integrated
+            if self._running:
+                self.end_step()
+
+    def _pack(self, msg) -> bytes:
+        # As MAVLink.send, without the write: the bytes are kept to re-send unchanged.
+        mav = self.conn.mav
+        buf = msg.pack(mav)
+        mav.seq = (mav.seq + 1) % 256
+        mav.total_packets_sent += 1
+        mav.total_bytes_sent += len(buf)
+        return buf
+
+    def _write_all(self, batch: list[bytes]) -> None:
+        for buf in batch:
+            self.conn.write(buf)
 
     def _handle(self, msg) -> None:
         kind = msg.get_type()
@@ -195,6 +316,11 @@ class VehicleSim:
                                 msg.thrust] if kind == 'attitude_target' else list(msg.controls)
         if not all(math.isfinite(v) for v in values):
             self.counters['bad_frames'] += 1
+            return
+        if self.lockstep and _answered_ms(kind, msg) != self.time_boot_ms():
+            # Lockstep: only the answer to this step counts (a late copy of an earlier one,
+            # or a re-send, changes nothing).
+            self.counters['setpoints_stale'] += 1
             return
         self.counters['setpoints'] += 1
         if self.last_setpoint_s is None or now_s - self.last_setpoint_s > STREAM_GAP_S:
@@ -286,6 +412,20 @@ class VehicleSim:
         return mavlink.MAV_RESULT_ACCEPTED
 
     def _take_control(self, custom_mode: int) -> None:
+        if self.lockstep:
+            self._pending_mode = custom_mode    # at the end of this step (end_step)
+            return
+        self._apply_control(custom_mode)
+
+    def take_control(self) -> None:
+        """Armed and in the offboard mode of the profile at once (the batch twin's start)."""
+        mode_number = modes.offboard_mode_params(self.config.profile, 'guided')[1]
+        _, custom_mode = modes.requested_mode(self.config.profile, mode_number, 0)
+        self._arm(True, False)
+        self._apply_control(custom_mode)
+        self.flight_epoch_ns = self.sim_ns
+
+    def _apply_control(self, custom_mode: int) -> None:
         # The scenario's clock (its disturbance schedule) starts when the companion takes
         # control, the instant the bridge's flight time starts too.
         if not self.in_offboard():
@@ -400,3 +540,15 @@ class VehicleSim:
             self._next_due[mid] = max(self._next_due[mid] + interval, now_s - interval)
             self._send(telemetry_message(mid, st, t_ms, self.config.odometry_child_frame))
             self.counters['telemetry_sent'] += 1
+
+
+def _answered_ms(kind: str, msg) -> int:
+    """The telemetry stamp (ms since boot) a setpoint answers, in lockstep.
+
+    It travels in a field the autopilots ignore for control: SET_ATTITUDE_TARGET.time_boot_ms
+    and SET_ACTUATOR_CONTROL_TARGET.time_usec (PX4 and ArduPilot timestamp a setpoint on
+    arrival), so the same messages fly a real autopilot unchanged.
+    """
+    if kind == 'actuator':
+        return (int(msg.time_usec) // 1000) & 0xFFFFFFFF
+    return int(msg.time_boot_ms) & 0xFFFFFFFF

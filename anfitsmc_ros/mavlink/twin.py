@@ -1,0 +1,154 @@
+"""The batch twin of the lockstep MAVLink flight: the same closed loop in one process.
+
+Per control step k (flight time t_k), in the order of the lockstep flight
+(docs/HARDWARE.md#lockstep-mavlink):
+
+1. the simulated vehicle (:class:`~anfitsmc_ros.mavlink.sim.VehicleSim` in lockstep, the
+   object the UDP process runs) makes its telemetry of t_k; each message is packed to bytes
+   and parsed back, so float32 rounding is the wire's;
+2. the bridge's telemetry assembler (:class:`~anfitsmc_ros.mavlink.telemetry.
+   TelemetryAssembler`) turns them into the state; the odometry frame round trip of the
+   velocity is the one the controller sees over ROS (``frames.odometry_velocity``);
+3. the controller answers with the reference sampled at t_k (the reference node's knots);
+4. the bridge's encoding (:class:`~anfitsmc_ros.mavlink.companion.CommandPairer`,
+   :func:`~anfitsmc_ros.mavlink.setpoints.build_setpoint` with the answered stamp), packed
+   and parsed, goes to the vehicle, whose inner loops and plant fly one period.
+
+The vehicle starts armed, in the offboard mode, at the scenario's initial state with the
+scenario's clock at 0: the state a lockstep flight has at flight time 0 when the hover before
+the switch is exact (no disturbance or fault before it).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from anfitsmc_ros.core.controllers.base import InputRefused
+from anfitsmc_ros.core.frames import odometry_velocity
+from anfitsmc_ros.core.internals import INTERNALS_SIZE, pack
+from anfitsmc_ros.core.metrics import FlightLog, state_diverged
+from anfitsmc_ros.core.reference import PiecewiseTrajectory, trajectory_knots
+from anfitsmc_ros.core.scenario import load_scenario
+from anfitsmc_ros.core.timebase import ns_to_s
+from anfitsmc_ros.core.vehicle import VehicleParams, load_vehicle
+from anfitsmc_ros.mavlink.companion import CommandPairer, LockstepStamps
+from anfitsmc_ros.mavlink.config import LinkConfig
+from anfitsmc_ros.mavlink.setpoints import build_setpoint
+from anfitsmc_ros.mavlink.sim import SimConfig, VehicleSim
+from anfitsmc_ros.mavlink.telemetry import TelemetryAssembler
+
+
+class _Wire:
+    """One direction of the link: messages -> bytes -> parsed messages."""
+
+    def __init__(self, system_id: int, component_id: int):
+        self._out = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+        self._in = mavlink.MAVLink(None)
+        self._in.robust_parsing = True
+
+    def carry(self, msg):
+        parsed = self._in.parse_buffer(msg.pack(self._out))
+        self._out.seq = (self._out.seq + 1) % 256
+        if not parsed or len(parsed) != 1:
+            raise RuntimeError(f'{msg.get_type()} did not survive packing: {parsed!r}')
+        return parsed[0]
+
+
+def run_mavlink_twin(scenario_file: str | Path, controller_name: str, autopilot: str = 'px4',
+                     bridge_mode: str = 'attitude', vehicle: VehicleParams | None = None,
+                     gains: dict | None = None, sim_params: dict | None = None,
+                     bridge_params: dict | None = None) -> tuple[FlightLog, bool]:
+    """Fly ``scenario_file`` through the MAVLink closed loop without processes or sockets.
+
+    Parameters
+    ----------
+    scenario_file : str or Path
+        The scenario (the vehicle sim loads it by path, as ``fly --mavlink`` passes it).
+    controller_name : str
+        One of ``controllers.CONTROLLER_TYPES``.
+    autopilot : str
+        ``px4`` or ``ardupilot``: the simulated vehicle's profile.
+    bridge_mode : str
+        ``attitude``, ``rates`` or ``actuator``: the bridge's ``setpoint.mode``.
+    vehicle : VehicleParams, optional
+        Default ``config/vehicle.yaml`` (the controller's, the bridge's and the vehicle's).
+    gains : dict, optional
+        The controller node's nested parameters; default ``config/controller.yaml``.
+    sim_params, bridge_params : dict, optional
+        ``mavlink_vehicle_sim`` / ``mavlink_bridge`` parameters; default their config files.
+
+    Returns
+    -------
+    (FlightLog, bool)
+        As :func:`anfitsmc_ros.core.batch.run_closed_loop`: one row per step, and whether the
+        flight diverged.
+    """
+    from anfitsmc_ros.core.config import config_dir, load_param_file
+    from anfitsmc_ros.core.controllers import make_controller
+
+    vehicle = load_vehicle() if vehicle is None else vehicle
+    scenario = load_scenario(scenario_file)
+    period_ns = scenario.control_period_ns
+    sim_values = dict(load_param_file(config_dir() / 'vehicle_sim.yaml', 'mavlink_vehicle_sim')
+                      if sim_params is None else sim_params)
+    sim_values.update(scenario=str(scenario_file), profile=autopilot,
+                      rate_hz=float(scenario.control_rate_hz))
+    sim = VehicleSim(SimConfig.from_params(sim_values), vehicle, lockstep=True)
+    link_values = dict(load_param_file(config_dir() / 'mavlink_bridge.yaml', 'mavlink_bridge')
+                       if bridge_params is None else bridge_params)
+    link_values.setdefault('setpoint', {})['mode'] = bridge_mode
+    link_values['telemetry_rate_hz'] = float(scenario.control_rate_hz)
+    link = LinkConfig.from_params(link_values, vehicle.mass_kg, vehicle.gravity_mps2)
+    controller = make_controller(controller_name, vehicle, gains, ns_to_s(period_ns))
+    times_s, samples = trajectory_knots(scenario.trajectory, scenario.duration_s, period_ns)
+    reference = PiecewiseTrajectory(times_s, samples)
+
+    down = _Wire(sim.config.system_id, sim.config.component_id)     # vehicle -> companion
+    up = _Wire(sim.config.system_id, link.component_id)             # companion -> vehicle
+    telemetry = TelemetryAssembler(link.telemetry_source)
+    pairer = CommandPairer(link.setpoint.mode != 'actuator')
+    stamps = LockstepStamps(scenario.control_rate_hz)
+    sim.take_control()
+    last_step = len(times_s) - 1
+    rows = []
+    diverged = False
+    for k in range(last_step + 1):
+        state = None
+        for msg in sim.lockstep_messages():
+            state = telemetry.update(down.carry(msg)) or state
+        if state is None:
+            raise RuntimeError(f'step {k}: the telemetry made no state ({telemetry.last_error})')
+        _, t_ns = stamps.update(telemetry.stamp_us, flying=True)
+        t_s = ns_to_s(t_ns)
+        state.velocity_mps = odometry_velocity(state.quaternion_wxyz, state.velocity_mps)
+        target = reference.sample(t_s)
+        if state_diverged(state, target):
+            diverged = True
+            break
+        try:
+            command = controller.update(t_s, state, target)
+        except InputRefused:
+            diverged = True
+            break
+        rows.append(pack(t_s, target, command))
+        inputs = command.inputs()
+        if not (np.all(np.isfinite(inputs)) and np.all(np.isfinite(command.attitude_wxyz))):
+            diverged = True
+            break
+        pairer.add(t_ns, 0, list(inputs))
+        paired = pairer.add(t_ns, 1, list(command.attitude_wxyz))
+        if k == last_step:
+            break       # the last answer is logged, not flown
+        thrust_n, torques, attitude = paired[0][0], paired[0][1:4], paired[1]
+        setpoint = build_setpoint(link.setpoint, thrust_n, torques, attitude,
+                                  stamps.stamp_us(t_ns), sim.config.system_id,
+                                  link.autopilot_component_id,
+                                  telemetry.state.quaternion_wxyz)
+        sim.receive(up.carry(setpoint))
+        if not sim.answered():
+            raise RuntimeError(f'step {k}: the vehicle did not take the setpoint as its answer')
+        sim.end_step()
+    stack = np.array(rows) if rows else np.zeros((0, INTERNALS_SIZE))
+    return FlightLog.from_internals(stack), diverged
