@@ -69,7 +69,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument('--scenario', default='',
                         help='scenario file or a name in config/scenarios (default: paper)')
     parser.add_argument('--real-time', action='store_true',
-                        help='plant on the wall clock at real-time factor 1 instead of lockstep')
+                        help='plant (with --mavlink: the vehicle sim and the bridge) on the wall '
+                             'clock at real-time factor 1 instead of lockstep')
     parser.add_argument('--domain-id', type=int, default=None, metavar='N',
                         help='ROS_DOMAIN_ID of the flight (default: the environment\'s)')
     parser.add_argument('--output', default='flights', metavar='DIR',
@@ -83,7 +84,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument('--quiet', action='store_true', help='no progress line')
     parser.add_argument('--mavlink', action='store_true',
                         help='fly through the MAVLink bridge and the simulated vehicle over UDP '
-                             'loopback, in real time (anfitsmc_ros/flight/mavlink_flight.py)')
+                             'loopback, in lockstep unless --real-time '
+                             '(anfitsmc_ros/flight/mavlink_flight.py)')
     parser.add_argument('--bridge-mode', choices=MAVLINK_MODES, default='attitude',
                         help='with --mavlink: the setpoint the bridge sends (docs/HARDWARE.md); '
                              'actuator = SET_ACTUATOR_CONTROL_TARGET, PX4 up to v1.13 only')
@@ -124,7 +126,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     controllers = list(CONTROLLER_TYPES) if args.controller == 'all' else [args.controller]
     output = Path(args.output)
-    mode = 'mavlink' if args.mavlink else 'real_time' if args.real_time else 'lockstep'
+    mode = 'real_time' if args.real_time else 'lockstep'
+    if args.mavlink:
+        mode = f'mavlink_{mode}'
     run = {'scenario': scenario.name, 'scenario_file': str(scenario_file), 'mode': mode,
            'controllers': controllers, 'flights': {}}
     try:
@@ -138,7 +142,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     INTERRUPTS.install()
     print(f'fly: scenario {scenario.name!r} ({scenario_file.name}, {scenario.duration_s:g} s at '
           f'{scenario.control_rate_hz:g} Hz), '
-          f'{"MAVLink, real time" if args.mavlink else mode.replace("_", " ")}, '
+          f'{mode.replace("mavlink_", "MAVLink, ").replace("_", " ")}, '
           f'ROS_DOMAIN_ID={env.get("ROS_DOMAIN_ID", "0")}, output {output}', flush=True)
     results: list[FlightResult] = []
     try:
@@ -148,7 +152,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                                            output / controller, env, quiet=args.quiet,
                                            timeout_s=args.timeout, mode=args.bridge_mode,
                                            profile=args.autopilot,
-                                           max_error_m=args.max_error_m))
+                                           max_error_m=args.max_error_m,
+                                           lockstep=not args.real_time))
             else:
                 results.append(fly_one(scenario, scenario_file, controller, output / controller,
                                        env, real_time=args.real_time, quiet=args.quiet,

@@ -58,13 +58,21 @@ def recorder_spec(bag_dir: Path, scenario: Scenario, controller: str, env: dict[
         extra=[*extra, *recorder_parameters(flight_info(scenario, controller))]), env)
 
 
-def vehicle_sim_argv(python: str, scenario_file: Path, profile: str = 'px4') -> list[str]:
-    """The simulated vehicle on a free loopback UDP port."""
-    return [python, '-m', 'anfitsmc_ros.mavlink.vehicle_sim', '--connection',
+def vehicle_sim_argv(python: str, scenario_file: Path, profile: str = 'px4',
+                     lockstep_duration_s: float | None = None) -> list[str]:
+    """The simulated vehicle on a free loopback UDP port.
+
+    ``lockstep_duration_s``: in lockstep, ending once that much flight time is answered.
+    """
+    argv = [python, '-m', 'anfitsmc_ros.mavlink.vehicle_sim', '--connection',
             'udpin:127.0.0.1:0', '--scenario', str(scenario_file), '--profile', profile]
+    if lockstep_duration_s is not None:
+        argv += ['--lockstep', '--duration', repr(float(lockstep_duration_s))]
+    return argv
 
 
-def bridge_params(port: int, mode: str = 'attitude') -> dict:
+def bridge_params(port: int, mode: str = 'attitude', lockstep: bool = False) -> dict:
     """The bridge's overrides for a flight against the simulated vehicle."""
     return {'connection': f'udpout:127.0.0.1:{port}', 'offboard_on_start': True,
-            'arm_on_start': True, 'setpoint.mode': mode, 'stamp_source': 'offboard'}
+            'arm_on_start': True, 'setpoint.mode': mode, 'stamp_source': 'offboard',
+            'lockstep': lockstep}

@@ -8,9 +8,15 @@ and stopped exactly as in a simulated flight):
    ``listening`` event);
 3. ``mavlink_bridge`` with ``udpout:127.0.0.1:<port>``, ``offboard_on_start`` and
    ``arm_on_start`` (a simulated vehicle has nobody to press the button);
-4. ``reference`` and ``controller`` on the wall clock (no ``/clock``: this is real time).
+4. ``reference`` and ``controller``.
 
-The bridge stamps odometry with flight time, 0 when OFFBOARD is accepted (its ``offboard``
+Lockstep (the default, docs/HARDWARE.md#lockstep-mavlink): the vehicle sim runs on sim time
+and takes a step only once the setpoint answering its telemetry has come; the bridge publishes
+``/clock`` (flight time) before each ``odom``, the controller and recorder run on sim time, and
+the vehicle sim (the main child) exits when the last step is answered. The flight is the same
+on every run and equals the batch twin (``sim --autopilot``).
+
+Real time (``--real-time``): everything on the wall clock; the bridge stamps odometry with flight time, 0 when OFFBOARD is accepted (its ``offboard``
 event; negative before, when the controller holds the reference's first point), and the
 simulated vehicle starts the scenario's disturbance clock at that instant, so phases and metrics
 mean what they mean in the batch simulator. The flight lasts the scenario's duration from the
@@ -39,8 +45,12 @@ STOP_ORDER = ('controller', 'reference', 'mavlink_bridge', 'mavlink_vehicle_sim'
 def fly_mavlink(scenario: Scenario, scenario_file: Path, controller: str, out_dir: Path,
                 env: dict[str, str], record: bool = True, quiet: bool = False,
                 timeout_s: float | None = None, mode: str = 'attitude', profile: str = 'px4',
-                max_error_m: float = DEFAULT_MAX_ERROR_M) -> FlightResult:
-    """Fly ``scenario`` through MAVLink in real time.
+                max_error_m: float = DEFAULT_MAX_ERROR_M,
+                lockstep: bool = True) -> FlightResult:
+    """Fly ``scenario`` through MAVLink, in lockstep (default) or in real time.
+
+    In lockstep the vehicle sim is the main child: it exits once the last step's setpoint is
+    in, and the flight equals ``sim --autopilot PROFILE --bridge-mode MODE``.
 
     Raises ``ChildFailed`` naming a child that died, ``TimeoutError`` when the vehicle never
     reached the offboard mode, ``Interrupted`` on Ctrl-C.
@@ -53,14 +63,16 @@ def fly_mavlink(scenario: Scenario, scenario_file: Path, controller: str, out_di
     group = ProcessGroup(out_dir / 'logs', stop_order=STOP_ORDER)
     with group:     # stops every child on the way out, whatever ended the flight
         if record:
-            group.start(recorder_spec(bag_dir, scenario, controller, env, sim_time=False))
+            group.start(recorder_spec(bag_dir, scenario, controller, env, sim_time=lockstep))
         sim = group.start(ChildSpec('mavlink_vehicle_sim', vehicle_sim_argv(
-            sys.executable, scenario_file, profile), env, on_line=sim_events))
+            sys.executable, scenario_file, profile,
+            scenario.duration_s if lockstep else None), env, main=lockstep,
+            on_line=sim_events))
         listening = sim_events.wait(events.LISTENING, START_TIMEOUT_S[0],
                                     lambda: sim.process.poll() is None)
         if listening is None:
             raise ChildFailed(sim, sim.process.poll(), 'did not open its port')
-        params = bridge_params(int(listening['port']), mode)
+        params = bridge_params(int(listening['port']), mode, lockstep)
         params['telemetry_rate_hz'] = control_rate_hz
         params['wait_for_subscribers'] = 2 if record else 1     # controller (+ recorder)
         bridge = group.start(ChildSpec('mavlink_bridge', node_command(
@@ -69,7 +81,8 @@ def fly_mavlink(scenario: Scenario, scenario_file: Path, controller: str, out_di
             'reference', ['reference.yaml'], {'scenario': str(scenario_file)}), env))
         group.start(ChildSpec('controller', node_command(
             'controller', ['vehicle.yaml', 'controller.yaml', 'fly.yaml'],
-            {'controller_type': controller, 'control_rate_hz': control_rate_hz}), env))
+            {'controller_type': controller, 'control_rate_hz': control_rate_hz},
+            extra=['-p', 'use_sim_time:=true'] if lockstep else ()), env))
         if bridge_events.wait(events.OFFBOARD, START_TIMEOUT_S[1],
                               lambda: bridge.process.poll() is None) is None:
             if bridge.process.poll() is not None:
@@ -79,14 +92,17 @@ def fly_mavlink(scenario: Scenario, scenario_file: Path, controller: str, out_di
         if not quiet:
             mode_name = 'OFFBOARD' if profile == 'px4' else 'GUIDED'
             print(f'[{controller}] {mode_name} through MAVLink: flying {scenario.duration_s:g} s '
-                  'in real time', flush=True)
-        flight_s = scenario.duration_s + 0.3
-        if timeout_s is not None:
-            flight_s = min(flight_s, timeout_s)
-        try:
-            group.watch(timeout_s=flight_s)      # no main child: the timeout ends the flight
-        except TimeoutError:
-            pass
+                  f'{"in lockstep" if lockstep else "in real time"}', flush=True)
+        if lockstep:
+            group.watch(timeout_s=timeout_s)     # the vehicle sim ends the flight
+        else:
+            flight_s = scenario.duration_s + 0.3
+            if timeout_s is not None:
+                flight_s = min(flight_s, timeout_s)
+            try:
+                group.watch(timeout_s=flight_s)  # no main child: the timeout ends the flight
+            except TimeoutError:
+                pass
     if group.problems:
         raise group.problems[0]
     result = FlightResult(controller, out_dir, bag_dir, {})

@@ -259,14 +259,17 @@ class MavlinkBridgeNode(Node):
         kind, flight_ns = self._stamps.update(stamp_us, self.link.offboard.active)
         if kind == companion.REPEAT:
             # A re-sent step: the same setpoint again if there is one (never a second
-            # controller update); otherwise the controller's answer is still on its way.
+            # controller update); in flight without one, the controller's answer is on its
+            # way; before flight, the stream may just have been wanted.
             self._late['telemetry_repeated'] += 1
             if stamp_us == self._answered_us:
                 self.link.resend_setpoint()
-            return
+                return
+            if flight_ns is not None:
+                return
         if kind == companion.STALE:
             return
-        if kind == companion.PREFLIGHT:
+        if flight_ns is None:
             # Streamed only once the flight is wanted (the controller listens): the stream
             # before the mode switch then lasts stream_before_mode_s of sim time.
             if self.link.offboard.wanted:
