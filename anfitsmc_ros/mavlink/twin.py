@@ -137,8 +137,10 @@ def run_mavlink_twin(scenario_file: str | Path, controller_name: str, autopilot:
         if not (np.all(np.isfinite(inputs)) and np.all(np.isfinite(command.attitude_wxyz))):
             diverged = True
             break
-        pairer.add(t_ns, 0, list(inputs))
-        paired = pairer.add(t_ns, 1, list(command.attitude_wxyz))
+        # As the controller publishes them: cmd_wrench, then cmd_attitude (actuator mode
+        # pairs on the wrench alone).
+        paired = pairer.add(t_ns, 0, list(inputs))
+        paired = pairer.add(t_ns, 1, list(command.attitude_wxyz)) or paired
         if k == last_step:
             break       # the last answer is logged, not flown
         thrust_n, torques, attitude = paired[0][0], paired[0][1:4], paired[1]
