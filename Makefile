@@ -1,12 +1,12 @@
 # Two commands do all the set-up on a fresh machine:
 #   make fly    simulated flight of the paper's scenario (ANFITSMC, lockstep), bag + report in runs/
-#   make test   the whole test suite
+#   make test   the test suite without the real-time flights (make test-realtime runs those)
 PYTHON ?= python3
 VENV := .venv
 VPY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: venv fly compare test bench clean
+.PHONY: venv fly compare test test-realtime bench clean
 
 $(STAMP): requirements.txt setup.py
 	test -x $(VPY) || $(PYTHON) -m venv $(VENV)
@@ -23,8 +23,12 @@ fly: $(STAMP)
 compare: $(STAMP)
 	$(VPY) -m anfitsmc_ros.fly --controller all --output runs/compare
 
+# Real-time MAVLink flights depend on the machine's load: out of the default suite.
 test: $(STAMP)
-	$(VPY) -m pytest -q test
+	$(VPY) -m pytest -q -m "not realtime" test
+
+test-realtime: $(STAMP)
+	$(VPY) -m pytest -q -m realtime test
 
 bench: $(STAMP)
 	$(VPY) benchmarks/bench_core.py

@@ -1,5 +1,9 @@
 """End to end through MAVLink: controller node -> bridge node -> UDP loopback -> simulated PX4
--> telemetry -> bridge -> controller, real processes over DDS and UDP, in real time.
+-> telemetry -> bridge -> controller, real processes over DDS and UDP.
+
+The tracking tests fly in real time (``--real-time``): their figures depend on the machine's
+load, so they carry the ``realtime`` marker and ``make test`` leaves them out (``make
+test-realtime``); lockstep flights are tested in test_mavlink_lockstep.py.
 
 Bounds are the errors measured on this 2-core machine (docs/HARDWARE.md) with a margin of
 about 2x for load from other processes; the batch simulator's are far tighter because it has no
@@ -29,6 +33,7 @@ def _helix_10s(tmp_path):
     return path
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize('name,bounds', [
     # (rmse_m, max_m) per phase. Measured (docs/HARDWARE.md), load average 4..6 on 2 cores:
     # hover 0.34 / 1.00 (the 1 m start offset), 0.03..0.06 / 0.06..0.14;
@@ -40,7 +45,7 @@ def test_flight_through_mavlink_tracks(name, bounds, ros_env, tmp_path):
     if name == 'hover':
         # the user's entry point: fly --mavlink, metrics.json read back
         run = subprocess.run([sys.executable, '-m', 'anfitsmc_ros.fly', '--mavlink',
-                              '--scenario', 'hover', '--output', str(tmp_path), '--no-report',
+                              '--real-time', '--scenario', 'hover', '--output', str(tmp_path), '--no-report',
                               '--quiet'], env=ros_env, capture_output=True, text=True,
                              timeout=120)
         assert run.returncode == 0, run.stdout + run.stderr
@@ -50,7 +55,7 @@ def test_flight_through_mavlink_tracks(name, bounds, ros_env, tmp_path):
     else:
         path = _helix_10s(tmp_path)
         result = fly_mavlink(load_scenario(path), path, 'anfitsmc', tmp_path / 'flight', ros_env,
-                             quiet=True)
+                             quiet=True, lockstep=False)
         entry = result.metrics['anfitsmc']
     phases = entry['phases']
     print(json.dumps([{k: phase[k] for k in ('start_s', 'end_s', 'samples', 'rmse_position_m',
