@@ -109,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--bridge-mode', choices=BRIDGE_MODES, default='attitude',
                         help='with --autopilot: the setpoint the bridge sends (default attitude)')
     parser.add_argument('--positions', default=None,
-                        help='with --json: also write each flight\'s stamps and positions '
+                        help="with --json: also write each flight's stamps and positions "
                              '(.npz, arrays <controller>_stamp_s, <controller>_position_m)')
     args = parser.parse_args(argv)
     if args.autopilot is None and args.bridge_mode != 'attitude':

@@ -189,8 +189,7 @@ class VehicleSim:
     # --- one period ---------------------------------------------------------------------------
 
     def step(self) -> None:
-        """Real time: read messages, run the autopilot and the plant one period, send what is due.
-        """
+        """Real time: read messages, fly one period (:meth:`advance`), send what is due."""
         with self.lock:
             self._drain()
             now_s = self._clock()
