@@ -12,7 +12,8 @@
       gravity_mps2: 9.81
       # Rotor constants: assumptions (not in the paper), 60 N total thrust, thrust/weight ~ 3.
       thrust_coeff_n_s2: 2.98e-5                       # c: thrust of one rotor = c*omega^2
-      arm_length_m: 0.225                              # d (m): rotor to centre, "+" frame
+      arm_length_m: 0.225                              # d (m): rotor to centre
+      rotor_layout: plus                               # "+" frame (the paper's); or x
       torque_coeff_nm_s2: 1.14e-6                      # one rotor's reaction torque = this*omega^2
       motor_speed_min_radps: 0.0
       motor_speed_max_radps: 709.0

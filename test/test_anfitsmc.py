@@ -217,7 +217,7 @@ def test_anti_windup_holds_the_integral_of_saturated_channels_only():
 
 def test_torque_limits_are_what_the_rotors_can_add_to_the_thrust():
     rotor = rotor_coefficients(VEHICLE)
-    c, d, _ = rotor
+    c, d, *_ = rotor
     low, high = VEHICLE.motor_speed_min_radps ** 2, VEHICLE.motor_speed_max_radps ** 2
     rng = np.random.default_rng(7)
     for _ in range(300):

@@ -17,7 +17,8 @@ from anfitsmc_ros.core.internals import INTERNALS_SIZE, pack
 from anfitsmc_ros.core.metrics import FlightLog, state_diverged
 from anfitsmc_ros.core.plant import make_plant
 from anfitsmc_ros.core.reference import PiecewiseTrajectory, trajectory_knots
-from anfitsmc_ros.core.scenario import Scenario
+from anfitsmc_ros.core.scenario import Scenario, flown_vehicle
+from anfitsmc_ros.core.sensing import Odometry
 from anfitsmc_ros.core.timebase import ns_to_s
 from anfitsmc_ros.core.types import Controller
 from anfitsmc_ros.core.vehicle import VehicleParams, load_vehicle
@@ -35,8 +36,10 @@ def run_closed_loop(scenario: Scenario, controller_name: str,
     controller_name : str
         One of ``controllers.CONTROLLER_TYPES``.
     vehicle : VehicleParams, optional
-        Vehicle parameters; default ``config/vehicle.yaml``. The plant and the controller share
-        them (the paper's setting: the controller knows the nominal model).
+        Vehicle parameters; default ``config/vehicle.yaml``, with the scenario's ``vehicle:``
+        values (``scenario.flown_vehicle``). The plant and the controller share them (the
+        paper's setting: the controller knows the nominal model) unless the scenario's
+        ``plant_vehicle.scale`` or ``plant:`` give the plant what the controller does not know.
     gains : dict, optional
         The controller node's nested parameters; default ``config/controller.yaml``.
     controller : Controller, optional
@@ -55,8 +58,10 @@ def run_closed_loop(scenario: Scenario, controller_name: str,
     period_ns = scenario.control_period_ns
     if controller is None:
         from anfitsmc_ros.core.controllers import make_controller
-        controller = make_controller(controller_name, vehicle, gains, ns_to_s(period_ns))
+        controller = make_controller(controller_name, flown_vehicle(scenario, vehicle), gains,
+                                     ns_to_s(period_ns))
     plant = make_plant(scenario, vehicle)
+    odometry = Odometry(scenario.sensing)
     times_s, samples = trajectory_knots(scenario.trajectory, scenario.duration_s, period_ns)
     reference = PiecewiseTrajectory(times_s, samples)
     last_step = len(times_s) - 1
@@ -64,14 +69,16 @@ def run_closed_loop(scenario: Scenario, controller_name: str,
     diverged = False
     for k in range(last_step + 1):
         t_s = ns_to_s(k * period_ns)
-        state = plant.state()
+        truth = plant.state()
+        target = reference.sample(t_s)
+        # Divergence is the plant's, as plant_sim judges it, not the odometry's.
+        if state_diverged(truth, target):
+            diverged = True
+            break
+        state = odometry.measure(truth)
         # The controller sees the state as odometry carries it (twist in the body frame), so
         # a flight through ROS computes bit for bit the same (frames.odometry_velocity).
         state.velocity_mps = odometry_velocity(state.quaternion_wxyz, state.velocity_mps)
-        target = reference.sample(t_s)
-        if state_diverged(state, target):
-            diverged = True
-            break
         try:
             command = controller.update(t_s, state, target)
         except InputRefused:    # a state too large for the law's arithmetic: it has diverged

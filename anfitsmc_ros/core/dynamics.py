@@ -11,12 +11,15 @@ Two models, both taking the :class:`~anfitsmc_ros.core.vehicle.VehicleParams` of
   ``U_r = U_ra + f_r``) and the lumped disturbance accelerations (m/s^2, rad/s^2) added to the
   right-hand side. A 4-element input means no disturbance.
 * :func:`rigid_body_rhs` -- a full rigid body: quaternion attitude (w, x, y, z; ENU <- FLU), body
-  rates (FLU), ``I w' = tau - w x I w - k w``, the same linear drag on world velocity, gravity.
-  State (13,) ``[position(3), velocity(3), quaternion(4), body_rates(3)]``. Input (14,)
+  rates (FLU), ``I w' = tau - w x I w - k w``, the same linear drag on world velocity, gravity;
+  optionally (:class:`RigidBodyModel`) a first-order motor lag, rotor drag and quadratic body
+  drag. State (13,) ``[position(3), velocity(3), quaternion(4), body_rates(3)]`` (17 with the
+  rotor speeds of a motor lag). Input (14,)
   ``[w1..w4 motor speeds (rad/s), e1..e4 motor effectiveness (1 = healthy), lumped disturbance
   (6,)]`` (linear in world m/s^2, angular about body axes rad/s^2); 4 or 8 elements mean healthy
   motors and no disturbance. Speeds are clipped to the motor limits; each rotor's thrust and
-  reaction torque are scaled by its effectiveness and mixed with :func:`mixer.mix`.
+  reaction torque are scaled by its effectiveness and mixed with :func:`mixer.mix` for the
+  vehicle's rotor layout.
 
 Everything works on plain floats and returns lists: these run four times per physics step, and
 numpy's per-call overhead on 3-vectors would be most of the cost. :class:`PaperModel` and
@@ -81,32 +84,76 @@ class PaperModel:
 
 
 class RigidBodyModel:
-    """The rigid-body model with its constants worked out once (the plant's hot path)."""
+    """The rigid-body model with its constants worked out once (the plant's hot path).
 
-    def __init__(self, params: VehicleParams):
+    Parameters
+    ----------
+    params : VehicleParams
+        The vehicle flown (rotor layout included).
+    motor_time_constant_s : float
+        First-order lag of each rotor's speed on its command (s); 0: the rotors follow at
+        once. Above 0 the state grows by the four rotor speeds (rad/s, after the 13).
+    rotor_drag_n_s_per_m : float
+        Lumped rotor (induced and blade-flapping) drag: ``-k (v - (b3 . v) b3)``, linear in
+        the air velocity in the rotor plane (no wind: the velocity), N*s/m.
+    body_drag_quadratic_n_s2_per_m2 : float
+        Body drag ``-c |v| v`` (N*s^2/m^2), on top of the vehicle's linear drag.
+    """
+
+    def __init__(self, params: VehicleParams, motor_time_constant_s: float = 0.0,
+                 rotor_drag_n_s_per_m: float = 0.0,
+                 body_drag_quadratic_n_s2_per_m2: float = 0.0):
         (ixx, iyy, izz), (k1, k2, k3) = params.inertia_kgm2, params.drag_angular_nm_s_per_rad
         self._c = _translation_constants(params) + (ixx, iyy, izz, k1, k2, k3)
         self._limits = (params.motor_speed_min_radps, params.motor_speed_max_radps)
         self._mixing = rotor_coefficients(params)
+        self._inv_tau = 1.0 / motor_time_constant_s if motor_time_constant_s > 0.0 else 0.0
+        inv_m = 1.0 / params.mass_kg
+        self._drag = ((rotor_drag_n_s_per_m * inv_m, body_drag_quadratic_n_s2_per_m2 * inv_m)
+                      if rotor_drag_n_s_per_m or body_drag_quadratic_n_s2_per_m2 else None)
+
+    @property
+    def state_size(self) -> int:
+        """13, or 17 with the rotor speeds of a motor lag."""
+        return RIGID_BODY_STATE_SIZE + (4 if self._inv_tau else 0)
 
     def rhs(self, t: float, x: Sequence[float], u: Sequence[float]) -> list:
-        """dx/dt of the 13-element state for the 14- (or 8- or 4-) element input."""
+        """dx/dt of the 13- (17-) element state for the 14- (or 8- or 4-) element input.
+
+        The first four inputs are the commanded rotor speeds; without a motor lag they are the
+        speeds, with one the speeds in the state follow them.
+        """
         inv_m, kxm, kym, kzm, g, ixx, iyy, izz, k1, k2, k3 = self._c
         w_min, w_max = self._limits
-        _, _, _, vx, vy, vz, qw, qx, qy, qz, p, q, r = x
+        _, _, _, vx, vy, vz, qw, qx, qy, qz, p, q, r, *rotor = x
         n = len(u)
         effectiveness = u[4:8] if n >= 8 else _HEALTHY
         dx, dy, dz, dr, dp, dw = u[8:14] if n >= 14 else _NO_DISTURBANCE
-        w_sq = [e * (w_min if w < w_min else w_max if w > w_max else w) ** 2
-                for w, e in zip(u[0:4], effectiveness)]
+        commanded = [w_min if w < w_min else w_max if w > w_max else w for w in u[0:4]]
+        inv_tau = self._inv_tau
+        if inv_tau:
+            w_sq = [e * w ** 2 for w, e in zip(rotor, effectiveness)]
+            rotor_rates = [(c - w) * inv_tau for c, w in zip(commanded, rotor)]
+        else:
+            w_sq = [e * w ** 2 for w, e in zip(commanded, effectiveness)]
         thrust, tau_x, tau_y, tau_z = mix(w_sq, *self._mixing)
         a = thrust * inv_m
-        return [
-            vx, vy, vz,
-            # Thrust along body z, rotated into the world: the third column of R(q).
-            a * 2.0 * (qx * qz + qw * qy) - kxm * vx + dx,
-            a * 2.0 * (qy * qz - qw * qx) - kym * vy + dy,
-            a * (1.0 - 2.0 * (qx * qx + qy * qy)) - g - kzm * vz + dz,
+        # Body z in the world: the third column of R(q).
+        b3x = 2.0 * (qx * qz + qw * qy)
+        b3y = 2.0 * (qy * qz - qw * qx)
+        b3z = 1.0 - 2.0 * (qx * qx + qy * qy)
+        ax = a * b3x - kxm * vx + dx
+        ay = a * b3y - kym * vy + dy
+        az = a * b3z - g - kzm * vz + dz
+        if self._drag is not None:
+            rotor_k, quad_c = self._drag
+            along = b3x * vx + b3y * vy + b3z * vz
+            speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+            ax -= rotor_k * (vx - along * b3x) + quad_c * speed * vx
+            ay -= rotor_k * (vy - along * b3y) + quad_c * speed * vy
+            az -= rotor_k * (vz - along * b3z) + quad_c * speed * vz
+        out = [
+            vx, vy, vz, ax, ay, az,
             # q' = q (x) (0, w) / 2
             -0.5 * (qx * p + qy * q + qz * r),
             0.5 * (qw * p + qy * r - qz * q),
@@ -117,6 +164,9 @@ class RigidBodyModel:
             ((izz - ixx) * p * r + tau_y - k2 * q) / iyy + dp,
             ((ixx - iyy) * p * q + tau_z - k3 * r) / izz + dw,
         ]
+        if inv_tau:
+            out += rotor_rates
+        return out
 
 
 def paper_model_rhs(t: float, x: Sequence[float], u: Sequence[float],

@@ -1,15 +1,28 @@
-"""The paper's "+" rotor mixing and the input limits it implies.
+"""The rotor mixing of the "+" (the paper's) and X layouts and the input limits they imply.
 
 See docs/CONTROL_LAW.md#rotor-mixing-and-input-limits.
 
-Motors: 1 front (+x), 2 right (-y), 3 back (-x), 4 left (+y), FLU body frame; ``c`` the thrust
-coefficient (N*s^2), ``d`` the arm length (m), ``k`` the rotor drag-torque coefficient
-(N*m*s^2, the paper's kp; :class:`~anfitsmc_ros.core.vehicle.VehicleParams`)::
+``c`` the thrust coefficient (N*s^2), ``d`` the arm length (m), ``k`` the rotor drag-torque
+coefficient (N*m*s^2, the paper's kp; :class:`~anfitsmc_ros.core.vehicle.VehicleParams`). A
+rotor at ``(x_i, y_i)`` (FLU body frame) thrusting ``c w_i^2`` along body z gives the torque
+``(c w_i^2 y_i, -c w_i^2 x_i)`` about body x and y; rotors 1 and 3 react ``+k w^2`` about z,
+2 and 4 ``-k w^2``. "+" layout: motors 1 front (+x), 2 right (-y), 3 back (-x), 4 left (+y)::
 
     U1 = c  (w1^2 + w2^2 + w3^2 + w4^2)
     U2 = d c (w4^2 - w2^2)
     U3 = d c (w3^2 - w1^2)
     U4 = k  (w1^2 - w2^2 + w3^2 - w4^2)
+
+X layout: the "+" rotated by 45 degrees clockwise seen from above, so motors 1 front-right,
+2 back-right, 3 back-left, 4 front-left, each at ``s = d / sqrt(2)`` from both body axes (the
+diagonal pairs 1-3 and 2-4 still spin alike)::
+
+    U2 = s c (-w1^2 - w2^2 + w3^2 + w4^2)
+    U3 = s c (-w1^2 + w2^2 + w3^2 - w4^2)
+
+The layout travels with the rotor constants as the azimuth of rotor 1 from body +x
+(:data:`LAYOUT_AZIMUTH_RAD`: 0 for "+", -pi/4 for X), a float like the others, so every caller
+that passes :func:`rotor_coefficients` on (the plant, the laws' torque limits) gets it.
 
 The scalar helpers (``mix``/``unmix``) work on plain floats: the plant calls them at every RK4
 stage, where numpy's per-call overhead on 4-vectors would dominate.
@@ -23,20 +36,43 @@ import numpy as np
 
 from anfitsmc_ros.core.vehicle import VehicleParams
 
+#: Azimuth of rotor 1 from body +x (rad, counter-clockwise seen from above) per layout.
+LAYOUT_AZIMUTH_RAD = {'plus': 0.0, 'x': -math.pi / 4.0}
+_X_AZIMUTH_RAD = LAYOUT_AZIMUTH_RAD['x']
+#: cos(pi/4): an X rotor's distance from each body axis per unit arm length.
+_X_OFFSET = math.sqrt(0.5)
+
+
+def _is_x(rotor_azimuth_rad: float) -> bool:
+    """Whether the azimuth is the X layout's (0 is "+"; nothing else is a layout)."""
+    if rotor_azimuth_rad == 0.0:
+        return False
+    if rotor_azimuth_rad == _X_AZIMUTH_RAD:
+        return True
+    raise ValueError(f'rotor azimuth {rotor_azimuth_rad!r} rad is not a layout of '
+                     f'{LAYOUT_AZIMUTH_RAD}')
+
 
 def mix(w_sq: Sequence[float], thrust_coeff_n_s2: float, arm_length_m: float,
-        torque_coeff_nm_s2: float) -> tuple[float, float, float, float]:
+        torque_coeff_nm_s2: float,
+        rotor_azimuth_rad: float = 0.0) -> tuple[float, float, float, float]:
     """Inputs ``(U1, U2, U3, U4)`` (N, N*m) from squared motor speeds, plain floats."""
     c, d = thrust_coeff_n_s2, arm_length_m
     w1, w2, w3, w4 = w_sq
+    yaw = torque_coeff_nm_s2 * (w1 - w2 + w3 - w4)
+    if rotor_azimuth_rad and _is_x(rotor_azimuth_rad):
+        sc = _X_OFFSET * d * c
+        return (c * (w1 + w2 + w3 + w4), sc * (w3 + w4 - w1 - w2), sc * (w2 + w3 - w1 - w4),
+                yaw)
     return (c * (w1 + w2 + w3 + w4),
             d * c * (w4 - w2),
             d * c * (w3 - w1),
-            torque_coeff_nm_s2 * (w1 - w2 + w3 - w4))
+            yaw)
 
 
 def unmix(inputs: Sequence[float], thrust_coeff_n_s2: float, arm_length_m: float,
-          torque_coeff_nm_s2: float) -> tuple[float, float, float, float]:
+          torque_coeff_nm_s2: float,
+          rotor_azimuth_rad: float = 0.0) -> tuple[float, float, float, float]:
     """Squared motor speeds from ``(U1, U2, U3, U4)``: the exact inverse of :func:`mix`.
 
     The result may be negative (an input the rotors cannot produce); limits are applied by
@@ -45,23 +81,43 @@ def unmix(inputs: Sequence[float], thrust_coeff_n_s2: float, arm_length_m: float
     c, d = thrust_coeff_n_s2, arm_length_m
     u1, u2, u3, u4 = inputs
     thrust = u1 / (4.0 * c)
+    yaw = u4 / (4.0 * torque_coeff_nm_s2)
+    if rotor_azimuth_rad and _is_x(rotor_azimuth_rad):
+        # Every rotor takes a quarter of each torque: R = U2 / 4sc, P = U3 / 4sc.
+        arm = 4.0 * _X_OFFSET * d * c
+        roll, pitch = u2 / arm, u3 / arm
+        return (thrust - roll - pitch + yaw,
+                thrust - roll + pitch - yaw,
+                thrust + roll + pitch + yaw,
+                thrust + roll - pitch - yaw)
     roll = u2 / (2.0 * d * c)
     pitch = u3 / (2.0 * d * c)
-    yaw = u4 / (4.0 * torque_coeff_nm_s2)
     return (thrust - pitch + yaw,
             thrust - roll - yaw,
             thrust + pitch + yaw,
             thrust + roll - yaw)
 
 
-def rotor_coefficients(vehicle: VehicleParams) -> tuple[float, float, float]:
-    """``(thrust_coeff_n_s2, arm_length_m, torque_coeff_nm_s2)``: the arguments of :func:`mix`."""
-    return vehicle.thrust_coeff_n_s2, vehicle.arm_length_m, vehicle.torque_coeff_nm_s2
+def rotor_coefficients(vehicle: VehicleParams) -> tuple[float, float, float, float]:
+    """``(thrust_coeff_n_s2, arm_length_m, torque_coeff_nm_s2, rotor_azimuth_rad)``.
+
+    The arguments of :func:`mix`, :func:`unmix` and
+    :func:`~anfitsmc_ros.core.controllers.allocation.limit_torques`; the last is the layout's
+    :data:`LAYOUT_AZIMUTH_RAD`.
+    """
+    return (vehicle.thrust_coeff_n_s2, vehicle.arm_length_m, vehicle.torque_coeff_nm_s2,
+            LAYOUT_AZIMUTH_RAD[vehicle.rotor_layout])
 
 
 def mixing_matrix(vehicle: VehicleParams) -> np.ndarray:
-    """The 4x4 matrix ``A`` with ``U = A w^2``."""
-    c, d, k = rotor_coefficients(vehicle)
+    """The 4x4 matrix ``A`` with ``U = A w^2`` for the vehicle's layout."""
+    c, d, k, azimuth = rotor_coefficients(vehicle)
+    if _is_x(azimuth):
+        sc = _X_OFFSET * d * c
+        return np.array([[c, c, c, c],
+                         [-sc, -sc, sc, sc],
+                         [-sc, sc, sc, -sc],
+                         [k, -k, k, -k]])
     return np.array([[c, c, c, c],
                      [0.0, -d * c, 0.0, d * c],
                      [-d * c, 0.0, d * c, 0.0],
@@ -103,16 +159,19 @@ def input_limits(vehicle: VehicleParams) -> dict:
     dict
         ``thrust_min_n``, ``thrust_max_n`` (all rotors at the lower / upper limit) and
         ``torque_max_nm`` (3,): roll and pitch with one rotor of the pair at the upper limit and
-        the other at the lower one, yaw with one diagonal pair at each limit. Torques are
+        the other at the lower one ("+"), or with the two rotors on one side at the upper
+        limit and the other two at the lower one (X, ``sqrt(2)`` times the "+" figure), yaw
+        with one diagonal pair at each limit. Torques are
         symmetric: ``-torque_max_nm <= U2..U4 <= torque_max_nm``. Achieving several at once
         shares the same rotors, so these are bounds, not a guarantee.
     """
-    c, d, k = rotor_coefficients(vehicle)
+    c, d, k, azimuth = rotor_coefficients(vehicle)
     low = vehicle.motor_speed_min_radps ** 2
     high = vehicle.motor_speed_max_radps ** 2
     span = high - low
+    tilt = 2.0 * _X_OFFSET * d * c * span if _is_x(azimuth) else d * c * span
     return {
         'thrust_min_n': 4.0 * c * low,
         'thrust_max_n': 4.0 * c * high,
-        'torque_max_nm': [d * c * span, d * c * span, 2.0 * k * span],
+        'torque_max_nm': [tilt, tilt, 2.0 * k * span],
     }

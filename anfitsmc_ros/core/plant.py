@@ -22,9 +22,9 @@ from anfitsmc_ros.core.config import ConfigError
 from anfitsmc_ros.core.dynamics import PaperModel, RigidBodyModel, rk4_step_stages
 from anfitsmc_ros.core.frames import (body_rates_from_euler_rates, euler_rates_from_body_rates,
                                       euler_to_quat, quat_normalize, quat_to_euler)
-from anfitsmc_ros.core.mixer import rotor_coefficients, unmix
-from anfitsmc_ros.core.scenario import (MODELS, MotorFault, Scenario, Schedule,
-                                        motor_effectiveness_at)
+from anfitsmc_ros.core.mixer import hover_motor_speed_radps, rotor_coefficients, unmix
+from anfitsmc_ros.core.scenario import (MODELS, MotorFault, PlantEffects, Scenario, Schedule,
+                                        flown_vehicle, motor_effectiveness_at, stuck_speeds_at)
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
 from anfitsmc_ros.core.types import AXES, INPUTS, VehicleState
 from anfitsmc_ros.core.vehicle import VehicleParams, scaled_vehicle
@@ -47,21 +47,29 @@ class Plant:
         Lumped disturbance (6 channels, ``types.AXES``) and additive input faults (4 channels,
         ``types.INPUTS``).
     motor_faults : sequence of MotorFault, optional
-        Loss of effectiveness per motor (rigid-body model only).
+        Loss of effectiveness or a stuck motor, per motor (rigid-body model only).
     t_ns : int
         The initial time.
+    effects : PlantEffects, optional
+        Motor lag, rotor and body drag (rigid-body model only). With a motor lag the rotors
+        start at the hover speed of ``vehicle`` (the vehicle at rest, carrying its weight).
     """
 
     def __init__(self, model: str, vehicle: VehicleParams, initial_state: VehicleState,
                  physics_dt_ns: int, disturbances: Schedule | None = None,
                  actuator_faults: Schedule | None = None,
-                 motor_faults: Sequence[MotorFault] = (), t_ns: int = 0):
+                 motor_faults: Sequence[MotorFault] = (), t_ns: int = 0,
+                 effects: PlantEffects | None = None):
         if model not in MODELS:
             raise ValueError(f'model must be one of {", ".join(MODELS)}, got {model!r}')
         if int(physics_dt_ns) <= 0:
             raise ValueError(f'physics_dt_ns must be > 0, got {physics_dt_ns}')
         if motor_faults and model != 'rigid_body':
             raise ValueError("motor faults need the rigid_body model (the paper's has no motors)")
+        effects = effects or PlantEffects()
+        if effects and model != 'rigid_body':
+            raise ValueError("plant effects need the rigid_body model (the paper's has no "
+                             'motors)')
         self.model = model
         self.vehicle = vehicle
         self.physics_dt_ns = int(physics_dt_ns)
@@ -69,6 +77,8 @@ class Plant:
         self._disturbances = disturbances or Schedule((), len(AXES))
         self._faults = actuator_faults or Schedule((), len(INPUTS))
         self._motor_faults = tuple(motor_faults)
+        self._stuck = any(f.stuck_speed_radps is not None for f in self._motor_faults)
+        self._lag = effects.motor_time_constant_s > 0.0
         self._coeffs = rotor_coefficients(vehicle)
         self._speed_sq_limits = (vehicle.motor_speed_min_radps ** 2,
                                  vehicle.motor_speed_max_radps ** 2)
@@ -87,7 +97,13 @@ class Plant:
             quat = quat_normalize(initial_state.quaternion_wxyz)
             self._x = (position + velocity + quat.tolist()
                        + [float(v) for v in initial_state.body_rates_radps])
-            self._rhs = RigidBodyModel(vehicle).rhs
+            if self._lag:
+                self._x += [min(max(hover_motor_speed_radps(vehicle),
+                                    vehicle.motor_speed_min_radps),
+                                vehicle.motor_speed_max_radps)] * 4
+            self._rhs = RigidBodyModel(vehicle, effects.motor_time_constant_s,
+                                       effects.rotor_drag_n_s_per_m,
+                                       effects.body_drag_quadratic_n_s2_per_m2).rhs
         if not all(math.isfinite(v) for v in self._x):
             raise ValueError(f'initial state is not finite: {initial_state}')
 
@@ -98,7 +114,8 @@ class Plant:
         return ns_to_s(self.t_ns)
 
     def raw_state(self) -> np.ndarray:
-        """The model's own state vector (12 for the paper model, 13 for the rigid body)."""
+        """The model's own state vector (12 for the paper model, 13 for the rigid body, 17
+        with the rotor speeds of a motor lag)."""
         return np.array(self._x)
 
     def state(self) -> VehicleState:
@@ -126,9 +143,14 @@ class Plant:
     def motor_speeds_radps(self) -> np.ndarray:
         """Motor speeds (4,) now for the held inputs, within the motor limits.
 
-        For the rigid-body model these are the speeds that drive it; for the paper's model,
-        which has no motors, the speeds the mixer implies for the applied inputs.
+        For the rigid-body model these are the speeds that drive it (with a motor lag, the
+        rotors' own speeds; with a stuck motor, its speed); for the paper's model, which has
+        no motors, the speeds the mixer implies for the applied inputs.
         """
+        if self._lag:
+            return np.array(self._x[13:17])
+        if self.model == 'rigid_body':
+            return np.array(self._stage_input(self.t_s)[0:4])
         return np.array(self._speeds(self._applied(self.t_s)))
 
     # ------------------------------------------------------------------------ stepping
@@ -218,15 +240,21 @@ class Plant:
         disturbance = self._disturbances.at(t_s, left) if self._disturbances else [0.0] * 6
         if self.model == 'paper':
             return applied + disturbance
-        return (self._speeds(applied) + motor_effectiveness_at(self._motor_faults, t_s, left)
-                + disturbance)
+        speeds = self._speeds(applied)
+        if self._stuck:
+            low, high = self._speed_sq_limits
+            for i, stuck in enumerate(stuck_speeds_at(self._motor_faults, t_s, left)):
+                if stuck is not None:
+                    speeds[i] = min(max(stuck, math.sqrt(low)), math.sqrt(high))
+        return speeds + motor_effectiveness_at(self._motor_faults, t_s, left) + disturbance
 
 
 def make_plant(scenario: Scenario, vehicle: VehicleParams) -> Plant:
     """The plant a scenario describes, at its initial state and t = 0.
 
-    ``vehicle`` is the nominal vehicle (the controller's); the scenario's
-    ``plant_vehicle_scale``, if any, is applied to a copy for the plant.
+    ``vehicle`` is the nominal vehicle; the scenario's ``vehicle:`` values
+    (:func:`~anfitsmc_ros.core.scenario.flown_vehicle`, the controller's vehicle too) and then
+    its ``plant_vehicle_scale``, if any, are applied to a copy for the plant.
 
     Raises
     ------
@@ -240,9 +268,11 @@ def make_plant(scenario: Scenario, vehicle: VehicleParams) -> Plant:
         raise ConfigError(scenario.source, 'control_rate_hz',
                           f'the control period ({period_ns} ns) must be a whole multiple of '
                           f'physics_dt_s ({physics_ns} ns)')
+    vehicle = flown_vehicle(scenario, vehicle)
     if scenario.plant_vehicle_scale:
         # The plant flies its own vehicle; the caller's (the controller's) stays nominal.
         vehicle = scaled_vehicle(vehicle, scenario.plant_vehicle_scale,
                                  f'{scenario.source} (plant_vehicle.scale)')
     return Plant(scenario.model, vehicle, scenario.initial_state, physics_ns,
-                 scenario.disturbances, scenario.actuator_faults, scenario.motor_faults)
+                 scenario.disturbances, scenario.actuator_faults, scenario.motor_faults,
+                 effects=scenario.plant_effects)

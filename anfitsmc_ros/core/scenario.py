@@ -14,9 +14,16 @@ A scenario is a plain YAML mapping (see ``config/scenarios/paper.yaml`` and docs
     actuator_faults:                  # additive f_r (N or N*m): U_r = U_ra + f_r
       - {start_s: 10.0, input: thrust, kind: constant, amplitude: -2.0}
     motor_faults:                     # rigid body only
-      - {start_s: 5.0, motor: 1, effectiveness: 0.7}
+      - {start_s: 5.0, motor: 1, effectiveness: 0.7}     # loss of effectiveness
+      - {start_s: 8.0, motor: 2, stuck_speed_radps: 400.0}   # rotor held at a speed
+    vehicle: {rotor_layout: x}        # the vehicle flown, controller and plant alike
     plant_vehicle:                    # the plant's vehicle against the controller's
       scale: {mass_kg: 1.2, inertia_kgm2: [1.1, 1.1, 1.0]}
+    plant:                            # what only the plant has (rigid body only)
+      {motor_time_constant_s: 0.02, rotor_drag_n_s_per_m: 0.3,
+       body_drag_quadratic_n_s2_per_m2: 0.02}
+    sensing:                          # odometry as a flight stack delivers it (core.sensing)
+      {delay_s: 0.01, seed: 7, noise: {position_m: 0.02}}
     phases: [[0.0, 5.0], [5.0, 10.0], [10.0, 20.0]]
 
 Every malformed file fails at load with a ConfigError naming the file and the key; unknown keys
@@ -28,10 +35,11 @@ physics steps over the duration, at most ``MAX_LIST_ENTRIES`` entries in each li
 from __future__ import annotations
 
 import bisect
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -41,7 +49,8 @@ from anfitsmc_ros.core.frames import euler_to_quat
 from anfitsmc_ros.core.reference import Trajectory, make_trajectory
 from anfitsmc_ros.core.timebase import NS_PER_S, control_period_ns
 from anfitsmc_ros.core.types import AXES, INPUTS, VehicleState
-from anfitsmc_ros.core.vehicle import SCALAR_KEYS, VECTOR_KEYS
+from anfitsmc_ros.core.vehicle import (ROTOR_LAYOUTS, SCALAR_KEYS, VECTOR_KEYS, VEHICLE_KEYS,
+                                       VehicleParams)
 
 #: The scenario flown when none is named.
 DEFAULT_SCENARIO = 'paper'
@@ -60,10 +69,12 @@ KINDS = ('sin', 'cos', 'constant')
 _REQUIRED = ('name', 'duration_s', 'physics_dt_s', 'control_rate_hz', 'model', 'initial_state',
              'reference')
 _OPTIONAL = ('description', 'disturbances', 'actuator_faults', 'motor_faults', 'phases',
-             'plant_vehicle')
+             'plant_vehicle', 'vehicle', 'plant', 'sensing')
 _INITIAL_KEYS = ('position_m', 'velocity_mps', 'euler_rad', 'body_rates_radps')
 _TERM_KEYS = ('start_s', 'end_s', 'kind', 'amplitude', 'frequency_hz', 'phase_rad')
-_MOTOR_FAULT_KEYS = ('start_s', 'end_s', 'motor', 'effectiveness')
+_MOTOR_FAULT_KEYS = ('start_s', 'end_s', 'motor', 'effectiveness', 'stuck_speed_radps')
+#: Longest motor time constant of ``plant.motor_time_constant_s`` (s).
+MAX_MOTOR_TIME_CONSTANT_S = 0.05
 
 
 @dataclass(frozen=True)
@@ -162,12 +173,37 @@ class Schedule:
 
 @dataclass(frozen=True)
 class MotorFault:
-    """Motor ``motor`` (1..4) produces ``effectiveness`` of its healthy thrust and torque."""
+    """Motor ``motor`` (1..4) produces ``effectiveness`` of its healthy thrust and torque.
+
+    With ``stuck_speed_radps`` set instead, the motor is stuck: its speed command is held at
+    that value (within the motor limits) whatever the controller asks; a motor lag still
+    applies, as to any command.
+    """
 
     start_s: float
     end_s: float
     motor: int
-    effectiveness: float
+    effectiveness: float = 1.0
+    stuck_speed_radps: float | None = None
+
+    def active(self, t_s: float, left: bool = False) -> bool:
+        """Whether the fault acts at ``t_s`` (``left``: the limit from the left)."""
+        return (self.start_s < t_s <= self.end_s) if left else (
+            self.start_s <= t_s < self.end_s)
+
+
+@dataclass(frozen=True)
+class PlantEffects:
+    """What only the plant has (scenario ``plant:``; rigid body only): see
+    :class:`~anfitsmc_ros.core.dynamics.RigidBodyModel`. All zero: the nominal rigid body."""
+
+    motor_time_constant_s: float = 0.0
+    rotor_drag_n_s_per_m: float = 0.0
+    body_drag_quadratic_n_s2_per_m2: float = 0.0
+
+    def __bool__(self) -> bool:
+        return bool(self.motor_time_constant_s or self.rotor_drag_n_s_per_m
+                    or self.body_drag_quadratic_n_s2_per_m2)
 
 
 def motor_effectiveness_at(faults: Sequence[MotorFault], t_s: float,
@@ -178,8 +214,18 @@ def motor_effectiveness_at(faults: Sequence[MotorFault], t_s: float,
     """
     out = [1.0, 1.0, 1.0, 1.0]
     for fault in faults:
-        if (fault.start_s < t_s <= fault.end_s) if left else (fault.start_s <= t_s < fault.end_s):
+        if fault.active(t_s, left):
             out[fault.motor - 1] *= fault.effectiveness
+    return out
+
+
+def stuck_speeds_at(faults: Sequence[MotorFault], t_s: float,
+                    left: bool = False) -> list[float | None]:
+    """The speed each motor 1..4 is stuck at, at ``t_s`` (None: free); the last fault wins."""
+    out: list[float | None] = [None, None, None, None]
+    for fault in faults:
+        if fault.stuck_speed_radps is not None and fault.active(t_s, left):
+            out[fault.motor - 1] = fault.stuck_speed_radps
     return out
 
 
@@ -204,6 +250,13 @@ class Scenario:
     #: Factors on the vehicle parameters for the plant only (``plant_vehicle.scale``): the
     #: controller keeps the nominal vehicle, so these are its model errors. Empty: none.
     plant_vehicle_scale: dict = field(default_factory=dict)
+    #: Values replacing the vehicle file's for this scenario (``vehicle:``), for the
+    #: controller and the plant alike (``rotor_layout: x``). Empty: none.
+    vehicle_overrides: dict = field(default_factory=dict)
+    #: What only the plant has (``plant:``): motor lag, rotor and body drag.
+    plant_effects: PlantEffects = field(default_factory=PlantEffects)
+    #: The odometry model (``sensing:``; ``core.sensing.SensingSpec``); None: perfect state.
+    sensing: Any = None
 
     @property
     def physics_dt_ns(self) -> int:
@@ -304,12 +357,22 @@ def scenario_from_dict(data: dict, source: str | Path = '<scenario>') -> Scenari
                           "need model: rigid_body (the paper's model has no motors)")
     phases = _phases(data.get('phases', [[0.0, duration_s]]), duration_s, source)
     plant_vehicle_scale = _plant_vehicle_scale(data.get('plant_vehicle', {}), source)
+    vehicle_overrides = _vehicle_overrides(data.get('vehicle', {}), source)
+    plant_effects = _plant_effects(data.get('plant', {}), source)
+    if plant_effects and model != 'rigid_body':
+        raise ConfigError(source, 'plant', "needs model: rigid_body (the paper's model has no "
+                          'motors and its own drag)')
+    sensing = None
+    if 'sensing' in data:
+        from anfitsmc_ros.core.sensing import sensing_from_dict
+        sensing = sensing_from_dict(data['sensing'], period_ns, source)
     return Scenario(name=name, duration_s=duration_s, physics_dt_s=physics_dt_s,
                     control_rate_hz=control_rate_hz, model=model, initial_state=initial_state,
                     reference=dict(reference), trajectory=trajectory, disturbances=disturbances,
                     actuator_faults=actuator_faults, motor_faults=motor_faults, phases=phases,
                     source=source, description=description,
-                    plant_vehicle_scale=plant_vehicle_scale)
+                    plant_vehicle_scale=plant_vehicle_scale, vehicle_overrides=vehicle_overrides,
+                    plant_effects=plant_effects, sensing=sensing)
 
 
 def _initial_state(spec, source: str) -> VehicleState:
@@ -417,10 +480,57 @@ def _motor_faults(entries, source: str) -> list[MotorFault]:
         if isinstance(motor, bool) or motor not in (1, 2, 3, 4):
             raise ConfigError(source, f'{key}.motor',
                               f'must be 1, 2, 3 or 4, got {brief(motor)}')
+        if ('effectiveness' in entry) == ('stuck_speed_radps' in entry):
+            raise ConfigError(source, key, 'needs one of effectiveness (a loss) or '
+                              'stuck_speed_radps (a stuck motor)')
+        if 'stuck_speed_radps' in entry:
+            stuck = get_number(keyed, f'{key}.stuck_speed_radps', source, minimum=0.0)
+            faults.append(MotorFault(start, end, int(motor), stuck_speed_radps=stuck))
+            continue
         effectiveness = get_number(keyed, f'{key}.effectiveness', source, minimum=0.0,
                                    maximum=1.0)
         faults.append(MotorFault(start, end, int(motor), effectiveness))
     return faults
+
+
+def _vehicle_overrides(spec, source: str) -> dict:
+    if not isinstance(spec, dict):
+        raise ConfigError(source, 'vehicle', 'must be a mapping of vehicle parameter -> value')
+    _reject_unknown_keys(spec, 'vehicle', VEHICLE_KEYS, source)
+    layout = spec.get('rotor_layout', ROTOR_LAYOUTS[0])
+    if not isinstance(layout, str) or layout not in ROTOR_LAYOUTS:
+        raise ConfigError(source, 'vehicle.rotor_layout',
+                          f'must be one of {", ".join(ROTOR_LAYOUTS)}, got {brief(layout)}')
+    return dict(spec)
+
+
+def _plant_effects(spec, source: str) -> PlantEffects:
+    if not isinstance(spec, dict):
+        raise ConfigError(source, 'plant', 'must be a mapping')
+    names = tuple(f.name for f in dataclasses.fields(PlantEffects))
+    _reject_unknown_keys(spec, 'plant', names, source)
+    keyed = {f'plant.{k}': v for k, v in spec.items()}
+    values = {name: get_number(keyed, f'plant.{name}', source, minimum=0.0)
+              for name in spec}
+    tau = values.get('motor_time_constant_s', 0.0)
+    if tau > MAX_MOTOR_TIME_CONSTANT_S:
+        raise ConfigError(source, 'plant.motor_time_constant_s',
+                          f'must be <= {MAX_MOTOR_TIME_CONSTANT_S} s, got {tau}')
+    return PlantEffects(**values)
+
+
+def flown_vehicle(scenario: Scenario, vehicle: VehicleParams) -> VehicleParams:
+    """The vehicle the controller flies: ``vehicle`` with the scenario's ``vehicle:`` values.
+
+    Raises
+    ------
+    ConfigError
+        If the result is not a valid vehicle (naming the scenario).
+    """
+    if not scenario.vehicle_overrides:
+        return vehicle
+    return VehicleParams.from_mapping({**vehicle.to_mapping(), **scenario.vehicle_overrides},
+                                      f'{scenario.source} (vehicle)')
 
 
 def _plant_vehicle_scale(spec, source: str) -> dict:

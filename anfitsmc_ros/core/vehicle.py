@@ -24,6 +24,11 @@ def _checked(length: int | None = None, **bounds: Any) -> Any:
     return field(metadata={'length': length, 'bounds': bounds})
 
 
+#: The rotor layouts (``VehicleParams.rotor_layout``): "+" (rotor 1 on body +x, the paper's)
+#: and X (rotor 1 front-right, 45 degrees off body +x); see ``core.mixer``.
+ROTOR_LAYOUTS = ('plus', 'x')
+
+
 Vector3 = tuple[float, float, float]
 
 
@@ -57,6 +62,9 @@ class VehicleParams:
         Translational drag kx, ky, kz on world velocity (N*s/m), each >= 0.
     drag_angular_nm_s_per_rad : tuple of 3 float
         Rotational damping k1, k2, k3 about body axes (N*m*s/rad), each >= 0.
+    rotor_layout : str
+        ``'plus'`` (default, the paper's) or ``'x'`` (:data:`ROTOR_LAYOUTS`): where the rotors
+        sit, hence the mixer, the allocation and the torque limits (``core.mixer``).
     """
 
     mass_kg: float = _checked(positive=True)
@@ -69,6 +77,8 @@ class VehicleParams:
     inertia_kgm2: Vector3 = _checked(3, positive=True)
     drag_linear_n_s_per_m: Vector3 = _checked(3, minimum=0.0)
     drag_angular_nm_s_per_rad: Vector3 = _checked(3, minimum=0.0)
+    rotor_layout: str = field(default='plus', metadata={'length': None, 'bounds': None,
+                                                        'choices': ROTOR_LAYOUTS})
 
     @classmethod
     def from_mapping(cls, section: Mapping[str, Any],
@@ -79,7 +89,8 @@ class VehicleParams:
         ----------
         section : mapping
             The ``vehicle`` mapping of a parameter file (or of the ``vehicle.*`` parameters):
-            field name -> number, or list of 3 numbers for the vectors.
+            field name -> number, or list of 3 numbers for the vectors; ``rotor_layout`` a
+            name of :data:`ROTOR_LAYOUTS`, ``'plus'`` when absent.
         source : str or Path
             Where the mapping came from, named in errors (a file, ``parameter vehicle``).
 
@@ -103,7 +114,11 @@ class VehicleParams:
         values: dict[str, Any] = {}
         for spec in dataclasses.fields(cls):
             key, length = f'vehicle.{spec.name}', spec.metadata['length']
-            bounds = spec.metadata['bounds']
+            bounds, choices = spec.metadata['bounds'], spec.metadata.get('choices')
+            if choices is not None:
+                values[spec.name] = _choice(section.get(spec.name, spec.default), key, choices,
+                                            source)
+                continue
             values[spec.name] = (get_number(prefixed, key, source, **bounds) if length is None
                                  else tuple(get_vector(prefixed, key, source, length, **bounds)))
         vehicle = cls(**values)
@@ -118,26 +133,35 @@ class VehicleParams:
                               f'weight {weight_n:.2f} N: the vehicle cannot hover')
         return vehicle
 
-    def to_mapping(self) -> dict[str, float | list[float]]:
+    def to_mapping(self) -> dict[str, float | list[float] | str]:
         """The parameters as a parameter file holds them: the inverse of :meth:`from_mapping`.
 
         Returns
         -------
         dict
-            Field name -> float, or list of floats for the vectors (YAML and ROS parameters
-            take lists).
+            Field name -> float, list of floats for the vectors (YAML and ROS parameters
+            take lists), the layout name.
         """
         return {key: list(value) if isinstance(value, tuple) else value
                 for key, value in ((spec.name, getattr(self, spec.name))
                                    for spec in dataclasses.fields(self))}
 
 
+def _choice(value: Any, key: str, choices: tuple[str, ...], source: str | Path) -> str:
+    """``value`` if it is one of ``choices``, else a ConfigError naming ``key``."""
+    if not isinstance(value, str) or value not in choices:
+        raise ConfigError(source, key, f'must be one of {", ".join(choices)}, got {value!r}')
+    return value
+
+
 #: The keys of the ``vehicle`` mapping: the fields of :class:`VehicleParams`, in order.
 VEHICLE_KEYS = tuple(spec.name for spec in dataclasses.fields(VehicleParams))
-#: The scalar and the 3-vector fields (the vectors scale element-wise).
+#: The scalar and the 3-vector numeric fields (the vectors scale element-wise); the rotor
+#: layout is a name, neither.
 SCALAR_KEYS = tuple(spec.name for spec in dataclasses.fields(VehicleParams)
-                    if spec.metadata['length'] is None)
-VECTOR_KEYS = tuple(key for key in VEHICLE_KEYS if key not in SCALAR_KEYS)
+                    if spec.metadata['length'] is None and 'choices' not in spec.metadata)
+VECTOR_KEYS = tuple(spec.name for spec in dataclasses.fields(VehicleParams)
+                    if spec.metadata['length'] is not None)
 
 
 def default_vehicle_path() -> Path:

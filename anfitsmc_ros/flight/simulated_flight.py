@@ -37,10 +37,14 @@ def fly_one(scenario: Scenario, scenario_file: Path, controller: str, out_dir: P
     specs = [recorder_spec(bag_dir, scenario, controller, env, sim_time=True)] if record else []
     specs.append(ChildSpec('reference', node_command(
         'reference', ['reference.yaml'], {'scenario': str(scenario_file)}), env))
+    # The scenario's vehicle: values (rotor_layout: x) for the controller, as the batch
+    # simulator gives them (scenario.flown_vehicle); plant_sim applies them itself (make_plant).
+    vehicle_overrides = {f'vehicle.{key}': float(value) if isinstance(value, int) else value
+                         for key, value in scenario.vehicle_overrides.items()}
     specs.append(ChildSpec('controller', node_command(
         'controller', ['vehicle.yaml', 'controller.yaml', 'fly.yaml'],
         {'controller_type': controller, 'control_rate_hz': float(scenario.control_rate_hz),
-         'internals_subscribers': 1 if record else 0},
+         'internals_subscribers': 1 if record else 0, **vehicle_overrides},
         extra=['-p', 'use_sim_time:=true']), env, rt_priority=rt_priority))
     specs.append(ChildSpec('plant_sim', node_command(
         'plant_sim', ['vehicle.yaml', 'plant_sim.yaml'],

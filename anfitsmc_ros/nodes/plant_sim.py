@@ -1,5 +1,8 @@
 """The ``plant_sim`` node: the simulated vehicle, and the clock of a simulated flight.
 
+``odom`` is what the scenario's sensing model (``core.sensing``: delay, noise) makes of the
+plant's state, sampled once per published odometry as ``core.batch`` samples it.
+
 Lockstep (default): publish ``/clock`` and ``odom`` at t_k, wait for the ``cmd_wrench`` stamped
 t_k, integrate one control period with ``core.plant`` and go on with t_{k+1}. A command that does
 not come within ``command_timeout_s`` is counted (``late_commands``) and the previous one held.
@@ -38,6 +41,7 @@ from anfitsmc_ros.core.frames import world_to_body
 from anfitsmc_ros.core.metrics import state_diverged
 from anfitsmc_ros.core.plant import make_plant
 from anfitsmc_ros.core.scenario import load_scenario
+from anfitsmc_ros.core.sensing import Odometry
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
 from anfitsmc_ros.nodes import (
     HotPath, cdr, declare_vehicle_parameters, float_range, integer_range, make_executor,
@@ -82,6 +86,8 @@ class PlantSimNode(Node):
         self.scenario = load_scenario(self._scenario_file)
         self._vehicle = vehicle_from_parameters(self)
         self.plant = make_plant(self.scenario, self._vehicle)
+        #: The scenario's sensing model, one sample per published odometry (core.sensing).
+        self._odometry = Odometry(self.scenario.sensing)
         self.lockstep = bool(get('lockstep'))
         self._command_timeout_s = float(get('command_timeout_s'))
         self._wait_for = int(get('wait_for_subscribers'))
@@ -190,7 +196,7 @@ class PlantSimNode(Node):
         # Serialized directly (nodes/cdr.py): /clock first, so nodes on sim time are at t_k
         # when the odometry of t_k arrives; then what the controller waits for.
         self._clock_pub.publish(cdr.clock_to_cdr(t_ns))
-        state = self.plant.state()
+        state = self._odometry.measure(self.plant.state())
         q = state.quaternion_wxyz
         velocity_body = world_to_body(q, state.velocity_mps)
         self._odom_pub.publish(self._odom_cdr.encode(state.position_m, q, velocity_body,

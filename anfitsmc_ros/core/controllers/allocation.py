@@ -63,15 +63,26 @@ def _clamp(value: float, low: float, high: float) -> tuple[float, bool]:
 
 def limit_torques(thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: float,
                   thrust_coeff_n_s2: float, arm_length_m: float, torque_coeff_nm_s2: float,
-                  w2_min: float, w2_max: float) -> tuple[float, float, float, bool, bool, bool]:
+                  rotor_azimuth_rad: float, w2_min: float,
+                  w2_max: float) -> tuple[float, float, float, bool, bool, bool]:
     """Torques clamped to what the four rotors can add to ``thrust_n`` within their speed limits.
 
-    With the paper's "+" mixer (``core.mixer``: ``c`` thrust coefficient, ``d`` arm length,
-    ``k`` rotor drag-torque coefficient) the squared speeds are ``T -+ P + Y`` (motors 1, 3) and
-    ``T -+ R - Y`` (motors 2, 4), ``T = U1/4c``, ``R = U2/2dc``, ``P = U3/2dc``, ``Y = U4/4k``.
-    Roll and pitch use separate motor pairs, so each is clamped on its own to
-    ``|R|, |P| <= min(T - w2_min, w2_max - T)``; yaw gets what is left on every motor, so
-    the thrust is never traded for attitude and yaw (the weakest axis) gives way first.
+    The rotor constants are ``core.mixer.rotor_coefficients`` (``c`` thrust coefficient, ``d``
+    arm length, ``k`` rotor drag-torque coefficient, the layout's rotor azimuth). With
+    ``T = U1/4c`` and ``Y = U4/4k`` the squared speeds are ``T + a_i + Y`` on motors 1, 3 and
+    ``T + a_i - Y`` on motors 2, 4, where ``a_i`` is the roll/pitch share of motor i:
+
+    * "+": ``a = (-P, -R, P, R)``, ``R = U2/2dc``, ``P = U3/2dc``. Roll and pitch use
+      separate motor pairs, so each is clamped on its own to ``|R|, |P| <= room``,
+      ``room = min(T - w2_min, w2_max - T)``.
+    * X: ``a = (-R-P, -R+P, R+P, R-P)``, ``R = U2/4sc``, ``P = U3/4sc``, ``s = d/sqrt(2)``.
+      Every rotor carries both, so ``|R| + |P| <= room``; beyond it both are scaled by one
+      factor, which keeps the direction of the tilt torque (and flags both saturated).
+
+    Yaw gets what is left on every motor, ``Y <= min(w2_max - T - A, T - B - w2_min)`` and
+    ``Y >= max(w2_min - T + A, T + B - w2_max)`` with ``A = max(|a_1|, |a_3|)``,
+    ``B = max(|a_2|, |a_4|)``, so the thrust is never traded for attitude and yaw (the weakest
+    axis) gives way first.
 
     Returns
     -------
@@ -80,17 +91,26 @@ def limit_torques(thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: floa
     """
     c = thrust_coeff_n_s2
     t = thrust_n / (4.0 * c)
-    arm = 2.0 * arm_length_m * c
+    x_frame = rotor_azimuth_rad != 0.0
+    arm = (4.0 * math.sqrt(0.5) if x_frame else 2.0) * arm_length_m * c
     r = roll_nm / arm
     p = pitch_nm / arm
     y = yaw_nm / (4.0 * torque_coeff_nm_s2)
     room = min(t - w2_min, w2_max - t)
     room = room if room > 0.0 else 0.0
-    r, roll_sat = _clamp(r, -room, room)
-    p, pitch_sat = _clamp(p, -room, room)
-    abs_r = r if r >= 0.0 else -r
-    abs_p = p if p >= 0.0 else -p
-    y_max = min(w2_max - t - abs_p, t - abs_r - w2_min)
-    y_min = max(w2_min - t + abs_p, t + abs_r - w2_max)
+    if x_frame:
+        tilt = abs(r) + abs(p)
+        roll_sat = pitch_sat = tilt > room
+        if roll_sat:
+            factor = room / tilt
+            r, p = r * factor, p * factor
+        a_odd, a_even = abs(r + p), abs(r - p)
+    else:
+        r, roll_sat = _clamp(r, -room, room)
+        p, pitch_sat = _clamp(p, -room, room)
+        a_odd = p if p >= 0.0 else -p
+        a_even = r if r >= 0.0 else -r
+    y_max = min(w2_max - t - a_odd, t - a_even - w2_min)
+    y_min = max(w2_min - t + a_odd, t + a_even - w2_max)
     y, yaw_sat = _clamp(y, y_min, y_max)
     return r * arm, p * arm, y * 4.0 * torque_coeff_nm_s2, roll_sat, pitch_sat, yaw_sat
