@@ -2,10 +2,12 @@
 equals the ROS-free batch simulator: same log, same per-phase metrics."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
 
+import pytest
 import yaml
 from numpy.testing import assert_allclose
 
@@ -29,8 +31,22 @@ def short_paper_scenario(path, duration_s: float = 4.0):
     return path
 
 
-def test_lockstep_flight_through_ros_equals_the_batch_simulator(ros_env, ros_domain_id, tmp_path):
-    scenario_file = short_paper_scenario(tmp_path / 'short.yaml')
+def short_sensed_scenario(path):
+    """The short paper scenario seen through odometry 8 ms (two periods) late, with the
+    default EKF-size noise (core.sensing)."""
+    short_paper_scenario(path)
+    data = yaml.safe_load(path.read_text())
+    data['name'] = 'paper_short_sensed'
+    data['sensing'] = {'delay_s': 0.008, 'seed': 3}
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.mark.parametrize('make_scenario', [short_paper_scenario, short_sensed_scenario],
+                         ids=['perfect_state', 'delayed_noisy_odometry'])
+def test_lockstep_flight_through_ros_equals_the_batch_simulator(ros_env, ros_domain_id, tmp_path,
+                                                                make_scenario):
+    scenario_file = make_scenario(tmp_path / 'short.yaml')
     out = tmp_path / 'flights'
     run = subprocess.run(
         [sys.executable, '-m', 'anfitsmc_ros.fly', '--scenario', str(scenario_file),
@@ -42,6 +58,10 @@ def test_lockstep_flight_through_ros_equals_the_batch_simulator(ros_env, ros_dom
     scenario = load_scenario(scenario_file)
     batch_log, diverged = run_closed_loop(scenario, 'anfitsmc')
     assert not diverged
+    if scenario.sensing is not None:
+        # The odometry model acted: the controller saw other states than the perfect ones.
+        perfect_log, _ = run_closed_loop(dataclasses.replace(scenario, sensing=None), 'anfitsmc')
+        assert not (perfect_log.position_m == batch_log.position_m).all()
     ros_log = read_flight_log(out / 'anfitsmc' / 'bag')
     # The recorder missed nothing: every per-step topic has one message per step.
     counts = topic_counts(out / 'anfitsmc' / 'bag')

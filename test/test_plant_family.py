@@ -22,7 +22,7 @@ from anfitsmc_ros.core.mixer import (input_limits, mix, mixing_matrix, rotor_coe
                                      unmix)
 from anfitsmc_ros.core.plant import Plant, make_plant
 from anfitsmc_ros.core.scenario import load_scenario, scenario_from_dict
-from anfitsmc_ros.core.sensing import DEFAULT_NOISE, Odometry, sensing_from_dict
+from anfitsmc_ros.core.sensing import DEFAULT_NOISE, OdometryModel, sensing_from_dict
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.core.vehicle import VehicleParams, load_vehicle
 
@@ -237,7 +237,7 @@ def test_sensing_delay_is_an_exact_shift_in_samples():
     spec = sensing_from_dict({'delay_s': 0.012, 'noise': {k: 0.0 for k in DEFAULT_NOISE}},
                              4_000_000, 'test')
     assert spec.delay_steps == 3
-    odometry = Odometry(spec)
+    odometry = OdometryModel(spec)
     states = sample_states(20)
     got = [odometry.measure(s) for s in states]
     for k, sample in enumerate(got):
@@ -249,7 +249,7 @@ def test_sensing_delay_is_an_exact_shift_in_samples():
 def test_sensing_noise_has_its_sigmas_and_is_reproducible():
     spec = sensing_from_dict({'seed': 42}, 10_000_000, 'test')
     truth = sample_states(1)[0]
-    draws = [Odometry(spec) for _ in range(2)]
+    draws = [OdometryModel(spec) for _ in range(2)]
     n = 20_000
     samples = [[odometry.measure(truth) for _ in range(n)] for odometry in draws]
     first, second = samples
@@ -273,13 +273,13 @@ def test_sensing_noise_has_its_sigmas_and_is_reproducible():
         assert np.all(np.abs(values.mean(axis=0)) < 0.03 * sigma)
         corr = np.corrcoef(values[:-1, 0], values[1:, 0])[0, 1]
         assert abs(corr) < 0.03       # white: no correlation from one sample to the next
-    other = Odometry(sensing_from_dict({'seed': 43}, 10_000_000, 'test')).measure(truth)
+    other = OdometryModel(sensing_from_dict({'seed': 43}, 10_000_000, 'test')).measure(truth)
     assert not np.array_equal(other.position_m, first[0].position_m)
 
 
 def test_without_sensing_the_odometry_is_the_truth():
     state = sample_states(1)[0]
-    assert Odometry(None).measure(state) is state
+    assert OdometryModel(None).measure(state) is state
 
 
 @pytest.mark.parametrize('name', ['x_frame', 'motor_lag', 'drag', 'sensing', 'stuck_motor',

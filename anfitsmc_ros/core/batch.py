@@ -18,7 +18,7 @@ from anfitsmc_ros.core.metrics import FlightLog, state_diverged
 from anfitsmc_ros.core.plant import make_plant
 from anfitsmc_ros.core.reference import PiecewiseTrajectory, trajectory_knots
 from anfitsmc_ros.core.scenario import Scenario, flown_vehicle
-from anfitsmc_ros.core.sensing import Odometry
+from anfitsmc_ros.core.sensing import OdometryModel
 from anfitsmc_ros.core.timebase import ns_to_s
 from anfitsmc_ros.core.types import Controller
 from anfitsmc_ros.core.vehicle import VehicleParams, load_vehicle
@@ -61,7 +61,7 @@ def run_closed_loop(scenario: Scenario, controller_name: str,
         controller = make_controller(controller_name, flown_vehicle(scenario, vehicle), gains,
                                      ns_to_s(period_ns))
     plant = make_plant(scenario, vehicle)
-    odometry = Odometry(scenario.sensing)
+    odometry = OdometryModel(scenario.sensing)
     times_s, samples = trajectory_knots(scenario.trajectory, scenario.duration_s, period_ns)
     reference = PiecewiseTrajectory(times_s, samples)
     last_step = len(times_s) - 1

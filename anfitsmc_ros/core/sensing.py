@@ -1,8 +1,8 @@
 """Odometry as a flight stack delivers it: delayed, noisy samples of the plant's state.
 
 One implementation for both loops: the batch simulator (``core.batch``) and the ``plant_sim``
-node each build an :class:`Odometry` from the scenario's ``sensing:`` section and call
-:meth:`Odometry.measure` once per control step, on the same steps and in the same order, so
+node each build an :class:`OdometryModel` from the scenario's ``sensing:`` section and call
+:meth:`OdometryModel.measure` once per control step, on the same steps and in the same order, so
 a lockstep flight through ROS still equals the batch simulator bit for bit.
 
 The scenario section (every key optional; ``sensing: {}`` is the defaults)::
@@ -105,7 +105,7 @@ def sensing_from_dict(spec, period_ns: int, source: str) -> SensingSpec:
                        sigmas['attitude_rad'], sigmas['body_rates_radps'], seed)
 
 
-class Odometry:
+class OdometryModel:
     """The odometry of one flight: call :meth:`measure` once per control step, in order.
 
     Parameters

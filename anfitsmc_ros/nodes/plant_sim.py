@@ -41,7 +41,7 @@ from anfitsmc_ros.core.frames import world_to_body
 from anfitsmc_ros.core.metrics import state_diverged
 from anfitsmc_ros.core.plant import make_plant
 from anfitsmc_ros.core.scenario import load_scenario
-from anfitsmc_ros.core.sensing import Odometry
+from anfitsmc_ros.core.sensing import OdometryModel
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
 from anfitsmc_ros.nodes import (
     HotPath, cdr, declare_vehicle_parameters, float_range, integer_range, make_executor,
@@ -87,7 +87,7 @@ class PlantSimNode(Node):
         self._vehicle = vehicle_from_parameters(self)
         self.plant = make_plant(self.scenario, self._vehicle)
         #: The scenario's sensing model, one sample per published odometry (core.sensing).
-        self._odometry = Odometry(self.scenario.sensing)
+        self._odometry = OdometryModel(self.scenario.sensing)
         self.lockstep = bool(get('lockstep'))
         self._command_timeout_s = float(get('command_timeout_s'))
         self._wait_for = int(get('wait_for_subscribers'))
