@@ -32,8 +32,10 @@ def short_paper_scenario(path, duration_s: float = 4.0):
 
 
 def short_sensed_scenario(path):
-    """The short paper scenario seen through odometry 8 ms (two periods) late, with the
-    default EKF-size noise (core.sensing)."""
+    """The short paper scenario seen through late, noisy odometry.
+
+    8 ms (two periods) late, with the default EKF-size noise (core.sensing).
+    """
     short_paper_scenario(path)
     data = yaml.safe_load(path.read_text())
     data['name'] = 'paper_short_sensed'

@@ -114,8 +114,11 @@ class Plant:
         return ns_to_s(self.t_ns)
 
     def raw_state(self) -> np.ndarray:
-        """The model's own state vector (12 for the paper model, 13 for the rigid body, 17
-        with the rotor speeds of a motor lag)."""
+        """The model's own state vector.
+
+        12 entries for the paper model, 13 for the rigid body, 17 with the rotor speeds of a
+        motor lag.
+        """
         return np.array(self._x)
 
     def state(self) -> VehicleState:

@@ -194,8 +194,10 @@ class MotorFault:
 
 @dataclass(frozen=True)
 class PlantEffects:
-    """What only the plant has (scenario ``plant:``; rigid body only): see
-    :class:`~anfitsmc_ros.core.dynamics.RigidBodyModel`. All zero: the nominal rigid body."""
+    """What only the plant has (scenario ``plant:``; rigid body only).
+
+    See :class:`~anfitsmc_ros.core.dynamics.RigidBodyModel`. All zero: the nominal rigid body.
+    """
 
     motor_time_constant_s: float = 0.0
     rotor_drag_n_s_per_m: float = 0.0
