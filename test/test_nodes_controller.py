@@ -345,7 +345,8 @@ def test_vehicle_parameters_are_named_after_the_vehicle_fields(peer, controller_
     controller_process()
     declared = {key: _get_parameter(peer, f'vehicle.{key}') for key in VEHICLE_KEYS}
     expected = load_vehicle().to_mapping()
-    assert {key: value if isinstance(value, float) else list(value)
+    # Floats and the layout name as they are; the vectors come back as arrays.
+    assert {key: value if isinstance(value, (float, str)) else list(value)
             for key, value in declared.items()} == expected
 
 
