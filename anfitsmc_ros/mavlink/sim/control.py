@@ -48,6 +48,7 @@ import numpy as np
 from anfitsmc_ros.core.controllers.allocation import allocate, limit_torques
 from anfitsmc_ros.core.frames import (euler_to_quat, quat_conjugate, quat_multiply,
                                       quat_normalize, quat_to_rotation_matrix)
+from anfitsmc_ros.core.config import ConfigError
 from anfitsmc_ros.core.mixer import input_limits, rotor_coefficients
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.core.vehicle import VehicleParams
@@ -88,7 +89,13 @@ def torque_authority_nm(profile: str, vehicle: VehicleParams) -> np.ndarray:
     numpy.ndarray
         PX4: ``(sqrt(2) d T, sqrt(2) d T, 4 k T)``; ArduPilot: ``(d T, d T, 2 k T)``.
     """
-    c, d, k_nm_s2 = rotor_coefficients(vehicle)
+    if vehicle.rotor_layout != 'plus':
+        # The mappings below are the firmwares' allocation for a "+" quad; an X frame's is
+        # not modelled yet, and a wrong authority would mis-scale every torque silently.
+        raise ConfigError('<vehicle>', 'vehicle.rotor_layout',
+                          f'the simulated autopilot models a "+" quad only, got '
+                          f'{vehicle.rotor_layout!r}')
+    c, d, k_nm_s2, _ = rotor_coefficients(vehicle)
     span_n = c * (vehicle.motor_speed_max_radps ** 2 - vehicle.motor_speed_min_radps ** 2)
     drag_m = k_nm_s2 / c
     if profile == modes.PX4:
