@@ -461,7 +461,7 @@ def type_hash(msgtype: str) -> str:
 
 
 def _bag_writer_class():
-    """rosbags' Writer with what rosbag2 Jazzy adds: ``topic_type_hash`` and ``ros_distro``."""
+    """Rosbags' Writer with what rosbag2 Jazzy adds: ``topic_type_hash`` and ``ros_distro``."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.rosbag2.storage_mcap import Channel, McapWriter, write_channel, write_string
 
@@ -505,7 +505,7 @@ def _bag_writer_class():
 
 
 def _with_distro(metadata_text: str) -> str:
-    """rosbags' metadata YAML with ``ros_distro`` set to :data:`ROS_DISTRO`, else unchanged."""
+    """Rosbags' metadata YAML with ``ros_distro`` set to :data:`ROS_DISTRO`, else unchanged."""
     lines = metadata_text.split('\n')
     for i, line in enumerate(lines):
         if line.strip() == 'ros_distro: rosbags':

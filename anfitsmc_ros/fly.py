@@ -71,14 +71,14 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument('--real-time', action='store_true',
                         help='plant on the wall clock at real-time factor 1 instead of lockstep')
     parser.add_argument('--domain-id', type=int, default=None, metavar='N',
-                        help='ROS_DOMAIN_ID of the flight (default: the environment\'s)')
+                        help="ROS_DOMAIN_ID of the flight (default: the environment's)")
     parser.add_argument('--output', default='flights', metavar='DIR',
                         help='where bags, metrics, logs and the report go (default ./flights); '
                         'an earlier output of fly is replaced per controller, any other folder '
                         'with files in it is refused unless --overwrite')
     parser.add_argument('--overwrite', action='store_true',
                         help='write into a --output folder that holds other files (the '
-                        'controllers\' folders and report/ in it are replaced)')
+                        "controllers' folders and report/ in it are replaced)")
     parser.add_argument('--no-report', action='store_true', help='skip the figures')
     parser.add_argument('--quiet', action='store_true', help='no progress line')
     parser.add_argument('--mavlink', action='store_true',

@@ -72,7 +72,7 @@ def main() -> int:
                         help="also publish the bridge's bridge/state (std_msgs/String, transient "
                              'local), once before any subscriber exists and every 100 steps')
     parser.add_argument('--publisher-depth', type=int, default=0,
-                        help='override the publishers\' history depth (0 = the package QoS)')
+                        help="override the publishers' history depth (0 = the package QoS)")
     parser.add_argument('--subscribers', type=int, default=1,
                         help='wait for this many subscribers on every topic first')
     options = parser.parse_args()

@@ -46,7 +46,8 @@ def _start_fly(ros_env, ros_domain_id, tmp_path, duration_s):
 
 def _wait_until_flying(out: Path, process: subprocess.Popen) -> None:
     """Until the controller has answered odometry for a while (its log says it has a reference
-    and the recorder's bag has grown)."""
+    and the recorder's bag has grown).
+    """
     log = out / 'anfitsmc' / 'logs' / 'controller.log'
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline and process.poll() is None:
@@ -166,14 +167,14 @@ def test_node_commands_qualify_overrides_with_the_node_name():
                         '-p', 'controller:lockstep:=false']
 
 
-_STUBBORN = '''
+_STUBBORN = """
 import signal, sys, time
 ignored = [getattr(signal, name) for name in sys.argv[1:]]
 for sig in ignored:
     signal.signal(sig, signal.SIG_IGN)
 print('ready', flush=True)
 time.sleep(60)
-'''
+"""
 
 
 @pytest.mark.parametrize('ignored, expected', [

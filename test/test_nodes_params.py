@@ -38,7 +38,8 @@ def _private_domain(monkeypatch, ros_domain_id):
 
 def start_up(node: str, *ros_args: str, files: list[str] | None = None) -> tuple[int, dict]:
     """Build ``node`` as its ``main`` does, with the shipped files (or ``files``) and
-    ``ros_args``; (exit status, {parameter: value} when it started)."""
+    ``ros_args``; (exit status, {parameter: value} when it started).
+    """
     cls, shipped = NODES[node]
     argv = [node, '--ros-args']
     for name in (shipped if files is None else files):

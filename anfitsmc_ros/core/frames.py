@@ -110,7 +110,8 @@ def world_to_body(q: np.ndarray, v_world: np.ndarray) -> np.ndarray:
 
 def body_to_world(q, v_body) -> np.ndarray:
     """``R(q) v``: a body (FLU) vector in the world (ENU); R of :func:`quat_to_rotation_matrix`
-    written out in plain floats (it runs once per odometry message)."""
+    written out in plain floats (it runs once per odometry message).
+    """
     w, x, y, z = (float(c) for c in q)
     vx, vy, vz = (float(c) for c in v_body)
     return np.array([

@@ -68,7 +68,8 @@ INTERRUPTS = Interrupts()
 
 def _child_setup(rt_priority: int) -> Callable[[], None]:
     """What a child does before exec: die with fly (SIGTERM if fly dies, so no node outlives
-    it) and, when asked, run SCHED_FIFO so a loaded machine does not delay its wake-ups."""
+    it) and, when asked, run SCHED_FIFO so a loaded machine does not delay its wake-ups.
+    """
     def setup() -> None:
         prctl = getattr(_LIBC, 'prctl', None)
         if prctl is not None:
@@ -83,7 +84,8 @@ def _child_setup(rt_priority: int) -> Callable[[], None]:
 
 def child_env(domain_id: int | None, simulated: bool = True) -> dict[str, str]:
     """The environment of the nodes: the domain, localhost discovery for a simulated flight
-    (unless the user set it), unbuffered output, and this package importable."""
+    (unless the user set it), unbuffered output, and this package importable.
+    """
     env = dict(os.environ)
     if domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(domain_id)
@@ -220,7 +222,8 @@ class ProcessGroup:
     def start(self, spec: ChildSpec) -> Child:
         """Start one child; stdout and stderr go to ``log_dir/<name>.log`` (stdout through
         ``spec.on_line`` too when given). Children run in their own session so a Ctrl-C
-        reaches fly only, which then stops them in order."""
+        reaches fly only, which then stops them in order.
+        """
         self.log_dir.mkdir(parents=True, exist_ok=True)
         log_path = self.log_dir / f'{spec.name}.log'
         # Append mode for both writers (the child's stderr, fly's copy of its stdout), so

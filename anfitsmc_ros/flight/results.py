@@ -57,7 +57,8 @@ def metrics_from_bag(bag_dir: Path, scenario: Scenario, controller: str, summary
 def write_metrics(result: FlightResult, scenario: Scenario,
                   max_error_m: float = DEFAULT_MAX_ERROR_M) -> None:
     """Fill ``result.metrics`` and ``result.error_bound`` from its bag (if any) and write
-    ``metrics.json`` beside it."""
+    ``metrics.json`` beside it.
+    """
     if result.bag_dir is None:
         return
     result.metrics, result.error_bound = metrics_from_bag(

@@ -63,7 +63,8 @@ def vehicle_from_parameters(node: Any) -> VehicleParams:
 
 def wait_for_acks(publishers: list, timeout_s: float) -> bool:
     """Until every subscriber of every publisher acknowledged everything (reliable QoS), at
-    most ``timeout_s`` in all; whether all were."""
+    most ``timeout_s`` in all; whether all were.
+    """
     import time
 
     from rclpy.duration import Duration
@@ -175,7 +176,8 @@ class HotPath:
 
     def spin_once(self, timeout_s: float) -> int:
         """Wait at most ``timeout_s`` for hot messages and handle them (and the executor's work
-        when due); the number of hot messages handled."""
+        when due); the number of hot messages handled.
+        """
         now = self._time()
         if now >= self._next_service_s:
             self._next_service_s = now + self._period_s

@@ -108,7 +108,8 @@ def odometry_from_cdr(buf: bytes) -> tuple[int, VehicleState]:
 
 class VectorPairEncoder:
     """A Header followed by six doubles: WrenchStamped (force, torque), AccelStamped
-    (linear, angular)."""
+    (linear, angular).
+    """
 
     def __init__(self, frame_id: str):
         self._frame = _string(frame_id)

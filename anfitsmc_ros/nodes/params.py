@@ -370,7 +370,8 @@ class NodeParameters:
 
     def _integers_as_doubles(self, parameters: list) -> list:
         """``ros2 param set rate 250`` on a double: the exact double, so rclpy's type check
-        takes it."""
+        takes it.
+        """
         from rcl_interfaces.msg import ParameterType as T
         from rclpy.parameter import Parameter
         out = []
