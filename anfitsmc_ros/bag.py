@@ -63,7 +63,7 @@ def _torn(bag_dir: Path, problem: str) -> TornBagError:
 # --- the flight description -----------------------------------------------------------------
 
 def flight_info(scenario, controller: str) -> dict:
-    """The description a bag carries of its flight, from a ``core.scenario.Scenario``.
+    """Return the description a bag carries of its flight, from a ``core.scenario.Scenario``.
 
     Returns ``{'scenario', 'controller', 'control_rate_hz', 'duration_s', 'phases_s':
     [[start, end], ...], 'events': [{'t_s', 'label'}, ...]}``; events are the onsets of the
@@ -88,9 +88,10 @@ def flight_info(scenario, controller: str) -> dict:
 
 
 def recorder_parameters(info: dict) -> list[str]:
-    """``--ros-args`` ``-p`` arguments that hand ``info`` (see :func:`flight_info`) to the recorder.
+    """Return the ``--ros-args`` ``-p`` arguments that hand ``info`` to the recorder.
 
-    The recorder stores it as ``flight.yaml`` beside the bag and in metadata.yaml's custom_data.
+    ``info`` is a flight description (see :func:`flight_info`). The recorder stores it as
+    ``flight.yaml`` beside the bag and in metadata.yaml's custom_data.
     """
     args = []
     for key in ('scenario', 'controller'):
@@ -111,11 +112,11 @@ def recorder_parameters(info: dict) -> list[str]:
     return args
 
 
-def make_flight_info(scenario: str = '', controller: str = '', control_rate_hz: float | None = None,
-                     duration_s: float | None = None, phases_s: Sequence[float] = (),
-                     event_times_s: Sequence[float] = (),
+def make_flight_info(scenario: str = '', controller: str = '',
+                     control_rate_hz: float | None = None, duration_s: float | None = None,
+                     phases_s: Sequence[float] = (), event_times_s: Sequence[float] = (),
                      event_labels: Sequence[str] = ()) -> dict:
-    """The description from flat values (the recorder's parameters); checks them.
+    """Build the description from flat values (the recorder's parameters), checking them.
 
     ``phases_s`` is flat ``[start0, end0, start1, end1, ...]``.
     """
@@ -166,7 +167,7 @@ def _check_bag_dir(bag_dir: str | Path) -> Path:
 
 
 def read_metadata(bag_dir: str | Path) -> dict:
-    """The ``rosbag2_bagfile_information`` mapping of ``metadata.yaml``."""
+    """Read the ``rosbag2_bagfile_information`` mapping of ``metadata.yaml``."""
     bag_dir = _check_bag_dir(bag_dir)
     with (bag_dir / 'metadata.yaml').open(encoding='utf-8') as stream:
         data = yaml.safe_load(stream)
@@ -176,7 +177,7 @@ def read_metadata(bag_dir: str | Path) -> dict:
 
 
 def read_flight_info(bag_dir: str | Path) -> dict:
-    """The flight description: metadata.yaml's custom_data, else the sidecar, else ``{}``."""
+    """Read the flight description: metadata.yaml's custom_data, else the sidecar, else ``{}``."""
     bag_dir = Path(bag_dir)
     text = None
     if (bag_dir / 'metadata.yaml').is_file():
@@ -214,7 +215,10 @@ def topic_counts(bag_dir: str | Path) -> dict[str, int]:
 
 
 def _match(names: Iterable[str], topic: str) -> str | None:
-    """The bag topic that is ``topic``: exact, or a namespaced relative name (``/uav1/odom``)."""
+    """Find the bag topic that is ``topic``: exact, or a namespaced relative name.
+
+    A namespaced relative name is ``/uav1/odom`` for ``odom``.
+    """
     names = list(names)
     if topic in names:
         return topic
@@ -251,7 +255,7 @@ def read_messages(bag_dir: str | Path, topic: str) -> list[tuple[int, Any]]:
 
 
 def read_internals(bag_dir: str | Path, topic: str = INTERNALS_TOPIC) -> np.ndarray:
-    """The (N, INTERNALS_SIZE) stack of internals vectors in the current layout's order.
+    """Read the (N, INTERNALS_SIZE) stack of internals vectors in the current layout's order.
 
     Each message's ``layout.dim`` labels decide where its fields are, so a bag stays readable
     if the wire order changes; a field missing from the bag is an error naming it.
@@ -290,7 +294,7 @@ def _layout_index(layout: Sequence[tuple[str, int]], bag_dir) -> np.ndarray:
 
 
 def read_flight_log(bag_dir: str | Path):
-    """The flight's ``core.metrics.FlightLog``, built from the recorded controller internals."""
+    """Read the flight's ``core.metrics.FlightLog``, built from the recorded internals."""
     from anfitsmc_ros.core.metrics import FlightLog
     return FlightLog.from_internals(read_internals(bag_dir))
 
@@ -338,7 +342,7 @@ def read_flight(bag_dir: str | Path) -> Flight:
 # --- writing without ROS ------------------------------------------------------------------
 
 def log_to_internals(log) -> np.ndarray:
-    """A ``core.metrics.FlightLog`` back as its (N, INTERNALS_SIZE) internals stack."""
+    """Turn a ``core.metrics.FlightLog`` back into its (N, INTERNALS_SIZE) internals stack."""
     columns = []
     for name, size in INTERNALS_LAYOUT:
         values = np.asarray(getattr(log, name), dtype=float)
@@ -348,11 +352,11 @@ def log_to_internals(log) -> np.ndarray:
 
 def write_internals_bag(bag_dir: str | Path, stack, info: dict | None = None,
                         disturbance: np.ndarray | None = None) -> Path:
-    """A bag of a flight flown without ROS (batch simulator): internals, optional disturbance.
+    """Write a bag of a flight flown without ROS (batch simulator): internals, disturbance.
 
     ``stack`` is the (N, INTERNALS_SIZE) internals stack (``stamp_s`` first) or a
     ``FlightLog``; each message is logged at its own stamp, as the recorder would under sim
-    time. ``disturbance`` is (N, 6). The result reads back with :func:`read_flight` and
+    time. ``disturbance`` (optional) is (N, 6). The result reads back with :func:`read_flight` and
     reports like a recorded flight.
     """
     from anfitsmc_ros.core.internals import INTERNALS_SIZE
@@ -431,7 +435,7 @@ def _rihs01(description: dict) -> str:
 
 @functools.lru_cache(maxsize=None)
 def type_hash(msgtype: str) -> str:
-    """The RIHS01 type hash of ``'package/msg/Name'``, as rosbag2 stores it.
+    """Return the RIHS01 type hash of ``'package/msg/Name'``, as rosbag2 stores it.
 
     Read from the type description the message package ships
     (``share/<package>/msg/<Name>.json``), recomputed from that description and checked
@@ -461,7 +465,7 @@ def type_hash(msgtype: str) -> str:
 
 
 def _bag_writer_class():
-    """Rosbags' Writer with what rosbag2 Jazzy adds: ``topic_type_hash`` and ``ros_distro``."""
+    """Build rosbags' Writer with what rosbag2 Jazzy adds: ``topic_type_hash``, ``ros_distro``."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.rosbag2.storage_mcap import Channel, McapWriter, write_channel, write_string
 
@@ -505,7 +509,7 @@ def _bag_writer_class():
 
 
 def _with_distro(metadata_text: str) -> str:
-    """Rosbags' metadata YAML with ``ros_distro`` set to :data:`ROS_DISTRO`, else unchanged."""
+    """Set ``ros_distro`` to :data:`ROS_DISTRO` in rosbags' metadata YAML, else leave it as is."""
     lines = metadata_text.split('\n')
     for i, line in enumerate(lines):
         if line.strip() == 'ros_distro: rosbags':
@@ -514,7 +518,7 @@ def _with_distro(metadata_text: str) -> str:
 
 
 def open_writer(bag_dir: str | Path):
-    """A rosbag2 version 9 MCAP writer (rosbags) for a new ``bag_dir``, opened.
+    """Open a rosbag2 version 9 MCAP writer (rosbags) for a new ``bag_dir``.
 
     It writes what rosbag2 Jazzy writes beyond rosbags' defaults: every channel carries the
     ``topic_type_hash`` (see :func:`type_hash`; ``add_connection`` takes it from there, which
@@ -685,7 +689,7 @@ def _parse_chunk(body: _Cursor, scan: McapScan) -> None:
 
 
 def _parse_torn_chunk(body: _Cursor, scan: McapScan) -> int | None:
-    """The whole records at the start of a chunk the file ends in (uncompressed ones only).
+    """Parse the whole records at the start of a chunk the file ends in (uncompressed ones only).
 
     Returns the file offset just past the last whole record in it (None: none readable).
     """
@@ -826,7 +830,7 @@ def reindex(bag_dir: str | Path) -> dict[str, int]:
 
 
 def reindex_record(bag_dir: str | Path) -> dict | None:
-    """What ``--reindex`` recorded about a torn bag (see :func:`reindex`), or None."""
+    """Return what ``--reindex`` recorded about a torn bag (see :func:`reindex`), or None."""
     text = (read_metadata(bag_dir).get('custom_data') or {}).get(REINDEX_KEY)
     return yaml.safe_load(text) if text else None
 

@@ -47,7 +47,7 @@ EXIT_CODES_HELP = ('exit codes: 0 done; 1 a child failed (or the report could no
 
 
 def _positive(text: str) -> float:
-    """An argparse type: a finite number > 0 (argparse names the option before the message)."""
+    """Read a finite number > 0 (an argparse type; argparse names the option before the error)."""
     try:
         value = float(text)
     except ValueError:

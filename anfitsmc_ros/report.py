@@ -53,7 +53,7 @@ TABLE_COLUMNS = (
 # --- data -----------------------------------------------------------------------------------
 
 def flight_phases(flight: Flight, log: FlightLog) -> list[tuple[float, float]]:
-    """The flight's metric phases; one phase over the whole log when the bag names none."""
+    """Return the flight's metric phases; one phase over the whole log when the bag names none."""
     phases = flight.info.get('phases_s')
     if phases:
         return [(float(a), float(b)) for a, b in phases]
@@ -121,7 +121,7 @@ def _trajectory_3d(curves, path: Path, title: str) -> Path:
 
 
 def flight_figures(flight: Flight, log: FlightLog, out_dir: Path) -> list[Path]:
-    """The one-flight figures into ``out_dir``; returns their paths."""
+    """Draw the one-flight figures into ``out_dir``; return their paths."""
     t = log.stamp_s
     info = flight.info
     name = flight.name
@@ -260,7 +260,7 @@ def metrics_markdown(name: str, metrics: list[dict], info: dict) -> str:
 
 
 def comparison_markdown(entries: list[dict]) -> str:
-    """The comparison table: one row per flight and phase."""
+    """Build the comparison table: one row per flight and phase."""
     lines = ['# Controller comparison', '',
              '| controller | phase (s) | ' + ' | '.join(h for _, h, _ in TABLE_COLUMNS) + ' |',
              '|---' * (len(TABLE_COLUMNS) + 2) + '|']

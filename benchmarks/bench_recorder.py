@@ -80,7 +80,10 @@ def run_once(env: dict, rate_hz: float, steps: int, workdir: Path,
 
 
 def sigkill_loss(env: dict, workdir: Path) -> tuple[int, float]:
-    """Steps published before a SIGKILL of the recorder that reindex cannot bring back."""
+    """Count the steps published before a SIGKILL of the recorder that reindex cannot bring back.
+
+    Returns that count and the recorder's flush period (s).
+    """
     import time
     import yaml
     bag_dir = workdir / f'killed_{len(list(workdir.iterdir()))}'

@@ -82,7 +82,8 @@ def main(argv=None) -> int:
                 result = fly_one(short, short_file, 'anfitsmc', tmp / f'rt{record}{priority}', env,
                                  real_time=True, record=record, quiet=True, rt_priority=priority)
                 s = result.summary
-                print(f'real time {args.real_time_s:g} s at {short.control_rate_hz:g} Hz, {label}: '
+                print(f'real time {args.real_time_s:g} s at {short.control_rate_hz:g} Hz, '
+                      f'{label}: '
                       f'latency p50 {s["latency_p50_ms"]:.3f} ms, p99 {s["latency_p99_ms"]:.3f} '
                       f'ms, max {s["latency_max_ms"]:.3f} ms; missed {s["missed_periods"]} of '
                       f'{s["steps"]} periods ({100 * s["missed_share"]:.2f} %), '

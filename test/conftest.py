@@ -32,7 +32,7 @@ def _claim_domain_id() -> int:
 
 @pytest.fixture
 def ros_domain_id() -> int:
-    """A ROS_DOMAIN_ID private to this test (released when the test process ends)."""
+    """Reserve a ROS_DOMAIN_ID private to this test (released when the test process ends)."""
     return _claim_domain_id()
 
 

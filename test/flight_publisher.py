@@ -54,7 +54,7 @@ def synthetic_fields(t_s: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def synthetic_internals(t_s: np.ndarray) -> np.ndarray:
-    """The (N, INTERNALS_SIZE) stack of internals vectors at ``t_s``, in the wire order."""
+    """Build the (N, INTERNALS_SIZE) stack of internals vectors at ``t_s``, in the wire order."""
     fields = synthetic_fields(t_s)
     return np.concatenate([fields[name].reshape(len(t_s), size)
                            for name, size in INTERNALS_LAYOUT], axis=1)

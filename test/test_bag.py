@@ -24,7 +24,7 @@ ARRAY = 'std_msgs/msg/Float64MultiArray'
 
 
 def write_arrays(bag_dir: Path, topics: dict[str, list[tuple[list, np.ndarray]]]) -> None:
-    """A bag of Float64MultiArray messages: ``{topic: [(layout [(label, size)], data)]}``."""
+    """Write a bag of Float64MultiArray messages: ``{topic: [(layout [(label, size)], data)]}``."""
     types = TYPESTORE.types
     with Writer(bag_dir, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         for topic, messages in topics.items():
@@ -156,7 +156,7 @@ def test_reindex_refuses_what_is_not_an_mcap_and_empties_what_holds_nothing(tmp_
 # --- every cut point -------------------------------------------------------------------------
 
 def _write_chunked_bag(bag_dir: Path, steps: int, chunk_messages: int) -> None:
-    """A short two-topic flight in many small chunks, as the recorder flushes them."""
+    """Write a short two-topic flight in many small chunks, as the recorder flushes them."""
     types = TYPESTORE.types
     writer = bag.open_writer(bag_dir)
     internals = writer.add_connection('/controller/internals', ARRAY, typestore=TYPESTORE)
@@ -209,7 +209,7 @@ def _message_ends(mcap_path: Path) -> list[tuple[int, str, bytes]]:
 
 
 def _records(data: bytes) -> list:
-    """The records of a run of MCAP records (no magic, no footer), by the mcap library."""
+    """Parse a run of MCAP records (no magic, no footer) into records, by the mcap library."""
     from mcap.exceptions import EndOfFile
     from mcap.stream_reader import StreamReader
     records = []

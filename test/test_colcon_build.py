@@ -1,4 +1,7 @@
-"""The ROS-native build: `colcon build` of this ament_python package installs what `ros2 run` needs."""
+"""The ROS-native build.
+
+`colcon build` of this ament_python package installs what `ros2 run` needs.
+"""
 from __future__ import annotations
 
 import ast
@@ -13,7 +16,7 @@ _SKIP_DIRS = {'.venv', '.git', 'build', 'install', 'log', 'runs', '__pycache__',
 
 
 def _console_scripts() -> list[str]:
-    """Executable names declared in setup.py, read from its source (not from an installed copy)."""
+    """Read the executable names declared in setup.py from its source (not an installed copy)."""
     tree = ast.parse((REPO / 'setup.py').read_text())
     for node in ast.walk(tree):
         if isinstance(node, ast.keyword) and node.arg == 'entry_points':

@@ -37,7 +37,8 @@ def test_flatten_unflatten_round_trip():
     assert config.unflatten(flat) == nested
 
 
-@pytest.mark.parametrize('value, rule', [(float('nan'), 'must be finite'), ('2', 'must be a number'),
+@pytest.mark.parametrize('value, rule', [(float('nan'), 'must be finite'),
+                                         ('2', 'must be a number'),
                                          (True, 'must be a number'), (-1.0, 'must be > 0')])
 def test_get_number_names_key_and_rule(value, rule):
     with pytest.raises(ConfigError, match=f'f.yaml: gain: {rule}'):

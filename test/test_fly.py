@@ -45,8 +45,9 @@ def _start_fly(ros_env, ros_domain_id, tmp_path, duration_s):
 
 
 def _wait_until_flying(out: Path, process: subprocess.Popen) -> None:
-    """Until the controller has answered odometry for a while (its log says it has a reference
-    and the recorder's bag has grown).
+    """Wait until the controller has answered odometry for a while.
+
+    That is until its log says it has a reference and the recorder's bag has grown.
     """
     log = out / 'anfitsmc' / 'logs' / 'controller.log'
     deadline = time.monotonic() + 90

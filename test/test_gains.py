@@ -1,5 +1,7 @@
-"""Gains: the shipped file is valid and holds Table 2; invalid values are refused with the
-parameter and the rule named, by the same rules the ROS node uses.
+"""Gains: the shipped file is valid and holds Table 2.
+
+Invalid values are refused with the parameter and the rule named, by the same rules the ROS node
+uses.
 """
 from __future__ import annotations
 

@@ -211,7 +211,7 @@ def _mutate(data: dict, draw) -> None:
 
 @st.composite
 def scenario_files(draw) -> bytes:
-    """A valid scenario with up to three mutations, as file bytes (some not even UTF-8)."""
+    """Draw a valid scenario with up to three mutations, as file bytes (some not even UTF-8)."""
     data = _hover()
     for _ in range(draw(st.integers(min_value=0, max_value=3))):
         _mutate(data, draw)

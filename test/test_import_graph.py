@@ -82,7 +82,7 @@ def import_graph(root: Path) -> dict[str, set[str]]:
 
 
 def group(module: str) -> str:
-    """The layer group of a package module (see ``GROUP_OF``)."""
+    """Return the layer group of a package module (see ``GROUP_OF``)."""
     parts = module.split('.')
     key = parts[1] if len(parts) > 1 else PACKAGE
     if key not in GROUP_OF:
@@ -98,7 +98,7 @@ def upward_imports(graph: dict[str, set[str]]) -> list[str]:
 
 
 def circles(graph: dict[str, set[str]]) -> list[list[str]]:
-    """The strongly connected components with more than one module (Tarjan)."""
+    """Find the strongly connected components with more than one module (Tarjan)."""
     index: dict[str, int] = {}
     low: dict[str, int] = {}
     stack: list[str] = []

@@ -141,8 +141,8 @@ def test_diagnostic_status_levels_and_values():
 
 def test_diagnostic_status_leaves_out_non_finite_values():
     status = messages.diagnostic_status('plant_sim', messages.LEVEL_OK, 'running',
-                                        {'latency_p50_ms': float('nan'), 'odom_age_s': float('inf'),
-                                         'steps': 5, 'wall_s': 1.5})
+                                        {'latency_p50_ms': float('nan'),
+                                         'odom_age_s': float('inf'), 'steps': 5, 'wall_s': 1.5})
     assert messages.diagnostic_values(status) == {'steps': '5', 'wall_s': '1.5'}
 
 
@@ -175,7 +175,8 @@ def test_cdr_encoders_decode_with_rclpy_to_the_message_objects():
                           attitude_wxyz=state.quaternion_wxyz)
         u = command.inputs()
         data = cdr.VectorPairEncoder('base_link').encode([0.0, 0.0, *u], t_ns)
-        assert deserialize_message(data, WrenchStamped) == messages.command_to_wrench(command, t_ns)
+        assert (deserialize_message(data, WrenchStamped)
+                == messages.command_to_wrench(command, t_ns))
         data = cdr.QuaternionEncoder('odom').encode(command.attitude_wxyz, t_ns)
         assert deserialize_message(data, QuaternionStamped) == \
             messages.command_to_attitude(command, t_ns)

@@ -14,7 +14,7 @@ from anfitsmc_ros.core.types import ReferenceSample, VehicleState
 
 
 def _stack(fields: dict[str, np.ndarray], n: int) -> np.ndarray:
-    """An (n, INTERNALS_SIZE) stack with the given fields, others zero (built independently)."""
+    """Build an (n, INTERNALS_SIZE) stack with the given fields, others zero (independently)."""
     stack = np.zeros((n, INTERNALS_SIZE))
     offset = 0
     for name, size in INTERNALS_LAYOUT:

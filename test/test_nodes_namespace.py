@@ -1,7 +1,8 @@
-"""Two vehicles on one ROS domain, one namespace each (/uav1, /uav2): reference, controller and
-plant_sim started directly with ``-r __ns:=...``, the shipped param files and the documented
-overrides. Each flies its own scenario (a different hover point) and its own law, and neither
-sees the other's topics.
+"""Two vehicles on one ROS domain, one namespace each (/uav1, /uav2).
+
+Reference, controller and plant_sim are started directly with ``-r __ns:=...``, the shipped
+param files and the documented overrides. Each flies its own scenario (a different hover point)
+and its own law, and neither sees the other's topics.
 
 Lockstep needs no /clock (plant_sim waits for each command, the controller's control time is the
 odometry stamp), so both plants fly lockstep; /clock is one topic for the whole domain and rclpy

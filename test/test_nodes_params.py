@@ -1,7 +1,8 @@
-"""Parameters of the controller, plant_sim and reference nodes: what a param file or a ``-p``
-override of the wrong type or range gets (exit 2, one line naming the node, the parameter, the
-value and the rule; never a traceback), integers for doubles, unknown names, and the own
-command line winning over the param files in a namespace.
+"""Parameters of the controller, plant_sim and reference nodes.
+
+What a param file or a ``-p`` override of the wrong type or range gets (exit 2, one line naming
+the node, the parameter, the value and the rule; never a traceback), integers for doubles,
+unknown names, and the own command line winning over the param files in a namespace.
 
 The nodes are built in this process with their real ``main`` body (``nodes.run_node``) on a
 private ROS_DOMAIN_ID; a few cases run the real executables.
@@ -37,8 +38,9 @@ def _private_domain(monkeypatch, ros_domain_id):
 
 
 def start_up(node: str, *ros_args: str, files: list[str] | None = None) -> tuple[int, dict]:
-    """Build ``node`` as its ``main`` does, with the shipped files (or ``files``) and
-    ``ros_args``; (exit status, {parameter: value} when it started).
+    """Build ``node`` as its ``main`` does, with the shipped files (or ``files``) and ``ros_args``.
+
+    Returns (exit status, {parameter: value} when it started).
     """
     cls, shipped = NODES[node]
     argv = [node, '--ros-args']
@@ -55,7 +57,7 @@ def start_up(node: str, *ros_args: str, files: list[str] | None = None) -> tuple
 
 
 def refusal(capsys) -> str:
-    """The one line a refused start printed (and nothing like a traceback)."""
+    """Return the one line a refused start printed (and check nothing like a traceback was)."""
     err = capsys.readouterr().err
     assert 'Traceback' not in err, err
     lines = [line for line in err.splitlines() if 'invalid parameter' in line]

@@ -27,7 +27,7 @@ SKIPPED = {7}          # odometry the test controller leaves unanswered
 
 
 def _scenario(path):
-    """The paper scenario cut to 0.2 s (50 steps), with its disturbances from 0.1 s."""
+    """Load the paper scenario cut to 0.2 s (50 steps), with its disturbances from 0.1 s."""
     data = yaml.safe_load((CONFIG / 'scenarios' / 'paper.yaml').read_text())
     data['duration_s'] = STEPS * PERIOD_NS / 1e9
     for term in data['disturbances']:
@@ -38,7 +38,7 @@ def _scenario(path):
 
 
 def _inputs(k: int) -> np.ndarray:
-    """The test controller's command for step k: near hover, a little different each step."""
+    """Return the test controller's command for step k: near hover, a bit different each step."""
     return np.array([19.62 + 0.5 * np.sin(0.3 * k), 0.002 * np.cos(k), -0.001 * k / STEPS, 1e-4])
 
 

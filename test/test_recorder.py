@@ -92,7 +92,7 @@ def anyreader_messages(bag_dir: Path) -> dict[str, list]:
 
 
 def mcap_messages(bag_dir: Path) -> dict[str, list]:
-    """The independent reader: mcap's own indexed reader and its ROS 2 CDR decoder."""
+    """Read a bag independently: with mcap's own indexed reader and its ROS 2 CDR decoder."""
     out: dict[str, list] = {}
     (path,) = bag_dir.glob('*.mcap')
     with path.open('rb') as stream:
@@ -113,7 +113,7 @@ INFINITE = {'sec': 9223372036, 'nsec': 854775807}
 
 
 def shipped_type_hash(msgtype: str) -> str:
-    """The RIHS01 hash the message package ships in ``share/<pkg>/msg/<Name>.json``."""
+    """Read the RIHS01 hash the message package ships in ``share/<pkg>/msg/<Name>.json``."""
     package, kind, name = msgtype.split('/')
     data = json.loads((Path(sys.prefix) / 'share' / package / kind / f'{name}.json').read_text())
     (hash_string,) = [h['hash_string'] for h in data['type_hashes']

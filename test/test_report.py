@@ -154,13 +154,15 @@ def test_comparison_of_several_bags_gives_one_figure_per_quantity_and_one_table(
         assert row['metrics'] == json.loads((out / folder / 'metrics.json').read_text())['metrics']
     rmse = [row['metrics'][0]['rmse_position_m'] for row in table]
     assert rmse[0] < rmse[1] < rmse[2]
-    lines = [l for l in (out / 'comparison.md').read_text().splitlines() if l.startswith('| ')]
+    lines = [line for line in (out / 'comparison.md').read_text().splitlines()
+             if line.startswith('| ')]
     assert len(lines) == 1 + 3 * 2
     assert lines[1].startswith('| anfitsmc | 0-0.8 | ')
 
 
 def test_command_line_writes_the_report_and_names_an_unfinished_bag(ros_env, tmp_path):
-    bag_dir = bag.write_internals_bag(tmp_path / 'one', synthetic_internals(np.arange(100) * 0.004))
+    bag_dir = bag.write_internals_bag(tmp_path / 'one',
+                                      synthetic_internals(np.arange(100) * 0.004))
     done = subprocess.run([sys.executable, '-m', 'anfitsmc_ros.report', str(bag_dir)],
                           env=ros_env, cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr

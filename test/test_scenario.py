@@ -51,8 +51,8 @@ def test_paper_disturbance_values_at_chosen_times(paper, t):
 
 
 def test_disturbance_left_limit_at_a_switch(paper):
-    assert paper.disturbances.at(10.0, left=True) == pytest.approx(paper.disturbances.at(9.9999999),
-                                                                   abs=1e-5)
+    assert paper.disturbances.at(10.0, left=True) == pytest.approx(
+        paper.disturbances.at(9.9999999), abs=1e-5)
     assert paper.disturbances.at(5.0, left=True) == [0.0] * 6
 
 

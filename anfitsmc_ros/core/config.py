@@ -26,7 +26,7 @@ class ConfigError(ValueError):
 
 
 def config_dir() -> Path:
-    """The package's ``config/`` folder: the installed share directory, else the source tree."""
+    """Find ``config/`` of the package: the installed share directory, else the source tree."""
     try:
         from ament_index_python.packages import get_package_share_directory
         installed = Path(get_package_share_directory('anfitsmc_ros')) / 'config'
@@ -84,7 +84,7 @@ class SafeLoader(yaml.SafeLoader):
             self._depth -= 1
 
     def _check(self, root) -> None:
-        """Expanded size and duplicate keys of the node graph, each node visited once."""
+        """Check the expanded size and duplicate keys of the node graph, each node visited once."""
         sizes: dict[int, int] = {}
         open_nodes: set[int] = set()
 
@@ -184,9 +184,10 @@ def load_yaml(path: str | Path) -> dict:
 
 
 def node_name_matches(pattern: str, fully_qualified_name: str) -> bool:
-    """Whether a param file's node key (``/**``, ``/**/controller``, ``/uav1/controller``,
-    ``controller``) applies to the node ``fully_qualified_name``, as rcl matches it.
+    """Tell whether a param file's node key applies to the node ``fully_qualified_name``.
 
+    Keys look like ``/**``, ``/**/controller``, ``/uav1/controller`` or ``controller`` and match
+    as rcl matches them.
     A key without a leading ``/`` is a name in the root namespace; ``/**`` stands for any
     number of namespace levels (none included) and ``/*`` for exactly one.
     """
@@ -204,7 +205,7 @@ def node_name_matches(pattern: str, fully_qualified_name: str) -> bool:
 
 
 def load_param_file(path: str | Path, node_name: str) -> dict:
-    """The ``ros__parameters`` of ``node_name`` in a ROS 2 param file, merged over ``/**``.
+    """Load the ``ros__parameters`` of ``node_name`` in a ROS 2 param file, merged over ``/**``.
 
     ``node_name`` is a node's name, or its fully qualified name (``/uav1/controller``); every
     section whose key applies to it (:func:`node_name_matches`: ``/**``, ``/**/controller``,
@@ -366,15 +367,15 @@ class ParamReader:
         self.source = source
 
     def number(self, key: str, **bounds) -> float:
-        """A float as :func:`get_number`."""
+        """Read a float as :func:`get_number`."""
         return get_number(self.values, key, self.source, **bounds)
 
     def vector(self, key: str, length: int, **bounds) -> tuple[float, ...]:
-        """A tuple of floats as :func:`get_vector`."""
+        """Read a tuple of floats as :func:`get_vector`."""
         return tuple(get_vector(self.values, key, self.source, length, **bounds))
 
     def integer(self, key: str, low: int, high: int) -> int:
-        """An integer as :func:`get_integer`."""
+        """Read an integer as :func:`get_integer`."""
         return get_integer(self.values, key, self.source, low, high)
 
     def choice(self, key: str, allowed: tuple) -> Any:
@@ -382,11 +383,11 @@ class ParamReader:
         return get_choice(self.values, key, self.source, allowed)
 
     def flag(self, key: str) -> bool:
-        """A bool as :func:`get_flag`."""
+        """Read a bool as :func:`get_flag`."""
         return get_flag(self.values, key, self.source)
 
     def text(self, key: str, rule: str, allow_empty: bool = True) -> str:
-        """A string as :func:`get_text`."""
+        """Read a string as :func:`get_text`."""
         return get_text(self.values, key, self.source, rule, allow_empty)
 
 

@@ -52,7 +52,7 @@ def emit_event(name: str, fields: Mapping[str, Any] | None = None,
 
 
 def parse_event(line: str) -> dict | None:
-    """The event of one stdout line (a dict with a str ``event`` key), or None if it is none."""
+    """Parse the event of one stdout line (a dict with a str ``event`` key); None if none."""
     try:
         record = json.loads(line)
     except (ValueError, RecursionError):    # a child's line is not trusted to be anything

@@ -23,7 +23,7 @@ def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def quat_conjugate(q: np.ndarray) -> np.ndarray:
-    """The conjugate (the inverse of a unit quaternion)."""
+    """Return the conjugate (the inverse of a unit quaternion)."""
     return np.array([q[0], -q[1], -q[2], -q[3]])
 
 
@@ -85,7 +85,8 @@ def euler_rates_from_body_rates(euler_rad: np.ndarray, body_rates_radps: np.ndar
     ])
 
 
-def body_rates_from_euler_rates(euler_rad: np.ndarray, euler_rates_radps: np.ndarray) -> np.ndarray:
+def body_rates_from_euler_rates(euler_rad: np.ndarray,
+                                euler_rates_radps: np.ndarray) -> np.ndarray:
     """Body rates (p, q, r) from ZYX Euler-angle rates."""
     roll, pitch, _ = euler_rad
     droll, dpitch, dyaw = euler_rates_radps
@@ -104,13 +105,18 @@ def wrap_angle(angle_rad: float) -> float:
 
 
 def world_to_body(q: np.ndarray, v_world: np.ndarray) -> np.ndarray:
-    """``R(q)^T v``: a world (ENU) vector in the body frame (FLU), as odometry's twist carries it."""
+    """Express a world (ENU) vector in the body frame (FLU): ``R(q)^T v``.
+
+    The body frame is the one odometry's twist is carried in.
+    """
     return quat_to_rotation_matrix(q).T @ np.asarray(v_world, dtype=float)
 
 
 def body_to_world(q, v_body) -> np.ndarray:
-    """``R(q) v``: a body (FLU) vector in the world (ENU); R of :func:`quat_to_rotation_matrix`
-    written out in plain floats (it runs once per odometry message).
+    """Express a body (FLU) vector in the world (ENU): ``R(q) v``.
+
+    R is that of :func:`quat_to_rotation_matrix`, written out in plain floats (it runs once per
+    odometry message).
     """
     w, x, y, z = (float(c) for c in q)
     vx, vy, vz = (float(c) for c in v_body)
@@ -122,7 +128,7 @@ def body_to_world(q, v_body) -> np.ndarray:
 
 
 def odometry_velocity(q: np.ndarray, v_world: np.ndarray) -> np.ndarray:
-    """The world velocity as a controller fed by nav_msgs/Odometry sees it.
+    """Return the world velocity as a controller fed by nav_msgs/Odometry sees it.
 
     Odometry carries the twist in the body frame: ``body_to_world(q, world_to_body(q, v))``,
     which differs from ``v`` by round-off only. The batch simulator applies it too, so a flight

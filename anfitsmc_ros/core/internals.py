@@ -46,7 +46,8 @@ def pack(stamp_s: float, reference: ReferenceSample, command: Command) -> np.nda
     return out
 
 
-def unpack(vector: np.ndarray, labels: list[tuple[str, int]] | None = None) -> dict[str, np.ndarray]:
+def unpack(vector: np.ndarray,
+           labels: list[tuple[str, int]] | None = None) -> dict[str, np.ndarray]:
     """Split a wire vector (or an (N, size) stack of them) back into named fields."""
     labels = list(labels or INTERNALS_LAYOUT)
     vector = np.asarray(vector, dtype=float)

@@ -87,17 +87,17 @@ class FlightLog:
         return np.linalg.norm(self.position_desired_m - self.position_m, axis=1)
 
     def attitude_error_rad(self) -> np.ndarray:
-        """Wrapped desired-minus-measured Euler angles (N, 3)."""
+        """Return the wrapped desired-minus-measured Euler angles (N, 3)."""
         delta = self.euler_desired_rad - self.euler_rad
         return (delta + np.pi) % (2.0 * np.pi) - np.pi
 
     def control_period_s(self) -> float:
-        """The median spacing of the samples (0 for fewer than two)."""
+        """Return the median spacing of the samples (0 for fewer than two)."""
         return float(np.median(np.diff(self.stamp_s))) if len(self) >= 2 else 0.0
 
 
 def compute_metrics(log: FlightLog, phases) -> list[dict]:
-    """The metrics of each phase (see the module docstring).
+    """Compute the metrics of each phase (see the module docstring).
 
     Parameters
     ----------
@@ -157,7 +157,7 @@ def _tilt_exceeded(cos_tilt) -> bool:
 
 
 def is_diverged(log: FlightLog) -> bool:
-    """True if any sample is non-finite, off by more than 50 m, or tilted beyond 90 degrees."""
+    """Tell if any sample is non-finite, off by more than 50 m, or tilted beyond 90 degrees."""
     if len(log) == 0:
         return False
     fields = (log.position_m, log.position_desired_m, log.euler_rad, log.inputs)
@@ -170,7 +170,7 @@ def is_diverged(log: FlightLog) -> bool:
 
 
 def state_diverged(state: VehicleState, reference: ReferenceSample) -> bool:
-    """The same test on one state: non-finite, > 50 m from the reference, or tilt > 90 deg.
+    """Apply the same test to one state: non-finite, > 50 m from the reference, or tilt > 90 deg.
 
     Total on any input: a huge finite state (1e300 m) is diverged, never an exception; a
     reference with NaN or Inf counts as diverged too.
@@ -213,7 +213,7 @@ def json_safe(value):
 
 
 def worst_position_error(log: FlightLog, from_s: float = 0.0) -> tuple[float, float]:
-    """The largest |p_d - p| at or after ``from_s`` and when it was, ``(error_m, t_s)``.
+    """Find the largest |p_d - p| at or after ``from_s`` and when it was, ``(error_m, t_s)``.
 
     NaN for both when the log has no sample from ``from_s`` on; a non-finite error counts as
     the worst (a NaN position is never "within" a bound).

@@ -26,7 +26,7 @@ class Trajectory(Protocol):
     duration_s: float
 
     def sample(self, t_s: float) -> ReferenceSample:
-        """The reference at time ``t_s``."""
+        """Return the reference at time ``t_s``."""
 
 
 def _sample(p, v, a, yaw, yaw_rate, yaw_acc) -> ReferenceSample:
@@ -35,13 +35,14 @@ def _sample(p, v, a, yaw, yaw_rate, yaw_acc) -> ReferenceSample:
 
 
 def _at_rest(p, yaw) -> ReferenceSample:
-    """A held setpoint: position and yaw with every derivative zero."""
+    """Build a held setpoint: position and yaw with every derivative zero."""
     return _sample(p, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), yaw, 0.0, 0.0)
 
 
 class Helix:
-    """``x = cx + r cos(w t)``, ``y = cy + r sin(w t)``, ``z = z0 + vz t``, yaw = yaw0 + yaw_rate t.
+    """A helix: ``x = cx + r cos(w t)``, ``y = cy + r sin(w t)``, ``z = z0 + vz t``.
 
+    Yaw is ``yaw0 + yaw_rate t``.
     The paper's reference (docs/CONTROL_LAW.md#paper-scenario) is r = 3 m, w = 1 rad/s, z0 = 2 m,
     vz = 0.5 m/s, yaw 0.5 rad.
     """
@@ -59,6 +60,7 @@ class Helix:
         self.duration_s = float(duration_s)
 
     def sample(self, t_s: float) -> ReferenceSample:
+        """Return the point of the helix at ``t_s`` with its derivatives."""
         r, w = self.radius_m, self.angular_rate_radps
         c, s = math.cos(w * t_s), math.sin(w * t_s)
         return _sample(
@@ -79,6 +81,7 @@ class Hover:
         self.duration_s = float(duration_s)
 
     def sample(self, t_s: float) -> ReferenceSample:
+        """Return the held setpoint (the same at every ``t_s``)."""
         return _at_rest(self.position_m, self.yaw_rad)
 
 
@@ -110,6 +113,7 @@ class Waypoints:
         self.duration_s = self.times_s[-1]
 
     def sample(self, t_s: float) -> ReferenceSample:
+        """Return the reference at ``t_s``: on a minimum-jerk segment, or an end waypoint held."""
         times = self.times_s
         if t_s <= times[0] or len(times) == 1:
             return _at_rest(self.positions_m[0], self.yaws_rad[0])
@@ -171,6 +175,7 @@ class PiecewiseTrajectory:
         self._after = _at_rest(last.position_m, last.yaw_rad)
 
     def sample(self, t_s: float) -> ReferenceSample:
+        """Return the reference at ``t_s``: a knot, the quintic between two, or an end held."""
         times = self.times_s
         i = bisect.bisect_right(times, t_s) - 1
         if i < 0:

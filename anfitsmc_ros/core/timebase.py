@@ -5,7 +5,7 @@ NS_PER_S = 1_000_000_000
 
 
 def control_period_ns(control_rate_hz: float) -> int:
-    """The control period in whole nanoseconds (250 Hz -> 4_000_000)."""
+    """Return the control period in whole nanoseconds (250 Hz -> 4_000_000)."""
     if not control_rate_hz > 0:
         raise ValueError(f'control rate must be > 0 Hz, got {control_rate_hz}')
     return int(round(NS_PER_S / control_rate_hz))
@@ -22,7 +22,7 @@ def ns_to_s(t_ns: int) -> float:
 
 
 def stamp_to_ns(sec: int, nanosec: int) -> int:
-    """A builtin_interfaces/Time (sec, nanosec) as integer nanoseconds."""
+    """Convert a builtin_interfaces/Time (sec, nanosec) to integer nanoseconds."""
     return int(sec) * NS_PER_S + int(nanosec)
 
 

@@ -28,7 +28,7 @@ class VehicleState:
     body_rates_radps: np.ndarray    # (3,) p, q, r about FLU body axes
 
     def is_finite(self) -> bool:
-        """True when every component is a finite number."""
+        """Tell whether every component is a finite number."""
         return bool(np.all(np.isfinite(np.concatenate(
             (self.position_m, self.velocity_mps, self.quaternion_wxyz, self.body_rates_radps)))))
 
@@ -56,7 +56,7 @@ class Command:
     internals: dict = field(default_factory=dict)
 
     def inputs(self) -> np.ndarray:
-        """The four control inputs ``[U1, U2, U3, U4]`` as one array."""
+        """Return the four control inputs ``[U1, U2, U3, U4]`` as one array."""
         return np.array([self.thrust_n, *self.torque_nm], dtype=float)
 
 

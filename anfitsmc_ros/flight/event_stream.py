@@ -21,6 +21,7 @@ class EventStream:
         self._changed = threading.Event()
 
     def __call__(self, line: str) -> None:
+        """Keep the event of one stdout line, if it is one, and hand it to ``on_event``."""
         event = parse_event(line)
         if event is None:
             return
@@ -30,11 +31,14 @@ class EventStream:
             self._on_event(event)
 
     def first(self, name: str) -> dict | None:
-        """The first event called ``name`` so far, or None."""
+        """Return the first event called ``name`` so far, or None."""
         return next((e for e in self.events if e['event'] == name), None)
 
     def wait(self, name: str, timeout_s: float, alive: Callable[[], bool]) -> dict | None:
-        """The first event called ``name``, waiting at most ``timeout_s`` while ``alive()``."""
+        """Wait for the first event called ``name``: at most ``timeout_s``, while ``alive()``.
+
+        Returns it, or None.
+        """
         end = time.monotonic() + timeout_s
         while True:
             event = self.first(name)

@@ -67,8 +67,10 @@ INTERRUPTS = Interrupts()
 
 
 def _child_setup(rt_priority: int) -> Callable[[], None]:
-    """What a child does before exec: die with fly (SIGTERM if fly dies, so no node outlives
-    it) and, when asked, run SCHED_FIFO so a loaded machine does not delay its wake-ups.
+    """Return what a child does before exec: die with fly and, when asked, run SCHED_FIFO.
+
+    It gets SIGTERM if fly dies, so no node outlives it; SCHED_FIFO keeps a loaded machine from
+    delaying its wake-ups.
     """
     def setup() -> None:
         prctl = getattr(_LIBC, 'prctl', None)
@@ -83,8 +85,10 @@ def _child_setup(rt_priority: int) -> Callable[[], None]:
 
 
 def child_env(domain_id: int | None, simulated: bool = True) -> dict[str, str]:
-    """The environment of the nodes: the domain, localhost discovery for a simulated flight
-    (unless the user set it), unbuffered output, and this package importable.
+    """Build the environment of the nodes.
+
+    It holds the domain, localhost discovery for a simulated flight (unless the user set it),
+    unbuffered output, and this package importable.
     """
     env = dict(os.environ)
     if domain_id is not None:
@@ -129,7 +133,7 @@ class Child:
     fate: str = RUNNING
 
     def tail(self, lines: int = 12) -> str:
-        """The end of the child's log (its stderr and stdout)."""
+        """Return the end of the child's log (its stderr and stdout)."""
         try:
             text = self.log_path.read_text(encoding='utf-8', errors='replace')
         except OSError:
@@ -166,7 +170,7 @@ class Interrupted(KeyboardInterrupt):
 
 
 def describe_fates(children: Sequence[Child]) -> str:
-    """What became of the children, as true as fly knows it (``poll()`` is asked again)."""
+    """Tell what became of the children, as true as fly knows it (``poll()`` is asked again)."""
     for child in children:
         if child.fate == RUNNING and child.process.poll() is not None:
             child.fate = EXITED
@@ -220,9 +224,10 @@ class ProcessGroup:
         return False
 
     def start(self, spec: ChildSpec) -> Child:
-        """Start one child; stdout and stderr go to ``log_dir/<name>.log`` (stdout through
-        ``spec.on_line`` too when given). Children run in their own session so a Ctrl-C
-        reaches fly only, which then stops them in order.
+        """Start one child; stdout and stderr go to ``log_dir/<name>.log``.
+
+        Stdout goes through ``spec.on_line`` too when given. Children run in their own session
+        so a Ctrl-C reaches fly only, which then stops them in order.
         """
         self.log_dir.mkdir(parents=True, exist_ok=True)
         log_path = self.log_dir / f'{spec.name}.log'

@@ -17,6 +17,7 @@ class Progress:
         self._last = 0.0
 
     def __call__(self, event: dict) -> None:
+        """Show a ``progress`` event; other events (and every event when quiet) are ignored."""
         if event['event'] != events.PROGRESS or self.quiet:
             return
         try:

@@ -38,7 +38,7 @@ class FlightResult:
 
 def metrics_from_bag(bag_dir: Path, scenario: Scenario, controller: str, summary: dict,
                      max_error_m: float = DEFAULT_MAX_ERROR_M) -> tuple[dict, dict]:
-    """``({controller: {'diverged', 'phases', 'end_time_s'}}, error_bound)`` from the bag."""
+    """Read ``({controller: {'diverged', 'phases', 'end_time_s'}}, error_bound)`` from the bag."""
     from anfitsmc_ros.bag import read_flight_log
     from anfitsmc_ros.core.metrics import compute_metrics, is_diverged, worst_position_error
     log = read_flight_log(bag_dir)
@@ -56,8 +56,9 @@ def metrics_from_bag(bag_dir: Path, scenario: Scenario, controller: str, summary
 
 def write_metrics(result: FlightResult, scenario: Scenario,
                   max_error_m: float = DEFAULT_MAX_ERROR_M) -> None:
-    """Fill ``result.metrics`` and ``result.error_bound`` from its bag (if any) and write
-    ``metrics.json`` beside it.
+    """Fill ``result.metrics`` and ``result.error_bound`` from its bag, if any.
+
+    ``metrics.json`` is written beside the bag.
     """
     if result.bag_dir is None:
         return
@@ -89,7 +90,7 @@ def print_summary(result: FlightResult) -> None:
 
 
 def diverged_controllers(results: Sequence[FlightResult]) -> list[str]:
-    """The controllers whose flight diverged: as its metrics say, else as the plant reported."""
+    """List the controllers whose flight diverged: as its metrics say, else as the plant said."""
     names = []
     for result in results:
         if result.metrics:

@@ -16,19 +16,19 @@ EXIT_BAD_PARAMETER = 2
 
 
 def float_range(low: float, high: float) -> list:
-    """The ``floating_point_range`` of a ParameterDescriptor: ``low`` to ``high``, any step."""
+    """Build a ParameterDescriptor's ``floating_point_range``: ``low`` to ``high``, any step."""
     from rcl_interfaces.msg import FloatingPointRange
     return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
 
 
 def integer_range(low: int, high: int) -> list:
-    """The ``integer_range`` of a ParameterDescriptor: ``low`` to ``high`` in steps of 1."""
+    """Build the ``integer_range`` of a ParameterDescriptor: ``low`` to ``high`` in steps of 1."""
     from rcl_interfaces.msg import IntegerRange
     return [IntegerRange(from_value=low, to_value=high, step=1)]
 
 
 def plain_value(value: Any) -> Any:
-    """A parameter value as str / bool / int / float / list of floats.
+    """Convert a parameter value to str / bool / int / float / list of floats.
 
     rclpy gives array.array for double-array parameters; the core wants plain values.
     """
@@ -54,7 +54,10 @@ def declare_vehicle_parameters(parameters: Any) -> None:
 
 
 def vehicle_from_parameters(node: Any) -> VehicleParams:
-    """The vehicle of the ``vehicle.<field>`` parameters, validated (ConfigError names the key)."""
+    """Read the vehicle of the ``vehicle.<field>`` parameters, validated.
+
+    A ConfigError names the key.
+    """
     from anfitsmc_ros.core.vehicle import VEHICLE_KEYS, VehicleParams
     return VehicleParams.from_mapping(
         {key: plain_value(node.get_parameter(f'vehicle.{key}').value) for key in VEHICLE_KEYS},
@@ -62,8 +65,9 @@ def vehicle_from_parameters(node: Any) -> VehicleParams:
 
 
 def wait_for_acks(publishers: list, timeout_s: float) -> bool:
-    """Until every subscriber of every publisher acknowledged everything (reliable QoS), at
-    most ``timeout_s`` in all; whether all were.
+    """Wait until every subscriber of every publisher acknowledged everything (reliable QoS).
+
+    Waits at most ``timeout_s`` in all; returns whether all were.
     """
     import time
 
@@ -80,7 +84,7 @@ def run_node(name: str, make_node: Callable[[], Any],
              run: Callable[[Any], int | None] | None = None, args: list[str] | None = None, *,
              bad_parameter: tuple[type[Exception], ...] = (ConfigError,),
              signal_handler_options=None) -> int:
-    """The body of a node's ``main()``: init rclpy, build the node, run it, always clean up.
+    """Run the body of a node's ``main()``: init rclpy, build the node, run it, always clean up.
 
     ``make_node()`` builds the node (its constructor reads and checks the parameters);
     ``run(node)`` runs it and may return an exit status (default: spin it with
@@ -134,7 +138,7 @@ def _spin(node) -> None:
 
 
 def make_executor():
-    """The executor every node of the package spins with: rclpy's SingleThreadedExecutor.
+    """Make the executor every node of the package spins with: rclpy's SingleThreadedExecutor.
 
     (rclpy.experimental's EventsExecutor dispatches faster but, in these wheels, neither
     receives transient-local data reliably nor stops on SIGINT/SIGTERM, so it is not used.)
@@ -175,8 +179,9 @@ class HotPath:
         self._wait_set = None
 
     def spin_once(self, timeout_s: float) -> int:
-        """Wait at most ``timeout_s`` for hot messages and handle them (and the executor's work
-        when due); the number of hot messages handled.
+        """Wait at most ``timeout_s`` for hot messages and handle them; return how many.
+
+        The executor's work is handled too when it is due.
         """
         now = self._time()
         if now >= self._next_service_s:

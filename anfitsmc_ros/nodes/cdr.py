@@ -28,7 +28,7 @@ _ZEROS_36 = bytes(36 * 8)
 
 
 def _string(text: str) -> bytes:
-    """A CDR string (at a 4-aligned offset): length counting the NUL, the bytes, the NUL."""
+    """Encode a CDR string (at a 4-aligned offset): length counting the NUL, the bytes, the NUL."""
     data = text.encode('utf-8') + b'\0'
     return _U32.pack(len(data)) + data
 
@@ -52,7 +52,7 @@ def _check(buf: bytes) -> None:
 
 
 def stamp_ns(buf: bytes) -> int:
-    """The ``header.stamp`` (ns) of any serialized message that starts with a Header."""
+    """Read the ``header.stamp`` (ns) of any serialized message that starts with a Header."""
     _check(buf)
     sec, nanosec = _STAMP.unpack_from(buf, 4)
     return sec * NS_PER_S + nanosec
@@ -107,8 +107,9 @@ def odometry_from_cdr(buf: bytes) -> tuple[int, VehicleState]:
 # --- geometry_msgs WrenchStamped / QuaternionStamped / AccelStamped ---------------------------
 
 class VectorPairEncoder:
-    """A Header followed by six doubles: WrenchStamped (force, torque), AccelStamped
-    (linear, angular).
+    """Encoder of a Header followed by six doubles.
+
+    That is WrenchStamped (force, torque) and AccelStamped (linear, angular).
     """
 
     def __init__(self, frame_id: str):
@@ -116,7 +117,7 @@ class VectorPairEncoder:
         self._pad = _pad(8 + len(self._frame), 8)
 
     def encode(self, values: Sequence[float], t_ns: int) -> bytes:
-        """The six ``values`` (linear x, y, z, angular x, y, z) stamped ``t_ns``."""
+        """Encode the six ``values`` (linear x, y, z, angular x, y, z) stamped ``t_ns``."""
         sec, nanosec = divmod(int(t_ns), NS_PER_S)
         return b''.join((_LITTLE_ENDIAN_CDR, _STAMP.pack(sec, nanosec), self._frame, self._pad,
                          _TWIST.pack(*(float(v) for v in values))))
@@ -170,7 +171,7 @@ class Float64ArrayEncoder:
         self._length = length
 
     def encode(self, data: np.ndarray) -> bytes:
-        """The message holding ``data`` under this encoder's layout."""
+        """Encode the message holding ``data`` under this encoder's layout."""
         data = np.ascontiguousarray(data, dtype='<f8')
         # data: uint32 count (offset already 4-aligned), then the doubles 8-aligned.
         return b''.join((self._prefix, _U32.pack(data.size), _pad(self._length + 4, 8),

@@ -74,7 +74,7 @@ def state_to_odometry(state: VehicleState, t_ns: int, frame_id: str = WORLD_FRAM
 
 
 def odometry_to_state(msg: Odometry) -> VehicleState:
-    """The core state of an odometry message (world velocity = ``R(q) v_body``).
+    """Return the core state of an odometry message (world velocity = ``R(q) v_body``).
 
     The quaternion is used as sent (not renormalised) so a round trip changes nothing; callers
     check :meth:`VehicleState.is_finite` and the quaternion norm (:func:`quaternion_norm_error`).
@@ -101,7 +101,7 @@ def quaternion_norm_error(state: VehicleState) -> float:
 def knots_to_trajectory_msg(times_ns: Sequence[int], samples: Sequence[ReferenceSample],
                             stamp_ns: int = 0, frame_id: str = WORLD_FRAME,
                             joint_name: str = BODY_FRAME) -> MultiDOFJointTrajectory:
-    """A ``trajectory_msgs/MultiDOFJointTrajectory`` with one joint (``base_link``).
+    """Build a ``trajectory_msgs/MultiDOFJointTrajectory`` with one joint (``base_link``).
 
     Per point: transform = position + yaw quaternion, velocities[0] = linear velocity with
     ``angular.z`` = yaw rate, accelerations[0] = linear acceleration with ``angular.z`` = yaw
@@ -201,7 +201,10 @@ def command_to_wrench(command: Command, t_ns: int, frame_id: str = BODY_FRAME) -
 
 
 def wrench_to_inputs(msg: WrenchStamped) -> np.ndarray:
-    """``[U1, U2, U3, U4]`` of a ``cmd_wrench`` message (force.x/y are not used by a quadcopter)."""
+    """Read ``[U1, U2, U3, U4]`` from a ``cmd_wrench`` message.
+
+    force.x/y are not used by a quadcopter.
+    """
     w = msg.wrench
     return np.array([w.force.z, w.torque.x, w.torque.y, w.torque.z], dtype=float)
 
@@ -229,7 +232,8 @@ def internals_to_msg(vector: np.ndarray) -> Float64MultiArray:
     """``controller/internals``: the packed vector, one ``layout.dim`` per field (label, size)."""
     vector = np.asarray(vector, dtype=float)
     if vector.shape != (INTERNALS_SIZE,):
-        raise ValueError(f'internals vector has shape {vector.shape}, expected ({INTERNALS_SIZE},)')
+        raise ValueError(f'internals vector has shape {vector.shape}, '
+                         f'expected ({INTERNALS_SIZE},)')
     msg = Float64MultiArray()
     msg.layout.dim = list(_INTERNALS_DIMS)
     msg.data = vector.tolist()
@@ -237,13 +241,13 @@ def internals_to_msg(vector: np.ndarray) -> Float64MultiArray:
 
 
 def msg_to_internals(msg: Float64MultiArray) -> tuple[np.ndarray, list[tuple[str, int]]]:
-    """The vector and its (label, size) layout as the message states it."""
+    """Return the vector and its (label, size) layout as the message states it."""
     layout = [(dim.label, int(dim.size)) for dim in msg.layout.dim]
     return np.asarray(msg.data, dtype=float), layout
 
 
 def array_msg(values: Sequence[float], label: str) -> Float64MultiArray:
-    """A one-dimension ``Float64MultiArray`` (``plant/motor_speeds``)."""
+    """Build a one-dimension ``Float64MultiArray`` (``plant/motor_speeds``)."""
     msg = Float64MultiArray()
     msg.layout.dim = [MultiArrayDimension(label=label, size=len(values), stride=len(values))]
     msg.data = [float(v) for v in values]
@@ -271,7 +275,7 @@ LEVEL_ERROR = DiagnosticStatus.ERROR
 
 def diagnostic_status(name: str, level: int | bytes, message: str, values: dict,
                       hardware_id: str = '') -> DiagnosticStatus:
-    """A ``DiagnosticStatus`` with ``values`` as key/value strings (floats to 6 digits).
+    """Build a ``DiagnosticStatus`` with ``values`` as key/value strings (floats to 6 digits).
 
     A non-finite float (an odometry age before any odometry, a latency with nothing measured)
     is left out: no NaN leaves a node, not even as text, and the message says what is missing.
@@ -288,7 +292,7 @@ def diagnostic_status(name: str, level: int | bytes, message: str, values: dict,
 
 
 def diagnostic_values(status: DiagnosticStatus) -> dict[str, str]:
-    """The key/value pairs of a status as a dict."""
+    """Return the key/value pairs of a status as a dict."""
     return {kv.key: kv.value for kv in status.values}
 
 

@@ -52,7 +52,7 @@ _WITH_ARGUMENT = {'-r', '--remap', '-e', '--enclave', '--log-level', '--log-file
 
 
 def ros_arguments(argv: list[str] | None = None) -> RosArguments:
-    """The param files, ``-p`` overrides and namespace of ``argv`` (default ``sys.argv``)."""
+    """Find the param files, ``-p`` overrides and namespace of ``argv`` (default ``sys.argv``)."""
     argv = sys.argv if argv is None else argv
     out = RosArguments()
     inside = False
@@ -90,7 +90,7 @@ _DOUBLE = re.compile(r'[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?|[-+]?(inf|infinity|
 
 
 def _scalar(text: str, quoted: bool) -> Any:
-    """A YAML scalar typed as rcl types it: quoted = string, then bool, int, double, string."""
+    """Type a YAML scalar as rcl types it: quoted = string, then bool, int, double, string."""
     if quoted:
         return text
     if text in _TRUE or text in _FALSE:
@@ -123,7 +123,7 @@ def _typed(node: yaml.Node) -> Any:
 
 
 def parse_value(text: str) -> Any:
-    """A ``-p name:=<text>`` value as rcl reads it (``250`` int, ``1e-3`` float, ``abc`` str).
+    """Parse a ``-p name:=<text>`` value as rcl does (``250`` int, ``1e-3`` float, ``abc`` str).
 
     Raises
     ------
@@ -280,8 +280,9 @@ def checked_value(name: str, value: Any, descriptor: Any) -> Any:
 
 
 class NodeParameters:
-    """Declares a node's parameters, checked, with its own command line winning; then guards
-    ``set_parameters`` with the same checks.
+    """Declares a node's parameters, checked, with its own command line winning.
+
+    Then guards ``set_parameters`` with the same checks.
 
     Parameters
     ----------
@@ -369,8 +370,9 @@ class NodeParameters:
         node.add_on_set_parameters_callback(self._check)
 
     def _integers_as_doubles(self, parameters: list) -> list:
-        """``ros2 param set rate 250`` on a double: the exact double, so rclpy's type check
-        takes it.
+        """Turn integers set on doubles (``ros2 param set rate 250``) into the exact doubles.
+
+        So rclpy's type check takes them.
         """
         from rcl_interfaces.msg import ParameterType as T
         from rclpy.parameter import Parameter
@@ -411,7 +413,7 @@ class NodeParameters:
 
 
 def _rcl_overrides(node: Any) -> dict:
-    """What rcl resolved for this node from its files and ``-p`` (name -> rclpy Parameter).
+    """Return what rcl resolved for this node from its files and ``-p`` (name -> Parameter).
 
     rclpy keeps it in ``Node._parameter_overrides`` and has no public accessor; reading it lets
     a wrong type end in one ParameterError instead of rclpy's exception at declare time.

@@ -62,7 +62,7 @@ TOPIC_TYPES: dict[str, str] = {
 
 
 def qos_for(topic: str) -> QoSProfile:
-    """The profile of ``topic`` (a relative name as above, with or without a namespace).
+    """Return the profile of ``topic`` (a relative name as above, with or without a namespace).
 
     Unknown topics get the command profile (reliable, volatile, per-step depth).
     """
@@ -75,7 +75,7 @@ def qos_for(topic: str) -> QoSProfile:
 
 
 def no_events_publisher():
-    """Publisher event callbacks that install no handlers.
+    """Build publisher event callbacks that install no handlers.
 
     rclpy's default handlers (incompatible QoS/type warnings) add waitables to every wait of the
     executor: for the per-step topics that costs more than the control law itself. Both ends of

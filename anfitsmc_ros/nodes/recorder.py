@@ -71,7 +71,7 @@ def parse_topic_spec(spec: str) -> tuple[str, str]:
 
 
 def message_class(msgtype: str):
-    """The rclpy message class of ``'package/msg/Name'``."""
+    """Import the rclpy message class of ``'package/msg/Name'``."""
     package, kind, name = msgtype.split('/')
     try:
         return getattr(importlib.import_module(f'{package}.{kind}'), name)
@@ -100,7 +100,7 @@ def offered_profile(profile: QoSProfile) -> QoSProfile:
 
 
 def to_bag_qos(profile: QoSProfile) -> Qos:
-    """An offered rclpy profile as the rosbags Qos that rosbag2 would store for it.
+    """Convert an offered rclpy profile to the rosbags Qos that rosbag2 would store for it.
 
     Durations are ``rmw_time_t`` seconds and nanoseconds; infinity is RMW_DURATION_INFINITE
     (9223372036 s, 854775807 ns), as rosbag2 Jazzy writes it.
