@@ -47,7 +47,7 @@ EXIT_CODES_HELP = ('exit codes: 0 done; 1 a child failed (or the report could no
 
 
 def _positive(text: str) -> float:
-    """An argparse type: a finite number > 0 (argparse names the option before the message)."""
+    """Read a finite number > 0 (an argparse type; argparse names the option before the error)."""
     try:
         value = float(text)
     except ValueError:
@@ -72,14 +72,14 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         help='plant (with --mavlink: the vehicle sim and the bridge) on the wall '
                              'clock at real-time factor 1 instead of lockstep')
     parser.add_argument('--domain-id', type=int, default=None, metavar='N',
-                        help='ROS_DOMAIN_ID of the flight (default: the environment\'s)')
+                        help="ROS_DOMAIN_ID of the flight (default: the environment's)")
     parser.add_argument('--output', default='flights', metavar='DIR',
                         help='where bags, metrics, logs and the report go (default ./flights); '
                         'an earlier output of fly is replaced per controller, any other folder '
                         'with files in it is refused unless --overwrite')
     parser.add_argument('--overwrite', action='store_true',
                         help='write into a --output folder that holds other files (the '
-                        'controllers\' folders and report/ in it are replaced)')
+                        "controllers' folders and report/ in it are replaced)")
     parser.add_argument('--no-report', action='store_true', help='skip the figures')
     parser.add_argument('--quiet', action='store_true', help='no progress line')
     parser.add_argument('--mavlink', action='store_true',
