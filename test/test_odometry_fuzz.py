@@ -13,6 +13,7 @@ wrapping their ``publish`` (the encoded bytes are decoded back with rclpy's own 
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -30,6 +31,8 @@ from test_nodes_controller import _knots, _states
 _ANY = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
                  st.sampled_from([0.0, 1e-300, 1e210, -1e300, 1e308, math.nan, math.inf]))
 _VECTOR = st.tuples(_ANY, _ANY, _ANY)
+#: The controller's tolerance for a stamp ahead of its clock (s), as in fly.yaml.
+FUTURE_TOLERANCE_S = 0.5
 _STAMP_NS = st.one_of(st.integers(min_value=0, max_value=2 ** 62),
                       st.sampled_from([0, PERIOD_NS, 10 ** 15, 2 ** 62]))
 
@@ -48,6 +51,9 @@ class _Captured:
 
     def publish(self, data) -> None:
         self.sent.append(data)
+
+    def get_subscription_count(self) -> int:
+        return 1
 
 
 def _odometry_bytes(position, velocity, quaternion, rates, stamp_ns: int) -> bytes:
@@ -71,7 +77,7 @@ def _run_controller(body) -> None:
     argv = ['controller', '--ros-args']
     for name in ('vehicle.yaml', 'controller.yaml', 'fly.yaml'):
         argv += ['--params-file', str(CONFIG / name)]
-    argv += ['-p', 'odom_timeout_s:=3600.0']
+    argv += ['-p', 'odom_timeout_s:=60.0', '-p', f'odom_future_tolerance_s:={FUTURE_TOLERANCE_S}']
     failures: list = []
 
     def run(node) -> int:
@@ -85,13 +91,17 @@ def _run_controller(body) -> None:
         raise failures[0]
 
 
-@given(burst=st.lists(st.tuples(_VECTOR, _VECTOR, st.tuples(_ANY, _ANY, _ANY, _ANY), _VECTOR,
-                                _STAMP_NS), min_size=1, max_size=6))
-@settings(max_examples=60, derandomize=True, database=None, deadline=None,
-          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
-def test_any_odometry_gives_a_finite_command_or_none_and_never_poisons_the_node(burst):
+#: A sample: each field either the valid one (None) or hostile, so that hostile stamps also
+#: come on otherwise valid samples and each field is tried alone as well as together.
+_SAMPLE = st.tuples(st.none() | _VECTOR, st.none() | _VECTOR,
+                    st.none() | st.tuples(_ANY, _ANY, _ANY, _ANY), st.none() | _VECTOR,
+                    st.none() | _STAMP_NS)
+_BURSTS = st.lists(_SAMPLE, min_size=1, max_size=6)
+
+
+def test_any_odometry_gives_a_finite_command_or_none_and_never_poisons_the_node():
     times_ns, samples = _knots()
-    good = _states(2)
+    good = _states(1)[0]
 
     def body(node) -> None:
         wrenches = _Captured()
@@ -99,21 +109,40 @@ def test_any_odometry_gives_a_finite_command_or_none_and_never_poisons_the_node(
         node._attitude_pub = _Captured()
         node._internals_pub = _Captured()
         node._on_reference(messages.knots_to_trajectory_msg(times_ns, samples))
-        node._on_odometry(_odometry_bytes(good[0].position_m, good[0].velocity_mps,
-                                          good[0].quaternion_wxyz, good[0].body_rates_radps, 0))
-        assert len(wrenches.sent) == 1
-        for position, velocity, quaternion, rates, stamp_ns in burst:
-            node._on_odometry(_odometry_bytes(position, velocity, quaternion, rates, stamp_ns))
-        for data in wrenches.sent:
-            assert np.all(np.isfinite(_wrench_values(data)))
-        # Valid odometry after the burst is answered (a fresh stamp, a little later than any
-        # stamp the burst could have made the node keep within its future tolerance).
-        before = len(wrenches.sent)
-        node._on_odometry(_odometry_bytes(good[1].position_m, good[1].velocity_mps,
-                                          good[1].quaternion_wxyz, good[1].body_rates_radps,
-                                          PERIOD_NS))
-        answered = len(wrenches.sent) > before
-        kept_ns = node._last_stamp_ns or 0
-        assert answered or kept_ns >= PERIOD_NS, (kept_ns, burst)
-        assert np.all(np.isfinite(_wrench_values(wrenches.sent[-1])))
+        valid = {'stamp_ns': 0, 'wall_s': time.monotonic()}
+
+        def send_valid() -> bool:
+            before = len(wrenches.sent)
+            node._on_odometry(_odometry_bytes(good.position_m, good.velocity_mps,
+                                              good.quaternion_wxyz, good.body_rates_radps,
+                                              valid['stamp_ns']))
+            valid['wall_s'] = time.monotonic()
+            return len(wrenches.sent) > before
+
+        assert send_valid()
+
+        # One node for every example, as in a flight: what a burst leaves behind must not
+        # poison the valid odometry that follows it.
+        @given(burst=_BURSTS)
+        @settings(max_examples=300, derandomize=True, database=None, deadline=None,
+                  suppress_health_check=list(HealthCheck))
+        def one_burst(burst) -> None:
+            for position, velocity, quaternion, rates, stamp_ns in burst:
+                node._on_odometry(_odometry_bytes(
+                    good.position_m if position is None else position,
+                    good.velocity_mps if velocity is None else velocity,
+                    good.quaternion_wxyz if quaternion is None else quaternion,
+                    good.body_rates_radps if rates is None else rates,
+                    valid['stamp_ns'] + PERIOD_NS if stamp_ns is None else stamp_ns))
+            for data in wrenches.sent:
+                assert np.all(np.isfinite(_wrench_values(data)))
+            # A stamp the node kept from the burst may be ahead of the valid stream by at
+            # most its tolerance plus the time since (a plausible sample), never by more.
+            kept_ns = node._last_stamp_ns or 0
+            slack_ns = (FUTURE_TOLERANCE_S + time.monotonic() - valid['wall_s']) * 1e9
+            assert kept_ns <= valid['stamp_ns'] + slack_ns, (kept_ns, burst)
+            valid['stamp_ns'] = max(valid['stamp_ns'], kept_ns) + PERIOD_NS
+            assert send_valid(), burst
+            assert np.all(np.isfinite(_wrench_values(wrenches.sent[-1])))
+        one_burst()
     _run_controller(body)
