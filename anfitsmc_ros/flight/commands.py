@@ -5,12 +5,13 @@ Each node runs as ``python -m anfitsmc_ros.nodes.<name> --ros-args`` with the pa
 """
 from __future__ import annotations
 
+import importlib.util
+
 import shutil
 import sys
 from pathlib import Path
 from typing import Sequence
 
-import anfitsmc_ros
 from anfitsmc_ros.core.config import config_dir
 from anfitsmc_ros.core.scenario import Scenario
 from anfitsmc_ros.flight.processes import ChildSpec
@@ -40,9 +41,8 @@ def node_command(name: str, param_files: Sequence[str], params: dict[str, object
 
 
 def recorder_available() -> bool:
-    """Whether this installation has the recorder (and the bag reader metrics need)."""
-    here = Path(anfitsmc_ros.__file__).resolve().parent
-    return (here / 'nodes' / 'recorder.py').exists() and (here / 'bag.py').exists()
+    """Whether this installation can record (rosbags, which the recorder and the reader need)."""
+    return importlib.util.find_spec('rosbags') is not None
 
 
 def recorder_spec(bag_dir: Path, scenario: Scenario, controller: str, env: dict[str, str],

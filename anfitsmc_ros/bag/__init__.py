@@ -1,0 +1,64 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Reading flights back from rosbag2 (MCAP) bags, and repairing a bag whose recorder was killed.
+
+Everything a report needs comes from the bag directory the ``recorder`` wrote:
+
+- ``controller/internals`` (std_msgs/Float64MultiArray, field labels in ``layout.dim``, layout in
+  :mod:`anfitsmc_ros.core.internals`): desired and measured position and angles, U1..U4, k̂, σ̂;
+- ``plant/disturbance`` (geometry_msgs/AccelStamped): the lumped disturbance, when simulated;
+- the flight description (scenario, controller, phases, disturbance and fault onsets): the
+  ``anfitsmc_ros.flight`` entry of ``metadata.yaml``'s custom_data, and the same YAML in the
+  sidecar ``flight.yaml`` written when recording starts (so it survives a killed recorder).
+
+Command line::
+
+    python -m anfitsmc_ros.bag --reindex BAG_DIR   # rebuild metadata.yaml + MCAP summary
+    python -m anfitsmc_ros.bag BAG_DIR             # topics and counts
+
+ROS-free: rosbags and the mcap library only.
+"""
+from anfitsmc_ros.bag.info import (  # noqa: F401 (the package API)
+    DISTURBANCE_TOPIC,
+    FLIGHT_INFO_FILE,
+    FLIGHT_INFO_KEY,
+    INTERNALS_TOPIC,
+    LOST_KEY,
+    BagError,
+    TornBagError,
+    flight_info,
+    make_flight_info,
+    recorder_parameters,
+)
+from anfitsmc_ros.bag.read import (  # noqa: F401 (the package API)
+    Flight,
+    log_to_internals,
+    lost_messages,
+    read_disturbance,
+    read_flight,
+    read_flight_info,
+    read_flight_log,
+    read_internals,
+    read_messages,
+    read_metadata,
+    topic_counts,
+)
+from anfitsmc_ros.bag.repair import (  # noqa: F401 (the package API)
+    MCAP_MAGIC,
+    REINDEX_KEY,
+    McapChannel,
+    McapScan,
+    McapSchema,
+    reindex,
+    reindex_record,
+    scan_mcap,
+)
+from anfitsmc_ros.bag.write import (  # noqa: F401 (the package API)
+    ROS_DISTRO,
+    TYPE_HASH_KEY,
+    flush_writer,
+    open_chunk_bytes,
+    open_writer,
+    type_hash,
+    write_internals_bag,
+)
