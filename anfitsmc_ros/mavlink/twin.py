@@ -14,9 +14,11 @@ Per control step k (flight time t_k), in the order of the lockstep flight
    :func:`~anfitsmc_ros.mavlink.setpoints.build_setpoint` with the answered stamp), packed
    and parsed, goes to the vehicle, whose inner loops and plant fly one period.
 
-The vehicle starts armed, in the offboard mode, at the scenario's initial state with the
-scenario's clock at 0: the state a lockstep flight has at flight time 0 when the hover before
-the switch is exact (no disturbance or fault before it).
+The vehicle is armed at the scenario's initial state, holds position for the bridge's
+``stream_before_mode_s`` (the pre-flight of a lockstep flight: its inner loops run through it)
+and switches to the offboard mode with the scenario's clock at 0: the state a lockstep flight
+has at flight time 0 when the hover before the switch is exact (no disturbance or fault before
+it; the loops' state is then the same after any hover of one period or more).
 """
 from __future__ import annotations
 
@@ -110,7 +112,7 @@ def run_mavlink_twin(scenario_file: str | Path, controller_name: str, autopilot:
     telemetry = TelemetryAssembler(link.telemetry_source)
     pairer = CommandPairer(link.setpoint.mode != 'actuator')
     stamps = LockstepStamps(scenario.control_rate_hz)
-    sim.take_control()
+    sim.take_control(link.stream_before_mode_s)
     last_step = len(times_s) - 1
     rows = []
     diverged = False

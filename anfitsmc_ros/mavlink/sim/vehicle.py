@@ -438,13 +438,31 @@ class VehicleSim:
             return
         self._apply_control(custom_mode)
 
-    def take_control(self) -> None:
-        """Armed and in the offboard mode of the profile at once (the batch twin's start)."""
+    def take_control(self, hover_s: float) -> None:
+        """Lockstep: arm, hold position for ``hover_s``, then switch to the offboard mode.
+
+        The batch twin's start, as a lockstep flight's pre-flight: the firmware's inner loops
+        run through the hover and keep their state across the switch (neither PX4 nor
+        ArduPilot resets its attitude or rate controller on entering OFFBOARD/GUIDED), so
+        their filters start flight time 0 settled on the hover, not on their first sample.
+        The switch is taken as a DO_SET_MODE is: at the end of the last hover step.
+
+        Parameters
+        ----------
+        hover_s : float
+            Pre-flight hover (s), at least one period: the bridge's ``stream_before_mode_s``
+            is the shortest pre-flight a flight has.
+        """
+        if not self.lockstep:
+            raise RuntimeError('take_control drives the lockstep step methods')
         mode_number = modes.offboard_mode_params(self.config.profile, 'guided')[1]
         _, custom_mode = modes.requested_mode(self.config.profile, mode_number, 0)
         self._arm(True, False)
-        self._apply_control(custom_mode)
-        self.flight_epoch_ns = self.sim_ns
+        steps = max(1, int(round(hover_s * NS_PER_S / self.period_ns)))
+        for _ in range(steps - 1):
+            self.end_step()
+        self._pending_mode = custom_mode
+        self.end_step()
 
     def _apply_control(self, custom_mode: int) -> None:
         # The scenario's clock (its disturbance schedule) starts when the companion takes
