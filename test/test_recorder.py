@@ -365,3 +365,46 @@ def test_malformed_topic_and_flight_parameters_are_refused(ros_env, tmp_path):
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 2 and "['/odom'] listed more than once" in out
     assert not any((tmp_path / name).exists() for name in 'abcd')
+
+
+def _read_until(proc: subprocess.Popen, wanted, lines: list[str]) -> str:
+    """Read the recorder's output until a line for which ``wanted(line)``; fail at its end."""
+    for line in proc.stdout:
+        lines.append(line)
+        if wanted(line):
+            return line
+    pytest.fail('the recorder ended first:\n' + ''.join(lines))
+
+
+def test_recording_event_comes_once_the_ready_topics_have_publishers(ros_env, tmp_path):
+    from anfitsmc_ros.core.events import RECORDING, parse_event
+    ready = ['cmd_wrench', 'controller/internals']
+    recorder = start_recorder(ros_env, tmp_path / 'flight', '-p', f'ready_topics:={ready}')
+    lines: list[str] = []
+    publisher = None
+    try:
+        _read_until(recorder, lambda line: 'recording 10 topics' in line, lines)
+        # Its subscriptions exist and no publisher does: no event yet (events print first
+        # in the order the node runs, so one would be among the lines read so far).
+        assert not any(parse_event(line) for line in lines), lines
+        publisher = start_publisher(ros_env, 50)
+        line = _read_until(recorder, lambda text: parse_event(text) is not None, lines)
+        assert parse_event(line) == {'event': RECORDING,
+                                     'topics': ['/cmd_wrench', '/controller/internals']}
+        published = publisher_counts(publisher)
+    finally:
+        if publisher is not None and publisher.poll() is None:
+            publisher.kill()
+        recorder.send_signal(signal.SIGINT)
+        recorder.communicate(timeout=60)
+    meta = yaml.safe_load((tmp_path / 'flight' / 'metadata.yaml').read_text())
+    counts = {e['topic_metadata']['name']: e['message_count']
+              for e in meta['rosbag2_bagfile_information']['topics_with_message_count']}
+    assert counts['/cmd_wrench'] == published['/cmd_wrench']
+
+
+def test_unknown_ready_topic_is_refused(ros_env, tmp_path):
+    proc = start_recorder(ros_env, tmp_path / 'a', '-p', "ready_topics:=['no_such_topic']")
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 2 and "ready_topics: ['/no_such_topic']" in out
+    assert not (tmp_path / 'a').exists()

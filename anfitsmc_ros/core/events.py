@@ -12,6 +12,8 @@ Events in use:
 * ``offboard`` (the bridge): flight time starts (OFFBOARD/GUIDED accepted), ``vehicle_mode``.
 * ``listening`` (the simulated vehicle): ``port``, ``profile`` once its socket is open.
 * ``stopped`` (the simulated vehicle): its counters at exit.
+* ``recording`` (the recorder): ``topics``, once each of its ``ready_topics`` subscriptions
+  has matched a publisher (fly starts the plant or the bridge only then).
 """
 from __future__ import annotations
 
@@ -21,8 +23,8 @@ from typing import Any, Mapping, TextIO
 
 from anfitsmc_ros.core.metrics import json_safe
 
-PROGRESS, SUMMARY, OFFBOARD, LISTENING, STOPPED = (
-    'progress', 'summary', 'offboard', 'listening', 'stopped')
+PROGRESS, SUMMARY, OFFBOARD, LISTENING, STOPPED, RECORDING = (
+    'progress', 'summary', 'offboard', 'listening', 'stopped', 'recording')
 #: The key that names the event in a line.
 EVENT_KEY = 'event'
 

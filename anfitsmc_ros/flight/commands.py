@@ -8,12 +8,14 @@ from __future__ import annotations
 import shutil
 import sys
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import anfitsmc_ros
+from anfitsmc_ros.core import events
 from anfitsmc_ros.core.config import config_dir
 from anfitsmc_ros.core.scenario import Scenario
-from anfitsmc_ros.flight.processes import ChildSpec
+from anfitsmc_ros.flight.event_stream import EventStream
+from anfitsmc_ros.flight.processes import Child, ChildFailed, ChildSpec, ProcessGroup
 
 
 def node_command(name: str, param_files: Sequence[str], params: dict[str, object],
@@ -45,17 +47,53 @@ def recorder_available() -> bool:
     return (here / 'nodes' / 'recorder.py').exists() and (here / 'bag.py').exists()
 
 
+#: The topics whose publishers (reference and controller) run before the flight starts: the
+#: recorder reports ``recording`` once it has matched each, and only then does fly start the
+#: plant or the bridge, so the bag holds the controller's answer to the first step.
+RECORDER_READY_TOPICS = ('reference', 'cmd_wrench', 'cmd_attitude', 'controller/internals')
+#: Seconds to wait for the recorder's ``recording`` event (discovery, not the flight).
+RECORDER_READY_TIMEOUT_S = 60.0
+
+
 def recorder_spec(bag_dir: Path, scenario: Scenario, controller: str, env: dict[str, str],
-                  sim_time: bool) -> ChildSpec:
-    """The recorder child of a flight into a new ``bag_dir`` (an old bag there is removed: a
-    bag is never appended to); ``sim_time``: stamp on ``/clock`` (a simulated flight)."""
+                  sim_time: bool, on_line: Callable[[str], None] | None = None) -> ChildSpec:
+    """Build the recorder child of a flight into a new ``bag_dir``.
+
+    An old bag there is removed (a bag is never appended to); ``sim_time``: stamp on
+    ``/clock`` (a simulated flight); ``on_line`` takes its stdout (its ``recording`` event
+    once it has matched the publishers of :data:`RECORDER_READY_TOPICS`).
+    """
     from anfitsmc_ros.bag import flight_info, recorder_parameters
     if bag_dir.exists():
         shutil.rmtree(bag_dir)
     extra = ['-p', 'use_sim_time:=true'] if sim_time else []
     return ChildSpec('recorder', node_command(
-        'recorder', ['recorder.yaml'], {'output_dir': str(bag_dir)},
-        extra=[*extra, *recorder_parameters(flight_info(scenario, controller))]), env)
+        'recorder', ['recorder.yaml'],
+        {'output_dir': str(bag_dir), 'ready_topics': list(RECORDER_READY_TOPICS)},
+        extra=[*extra, *recorder_parameters(flight_info(scenario, controller))]), env,
+        on_line=on_line)
+
+
+def wait_until_recording(group: ProcessGroup, recorder: Child,
+                         recorder_events: EventStream) -> None:
+    """Return once the recorder has matched the publishers of the flight's first step.
+
+    Raises
+    ------
+    ChildFailed
+        If a child of ``group`` exits meanwhile (it is named), or the recorder has not
+        matched them within :data:`RECORDER_READY_TIMEOUT_S`.
+    """
+    def alive() -> bool:
+        return all(child.process.poll() is None for child in group.children)
+
+    if recorder_events.wait(events.RECORDING, RECORDER_READY_TIMEOUT_S, alive) is not None:
+        return
+    for child in group.children:
+        if child.process.poll() is not None:
+            raise ChildFailed(child, child.process.returncode, 'exited before the flight')
+    raise ChildFailed(recorder, None, f'did not match the publishers of '
+                      f'{list(RECORDER_READY_TOPICS)} within {RECORDER_READY_TIMEOUT_S:g} s')
 
 
 def vehicle_sim_argv(python: str, scenario_file: Path, profile: str = 'px4',

@@ -3,12 +3,12 @@
 The child processes, in start order (one :class:`ProcessGroup`, so they are started, watched
 and stopped exactly as in a simulated flight):
 
-1. ``recorder`` into ``<output>/bag`` (when installed);
+1. ``recorder`` into ``<output>/bag`` (when installed), ``reference`` and ``controller``;
+   the rest once the recorder has matched their publishers (its ``recording`` event);
 2. ``mavlink_vehicle_sim`` on ``udpin:127.0.0.1:0``: it prints the port it was given (a
    ``listening`` event);
 3. ``mavlink_bridge`` with ``udpout:127.0.0.1:<port>``, ``offboard_on_start`` and
-   ``arm_on_start`` (a simulated vehicle has nobody to press the button);
-4. ``reference`` and ``controller``.
+   ``arm_on_start`` (a simulated vehicle has nobody to press the button).
 
 Lockstep (the default, docs/HARDWARE.md#lockstep-mavlink): the vehicle sim runs on sim time
 and takes a step only once the setpoint answering its telemetry has come; the bridge publishes
@@ -30,7 +30,8 @@ from pathlib import Path
 from anfitsmc_ros.core import events
 from anfitsmc_ros.core.scenario import Scenario
 from anfitsmc_ros.flight.commands import (bridge_params, node_command, recorder_available,
-                                          recorder_spec, vehicle_sim_argv)
+                                          recorder_spec, vehicle_sim_argv,
+                                          wait_until_recording)
 from anfitsmc_ros.flight.event_stream import EventStream
 from anfitsmc_ros.flight.processes import ChildFailed, ChildSpec, ProcessGroup
 from anfitsmc_ros.flight.results import DEFAULT_MAX_ERROR_M, FlightResult, write_metrics
@@ -62,8 +63,23 @@ def fly_mavlink(scenario: Scenario, scenario_file: Path, controller: str, out_di
     control_rate_hz = float(scenario.control_rate_hz)
     group = ProcessGroup(out_dir / 'logs', stop_order=STOP_ORDER)
     with group:     # stops every child on the way out, whatever ended the flight
+        recorder_events = EventStream()
         if record:
-            group.start(recorder_spec(bag_dir, scenario, controller, env, sim_time=lockstep))
+            recorder = group.start(recorder_spec(bag_dir, scenario, controller, env,
+                                                 sim_time=lockstep, on_line=recorder_events))
+        group.start(ChildSpec('reference', node_command(
+            'reference', ['reference.yaml'], {'scenario': str(scenario_file)}), env))
+        # The controller takes odometry once the recorder takes its internals, as in a
+        # simulated flight.
+        group.start(ChildSpec('controller', node_command(
+            'controller', ['vehicle.yaml', 'controller.yaml', 'fly.yaml'],
+            {'controller_type': controller, 'control_rate_hz': control_rate_hz,
+             'internals_subscribers': 1 if record else 0},
+            extra=['-p', 'use_sim_time:=true'] if lockstep else ()), env))
+        if record:
+            # The vehicle and the bridge (whose odometry starts the controller's answers)
+            # only once the recorder has matched the controller's publishers.
+            wait_until_recording(group, recorder, recorder_events)
         sim = group.start(ChildSpec('mavlink_vehicle_sim', vehicle_sim_argv(
             sys.executable, scenario_file, profile,
             scenario.duration_s if lockstep else None), env, main=lockstep,
@@ -77,12 +93,6 @@ def fly_mavlink(scenario: Scenario, scenario_file: Path, controller: str, out_di
         params['wait_for_subscribers'] = 2 if record else 1     # controller (+ recorder)
         bridge = group.start(ChildSpec('mavlink_bridge', node_command(
             'mavlink_bridge', ['mavlink_bridge.yaml'], params), env, on_line=bridge_events))
-        group.start(ChildSpec('reference', node_command(
-            'reference', ['reference.yaml'], {'scenario': str(scenario_file)}), env))
-        group.start(ChildSpec('controller', node_command(
-            'controller', ['vehicle.yaml', 'controller.yaml', 'fly.yaml'],
-            {'controller_type': controller, 'control_rate_hz': control_rate_hz},
-            extra=['-p', 'use_sim_time:=true'] if lockstep else ()), env))
         if bridge_events.wait(events.OFFBOARD, START_TIMEOUT_S[1],
                               lambda: bridge.process.poll() is None) is None:
             if bridge.process.poll() is not None:

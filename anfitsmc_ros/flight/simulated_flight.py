@@ -1,5 +1,8 @@
 """A simulated flight: recorder, reference, controller and plant_sim as child processes.
 
+plant_sim starts once the recorder has matched the reference's and the controller's
+publishers (its ``recording`` event), so the bag holds every step.
+
 plant_sim is the main child: when it exits 0 the flight is over, and the others are stopped
 (controller, reference, then the recorder so it holds everything). In lockstep the flight
 equals the batch simulator bit for bit.
@@ -10,7 +13,8 @@ from pathlib import Path
 
 from anfitsmc_ros.core import events
 from anfitsmc_ros.core.scenario import Scenario
-from anfitsmc_ros.flight.commands import node_command, recorder_available, recorder_spec
+from anfitsmc_ros.flight.commands import (node_command, recorder_available, recorder_spec,
+                                          wait_until_recording)
 from anfitsmc_ros.flight.event_stream import EventStream
 from anfitsmc_ros.flight.processes import ChildSpec, ProcessGroup
 from anfitsmc_ros.flight.progress import Progress
@@ -34,7 +38,9 @@ def fly_one(scenario: Scenario, scenario_file: Path, controller: str, out_dir: P
     bag_dir = out_dir / 'bag' if record else None
     progress = Progress(controller, quiet)
     plant_events = EventStream(on_event=progress)
-    specs = [recorder_spec(bag_dir, scenario, controller, env, sim_time=True)] if record else []
+    recorder_events = EventStream()
+    specs = [recorder_spec(bag_dir, scenario, controller, env, sim_time=True,
+                           on_line=recorder_events)] if record else []
     specs.append(ChildSpec('reference', node_command(
         'reference', ['reference.yaml'], {'scenario': str(scenario_file)}), env))
     # The scenario's vehicle: values (rotor_layout: x) for the controller, as the batch
@@ -46,16 +52,21 @@ def fly_one(scenario: Scenario, scenario_file: Path, controller: str, out_dir: P
         {'controller_type': controller, 'control_rate_hz': float(scenario.control_rate_hz),
          'internals_subscribers': 1 if record else 0, **vehicle_overrides},
         extra=['-p', 'use_sim_time:=true']), env, rt_priority=rt_priority))
-    specs.append(ChildSpec('plant_sim', node_command(
+    plant = ChildSpec('plant_sim', node_command(
         'plant_sim', ['vehicle.yaml', 'plant_sim.yaml'],
         {'scenario': str(scenario_file), 'lockstep': not real_time,
          'wait_for_subscribers': 2 if record else 1}), env, main=True, on_line=plant_events,
-        rt_priority=rt_priority))
+        rt_priority=rt_priority)
     group = ProcessGroup(out_dir / 'logs', stop_order=STOP_ORDER)
     try:
         with group:     # stops every child on the way out, whatever ended the flight
-            for spec in specs:
-                group.start(spec)
+            children = [group.start(spec) for spec in specs]
+            if record:
+                # t_0 only once the recorder takes the controller's topics (their first
+                # samples would be lost to a reader not yet matched); the plant's own topics
+                # are covered by its wait for odom subscribers and settle_s (NODES.md).
+                wait_until_recording(group, children[0], recorder_events)
+            group.start(plant)
             group.watch(timeout_s=timeout_s)
     finally:
         progress.done()

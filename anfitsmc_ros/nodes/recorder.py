@@ -41,6 +41,7 @@ from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
 from anfitsmc_ros.bag import (FLIGHT_INFO_FILE, FLIGHT_INFO_KEY, LOST_KEY, flush_writer,
                               make_flight_info, open_chunk_bytes, open_writer)
+from anfitsmc_ros.core.events import RECORDING, emit_event
 from anfitsmc_ros.nodes import float_range, integer_range
 from anfitsmc_ros.nodes.qos import TOPIC_TYPES, qos_for
 
@@ -163,6 +164,10 @@ class Recorder(Node):
             integer_range=integer_range(1024, 1 << 20)))
         self.declare_parameter('fsync', True, ParameterDescriptor(
             description='fsync the bag at every flush (survives an OS crash, not only SIGKILL)'))
+        self.declare_parameter('ready_topics', [''], ParameterDescriptor(
+            description="topics of 'topics' whose subscriptions must each have matched a "
+                        "publisher before the recorder prints its 'recording' event (fly "
+                        "starts the flight after it); [''] = none, the event comes at once"))
         self.declare_parameter('drain_timeout_s', 8.0, ParameterDescriptor(
             description='after SIGINT/SIGTERM, keep taking queued messages until none came for '
                         '0.2 s or this long has passed (s)',
@@ -188,6 +193,12 @@ class Recorder(Node):
         repeated = sorted({n for n in resolved_names if resolved_names.count(n) > 1})
         if repeated:
             raise ValueError(f'topics: {repeated} listed more than once')
+        self._ready_topics = [self.resolve_topic_name(name)
+                              for name in self.get_parameter('ready_topics').value if name]
+        typed = {resolved for resolved, (_, msgtype) in zip(resolved_names, specs) if msgtype}
+        unknown = sorted(set(self._ready_topics) - typed)
+        if unknown:
+            raise ValueError(f'ready_topics: {unknown} are not among the typed topics')
         flight_info = make_flight_info(**{
             name: self._optional('flight.' + name)
             for name in ('scenario', 'controller', 'control_rate_hz', 'duration_s', 'phases_s',
@@ -221,6 +232,7 @@ class Recorder(Node):
         self.counts: dict[str, int] = {}
         self.lost: dict[str, int] = {}
         self._raw_subscriptions = []
+        self._readers: dict[str, object] = {}     # resolved name -> subscription
         self._pending: dict[str, str] = {}      # resolved name -> configured name (no type yet)
         self._closed = False
 
@@ -240,6 +252,7 @@ class Recorder(Node):
                           clock=steady)
         if self._pending:
             self.create_timer(0.5, self._discover, clock=steady)
+        self._ready_timer = self.create_timer(0.01, self._report_ready, clock=steady)
         self.get_logger().info(
             f'recording {len(self._raw_subscriptions)} topics into {self.bag_dir}')
 
@@ -302,6 +315,20 @@ class Recorder(Node):
         subscription.append(self.create_subscription(
             msg_class, resolved, on_message, profile, raw=True, event_callbacks=events))
         self._raw_subscriptions.append(subscription[0])
+        self._readers[resolved] = subscription[0]
+
+    def _report_ready(self) -> None:
+        """Print the ``recording`` event once every ready topic's reader has matched a writer.
+
+        The reader's own count (not the publisher's): only a matched reader takes the samples
+        a reliable volatile writer sends, so a flight started after this event is recorded
+        from its first step on these topics.
+        """
+        if any(self._readers[topic].get_publisher_count() < 1
+               for topic in self._ready_topics):
+            return
+        self.destroy_timer(self._ready_timer)
+        emit_event(RECORDING, {'topics': self._ready_topics})
 
     def _discover(self) -> None:
         """Subscribe to optional topics once a publisher announces their type and QoS."""
