@@ -383,7 +383,7 @@ def test_recording_event_comes_once_the_ready_topics_have_publishers(ros_env, tm
     lines: list[str] = []
     publisher = None
     try:
-        _read_until(recorder, lambda line: 'recording 10 topics' in line, lines)
+        _read_until(recorder, lambda line: 'topics into' in line, lines)
         # Its subscriptions exist and no publisher does: no event yet (events print first
         # in the order the node runs, so one would be among the lines read so far).
         assert not any(parse_event(line) for line in lines), lines
