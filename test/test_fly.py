@@ -45,15 +45,15 @@ def _start_fly(ros_env, ros_domain_id, tmp_path, duration_s):
 
 
 def _wait_until_flying(out: Path, process: subprocess.Popen) -> None:
-    """Wait until the controller has answered odometry for a while.
+    """Wait until the flight is under way: plant_sim has reported its progress.
 
-    That is until its log says it has a reference and the recorder's bag has grown.
+    plant_sim starts only once the recorder matched the controller (fly), and prints its
+    first ``progress`` event after some flown steps, so the bag then holds a flight.
     """
-    log = out / 'anfitsmc' / 'logs' / 'controller.log'
+    log = out / 'anfitsmc' / 'logs' / 'plant_sim.log'
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline and process.poll() is None:
-        if log.exists() and 'reference with' in log.read_text():
-            time.sleep(2.0)     # the plant's settle time, then some flight
+        if log.exists() and '"event": "progress"' in log.read_text():
             return
         time.sleep(0.1)
     pytest.fail('the flight did not start')
