@@ -42,7 +42,7 @@ _COLUMNS = (  # (header, key, channel of a per-input list or None, format)
 
 
 def format_table(results: dict) -> str:
-    """The per-phase table of every controller in ``results`` (as :func:`run` returns)."""
+    """Format the per-phase table of every controller in ``results`` (as :func:`run` returns)."""
     header = f'{"controller":10} {"phase_s":>12} ' + ' '.join(h for h, *_ in _COLUMNS)
     lines = [header, '-' * len(header)]
     for name, result in results.items():

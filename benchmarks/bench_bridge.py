@@ -48,7 +48,10 @@ STEPS_CODED = 1000           # the command's step number rides in its thrust (mo
 
 
 def thrust_of(step: int) -> float:
-    """A thrust (N) whose normalised value tells the step: 0.25 + 0.5 * (step % 1000) / 1000."""
+    """Return a thrust (N) whose normalised value tells the step.
+
+    The normalised value is 0.25 + 0.5 * (step % 1000) / 1000.
+    """
     return WEIGHT_N / HOVER_THRUST * (0.25 + 0.5 * (step % STEPS_CODED) / STEPS_CODED)
 
 

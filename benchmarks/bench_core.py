@@ -28,7 +28,7 @@ from anfitsmc_ros.core.vehicle import load_vehicle  # noqa: E402
 
 
 def _record_flight(scenario, vehicle, gains):
-    """The (t, state, reference, inputs) the ANFITSMC loop sees on the paper scenario."""
+    """Record the (t, state, reference, inputs) the ANFITSMC loop sees on the paper scenario."""
     period_ns = scenario.control_period_ns
     controller = make_controller('anfitsmc', vehicle, gains, ns_to_s(period_ns))
     plant = make_plant(scenario, vehicle)
@@ -53,13 +53,15 @@ def main() -> None:
     print(f'machine: {platform.platform()}; {platform.processor() or platform.machine()}; '
           f'os.cpu_count() = {os.cpu_count()}; Python {platform.python_version()} '
           f'({platform.python_implementation()}); load average {os.getloadavg()[0]:.2f}')
-    print(f'scenario: {scenario.name}, {scenario.duration_s:g} s, RK4 {1 / scenario.physics_dt_s:g}'
-          f' Hz, control {scenario.control_rate_hz:g} Hz; medians of {args.repeats} runs')
+    print(f'scenario: {scenario.name}, {scenario.duration_s:g} s, '
+          f'RK4 {1 / scenario.physics_dt_s:g} Hz, control {scenario.control_rate_hz:g} Hz; '
+          f'medians of {args.repeats} runs')
 
     steps = _record_flight(scenario, vehicle, gains)
     per_call_us, p99_us = [], []
     for _ in range(args.repeats):
-        controller = make_controller('anfitsmc', vehicle, gains, ns_to_s(scenario.control_period_ns))
+        controller = make_controller('anfitsmc', vehicle, gains,
+                                     ns_to_s(scenario.control_period_ns))
         calls = []
         for t_s, state, target, _ in steps:
             start = time.perf_counter_ns()

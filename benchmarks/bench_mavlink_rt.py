@@ -37,7 +37,7 @@ MODES = ('attitude', 'actuator')
 
 
 def helix_cut(folder: Path, duration_s: float) -> Path:
-    """The paper scenario cut to ``duration_s`` with two equal phases (a file in ``folder``)."""
+    """Write the paper scenario cut to ``duration_s`` (two equal phases) into ``folder``."""
     data = yaml.safe_load((config_dir() / 'scenarios' / 'paper.yaml').read_text())
     data.update(name='helix_cut', duration_s=duration_s,
                 phases=[[0.0, duration_s / 2], [duration_s / 2, duration_s]])

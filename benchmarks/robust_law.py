@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import dataclasses
 import sys
 from pathlib import Path
 
@@ -54,7 +53,7 @@ def variants() -> dict[str, dict]:
 
 
 def scenario(name: str, rate_hz: float = 250.0, **changes):
-    """A scenario file of config/scenarios with top-level keys replaced."""
+    """Load a scenario file of config/scenarios with top-level keys replaced."""
     data = load_yaml(SCENARIOS / f'{name}.yaml')
     data.update(control_rate_hz=rate_hz, **changes)
     return scenario_from_dict(data)
@@ -72,7 +71,7 @@ def tracks(gains: dict, loss: float, rate_hz: float) -> bool:
 
 def tolerated_loss(gains: dict, rate_hz: float, low: float = 0.10, high: float = 0.60,
                    resolution: float = 0.005) -> str:
-    """The largest tracked loss in [low, high], bisected (assumes one crossing)."""
+    """Bisect for the largest tracked loss in [low, high] (assumes one crossing)."""
     if tracks(gains, high, rate_hz):
         return f'>= {high:.0%}'
     if not tracks(gains, low, rate_hz):

@@ -1,5 +1,8 @@
-"""ANFITSMC against docs/CONTROL_LAW.md: the reaching identity, adaptive laws, anti-windup, and
-the shared parts (allocation, command filter, internals) every law uses."""
+"""ANFITSMC against docs/CONTROL_LAW.md, and the shared parts every law uses.
+
+The reaching identity, adaptive laws and anti-windup; the shared parts are allocation, the
+command filter and internals.
+"""
 from __future__ import annotations
 
 import copy
@@ -45,7 +48,7 @@ def make_state(position, velocity, euler, euler_rates) -> VehicleState:
 
 
 def surface(integral, e, de, eta, mu, p, n):
-    """s = ∫e + e + eta sig(e)^p + mu sig(de)^n, written independently with numpy."""
+    """Return s = ∫e + e + eta sig(e)^p + mu sig(de)^n, written independently with numpy."""
     return integral + e + eta * np.sign(e) * np.abs(e) ** p + mu * np.sign(de) * np.abs(de) ** n
 
 
@@ -405,7 +408,7 @@ def test_engagement_is_bumpless_the_filter_starts_at_the_vehicle_attitude():
 
 
 def static_error(rhs, eta, p):
-    """The e > 0 with e + eta e^p = rhs (bisection; the left side increases with e)."""
+    """Solve e + eta e^p = rhs for e > 0 (bisection; the left side increases with e)."""
     lo, hi = 0.0, max(1.0, rhs)
     for _ in range(100):
         mid = 0.5 * (lo + hi)
@@ -414,10 +417,13 @@ def static_error(rhs, eta, p):
 
 
 def test_constant_torque_fault_is_carried_by_h_s_and_the_integral_takes_it_over():
-    """Why large torque faults defeat Table 2 (docs/CONTROLLERS.md, "Actuator faults beyond the
-    paper's scenario"): a constant fault f is rejected by h s + sigma_hat tanh(s/b) alone, so s
-    is pinned near s* = -(f/J - sigma_hat)/h; the attitude error holds s* until the integral in
-    s has grown to it. Hover on the paper model, +0.05 N*m pitch torque from 1 s."""
+    """Show why large torque faults defeat Table 2.
+
+    As docs/CONTROLLERS.md, "Actuator faults beyond the paper's scenario" says: a constant
+    fault f is rejected by h s + sigma_hat tanh(s/b) alone, so s is pinned near
+    s* = -(f/J - sigma_hat)/h; the attitude error holds s* until the integral in s has grown
+    to it. Hover on the paper model, +0.05 N*m pitch torque from 1 s.
+    """
     fault_nm, start_s = 0.05, 1.0
     data = load_yaml(config_dir() / 'scenarios' / 'hover.yaml')
     data.update(duration_s=13.0, phases=[[0.0, 13.0]], disturbances=[],

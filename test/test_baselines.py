@@ -1,5 +1,7 @@
-"""The baselines of docs/CONTROL_LAW.md#baselines against their reaching laws, and what they
-share with ANFITSMC."""
+"""The baselines of docs/CONTROL_LAW.md#baselines against their reaching laws.
+
+Also what they share with ANFITSMC.
+"""
 from __future__ import annotations
 
 import copy

@@ -1,6 +1,8 @@
-"""The paper scenario through the batch simulator: ANFITSMC at 100, 250 and 1000 Hz, and every
-baseline, on the disturbed flight (docs/CONTROL_LAW.md#paper-scenario); ANFITSMC under actuator
-faults beyond it."""
+"""The paper scenario through the batch simulator, and ANFITSMC under faults beyond it.
+
+ANFITSMC at 100, 250 and 1000 Hz, and every baseline, on the disturbed flight
+(docs/CONTROL_LAW.md#paper-scenario); ANFITSMC under actuator faults beyond it.
+"""
 from __future__ import annotations
 
 import dataclasses
@@ -66,7 +68,7 @@ FAULT_TOLERANT = load_gains(config_dir() / 'controller_fault_tolerant.yaml')
 
 
 def paper_with_pitch_fault(fault_nm: float, rate_hz: float = 250.0):
-    """The disturbed paper scenario plus a constant pitch-torque fault from 5 s."""
+    """Build the disturbed paper scenario plus a constant pitch-torque fault from 5 s."""
     data = load_yaml(config_dir() / 'scenarios' / 'paper.yaml')
     data.update(control_rate_hz=rate_hz,
                 actuator_faults=[{'start_s': 5.0, 'input': 'pitch_torque', 'kind': 'constant',

@@ -190,7 +190,7 @@ def test_quaternion_stays_unit_while_rotating(vehicle):
 
 
 def test_plant_applies_a_sine_disturbance_at_the_stage_times(vehicle):
-    """x'' = A sin(w t) on a drag-free vehicle: x(t) = A/w (t - sin(w t)/w)."""
+    """Check x'' = A sin(w t) on a drag-free vehicle: x(t) = A/w (t - sin(w t)/w)."""
     params = dataclasses.replace(vehicle, drag_linear_n_s_per_m=(0.0, 0.0, 0.0))
     amplitude, frequency = 2.0, 1.5
     schedule = Schedule([ScheduleTerm(0.0, math.inf, (0,), 'sin', amplitude, frequency)], 6)

@@ -1,5 +1,8 @@
-"""A lockstep flight through ROS (fly: plant_sim, reference, controller, recorder as processes)
-equals the ROS-free batch simulator: same log, same per-phase metrics."""
+"""A lockstep flight through ROS equals the ROS-free batch simulator.
+
+The flight is ``fly``: plant_sim, reference, controller and recorder as processes. Same log,
+same per-phase metrics.
+"""
 from __future__ import annotations
 
 import dataclasses
@@ -19,8 +22,10 @@ from node_harness import CONFIG, REPO
 
 
 def short_paper_scenario(path, duration_s: float = 4.0):
-    """The paper scenario cut to ``duration_s``, its disturbance onsets (5 s, 10 s) moved to
-    1.5 s and 3 s so the short flight still meets both."""
+    """Write the paper scenario cut to ``duration_s``, its disturbance onsets moved earlier.
+
+    The onsets (5 s, 10 s) move to 1.5 s and 3 s so the short flight still meets both.
+    """
     data = yaml.safe_load((CONFIG / 'scenarios' / 'paper.yaml').read_text())
     data['name'] = 'paper_short'
     data['duration_s'] = duration_s
@@ -32,7 +37,7 @@ def short_paper_scenario(path, duration_s: float = 4.0):
 
 
 def short_sensed_scenario(path):
-    """The short paper scenario seen through late, noisy odometry.
+    """Write the short paper scenario seen through late, noisy odometry.
 
     8 ms (two periods) late, with the default EKF-size noise (core.sensing).
     """

@@ -116,7 +116,8 @@ def test_bridge_node_services_odometry_diagnostics_and_failsafe(ros_env, ros_dom
     peer = RosPeer(ros_domain_id)
     try:
         ctl = StandInController(peer)
-        assert peer.spin_until(lambda: len(ctl.odom) > 300, 20.0), (tmp_path / 'bridge.log').read_text()
+        assert peer.spin_until(lambda: len(ctl.odom) > 300, 20.0), (
+            (tmp_path / 'bridge.log').read_text())
         # Streaming for more than a second, yet nothing asked: no mode change, no arming.
         assert vehicle.counters['setpoints'] > 200
         assert vehicle.counters['arm_requests'] == 0 and vehicle.counters['mode_requests'] == 0

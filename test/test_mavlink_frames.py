@@ -90,7 +90,8 @@ def test_actuator_mode_group_0_normalised_frd_and_clamped():
     assert_allclose(msg.controls, [0.5, -0.2, 1.0, 0.25, 0, 0, 0, 0], atol=1e-6)
 
 
-@pytest.mark.parametrize('thrust_n,expected', [(-5.0, 0.1), (0.0, 0.1), (500.0, 0.9), (19.62, 0.5)])
+@pytest.mark.parametrize('thrust_n,expected',
+                         [(-5.0, 0.1), (0.0, 0.1), (500.0, 0.9), (19.62, 0.5)])
 def test_thrust_clamping(thrust_n, expected):
     config = SetpointConfig(hover_thrust=0.5, mass_kg=2.0, gravity_mps2=9.81, thrust_min=0.1,
                             thrust_max=0.9)
@@ -105,7 +106,8 @@ def test_non_finite_command_is_refused():
 
 
 def test_setpoint_config_names_bad_keys():
-    good = {'mode': 'attitude', 'normalisation': 'hover', 'hover_thrust': 0.5, 'max_thrust_n': 60.0,
+    good = {'mode': 'attitude', 'normalisation': 'hover', 'hover_thrust': 0.5,
+            'max_thrust_n': 60.0,
             'thrust_min': 0.0, 'thrust_max': 1.0, 'max_torque_nm': [1.0, 1.0, 0.2],
             'rate_gain_per_s': [6.0, 6.0, 4.0], 'max_rate_radps': [3.0, 3.0, 2.0]}
     assert SetpointConfig.from_params(good, 2.0, 9.81).hover_thrust == 0.5
@@ -121,7 +123,8 @@ def test_local_position_and_attitude_become_enu_flu_state():
     q_ned = quat_enu_flu_to_ned_frd(q_enu)
     assert asm.update(_wire(mavlink.MAVLink_attitude_quaternion_message(
         5, *q_ned, 0.1, 0.2, 0.3, [0, 0, 0, 0]))) is None      # no position yet
-    asm.update(_wire(mavlink.MAVLink_local_position_ned_message(5, 1.0, 2.0, -3.0, 0.5, -0.5, 1.0)))
+    asm.update(_wire(mavlink.MAVLink_local_position_ned_message(
+        5, 1.0, 2.0, -3.0, 0.5, -0.5, 1.0)))
     state = asm.update(_wire(mavlink.MAVLink_attitude_quaternion_message(
         6, *q_ned, 0.1, 0.2, 0.3, [0, 0, 0, 0])))
     assert_allclose(state.position_m, [2.0, 1.0, 3.0], atol=1e-6)
@@ -172,7 +175,8 @@ def test_local_position_with_non_finite_velocity_is_rejected_whole():
     assert asm.rejected == 1 and 'velocity' in asm.last_error
     assert asm.update(_wire(mavlink.MAVLink_attitude_quaternion_message(
         6, *q_ned, 0.0, 0.0, 0.0, [0, 0, 0, 0]))) is None      # still no position
-    asm.update(_wire(mavlink.MAVLink_local_position_ned_message(7, 1.0, 2.0, -3.0, 0.5, -0.5, 1.0)))
+    asm.update(_wire(mavlink.MAVLink_local_position_ned_message(
+        7, 1.0, 2.0, -3.0, 0.5, -0.5, 1.0)))
     asm.update(_wire(mavlink.MAVLink_local_position_ned_message(
         8, 9.0, 9.0, -9.0, math.nan, 0.0, 0.0)))
     state = asm.update(_wire(mavlink.MAVLink_attitude_quaternion_message(

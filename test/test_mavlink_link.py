@@ -84,10 +84,13 @@ def test_heartbeat_identity_and_detection(closing):
     sim._handle = lambda msg: (seen.append(msg), original(msg))[1]
     assert wait_for(lambda: any(m.get_type() == 'HEARTBEAT' for m in seen), 2.0)
     hb = next(m for m in seen if m.get_type() == 'HEARTBEAT')
-    assert (hb.type, hb.autopilot) == (mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID)
+    assert (hb.type, hb.autopilot) == (mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
+                                       mavlink.MAV_AUTOPILOT_INVALID)
     assert (hb.get_srcSystem(), hb.get_srcComponent()) == (1, 191)
     # telemetry rates were requested with SET_MESSAGE_INTERVAL at 250 Hz
-    assert wait_for(lambda: abs(sim.intervals_s[mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED] - 0.004) < 1e-9, 2.0)
+    assert wait_for(
+        lambda: abs(sim.intervals_s[mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED] - 0.004) < 1e-9,
+        2.0)
 
 
 def test_px4_refuses_offboard_before_the_stream_and_bridge_recovers(closing):
@@ -131,7 +134,8 @@ def test_stale_setpoints_request_land_and_stop_streaming(closing):
     link.start_offboard()
     assert wait_for(lambda: link.offboard.active, 5.0, stream(link))
     assert wait_for(lambda: link.failsafe, 2.0)            # no more setpoints (> 0.5 s)
-    assert wait_for(lambda: sim.mode_name() == 'AUTO.LAND', 2.0)   # the bridge asked, not PX4's timer
+    # The bridge asked for the landing, not PX4's timer.
+    assert wait_for(lambda: sim.mode_name() == 'AUTO.LAND', 2.0)
     assert sim.counters['failsafes'] == 0
     assert link.state_name() == 'failsafe'
     received = sim.counters['setpoints']
@@ -345,7 +349,8 @@ def test_odometry_telemetry_matches_the_vehicle(closing):
     seen = link.telemetry.state
     np.testing.assert_allclose(seen.position_m, truth.position_m, atol=0.05)
     np.testing.assert_allclose(seen.velocity_mps, truth.velocity_mps, atol=0.1)
-    np.testing.assert_allclose(np.abs(seen.quaternion_wxyz @ truth.quaternion_wxyz), 1.0, atol=1e-3)
+    np.testing.assert_allclose(np.abs(seen.quaternion_wxyz @ truth.quaternion_wxyz), 1.0,
+                               atol=1e-3)
 
 
 def test_link_config_errors_name_the_key():
@@ -362,7 +367,8 @@ def test_link_config_errors_name_the_key():
 def test_rates_mode_turns_the_vehicle_toward_the_desired_attitude(closing):
     setpoint = load_param_file(config_dir() / 'mavlink_bridge.yaml', 'mavlink_bridge')['setpoint']
     sim, link, _ = connect(closing, {'offboard_loss_timeout_s': 30.0},
-                           {'setpoint': {**setpoint, 'mode': 'rates'}, 'stream_before_mode_s': 1.05})
+                           {'setpoint': {**setpoint, 'mode': 'rates'},
+                            'stream_before_mode_s': 1.05})
     assert wait_for(lambda: link.telemetry.state is not None, 2.0)
     assert link.arm(True).wait(2.0)
     link.start_offboard()
@@ -453,7 +459,8 @@ def test_commands_retry_with_confirmation_and_name_the_refusal(closing):
         except socket.timeout:
             return
         for msg in parser.parse_buffer(data) or []:
-            if msg.get_type() == 'COMMAND_LONG' and msg.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            if (msg.get_type() == 'COMMAND_LONG'
+                    and msg.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM):
                 arms.append(msg.confirmation)
                 if answer is not None:
                     peer.sendto(mavlink.MAVLink_command_ack_message(msg.command, answer).pack(mav),

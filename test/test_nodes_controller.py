@@ -104,7 +104,7 @@ def _states(count: int, seed: int = 7) -> list[VehicleState]:
 
 
 def _reference_controller(times_ns, samples, gains=None):
-    """The core controller and trajectory, as the node builds them, in the test process."""
+    """Build the core controller and trajectory as the node does, in the test process."""
     controller = make_controller('anfitsmc', load_vehicle(), gains or load_gains(),
                                  ns_to_s(PERIOD_NS))
     trajectory = PiecewiseTrajectory([ns_to_s(t) for t in times_ns], samples)

@@ -1,6 +1,8 @@
-"""Robust adaptation and anti-windup options of ANFITSMC (docs/CONTROL_LAW.md#robust-adaptation):
-leakage against its closed form, the dead zone, the per-channel anti-windup, and the motor-loss
-weakness of Table 2 that the robust gain file removes (docs/CONTROLLERS.md#robust-law)."""
+"""Robust adaptation and anti-windup options of ANFITSMC (docs/CONTROL_LAW.md#robust-adaptation).
+
+Leakage against its closed form, the dead zone, the per-channel anti-windup, and the motor-loss
+weakness of Table 2 that the robust gain file removes (docs/CONTROLLERS.md#robust-law).
+"""
 from __future__ import annotations
 
 import copy

@@ -171,13 +171,19 @@ class RigidBodyModel:
 
 def paper_model_rhs(t: float, x: Sequence[float], u: Sequence[float],
                     params: VehicleParams) -> list:
-    """The paper's model (docs/CONTROL_LAW.md#plant-model): time derivative of the 12-element state."""
+    """Return the time derivative of the 12-element state under the paper's model.
+
+    The model is docs/CONTROL_LAW.md#plant-model.
+    """
     return PaperModel(params).rhs(t, x, u)
 
 
 def rigid_body_rhs(t: float, x: Sequence[float], u: Sequence[float],
                    params: VehicleParams) -> list:
-    """The rigid-body model driven by motor speeds: time derivative of the 13-element state."""
+    """Return the time derivative of the 13-element state under the rigid-body model.
+
+    The model is driven by motor speeds.
+    """
     return RigidBodyModel(params).rhs(t, x, u)
 
 

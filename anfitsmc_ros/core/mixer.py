@@ -56,7 +56,7 @@ def _is_x(rotor_azimuth_rad: float) -> bool:
 def mix(w_sq: Sequence[float], thrust_coeff_n_s2: float, arm_length_m: float,
         torque_coeff_nm_s2: float,
         rotor_azimuth_rad: float = 0.0) -> tuple[float, float, float, float]:
-    """Inputs ``(U1, U2, U3, U4)`` (N, N*m) from squared motor speeds, plain floats."""
+    """Compute inputs ``(U1, U2, U3, U4)`` (N, N*m) from squared motor speeds, plain floats."""
     c, d = thrust_coeff_n_s2, arm_length_m
     w1, w2, w3, w4 = w_sq
     yaw = torque_coeff_nm_s2 * (w1 - w2 + w3 - w4)
@@ -110,7 +110,7 @@ def rotor_coefficients(vehicle: VehicleParams) -> tuple[float, float, float, flo
 
 
 def mixing_matrix(vehicle: VehicleParams) -> np.ndarray:
-    """The 4x4 matrix ``A`` with ``U = A w^2`` for the vehicle's layout."""
+    """Return the 4x4 matrix ``A`` with ``U = A w^2`` for the vehicle's layout."""
     c, d, k, azimuth = rotor_coefficients(vehicle)
     if _is_x(azimuth):
         sc = _X_OFFSET * d * c
@@ -147,12 +147,12 @@ def clip_motor_speeds_sq(motor_speeds_sq: Sequence[float], vehicle: VehicleParam
 
 
 def hover_motor_speed_radps(vehicle: VehicleParams) -> float:
-    """The speed at which four equal rotors carry the weight."""
+    """Return the speed at which four equal rotors carry the weight."""
     return math.sqrt(vehicle.mass_kg * vehicle.gravity_mps2 / (4.0 * vehicle.thrust_coeff_n_s2))
 
 
 def input_limits(vehicle: VehicleParams) -> dict:
-    """The range of each input the motor speed limits allow, one input at a time.
+    """Return the range of each input the motor speed limits allow, one input at a time.
 
     Returns
     -------

@@ -114,7 +114,7 @@ class Plant:
         return ns_to_s(self.t_ns)
 
     def raw_state(self) -> np.ndarray:
-        """The model's own state vector.
+        """Return the model's own state vector.
 
         12 entries for the paper model, 13 for the rigid body, 17 with the rotor speeds of a
         motor lag.
@@ -122,7 +122,7 @@ class Plant:
         return np.array(self._x)
 
     def state(self) -> VehicleState:
-        """The state as every controller sees it: ENU position/velocity, quaternion, FLU rates."""
+        """Return the state every controller sees: ENU position/velocity, quaternion, FLU rates."""
         x = self._x
         if self.model == 'paper':
             euler = x[6:9]
@@ -136,7 +136,10 @@ class Plant:
                             np.array(x[10:13]))
 
     def disturbance(self) -> np.ndarray:
-        """The lumped disturbance (6,) now: m/s^2 on x, y, z and rad/s^2 on roll, pitch, yaw."""
+        """Return the lumped disturbance (6,) now.
+
+        It is m/s^2 on x, y, z and rad/s^2 on roll, pitch, yaw.
+        """
         return np.array(self._disturbances.at(self.t_s))
 
     def applied_inputs(self) -> np.ndarray:
@@ -238,7 +241,7 @@ class Plant:
                 for w_sq in unmix(applied, *self._coeffs)]
 
     def _stage_input(self, t_s: float, left: bool = False) -> list[float]:
-        """The model input at one RK4 stage time (``left``: the limit from the left)."""
+        """Return the model input at one RK4 stage time (``left``: the limit from the left)."""
         applied = self._applied(t_s, left)
         disturbance = self._disturbances.at(t_s, left) if self._disturbances else [0.0] * 6
         if self.model == 'paper':
@@ -253,7 +256,7 @@ class Plant:
 
 
 def make_plant(scenario: Scenario, vehicle: VehicleParams) -> Plant:
-    """The plant a scenario describes, at its initial state and t = 0.
+    """Build the plant a scenario describes, at its initial state and t = 0.
 
     ``vehicle`` is the nominal vehicle; the scenario's ``vehicle:`` values
     (:func:`~anfitsmc_ros.core.scenario.flown_vehicle`, the controller's vehicle too) and then

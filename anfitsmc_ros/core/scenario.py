@@ -94,7 +94,7 @@ class ScheduleTerm:
     phase_rad: float = 0.0
 
     def value(self, t_s: float) -> float:
-        """The term's value at ``t_s`` (0 outside its window)."""
+        """Return the term's value at ``t_s`` (0 outside its window)."""
         if not self.start_s <= t_s < self.end_s:
             return 0.0
         if self.kind == 'constant':
@@ -149,7 +149,7 @@ class Schedule:
         return tuple(self._edges)
 
     def at(self, t_s: float, left: bool = False) -> list[float]:
-        """The schedule's vector at ``t_s`` (a new list of floats; zeros before t = 0).
+        """Return the schedule's vector at ``t_s`` (a new list of floats; zeros before t = 0).
 
         With ``left=True`` the limit from the left: at a switching time, the value just before
         it. The plant uses it at the end of an RK4 step, so a term switching exactly on a step
@@ -223,7 +223,7 @@ def motor_effectiveness_at(faults: Sequence[MotorFault], t_s: float,
 
 def stuck_speeds_at(faults: Sequence[MotorFault], t_s: float,
                     left: bool = False) -> list[float | None]:
-    """The speed each motor 1..4 is stuck at, at ``t_s`` (None: free); the last fault wins."""
+    """Return each motor's (1..4) stuck speed at ``t_s`` (None: free); the last fault wins."""
     out: list[float | None] = [None, None, None, None]
     for fault in faults:
         if fault.stuck_speed_radps is not None and fault.active(t_s, left):
@@ -272,7 +272,7 @@ class Scenario:
 
 
 def scenario_path(value: str | Path = '') -> Path:
-    """The scenario file a node or ``fly`` is asked for.
+    """Resolve the scenario file a node or ``fly`` is asked for.
 
     ``''`` is the paper scenario; a bare name (``hover``) is ``config/scenarios/<name>.yaml``;
     anything else is a path. A path that does not exist is returned as is, so loading it fails
@@ -392,7 +392,8 @@ def _initial_state(spec, source: str) -> VehicleState:
     euler = vector('euler_rad')
     if abs(euler[1]) >= math.pi / 2:
         raise ConfigError(source, 'initial_state.euler_rad[1]',
-                          'pitch must be within (-pi/2, pi/2) (ZYX Euler angles are singular there)')
+                          'pitch must be within (-pi/2, pi/2) '
+                          '(ZYX Euler angles are singular there)')
     return VehicleState(np.array(vector('position_m', required=True)),
                         np.array(vector('velocity_mps')), euler_to_quat(*euler),
                         np.array(vector('body_rates_radps')))
@@ -522,7 +523,9 @@ def _plant_effects(spec, source: str) -> PlantEffects:
 
 
 def flown_vehicle(scenario: Scenario, vehicle: VehicleParams) -> VehicleParams:
-    """The vehicle the controller flies: ``vehicle`` with the scenario's ``vehicle:`` values.
+    """Return the vehicle the controller flies.
+
+    It is ``vehicle`` with the scenario's ``vehicle:`` values.
 
     Raises
     ------

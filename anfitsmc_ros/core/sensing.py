@@ -125,7 +125,7 @@ class OdometryModel:
                                 + [spec.body_rates_sigma_radps] * 3)
 
     def measure(self, truth: VehicleState) -> VehicleState:
-        """The odometry sample of this step from the true state of this step."""
+        """Return the odometry sample of this step from the true state of this step."""
         spec = self.spec
         if spec is None:
             return truth

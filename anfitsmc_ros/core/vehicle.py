@@ -16,7 +16,7 @@ from anfitsmc_ros.core.config import (ConfigError, config_dir, get_number, get_v
 
 
 def _checked(length: int | None = None, **bounds: Any) -> Any:
-    """A dataclass field whose metadata says how :meth:`VehicleParams.from_mapping` checks it.
+    """Make a dataclass field whose metadata says how :meth:`VehicleParams.from_mapping` checks it.
 
     ``length`` is None for a scalar, the number of entries for a vector; ``bounds`` are the
     keyword arguments of :func:`~anfitsmc_ros.core.config.get_number`.
@@ -134,7 +134,7 @@ class VehicleParams:
         return vehicle
 
     def to_mapping(self) -> dict[str, float | list[float] | str]:
-        """The parameters as a parameter file holds them: the inverse of :meth:`from_mapping`.
+        """Return the parameters as a parameter file holds them (inverse of :meth:`from_mapping`).
 
         Returns
         -------
@@ -198,7 +198,7 @@ def load_vehicle(path: str | Path | None = None) -> VehicleParams:
 
 def scaled_vehicle(vehicle: VehicleParams, scale: Mapping[str, Any],
                    source: str | Path = '<vehicle>') -> VehicleParams:
-    """A copy of ``vehicle`` with parameters multiplied by ``scale`` (vectors element-wise).
+    """Return a copy of ``vehicle`` with parameters multiplied by ``scale`` (vectors element-wise).
 
     Parameters
     ----------

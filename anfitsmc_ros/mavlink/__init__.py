@@ -1,5 +1,6 @@
-"""MAVLink side of the package: frames, setpoints, telemetry, the link state machine and a
-simulated vehicle. pymavlink only, no rclpy.
+"""MAVLink side of the package; pymavlink only, no rclpy.
+
+Frames, setpoints, telemetry, the link state machine and a simulated vehicle.
 
 MAVLink 2 is required (signing, ODOMETRY): pymavlink picks its wire version from the
 ``MAVLINK20`` environment variable when a dialect is loaded, so it is set here, before any module

@@ -111,7 +111,7 @@ class LockstepStamps:
         return steps * self.period_ns
 
     def stamp_us(self, flight_ns: int) -> int:
-        """The sim-time stamp (us since boot) a setpoint answering ``flight_ns`` carries."""
+        """Return the sim-time stamp (us since boot) a setpoint answering ``flight_ns`` carries."""
         return self.epoch_us + flight_ns // 1000
 
 

@@ -25,7 +25,7 @@ AIRCRAFT_BASELINK_Q = np.array([0.0, 1.0, 0.0, 0.0])
 
 
 def enu_to_ned(vector: np.ndarray) -> np.ndarray:
-    """A world vector from ENU to NED (also NED to ENU: the map is an involution)."""
+    """Map a world vector from ENU to NED (also NED to ENU: the map is an involution)."""
     x, y, z = np.asarray(vector, dtype=float)
     return np.array([y, x, -z])
 
@@ -34,7 +34,7 @@ ned_to_enu = enu_to_ned
 
 
 def flu_to_frd(vector: np.ndarray) -> np.ndarray:
-    """A body vector from FLU to FRD (also FRD to FLU)."""
+    """Map a body vector from FLU to FRD (also FRD to FLU)."""
     x, y, z = np.asarray(vector, dtype=float)
     return np.array([x, -y, -z])
 
@@ -49,7 +49,8 @@ def _positive_w(q: np.ndarray) -> np.ndarray:
 def quat_enu_flu_to_ned_frd(q_enu_flu: np.ndarray) -> np.ndarray:
     """Attitude ENU<-FLU (ROS) to NED<-FRD (MAVLink), unit norm, ``w >= 0``."""
     q = quat_normalize(np.asarray(q_enu_flu, dtype=float))
-    out = quat_multiply(quat_multiply(quat_conjugate(NED_ENU_Q), q), quat_conjugate(AIRCRAFT_BASELINK_Q))
+    out = quat_multiply(quat_multiply(quat_conjugate(NED_ENU_Q), q),
+                        quat_conjugate(AIRCRAFT_BASELINK_Q))
     return _positive_w(out)
 
 

@@ -163,8 +163,11 @@ class MavlinkLink:
     # --- receiving -------------------------------------------------------------------------
 
     def poll(self, max_messages: int = 500) -> int:
-        """Read and handle the messages available now (at most ``max_messages``, so a flood
-        never keeps the heartbeat and failsafe checks from running); returns how many."""
+        """Read and handle the messages available now; return how many.
+
+        At most ``max_messages``, so a flood never keeps the heartbeat and failsafe checks
+        from running.
+        """
         messages = self.conn.receive(max_messages)
         for msg in messages:
             self.handle(msg)
@@ -324,7 +327,7 @@ class MavlinkLink:
     # --- setpoints -------------------------------------------------------------------------
 
     def forwarding(self) -> bool:
-        """True when submitted setpoints go out on the wire."""
+        """Return True when submitted setpoints go out on the wire."""
         return self.flavour is not None and not self.link_lost and not self.failsafe
 
     def submit(self, thrust_n: float, torque_nm: np.ndarray, attitude_wxyz: np.ndarray,
@@ -464,7 +467,7 @@ class MavlinkLink:
             self._clock() - seen_s <= self.config.heartbeat_timeout_s
 
     def status(self) -> dict:
-        """A snapshot for diagnostics: state, autopilot, mode, armed, counters, last error."""
+        """Return a diagnostics snapshot: state, autopilot, mode, armed, counters, last error."""
         with self._lock:
             age = (self._clock() - self.last_heartbeat_s) if self.last_heartbeat_s else -1.0
             return {'state': self.state_name(), 'autopilot': self.flavour or '',

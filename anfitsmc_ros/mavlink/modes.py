@@ -14,7 +14,8 @@ ARDUPILOT = 'ardupilot'
 #: The autopilots the simulated vehicle can behave as (and the bridge knows).
 PROFILES = (PX4, ARDUPILOT)
 #: HEARTBEAT.autopilot -> firmware flavour.
-AUTOPILOT_FLAVOURS = {mavlink.MAV_AUTOPILOT_PX4: PX4, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: ARDUPILOT}
+AUTOPILOT_FLAVOURS = {mavlink.MAV_AUTOPILOT_PX4: PX4,
+                      mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: ARDUPILOT}
 
 PX4_MAIN_MANUAL = 1
 PX4_MAIN_POSCTL = 3
@@ -44,7 +45,7 @@ def px4_custom_mode(main: int, sub: int = 0) -> int:
 
 
 def px4_mode_parts(custom_mode: int) -> tuple[int, int]:
-    """(main, sub) of a PX4 custom_mode."""
+    """Split a PX4 custom_mode into (main, sub)."""
     return (int(custom_mode) >> 16) & 0xFF, (int(custom_mode) >> 24) & 0xFF
 
 
@@ -82,7 +83,7 @@ APM_BRAKE = 17
 # --- the companion's requests ---------------------------------------------------------------
 
 def offboard_mode_name(flavour: str, ardupilot_mode: str) -> str:
-    """The mode the companion flies in: ``OFFBOARD``, ``GUIDED`` or ``GUIDED_NOGPS``."""
+    """Return the mode the companion flies in: ``OFFBOARD``, ``GUIDED`` or ``GUIDED_NOGPS``."""
     if flavour == ARDUPILOT:
         return APM_NAMES[APM_OFFBOARD_MODES[ardupilot_mode]]
     return 'OFFBOARD'
@@ -112,7 +113,7 @@ HOLD = 'hold'
 
 
 def requested_mode(profile: str, param2: float, param3: float) -> tuple[str, int] | None:
-    """What a DO_SET_MODE (custom mode) asks of an autopilot: ``(kind, custom_mode)``.
+    """Decode what a DO_SET_MODE (custom mode) asks of an autopilot: ``(kind, custom_mode)``.
 
     ``kind`` is :data:`OFFBOARD`, :data:`LAND` or :data:`HOLD`; None for a mode this autopilot
     does not fly.
@@ -137,7 +138,7 @@ def requested_mode(profile: str, param2: float, param3: float) -> tuple[str, int
 
 
 def is_offboard(profile: str, custom_mode: int) -> bool:
-    """True in PX4 OFFBOARD or ArduPilot GUIDED / GUIDED_NOGPS."""
+    """Return True in PX4 OFFBOARD or ArduPilot GUIDED / GUIDED_NOGPS."""
     if profile == PX4:
         return px4_mode_parts(custom_mode)[0] == PX4_MAIN_OFFBOARD
     return custom_mode in (APM_GUIDED, APM_GUIDED_NOGPS)

@@ -64,7 +64,7 @@ class OffboardMode:
 
     def answered(self, request: CommandRequest, now_s: float, mode_name: str,
                  retry_after_s: float, attempts: int) -> None:
-        """The autopilot's answer (or silence) to the mode request ``request``."""
+        """Take in the autopilot's answer (or silence) to the mode request ``request``."""
         self.request = None
         if not self.wanted:
             return
@@ -98,7 +98,10 @@ class ArduPilotParams:
         self._next_read_s = 0.0
 
     def due(self, now_s: float) -> list[str]:
-        """The parameters to request now (once a second, :data:`PARAM_READ_ATTEMPTS` times)."""
+        """Return the parameters to request now.
+
+        Each is asked once a second, :data:`PARAM_READ_ATTEMPTS` times.
+        """
         missing = [name for name in ARDUPILOT_PARAMS if name not in self.values]
         if not missing or self.reads >= PARAM_READ_ATTEMPTS or now_s < self._next_read_s:
             return []
@@ -107,7 +110,7 @@ class ArduPilotParams:
         return missing
 
     def handle(self, name: str, value: float) -> None:
-        """A PARAM_VALUE: keep the first value of each parameter read, warn of a boost."""
+        """Handle a PARAM_VALUE: keep the first value of each parameter read, warn of a boost."""
         if name not in ARDUPILOT_PARAMS or name in self.values:
             return
         self.values[name] = float(value)
@@ -117,7 +120,7 @@ class ArduPilotParams:
                         'cos(tilt) again; set ATC_ANGLE_BOOST = 0 (docs/HARDWARE.md)')
 
     def waiting(self) -> bool:
-        """True while GUID_OPTIONS is unknown and reads remain: judge it later."""
+        """Return True while GUID_OPTIONS is unknown and reads remain: judge it later."""
         return 'GUID_OPTIONS' not in self.values and self.reads < PARAM_READ_ATTEMPTS
 
     def guid_options_problem(self) -> str | None:

@@ -89,7 +89,7 @@ def _finite(name: str, values) -> np.ndarray:
 
 
 def normalise_thrust(thrust_n: float, config: SetpointConfig) -> float:
-    """Collective thrust (N) -> the autopilot's normalised thrust, clamped to the config range."""
+    """Normalise collective thrust (N) for the autopilot, clamped to the config range."""
     thrust_n = float(_finite('thrust', thrust_n))
     if config.normalisation == 'hover':
         norm = config.hover_thrust * thrust_n / (config.mass_kg * config.gravity_mps2)
@@ -169,7 +169,7 @@ def actuator_target(thrust_n: float, torque_flu_nm: np.ndarray, config: Setpoint
 def build_setpoint(config: SetpointConfig, thrust_n: float, torque_flu_nm: np.ndarray,
                    q_desired_enu_flu: np.ndarray, time_us: int, target_system: int,
                    target_component: int, q_current_enu_flu: np.ndarray | None = None):
-    """The message of the configured mode for one controller command."""
+    """Build the message of the configured mode for one controller command."""
     if config.mode == 'actuator':
         return actuator_target(thrust_n, torque_flu_nm, config, time_us, target_system,
                                target_component)

@@ -105,7 +105,8 @@ class TelemetryAssembler:
                 state = odometry_to_state(msg)
                 stamp_us = int(msg.time_usec)
             elif kind == 'LOCAL_POSITION_NED':
-                # Both checked before either is kept: a position never pairs with an older velocity.
+                # Both checked before either is kept: a position never pairs with an older
+                # velocity.
                 position = _finite(np.array([msg.x, msg.y, msg.z]), 'LOCAL_POSITION_NED position')
                 velocity = _finite(np.array([msg.vx, msg.vy, msg.vz]),
                                    'LOCAL_POSITION_NED velocity')

@@ -20,7 +20,7 @@ SIGNING_KEY_BYTES = 32
 
 
 def read_signing_key(path: str | Path) -> bytes:
-    """The 32-byte signing key of a file: 32 raw bytes, or 64 hex digits (whitespace ignored).
+    """Read the 32-byte signing key of a file: 32 raw bytes, or 64 hex digits (whitespace ignored).
 
     A file that its group or others may read is refused: whoever reads the key can fly the
     vehicle. The key itself never appears in an error message.
@@ -68,7 +68,7 @@ def count_bad_data(counters: dict[str, int], msg) -> None:
 
 
 def param_name(msg) -> str:
-    """The ``param_id`` of a PARAM_VALUE / PARAM_REQUEST_READ as text (pymavlink gives either)."""
+    """Give a PARAM_VALUE / PARAM_REQUEST_READ's ``param_id`` as text (pymavlink gives either)."""
     if isinstance(msg.param_id, bytes):      # any 16 bytes are legal: never fail on them
         return msg.param_id.decode('utf-8', 'replace').rstrip('\x00')
     return str(msg.param_id)

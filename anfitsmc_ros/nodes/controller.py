@@ -195,9 +195,11 @@ class ControllerNode(Node):
         return names
 
     def _gains_from_parameters(self, changes: dict) -> tuple[str, dict]:
-        """(controller type, nested gains) with ``changes`` (name -> value) applied; validated:
-        the active law's sections, and every section a change touches (a law switched to
-        later must not find a gain that was let in broken)."""
+        """Return (controller type, nested gains) with ``changes`` (name -> value) applied.
+
+        Validated: the active law's sections, and every section a change touches (a law
+        switched to later must not find a gain that was let in broken).
+        """
         flat = {name: plain_value(self.get_parameter(name).value) for name in self._gain_names}
         kind = self.get_parameter('controller_type').value
         for name, value in changes.items():
@@ -395,7 +397,7 @@ class ControllerNode(Node):
         self._probe_ns = max(self._probe_ns, t_ns)
 
     def _newest_clock_ns(self) -> int:
-        """The newest /clock waiting in the probe (taken now, not at the executor's turn)."""
+        """Take the newest /clock waiting in the probe (now, not at the executor's turn)."""
         while True:
             taken = self._clock_probe.handle.take_message(ClockMsg, True)
             if taken is None:
@@ -403,8 +405,10 @@ class ControllerNode(Node):
             self._on_clock(taken[0])
 
     def _warn(self, key: str, text: str) -> None:
-        """Log ``text`` unless a warning of kind ``key`` was logged less than WARN_REPEAT_S ago
-        (texts carry stamps, so the kind, not the text, is what repeats)."""
+        """Log ``text`` unless a warning of kind ``key`` was logged less than WARN_REPEAT_S ago.
+
+        Texts carry stamps, so the kind, not the text, is what repeats.
+        """
         now = time.monotonic()
         last = self._warned.get(key)
         if last is not None and now - last[0] < WARN_REPEAT_S:
@@ -417,8 +421,10 @@ class ControllerNode(Node):
 
     def _reject(self, t_ns: int, now: float, key: str, reason: str,
                 odometry: bool = True) -> None:
-        """Count a rejected input (``odometry``: the odometry, else the law's own output); hold
-        the last good command while it is recent enough."""
+        """Count a rejected input (``odometry``: the odometry, else the law's own output).
+
+        Hold the last good command while it is recent enough.
+        """
         if odometry:
             self._counts['odometry_rejected'] += 1
         self._warn(key, reason)

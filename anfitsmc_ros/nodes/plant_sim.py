@@ -133,7 +133,8 @@ class PlantSimNode(Node):
         self.get_logger().info(
             f'scenario {self.scenario.name!r} ({self._scenario_file.name}): '
             f'{self.scenario.duration_s:g} s, {self.steps} control periods of '
-            f'{ns_to_s(self.period_ns) * 1e3:g} ms, {"lockstep" if self.lockstep else "real time"}')
+            f'{ns_to_s(self.period_ns) * 1e3:g} ms, '
+            f'{"lockstep" if self.lockstep else "real time"}')
 
     def _declare_parameters(self) -> None:
         declare = self._params.declare
@@ -207,7 +208,8 @@ class PlantSimNode(Node):
 
     def summary(self) -> dict:
         """Counters and (real time) latency figures of the flight so far."""
-        out = {'scenario': self.scenario.name, 'mode': 'lockstep' if self.lockstep else 'real_time',
+        out = {'scenario': self.scenario.name,
+               'mode': 'lockstep' if self.lockstep else 'real_time',
                't_s': ns_to_s(self.plant.t_ns), 'duration_s': self.scenario.duration_s,
                'wall_s': self.wall_s, 'diverged': self.diverged, **self.counts}
         if self.wall_s > 0:
@@ -218,7 +220,7 @@ class PlantSimNode(Node):
         return out
 
     def publish_diagnostics(self, final: bool = False) -> None:
-        """The summary on ``/diagnostics``: WARN naming late, rejected or missed commands."""
+        """Publish the ``/diagnostics`` summary: WARN naming late, rejected or missed commands."""
         summary = self.summary()
         problems = [f'{summary[k]} {k.replace("_", " ")}' for k in
                     ('late_commands', 'rejected_commands', 'missed_periods') if summary[k]]

@@ -26,7 +26,7 @@ __all__ = ['ALLOCATION', 'CONTROLLER_TYPES', 'ControllerBase', 'GainError', 'Gai
 
 def make_controller(name: str, vehicle: VehicleParams, gains: dict | None,
                     dt_s: float) -> ControllerBase:
-    """A controller of type ``name`` for ``vehicle`` running every ``dt_s`` seconds.
+    """Build a controller of type ``name`` for ``vehicle`` running every ``dt_s`` seconds.
 
     Parameters
     ----------
@@ -45,5 +45,6 @@ def make_controller(name: str, vehicle: VehicleParams, gains: dict | None,
         For an unknown ``name`` or an invalid gain (the parameter and the rule are named).
     """
     if name not in _CLASSES:
-        raise GainError(f'controller_type = {name!r}: must be one of {", ".join(CONTROLLER_TYPES)}')
+        raise GainError(f'controller_type = {name!r}: must be one of '
+                        f'{", ".join(CONTROLLER_TYPES)}')
     return _CLASSES[name](vehicle, load_gains() if gains is None else gains, dt_s)

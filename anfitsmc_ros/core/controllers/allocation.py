@@ -12,7 +12,7 @@ def allocate(ux: float, uy: float, uz: float, yaw_rad: float, mass_kg: float,
              gravity_mps2: float, thrust_min_n: float, thrust_max_n: float,
              tilt_max_rad: float, vertical_floor_mps2: float
              ) -> tuple[float, float, float, bool, bool]:
-    """Collective thrust and desired roll/pitch that realise ``(ux, uy, uz)`` (uz without g).
+    """Compute collective thrust and desired roll/pitch realising ``(ux, uy, uz)`` (uz without g).
 
     ``U1 = m sqrt(ux^2 + uy^2 + (uz + g)^2)`` clamped to the thrust limits,
     ``roll = asin(m (ux s_psi - uy c_psi) / |m u|)``, ``pitch = atan2(ux c_psi + uy s_psi,

@@ -182,7 +182,7 @@ class ControllerBase:
         except _NotFinite:
             problem = 'the law yields a non-finite value'
         except (ArithmeticError, ValueError) as err:    # OverflowError of ** on huge floats
-            problem = f'the law\'s arithmetic fails ({type(err).__name__})'
+            problem = f"the law's arithmetic fails ({type(err).__name__})"
         self._restore_states(saved)
         raise InputRefused(f'{self.name}: {problem} for position error '
                            f'{_largest_difference(reference.position_m, state.position_m):.3g} m'
@@ -202,11 +202,11 @@ class ControllerBase:
             channel._started = started
 
     def _estimates(self) -> tuple:
-        """The law's own per-axis lists that persist between updates; default: none."""
+        """Return the law's own per-axis lists that persist between updates; default: none."""
         return ()
 
     def _update(self, t_s: float, state: VehicleState, reference: ReferenceSample) -> Command:
-        """The control step proper (:meth:`update` guards it)."""
+        """Run the control step proper (:meth:`update` guards it)."""
         px, py, pz = _floats(state.position_m)
         vx, vy, vz = _floats(state.velocity_mps)
         quat = _floats(state.quaternion_wxyz)

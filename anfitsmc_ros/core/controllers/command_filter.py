@@ -63,8 +63,11 @@ class CommandFilter:
         return self._started
 
     def start(self, value: float, rate: float = 0.0) -> None:
-        """Set the state, e.g. to the vehicle's attitude when the controller engages, so the
-        filtered command moves smoothly from there instead of stepping to the first input."""
+        """Set the state, e.g. to the vehicle's attitude when the controller engages.
+
+        The filtered command then moves smoothly from there instead of stepping to the first
+        input.
+        """
         self.value, self.rate, self.acceleration = float(value), float(rate), 0.0
         self._started = True
 

@@ -55,7 +55,7 @@ class GainRule:
     default: float | None = None
 
     def text(self) -> str:
-        """The rule as a user reads it, e.g. ``1 < n < 2`` or ``gamma >= 0``."""
+        """Return the rule as a user reads it, e.g. ``1 < n < 2`` or ``gamma >= 0``."""
         if self.choices is not None:
             return f'{self.symbol} in {{{", ".join(_fmt(c) for c in self.choices)}}}'
         low = '<=' if self.lower_closed else '<'
@@ -100,7 +100,7 @@ class GainRule:
         return number
 
     def default_value(self) -> list[float] | float:
-        """The value an absent optional parameter takes (a list of six for a per-axis one)."""
+        """Return an absent optional parameter's value (a list of six for a per-axis one)."""
         if self.default is None:
             raise GainError(f'{self.symbol} has no default: it is required')
         return float(self.default) if self.length is None else [float(self.default)] * self.length
@@ -205,7 +205,7 @@ _ORDER_RULES = (
 
 
 def gain_rules(name: str) -> dict[str, GainRule]:
-    """The rules of section ``name`` (a controller type or ``'allocation'``), by parameter."""
+    """Return section ``name``'s rules by parameter (a controller type or ``'allocation'``)."""
     if name not in _RULES:
         raise GainError(f'unknown controller {name!r}: expected one of '
                         f'{", ".join(CONTROLLER_TYPES)} (or {ALLOCATION!r})')
@@ -260,7 +260,8 @@ def validate_gains(name: str, gains: Any) -> dict:
         Naming the parameter and the rule it breaks.
     """
     if name not in CONTROLLER_TYPES:
-        raise GainError(f'controller_type = {name!r}: must be one of {", ".join(CONTROLLER_TYPES)}')
+        raise GainError(f'controller_type = {name!r}: must be one of '
+                    f'{", ".join(CONTROLLER_TYPES)}')
     if not isinstance(gains, dict):
         raise GainError(f'gains must be a mapping, got {type(gains).__name__}')
     out = {}
@@ -277,7 +278,9 @@ def default_gains_path() -> Path:
 
 
 def load_gains(path: str | Path | None = None) -> dict:
-    """The controller node's parameters from ``config/controller.yaml`` (or ``path``), validated.
+    """Load and validate the controller node's parameters.
+
+    They come from ``config/controller.yaml`` (or ``path``).
 
     Every law's section and ``allocation`` are checked, so a bad file fails at load with the
     file and the parameter named (ConfigError, a ValueError).

@@ -71,7 +71,7 @@ SWEEPS = len(FACTORS)
 
 
 def undisturbed_paper_scenario(path: str | Path | None = None) -> Scenario:
-    """The paper's scenario with its disturbances and actuator faults removed."""
+    """Return the paper's scenario with its disturbances and actuator faults removed."""
     from anfitsmc_ros.core.scenario import scenario_from_dict
     path = Path(path) if path is not None else config_dir() / 'scenarios' / 'paper.yaml'
     data = load_yaml(path)
@@ -96,7 +96,7 @@ def flight_cost(scenario: Scenario, name: str, gains: dict,
 
 def tuning_cost(scenario: Scenario, name: str, gains: dict,
                 rates_hz: Sequence[float] = RATES_HZ) -> float:
-    """The worst :func:`flight_cost` over the control rates ``rates_hz``."""
+    """Return the worst :func:`flight_cost` over the control rates ``rates_hz``."""
     worst = 0.0
     for rate in rates_hz:
         cost = flight_cost(dataclasses.replace(scenario, control_rate_hz=rate), name, gains)
