@@ -18,6 +18,9 @@ OUTCOME_COLUMNS = (
     'end_time_s',                       # last control step logged
     'success_from_s',                   # the rule's start in this sample (first onset, say)
     'max_position_error_after_from_m',  # max |p_d - p| from success_from_s on (NaN: no step)
+    'rmse_position_after_from_m',       # position RMSE from success_from_s on (NaN: no step)
+    # Total variation per second of U2 + U3 + U4 from success_from_s on (NaN: under 2 steps).
+    'chattering_torque_after_from_nm_per_s',
     'rmse_position_m',                  # over the whole flight
 )
 #: Per phase: (column suffix, key of core.metrics.compute_metrics, channel of a 4-vector).

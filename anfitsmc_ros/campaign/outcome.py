@@ -72,8 +72,12 @@ def table_columns(campaign: Campaign) -> list[str]:
     return columns
 
 
-def fly_case(campaign: Campaign, controller: str, sample_id: int) -> dict:
+def fly_case(campaign: Campaign, controller: str, sample_id: int,
+             gains: dict | None = None) -> dict:
     """Fly one sample with one controller through the batch simulator; the table row.
+
+    ``gains`` (the controller node's nested parameters, as :func:`load_gains` returns them)
+    replaces the campaign's gains file: the tuner flies its candidates this way.
 
     Returns
     -------
@@ -83,13 +87,16 @@ def fly_case(campaign: Campaign, controller: str, sample_id: int) -> dict:
     """
     scenario, draws = sample_scenario(campaign, sample_id)
     vehicle = load_vehicle(campaign.vehicle_path)
-    gains = load_gains(campaign.gains_path)
+    gains = load_gains(campaign.gains_path) if gains is None else gains
     log, diverged = run_closed_loop(scenario, controller, vehicle, gains)
     error_m = log.position_error_m()
     end_time_s = float(log.stamp_s[-1]) if len(log) else 0.0
     from_s = campaign.success.start_s(scenario)
     after = error_m[log.stamp_s >= from_s]
     max_after_m = float(np.max(after)) if after.size else math.nan
+    # The same metrics as a phase, over [from_s, end]: RMSE and torque chattering after onset.
+    after_metrics = compute_metrics(log, [(from_s, max(end_time_s, from_s))])[0] \
+        if len(log) else {'rmse_position_m': math.nan, 'chattering_per_s': [math.nan] * 4}
     row: dict = {'controller': controller, 'sample': int(sample_id), **draws}
     row.update(
         success=bool(not diverged and max_after_m < campaign.success.position_error_below_m),
@@ -98,6 +105,8 @@ def fly_case(campaign: Campaign, controller: str, sample_id: int) -> dict:
         end_time_s=end_time_s,
         success_from_s=float(from_s),
         max_position_error_after_from_m=max_after_m,
+        rmse_position_after_from_m=float(after_metrics['rmse_position_m']),
+        chattering_torque_after_from_nm_per_s=float(sum(after_metrics['chattering_per_s'][1:])),
         rmse_position_m=float(np.sqrt(np.mean(error_m ** 2))) if len(log) else math.nan,
     )
     for index, phase in enumerate(compute_metrics(log, campaign.phases)):

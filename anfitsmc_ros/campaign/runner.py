@@ -105,25 +105,44 @@ def run_cases(campaign: Campaign, controllers: list[str], *, workers: int | None
     advance : callable, optional
         Called with 1 after each finished case (the progress bar).
     """
-    cases = [(name, sample) for name in controllers for sample in range(campaign.samples)]
-    tick = advance or (lambda count: None)
+    cases = [(name, sample, None) for name in controllers for sample in range(campaign.samples)]
     if scheduler is None and workers == 0:
+        return fly_cases(campaign, cases, None, advance)
+    with dask_client(workers, scheduler) as client:
+        return fly_cases(campaign, cases, client, advance)
+
+
+def fly_cases(campaign: Campaign, cases: list[tuple[str, int, dict | None]], client=None,
+              advance: Callable[[int], None] | None = None) -> list[dict]:
+    """Fly the cases ``(controller, sample, gains or None)`` and return their rows in order.
+
+    Parameters
+    ----------
+    campaign : Campaign
+    cases : list of (str, int, dict or None)
+        ``gains`` None flies the campaign's gains file (:func:`outcome.fly_case`).
+    client : distributed.Client, optional
+        Flies each case as one task on its cluster; None flies them in this process.
+    advance : callable, optional
+        Called with 1 after each finished case (the progress bar).
+    """
+    tick = advance or (lambda count: None)
+    if client is None:
         rows = []
-        for name, sample in cases:
-            rows.append(fly_case(campaign, name, sample))
+        for name, sample, gains in cases:
+            rows.append(fly_case(campaign, name, sample, gains))
             tick(1)
         return rows
     from distributed import as_completed
-    with dask_client(workers, scheduler) as client:
-        # Sent once to every worker instead of once per task.
-        shared = client.scatter(campaign, broadcast=True)
-        futures = client.map(fly_case, [shared] * len(cases), [c for c, _ in cases],
-                             [s for _, s in cases], pure=False)
-        order = {future.key: index for index, future in enumerate(futures)}
-        rows: list[dict | None] = [None] * len(cases)
-        for future in as_completed(futures):
-            rows[order[future.key]] = future.result()
-            tick(1)
+    # Sent once to every worker instead of once per task.
+    shared = client.scatter(campaign, broadcast=True)
+    futures = client.map(fly_case, [shared] * len(cases), [c[0] for c in cases],
+                         [c[1] for c in cases], [c[2] for c in cases], pure=False)
+    order = {future.key: index for index, future in enumerate(futures)}
+    rows: list[dict | None] = [None] * len(cases)
+    for future in as_completed(futures):
+        rows[order[future.key]] = future.result()
+        tick(1)
     return rows
 
 

@@ -1,0 +1,107 @@
+# The held-out campaign of the tuner (python -m anfitsmc_ros.campaign.tune): train.yaml's
+# structure with another seed and wider ranges, so the tuned gains are judged on cases they were
+# not chosen on, some beyond what they saw (a larger loss of a motor, heavier and lighter
+# plants, stronger pushes, earlier and later onsets). The structure is kept identical to
+# train.yaml so that both change together.
+#
+# Adding a quantity the core learns later (X frame, motor lag, drag, sensing delay or noise) is
+# one `vary:` entry here and in train.yaml, with `at:` its scenario path (a
+# `plant_vehicle.scale.<field>` factor, or the new scenario key). A path must exist in the base
+# scenario, so a key the base scenario does not have yet also needs its nominal value in
+# `overrides:` (as `plant_vehicle.scale` below holds mass and inertia at 1.0).
+name: heldout
+description: >-
+  train.yaml with wider ranges and another seed: push 0.25-2 m/s^2 and torque bias up to
+  1.5 rad/s^2 from 1.5-3.5 s, one motor at 65-100 % from 2-5 s, plant mass off by up to 15 %
+  and inertia by up to 30 %, start within 0.3 m. For judging tuned gains, never for tuning.
+scenario: ../scenarios/motor_loss.yaml
+samples: 32
+seed: 2027
+overrides:
+  duration_s: 8.0
+  phases: [[0.0, 2.5], [2.5, 8.0]]
+  initial_state: {position_m: [3.0, 0.0, 2.0], euler_rad: [0.0, 0.0, 0.0]}
+  disturbances:
+    - {start_s: 2.5, axes: [x, y, z], kind: sin, amplitude: 1.0, frequency_hz: 1.5}
+    - {start_s: 2.5, axes: [roll, pitch, yaw], kind: constant, amplitude: 0.5}
+  motor_faults:
+    - {start_s: 3.0, motor: 1, effectiveness: 1.0}
+  plant_vehicle:
+    scale: {mass_kg: 1.0, inertia_kgm2: [1.0, 1.0, 1.0]}
+success:
+  position_error_below_m: 1.0
+  from_s: first_disturbance
+vary:
+  - name: disturbance_onset_s
+    unit: s
+    at:
+      - disturbances[0].start_s
+      - disturbances[1].start_s
+    distribution: uniform
+    low: 1.5
+    high: 3.5
+  - name: push_mps2
+    unit: m/s^2
+    at: disturbances[0].amplitude
+    distribution: uniform
+    low: 0.25
+    high: 2.0
+  - name: torque_bias_radps2
+    unit: rad/s^2
+    at: disturbances[1].amplitude
+    distribution: uniform
+    low: 0.0
+    high: 1.5
+  - name: failed_motor
+    unit: motor index, 1..4
+    at: motor_faults[0].motor
+    distribution: choice
+    values: [1, 2, 3, 4]
+  - name: motor_effectiveness
+    unit: 1 (share of the healthy thrust and torque)
+    at: motor_faults[0].effectiveness
+    distribution: uniform
+    low: 0.65
+    high: 1.0
+  - name: motor_loss_onset_s
+    unit: s
+    at: motor_faults[0].start_s
+    distribution: uniform
+    low: 2.0
+    high: 5.0
+  - name: mass_scale
+    unit: 1 (plant mass / controller's)
+    at: plant_vehicle.scale.mass_kg
+    distribution: uniform
+    low: 0.85
+    high: 1.15
+  - name: inertia_x_scale
+    unit: 1 (plant Ixx / controller's)
+    at: plant_vehicle.scale.inertia_kgm2[0]
+    distribution: uniform
+    low: 0.7
+    high: 1.3
+  - name: inertia_y_scale
+    unit: 1 (plant Iyy / controller's)
+    at: plant_vehicle.scale.inertia_kgm2[1]
+    distribution: uniform
+    low: 0.7
+    high: 1.3
+  - name: inertia_z_scale
+    unit: 1 (plant Izz / controller's)
+    at: plant_vehicle.scale.inertia_kgm2[2]
+    distribution: uniform
+    low: 0.7
+    high: 1.3
+  - name: initial_x_m
+    unit: m
+    at: initial_state.position_m[0]
+    distribution: uniform
+    low: 2.7
+    high: 3.3
+  - name: initial_z_m
+    unit: m
+    at: initial_state.position_m[2]
+    distribution: uniform
+    low: 1.7
+    high: 2.3
