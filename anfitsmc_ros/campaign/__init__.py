@@ -13,6 +13,6 @@ from anfitsmc_ros.campaign.runner import fly_cases, run_cases, write_table
 from anfitsmc_ros.campaign.spec import Campaign, Quantity, SuccessRule, load_campaign
 from anfitsmc_ros.campaign.summary import summarize, wilson_interval
 
-__all__ = ['Campaign', 'Quantity', 'SuccessRule', 'draw_sample', 'fly_case', 'load_campaign',
-           'fly_cases', 'run_cases', 'sample_scenario', 'sample_seed', 'summarize', 'table_columns',
-           'wilson_interval', 'write_table']
+__all__ = ['Campaign', 'Quantity', 'SuccessRule', 'draw_sample', 'fly_case', 'fly_cases',
+           'load_campaign', 'run_cases', 'sample_scenario', 'sample_seed', 'summarize',
+           'table_columns', 'wilson_interval', 'write_table']
