@@ -368,12 +368,41 @@ def _shown(path: str | Path) -> str:
 
 
 def gain_file_text(law: str, gains: dict, header: list[str]) -> str:
-    """Return a complete controller param file for ``gains``, flying ``law``, with a header."""
+    """Return a complete controller param file for ``gains``, flying ``law``, with a header.
+
+    Floats are written in their shortest round-trip form (with a decimal point, so YAML and
+    ROS read doubles): the file flies bit for bit the gains the tuner flew. Lines stay within
+    99 columns.
+    """
     params = copy.deepcopy(gains)
     params['controller_type'] = law
-    body = yaml.safe_dump({'/**/controller': {'ros__parameters': params}},
-                          default_flow_style=None, sort_keys=False, width=96)
-    return ''.join(f'# {line}'.rstrip() + '\n' for line in header) + body
+    lines = [f'# {line}'.rstrip() for line in header]
+    lines += ['/**/controller:', '  ros__parameters:']
+    for key, value in params.items():
+        if isinstance(value, dict):
+            lines.append(f'    {key}:')
+            lines += [_yaml_entry(name, item, '      ') for name, item in value.items()]
+        else:
+            lines.append(_yaml_entry(key, value, '    '))
+    return '\n'.join(lines) + '\n'
+
+
+def _yaml_entry(key: str, value, indent: str) -> str:
+    if isinstance(value, list):
+        text = f'{indent}{key}: [' + ', '.join(_yaml_scalar(v) for v in value) + ']'
+        return '\n'.join(textwrap.wrap(text, width=99, subsequent_indent=indent + '  ',
+                                        break_long_words=False, break_on_hyphens=False))
+    return f'{indent}{key}: {_yaml_scalar(value)}'
+
+
+def _yaml_scalar(value) -> str:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return yaml.safe_dump(value, default_style=None).splitlines()[0]
+    text = repr(float(value))
+    mantissa, _, exponent = text.partition('e')
+    if exponent and '.' not in mantissa:        # YAML 1.1 reads 1e-05 as a string
+        text = f'{mantissa}.0e{exponent}'
+    return text
 
 
 def judge(heldout: Campaign, gains_by_law: dict, client=None,
@@ -427,7 +456,7 @@ def run(laws: list[str], space: SearchSpace, train: Campaign, heldout: Campaign,
         report['laws'][law] = {'train': result.cost, 'heldout': judged}
         header = textwrap.wrap(
             f'Controller node parameters: {law} gains tuned by anfitsmc_ros.campaign.tune '
-            '(docs/CONTROLLERS.md, "Robust tuning"). Only the parameters below (the '
+            '(docs/CONTROLLERS.md, "Robust tuning"). Only the parameters named here (the '
             f'{law} section and allocation) were searched; every other value is the start '
             f'file\'s ({start_source}). Optimizer: {report["optimizer"]}, '
             f'{len(space.laws[law])} parameters in log space ({_shown(space.source)}: '
