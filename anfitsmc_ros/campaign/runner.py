@@ -135,7 +135,9 @@ def fly_cases(campaign: Campaign, cases: list[tuple[str, int, dict | None]], cli
         return rows
     from distributed import as_completed
     # Sent once to every worker instead of once per task.
-    shared = client.scatter(campaign, broadcast=True)
+    # hash=False: a new key per call; scattering equal data again would share the old key, and
+    # releasing the old future (the previous generation of a tuning) would lose it.
+    shared = client.scatter(campaign, broadcast=True, hash=False)
     futures = client.map(fly_case, [shared] * len(cases), [c[0] for c in cases],
                          [c[1] for c in cases], [c[2] for c in cases], pure=False)
     order = {future.key: index for index, future in enumerate(futures)}

@@ -416,16 +416,21 @@ def judge(heldout: Campaign, gains_by_law: dict, client=None,
 def run(laws: list[str], space: SearchSpace, train: Campaign, heldout: Campaign, start: dict,
         output: Path, *, popsize: int, generations: int, seed: int, workers: int | None = None,
         scheduler: str | None = None, log: Callable[[str], object] = print,
-        start_source: str = 'config/controller.yaml') -> dict:
+        start_source: str = 'config/controller.yaml', client=None) -> dict:
     """Tune ``laws``, judge them held out and write the output folder; return ``tuning.json``.
 
-    The same arguments give the same files.
+    The cases fly on ``client`` if given, else on a cluster of ``workers`` (0: in this
+    process) or ``scheduler`` for the run's length. The same arguments give the same files.
     """
     output.mkdir(parents=True, exist_ok=True)
     import cma
     results: dict[str, LawResult] = {}
-    context = contextlib.nullcontext() if scheduler is None and workers == 0 else \
-        dask_client(workers, scheduler)
+    if client is not None:
+        context = contextlib.nullcontext(client)
+    elif scheduler is None and workers == 0:
+        context = contextlib.nullcontext()
+    else:
+        context = dask_client(workers, scheduler)
     with context as client:
         for law in laws:
             results[law] = tune_law(law, space, train, start, popsize=popsize,
