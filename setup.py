@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """ament_python packaging for anfitsmc_ros (also installable with pip into a venv)."""
 from glob import glob
 

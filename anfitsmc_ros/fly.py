@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """``fly``: fly a scenario through ROS 2 — plant, reference, controller and recorder as processes.
 
     python -m anfitsmc_ros.fly                         # the paper scenario, ANFITSMC, lockstep

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Flight reports from bags: PNG figures and the per-phase metrics (Markdown + JSON).
 
 The metrics are those of docs/CONTROL_LAW.md#metrics-and-phases.

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Batch simulation without ROS: fly a scenario with one or all controllers, print the metrics.
 
     python -m anfitsmc_ros.sim --scenario config/scenarios/paper.yaml --controller all

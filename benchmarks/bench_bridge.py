@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """MAVLink bridge: command -> packet latency (p50, p99) at 250 Hz and the bridge's CPU use.
 
     python benchmarks/bench_bridge.py [--seconds 10] [--rate 250]

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark of the ROS-free core: ANFITSMC update time per call, batch-simulator wall time.
 
     python benchmarks/bench_core.py [--repeats 5]

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Real-time MAVLink flights against their lockstep twin: how much the wall clock costs.
 
     python benchmarks/bench_mavlink_rt.py [--runs 5] [--duration 10] [--busy] [--domain-id 77]

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Recorder throughput: messages/s and MB/s it writes with zero drops, on this machine.
 
     python benchmarks/bench_recorder.py [--repeats 3]

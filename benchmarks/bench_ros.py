@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark: flights through ROS 2 with the real node processes (as ``fly`` runs them).
 
     python benchmarks/bench_ros.py [--repeat 3] [--real-time-s 10] [--domain-id 77]

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """ANFITSMC gain variants beyond the nominal world: the tables of docs/CONTROLLERS.md#robust-law.
 
     python benchmarks/robust_law.py paper|motor_loss|mismatch [--variants NAME ...]

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Shared fixtures: a private ROS_DOMAIN_ID per test and the environment for child processes."""
 from __future__ import annotations
 

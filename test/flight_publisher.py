@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """A stand-in for a flight's nodes: publishes every topic of a flight with real rclpy over DDS.
 
 Run as a child process by the recorder tests and benchmark::

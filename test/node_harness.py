@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Helpers for the node tests: node processes started as a user would, and an rclpy test node.
 
 The test node lives in the pytest process on the test's private ROS_DOMAIN_ID (its own rclpy

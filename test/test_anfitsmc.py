@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """ANFITSMC against docs/CONTROL_LAW.md, and the shared parts every law uses.
 
 The reaching identity, adaptive laws and anti-windup; the shared parts are allocation, the

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Reading flights back from bag files, the flight description, and repairing torn bags."""
 from __future__ import annotations
 

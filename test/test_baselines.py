@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The baselines of docs/CONTROL_LAW.md#baselines against their reaching laws.
 
 Also what they share with ANFITSMC.

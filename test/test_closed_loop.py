@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The paper scenario through the batch simulator, and ANFITSMC under faults beyond it.
 
 ANFITSMC at 100, 250 and 1000 Hz, and every baseline, on the disturbed flight

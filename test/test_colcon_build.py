@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The ROS-native build.
 
 `colcon build` of this ament_python package installs what `ros2 run` needs.

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Param-file loading without ROS: merge rules and errors that name file and key."""
 import re
 

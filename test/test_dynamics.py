@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The paper model, the rigid body, RK4 and the plant against independent computations."""
 from __future__ import annotations
 

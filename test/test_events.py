@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The event lines between a child and fly (core.events): strict JSON one way, tolerant back."""
 from __future__ import annotations
 

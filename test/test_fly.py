@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """fly as a user runs it: a child killed mid-flight, Ctrl-C, a bad scenario file."""
 from __future__ import annotations
 

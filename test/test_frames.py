@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Rotations: compared against matrices built independently from elementary rotations."""
 import math
 

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Gains: the shipped file is valid and holds Table 2.
 
 Invalid values are refused with the parameter and the rule named, by the same rules the ROS node

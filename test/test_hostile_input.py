@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Hostile input to the core: huge finite states, non-finite values, mutated scenario files.
 
 Property-based (Hypothesis) with a fixed, derandomized profile and no example database, so the

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The package's import graph: no circle, and every arrow points down the layers.
 
 The layers, bottom up (docs/ARCHITECTURE.md draws them):

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Lint as tests: ruff at the ament rules, and a licence header on every Python file.
 
 The ruff configuration is ``ruff.toml`` at the repository root (99 columns, pep257 docstrings,

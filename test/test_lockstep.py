@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """A lockstep flight through ROS equals the ROS-free batch simulator.
 
 The flight is ``fly``: plant_sim, reference, controller and recorder as processes. Same log,

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The mavlink_bridge node as a process: DDS on one side, MAVLink over UDP loopback on the other.
 
 The simulated vehicle (PX4 profile) runs in this test process; a test node stands in for the

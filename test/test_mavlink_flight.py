@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """End to end through MAVLink: controller node -> bridge node -> UDP loopback -> simulated PX4
 -> telemetry -> bridge -> controller, real processes over DDS and UDP.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Frames, setpoint encoding and telemetry parsing of the MAVLink side, on real MAVLink bytes."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The bridge's link state machine against the simulated PX4/ArduPilot, over UDP on loopback.
 
 Real MAVLink 2 bytes through real sockets: the simulated vehicle runs in a thread with its own

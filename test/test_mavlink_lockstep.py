@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Lockstep MAVLink flights: repeatable, load-independent, and equal to the batch twin.
 
 Real processes: controller and bridge over DDS, the bridge and the vehicle sim over UDP

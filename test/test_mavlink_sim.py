@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The simulated vehicle on its own: its command line as ``ros2 run`` starts it, its loops.
 
 The command line runs as a real process; the loops are checked against the rotors of

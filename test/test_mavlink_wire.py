@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """What one forged or stray packet can do to a link: signing, datagrams, peers.
 
 Real MAVLink 2 bytes from pymavlink encoders, over pseudo-terminals (a radio link, where anyone

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Message <-> core conversions: frames, stamps, trajectories, internals, against numpy."""
 from __future__ import annotations
 

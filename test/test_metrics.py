@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Metrics against hand computations on synthetic logs; divergence detection."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The "+" mixer against rigid-body statics, its inverse, its limits; the vehicle file's checks."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The controller node as a real process over DDS, driven by a test node playing the plant.
 
 Checks: one command of the odometry's stamp per odometry, equal to the core controller fed the

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Two vehicles on one ROS domain, one namespace each (/uav1, /uav2).
 
 Reference, controller and plant_sim are started directly with ``-r __ns:=...``, the shipped

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Parameters of the controller, plant_sim and reference nodes.
 
 What a param file or a ``-p`` override of the wrong type or range gets (exit 2, one line naming

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """plant_sim as a real process, with a test node playing the controller over DDS."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The plant family: X and "+" layouts, motor lag, drag, stuck motors, plant errors, sensing.
 
 Each is checked against an independent computation: the mixer against rotor positions and

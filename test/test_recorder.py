@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The recorder against real publishers over DDS: complete bags, signals, what SIGKILL leaves."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """References: the paper's helix, waypoints, knot interpolation, and scenario specs."""
 from __future__ import annotations
 

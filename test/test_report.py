@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Reports from bags: metrics against independent computations, figures, the comparison."""
 from __future__ import annotations
 

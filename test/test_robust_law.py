@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Robust adaptation and anti-windup options of ANFITSMC (docs/CONTROL_LAW.md#robust-adaptation).
 
 Leakage against its closed form, the dead zone, the per-channel anti-windup, and the motor-loss

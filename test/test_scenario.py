@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Scenario files: the shipped ones, schedule values at chosen times, malformed files refused."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The batch closed loop (lockstep, knots, divergence) and the ``sim`` command line."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Sign-preserving powers and the epsilon-floored power, against numpy's own arithmetic."""
 from __future__ import annotations
 

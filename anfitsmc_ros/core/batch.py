@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The ROS-free closed loop: plant and controller stepped in integer-nanosecond control steps.
 
 It follows the lockstep of docs/SYSTEM_RULES.md#lockstep exactly, so a flight through ROS

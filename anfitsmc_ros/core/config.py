@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Loading ROS 2 parameter files and scenario files without ROS.
 
 Parameter files use the ROS 2 layout ``node_name: {ros__parameters: {...}}``; the wildcard

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Vehicle models as right-hand sides ``f(t, x, u, params) -> dx/dt`` and an RK4 step.
 
 Two models, both taking the :class:`~anfitsmc_ros.core.vehicle.VehicleParams` of

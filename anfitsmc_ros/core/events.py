@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The event lines a child process prints on stdout for ``fly``: one JSON object per line.
 
 A line is ``{"event": NAME, ...fields}`` in strict JSON (numpy values as plain numbers, NaN and

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Rotations: quaternions (w, x, y, z), ZYX Euler angles and their rates. No ROS.
 
 The quaternion ``q`` rotates body (FLU) vectors into the world (ENU): ``v_world = R(q) v_body``.

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The controller internals vector: one flat float64 array per control step, self-describing.
 
 Published on ``controller/internals`` as std_msgs/Float64MultiArray whose ``layout.dim`` lists

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Flight logs and the per-phase metrics of docs/CONTROL_LAW.md#metrics-and-phases.
 
 A :class:`FlightLog` is the stack of controller-internals vectors (``core.internals``), one row

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The rotor mixing of the "+" (the paper's) and X layouts and the input limits they imply.
 
 See docs/CONTROL_LAW.md#rotor-mixing-and-input-limits.

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The simulated vehicle: a model, its disturbance and fault schedules, stepped in integer ns.
 
 ``Plant.step(inputs, duration_ns)`` holds the commanded inputs ``U_ra`` constant over the

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Reference trajectories: the paper's helix, hover, smooth waypoints, and knot interpolation.
 
 Every trajectory has ``sample(t_s) -> ReferenceSample`` (position, velocity, acceleration, yaw

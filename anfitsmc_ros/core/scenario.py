@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Scenario files: reference, initial state, duration, disturbance and fault schedules, rates.
 
 A scenario is a plain YAML mapping (see ``config/scenarios/paper.yaml`` and docs/CORE.md)::

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Odometry as a flight stack delivers it: delayed, noisy samples of the plant's state.
 
 One implementation for both loops: the batch simulator (``core.batch``) and the ``plant_sim``

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Integer-nanosecond control time, so ROS stamps and the batch simulator agree bit for bit."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The small data types every part of the package exchanges.
 
 Conventions (REP-103): world frame ENU, body frame FLU, quaternions ``(w, x, y, z)`` rotating

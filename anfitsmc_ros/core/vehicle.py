@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The vehicle parameters (Table 1 and the rotor constants) from ``config/vehicle.yaml``.
 
 The file is a ROS 2 parameter file (``/**: ros__parameters: vehicle: {...}``) so that the

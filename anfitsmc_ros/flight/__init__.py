@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Flight orchestration for ``fly``.
 
 Child processes, their command lines and events, progress, results, the simulated flight

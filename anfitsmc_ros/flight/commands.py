@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The command lines of a flight's children: the nodes, the recorder, the simulated vehicle.
 
 Each node runs as ``python -m anfitsmc_ros.nodes.<name> --ros-args`` with the param files of

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The event stream from one child to ``fly``: its stdout lines, parsed (``core.events``)."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """``fly --mavlink``: controller -> bridge -> MAVLink (UDP loopback) -> simulated vehicle -> back.
 
 The child processes, in start order (one :class:`ProcessGroup`, so they are started, watched

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The output folder of ``fly``: what may be written into, and what an earlier run left.
 
 ``fly --output DIR`` writes ``DIR/flight.json`` (the marker: which run wrote the folder, and

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Child process supervision: start the nodes of a flight, watch them, stop them in stages.
 
 Children are stopped with SIGINT, then SIGTERM, then SIGKILL (each after a timeout). While fly

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The progress display of a simulated flight: plant_sim's progress events as one line."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """What a flight leaves: its result, the metrics from its bag, and the verdicts fly reports.
 
 Metrics come from the bag (``bag.read_flight_log`` + ``core.metrics.compute_metrics``): one

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """A simulated flight: recorder, reference, controller and plant_sim as child processes.
 
 plant_sim starts once the recorder has matched the reference's and the controller's

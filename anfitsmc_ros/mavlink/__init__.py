@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """MAVLink side of the package; pymavlink only, no rclpy.
 
 Frames, setpoints, telemetry, the link state machine and a simulated vehicle.

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """COMMAND_LONG with acknowledgement: send, wait for COMMAND_ACK, re-send, give up.
 
 Every COMMAND_LONG waits for its COMMAND_ACK; without one within ``timeout_s`` it is re-sent

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The companion's per-step state, ROS-free: the bridge node and the batch twin both use it.
 
 - :class:`CommandPairer`: ``cmd_wrench`` + ``cmd_attitude`` halves with one stamp -> one

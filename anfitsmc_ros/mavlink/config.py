@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The companion link's settings: :class:`LinkConfig`, validated from the bridge's parameters."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The wire end both sides of a link read and write through: frames, signatures, one peer.
 
 pymavlink on its own parses across UDP datagrams, takes every UDP sender as a destination, and

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The companion's failsafes, checked by the link thread at every tick.
 
 - No autopilot heartbeat for ``heartbeat_timeout_s``: report, stop streaming (the stream resumes

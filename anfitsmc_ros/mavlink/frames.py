@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """ENU/FLU (ROS, REP-103) <-> NED/FRD (MAVLink, PX4/ArduPilot) conversions, as MAVROS does them.
 
 Vectors: world ENU -> NED is ``(x, y, z) -> (y, x, -z)``; body FLU -> FRD is

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The companion side of the MAVLink link: connection, heartbeats, mode and arming, failsafe.
 
 One :class:`MavlinkLink` per autopilot. A background thread reads the connection, dispatches

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Flight modes of PX4 and ArduPilot Copter as they appear in HEARTBEAT.custom_mode.
 
 PX4 packs its main mode in bits 16..23 and its sub mode (AUTO.*) in bits 24..31 of custom_mode;

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The companion's offboard-mode request and the ArduPilot parameters it depends on.
 
 - The offboard mode (PX4 OFFBOARD, ArduPilot GUIDED / GUIDED_NOGPS) is wanted on request and

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Building the setpoint messages the autopilot takes, from the controller's command (ENU/FLU).
 
 Modes (docs/SYSTEM_RULES.md#mavlink-bridge, docs/HARDWARE.md#1-which-mode-for-which-firmware):

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Autopilot telemetry (NED/FRD) -> ``core.types.VehicleState`` (ENU/FLU).
 
 Two sources, as the autopilot is configured to stream them:

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The batch twin of the lockstep MAVLink flight: the same closed loop in one process.
 
 Per control step k (flight time t_k), in the order of the lockstep flight

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """``mavlink_vehicle_sim``: the simulated PX4/ArduPilot vehicle (:mod:`anfitsmc_ros.mavlink.sim`).
 
 Run it with ``mavlink_vehicle_sim --ros-args --params-file config/vehicle_sim.yaml`` (as

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """What both ends of a link do alike on the wire: the signing key, bad-data counting.
 
 The companion link (:mod:`anfitsmc_ros.mavlink.link`) and the simulated vehicle

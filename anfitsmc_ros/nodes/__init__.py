@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Thin rclpy nodes: each translates messages to and from the ROS-free core (anfitsmc_ros.core)."""
 
 from __future__ import annotations

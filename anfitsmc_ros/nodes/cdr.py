@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Serialized (CDR) forms of the per-step messages, written and read without message objects.
 
 A lockstep step moves one odometry and three command messages. Building them as rclpy message

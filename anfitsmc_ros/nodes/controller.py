@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The ``controller`` node: odometry + reference in, thrust/torque and attitude commands out.
 
 Every valid odometry message is answered by one ``cmd_wrench`` and one ``cmd_attitude`` with the

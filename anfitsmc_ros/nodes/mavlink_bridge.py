@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The ``mavlink_bridge`` node: controller commands to the autopilot, its telemetry back as ``odom``.
 
 A thin translator around ``anfitsmc_ros.mavlink.link.MavlinkLink`` (which holds every MAVLink

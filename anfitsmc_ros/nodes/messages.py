@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Conversions between ROS messages and the core's types. No node logic here.
 
 Frames (REP-103/105): ``nav_msgs/Odometry`` carries the pose in ``odom`` (ENU) and the twist in

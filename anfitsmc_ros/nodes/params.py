@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Node parameters that no param file, override or ``set_parameters`` can turn into a traceback.
 
 rcl resolves a node's parameters from its ``--params-file``s and ``-p`` overrides; the nodes of

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The ``plant_sim`` node: the simulated vehicle, and the clock of a simulated flight.
 
 ``odom`` is what the scenario's sensing model (``core.sensing``: delay, noise) makes of the

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The QoS profile of every topic of the package, in one place.
 
 Every publisher and subscriber (controller, plant_sim, reference, mavlink_bridge, recorder) takes

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """``recorder``: every topic of a flight into a rosbag2 bag (MCAP storage), written with rosbags.
 
 Subscriptions are raw: the serialized CDR bytes go into the bag untouched, with the node clock's

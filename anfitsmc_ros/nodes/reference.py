@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The ``reference`` node: the scenario's trajectory as knots, published once on ``reference``.
 
 The trajectory is sampled at the control period (``core.reference.trajectory_knots``), the very

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The controllers behind one small interface (``types.Controller``).
 
 ``make_controller(name, vehicle, gains, dt_s)`` builds one of :data:`CONTROLLER_TYPES`; the gains

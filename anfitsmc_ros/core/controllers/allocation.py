@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """From virtual accelerations to collective thrust and desired roll/pitch (docs/CONTROL_LAW.md).
 
 Plain floats and ``math``: this runs once per control update. The thrust and torque limits come

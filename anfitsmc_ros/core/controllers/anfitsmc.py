@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """ANFITSMC: adaptive non-singular fast integral terminal sliding mode control.
 
 Written out, with the derivation of M and N, in docs/CONTROL_LAW.md.

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """What every law shares: errors, allocation, command filter, torque assembly, saturation.
 
 A law only supplies the commanded second derivative of each channel (:meth:`_axis_law`) and what

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Second-order command filter for the desired roll and pitch (docs/CONTROL_LAW.md).
 
 ``x'' = wn^2 (u - x) - 2 zeta wn x'`` discretised exactly for an input held over one control

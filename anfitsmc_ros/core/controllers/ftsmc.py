@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """FTSMC baseline (docs/CONTROL_LAW.md#baselines): fast terminal sliding mode, no adaptation.
 
     s = de + alpha e + beta sig(e)^(q/p)                          0 < q/p < 1

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Controller gains: the one place their rules live, their validation and loading.
 
 The ROS node builds its ParameterDescriptors from :func:`gain_rules` and refuses a

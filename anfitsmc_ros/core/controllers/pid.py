@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Cascaded PID baseline (docs/CONTROL_LAW.md#baselines), the structure PX4 flies.
 
 Outer loop: position PID with acceleration feed-forward gives the virtual acceleration; the

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Sign-preserving powers and the epsilon-floored power of the sliding-mode laws.
 
 Plain floats and the ``math`` module: these run six times per control update.

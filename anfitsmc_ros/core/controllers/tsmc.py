@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """TSMC baseline (docs/CONTROL_LAW.md#baselines): terminal sliding mode, no adaptation.
 
     s = de + beta sig(e)^(q/p)                                    0 < q/p < 1

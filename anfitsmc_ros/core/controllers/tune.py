@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Tune a controller's gains the way every law in the comparison was tuned.
 
 Why one method for all: docs/CONTROL_LAW.md#baselines; results: docs/CONTROLLERS.md.

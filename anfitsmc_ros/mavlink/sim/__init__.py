@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """A simulated vehicle behind a MAVLink endpoint: the rigid-body plant with its own autopilot.
 
 The plant is ``core.plant`` (rigid-body model, the scenario's disturbances and faults). In front

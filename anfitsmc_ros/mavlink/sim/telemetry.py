@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """What the simulated vehicle sends: its HEARTBEAT and its telemetry of a state (NED/FRD)."""
 from __future__ import annotations
 

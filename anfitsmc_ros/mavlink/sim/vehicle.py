@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The simulated vehicle: its autopilot's rules in front of the rigid-body plant.
 
 See :mod:`anfitsmc_ros.mavlink.sim` for the rules it keeps.
