@@ -19,8 +19,9 @@ from anfitsmc_ros.core.plant import Plant
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.core.vehicle import load_vehicle
 from anfitsmc_ros.mavlink.sim import SimConfig
-from anfitsmc_ros.mavlink.sim.control import (InnerLoops, px4_rate_setpoint,
-                                              sqrt_controller)
+from anfitsmc_ros.mavlink.sim.ardupilot_loops import sqrt_controller
+from anfitsmc_ros.mavlink.sim.control import InnerLoops
+from anfitsmc_ros.mavlink.sim.px4_loops import px4_rate_setpoint
 
 DT_S = 0.004                      # rate_hz 250 of config/vehicle_sim.yaml
 VEHICLE = load_vehicle()
