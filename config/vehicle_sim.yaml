@@ -9,7 +9,10 @@ mavlink_vehicle_sim:
     scenario: 'hover'                      # config/scenarios/<name>.yaml or a path: initial state, disturbances
     rate_hz: 250.0                         # autopilot loop and physics hand-over (Hz); RK4 at the scenario's step
     heartbeat_period_s: 1.0
-    telemetry_rates_hz:                    # default streams (Hz, 0 = off) until SET_MESSAGE_INTERVAL changes them
+    # Streams: the firmware's defaults (mavlink/sim/streams.py: PX4 onboard link; ArduPilot none
+    # until asked), these replace some (Hz, 0 = off); SET_MESSAGE_INTERVAL changes them at run time.
+    # The bridge asks for what it uses; ODOMETRY off here so that it reads one telemetry source.
+    telemetry_rates_hz:
       LOCAL_POSITION_NED: 50.0
       ATTITUDE_QUATERNION: 50.0
       ODOMETRY: 0.0
@@ -37,3 +40,12 @@ mavlink_vehicle_sim:
     climb_rate_up_mps: 2.5                 # climb-rate semantics: thrust 1.0 (PILOT_SPEED_UP)
     climb_rate_down_mps: 1.5               # thrust 0.0 (PILOT_SPEED_DN)
     signing_key_file: ''                   # file with the 32-byte MAVLink 2 signing key; '' = unsigned
+    # Both
+    home_lat_deg: 47.397742                # home = origin of the local ENU frame (PX4 SITL's default home)
+    home_lon_deg: 8.545594
+    home_alt_m: 488.0                      # m AMSL
+    battery_cells: 4                       # LiPo 4S: 16.8 V full, 14.0 V empty (linear)
+    battery_capacity_mah: 5000.0
+    battery_current_a: 15.0                # drawn while armed
+    rtl_altitude_m: 10.0                   # RTL climbs to this height above home (RTL_RETURN_ALT / RTL_ALT)
+    position_estimate: true                # false: no GPS/vision, position modes refused

@@ -8,10 +8,11 @@ from pymavlink.dialects.v20 import common as mavlink
 from anfitsmc_ros.core.config import ConfigError, ParamReader, dataclass_defaults
 from anfitsmc_ros.mavlink import modes
 
-#: The telemetry the vehicle streams, in the order it sends them (position before attitude).
-TELEMETRY_IDS = {'LOCAL_POSITION_NED': mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-                 'ATTITUDE_QUATERNION': mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
-                 'ODOMETRY': mavlink.MAVLINK_MSG_ID_ODOMETRY}
+#: The messages the vehicle can stream, in the order it sends them when several are due at once
+#: (position before attitude: the bridge pairs each attitude with the latest position).
+TELEMETRY_IDS = {name: getattr(mavlink, f'MAVLINK_MSG_ID_{name}') for name in (
+    'SYS_STATUS', 'EXTENDED_SYS_STATE', 'HOME_POSITION', 'BATTERY_STATUS', 'GLOBAL_POSITION_INT',
+    'LOCAL_POSITION_NED', 'ODOMETRY', 'ATTITUDE', 'ATTITUDE_QUATERNION')}
 
 
 @dataclass
@@ -25,8 +26,9 @@ class SimConfig:
     scenario: str = 'hover'
     rate_hz: float = 250.0
     heartbeat_period_s: float = 1.0
-    #: LOCAL_POSITION_NED, ATTITUDE_QUATERNION, ODOMETRY
-    telemetry_rates_hz: tuple = (50.0, 50.0, 0.0)
+    #: (message name, Hz) pairs that replace the firmware's default rate (0 = off); the
+    #: defaults are in :mod:`.streams`
+    telemetry_rates_hz: tuple = ()
     odometry_child_frame: str = 'body_frd'
     offboard_stream_s: float = 1.0
     offboard_loss_timeout_s: float = 1.0
@@ -47,6 +49,18 @@ class SimConfig:
     climb_rate_up_mps: float = 2.5
     climb_rate_down_mps: float = 1.5
     signing_key_file: str = ''
+    #: Geodetic origin of the local ENU frame, also the home position (deg, deg, m AMSL)
+    home_lat_deg: float = 47.397742
+    home_lon_deg: float = 8.545594
+    home_alt_m: float = 488.0
+    #: The battery: cells in series, capacity, current drawn while armed (a constant)
+    battery_cells: int = 4
+    battery_capacity_mah: float = 5000.0
+    battery_current_a: float = 15.0
+    #: RTL climbs to this height above home (if lower) before it returns and lands (m)
+    rtl_altitude_m: float = 10.0
+    #: False: no position estimate (no GPS / vision): position modes are refused
+    position_estimate: bool = True
 
     @classmethod
     def from_params(cls, params: dict, source: str = '<vehicle_sim>') -> 'SimConfig':
@@ -58,7 +72,7 @@ class SimConfig:
         if not isinstance(rates, dict) or set(rates) - set(TELEMETRY_IDS):
             raise ConfigError(source, 'telemetry_rates_hz',
                               f'must map some of {tuple(TELEMETRY_IDS)} to rates (Hz)')
-        rate = ParamReader(rates, source, dict(zip(TELEMETRY_IDS, defaults['telemetry_rates_hz'])))
+        rate = ParamReader(rates, source, {})
         return cls(
             connection=read.text('connection', 'must be a pymavlink connection string',
                                  allow_empty=False),
@@ -68,8 +82,8 @@ class SimConfig:
             scenario=read.text('scenario', 'must be a scenario name or file'),
             rate_hz=read.number('rate_hz', positive=True, maximum=2000.0),
             heartbeat_period_s=read.number('heartbeat_period_s', positive=True),
-            telemetry_rates_hz=tuple(rate.number(k, minimum=0.0, maximum=1000.0)
-                                     for k in TELEMETRY_IDS),
+            telemetry_rates_hz=tuple((k, rate.number(k, minimum=0.0, maximum=1000.0))
+                                     for k in TELEMETRY_IDS if k in rates),
             odometry_child_frame=read.choice('odometry_child_frame', ('body_frd', 'local_ned')),
             offboard_stream_s=read.number('offboard_stream_s', minimum=0.0),
             offboard_loss_timeout_s=read.number('offboard_loss_timeout_s', positive=True),
@@ -90,4 +104,12 @@ class SimConfig:
             climb_rate_up_mps=read.number('climb_rate_up_mps', positive=True),
             climb_rate_down_mps=read.number('climb_rate_down_mps', positive=True),
             signing_key_file=read.text('signing_key_file', 'must be a file path (or empty: off)'),
+            home_lat_deg=read.number('home_lat_deg', minimum=-90.0, maximum=90.0),
+            home_lon_deg=read.number('home_lon_deg', minimum=-180.0, maximum=180.0),
+            home_alt_m=read.number('home_alt_m', minimum=-1000.0, maximum=10000.0),
+            battery_cells=read.integer('battery_cells', 1, 14),
+            battery_capacity_mah=read.number('battery_capacity_mah', positive=True),
+            battery_current_a=read.number('battery_current_a', minimum=0.0, maximum=500.0),
+            rtl_altitude_m=read.number('rtl_altitude_m', positive=True, maximum=500.0),
+            position_estimate=read.flag('position_estimate'),
         )

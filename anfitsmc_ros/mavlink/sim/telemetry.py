@@ -50,3 +50,89 @@ def telemetry_message(msg_id: int, st: VehicleState, t_ms: int, odometry_child_f
         t_ms * 1000, mavlink.MAV_FRAME_LOCAL_NED, child, *(float(x) for x in p),
         [float(x) for x in q], *(float(x) for x in v), *(float(x) for x in w),
         nan21, nan21, 0, mavlink.MAV_ESTIMATOR_TYPE_NAIVE, 100)
+
+
+#: Mean Earth radius (m) of the local tangent-plane conversion (PX4's map projection uses it).
+EARTH_RADIUS_M = 6371000.0
+#: The subsystems SYS_STATUS reports present, enabled and healthy (PREARM_CHECK: the checks pass).
+SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+           | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+           | mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+           | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+           | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+           | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mavlink.MAV_SYS_STATUS_AHRS
+           | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
+#: ... and these too while the vehicle has a position estimate.
+POSITION_SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_GPS
+                    | mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL)
+
+
+def enu_to_geodetic(position_m, home: tuple) -> tuple[float, float, float]:
+    """(lat deg, lon deg, alt m AMSL) of a local ENU position; ``home`` is the frame's origin."""
+    lat0, lon0, alt0 = home
+    lat = lat0 + math.degrees(float(position_m[1]) / EARTH_RADIUS_M)
+    lon = lon0 + math.degrees(float(position_m[0])
+                              / (EARTH_RADIUS_M * math.cos(math.radians(lat0))))
+    return lat, lon, alt0 + float(position_m[2])
+
+
+def attitude(st: VehicleState, t_ms: int):
+    """ATTITUDE: NED/FRD Euler angles (rad) and body rates (rad/s)."""
+    q = quat_enu_flu_to_ned_frd(st.quaternion_wxyz)
+    w, x, y, z = (float(v) for v in q)
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    rates = flu_to_frd(st.body_rates_radps)
+    return mavlink.MAVLink_attitude_message(t_ms, roll, pitch, yaw, *(float(r) for r in rates))
+
+
+def global_position_int(st: VehicleState, t_ms: int, home: tuple, ground_z_m: float):
+    """GLOBAL_POSITION_INT of a local state (degE7, mm, cm/s; relative_alt above the ground)."""
+    lat, lon, alt = enu_to_geodetic(st.position_m, home)
+    v = enu_to_ned(st.velocity_mps)
+    north, east = _heading_ne(st)
+    yaw_cdeg = int(round(math.degrees(math.atan2(east, north)) * 100.0)) % 36000
+    return mavlink.MAVLink_global_position_int_message(
+        t_ms, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)),
+        int(round((float(st.position_m[2]) - ground_z_m) * 1000.0)),
+        *(int(round(float(c) * 100.0)) for c in v), yaw_cdeg)
+
+
+def _heading_ne(st: VehicleState) -> tuple[float, float]:
+    # The body x axis in ENU, as (north, east): atan2(east, north) is the NED heading.
+    forward = quat_to_rotation_matrix(st.quaternion_wxyz)[:, 0]
+    return float(forward[1]), float(forward[0])
+
+
+def home_position(home: tuple, ground_z_m: float):
+    """HOME_POSITION: home on the ground at the local origin (x, y, z in NED)."""
+    lat, lon, alt = enu_to_geodetic((0.0, 0.0, ground_z_m), home)
+    return mavlink.MAVLink_home_position_message(
+        int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)),
+        0.0, 0.0, -ground_z_m, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)
+
+
+def extended_sys_state(landed_state: int):
+    """EXTENDED_SYS_STATE of a multicopter (no VTOL) in ``landed_state``."""
+    return mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_UNDEFINED,
+                                                      landed_state)
+
+
+def sys_status(battery, position_estimate: bool):
+    """SYS_STATUS: the sensors (all healthy), the battery's voltage, current, remaining %."""
+    sensors = SENSORS | (POSITION_SENSORS if position_estimate else 0)
+    return mavlink.MAVLink_sys_status_message(
+        sensors, sensors, sensors, 200, int(round(battery.voltage_v * 1000.0)),
+        int(round(battery.current_a * 100.0)), int(round(battery.remaining_pct)),
+        0, 0, 0, 0, 0, 0)
+
+
+def battery_status(battery):
+    """BATTERY_STATUS of the one pack: per-cell voltages (mV), current, consumed, remaining."""
+    cell_mv = int(round(battery.voltage_v / battery.cells * 1000.0))
+    cells = [cell_mv] * battery.cells + [65535] * (10 - battery.cells)
+    return mavlink.MAVLink_battery_status_message(
+        0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767, cells,
+        int(round(battery.current_a * 100.0)), int(round(battery.consumed_mah)), -1,
+        int(round(battery.remaining_pct)))

@@ -23,9 +23,14 @@ from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.core.vehicle import VehicleParams, load_vehicle
 from anfitsmc_ros.mavlink import modes
 from anfitsmc_ros.mavlink.frames import frd_to_flu, quat_ned_frd_to_enu_flu
-from anfitsmc_ros.mavlink.sim.config import TELEMETRY_IDS, SimConfig
+from anfitsmc_ros.mavlink.sim import requests
+from anfitsmc_ros.mavlink.sim.autopilot_modes import AutopilotModes
+from anfitsmc_ros.mavlink.sim.battery import Battery
+from anfitsmc_ros.mavlink.sim.config import SimConfig
 from anfitsmc_ros.mavlink.sim.control import InnerLoops
-from anfitsmc_ros.mavlink.sim.telemetry import heartbeat, telemetry_message
+from anfitsmc_ros.mavlink.sim.params import ParamServer, config_mapping
+from anfitsmc_ros.mavlink.sim.streams import StreamSchedule
+from anfitsmc_ros.mavlink.sim.telemetry import heartbeat
 from anfitsmc_ros.mavlink.wire import count_bad_data, enable_signing, param_name
 
 mavutil.set_dialect('common')
@@ -69,9 +74,14 @@ class VehicleSim:
         self.setpoint = None              # (kind, payload, receive time)
         self.stream_start_s: float | None = None
         self.last_setpoint_s: float | None = None
-        self.intervals_s = {mid: (1.0 / r if r > 0 else 0.0)
-                            for mid, r in zip(TELEMETRY_IDS.values(), config.telemetry_rates_hz)}
-        self._next_due = {mid: 0.0 for mid in self.intervals_s}
+        self.streams = StreamSchedule(config.profile, config.telemetry_rates_hz)
+        self.intervals_s = self.streams.intervals_s     # message id -> interval (s), 0 = off
+        self.autopilot = AutopilotModes(config, self.loops)
+        self.battery = Battery(config.battery_cells, config.battery_capacity_mah,
+                               config.battery_current_a)
+        self.params = ParamServer(config, self._send, self._statustext,
+                                  lambda mapping: SimConfig.from_params(mapping))
+        self._last_step_s: float | None = None
         self._next_heartbeat_s = 0.0
         self.counters = {'setpoints': 0, 'commands': 0, 'arm_requests': 0, 'mode_requests': 0,
                          'rejected_unsigned': 0, 'bad_crc': 0, 'garbage_bytes': 0,
@@ -165,6 +175,9 @@ class VehicleSim:
             self._drain()
             now_s = self._clock()
             self._failsafes(now_s)
+            if self._last_step_s is not None:
+                self.battery.update(now_s - self._last_step_s, self.armed)
+            self._last_step_s = now_s
             if self.flying:
                 inputs = self._control(now_s)
                 self.plant.step(inputs, self.period_ns)
@@ -184,8 +197,11 @@ class VehicleSim:
             self._command(msg)
         elif kind == 'SET_ATTITUDE_TARGET':
             self._setpoint('attitude_target', msg, now_s)
-        elif kind == 'PARAM_REQUEST_READ' and self.config.profile == modes.ARDUPILOT:
-            self._param_value(msg)
+        elif self.params.handle(msg):
+            pass
+        elif kind == 'REQUEST_DATA_STREAM' and self.config.profile == modes.ARDUPILOT:
+            self.streams.request_data_stream(msg.req_stream_id, msg.req_message_rate,
+                                             bool(msg.start_stop))
         elif kind == 'SET_ACTUATOR_CONTROL_TARGET':
             if self.config.profile == modes.PX4 and msg.group_mlx == 0:
                 self._setpoint('actuator', msg, now_s)
@@ -201,15 +217,6 @@ class VehicleSim:
             self.stream_start_s = now_s     # a gap starts a new stream (PX4 needs > 2 Hz)
         self.last_setpoint_s = now_s
         self.setpoint = (kind, msg, now_s)
-
-    def _param_value(self, msg) -> None:
-        name = param_name(msg)
-        values = {'GUID_OPTIONS': float(self.config.guid_options),
-                  'ATC_ANGLE_BOOST': 1.0 if self.config.angle_boost else 0.0}
-        if name in values:
-            self._send(mavlink.MAVLink_param_value_message(
-                name.encode(), values[name], mavlink.MAV_PARAM_TYPE_INT32, len(values),
-                list(values).index(name)))
 
     # --- commands -----------------------------------------------------------------------------
 
@@ -228,22 +235,17 @@ class VehicleSim:
         elif cmd == mavlink.MAV_CMD_NAV_LAND:
             self._enter_land()
             self._ack(msg, mavlink.MAV_RESULT_ACCEPTED)
-        elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-            mid, interval_us = int(msg.param1), msg.param2
-            if mid not in self.intervals_s:
-                self._ack(msg, mavlink.MAV_RESULT_DENIED)
-                return
-            if interval_us < 0:
-                self.intervals_s[mid] = 0.0
-            elif interval_us > 0:
-                self.intervals_s[mid] = interval_us * 1e-6
-            self._next_due[mid] = 0.0
-            self._ack(msg, mavlink.MAV_RESULT_ACCEPTED)
+        elif cmd in requests.COMMANDS:
+            requests.command(self, msg)
         else:
             self._ack(msg, mavlink.MAV_RESULT_UNSUPPORTED)
 
     def _arm(self, arm: bool, force: bool) -> int:
         if arm:
+            refusal = None if self.armed else self.autopilot.arm_refusal(self.custom_mode)
+            if refusal is not None:
+                self._statustext(refusal, mavlink.MAV_SEVERITY_CRITICAL)
+                return self.autopilot.refused_result()
             if not self.armed:
                 self.armed = True
                 self.flying = True
@@ -264,15 +266,19 @@ class VehicleSim:
     def _set_mode(self, msg) -> int:
         if int(msg.param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED == 0:
             return mavlink.MAV_RESULT_UNSUPPORTED
-        request = modes.requested_mode(self.config.profile, msg.param2, msg.param3)
-        if request is None:    # PX4's commander denies an unknown mode, ArduPilot fails it
+        mode = self.autopilot.requested(msg.param2, msg.param3)
+        if mode is None:    # PX4's commander denies an unknown mode, ArduPilot fails it
             return (mavlink.MAV_RESULT_DENIED if self.config.profile == modes.PX4
                     else mavlink.MAV_RESULT_FAILED)
-        kind, custom_mode = request
+        refusal = self.autopilot.entry_refusal(mode)
+        if refusal is not None:
+            return refusal
+        custom_mode = mode.custom_mode
         now_s = self._clock()
-        if kind == modes.LAND:
+        self.autopilot.entered(custom_mode)
+        if mode.behaviour == modes.LAND:
             self._enter_land()
-        elif kind == modes.HOLD:
+        elif mode.behaviour != modes.OFFBOARD:
             self._enter_hold(custom_mode)
         elif self.config.profile == modes.PX4:
             if (self.stream_start_s is None or self.last_setpoint_s is None
@@ -315,8 +321,8 @@ class VehicleSim:
         return modes.is_offboard(self.config.profile, self.custom_mode)
 
     def landing(self) -> bool:
-        """True in AUTO.LAND / LAND."""
-        return self.custom_mode == modes.land_mode(self.config.profile)
+        """True while descending to land: AUTO.LAND / LAND, or RTL's last phase."""
+        return self.autopilot.landing(self.custom_mode)
 
     def _failsafes(self, now_s: float) -> None:
         if not self.in_offboard() or self.config.profile != modes.PX4:
@@ -348,12 +354,7 @@ class VehicleSim:
                 yaw = float(quat_to_euler(st.quaternion_wxyz)[2])
                 thrust = self.loops.climb_rate_thrust(st, 0.0)
                 return self.loops.attitude(st, euler_to_quat(0.0, 0.0, yaw), thrust)
-        target = self.hold_position.copy()
-        velocity_sp = np.zeros(3)
-        if self.landing():
-            target[2] = st.position_m[2]
-            velocity_sp[2] = -cfg.land_speed_mps
-        return self.loops.position(st, target, velocity_sp, self.hold_yaw, self.landing())
+        return self.autopilot.inputs(st, self.custom_mode, self.hold_position, self.hold_yaw)
 
     def _track_setpoint(self, st: VehicleState) -> list[float]:
         kind, msg, _ = self.setpoint
@@ -391,12 +392,10 @@ class VehicleSim:
         if now_s >= self._next_heartbeat_s:
             self._next_heartbeat_s = now_s + self.config.heartbeat_period_s
             self._send(heartbeat(self.config.profile, self.armed, self.custom_mode))
-        st = self.state()
-        t_ms = self.time_boot_ms()
-        for mid in TELEMETRY_IDS.values():      # position before attitude: see telemetry.py
-            interval = self.intervals_s[mid]
-            if interval <= 0.0 or now_s < self._next_due[mid]:
-                continue
-            self._next_due[mid] = max(self._next_due[mid] + interval, now_s - interval)
-            self._send(telemetry_message(mid, st, t_ms, self.config.odometry_child_frame))
-            self.counters['telemetry_sent'] += 1
+        due = self.streams.due(now_s)
+        if due:
+            st = self.state()
+            t_ms = int((now_s - self._boot_s) * 1000.0) & 0xFFFFFFFF
+            for mid in due:                      # position before attitude: see config.py
+                self._send(requests.stream_message(self, mid, st, t_ms))
+                self.counters['telemetry_sent'] += 1

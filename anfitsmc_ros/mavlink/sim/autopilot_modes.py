@@ -1,0 +1,210 @@
+"""The simulated autopilot's flight modes: which it flies, when it arms, what each one does.
+
+Modes (HEARTBEAT.custom_mode as :mod:`anfitsmc_ros.mavlink.modes` packs it):
+
+=============  =================  ==========================================================
+behaviour      PX4                ArduPilot Copter
+=============  =================  ==========================================================
+position hold  POSCTL, AUTO.LOITER  LOITER (5), BRAKE (17)
+altitude hold  ALTCTL             ALT_HOLD (2)
+stabilize      --                 STABILIZE (0)
+offboard       OFFBOARD           GUIDED (4), GUIDED_NOGPS (20)
+land           AUTO.LAND          LAND (9)
+return         AUTO.RTL           RTL (6)
+=============  =================  ==========================================================
+
+With no sticks (there is no RC), a position hold keeps the point and yaw where it was entered;
+an altitude hold levels and keeps the height (drifting with the wind); STABILIZE levels with the
+throttle at mid stick, the hover thrust. LAND descends at ``land_speed_mps`` and disarms on the
+ground; RTL climbs to ``rtl_altitude_m`` above home (if lower), flies to home (the local origin),
+then lands as LAND does.
+
+Arming checks modelled (both firmwares refuse to arm in the modes that would fly the vehicle
+away by themselves): PX4 refuses in AUTO.LAND and AUTO.RTL (TEMPORARILY_REJECTED, "Arming
+denied"); ArduPilot refuses in LAND, RTL and BRAKE (FAILED, "Arm: Mode not armable"). Without a
+position estimate (``position_estimate: false``) the modes that need one (position hold, RTL,
+ArduPilot GUIDED) cannot be entered (PX4 DENIED, ArduPilot FAILED) and arming in them is
+refused. Not modelled: RC, throttle-low, calibration, battery or geofence checks.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from anfitsmc_ros.core.frames import euler_to_quat
+from anfitsmc_ros.mavlink import modes
+
+POSITION = 'position'
+ALTITUDE = 'altitude'
+STABILIZE = 'stabilize'
+OFFBOARD = modes.OFFBOARD
+LAND = modes.LAND
+RTL = 'rtl'
+#: Below this height above the ground (m) and vertical speed (m/s) the vehicle is on the ground.
+GROUND_HEIGHT_M = 0.05
+GROUND_SPEED_MPS = 0.3
+#: RTL moves on when within this of its climb height / of home (m) and slower than this (m/s).
+RTL_REACHED_M = 0.3
+RTL_SETTLED_MPS = 0.3
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One flight mode of one firmware."""
+
+    name: str
+    custom_mode: int
+    behaviour: str
+    needs_position: bool
+    can_arm: bool
+
+
+def _px4(name: str, main: int, sub: int, behaviour: str, needs_position: bool,
+         can_arm: bool) -> Mode:
+    return Mode(name, modes.px4_custom_mode(main, sub), behaviour, needs_position, can_arm)
+
+
+#: profile -> the modes it flies.
+MODES = {
+    modes.PX4: (
+        _px4('POSCTL', modes.PX4_MAIN_POSCTL, 0, POSITION, True, True),
+        _px4('ALTCTL', 2, 0, ALTITUDE, False, True),
+        _px4('AUTO.LOITER', modes.PX4_MAIN_AUTO, modes.PX4_SUB_AUTO_LOITER, POSITION, True,
+             True),
+        _px4('OFFBOARD', modes.PX4_MAIN_OFFBOARD, 0, OFFBOARD, False, True),
+        _px4('AUTO.LAND', modes.PX4_MAIN_AUTO, modes.PX4_SUB_AUTO_LAND, LAND, False, False),
+        _px4('AUTO.RTL', modes.PX4_MAIN_AUTO, 5, RTL, True, False),
+    ),
+    modes.ARDUPILOT: (
+        Mode('STABILIZE', modes.APM_STABILIZE, STABILIZE, False, True),
+        Mode('ALT_HOLD', modes.APM_ALT_HOLD, ALTITUDE, False, True),
+        Mode('GUIDED', modes.APM_GUIDED, OFFBOARD, True, True),
+        Mode('LOITER', modes.APM_LOITER, POSITION, True, True),
+        Mode('RTL', 6, RTL, True, False),
+        Mode('LAND', modes.APM_LAND, LAND, False, False),
+        Mode('BRAKE', modes.APM_BRAKE, POSITION, True, False),
+        Mode('GUIDED_NOGPS', modes.APM_GUIDED_NOGPS, OFFBOARD, False, True),
+    ),
+}
+
+
+class AutopilotModes:
+    """The mode and arming rules of one profile, and what the non-offboard modes fly.
+
+    Parameters
+    ----------
+    config : SimConfig
+        Read live (``position_estimate``, ``rtl_altitude_m``, ``land_speed_mps``, ...).
+    loops : InnerLoops
+        The autopilot's loops.
+    """
+
+    def __init__(self, config, loops):
+        self.config = config
+        self.profile = config.profile
+        self.loops = loops
+        self._by_custom = {m.custom_mode: m for m in MODES[self.profile]}
+        self.rtl_phase = 'climb'
+
+    def mode(self, custom_mode: int) -> Mode | None:
+        """The Mode of a custom_mode, None for one this profile does not fly."""
+        return self._by_custom.get(int(custom_mode))
+
+    def requested(self, param2: float, param3: float) -> Mode | None:
+        """The Mode a MAV_CMD_DO_SET_MODE (custom mode) asks for, None if not flown."""
+        if self.profile == modes.PX4:
+            main = int(param2)
+            sub = int(param3) if main == modes.PX4_MAIN_AUTO else 0
+            return self.mode(modes.px4_custom_mode(main, sub))
+        return self.mode(int(param2))
+
+    def refused_result(self) -> int:
+        """The MAV_RESULT of a refused mode change or arming request, as the firmware acks."""
+        return (mavlink.MAV_RESULT_TEMPORARILY_REJECTED if self.profile == modes.PX4
+                else mavlink.MAV_RESULT_FAILED)
+
+    def entry_refusal(self, mode: Mode) -> int | None:
+        """MAV_RESULT refusing to enter ``mode`` (no position estimate), None if allowed."""
+        if mode.needs_position and not self.config.position_estimate:
+            return (mavlink.MAV_RESULT_DENIED if self.profile == modes.PX4
+                    else mavlink.MAV_RESULT_FAILED)
+        return None
+
+    def arm_refusal(self, custom_mode: int) -> str | None:
+        """Why arming is refused in this mode (the STATUSTEXT), None if it may arm."""
+        mode = self.mode(custom_mode)
+        prefix = 'Arming denied: ' if self.profile == modes.PX4 else 'Arm: '
+        if mode is None or not mode.can_arm:
+            return prefix + 'Mode not armable'
+        if mode.needs_position and not self.config.position_estimate:
+            return prefix + 'Need Position Estimate'
+        return None
+
+    def entered(self, custom_mode: int) -> None:
+        """A mode was entered: RTL starts from its climb."""
+        self.rtl_phase = 'climb'
+
+    def landing(self, custom_mode: int) -> bool:
+        """True while the vehicle descends to land: LAND, or RTL's last phase."""
+        mode = self.mode(custom_mode)
+        if mode is None:
+            return False
+        return mode.behaviour == LAND or (mode.behaviour == RTL and self.rtl_phase == 'land')
+
+    def on_ground(self, st, flying: bool) -> bool:
+        """True when the vehicle stands on the ground (or is not flying at all)."""
+        height_m = float(st.position_m[2]) - self.config.ground_z_m
+        return not flying or (height_m < GROUND_HEIGHT_M
+                              and abs(float(st.velocity_mps[2])) < GROUND_SPEED_MPS)
+
+    def landed_state(self, st, armed: bool, flying: bool, custom_mode: int) -> int:
+        """EXTENDED_SYS_STATE.landed_state from the physics and the mode."""
+        if not armed or self.on_ground(st, flying):
+            return mavlink.MAV_LANDED_STATE_ON_GROUND
+        if self.landing(custom_mode):
+            return mavlink.MAV_LANDED_STATE_LANDING
+        return mavlink.MAV_LANDED_STATE_IN_AIR
+
+    def inputs(self, st, custom_mode: int, hold_position_m, hold_yaw_rad: float) -> list[float]:
+        """The plant inputs [U1..U4] of a non-offboard mode."""
+        mode = self.mode(custom_mode)
+        behaviour = mode.behaviour if mode is not None else POSITION
+        loops = self.loops
+        cfg = self.config
+        level = euler_to_quat(0.0, 0.0, hold_yaw_rad)
+        if behaviour == STABILIZE:
+            return loops.attitude(st, level, loops.thrust_from_norm(cfg.hover_thrust))
+        if behaviour == ALTITUDE:
+            climb_mps = cfg.position_gain_per_s2[2] * (hold_position_m[2] - st.position_m[2])
+            return loops.attitude(st, level, loops.climb_rate_thrust(st, climb_mps))
+        if behaviour == RTL:
+            return self._rtl(st, hold_position_m, hold_yaw_rad)
+        if self.landing(custom_mode):
+            return self._land(st, hold_position_m, hold_yaw_rad)
+        return loops.position(st, np.asarray(hold_position_m, dtype=float), np.zeros(3),
+                              hold_yaw_rad, False)
+
+    def _land(self, st, over_m, yaw_rad: float) -> list[float]:
+        target = np.array(over_m, dtype=float)
+        target[2] = st.position_m[2]
+        velocity_sp = np.array([0.0, 0.0, -self.config.land_speed_mps])
+        return self.loops.position(st, target, velocity_sp, yaw_rad, True)
+
+    def _rtl(self, st, entry_m, yaw_rad: float) -> list[float]:
+        cfg = self.config
+        height_m = max(float(entry_m[2]), cfg.ground_z_m + cfg.rtl_altitude_m)
+        speed = float(np.linalg.norm(st.velocity_mps))
+        if self.rtl_phase == 'climb':
+            target = np.array([entry_m[0], entry_m[1], height_m])
+            if abs(height_m - float(st.position_m[2])) < RTL_REACHED_M:
+                self.rtl_phase = 'return'
+        if self.rtl_phase == 'return':
+            target = np.array([0.0, 0.0, height_m])
+            if (np.linalg.norm(np.asarray(st.position_m[:2])) < RTL_REACHED_M
+                    and speed < RTL_SETTLED_MPS):
+                self.rtl_phase = 'land'
+        if self.rtl_phase == 'land':
+            return self._land(st, np.zeros(3), yaw_rad)
+        return self.loops.position(st, target, np.zeros(3), yaw_rad, False)
