@@ -9,13 +9,10 @@ mavlink_vehicle_sim:
     scenario: 'hover'                      # config/scenarios/<name>.yaml or a path: initial state, disturbances
     rate_hz: 250.0                         # autopilot loop and physics hand-over (Hz); RK4 at the scenario's step
     heartbeat_period_s: 1.0
-    # Streams: the firmware's defaults (mavlink/sim/streams.py: PX4 onboard link; ArduPilot none
-    # until asked), these replace some (Hz, 0 = off); SET_MESSAGE_INTERVAL changes them at run time.
-    # The bridge asks for what it uses; ODOMETRY off here so that it reads one telemetry source.
-    telemetry_rates_hz:
-      LOCAL_POSITION_NED: 50.0
-      ATTITUDE_QUATERNION: 50.0
-      ODOMETRY: 0.0
+    # Streams: the firmware's defaults (mavlink/sim/streams.py: PX4's onboard link; ArduPilot
+    # Copter none until asked); entries here replace some (e.g. `ODOMETRY: 0.0`, Hz, 0 = off);
+    # SET_MESSAGE_INTERVAL / REQUEST_DATA_STREAM change them at run time (the bridge asks for its own).
+    telemetry_rates_hz: {}
     odometry_child_frame: 'body_frd'       # body_frd (PX4: velocity in the body) | local_ned
     # PX4 rules
     offboard_stream_s: 1.0                 # setpoints must have streamed this long before OFFBOARD is accepted (s)
