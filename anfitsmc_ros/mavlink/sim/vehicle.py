@@ -228,7 +228,7 @@ class VehicleSim:
         cmd = msg.command
         if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             self.counters['arm_requests'] += 1
-            self._ack(msg, self._arm(msg.param1 > 0.5, int(msg.param2) == DISARM_FORCE_MAGIC))
+            self._ack(msg, self._arm(msg.param1 > 0.5, msg.param2 == DISARM_FORCE_MAGIC))
         elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
             self.counters['mode_requests'] += 1
             self._ack(msg, self._set_mode(msg))

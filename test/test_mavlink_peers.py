@@ -1,0 +1,202 @@
+"""Independent MAVLink peers against the simulated vehicle: MAVSDK and MAVProxy.
+
+The vehicle is its command line (a real process, ``python -m anfitsmc_ros.mavlink.vehicle_sim``);
+MAVSDK is its own ``mavsdk_server`` (C++, over gRPC) as a PX4 offboard client; MAVProxy is the
+ground station and router. Every wait has a generous bound: verdicts are about what arrives,
+never about how fast.
+"""
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink
+
+WAIT_S = 60.0
+
+
+def free_port(kind=socket.SOCK_DGRAM) -> int:
+    with socket.socket(socket.AF_INET, kind) as sock:
+        sock.bind(('127.0.0.1', 0))
+        return sock.getsockname()[1]
+
+
+@pytest.fixture
+def vehicle(ros_env):
+    """Start the vehicle process (profile, extra CLI args); returns its UDP port."""
+    started = []
+
+    def start(profile: str, connection: str = 'udpin:127.0.0.1:0') -> int:
+        proc = subprocess.Popen([sys.executable, '-m', 'anfitsmc_ros.mavlink.vehicle_sim',
+                                 '--profile', profile, '--connection', connection],
+                                env=ros_env, stdout=subprocess.PIPE, text=True)
+        started.append(proc)
+        record = json.loads(proc.stdout.readline())
+        assert record['event'] == 'listening'
+        return record['port']
+    yield start
+    for proc in started:
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+# --- MAVSDK ---------------------------------------------------------------------------------
+
+async def first(stream, predicate=lambda _: True, timeout_s: float = WAIT_S):
+    """The first item of an async telemetry stream that satisfies ``predicate``."""
+    async def scan():
+        async for item in stream:
+            if predicate(item):
+                return item
+    return await asyncio.wait_for(scan(), timeout_s)
+
+
+async def mavsdk_flight(port: int) -> dict:
+    from mavsdk import System
+    from mavsdk.offboard import Attitude, OffboardError
+    from mavsdk.telemetry import FlightMode
+
+    drone = System(port=free_port(socket.SOCK_STREAM))      # its own gRPC port
+    seen: dict = {}
+    try:
+        await asyncio.wait_for(drone.connect(system_address=f'udpout://127.0.0.1:{port}'),
+                               WAIT_S)
+        await first(drone.core.connection_state(), lambda s: s.is_connected)
+        tel = drone.telemetry
+        seen['position'] = await first(tel.position())
+        seen['attitude'] = await first(tel.attitude_euler())
+        seen['battery'] = await first(tel.battery())
+        seen['home'] = await first(tel.home())
+        seen['in_air_before'] = (await first(tel.in_air()))
+        seen['mode_before'] = await first(tel.flight_mode())
+        seen['armable'] = (await first(tel.health(), lambda h: h.is_armable)).is_armable
+        await drone.action.arm()
+        await first(tel.armed(), lambda armed: armed)
+        try:                                       # MAVSDK's own rule: no setpoint yet
+            await drone.offboard.start()
+            seen['start_without_setpoint'] = 'accepted'
+        except OffboardError as err:
+            seen['start_without_setpoint'] = err._result.result.name
+        yaw_deg = seen['attitude'].yaw_deg
+        await drone.offboard.set_attitude(Attitude(0.0, 0.0, yaw_deg, 0.5))
+        try:                                       # the vehicle's rule: stream for 1 s first
+            await drone.offboard.start()
+            seen['start_at_once'] = 'accepted'
+        except OffboardError as err:
+            seen['start_at_once'] = err._result.result.name
+        await asyncio.sleep(2.5)                   # the stream (20 Hz from MAVSDK) runs
+        await drone.offboard.start()
+        await first(tel.flight_mode(), lambda m: m == FlightMode.OFFBOARD)
+        await drone.offboard.set_attitude(Attitude(8.0, 0.0, yaw_deg, 0.52))
+        seen['rolled'] = await first(tel.attitude_euler(),
+                                     lambda a: abs(a.roll_deg - 8.0) < 1.0)
+        seen['in_air_flying'] = await first(tel.in_air(), lambda x: x)
+        await drone.offboard.set_attitude(Attitude(0.0, 0.0, yaw_deg, 0.5))
+        await drone.action.land()
+        await first(tel.armed(), lambda armed: not armed, 2 * WAIT_S)
+        seen['in_air_after'] = await first(tel.in_air(), lambda x: not x)
+        seen['landed'] = await first(tel.position())
+    finally:
+        drone._stop_mavsdk_server()
+    return seen
+
+
+def test_mavsdk_flies_the_px4_profile_offboard(vehicle):
+    port = vehicle('px4')
+    seen = asyncio.run(asyncio.wait_for(mavsdk_flight(port), 6 * WAIT_S))
+    assert seen['position'].latitude_deg == pytest.approx(47.397742, abs=1e-4)
+    assert seen['position'].relative_altitude_m == pytest.approx(1.0, abs=0.1)  # on its stand
+    assert seen['home'].absolute_altitude_m == pytest.approx(488.0, abs=0.01)
+    assert seen['attitude'].yaw_deg == pytest.approx(90.0, abs=1.0)     # ENU yaw 0 = east
+    assert 14.0 < seen['battery'].voltage_v < 16.9 and seen['armable']
+    assert seen['mode_before'].name == 'POSCTL' and seen['in_air_before'] is False  # disarmed
+    assert seen['start_without_setpoint'] == 'NO_SETPOINT_SET'
+    assert seen['start_at_once'] != 'accepted'         # refused by the vehicle: too soon
+    assert seen['rolled'].roll_deg == pytest.approx(8.0, abs=1.0)
+    assert seen['in_air_after'] is False
+    assert seen['landed'].relative_altitude_m == pytest.approx(0.0, abs=0.05)
+
+
+# --- MAVProxy ------------------------------------------------------------------------------
+
+def mavproxy(master: str, *args: str) -> subprocess.Popen:
+    """MAVProxy as a ground station on ``master``, fed commands on its stdin."""
+    return subprocess.Popen([sys.executable, '-m', 'MAVProxy.mavproxy', f'--master={master}',
+                             '--non-interactive', '--nowait', *args],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, bufsize=1)
+
+
+def expect(proc: subprocess.Popen, needle: str, out: list, timeout_s: float = WAIT_S) -> str:
+    """Read MAVProxy's output lines until one contains ``needle``."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        out.append(line)
+        if needle in line:
+            return line
+    raise AssertionError(f'{needle!r} not seen; MAVProxy said:\n' + ''.join(out[-40:]))
+
+
+@pytest.mark.parametrize('profile,mode_cmd,mode_seen', [('ardupilot', 'mode GUIDED', 'GUIDED'),
+                                                        ('px4', 'mode POSCTL', 'POSCTL')])
+def test_mavproxy_sets_modes_arms_and_fetches_every_param(vehicle, profile, mode_cmd, mode_seen):
+    from anfitsmc_ros.mavlink.sim import SimConfig
+    from anfitsmc_ros.mavlink.sim.params import param_table
+    port = vehicle(profile)
+    count = len(param_table(SimConfig(profile=profile), profile))
+    proc = mavproxy(f'udpout:127.0.0.1:{port}')
+    out: list = []
+    try:
+        expect(proc, 'Detected vehicle', out)
+        proc.stdin.write('param fetch\n')
+        expect(proc, f'Received {count} parameters', out)
+        proc.stdin.write(f'{mode_cmd}\n')
+        expect(proc, mode_seen, out)
+        proc.stdin.write('arm throttle\n')
+        expect(proc, 'ARMED', out)
+    finally:
+        proc.stdin.close()
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+def test_mavproxy_routes_telemetry_and_commands(vehicle):
+    port = vehicle('ardupilot')
+    out_port = free_port()
+    proc = mavproxy(f'udpout:127.0.0.1:{port}', f'--out=udpin:127.0.0.1:{out_port}')
+    client = None
+    try:
+        out: list = []
+        expect(proc, 'Detected vehicle', out)
+        client = mavutil.mavlink_connection(f'udpout:127.0.0.1:{out_port}', source_system=254,
+                                            dialect='common')
+        end = time.monotonic() + WAIT_S
+        heartbeat = None
+        while heartbeat is None and time.monotonic() < end:
+            client.mav.heartbeat_send(6, 8, 0, 0, 0)
+            heartbeat = client.recv_match(type='HEARTBEAT', blocking=True, timeout=1.0)
+        assert heartbeat is not None and heartbeat.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+        ack = None
+        while ack is None and time.monotonic() < end:     # ours, through the router
+            client.mav.command_long_send(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                         mavlink.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0)
+            ack = client.recv_match(type='COMMAND_ACK', blocking=True, timeout=1.0)
+        assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED
+        home = client.recv_match(type='HOME_POSITION', blocking=True, timeout=WAIT_S)
+        assert home is not None and math.isclose(home.latitude * 1e-7, 47.397742, abs_tol=1e-6)
+    finally:
+        if client is not None:
+            client.close()
+        proc.stdin.close()
+        proc.terminate()
+        proc.wait(timeout=30)
