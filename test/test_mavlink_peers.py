@@ -10,9 +10,11 @@ from __future__ import annotations
 import asyncio
 import json
 import math
+import queue
 import socket
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -126,20 +128,34 @@ def test_mavsdk_flies_the_px4_profile_offboard(vehicle):
 
 # --- MAVProxy ------------------------------------------------------------------------------
 
-def mavproxy(master: str, *args: str) -> subprocess.Popen:
-    """MAVProxy as a ground station on ``master``, fed commands on its stdin."""
-    return subprocess.Popen([sys.executable, '-m', 'MAVProxy.mavproxy', f'--master={master}',
-                             '--non-interactive', '--nowait', *args],
+def mavproxy(master: str, cwd, env, *args: str) -> subprocess.Popen:
+    """MAVProxy as a ground station on ``master``, fed commands on its stdin.
+
+    Not ``--non-interactive``: that mode does not read stdin. Its output is read by a thread
+    into ``proc.lines`` so that every wait is bounded.
+    """
+    proc = subprocess.Popen([sys.executable, '-m', 'MAVProxy.mavproxy', f'--master={master}',
+                             '--nowait', *args], cwd=cwd, env=env,
                             stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, bufsize=1)
+    proc.lines = queue.Queue()
+    threading.Thread(target=lambda: [proc.lines.put(line) for line in proc.stdout],
+                     daemon=True).start()
+    return proc
+
+
+def send(proc: subprocess.Popen, line: str) -> None:
+    proc.stdin.write(line + '\n')
+    proc.stdin.flush()
 
 
 def expect(proc: subprocess.Popen, needle: str, out: list, timeout_s: float = WAIT_S) -> str:
-    """Read MAVProxy's output lines until one contains ``needle``."""
+    """Read MAVProxy's output until some contains ``needle`` (within ``timeout_s``)."""
     end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        line = proc.stdout.readline()
-        if not line:
+    while (left := end - time.monotonic()) > 0:
+        try:
+            line = proc.lines.get(timeout=left)
+        except queue.Empty:
             break
         out.append(line)
         if needle in line:
@@ -148,21 +164,27 @@ def expect(proc: subprocess.Popen, needle: str, out: list, timeout_s: float = WA
 
 
 @pytest.mark.parametrize('profile,mode_cmd,mode_seen', [('ardupilot', 'mode GUIDED', 'GUIDED'),
-                                                        ('px4', 'mode POSCTL', 'POSCTL')])
-def test_mavproxy_sets_modes_arms_and_fetches_every_param(vehicle, profile, mode_cmd, mode_seen):
+                                                        ('px4', None, 'POSCTL')])
+def test_mavproxy_sets_modes_arms_and_fetches_every_param(vehicle, profile, mode_cmd, mode_seen,
+                                                          tmp_path, ros_env):
     from anfitsmc_ros.mavlink.sim import SimConfig
     from anfitsmc_ros.mavlink.sim.params import param_table
     port = vehicle(profile)
     count = len(param_table(SimConfig(profile=profile), profile))
-    proc = mavproxy(f'udpout:127.0.0.1:{port}')
+    proc = mavproxy(f'udpout:127.0.0.1:{port}', tmp_path, ros_env)
     out: list = []
     try:
         expect(proc, 'Detected vehicle', out)
-        proc.stdin.write('param fetch\n')
+        send(proc, 'param fetch')
         expect(proc, f'Received {count} parameters', out)
-        proc.stdin.write(f'{mode_cmd}\n')
-        expect(proc, mode_seen, out)
-        proc.stdin.write('arm throttle\n')
+        # MAVProxy 1.8.75 has no PX4 mode names to send ("mode X" is parsed as a number): on
+        # PX4 it only shows the mode it decodes from the heartbeat.
+        if mode_cmd is not None:
+            send(proc, mode_cmd)
+            expect(proc, f'Mode {mode_seen}', out)
+        else:
+            assert f'Mode {mode_seen}' in ''.join(out)
+        send(proc, 'arm throttle')
         expect(proc, 'ARMED', out)
     finally:
         proc.stdin.close()
@@ -170,10 +192,11 @@ def test_mavproxy_sets_modes_arms_and_fetches_every_param(vehicle, profile, mode
         proc.wait(timeout=30)
 
 
-def test_mavproxy_routes_telemetry_and_commands(vehicle):
+def test_mavproxy_routes_telemetry_and_commands(vehicle, tmp_path, ros_env):
     port = vehicle('ardupilot')
     out_port = free_port()
-    proc = mavproxy(f'udpout:127.0.0.1:{port}', f'--out=udpin:127.0.0.1:{out_port}')
+    proc = mavproxy(f'udpout:127.0.0.1:{port}', tmp_path, ros_env,
+                    f'--out=udpin:127.0.0.1:{out_port}')
     client = None
     try:
         out: list = []
