@@ -28,10 +28,10 @@ from anfitsmc_ros.mavlink.sim.autopilot_modes import AutopilotModes
 from anfitsmc_ros.mavlink.sim.battery import Battery
 from anfitsmc_ros.mavlink.sim.config import SimConfig
 from anfitsmc_ros.mavlink.sim.control import InnerLoops
-from anfitsmc_ros.mavlink.sim.params import ParamServer, config_mapping
+from anfitsmc_ros.mavlink.sim.params import ParamServer
 from anfitsmc_ros.mavlink.sim.streams import StreamSchedule
 from anfitsmc_ros.mavlink.sim.telemetry import heartbeat
-from anfitsmc_ros.mavlink.wire import count_bad_data, enable_signing, param_name
+from anfitsmc_ros.mavlink.wire import count_bad_data, enable_signing
 
 mavutil.set_dialect('common')
 
