@@ -11,10 +11,10 @@ mavlink_vehicle_sim:
     scenario: 'hover'                      # config/scenarios/<name>.yaml or a path: initial state, disturbances
     rate_hz: 250.0                         # autopilot loop and physics hand-over (Hz); RK4 at the scenario's step
     heartbeat_period_s: 1.0
-    telemetry_rates_hz:                    # default streams (Hz, 0 = off) until SET_MESSAGE_INTERVAL changes them
-      LOCAL_POSITION_NED: 50.0
-      ATTITUDE_QUATERNION: 50.0
-      ODOMETRY: 0.0
+    # Streams: the firmware's defaults (mavlink/sim/streams.py: PX4's onboard link; ArduPilot
+    # Copter none until asked); entries here replace some (e.g. `ODOMETRY: 0.0`, Hz, 0 = off);
+    # SET_MESSAGE_INTERVAL / REQUEST_DATA_STREAM change them at run time (the bridge asks for its own).
+    telemetry_rates_hz: {}
     odometry_child_frame: 'body_frd'       # body_frd (PX4: velocity in the body) | local_ned
     # PX4 rules
     offboard_stream_s: 1.0                 # setpoints must have streamed this long before OFFBOARD is accepted (s)
@@ -102,3 +102,12 @@ mavlink_vehicle_sim:
     climb_rate_up_mps: 2.5                 # climb-rate semantics: thrust 1.0 (PILOT_SPEED_UP)
     climb_rate_down_mps: 1.5               # thrust 0.0 (PILOT_SPEED_DN)
     signing_key_file: ''                   # file with the 32-byte MAVLink 2 signing key; '' = unsigned
+    # Both
+    home_lat_deg: 47.397742                # home = origin of the local ENU frame (PX4 SITL's default home)
+    home_lon_deg: 8.545594
+    home_alt_m: 488.0                      # m AMSL
+    battery_cells: 4                       # LiPo 4S: 16.8 V full, 14.0 V empty (linear)
+    battery_capacity_mah: 5000.0
+    battery_current_a: 15.0                # drawn while armed
+    rtl_altitude_m: 10.0                   # RTL climbs to this height above home (RTL_RETURN_ALT / RTL_ALT)
+    position_estimate: true                # false: no GPS/vision, position modes refused
