@@ -1,5 +1,8 @@
 # Copyright 2026 The anfitsmc_ros Authors
 # SPDX-License-Identifier: Apache-2.0
+# Longer than 400 lines on purpose: the scenario file is one schema; its sections (reference,
+# disturbances, faults, plant effects, sensing, limits) are validated here so every error names
+# file and key.
 """Scenario files: reference, initial state, duration, disturbance and fault schedules, rates.
 
 A scenario is a plain YAML mapping (see ``config/scenarios/paper.yaml`` and docs/CORE.md)::
