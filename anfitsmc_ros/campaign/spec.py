@@ -30,7 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from anfitsmc_ros.campaign.columns import OUTCOME_COLUMNS, PHASE_PREFIX
-from anfitsmc_ros.core.config import ConfigError, get_number, load_yaml
+from anfitsmc_ros.core.config import (ConfigError, get_number, load_yaml, named_document,
+                                      reject_unknown_keys)
 from anfitsmc_ros.core.plant import make_plant
 from anfitsmc_ros.core.scenario import Scenario, scenario_from_dict
 from anfitsmc_ros.core.vehicle import load_vehicle
@@ -179,19 +180,7 @@ def campaign_from_dict(data: dict, source: str | Path) -> Campaign:
     """Validate a campaign mapping; paths in it are relative to ``source``'s folder."""
     source = str(source)
     folder = Path(source).resolve().parent
-    for key in data:
-        if key not in _REQUIRED + _OPTIONAL:
-            raise ConfigError(source, str(key), 'unknown key (expected one of '
-                              f'{", ".join(_REQUIRED + _OPTIONAL)})')
-    for key in _REQUIRED:
-        if key not in data:
-            raise ConfigError(source, key, 'is missing')
-    name = data['name']
-    if not isinstance(name, str) or not name:
-        raise ConfigError(source, 'name', f'must be a non-empty string, got {name!r}')
-    description = data.get('description', '')
-    if not isinstance(description, str):
-        raise ConfigError(source, 'description', 'must be a string')
+    name, description = named_document(data, _REQUIRED, _OPTIONAL, source)
     scenario_path = _file(data, 'scenario', folder, source)
     vehicle_path = _file(data, 'vehicle', folder, source) if 'vehicle' in data else None
     gains_path = _file(data, 'gains', folder, source) if 'gains' in data else None
@@ -263,10 +252,7 @@ def _build(data: dict, source: str, key: str, vehicle_path: str | None,
 def _success(spec, source: str) -> SuccessRule:
     if not isinstance(spec, dict):
         raise ConfigError(source, 'success', 'must be a mapping')
-    for key in spec:
-        if key not in _SUCCESS_KEYS:
-            raise ConfigError(source, f'success.{key}',
-                              f'unknown key (expected {", ".join(_SUCCESS_KEYS)})')
+    reject_unknown_keys(spec, 'success', _SUCCESS_KEYS, source)
     keyed = {f'success.{k}': v for k, v in spec.items()}
     bound = (get_number(keyed, 'success.position_error_below_m', source, positive=True)
              if 'position_error_below_m' in spec else 1.0)

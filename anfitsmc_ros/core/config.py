@@ -15,7 +15,7 @@ import re
 import reprlib
 from dataclasses import MISSING, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import yaml
 
@@ -349,6 +349,43 @@ def get_text(params: dict, key: str, source: str | Path, rule: str,
     if not isinstance(value, str) or not (allow_empty or value):
         raise ConfigError(source, key, rule)
     return value
+
+
+def reject_unknown_keys(spec: dict, key: str, allowed: Sequence[str],
+                        source: str | Path) -> None:
+    """Raise ConfigError naming ``key.name`` (``name`` at the top level) of a key not allowed.
+
+    The message lists what is allowed, so a typo is answered with the right spelling.
+    """
+    for name in spec:
+        if name not in allowed:
+            raise ConfigError(source, f'{key}.{name}' if key else str(name),
+                              f'unknown key (expected one of {", ".join(allowed)})')
+
+
+def named_document(data: dict, required: Sequence[str], optional: Sequence[str],
+                   source: str | Path) -> tuple[str, str]:
+    """Check the top level of a named file (a scenario, a campaign) and return its name.
+
+    Every key must be in ``required`` or ``optional`` and every ``required`` one present;
+    ``name`` is a non-empty string, ``description`` (optional) a string.
+
+    Returns
+    -------
+    tuple of str
+        ``(name, description)``, the description ``''`` when absent.
+    """
+    reject_unknown_keys(data, '', tuple(required) + tuple(optional), source)
+    for key in required:
+        if key not in data:
+            raise ConfigError(source, key, 'is missing')
+    name = data['name']
+    if not isinstance(name, str) or not name:
+        raise ConfigError(source, 'name', f'must be a non-empty string, got {brief(name)}')
+    description = data.get('description', '')
+    if not isinstance(description, str):
+        raise ConfigError(source, 'description', 'must be a string')
+    return name, description
 
 
 class ParamReader:

@@ -49,7 +49,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from anfitsmc_ros.core.config import (ConfigError, brief, config_dir, get_number, get_vector,
-                                      load_yaml)
+                                      load_yaml, named_document, reject_unknown_keys)
 from anfitsmc_ros.core.frames import euler_to_quat
 from anfitsmc_ros.core.reference import Trajectory, make_trajectory
 from anfitsmc_ros.core.timebase import NS_PER_S, control_period_ns
@@ -312,19 +312,7 @@ def load_scenario(path: str | Path) -> Scenario:
 def scenario_from_dict(data: dict, source: str | Path = '<scenario>') -> Scenario:
     """Validate a scenario mapping (the content of a scenario file)."""
     source = str(source)
-    for key in data:
-        if key not in _REQUIRED and key not in _OPTIONAL:
-            raise ConfigError(source, str(key), 'unknown key (expected one of '
-                              f'{", ".join(_REQUIRED + _OPTIONAL)})')
-    for key in _REQUIRED:
-        if key not in data:
-            raise ConfigError(source, key, 'is missing')
-    name = data['name']
-    if not isinstance(name, str) or not name:
-        raise ConfigError(source, 'name', f'must be a non-empty string, got {brief(name)}')
-    description = data.get('description', '')
-    if not isinstance(description, str):
-        raise ConfigError(source, 'description', 'must be a string')
+    name, description = named_document(data, _REQUIRED, _OPTIONAL, source)
     duration_s = get_number(data, 'duration_s', source, positive=True, maximum=MAX_DURATION_S)
     physics_dt_s = get_number(data, 'physics_dt_s', source, positive=True, maximum=0.1)
     control_rate_hz = get_number(data, 'control_rate_hz', source, positive=True,
@@ -385,7 +373,7 @@ def scenario_from_dict(data: dict, source: str | Path = '<scenario>') -> Scenari
 def _initial_state(spec, source: str) -> VehicleState:
     if not isinstance(spec, dict):
         raise ConfigError(source, 'initial_state', 'must be a mapping with position_m')
-    _reject_unknown_keys(spec, 'initial_state', _INITIAL_KEYS, source)
+    reject_unknown_keys(spec, 'initial_state', _INITIAL_KEYS, source)
     keyed = {f'initial_state.{k}': v for k, v in spec.items()}
 
     def vector(key: str, required: bool = False) -> list[float]:
@@ -402,13 +390,6 @@ def _initial_state(spec, source: str) -> VehicleState:
     return VehicleState(np.array(vector('position_m', required=True)),
                         np.array(vector('velocity_mps')), euler_to_quat(*euler),
                         np.array(vector('body_rates_radps')))
-
-
-def _reject_unknown_keys(spec: dict, key: str, allowed: tuple[str, ...], source: str) -> None:
-    for name in spec:
-        if name not in allowed:
-            raise ConfigError(source, f'{key}.{name}',
-                              f'unknown key (expected {", ".join(allowed)})')
 
 
 def _window(keyed: dict, key: str, source: str) -> tuple[float, float]:
@@ -441,7 +422,7 @@ def _terms(entries, list_key: str, channel_key: str, names: tuple[str, ...],
     allowed = _TERM_KEYS + (channel_key,)
     for i, entry in enumerate(_entries(entries, list_key, source)):
         key = f'{list_key}[{i}]'
-        _reject_unknown_keys(entry, key, allowed, source)
+        reject_unknown_keys(entry, key, allowed, source)
         keyed = {f'{key}.{k}': v for k, v in entry.items()}
         start, end = _window(keyed, key, source)
         if channel_key not in entry:
@@ -481,7 +462,7 @@ def _motor_faults(entries, source: str) -> list[MotorFault]:
     faults = []
     for i, entry in enumerate(_entries(entries, 'motor_faults', source)):
         key = f'motor_faults[{i}]'
-        _reject_unknown_keys(entry, key, _MOTOR_FAULT_KEYS, source)
+        reject_unknown_keys(entry, key, _MOTOR_FAULT_KEYS, source)
         keyed = {f'{key}.{k}': v for k, v in entry.items()}
         start, end = _window(keyed, key, source)
         motor = entry.get('motor')
@@ -504,7 +485,7 @@ def _motor_faults(entries, source: str) -> list[MotorFault]:
 def _vehicle_overrides(spec, source: str) -> dict:
     if not isinstance(spec, dict):
         raise ConfigError(source, 'vehicle', 'must be a mapping of vehicle parameter -> value')
-    _reject_unknown_keys(spec, 'vehicle', VEHICLE_KEYS, source)
+    reject_unknown_keys(spec, 'vehicle', VEHICLE_KEYS, source)
     layout = spec.get('rotor_layout', ROTOR_LAYOUTS[0])
     if not isinstance(layout, str) or layout not in ROTOR_LAYOUTS:
         raise ConfigError(source, 'vehicle.rotor_layout',
@@ -516,7 +497,7 @@ def _plant_effects(spec, source: str) -> PlantEffects:
     if not isinstance(spec, dict):
         raise ConfigError(source, 'plant', 'must be a mapping')
     names = tuple(f.name for f in dataclasses.fields(PlantEffects))
-    _reject_unknown_keys(spec, 'plant', names, source)
+    reject_unknown_keys(spec, 'plant', names, source)
     keyed = {f'plant.{k}': v for k, v in spec.items()}
     values = {name: get_number(keyed, f'plant.{name}', source, minimum=0.0)
               for name in spec}
@@ -546,12 +527,12 @@ def flown_vehicle(scenario: Scenario, vehicle: VehicleParams) -> VehicleParams:
 def _plant_vehicle_scale(spec, source: str) -> dict:
     if not isinstance(spec, dict):
         raise ConfigError(source, 'plant_vehicle', 'must be a mapping with a scale mapping')
-    _reject_unknown_keys(spec, 'plant_vehicle', ('scale',), source)
+    reject_unknown_keys(spec, 'plant_vehicle', ('scale',), source)
     scale = spec.get('scale', {})
     if not isinstance(scale, dict):
         raise ConfigError(source, 'plant_vehicle.scale',
                           'must be a mapping of vehicle parameter -> factor')
-    _reject_unknown_keys(scale, 'plant_vehicle.scale', SCALAR_KEYS + VECTOR_KEYS, source)
+    reject_unknown_keys(scale, 'plant_vehicle.scale', SCALAR_KEYS + VECTOR_KEYS, source)
     keyed = {f'plant_vehicle.scale.{k}': v for k, v in scale.items()}
     factors: dict = {}
     for name in scale:

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from anfitsmc_ros.core.config import ConfigError, brief, get_number
+from anfitsmc_ros.core.config import ConfigError, brief, get_number, reject_unknown_keys
 from anfitsmc_ros.core.frames import quat_multiply
 from anfitsmc_ros.core.timebase import NS_PER_S
 from anfitsmc_ros.core.types import VehicleState
@@ -75,10 +75,7 @@ def sensing_from_dict(spec, period_ns: int, source: str) -> SensingSpec:
     """
     if not isinstance(spec, dict):
         raise ConfigError(source, 'sensing', 'must be a mapping')
-    for name in spec:
-        if name not in _KEYS:
-            raise ConfigError(source, f'sensing.{name}',
-                              f'unknown key (expected {", ".join(_KEYS)})')
+    reject_unknown_keys(spec, 'sensing', _KEYS, source)
     keyed = {f'sensing.{k}': v for k, v in spec.items()}
     delay_s = (get_number(keyed, 'sensing.delay_s', source, minimum=0.0, maximum=MAX_DELAY_S)
                if 'delay_s' in spec else 0.0)
@@ -95,10 +92,7 @@ def sensing_from_dict(spec, period_ns: int, source: str) -> SensingSpec:
     noise = spec.get('noise', {})
     if not isinstance(noise, dict):
         raise ConfigError(source, 'sensing.noise', 'must be a mapping of sigmas')
-    for name in noise:
-        if name not in DEFAULT_NOISE:
-            raise ConfigError(source, f'sensing.noise.{name}',
-                              f'unknown key (expected {", ".join(DEFAULT_NOISE)})')
+    reject_unknown_keys(noise, 'sensing.noise', tuple(DEFAULT_NOISE), source)
     keyed = {f'sensing.noise.{k}': v for k, v in noise.items()}
     sigmas = {name: (get_number(keyed, f'sensing.noise.{name}', source, minimum=0.0,
                                 maximum=10.0) if name in noise else default)
