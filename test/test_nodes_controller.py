@@ -30,7 +30,7 @@ from anfitsmc_ros.core.frames import euler_to_quat
 from anfitsmc_ros.core.internals import pack
 from anfitsmc_ros.core.reference import PiecewiseTrajectory, trajectory_knots
 from anfitsmc_ros.core.scenario import load_scenario
-from anfitsmc_ros.core.timebase import ns_to_s
+from anfitsmc_ros.core.timebase import control_step_s, ns_to_s
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.core.vehicle import VEHICLE_KEYS, load_vehicle
 from anfitsmc_ros.nodes import messages
@@ -111,12 +111,12 @@ def _reference_controller(times_ns, samples, gains=None):
     return controller, trajectory
 
 
-def _expected(controller, trajectory, state, t_ns):
+def _expected(controller, trajectory, state, t_ns, dt_s=None):
     # What the node computes: the state as it arrives over odometry, the stamp in seconds.
     seen = messages.odometry_to_state(messages.state_to_odometry(state, t_ns))
     t_s = ns_to_s(t_ns)
     reference = trajectory.sample(t_s)
-    command = controller.update(t_s, seen, reference)
+    command = controller.update(t_s, seen, reference, dt_s)
     return command, pack(t_s, reference, command)
 
 
@@ -394,6 +394,37 @@ def _set_parameters(peer: PlantPeer, parameters: list[Parameter]) -> list:
 
 def _latest_values(peer: PlantPeer) -> dict:
     return messages.diagnostic_values(peer.statuses[-1])
+
+
+def test_late_odometry_is_counted_and_answered_for_its_real_step(peer, controller_process):
+    times_ns, samples = _knots()
+    controller_process()
+    peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
+    peer.wait_for_controller()
+    core, trajectory = _reference_controller(times_ns, samples)
+    # Periods between stamps: nominal, late by one, early, late within the cap (3), beyond
+    # it (held: answered, states unchanged), nominal again, a repeated stamp (0: the same
+    # answer, states untouched), nominal.
+    gaps = [0, 1, 1, 2, 1, 0.5, 1.5, 3, 1, 5, 1, 1, 0, 1]
+    late = sum(g > 1 for g in gaps)
+    states = _states(len(gaps), seed=3)
+    t_ns, last_ns = 0, None
+    for state, gap in zip(states, gaps):
+        t_ns += int(gap * PERIOD_NS)
+        peer.send(state, t_ns)
+        if t_ns != last_ns:
+            command, _ = _expected(core, trajectory, state, t_ns,
+                                   control_step_s(t_ns, last_ns, PERIOD_NS))
+        assert messages.time_ns(peer.wrenches[-1].header.stamp) == t_ns
+        assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), command.inputs(),
+                        rtol=1e-12, atol=1e-12)
+        last_ns = t_ns
+    assert core.steps_held == 1
+    assert peer.spin_until(lambda: peer.statuses and
+                           int(_latest_values(peer)['updates']) == len(gaps) - 1)
+    values = _latest_values(peer)
+    assert int(values['odometry_late']) == late and int(values['odometry_gap_held']) == 1
+    assert int(values['odometry_out_of_order']) == 0
 
 
 @pytest.mark.parametrize('sim_time', [True, False])

@@ -29,3 +29,16 @@ def stamp_to_ns(sec: int, nanosec: int) -> int:
 def ns_to_stamp(t_ns: int) -> tuple[int, int]:
     """Integer nanoseconds as (sec, nanosec) for builtin_interfaces/Time."""
     return divmod(int(t_ns), NS_PER_S)
+
+
+def control_step_s(t_ns: int, last_ns: int | None, period_ns: int) -> float | None:
+    """Time step (s) a controller integrates over from stamp ``last_ns`` to stamp ``t_ns``.
+
+    None (the nominal period, ``ControllerBase.update``'s default) when there is no previous
+    stamp or the stamps are exactly one period apart, so a nominal flight integrates with the
+    very float the controller was built with and stays bit for bit the batch simulator's.
+    Otherwise the stamp difference, converted once.
+    """
+    if last_ns is None or t_ns - last_ns == period_ns:
+        return None
+    return ns_to_s(t_ns - last_ns)

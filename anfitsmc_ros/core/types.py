@@ -64,7 +64,8 @@ class Controller(Protocol):
     """The duck-typed controller interface (RotorPy style).
 
     A controller is built with its own control period ``dt_s``; it integrates its integral and
-    adaptive states with that period, once per ``update`` call.
+    adaptive states over that period per ``update`` call, or over the call's ``dt_s`` (the
+    time since the last sample) when given.
     """
 
     name: str
@@ -73,5 +74,6 @@ class Controller(Protocol):
     def reset(self) -> None:
         """Return every internal state (integrals, estimates, filters) to its initial value."""
 
-    def update(self, t_s: float, state: VehicleState, reference: ReferenceSample) -> Command:
-        """Compute the command answering ``state`` at time ``t_s`` for ``reference``."""
+    def update(self, t_s: float, state: VehicleState, reference: ReferenceSample,
+               dt_s: float | None = None) -> Command:
+        """Compute the command answering ``state`` at ``t_s`` for ``reference``, ``dt_s`` on."""

@@ -33,7 +33,7 @@ from anfitsmc_ros.core.internals import INTERNALS_SIZE, pack
 from anfitsmc_ros.core.metrics import FlightLog, state_diverged
 from anfitsmc_ros.core.reference import PiecewiseTrajectory, trajectory_knots
 from anfitsmc_ros.core.scenario import load_scenario
-from anfitsmc_ros.core.timebase import ns_to_s
+from anfitsmc_ros.core.timebase import control_step_s, ns_to_s
 from anfitsmc_ros.core.vehicle import VehicleParams, load_vehicle
 from anfitsmc_ros.mavlink.companion import CommandPairer, LockstepStamps
 from anfitsmc_ros.mavlink.config import LinkConfig
@@ -116,6 +116,7 @@ def run_mavlink_twin(scenario_file: str | Path, controller_name: str, autopilot:
     last_step = len(times_s) - 1
     rows = []
     diverged = False
+    last_ns = None
     for k in range(last_step + 1):
         state = None
         for msg in sim.lockstep_messages():
@@ -130,10 +131,12 @@ def run_mavlink_twin(scenario_file: str | Path, controller_name: str, autopilot:
             diverged = True
             break
         try:
-            command = controller.update(t_s, state, target)
+            command = controller.update(t_s, state, target,
+                                        control_step_s(t_ns, last_ns, period_ns))
         except InputRefused:
             diverged = True
             break
+        last_ns = t_ns
         rows.append(pack(t_s, target, command))
         inputs = command.inputs()
         if not (np.all(np.isfinite(inputs)) and np.all(np.isfinite(command.attitude_wxyz))):

@@ -3,7 +3,10 @@
 Every valid odometry message is answered by one ``cmd_wrench`` and one ``cmd_attitude`` with the
 odometry's stamp, and one ``controller/internals`` vector. The control time is the odometry stamp
 (integer ns -> s with ``core.timebase``), never the node clock, so a lockstep flight through ROS
-computes exactly what the batch simulator computes.
+computes exactly what the batch simulator computes. The law integrates over the stamps'
+difference (``timebase.control_step_s``): a late sample (``odometry_late`` in the diagnostics)
+over its real gap up to ``MAX_STEP_PERIODS`` periods; beyond that it is answered with the states
+held (``odometry_gap_held``). A repeated stamp gets the last command, the states untouched.
 
 Bad input (see docs/NODES.md): non-finite odometry, odometry the control law refuses
 (``InputRefused``: finite but too large for its arithmetic), and odometry stamped in the future
@@ -44,7 +47,7 @@ from anfitsmc_ros.core.controllers import (CONTROLLER_TYPES, GainError, InputRef
                                            validate_section)
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, pack
 from anfitsmc_ros.core.reference import PiecewiseTrajectory
-from anfitsmc_ros.core.timebase import control_period_ns, ns_to_s
+from anfitsmc_ros.core.timebase import control_period_ns, control_step_s, ns_to_s
 from anfitsmc_ros.nodes import (
     HotPath, cdr, declare_vehicle_parameters, float_range, integer_range, make_executor,
     messages, plain_value, run_node, vehicle_from_parameters, wait_for_acks)
@@ -83,7 +86,8 @@ class ControllerNode(Node):
         self._odom_timeout_s = self.get_parameter('odom_timeout_s').value
         self._norm_tolerance = self.get_parameter('quaternion_norm_tolerance').value
         self._future_tolerance_s = self.get_parameter('odom_future_tolerance_s').value
-        dt_s = ns_to_s(control_period_ns(self.get_parameter('control_rate_hz').value))
+        self._period_ns = control_period_ns(self.get_parameter('control_rate_hz').value)
+        dt_s = ns_to_s(self._period_ns)
         self._dt_s = dt_s
         # Start-up check: GainError / ConfigError propagate to main(), which exits non-zero.
         self._vehicle = vehicle_from_parameters(self)
@@ -126,6 +130,7 @@ class ControllerNode(Node):
 
         self._counts = dict(odometry_received=0, odometry_rejected=0, odometry_out_of_order=0,
                             odometry_future=0, reference_rejected=0, commands_published=0,
+                            odometry_late=0, odometry_gap_held=0,
                             commands_held=0, commands_nonfinite=0, law_restarts=0,
                             updates_saturated=0, updates=0)
         self._last_good_wall = None        # steady-clock time of the last valid odometry
@@ -315,8 +320,12 @@ class ControllerNode(Node):
             return
         t_s = ns_to_s(t_ns)
         reference = self._trajectory.sample(t_s)
+        # The step is the stamps' difference (None: exactly one period, the nominal flight);
+        # beyond the law's cap it answers from its states and holds them (steps_held).
+        dt_s = control_step_s(t_ns, self._last_stamp_ns, self._period_ns)
+        held_before = self._controller.steps_held
         try:
-            command = self._controller.update(t_s, state, reference)
+            command = self._controller.update(t_s, state, reference, dt_s)
         except InputRefused as err:     # e.g. a finite position of 1e210 m: states untouched
             self._reject(t_ns, now, 'odometry_refused',
                          f'odometry rejected by the control law: {err}')
@@ -332,6 +341,9 @@ class ControllerNode(Node):
                                    'commanding')
             self._stopped = None
             self._flight_finished = False
+        if self._last_stamp_ns is not None and t_ns - self._last_stamp_ns > self._period_ns:
+            self._counts['odometry_late'] += 1
+        self._counts['odometry_gap_held'] += self._controller.steps_held - held_before
         self._last_good_wall = now
         self._last_stamp_ns = t_ns
         # cmd_wrench first: the plant waits for it alone.

@@ -12,9 +12,10 @@ Per channel (e = reference - state, J = m or I, k the drag on the channel's rate
                                                                         onto [0, sigma_max]
     both frozen while |s| < adaptation_deadzone      (leakages, dead zone: 0 = off = paper)
 
-States advance by explicit Euler with the controller's period; the surface of step k uses the
+States advance by explicit Euler over the update's step (the controller's period unless the
+update is told the time since the last sample, base.ControllerBase.update); the surface of step k uses the
 integral up to step k-1, and the estimates used at step k are those after step k-1; the leakage
-is integrated exactly over a period (a factor exp(-leak dt), stable for any rate). While a
+is integrated exactly over the step (a factor exp(-leak dt), stable for any rate). While a
 channel's output saturates, its integral holds (anti-windup); the estimates keep adapting,
 bounded by the projection.
 """
@@ -94,7 +95,7 @@ class Anfitsmc(ControllerBase):
         if self._robust:
             self._advance_robust(errors, rates, surfaces, frozen)
             return
-        dt = self.dt_s
+        dt = self._step_s
         integral, k_hat, sigma_hat, tanh_s = self.integral, self.k_hat, self.sigma_hat, self._tanh
         gamma_over_j, lam = self._gamma_over_j, self._lambda
         k_max, sigma_max = self._k_max, self._sigma_max
@@ -109,11 +110,14 @@ class Anfitsmc(ControllerBase):
 
     def _advance_robust(self, errors: list, rates: list, surfaces: list, frozen: list) -> None:
         """:meth:`_advance` with the leakages and the dead zone (any of them on)."""
-        dt = self.dt_s
+        dt = self._step_s
         integral, k_hat, sigma_hat, tanh_s = self.integral, self.k_hat, self.sigma_hat, self._tanh
         gamma_over_j, lam = self._gamma_over_j, self._lambda
         k_max, sigma_max = self._k_max, self._sigma_max
         k_decay, sigma_decay = self._k_decay, self._sigma_decay
+        if dt != self.dt_s:     # the exact decay over this step, not over the period
+            k_decay = [math.exp(-rate * dt) for rate in self.gains['k_leakage']]
+            sigma_decay = [math.exp(-rate * dt) for rate in self.gains['sigma_leakage']]
         k_rest, sigma_rest, deadzone = self._k_rest, self._sigma_rest, self._deadzone
         for i in range(6):
             s = surfaces[i]

@@ -20,6 +20,11 @@ from anfitsmc_ros.core.mixer import input_limits, rotor_coefficients
 from anfitsmc_ros.core.types import Command, ReferenceSample, VehicleState
 from anfitsmc_ros.core.vehicle import VehicleParams
 
+#: The longest step an update integrates over, in control periods. A later sample (a gap of
+#: more than this since the last update: a stalled link, a pause) is answered from the states
+#: as they are, which are then held, not integrated: Euler over a long gap with the errors of
+#: its end would wind the integrals and estimates up by what the vehicle never flew.
+MAX_STEP_PERIODS = 3.0
 
 def _floats(values) -> list[float]:
     return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
@@ -56,7 +61,8 @@ class ControllerBase:
         The controller node's nested parameters (``{law: {...}, 'allocation': {...}}``);
         validated here, GainError names the first bad parameter.
     dt_s
-        The control period (s): integral and adaptive states advance by ``dt_s`` per update.
+        The control period (s): integral and adaptive states advance by ``dt_s`` per update
+        unless :meth:`update` is told the step (the time since the last sample).
     """
 
     name = ''
@@ -66,6 +72,14 @@ class ControllerBase:
         if not math.isfinite(dt_s) or dt_s <= 0.0:
             raise ValueError(f'dt_s = {dt_s}: the control period must be a finite number > 0')
         self.dt_s = dt_s
+        #: The longest step integrated over (s); see MAX_STEP_PERIODS.
+        self.max_step_s = MAX_STEP_PERIODS * dt_s
+        #: Updates whose step exceeded max_step_s: answered, states held (never reset).
+        self.steps_held = 0
+        # The step of the update in progress (s): dt_s, the caller's, or 0 while holding.
+        self._step_s = dt_s
+        # What the command filters are stepped by: None (their own period), a length or 0.
+        self._filter_step_s: float | None = None
         checked = validate_gains(self.name, gains)
         self.gains = checked[self.name]
         alloc = checked[ALLOCATION]
@@ -119,12 +133,12 @@ class ControllerBase:
         raise NotImplementedError
 
     def _advance(self, errors: list, rates: list, surfaces: list, frozen: list) -> None:
-        """Integrate this law's states over one period (explicit Euler); default: nothing."""
+        """Integrate this law's states over ``self._step_s`` (explicit Euler); default: none."""
 
     # ----------------------------------------------------------------------------- helpers
     def _integrate_errors(self, errors: list, frozen: list) -> None:
         """Explicit Euler on the error integrals; anti-windup holds a saturated channel's."""
-        dt = self.dt_s
+        dt = self._step_s
         integral = self.integral
         for i in range(6):
             if not frozen[i]:
@@ -142,8 +156,15 @@ class ControllerBase:
         self.pitch_filter.reset()
         self._reset_estimates()
 
-    def update(self, t_s: float, state: VehicleState, reference: ReferenceSample) -> Command:
+    def update(self, t_s: float, state: VehicleState, reference: ReferenceSample,
+               dt_s: float | None = None) -> Command:
         """One control step: the command answering ``state`` for ``reference``.
+
+        ``dt_s`` is the time since the last update (s), the step the integrals, estimates and
+        command filters advance by; None is the nominal period :attr:`dt_s` (bit for bit the
+        fixed-step flight). A step longer than :attr:`max_step_s` (``MAX_STEP_PERIODS``
+        periods) is answered from the states as they are and leaves them unchanged
+        (:attr:`steps_held` counts it). A first update has no step to integrate: pass None.
 
         The contract, for any values of ``state`` and ``reference``: either a Command whose
         inputs, attitude and internals are all finite, or :class:`InputRefused` with the
@@ -156,8 +177,20 @@ class ControllerBase:
         ------
         InputRefused
             When the state or the reference holds NaN or Inf, or is so large (finite, e.g.
-            1e300 m) that the law's arithmetic overflows or yields a non-finite value.
+            1e300 m) that the law's arithmetic overflows or yields a non-finite value; or
+            ``dt_s`` is not a finite number > 0.
         """
+        held = False
+        if dt_s is None:
+            self._step_s, self._filter_step_s = self.dt_s, None
+        else:
+            dt_s = float(dt_s)
+            if not (math.isfinite(dt_s) and dt_s > 0.0):
+                raise InputRefused(f'{self.name}: step dt_s = {dt_s} s is not a finite number '
+                                   '> 0: refusing the input, states untouched')
+            held = dt_s > self.max_step_s
+            self._step_s = 0.0 if held else dt_s
+            self._filter_step_s = self._step_s
         # Everything an update changes, to restore on a refusal: plain copies, since the
         # happy path pays for them at every call.
         estimates = self._estimates()
@@ -174,6 +207,9 @@ class ControllerBase:
             for values in estimates:
                 total += sum(values)
             if math.isfinite(total):
+                if held:
+                    self._restore_states(saved)
+                    self.steps_held += 1
                 return command
             problem = 'the integrated states overflow'
         except InputRefused:
@@ -242,8 +278,8 @@ class ControllerBase:
             # a step of up to tilt_max into the attitude errors.
             self.roll_filter.start(roll, droll)
             self.pitch_filter.start(pitch, dpitch)
-        roll_d, droll_d, ddroll_d = self.roll_filter.step(roll_cmd)
-        pitch_d, dpitch_d, ddpitch_d = self.pitch_filter.step(pitch_cmd)
+        roll_d, droll_d, ddroll_d = self.roll_filter.step(roll_cmd, self._filter_step_s)
+        pitch_d, dpitch_d, ddpitch_d = self.pitch_filter.step(pitch_cmd, self._filter_step_s)
 
         e3, e4 = roll_d - roll, pitch_d - pitch
         e5 = wrap_angle(yaw_d - yaw)
