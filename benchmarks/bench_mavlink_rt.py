@@ -1,12 +1,14 @@
 """Real-time MAVLink flights against their lockstep twin: how much the wall clock costs.
 
-    python benchmarks/bench_mavlink_rt.py [--runs 5] [--duration 10] [--busy] [--domain-id 77]
+    python benchmarks/bench_mavlink_rt.py [--runs 10] [--duration 20] [--busy] [--domain-id 77]
 
 Flies ``--runs`` real-time ``fly --mavlink --real-time`` flights (PX4 profile) per bridge mode
-(attitude, actuator) of the paper helix cut to ``--duration`` s, optionally with one extra
-CPU-burning process beside them (``--busy``), and prints per phase the median position RMSE,
-its ratio to the lockstep twin's (``sim --autopilot px4 --bridge-mode MODE``, which a lockstep
-flight equals) and how many runs diverged. ``--router`` is the hook for flying through a
+(attitude, actuator) of the paper helix cut to ``--duration`` s (20 s: the whole scenario),
+optionally with one extra CPU-burning process beside them (``--busy``), and prints per run the
+position RMSE of each phase with its ratio to the lockstep twin's (``sim --autopilot px4
+--bridge-mode MODE``, which a lockstep flight equals) and the timing counters of the bridge and
+the controller at the end of the flight (the bag's ``/diagnostics``); per phase the median RMSE,
+its ratio and how many runs were within ``RATIO_GOAL`` of the twin; and how many diverged. ``--router`` is the hook for flying through a
 MAVLink router between bridge and vehicle: not available yet (it exits 2).
 """
 from __future__ import annotations
@@ -34,6 +36,12 @@ from anfitsmc_ros.flight.processes import ChildFailed, child_env  # noqa: E402
 from anfitsmc_ros.mavlink.twin import run_mavlink_twin  # noqa: E402
 
 MODES = ('attitude', 'actuator')
+#: A run is "within" the goal when its phase RMSE is at most this times the twin's.
+RATIO_GOAL = 1.5
+#: The end-of-flight counters shown per run: (status name ends with, key).
+COUNTERS = (('mavlink_bridge', 'telemetry_late'), ('mavlink_bridge', 'telemetry_missed'),
+            ('mavlink_bridge', 'commands_dropped'), ('controller', 'odometry_late'),
+            ('controller', 'odometry_gap_held'))
 
 
 def helix_cut(folder: Path, duration_s: float) -> Path:
@@ -46,6 +54,26 @@ def helix_cut(folder: Path, duration_s: float) -> Path:
     return path
 
 
+def last_counters(bag_dir: Path | None) -> str:
+    """The last value of each of :data:`COUNTERS` in the bag's ``/diagnostics`` ('' if none)."""
+    if bag_dir is None:
+        return ''
+    from anfitsmc_ros.bag.read import BagError, read_messages
+    try:
+        messages = read_messages(bag_dir, '/diagnostics')
+    except BagError as err:
+        return f'(no diagnostics: {err})'
+    found: dict[str, str] = {}
+    for _, array in messages:
+        for status in array.status:
+            for owner, key in COUNTERS:
+                if status.name.endswith(owner) or f'{owner}:' in status.name:
+                    for pair in status.values:
+                        if pair.key == key:
+                            found[key] = pair.value
+    return ', '.join(f'{key} {found[key]}' for _, key in COUNTERS if key in found)
+
+
 def _burn(seconds: float) -> None:
     end = time.monotonic() + seconds
     while time.monotonic() < end:
@@ -55,8 +83,8 @@ def _burn(seconds: float) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark; returns the exit status."""
     cli = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    cli.add_argument('--runs', type=int, default=5, help='real-time flights per mode')
-    cli.add_argument('--duration', type=float, default=10.0, help='flight length (s)')
+    cli.add_argument('--runs', type=int, default=10, help='real-time flights per mode')
+    cli.add_argument('--duration', type=float, default=20.0, help='flight length (s)')
     cli.add_argument('--busy', action='store_true', help='one CPU-burning process beside')
     cli.add_argument('--router', action='store_true',
                      help='fly through a MAVLink router (hook; not available yet)')
@@ -98,15 +126,20 @@ def main(argv: list[str] | None = None) -> int:
                         burner.terminate()
                         burner.join()
                 diverged += bool(entry['diverged'])
-                for index, phase in enumerate(entry['phases'][:len(twin)]):
-                    rmse[index].append(phase['rmse_position_m'])
+                phases = [phase['rmse_position_m'] for phase in entry['phases'][:len(twin)]]
+                for index, value in enumerate(phases):
+                    rmse[index].append(value)
+                ratios = ', '.join(f'{v:.3f} m ({v / t:.2f}x)' for v, t in zip(phases, twin))
+                print(f'{mode} run {run}: {"DIVERGED " if entry["diverged"] else ""}'
+                      f'{ratios}; {last_counters(result.bag_dir)}', flush=True)
             for index, (start_s, end_s) in enumerate(scenario.phases):
                 values = rmse[index]
                 median = statistics.median(values) if values else float('nan')
+                within = sum(v <= RATIO_GOAL * twin[index] for v in values)
                 print(f'{mode:9} phase [{start_s:g}, {end_s:g}]: real-time median RMSE '
-                      f'{median:.3f} m (runs {", ".join(f"{v:.3f}" for v in values)}), '
-                      f'lockstep twin {twin[index]:.3f} m, ratio {median / twin[index]:.2f}',
-                      flush=True)
+                      f'{median:.3f} m, lockstep twin {twin[index]:.3f} m, ratio '
+                      f'{median / twin[index]:.2f}; within {RATIO_GOAL:g}x of the twin: '
+                      f'{within} of {args.runs}', flush=True)
             print(f'{mode:9} diverged or failed: {diverged} of {args.runs}', flush=True)
     return 0
 
