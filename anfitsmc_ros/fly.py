@@ -28,7 +28,7 @@ from anfitsmc_ros.core.config import ConfigError
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES
 from anfitsmc_ros.core.metrics import json_safe
 from anfitsmc_ros.core.scenario import load_scenario, scenario_path
-from anfitsmc_ros.flight.mavlink_flight import fly_mavlink
+from anfitsmc_ros.flight.mavlink_flight import BridgeGaveUp, fly_mavlink
 from anfitsmc_ros.flight.output import OutputError, prepare_output, write_marker
 from anfitsmc_ros.flight.processes import INTERRUPTS, ChildFailed, child_env
 from anfitsmc_ros.flight.results import (DEFAULT_MAX_ERROR_M, FlightResult,
@@ -39,10 +39,13 @@ from anfitsmc_ros.mavlink.setpoints import MODES as MAVLINK_MODES
 
 #: Exit codes of fly.
 EXIT_OK, EXIT_CHILD_FAILED, EXIT_USAGE, EXIT_DIVERGED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+#: ``--mavlink``: the bridge gave up (mode refused, signing mismatch, heartbeat lost, failsafe).
+EXIT_BRIDGE_GAVE_UP = 4
 #: The exit codes as ``fly --help`` lists them.
 EXIT_CODES_HELP = ('exit codes: 0 done; 1 a child failed (or the report could not be written); '
                    '2 bad arguments, scenario or output folder; 3 a flight diverged or passed '
                    '--max-error-m (everything is still written: bag, metrics.json, report); '
+                   '4 with --mavlink, the bridge gave up (its reason is printed); '
                    '130 interrupted')
 
 
@@ -91,6 +94,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                              'actuator = SET_ACTUATOR_CONTROL_TARGET, PX4 up to v1.13 only')
     parser.add_argument('--autopilot', choices=MAVLINK_PROFILES, default=MAVLINK_PROFILES[0],
                         help='with --mavlink: which autopilot the simulated vehicle behaves as')
+    parser.add_argument('--vehicle-params', default=None, metavar='FILE',
+                        help='with --mavlink: param file of the simulated vehicle (a '
+                             'mavlink_vehicle_sim section; default config/vehicle_sim.yaml)')
     parser.add_argument('--rt-priority', type=int, default=0, metavar='P',
                         help='run plant_sim and controller SCHED_FIFO at priority P (1..99; '
                         'needs root or CAP_SYS_NICE): steadier latency on a busy machine')
@@ -105,8 +111,12 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     if not 0 <= args.rt_priority <= 99:
         parser.error(f'--rt-priority {args.rt_priority}: must be 0..99')
     if not args.mavlink and (args.bridge_mode != 'attitude'
-                             or args.autopilot != MAVLINK_PROFILES[0]):
-        parser.error('--bridge-mode and --autopilot only apply with --mavlink')
+                             or args.autopilot != MAVLINK_PROFILES[0]
+                             or args.vehicle_params is not None):
+        parser.error('--bridge-mode, --autopilot and --vehicle-params only apply with '
+                     '--mavlink')
+    if args.vehicle_params is not None and not Path(args.vehicle_params).is_file():
+        parser.error(f'--vehicle-params {args.vehicle_params}: no such file')
     if args.bridge_mode == 'actuator' and args.autopilot != 'px4':
         parser.error('--bridge-mode actuator needs --autopilot px4: ArduPilot has no '
                      'SET_ACTUATOR_CONTROL_TARGET')
@@ -153,13 +163,18 @@ def main(argv: Sequence[str] | None = None) -> int:
                                            timeout_s=args.timeout, mode=args.bridge_mode,
                                            profile=args.autopilot,
                                            max_error_m=args.max_error_m,
-                                           lockstep=not args.real_time))
+                                           lockstep=not args.real_time,
+                                           vehicle_params=None if args.vehicle_params is None
+                                           else Path(args.vehicle_params).resolve()))
             else:
                 results.append(fly_one(scenario, scenario_file, controller, output / controller,
                                        env, real_time=args.real_time, quiet=args.quiet,
                                        timeout_s=args.timeout, rt_priority=args.rt_priority,
                                        max_error_m=args.max_error_m))
             print_summary(results[-1])
+    except BridgeGaveUp as err:
+        print(f'fly: error: {err}', file=sys.stderr)
+        return EXIT_BRIDGE_GAVE_UP
     except (ChildFailed, TimeoutError) as err:
         print(f'fly: error: {err}', file=sys.stderr)
         return EXIT_CHILD_FAILED

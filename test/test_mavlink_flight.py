@@ -97,3 +97,30 @@ def test_fly_mavlink_names_a_child_that_died(victim, ros_env, tmp_path):
     assert (f"fly: error: child '{victim}' exited during the flight with exit code -9 "
             '(killed by SIGKILL); end of ') in stderr
     assert _children(process.pid) == {}
+
+
+def test_fly_ends_at_once_with_the_bridges_reason_when_offboard_is_refused(ros_env, tmp_path):
+    # A vehicle that wants a setpoint stream longer than any flight before it takes OFFBOARD:
+    # the bridge's attempts (mode_attempts, stream_before_mode_s apart) are all refused.
+    params = yaml.safe_load((config_dir() / 'vehicle_sim.yaml').read_text())
+    params['mavlink_vehicle_sim']['ros__parameters']['offboard_stream_s'] = 1.0e6
+    params_file = tmp_path / 'refusing_vehicle.yaml'
+    params_file.write_text(yaml.safe_dump(params))
+    process = subprocess.run(
+        [sys.executable, '-m', 'anfitsmc_ros.fly', '--mavlink', '--scenario', 'hover',
+         '--vehicle-params', str(params_file), '--output', str(tmp_path / 'out'),
+         '--no-report'],
+        env=ros_env, capture_output=True, text=True, timeout=300)
+    from anfitsmc_ros.fly import EXIT_BRIDGE_GAVE_UP
+    assert process.returncode == EXIT_BRIDGE_GAVE_UP, process.stderr
+    # Ended on the bridge's event, with its reason, not on fly's OFFBOARD wait running out
+    # ("no OFFBOARD within 60 s", exit 1).
+    assert 'fly: error: the MAVLink bridge gave up before the flight (offboard_refused): ' \
+        in process.stderr, process.stderr
+    assert 'gave up after 3 attempts' in process.stderr, process.stderr
+    assert 'no OFFBOARD within' not in process.stderr and 'Traceback' not in process.stderr
+    log = (tmp_path / 'out' / 'anfitsmc' / 'logs' / 'mavlink_bridge.log').read_text()
+    events = [json.loads(line) for line in log.splitlines() if line.startswith('{"event"')]
+    gave_up = [e for e in events if e['event'] == 'gave_up']
+    assert [e['state'] for e in gave_up] == ['offboard_refused'], log
+    assert not any(e['event'] == 'offboard' for e in events)

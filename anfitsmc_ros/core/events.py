@@ -10,6 +10,9 @@ Events in use:
 * ``progress`` (plant_sim): ``t_s``, ``duration_s``.
 * ``summary`` (plant_sim, the bridge): the counters at the end of a run.
 * ``offboard`` (the bridge): flight time starts (OFFBOARD/GUIDED accepted), ``vehicle_mode``.
+* ``gave_up`` (the bridge): the flight it was asked for cannot happen or go on, ``state``
+  (``offboard_refused``, ``signing_mismatch``, ``link_lost``, ``failsafe``) and ``reason``
+  (the bridge's own text); once per offboard request. ``fly`` ends the flight on it.
 * ``listening`` (the simulated vehicle): ``port``, ``profile`` once its socket is open.
 * ``stopped`` (the simulated vehicle): its counters at exit.
 * ``recording`` (the recorder): ``topics``, once each of its ``ready_topics`` subscriptions
@@ -23,8 +26,8 @@ from typing import Any, Mapping, TextIO
 
 from anfitsmc_ros.core.metrics import json_safe
 
-PROGRESS, SUMMARY, OFFBOARD, LISTENING, STOPPED, RECORDING = (
-    'progress', 'summary', 'offboard', 'listening', 'stopped', 'recording')
+PROGRESS, SUMMARY, OFFBOARD, LISTENING, STOPPED, RECORDING, GAVE_UP = (
+    'progress', 'summary', 'offboard', 'listening', 'stopped', 'recording', 'gave_up')
 #: The key that names the event in a line.
 EVENT_KEY = 'event'
 

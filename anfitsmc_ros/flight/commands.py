@@ -97,13 +97,17 @@ def wait_until_recording(group: ProcessGroup, recorder: Child,
 
 
 def vehicle_sim_argv(python: str, scenario_file: Path, profile: str = 'px4',
-                     lockstep_duration_s: float | None = None) -> list[str]:
+                     lockstep_duration_s: float | None = None,
+                     params_file: Path | None = None) -> list[str]:
     """The simulated vehicle on a free loopback UDP port.
 
     ``lockstep_duration_s``: in lockstep, ending once that much flight time is answered.
+    ``params_file``: its param file instead of config/vehicle_sim.yaml.
     """
     argv = [python, '-m', 'anfitsmc_ros.mavlink.vehicle_sim', '--connection',
             'udpin:127.0.0.1:0', '--scenario', str(scenario_file), '--profile', profile]
+    if params_file is not None:
+        argv += ['--params-file', str(params_file)]
     if lockstep_duration_s is not None:
         argv += ['--lockstep', '--duration', repr(float(lockstep_duration_s))]
     return argv

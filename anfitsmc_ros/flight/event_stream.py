@@ -34,14 +34,16 @@ class EventStream:
         """Return the first event called ``name`` so far, or None."""
         return next((e for e in self.events if e['event'] == name), None)
 
-    def wait(self, name: str, timeout_s: float, alive: Callable[[], bool]) -> dict | None:
+    def wait(self, name: str | tuple[str, ...], timeout_s: float,
+             alive: Callable[[], bool]) -> dict | None:
         """Wait for the first event called ``name``: at most ``timeout_s``, while ``alive()``.
 
-        Returns it, or None.
+        ``name`` may be a tuple of names: the first event of any of them. Returns it, or None.
         """
+        names = (name,) if isinstance(name, str) else tuple(name)
         end = time.monotonic() + timeout_s
         while True:
-            event = self.first(name)
+            event = next((e for e in self.events if e['event'] in names), None)
             if event is not None or not alive() or time.monotonic() >= end:
                 return event
             self._changed.wait(0.05)

@@ -21,6 +21,10 @@ event; negative before, when the controller holds the reference's first point), 
 simulated vehicle starts the scenario's disturbance clock at that instant, so phases and metrics
 mean what they mean in the batch simulator. The flight lasts the scenario's duration from the
 switch; metrics come from the bag as for every flight (``flight.results``).
+
+When the bridge gives up (its ``gave_up`` event: the mode refused past its attempts, signing
+mismatch, heartbeat lost, failsafe), before or during the flight, the flight ends at once with
+:class:`BridgeGaveUp` and the bridge's reason, instead of waiting out a timeout.
 """
 from __future__ import annotations
 
@@ -43,18 +47,36 @@ START_TIMEOUT_S = (30.0, 60.0)
 STOP_ORDER = ('controller', 'reference', 'mavlink_bridge', 'mavlink_vehicle_sim', 'recorder')
 
 
+class BridgeGaveUp(RuntimeError):
+    """The bridge gave up the flight (its ``gave_up`` event); ``str(err)`` has its reason.
+
+    ``state`` is the bridge's word for it (``offboard_refused``, ``signing_mismatch``,
+    ``link_lost``, ``failsafe``), ``reason`` its text, ``flying`` whether flight time had
+    started.
+    """
+
+    def __init__(self, event: dict, flying: bool):
+        self.state = str(event.get('state', ''))
+        self.reason = str(event.get('reason', ''))
+        self.flying = flying
+        when = 'during the flight' if flying else 'before the flight'
+        super().__init__(f'the MAVLink bridge gave up {when} ({self.state}): {self.reason}')
+
+
 def fly_mavlink(scenario: Scenario, scenario_file: Path, controller: str, out_dir: Path,
                 env: dict[str, str], record: bool = True, quiet: bool = False,
                 timeout_s: float | None = None, mode: str = 'attitude', profile: str = 'px4',
                 max_error_m: float = DEFAULT_MAX_ERROR_M,
-                lockstep: bool = True) -> FlightResult:
+                lockstep: bool = True, vehicle_params: Path | None = None) -> FlightResult:
     """Fly ``scenario`` through MAVLink, in lockstep (default) or in real time.
 
     In lockstep the vehicle sim is the main child: it exits once the last step's setpoint is
     in, and the flight equals ``sim --autopilot PROFILE --bridge-mode MODE``.
+    ``vehicle_params``: the simulated vehicle's param file (default config/vehicle_sim.yaml).
 
-    Raises ``ChildFailed`` naming a child that died, ``TimeoutError`` when the vehicle never
-    reached the offboard mode, ``Interrupted`` on Ctrl-C.
+    Raises ``ChildFailed`` naming a child that died, :class:`BridgeGaveUp` as soon as the
+    bridge gives up, ``TimeoutError`` when the vehicle never reached the offboard mode,
+    ``Interrupted`` on Ctrl-C.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     record = record and recorder_available()
@@ -82,7 +104,7 @@ def fly_mavlink(scenario: Scenario, scenario_file: Path, controller: str, out_di
             wait_until_recording(group, recorder, recorder_events)
         sim = group.start(ChildSpec('mavlink_vehicle_sim', vehicle_sim_argv(
             sys.executable, scenario_file, profile,
-            scenario.duration_s if lockstep else None), env, main=lockstep,
+            scenario.duration_s if lockstep else None, vehicle_params), env, main=lockstep,
             on_line=sim_events))
         listening = sim_events.wait(events.LISTENING, START_TIMEOUT_S[0],
                                     lambda: sim.process.poll() is None)
@@ -93,8 +115,11 @@ def fly_mavlink(scenario: Scenario, scenario_file: Path, controller: str, out_di
         params['wait_for_subscribers'] = 2 if record else 1     # controller (+ recorder)
         bridge = group.start(ChildSpec('mavlink_bridge', node_command(
             'mavlink_bridge', ['mavlink_bridge.yaml'], params), env, on_line=bridge_events))
-        if bridge_events.wait(events.OFFBOARD, START_TIMEOUT_S[1],
-                              lambda: bridge.process.poll() is None) is None:
+        started = bridge_events.wait((events.OFFBOARD, events.GAVE_UP), START_TIMEOUT_S[1],
+                                     lambda: bridge.process.poll() is None)
+        if started is not None and started['event'] == events.GAVE_UP:
+            raise BridgeGaveUp(started, flying=False)
+        if started is None:
             if bridge.process.poll() is not None:
                 raise ChildFailed(bridge, bridge.process.returncode, 'exited before OFFBOARD')
             raise TimeoutError(f'no OFFBOARD within {START_TIMEOUT_S[1]:g} s: see '
@@ -103,14 +128,19 @@ def fly_mavlink(scenario: Scenario, scenario_file: Path, controller: str, out_di
             mode_name = 'OFFBOARD' if profile == 'px4' else 'GUIDED'
             print(f'[{controller}] {mode_name} through MAVLink: flying {scenario.duration_s:g} s '
                   f'{"in lockstep" if lockstep else "in real time"}', flush=True)
+        def gave_up() -> BridgeGaveUp | None:
+            event = bridge_events.first(events.GAVE_UP)
+            return None if event is None else BridgeGaveUp(event, flying=True)
         if lockstep:
-            group.watch(timeout_s=timeout_s)     # the vehicle sim ends the flight
+            # The vehicle sim ends the flight.
+            group.watch(timeout_s=timeout_s, abort=gave_up)
         else:
             flight_s = scenario.duration_s + 0.3
             if timeout_s is not None:
                 flight_s = min(flight_s, timeout_s)
             try:
-                group.watch(timeout_s=flight_s)  # no main child: the timeout ends the flight
+                # No main child: the timeout ends the flight.
+                group.watch(timeout_s=flight_s, abort=gave_up)
             except TimeoutError:
                 pass
     if group.problems:

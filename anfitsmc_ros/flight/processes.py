@@ -268,13 +268,18 @@ class ProcessGroup:
                 log.flush()
                 on_line(line.rstrip('\n'))
 
-    def watch(self, poll_s: float = _POLL_S, timeout_s: float | None = None) -> None:
+    def watch(self, poll_s: float = _POLL_S, timeout_s: float | None = None,
+              abort: Callable[[], Exception | None] | None = None) -> None:
         """Return when the main child exits 0; ChildFailed when any child exits otherwise.
 
-        TimeoutError after ``timeout_s`` (None: no limit).
+        TimeoutError after ``timeout_s`` (None: no limit); the exception ``abort()`` returns
+        as soon as it returns one (a child said the flight cannot go on).
         """
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
         while True:
+            problem = abort() if abort is not None else None
+            if problem is not None:
+                raise problem
             for child in self.children:
                 code = child.process.poll()
                 if code is None:

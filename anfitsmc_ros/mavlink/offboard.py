@@ -40,6 +40,8 @@ class OffboardMode:
         self.accepted_s = 0.0
         self.done = threading.Event()
         self.text = ''
+        #: Given up (refused past the attempts, or not to be asked for): ``text`` says why.
+        self.gave_up = False
 
     def want(self) -> None:
         """Start over: wanted, not active, no attempt made."""
@@ -48,6 +50,7 @@ class OffboardMode:
         self.attempt = 0
         self.ready_s = None
         self.text = ''
+        self.gave_up = False
         self.done.clear()
 
     def drop(self) -> None:
@@ -58,6 +61,7 @@ class OffboardMode:
         """No longer wanted, for the reason ``text``; wakes the waiters."""
         self.wanted = False
         self.text = text
+        self.gave_up = True
         if level:
             self._event(level, text)
         self.done.set()

@@ -172,6 +172,8 @@ class MavlinkBridgeNode(Node):
         # offboard_on_start is the node's to apply: only once enough nodes listen to odom (the
         # controller, and the recorder when one runs), so a recorded flight is whole from t = 0.
         self._offboard_pending = bool(params['offboard_on_start'])
+        # An offboard request is out (on start or by the service) and not yet given up on.
+        self._flight_wanted = False
         self._wait_for_subscribers = int(params['wait_for_subscribers'])
         config = LinkConfig.from_params({**params, 'offboard_on_start': False},
                                         vehicle.mass_kg, vehicle.gravity_mps2, 'parameter')
@@ -348,6 +350,7 @@ class MavlinkBridgeNode(Node):
 
     def _srv_offboard(self, _request, response):
         cfg = self.link.config
+        self._flight_wanted = True
         self.link.start_offboard()
         wait_s = cfg.mode_attempts * (cfg.stream_before_mode_s + self._command_wait_s()) + 2.0
         self.link.offboard.done.wait(wait_s)
@@ -363,12 +366,37 @@ class MavlinkBridgeNode(Node):
         if self._offboard_pending and \
                 self._odom_pub.get_subscription_count() >= self._wait_for_subscribers:
             self._offboard_pending = False
+            self._flight_wanted = True
             self.link.start_offboard()
             self.get_logger().info('offboard_on_start: offboard mode wanted once the stream has run')
+        if self._flight_wanted:
+            gave_up = self._gave_up()
+            if gave_up is not None:
+                # Once per request: whoever waits on the flight (fly) stops waiting now.
+                self._flight_wanted = False
+                emit_event(events.GAVE_UP, {'state': gave_up[0], 'reason': gave_up[1]})
         state = self.link.state_name()
         if state != self._state:
             self._state = state
             self._state_pub.publish(String(data=state))
+
+    def _gave_up(self) -> tuple[str, str] | None:
+        """(state, reason) when the wanted flight cannot happen or go on; None while it can.
+
+        The mode refused past its attempts (or not to be asked for), signed traffic failing
+        our key, the autopilot's heartbeat lost (before control: nothing to fly with; after
+        it: control is gone), or the stale-setpoint failsafe.
+        """
+        if self.link.offboard.gave_up:
+            return 'offboard_refused', self.link.offboard.text
+        status = self.link.status()
+        state = status['state']
+        if state == 'signing_mismatch':
+            return state, ('the autopilot signs its MAVLink frames with another key than '
+                           'signing.key_file: no verified heartbeat')
+        if state in ('link_lost', 'failsafe'):
+            return state, status['last_error'] or state
+        return None
 
     def _publish_diagnostics(self) -> None:
         status = {**self.link.status(), **self._late, 'lockstep': self.lockstep}
