@@ -155,6 +155,7 @@ def test_fly_help_lists_the_exit_codes():
                          cwd=REPO, capture_output=True, text=True, timeout=60)
     assert run.returncode == 0
     assert '3 a flight diverged' in ' '.join(run.stdout.split())
+    assert '4 with --mavlink, the bridge gave up' in ' '.join(run.stdout.split())
 
 
 def test_node_commands_qualify_overrides_with_the_node_name():
@@ -200,8 +201,10 @@ def test_children_are_stopped_with_sigint_then_sigterm_then_sigkill(tmp_path, ig
 
 
 @pytest.mark.parametrize('argv, message', [
-    (['--bridge-mode', 'rates'], '--bridge-mode and --autopilot only apply with --mavlink'),
-    (['--autopilot', 'ardupilot'], '--bridge-mode and --autopilot only apply with --mavlink'),
+    (['--bridge-mode', 'rates'], 'only apply with --mavlink'),
+    (['--autopilot', 'ardupilot'], 'only apply with --mavlink'),
+    (['--vehicle-params', 'config/vehicle_sim.yaml'], 'only apply with --mavlink'),
+    (['--mavlink', '--vehicle-params', 'no/such.yaml'], 'no/such.yaml: no such file'),
     (['--mavlink', '--bridge-mode', 'actuator', '--autopilot', 'ardupilot'],
      'ArduPilot has no SET_ACTUATOR_CONTROL_TARGET'),
     (['--mavlink', '--bridge-mode', 'thrust'], "invalid choice: 'thrust'"),
