@@ -42,6 +42,8 @@ class OffboardMode:
         self.accepted_s = 0.0
         self.done = threading.Event()
         self.text = ''
+        #: Given up (refused past the attempts, or not to be asked for): ``text`` says why.
+        self.gave_up = False
 
     def want(self) -> None:
         """Start over: wanted, not active, no attempt made."""
@@ -50,6 +52,7 @@ class OffboardMode:
         self.attempt = 0
         self.ready_s = None
         self.text = ''
+        self.gave_up = False
         self.done.clear()
 
     def drop(self) -> None:
@@ -60,6 +63,7 @@ class OffboardMode:
         """No longer wanted, for the reason ``text``; wakes the waiters."""
         self.wanted = False
         self.text = text
+        self.gave_up = True
         if level:
             self._event(level, text)
         self.done.set()
