@@ -10,8 +10,9 @@ optionally with one extra CPU-burning process beside them (``--busy``), and prin
 position RMSE of each phase with its ratio to the lockstep twin's (``sim --autopilot px4
 --bridge-mode MODE``, which a lockstep flight equals) and the timing counters of the bridge and
 the controller at the end of the flight (the bag's ``/diagnostics``); per phase the median RMSE,
-its ratio and how many runs were within ``RATIO_GOAL`` of the twin; and how many diverged. ``--router`` is the hook for flying through a
-MAVLink router between bridge and vehicle: not available yet (it exits 2).
+its ratio and how many runs were within ``RATIO_GOAL`` of the twin; and how many diverged.
+``--router`` is the hook for flying through a MAVLink router between bridge and vehicle: not
+available yet (it exits 2).
 """
 from __future__ import annotations
 
@@ -57,7 +58,10 @@ def helix_cut(folder: Path, duration_s: float) -> Path:
 
 
 def last_counters(bag_dir: Path | None) -> str:
-    """The last value of each of :data:`COUNTERS` in the bag's ``/diagnostics`` ('' if none)."""
+    """Return the last value of each of :data:`COUNTERS` in the bag's ``/diagnostics``.
+
+    '' if the flight left no bag.
+    """
     if bag_dir is None:
         return ''
     from anfitsmc_ros.bag.read import BagError, read_messages

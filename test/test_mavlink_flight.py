@@ -1,7 +1,9 @@
 # Copyright 2026 The anfitsmc_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-"""End to end through MAVLink: controller node -> bridge node -> UDP loopback -> simulated PX4
--> telemetry -> bridge -> controller, real processes over DDS and UDP.
+"""End to end through MAVLink, real processes over DDS and UDP.
+
+Controller node -> bridge node -> UDP loopback -> simulated PX4 -> telemetry -> bridge ->
+controller.
 
 The tracking tests fly in real time (``--real-time``): their figures depend on the machine's
 load, so they carry the ``realtime`` marker and ``make test`` leaves them out (``make
@@ -26,7 +28,7 @@ from anfitsmc_ros.flight.mavlink_flight import fly_mavlink
 
 
 def _helix_10s(tmp_path):
-    """The paper's helix and disturbances (the first one from 5 s), cut to 10 s."""
+    """Write the paper's helix and disturbances (the first one from 5 s), cut to 10 s."""
     data = yaml.safe_load((config_dir() / 'scenarios' / 'paper.yaml').read_text())
     data.update(name='helix_10s', duration_s=10.0, phases=[[0.0, 5.0], [5.0, 10.0]])
     data['disturbances'] = [d for d in data['disturbances'] if d['start_s'] < 10.0]
@@ -47,9 +49,9 @@ def test_flight_through_mavlink_tracks(name, bounds, ros_env, tmp_path):
     if name == 'hover':
         # the user's entry point: fly --mavlink, metrics.json read back
         run = subprocess.run([sys.executable, '-m', 'anfitsmc_ros.fly', '--mavlink',
-                              '--real-time', '--scenario', 'hover', '--output', str(tmp_path), '--no-report',
-                              '--quiet'], env=ros_env, capture_output=True, text=True,
-                             timeout=120)
+                              '--real-time', '--scenario', 'hover', '--output', str(tmp_path),
+                              '--no-report', '--quiet'],
+                             env=ros_env, capture_output=True, text=True, timeout=120)
         assert run.returncode == 0, run.stdout + run.stderr
         assert 'MAVLink, real time' in run.stdout
         (tmp_path / 'anfitsmc').rename(tmp_path / 'flight')

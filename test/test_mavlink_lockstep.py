@@ -29,7 +29,7 @@ TOLERANCE_M = 1e-6
 
 
 def _helix_cut(tmp_path, duration_s: float = 3.5):
-    """The paper's helix cut to ``duration_s`` (before the first disturbance), two phases."""
+    """Write the paper's helix cut to ``duration_s`` (before the first disturbance), two phases."""
     data = yaml.safe_load((config_dir() / 'scenarios' / 'paper.yaml').read_text())
     data.update(name='helix_cut', duration_s=duration_s,
                 phases=[[0.0, duration_s / 2], [duration_s / 2, duration_s]])

@@ -88,7 +88,7 @@ class Recorder:
 
 
 def channel_errors_and_rates(state, reference: ReferenceSample, internals: dict):
-    """The six errors and channel rates the law saw, rebuilt from its input and internals."""
+    """Rebuild the six errors and channel rates the law saw from its input and internals."""
     position_e = list(np.asarray(reference.position_m) - np.asarray(state.position_m))
     euler = quat_to_euler(state.quaternion_wxyz)
     euler_rates = euler_rates_from_body_rates(euler, state.body_rates_radps)
@@ -100,7 +100,7 @@ def channel_errors_and_rates(state, reference: ReferenceSample, internals: dict)
 
 def filter_by_rk4(value: float, rate: float, command: float, dt_s: float,
                   wn: float, zeta: float, substeps: int = 400) -> tuple[float, float]:
-    """x'' = wn^2 (u - x) - 2 zeta wn x' over ``dt_s`` with ``u`` held, by classical RK4."""
+    """Integrate x'' = wn^2 (u - x) - 2 zeta wn x' over ``dt_s``, ``u`` held, by classical RK4."""
     h = dt_s / substeps
 
     def f(x, v):
@@ -220,7 +220,7 @@ def test_leakage_decays_over_the_real_steps_as_the_exponential():
 
 
 def _flown(name: str, updates: int):
-    """A controller after ``updates`` nominal updates of the short paper flight, and its log."""
+    """Fly ``updates`` nominal updates of the short paper flight; return the controller, its log."""
     spy = Recorder(make_controller(name, VEHICLE, GAINS, ns_to_s(PERIOD_NS)))
     stamps = [k * PERIOD_NS for k in range(updates)]
     run_closed_loop(SCENARIO, name, VEHICLE, GAINS, controller=spy, stamps_ns=stamps)

@@ -22,7 +22,7 @@ NODE_NAME = 'mavlink_vehicle_sim'
 
 
 def parser() -> argparse.ArgumentParser:
-    """The command line; the ROS form ``--ros-args --params-file F`` parses as ``--params-file F``.
+    """Build the command line; ``--ros-args --params-file F`` parses as ``--params-file F``.
 
     The vehicle is a plain pymavlink process, not a ROS node: of the ROS arguments it takes
     only the param file, and any other one is refused rather than silently ignored.

@@ -1,6 +1,6 @@
 # Copyright 2026 The anfitsmc_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The ``mavlink_bridge`` node: controller commands to the autopilot, its telemetry back as ``odom``.
+"""The ``mavlink_bridge`` node: commands to the autopilot, its telemetry back as ``odom``.
 
 A thin translator around ``anfitsmc_ros.mavlink.link.MavlinkLink`` (which holds every MAVLink
 rule: heartbeats, stream-before-mode, ACKs and retries, failsafes, signing):
@@ -76,7 +76,7 @@ LATE_PERIODS = 1.5
 STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
-S, I, D, B, DA = (ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_INTEGER,
+S, INT, D, B, DA = (ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_INTEGER,
                   ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_BOOL,
                   ParameterType.PARAMETER_DOUBLE_ARRAY)
 #: Every parameter of the bridge: (name, type, (low, high) or None, description). The defaults
@@ -86,11 +86,12 @@ PARAMETERS = (
      'udpout:HOST:PORT, tcp:HOST:PORT'),
     ('peer_address', S, None, "udpin: the one autopilot address (HOST:PORT) accepted; '' = the "
      'first sender of a valid frame'),
-    ('baud', I, (1200, 12_000_000), 'serial links only (TELEM2 at MAV_1_CONFIG / SER_TEL2_BAUD)'),
-    ('system_id', I, (0, 255), "autopilot system id; 0 = the first autopilot heartbeat's"),
-    ('autopilot_component_id', I, (0, 255),
+    ('baud', INT, (1200, 12_000_000),
+     'serial links only (TELEM2 at MAV_1_CONFIG / SER_TEL2_BAUD)'),
+    ('system_id', INT, (0, 255), "autopilot system id; 0 = the first autopilot heartbeat's"),
+    ('autopilot_component_id', INT, (0, 255),
      'component of the autopilot the commands go to (1 = MAV_COMP_ID_AUTOPILOT1)'),
-    ('component_id', I, (1, 255),
+    ('component_id', INT, (1, 255),
      "this companion's component (191 = MAV_COMP_ID_ONBOARD_COMPUTER); its system id is the "
      "vehicle's"),
     ('autopilot', S, None, 'auto | px4 | ardupilot (a mismatch is refused)'),
@@ -102,7 +103,7 @@ PARAMETERS = (
     ('telemetry_rate_hz', D, (0.0, 1000.0), 'requested with MAV_CMD_SET_MESSAGE_INTERVAL (Hz)'),
     ('stream_before_mode_s', D, (0.0, 3600.0),
      'setpoints stream this long (s) before OFFBOARD / GUIDED is asked'),
-    ('mode_attempts', I, (1, 100),
+    ('mode_attempts', INT, (1, 100),
      'a refused mode request is retried after another stream interval, this many times in all'),
     ('setpoint_timeout_s', D, None,
      'setpoints older than this (s): stop forwarding, failsafe_action'),
@@ -111,10 +112,10 @@ PARAMETERS = (
     ('heartbeat_timeout_s', D, None,
      'no autopilot heartbeat this long (s, > 2 periods): link lost, streaming stops'),
     ('command_timeout_s', D, None, 'wait for COMMAND_ACK (s) before re-sending'),
-    ('command_retries', I, (0, 20), 're-sends of a COMMAND_LONG without COMMAND_ACK'),
+    ('command_retries', INT, (0, 20), 're-sends of a COMMAND_LONG without COMMAND_ACK'),
     ('arm_on_start', B, None, 'arm as soon as the autopilot is found (never by default)'),
     ('offboard_on_start', B, None, 'request the offboard mode once the stream has run'),
-    ('wait_for_subscribers', I, (0, 100),
+    ('wait_for_subscribers', INT, (0, 100),
      'offboard_on_start waits for this many odom subscribers (controller, recorder)'),
     ('stamp_source', S, None, 'odom stamps: offboard (flight time, 0 when the mode is accepted; '
      'negative before) | ros (node clock)'),
@@ -122,7 +123,7 @@ PARAMETERS = (
     ('diagnostics_period_s', D, (0.01, 3600.0), '/diagnostics period (s)'),
     ('signing.key_file', S, None,
      "file with the 32-byte key (raw or 64 hex digits); '' = signing off"),
-    ('signing.link_id', I, (0, 255), 'MAVLink 2 signing link id of this companion'),
+    ('signing.link_id', INT, (0, 255), 'MAVLink 2 signing link id of this companion'),
     ('lockstep', B, None, 'against a lockstep vehicle: sim time from the telemetry, /clock, '
      'the answered stamp in each setpoint'),
     ('setpoint.mode', S, None, 'attitude | rates | actuator (PX4 <= v1.13 only)'),
@@ -143,7 +144,7 @@ PARAMETERS = (
 
 def parameter_descriptor(name: str, kind: int, bounds: tuple | None,
                          description: str) -> ParameterDescriptor:
-    """The read-only descriptor of one :data:`PARAMETERS` entry (its range, if it has one)."""
+    """Build the read-only descriptor of one :data:`PARAMETERS` entry (with its range, if any)."""
     descriptor = ParameterDescriptor(name=name, type=kind, description=description,
                                      read_only=True)
     if bounds is not None and kind == ParameterType.PARAMETER_INTEGER:
@@ -223,7 +224,8 @@ class MavlinkBridgeNode(Node):
 
     @staticmethod
     def _plain(value):
-        return list(value) if isinstance(value, (list, tuple)) or hasattr(value, 'tolist') else value
+        plain = isinstance(value, (list, tuple)) or hasattr(value, 'tolist')
+        return list(value) if plain else value
 
     # --- telemetry -------------------------------------------------------------------------
 
@@ -370,7 +372,8 @@ class MavlinkBridgeNode(Node):
             self._offboard_pending = False
             self._flight_wanted = True
             self.link.start_offboard()
-            self.get_logger().info('offboard_on_start: offboard mode wanted once the stream has run')
+            self.get_logger().info(
+                'offboard_on_start: offboard mode wanted once the stream has run')
         if self._flight_wanted:
             gave_up = self._gave_up()
             if gave_up is not None:
@@ -413,11 +416,13 @@ class MavlinkBridgeNode(Node):
         message = state if not status['last_error'] else f'{state}: {status["last_error"]}'
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
-        array.status = [messages.diagnostic_status(f'{self.get_name()}: link', level, message,
-                                                   status, hardware_id=self.link.config.connection)]
+        array.status = [messages.diagnostic_status(
+            f'{self.get_name()}: link', level, message, status,
+            hardware_id=self.link.config.connection)]
         self._diag_pub.publish(array)
 
     def destroy_node(self) -> None:
+        """Close the link before the nodes go: no setpoint leaves after the node is gone."""
         self.link.close()
         self.service_node.destroy_node()
         super().destroy_node()
