@@ -220,7 +220,7 @@ def test_leakage_decays_over_the_real_steps_as_the_exponential():
 
 
 def _flown(name: str, updates: int):
-    """Fly ``updates`` nominal updates of the short paper flight; return the controller, its log."""
+    """Fly ``updates`` nominal updates of the short paper flight; return the law and its log."""
     spy = Recorder(make_controller(name, VEHICLE, GAINS, ns_to_s(PERIOD_NS)))
     stamps = [k * PERIOD_NS for k in range(updates)]
     run_closed_loop(SCENARIO, name, VEHICLE, GAINS, controller=spy, stamps_ns=stamps)
