@@ -27,8 +27,9 @@ from anfitsmc_ros.core.mixer import inputs_to_motor_speeds_sq
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.core.vehicle import load_vehicle
 from anfitsmc_ros.mavlink.offboard import ArduPilotParams, PARAM_READ_ATTEMPTS
-from anfitsmc_ros.mavlink.sim import SimConfig, VehicleSim
+from anfitsmc_ros.mavlink.sim import SimConfig, VehicleSim, requests
 from anfitsmc_ros.mavlink.sim.control import InnerLoops
+from anfitsmc_ros.mavlink.sim.params import param_table
 from anfitsmc_ros.mavlink.sim.vehicle import print_event
 
 NODE = 'mavlink_vehicle_sim'
@@ -111,32 +112,51 @@ def test_guid_options_are_waited_for_then_judged():
     assert not silent.waiting() and 'could not be read' in silent.guid_options_problem()
 
 
-def _fuzzed_messages(rng: np.random.Generator, count: int) -> list:
-    """Legal messages with hostile values: NaN, infinities, huge numbers, any target."""
+def _fuzzed_messages(rng: np.random.Generator, count: int, param_names: list[str]) -> list:
+    """Legal messages with hostile values: NaN, infinities, huge numbers, any target.
+
+    Every message the vehicle handles is among them: each command it answers, SET_ATTITUDE_TARGET,
+    the parameter protocol (``param_names``: the vehicle's own, so PARAM_SET reaches its
+    checks) and REQUEST_DATA_STREAM.
+    """
     specials = [math.nan, math.inf, -math.inf, 3.4e38, -3.4e38, 0.0, 1.0, -1.0, 21196.0,
                 2.0 ** 31, 6.0, 4.0]
     known = [mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_CMD_DO_SET_MODE,
-             mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL]
+             mavlink.MAV_CMD_NAV_LAND, *requests.COMMANDS]
 
     def value() -> float:
         return float(rng.choice(specials)) if rng.random() < 0.7 else float(rng.normal(0, 1e6))
 
     def target() -> tuple[int, int]:
         return int(rng.choice([0, 1, 2, 255])), int(rng.choice([0, 1, 191, 255]))
+    param_types = [mavlink.MAV_PARAM_TYPE_INT8, mavlink.MAV_PARAM_TYPE_INT16,
+                   mavlink.MAV_PARAM_TYPE_INT32, mavlink.MAV_PARAM_TYPE_REAL32, 0, 255]
     messages = []
     for i in range(count):
-        kind = i % 5
+        kind = i % 8
         if kind < 3:
-            command = known[i % len(known)] if kind < 2 else int(rng.integers(0, 65536))
+            command = (known[int(rng.integers(0, len(known)))] if kind < 2
+                       else int(rng.integers(0, 65536)))
             messages.append(mavlink.MAVLink_command_long_message(
                 *target(), command, int(rng.integers(0, 256)), *[value() for _ in range(7)]))
         elif kind == 3:
             messages.append(mavlink.MAVLink_set_attitude_target_message(
                 0, *target(), int(rng.integers(0, 256)), [value() for _ in range(4)],
                 value(), value(), value(), value()))
-        else:
+        elif kind == 4:
             messages.append(mavlink.MAVLink_param_request_read_message(
                 *target(), bytes(rng.integers(1, 256, 16, dtype=np.uint8)), -1))
+        elif kind == 5:
+            messages.append(mavlink.MAVLink_param_request_read_message(
+                *target(), b'', int(rng.integers(-32768, 32768))))
+        elif kind == 6:
+            messages.append(mavlink.MAVLink_param_set_message(
+                *target(), str(rng.choice(param_names)).encode(), value(),
+                int(rng.choice(param_types))))
+        else:
+            messages.append(mavlink.MAVLink_request_data_stream_message(
+                *target(), int(rng.integers(0, 256)), int(rng.integers(0, 65536)),
+                int(rng.integers(0, 256))))
     return messages
 
 
@@ -160,18 +180,25 @@ def test_no_legal_message_crashes_the_vehicle(profile):
         except socket.timeout:
             pass
     try:
-        fuzz = _fuzzed_messages(np.random.default_rng(11), 1500)
+        names = [p.name for p in param_table(sim.config, profile)]
+        fuzz = _fuzzed_messages(np.random.default_rng(11), 2400, names)
         # MAVSDK's arm: param2 NaN means "unused".
         fuzz.append(mavlink.MAVLink_command_long_message(
             1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0, math.nan, *[0.0] * 5))
-        ours = sum(1 for m in fuzz if m.get_type() == 'COMMAND_LONG' and m.target_system in (0, 1))
-        frames = [m.pack(mav) for m in fuzz]
-        for i in range(0, len(frames), 20):   # 20 frames a datagram: no socket buffer overflows
-            peer.sendto(b''.join(frames[i:i + 20]), ('127.0.0.1', port))
-        deadline = time.monotonic() + 5.0
-        while sim.counters['commands'] < ours and time.monotonic() < deadline:
-            receive()
-        assert sim._thread.is_alive() and sim.counters['commands'] == ours
+        ours = 0
+        # 20 frames a datagram, 400 frames a batch, and the next batch only once the vehicle
+        # has taken this one's commands: flow control, so no socket buffer overflows.
+        for start in range(0, len(fuzz), 400):
+            batch = fuzz[start:start + 400]
+            ours += sum(1 for m in batch
+                        if m.get_type() == 'COMMAND_LONG' and m.target_system in (0, 1))
+            frames = [m.pack(mav) for m in batch]
+            for i in range(0, len(frames), 20):
+                peer.sendto(b''.join(frames[i:i + 20]), ('127.0.0.1', port))
+            deadline = time.monotonic() + 5.0
+            while sim.counters['commands'] < ours and time.monotonic() < deadline:
+                receive()
+            assert sim._thread.is_alive() and sim.counters['commands'] == ours
         assert sim.counters['handler_errors'] == 0
         seen.clear()
         # Afterwards it still answers: a command from another component of ours (so its ACK,

@@ -9,6 +9,7 @@ both sign, accept and count the same way.
 from __future__ import annotations
 
 import binascii
+import math
 import stat
 from pathlib import Path
 
@@ -19,6 +20,7 @@ from anfitsmc_ros.core.config import ConfigError
 #: Messages accepted unsigned while signing is on (MAVLink signing spec).
 UNSIGNED_ALLOWED = (mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_RADIO_STATUS)
 SIGNING_KEY_BYTES = 32
+_INT32_LIMIT = 2 ** 31
 
 
 def read_signing_key(path: str | Path) -> bytes:
@@ -74,3 +76,14 @@ def param_name(msg) -> str:
     if isinstance(msg.param_id, bytes):      # any 16 bytes are legal: never fail on them
         return msg.param_id.decode('utf-8', 'replace').rstrip('\x00')
     return str(msg.param_id)
+
+
+def whole(value: float) -> int | None:
+    """Read a float command parameter as an integer; None for NaN, infinities, out of range.
+
+    NaN is legal in any COMMAND_LONG parameter ("unused", as MAVSDK sends param2 of an arm),
+    so every handler reads an integer parameter through this and treats None as "none given".
+    """
+    if not math.isfinite(value) or abs(value) >= _INT32_LIMIT:
+        return None
+    return int(value)

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The simulated autopilot's flight modes: which it flies, when it arms, what each one does.
 
 Modes (HEARTBEAT.custom_mode as :mod:`anfitsmc_ros.mavlink.modes` packs it):
@@ -109,19 +111,24 @@ class AutopilotModes:
         self.rtl_phase = 'climb'
 
     def mode(self, custom_mode: int) -> Mode | None:
-        """The Mode of a custom_mode, None for one this profile does not fly."""
+        """Return the Mode of a custom_mode, None for one this profile does not fly."""
         return self._by_custom.get(int(custom_mode))
 
-    def requested(self, param2: float, param3: float) -> Mode | None:
-        """The Mode a MAV_CMD_DO_SET_MODE (custom mode) asks for, None if not flown."""
+    def requested(self, main: int, sub: int) -> Mode | None:
+        """Return the Mode a MAV_CMD_DO_SET_MODE (custom mode) asks for, None if not flown.
+
+        ``main`` and ``sub`` are param2 and param3 read as integers (the caller reads NaN as
+        none); PX4's main and sub modes are bytes, so a number outside 0..255 is no mode.
+        """
         if self.profile == modes.PX4:
-            main = int(param2)
-            sub = int(param3) if main == modes.PX4_MAIN_AUTO else 0
+            sub = sub if main == modes.PX4_MAIN_AUTO else 0
+            if not (0 <= main <= 0xFF and 0 <= sub <= 0xFF):
+                return None
             return self.mode(modes.px4_custom_mode(main, sub))
-        return self.mode(int(param2))
+        return self.mode(main)
 
     def refused_result(self) -> int:
-        """The MAV_RESULT of a refused mode change or arming request, as the firmware acks."""
+        """Return the MAV_RESULT of a refused mode change or arming, as the firmware acks."""
         return (mavlink.MAV_RESULT_TEMPORARILY_REJECTED if self.profile == modes.PX4
                 else mavlink.MAV_RESULT_FAILED)
 
@@ -143,18 +150,18 @@ class AutopilotModes:
         return None
 
     def entered(self, custom_mode: int) -> None:
-        """A mode was entered: RTL starts from its climb."""
+        """Note that a mode was entered: RTL starts from its climb."""
         self.rtl_phase = 'climb'
 
     def landing(self, custom_mode: int) -> bool:
-        """True while the vehicle descends to land: LAND, or RTL's last phase."""
+        """Tell whether the vehicle descends to land: LAND, or RTL's last phase."""
         mode = self.mode(custom_mode)
         if mode is None:
             return False
         return mode.behaviour == LAND or (mode.behaviour == RTL and self.rtl_phase == 'land')
 
     def on_ground(self, st, flying: bool) -> bool:
-        """True when the vehicle stands on the ground (or is not flying at all)."""
+        """Tell whether the vehicle stands on the ground (or is not flying at all)."""
         height_m = float(st.position_m[2]) - self.config.ground_z_m
         return not flying or (height_m < GROUND_HEIGHT_M
                               and abs(float(st.velocity_mps[2])) < GROUND_SPEED_MPS)
@@ -168,7 +175,7 @@ class AutopilotModes:
         return mavlink.MAV_LANDED_STATE_IN_AIR
 
     def inputs(self, st, custom_mode: int, hold_position_m, hold_yaw_rad: float) -> list[float]:
-        """The plant inputs [U1..U4] of a non-offboard mode."""
+        """Return the plant inputs [U1..U4] of a non-offboard mode."""
         mode = self.mode(custom_mode)
         behaviour = mode.behaviour if mode is not None else POSITION
         loops = self.loops

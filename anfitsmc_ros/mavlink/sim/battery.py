@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The simulated vehicle's battery: a constant current while armed, a linear voltage curve."""
 from __future__ import annotations
 

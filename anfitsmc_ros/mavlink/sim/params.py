@@ -110,7 +110,7 @@ class Param:
 
 
 def param_table(config, profile: str) -> list[Param]:
-    """The parameters of ``profile`` in the order of the config's fields (PARAM_VALUE index)."""
+    """Return the parameters of ``profile`` in the config's field order (PARAM_VALUE index)."""
     table: list[Param] = []
     for item in dataclasses.fields(config):
         spec = _field_spec(item, profile)
@@ -151,7 +151,7 @@ def _field_spec(item, profile: str):
 
 
 def encode(profile: str, mav_type: int, value: float) -> float:
-    """The PARAM_VALUE.param_value float of a value: PX4 integers bytewise, else a C cast."""
+    """Encode a value as PARAM_VALUE.param_value: PX4 integers bytewise, else a C cast."""
     if profile == modes.PX4 and mav_type in INTEGER_TYPES:
         return struct.unpack('<f', struct.pack('<i', int(value)))[0]
     return float(value)
@@ -187,11 +187,11 @@ class ParamServer:
         self._validate = validate
 
     def table(self) -> list[Param]:
-        """The parameters now (read from the config's fields each time)."""
+        """Return the parameters now (read from the config's fields each time)."""
         return param_table(self.config, self.profile)
 
     def value(self, param: Param) -> float:
-        """The firmware value of a parameter (firmware units)."""
+        """Return the firmware value of a parameter (firmware units)."""
         raw = getattr(self.config, param.field)
         if param.key is not None:
             return float(raw[param.key])
@@ -269,7 +269,7 @@ class ParamServer:
 
 
 def config_mapping(config) -> dict:
-    """The param-file mapping of a SimConfig (what ``SimConfig.from_params`` reads)."""
+    """Return the param-file mapping of a SimConfig (what ``SimConfig.from_params`` reads)."""
     mapping = {}
     for item in dataclasses.fields(config):
         value = getattr(config, item.name)

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The simulated vehicle's answers to message requests, and the messages it streams.
 
 Commands: MAV_CMD_SET_MESSAGE_INTERVAL (:class:`~.streams.StreamSchedule`),
@@ -13,6 +15,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from anfitsmc_ros.mavlink import modes
 from anfitsmc_ros.mavlink.sim import telemetry
 from anfitsmc_ros.mavlink.sim.config import TELEMETRY_IDS
+from anfitsmc_ros.mavlink.wire import whole
 
 COMMANDS = (mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAV_CMD_GET_MESSAGE_INTERVAL,
             mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAV_CMD_GET_HOME_POSITION,
@@ -30,12 +33,19 @@ ON_REQUEST = (mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,)
 
 
 def command(sim, msg) -> None:
-    """Answer one of :data:`COMMANDS` (COMMAND_ACK first, then what it asks for)."""
+    """Answer one of :data:`COMMANDS` (COMMAND_ACK first, then what it asks for).
+
+    A message id that is NaN ("unused"), infinite or out of range names no message: DENIED
+    for the interval commands (the firmwares' answer to an id they do not stream),
+    UNSUPPORTED for REQUEST_MESSAGE.
+    """
     cmd = msg.command
     if cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-        sim._ack(msg, sim.streams.set_interval(int(msg.param1), msg.param2))
+        mid = whole(msg.param1)
+        sim._ack(msg, mavlink.MAV_RESULT_DENIED if mid is None
+                 else sim.streams.set_interval(mid, msg.param2))
     elif cmd == mavlink.MAV_CMD_GET_MESSAGE_INTERVAL:
-        mid = int(msg.param1)
+        mid = whole(msg.param1)
         if mid not in sim.streams.intervals_s:
             sim._ack(msg, mavlink.MAV_RESULT_DENIED)
             return
@@ -43,7 +53,7 @@ def command(sim, msg) -> None:
         sim._send(mavlink.MAVLink_message_interval_message(mid, sim.streams.interval_us(mid)))
     else:
         if cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
-            mid = int(msg.param1) if msg.param1 == msg.param1 else -1    # NaN: none
+            mid = whole(msg.param1)
         elif cmd == mavlink.MAV_CMD_GET_HOME_POSITION:
             mid = mavlink.MAVLINK_MSG_ID_HOME_POSITION
         else:
@@ -57,7 +67,7 @@ def command(sim, msg) -> None:
 
 
 def stream_message(sim, msg_id: int, st, t_ms: int):
-    """The message ``msg_id`` of the vehicle now (state ``st``, ``t_ms`` since boot)."""
+    """Return the message ``msg_id`` of the vehicle now (state ``st``, ``t_ms`` since boot)."""
     cfg = sim.config
     home = (cfg.home_lat_deg, cfg.home_lon_deg, cfg.home_alt_m)
     if msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE:

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """What the simulated vehicle streams and when: default rates per firmware, message intervals.
 
 Default rates (Hz) are each firmware's on a companion link:
@@ -37,6 +39,8 @@ ARDUPILOT_DATA_STREAMS = {
 }
 ARDUPILOT_DATA_STREAMS[mavlink.MAV_DATA_STREAM_ALL] = tuple(
     name for names in ARDUPILOT_DATA_STREAMS.values() for name in names)
+#: MESSAGE_INTERVAL.interval_us is an int32: a longer interval could not be reported back.
+INTERVAL_US_LIMIT = 2 ** 31
 #: Slack (s) when a step lands on a due time up to float rounding (k * dt vs j * interval).
 DUE_SLACK_S = 1e-9
 
@@ -65,7 +69,8 @@ class StreamSchedule:
         """MAV_CMD_SET_MESSAGE_INTERVAL: -1 off, 0 the default, > 0 that interval (us).
 
         Returns the MAV_RESULT: DENIED for a message this vehicle does not stream, or for an
-        interval the command does not define (below -1, not finite).
+        interval the command does not define (below -1, not finite) or MESSAGE_INTERVAL could
+        not report (its ``interval_us`` is an int32).
         """
         if msg_id not in self.intervals_s:
             return mavlink.MAV_RESULT_DENIED
@@ -73,7 +78,7 @@ class StreamSchedule:
             self.intervals_s[msg_id] = 0.0
         elif interval_us == 0:
             self.intervals_s[msg_id] = self.default_s[msg_id]
-        elif interval_us > 0:          # NaN compares False everywhere: refused below
+        elif 0 < interval_us < INTERVAL_US_LIMIT:     # NaN compares False: refused below
             self.intervals_s[msg_id] = float(interval_us) * 1e-6
         else:
             return mavlink.MAV_RESULT_DENIED
@@ -95,7 +100,7 @@ class StreamSchedule:
             self._next_due[mid] = None
 
     def due(self, now_s: float) -> list[int]:
-        """The message ids due at ``now_s`` (each at most once), in TELEMETRY_IDS order.
+        """Return the message ids due at ``now_s`` (each at most once), in TELEMETRY_IDS order.
 
         A message is sent at its first call, then every interval after; a link that fell more
         than an interval behind restarts from ``now_s`` instead of sending a burst.

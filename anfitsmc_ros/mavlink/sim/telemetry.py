@@ -14,7 +14,7 @@ from anfitsmc_ros.mavlink.frames import enu_to_ned, flu_to_frd, quat_enu_flu_to_
 
 
 def heartbeat(profile: str, armed: bool, custom_mode: int):
-    """The vehicle's HEARTBEAT: base_mode flags, custom_mode of the profile."""
+    """Return the vehicle's HEARTBEAT: base_mode flags, custom_mode of the profile."""
     base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     if armed:
         base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED

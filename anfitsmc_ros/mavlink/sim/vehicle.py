@@ -35,22 +35,12 @@ from anfitsmc_ros.mavlink.sim.control import InnerLoops
 from anfitsmc_ros.mavlink.sim.params import ParamServer
 from anfitsmc_ros.mavlink.sim.streams import StreamSchedule
 from anfitsmc_ros.mavlink.sim.telemetry import heartbeat
+from anfitsmc_ros.mavlink.wire import whole
 
 NS_PER_MS = 1_000_000
 DISARM_FORCE_MAGIC = 21196       # MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm
 #: A setpoint gap longer than this (s) starts a new stream (PX4 needs more than 2 Hz).
 STREAM_GAP_S = 0.5
-_INT32_LIMIT = 2 ** 31
-
-
-def whole(value: float) -> int | None:
-    """Read a float command parameter as an integer; None for NaN, infinities, out of range.
-
-    NaN is legal in any COMMAND_LONG parameter ("unused", as MAVSDK sends param2 of an arm).
-    """
-    if not math.isfinite(value) or abs(value) >= _INT32_LIMIT:
-        return None
-    return int(value)
 
 
 def print_event(event: dict) -> None:
@@ -150,7 +140,7 @@ class VehicleSim:
                            self.scenario.motor_faults, t_ns=t_ns)
 
     def state(self) -> VehicleState:
-        """The vehicle state now (ENU/FLU)."""
+        """Return the vehicle state now (ENU/FLU)."""
         return self.plant.state()
 
     def time_boot_ms(self) -> int:
@@ -182,6 +172,7 @@ class VehicleSim:
         self._thread.start()
 
     def stop(self) -> None:
+        """Stop the background thread and close the endpoint."""
         self._running = False
         if self._thread is not None:
             self._thread.join(timeout=2.0)
@@ -233,7 +224,7 @@ class VehicleSim:
             self._send_due(now_s)
 
     def advance(self, now_s: float) -> None:
-        """The autopilot's and the plant's work of one period (failsafes, loops, physics)."""
+        """Do the autopilot's and the plant's work of one period (failsafes, loops, physics)."""
         self._failsafes(now_s)
         if self._last_step_s is not None:
             self.battery.update(now_s - self._last_step_s, self.armed)
@@ -501,15 +492,15 @@ class VehicleSim:
     # --- modes ------------------------------------------------------------------------------
 
     def mode_name(self) -> str:
-        """The present mode's name (``OFFBOARD``, ``AUTO.LAND``, ``GUIDED``)."""
+        """Return the present mode's name (``OFFBOARD``, ``AUTO.LAND``, ``GUIDED``)."""
         return modes.mode_name(self.config.profile, self.custom_mode)
 
     def in_offboard(self) -> bool:
-        """True while the companion flies the vehicle (OFFBOARD, GUIDED, GUIDED_NOGPS)."""
+        """Tell whether the companion flies the vehicle (OFFBOARD, GUIDED, GUIDED_NOGPS)."""
         return modes.is_offboard(self.config.profile, self.custom_mode)
 
     def landing(self) -> bool:
-        """True while descending to land: AUTO.LAND / LAND, or RTL's last phase."""
+        """Tell whether it descends to land: AUTO.LAND / LAND, or RTL's last phase."""
         return self.autopilot.landing(self.custom_mode)
 
     def _failsafes(self, now_s: float) -> None:
@@ -527,7 +518,7 @@ class VehicleSim:
     # --- control ------------------------------------------------------------------------------
 
     def _control(self, now_s: float) -> list[float]:
-        """The plant inputs [U1..U4] this period, from the mode and the setpoint."""
+        """Return the plant inputs [U1..U4] this period, from the mode and the setpoint."""
         st = self.state()
         cfg = self.config
         if self.in_offboard():
