@@ -253,10 +253,11 @@ def test_signed_link_ignores_an_unsigned_vehicle(closing, key_file):
     link, _ = make_link(sim.port, signing={'key_file': key_file, 'link_id': 3})
     closing(link)
     # pymavlink lets the unsigned HEARTBEATs through; the link does not take them as the
-    # vehicle's, and the unsigned telemetry is rejected.
-    assert wait_for(lambda: link.counters['rejected_unsigned'] > 20, 3.0)
+    # vehicle's, and the unsigned telemetry is rejected. Both are waited for: the telemetry
+    # (hundreds of messages a second) is rejected long before the first HEARTBEAT comes.
+    assert wait_for(lambda: link.counters['rejected_unsigned'] > 20
+                    and link.counters['unsigned_ignored'] > 0, 3.0)
     assert link.flavour is None and link.state_name() == 'waiting_heartbeat'
-    assert link.counters['unsigned_ignored'] > 0
     assert link.telemetry.state is None                     # unsigned telemetry never used
 
 
