@@ -294,3 +294,41 @@ def test_roll_step_rise_and_overshoot_match_the_linear_model(profile, model, ste
 def test_holds_attitude_with_the_inner_loops(profile):
     t, y = _step_response(profile, 1, 0.0, duration_s=1.0)
     assert np.max(np.abs(y)) < 1e-9
+
+
+@pytest.mark.parametrize('profile, gain, cutoff', [('px4', 'MC_ROLLRATE_P', 'IMU_DGYRO_CUTOFF'),
+                                                   ('ardupilot', 'ATC_RAT_RLL_P',
+                                                    'ATC_RAT_RLL_FLTD')])
+def test_retune_takes_new_gains_and_keeps_the_state(profile, gain, cutoff):
+    # A PARAM_SET in flight: the loop object stays (the modes fly through it too), its
+    # integrators and filters carry on, and what it computes next is the new gains'.
+    loops = loops_for(profile)
+    law = loops.law
+    tilted = state(rates=(0.3, -0.2, 0.1), q=euler_to_quat(0.1, -0.05, 0.0))
+    for _ in range(50):
+        loops.attitude(tilted, euler_to_quat(0.0, 0.0, 0.0), WEIGHT_N)
+    integral = law.integral if profile == 'px4' else law.integrator
+    kept = np.array(integral, copy=True)
+    assert np.all(kept != 0.0)
+    firmware = getattr(loops.config, profile)
+    setattr(loops.config, profile, {**firmware, gain: 2.0 * firmware[gain]})
+    loops.retune()
+    assert loops.law is law
+    assert law.kp[0] == pytest.approx(2.0 * firmware[gain] * (
+        firmware['MC_ROLLRATE_K'] if profile == 'px4' else 1.0))
+    assert np.array_equal(law.integral if profile == 'px4' else law.integrator, kept)
+    fresh = loops_for(profile, **{profile: {**firmware, gain: 2.0 * firmware[gain]}})
+    assert np.array_equal(law.kp, fresh.law.kp) and np.array_equal(law.ki, fresh.law.ki)
+    if profile == 'px4':
+        dgyro = law.dgyro
+        loops.retune()                             # the same cutoff: the filter goes on
+        assert law.dgyro is dgyro and dgyro._w is not None
+        setattr(loops.config, profile, {**loops.config.px4, cutoff: 20.0})
+        loops.retune()                             # a new one: restarts at its next sample
+        assert law.dgyro is not dgyro and law.dgyro._w is None
+    else:
+        derivative = np.array(law.pid_derivative, copy=True)
+        loops.config.ardupilot = {**loops.config.ardupilot, cutoff: 10.0}
+        loops.retune()                             # a first-order filter keeps its output
+        assert law.alpha_d[0] < fresh.law.alpha_d[0]
+        assert np.array_equal(law.pid_derivative, derivative)

@@ -16,6 +16,8 @@ from pymavlink.dialects.v20 import common as mavlink
 from anfitsmc_ros.core.config import config_dir, load_param_file
 from anfitsmc_ros.mavlink import modes
 from anfitsmc_ros.mavlink.sim import SimConfig, VehicleSim
+from anfitsmc_ros.mavlink.sim import params as params_module
+from anfitsmc_ros.mavlink.sim.config import PX4_DEFAULTS
 from anfitsmc_ros.mavlink.sim.params import param_table
 
 STEP_S = 0.004
@@ -232,11 +234,36 @@ def test_param_table_follows_the_config_fields():
 
     @dataclasses.dataclass
     class Extended(SimConfig):
+        land_alt1_m: float = dataclasses.field(
+            default=10.0, metadata={'mavlink_param': {'px4': 'MPC_LAND_ALT1'}})
+    names = [p.name for p in param_table(Extended(), 'px4')]
+    assert names[-1] == 'MPC_LAND_ALT1' and 'MPC_LAND_ALT1' not in [
+        p.name for p in param_table(Extended(), 'ardupilot')]
+    # The inner loops' parameters are the profile's own, at their field's place, by name.
+    assert sorted(PX4_DEFAULTS) == [p.name for p in param_table(SimConfig(), 'px4')
+                                    if p.field == 'px4']
+    assert not {p.field for p in param_table(SimConfig(), 'ardupilot')} & {'px4'}
+
+
+def test_param_table_refuses_a_mapping_that_does_not_fit_the_config(monkeypatch):
+    # A mapping naming a field the config no longer has (a rename, a removal) must not
+    # shrink the table silently; nor may a name stand for two parameters.
+    import dataclasses
+    monkeypatch.setitem(params_module.FIELD_PARAMS, 'rate_gain_per_s',
+                        ({modes.PX4: ('MC_ROLLRATE_P', params_module.REAL32)}, None))
+    with pytest.raises(params_module.ParamTableError, match='rate_gain_per_s'):
+        param_table(SimConfig(), 'ardupilot')
+    with pytest.raises(params_module.ParamTableError):
+        VehicleSim(SimConfig())           # the vehicle does not start with it
+    monkeypatch.undo()
+
+    @dataclasses.dataclass
+    class Twice(SimConfig):
         yaw_weight: float = dataclasses.field(
             default=0.4, metadata={'mavlink_param': {'px4': 'MC_YAW_WEIGHT'}})
-    names = [p.name for p in param_table(Extended(), 'px4')]
-    assert names[-1] == 'MC_YAW_WEIGHT' and 'MC_YAW_WEIGHT' not in [
-        p.name for p in param_table(Extended(), 'ardupilot')]
+    with pytest.raises(params_module.ParamTableError, match='MC_YAW_WEIGHT'):
+        param_table(Twice(), 'px4')
+    assert param_table(Twice(), 'ardupilot')
 
 
 def test_param_read_by_name_and_by_index(rig):
@@ -264,13 +291,17 @@ def test_param_set_echoes_changes_the_vehicle_and_refuses_a_wrong_type(rig):
     r.send(mavlink.MAVLink_param_set_message(1, 1, b'GUID_OPTIONS', 8.0, real32))   # wrong type
     r.send(mavlink.MAVLink_param_set_message(1, 1, b'MOT_THST_HOVER', 2.0, real32))  # > 0.95
     r.send(mavlink.MAVLink_param_set_message(1, 1, b'MOT_THST_HOVER', math.nan, real32))
-    r.send(mavlink.MAVLink_param_set_message(1, 1, b'ATC_RAT_RLL_P', 60.0, real32))
+    r.send(mavlink.MAVLink_param_set_message(1, 1, b'ATC_RAT_RLL_P', 0.2, real32))
+    r.send(mavlink.MAVLink_param_set_message(1, 1, b'ATC_RATE_FF_ENAB', 2.0, real32))  # > 1
     r.run(0.2)
     echoes = [(m.param_id, m.param_value) for m in r.of('PARAM_VALUE')]
     assert echoes == [('GUID_OPTIONS', 0.0), ('MOT_THST_HOVER', 0.5), ('MOT_THST_HOVER', 0.5),
-                      ('ATC_RAT_RLL_P', 60.0)]
+                      ('ATC_RAT_RLL_P', pytest.approx(0.2)), ('ATC_RATE_FF_ENAB', 1.0)]
     assert r.sim.config.guid_options == 0 and r.sim.config.hover_thrust == 0.5
-    assert r.sim.config.rate_gain_per_s[0] == 60.0
+    gain = struct.unpack('<f', struct.pack('<f', 0.2))[0]      # 0.2 as the float32 sent
+    assert r.sim.config.ardupilot['ATC_RAT_RLL_P'] == gain
+    assert r.sim.loops.law.kp[0] == gain                 # the loop flies the new gain now
+    assert r.sim.config.ardupilot['ATC_RATE_FF_ENAB'] == 1.0
     assert len([m for m in r.of('STATUSTEXT') if 'type mismatch' in m.text]) == 1
 
 

@@ -103,6 +103,16 @@ class ArduPilotLoops:
 
     def __init__(self, p: dict, dt_s: float):
         self.dt_s = dt_s
+        self.set_gains(p)
+        self.reset()
+
+    def set_gains(self, p: dict) -> None:
+        """Take the parameters ``p`` (ArduPilot names) and keep the loops' state.
+
+        As ArduPilot applies a parameter change in flight: the shaped target, the PID filters
+        and the integrators carry on (a lower IMAX clamps the integrator at its next update).
+        """
+        dt_s = self.dt_s
         self.ang_p = np.array([p[f'ATC_ANG_{a}_P'] for a in _AXES_AP])
         self.accel_max = np.radians([p['ATC_ACCEL_R_MAX'], p['ATC_ACCEL_P_MAX'],
                                      p['ATC_ACCEL_Y_MAX']]) / 100.0
@@ -117,7 +127,6 @@ class ArduPilotLoops:
         self.alpha_t, self.alpha_e, self.alpha_d = (
             np.array([lowpass_alpha(dt_s, f) for f in gain[name]])
             for name in ('FLTT', 'FLTE', 'FLTD'))
-        self.reset()
 
     def reset(self) -> None:
         """Clear the shaped target, the rate PID filters and the integrators."""

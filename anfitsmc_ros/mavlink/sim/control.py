@@ -125,13 +125,25 @@ class InnerLoops:
                        vehicle.motor_speed_max_radps ** 2)
         self.torque_authority_nm = torque_authority_nm(config.profile, vehicle)
         if config.profile == modes.PX4:
-            self.law = Px4Loops(config.px4, self.dt_s)
+            self.law = Px4Loops(self._firmware_params(), self.dt_s)
         else:
-            self.law = ArduPilotLoops(config.ardupilot, self.dt_s)
+            self.law = ArduPilotLoops(self._firmware_params(), self.dt_s)
+
+    def _firmware_params(self) -> dict:
+        cfg = self.config
+        return cfg.px4 if cfg.profile == modes.PX4 else cfg.ardupilot
 
     def reset(self) -> None:
         """Forget integrators, filters and the shaped attitude target."""
         self.law.reset()
+
+    def retune(self) -> None:
+        """Take the firmware parameters of ``config`` now (a PARAM_SET), keeping the state.
+
+        The loop object stays the same one (:class:`~.autopilot_modes.AutopilotModes` flies
+        through it too); only its gains change, as a firmware applies a parameter in flight.
+        """
+        self.law.set_gains(self._firmware_params())
 
     def thrust_from_norm(self, norm: float) -> float:
         """Thrust (N) of a normalised thrust: ``hover_thrust`` carries the weight."""

@@ -38,6 +38,7 @@ class LowPass2p:
     """
 
     def __init__(self, dt_s: float, cutoff_hz: float):
+        self.cutoff_hz = cutoff_hz
         self.active = 0.0 < cutoff_hz < 0.5 / dt_s
         if self.active:
             omega = math.tan(math.pi * cutoff_hz * dt_s)

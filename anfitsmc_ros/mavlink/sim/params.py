@@ -1,30 +1,36 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The simulated vehicle's parameter protocol: its settings under the firmware's names.
 
 The table is built from the live :class:`~anfitsmc_ros.mavlink.sim.config.SimConfig` each time
 (its fields in order), so a field added to the config joins the protocol by naming its
 firmware parameters, either here in :data:`FIELD_PARAMS` or in the field's own metadata
-(``field(default=..., metadata={'mavlink_param': {'px4': 'MC_ROLL_P', 'ardupilot': ...}})``,
+(``field(default=..., metadata={'mavlink_param': {'px4': 'MPC_LAND_ALT1', 'ardupilot': ...}})``,
 a name per element for a vector field). A field without a name for a firmware is not one of
-its parameters.
+its parameters. The firmware inner loops' parameters (the config's ``px4`` / ``ardupilot``
+dict, :data:`~anfitsmc_ros.mavlink.sim.config.PX4_DEFAULTS`) are the profile's own, at that
+field's place in the table, by name, REAL32 in the firmware's units. A mapping that names a
+field the config does not have, or two parameters of one name, raise :class:`ParamTableError`
+when the table is built (the vehicle does not start), never a silently shorter table.
 
 Types are each firmware's: PX4 sends INT32 (bytewise in the float field, PX4's
 MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE) or REAL32; ArduPilot INT8 / INT16 / INT32 /
 REAL32 as it declares them, the value C-cast to the float field. Units are the firmware's (deg,
-centidegrees, cm/s) and converted to the config's (rad, m/s). The gains keep the sim's own
-meaning (its loops are proportional cascades, ``docs/HARDWARE.md``), under the names of the
-loops they stand for.
+centidegrees, cm/s) and converted to the config's (rad, m/s).
 
 Requests: PARAM_REQUEST_LIST (every PARAM_VALUE with its index and the count),
 PARAM_REQUEST_READ (by name, or by index when ``param_index`` >= 0), PARAM_SET (the new value
 echoed as PARAM_VALUE; refused, with a STATUSTEXT and the unchanged value echoed, when the type
 is not the parameter's, the value not finite, not whole for an integer, or outside the config's
-rule).
+rule). An inner-loop gain set applies at once, the loops' state kept (``retune``), as PX4 and
+ArduPilot apply a parameter in flight.
 """
 from __future__ import annotations
 
 import dataclasses
 import math
 import struct
+from collections import Counter
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -60,17 +66,6 @@ FIELD_PARAMS = {
                       modes.ARDUPILOT: ('MOT_THST_HOVER', REAL32)}, None),
     'offboard_loss_timeout_s': ({modes.PX4: ('COM_OF_LOSS_T', REAL32)}, None),
     'offboard_loss_action': ({modes.PX4: ('COM_OBL_RC_ACT', INT32)}, 'loss_action'),
-    'attitude_gain_per_s': ({modes.PX4: (('MC_ROLL_P', 'MC_PITCH_P', 'MC_YAW_P'), REAL32),
-                             modes.ARDUPILOT: (('ATC_ANG_RLL_P', 'ATC_ANG_PIT_P',
-                                                'ATC_ANG_YAW_P'), REAL32)}, None),
-    'rate_gain_per_s': ({modes.PX4: (('MC_ROLLRATE_P', 'MC_PITCHRATE_P', 'MC_YAWRATE_P'),
-                                     REAL32),
-                         modes.ARDUPILOT: (('ATC_RAT_RLL_P', 'ATC_RAT_PIT_P', 'ATC_RAT_YAW_P'),
-                                           REAL32)}, None),
-    'max_rate_radps': ({modes.PX4: (('MC_ROLLRATE_MAX', 'MC_PITCHRATE_MAX', 'MC_YAWRATE_MAX'),
-                                    REAL32),
-                        modes.ARDUPILOT: (('ATC_RATE_R_MAX', 'ATC_RATE_P_MAX', 'ATC_RATE_Y_MAX'),
-                                          REAL32)}, 'deg'),
     'position_gain_per_s2': ({modes.PX4: (('MPC_XY_P', 'MPC_XY_P', 'MPC_Z_P'), REAL32),
                               modes.ARDUPILOT: (('PSC_POSXY_P', 'PSC_POSXY_P', 'PSC_POSZ_P'),
                                                 REAL32)}, None),
@@ -109,10 +104,32 @@ class Param:
     key: str | None = None   # a firmware inner-loop parameter: its name in the field's dict
 
 
+class ParamTableError(LookupError):
+    """A parameter mapping that does not fit the config (a missing field, a name twice)."""
+
+
 def param_table(config, profile: str) -> list[Param]:
-    """Return the parameters of ``profile`` in the config's field order (PARAM_VALUE index)."""
+    """Return the parameters of ``profile`` in the config's field order (PARAM_VALUE index).
+
+    Raises
+    ------
+    ParamTableError
+        :data:`FIELD_PARAMS` or :data:`ARDUPILOT_FIELD_PARAMS` names a field the config does
+        not have (it was renamed or removed), or two parameters share a name.
+    """
+    fields = dataclasses.fields(config)
+    missing = sorted((set(FIELD_PARAMS) | set(ARDUPILOT_FIELD_PARAMS))
+                     - {item.name for item in fields})
+    if missing:
+        raise ParamTableError(f'the parameter mapping names {missing}, which '
+                              f'{type(config).__name__} has no field for')
     table: list[Param] = []
-    for item in dataclasses.fields(config):
+    for item in fields:
+        if item.name == profile:
+            # The firmware inner loops' parameters, by name (the dict of the profile's field).
+            table.extend(Param(name, profile, (), REAL32, None, key=name)
+                         for name in sorted(getattr(config, profile)))
+            continue
         spec = _field_spec(item, profile)
         if spec is None:
             continue
@@ -123,9 +140,9 @@ def param_table(config, profile: str) -> list[Param]:
         for name in dict.fromkeys(names):      # first-seen order, shared names once
             elements = tuple(i for i, n in enumerate(names) if n == name)
             table.append(Param(name, item.name, elements, mav_type, unit))
-    # The inner-loop parameters (``px4:`` / ``ardupilot:`` of the config) under their own names.
-    for name, value in sorted(getattr(config, profile, {}).items()):
-        table.append(Param(name, profile, (), REAL32, None, key=name))
+    twice = sorted(name for name, n in Counter(p.name for p in table).items() if n > 1)
+    if twice:
+        raise ParamTableError(f'{profile} parameters named twice: {twice}')
     return table
 
 
@@ -177,14 +194,25 @@ class ParamServer:
         ``refuse(text)``: tells the sender why a PARAM_SET was refused (a STATUSTEXT).
     validate : callable
         ``validate(config_mapping)`` raises ConfigError if the config would break its rules.
+    retune : callable
+        ``retune()``: the inner loops take the config's firmware parameters now
+        (:meth:`~anfitsmc_ros.mavlink.sim.control.InnerLoops.retune`).
+
+    Raises
+    ------
+    ParamTableError
+        The table does not fit the config (:func:`param_table`): checked here, so a vehicle
+        with a broken table does not start.
     """
 
-    def __init__(self, config, send, refuse, validate):
+    def __init__(self, config, send, refuse, validate, retune):
         self.config = config
         self.profile = config.profile
         self._send = send
         self._refuse = refuse
         self._validate = validate
+        self._retune = retune
+        self.table()
 
     def table(self) -> list[Param]:
         """Return the parameters now (read from the config's fields each time)."""
@@ -242,22 +270,21 @@ class ParamServer:
     def _apply(self, param: Param, msg) -> str:
         if msg.param_type != param.mav_type:
             return 'type mismatch'
-        if param.key is not None:
-            # The loops take their gains when they are built; a live change would need them
-            # rebuilt mid-flight, which is not modelled: refused, and said so.
-            return 'inner-loop gains are set in config/vehicle_sim.yaml'
         value = decode(self.profile, param.mav_type, msg.param_value)
         if not math.isfinite(value):
             return 'not a finite value'
         if param.mav_type in INTEGER_TYPES and value != round(value):
             return 'not an integer'
-        try:
-            new = _UNITS[param.unit][1](value)
-        except (KeyError, ValueError, OverflowError):
-            return 'not one of the allowed values'
         current = getattr(self.config, param.field)
-        if param.elements:
-            new = tuple(new if i in param.elements else v for i, v in enumerate(current))
+        if param.key is not None:
+            new = {**current, param.key: value}     # a new dict: the config's is not touched
+        else:
+            try:
+                new = _UNITS[param.unit][1](value)
+            except (KeyError, ValueError, OverflowError):
+                return 'not one of the allowed values'
+            if param.elements:
+                new = tuple(new if i in param.elements else v for i, v in enumerate(current))
         mapping = config_mapping(self.config)
         mapping[param.field] = list(new) if isinstance(new, tuple) else new
         try:
@@ -265,6 +292,8 @@ class ParamServer:
         except ConfigError as err:
             return err.problem
         setattr(self.config, param.field, new)
+        if param.key is not None:
+            self._retune()
         return ''
 
 

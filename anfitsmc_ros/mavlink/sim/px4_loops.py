@@ -77,6 +77,18 @@ class Px4Loops:
 
     def __init__(self, p: dict, dt_s: float):
         self.dt_s = dt_s
+        self.dgyro: LowPass2p | None = None
+        self.set_gains(p)
+        self.reset()
+
+    def set_gains(self, p: dict) -> None:
+        """Take the parameters ``p`` (PX4 names) and keep the loops' state.
+
+        As PX4 applies a parameter change in flight: the integrators, the yaw torque filter
+        and the saturation flags carry on. A new IMU_DGYRO_CUTOFF restarts the derivative
+        filter from its next sample (its state belongs to the old coefficients).
+        """
+        dt_s = self.dt_s
         self.att_p = np.array([p['MC_ROLL_P'], p['MC_PITCH_P'], p['MC_YAW_P']])
         self.yaw_weight = p['MC_YAW_WEIGHT']
         self.rate_max = np.radians([p[f'MC_{a}RATE_MAX'] for a in _AXES_PX4])
@@ -87,8 +99,8 @@ class Px4Loops:
         self.kff = np.array([p[f'MC_{a}RATE_FF'] for a in _AXES_PX4])
         self.int_lim = np.array([p[name] for name in _INT_LIM_PX4])
         self.yaw_alpha = lowpass_alpha(dt_s, p['MC_YAW_TQ_CUTOFF'])
-        self.dgyro = LowPass2p(dt_s, p['IMU_DGYRO_CUTOFF'])
-        self.reset()
+        if self.dgyro is None or self.dgyro.cutoff_hz != p['IMU_DGYRO_CUTOFF']:
+            self.dgyro = LowPass2p(dt_s, p['IMU_DGYRO_CUTOFF'])
 
     def reset(self) -> None:
         """Clear the integrators, the derivative filter and the yaw torque filter."""

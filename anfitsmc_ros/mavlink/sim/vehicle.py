@@ -117,7 +117,8 @@ class VehicleSim:
         self.battery = Battery(config.battery_cells, config.battery_capacity_mah,
                                config.battery_current_a)
         self.params = ParamServer(config, self._send, self._statustext,
-                                  lambda mapping: SimConfig.from_params(mapping))
+                                  lambda mapping: SimConfig.from_params(mapping),
+                                  self.loops.retune)
         self._last_step_s: float | None = None
         self._next_heartbeat_s = 0.0
         self.counters = {'setpoints': 0, 'commands': 0, 'arm_requests': 0, 'mode_requests': 0,
