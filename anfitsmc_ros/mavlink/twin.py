@@ -41,7 +41,7 @@ from anfitsmc_ros.mavlink.companion import CommandPairer, LockstepStamps
 from anfitsmc_ros.mavlink.config import LinkConfig
 from anfitsmc_ros.mavlink.setpoints import build_setpoint
 from anfitsmc_ros.mavlink.sim import SimConfig, VehicleSim
-from anfitsmc_ros.mavlink.telemetry import TelemetryAssembler
+from anfitsmc_ros.mavlink.telemetry import SOURCE_MESSAGES, TelemetryAssembler
 
 
 class _Wire:
@@ -114,6 +114,10 @@ def run_mavlink_twin(scenario_file: str | Path, controller_name: str, autopilot:
     telemetry = TelemetryAssembler(link.telemetry_source)
     pairer = CommandPairer(link.setpoint.mode != 'actuator')
     stamps = LockstepStamps(scenario.control_rate_hz)
+    # The bridge's SET_MESSAGE_INTERVAL of its telemetry source, as the vehicle takes it (the
+    # twin has no socket for the ACK): ArduPilot streams nothing until asked.
+    for msg_id in SOURCE_MESSAGES[link.telemetry_source]:
+        sim.streams.set_interval(msg_id, 1e6 / link.telemetry_rate_hz)
     sim.take_control(link.stream_before_mode_s)
     last_step = len(times_s) - 1
     rows = []

@@ -258,6 +258,10 @@ class VehicleSim:
                 self.counters['telemetry_sent'] += 1
         return out
 
+    def _state_streamed(self) -> frozenset:
+        """Return the state messages (``LOCKSTEP_STATE_IDS``) streamed now."""
+        return frozenset(mid for mid in LOCKSTEP_STATE_IDS if self.intervals_s.get(mid, 0.0) > 0.0)
+
     def receive(self, msg) -> None:
         """Handle one message from the companion (a decoded pymavlink message)."""
         with self.lock:
@@ -294,6 +298,7 @@ class VehicleSim:
         while self._running:
             with self.lock:
                 batch = [self._pack(msg) for msg in self.lockstep_messages()]
+                streamed = self._state_streamed()
             self._write_all(batch)
             deadline = time.monotonic() + resend_s
             while self._running and not self.answered():
@@ -305,6 +310,15 @@ class VehicleSim:
                 elif self.conn.select(wait):
                     with self.lock:
                         self._drain()
+                        rebuild = self._state_streamed() != streamed
+                        if rebuild:
+                            # ArduPilot streams nothing until asked: the companion's requests
+                            # came during this step, so the state it asked for goes out now
+                            # (a batch without it could never be answered).
+                            batch = [self._pack(msg) for msg in self.lockstep_messages()]
+                            streamed = self._state_streamed()
+                    if rebuild:
+                        self._write_all(batch)
             flight_ns = self.flight_ns()
             if end_ns is not None and flight_ns is not None and flight_ns >= end_ns:
                 return      # the answer to the last step is in: logged, not integrated
