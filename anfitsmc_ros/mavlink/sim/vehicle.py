@@ -35,22 +35,12 @@ from anfitsmc_ros.mavlink.sim.control import InnerLoops
 from anfitsmc_ros.mavlink.sim.params import ParamServer
 from anfitsmc_ros.mavlink.sim.streams import StreamSchedule
 from anfitsmc_ros.mavlink.sim.telemetry import heartbeat
+from anfitsmc_ros.mavlink.wire import whole
 
 NS_PER_MS = 1_000_000
 DISARM_FORCE_MAGIC = 21196       # MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm
 #: A setpoint gap longer than this (s) starts a new stream (PX4 needs more than 2 Hz).
 STREAM_GAP_S = 0.5
-_INT32_LIMIT = 2 ** 31
-
-
-def whole(value: float) -> int | None:
-    """Read a float command parameter as an integer; None for NaN, infinities, out of range.
-
-    NaN is legal in any COMMAND_LONG parameter ("unused", as MAVSDK sends param2 of an arm).
-    """
-    if not math.isfinite(value) or abs(value) >= _INT32_LIMIT:
-        return None
-    return int(value)
 
 
 def print_event(event: dict) -> None:
@@ -127,7 +117,8 @@ class VehicleSim:
         self.battery = Battery(config.battery_cells, config.battery_capacity_mah,
                                config.battery_current_a)
         self.params = ParamServer(config, self._send, self._statustext,
-                                  lambda mapping: SimConfig.from_params(mapping))
+                                  lambda mapping: SimConfig.from_params(mapping),
+                                  self.loops.retune)
         self._last_step_s: float | None = None
         self._next_heartbeat_s = 0.0
         self.counters = {'setpoints': 0, 'commands': 0, 'arm_requests': 0, 'mode_requests': 0,
@@ -150,7 +141,7 @@ class VehicleSim:
                            self.scenario.motor_faults, t_ns=t_ns)
 
     def state(self) -> VehicleState:
-        """The vehicle state now (ENU/FLU)."""
+        """Return the vehicle state now (ENU/FLU)."""
         return self.plant.state()
 
     def time_boot_ms(self) -> int:
@@ -182,6 +173,7 @@ class VehicleSim:
         self._thread.start()
 
     def stop(self) -> None:
+        """Stop the background thread and close the endpoint."""
         self._running = False
         if self._thread is not None:
             self._thread.join(timeout=2.0)
@@ -233,7 +225,7 @@ class VehicleSim:
             self._send_due(now_s)
 
     def advance(self, now_s: float) -> None:
-        """The autopilot's and the plant's work of one period (failsafes, loops, physics)."""
+        """Do the autopilot's and the plant's work of one period (failsafes, loops, physics)."""
         self._failsafes(now_s)
         if self._last_step_s is not None:
             self.battery.update(now_s - self._last_step_s, self.armed)
@@ -265,6 +257,10 @@ class VehicleSim:
                 out.append(requests.stream_message(self, mid, st, t_ms))
                 self.counters['telemetry_sent'] += 1
         return out
+
+    def _state_streamed(self) -> frozenset:
+        """Return the state messages (``LOCKSTEP_STATE_IDS``) streamed now."""
+        return frozenset(mid for mid in LOCKSTEP_STATE_IDS if self.intervals_s.get(mid, 0.0) > 0.0)
 
     def receive(self, msg) -> None:
         """Handle one message from the companion (a decoded pymavlink message)."""
@@ -302,6 +298,7 @@ class VehicleSim:
         while self._running:
             with self.lock:
                 batch = [self._pack(msg) for msg in self.lockstep_messages()]
+                streamed = self._state_streamed()
             self._write_all(batch)
             deadline = time.monotonic() + resend_s
             while self._running and not self.answered():
@@ -313,6 +310,15 @@ class VehicleSim:
                 elif self.conn.select(wait):
                     with self.lock:
                         self._drain()
+                        rebuild = self._state_streamed() != streamed
+                        if rebuild:
+                            # ArduPilot streams nothing until asked: the companion's requests
+                            # came during this step, so the state it asked for goes out now
+                            # (a batch without it could never be answered).
+                            batch = [self._pack(msg) for msg in self.lockstep_messages()]
+                            streamed = self._state_streamed()
+                    if rebuild:
+                        self._write_all(batch)
             flight_ns = self.flight_ns()
             if end_ns is not None and flight_ns is not None and flight_ns >= end_ns:
                 return      # the answer to the last step is in: logged, not integrated
@@ -501,15 +507,15 @@ class VehicleSim:
     # --- modes ------------------------------------------------------------------------------
 
     def mode_name(self) -> str:
-        """The present mode's name (``OFFBOARD``, ``AUTO.LAND``, ``GUIDED``)."""
+        """Return the present mode's name (``OFFBOARD``, ``AUTO.LAND``, ``GUIDED``)."""
         return modes.mode_name(self.config.profile, self.custom_mode)
 
     def in_offboard(self) -> bool:
-        """True while the companion flies the vehicle (OFFBOARD, GUIDED, GUIDED_NOGPS)."""
+        """Tell whether the companion flies the vehicle (OFFBOARD, GUIDED, GUIDED_NOGPS)."""
         return modes.is_offboard(self.config.profile, self.custom_mode)
 
     def landing(self) -> bool:
-        """True while descending to land: AUTO.LAND / LAND, or RTL's last phase."""
+        """Tell whether it descends to land: AUTO.LAND / LAND, or RTL's last phase."""
         return self.autopilot.landing(self.custom_mode)
 
     def _failsafes(self, now_s: float) -> None:
@@ -527,7 +533,7 @@ class VehicleSim:
     # --- control ------------------------------------------------------------------------------
 
     def _control(self, now_s: float) -> list[float]:
-        """The plant inputs [U1..U4] this period, from the mode and the setpoint."""
+        """Return the plant inputs [U1..U4] this period, from the mode and the setpoint."""
         st = self.state()
         cfg = self.config
         if self.in_offboard():
