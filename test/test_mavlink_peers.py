@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """Independent MAVLink peers against the simulated vehicle: MAVSDK and MAVProxy.
 
 The vehicle is its command line (a real process, ``python -m anfitsmc_ros.mavlink.vehicle_sim``);
@@ -52,7 +54,7 @@ def vehicle(ros_env):
 # --- MAVSDK ---------------------------------------------------------------------------------
 
 async def first(stream, predicate=lambda _: True, timeout_s: float = WAIT_S):
-    """The first item of an async telemetry stream that satisfies ``predicate``."""
+    """Return the first item of an async telemetry stream that satisfies ``predicate``."""
     async def scan():
         async for item in stream:
             if predicate(item):

@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The simulated vehicle's MAVLink protocol over real bytes: streams, requests, parameters, modes.
 
 The vehicle runs in this process on a fake clock (its ``step()`` called with simulated time),

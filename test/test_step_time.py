@@ -1,3 +1,5 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
 """The controller's step is the stamps' difference (core.controllers.base.ControllerBase.update).
 
 A flight with jittered control stamps (the batch loop fed irregular steps) against an

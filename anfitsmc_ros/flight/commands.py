@@ -101,7 +101,7 @@ def wait_until_recording(group: ProcessGroup, recorder: Child,
 def vehicle_sim_argv(python: str, scenario_file: Path, profile: str = 'px4',
                      lockstep_duration_s: float | None = None,
                      params_file: Path | None = None) -> list[str]:
-    """The simulated vehicle on a free loopback UDP port.
+    """Build the command line of the simulated vehicle on a free loopback UDP port.
 
     ``lockstep_duration_s``: in lockstep, ending once that much flight time is answered.
     ``params_file``: its param file instead of config/vehicle_sim.yaml.
@@ -116,7 +116,7 @@ def vehicle_sim_argv(python: str, scenario_file: Path, profile: str = 'px4',
 
 
 def bridge_params(port: int, mode: str = 'attitude', lockstep: bool = False) -> dict:
-    """The bridge's overrides for a flight against the simulated vehicle."""
+    """Return the bridge's overrides for a flight against the simulated vehicle."""
     return {'connection': f'udpout:127.0.0.1:{port}', 'offboard_on_start': True,
             'arm_on_start': True, 'setpoint.mode': mode, 'stamp_source': 'offboard',
             'lockstep': lockstep}

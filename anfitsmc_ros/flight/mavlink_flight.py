@@ -18,11 +18,12 @@ and takes a step only once the setpoint answering its telemetry has come; the br
 the vehicle sim (the main child) exits when the last step is answered. The flight is the same
 on every run and equals the batch twin (``sim --autopilot``).
 
-Real time (``--real-time``): everything on the wall clock; the bridge stamps odometry with flight time, 0 when OFFBOARD is accepted (its ``offboard``
-event; negative before, when the controller holds the reference's first point), and the
-simulated vehicle starts the scenario's disturbance clock at that instant, so phases and metrics
-mean what they mean in the batch simulator. The flight lasts the scenario's duration from the
-switch; metrics come from the bag as for every flight (``flight.results``).
+Real time (``--real-time``): everything on the wall clock; the bridge stamps odometry with flight
+time, 0 when OFFBOARD is accepted (its ``offboard`` event; negative before, when the controller
+holds the reference's first point), and the simulated vehicle starts the scenario's disturbance
+clock at that instant, so phases and metrics mean what they mean in the batch simulator. The flight
+lasts the scenario's duration from the switch; metrics come from the bag as for every flight
+(``flight.results``).
 
 When the bridge gives up (its ``gave_up`` event: the mode refused past its attempts, signing
 mismatch, heartbeat lost, failsafe), before or during the flight, the flight ends at once with

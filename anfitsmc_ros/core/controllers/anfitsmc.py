@@ -14,12 +14,12 @@ Per channel (e = reference - state, J = m or I, k the drag on the channel's rate
                                                                         onto [0, sigma_max]
     both frozen while |s| < adaptation_deadzone      (leakages, dead zone: 0 = off = paper)
 
-States advance by explicit Euler over the update's step (the controller's period unless the
-update is told the time since the last sample, base.ControllerBase.update); the surface of step k uses the
-integral up to step k-1, and the estimates used at step k are those after step k-1; the leakage
-is integrated exactly over the step (a factor exp(-leak dt), stable for any rate). While a
-channel's output saturates, its integral holds (anti-windup); the estimates keep adapting,
-bounded by the projection.
+States advance by explicit Euler over the update's step (the controller's period unless the update
+is told the time since the last sample, base.ControllerBase.update); the surface of step k uses the
+integral up to step k-1, and the estimates used at step k are those after step k-1; the leakage is
+integrated exactly over the step (a factor exp(-leak dt), stable for any rate). While a channel's
+output saturates, its integral holds (anti-windup); the estimates keep adapting, bounded by the
+projection.
 """
 from __future__ import annotations
 
