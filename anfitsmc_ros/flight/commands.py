@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib.util
 
 import shutil
+import socket
 import sys
 from pathlib import Path
 from typing import Callable, Sequence
@@ -113,6 +114,37 @@ def vehicle_sim_argv(python: str, scenario_file: Path, profile: str = 'px4',
     if lockstep_duration_s is not None:
         argv += ['--lockstep', '--duration', repr(float(lockstep_duration_s))]
     return argv
+
+
+#: The MAVLink routers ``fly --mavlink --router`` can put between the bridge and the vehicle.
+ROUTERS = ('mavproxy',)
+#: MAVProxy leaves with status 1 after every shutdown, its clean one on SIGINT/SIGTERM too.
+ROUTER_STOP_CODES = (1,)
+
+
+def free_udp_port(host: str = '127.0.0.1') -> int:
+    """Return a UDP port on ``host`` that was free a moment ago (for a child that binds it).
+
+    MAVProxy does not say which port it bound, so fly chooses one; another process taking it
+    in between makes the router fail to start, which fly reports as a dead child.
+    """
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind((host, 0))
+        return int(sock.getsockname()[1])
+
+
+def router_argv(python: str, vehicle_port: int, companion_port: int,
+                router: str = 'mavproxy') -> list[str]:
+    """Build the command line of a MAVLink router between the vehicle and the companion.
+
+    MAVProxy as on a companion computer: its master sends to the vehicle's UDP port, its one
+    output listens on ``companion_port`` for the bridge, no shell (``--daemon``: nothing is
+    read from stdin). It writes mav.tlog and mav.parm where it runs (the flight's output).
+    """
+    if router not in ROUTERS:
+        raise ValueError(f'unknown MAVLink router {router!r} (one of {", ".join(ROUTERS)})')
+    return [python, '-m', 'MAVProxy.mavproxy', f'--master=udpout:127.0.0.1:{vehicle_port}',
+            f'--out=udpin:127.0.0.1:{companion_port}', '--daemon', '--nowait']
 
 
 def bridge_params(port: int, mode: str = 'attitude', lockstep: bool = False) -> dict:

@@ -9,8 +9,11 @@ and stopped exactly as in a simulated flight):
    the rest once the recorder has matched their publishers (its ``recording`` event);
 2. ``mavlink_vehicle_sim`` on ``udpin:127.0.0.1:0``: it prints the port it was given (a
    ``listening`` event);
-3. ``mavlink_bridge`` with ``udpout:127.0.0.1:<port>``, ``offboard_on_start`` and
-   ``arm_on_start`` (a simulated vehicle has nobody to press the button).
+3. with ``router='mavproxy'``, ``mavlink_router``: MAVProxy between the two, its master on
+   the vehicle's port, its output on a port fly chose (docs/HARDWARE.md#a-mavlink-router);
+4. ``mavlink_bridge`` with ``udpout:127.0.0.1:<port>`` (the vehicle's or the router's),
+   ``offboard_on_start`` and ``arm_on_start`` (a simulated vehicle has nobody to press the
+   button).
 
 Lockstep (the default, docs/HARDWARE.md#lockstep-mavlink): the vehicle sim runs on sim time
 and takes a step only once the setpoint answering its telemetry has come; the bridge publishes
@@ -36,8 +39,9 @@ from pathlib import Path
 
 from anfitsmc_ros.core import events
 from anfitsmc_ros.core.scenario import Scenario
-from anfitsmc_ros.flight.commands import (bridge_params, node_command, recorder_available,
-                                          recorder_spec, vehicle_sim_argv,
+from anfitsmc_ros.flight.commands import (ROUTER_STOP_CODES, bridge_params, free_udp_port,
+                                          node_command, recorder_available, recorder_spec,
+                                          router_argv, vehicle_sim_argv,
                                           wait_until_recording)
 from anfitsmc_ros.flight.event_stream import EventStream
 from anfitsmc_ros.flight.processes import ChildFailed, ChildSpec, ProcessGroup
@@ -47,7 +51,8 @@ from anfitsmc_ros.flight.results import DEFAULT_MAX_ERROR_M, FlightResult, write
 START_TIMEOUT_S = (30.0, 60.0)
 #: Stop order: the command stream first (the bridge's stale-setpoint failsafe then lands the
 #: vehicle), the recorder last so it holds every message.
-STOP_ORDER = ('controller', 'reference', 'mavlink_bridge', 'mavlink_vehicle_sim', 'recorder')
+STOP_ORDER = ('controller', 'reference', 'mavlink_bridge', 'mavlink_router',
+              'mavlink_vehicle_sim', 'recorder')
 
 
 class BridgeGaveUp(RuntimeError):
@@ -70,12 +75,15 @@ def fly_mavlink(scenario: Scenario, scenario_file: Path, controller: str, out_di
                 env: dict[str, str], record: bool = True, quiet: bool = False,
                 timeout_s: float | None = None, mode: str = 'attitude', profile: str = 'px4',
                 max_error_m: float = DEFAULT_MAX_ERROR_M,
-                lockstep: bool = True, vehicle_params: Path | None = None) -> FlightResult:
+                lockstep: bool = True, vehicle_params: Path | None = None,
+                router: str | None = None) -> FlightResult:
     """Fly ``scenario`` through MAVLink, in lockstep (default) or in real time.
 
     In lockstep the vehicle sim is the main child: it exits once the last step's setpoint is
     in, and the flight equals ``sim --autopilot PROFILE --bridge-mode MODE``.
     ``vehicle_params``: the simulated vehicle's param file (default config/vehicle_sim.yaml).
+    ``router``: a MAVLink router between bridge and vehicle (``'mavproxy'``), one more child
+    whose death fails the flight; the flight is the same as without it.
 
     Raises ``ChildFailed`` naming a child that died, :class:`BridgeGaveUp` as soon as the
     bridge gives up, ``TimeoutError`` when the vehicle never reached the offboard mode,
@@ -113,7 +121,14 @@ def fly_mavlink(scenario: Scenario, scenario_file: Path, controller: str, out_di
                                     lambda: sim.process.poll() is None)
         if listening is None:
             raise ChildFailed(sim, sim.process.poll(), 'did not open its port')
-        params = bridge_params(int(listening['port']), mode, lockstep)
+        port = int(listening['port'])
+        if router is not None:
+            companion_port = free_udp_port()
+            group.start(ChildSpec('mavlink_router', router_argv(
+                sys.executable, port, companion_port, router), env, cwd=out_dir,
+                stop_codes=ROUTER_STOP_CODES))
+            port = companion_port
+        params = bridge_params(port, mode, lockstep)
         params['telemetry_rate_hz'] = control_rate_hz
         params['wait_for_subscribers'] = 2 if record else 1     # controller (+ recorder)
         bridge = group.start(ChildSpec('mavlink_bridge', node_command(

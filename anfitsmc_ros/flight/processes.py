@@ -121,6 +121,11 @@ class ChildSpec:
     on_line: Callable[[str], None] | None = None
     #: SCHED_FIFO priority (1..99) for a node on the control path; 0 = normal scheduling.
     rt_priority: int = 0
+    #: Working directory (None: fly's), for a child that writes files where it runs.
+    cwd: Path | None = None
+    #: Exit statuses that also count as a clean stop once fly has signalled the child (MAVProxy
+    #: ends every shutdown with 1); an exit during the flight fails it whatever the status.
+    stop_codes: tuple[int, ...] = ()
 
 
 @dataclass
@@ -238,7 +243,7 @@ class ProcessGroup:
         log_path.write_text('', encoding='utf-8')
         log = log_path.open('a', encoding='utf-8')
         process = subprocess.Popen(
-            spec.argv, env=spec.env, stdin=subprocess.DEVNULL,
+            spec.argv, env=spec.env, cwd=spec.cwd, stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE if spec.on_line else log, stderr=log,
             start_new_session=True, preexec_fn=_child_setup(spec.rt_priority), text=True,
             bufsize=1, errors='replace')
@@ -324,7 +329,7 @@ class ProcessGroup:
             code = self._stop_child(child, timeouts_s)
             if code is None:
                 problems.append(ChildFailed(child, None, 'is still running after SIGKILL'))
-            elif code not in _CLEAN_STOP:
+            elif code not in _CLEAN_STOP and code not in child.spec.stop_codes:
                 problems.append(ChildFailed(child, code, 'did not stop cleanly'))
         for child in self.children:
             if child.reader:
