@@ -2,7 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """Real-time MAVLink flights against their lockstep twin: how much the wall clock costs.
 
-    python benchmarks/bench_mavlink_rt.py [--runs 10] [--duration 20] [--busy] [--domain-id 77]
+    python benchmarks/bench_mavlink_rt.py [--runs 10] [--duration 20] [--busy] [--router]
+        [--modes attitude,actuator] [--domain-id 77]
 
 Flies ``--runs`` real-time ``fly --mavlink --real-time`` flights (PX4 profile) per bridge mode
 (attitude, actuator) of the paper helix cut to ``--duration`` s (20 s: the whole scenario),
@@ -11,8 +12,9 @@ position RMSE of each phase with its ratio to the lockstep twin's (``sim --autop
 --bridge-mode MODE``, which a lockstep flight equals) and the timing counters of the bridge and
 the controller at the end of the flight (the bag's ``/diagnostics``); per phase the median RMSE,
 its ratio and how many runs were within ``RATIO_GOAL`` of the twin; and how many diverged.
-``--router`` is the hook for flying through a MAVLink router between bridge and vehicle: not
-available yet (it exits 2).
+``--router`` flies every run through MAVProxy between bridge and vehicle (``fly --mavlink
+--router mavproxy``, the companion-computer set-up); the twin has no router, since a lockstep
+flight through it equals the direct one. ``--modes`` picks the bridge modes flown.
 """
 from __future__ import annotations
 
@@ -93,21 +95,25 @@ def main(argv: list[str] | None = None) -> int:
     cli.add_argument('--duration', type=float, default=20.0, help='flight length (s)')
     cli.add_argument('--busy', action='store_true', help='one CPU-burning process beside')
     cli.add_argument('--router', action='store_true',
-                     help='fly through a MAVLink router (hook; not available yet)')
+                     help='fly through MAVProxy between bridge and vehicle')
+    cli.add_argument('--modes', default=','.join(MODES),
+                     help=f'comma-separated bridge modes to fly (default {",".join(MODES)})')
     cli.add_argument('--domain-id', type=int, default=77)
     args = cli.parse_args(argv)
-    if args.router:
-        print('bench_mavlink_rt: --router: no router integration yet', file=sys.stderr)
-        return 2
+    modes = [m for m in args.modes.split(',') if m]
+    unknown = sorted(set(modes) - set(MODES))
+    if unknown or not modes:
+        cli.error(f'--modes: {", ".join(unknown) or "none"} not among {", ".join(MODES)}')
+    router = 'mavproxy' if args.router else None
     env = child_env(args.domain_id)
     print(f'machine: {platform.node()}, {os.cpu_count()} cores, load average '
           f'{os.getloadavg()[0]:.1f}; {args.runs} runs per mode, {args.duration:g} s, '
-          f'busy={args.busy}', flush=True)
+          f'busy={args.busy}, router={router}', flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         path = helix_cut(folder, args.duration)
         scenario = load_scenario(path)
-        for mode in MODES:
+        for mode in modes:
             twin_log, _ = run_mavlink_twin(path, 'anfitsmc', 'px4', mode)
             twin = [p['rmse_position_m'] for p in compute_metrics(twin_log, scenario.phases)]
             rmse: list[list[float]] = [[] for _ in twin]
@@ -121,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
                 try:
                     result = fly_mavlink(scenario, path, 'anfitsmc', folder / f'{mode}{run}',
                                          env, quiet=True, mode=mode, lockstep=False,
-                                         timeout_s=args.duration + 60.0)
+                                         timeout_s=args.duration + 60.0, router=router)
                     entry = result.metrics['anfitsmc']
                 except (ChildFailed, TimeoutError, KeyError) as err:
                     print(f'{mode} run {run}: failed: {err}', flush=True)
@@ -137,7 +143,8 @@ def main(argv: list[str] | None = None) -> int:
                     rmse[index].append(value)
                 ratios = ', '.join(f'{v:.3f} m ({v / t:.2f}x)' for v, t in zip(phases, twin))
                 print(f'{mode} run {run}: {"DIVERGED " if entry["diverged"] else ""}'
-                      f'{ratios}; {last_counters(result.bag_dir)}', flush=True)
+                      f'{ratios}; {last_counters(result.bag_dir)}; load average '
+                      f'{os.getloadavg()[0]:.1f}', flush=True)
             for index, (start_s, end_s) in enumerate(scenario.phases):
                 values = rmse[index]
                 median = statistics.median(values) if values else float('nan')

@@ -114,13 +114,14 @@ def test_sim_cli_flies_the_twin(tmp_path):
     assert np.load(positions)['anfitsmc_position_m'].shape == (len(twin), 3)
 
 
-def test_lockstep_mavlink_through_mavproxy_equals_the_twin(ros_env, tmp_path):
+@pytest.mark.parametrize('profile', ['px4', 'ardupilot'])
+def test_lockstep_mavlink_through_mavproxy_equals_the_twin(profile, ros_env, tmp_path):
     # MAVProxy between bridge and vehicle, as on a companion computer: it forwards the frames
-    # unchanged and adds its own traffic (GCS heartbeats, stream and parameter requests),
-    # which must not change a single step of the flight.
+    # unchanged and adds its own traffic (GCS heartbeats, stream and parameter requests; an
+    # ArduPilot streams what it is asked for), which must not change a single step.
     path = _helix_cut(tmp_path)
-    result, _ = _fly(path, tmp_path, 'routed', ros_env, router='mavproxy')
-    _assert_equals_twin(result, path, 'px4', 'attitude')
+    result, _ = _fly(path, tmp_path, 'routed', ros_env, profile=profile, router='mavproxy')
+    _assert_equals_twin(result, path, profile, 'attitude')
     routed = tmp_path / 'routed'
     assert (routed / 'mav.tlog').stat().st_size > 0       # the router really carried it
     assert 'mavlink_router.log' in {p.name for p in (routed / 'logs').iterdir()}

@@ -130,13 +130,34 @@ def test_mavsdk_flies_the_px4_profile_offboard(vehicle):
 
 # --- MAVProxy ------------------------------------------------------------------------------
 
-def mavproxy(master: str, cwd, env, *args: str) -> subprocess.Popen:
+#: MAVProxy 1.8.75 cannot send a PX4 mode by name, whatever the vehicle: its ``mode`` command
+#: passes the entry of pymavlink's ``px4_map`` (a tuple: base_mode flags, main mode, sub mode)
+#: to ``set_mode``, whose ``set_mode_px4`` unpacks names only, so COMMAND_LONG's param1 is
+#: the tuple and packing fails ("required argument is not a float"); nothing is sent. This
+#: start-up gives ``set_mode_px4`` the triple too (the fix MAVProxy needs) and then runs
+#: MAVProxy unchanged, so the PX4 mode names reach the vehicle as PX4 takes them.
+_MAVPROXY_PX4_MODES = '''
+from pymavlink import mavutil
+_set_mode_px4 = mavutil.mavfile.set_mode_px4
+def set_mode_px4(self, mode, custom_mode, custom_sub_mode):
+    if isinstance(mode, tuple):
+        mode, custom_mode, custom_sub_mode = mode
+    _set_mode_px4(self, mode, custom_mode, custom_sub_mode)
+mavutil.mavfile.set_mode_px4 = set_mode_px4
+import runpy
+runpy.run_module('MAVProxy.mavproxy', run_name='__main__')
+'''
+
+
+def mavproxy(master: str, cwd, env, *args: str, px4_modes: bool = False) -> subprocess.Popen:
     """MAVProxy as a ground station on ``master``, fed commands on its stdin.
 
     Not ``--non-interactive``: that mode does not read stdin. Its output is read by a thread
-    into ``proc.lines`` so that every wait is bounded.
+    into ``proc.lines`` so that every wait is bounded. ``px4_modes``: with PX4 mode names
+    (:data:`_MAVPROXY_PX4_MODES`).
     """
-    proc = subprocess.Popen([sys.executable, '-m', 'MAVProxy.mavproxy', f'--master={master}',
+    start = ['-c', _MAVPROXY_PX4_MODES] if px4_modes else ['-m', 'MAVProxy.mavproxy']
+    proc = subprocess.Popen([sys.executable, *start, f'--master={master}',
                              '--nowait', *args], cwd=cwd, env=env,
                             stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, bufsize=1)
@@ -166,29 +187,77 @@ def expect(proc: subprocess.Popen, needle: str, out: list, timeout_s: float = WA
 
 
 @pytest.mark.parametrize('profile,mode_cmd,mode_seen', [('ardupilot', 'mode GUIDED', 'GUIDED'),
-                                                        ('px4', None, 'POSCTL')])
+                                                        ('px4', 'mode ALTCTL', 'ALTCTL')])
 def test_mavproxy_sets_modes_arms_and_fetches_every_param(vehicle, profile, mode_cmd, mode_seen,
                                                           tmp_path, ros_env):
     from anfitsmc_ros.mavlink.sim import SimConfig
     from anfitsmc_ros.mavlink.sim.params import param_table
     port = vehicle(profile)
     count = len(param_table(SimConfig(profile=profile), profile))
-    proc = mavproxy(f'udpout:127.0.0.1:{port}', tmp_path, ros_env)
+    proc = mavproxy(f'udpout:127.0.0.1:{port}', tmp_path, ros_env, px4_modes=profile == 'px4')
     out: list = []
     try:
         expect(proc, 'Detected vehicle', out)
         send(proc, 'param fetch')
         expect(proc, f'Received {count} parameters', out)
-        # MAVProxy 1.8.75 has no PX4 mode names to send ("mode X" is parsed as a number): on
-        # PX4 it only shows the mode it decodes from the heartbeat.
-        if mode_cmd is not None:
-            send(proc, mode_cmd)
-            expect(proc, f'Mode {mode_seen}', out)
-        else:
-            assert f'Mode {mode_seen}' in ''.join(out)
+        send(proc, mode_cmd)
+        expect(proc, f'Mode {mode_seen}', out)
         send(proc, 'arm throttle')
         expect(proc, 'ARMED', out)
     finally:
+        proc.stdin.close()
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+def _heartbeat_modes(client, seen: list, stop: threading.Event) -> None:
+    """Stream a level attitude setpoint at 20 Hz; note each mode the vehicle's heartbeat says.
+
+    PX4 takes OFFBOARD only after setpoints have streamed, as MAVSDK's and the bridge's do.
+    """
+    from anfitsmc_ros.mavlink import modes
+    while not stop.is_set():
+        client.mav.set_attitude_target_send(0, 1, 1, 7, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, 0.5)
+        msg = client.recv_match(type='HEARTBEAT', blocking=True, timeout=0.05)
+        if msg is not None and msg.get_srcSystem() == 1 and msg.autopilot == \
+                mavlink.MAV_AUTOPILOT_PX4:
+            name = modes.mode_name(modes.PX4, msg.custom_mode)
+            if not seen or seen[-1] != name:
+                seen.append(name)
+
+
+def test_mavproxy_switches_px4_modes_by_name(vehicle, tmp_path, ros_env):
+    # MAVProxy's PX4 names (pymavlink's px4_map: base_mode flags, main, sub mode) as PX4
+    # takes them; a companion streams setpoints through MAVProxy's output for OFFBOARD, and the
+    # vehicle's own heartbeat (read by that companion, not MAVProxy's decoding) shows each mode.
+    port = vehicle('px4')
+    out_port = free_port()
+    proc = mavproxy(f'udpout:127.0.0.1:{port}', tmp_path, ros_env,
+                    f'--out=udpin:127.0.0.1:{out_port}', px4_modes=True)
+    client = mavutil.mavlink_connection(f'udpout:127.0.0.1:{out_port}', source_system=1,
+                                        source_component=191, dialect='common')
+    seen: list = []
+    stop = threading.Event()
+    streamer = threading.Thread(target=_heartbeat_modes, args=(client, seen, stop), daemon=True)
+    out: list = []
+    try:
+        expect(proc, 'Detected vehicle', out)
+        streamer.start()
+        for name, shown in (('ALTCTL', 'ALTCTL'), ('POSCTL', 'POSCTL'),
+                            ('OFFBOARD', 'OFFBOARD'), ('LOITER', 'AUTO.LOITER')):
+            send(proc, f'mode {name}')
+            expect(proc, 'DO_SET_MODE: ACCEPTED', out)
+            end = time.monotonic() + WAIT_S
+            while (not seen or seen[-1] != shown) and time.monotonic() < end:
+                time.sleep(0.1)
+            assert seen and seen[-1] == shown, (name, seen, ''.join(out[-20:]))
+        assert seen[-4:] == ['ALTCTL', 'POSCTL', 'OFFBOARD', 'AUTO.LOITER'], seen
+        assert 'not a float' not in ''.join(out)
+    finally:
+        stop.set()
+        if streamer.is_alive():
+            streamer.join(timeout=10)
+        client.close()
         proc.stdin.close()
         proc.terminate()
         proc.wait(timeout=30)
