@@ -30,6 +30,7 @@ from anfitsmc_ros.core.config import ConfigError
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES
 from anfitsmc_ros.core.metrics import json_safe
 from anfitsmc_ros.core.scenario import load_scenario, scenario_path
+from anfitsmc_ros.flight.commands import ROUTERS
 from anfitsmc_ros.flight.mavlink_flight import BridgeGaveUp, fly_mavlink
 from anfitsmc_ros.flight.output import OutputError, prepare_output, write_marker
 from anfitsmc_ros.flight.processes import INTERRUPTS, ChildFailed, child_env
@@ -99,6 +100,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument('--vehicle-params', default=None, metavar='FILE',
                         help='with --mavlink: param file of the simulated vehicle (a '
                              'mavlink_vehicle_sim section; default config/vehicle_sim.yaml)')
+    parser.add_argument('--router', choices=ROUTERS, default=None,
+                        help='with --mavlink: a MAVLink router between the bridge and the '
+                             'vehicle, as on a companion computer (docs/HARDWARE.md)')
     parser.add_argument('--rt-priority', type=int, default=0, metavar='P',
                         help='run plant_sim and controller SCHED_FIFO at priority P (1..99; '
                         'needs root or CAP_SYS_NICE): steadier latency on a busy machine')
@@ -114,9 +118,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         parser.error(f'--rt-priority {args.rt_priority}: must be 0..99')
     if not args.mavlink and (args.bridge_mode != 'attitude'
                              or args.autopilot != MAVLINK_PROFILES[0]
-                             or args.vehicle_params is not None):
-        parser.error('--bridge-mode, --autopilot and --vehicle-params only apply with '
-                     '--mavlink')
+                             or args.vehicle_params is not None or args.router is not None):
+        parser.error('--bridge-mode, --autopilot, --vehicle-params and --router only apply '
+                     'with --mavlink')
     if args.vehicle_params is not None and not Path(args.vehicle_params).is_file():
         parser.error(f'--vehicle-params {args.vehicle_params}: no such file')
     if args.bridge_mode == 'actuator' and args.autopilot != 'px4':
@@ -166,6 +170,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                            profile=args.autopilot,
                                            max_error_m=args.max_error_m,
                                            lockstep=not args.real_time,
+                                           router=args.router,
                                            vehicle_params=None if args.vehicle_params is None
                                            else Path(args.vehicle_params).resolve()))
             else:

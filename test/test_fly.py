@@ -206,6 +206,8 @@ def test_children_are_stopped_with_sigint_then_sigterm_then_sigkill(tmp_path, ig
     (['--bridge-mode', 'rates'], 'only apply with --mavlink'),
     (['--autopilot', 'ardupilot'], 'only apply with --mavlink'),
     (['--vehicle-params', 'config/vehicle_sim.yaml'], 'only apply with --mavlink'),
+    (['--router', 'mavproxy'], 'only apply with --mavlink'),
+    (['--mavlink', '--router', 'mavrouter'], "invalid choice: 'mavrouter'"),
     (['--mavlink', '--vehicle-params', 'no/such.yaml'], 'no/such.yaml: no such file'),
     (['--mavlink', '--bridge-mode', 'actuator', '--autopilot', 'ardupilot'],
      'ArduPilot has no SET_ACTUATOR_CONTROL_TARGET'),
@@ -223,6 +225,7 @@ def test_mavlink_options_reach_the_flight():
     from anfitsmc_ros.fly import parse_args
     args = parse_args(['--mavlink', '--bridge-mode', 'actuator', '--autopilot', 'px4'])
     assert (args.bridge_mode, args.autopilot) == ('actuator', 'px4')
+    assert parse_args(['--mavlink', '--router', 'mavproxy']).router == 'mavproxy'
     args = parse_args(['--mavlink', '--autopilot', 'ardupilot'])
     assert (args.bridge_mode, args.autopilot) == ('attitude', 'ardupilot')
 

@@ -136,7 +136,7 @@ def test_mavsdk_flies_the_px4_profile_offboard(vehicle):
 #: the tuple and packing fails ("required argument is not a float"); nothing is sent. This
 #: start-up gives ``set_mode_px4`` the triple too (the fix MAVProxy needs) and then runs
 #: MAVProxy unchanged, so the PX4 mode names reach the vehicle as PX4 takes them.
-_MAVPROXY_PX4_MODES = '''
+_MAVPROXY_PX4_MODES = """
 from pymavlink import mavutil
 _set_mode_px4 = mavutil.mavfile.set_mode_px4
 def set_mode_px4(self, mode, custom_mode, custom_sub_mode):
@@ -146,7 +146,7 @@ def set_mode_px4(self, mode, custom_mode, custom_sub_mode):
 mavutil.mavfile.set_mode_px4 = set_mode_px4
 import runpy
 runpy.run_module('MAVProxy.mavproxy', run_name='__main__')
-'''
+"""
 
 
 def mavproxy(master: str, cwd, env, *args: str, px4_modes: bool = False) -> subprocess.Popen:
