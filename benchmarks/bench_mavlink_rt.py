@@ -36,7 +36,7 @@ sys.path.insert(0, str(REPO))
 from anfitsmc_ros.core.config import config_dir  # noqa: E402
 from anfitsmc_ros.core.metrics import compute_metrics  # noqa: E402
 from anfitsmc_ros.core.scenario import load_scenario  # noqa: E402
-from anfitsmc_ros.flight.mavlink_flight import fly_mavlink  # noqa: E402
+from anfitsmc_ros.flight.mavlink_flight import BridgeGaveUp, fly_mavlink  # noqa: E402
 from anfitsmc_ros.flight.processes import ChildFailed, child_env  # noqa: E402
 from anfitsmc_ros.mavlink.twin import run_mavlink_twin  # noqa: E402
 
@@ -129,7 +129,8 @@ def main(argv: list[str] | None = None) -> int:
                                          env, quiet=True, mode=mode, lockstep=False,
                                          timeout_s=args.duration + 60.0, router=router)
                     entry = result.metrics['anfitsmc']
-                except (ChildFailed, TimeoutError, KeyError) as err:
+                except (ChildFailed, BridgeGaveUp, TimeoutError, KeyError) as err:
+                    # a failsafe mid-flight (the bridge gave up) is a failed run, not the end
                     print(f'{mode} run {run}: failed: {err}', flush=True)
                     diverged += 1
                     continue
