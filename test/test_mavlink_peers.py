@@ -26,6 +26,20 @@ from pymavlink.dialects.v20 import common as mavlink
 WAIT_S = 60.0
 
 
+def stop_mavproxy(proc: subprocess.Popen) -> None:
+    """End a MAVProxy process: SIGTERM, then SIGKILL if it has not gone within 10 s.
+
+    MAVProxy can sit in a module's wait after SIGTERM on a loaded machine; a test's teardown
+    must not fail for that, nor leave the process behind.
+    """
+    proc.terminate()
+    try:
+        proc.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(timeout=10)
+
+
 def free_port(kind=socket.SOCK_DGRAM) -> int:
     with socket.socket(socket.AF_INET, kind) as sock:
         sock.bind(('127.0.0.1', 0))
@@ -47,8 +61,7 @@ def vehicle(ros_env):
         return record['port']
     yield start
     for proc in started:
-        proc.terminate()
-        proc.wait(timeout=30)
+        stop_mavproxy(proc)
 
 
 # --- MAVSDK ---------------------------------------------------------------------------------
@@ -206,8 +219,7 @@ def test_mavproxy_sets_modes_arms_and_fetches_every_param(vehicle, profile, mode
         expect(proc, 'ARMED', out)
     finally:
         proc.stdin.close()
-        proc.terminate()
-        proc.wait(timeout=30)
+        stop_mavproxy(proc)
 
 
 def _heartbeat_modes(client, seen: list, stop: threading.Event) -> None:
@@ -259,8 +271,7 @@ def test_mavproxy_switches_px4_modes_by_name(vehicle, tmp_path, ros_env):
             streamer.join(timeout=10)
         client.close()
         proc.stdin.close()
-        proc.terminate()
-        proc.wait(timeout=30)
+        stop_mavproxy(proc)
 
 
 def test_mavproxy_routes_telemetry_and_commands(vehicle, tmp_path, ros_env):
@@ -292,5 +303,4 @@ def test_mavproxy_routes_telemetry_and_commands(vehicle, tmp_path, ros_env):
         if client is not None:
             client.close()
         proc.stdin.close()
-        proc.terminate()
-        proc.wait(timeout=30)
+        stop_mavproxy(proc)

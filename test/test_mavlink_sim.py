@@ -195,7 +195,8 @@ def test_no_legal_message_crashes_the_vehicle(profile):
             frames = [m.pack(mav) for m in batch]
             for i in range(0, len(frames), 20):
                 peer.sendto(b''.join(frames[i:i + 20]), ('127.0.0.1', port))
-            deadline = time.monotonic() + 5.0
+            # Bounds, not verdicts: generous, as a loaded machine can be slow.
+            deadline = time.monotonic() + 60.0
             while sim.counters['commands'] < ours and time.monotonic() < deadline:
                 receive()
             assert sim._thread.is_alive() and sim.counters['commands'] == ours
@@ -212,7 +213,7 @@ def test_no_legal_message_crashes_the_vehicle(profile):
         def probe_acks() -> list:
             return [m for m in seen if m.get_type() == 'COMMAND_ACK' and m.command == probe
                     and (m.target_system, m.target_component) == (1, 190)]
-        deadline = time.monotonic() + 3.0
+        deadline = time.monotonic() + 60.0
         while time.monotonic() < deadline and not (
                 any(m.get_type() == 'HEARTBEAT' for m in seen) and probe_acks()):
             receive()

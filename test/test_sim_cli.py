@@ -46,7 +46,7 @@ class StandInPD:
     def reset(self):
         self.calls = []
 
-    def update(self, t_s, state, reference):
+    def update(self, t_s, state, reference, dt_s=None):
         self.calls.append((t_s, reference))
         m, g = self.vehicle.mass_kg, self.vehicle.gravity_mps2
         accel = (4.0 * (reference.position_m - state.position_m)
