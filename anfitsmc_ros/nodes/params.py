@@ -227,6 +227,16 @@ def _double(name: str, value: Any, rule: str) -> float:
     return number
 
 
+
+def _within(name: str, value, ranges) -> Any:
+    """Return ``value`` if it lies in every range of a descriptor, else ParameterError."""
+    for bounds in ranges:
+        low, high = bounds.from_value, bounds.to_value
+        if not low <= value <= high:
+            shown = [f'{end:g}' if isinstance(end, float) else str(end) for end in (low, high)]
+            raise ParameterError(f'{name} = {value!r}: must be within [{shown[0]}, {shown[1]}]')
+    return value
+
 def checked_value(name: str, value: Any, descriptor: Any) -> Any:
     """``value`` for the parameter ``name`` as its descriptor's type, checked.
 
@@ -247,20 +257,11 @@ def checked_value(name: str, value: Any, descriptor: Any) -> Any:
     if isinstance(value, tuple):
         value = list(value)
     if kind == T.PARAMETER_DOUBLE:
-        value = _double(name, value, rule)
-        for bounds in descriptor.floating_point_range:
-            if not bounds.from_value <= value <= bounds.to_value:
-                raise ParameterError(f'{name} = {value!r}: must be within '
-                                     f'[{bounds.from_value:g}, {bounds.to_value:g}]')
-        return value
+        return _within(name, _double(name, value, rule), descriptor.floating_point_range)
     if kind == T.PARAMETER_INTEGER:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ParameterError(f'{name} = {value!r}: must be {rule}')
-        for bounds in descriptor.integer_range:
-            if not bounds.from_value <= value <= bounds.to_value:
-                raise ParameterError(f'{name} = {value!r}: must be within '
-                                     f'[{bounds.from_value}, {bounds.to_value}]')
-        return value
+        return _within(name, value, descriptor.integer_range)
     if kind == T.PARAMETER_BOOL:
         if not isinstance(value, bool):
             raise ParameterError(f'{name} = {value!r}: must be {rule}')
