@@ -12,6 +12,7 @@ it; repeated warnings are throttled; bad references are rejected.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -33,6 +34,7 @@ from anfitsmc_ros.core.internals import pack
 from anfitsmc_ros.core.reference import PiecewiseTrajectory, trajectory_knots
 from anfitsmc_ros.core.scenario import load_scenario
 from anfitsmc_ros.core.timebase import control_step_s, ns_to_s
+from anfitsmc_ros.nodes.controller import WARN_REPEAT_S
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.core.vehicle import VEHICLE_KEYS, load_vehicle
 from anfitsmc_ros.nodes import messages
@@ -558,11 +560,16 @@ def test_repeated_warnings_are_throttled_by_kind_not_text(peer, controller_proce
     peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
     peer.wait_for_controller()
     state = _states(1)[0]
+    started = time.monotonic()
     peer.send(state, 110 * PERIOD_NS)     # within the future tolerance of sim time 0
     for k in range(100):          # each older than the last answered, each stamp different
         peer.send(state, k * PERIOD_NS)
     assert peer.spin_until(lambda: peer.statuses and
                            int(_latest_values(peer)['odometry_out_of_order']) == 100)
+    elapsed_s = time.monotonic() - started
     log = (tmp_path / 'controller0.log').read_text()
     warned = [line for line in log.splitlines() if 'is not after the last one' in line]
-    assert 1 <= len(warned) <= 2, warned
+    # One line per WARN_REPEAT_S of the burst at most, however slow the machine (text
+    # throttling would log all 100); each later line says how many it stood for.
+    assert 1 <= len(warned) <= 1 + math.ceil(elapsed_s / WARN_REPEAT_S), (elapsed_s, warned)
+    assert all('more like it' in line for line in warned[1:]), warned

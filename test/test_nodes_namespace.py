@@ -14,11 +14,14 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 
+from anfitsmc_ros.core.batch import run_closed_loop
+from anfitsmc_ros.core.scenario import load_scenario
 from anfitsmc_ros.nodes import messages
 from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS
 from node_harness import CONFIG, PERIOD_NS, RosPeer, node_argv, start, stop
@@ -110,6 +113,12 @@ def test_two_vehicles_in_two_namespaces_fly_their_own_scenarios(ros_env, ros_dom
             last = messages.odometry_to_state(odometry[vehicle][-1]).position_m
             assert abs(last[0] - HOVER_X_M[vehicle]) < 0.05 and abs(last[1]) < 0.05, last
             assert 1.85 < last[2] < 2.1, last
+            # And exactly the flight the batch simulator gives for this vehicle's own scenario
+            # and law: the namespace changed nothing but the names.
+            batch_log, diverged = run_closed_loop(
+                load_scenario(tmp_path / f'{vehicle}.yaml'), LAW[vehicle])
+            assert not diverged
+            np.testing.assert_allclose(last, batch_log.position_m[-1], rtol=0, atol=1e-9)
             ours = [s for s in statuses if s.name == f'/{vehicle}/controller: controller']
             assert ours and {s.hardware_id for s in ours} == {LAW[vehicle]}
             # Each node says which name it runs under and which param files applied to it.
