@@ -8,7 +8,6 @@ import sys
 from typing import TYPE_CHECKING, Any, Callable
 
 from anfitsmc_ros.core.config import ConfigError
-from anfitsmc_ros.core.scenario import scenario_path  # noqa: F401 (the nodes' lookup)
 
 if TYPE_CHECKING:
     from anfitsmc_ros.core.vehicle import VehicleParams

@@ -42,12 +42,12 @@ from anfitsmc_ros.core.events import emit_event
 from anfitsmc_ros.core.frames import world_to_body
 from anfitsmc_ros.core.metrics import state_diverged
 from anfitsmc_ros.core.plant import make_plant
-from anfitsmc_ros.core.scenario import load_scenario
+from anfitsmc_ros.core.scenario import load_scenario, scenario_path
 from anfitsmc_ros.core.sensing import OdometryModel
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
 from anfitsmc_ros.nodes import (
     HotPath, cdr, declare_vehicle_parameters, float_range, integer_range, make_executor,
-    messages, run_node, scenario_path, vehicle_from_parameters, wait_for_acks)
+    messages, run_node, vehicle_from_parameters, wait_for_acks)
 from anfitsmc_ros.nodes.params import NodeParameters
 from anfitsmc_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS, \
     PLANT_DATA_QOS, no_events_publisher, no_events_subscription

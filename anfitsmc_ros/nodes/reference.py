@@ -17,9 +17,9 @@ from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from anfitsmc_ros.core.reference import trajectory_knots
-from anfitsmc_ros.core.scenario import load_scenario
+from anfitsmc_ros.core.scenario import load_scenario, scenario_path
 from anfitsmc_ros.core.timebase import NS_PER_S, control_period_ns
-from anfitsmc_ros.nodes import float_range, messages, run_node, scenario_path
+from anfitsmc_ros.nodes import float_range, messages, run_node
 from anfitsmc_ros.nodes.params import NodeParameters
 from anfitsmc_ros.nodes.qos import REFERENCE_QOS
 
