@@ -203,21 +203,29 @@ def test_no_legal_message_crashes_the_vehicle(profile):
         assert sim.counters['handler_errors'] == 0
         seen.clear()
         # Afterwards it still answers: a command from another component of ours (so its ACK,
-        # addressed to the sender, cannot be confused with the answers to the fuzz).
+        # addressed to the sender, cannot be confused with the answers to the fuzz). The fuzz
+        # left streams at their highest rates, so the peer's socket may drop datagrams: the
+        # probe is resent with a rising confirmation, as the command protocol has a GCS do.
         probe = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
-        peer.sendto(mavlink.MAVLink_command_long_message(
-            1, 1, probe, 0, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 1e5,
-            *[0.0] * 5).pack(mavlink.MAVLink(None, srcSystem=1, srcComponent=190)),
-            ('127.0.0.1', port))
+        probe_mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=190)
 
         def probe_acks() -> list:
             return [m for m in seen if m.get_type() == 'COMMAND_ACK' and m.command == probe
                     and (m.target_system, m.target_component) == (1, 190)]
         deadline = time.monotonic() + 60.0
+        confirmation = 0
+        resend_s = 0.0
         while time.monotonic() < deadline and not (
                 any(m.get_type() == 'HEARTBEAT' for m in seen) and probe_acks()):
+            if not probe_acks() and time.monotonic() >= resend_s:
+                peer.sendto(mavlink.MAVLink_command_long_message(
+                    1, 1, probe, min(confirmation, 255), mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                    1e5, *[0.0] * 5).pack(probe_mav), ('127.0.0.1', port))
+                confirmation += 1
+                resend_s = time.monotonic() + 0.5
             receive()
-        assert [m.result for m in probe_acks()] == [mavlink.MAV_RESULT_ACCEPTED]
+        assert probe_acks(), f'no answer to {confirmation} probes'
+        assert {m.result for m in probe_acks()} == {mavlink.MAV_RESULT_ACCEPTED}
         assert any(m.get_type() == 'HEARTBEAT' for m in seen)
     finally:
         peer.close()
