@@ -16,8 +16,8 @@ import pandas as pd
 import pytest
 import yaml
 
-from anfitsmc_ros.campaign import (draw_sample, fly_case, load_campaign, sample_seed,
-                                   summarize, wilson_interval)
+from anfitsmc_ros.campaign import (draw_sample, fly_case, load_campaign, sample_scenario,
+                                   sample_seed, summarize, wilson_interval)
 from anfitsmc_ros.campaign.spec import parse_path
 from anfitsmc_ros.core.batch import run_closed_loop
 from anfitsmc_ros.core.config import ConfigError
@@ -169,6 +169,33 @@ def test_draws_follow_their_distributions():
     assert {d['initial_yaw_rad'] for d in draws} == {by_name['initial_yaw_rad'].params['value']}
     # Each sample is its own stream: not the same values twice.
     assert len({d['push_mps2'] for d in draws}) == len(draws)
+
+
+def _integer_seed_campaign(tmp_path: Path, low, high) -> Path:
+    data = yaml.safe_load(SMOKE.read_text())
+    data['scenario'] = str(REPO / 'config' / 'scenarios' / 'motor_loss.yaml')
+    data['overrides']['sensing'] = {'seed': 0}
+    data['vary'] = [{'name': 'noise_seed', 'unit': '1', 'at': 'sensing.seed',
+                     'distribution': 'integer', 'low': low, 'high': high}]
+    path = tmp_path / 'seeds.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_integer_draws_cover_their_range_and_reach_the_scenario(tmp_path):
+    campaign = load_campaign(_integer_seed_campaign(tmp_path, 3, 7))
+    draws = [draw_sample(campaign, i)['noise_seed'] for i in range(500)]
+    assert all(isinstance(d, int) for d in draws) and set(draws) == {3, 4, 5, 6, 7}
+    # Equally likely: each of the five within 4 sigma of 100.
+    assert all(abs(draws.count(v) - 100) < 36 for v in range(3, 8))
+    scenario, drawn = sample_scenario(campaign, 0)
+    assert scenario.sensing.seed == drawn['noise_seed'] == draws[0]
+    with pytest.raises(ConfigError) as err:
+        load_campaign(_integer_seed_campaign(tmp_path, 0.5, 7))
+    assert err.value.key == 'vary[0].low'
+    with pytest.raises(ConfigError) as err:
+        load_campaign(_integer_seed_campaign(tmp_path, 7, 3))
+    assert err.value.key == 'vary[0].high'
 
 
 def test_a_sample_does_not_depend_on_the_sample_count_and_a_seed_changes_it():

@@ -16,8 +16,9 @@ A campaign file (``config/campaigns/*.yaml``, docs/CAMPAIGNS.md) is a YAML mappi
 
 Each varied quantity sets one number (or several, ``at`` is a list) of the scenario mapping,
 addressed as ``key.key[index]``. Distributions: ``uniform {low, high}``, ``normal {mean, std,
-low, high}`` (truncated to [low, high]), ``choice {values, weights (optional)}``, ``fixed
-{value}``. Every malformed file fails at load with a ConfigError naming the file and the key.
+low, high}`` (truncated to [low, high]), ``choice {values, weights (optional)}``, ``integer
+{low, high}`` (each integer of [low, high] equally likely: a noise seed), ``fixed {value}``.
+Every malformed file fails at load with a ConfigError naming the file and the key.
 """
 from __future__ import annotations
 
@@ -40,6 +41,7 @@ DISTRIBUTIONS = {            # distribution -> (required keys, optional keys)
     'uniform': (('low', 'high'), ()),
     'normal': (('mean', 'std', 'low', 'high'), ()),
     'choice': (('values',), ('weights',)),
+    'integer': (('low', 'high'), ()),
     'fixed': (('value',), ()),
 }
 FIRST_DISTURBANCE = 'first_disturbance'
@@ -71,6 +73,8 @@ class Quantity:
             return p['value']
         if self.distribution == 'uniform':
             return float(rng.uniform(p['low'], p['high']))
+        if self.distribution == 'integer':
+            return int(rng.integers(p['low'], p['high'] + 1))
         if self.distribution == 'choice':
             weights = p.get('weights')
             total = None if weights is None else float(sum(weights))
@@ -350,6 +354,17 @@ def _params(entry: dict, distribution: str, key: str, source: str) -> dict:
         return params
     params = {name: get_number(keyed, f'{key}.{name}', source)
               for name in DISTRIBUTIONS[distribution][0]}
+    if distribution == 'integer':
+        for name in ('low', 'high'):
+            value = params[name]
+            if isinstance(entry[name], bool) or not float(value).is_integer():
+                raise ConfigError(source, f'{key}.{name}', f'must be an integer, got '
+                                  f'{entry[name]!r}')
+            params[name] = int(value)
+        if params['high'] < params['low']:
+            raise ConfigError(source, f'{key}.high', f'must be >= low ({params["low"]}), got '
+                              f'{params["high"]}')
+        return params
     if params['high'] <= params['low']:
         raise ConfigError(source, f'{key}.high', f'must be > low ({params["low"]}), got '
                           f'{params["high"]}')
