@@ -33,8 +33,16 @@ POPSIZE, GENERATIONS = 3, 2
 
 
 def tiny_campaign_data(path: Path, samples: int = 2) -> dict:
-    """``path``'s campaign cut to 1.5 s with the disturbance and motor-loss onsets inside."""
+    """``path``'s campaign cut to 1.5 s with the disturbance and motor-loss onsets inside.
+
+    Without the plant family's lag, drag and sensing: six evaluations on so short a flight
+    tell the tuner's mechanics, not how well it copes with a noisy, delayed plant.
+    """
     data = load_yaml(path)
+    for key in ('plant', 'sensing'):
+        del data['overrides'][key]
+    data['vary'] = [q for q in data['vary']
+                    if not str(q['at']).startswith(('plant.', 'sensing.'))]
     data['overrides']['duration_s'] = 1.5
     data['overrides']['phases'] = [[0.0, 0.5], [0.5, 1.5]]
     for quantity in data['vary']:

@@ -4,16 +4,16 @@
 # plants, stronger pushes, earlier and later onsets). The structure is kept identical to
 # train.yaml so that both change together.
 #
-# Adding a quantity the core learns later (X frame, motor lag, drag, sensing delay or noise) is
-# one `vary:` entry here and in train.yaml, with `at:` its scenario path (a
-# `plant_vehicle.scale.<field>` factor, or the new scenario key). A path must exist in the base
-# scenario, so a key the base scenario does not have yet also needs its nominal value in
-# `overrides:` (as `plant_vehicle.scale` below holds mass and inertia at 1.0).
+# The goals of the shipped gains are measured here: up to 50 % loss of one motor, mass and
+# inertia off by up to 30 %, motor lag up to 30 ms, odometry delay up to 20 ms (with EKF-size
+# noise). heldout_x.yaml is this file on the X frame.
 name: heldout
 description: >-
   train.yaml with wider ranges and another seed: push 0.25-2 m/s^2 and torque bias up to
-  1.5 rad/s^2 from 1.5-3.5 s, one motor at 65-100 % from 2-5 s, plant mass off by up to 15 %
-  and inertia by up to 30 %, start within 0.3 m. For judging tuned gains, never for tuning.
+  1.5 rad/s^2 from 1.5-3.5 s, one motor at 50-100 % from 2-5 s, plant mass and inertia off by
+  up to 30 %, motor lag up to 30 ms, rotor drag up to 0.9 N*s/m, odometry delay up to 20 ms, start
+  within 0.3 m. For
+  judging tuned gains, never for tuning.
 scenario: ../scenarios/motor_loss.yaml
 samples: 32
 seed: 2027
@@ -28,6 +28,8 @@ overrides:
     - {start_s: 3.0, motor: 1, effectiveness: 1.0}
   plant_vehicle:
     scale: {mass_kg: 1.0, inertia_kgm2: [1.0, 1.0, 1.0]}
+  plant: {motor_time_constant_s: 0.0, rotor_drag_n_s_per_m: 0.0}
+  sensing: {delay_s: 0.0, seed: 0}
 success:
   position_error_below_m: 1.0
   from_s: first_disturbance
@@ -61,7 +63,7 @@ vary:
     unit: 1 (share of the healthy thrust and torque)
     at: motor_faults[0].effectiveness
     distribution: uniform
-    low: 0.65
+    low: 0.5
     high: 1.0
   - name: motor_loss_onset_s
     unit: s
@@ -73,8 +75,8 @@ vary:
     unit: 1 (plant mass / controller's)
     at: plant_vehicle.scale.mass_kg
     distribution: uniform
-    low: 0.85
-    high: 1.15
+    low: 0.7
+    high: 1.3
   - name: inertia_x_scale
     unit: 1 (plant Ixx / controller's)
     at: plant_vehicle.scale.inertia_kgm2[0]
@@ -105,3 +107,26 @@ vary:
     distribution: uniform
     low: 1.7
     high: 2.3
+  - name: motor_time_constant_s
+    unit: s (first-order lag of every rotor)
+    at: plant.motor_time_constant_s
+    distribution: uniform
+    low: 0.0
+    high: 0.03
+  - name: rotor_drag_n_s_per_m
+    unit: N*s/m (the controller knows none)
+    at: plant.rotor_drag_n_s_per_m
+    distribution: uniform
+    low: 0.0
+    high: 0.9
+  - name: odometry_delay_s
+    unit: s (whole control periods at 250 Hz)
+    at: sensing.delay_s
+    distribution: choice
+    values: [0.0, 0.004, 0.008, 0.012, 0.016, 0.02]
+  - name: noise_seed
+    unit: 1 (seed of the EKF-size odometry noise)
+    at: sensing.seed
+    distribution: integer
+    low: 1000
+    high: 1999

@@ -5,16 +5,17 @@
 # wider ranges. Every candidate of the tuner flies samples 0 .. N-1 of this file: the same
 # drawn cases (common random numbers).
 #
-# Adding a quantity the core learns later (X frame, motor lag, drag, sensing delay or noise) is
-# one `vary:` entry here and in heldout.yaml, with `at:` its scenario path (a
-# `plant_vehicle.scale.<field>` factor, or the new scenario key). A path must exist in the base
-# scenario, so a key the base scenario does not have yet also needs its nominal value in
-# `overrides:` (as `plant_vehicle.scale` below holds mass and inertia at 1.0).
+# The plant family is in both files: every rotor lags its command (first-order, up to 20 ms
+# here, 30 ms held out), rotor drag the controller does not model, and odometry as a flight
+# stack delivers it (EKF-size noise with its own seed per sample, delayed by whole control
+# periods, up to 12 ms here and 20 ms held out). The X frame is judged, never trained on:
+# heldout_x.yaml.
 name: train
 description: >-
-  8 s of the paper helix on the rigid body: a sinusoidal push and a torque bias from about
-  2.5 s, one motor at 75-100 % from about 3 s, plant mass and inertia off the controller's by
-  up to 10 and 20 %, start within 0.2 m of the helix. For tuning, not for judging.
+  8 s of the paper helix on the "+" rigid body: a sinusoidal push and a torque bias from about
+  2.5 s, one motor at 60-100 % from about 3 s, plant mass and inertia off the controller's by
+  up to 20 %, motor lag up to 20 ms, unmodelled rotor drag, noisy odometry delayed up to 12 ms,
+  start within 0.2 m of the helix. For tuning, not for judging.
 scenario: ../scenarios/motor_loss.yaml
 samples: 16
 seed: 11
@@ -29,6 +30,8 @@ overrides:
     - {start_s: 3.0, motor: 1, effectiveness: 1.0}
   plant_vehicle:
     scale: {mass_kg: 1.0, inertia_kgm2: [1.0, 1.0, 1.0]}
+  plant: {motor_time_constant_s: 0.0, rotor_drag_n_s_per_m: 0.0}
+  sensing: {delay_s: 0.0, seed: 0}
 success:
   position_error_below_m: 1.0
   from_s: first_disturbance
@@ -62,7 +65,7 @@ vary:
     unit: 1 (share of the healthy thrust and torque)
     at: motor_faults[0].effectiveness
     distribution: uniform
-    low: 0.75
+    low: 0.6
     high: 1.0
   - name: motor_loss_onset_s
     unit: s
@@ -74,8 +77,8 @@ vary:
     unit: 1 (plant mass / controller's)
     at: plant_vehicle.scale.mass_kg
     distribution: uniform
-    low: 0.9
-    high: 1.1
+    low: 0.8
+    high: 1.2
   - name: inertia_x_scale
     unit: 1 (plant Ixx / controller's)
     at: plant_vehicle.scale.inertia_kgm2[0]
@@ -106,3 +109,26 @@ vary:
     distribution: uniform
     low: 1.8
     high: 2.2
+  - name: motor_time_constant_s
+    unit: s (first-order lag of every rotor)
+    at: plant.motor_time_constant_s
+    distribution: uniform
+    low: 0.0
+    high: 0.02
+  - name: rotor_drag_n_s_per_m
+    unit: N*s/m (the controller knows none)
+    at: plant.rotor_drag_n_s_per_m
+    distribution: uniform
+    low: 0.0
+    high: 0.6
+  - name: odometry_delay_s
+    unit: s (whole control periods at 250 Hz)
+    at: sensing.delay_s
+    distribution: choice
+    values: [0.0, 0.004, 0.008, 0.012]
+  - name: noise_seed
+    unit: 1 (seed of the EKF-size odometry noise)
+    at: sensing.seed
+    distribution: integer
+    low: 0
+    high: 999

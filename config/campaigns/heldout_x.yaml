@@ -1,0 +1,122 @@
+# heldout.yaml on the X frame, another seed: judged only.
+name: heldout_x
+description: >-
+  heldout.yaml on the X frame (rotors at 45 degrees to the body axes): the layout no gain
+  was tuned on.
+scenario: ../scenarios/motor_loss.yaml
+samples: 32
+seed: 4051
+overrides:
+  duration_s: 8.0
+  phases: [[0.0, 2.5], [2.5, 8.0]]
+  initial_state: {position_m: [3.0, 0.0, 2.0], euler_rad: [0.0, 0.0, 0.0]}
+  disturbances:
+    - {start_s: 2.5, axes: [x, y, z], kind: sin, amplitude: 1.0, frequency_hz: 1.5}
+    - {start_s: 2.5, axes: [roll, pitch, yaw], kind: constant, amplitude: 0.5}
+  motor_faults:
+    - {start_s: 3.0, motor: 1, effectiveness: 1.0}
+  plant_vehicle:
+    scale: {mass_kg: 1.0, inertia_kgm2: [1.0, 1.0, 1.0]}
+  plant: {motor_time_constant_s: 0.0, rotor_drag_n_s_per_m: 0.0}
+  sensing: {delay_s: 0.0, seed: 0}
+  vehicle: {rotor_layout: x}
+success:
+  position_error_below_m: 1.0
+  from_s: first_disturbance
+vary:
+  - name: disturbance_onset_s
+    unit: s
+    at:
+      - disturbances[0].start_s
+      - disturbances[1].start_s
+    distribution: uniform
+    low: 1.5
+    high: 3.5
+  - name: push_mps2
+    unit: m/s^2
+    at: disturbances[0].amplitude
+    distribution: uniform
+    low: 0.25
+    high: 2.0
+  - name: torque_bias_radps2
+    unit: rad/s^2
+    at: disturbances[1].amplitude
+    distribution: uniform
+    low: 0.0
+    high: 1.5
+  - name: failed_motor
+    unit: motor index, 1..4
+    at: motor_faults[0].motor
+    distribution: choice
+    values: [1, 2, 3, 4]
+  - name: motor_effectiveness
+    unit: 1 (share of the healthy thrust and torque)
+    at: motor_faults[0].effectiveness
+    distribution: uniform
+    low: 0.5
+    high: 1.0
+  - name: motor_loss_onset_s
+    unit: s
+    at: motor_faults[0].start_s
+    distribution: uniform
+    low: 2.0
+    high: 5.0
+  - name: mass_scale
+    unit: 1 (plant mass / controller's)
+    at: plant_vehicle.scale.mass_kg
+    distribution: uniform
+    low: 0.7
+    high: 1.3
+  - name: inertia_x_scale
+    unit: 1 (plant Ixx / controller's)
+    at: plant_vehicle.scale.inertia_kgm2[0]
+    distribution: uniform
+    low: 0.7
+    high: 1.3
+  - name: inertia_y_scale
+    unit: 1 (plant Iyy / controller's)
+    at: plant_vehicle.scale.inertia_kgm2[1]
+    distribution: uniform
+    low: 0.7
+    high: 1.3
+  - name: inertia_z_scale
+    unit: 1 (plant Izz / controller's)
+    at: plant_vehicle.scale.inertia_kgm2[2]
+    distribution: uniform
+    low: 0.7
+    high: 1.3
+  - name: initial_x_m
+    unit: m
+    at: initial_state.position_m[0]
+    distribution: uniform
+    low: 2.7
+    high: 3.3
+  - name: initial_z_m
+    unit: m
+    at: initial_state.position_m[2]
+    distribution: uniform
+    low: 1.7
+    high: 2.3
+  - name: motor_time_constant_s
+    unit: s (first-order lag of every rotor)
+    at: plant.motor_time_constant_s
+    distribution: uniform
+    low: 0.0
+    high: 0.03
+  - name: rotor_drag_n_s_per_m
+    unit: N*s/m (the controller knows none)
+    at: plant.rotor_drag_n_s_per_m
+    distribution: uniform
+    low: 0.0
+    high: 0.9
+  - name: odometry_delay_s
+    unit: s (whole control periods at 250 Hz)
+    at: sensing.delay_s
+    distribution: choice
+    values: [0.0, 0.004, 0.008, 0.012, 0.016, 0.02]
+  - name: noise_seed
+    unit: 1 (seed of the EKF-size odometry noise)
+    at: sensing.seed
+    distribution: integer
+    low: 1000
+    high: 1999
