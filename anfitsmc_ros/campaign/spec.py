@@ -46,6 +46,10 @@ FIRST_DISTURBANCE = 'first_disturbance'
 _REQUIRED = ('name', 'scenario', 'vary')
 _OPTIONAL = ('description', 'samples', 'seed', 'overrides', 'success', 'vehicle', 'gains')
 _QUANTITY_KEYS = ('name', 'unit', 'at', 'distribution')
+#: ``fault``: the direction in which the quantity is a growing fault size (the report's
+#: tolerated fault); a quantity without it is not a fault size.
+FAULT_DIRECTIONS = ('increasing', 'decreasing')
+_QUANTITY_OPTIONAL = ('fault',)
 _SUCCESS_KEYS = ('position_error_below_m', 'from_s')
 _NAME = re.compile(r'[a-z][a-z0-9_]*\Z')
 _PATH = re.compile(r'[A-Za-z_]\w*(\[\d+\])*(\.[A-Za-z_]\w*(\[\d+\])*)*\Z')
@@ -63,6 +67,7 @@ class Quantity:
     at: tuple[str, ...]                 # paths in the scenario mapping, as written
     distribution: str
     params: dict
+    fault: str | None = None            # 'increasing' / 'decreasing': the fault grows so
 
     def draw(self, rng: np.random.Generator) -> float | int:
         """Draw one value (a ``fixed`` quantity consumes no random numbers)."""
@@ -286,10 +291,11 @@ def _quantity(entry: dict, key: str, base: dict, source: str) -> Quantity:
         raise ConfigError(source, f'{key}.distribution',
                           f'must be one of {", ".join(DISTRIBUTIONS)}, got {distribution!r}')
     required, optional = DISTRIBUTIONS[distribution]
+    known = _QUANTITY_KEYS + _QUANTITY_OPTIONAL + required + optional
     for name in entry:
-        if name not in _QUANTITY_KEYS + required + optional:
+        if name not in known:
             raise ConfigError(source, f'{key}.{name}', f'unknown key for {distribution} '
-                              f'(expected {", ".join(_QUANTITY_KEYS + required + optional)})')
+                              f'(expected {", ".join(known)})')
     for name in _QUANTITY_KEYS + required:
         if name not in entry:
             raise ConfigError(source, f'{key}.{name}', 'is missing')
@@ -319,8 +325,12 @@ def _quantity(entry: dict, key: str, base: dict, source: str) -> Quantity:
             raise ConfigError(source, where, f'{text!r}: the scenario (with the overrides) has '
                               f'no {err.args[0]}') from err
     params = _params(entry, distribution, key, source)
+    fault = entry.get('fault')
+    if fault is not None and fault not in FAULT_DIRECTIONS:
+        raise ConfigError(source, f'{key}.fault', f'must be one of '
+                          f'{", ".join(FAULT_DIRECTIONS)}, got {fault!r}')
     return Quantity(name=name, unit=unit, at=tuple(at), distribution=distribution,
-                    params=params)
+                    params=params, fault=fault)
 
 
 def _params(entry: dict, distribution: str, key: str, source: str) -> dict:

@@ -8,10 +8,15 @@ Shape (docs/CAMPAIGNS.md#the-summary)::
      "controllers": {name: {"samples", "successes", "success_rate", "success_ci95": [lo, hi],
                             "diverged", "phases": [{start_s, end_s, flights,
                             "rmse_position_m": {p50, p90, p99, max}}, ...],
-                            "worst": [sample ids]}}}
+                            "worst": [sample ids],
+                            "tolerated_fault": {quantity: {value, every_bin_passed}}}}}
 
 Percentiles are numpy's linear interpolation over the flights that did not diverge
 (``flights`` says how many); with none they are null.
+
+The binning of a drawn quantity (:func:`quantity_bins`) and the tolerated fault
+(:func:`tolerated_fault`) live here too, so that the summary and the campaign report
+(``campaign.report``) compute them one way (docs/CAMPAIGNS.md#the-report).
 """
 from __future__ import annotations
 
@@ -28,6 +33,13 @@ Z_95 = 1.959963984540054
 #: How many sample ids ``worst`` lists per controller.
 WORST_COUNT = 5
 TABLE_NAME = 'samples.csv'
+SUMMARY_NAME = 'summary.json'
+#: Most bins per drawn quantity.
+MAX_BINS = 10
+#: Fewest samples a bin needs to be drawn in the report and to count for the tolerated fault.
+MIN_BIN_SAMPLES = 5
+#: The success rate a fault size must keep to be tolerated.
+TOLERATED_SUCCESS = 0.9
 
 
 def wilson_interval(successes: int, trials: int, z: float = Z_95) -> tuple[float, float]:
@@ -71,6 +83,124 @@ def worst_samples(rows: list[dict], count: int = WORST_COUNT) -> list[int]:
     return [row['sample'] for row in sorted(rows, key=badness)[:count]]
 
 
+def sample_values(rows: list[dict], name: str) -> np.ndarray:
+    """Return one value of column ``name`` per sample id, in id order.
+
+    Every controller flies the same drawn cases, so the bins of a quantity are computed over
+    the samples, not over the (controller, sample) rows: a value drawn once counts once.
+    """
+    by_sample = {int(row['sample']): float(row[name]) for row in rows}
+    return np.array([by_sample[i] for i in sorted(by_sample)], dtype=float)
+
+
+def quantity_bins(values) -> list[tuple[float, float]]:
+    """Return the bins ``[(low, high), ...]`` (ascending) of one drawn quantity's values.
+
+    With ``n`` values: a quantity of at most :data:`MAX_BINS` distinct values and on average
+    at least :data:`MIN_BIN_SAMPLES` samples per value gets one bin per value (``low ==
+    high``: a ``choice`` such as the failed motor). Otherwise ``k = min(MAX_BINS, n //
+    MIN_BIN_SAMPLES)`` bins of equal counts, between the ``j / k`` quantiles (numpy's linear
+    interpolation; repeated edges merged); each bin is ``[low, high)``, the last ``[low,
+    high]``. Fewer than ``MIN_BIN_SAMPLES`` values give no bin.
+
+    Parameters
+    ----------
+    values : array_like
+        One value per sample (:func:`sample_values`), finite.
+    """
+    array = np.asarray(values, dtype=float)
+    distinct = np.unique(array)
+    if distinct.size <= MAX_BINS and array.size >= MIN_BIN_SAMPLES * distinct.size:
+        return [(float(v), float(v)) for v in distinct]
+    count = min(MAX_BINS, array.size // MIN_BIN_SAMPLES)
+    if count < 1:
+        return []
+    # At least two distinct values here (one value with n >= 5 is a discrete bin above).
+    edges = np.unique(np.quantile(array, np.linspace(0.0, 1.0, count + 1)))
+    return [(float(a), float(b)) for a, b in zip(edges[:-1], edges[1:])]
+
+
+def bin_members(values, bins: list[tuple[float, float]]) -> list[np.ndarray]:
+    """Return, per bin of :func:`quantity_bins`, the mask of ``values`` that fall in it."""
+    array = np.asarray(values, dtype=float)
+    masks = []
+    for index, (low, high) in enumerate(bins):
+        if low == high:
+            masks.append(array == low)
+        elif index == len(bins) - 1:
+            masks.append((array >= low) & (array <= high))
+        else:
+            masks.append((array >= low) & (array < high))
+    return masks
+
+
+def binned_success(rows: list[dict], name: str,
+                   bins: list[tuple[float, float]]) -> list[dict]:
+    """Return the success rate of ``rows`` (one controller's) in each bin of quantity ``name``.
+
+    Each entry: ``{low, high, samples, successes, success_rate (None if empty), success_ci95
+    (Wilson), drawn (samples >= MIN_BIN_SAMPLES)}``.
+    """
+    values = np.array([float(row[name]) for row in rows], dtype=float)
+    success = np.array([bool(row['success']) for row in rows], dtype=bool)
+    out = []
+    for (low, high), mask in zip(bins, bin_members(values, bins)):
+        samples, successes = int(mask.sum()), int(success[mask].sum())
+        out.append({'low': low, 'high': high, 'samples': samples, 'successes': successes,
+                    'success_rate': successes / samples if samples else None,
+                    'success_ci95': list(wilson_interval(successes, samples)),
+                    'drawn': samples >= MIN_BIN_SAMPLES})
+    return out
+
+
+def tolerated_fault(binned: list[dict], fault: str,
+                    threshold: float = TOLERATED_SUCCESS) -> dict:
+    """Return the largest fault size up to which every bin keeps a success rate >= threshold.
+
+    The bins (:func:`binned_success`) are walked from the healthy end: up from the lowest for
+    a fault that grows with the value (``fault='increasing'``), down from the highest for one
+    that grows as the value falls (``'decreasing'``, an effectiveness). The walk stops at the
+    first bin with fewer than :data:`MIN_BIN_SAMPLES` samples or a success rate below the
+    threshold; the tolerated size is the far edge of the last bin passed (its upper edge,
+    or its lower edge when decreasing). ``value`` is None when the first bin already fails;
+    ``every_bin_passed`` says that the campaign drew no size the law did not tolerate (the
+    value is then a lower bound).
+    """
+    if fault not in ('increasing', 'decreasing'):
+        raise ValueError(f"fault must be 'increasing' or 'decreasing', got {fault!r}")
+    ordered = binned if fault == 'increasing' else binned[::-1]
+    value = None
+    passed = 0
+    for entry in ordered:
+        if not entry['drawn'] or entry['success_rate'] < threshold:
+            break
+        value = entry['high'] if fault == 'increasing' else entry['low']
+        passed += 1
+    return {'value': value, 'every_bin_passed': bool(ordered) and passed == len(ordered)}
+
+
+def tolerated_faults(rows: list[dict], controllers: list[str],
+                     faults: dict[str, str]) -> dict[str, dict]:
+    """Return ``{controller: {quantity: tolerated_fault(...)}}`` for the fault quantities.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Every controller's rows (the bins are computed over the samples, the same for all).
+    controllers : list of str
+    faults : dict
+        ``{quantity name: 'increasing' or 'decreasing'}``: the campaign's fault sizes.
+    """
+    bins = {name: quantity_bins(sample_values(rows, name)) for name in faults}
+    out: dict[str, dict] = {}
+    for controller in controllers:
+        mine = [row for row in rows if row['controller'] == controller]
+        out[controller] = {name: tolerated_fault(binned_success(mine, name, bins[name]),
+                                                 direction)
+                           for name, direction in faults.items()}
+    return out
+
+
 def summarize(campaign: Campaign, controllers: list[str], rows: list[dict]) -> dict:
     """Return the summary of a finished campaign (rows as :func:`outcome.fly_case` gives)."""
     out: dict = {'campaign': {
@@ -82,9 +212,12 @@ def summarize(campaign: Campaign, controllers: list[str], rows: list[dict]) -> d
         'controllers': list(controllers),
         'success': asdict(campaign.success),
         'varied': [{'name': q.name, 'unit': q.unit, 'at': list(q.at),
-                    'distribution': q.distribution, **q.params} for q in campaign.vary],
+                    'distribution': q.distribution, **q.params, 'fault': q.fault}
+                   for q in campaign.vary],
         'table': TABLE_NAME,
     }, 'controllers': {}}
+    faults = {q.name: q.fault for q in campaign.vary if q.fault is not None}
+    tolerated = tolerated_faults(rows, controllers, faults)
     for name in controllers:
         mine = [row for row in rows if row['controller'] == name]
         successes = sum(1 for row in mine if row['success'])
@@ -103,5 +236,6 @@ def summarize(campaign: Campaign, controllers: list[str], rows: list[dict]) -> d
             'diverged': len(mine) - len(flown),
             'phases': phases,
             'worst': worst_samples(mine),
+            'tolerated_fault': tolerated[name],
         }
     return out

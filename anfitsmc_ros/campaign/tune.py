@@ -43,14 +43,13 @@ import yaml
 from anfitsmc_ros.campaign.runner import (PACKAGE_ROOT, Progress, dask_client, fly_cases,
                                           write_table)
 from anfitsmc_ros.campaign.spec import Campaign, load_campaign
-from anfitsmc_ros.campaign.summary import TABLE_NAME, summarize
+from anfitsmc_ros.campaign.summary import SUMMARY_NAME, TABLE_NAME, summarize
 from anfitsmc_ros.core.config import ConfigError, config_dir, load_yaml
 from anfitsmc_ros.core.controllers import (ALLOCATION, CONTROLLER_TYPES, GainError, load_gains,
                                            validate_gains)
 
 #: The scaled range of every coordinate CMA-ES sees.
 SCALE = 10.0
-SUMMARY_NAME = 'summary.json'
 HELDOUT_DIR = 'heldout'
 _PARAMETER_KEYS = ('name', 'section', 'gain', 'axes', 'low', 'high', 'choices')
 _COST_KEYS = ('percentile', 'chattering_weight_m_per_nm_per_s', 'lost_penalty_m')

@@ -50,6 +50,7 @@ vary:
     distribution: uniform
     low: 0.5
     high: 1.0
+    fault: decreasing     # the loss grows as the effectiveness falls
   - name: mass_scale
     unit: 1 (plant mass / controller's)
     at: plant_vehicle.scale.mass_kg

@@ -64,6 +64,7 @@ vary:
     distribution: uniform
     low: 0.75
     high: 1.0
+    fault: decreasing     # the loss grows as the effectiveness falls
   - name: motor_loss_onset_s
     unit: s
     at: motor_faults[0].start_s
