@@ -7,8 +7,10 @@ r"""The ``campaign`` command line: run a Monte Carlo campaign, or replay one of 
     python -m anfitsmc_ros.campaign --campaign config/campaigns/paper_faults.yaml \
         --controller anfitsmc --seed 1 --replay 17
 
-A run writes ``OUTPUT/samples.csv`` (one row per controller and sample) and
-``OUTPUT/summary.json``; ``--json`` prints the summary on stdout. ``--replay ID`` flies that
+A run writes ``OUTPUT/samples.csv`` (one row per controller and sample),
+``OUTPUT/summary.json`` and, unless ``--no-report``, the campaign report (figures and
+``campaign_report.md``, :mod:`anfitsmc_ros.campaign.report`); ``--json`` prints the summary on
+stdout. ``--replay ID`` flies that
 one case in this process and prints its row. A progress bar goes to stderr. A bad campaign,
 scenario, vehicle or gains file exits with status 2, naming the file and the key.
 """
@@ -22,13 +24,12 @@ import sys
 from pathlib import Path
 
 from anfitsmc_ros.campaign.outcome import fly_case, table_columns
+from anfitsmc_ros.campaign.report import write_campaign_report
 from anfitsmc_ros.campaign.runner import Progress, run_cases, write_table
 from anfitsmc_ros.campaign.spec import Campaign, load_campaign
-from anfitsmc_ros.campaign.summary import TABLE_NAME, summarize
+from anfitsmc_ros.campaign.summary import SUMMARY_NAME, TABLE_NAME, summarize
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES
 from anfitsmc_ros.core.metrics import json_safe
-
-SUMMARY_NAME = 'summary.json'
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -54,6 +55,8 @@ def _parser() -> argparse.ArgumentParser:
                         help='fly sample ID alone and print its row')
     parser.add_argument('--json', action='store_true', help='print JSON on stdout')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
+    parser.add_argument('--no-report', action='store_true',
+                        help='do not draw the campaign report (figures, campaign_report.md)')
     return parser
 
 
@@ -96,11 +99,14 @@ def _run(campaign: Campaign, controllers: list[str], args: argparse.Namespace) -
     summary = summarize(campaign, controllers, rows)
     text = json.dumps(json_safe(summary), indent=1, allow_nan=False)
     (output / SUMMARY_NAME).write_text(text + '\n', encoding='utf-8')
+    report = None if args.no_report else \
+        write_campaign_report(output / TABLE_NAME, output, progress=not args.quiet)['report']
     if args.json:
         print(text)
     else:
         print(format_summary(summary))
-        print(f'table: {output / TABLE_NAME}; summary: {output / SUMMARY_NAME}')
+        print(f'table: {output / TABLE_NAME}; summary: {output / SUMMARY_NAME}'
+              + ('' if report is None else f'; report: {report}'))
     return 0
 
 

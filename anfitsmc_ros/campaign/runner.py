@@ -37,11 +37,12 @@ class Progress:
     """A progress bar on a stream (stderr): redrawn in place on a terminal, else every 10 %."""
 
     def __init__(self, total: int, stream: TextIO | None = None, enabled: bool = True,
-                 label: str = 'campaign'):
+                 label: str = 'campaign', unit: str = 'flights'):
         self.total = total
         self.stream = sys.stderr if stream is None else stream
         self.enabled = enabled
         self.label = label
+        self.unit = unit
         self.done = 0
         self._start = time.monotonic()
         self._tty = bool(getattr(self.stream, 'isatty', lambda: False)())
@@ -49,7 +50,7 @@ class Progress:
         self._last_tenth = -1
 
     def advance(self, count: int = 1) -> None:
-        """Count finished flights and redraw."""
+        """Count finished items (flights, figures) and redraw."""
         self.done += count
         if not self.enabled:
             return
@@ -78,7 +79,7 @@ class Progress:
         eta = ('--:--' if self.done == 0
                else _clock(elapsed_s * (self.total - self.done) / self.done))
         return (f'{self.label} [{"#" * filled}{"-" * (30 - filled)}] {self.done}/{self.total} '
-                f'flights {_clock(elapsed_s)} ETA {eta}')
+                f'{self.unit} {_clock(elapsed_s)} ETA {eta}')
 
 
 def _clock(seconds: float) -> str:
