@@ -107,6 +107,7 @@ MALFORMED = [
         'name': 'mass_scale', 'unit': '1', 'at': 'plant_vehicle.scale.mass_kg',
         'distribution': 'uniform', 'low': 1.0, 'high': 100.0}), 'vary[5]'),
     ('motor index out of range', _set(['vary', 3, 'values'], [1, 2, 3, 5]), 'vary[3]'),
+    ('fault of no direction', _set(['vary', 4, 'fault'], 'sideways'), 'vary[4].fault'),
 ]
 
 
@@ -395,12 +396,15 @@ def test_wilson_interval_known_values():
 
 def test_summary_of_no_flown_flights_has_null_percentiles():
     campaign = dataclasses.replace(load_campaign(SMOKE), samples=1)
-    row = {'controller': 'pid', 'sample': 0, 'success': False, 'diverged': True,
-           'diverged_at_s': 0.5, 'max_position_error_after_from_m': math.nan}
+    row = {'controller': 'pid', 'sample': 0, **draw_sample(campaign, 0), 'success': False,
+           'diverged': True, 'diverged_at_s': 0.5, 'max_position_error_after_from_m': math.nan}
     result = summarize(campaign, ['pid'], [row])['controllers']['pid']
     assert result['phases'][0]['rmse_position_m'] == {'p50': None, 'p90': None, 'p99': None,
                                                       'max': None}
     assert result['worst'] == [0] and result['diverged'] == 1
+    # One sample is too few for a bin: no fault size is known to be tolerated.
+    assert result['tolerated_fault'] == {'motor_effectiveness': {'value': None,
+                                                                 'every_bin_passed': False}}
 
 
 # ----------------------------------------------------------------------------- layering
