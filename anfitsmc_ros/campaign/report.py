@@ -12,7 +12,7 @@ value, ``rmse_position.png`` and ``campaign_report.md`` with the numbers of ever
 ``summary.json`` beside the table, when there is one, gives the units, the phases, the success
 rule and which quantities are fault sizes (the tolerated fault at 90 % success). The rules
 (binning, tolerated fault) are those of :mod:`anfitsmc_ros.campaign.summary`;
-docs/CAMPAIGNS.md#the-report. A table with a missing column or a value that is not a number
+docs/CAMPAIGNS.md, "The report". A table with a missing column or a value that is not a number
 exits with status 2, naming the file, the line and the column. Nothing opens a window.
 """
 from __future__ import annotations

@@ -16,7 +16,7 @@ Percentiles are numpy's linear interpolation over the flights that did not diver
 
 The binning of a drawn quantity (:func:`quantity_bins`) and the tolerated fault
 (:func:`tolerated_fault`) live here too, so that the summary and the campaign report
-(``campaign.report``) compute them one way (docs/CAMPAIGNS.md#the-report).
+(``campaign.report``) compute them one way (docs/CAMPAIGNS.md, "The report").
 """
 from __future__ import annotations
 
