@@ -65,6 +65,7 @@ vary:
     distribution: uniform
     low: 0.5
     high: 1.0
+    fault: decreasing     # the loss grows as the effectiveness falls
   - name: motor_loss_onset_s
     unit: s
     at: motor_faults[0].start_s
@@ -113,6 +114,7 @@ vary:
     distribution: uniform
     low: 0.0
     high: 0.03
+    fault: increasing
   - name: rotor_drag_n_s_per_m
     unit: N*s/m (the controller knows none)
     at: plant.rotor_drag_n_s_per_m
@@ -124,6 +126,7 @@ vary:
     at: sensing.delay_s
     distribution: choice
     values: [0.0, 0.004, 0.008, 0.012, 0.016, 0.02]
+    fault: increasing
   - name: noise_seed
     unit: 1 (seed of the EKF-size odometry noise)
     at: sensing.seed
