@@ -5,12 +5,16 @@
     python -m anfitsmc_ros.fly                         # the paper scenario, ANFITSMC, lockstep
     python -m anfitsmc_ros.fly --controller all --output flights
     python -m anfitsmc_ros.fly --scenario hover --real-time --domain-id 42
+    python -m anfitsmc_ros.fly --campaign config/campaigns/smoke.yaml --replay 3 --output DIR
 
 This module is the command line only; the flight itself is ``anfitsmc_ros.flight`` (child
 processes, their command lines and events, progress, results, the output folder). Each flight is
 recorded to ``DIR/<controller>/bag``; at the end the per-phase metrics are computed from that
 bag, printed, and written to ``DIR/<controller>/metrics.json`` in the batch simulator's shape;
 the report goes to ``DIR/report`` and ``DIR/flight.json`` records the run and its verdicts.
+``--campaign FILE --replay ID`` flies sample ID of a Monte Carlo campaign: its drawn case is
+written to ``DIR/replay`` (``anfitsmc_ros.campaign.replay``) and flown as that scenario file
+would be; in lockstep its metrics equal the campaign table's row of the sample.
 
 A child that dies early stops the flight, and ``fly`` exits 1 naming it, its exit code and the
 end of its log. Ctrl-C stops every child in order, so the bag is closed and valid (a second
@@ -26,13 +30,13 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from anfitsmc_ros.core.config import ConfigError
+from anfitsmc_ros.campaign.replay import replay_case, write_case
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES
 from anfitsmc_ros.core.metrics import json_safe
 from anfitsmc_ros.core.scenario import load_scenario, scenario_path
 from anfitsmc_ros.flight.commands import ROUTERS
 from anfitsmc_ros.flight.mavlink_flight import BridgeGaveUp, fly_mavlink
-from anfitsmc_ros.flight.output import OutputError, prepare_output, write_marker
+from anfitsmc_ros.flight.output import REPLAY_DIR, OutputError, prepare_output, write_marker
 from anfitsmc_ros.flight.processes import INTERRUPTS, ChildFailed, child_env
 from anfitsmc_ros.flight.results import (DEFAULT_MAX_ERROR_M, FlightResult,
                                          diverged_controllers, over_error_bound, print_summary)
@@ -46,8 +50,9 @@ EXIT_OK, EXIT_CHILD_FAILED, EXIT_USAGE, EXIT_DIVERGED, EXIT_INTERRUPTED = 0, 1, 
 EXIT_BRIDGE_GAVE_UP = 4
 #: The exit codes as ``fly --help`` lists them.
 EXIT_CODES_HELP = ('exit codes: 0 done; 1 a child failed (or the report could not be written); '
-                   '2 bad arguments, scenario or output folder; 3 a flight diverged or passed '
-                   '--max-error-m (everything is still written: bag, metrics.json, report); '
+                   '2 bad arguments, scenario, campaign or output folder; 3 a flight diverged '
+                   'or passed --max-error-m (everything is still written: bag, metrics.json, '
+                   'report); '
                    '4 with --mavlink, the bridge gave up (its reason is printed); '
                    '130 interrupted')
 
@@ -74,6 +79,19 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         help='control law, or all of them in turn (default anfitsmc)')
     parser.add_argument('--scenario', default='',
                         help='scenario file or a name in config/scenarios (default: paper)')
+    replay = parser.add_argument_group(
+        'replaying one sample of a Monte Carlo campaign (docs/CAMPAIGNS.md)')
+    replay.add_argument('--campaign', default=None, metavar='FILE',
+                        help='campaign file (with --replay): its drawn case, and its vehicle '
+                        'and gains files if it names them, are written to DIR/replay/ and '
+                        'flown as --scenario DIR/replay/scenario.yaml would be')
+    replay.add_argument('--replay', type=int, default=None, metavar='ID',
+                        help='with --campaign: the sample to fly (0 .. samples - 1)')
+    replay.add_argument('--seed', type=int, default=None, metavar='S',
+                        help="with --campaign: seed of the draws (default the campaign file's)")
+    replay.add_argument('--samples', type=int, default=None, metavar='N',
+                        help='with --campaign: samples of the run ID comes from (default the '
+                        "campaign file's; it only bounds ID)")
     parser.add_argument('--real-time', action='store_true',
                         help='plant (with --mavlink: the vehicle sim and the bridge) on the wall '
                              'clock at real-time factor 1 instead of lockstep')
@@ -114,6 +132,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         'disturbance or fault on (from the start if there is none) has failed '
                         f'(exit 3); default {DEFAULT_MAX_ERROR_M:g}')
     args = parser.parse_args(argv)
+    _check_replay(parser, args)
     if not 0 <= args.rt_priority <= 99:
         parser.error(f'--rt-priority {args.rt_priority}: must be 0..99')
     if not args.mavlink and (args.bridge_mode != 'attitude'
@@ -131,13 +150,39 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     return args
 
 
+def _check_replay(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Refuse a ``--campaign``/``--replay`` combination that cannot mean one sample (exit 2)."""
+    if args.campaign is None:
+        if args.replay is not None:
+            parser.error('--replay needs --campaign FILE (the campaign the sample is drawn from)')
+        if args.seed is not None or args.samples is not None:
+            parser.error('--seed and --samples only apply with --campaign')
+        return
+    if args.replay is None:
+        parser.error('--campaign needs --replay ID (the sample to fly)')
+    if args.scenario:
+        parser.error('--campaign and --scenario exclude each other: a replayed sample flies '
+                     "the campaign's drawn scenario")
+    if args.mavlink:
+        parser.error('--campaign cannot fly --mavlink: the campaign flew its samples through '
+                     'the simulated plant, not the autopilot loops of the MAVLink vehicle')
+    if not Path(args.campaign).is_file():
+        parser.error(f'--campaign {args.campaign}: no such file')
+    for name, minimum in (('replay', 0), ('seed', 0), ('samples', 1)):
+        value = getattr(args, name)
+        if value is not None and value < minimum:
+            parser.error(f'--{name} {value}: must be >= {minimum}')
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``fly``; returns the exit status."""
     args = parse_args(argv)
-    scenario_file = scenario_path(args.scenario).resolve()
     try:
-        scenario = load_scenario(scenario_file)
-    except ConfigError as err:
+        case = None if args.campaign is None else replay_case(
+            args.campaign, args.replay, seed=args.seed, samples=args.samples)
+        scenario_file = None if case else scenario_path(args.scenario).resolve()
+        scenario = None if case else load_scenario(scenario_file)
+    except ValueError as err:       # ConfigError names the file and the key
         print(f'fly: error: {err}', file=sys.stderr)
         return EXIT_USAGE
     controllers = list(CONTROLLER_TYPES) if args.controller == 'all' else [args.controller]
@@ -145,11 +190,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     mode = 'real_time' if args.real_time else 'lockstep'
     if args.mavlink:
         mode = f'mavlink_{mode}'
-    run = {'scenario': scenario.name, 'scenario_file': str(scenario_file), 'mode': mode,
-           'controllers': controllers, 'flights': {}}
+    run = {'scenario': scenario.name if case is None else case.scenario_data['name'],
+           'scenario_file': str(scenario_file), 'mode': mode, 'controllers': controllers,
+           'flights': {}}
+    if case is not None:
+        run['campaign'] = {'file': str(Path(args.campaign).resolve()),
+                           'name': case.campaign.name, 'seed': case.campaign.seed,
+                           'samples': case.campaign.samples, 'sample': case.sample_id,
+                           'draws': case.draws}
+    files = None
     try:
         prepare_output(output, controllers, args.overwrite, run)
-    except OutputError as err:
+        if case is not None:
+            # Written, then flown as `fly --scenario` flies a file: the case is the files.
+            files = write_case(case, output / REPLAY_DIR)
+            scenario_file = files.scenario_file.resolve()
+            scenario = load_scenario(scenario_file)
+            run['scenario_file'] = str(scenario_file)
+            write_marker(output, json_safe(run))
+    except (OutputError, ValueError, OSError) as err:   # ValueError: the case read back wrong
         print(f'fly: error: {err}', file=sys.stderr)
         return EXIT_USAGE
     env = child_env(args.domain_id)
@@ -160,6 +219,10 @@ def main(argv: Sequence[str] | None = None) -> int:
           f'{scenario.control_rate_hz:g} Hz), '
           f'{mode.replace("mavlink_", "MAVLink, ").replace("_", " ")}, '
           f'ROS_DOMAIN_ID={env.get("ROS_DOMAIN_ID", "0")}, output {output}', flush=True)
+    if case is not None:
+        drawn = ', '.join(f'{name} = {value:g}' for name, value in case.draws.items())
+        print(f'fly: sample {case.sample_id} of campaign {case.campaign.name!r} (seed '
+              f'{case.campaign.seed}): {drawn}; its files in {output / REPLAY_DIR}', flush=True)
     results: list[FlightResult] = []
     try:
         for controller in controllers:
@@ -177,7 +240,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 results.append(fly_one(scenario, scenario_file, controller, output / controller,
                                        env, real_time=args.real_time, quiet=args.quiet,
                                        timeout_s=args.timeout, rt_priority=args.rt_priority,
-                                       max_error_m=args.max_error_m))
+                                       max_error_m=args.max_error_m,
+                                       vehicle_file=None if files is None
+                                       else files.vehicle_file,
+                                       gains_file=None if files is None else files.gains_file))
             print_summary(results[-1])
     except BridgeGaveUp as err:
         print(f'fly: error: {err}', file=sys.stderr)

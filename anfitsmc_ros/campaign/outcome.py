@@ -41,6 +41,20 @@ def draw_sample(campaign: Campaign, sample_id: int) -> dict:
     return {quantity.name: quantity.draw(rng) for quantity in campaign.vary}
 
 
+def sample_mapping(campaign: Campaign, sample_id: int) -> tuple[dict, dict]:
+    """Return the scenario mapping of one sample (not validated) and its draws.
+
+    The mapping is the campaign's base scenario with each drawn value set where its quantity
+    says: what a scenario file of this case holds (``fly --campaign FILE --replay ID``).
+    """
+    draws = draw_sample(campaign, sample_id)
+    data = copy.deepcopy(campaign.base)
+    for quantity in campaign.vary:
+        for text in quantity.at:
+            set_path(data, parse_path(text), draws[quantity.name])
+    return data, draws
+
+
 def sample_scenario(campaign: Campaign, sample_id: int) -> tuple[Scenario, dict]:
     """Return the scenario of one sample and its draws.
 
@@ -50,11 +64,7 @@ def sample_scenario(campaign: Campaign, sample_id: int) -> tuple[Scenario, dict]
         If the drawn values together make the scenario invalid (each alone was checked at
         load), naming the campaign file and the sample.
     """
-    draws = draw_sample(campaign, sample_id)
-    data = copy.deepcopy(campaign.base)
-    for quantity in campaign.vary:
-        for text in quantity.at:
-            set_path(data, parse_path(text), draws[quantity.name])
+    data, draws = sample_mapping(campaign, sample_id)
     try:
         scenario = scenario_from_dict(data, f'{campaign.scenario_path} (sample {sample_id})')
     except ConfigError as err:

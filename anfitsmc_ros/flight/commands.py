@@ -26,6 +26,7 @@ def node_command(name: str, param_files: Sequence[str], params: dict[str, object
                  node_name: str | None = None, extra: Sequence[str] = ()) -> list[str]:
     """``python -m anfitsmc_ros.nodes.<name> --ros-args --params-file ... -p node:key:=value``.
 
+    ``param_files`` are names in config/ or absolute paths.
     Overrides are node-qualified (``controller:controller_type:=pid``): rcl lets a node's own
     param-file section win over a plain ``-p`` when a ``/**`` file came first.
     """

@@ -3,11 +3,12 @@
 """The output folder of ``fly``: what may be written into, and what an earlier run left.
 
 ``fly --output DIR`` writes ``DIR/flight.json`` (the marker: which run wrote the folder, and
-each flight's verdict), ``DIR/<controller>/{bag,metrics.json,logs}`` and ``DIR/report/``. A
-folder is an earlier output of fly when it holds the marker, or only that layout (folders made
-before the marker existed). Such a folder is reused: each controller flown now replaces its
-folder whole, and the report is removed (it is written again from this run's bags), so nothing
-stale stays mixed with the new flights. Any other folder that holds files is refused unless
+each flight's verdict), ``DIR/<controller>/{bag,metrics.json,logs}``, ``DIR/report/`` and,
+for a replayed campaign sample, ``DIR/replay/`` (the case's files). A folder is an earlier
+output of fly when it holds the marker, or only that layout (folders made before the marker
+existed). Such a folder is reused: each controller flown now replaces its folder whole, and
+the report and the replay folder are removed (the report is written again from this run's
+bags), so nothing stale stays mixed with the new flights. Any other folder that holds files is refused unless
 the user says ``--overwrite`` (then only those same entries are replaced).
 """
 from __future__ import annotations
@@ -25,6 +26,8 @@ MARKER = 'flight.json'
 WRITER = 'anfitsmc_ros.fly'
 #: The report's folder in the output.
 REPORT_DIR = 'report'
+#: The files of a replayed campaign sample (``fly --campaign FILE --replay ID``) in the output.
+REPLAY_DIR = 'replay'
 #: What a flight's folder holds.
 FLIGHT_ENTRIES = ('bag', 'metrics.json', 'logs')
 
@@ -74,7 +77,8 @@ def prepare_output(folder: Path, controllers: Sequence[str], overwrite: bool,
                 f'fly (no {MARKER}); choose another folder or pass --overwrite')
         # Written first: it proves the folder is writable before anything is removed.
         write_marker(folder, run)
-        for name in [*controllers, REPORT_DIR]:
+        # A replayed sample's files describe the run that wrote them: never left to another.
+        for name in [*controllers, REPORT_DIR, REPLAY_DIR]:
             _remove(folder / name)
     except OSError as err:
         raise OutputError(f'--output {folder}: cannot write there ({err.strerror or err})') \

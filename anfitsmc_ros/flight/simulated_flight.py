@@ -29,8 +29,13 @@ STOP_ORDER = ('plant_sim', 'controller', 'reference', 'recorder')
 def fly_one(scenario: Scenario, scenario_file: Path, controller: str, out_dir: Path,
             env: dict[str, str], real_time: bool = False, record: bool = True,
             quiet: bool = False, timeout_s: float | None = None, rt_priority: int = 0,
-            max_error_m: float = DEFAULT_MAX_ERROR_M) -> FlightResult:
+            max_error_m: float = DEFAULT_MAX_ERROR_M, vehicle_file: Path | None = None,
+            gains_file: Path | None = None) -> FlightResult:
     """Fly ``scenario`` once with ``controller``; its bag, metrics and logs go to ``out_dir``.
+
+    ``vehicle_file`` (read by the controller and plant_sim) and ``gains_file`` (the
+    controller's) replace config/vehicle.yaml and config/controller.yaml: a replayed campaign
+    sample brings its own (``campaign.replay``).
 
     Raises ``ChildFailed`` if a node fails, ``TimeoutError`` after ``timeout_s`` of wall time,
     ``Interrupted`` (a KeyboardInterrupt naming each child's fate) on Ctrl-C.
@@ -49,13 +54,15 @@ def fly_one(scenario: Scenario, scenario_file: Path, controller: str, out_dir: P
     # simulator gives them (scenario.flown_vehicle); plant_sim applies them itself (make_plant).
     vehicle_overrides = {f'vehicle.{key}': float(value) if isinstance(value, int) else value
                          for key, value in scenario.vehicle_overrides.items()}
+    vehicle_params = 'vehicle.yaml' if vehicle_file is None else str(vehicle_file)
+    gains_params = 'controller.yaml' if gains_file is None else str(gains_file)
     specs.append(ChildSpec('controller', node_command(
-        'controller', ['vehicle.yaml', 'controller.yaml', 'fly.yaml'],
+        'controller', [vehicle_params, gains_params, 'fly.yaml'],
         {'controller_type': controller, 'control_rate_hz': float(scenario.control_rate_hz),
          'internals_subscribers': 1 if record else 0, **vehicle_overrides},
         extra=['-p', 'use_sim_time:=true']), env, rt_priority=rt_priority))
     plant = ChildSpec('plant_sim', node_command(
-        'plant_sim', ['vehicle.yaml', 'plant_sim.yaml'],
+        'plant_sim', [vehicle_params, 'plant_sim.yaml'],
         {'scenario': str(scenario_file), 'lockstep': not real_time,
          'wait_for_subscribers': 2 if record else 1}), env, main=True, on_line=plant_events,
         rt_priority=rt_priority)
