@@ -103,7 +103,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         'with files in it is refused unless --overwrite')
     parser.add_argument('--overwrite', action='store_true',
                         help='write into a --output folder that holds other files (the '
-                        "controllers' folders and report/ in it are replaced)")
+                        "controllers' folders, report/ and replay/ in it are replaced)")
     parser.add_argument('--no-report', action='store_true', help='skip the figures')
     parser.add_argument('--quiet', action='store_true', help='no progress line')
     parser.add_argument('--mavlink', action='store_true',

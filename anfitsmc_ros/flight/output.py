@@ -8,8 +8,8 @@ for a replayed campaign sample, ``DIR/replay/`` (the case's files). A folder is 
 output of fly when it holds the marker, or only that layout (folders made before the marker
 existed). Such a folder is reused: each controller flown now replaces its folder whole, and
 the report and the replay folder are removed (the report is written again from this run's
-bags), so nothing stale stays mixed with the new flights. Any other folder that holds files is refused unless
-the user says ``--overwrite`` (then only those same entries are replaced).
+bags), so nothing stale stays mixed with the new flights. Any other folder that holds files is
+refused unless the user says ``--overwrite`` (then only those same entries are replaced).
 """
 from __future__ import annotations
 
