@@ -8,9 +8,9 @@ and the gains (its ``gains:`` file, else config/controller.yaml). :func:`write_c
 them as a scenario file and, where the campaign names its own, as the param files the
 controller and plant_sim nodes read in place of config/vehicle.yaml and config/controller.yaml.
 Everything the draws may change lives in the scenario (plant vehicle scale, plant effects,
-sensing, disturbances, faults, the ``vehicle:`` values of both sides), which plant_sim and
-reference read whole and the controller takes its ``vehicle:`` values of; so a lockstep flight
-of the files equals the campaign's row of the sample bit for bit.
+sensing, disturbances, faults, the ``vehicle:`` values of both sides): plant_sim and reference
+read it whole, and fly gives the controller its ``vehicle:`` values. So a lockstep flight of the
+files equals the campaign's row of the sample bit for bit.
 
 Each file is read back after writing and compared with what the batch simulator flies; a
 difference (a value YAML did not carry exactly) is an error, never a silently different case.
