@@ -23,70 +23,262 @@ Two models, both taking the :class:`~anfitsmc_ros.core.vehicle.VehicleParams` of
   reaction torque are scaled by its effectiveness and mixed with :func:`mixer.mix` for the
   vehicle's rotor layout.
 
-Everything works on plain floats and returns lists: these run four times per physics step, and
-numpy's per-call overhead on 3-vectors would be most of the cost. :class:`PaperModel` and
-:class:`RigidBodyModel` hold the constants worked out once; the two functions are the same
-equations for one call.
+The equations are compiled kernels (``core.jit``) of float64 arrays, so the plant's own
+kernel (``core.plant.advance_plant``) calls them with no Python in between: :func:`model_rhs`
+(either model, by :data:`MODEL_PAPER` / :data:`MODEL_RIGID_BODY`), its constants packed once
+by :func:`model_params` into one array (indices ``P_*``) and a few integer flags (``F_*``),
+and :func:`rk4_kernel`. :class:`PaperModel`, :class:`RigidBodyModel` and the two functions are
+their Python entry points (lists in, lists out) for one call.
 """
 from __future__ import annotations
 
 import math
 from typing import Callable, Sequence
 
-from anfitsmc_ros.core.mixer import mix, rotor_coefficients
+import numpy as np
+
+from anfitsmc_ros.core.jit import kernel
+from anfitsmc_ros.core.mixer import is_x_layout, mix_kernel, rotor_coefficients
 from anfitsmc_ros.core.vehicle import VehicleParams
 
 PAPER_STATE_SIZE = 12
 RIGID_BODY_STATE_SIZE = 13
-_NO_DISTURBANCE = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-_HEALTHY = (1.0, 1.0, 1.0, 1.0)
+#: Input sizes of the two models as the kernels take them (disturbance and health included).
+PAPER_INPUT_SIZE = 10
+RIGID_BODY_INPUT_SIZE = 14
+#: ``flags[F_MODEL]`` of :func:`model_rhs`.
+MODEL_PAPER = 0
+MODEL_RIGID_BODY = 1
+
+# Indices into the constants array of model_params (both models, one layout).
+P_INV_M, P_KXM, P_KYM, P_KZM, P_G = 0, 1, 2, 3, 4
+# The paper's model: (Iyy - Izz) / Ixx ..., 1 / Ixx ..., k1 / Ixx ...
+P_H_ROLL, P_H_PITCH, P_H_YAW, P_INV_IXX, P_INV_IYY, P_INV_IZZ, P_K1I, P_K2I, P_K3I = range(5, 14)
+# The rigid body: inertia, damping, speed limits, 1 / motor time constant (0: no lag), drag.
+P_IXX, P_IYY, P_IZZ, P_K1, P_K2, P_K3 = range(14, 20)
+P_W_MIN, P_W_MAX, P_INV_TAU, P_ROTOR_K, P_QUAD_C = range(20, 25)
+# The rotor constants (core.mixer) and the squared speed limits, for both models.
+P_C, P_D, P_K, P_W_SQ_MIN, P_W_SQ_MAX = range(25, 30)
+PARAMS_SIZE = 30
+# Indices into the integer flags array of model_params.
+F_MODEL, F_X_LAYOUT, F_LAG, F_DRAG = 0, 1, 2, 3
+FLAGS_SIZE = 4
 
 Rhs = Callable[[float, Sequence[float], Sequence[float], VehicleParams], list]
 
 
-def _translation_constants(params: VehicleParams) -> tuple[float, float, float, float, float]:
-    """``(1/m, kx/m, ky/m, kz/m, g)``: what both models' translational equations use."""
+def model_params(model: int, params: VehicleParams, motor_time_constant_s: float = 0.0,
+                 rotor_drag_n_s_per_m: float = 0.0,
+                 body_drag_quadratic_n_s2_per_m2: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Pack a model's constants for the kernels, worked out once.
+
+    Parameters
+    ----------
+    model : int
+        :data:`MODEL_PAPER` or :data:`MODEL_RIGID_BODY`.
+    params : VehicleParams
+        The vehicle flown (rotor layout included).
+    motor_time_constant_s, rotor_drag_n_s_per_m, body_drag_quadratic_n_s2_per_m2 : float
+        The rigid body's motor lag and drag, as :class:`RigidBodyModel`.
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        The float64 constants (``PARAMS_SIZE``, indices ``P_*``) and the int64 flags
+        (``FLAGS_SIZE``, indices ``F_*``).
+    """
     m = params.mass_kg
     kx, ky, kz = params.drag_linear_n_s_per_m
-    return (1.0 / m, kx / m, ky / m, kz / m, params.gravity_mps2)
+    (ixx, iyy, izz), (k1, k2, k3) = params.inertia_kgm2, params.drag_angular_nm_s_per_rad
+    c, d, k, azimuth = rotor_coefficients(params)
+    w_min, w_max = params.motor_speed_min_radps, params.motor_speed_max_radps
+    inv_m = 1.0 / m
+    p = np.zeros(PARAMS_SIZE)
+    p[P_INV_M:P_G + 1] = (1.0 / m, kx / m, ky / m, kz / m, params.gravity_mps2)
+    p[P_H_ROLL:P_K3I + 1] = ((iyy - izz) / ixx, (izz - ixx) / iyy, (ixx - iyy) / izz,
+                             1.0 / ixx, 1.0 / iyy, 1.0 / izz, k1 / ixx, k2 / iyy, k3 / izz)
+    p[P_IXX:P_K3 + 1] = (ixx, iyy, izz, k1, k2, k3)
+    p[P_W_MIN], p[P_W_MAX] = w_min, w_max
+    p[P_INV_TAU] = 1.0 / motor_time_constant_s if motor_time_constant_s > 0.0 else 0.0
+    p[P_ROTOR_K] = rotor_drag_n_s_per_m * inv_m
+    p[P_QUAD_C] = body_drag_quadratic_n_s2_per_m2 * inv_m
+    p[P_C:P_W_SQ_MAX + 1] = (c, d, k, w_min ** 2, w_max ** 2)
+    flags = np.zeros(FLAGS_SIZE, dtype=np.int64)
+    flags[F_MODEL] = model
+    flags[F_X_LAYOUT] = is_x_layout(azimuth)
+    flags[F_LAG] = p[P_INV_TAU] != 0.0
+    flags[F_DRAG] = bool(rotor_drag_n_s_per_m or body_drag_quadratic_n_s2_per_m2)
+    return p, flags
+
+
+@kernel
+def paper_rhs_kernel(x: np.ndarray, u: np.ndarray, p: np.ndarray, out: np.ndarray) -> bool:
+    """Write dx/dt of the paper's 12-element state for the 10-element input into ``out``.
+
+    Returns True where the Python model raised (an infinite angle): the caller makes the
+    state NaN.
+    """
+    vx, vy, vz = x[3], x[4], x[5]
+    roll, pitch, yaw = x[6], x[7], x[8]
+    droll, dpitch, dyaw = x[9], x[10], x[11]
+    if math.isinf(roll) or math.isinf(pitch) or math.isinf(yaw):
+        return True
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cw, sw = math.cos(yaw), math.sin(yaw)
+    a = u[0] * p[P_INV_M]
+    out[0], out[1], out[2] = vx, vy, vz
+    out[3] = a * (cr * sp * cw + sr * sw) - p[P_KXM] * vx + u[4]
+    out[4] = a * (cr * sp * sw - sr * cw) - p[P_KYM] * vy + u[5]
+    out[5] = a * cr * cp - p[P_G] - p[P_KZM] * vz + u[6]
+    out[6], out[7], out[8] = droll, dpitch, dyaw
+    out[9] = p[P_H_ROLL] * dpitch * dyaw + u[1] * p[P_INV_IXX] - p[P_K1I] * droll + u[7]
+    out[10] = p[P_H_PITCH] * droll * dyaw + u[2] * p[P_INV_IYY] - p[P_K2I] * dpitch + u[8]
+    out[11] = p[P_H_YAW] * droll * dpitch + u[3] * p[P_INV_IZZ] - p[P_K3I] * dyaw + u[9]
+    return False
+
+
+@kernel
+def _rotor(x: np.ndarray, u: np.ndarray, p: np.ndarray, lag: bool, i: int,
+           out: np.ndarray) -> tuple[float, bool]:
+    """Rotor ``i``'s effective squared speed ``e w^2`` (and its lag rate into ``out``).
+
+    The second value tells whether Python's float power would have raised there (a finite
+    speed whose square overflows).
+    """
+    w_min, w_max, w = p[P_W_MIN], p[P_W_MAX], u[i]
+    commanded = w_min if w < w_min else w_max if w > w_max else w
+    if lag:
+        w = x[13 + i]
+        out[13 + i] = (commanded - w) * p[P_INV_TAU]
+    else:
+        w = commanded
+    w_sq = w * w
+    return u[4 + i] * w_sq, math.isinf(w_sq) and math.isfinite(w)
+
+
+@kernel
+def rigid_body_rhs_kernel(x: np.ndarray, u: np.ndarray, p: np.ndarray, flags: np.ndarray,
+                          out: np.ndarray) -> bool:
+    """Write dx/dt of the rigid body's 13- (17-) element state for the 14-element input.
+
+    The first four inputs are the commanded rotor speeds; without a motor lag they are the
+    speeds, with one the speeds in the state follow them. Returns True where the Python model
+    raised (a rotor speed whose square overflows).
+    """
+    vx, vy, vz = x[3], x[4], x[5]
+    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+    pr, qr, rr = x[10], x[11], x[12]
+    lag = flags[F_LAG] != 0
+    w1_sq, failed1 = _rotor(x, u, p, lag, 0, out)
+    w2_sq, failed2 = _rotor(x, u, p, lag, 1, out)
+    w3_sq, failed3 = _rotor(x, u, p, lag, 2, out)
+    w4_sq, failed4 = _rotor(x, u, p, lag, 3, out)
+    thrust, tau_x, tau_y, tau_z = mix_kernel(w1_sq, w2_sq, w3_sq, w4_sq, p[P_C], p[P_D], p[P_K],
+                                             flags[F_X_LAYOUT] != 0)
+    a = thrust * p[P_INV_M]
+    # Body z in the world: the third column of R(q).
+    b3x = 2.0 * (qx * qz + qw * qy)
+    b3y = 2.0 * (qy * qz - qw * qx)
+    b3z = 1.0 - 2.0 * (qx * qx + qy * qy)
+    ax = a * b3x - p[P_KXM] * vx + u[8]
+    ay = a * b3y - p[P_KYM] * vy + u[9]
+    az = a * b3z - p[P_G] - p[P_KZM] * vz + u[10]
+    if flags[F_DRAG]:
+        rotor_k, quad_c = p[P_ROTOR_K], p[P_QUAD_C]
+        along = b3x * vx + b3y * vy + b3z * vz
+        speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+        ax -= rotor_k * (vx - along * b3x) + quad_c * speed * vx
+        ay -= rotor_k * (vy - along * b3y) + quad_c * speed * vy
+        az -= rotor_k * (vz - along * b3z) + quad_c * speed * vz
+    ixx, iyy, izz = p[P_IXX], p[P_IYY], p[P_IZZ]
+    out[0], out[1], out[2], out[3], out[4], out[5] = vx, vy, vz, ax, ay, az
+    # q' = q (x) (0, w) / 2
+    out[6] = -0.5 * (qx * pr + qy * qr + qz * rr)
+    out[7] = 0.5 * (qw * pr + qy * rr - qz * qr)
+    out[8] = 0.5 * (qw * qr - qx * rr + qz * pr)
+    out[9] = 0.5 * (qw * rr + qx * qr - qy * pr)
+    # Euler's equations: I w' = tau - w x (I w) - k w
+    out[10] = ((iyy - izz) * qr * rr + tau_x - p[P_K1] * pr) / ixx + u[11]
+    out[11] = ((izz - ixx) * pr * rr + tau_y - p[P_K2] * qr) / iyy + u[12]
+    out[12] = ((ixx - iyy) * pr * qr + tau_z - p[P_K3] * rr) / izz + u[13]
+    return failed1 or failed2 or failed3 or failed4
+
+
+@kernel
+def model_rhs(x: np.ndarray, u: np.ndarray, p: np.ndarray, flags: np.ndarray,
+              out: np.ndarray) -> bool:
+    """Write dx/dt of the model ``flags[F_MODEL]`` into ``out``; True if it failed."""
+    if flags[F_MODEL] == MODEL_PAPER:
+        return paper_rhs_kernel(x, u, p, out)
+    return rigid_body_rhs_kernel(x, u, p, flags, out)
+
+
+@kernel
+def rk4_point(x: np.ndarray, k: np.ndarray, h_s: float, out: np.ndarray) -> None:
+    """``out = x + h k``: the state at which RK4 evaluates its next stage."""
+    for i in range(x.shape[0]):
+        out[i] = x[i] + h_s * k[i]
+
+
+@kernel
+def rk4_combine(x: np.ndarray, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray, k4: np.ndarray,
+                h_s: float, out: np.ndarray) -> None:
+    """``out = x + h/6 (k1 + 2 (k2 + k3) + k4)``: the end of one RK4 step (``out`` may be x)."""
+    sixth = h_s / 6.0
+    for i in range(x.shape[0]):
+        out[i] = x[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+
+
+@kernel
+def rk4_kernel(x: np.ndarray, u_start: np.ndarray, u_mid: np.ndarray, u_end: np.ndarray,
+               h_s: float, p: np.ndarray, flags: np.ndarray, work: np.ndarray) -> bool:
+    """One RK4 step of :func:`model_rhs` in place on ``x``, the inputs held per stage.
+
+    ``work`` is scratch of shape ``(5, len(x))`` at least. Returns True if a stage failed (``x``
+    is then partly updated; the caller makes it NaN).
+    """
+    n = x.shape[0]
+    k1, k2, k3, k4, point = work[0, :n], work[1, :n], work[2, :n], work[3, :n], work[4, :n]
+    half = 0.5 * h_s
+    failed = model_rhs(x, u_start, p, flags, k1)
+    rk4_point(x, k1, half, point)
+    failed = model_rhs(point, u_mid, p, flags, k2) or failed
+    rk4_point(x, k2, half, point)
+    failed = model_rhs(point, u_mid, p, flags, k3) or failed
+    rk4_point(x, k3, h_s, point)
+    failed = model_rhs(point, u_end, p, flags, k4) or failed
+    rk4_combine(x, k1, k2, k3, k4, h_s, x)
+    return failed
+
+
+def _padded(u: Sequence[float], size: int) -> np.ndarray:
+    """The input as the kernels take it: missing health entries 1, disturbances 0."""
+    out = np.zeros(size)
+    n = len(u)
+    out[:n] = [float(v) for v in u]
+    if size == RIGID_BODY_INPUT_SIZE and n < 8:
+        out[4:8] = 1.0
+    return out
 
 
 class PaperModel:
-    """The paper's model with its constants worked out once (the plant's hot path)."""
+    """The paper's model with its constants worked out once."""
 
     def __init__(self, params: VehicleParams):
-        (ixx, iyy, izz), (k1, k2, k3) = params.inertia_kgm2, params.drag_angular_nm_s_per_rad
-        self._c = _translation_constants(params) + (
-            (iyy - izz) / ixx, (izz - ixx) / iyy, (ixx - iyy) / izz,
-            1.0 / ixx, 1.0 / iyy, 1.0 / izz, k1 / ixx, k2 / iyy, k3 / izz)
+        self.params, self.flags = model_params(MODEL_PAPER, params)
 
     def rhs(self, t: float, x: Sequence[float], u: Sequence[float]) -> list:
         """dx/dt of the 12-element state for the 10- (or 4-) element input."""
-        inv_m, kxm, kym, kzm, g, h_roll, h_pitch, h_yaw, inv_ixx, inv_iyy, inv_izz, \
-            k1i, k2i, k3i = self._c
-        _, _, _, vx, vy, vz, roll, pitch, yaw, droll, dpitch, dyaw = x
-        if len(u) == 10:
-            u1, u2, u3, u4, dx, dy, dz, dr, dp, dw = u
-        else:
-            (u1, u2, u3, u4), (dx, dy, dz, dr, dp, dw) = u, _NO_DISTURBANCE
-        cr, sr = math.cos(roll), math.sin(roll)
-        cp, sp = math.cos(pitch), math.sin(pitch)
-        cw, sw = math.cos(yaw), math.sin(yaw)
-        a = u1 * inv_m
-        return [
-            vx, vy, vz,
-            a * (cr * sp * cw + sr * sw) - kxm * vx + dx,
-            a * (cr * sp * sw - sr * cw) - kym * vy + dy,
-            a * cr * cp - g - kzm * vz + dz,
-            droll, dpitch, dyaw,
-            h_roll * dpitch * dyaw + u2 * inv_ixx - k1i * droll + dr,
-            h_pitch * droll * dyaw + u3 * inv_iyy - k2i * dpitch + dp,
-            h_yaw * droll * dpitch + u4 * inv_izz - k3i * dyaw + dw,
-        ]
+        out = np.empty(PAPER_STATE_SIZE)
+        if paper_rhs_kernel(np.asarray(x, dtype=float), _padded(u, PAPER_INPUT_SIZE),
+                            self.params, out):
+            raise ValueError('math domain error: an infinite angle')
+        return out.tolist()
 
 
 class RigidBodyModel:
-    """The rigid-body model with its constants worked out once (the plant's hot path).
+    """The rigid-body model with its constants worked out once.
 
     Parameters
     ----------
@@ -105,19 +297,14 @@ class RigidBodyModel:
     def __init__(self, params: VehicleParams, motor_time_constant_s: float = 0.0,
                  rotor_drag_n_s_per_m: float = 0.0,
                  body_drag_quadratic_n_s2_per_m2: float = 0.0):
-        (ixx, iyy, izz), (k1, k2, k3) = params.inertia_kgm2, params.drag_angular_nm_s_per_rad
-        self._c = _translation_constants(params) + (ixx, iyy, izz, k1, k2, k3)
-        self._limits = (params.motor_speed_min_radps, params.motor_speed_max_radps)
-        self._mixing = rotor_coefficients(params)
-        self._inv_tau = 1.0 / motor_time_constant_s if motor_time_constant_s > 0.0 else 0.0
-        inv_m = 1.0 / params.mass_kg
-        self._drag = ((rotor_drag_n_s_per_m * inv_m, body_drag_quadratic_n_s2_per_m2 * inv_m)
-                      if rotor_drag_n_s_per_m or body_drag_quadratic_n_s2_per_m2 else None)
+        self.params, self.flags = model_params(MODEL_RIGID_BODY, params, motor_time_constant_s,
+                                               rotor_drag_n_s_per_m,
+                                               body_drag_quadratic_n_s2_per_m2)
 
     @property
     def state_size(self) -> int:
         """13, or 17 with the rotor speeds of a motor lag."""
-        return RIGID_BODY_STATE_SIZE + (4 if self._inv_tau else 0)
+        return RIGID_BODY_STATE_SIZE + (4 if self.flags[F_LAG] else 0)
 
     def rhs(self, t: float, x: Sequence[float], u: Sequence[float]) -> list:
         """dx/dt of the 13- (17-) element state for the 14- (or 8- or 4-) element input.
@@ -125,50 +312,12 @@ class RigidBodyModel:
         The first four inputs are the commanded rotor speeds; without a motor lag they are the
         speeds, with one the speeds in the state follow them.
         """
-        inv_m, kxm, kym, kzm, g, ixx, iyy, izz, k1, k2, k3 = self._c
-        w_min, w_max = self._limits
-        _, _, _, vx, vy, vz, qw, qx, qy, qz, p, q, r, *rotor = x
-        n = len(u)
-        effectiveness = u[4:8] if n >= 8 else _HEALTHY
-        dx, dy, dz, dr, dp, dw = u[8:14] if n >= 14 else _NO_DISTURBANCE
-        commanded = [w_min if w < w_min else w_max if w > w_max else w for w in u[0:4]]
-        inv_tau = self._inv_tau
-        if inv_tau:
-            w_sq = [e * w ** 2 for w, e in zip(rotor, effectiveness)]
-            rotor_rates = [(c - w) * inv_tau for c, w in zip(commanded, rotor)]
-        else:
-            w_sq = [e * w ** 2 for w, e in zip(commanded, effectiveness)]
-        thrust, tau_x, tau_y, tau_z = mix(w_sq, *self._mixing)
-        a = thrust * inv_m
-        # Body z in the world: the third column of R(q).
-        b3x = 2.0 * (qx * qz + qw * qy)
-        b3y = 2.0 * (qy * qz - qw * qx)
-        b3z = 1.0 - 2.0 * (qx * qx + qy * qy)
-        ax = a * b3x - kxm * vx + dx
-        ay = a * b3y - kym * vy + dy
-        az = a * b3z - g - kzm * vz + dz
-        if self._drag is not None:
-            rotor_k, quad_c = self._drag
-            along = b3x * vx + b3y * vy + b3z * vz
-            speed = math.sqrt(vx * vx + vy * vy + vz * vz)
-            ax -= rotor_k * (vx - along * b3x) + quad_c * speed * vx
-            ay -= rotor_k * (vy - along * b3y) + quad_c * speed * vy
-            az -= rotor_k * (vz - along * b3z) + quad_c * speed * vz
-        out = [
-            vx, vy, vz, ax, ay, az,
-            # q' = q (x) (0, w) / 2
-            -0.5 * (qx * p + qy * q + qz * r),
-            0.5 * (qw * p + qy * r - qz * q),
-            0.5 * (qw * q - qx * r + qz * p),
-            0.5 * (qw * r + qx * q - qy * p),
-            # Euler's equations: I w' = tau - w x (I w) - k w
-            ((iyy - izz) * q * r + tau_x - k1 * p) / ixx + dr,
-            ((izz - ixx) * p * r + tau_y - k2 * q) / iyy + dp,
-            ((ixx - iyy) * p * q + tau_z - k3 * r) / izz + dw,
-        ]
-        if inv_tau:
-            out += rotor_rates
-        return out
+        out = np.empty(self.state_size)
+        if rigid_body_rhs_kernel(np.asarray(x, dtype=float)[:self.state_size],
+                                 _padded(u, RIGID_BODY_INPUT_SIZE), self.params, self.flags,
+                                 out):
+            raise OverflowError('a rotor speed squared overflows')
+        return out.tolist()
 
 
 def paper_model_rhs(t: float, x: Sequence[float], u: Sequence[float],
@@ -221,10 +370,14 @@ def rk4_step_stages(f: Callable[[float, Sequence[float], Sequence[float]], list]
     half = 0.5 * h_s
     tm = t_s + half if t_mid_s is None else t_mid_s
     te = t_s + h_s if t_end_s is None else t_end_s
-    k1 = f(t_s, x, u1)
-    k2 = f(tm, [a + half * b for a, b in zip(x, k1)], u2)
-    k3 = f(tm, [a + half * b for a, b in zip(x, k2)], u2)
-    k4 = f(te, [a + h_s * b for a, b in zip(x, k3)], u4)
-    sixth = h_s / 6.0
-    return [a + sixth * (b1 + 2.0 * (b2 + b3) + b4)
-            for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+    x = np.array(x, dtype=float)
+    point = np.empty_like(x)
+    k1 = np.array(f(t_s, x.tolist(), u1), dtype=float)
+    rk4_point(x, k1, half, point)
+    k2 = np.array(f(tm, point.tolist(), u2), dtype=float)
+    rk4_point(x, k2, half, point)
+    k3 = np.array(f(tm, point.tolist(), u2), dtype=float)
+    rk4_point(x, k3, h_s, point)
+    k4 = np.array(f(te, point.tolist(), u4), dtype=float)
+    rk4_combine(x, k1, k2, k3, k4, h_s, point)
+    return point.tolist()

@@ -26,8 +26,9 @@ The layout travels with the rotor constants as the azimuth of rotor 1 from body 
 (:data:`LAYOUT_AZIMUTH_RAD`: 0 for "+", -pi/4 for X), a float like the others, so every caller
 that passes :func:`rotor_coefficients` on (the plant, the laws' torque limits) gets it.
 
-The scalar helpers (``mix``/``unmix``) work on plain floats: the plant calls them at every RK4
-stage, where numpy's per-call overhead on 4-vectors would dominate.
+The scalar kernels (:func:`mix_kernel`, :func:`unmix_kernel`) work on plain floats and are
+compiled (``core.jit``): the plant calls them at every RK4 stage from its own kernels.
+``mix``/``unmix`` are their Python entry points.
 """
 from __future__ import annotations
 
@@ -36,6 +37,7 @@ from typing import Sequence
 
 import numpy as np
 
+from anfitsmc_ros.core.jit import kernel
 from anfitsmc_ros.core.vehicle import VehicleParams
 
 #: Azimuth of rotor 1 from body +x (rad, counter-clockwise seen from above) per layout.
@@ -55,14 +57,15 @@ def _is_x(rotor_azimuth_rad: float) -> bool:
                      f'{LAYOUT_AZIMUTH_RAD}')
 
 
-def mix(w_sq: Sequence[float], thrust_coeff_n_s2: float, arm_length_m: float,
-        torque_coeff_nm_s2: float,
-        rotor_azimuth_rad: float = 0.0) -> tuple[float, float, float, float]:
-    """Compute inputs ``(U1, U2, U3, U4)`` (N, N*m) from squared motor speeds, plain floats."""
+@kernel
+def mix_kernel(w1_sq: float, w2_sq: float, w3_sq: float, w4_sq: float, thrust_coeff_n_s2: float,
+               arm_length_m: float, torque_coeff_nm_s2: float,
+               x_layout: bool) -> tuple[float, float, float, float]:
+    """Compute inputs ``(U1, U2, U3, U4)`` (N, N*m) from squared motor speeds (X or "+")."""
     c, d = thrust_coeff_n_s2, arm_length_m
-    w1, w2, w3, w4 = w_sq
+    w1, w2, w3, w4 = w1_sq, w2_sq, w3_sq, w4_sq
     yaw = torque_coeff_nm_s2 * (w1 - w2 + w3 - w4)
-    if rotor_azimuth_rad and _is_x(rotor_azimuth_rad):
+    if x_layout:
         sc = _X_OFFSET * d * c
         return (c * (w1 + w2 + w3 + w4), sc * (w3 + w4 - w1 - w2), sc * (w2 + w3 - w1 - w4),
                 yaw)
@@ -72,19 +75,15 @@ def mix(w_sq: Sequence[float], thrust_coeff_n_s2: float, arm_length_m: float,
             yaw)
 
 
-def unmix(inputs: Sequence[float], thrust_coeff_n_s2: float, arm_length_m: float,
-          torque_coeff_nm_s2: float,
-          rotor_azimuth_rad: float = 0.0) -> tuple[float, float, float, float]:
-    """Squared motor speeds from ``(U1, U2, U3, U4)``: the exact inverse of :func:`mix`.
-
-    The result may be negative (an input the rotors cannot produce); limits are applied by
-    the caller, so that this stays a linear map.
-    """
+@kernel
+def unmix_kernel(u1: float, u2: float, u3: float, u4: float, thrust_coeff_n_s2: float,
+                 arm_length_m: float, torque_coeff_nm_s2: float,
+                 x_layout: bool) -> tuple[float, float, float, float]:
+    """Squared motor speeds from ``(U1, U2, U3, U4)``: the exact inverse of :func:`mix_kernel`."""
     c, d = thrust_coeff_n_s2, arm_length_m
-    u1, u2, u3, u4 = inputs
     thrust = u1 / (4.0 * c)
     yaw = u4 / (4.0 * torque_coeff_nm_s2)
-    if rotor_azimuth_rad and _is_x(rotor_azimuth_rad):
+    if x_layout:
         # Every rotor takes a quarter of each torque: R = U2 / 4sc, P = U3 / 4sc.
         arm = 4.0 * _X_OFFSET * d * c
         roll, pitch = u2 / arm, u3 / arm
@@ -98,6 +97,39 @@ def unmix(inputs: Sequence[float], thrust_coeff_n_s2: float, arm_length_m: float
             thrust - roll - yaw,
             thrust + pitch + yaw,
             thrust + roll - yaw)
+
+
+def is_x_layout(rotor_azimuth_rad: float) -> bool:
+    """Tell whether a rotor azimuth is the X layout's (the kernels' ``x_layout`` flag).
+
+    Raises
+    ------
+    ValueError
+        If the azimuth is not one of :data:`LAYOUT_AZIMUTH_RAD`.
+    """
+    return bool(rotor_azimuth_rad) and _is_x(rotor_azimuth_rad)
+
+
+def mix(w_sq: Sequence[float], thrust_coeff_n_s2: float, arm_length_m: float,
+        torque_coeff_nm_s2: float,
+        rotor_azimuth_rad: float = 0.0) -> tuple[float, float, float, float]:
+    """Compute inputs ``(U1, U2, U3, U4)`` (N, N*m) from squared motor speeds, plain floats."""
+    w1, w2, w3, w4 = (float(w) for w in w_sq)
+    return mix_kernel(w1, w2, w3, w4, float(thrust_coeff_n_s2), float(arm_length_m),
+                      float(torque_coeff_nm_s2), is_x_layout(rotor_azimuth_rad))
+
+
+def unmix(inputs: Sequence[float], thrust_coeff_n_s2: float, arm_length_m: float,
+          torque_coeff_nm_s2: float,
+          rotor_azimuth_rad: float = 0.0) -> tuple[float, float, float, float]:
+    """Squared motor speeds from ``(U1, U2, U3, U4)``: the exact inverse of :func:`mix`.
+
+    The result may be negative (an input the rotors cannot produce); limits are applied by
+    the caller, so that this stays a linear map.
+    """
+    u1, u2, u3, u4 = (float(u) for u in inputs)
+    return unmix_kernel(u1, u2, u3, u4, float(thrust_coeff_n_s2), float(arm_length_m),
+                        float(torque_coeff_nm_s2), is_x_layout(rotor_azimuth_rad))
 
 
 def rotor_coefficients(vehicle: VehicleParams) -> tuple[float, float, float, float]:

@@ -39,7 +39,6 @@ physics steps over the duration, at most ``MAX_LIST_ENTRIES`` entries in each li
 """
 from __future__ import annotations
 
-import bisect
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -51,6 +50,7 @@ import numpy as np
 from anfitsmc_ros.core.config import (ConfigError, brief, config_dir, get_number, get_vector,
                                       load_yaml, named_document, reject_unknown_keys)
 from anfitsmc_ros.core.frames import euler_to_quat
+from anfitsmc_ros.core.jit import kernel
 from anfitsmc_ros.core.reference import Trajectory, make_trajectory
 from anfitsmc_ros.core.timebase import NS_PER_S, control_period_ns
 from anfitsmc_ros.core.types import AXES, INPUTS, VehicleState
@@ -108,6 +108,50 @@ class ScheduleTerm:
         return self.amplitude * (math.sin(angle) if self.kind == 'sin' else math.cos(angle))
 
 
+@kernel
+def _bisect(edges: np.ndarray, t_s: float, left: bool) -> int:
+    """``bisect.bisect_left`` (``left``) or ``bisect_right`` of ``t_s`` in sorted ``edges``."""
+    lo, hi = 0, edges.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if (edges[mid] < t_s) if left else not (t_s < edges[mid]):
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@kernel
+def schedule_at_kernel(edges: np.ndarray, const: np.ndarray, wave_counts: np.ndarray,
+                       waves: np.ndarray, gains: np.ndarray, t_s: float, left: bool,
+                       out: np.ndarray) -> bool:
+    """Write a compiled schedule's vector at ``t_s`` into ``out``; True if it failed.
+
+    The arrays are :meth:`Schedule.kernel_args`; ``left`` as in :meth:`Schedule.at`. A wave
+    whose angle is infinite fails (Python's ``math.sin`` raises there).
+    """
+    size = out.shape[0]
+    if t_s < 0.0 or (left and t_s <= 0.0):
+        out[:] = 0.0
+        return False
+    segment = _bisect(edges, t_s, left) - 1
+    if segment < 0:             # NaN with left=True: Python's index -1, the last segment
+        segment += edges.shape[0]
+    for i in range(size):
+        out[i] = const[segment, i]
+    failed = False
+    for w in range(wave_counts[segment]):
+        angle = waves[segment, w, 0] * t_s + waves[segment, w, 1]
+        if math.isinf(angle):
+            failed = True
+        s, c = math.sin(angle), math.cos(angle)
+        for i in range(size):
+            a, b = gains[segment, w, 0, i], gains[segment, w, 1, i]
+            if a != 0.0 or b != 0.0:
+                out[i] += a * s + b * c
+    return failed
+
+
 class Schedule:
     """The sum of :class:`ScheduleTerm` s as a vector of ``size`` channels at any time."""
 
@@ -117,7 +161,7 @@ class Schedule:
         self._compile()
 
     def _compile(self) -> None:
-        """Pre-sum the terms between consecutive switching times.
+        """Pre-sum the terms between consecutive switching times, into arrays for the kernel.
 
         The plant evaluates the schedule at every RK4 stage; within one segment the vector is
         ``const + sum_w (a_w sin(omega_w t + phase_w) + b_w cos(omega_w t + phase_w))`` with one
@@ -127,7 +171,7 @@ class Schedule:
         edges = sorted({0.0, *(t.start_s for t in self.terms),
                         *(t.end_s for t in self.terms if math.isfinite(t.end_s))})
         self._edges = edges
-        self._segments = []
+        segments = []
         for index, start in enumerate(edges):
             end = edges[index + 1] if index + 1 < len(edges) else math.inf
             const = [0.0] * self.size
@@ -143,10 +187,28 @@ class Schedule:
                                         ([0.0] * self.size, [0.0] * self.size))
                 for i in term.channels:
                     (a if term.kind == 'sin' else b)[i] += term.amplitude
-            self._segments.append((const, tuple(
-                (omega, phase, tuple((i, a[i], b[i]) for i in range(self.size)
-                                     if a[i] or b[i]))
-                for (omega, phase), (a, b) in waves.items())))
+            segments.append((const, waves))
+        n_waves = max([len(waves) for _, waves in segments] + [1])
+        self._const = np.array([const for const, _ in segments]).reshape(len(edges), self.size)
+        self._wave_counts = np.array([len(waves) for _, waves in segments], dtype=np.int64)
+        self._waves = np.zeros((len(edges), n_waves, 2))
+        self._gains = np.zeros((len(edges), n_waves, 2, self.size))
+        for index, (_, waves) in enumerate(segments):
+            for w, ((omega, phase), (a, b)) in enumerate(waves.items()):
+                self._waves[index, w] = (omega, phase)
+                self._gains[index, w] = (a, b)
+
+    def kernel_args(self) -> tuple:
+        """``(edges, const, wave_counts, waves, gains)``: the schedule for the kernels.
+
+        ``schedule_at_kernel(*schedule.kernel_args(), t_s, left, out)`` writes
+        :meth:`at` ``(t_s, left)`` into ``out`` (``size`` float64). Segment ``j`` covers
+        ``edges[j] <= t < edges[j + 1]``: ``const[j]`` (size,) plus ``wave_counts[j]`` waves,
+        ``waves[j, w] = (omega, phase)`` with ``gains[j, w] = (a, b)`` (2, size) on
+        ``sin``/``cos`` of ``omega t + phase``.
+        """
+        return (np.array(self._edges), self._const, self._wave_counts, self._waves,
+                self._gains)
 
     @property
     def switch_times_s(self) -> tuple[float, ...]:
@@ -159,18 +221,16 @@ class Schedule:
         With ``left=True`` the limit from the left: at a switching time, the value just before
         it. The plant uses it at the end of an RK4 step, so a term switching exactly on a step
         boundary acts on the steps after it only.
+
+        Raises
+        ------
+        ValueError
+            If a wave's angle is infinite (as ``math.sin`` does).
         """
-        if t_s < 0.0 or (left and t_s <= 0.0):
-            return [0.0] * self.size
-        find = bisect.bisect_left if left else bisect.bisect_right
-        const, waves = self._segments[find(self._edges, t_s) - 1]
-        out = list(const)
-        for omega, phase, gains in waves:
-            angle = omega * t_s + phase
-            s, c = math.sin(angle), math.cos(angle)
-            for i, a, b in gains:
-                out[i] += a * s + b * c
-        return out
+        out = np.empty(self.size)
+        if schedule_at_kernel(*self.kernel_args(), float(t_s), bool(left), out):
+            raise ValueError('math domain error: an infinite schedule angle')
+        return out.tolist()
 
     def __bool__(self) -> bool:
         return bool(self.terms)
@@ -213,27 +273,68 @@ class PlantEffects:
                     or self.body_drag_quadratic_n_s2_per_m2)
 
 
+#: Columns of :func:`motor_fault_array`.
+FAULT_START, FAULT_END, FAULT_MOTOR, FAULT_EFFECTIVENESS, FAULT_STUCK = range(5)
+
+
+def motor_fault_array(faults: Sequence[MotorFault]) -> np.ndarray:
+    """Return the motor faults as one (n, 5) float64 array for the kernels.
+
+    Columns ``FAULT_*``: start, end (s), motor index 0..3, effectiveness, stuck speed (rad/s;
+    NaN: not stuck).
+    """
+    rows = [(f.start_s, f.end_s, f.motor - 1, f.effectiveness,
+             math.nan if f.stuck_speed_radps is None else f.stuck_speed_radps) for f in faults]
+    return np.array(rows, dtype=float).reshape(len(rows), 5)
+
+
+@kernel
+def _fault_active(fault: np.ndarray, t_s: float, left: bool) -> bool:
+    start, end = fault[FAULT_START], fault[FAULT_END]
+    return (start < t_s <= end) if left else (start <= t_s < end)
+
+
+@kernel
+def motor_effectiveness_kernel(faults: np.ndarray, t_s: float, left: bool,
+                               out: np.ndarray) -> None:
+    """Write the effectiveness of motors 1..4 at ``t_s`` into ``out`` (4,).
+
+    ``faults`` is :func:`motor_fault_array`; overlapping faults on one motor multiply.
+    """
+    out[:] = 1.0
+    for j in range(faults.shape[0]):
+        if _fault_active(faults[j], t_s, left):
+            motor = int(faults[j, FAULT_MOTOR])
+            out[motor] *= faults[j, FAULT_EFFECTIVENESS]
+
+
+@kernel
+def stuck_speeds_kernel(faults: np.ndarray, t_s: float, left: bool, out: np.ndarray) -> None:
+    """Write each motor's stuck speed at ``t_s`` into ``out`` (4,; NaN: free); the last wins."""
+    out[:] = math.nan
+    for j in range(faults.shape[0]):
+        stuck = faults[j, FAULT_STUCK]
+        if not math.isnan(stuck) and _fault_active(faults[j], t_s, left):
+            out[int(faults[j, FAULT_MOTOR])] = stuck
+
+
 def motor_effectiveness_at(faults: Sequence[MotorFault], t_s: float,
                            left: bool = False) -> list[float]:
     """Effectiveness of motors 1..4 at ``t_s`` (overlapping faults on one motor multiply).
 
     ``left=True`` gives the limit from the left, as :meth:`Schedule.at`.
     """
-    out = [1.0, 1.0, 1.0, 1.0]
-    for fault in faults:
-        if fault.active(t_s, left):
-            out[fault.motor - 1] *= fault.effectiveness
-    return out
+    out = np.empty(4)
+    motor_effectiveness_kernel(motor_fault_array(faults), float(t_s), bool(left), out)
+    return out.tolist()
 
 
 def stuck_speeds_at(faults: Sequence[MotorFault], t_s: float,
                     left: bool = False) -> list[float | None]:
     """Return each motor's (1..4) stuck speed at ``t_s`` (None: free); the last fault wins."""
-    out: list[float | None] = [None, None, None, None]
-    for fault in faults:
-        if fault.stuck_speed_radps is not None and fault.active(t_s, left):
-            out[fault.motor - 1] = fault.stuck_speed_radps
-    return out
+    out = np.empty(4)
+    stuck_speeds_kernel(motor_fault_array(faults), float(t_s), bool(left), out)
+    return [None if math.isnan(v) else v for v in out.tolist()]
 
 
 @dataclass
