@@ -59,7 +59,11 @@ P_IXX, P_IYY, P_IZZ, P_K1, P_K2, P_K3 = range(14, 20)
 P_W_MIN, P_W_MAX, P_INV_TAU, P_ROTOR_K, P_QUAD_C = range(20, 25)
 # The rotor constants (core.mixer) and the squared speed limits, for both models.
 P_C, P_D, P_K, P_W_SQ_MIN, P_W_SQ_MAX = range(25, 30)
-PARAMS_SIZE = 30
+# 2.0, the exponent of a rotor's speed, as data: the model squares with libm's pow (Python's
+# ``w ** 2``), which differs from ``w * w`` by one ulp for about 0.1 % of speeds; an exponent
+# known only at run time keeps LLVM from folding pow(w, 2) into a multiplication.
+P_SPEED_EXPONENT = 30
+PARAMS_SIZE = 31
 # Indices into the integer flags array of model_params.
 F_MODEL, F_X_LAYOUT, F_LAG, F_DRAG = 0, 1, 2, 3
 FLAGS_SIZE = 4
@@ -103,6 +107,7 @@ def model_params(model: int, params: VehicleParams, motor_time_constant_s: float
     p[P_ROTOR_K] = rotor_drag_n_s_per_m * inv_m
     p[P_QUAD_C] = body_drag_quadratic_n_s2_per_m2 * inv_m
     p[P_C:P_W_SQ_MAX + 1] = (c, d, k, w_min ** 2, w_max ** 2)
+    p[P_SPEED_EXPONENT] = 2.0
     flags = np.zeros(FLAGS_SIZE, dtype=np.int64)
     flags[F_MODEL] = model
     flags[F_X_LAYOUT] = is_x_layout(azimuth)
@@ -153,7 +158,7 @@ def _rotor(x: np.ndarray, u: np.ndarray, p: np.ndarray, lag: bool, i: int,
         out[13 + i] = (commanded - w) * p[P_INV_TAU]
     else:
         w = commanded
-    w_sq = w * w
+    w_sq = w ** p[P_SPEED_EXPONENT]
     return u[4 + i] * w_sq, math.isinf(w_sq) and math.isfinite(w)
 
 

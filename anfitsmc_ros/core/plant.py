@@ -12,6 +12,15 @@ that one step, as any fixed-step integrator does.
 
 Time is an integer number of nanoseconds (``core.timebase``), so a flight driven over ROS (stamps
 in ns) and the batch simulator step through exactly the same instants.
+
+The stepping is one compiled kernel, :func:`advance_plant`, on the plant's own arrays
+(:meth:`Plant.kernel_args`), so a compiled closed loop calls exactly what ``Plant.step`` does::
+
+    t_ns = advance_plant(*plant.kernel_args(), x, t_ns, duration_ns, inputs)
+
+with ``x = plant.raw_state()`` (float64, mutated in place), ``inputs`` (4,) float64 finite and
+``duration_ns`` a positive multiple of ``plant.physics_dt_ns``; :func:`plant_state_kernel`
+turns ``x`` into what :meth:`Plant.state` returns, as one (13,) array.
 """
 from __future__ import annotations
 
@@ -21,15 +30,186 @@ from typing import Sequence
 import numpy as np
 
 from anfitsmc_ros.core.config import ConfigError
-from anfitsmc_ros.core.dynamics import PaperModel, RigidBodyModel, rk4_step_stages
-from anfitsmc_ros.core.frames import (body_rates_from_euler_rates, euler_rates_from_body_rates,
-                                      euler_to_quat, quat_normalize, quat_to_euler)
-from anfitsmc_ros.core.mixer import hover_motor_speed_radps, rotor_coefficients, unmix
+from anfitsmc_ros.core.dynamics import (F_LAG, F_MODEL, MODEL_PAPER, MODEL_RIGID_BODY,
+                                        P_C, P_D, P_K, P_W_SQ_MAX, P_W_SQ_MIN,
+                                        RIGID_BODY_INPUT_SIZE, RIGID_BODY_STATE_SIZE, F_X_LAYOUT,
+                                        model_params, rk4_kernel)
+from anfitsmc_ros.core.frames import euler_rates_from_body_rates, quat_normalize, quat_to_euler
+from anfitsmc_ros.core.jit import kernel
+from anfitsmc_ros.core.mixer import hover_motor_speed_radps, unmix_kernel
 from anfitsmc_ros.core.scenario import (MODELS, MotorFault, PlantEffects, Scenario, Schedule,
-                                        flown_vehicle, motor_effectiveness_at, stuck_speeds_at)
+                                        flown_vehicle, motor_effectiveness_kernel,
+                                        motor_fault_array, schedule_at_kernel,
+                                        stuck_speeds_kernel)
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
 from anfitsmc_ros.core.types import AXES, INPUTS, VehicleState
 from anfitsmc_ros.core.vehicle import VehicleParams, scaled_vehicle
+
+#: Size of :func:`plant_state_kernel`'s output: position, velocity, quaternion wxyz, body rates.
+STATE_VECTOR_SIZE = 13
+#: Rows of the scratch array of :meth:`Plant.kernel_args` (as wide as the largest state, 17):
+#: five RK4 rows, three stage inputs.
+_WORK_ROWS = 8
+
+
+@kernel
+def applied_inputs_kernel(faults_on: bool, f_edges: np.ndarray, f_const: np.ndarray,
+                          f_wave_counts: np.ndarray, f_waves: np.ndarray, f_gains: np.ndarray,
+                          inputs: np.ndarray, t_s: float, left: bool, out: np.ndarray) -> bool:
+    """Write ``U_r = U_ra + f_r`` (4,) at ``t_s`` into ``out``; True if the schedule failed."""
+    if not faults_on:
+        out[:4] = inputs[:4]
+        return False
+    failed = schedule_at_kernel(f_edges, f_const, f_wave_counts, f_waves, f_gains, t_s, left,
+                                out[:4])
+    for i in range(4):
+        out[i] = inputs[i] + out[i]
+    return failed
+
+
+@kernel
+def motor_speeds_kernel(params: np.ndarray, flags: np.ndarray, applied: np.ndarray,
+                        out: np.ndarray) -> None:
+    """Write the motor speeds (4,) the mixer implies for ``applied``, within the limits."""
+    low, high = params[P_W_SQ_MIN], params[P_W_SQ_MAX]
+    w1, w2, w3, w4 = unmix_kernel(applied[0], applied[1], applied[2], applied[3], params[P_C],
+                                  params[P_D], params[P_K], flags[F_X_LAYOUT] != 0)
+    for i, w_sq in enumerate((w1, w2, w3, w4)):
+        out[i] = math.sqrt(low if w_sq < low else high if w_sq > high else w_sq)
+
+
+@kernel
+def stage_input_kernel(params: np.ndarray, flags: np.ndarray, d_edges: np.ndarray,
+                       d_const: np.ndarray, d_wave_counts: np.ndarray, d_waves: np.ndarray,
+                       d_gains: np.ndarray, faults_on: bool, f_edges: np.ndarray,
+                       f_const: np.ndarray, f_wave_counts: np.ndarray, f_waves: np.ndarray,
+                       f_gains: np.ndarray, motor_faults: np.ndarray, stuck_on: bool,
+                       inputs: np.ndarray, t_s: float, left: bool, out: np.ndarray) -> bool:
+    """Write the model input at one RK4 stage time into ``out``; True if a schedule failed.
+
+    Paper model: ``U_r`` (4) and the disturbance (6). Rigid body: motor speeds (4, stuck
+    motors held), motor effectiveness (4), disturbance (6). ``left``: the limit from the left.
+    """
+    failed = applied_inputs_kernel(faults_on, f_edges, f_const, f_wave_counts, f_waves, f_gains,
+                                   inputs, t_s, left, out)
+    if flags[F_MODEL] == MODEL_PAPER:
+        return schedule_at_kernel(d_edges, d_const, d_wave_counts, d_waves, d_gains, t_s, left,
+                                  out[4:10]) or failed
+    failed = schedule_at_kernel(d_edges, d_const, d_wave_counts, d_waves, d_gains, t_s, left,
+                                out[8:14]) or failed
+    motor_speeds_kernel(params, flags, out[:4], out[:4])
+    if stuck_on:
+        stuck = out[4:8]
+        stuck_speeds_kernel(motor_faults, t_s, left, stuck)
+        low, high = math.sqrt(params[P_W_SQ_MIN]), math.sqrt(params[P_W_SQ_MAX])
+        for i in range(4):
+            if not math.isnan(stuck[i]):
+                # Python's min(max(stuck, low), high), NaN handling included.
+                held = low if low > stuck[i] else stuck[i]
+                out[i] = high if high < held else held
+    motor_effectiveness_kernel(motor_faults, t_s, left, out[4:8])
+    return failed
+
+
+@kernel
+def advance_plant(params: np.ndarray, flags: np.ndarray, h_ns: int, switch_times_s: np.ndarray,
+                  d_edges: np.ndarray, d_const: np.ndarray, d_wave_counts: np.ndarray,
+                  d_waves: np.ndarray, d_gains: np.ndarray, faults_on: bool,
+                  f_edges: np.ndarray, f_const: np.ndarray, f_wave_counts: np.ndarray,
+                  f_waves: np.ndarray, f_gains: np.ndarray, motor_faults: np.ndarray,
+                  stuck_on: bool, work: np.ndarray, x: np.ndarray, t_ns: int, duration_ns: int,
+                  inputs: np.ndarray) -> int:
+    """Integrate the plant over one held-input interval, in place on ``x``; return the new time.
+
+    The arguments before ``x`` are :meth:`Plant.kernel_args`. ``inputs`` ``[U1..U4]`` (finite)
+    are held for ``duration_ns`` (a positive multiple of ``h_ns``) from ``t_ns``: RK4 steps of
+    ``h_ns``, the schedules at the stage times, the step ends at their left limits and a
+    switching time re-evaluated from its right, the quaternion renormalised after each step.
+    Where the Python model would have raised (an infinite angle, a finite overflow) the whole
+    state becomes NaN and the time still advances by ``duration_ns``.
+    """
+    size = RIGID_BODY_INPUT_SIZE
+    u_start, u_mid, u_end = work[5, :size], work[6, :size], work[7, :size]
+    rigid = flags[F_MODEL] == MODEL_RIGID_BODY
+    h_s = h_ns / NS_PER_S
+    failed = stage_input_kernel(params, flags, d_edges, d_const, d_wave_counts, d_waves,
+                                d_gains, faults_on, f_edges, f_const, f_wave_counts, f_waves,
+                                f_gains, motor_faults, stuck_on, inputs, t_ns / NS_PER_S,
+                                False, u_start)
+    t = t_ns
+    for _ in range(duration_ns // h_ns):
+        if failed:
+            break
+        t_s = t / NS_PER_S
+        for switch_s in switch_times_s:
+            if t_s == switch_s:
+                # A schedule switches here: the step after it starts from the new value (the
+                # previous step ended on the value before the switch).
+                failed = stage_input_kernel(params, flags, d_edges, d_const, d_wave_counts,
+                                            d_waves, d_gains, faults_on, f_edges, f_const,
+                                            f_wave_counts, f_waves, f_gains, motor_faults,
+                                            stuck_on, inputs, t_s, False, u_start) or failed
+                break
+        t_mid_s = (2 * t + h_ns) / (2 * NS_PER_S)
+        t_end_s = (t + h_ns) / NS_PER_S
+        failed = stage_input_kernel(params, flags, d_edges, d_const, d_wave_counts, d_waves,
+                                    d_gains, faults_on, f_edges, f_const, f_wave_counts,
+                                    f_waves, f_gains, motor_faults, stuck_on, inputs, t_mid_s,
+                                    False, u_mid) or failed
+        failed = stage_input_kernel(params, flags, d_edges, d_const, d_wave_counts, d_waves,
+                                    d_gains, faults_on, f_edges, f_const, f_wave_counts,
+                                    f_waves, f_gains, motor_faults, stuck_on, inputs, t_end_s,
+                                    True, u_end) or failed
+        if failed:
+            break
+        failed = rk4_kernel(x, u_start, u_mid, u_end, h_s, params, flags, work)
+        if failed:
+            break
+        if rigid:
+            # RK4 does not preserve the unit norm; renormalise so R(q) stays a rotation.
+            qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+            norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+            if norm > 0.0 and math.isfinite(norm):
+                x[6], x[7], x[8], x[9] = qw / norm, qx / norm, qy / norm, qz / norm
+        u_start[:] = u_end
+        t += h_ns
+    if failed:
+        # A state that leaves the floats becomes NaN: the plant then reports divergence
+        # through its state (metrics.state_diverged) instead of raising.
+        x[:] = math.nan
+        return t_ns + duration_ns
+    return t
+
+
+@kernel
+def plant_state_kernel(model: int, x: np.ndarray, out: np.ndarray) -> None:
+    """Write the state every controller sees into ``out`` (13,).
+
+    ENU position, velocity, quaternion wxyz (ENU <- FLU), FLU body rates; the paper model's
+    ZYX Euler angles and rates converted (``frames.euler_to_quat``,
+    ``frames.body_rates_from_euler_rates``), NaN attitude and rates for an infinite angle.
+    """
+    if model != MODEL_PAPER:
+        out[:] = x[:STATE_VECTOR_SIZE]
+        return
+    out[:6] = x[:6]
+    roll, pitch, yaw = x[6], x[7], x[8]
+    if math.isinf(roll) or math.isinf(pitch) or math.isinf(yaw):
+        out[6:] = math.nan      # Python's math.cos(inf) raises there
+        return
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    out[6] = cr * cp * cy + sr * sp * sy
+    out[7] = sr * cp * cy - cr * sp * sy
+    out[8] = cr * sp * cy + sr * cp * sy
+    out[9] = cr * cp * sy - sr * sp * cy
+    droll, dpitch, dyaw = x[9], x[10], x[11]
+    sr, cr = math.sin(roll), math.cos(roll)
+    sp, cp = math.sin(pitch), math.cos(pitch)
+    out[10] = droll - dyaw * sp
+    out[11] = dpitch * cr + dyaw * cp * sr
+    out[12] = -dpitch * sr + dyaw * cp * cr
 
 
 class Plant:
@@ -79,35 +259,48 @@ class Plant:
         self._disturbances = disturbances or Schedule((), len(AXES))
         self._faults = actuator_faults or Schedule((), len(INPUTS))
         self._motor_faults = tuple(motor_faults)
-        self._stuck = any(f.stuck_speed_radps is not None for f in self._motor_faults)
-        self._lag = effects.motor_time_constant_s > 0.0
-        self._coeffs = rotor_coefficients(vehicle)
-        self._speed_sq_limits = (vehicle.motor_speed_min_radps ** 2,
-                                 vehicle.motor_speed_max_radps ** 2)
-        self._inputs = [0.0, 0.0, 0.0, 0.0]
-        self._switch_times_s = frozenset(
+        self._params, self._flags = model_params(
+            MODEL_PAPER if model == 'paper' else MODEL_RIGID_BODY, vehicle,
+            effects.motor_time_constant_s, effects.rotor_drag_n_s_per_m,
+            effects.body_drag_quadratic_n_s2_per_m2)
+        self._lag = bool(self._flags[F_LAG])
+        self._inputs = np.zeros(4)
+        switch_times_s = sorted(set(
             self._disturbances.switch_times_s + self._faults.switch_times_s
-            + tuple(t for f in self._motor_faults for t in (f.start_s, f.end_s)))
+            + tuple(t for f in self._motor_faults for t in (f.start_s, f.end_s))))
+        self._kernel_args = (
+            self._params, self._flags, self.physics_dt_ns, np.array(switch_times_s, dtype=float),
+            *self._disturbances.kernel_args(), bool(self._faults), *self._faults.kernel_args(),
+            motor_fault_array(self._motor_faults),
+            any(f.stuck_speed_radps is not None for f in self._motor_faults),
+            np.zeros((_WORK_ROWS, RIGID_BODY_STATE_SIZE + 4)))
         position = [float(v) for v in initial_state.position_m]
         velocity = [float(v) for v in initial_state.velocity_mps]
         if model == 'paper':
             euler = quat_to_euler(quat_normalize(initial_state.quaternion_wxyz))
             rates = euler_rates_from_body_rates(euler, initial_state.body_rates_radps)
-            self._x = position + velocity + euler.tolist() + rates.tolist()
-            self._rhs = PaperModel(vehicle).rhs
+            x = position + velocity + euler.tolist() + rates.tolist()
         else:
             quat = quat_normalize(initial_state.quaternion_wxyz)
-            self._x = (position + velocity + quat.tolist()
-                       + [float(v) for v in initial_state.body_rates_radps])
+            x = (position + velocity + quat.tolist()
+                 + [float(v) for v in initial_state.body_rates_radps])
             if self._lag:
-                self._x += [min(max(hover_motor_speed_radps(vehicle),
-                                    vehicle.motor_speed_min_radps),
-                                vehicle.motor_speed_max_radps)] * 4
-            self._rhs = RigidBodyModel(vehicle, effects.motor_time_constant_s,
-                                       effects.rotor_drag_n_s_per_m,
-                                       effects.body_drag_quadratic_n_s2_per_m2).rhs
-        if not all(math.isfinite(v) for v in self._x):
+                x += [min(max(hover_motor_speed_radps(vehicle), vehicle.motor_speed_min_radps),
+                          vehicle.motor_speed_max_radps)] * 4
+        self._x = np.array(x, dtype=float)
+        if not np.all(np.isfinite(self._x)):
             raise ValueError(f'initial state is not finite: {initial_state}')
+
+    def kernel_args(self) -> tuple:
+        """Return what :func:`advance_plant` takes before the state, time, duration and inputs.
+
+        ``(params, flags, physics_dt_ns, switch_times_s, <5 disturbance arrays>, faults_on,
+        <5 actuator-fault arrays>, motor_faults, stuck_on, work)``: the model's constants and
+        flags (``dynamics.model_params``), the schedules (``Schedule.kernel_args``), the motor
+        faults (``scenario.motor_fault_array``) and scratch. The arrays are the plant's own
+        (``work`` is overwritten by every call): one flight per plant, one thread at a time.
+        """
+        return self._kernel_args
 
     # ------------------------------------------------------------------------ read-out
     @property
@@ -116,26 +309,18 @@ class Plant:
         return ns_to_s(self.t_ns)
 
     def raw_state(self) -> np.ndarray:
-        """Return the model's own state vector.
+        """Return the model's own state vector (a copy).
 
         12 entries for the paper model, 13 for the rigid body, 17 with the rotor speeds of a
         motor lag.
         """
-        return np.array(self._x)
+        return self._x.copy()
 
     def state(self) -> VehicleState:
         """Return the state every controller sees: ENU position/velocity, quaternion, FLU rates."""
-        x = self._x
-        if self.model == 'paper':
-            euler = x[6:9]
-            try:
-                quat = euler_to_quat(*euler)
-                body_rates = body_rates_from_euler_rates(euler, x[9:12])
-            except (ArithmeticError, ValueError):   # an infinite angle: math.cos(inf) raises
-                quat, body_rates = np.full(4, math.nan), np.full(3, math.nan)
-            return VehicleState(np.array(x[0:3]), np.array(x[3:6]), quat, body_rates)
-        return VehicleState(np.array(x[0:3]), np.array(x[3:6]), np.array(x[6:10]),
-                            np.array(x[10:13]))
+        out = np.empty(STATE_VECTOR_SIZE)
+        plant_state_kernel(int(self._flags[F_MODEL]), self._x, out)
+        return VehicleState(out[0:3], out[3:6], out[6:10], out[10:13])
 
     def disturbance(self) -> np.ndarray:
         """Return the lumped disturbance (6,) now.
@@ -146,7 +331,7 @@ class Plant:
 
     def applied_inputs(self) -> np.ndarray:
         """``U_r = U_ra + f_r`` now, from the inputs of the last step (zeros before any)."""
-        return np.array(self._applied(self.t_s))
+        return self._applied(self.t_s)
 
     def motor_speeds_radps(self) -> np.ndarray:
         """Motor speeds (4,) now for the held inputs, within the motor limits.
@@ -156,10 +341,12 @@ class Plant:
         no motors, the speeds the mixer implies for the applied inputs.
         """
         if self._lag:
-            return np.array(self._x[13:17])
+            return self._x[13:17].copy()
         if self.model == 'rigid_body':
-            return np.array(self._stage_input(self.t_s)[0:4])
-        return np.array(self._speeds(self._applied(self.t_s)))
+            return self._stage_input(self.t_s)[0:4]
+        out = np.empty(4)
+        motor_speeds_kernel(self._params, self._flags, self._applied(self.t_s), out)
+        return out
 
     # ------------------------------------------------------------------------ stepping
     def step(self, inputs: Sequence[float], duration_ns: int) -> None:
@@ -182,79 +369,23 @@ class Plant:
         if duration_ns <= 0 or duration_ns % h_ns:
             raise ValueError(f'step duration {duration_ns} ns must be a positive multiple of '
                              f'the physics step {h_ns} ns')
-        self._inputs = values
-        h_s = h_ns / NS_PER_S
-        rhs, x = self._rhs, self._x
-        stage_input = self._stage_input
-        if self.model == 'paper' and not self._faults:
-            # The common case, without the general path's per-stage copies: the held inputs
-            # followed by the disturbance at the stage time.
-            if self._disturbances:
-                disturbance_at = self._disturbances.at
+        self._inputs = np.array(values)
+        self.t_ns = advance_plant(*self._kernel_args, self._x, self.t_ns, duration_ns,
+                                  self._inputs)
 
-                def stage_input(t: float, left: bool = False) -> list[float]:
-                    return values + disturbance_at(t, left)
-            else:
-                constant = values + [0.0] * 6
+    def _applied(self, t_s: float) -> np.ndarray:
+        out = np.empty(4)
+        if applied_inputs_kernel(*self._kernel_args[9:15], self._inputs, t_s, False, out):
+            raise ValueError('math domain error: an infinite actuator-fault angle')
+        return out
 
-                def stage_input(t: float, left: bool = False) -> list[float]:
-                    return constant
-        t_ns = self.t_ns
-        rigid = self.model == 'rigid_body'
-        switches = self._switch_times_s
-        # A state that leaves the floats (a huge or non-finite state or input makes math.cos
-        # or ** fail) becomes NaN: the plant then reports divergence through its state
-        # (metrics.state_diverged) instead of raising. try costs nothing while nothing fails.
-        try:
-            u_start = stage_input(ns_to_s(t_ns))
-            for _ in range(duration_ns // h_ns):
-                t_s = ns_to_s(t_ns)
-                if t_s in switches:
-                    # A schedule switches here: the step after it starts from the new value (the
-                    # previous step ended on the value before the switch).
-                    u_start = stage_input(t_s)
-                t_mid_s = (2 * t_ns + h_ns) / (2 * NS_PER_S)
-                t_end_s = ns_to_s(t_ns + h_ns)
-                u_mid = stage_input(t_mid_s)
-                u_end = stage_input(t_end_s, True)
-                x = rk4_step_stages(rhs, t_s, x, (u_start, u_mid, u_end), h_s, t_mid_s, t_end_s)
-                if rigid:
-                    # RK4 does not preserve the unit norm; renormalise so R(q) stays a rotation.
-                    qw, qx, qy, qz = x[6:10]
-                    norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-                    if norm > 0.0 and math.isfinite(norm):
-                        x[6:10] = [qw / norm, qx / norm, qy / norm, qz / norm]
-                u_start = u_end
-                t_ns += h_ns
-        except (ArithmeticError, ValueError):
-            x = [math.nan] * len(self._x)
-            t_ns = self.t_ns + duration_ns
-        self._x = x
-        self.t_ns = t_ns
-
-    def _applied(self, t_s: float, left: bool = False) -> list[float]:
-        if not self._faults:
-            return list(self._inputs)
-        return [u + f for u, f in zip(self._inputs, self._faults.at(t_s, left))]
-
-    def _speeds(self, applied: Sequence[float]) -> list[float]:
-        low, high = self._speed_sq_limits
-        return [math.sqrt(low if w_sq < low else high if w_sq > high else w_sq)
-                for w_sq in unmix(applied, *self._coeffs)]
-
-    def _stage_input(self, t_s: float, left: bool = False) -> list[float]:
-        """Return the model input at one RK4 stage time (``left``: the limit from the left)."""
-        applied = self._applied(t_s, left)
-        disturbance = self._disturbances.at(t_s, left) if self._disturbances else [0.0] * 6
-        if self.model == 'paper':
-            return applied + disturbance
-        speeds = self._speeds(applied)
-        if self._stuck:
-            low, high = self._speed_sq_limits
-            for i, stuck in enumerate(stuck_speeds_at(self._motor_faults, t_s, left)):
-                if stuck is not None:
-                    speeds[i] = min(max(stuck, math.sqrt(low)), math.sqrt(high))
-        return speeds + motor_effectiveness_at(self._motor_faults, t_s, left) + disturbance
+    def _stage_input(self, t_s: float) -> np.ndarray:
+        """Return the model input at one RK4 stage time (the limit from the right)."""
+        out = np.zeros(RIGID_BODY_INPUT_SIZE)
+        if stage_input_kernel(*self._kernel_args[:2], *self._kernel_args[4:17], self._inputs,
+                              t_s, False, out):
+            raise ValueError('math domain error: an infinite schedule angle')
+        return out
 
 
 def make_plant(scenario: Scenario, vehicle: VehicleParams) -> Plant:
