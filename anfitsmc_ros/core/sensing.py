@@ -28,17 +28,24 @@ whole number of control periods.
 (m/s) per axis, on the attitude as a small body-frame rotation ``q (x) exp(dtheta / 2)``
 (rad per axis) and on the body rates (rad/s per axis), drawn from numpy's PCG64 seeded with
 ``seed``: 12 normals per sample, in that order.
+
+**Kernel.** :func:`measure_odometry` is the compiled form (``core.jit``) that
+:meth:`OdometryModel.measure` calls, on raw 13-vectors (position, velocity, quaternion wxyz,
+body rates) and a delay ring of them; a compiled loop passes :meth:`OdometryModel.kernel_args`
+and one row of pre-drawn normals per sample (``rng.standard_normal((steps, 12))`` is the same
+stream as ``steps`` calls of ``standard_normal(12)``).
 """
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from numba.core import types
+from numba.extending import intrinsic
 
 from anfitsmc_ros.core.config import ConfigError, brief, get_number, reject_unknown_keys
-from anfitsmc_ros.core.frames import quat_multiply
+from anfitsmc_ros.core.jit import kernel
 from anfitsmc_ros.core.timebase import NS_PER_S
 from anfitsmc_ros.core.types import VehicleState
 
@@ -101,6 +108,63 @@ def sensing_from_dict(spec, period_ns: int, source: str) -> SensingSpec:
                        sigmas['attitude_rad'], sigmas['body_rates_radps'], seed)
 
 
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """``a * b + c`` rounded once (LLVM's fma, exact on every CPU)."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.fma(*args)
+    return sig, codegen
+
+
+@kernel
+def _squared_norm(v: np.ndarray) -> float:
+    """``v @ v`` as numpy computes it here: OpenBLAS's ddot, a chain of fused multiply-adds."""
+    total = v[0] * v[0]
+    for i in range(1, v.shape[0]):
+        total = _fma(v[i], v[i], total)
+    return total
+
+
+@kernel
+def measure_odometry(ring: np.ndarray, count: np.ndarray, sigmas: np.ndarray,
+                     truth: np.ndarray, normals: np.ndarray, out: np.ndarray) -> None:
+    """Write one odometry sample (13,) into ``out`` from this step's true state ``truth`` (13,).
+
+    ``ring`` ``(delay_steps + 1, 13)`` holds the last samples and ``count`` (1,) int64 how many
+    were taken (both updated); ``normals`` (12,) are this sample's standard normals, scaled by
+    ``sigmas`` (12,). Before ``delay_steps`` samples exist the oldest one is the initial state.
+    """
+    slots = ring.shape[0]
+    n = count[0]
+    ring[n % slots, :] = truth
+    count[0] = n + 1
+    delayed = ring[max(n - (slots - 1), 0) % slots]
+    noise = normals * sigmas
+    for i in range(3):
+        out[i] = delayed[i] + noise[i]
+        out[3 + i] = delayed[3 + i] + noise[3 + i]
+        out[10 + i] = delayed[10 + i] + noise[9 + i]
+    # q (x) exp(dtheta / 2): q turned by a small body-frame rotation vector.
+    rotation = noise[6:9]
+    angle = math.sqrt(_squared_norm(rotation))
+    if angle == 0.0:
+        out[6:10] = delayed[6:10]
+        return
+    half = 0.5 * angle
+    scale = math.sin(half) / angle
+    bw, bx, by, bz = math.cos(half), rotation[0] * scale, rotation[1] * scale, rotation[2] * scale
+    aw, ax, ay, az = delayed[6], delayed[7], delayed[8], delayed[9]
+    out[6] = aw * bw - ax * bx - ay * by - az * bz
+    out[7] = aw * bx + ax * bw + ay * bz - az * by
+    out[8] = aw * by - ax * bz + ay * bw + az * bx
+    out[9] = aw * bz + ax * by - ay * bx + az * bw
+    norm = math.sqrt(_squared_norm(out[6:10]))
+    for i in range(6, 10):
+        out[i] = out[i] / norm
+
+
 class OdometryModel:
     """The odometry of one flight: call :meth:`measure` once per control step, in order.
 
@@ -114,33 +178,38 @@ class OdometryModel:
         self.spec = spec
         if spec is None:
             return
-        self._history: deque[VehicleState] = deque(maxlen=spec.delay_steps + 1)
+        self._ring = np.zeros((spec.delay_steps + 1, 13))
+        self._count = np.zeros(1, dtype=np.int64)
         self._rng = np.random.default_rng(spec.seed)
         self._sigmas = np.array([spec.position_sigma_m] * 3 + [spec.velocity_sigma_mps] * 3
                                 + [spec.attitude_sigma_rad] * 3
                                 + [spec.body_rates_sigma_radps] * 3)
 
+    def kernel_args(self, steps: int) -> tuple:
+        """Return ``(ring, count, sigmas, normals)`` for :func:`measure_odometry`.
+
+        ``normals`` ``(steps, 12)`` are the next ``steps`` samples' draws from the model's
+        stream (so taken from :meth:`measure`'s): sample ``k`` is
+        ``measure_odometry(ring, count, sigmas, truth, normals[k], out)``. The ring and count
+        are the model's own, shared with :meth:`measure`.
+
+        Raises
+        ------
+        ValueError
+            Without sensing (``spec`` None): the odometry is then the true state itself, with
+            no kernel to call.
+        """
+        if self.spec is None:
+            raise ValueError('no sensing: the odometry is the true state (no kernel)')
+        return self._ring, self._count, self._sigmas, self._rng.standard_normal((steps, 12))
+
     def measure(self, truth: VehicleState) -> VehicleState:
         """Return the odometry sample of this step from the true state of this step."""
-        spec = self.spec
-        if spec is None:
+        if self.spec is None:
             return truth
-        history = self._history
-        history.append(truth)
-        # Before delay_steps samples exist the oldest one is the initial state.
-        delayed = history[0]
-        noise = self._rng.standard_normal(12) * self._sigmas
-        return VehicleState(delayed.position_m + noise[0:3], delayed.velocity_mps + noise[3:6],
-                            _rotated(delayed.quaternion_wxyz, noise[6:9]),
-                            delayed.body_rates_radps + noise[9:12])
-
-
-def _rotated(q: np.ndarray, rotation_rad: np.ndarray) -> np.ndarray:
-    """``q (x) exp(rotation / 2)``: ``q`` turned by a small body-frame rotation vector."""
-    angle = math.sqrt(float(rotation_rad @ rotation_rad))
-    if angle == 0.0:
-        return np.array(q, dtype=float)
-    half = 0.5 * angle
-    dq = np.concatenate(([math.cos(half)], rotation_rad * (math.sin(half) / angle)))
-    out = quat_multiply(q, dq)
-    return out / math.sqrt(float(out @ out))
+        out = np.empty(13)
+        measure_odometry(self._ring, self._count, self._sigmas,
+                         np.concatenate((truth.position_m, truth.velocity_mps,
+                                         truth.quaternion_wxyz, truth.body_rates_radps)),
+                         self._rng.standard_normal(12), out)
+        return VehicleState(out[0:3], out[3:6], out[6:10], out[10:13])
