@@ -88,7 +88,7 @@ def test_rigid_body_kernel_motor_lag_follows_the_clipped_command():
 
 
 def _term_sum(terms, size, t_s, left):
-    """The schedule by its terms; the left limit as the value just below t_s."""
+    """Sum the terms at t_s; the left limit as the value just below t_s."""
     probe = math.nextafter(t_s, -math.inf) if left else t_s
     out = np.zeros(size)
     for term in terms:
@@ -124,7 +124,7 @@ def test_schedule_kernel_is_the_sum_of_its_terms_left_limits_included():
 
 @kernel
 def _fly_held(args, x, t_ns, period_ns, steps, inputs, states):
-    """A compiled loop as a closed loop calls the plant: advance_plant, then the state."""
+    """Fly held inputs as a compiled closed loop calls the plant: advance, then the state."""
     for k in range(steps):
         t_ns = advance_plant(*args, x, t_ns, period_ns, inputs[k])
         plant_state_kernel(args[1][F_MODEL], x, states[k])

@@ -258,7 +258,7 @@ def rk4_kernel(x: np.ndarray, u_start: np.ndarray, u_mid: np.ndarray, u_end: np.
 
 
 def _padded(u: Sequence[float], size: int) -> np.ndarray:
-    """The input as the kernels take it: missing health entries 1, disturbances 0."""
+    """Return the input as the kernels take it: missing health entries 1, disturbances 0."""
     out = np.zeros(size)
     n = len(u)
     out[:n] = [float(v) for v in u]

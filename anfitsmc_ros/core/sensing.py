@@ -110,7 +110,7 @@ def sensing_from_dict(spec, period_ns: int, source: str) -> SensingSpec:
 
 @intrinsic
 def _fma(typingctx, a, b, c):
-    """``a * b + c`` rounded once (LLVM's fma, exact on every CPU)."""
+    """Compute ``a * b + c`` rounded once (LLVM's fma, exact on every CPU)."""
     sig = types.float64(types.float64, types.float64, types.float64)
 
     def codegen(context, builder, signature, args):
