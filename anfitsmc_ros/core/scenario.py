@@ -253,8 +253,7 @@ class MotorFault:
 
     def active(self, t_s: float, left: bool = False) -> bool:
         """Whether the fault acts at ``t_s`` (``left``: the limit from the left)."""
-        return (self.start_s < t_s <= self.end_s) if left else (
-            self.start_s <= t_s < self.end_s)
+        return _fault_active(motor_fault_array((self,))[0], float(t_s), bool(left))
 
 
 @dataclass(frozen=True)
