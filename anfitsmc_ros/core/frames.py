@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from anfitsmc_ros.core.jit import kernel
+
 
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product ``a ⊗ b`` of two (w, x, y, z) quaternions."""
@@ -49,24 +51,39 @@ def quat_to_rotation_matrix(q: np.ndarray) -> np.ndarray:
 
 def euler_to_quat(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
     """Quaternion of ZYX Euler angles."""
+    return np.array(quat_of_euler(float(roll_rad), float(pitch_rad), float(yaw_rad)))
+
+
+@kernel
+def quat_of_euler(roll_rad: float, pitch_rad: float,
+                  yaw_rad: float) -> tuple[float, float, float, float]:
+    """Quaternion ``(w, x, y, z)`` of ZYX Euler angles, as floats (compiled kernel)."""
     cr, sr = math.cos(roll_rad / 2), math.sin(roll_rad / 2)
     cp, sp = math.cos(pitch_rad / 2), math.sin(pitch_rad / 2)
     cy, sy = math.cos(yaw_rad / 2), math.sin(yaw_rad / 2)
-    return np.array([
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    ])
+    return (cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy)
 
 
 def quat_to_euler(q: np.ndarray) -> np.ndarray:
     """ZYX Euler angles ``[roll, pitch, yaw]`` (rad) of a unit quaternion."""
     w, x, y, z = q
+    return np.array(euler_of_quat(float(w), float(x), float(y), float(z)))
+
+
+@kernel
+def euler_of_quat(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    """ZYX Euler angles ``(roll, pitch, yaw)`` (rad) of a unit quaternion (compiled kernel)."""
     roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    # Python's max(-1, min(1, v)), NaN included (it gives 1.0): comparisons written out.
+    sin_pitch = 2 * (w * y - z * x)
+    sin_pitch = sin_pitch if sin_pitch < 1.0 else 1.0
+    sin_pitch = sin_pitch if sin_pitch > -1.0 else -1.0
+    pitch = math.asin(sin_pitch)
     yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.array([roll, pitch, yaw])
+    return roll, pitch, yaw
 
 
 def yaw_to_quat(yaw_rad: float) -> np.ndarray:
@@ -78,13 +95,19 @@ def euler_rates_from_body_rates(euler_rad: np.ndarray, body_rates_radps: np.ndar
     """ZYX Euler-angle rates from body rates (p, q, r); singular at pitch = ±90°."""
     roll, pitch, _ = euler_rad
     p, q, r = body_rates_radps
-    sr, cr = math.sin(roll), math.cos(roll)
-    cp, tp = math.cos(pitch), math.tan(pitch)
-    return np.array([
-        p + (q * sr + r * cr) * tp,
-        q * cr - r * sr,
-        (q * sr + r * cr) / cp,
-    ])
+    return np.array(euler_rates_of_body_rates(float(roll), float(pitch), float(p), float(q),
+                                              float(r)))
+
+
+@kernel
+def euler_rates_of_body_rates(roll_rad: float, pitch_rad: float, p_radps: float,
+                              q_radps: float, r_radps: float) -> tuple[float, float, float]:
+    """ZYX Euler-angle rates from body rates, as floats (compiled kernel)."""
+    sr, cr = math.sin(roll_rad), math.cos(roll_rad)
+    cp, tp = math.cos(pitch_rad), math.tan(pitch_rad)
+    return (p_radps + (q_radps * sr + r_radps * cr) * tp,
+            q_radps * cr - r_radps * sr,
+            (q_radps * sr + r_radps * cr) / cp)
 
 
 def body_rates_from_euler_rates(euler_rad: np.ndarray,
@@ -101,6 +124,7 @@ def body_rates_from_euler_rates(euler_rad: np.ndarray,
     ])
 
 
+@kernel
 def wrap_angle(angle_rad: float) -> float:
     """Angle wrapped into [-pi, pi)."""
     return (angle_rad + math.pi) % (2 * math.pi) - math.pi

@@ -2,14 +2,18 @@
 # SPDX-License-Identifier: Apache-2.0
 """From virtual accelerations to collective thrust and desired roll/pitch (docs/CONTROL_LAW.md).
 
-Plain floats and ``math``: this runs once per control update. The thrust and torque limits come
+Compiled kernels of plain floats (core.jit): the controller's kernel calls them, and so does
+Python (the simulated autopilot's loops) with the same numbers. The thrust and torque limits come
 from :func:`anfitsmc_ros.core.mixer.input_limits` (the motor speed limits).
 """
 from __future__ import annotations
 
 import math
 
+from anfitsmc_ros.core.jit import kernel
 
+
+@kernel
 def allocate(ux: float, uy: float, uz: float, yaw_rad: float, mass_kg: float,
              gravity_mps2: float, thrust_min_n: float, thrust_max_n: float,
              tilt_max_rad: float, vertical_floor_mps2: float
@@ -54,6 +58,7 @@ def allocate(ux: float, uy: float, uz: float, yaw_rad: float, mass_kg: float,
     return thrust_n, roll_rad, pitch_rad, thrust_saturated or thrust_clamped, tilt_saturated
 
 
+@kernel
 def _clamp(value: float, low: float, high: float) -> tuple[float, bool]:
     """``value`` within ``[low, high]`` (``high`` wins if they cross) and whether it was moved."""
     if value > high:
@@ -63,6 +68,7 @@ def _clamp(value: float, low: float, high: float) -> tuple[float, bool]:
     return value, False
 
 
+@kernel
 def limit_torques(thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: float,
                   thrust_coeff_n_s2: float, arm_length_m: float, torque_coeff_nm_s2: float,
                   rotor_azimuth_rad: float, w2_min: float,

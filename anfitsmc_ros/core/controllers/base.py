@@ -1,11 +1,14 @@
 # Copyright 2026 The anfitsmc_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-"""What every law shares: errors, allocation, command filter, torque assembly, saturation.
+"""What every law shares: the state arrays, the gain tables, the one call of the kernel.
 
-A law only supplies the commanded second derivative of each channel (:meth:`_axis_law`) and what
-it integrates after the update (:meth:`_advance`); the rest is here, done one way for all of
-them. Per-axis arithmetic uses plain floats and ``math`` (numpy on 3-vectors costs more than the
-arithmetic itself).
+The update itself is the compiled :func:`~anfitsmc_ros.core.controllers.step.controller_step`
+(errors, the law per channel from ``laws.py``, allocation, command filter, torque assembly,
+saturation, anti-windup, the step rules and the refusal contract), done one way for all laws.
+A law's class only fills its gain table (:meth:`ControllerBase._configure`) and says which
+states it has. The states are numpy arrays the kernel mutates in place
+(:meth:`ControllerBase.kernel_args`), so a compiled closed loop that calls the kernel leaves the
+object where the flight left it.
 """
 from __future__ import annotations
 
@@ -13,13 +16,12 @@ import math
 
 import numpy as np
 
-from anfitsmc_ros.core.controllers.allocation import allocate, limit_torques
-from anfitsmc_ros.core.controllers.command_filter import CommandFilter
+from anfitsmc_ros.core.controllers import laws, step
+from anfitsmc_ros.core.controllers.command_filter import STATE_COLUMNS, CommandFilter
 from anfitsmc_ros.core.controllers.gains import ALLOCATION, validate_gains
-from anfitsmc_ros.core.frames import (euler_rates_from_body_rates, euler_to_quat, quat_to_euler,
-                                      wrap_angle)
+from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SIZE
 from anfitsmc_ros.core.mixer import input_limits, rotor_coefficients
-from anfitsmc_ros.core.types import Command, ReferenceSample, VehicleState
+from anfitsmc_ros.core.types import AXES, Command, ReferenceSample, VehicleState
 from anfitsmc_ros.core.vehicle import VehicleParams
 
 #: The longest step an update integrates over, in control periods. A later sample (a gap of
@@ -27,10 +29,6 @@ from anfitsmc_ros.core.vehicle import VehicleParams
 #: as they are, which are then held, not integrated: Euler over a long gap with the errors of
 #: its end would wind the integrals and estimates up by what the vehicle never flew.
 MAX_STEP_PERIODS = 3.0
-
-def _floats(values) -> list[float]:
-    return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
-
 
 def _largest(values) -> float:
     return max(abs(float(v)) for v in values)
@@ -40,8 +38,72 @@ def _largest_difference(a, b) -> float:
     return max(abs(float(x) - float(y)) for x, y in zip(a, b))
 
 
-class _NotFinite(ArithmeticError):
-    """An output of the law is NaN or Inf (raised inside an update, turned into a refusal)."""
+#: Refusal reasons per kernel status (the rest of the message is the input's size).
+_PROBLEMS = {
+    step.LAW_NONFINITE: 'the law yields a non-finite value',
+    step.POWER_OVERFLOW: "the law's arithmetic fails (OverflowError)",
+    step.POWER_ZERO_DIVISION: "the law's arithmetic fails (ZeroDivisionError)",
+    step.STATES_OVERFLOW: 'the integrated states overflow',
+}
+#: The internals fields a Command carries (the rest are the stamp, the reference and U).
+_COMMAND_FIELDS = ('position_m', 'euler_desired_rad', 'euler_rad', 'virtual_accel_mps2',
+                   'surface', 'k_hat', 'sigma_hat', 'saturated')
+
+
+def _field_slices() -> dict[str, slice]:
+    out, offset = {}, 0
+    for name, size in INTERNALS_LAYOUT:
+        out[name] = slice(offset, offset + size)
+        offset += size
+    return out
+
+
+_SLICES = _field_slices()
+
+
+class StateVector:
+    """A law's per-axis state as a sequence of floats, over the array the kernel mutates.
+
+    It reads and compares as a list (``ctrl.integral == [0.0] * 6``, ``ctrl.k_hat[:2]`` a
+    list copy), writes through to the array (``ctrl.sigma_hat[:] = values``) and converts with
+    ``np.asarray``.
+    """
+
+    __slots__ = ('_values',)
+    __hash__ = None
+
+    def __init__(self, values: np.ndarray):
+        self._values = values
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+    def __iter__(self):
+        return iter(self._values.tolist())
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return self._values[index].tolist()
+        return float(self._values[index])
+
+    def __setitem__(self, index, value) -> None:
+        self._values[index] = value
+
+    def __eq__(self, other) -> bool:
+        try:
+            return self._values.tolist() == list(other)
+        except TypeError:
+            return NotImplemented
+
+    def __array__(self, dtype=None, copy=None) -> np.ndarray:
+        return np.array(self._values, dtype=dtype)
+
+    def __repr__(self) -> str:
+        return f'StateVector({self._values.tolist()})'
+
+    def tolist(self) -> list[float]:
+        """Return the values as a list of floats."""
+        return self._values.tolist()
 
 
 class InputRefused(ValueError):
@@ -53,7 +115,7 @@ class InputRefused(ValueError):
 
 
 class ControllerBase:
-    """Shared part of the four laws; subclasses set :attr:`name` and the two hooks.
+    """Shared part of the four laws; subclasses set :attr:`name`, :attr:`law_code`, the hooks.
 
     Parameters
     ----------
@@ -68,6 +130,8 @@ class ControllerBase:
     """
 
     name = ''
+    #: The law's code in the kernel (laws.ANFITSMC, TSMC, FTSMC, PID).
+    law_code = -1
 
     def __init__(self, vehicle: VehicleParams, gains: dict, dt_s: float):
         dt_s = float(dt_s)
@@ -76,11 +140,9 @@ class ControllerBase:
         self.dt_s = dt_s
         #: The longest step integrated over (s); see MAX_STEP_PERIODS.
         self.max_step_s = MAX_STEP_PERIODS * dt_s
-        #: Updates whose step exceeded max_step_s: answered, states held (never reset).
-        self.steps_held = 0
-        # The step of the update in progress (s): dt_s, the caller's, or 0 while holding.
+        # What _update integrates over and steps the filters by (None: their own period);
+        # update() passes its step to the kernel, which applies the step rules itself.
         self._step_s = dt_s
-        # What the command filters are stepped by: None (their own period), a length or 0.
         self._filter_step_s: float | None = None
         checked = validate_gains(self.name, gains)
         self.gains = checked[self.name]
@@ -95,65 +157,83 @@ class ControllerBase:
         #: Nominal k/J of each channel: the model's drag acceleration per unit rate.
         self._nominal_drag = [k / j for k, j in zip(drag, self._scale)]
         # Gyroscopic coefficients H of the paper's attitude model.
-        self._gyro = ((iyy - izz) / ixx, (izz - ixx) / iyy, (ixx - iyy) / izz)
+        gyro = ((iyy - izz) / ixx, (izz - ixx) / iyy, (ixx - iyy) / izz)
         limits = input_limits(vehicle)
         self.thrust_min_n = limits['thrust_min_n']
         self.thrust_max_n = limits['thrust_max_n']
         self.torque_max_nm = list(limits['torque_max_nm'])
-        # (c, d, torque coefficient, w_min^2, w_max^2): the torques are limited to what the
-        # rotors can add to the commanded thrust (allocation.limit_torques), never beyond
-        # torque_max_nm.
-        self._rotor = (*(float(v) for v in rotor_coefficients(vehicle)),
-                       float(vehicle.motor_speed_min_radps) ** 2,
-                       float(vehicle.motor_speed_max_radps) ** 2)
+        # (c, d, torque coefficient, azimuth, w_min^2, w_max^2): the torques are limited to
+        # what the rotors can add to the commanded thrust (allocation.limit_torques), never
+        # beyond torque_max_nm.
+        rotor = (*(float(v) for v in rotor_coefficients(vehicle)),
+                 float(vehicle.motor_speed_min_radps) ** 2,
+                 float(vehicle.motor_speed_max_radps) ** 2)
         self.tilt_max_rad = math.radians(alloc['tilt_max_deg'])
         self.vertical_floor_mps2 = alloc['vertical_accel_floor_mps2']
-        self._per_channel_anti_windup = alloc['anti_windup_per_channel'] == 1.0
+        # The kernel's arrays (kernel_args): the states it mutates and what it reads.
+        self._integral = np.zeros(6)
+        self._k_hat = np.zeros(6)
+        self._sigma_hat = np.zeros(6)
+        self._filters = np.zeros((2, len(STATE_COLUMNS)))
+        self._counters = np.zeros(1, dtype=np.int64)
+        self._axis_gains = np.zeros((6, laws.GAIN_COLUMNS))
+        self._axis_gains[:, laws.DRAG] = self._nominal_drag
+        constants = {
+            'mass_kg': self.mass_kg, 'gravity_mps2': self.gravity_mps2,
+            'thrust_min_n': self.thrust_min_n, 'thrust_max_n': self.thrust_max_n,
+            'tilt_max_rad': self.tilt_max_rad, 'vertical_floor_mps2': self.vertical_floor_mps2,
+            'anti_windup_per_channel': alloc['anti_windup_per_channel'],
+            'epsilon': float(self.gains.get('epsilon', 0.0)),
+            'gyro_roll': gyro[0], 'gyro_pitch': gyro[1], 'gyro_yaw': gyro[2],
+            **{f'scale_{axis}': j for axis, j in zip(AXES, self._scale)},
+            'thrust_coeff_n_s2': rotor[0], 'arm_length_m': rotor[1],
+            'torque_coeff_nm_s2': rotor[2], 'rotor_azimuth_rad': rotor[3], 'w2_min': rotor[4],
+            'w2_max': rotor[5], 'period_s': dt_s, 'max_step_s': self.max_step_s, 'robust': 0.0}
+        self._constants = np.array([float(constants[key]) for key in step.CONSTANT_NAMES])
         wn, zeta = alloc['filter_natural_frequency_radps'], alloc['filter_damping']
-        #: Command filters of the desired roll and pitch (value, rate, acceleration after a step).
-        self.roll_filter = CommandFilter(wn, zeta, dt_s)
-        self.pitch_filter = CommandFilter(wn, zeta, dt_s)
+        #: Command filters of the desired roll and pitch (value, rate, acceleration after a
+        #: step): views of rows 0 and 1 of the kernel's filter states.
+        self.roll_filter = CommandFilter(wn, zeta, dt_s, self._filters, 0)
+        self.pitch_filter = CommandFilter(wn, zeta, dt_s, self._filters, 1)
         #: Error integrals per axis (explicit Euler, anti-windup); used by ANFITSMC and PID.
-        self.integral = [0.0] * 6
+        self.integral = StateVector(self._integral)
         self._configure(self.gains)
+        # Both filters have the same coefficients: the kernel reads the roll filter's rows.
+        self._kernel_args = (self.law_code, self._axis_gains, self._constants,
+                             self.roll_filter.coefficients, self._integral, self._k_hat,
+                             self._sigma_hat, self._filters, self._counters)
+        self._row = np.zeros(INTERNALS_SIZE)
+        self._quat = np.zeros(4)
+        self._state_in = np.zeros(13)
+        self._reference_in = np.zeros(12)
         self.reset()
 
     # ----------------------------------------------------------------------------- hooks
     def _configure(self, gains: dict) -> None:
-        """Copy the validated gains into plain float attributes."""
+        """Fill the law's columns of the gain table (``laws.py``) from the validated gains."""
 
     def _reset_estimates(self) -> None:
         """Return adaptive estimates to their initial values."""
 
-    def _axis_law(self, i: int, e: float, de: float, dd_ref: float, rate: float
-                  ) -> tuple[float, float]:
-        """Commanded second derivative and surface of channel ``i``.
-
-        ``e`` = reference - state, ``de`` its rate, ``dd_ref`` the reference's second
-        derivative, ``rate`` the channel's own rate (for the drag term).
-        """
-        raise NotImplementedError
-
-    def _advance(self, errors: list, rates: list, surfaces: list, frozen: list) -> None:
-        """Integrate this law's states over ``self._step_s`` (explicit Euler); default: none."""
-
-    # ----------------------------------------------------------------------------- helpers
-    def _integrate_errors(self, errors: list, frozen: list) -> None:
-        """Explicit Euler on the error integrals; anti-windup holds a saturated channel's."""
-        dt = self._step_s
-        integral = self.integral
-        for i in range(6):
-            if not frozen[i]:
-                integral[i] += dt * errors[i]
-
-    def _internals_estimates(self) -> tuple[tuple, tuple]:
-        """(k_hat, sigma_hat) for the internals; zeros for a law that does not adapt."""
-        return (0.0,) * 6, (0.0,) * 6
-
     # ----------------------------------------------------------------------------- interface
+    @property
+    def steps_held(self) -> int:
+        """Updates whose step exceeded max_step_s: answered, states held (never reset)."""
+        return int(self._counters[0])
+
+    def kernel_args(self) -> tuple:
+        """Return the leading arguments of ``step.controller_step`` for this controller.
+
+        ``(law, axis_gains, constants, filter_coefficients, integral, k_hat, sigma_hat,
+        filters, counters)``: the states are this object's own arrays, mutated in place by
+        the kernel; the same tuple serves the whole life of the controller (reset() and the
+        filter coefficients for another step length write into the same arrays).
+        """
+        return self._kernel_args
+
     def reset(self) -> None:
         """Zero the integrals, restart the command filters, reset the estimates."""
-        self.integral = [0.0] * 6
+        self._integral[:] = 0.0
         self.roll_filter.reset()
         self.pitch_filter.reset()
         self._reset_estimates()
@@ -182,149 +262,75 @@ class ControllerBase:
             1e300 m) that the law's arithmetic overflows or yields a non-finite value; or
             ``dt_s`` is not a finite number > 0.
         """
-        held = False
         if dt_s is None:
-            self._step_s, self._filter_step_s = self.dt_s, None
+            step_s = self.dt_s
         else:
-            dt_s = float(dt_s)
-            if not (math.isfinite(dt_s) and dt_s > 0.0):
-                raise InputRefused(f'{self.name}: step dt_s = {dt_s} s is not a finite number '
-                                   '> 0: refusing the input, states untouched')
-            held = dt_s > self.max_step_s
-            self._step_s = 0.0 if held else dt_s
-            self._filter_step_s = self._step_s
-        # Everything an update changes, to restore on a refusal: plain copies, since the
-        # happy path pays for them at every call.
-        estimates = self._estimates()
-        roll, pitch = self.roll_filter, self.pitch_filter
-        saved = (self.integral[:], [values[:] for values in estimates],
-                 (roll.value, roll.rate, roll.acceleration, roll.started),
-                 (pitch.value, pitch.rate, pitch.acceleration, pitch.started))
-        try:
-            command = self._update(t_s, state, reference)
-            # The outputs were checked before the integration (_NotFinite); the integrated
-            # states are checked here. A sum of finite floats is finite (or overflows, which
-            # refuses input that is absurd anyway); one NaN/Inf makes it NaN/Inf.
-            total = sum(self.integral)
-            for values in estimates:
-                total += sum(values)
-            if math.isfinite(total):
-                if held:
-                    self._restore_states(saved)
-                    self.steps_held += 1
-                return command
-            problem = 'the integrated states overflow'
-        except InputRefused:
-            self._restore_states(saved)
-            raise
-        except _NotFinite:
-            problem = 'the law yields a non-finite value'
-        except (ArithmeticError, ValueError) as err:    # OverflowError of ** on huge floats
-            problem = f"the law's arithmetic fails ({type(err).__name__})"
-        self._restore_states(saved)
-        raise InputRefused(f'{self.name}: {problem} for position error '
+            step_s = float(dt_s)
+            if not (math.isfinite(step_s) and step_s > 0.0):
+                raise InputRefused(f'{self.name}: step dt_s = {step_s} s is not a finite '
+                                   'number > 0: refusing the input, states untouched')
+            if step_s <= self.max_step_s:
+                self.roll_filter.prepare(step_s)
+        self._load(state, reference)
+        status = step.controller_step(*self._kernel_args, float(t_s), self._state_in,
+                                      self._reference_in, step_s, self._row, self._quat)
+        if status != step.OK:
+            self._refuse(status, state, reference)
+        return self._command()
+
+    def _update(self, t_s: float, state: VehicleState, reference: ReferenceSample) -> Command:
+        """The update proper over ``_step_s``, filters by ``_filter_step_s``, no step rules."""
+        filter_step_s = self._filter_step_s
+        row = -1 if filter_step_s == 0.0 else self.roll_filter.prepare(filter_step_s)
+        self._load(state, reference)
+        status = step.law_step(self.law_code, self._axis_gains, self._constants,
+                               self.roll_filter.coefficients, self._integral, self._k_hat,
+                               self._sigma_hat, self._filters, float(t_s), self._state_in,
+                               self._reference_in, float(self._step_s), row, True, self._row,
+                               self._quat)
+        if status != step.OK:
+            self._refuse(status, state, reference)
+        return self._command()
+
+    def _load(self, state: VehicleState, reference: ReferenceSample) -> None:
+        """Copy the state and the reference into the kernel's input arrays."""
+        x = self._state_in
+        x[0:3] = state.position_m
+        x[3:6] = state.velocity_mps
+        x[6:10] = state.quaternion_wxyz
+        x[10:13] = state.body_rates_radps
+        r = self._reference_in
+        r[0:3] = reference.position_m
+        r[3:6] = reference.velocity_mps
+        r[6:9] = reference.acceleration_mps2
+        r[9] = reference.yaw_rad
+        r[10] = reference.yaw_rate_radps
+        r[11] = reference.yaw_acceleration_radps2
+
+    def _command(self) -> Command:
+        """The Command of the kernel's last answer (its internals row and attitude)."""
+        row = self._row
+        values = row.tolist()
+        internals = {name: tuple(values[_SLICES[name]]) for name in _COMMAND_FIELDS}
+        thrust = _SLICES['inputs'].start
+        return Command(thrust_n=values[thrust], torque_nm=row[thrust + 1:thrust + 4].copy(),
+                       attitude_wxyz=self._quat.copy(), internals=internals)
+
+    def _refuse(self, status: int, state: VehicleState, reference: ReferenceSample) -> None:
+        """Raise the InputRefused of a kernel status (the states are untouched)."""
+        if status == step.STATE_NONFINITE:
+            raise InputRefused('vehicle state holds NaN or Inf: refusing to compute a command')
+        if status == step.REFERENCE_NONFINITE:
+            raise InputRefused('reference holds NaN or Inf: refusing to compute a command')
+        if status not in _PROBLEMS:
+            raise RuntimeError(f'{self.name}: controller kernel status {status}')
+        raise InputRefused(f'{self.name}: {_PROBLEMS[status]} for position error '
                            f'{_largest_difference(reference.position_m, state.position_m):.3g} m'
                            f', velocity error '
                            f'{_largest_difference(reference.velocity_mps, state.velocity_mps):.3g}'
                            f' m/s, body rates up to {_largest(state.body_rates_radps):.3g} '
                            'rad/s: refusing the input, states untouched')
 
-    def _restore_states(self, saved: tuple) -> None:
-        integral, estimates, roll, pitch = saved
-        self.integral[:] = integral
-        for current, before in zip(self._estimates(), estimates):
-            current[:] = before
-        for channel, (value, rate, acceleration, started) in ((self.roll_filter, roll),
-                                                              (self.pitch_filter, pitch)):
-            channel.value, channel.rate, channel.acceleration = value, rate, acceleration
-            channel._started = started
-
     def _estimates(self) -> tuple:
-        """Return the law's own per-axis lists that persist between updates; default: none."""
+        """Return the law's own per-axis states that persist between updates; default: none."""
         return ()
-
-    def _update(self, t_s: float, state: VehicleState, reference: ReferenceSample) -> Command:
-        """Run the control step proper (:meth:`update` guards it)."""
-        px, py, pz = _floats(state.position_m)
-        vx, vy, vz = _floats(state.velocity_mps)
-        quat = _floats(state.quaternion_wxyz)
-        body = _floats(state.body_rates_radps)
-        rx, ry, rz = _floats(reference.position_m)
-        rvx, rvy, rvz = _floats(reference.velocity_mps)
-        rax, ray, raz = _floats(reference.acceleration_mps2)
-        yaw_d = float(reference.yaw_rad)
-        dyaw_d = float(reference.yaw_rate_radps)
-        ddyaw_d = float(reference.yaw_acceleration_radps2)
-        # A sum of finite floats is finite; one NaN/Inf anywhere makes it NaN/Inf.
-        if not math.isfinite(px + py + pz + vx + vy + vz + sum(quat) + sum(body)):
-            raise InputRefused('vehicle state holds NaN or Inf: refusing to compute a command')
-        if not math.isfinite(rx + ry + rz + rvx + rvy + rvz + rax + ray + raz
-                             + yaw_d + dyaw_d + ddyaw_d):
-            raise InputRefused('reference holds NaN or Inf: refusing to compute a command')
-        roll, pitch, yaw = quat_to_euler(quat).tolist()
-        droll, dpitch, dyaw = euler_rates_from_body_rates((roll, pitch, yaw), body).tolist()
-
-        law = self._axis_law
-        e0, e1, e2 = rx - px, ry - py, rz - pz
-        de0, de1, de2 = rvx - vx, rvy - vy, rvz - vz
-        ux, s0 = law(0, e0, de0, rax, vx)
-        uy, s1 = law(1, e1, de1, ray, vy)
-        uz, s2 = law(2, e2, de2, raz, vz)
-
-        thrust_n, roll_cmd, pitch_cmd, sat_thrust, sat_tilt = allocate(
-            ux, uy, uz, yaw, self.mass_kg, self.gravity_mps2, self.thrust_min_n,
-            self.thrust_max_n, self.tilt_max_rad, self.vertical_floor_mps2)
-        if not self.roll_filter.started:
-            # Bumpless engagement: the desired attitude starts where the vehicle is and moves
-            # to the allocation's command through the filter, so the first update does not put
-            # a step of up to tilt_max into the attitude errors.
-            self.roll_filter.start(roll, droll)
-            self.pitch_filter.start(pitch, dpitch)
-        roll_d, droll_d, ddroll_d = self.roll_filter.step(roll_cmd, self._filter_step_s)
-        pitch_d, dpitch_d, ddpitch_d = self.pitch_filter.step(pitch_cmd, self._filter_step_s)
-
-        e3, e4 = roll_d - roll, pitch_d - pitch
-        e5 = wrap_angle(yaw_d - yaw)
-        de3, de4, de5 = droll_d - droll, dpitch_d - dpitch, dyaw_d - dyaw
-        a3, s3 = law(3, e3, de3, ddroll_d, droll)
-        a4, s4 = law(4, e4, de4, ddpitch_d, dpitch)
-        a5, s5 = law(5, e5, de5, ddyaw_d, dyaw)
-
-        # U = J (a - H qa qb): the model adds H qa qb, the law cancels it.
-        h_roll, h_pitch, h_yaw = self._gyro
-        scale = self._scale
-        roll_t, pitch_t, yaw_t, sat_roll, sat_pitch, sat_yaw = limit_torques(
-            thrust_n,
-            scale[3] * (a3 - h_roll * dpitch * dyaw),
-            scale[4] * (a4 - h_pitch * droll * dyaw),
-            scale[5] * (a5 - h_yaw * droll * dpitch),
-            *self._rotor)
-        torque_sat = (sat_roll, sat_pitch, sat_yaw)
-
-        # Every output and surface finite, else nothing is integrated (update() refuses).
-        if not math.isfinite(thrust_n + roll_t + pitch_t + yaw_t + ux + uy + uz + s0 + s1 + s2
-                             + s3 + s4 + s5 + roll_d + pitch_d + droll_d + dpitch_d):
-            raise _NotFinite
-        horizontal_frozen = sat_thrust or sat_tilt
-        # Per channel, z holds on the thrust only: with the tilt clamped the allocation still
-        # meets the vertical demand (vertical priority), so z's integral is not winding up.
-        vertical_frozen = sat_thrust if self._per_channel_anti_windup else horizontal_frozen
-        frozen = [horizontal_frozen, horizontal_frozen, vertical_frozen, *torque_sat]
-        surfaces = [s0, s1, s2, s3, s4, s5]
-        self._advance([e0, e1, e2, e3, e4, e5], [vx, vy, vz, droll, dpitch, dyaw],
-                      surfaces, frozen)
-
-        k_hat, sigma_hat = self._internals_estimates()
-        internals = {
-            'position_m': (px, py, pz),
-            'euler_desired_rad': (roll_d, pitch_d, yaw_d),
-            'euler_rad': (roll, pitch, yaw),
-            'virtual_accel_mps2': (ux, uy, uz),
-            'surface': tuple(surfaces),
-            'k_hat': k_hat,
-            'sigma_hat': sigma_hat,
-            'saturated': (float(sat_thrust), float(sat_tilt), float(torque_sat[0]),
-                          float(torque_sat[1]), float(torque_sat[2])),
-        }
-        return Command(thrust_n=thrust_n, torque_nm=np.array((roll_t, pitch_t, yaw_t)),
-                       attitude_wxyz=euler_to_quat(roll_d, pitch_d, yaw_d), internals=internals)

@@ -5,13 +5,18 @@
 ``x'' = wn^2 (u - x) - 2 zeta wn x'`` discretised exactly for an input held over one control
 period (zero-order hold), so it is stable and accurate at any control rate. It yields the
 filtered command and its first two derivatives, which the attitude surfaces need. A step of
-another length (a late or early sample) is discretised exactly for that length.
+another length (a late or early sample) is discretised exactly for that length. The
+coefficients are computed here in Python (numpy's matrix exponential and solve) and read by the
+compiled :func:`filter_step`, the one step of the filter the controller's kernel and this class
+both run.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
+
+from anfitsmc_ros.core.jit import kernel
 
 
 def _expm(matrix: np.ndarray) -> np.ndarray:
@@ -29,6 +34,31 @@ def _expm(matrix: np.ndarray) -> np.ndarray:
     return result
 
 
+#: Columns of a coefficient row: the step it is for, the ZOH step (a11, a12, a21, a22, b1, b2),
+#: and wn^2, 2 zeta wn of the acceleration.
+COEFFICIENT_COLUMNS = ('step_s', 'a11', 'a12', 'a21', 'a22', 'b1', 'b2', 'wn2', 'two_zeta_wn')
+#: Columns of a filter's state row: value, rate, acceleration, started (1.0) or not (0.0).
+STATE_COLUMNS = ('value', 'rate', 'acceleration', 'started')
+
+
+@kernel
+def filter_step(state: np.ndarray, coefficients: np.ndarray, command: float,
+                move: bool) -> None:
+    """Advance one filter's ``state`` row (STATE_COLUMNS) with ``command`` held (kernel).
+
+    ``coefficients`` is a row of COEFFICIENT_COLUMNS; ``move`` False (a step of length 0) leaves
+    value and rate, the acceleration still answers ``command``. A filter not started starts at
+    rest on ``command``.
+    """
+    if state[3] == 0.0:
+        state[0], state[1], state[3] = command, 0.0, 1.0
+    elif move:
+        value, rate = state[0], state[1]
+        state[0] = coefficients[1] * value + coefficients[2] * rate + coefficients[5] * command
+        state[1] = coefficients[3] * value + coefficients[4] * rate + coefficients[6] * command
+    state[2] = coefficients[7] * (command - state[0]) - coefficients[8] * state[1]
+
+
 class CommandFilter:
     """One second-order filter channel with exact zero-order-hold discretisation.
 
@@ -39,18 +69,28 @@ class CommandFilter:
     dt_s
         The controller's period: one :meth:`step` advances the filter by ``dt_s`` unless
         told another step length.
+    states, index
+        Where the state lives: row ``index`` of a (n, 4) array of STATE_COLUMNS (a controller
+        keeps both of its filters in one array its kernel mutates); default: an own array.
+
+    Notes
+    -----
+    :attr:`coefficients` (2, 9) holds the rows of COEFFICIENT_COLUMNS the kernel reads: row 0
+    for ``dt_s``, row 1 for the last other step length asked for (:meth:`prepare`).
     """
 
-    def __init__(self, natural_frequency_radps: float, damping: float, dt_s: float):
+    def __init__(self, natural_frequency_radps: float, damping: float, dt_s: float,
+                 states: np.ndarray | None = None, index: int = 0):
         wn, zeta = float(natural_frequency_radps), float(damping)
         self._a = np.array([[0.0, 1.0], [-wn * wn, -2.0 * zeta * wn]])
         self._b = np.array([0.0, wn * wn])
         self.dt_s = float(dt_s)
-        self._nominal = self._discretise(self.dt_s)
-        # The last other step length and its coefficients: jittered stamps come in runs.
-        self._other: tuple[float, tuple] = (math.nan, self._nominal)
-        self._wn2 = wn * wn
-        self._two_zeta_wn = 2.0 * zeta * wn
+        self.coefficients = np.full((2, len(COEFFICIENT_COLUMNS)), math.nan)
+        self.coefficients[:, 7] = wn * wn
+        self.coefficients[:, 8] = 2.0 * zeta * wn
+        self.coefficients[0, :7] = (self.dt_s, *self._discretise(self.dt_s))
+        self._states = np.zeros((1, len(STATE_COLUMNS))) if states is None else states
+        self._index = index
         self.reset()
 
     def _discretise(self, dt_s: float) -> tuple:
@@ -60,24 +100,43 @@ class CommandFilter:
         return (float(ad[0, 0]), float(ad[0, 1]), float(ad[1, 0]), float(ad[1, 1]),
                 float(bd[0]), float(bd[1]))
 
-    def _coefficients(self, dt_s: float | None) -> tuple:
+    def prepare(self, dt_s: float | None) -> int:
+        """Return the coefficient row for a step of ``dt_s`` (None: the period), making it."""
         if dt_s is None or dt_s == self.dt_s:
-            return self._nominal
-        if self._other[0] != dt_s:
-            self._other = (dt_s, self._discretise(dt_s))
-        return self._other[1]
+            return 0
+        if self.coefficients[1, 0] != dt_s:
+            # One other length is kept: jittered stamps come in runs.
+            self.coefficients[1, :7] = (dt_s, *self._discretise(dt_s))
+        return 1
+
+    @property
+    def state(self) -> np.ndarray:
+        """The state row (STATE_COLUMNS), a view the kernels mutate."""
+        return self._states[self._index]
+
+    @property
+    def value(self) -> float:
+        """Filtered command."""
+        return float(self._states[self._index, 0])
+
+    @property
+    def rate(self) -> float:
+        """Its first derivative."""
+        return float(self._states[self._index, 1])
+
+    @property
+    def acceleration(self) -> float:
+        """Its second derivative after the last step."""
+        return float(self._states[self._index, 2])
 
     def reset(self) -> None:
         """Forget the state; the next :meth:`step` starts at rest on its input."""
-        self.value = 0.0
-        self.rate = 0.0
-        self.acceleration = 0.0
-        self._started = False
+        self._states[self._index] = 0.0
 
     @property
     def started(self) -> bool:
         """False until :meth:`start` or the first :meth:`step` after a reset."""
-        return self._started
+        return bool(self._states[self._index, 3] != 0.0)
 
     def start(self, value: float, rate: float = 0.0) -> None:
         """Set the state, e.g. to the vehicle's attitude when the controller engages.
@@ -85,8 +144,7 @@ class CommandFilter:
         The filtered command then moves smoothly from there instead of stepping to the first
         input.
         """
-        self.value, self.rate, self.acceleration = float(value), float(rate), 0.0
-        self._started = True
+        self._states[self._index] = (float(value), float(rate), 0.0, 1.0)
 
     def step(self, command: float, dt_s: float | None = None) -> tuple[float, float, float]:
         """Advance ``dt_s`` with ``command`` held; return (value, rate, acceleration) now.
@@ -95,12 +153,8 @@ class CommandFilter:
         (the acceleration still answers ``command``). A first call without :meth:`start`
         starts at rest on ``command``.
         """
-        if not self._started:
-            self.value, self.rate, self._started = command, 0.0, True
-        elif dt_s != 0.0:
-            a11, a12, a21, a22, b1, b2 = self._coefficients(dt_s)
-            value, rate = self.value, self.rate
-            self.value = a11 * value + a12 * rate + b1 * command
-            self.rate = a21 * value + a22 * rate + b2 * command
-        self.acceleration = self._wn2 * (command - self.value) - self._two_zeta_wn * self.rate
-        return self.value, self.rate, self.acceleration
+        move = dt_s != 0.0
+        row = self.prepare(dt_s) if move else 0
+        state = self.state
+        filter_step(state, self.coefficients[row], float(command), move)
+        return float(state[0]), float(state[1]), float(state[2])

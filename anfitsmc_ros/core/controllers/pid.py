@@ -12,6 +12,7 @@ The error integrals use the shared anti-windup. There is no sliding surface (rep
 """
 from __future__ import annotations
 
+from anfitsmc_ros.core.controllers import laws
 from anfitsmc_ros.core.controllers.base import ControllerBase
 
 
@@ -19,17 +20,10 @@ class Pid(ControllerBase):
     """Cascaded PID position loop and PD attitude loop."""
 
     name = 'pid'
+    law_code = laws.PID
 
     def _configure(self, gains: dict) -> None:
-        self._kp = list(gains['kp'])
-        self._ki = list(gains['ki'])
-        self._kd = list(gains['kd'])
-
-    def _axis_law(self, i: int, e: float, de: float, dd_ref: float, rate: float
-                  ) -> tuple[float, float]:
-        a = (dd_ref + self._kp[i] * e + self._ki[i] * self.integral[i] + self._kd[i] * de
-             + self._nominal_drag[i] * rate)
-        return a, 0.0
-
-    def _advance(self, errors: list, rates: list, surfaces: list, frozen: list) -> None:
-        self._integrate_errors(errors, frozen)
+        table = self._axis_gains
+        table[:, laws.P_KP] = gains['kp']
+        table[:, laws.P_KI] = gains['ki']
+        table[:, laws.P_KD] = gains['kd']

@@ -9,28 +9,19 @@ With the nominal drag cancelled this gives ds/dt = -k tanh(s/b) - f away from th
 """
 from __future__ import annotations
 
-import math
-
+from anfitsmc_ros.core.controllers import laws
 from anfitsmc_ros.core.controllers.base import ControllerBase
-from anfitsmc_ros.core.controllers.sliding import floored_power, sig
 
 
 class Tsmc(ControllerBase):
     """Terminal sliding mode control with the shared allocation, filter and saturations."""
 
     name = 'tsmc'
+    law_code = laws.TSMC
 
     def _configure(self, gains: dict) -> None:
-        self._beta = list(gains['beta'])
-        self._qp = list(gains['q_over_p'])
-        self._k = list(gains['k'])
-        self._b = list(gains['b'])
-        self._eps = float(gains['epsilon'])
-
-    def _axis_law(self, i: int, e: float, de: float, dd_ref: float, rate: float
-                  ) -> tuple[float, float]:
-        qp = self._qp[i]
-        s = de + self._beta[i] * sig(e, qp)
-        a = (dd_ref + self._beta[i] * qp * floored_power(e, qp - 1.0, self._eps) * de
-             + self._k[i] * math.tanh(s / self._b[i]) + self._nominal_drag[i] * rate)
-        return a, s
+        table = self._axis_gains
+        table[:, laws.T_BETA] = gains['beta']
+        table[:, laws.T_QP] = gains['q_over_p']
+        table[:, laws.T_K] = gains['k']
+        table[:, laws.T_B] = gains['b']
