@@ -1,6 +1,6 @@
 # Copyright 2026 The anfitsmc_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Benchmark of the ROS-free core: ANFITSMC update time per call, batch-simulator wall time.
+"""Benchmark of the ROS-free core: update time per call, the controller kernel alone, the batch.
 
     python benchmarks/bench_core.py [--repeats 5]
 
@@ -17,11 +17,16 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from anfitsmc_ros.core.batch import run_closed_loop  # noqa: E402
 from anfitsmc_ros.core.config import config_dir  # noqa: E402
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES, load_gains, make_controller  # noqa: E402
+from anfitsmc_ros.core.controllers.step import controller_step  # noqa: E402
+from anfitsmc_ros.core.internals import INTERNALS_SIZE  # noqa: E402
+from anfitsmc_ros.core.jit import kernel  # noqa: E402
 from anfitsmc_ros.core.plant import make_plant  # noqa: E402
 from anfitsmc_ros.core.reference import PiecewiseTrajectory, trajectory_knots  # noqa: E402
 from anfitsmc_ros.core.scenario import load_scenario  # noqa: E402
@@ -44,6 +49,39 @@ def _record_flight(scenario, vehicle, gains):
         steps.append((t_s, state, target, inputs))
         plant.step(inputs, period_ns)
     return steps
+
+
+@kernel
+def _kernel_loop(law, axis_gains, constants, filter_coefficients, integral, k_hat, sigma_hat,
+                 filters, counters, times_s, states, references, step_s, rows, quats):
+    """Call the controller kernel on every recorded step from compiled code; count refusals."""
+    refused = 0
+    for k in range(times_s.shape[0]):
+        status = controller_step(law, axis_gains, constants, filter_coefficients, integral,
+                                 k_hat, sigma_hat, filters, counters, times_s[k], states[k],
+                                 references[k], step_s, rows[k], quats[k])
+        refused += status != 0
+    return refused
+
+
+def _kernel_alone(name, scenario, vehicle, gains, steps, repeats):
+    """Median time (us) of one controller_step called from a compiled loop."""
+    times_s = np.array([t_s for t_s, _, _, _ in steps])
+    states = np.array([np.concatenate((s.position_m, s.velocity_mps, s.quaternion_wxyz,
+                                       s.body_rates_radps)) for _, s, _, _ in steps])
+    references = np.array([np.concatenate((r.position_m, r.velocity_mps, r.acceleration_mps2,
+                                           (r.yaw_rad, r.yaw_rate_radps,
+                                            r.yaw_acceleration_radps2)))
+                           for _, _, r, _ in steps])
+    rows, quats = np.zeros((len(steps), INTERNALS_SIZE)), np.zeros((len(steps), 4))
+    per_call_us = []
+    for _ in range(repeats):
+        controller = make_controller(name, vehicle, gains, ns_to_s(scenario.control_period_ns))
+        start = time.perf_counter_ns()
+        _kernel_loop(*controller.kernel_args(), times_s, states, references, controller.dt_s,
+                     rows, quats)
+        per_call_us.append((time.perf_counter_ns() - start) / 1e3 / len(steps))
+    return statistics.median(per_call_us)
 
 
 def main() -> None:
@@ -74,6 +112,11 @@ def main() -> None:
         p99_us.append(calls[int(0.99 * len(calls))] / 1e3)
     print(f'anfitsmc update: median {statistics.median(per_call_us):.1f} us per call, '
           f'p99 {statistics.median(p99_us):.1f} us ({len(steps)} calls per run; goal <= 20 us)')
+
+    for name in CONTROLLER_TYPES:
+        print(f'{name} controller_step from a compiled loop: median '
+              f'{_kernel_alone(name, scenario, vehicle, gains, steps, args.repeats):.2f} us '
+              'per call (the states of the ANFITSMC flight)')
 
     plant_s = []
     for _ in range(args.repeats):

@@ -279,7 +279,7 @@ class ControllerBase:
         return self._command()
 
     def _update(self, t_s: float, state: VehicleState, reference: ReferenceSample) -> Command:
-        """The update proper over ``_step_s``, filters by ``_filter_step_s``, no step rules."""
+        """Run the update proper over ``_step_s``, filters by ``_filter_step_s``, no step rules."""
         filter_step_s = self._filter_step_s
         row = -1 if filter_step_s == 0.0 else self.roll_filter.prepare(filter_step_s)
         self._load(state, reference)
@@ -308,7 +308,7 @@ class ControllerBase:
         r[11] = reference.yaw_acceleration_radps2
 
     def _command(self) -> Command:
-        """The Command of the kernel's last answer (its internals row and attitude)."""
+        """Build the Command of the kernel's last answer (its internals row and attitude)."""
         row = self._row
         values = row.tolist()
         internals = {name: tuple(values[_SLICES[name]]) for name in _COMMAND_FIELDS}

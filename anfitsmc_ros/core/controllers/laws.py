@@ -190,7 +190,7 @@ def ftsmc_axis(g: np.ndarray, i: int, e: float, de: float, dd_ref: float, rate: 
 @kernel
 def pid_axis(g: np.ndarray, i: int, e: float, de: float, dd_ref: float, rate: float,
              integral: float) -> float:
-    """The cascaded PID's commanded second derivative on channel ``i`` (pid.py)."""
+    """Return the cascaded PID's commanded second derivative on channel ``i`` (pid.py)."""
     return (dd_ref + g[i, P_KP] * e + g[i, P_KI] * integral + g[i, P_KD] * de
             + g[i, DRAG] * rate)
 

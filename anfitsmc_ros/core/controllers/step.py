@@ -80,7 +80,7 @@ O_INPUTS = _OFFSETS['inputs']
 def _axis(law: int, g: np.ndarray, i: int, e: float, de: float, dd_ref: float, rate: float,
           integral: np.ndarray, k_hat: np.ndarray, sigma_hat: np.ndarray, eps: float
           ) -> tuple[float, float, float, int]:
-    """(a, s, tanh(s/b) or 0, status) of channel ``i`` under law ``law``."""
+    """Return (a, s, tanh(s/b) or 0, status) of channel ``i`` under law ``law``."""
     if law == laws.ANFITSMC:
         return laws.anfitsmc_axis(g, i, e, de, dd_ref, rate, integral[i], k_hat[i],
                                   sigma_hat[i], eps)
@@ -99,7 +99,7 @@ def law_step(law: int, g: np.ndarray, c: np.ndarray, filter_coefficients: np.nda
              filters: np.ndarray, t_s: float, state: np.ndarray, reference: np.ndarray,
              dt_s: float, filter_row: int, commit: bool, out_row: np.ndarray,
              out_quat: np.ndarray) -> int:
-    """The update proper, integrating over ``dt_s`` (may be 0), no step rules.
+    """Run the update proper, integrating over ``dt_s`` (may be 0), no step rules.
 
     ``filter_row`` is the coefficient row the filters step by, -1 for a step of length 0;
     ``commit`` False computes the answer and leaves every state as it was (a held step).
