@@ -15,6 +15,16 @@ _LOCK_DIR = Path(os.environ.get('TMPDIR', '/tmp')) / 'anfitsmc_ros_domain_locks'
 _held_locks: list = []
 
 
+def pytest_sessionstart(session) -> None:
+    """Compile the controller kernels (or load them from the cache) before any test runs.
+
+    The child processes the tests start then load the cache instead of each compiling for
+    seconds on a fresh clone, inside timeouts meant for the flight.
+    """
+    from anfitsmc_ros.core.controllers.step import warm_up
+    warm_up()
+
+
 def _claim_domain_id() -> int:
     """Claim a ROS_DOMAIN_ID no other test process on this machine holds (flock per id)."""
     _LOCK_DIR.mkdir(parents=True, exist_ok=True)

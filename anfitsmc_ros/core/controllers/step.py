@@ -30,7 +30,7 @@ from anfitsmc_ros.core.controllers.allocation import allocate, limit_torques
 from anfitsmc_ros.core.controllers.command_filter import filter_step
 from anfitsmc_ros.core.frames import (euler_of_quat, euler_rates_of_body_rates, quat_of_euler,
                                       wrap_angle)
-from anfitsmc_ros.core.internals import INTERNALS_LAYOUT
+from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SIZE
 from anfitsmc_ros.core.jit import kernel
 
 #: Return codes of :func:`controller_step`. Every one but OK leaves the states untouched.
@@ -286,3 +286,35 @@ def controller_step(law: int, axis_gains: np.ndarray, constants: np.ndarray,
     if status == OK and held:
         counters[0] += 1
     return status
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) every kernel a controller or its callers run from Python.
+
+    A process that must answer in time calls it before it is needed: compiling takes seconds
+    once after a change of the source (cached afterwards, see core.jit), and the first
+    odometry in lockstep must not wait for that. Calls each entry point once on dummy data.
+    """
+    from anfitsmc_ros.core.controllers import sliding
+    gains = np.zeros((6, laws.GAIN_COLUMNS))
+    constants = np.zeros(len(CONSTANT_NAMES))
+    coefficients = np.zeros((2, 9))
+    integral, k_hat, sigma_hat = np.zeros(6), np.zeros(6), np.zeros(6)
+    filters, counters = np.zeros((2, 4)), np.zeros(1, dtype=np.int64)
+    state, reference = np.zeros(13), np.zeros(12)
+    state[6] = 1.0
+    row, quat = np.zeros(INTERNALS_SIZE), np.zeros(4)
+    controller_step(laws.ANFITSMC, gains, constants, coefficients, integral, k_hat, sigma_hat,
+                    filters, counters, 0.0, state, reference, 1.0, row, quat)
+    law_step(laws.ANFITSMC, gains, constants, coefficients, integral, k_hat, sigma_hat,
+             filters, 0.0, state, reference, 0.0, -1, False, row, quat)
+    filter_step(filters[0], coefficients[0], 0.0, True)
+    allocate(0.0, 0.0, 0.0, 0.0, 1.0, 9.81, 0.0, 1.0, 0.5, 1.0)
+    limit_torques(1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0, 1.0)
+    euler_of_quat(1.0, 0.0, 0.0, 0.0)
+    euler_rates_of_body_rates(0.0, 0.0, 0.0, 0.0, 0.0)
+    quat_of_euler(0.0, 0.0, 0.0)
+    wrap_angle(0.0)
+    sliding.sig(0.5, 0.5)
+    sliding.floored_power(0.5, -0.5, 0.1)
+    sliding.abs_power(0.5, 0.5)
