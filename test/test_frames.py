@@ -70,3 +70,16 @@ def test_normalize_refuses_zero_and_nan():
         frames.quat_normalize(np.zeros(4))
     with pytest.raises(ValueError, match='cannot be normalised'):
         frames.quat_normalize(np.array([np.nan, 0, 0, 1.0]))
+
+
+def test_rotations_of_the_odometry_twist_against_the_rotation_matrix():
+    from anfitsmc_ros.core.frames import body_to_world, quat_to_rotation_matrix, world_to_body
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        v = rng.normal(size=3) * 10.0
+        rotation = quat_to_rotation_matrix(q)
+        np.testing.assert_allclose(world_to_body(q, v), rotation.T @ v, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(body_to_world(q, v), rotation @ v, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(body_to_world(q, world_to_body(q, v)), v, rtol=0, atol=1e-13)

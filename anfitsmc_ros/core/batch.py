@@ -10,24 +10,120 @@ the controller answers with a command stamped t_k; the plant integrates one cont
 it held. The last step (t = duration) is answered and logged but not integrated further.
 Fed other control stamps (``stamps_ns``: a jittered or late sampling), the plant flies the
 stamp differences and the controller integrates over them, as the controller node does.
+
+The loop itself is a compiled kernel (:func:`fly_kernel`) calling the plant's, the odometry's and
+the controller's kernels, the very ones the nodes call one message at a time: one
+implementation, at a few milliseconds per simulated second.
 """
 from __future__ import annotations
 
+import collections
+import pickle
 from typing import Sequence
 
 import numpy as np
 
+from anfitsmc_ros.core.controllers import step as controller_kernel
 from anfitsmc_ros.core.controllers.base import InputRefused
-from anfitsmc_ros.core.frames import odometry_velocity
-from anfitsmc_ros.core.internals import INTERNALS_SIZE, pack
-from anfitsmc_ros.core.metrics import FlightLog, state_diverged
-from anfitsmc_ros.core.plant import make_plant
-from anfitsmc_ros.core.reference import PiecewiseTrajectory, trajectory_knots
+from anfitsmc_ros.core.frames import odometry_velocity, odometry_velocity_kernel
+from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SIZE, pack
+from anfitsmc_ros.core.jit import kernel
+from anfitsmc_ros.core.metrics import FlightLog, state_diverged, state_diverged_kernel
+from anfitsmc_ros.core.plant import Plant, advance_plant, make_plant, plant_state_kernel
+from anfitsmc_ros.core.reference import PiecewiseTrajectory, Trajectory, trajectory_knots
 from anfitsmc_ros.core.scenario import Scenario, flown_vehicle
-from anfitsmc_ros.core.sensing import OdometryModel
+from anfitsmc_ros.core.sensing import OdometryModel, measure_odometry
 from anfitsmc_ros.core.timebase import control_step_s, ns_to_s
 from anfitsmc_ros.core.types import Controller
 from anfitsmc_ros.core.vehicle import VehicleParams, load_vehicle
+
+#: fly_kernel's outcome: flown to the end, diverged, or paused for a step the controller's
+#: command filters have no coefficients for yet (the caller prepares them and resumes).
+FLOWN, DIVERGED, NEEDS_FILTER_STEP = 0, 1, 2
+_INPUTS = sum(size for name, size in INTERNALS_LAYOUT[:-1])
+assert INTERNALS_LAYOUT[-1] == ('inputs', 4)
+
+
+def _reference_row(sample) -> list[float]:
+    return [*sample.position_m, *sample.velocity_mps, *sample.acceleration_mps2,
+            sample.yaw_rad, sample.yaw_rate_radps, sample.yaw_acceleration_radps2]
+
+
+_KNOT_TABLES: collections.OrderedDict = collections.OrderedDict()
+_KNOT_TABLES_KEPT = 16
+
+
+def _knot_table(trajectory: Trajectory, duration_s: float,
+                period_ns: int) -> tuple[list[float], list, np.ndarray]:
+    """Return the reference knots of a trajectory: (times, samples, an (n, 12) table), kept.
+
+    A campaign flies one trajectory thousands of times, each sample with its own equal copy of
+    it; sampling it is the loop's only Python, so the table is kept per trajectory content.
+    """
+    key = (pickle.dumps(trajectory), float(duration_s), int(period_ns))
+    if key not in _KNOT_TABLES:
+        times_s, samples = trajectory_knots(trajectory, duration_s, period_ns)
+        table = np.array([_reference_row(k) for k in samples], dtype=float).reshape(-1, 12)
+        table.setflags(write=False)
+        _KNOT_TABLES[key] = (times_s, samples, table)
+        if len(_KNOT_TABLES) > _KNOT_TABLES_KEPT:
+            _KNOT_TABLES.popitem(last=False)
+    _KNOT_TABLES.move_to_end(key)
+    return _KNOT_TABLES[key]
+
+
+@kernel
+def fly_kernel(plant_args: tuple, controller_args: tuple, odometry_args: tuple, sensing: bool,
+               x: np.ndarray, stamps_ns: np.ndarray, period_ns: int, period_s: float,
+               references: np.ndarray, rows: np.ndarray, quat: np.ndarray, first: int,
+               last_ns: int, t_ns: int) -> tuple[int, int, int, int]:
+    """Fly steps ``first ..`` of the lockstep loop; return (outcome, next step, last stamp, t_ns).
+
+    Per step k: the plant's state at ``stamps_ns[k]`` (``x``, its raw state, and ``t_ns``) is
+    judged (:func:`metrics.state_diverged_kernel`), measured (``sensing``: the odometry
+    model's kernel with ``odometry_args``), carried as odometry carries it
+    (:func:`frames.odometry_velocity_kernel`), answered by the controller against
+    ``references[k]`` (its row written into ``rows[k]``), and the plant integrates the command
+    up to the next stamp. ``last_ns`` is the previous stamp (-1: none). A refused state or a
+    non-finite command is a divergence; a step the command filters need other coefficients for
+    returns NEEDS_FILTER_STEP at that step, nothing of it done.
+    """
+    truth = np.empty(13)
+    state = np.empty(13)
+    last_step = stamps_ns.shape[0] - 1
+    model = plant_args[1][0]
+    ring, count, sigmas, normals = odometry_args
+    max_step_s = controller_args[2][controller_kernel.C_MAX_STEP]
+    coefficients = controller_args[3]
+    for k in range(first, last_step + 1):
+        stamp = stamps_ns[k]
+        plant_state_kernel(model, x, truth)
+        reference = references[k]
+        if state_diverged_kernel(truth, reference[0], reference[1], reference[2]):
+            return DIVERGED, k, last_ns, t_ns
+        if last_ns < 0 or stamp - last_ns == period_ns:
+            step_s = period_s
+        else:
+            step_s = (stamp - last_ns) / 1e9
+            if step_s <= max_step_s and step_s != coefficients[1, 0]:
+                return NEEDS_FILTER_STEP, k, last_ns, t_ns
+        if sensing:
+            measure_odometry(ring, count, sigmas, truth, normals[k], state)
+        else:
+            state[:] = truth
+        odometry_velocity_kernel(state)
+        status = controller_kernel.controller_step(*controller_args, stamp / 1e9, state,
+                                                   reference, step_s, rows[k], quat)
+        if status != controller_kernel.OK:
+            return DIVERGED, k, last_ns, t_ns
+        last_ns = stamp
+        inputs = rows[k, _INPUTS:_INPUTS + 4]
+        for i in range(4):
+            if not np.isfinite(inputs[i]):
+                return DIVERGED, k + 1, last_ns, t_ns
+        if k < last_step:
+            t_ns = advance_plant(*plant_args, x, t_ns, stamps_ns[k + 1] - stamp, inputs)
+    return FLOWN, last_step + 1, last_ns, t_ns
 
 
 def run_closed_loop(scenario: Scenario, controller_name: str,
@@ -73,10 +169,48 @@ def run_closed_loop(scenario: Scenario, controller_name: str,
                                      ns_to_s(period_ns))
     plant = make_plant(scenario, vehicle)
     odometry = OdometryModel(scenario.sensing)
-    times_s, samples = trajectory_knots(scenario.trajectory, scenario.duration_s, period_ns)
-    reference = PiecewiseTrajectory(times_s, samples)
+    times_s, samples, knots = _knot_table(scenario.trajectory, scenario.duration_s, period_ns)
+    if not hasattr(controller, 'kernel_args'):
+        # Any object with update() (types.Controller): the same loop, one Python call a step.
+        stamps = (range(0, len(times_s) * period_ns, period_ns) if stamps_ns is None
+                  else stamps_ns)
+        return _python_loop(plant, odometry, controller, PiecewiseTrajectory(times_s, samples),
+                            stamps, period_ns)
     if stamps_ns is None:
-        stamps_ns = [k * period_ns for k in range(len(times_s))]
+        stamps = np.arange(len(times_s), dtype=np.int64) * period_ns
+        references = knots
+    else:
+        stamps = np.array([int(t) for t in stamps_ns], dtype=np.int64)
+        trajectory = PiecewiseTrajectory(times_s, samples)
+        references = np.array([_reference_row(trajectory.sample(ns_to_s(int(t))))
+                               for t in stamps], dtype=float).reshape(-1, 12)
+    steps = len(stamps)
+    if odometry.spec is None:
+        odometry_args = (np.zeros((1, 13)), np.zeros(1, dtype=np.int64), np.zeros(12),
+                         np.zeros((1, 12)))
+    else:
+        odometry_args = odometry.kernel_args(steps)
+    rows = np.zeros((steps, INTERNALS_SIZE))
+    quat = np.zeros(4)
+    x = plant.kernel_state()
+    step, last_ns, t_ns = 0, -1, plant.t_ns
+    while True:
+        outcome, step, last_ns, t_ns = fly_kernel(
+            plant.kernel_args(), controller.kernel_args(), odometry_args,
+            odometry.spec is not None, x, stamps, period_ns, controller.dt_s, references, rows,
+            quat, step, last_ns, t_ns)
+        if outcome != NEEDS_FILTER_STEP:
+            break
+        controller.roll_filter.prepare(ns_to_s(int(stamps[step]) - last_ns))
+    plant.t_ns = t_ns
+    taken = step if outcome == DIVERGED else steps
+    return FlightLog.from_internals(rows[:taken]), outcome == DIVERGED
+
+
+def _python_loop(plant: Plant, odometry: OdometryModel, controller: Controller,
+                 reference: PiecewiseTrajectory, stamps_ns: Sequence[int],
+                 period_ns: int) -> tuple[FlightLog, bool]:
+    """:func:`fly_kernel`'s loop for a controller without kernels, one update() a step."""
     last_step = len(stamps_ns) - 1
     rows = []
     diverged = False

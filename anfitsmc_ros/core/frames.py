@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from anfitsmc_ros.core.jit import kernel
+from anfitsmc_ros.core.jit import fma, kernel
 
 
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -130,27 +130,61 @@ def wrap_angle(angle_rad: float) -> float:
     return (angle_rad + math.pi) % (2 * math.pi) - math.pi
 
 
+@kernel
+def rotate_to_body(qw: float, qx: float, qy: float, qz: float, vx: float, vy: float,
+                   vz: float) -> tuple[float, float, float]:
+    """``R(q)^T v`` (compiled kernel): a world vector in the body frame.
+
+    Each component is the fused multiply-add chain numpy's ``R.T @ v`` (OpenBLAS) computes, so
+    the odometry's twist kept its bits when this replaced it (``test_frames``).
+    """
+    r00, r01, r02 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)
+    r10, r11, r12 = 2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)
+    r20, r21, r22 = 2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)
+    return (fma(r20, vz, fma(r10, vy, r00 * vx)),
+            fma(r21, vz, fma(r11, vy, r01 * vx)),
+            fma(r22, vz, fma(r12, vy, r02 * vx)))
+
+
+@kernel
+def rotate_to_world(qw: float, qx: float, qy: float, qz: float, vx: float, vy: float,
+                    vz: float) -> tuple[float, float, float]:
+    """``R(q) v`` in plain floats (compiled kernel): a body vector in the world frame."""
+    return ((1 - 2 * (qy * qy + qz * qz)) * vx + 2 * (qx * qy - qw * qz) * vy
+            + 2 * (qx * qz + qw * qy) * vz,
+            2 * (qx * qy + qw * qz) * vx + (1 - 2 * (qx * qx + qz * qz)) * vy
+            + 2 * (qy * qz - qw * qx) * vz,
+            2 * (qx * qz - qw * qy) * vx + 2 * (qy * qz + qw * qx) * vy
+            + (1 - 2 * (qx * qx + qy * qy)) * vz)
+
+
+@kernel
+def odometry_velocity_kernel(state: np.ndarray) -> None:
+    """Apply :func:`odometry_velocity` in place to a 13-vector (position, velocity, q, rates)."""
+    qw, qx, qy, qz = state[6], state[7], state[8], state[9]
+    bx, by, bz = rotate_to_body(qw, qx, qy, qz, state[3], state[4], state[5])
+    state[3], state[4], state[5] = rotate_to_world(qw, qx, qy, qz, bx, by, bz)
+
+
 def world_to_body(q: np.ndarray, v_world: np.ndarray) -> np.ndarray:
     """Express a world (ENU) vector in the body frame (FLU): ``R(q)^T v``.
 
-    The body frame is the one odometry's twist is carried in.
+    The body frame is the one odometry's twist is carried in (the kernel
+    :func:`rotate_to_body`, as the compiled loop computes it).
     """
-    return quat_to_rotation_matrix(q).T @ np.asarray(v_world, dtype=float)
+    w, x, y, z = (float(c) for c in q)
+    vx, vy, vz = (float(c) for c in v_world)
+    return np.array(rotate_to_body(w, x, y, z, vx, vy, vz))
 
 
 def body_to_world(q, v_body) -> np.ndarray:
     """Express a body (FLU) vector in the world (ENU): ``R(q) v``.
 
-    R is that of :func:`quat_to_rotation_matrix`, written out in plain floats (it runs once per
-    odometry message).
+    R is that of :func:`quat_to_rotation_matrix`, written out in plain floats.
     """
     w, x, y, z = (float(c) for c in q)
     vx, vy, vz = (float(c) for c in v_body)
-    return np.array([
-        (1 - 2 * (y * y + z * z)) * vx + 2 * (x * y - w * z) * vy + 2 * (x * z + w * y) * vz,
-        2 * (x * y + w * z) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z - w * x) * vz,
-        2 * (x * z - w * y) * vx + 2 * (y * z + w * x) * vy + (1 - 2 * (x * x + y * y)) * vz,
-    ])
+    return np.array(rotate_to_world(w, x, y, z, vx, vy, vz))
 
 
 def odometry_velocity(q: np.ndarray, v_world: np.ndarray) -> np.ndarray:

@@ -23,6 +23,8 @@ import os
 from pathlib import Path
 
 import numba
+from numba.core import types
+from numba.extending import intrinsic
 
 _CORE = Path(__file__).resolve().parent
 
@@ -55,3 +57,18 @@ def _use_keyed_cache() -> None:
 _use_keyed_cache()
 
 kernel = numba.njit(cache=True, nogil=True, error_model='numpy')
+
+
+@intrinsic
+def fma(typingctx, a, b, c):
+    """Compute ``a * b + c`` rounded once (LLVM's fma, exact on every CPU).
+
+    Where the Python code it replaced went through numpy's BLAS (``v @ v``, ``R.T @ v``),
+    OpenBLAS computed a chain of fused multiply-adds; the kernels write the same chain so the
+    numbers stayed the same bits.
+    """
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.fma(*args)
+    return sig, codegen

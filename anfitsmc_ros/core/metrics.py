@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SIZE, unpack
+from anfitsmc_ros.core.jit import kernel
 from anfitsmc_ros.core.types import ReferenceSample, VehicleState
 
 #: A flight has diverged once the position error exceeds this (m) ...
@@ -177,22 +178,34 @@ def state_diverged(state: VehicleState, reference: ReferenceSample) -> bool:
     Total on any input: a huge finite state (1e300 m) is diverged, never an exception; a
     reference with NaN or Inf counts as diverged too.
     """
-    # Plain floats: the batch simulator asks this at every control step.
-    px, py, pz = state.position_m.tolist()
     rx, ry, rz = reference.position_m.tolist()
-    values = (px, py, pz, *state.velocity_mps.tolist(), *state.quaternion_wxyz.tolist(),
-              *state.body_rates_radps.tolist())
-    if not all(math.isfinite(v) for v in values):
-        return True
-    dx, dy, dz = rx - px, ry - py, rz - pz
-    # One component beyond the limit is enough, and below it the squares cannot overflow
-    # (** raises OverflowError on a huge float, e.g. a position of 1e210 m).
+    return bool(state_diverged_kernel(np.concatenate((
+        state.position_m, state.velocity_mps, state.quaternion_wxyz,
+        state.body_rates_radps)).astype(float), rx, ry, rz))
+
+
+@kernel
+def state_diverged_kernel(state: np.ndarray, rx: float, ry: float, rz: float) -> bool:
+    """:func:`state_diverged` on a 13-vector (position, velocity, quaternion wxyz, rates)."""
+    total = rx + ry + rz
+    for i in range(13):
+        total += state[i]
+    if not math.isfinite(total):
+        # A sum of finite floats is finite unless it overflows: then look one by one.
+        for value in (rx, ry, rz):
+            if not math.isfinite(value):
+                return True
+        for i in range(13):
+            if not math.isfinite(state[i]):
+                return True
+    dx, dy, dz = rx - state[0], ry - state[1], rz - state[2]
+    # One component beyond the limit is enough, and below it the squares cannot overflow.
     limit = DIVERGED_POSITION_ERROR_M
     if not (-limit <= dx <= limit and -limit <= dy <= limit and -limit <= dz <= limit):
         return True
-    if math.sqrt(dx ** 2 + dy ** 2 + dz ** 2) > limit:
+    if math.sqrt(dx * dx + dy * dy + dz * dz) > limit:
         return True
-    qx, qy = values[7], values[8]
+    qx, qy = state[7], state[8]
     # World-z component of the body z axis: cos(tilt).
     return 1.0 - 2.0 * (qx * qx + qy * qy) < _COS_TILT_LIMIT
 

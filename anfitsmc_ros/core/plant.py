@@ -308,6 +308,10 @@ class Plant:
         """The plant time in seconds."""
         return ns_to_s(self.t_ns)
 
+    def kernel_state(self) -> np.ndarray:
+        """Return the raw state array itself, which :func:`advance_plant` mutates in place."""
+        return self._x
+
     def raw_state(self) -> np.ndarray:
         """Return the model's own state vector (a copy).
 

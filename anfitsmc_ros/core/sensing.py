@@ -41,11 +41,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba.core import types
-from numba.extending import intrinsic
 
 from anfitsmc_ros.core.config import ConfigError, brief, get_number, reject_unknown_keys
-from anfitsmc_ros.core.jit import kernel
+from anfitsmc_ros.core.jit import fma, kernel
 from anfitsmc_ros.core.timebase import NS_PER_S
 from anfitsmc_ros.core.types import VehicleState
 
@@ -108,22 +106,12 @@ def sensing_from_dict(spec, period_ns: int, source: str) -> SensingSpec:
                        sigmas['attitude_rad'], sigmas['body_rates_radps'], seed)
 
 
-@intrinsic
-def _fma(typingctx, a, b, c):
-    """Compute ``a * b + c`` rounded once (LLVM's fma, exact on every CPU)."""
-    sig = types.float64(types.float64, types.float64, types.float64)
-
-    def codegen(context, builder, signature, args):
-        return builder.fma(*args)
-    return sig, codegen
-
-
 @kernel
 def _squared_norm(v: np.ndarray) -> float:
     """``v @ v`` as numpy computes it here: OpenBLAS's ddot, a chain of fused multiply-adds."""
     total = v[0] * v[0]
     for i in range(1, v.shape[0]):
-        total = _fma(v[i], v[i], total)
+        total = fma(v[i], v[i], total)
     return total
 
 
