@@ -27,7 +27,7 @@ The equations are compiled kernels (``core.jit``) of float64 arrays, so the plan
 kernel (``core.plant.advance_plant``) calls them with no Python in between: :func:`model_rhs`
 (either model, by :data:`MODEL_PAPER` / :data:`MODEL_RIGID_BODY`), its constants packed once
 by :func:`model_params` into one array (indices ``P_*``) and a few integer flags (``F_*``),
-and :func:`rk4_kernel`. :class:`PaperModel`, :class:`RigidBodyModel` and the two functions are
+and :func:`rk4_rows`. :class:`PaperModel`, :class:`RigidBodyModel` and the two functions are
 their Python entry points (lists in, lists out) for one call.
 """
 from __future__ import annotations
@@ -37,7 +37,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from anfitsmc_ros.core.jit import kernel
+from anfitsmc_ros.core.jit import hot_kernel, kernel
 from anfitsmc_ros.core.mixer import is_x_layout, mix_kernel, rotor_coefficients
 from anfitsmc_ros.core.vehicle import VehicleParams
 
@@ -116,69 +116,94 @@ def model_params(model: int, params: VehicleParams, motor_time_constant_s: float
     return p, flags
 
 
-@kernel
-def paper_rhs_kernel(x: np.ndarray, u: np.ndarray, p: np.ndarray, out: np.ndarray) -> bool:
-    """Write dx/dt of the paper's 12-element state for the 10-element input into ``out``.
+#: Rows of the RK4 scratch of :func:`rk4_rows` (a 2-D float64 array as wide as the state):
+#: the four stage slopes and the point at which the next stage is evaluated.
+ROW_K1, ROW_K2, ROW_K3, ROW_K4, ROW_POINT = 0, 1, 2, 3, 4
+RK4_ROWS = 5
 
-    Returns True where the Python model raised (an infinite angle): the caller makes the
-    state NaN.
+
+# The hot path works on rows of one 2-D scratch array, passed whole with row indices: a slice
+# or view made per stage costs numba two atomic reference-count updates, which dominated the
+# step. The 1-D entry points (paper_rhs_kernel, rigid_body_rhs_kernel) wrap the same code.
+@hot_kernel
+def paper_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np.ndarray,
+                   outs: np.ndarray, out_row: int) -> bool:
+    """Write dx/dt of the paper's state ``xs[x_row]`` for the input ``us[u_row]`` (10).
+
+    The result goes to ``outs[out_row, :12]``. Returns True where the Python model raised (an
+    infinite angle): the caller makes the state NaN.
     """
-    vx, vy, vz = x[3], x[4], x[5]
-    roll, pitch, yaw = x[6], x[7], x[8]
-    droll, dpitch, dyaw = x[9], x[10], x[11]
+    vx, vy, vz = xs[x_row, 3], xs[x_row, 4], xs[x_row, 5]
+    roll, pitch, yaw = xs[x_row, 6], xs[x_row, 7], xs[x_row, 8]
+    droll, dpitch, dyaw = xs[x_row, 9], xs[x_row, 10], xs[x_row, 11]
     if math.isinf(roll) or math.isinf(pitch) or math.isinf(yaw):
         return True
     cr, sr = math.cos(roll), math.sin(roll)
     cp, sp = math.cos(pitch), math.sin(pitch)
     cw, sw = math.cos(yaw), math.sin(yaw)
-    a = u[0] * p[P_INV_M]
-    out[0], out[1], out[2] = vx, vy, vz
-    out[3] = a * (cr * sp * cw + sr * sw) - p[P_KXM] * vx + u[4]
-    out[4] = a * (cr * sp * sw - sr * cw) - p[P_KYM] * vy + u[5]
-    out[5] = a * cr * cp - p[P_G] - p[P_KZM] * vz + u[6]
-    out[6], out[7], out[8] = droll, dpitch, dyaw
-    out[9] = p[P_H_ROLL] * dpitch * dyaw + u[1] * p[P_INV_IXX] - p[P_K1I] * droll + u[7]
-    out[10] = p[P_H_PITCH] * droll * dyaw + u[2] * p[P_INV_IYY] - p[P_K2I] * dpitch + u[8]
-    out[11] = p[P_H_YAW] * droll * dpitch + u[3] * p[P_INV_IZZ] - p[P_K3I] * dyaw + u[9]
+    a = us[u_row, 0] * p[P_INV_M]
+    outs[out_row, 0], outs[out_row, 1], outs[out_row, 2] = vx, vy, vz
+    outs[out_row, 3] = a * (cr * sp * cw + sr * sw) - p[P_KXM] * vx + us[u_row, 4]
+    outs[out_row, 4] = a * (cr * sp * sw - sr * cw) - p[P_KYM] * vy + us[u_row, 5]
+    outs[out_row, 5] = a * cr * cp - p[P_G] - p[P_KZM] * vz + us[u_row, 6]
+    outs[out_row, 6], outs[out_row, 7], outs[out_row, 8] = droll, dpitch, dyaw
+    outs[out_row, 9] = (p[P_H_ROLL] * dpitch * dyaw + us[u_row, 1] * p[P_INV_IXX]
+                        - p[P_K1I] * droll + us[u_row, 7])
+    outs[out_row, 10] = (p[P_H_PITCH] * droll * dyaw + us[u_row, 2] * p[P_INV_IYY]
+                         - p[P_K2I] * dpitch + us[u_row, 8])
+    outs[out_row, 11] = (p[P_H_YAW] * droll * dpitch + us[u_row, 3] * p[P_INV_IZZ]
+                         - p[P_K3I] * dyaw + us[u_row, 9])
     return False
 
 
 @kernel
-def _rotor(x: np.ndarray, u: np.ndarray, p: np.ndarray, lag: bool, i: int,
-           out: np.ndarray) -> tuple[float, bool]:
-    """Rotor ``i``'s effective squared speed ``e w^2`` (and its lag rate into ``out``).
+def paper_rhs_kernel(x: np.ndarray, u: np.ndarray, p: np.ndarray, out: np.ndarray) -> bool:
+    """Write dx/dt of the paper's 12-element state for the 10-element input into ``out``.
+
+    :func:`paper_rhs_rows` on 1-D arrays. Returns True where the Python model raised (an
+    infinite angle).
+    """
+    return paper_rhs_rows(x.reshape((1, x.shape[0])), 0, u.reshape((1, u.shape[0])), 0, p,
+                          out.reshape((1, out.shape[0])), 0)
+
+
+@hot_kernel
+def _rotor(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np.ndarray, lag: bool,
+           i: int, outs: np.ndarray, out_row: int) -> tuple[float, bool]:
+    """Rotor ``i``'s effective squared speed ``e w^2`` (and its lag rate into ``outs``).
 
     The second value tells whether Python's float power would have raised there (a finite
     speed whose square overflows).
     """
-    w_min, w_max, w = p[P_W_MIN], p[P_W_MAX], u[i]
+    w_min, w_max, w = p[P_W_MIN], p[P_W_MAX], us[u_row, i]
     commanded = w_min if w < w_min else w_max if w > w_max else w
     if lag:
-        w = x[13 + i]
-        out[13 + i] = (commanded - w) * p[P_INV_TAU]
+        w = xs[x_row, 13 + i]
+        outs[out_row, 13 + i] = (commanded - w) * p[P_INV_TAU]
     else:
         w = commanded
     w_sq = w ** p[P_SPEED_EXPONENT]
-    return u[4 + i] * w_sq, math.isinf(w_sq) and math.isfinite(w)
+    return us[u_row, 4 + i] * w_sq, math.isinf(w_sq) and math.isfinite(w)
 
 
-@kernel
-def rigid_body_rhs_kernel(x: np.ndarray, u: np.ndarray, p: np.ndarray, flags: np.ndarray,
-                          out: np.ndarray) -> bool:
-    """Write dx/dt of the rigid body's 13- (17-) element state for the 14-element input.
+@hot_kernel
+def rigid_body_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np.ndarray,
+                        flags: np.ndarray, outs: np.ndarray, out_row: int) -> bool:
+    """Write dx/dt of the rigid body's state ``xs[x_row]`` for the input ``us[u_row]`` (14).
 
-    The first four inputs are the commanded rotor speeds; without a motor lag they are the
-    speeds, with one the speeds in the state follow them. Returns True where the Python model
-    raised (a rotor speed whose square overflows).
+    The result goes to ``outs[out_row, :13]`` (``:17`` with a motor lag). The first four
+    inputs are the commanded rotor speeds; without a motor lag they are the speeds, with one
+    the speeds in the state follow them. Returns True where the Python model raised (a rotor
+    speed whose square overflows).
     """
-    vx, vy, vz = x[3], x[4], x[5]
-    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
-    pr, qr, rr = x[10], x[11], x[12]
+    vx, vy, vz = xs[x_row, 3], xs[x_row, 4], xs[x_row, 5]
+    qw, qx, qy, qz = xs[x_row, 6], xs[x_row, 7], xs[x_row, 8], xs[x_row, 9]
+    pr, qr, rr = xs[x_row, 10], xs[x_row, 11], xs[x_row, 12]
     lag = flags[F_LAG] != 0
-    w1_sq, failed1 = _rotor(x, u, p, lag, 0, out)
-    w2_sq, failed2 = _rotor(x, u, p, lag, 1, out)
-    w3_sq, failed3 = _rotor(x, u, p, lag, 2, out)
-    w4_sq, failed4 = _rotor(x, u, p, lag, 3, out)
+    w1_sq, failed1 = _rotor(xs, x_row, us, u_row, p, lag, 0, outs, out_row)
+    w2_sq, failed2 = _rotor(xs, x_row, us, u_row, p, lag, 1, outs, out_row)
+    w3_sq, failed3 = _rotor(xs, x_row, us, u_row, p, lag, 2, outs, out_row)
+    w4_sq, failed4 = _rotor(xs, x_row, us, u_row, p, lag, 3, outs, out_row)
     thrust, tau_x, tau_y, tau_z = mix_kernel(w1_sq, w2_sq, w3_sq, w4_sq, p[P_C], p[P_D], p[P_K],
                                              flags[F_X_LAYOUT] != 0)
     a = thrust * p[P_INV_M]
@@ -186,9 +211,9 @@ def rigid_body_rhs_kernel(x: np.ndarray, u: np.ndarray, p: np.ndarray, flags: np
     b3x = 2.0 * (qx * qz + qw * qy)
     b3y = 2.0 * (qy * qz - qw * qx)
     b3z = 1.0 - 2.0 * (qx * qx + qy * qy)
-    ax = a * b3x - p[P_KXM] * vx + u[8]
-    ay = a * b3y - p[P_KYM] * vy + u[9]
-    az = a * b3z - p[P_G] - p[P_KZM] * vz + u[10]
+    ax = a * b3x - p[P_KXM] * vx + us[u_row, 8]
+    ay = a * b3y - p[P_KYM] * vy + us[u_row, 9]
+    az = a * b3z - p[P_G] - p[P_KZM] * vz + us[u_row, 10]
     if flags[F_DRAG]:
         rotor_k, quad_c = p[P_ROTOR_K], p[P_QUAD_C]
         along = b3x * vx + b3y * vy + b3z * vz
@@ -197,63 +222,78 @@ def rigid_body_rhs_kernel(x: np.ndarray, u: np.ndarray, p: np.ndarray, flags: np
         ay -= rotor_k * (vy - along * b3y) + quad_c * speed * vy
         az -= rotor_k * (vz - along * b3z) + quad_c * speed * vz
     ixx, iyy, izz = p[P_IXX], p[P_IYY], p[P_IZZ]
-    out[0], out[1], out[2], out[3], out[4], out[5] = vx, vy, vz, ax, ay, az
+    outs[out_row, 0], outs[out_row, 1], outs[out_row, 2] = vx, vy, vz
+    outs[out_row, 3], outs[out_row, 4], outs[out_row, 5] = ax, ay, az
     # q' = q (x) (0, w) / 2
-    out[6] = -0.5 * (qx * pr + qy * qr + qz * rr)
-    out[7] = 0.5 * (qw * pr + qy * rr - qz * qr)
-    out[8] = 0.5 * (qw * qr - qx * rr + qz * pr)
-    out[9] = 0.5 * (qw * rr + qx * qr - qy * pr)
+    outs[out_row, 6] = -0.5 * (qx * pr + qy * qr + qz * rr)
+    outs[out_row, 7] = 0.5 * (qw * pr + qy * rr - qz * qr)
+    outs[out_row, 8] = 0.5 * (qw * qr - qx * rr + qz * pr)
+    outs[out_row, 9] = 0.5 * (qw * rr + qx * qr - qy * pr)
     # Euler's equations: I w' = tau - w x (I w) - k w
-    out[10] = ((iyy - izz) * qr * rr + tau_x - p[P_K1] * pr) / ixx + u[11]
-    out[11] = ((izz - ixx) * pr * rr + tau_y - p[P_K2] * qr) / iyy + u[12]
-    out[12] = ((ixx - iyy) * pr * qr + tau_z - p[P_K3] * rr) / izz + u[13]
+    outs[out_row, 10] = ((iyy - izz) * qr * rr + tau_x - p[P_K1] * pr) / ixx + us[u_row, 11]
+    outs[out_row, 11] = ((izz - ixx) * pr * rr + tau_y - p[P_K2] * qr) / iyy + us[u_row, 12]
+    outs[out_row, 12] = ((ixx - iyy) * pr * qr + tau_z - p[P_K3] * rr) / izz + us[u_row, 13]
     return failed1 or failed2 or failed3 or failed4
 
 
 @kernel
-def model_rhs(x: np.ndarray, u: np.ndarray, p: np.ndarray, flags: np.ndarray,
-              out: np.ndarray) -> bool:
-    """Write dx/dt of the model ``flags[F_MODEL]`` into ``out``; True if it failed."""
+def rigid_body_rhs_kernel(x: np.ndarray, u: np.ndarray, p: np.ndarray, flags: np.ndarray,
+                          out: np.ndarray) -> bool:
+    """Write dx/dt of the rigid body's 13- (17-) element state for the 14-element input.
+
+    :func:`rigid_body_rhs_rows` on 1-D arrays; True where the Python model raised.
+    """
+    return rigid_body_rhs_rows(x.reshape((1, x.shape[0])), 0, u.reshape((1, u.shape[0])), 0, p,
+                               flags, out.reshape((1, out.shape[0])), 0)
+
+
+@hot_kernel
+def model_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np.ndarray,
+                   flags: np.ndarray, outs: np.ndarray, out_row: int) -> bool:
+    """Write dx/dt of the model ``flags[F_MODEL]`` into ``outs[out_row]``; True if it failed."""
     if flags[F_MODEL] == MODEL_PAPER:
-        return paper_rhs_kernel(x, u, p, out)
-    return rigid_body_rhs_kernel(x, u, p, flags, out)
+        return paper_rhs_rows(xs, x_row, us, u_row, p, outs, out_row)
+    return rigid_body_rhs_rows(xs, x_row, us, u_row, p, flags, outs, out_row)
 
 
-@kernel
-def rk4_point(x: np.ndarray, k: np.ndarray, h_s: float, out: np.ndarray) -> None:
-    """``out = x + h k``: the state at which RK4 evaluates its next stage."""
-    for i in range(x.shape[0]):
-        out[i] = x[i] + h_s * k[i]
+@hot_kernel
+def rk4_point(x: np.ndarray, ks: np.ndarray, k_row: int, h_s: float, outs: np.ndarray,
+              out_row: int) -> None:
+    """``outs[out_row] = x + h ks[k_row]`` (``x`` (1, n)): where RK4 evaluates its next stage."""
+    for i in range(x.shape[1]):
+        outs[out_row, i] = x[0, i] + h_s * ks[k_row, i]
 
 
-@kernel
-def rk4_combine(x: np.ndarray, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray, k4: np.ndarray,
-                h_s: float, out: np.ndarray) -> None:
-    """``out = x + h/6 (k1 + 2 (k2 + k3) + k4)``: the end of one RK4 step (``out`` may be x)."""
+@hot_kernel
+def rk4_combine(x: np.ndarray, ks: np.ndarray, h_s: float, out: np.ndarray) -> None:
+    """Write the end of one RK4 step, ``x + h/6 (k1 + 2 (k2 + k3) + k4)``, into ``out``.
+
+    ``k1..k4`` are rows ``ROW_K*`` of ``ks``; ``x`` and ``out`` (1, n), ``out`` may be ``x``.
+    """
     sixth = h_s / 6.0
-    for i in range(x.shape[0]):
-        out[i] = x[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+    for i in range(x.shape[1]):
+        out[0, i] = x[0, i] + sixth * (ks[ROW_K1, i] + 2.0 * (ks[ROW_K2, i] + ks[ROW_K3, i])
+                                       + ks[ROW_K4, i])
 
 
-@kernel
-def rk4_kernel(x: np.ndarray, u_start: np.ndarray, u_mid: np.ndarray, u_end: np.ndarray,
-               h_s: float, p: np.ndarray, flags: np.ndarray, work: np.ndarray) -> bool:
-    """One RK4 step of :func:`model_rhs` in place on ``x``, the inputs held per stage.
+@hot_kernel
+def rk4_rows(x: np.ndarray, us: np.ndarray, u_start: int, u_mid: int, u_end: int, h_s: float,
+             p: np.ndarray, flags: np.ndarray, work: np.ndarray) -> bool:
+    """One RK4 step of :func:`model_rhs_rows` in place on ``x`` (1, n), inputs held per stage.
 
-    ``work`` is scratch of shape ``(5, len(x))`` at least. Returns True if a stage failed (``x``
+    The stage inputs are rows ``u_start``, ``u_mid``, ``u_end`` of ``us``; ``work`` is scratch
+    of shape ``(RK4_ROWS, n)`` at least (rows ``ROW_*``). Returns True if a stage failed (``x``
     is then partly updated; the caller makes it NaN).
     """
-    n = x.shape[0]
-    k1, k2, k3, k4, point = work[0, :n], work[1, :n], work[2, :n], work[3, :n], work[4, :n]
     half = 0.5 * h_s
-    failed = model_rhs(x, u_start, p, flags, k1)
-    rk4_point(x, k1, half, point)
-    failed = model_rhs(point, u_mid, p, flags, k2) or failed
-    rk4_point(x, k2, half, point)
-    failed = model_rhs(point, u_mid, p, flags, k3) or failed
-    rk4_point(x, k3, h_s, point)
-    failed = model_rhs(point, u_end, p, flags, k4) or failed
-    rk4_combine(x, k1, k2, k3, k4, h_s, x)
+    failed = model_rhs_rows(x, 0, us, u_start, p, flags, work, ROW_K1)
+    rk4_point(x, work, ROW_K1, half, work, ROW_POINT)
+    failed = model_rhs_rows(work, ROW_POINT, us, u_mid, p, flags, work, ROW_K2) or failed
+    rk4_point(x, work, ROW_K2, half, work, ROW_POINT)
+    failed = model_rhs_rows(work, ROW_POINT, us, u_mid, p, flags, work, ROW_K3) or failed
+    rk4_point(x, work, ROW_K3, h_s, work, ROW_POINT)
+    failed = model_rhs_rows(work, ROW_POINT, us, u_end, p, flags, work, ROW_K4) or failed
+    rk4_combine(x, work, h_s, x)
     return failed
 
 
@@ -375,14 +415,14 @@ def rk4_step_stages(f: Callable[[float, Sequence[float], Sequence[float]], list]
     half = 0.5 * h_s
     tm = t_s + half if t_mid_s is None else t_mid_s
     te = t_s + h_s if t_end_s is None else t_end_s
-    x = np.array(x, dtype=float)
-    point = np.empty_like(x)
-    k1 = np.array(f(t_s, x.tolist(), u1), dtype=float)
-    rk4_point(x, k1, half, point)
-    k2 = np.array(f(tm, point.tolist(), u2), dtype=float)
-    rk4_point(x, k2, half, point)
-    k3 = np.array(f(tm, point.tolist(), u2), dtype=float)
-    rk4_point(x, k3, h_s, point)
-    k4 = np.array(f(te, point.tolist(), u4), dtype=float)
-    rk4_combine(x, k1, k2, k3, k4, h_s, point)
-    return point.tolist()
+    x = np.array(x, dtype=float).reshape(1, -1)
+    work = np.empty((RK4_ROWS, x.shape[1]))
+    work[ROW_K1] = f(t_s, x[0].tolist(), u1)
+    rk4_point(x, work, ROW_K1, half, work, ROW_POINT)
+    work[ROW_K2] = f(tm, work[ROW_POINT].tolist(), u2)
+    rk4_point(x, work, ROW_K2, half, work, ROW_POINT)
+    work[ROW_K3] = f(tm, work[ROW_POINT].tolist(), u2)
+    rk4_point(x, work, ROW_K3, h_s, work, ROW_POINT)
+    work[ROW_K4] = f(te, work[ROW_POINT].tolist(), u4)
+    rk4_combine(x, work, h_s, x)
+    return x[0].tolist()

@@ -32,15 +32,14 @@ import numpy as np
 from anfitsmc_ros.core.config import ConfigError
 from anfitsmc_ros.core.dynamics import (F_LAG, F_MODEL, MODEL_PAPER, MODEL_RIGID_BODY,
                                         P_C, P_D, P_K, P_W_SQ_MAX, P_W_SQ_MIN,
-                                        RIGID_BODY_INPUT_SIZE, RIGID_BODY_STATE_SIZE, F_X_LAYOUT,
-                                        model_params, rk4_kernel)
+                                        RIGID_BODY_INPUT_SIZE, RIGID_BODY_STATE_SIZE, RK4_ROWS,
+                                        F_X_LAYOUT, model_params, rk4_rows)
 from anfitsmc_ros.core.frames import euler_rates_from_body_rates, quat_normalize, quat_to_euler
-from anfitsmc_ros.core.jit import kernel
+from anfitsmc_ros.core.jit import hot_kernel, kernel
 from anfitsmc_ros.core.mixer import hover_motor_speed_radps, unmix_kernel
 from anfitsmc_ros.core.scenario import (MODELS, MotorFault, PlantEffects, Scenario, Schedule,
-                                        flown_vehicle, motor_effectiveness_kernel,
-                                        motor_fault_array, schedule_at_kernel,
-                                        stuck_speeds_kernel)
+                                        flown_vehicle, motor_effectiveness_rows,
+                                        motor_fault_array, schedule_at_rows, stuck_speeds_rows)
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
 from anfitsmc_ros.core.types import AXES, INPUTS, VehicleState
 from anfitsmc_ros.core.vehicle import VehicleParams, scaled_vehicle
@@ -48,66 +47,74 @@ from anfitsmc_ros.core.vehicle import VehicleParams, scaled_vehicle
 #: Size of :func:`plant_state_kernel`'s output: position, velocity, quaternion wxyz, body rates.
 STATE_VECTOR_SIZE = 13
 #: Rows of the scratch array of :meth:`Plant.kernel_args` (as wide as the largest state, 17):
-#: five RK4 rows, three stage inputs.
-_WORK_ROWS = 8
+#: the RK4 rows of ``dynamics.rk4_rows`` (``ROW_*``), then three stage inputs.
+_WORK_ROWS = RK4_ROWS + 3
+_ROW_U_START, _ROW_U_MID, _ROW_U_END = RK4_ROWS, RK4_ROWS + 1, RK4_ROWS + 2
 
 
-@kernel
-def applied_inputs_kernel(faults_on: bool, f_edges: np.ndarray, f_const: np.ndarray,
-                          f_wave_counts: np.ndarray, f_waves: np.ndarray, f_gains: np.ndarray,
-                          inputs: np.ndarray, t_s: float, left: bool, out: np.ndarray) -> bool:
-    """Write ``U_r = U_ra + f_r`` (4,) at ``t_s`` into ``out``; True if the schedule failed."""
+@hot_kernel
+def applied_inputs_rows(faults_on: bool, f_edges: np.ndarray, f_const: np.ndarray,
+                        f_wave_counts: np.ndarray, f_waves: np.ndarray, f_gains: np.ndarray,
+                        inputs: np.ndarray, t_s: float, left: bool, outs: np.ndarray,
+                        row: int) -> bool:
+    """Write ``U_r = U_ra + f_r`` (4,) at ``t_s`` into ``outs[row, :4]``; True if it failed."""
     if not faults_on:
-        out[:4] = inputs[:4]
+        for i in range(4):
+            outs[row, i] = inputs[i]
         return False
-    failed = schedule_at_kernel(f_edges, f_const, f_wave_counts, f_waves, f_gains, t_s, left,
-                                out[:4])
+    failed = schedule_at_rows(f_edges, f_const, f_wave_counts, f_waves, f_gains, t_s, left,
+                              outs, row, 0)
     for i in range(4):
-        out[i] = inputs[i] + out[i]
+        outs[row, i] = inputs[i] + outs[row, i]
     return failed
 
 
-@kernel
-def motor_speeds_kernel(params: np.ndarray, flags: np.ndarray, applied: np.ndarray,
-                        out: np.ndarray) -> None:
-    """Write the motor speeds (4,) the mixer implies for ``applied``, within the limits."""
+@hot_kernel
+def motor_speeds_rows(params: np.ndarray, flags: np.ndarray, outs: np.ndarray,
+                      row: int) -> None:
+    """Turn the applied inputs ``outs[row, :4]`` into the motor speeds the mixer implies.
+
+    In place, within the motor limits.
+    """
     low, high = params[P_W_SQ_MIN], params[P_W_SQ_MAX]
-    w1, w2, w3, w4 = unmix_kernel(applied[0], applied[1], applied[2], applied[3], params[P_C],
-                                  params[P_D], params[P_K], flags[F_X_LAYOUT] != 0)
+    w1, w2, w3, w4 = unmix_kernel(outs[row, 0], outs[row, 1], outs[row, 2], outs[row, 3],
+                                  params[P_C], params[P_D], params[P_K], flags[F_X_LAYOUT] != 0)
     for i, w_sq in enumerate((w1, w2, w3, w4)):
-        out[i] = math.sqrt(low if w_sq < low else high if w_sq > high else w_sq)
+        outs[row, i] = math.sqrt(low if w_sq < low else high if w_sq > high else w_sq)
 
 
-@kernel
-def stage_input_kernel(params: np.ndarray, flags: np.ndarray, d_edges: np.ndarray,
-                       d_const: np.ndarray, d_wave_counts: np.ndarray, d_waves: np.ndarray,
-                       d_gains: np.ndarray, faults_on: bool, f_edges: np.ndarray,
-                       f_const: np.ndarray, f_wave_counts: np.ndarray, f_waves: np.ndarray,
-                       f_gains: np.ndarray, motor_faults: np.ndarray, stuck_on: bool,
-                       inputs: np.ndarray, t_s: float, left: bool, out: np.ndarray) -> bool:
-    """Write the model input at one RK4 stage time into ``out``; True if a schedule failed.
+@hot_kernel
+def stage_input_rows(params: np.ndarray, flags: np.ndarray, d_edges: np.ndarray,
+                     d_const: np.ndarray, d_wave_counts: np.ndarray, d_waves: np.ndarray,
+                     d_gains: np.ndarray, faults_on: bool, f_edges: np.ndarray,
+                     f_const: np.ndarray, f_wave_counts: np.ndarray, f_waves: np.ndarray,
+                     f_gains: np.ndarray, motor_faults: np.ndarray, stuck_on: bool,
+                     inputs: np.ndarray, t_s: float, left: bool, outs: np.ndarray,
+                     row: int) -> bool:
+    """Write the model input at one RK4 stage time into ``outs[row]``; True if a schedule failed.
 
     Paper model: ``U_r`` (4) and the disturbance (6). Rigid body: motor speeds (4, stuck
     motors held), motor effectiveness (4), disturbance (6). ``left``: the limit from the left.
     """
-    failed = applied_inputs_kernel(faults_on, f_edges, f_const, f_wave_counts, f_waves, f_gains,
-                                   inputs, t_s, left, out)
+    failed = applied_inputs_rows(faults_on, f_edges, f_const, f_wave_counts, f_waves, f_gains,
+                                 inputs, t_s, left, outs, row)
     if flags[F_MODEL] == MODEL_PAPER:
-        return schedule_at_kernel(d_edges, d_const, d_wave_counts, d_waves, d_gains, t_s, left,
-                                  out[4:10]) or failed
-    failed = schedule_at_kernel(d_edges, d_const, d_wave_counts, d_waves, d_gains, t_s, left,
-                                out[8:14]) or failed
-    motor_speeds_kernel(params, flags, out[:4], out[:4])
+        return schedule_at_rows(d_edges, d_const, d_wave_counts, d_waves, d_gains, t_s, left,
+                                outs, row, 4) or failed
+    failed = schedule_at_rows(d_edges, d_const, d_wave_counts, d_waves, d_gains, t_s, left,
+                              outs, row, 8) or failed
+    motor_speeds_rows(params, flags, outs, row)
     if stuck_on:
-        stuck = out[4:8]
-        stuck_speeds_kernel(motor_faults, t_s, left, stuck)
+        # The stuck speeds go where the effectiveness goes next (columns 4..7).
+        stuck_speeds_rows(motor_faults, t_s, left, outs, row, 4)
         low, high = math.sqrt(params[P_W_SQ_MIN]), math.sqrt(params[P_W_SQ_MAX])
         for i in range(4):
-            if not math.isnan(stuck[i]):
+            stuck = outs[row, 4 + i]
+            if not math.isnan(stuck):
                 # Python's min(max(stuck, low), high), NaN handling included.
-                held = low if low > stuck[i] else stuck[i]
-                out[i] = high if high < held else held
-    motor_effectiveness_kernel(motor_faults, t_s, left, out[4:8])
+                held = low if low > stuck else stuck
+                outs[row, i] = high if high < held else held
+    motor_effectiveness_rows(motor_faults, t_s, left, outs, row, 4)
     return failed
 
 
@@ -128,41 +135,44 @@ def advance_plant(params: np.ndarray, flags: np.ndarray, h_ns: int, switch_times
     Where the Python model would have raised (an infinite angle, a finite overflow) the whole
     state becomes NaN and the time still advances by ``duration_ns``.
     """
-    size = RIGID_BODY_INPUT_SIZE
-    u_start, u_mid, u_end = work[5, :size], work[6, :size], work[7, :size]
     rigid = flags[F_MODEL] == MODEL_RIGID_BODY
     h_s = h_ns / NS_PER_S
-    failed = stage_input_kernel(params, flags, d_edges, d_const, d_wave_counts, d_waves,
-                                d_gains, faults_on, f_edges, f_const, f_wave_counts, f_waves,
-                                f_gains, motor_faults, stuck_on, inputs, t_ns / NS_PER_S,
-                                False, u_start)
+    state = x.reshape((1, x.shape[0]))
+    # Stage inputs live in rows of work, swapped rather than copied from step to step.
+    u_start, u_mid, u_end = _ROW_U_START, _ROW_U_MID, _ROW_U_END
+    t_s = t_ns / NS_PER_S
+    failed = stage_input_rows(params, flags, d_edges, d_const, d_wave_counts, d_waves, d_gains,
+                              faults_on, f_edges, f_const, f_wave_counts, f_waves, f_gains,
+                              motor_faults, stuck_on, inputs, t_s, False, work, u_start)
+    # switch_times_s is sorted and the step times increase: the next one is an index.
+    next_switch, switches = 0, switch_times_s.shape[0]
     t = t_ns
     for _ in range(duration_ns // h_ns):
         if failed:
             break
         t_s = t / NS_PER_S
-        for switch_s in switch_times_s:
-            if t_s == switch_s:
-                # A schedule switches here: the step after it starts from the new value (the
-                # previous step ended on the value before the switch).
-                failed = stage_input_kernel(params, flags, d_edges, d_const, d_wave_counts,
-                                            d_waves, d_gains, faults_on, f_edges, f_const,
-                                            f_wave_counts, f_waves, f_gains, motor_faults,
-                                            stuck_on, inputs, t_s, False, u_start) or failed
-                break
+        while next_switch < switches and switch_times_s[next_switch] < t_s:
+            next_switch += 1
+        if next_switch < switches and switch_times_s[next_switch] == t_s:
+            # A schedule switches here: the step after it starts from the new value (the
+            # previous step ended on the value before the switch).
+            failed = stage_input_rows(params, flags, d_edges, d_const, d_wave_counts, d_waves,
+                                      d_gains, faults_on, f_edges, f_const, f_wave_counts,
+                                      f_waves, f_gains, motor_faults, stuck_on, inputs, t_s,
+                                      False, work, u_start) or failed
         t_mid_s = (2 * t + h_ns) / (2 * NS_PER_S)
         t_end_s = (t + h_ns) / NS_PER_S
-        failed = stage_input_kernel(params, flags, d_edges, d_const, d_wave_counts, d_waves,
-                                    d_gains, faults_on, f_edges, f_const, f_wave_counts,
-                                    f_waves, f_gains, motor_faults, stuck_on, inputs, t_mid_s,
-                                    False, u_mid) or failed
-        failed = stage_input_kernel(params, flags, d_edges, d_const, d_wave_counts, d_waves,
-                                    d_gains, faults_on, f_edges, f_const, f_wave_counts,
-                                    f_waves, f_gains, motor_faults, stuck_on, inputs, t_end_s,
-                                    True, u_end) or failed
+        failed = stage_input_rows(params, flags, d_edges, d_const, d_wave_counts, d_waves,
+                                  d_gains, faults_on, f_edges, f_const, f_wave_counts, f_waves,
+                                  f_gains, motor_faults, stuck_on, inputs, t_mid_s, False, work,
+                                  u_mid) or failed
+        failed = stage_input_rows(params, flags, d_edges, d_const, d_wave_counts, d_waves,
+                                  d_gains, faults_on, f_edges, f_const, f_wave_counts, f_waves,
+                                  f_gains, motor_faults, stuck_on, inputs, t_end_s, True, work,
+                                  u_end) or failed
         if failed:
             break
-        failed = rk4_kernel(x, u_start, u_mid, u_end, h_s, params, flags, work)
+        failed = rk4_rows(state, work, u_start, u_mid, u_end, h_s, params, flags, work)
         if failed:
             break
         if rigid:
@@ -171,7 +181,7 @@ def advance_plant(params: np.ndarray, flags: np.ndarray, h_ns: int, switch_times
             norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
             if norm > 0.0 and math.isfinite(norm):
                 x[6], x[7], x[8], x[9] = qw / norm, qx / norm, qy / norm, qz / norm
-        u_start[:] = u_end
+        u_start, u_end = u_end, u_start
         t += h_ns
     if failed:
         # A state that leaves the floats becomes NaN: the plant then reports divergence
@@ -344,9 +354,9 @@ class Plant:
             return self._x[13:17].copy()
         if self.model == 'rigid_body':
             return self._stage_input(self.t_s)[0:4]
-        out = np.empty(4)
-        motor_speeds_kernel(self._params, self._flags, self._applied(self.t_s), out)
-        return out
+        out = self._applied(self.t_s).reshape(1, 4)
+        motor_speeds_rows(self._params, self._flags, out, 0)
+        return out[0]
 
     # ------------------------------------------------------------------------ stepping
     def step(self, inputs: Sequence[float], duration_ns: int) -> None:
@@ -374,18 +384,18 @@ class Plant:
                                   self._inputs)
 
     def _applied(self, t_s: float) -> np.ndarray:
-        out = np.empty(4)
-        if applied_inputs_kernel(*self._kernel_args[9:15], self._inputs, t_s, False, out):
+        out = np.empty((1, 4))
+        if applied_inputs_rows(*self._kernel_args[9:15], self._inputs, t_s, False, out, 0):
             raise ValueError('math domain error: an infinite actuator-fault angle')
-        return out
+        return out[0]
 
     def _stage_input(self, t_s: float) -> np.ndarray:
         """Return the model input at one RK4 stage time (the limit from the right)."""
-        out = np.zeros(RIGID_BODY_INPUT_SIZE)
-        if stage_input_kernel(*self._kernel_args[:2], *self._kernel_args[4:17], self._inputs,
-                              t_s, False, out):
+        out = np.zeros((1, RIGID_BODY_INPUT_SIZE))
+        if stage_input_rows(*self._kernel_args[:2], *self._kernel_args[4:17], self._inputs,
+                            t_s, False, out, 0):
             raise ValueError('math domain error: an infinite schedule angle')
-        return out
+        return out[0]
 
 
 def make_plant(scenario: Scenario, vehicle: VehicleParams) -> Plant:

@@ -50,7 +50,7 @@ import numpy as np
 from anfitsmc_ros.core.config import (ConfigError, brief, config_dir, get_number, get_vector,
                                       load_yaml, named_document, reject_unknown_keys)
 from anfitsmc_ros.core.frames import euler_to_quat
-from anfitsmc_ros.core.jit import kernel
+from anfitsmc_ros.core.jit import hot_kernel, kernel
 from anfitsmc_ros.core.reference import Trajectory, make_trajectory
 from anfitsmc_ros.core.timebase import NS_PER_S, control_period_ns
 from anfitsmc_ros.core.types import AXES, INPUTS, VehicleState
@@ -108,7 +108,7 @@ class ScheduleTerm:
         return self.amplitude * (math.sin(angle) if self.kind == 'sin' else math.cos(angle))
 
 
-@kernel
+@hot_kernel
 def _bisect(edges: np.ndarray, t_s: float, left: bool) -> int:
     """``bisect.bisect_left`` (``left``) or ``bisect_right`` of ``t_s`` in sorted ``edges``."""
     lo, hi = 0, edges.shape[0]
@@ -121,24 +121,26 @@ def _bisect(edges: np.ndarray, t_s: float, left: bool) -> int:
     return lo
 
 
-@kernel
-def schedule_at_kernel(edges: np.ndarray, const: np.ndarray, wave_counts: np.ndarray,
-                       waves: np.ndarray, gains: np.ndarray, t_s: float, left: bool,
-                       out: np.ndarray) -> bool:
-    """Write a compiled schedule's vector at ``t_s`` into ``out``; True if it failed.
+@hot_kernel
+def schedule_at_rows(edges: np.ndarray, const: np.ndarray, wave_counts: np.ndarray,
+                     waves: np.ndarray, gains: np.ndarray, t_s: float, left: bool,
+                     outs: np.ndarray, row: int, col: int) -> bool:
+    """Write a compiled schedule's vector at ``t_s`` into ``outs[row, col:col + size]``.
 
-    The arrays are :meth:`Schedule.kernel_args`; ``left`` as in :meth:`Schedule.at`. A wave
-    whose angle is infinite fails (Python's ``math.sin`` raises there).
+    The arrays are :meth:`Schedule.kernel_args` (``size`` = ``const.shape[1]``); ``left`` as
+    in :meth:`Schedule.at`. Returns True if it failed: a wave whose angle is infinite (Python's
+    ``math.sin`` raises there). Rows of a 2-D array, not a slice: the plant's hot path.
     """
-    size = out.shape[0]
+    size = const.shape[1]
     if t_s < 0.0 or (left and t_s <= 0.0):
-        out[:] = 0.0
+        for i in range(size):
+            outs[row, col + i] = 0.0
         return False
     segment = _bisect(edges, t_s, left) - 1
     if segment < 0:             # NaN with left=True: Python's index -1, the last segment
         segment += edges.shape[0]
     for i in range(size):
-        out[i] = const[segment, i]
+        outs[row, col + i] = const[segment, i]
     failed = False
     for w in range(wave_counts[segment]):
         angle = waves[segment, w, 0] * t_s + waves[segment, w, 1]
@@ -148,8 +150,20 @@ def schedule_at_kernel(edges: np.ndarray, const: np.ndarray, wave_counts: np.nda
         for i in range(size):
             a, b = gains[segment, w, 0, i], gains[segment, w, 1, i]
             if a != 0.0 or b != 0.0:
-                out[i] += a * s + b * c
+                outs[row, col + i] += a * s + b * c
     return failed
+
+
+@kernel
+def schedule_at_kernel(edges: np.ndarray, const: np.ndarray, wave_counts: np.ndarray,
+                       waves: np.ndarray, gains: np.ndarray, t_s: float, left: bool,
+                       out: np.ndarray) -> bool:
+    """Write a compiled schedule's vector at ``t_s`` into ``out`` (size,); True if it failed.
+
+    :func:`schedule_at_rows` on a 1-D array.
+    """
+    return schedule_at_rows(edges, const, wave_counts, waves, gains, t_s, left,
+                            out.reshape((1, out.shape[0])), 0, 0)
 
 
 class Schedule:
@@ -253,7 +267,7 @@ class MotorFault:
 
     def active(self, t_s: float, left: bool = False) -> bool:
         """Whether the fault acts at ``t_s`` (``left``: the limit from the left)."""
-        return _fault_active(motor_fault_array((self,))[0], float(t_s), bool(left))
+        return _fault_active(motor_fault_array((self,)), 0, float(t_s), bool(left))
 
 
 @dataclass(frozen=True)
@@ -287,34 +301,40 @@ def motor_fault_array(faults: Sequence[MotorFault]) -> np.ndarray:
     return np.array(rows, dtype=float).reshape(len(rows), 5)
 
 
-@kernel
-def _fault_active(fault: np.ndarray, t_s: float, left: bool) -> bool:
-    start, end = fault[FAULT_START], fault[FAULT_END]
+@hot_kernel
+def _fault_active(faults: np.ndarray, j: int, t_s: float, left: bool) -> bool:
+    start, end = faults[j, FAULT_START], faults[j, FAULT_END]
     return (start < t_s <= end) if left else (start <= t_s < end)
 
 
-@kernel
-def motor_effectiveness_kernel(faults: np.ndarray, t_s: float, left: bool,
-                               out: np.ndarray) -> None:
-    """Write the effectiveness of motors 1..4 at ``t_s`` into ``out`` (4,).
+@hot_kernel
+def motor_effectiveness_rows(faults: np.ndarray, t_s: float, left: bool, outs: np.ndarray,
+                             row: int, col: int) -> None:
+    """Write the effectiveness of motors 1..4 at ``t_s`` into ``outs[row, col:col + 4]``.
 
     ``faults`` is :func:`motor_fault_array`; overlapping faults on one motor multiply.
     """
-    out[:] = 1.0
+    for i in range(4):
+        outs[row, col + i] = 1.0
     for j in range(faults.shape[0]):
-        if _fault_active(faults[j], t_s, left):
+        if _fault_active(faults, j, t_s, left):
             motor = int(faults[j, FAULT_MOTOR])
-            out[motor] *= faults[j, FAULT_EFFECTIVENESS]
+            outs[row, col + motor] *= faults[j, FAULT_EFFECTIVENESS]
 
 
-@kernel
-def stuck_speeds_kernel(faults: np.ndarray, t_s: float, left: bool, out: np.ndarray) -> None:
-    """Write each motor's stuck speed at ``t_s`` into ``out`` (4,; NaN: free); the last wins."""
-    out[:] = math.nan
+@hot_kernel
+def stuck_speeds_rows(faults: np.ndarray, t_s: float, left: bool, outs: np.ndarray, row: int,
+                      col: int) -> None:
+    """Write each motor's stuck speed at ``t_s`` into ``outs[row, col:col + 4]`` (NaN: free).
+
+    The last active fault of a motor wins.
+    """
+    for i in range(4):
+        outs[row, col + i] = math.nan
     for j in range(faults.shape[0]):
         stuck = faults[j, FAULT_STUCK]
-        if not math.isnan(stuck) and _fault_active(faults[j], t_s, left):
-            out[int(faults[j, FAULT_MOTOR])] = stuck
+        if not math.isnan(stuck) and _fault_active(faults, j, t_s, left):
+            outs[row, col + int(faults[j, FAULT_MOTOR])] = stuck
 
 
 def motor_effectiveness_at(faults: Sequence[MotorFault], t_s: float,
@@ -323,17 +343,17 @@ def motor_effectiveness_at(faults: Sequence[MotorFault], t_s: float,
 
     ``left=True`` gives the limit from the left, as :meth:`Schedule.at`.
     """
-    out = np.empty(4)
-    motor_effectiveness_kernel(motor_fault_array(faults), float(t_s), bool(left), out)
-    return out.tolist()
+    out = np.empty((1, 4))
+    motor_effectiveness_rows(motor_fault_array(faults), float(t_s), bool(left), out, 0, 0)
+    return out[0].tolist()
 
 
 def stuck_speeds_at(faults: Sequence[MotorFault], t_s: float,
                     left: bool = False) -> list[float | None]:
     """Return each motor's (1..4) stuck speed at ``t_s`` (None: free); the last fault wins."""
-    out = np.empty(4)
-    stuck_speeds_kernel(motor_fault_array(faults), float(t_s), bool(left), out)
-    return [None if math.isnan(v) else v for v in out.tolist()]
+    out = np.empty((1, 4))
+    stuck_speeds_rows(motor_fault_array(faults), float(t_s), bool(left), out, 0, 0)
+    return [None if math.isnan(v) else v for v in out[0].tolist()]
 
 
 @dataclass
