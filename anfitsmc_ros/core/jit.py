@@ -57,6 +57,7 @@ def _use_keyed_cache() -> None:
 _use_keyed_cache()
 
 kernel = numba.njit(cache=True, nogil=True, error_model='numpy')
+
 #: A kernel of the plant's hot path that takes arrays: inlined into its caller by numba itself.
 #: A compiled call increments and decrements the reference count of every array argument (an
 #: atomic operation each, out of line); in the RK4 step those counts were most of its time.
