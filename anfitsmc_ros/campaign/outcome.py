@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 
 import numpy as np
 
@@ -18,10 +19,10 @@ from anfitsmc_ros.campaign.columns import OUTCOME_COLUMNS, PHASE_METRICS, phase_
 from anfitsmc_ros.campaign.spec import Campaign, parse_path, set_path
 from anfitsmc_ros.core.batch import run_closed_loop
 from anfitsmc_ros.core.config import ConfigError
-from anfitsmc_ros.core.controllers import load_gains
+from anfitsmc_ros.core.controllers import default_gains_path, load_gains
 from anfitsmc_ros.core.metrics import compute_metrics
 from anfitsmc_ros.core.scenario import Scenario, scenario_from_dict
-from anfitsmc_ros.core.vehicle import load_vehicle
+from anfitsmc_ros.core.vehicle import default_vehicle_path, load_vehicle
 
 
 def sample_seed(seed: int, sample_id: int) -> np.random.SeedSequence:
@@ -82,6 +83,26 @@ def table_columns(campaign: Campaign) -> list[str]:
     return columns
 
 
+#: (loader name, path, its mtime and size) -> what the loader returned: a worker flies thousands
+#: of cases from the same two files, and parsing YAML would cost more than a flight.
+_LOADED: dict = {}
+
+
+def _load_once(loader, path: str | None, default_path) -> object:
+    """``loader(path)``, parsed again only when the file (``default_path`` for None) changed."""
+    key = (loader.__name__, path)
+    try:
+        status = os.stat(default_path if path is None else path)
+        stamp = (status.st_mtime_ns, status.st_size)
+    except OSError:     # let the loader raise its own, named error
+        return loader(path)
+    cached = _LOADED.get(key)
+    if cached is None or cached[0] != stamp:
+        cached = (stamp, loader(path))
+        _LOADED[key] = cached
+    return cached[1]
+
+
 def fly_case(campaign: Campaign, controller: str, sample_id: int,
              gains: dict | None = None) -> dict:
     """Fly one sample with one controller through the batch simulator; the table row.
@@ -96,8 +117,9 @@ def fly_case(campaign: Campaign, controller: str, sample_id: int,
         diverged (and when), the success rule's verdict and the per-phase metrics.
     """
     scenario, draws = sample_scenario(campaign, sample_id)
-    vehicle = load_vehicle(campaign.vehicle_path)
-    gains = load_gains(campaign.gains_path) if gains is None else gains
+    vehicle = _load_once(load_vehicle, campaign.vehicle_path, default_vehicle_path())
+    if gains is None:   # validated and never changed by the flight, but a copy all the same
+        gains = copy.deepcopy(_load_once(load_gains, campaign.gains_path, default_gains_path()))
     log, diverged = run_closed_loop(scenario, controller, vehicle, gains)
     error_m = log.position_error_m()
     end_time_s = float(log.stamp_s[-1]) if len(log) else 0.0

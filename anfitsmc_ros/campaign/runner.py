@@ -25,6 +25,10 @@ from anfitsmc_ros.campaign.spec import Campaign
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]
 
 
+#: Most cases one Dask task flies.
+CHUNK_CASES = 16
+
+
 def default_workers() -> int:
     """Return the number of cores this process may run on (one worker process each)."""
     try:
@@ -123,7 +127,8 @@ def fly_cases(campaign: Campaign, cases: list[tuple[str, int, dict | None]], cli
     cases : list of (str, int, dict or None)
         ``gains`` None flies the campaign's gains file (:func:`outcome.fly_case`).
     client : distributed.Client, optional
-        Flies each case as one task on its cluster; None flies them in this process.
+        Flies the cases on its cluster, up to CHUNK_CASES a task; None flies them in this
+        process.
     advance : callable, optional
         Called with 1 after each finished case (the progress bar).
     """
@@ -139,14 +144,23 @@ def fly_cases(campaign: Campaign, cases: list[tuple[str, int, dict | None]], cli
     # hash=False: a new key per call; scattering equal data again would share the old key, and
     # releasing the old future (the previous generation of a tuning) would lose it.
     shared = client.scatter(campaign, broadcast=True, hash=False)
-    futures = client.map(fly_case, [shared] * len(cases), [c[0] for c in cases],
-                         [c[1] for c in cases], [c[2] for c in cases], pure=False)
+    # A flight takes tens of milliseconds, the scheduler's round trip per task a few: cases go
+    # in chunks, enough of them to keep every worker busy to the end.
+    workers = max(1, len(client.scheduler_info().get('workers', {})))
+    size = max(1, min(CHUNK_CASES, len(cases) // (4 * workers)))
+    chunks = [cases[i:i + size] for i in range(0, len(cases), size)]
+    futures = client.map(_fly_chunk, [shared] * len(chunks), chunks, pure=False)
     order = {future.key: index for index, future in enumerate(futures)}
-    rows: list[dict | None] = [None] * len(cases)
+    done: list[list[dict] | None] = [None] * len(chunks)
     for future in as_completed(futures):
-        rows[order[future.key]] = future.result()
-        tick(1)
-    return rows
+        index = order[future.key]
+        done[index] = future.result()
+        tick(len(chunks[index]))
+    return [row for chunk in done for row in chunk]
+
+
+def _fly_chunk(campaign: Campaign, cases: list[tuple[str, int, dict | None]]) -> list[dict]:
+    return [fly_case(campaign, name, sample, gains) for name, sample, gains in cases]
 
 
 @contextmanager
