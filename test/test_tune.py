@@ -80,8 +80,10 @@ def test_the_search_space_covers_every_law_with_the_robust_options():
     space = tune.load_space()
     assert set(space.laws) == {'anfitsmc', 'tsmc', 'ftsmc', 'pid'}
     names = {p.name for p in space.laws['anfitsmc']}
-    assert {'eta_attitude', 'sigma_leakage', 'adaptation_deadzone',
-            'anti_windup_per_channel'} <= names
+    assert {'eta_attitude', 'sigma_leakage', 'adaptation_deadzone'} <= names
+    # One controller file serves the four laws: none may tune the allocation they share.
+    for law, parameters in space.laws.items():
+        assert all(p.section == law for p in parameters), law
     for parameter in space.laws['anfitsmc']:
         if parameter.choices is None:       # log scaling: the ends map onto the bounds
             assert math.isclose(parameter.value(0.0), parameter.low)

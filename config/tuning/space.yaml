@@ -13,6 +13,9 @@
 # starts at `low`). Gains not listed keep the start file's values. Every candidate is checked
 # with the gain rules of core/controllers/gains.py (validate_gains): a candidate breaking one is
 # not flown and costs more than any flown candidate can.
+#
+# The allocation section is shared by the four laws in one controller file, so nothing in it
+# is searched: each law is tuned (and shipped) with the same allocation, the start file's.
 sigma0: 2.0
 cost:
   # cost = P90 of r_i + chattering_weight * mean of c_i + lost_penalty * (lost vehicles), where
@@ -38,8 +41,6 @@ laws:
        high: 1.0}
     - {name: adaptation_deadzone, gain: adaptation_deadzone, axes: [0, 1, 2, 3, 4, 5],
        low: 0.0001, high: 0.05}
-    - {name: anti_windup_per_channel, section: allocation, gain: anti_windup_per_channel,
-       choices: [0.0, 1.0]}
   tsmc:
     - {name: beta_position, gain: beta, axes: [0, 1, 2], low: 0.05, high: 20.0}
     - {name: beta_attitude, gain: beta, axes: [3, 4, 5], low: 1.0, high: 500.0}
@@ -48,8 +49,6 @@ laws:
     - {name: b_position, gain: b, axes: [0, 1, 2], low: 0.005, high: 2.0}
     - {name: b_attitude, gain: b, axes: [3, 4, 5], low: 0.005, high: 2.0}
     - {name: q_over_p, gain: q_over_p, axes: [0, 1, 2, 3, 4, 5], low: 0.3, high: 0.95}
-    - {name: anti_windup_per_channel, section: allocation, gain: anti_windup_per_channel,
-       choices: [0.0, 1.0]}
   ftsmc:
     - {name: alpha_position, gain: alpha, axes: [0, 1, 2], low: 0.5, high: 50.0}
     - {name: alpha_attitude, gain: alpha, axes: [3, 4, 5], low: 5.0, high: 500.0}
@@ -59,8 +58,6 @@ laws:
     - {name: k1_attitude, gain: k1, axes: [3, 4, 5], low: 5.0, high: 1000.0}
     - {name: k2_position, gain: k2, axes: [0, 1, 2], low: 0.1, high: 20.0}
     - {name: k2_attitude, gain: k2, axes: [3, 4, 5], low: 0.5, high: 100.0}
-    - {name: anti_windup_per_channel, section: allocation, gain: anti_windup_per_channel,
-       choices: [0.0, 1.0]}
   pid:
     - {name: kp_position, gain: kp, axes: [0, 1, 2], low: 1.0, high: 200.0}
     - {name: ki_position, gain: ki, axes: [0, 1, 2], low: 0.01, high: 20.0}
@@ -69,5 +66,3 @@ laws:
     - {name: kd_roll_pitch, gain: kd, axes: [3, 4], low: 1.0, high: 500.0}
     - {name: kp_yaw, gain: kp, axes: [5], low: 10.0, high: 10000.0}
     - {name: kd_yaw, gain: kd, axes: [5], low: 0.5, high: 500.0}
-    - {name: anti_windup_per_channel, section: allocation, gain: anti_windup_per_channel,
-       choices: [0.0, 1.0]}
