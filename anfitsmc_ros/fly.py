@@ -34,6 +34,7 @@ from anfitsmc_ros.campaign.replay import replay_case, write_case
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES
 from anfitsmc_ros.core.metrics import json_safe
 from anfitsmc_ros.core.scenario import load_scenario, scenario_path
+from anfitsmc_ros.core.warm import compile_kernels
 from anfitsmc_ros.flight.commands import ROUTERS
 from anfitsmc_ros.flight.mavlink_flight import BridgeGaveUp, fly_mavlink
 from anfitsmc_ros.flight.output import REPLAY_DIR, OutputError, prepare_output, write_marker
@@ -211,6 +212,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (OutputError, ValueError, OSError) as err:   # ValueError: the case read back wrong
         print(f'fly: error: {err}', file=sys.stderr)
         return EXIT_USAGE
+    # Once, here, before any child: the nodes then load the compiled kernels from the cache
+    # instead of compiling them (a minute after a change of the core) inside the flight.
+    compile_kernels()
     env = child_env(args.domain_id)
     # Ctrl-C and SIGTERM both end the flight the same way: children stopped in order; more of
     # them hurry the stop instead of breaking it off.

@@ -16,13 +16,13 @@ _held_locks: list = []
 
 
 def pytest_sessionstart(session) -> None:
-    """Compile the controller kernels (or load them from the cache) before any test runs.
+    """Compile every kernel (or load them from the cache) before any test runs.
 
     The child processes the tests start then load the cache instead of each compiling for
     seconds on a fresh clone, inside timeouts meant for the flight.
     """
-    from anfitsmc_ros.core.controllers.step import warm_up
-    warm_up()
+    from anfitsmc_ros.core.warm import compile_kernels
+    compile_kernels()
 
 
 def _claim_domain_id() -> int:

@@ -35,3 +35,11 @@ def test_the_cache_folder_is_the_users_and_an_explicit_one_wins(tmp_path):
     out = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
                          text=True, check=True).stdout.split()[-1]
     assert out == str(tmp_path / 'mine')
+
+
+def test_compile_kernels_names_an_unknown_part():
+    import pytest
+    from anfitsmc_ros.core.warm import PARTS, compile_kernels
+    with pytest.raises(ValueError, match="unknown parts \\['planet'\\]"):
+        compile_kernels(('plant', 'planet'))
+    compile_kernels(PARTS)      # every part, from the cache the session start filled

@@ -44,6 +44,7 @@ from anfitsmc_ros.core.metrics import state_diverged
 from anfitsmc_ros.core.plant import make_plant
 from anfitsmc_ros.core.scenario import load_scenario, scenario_path
 from anfitsmc_ros.core.sensing import OdometryModel
+from anfitsmc_ros.core.warm import compile_kernels
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
 from anfitsmc_ros.nodes import (
     HotPath, cdr, declare_vehicle_parameters, float_range, integer_range, make_executor,
@@ -90,6 +91,10 @@ class PlantSimNode(Node):
         self.plant = make_plant(self.scenario, self._vehicle)
         #: The scenario's sensing model, one sample per published odometry (core.sensing).
         self._odometry = OdometryModel(self.scenario.sensing)
+        # The compiled plant before the first step: in lockstep the controller waits for the
+        # next odometry, and a compilation (a minute, once after a source change) must not be
+        # in that wait.
+        compile_kernels(('plant',))
         self.lockstep = bool(get('lockstep'))
         self._command_timeout_s = float(get('command_timeout_s'))
         self._wait_for = int(get('wait_for_subscribers'))
