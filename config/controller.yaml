@@ -3,58 +3,87 @@
 # Position channels work in m, m/s, m/s^2; attitude channels in rad, rad/s, rad/s^2.
 # Every number is a double (written with a decimal point) so ROS sees one type per parameter.
 # Rules (checked at load, at start-up and on `ros2 param set`): anfitsmc.gain_rules().
+#
+# The shipped gains of all four laws are robustly tuned by one method and one budget
+# (docs/CONTROLLERS.md, "Robust tuning"): CMA-ES (cma 4.6.0), popsize 12 x 20 generations =
+# 240 evaluations per law, seed 1, on samples 0..31 of config/campaigns/train.yaml (seed 11:
+# the rigid body with a push, a torque bias, a motor at 60-100 %, mass and inertia +-20 %,
+# motor lag up to 25 ms, rotor drag, noisy odometry delayed up to 20 ms), cost = P90 position
+# RMSE after the first disturbance + 1e-4 m per N*m/s of torque chattering + 1 m per lost
+# vehicle, searched parameters in config/tuning/space.yaml, start point
+# config/controller_table2.yaml; judged on config/campaigns/heldout.yaml (README). Reproduce:
+#   python -m anfitsmc_ros.campaign.tune --controller all --train-samples 32 \
+#       --heldout-samples 64 --popsize 12 --generations 20 --seed 1 --output DIR
+# then copy each law's section of DIR/controller_<law>.yaml here. The paper's Table 2 (and the
+# earlier baselines) are config/controller_table2.yaml.
 /**/controller:
   ros__parameters:
     controller_type: anfitsmc          # anfitsmc | tsmc | ftsmc | pid
-    control_rate_hz: 250.0             # Hz; 100..1000 Hz all stay stable on the paper scenario
+    control_rate_hz: 250.0             # Hz
 
-    # ANFITSMC: Table 2 of the paper (docs/CONTROL_LAW.md#gains); bounds and floor from
-    # docs/CONTROL_LAW.md#adaptive-laws and #the-epsilon-floor.
+    # ANFITSMC (docs/CONTROL_LAW.md), robust options on: leakage and dead zone tuned.
+    # Training cost 6.0176 (5 lost of 32); held-out cost 14.0177 (13 lost of 64).
     anfitsmc:
-      eta: [1.5, 1.5, 1.5, 3.0, 3.0, 3.0]          # weight of sig(e)^p (-)
-      mu: [2.0, 2.0, 2.0, 2.5, 2.5, 2.5]           # weight of sig(de)^n (s^n per unit^(n-1))
-      p: [1.5, 1.5, 1.5, 1.6, 1.6, 1.6]            # n < p < 2
-      n: [1.45, 1.45, 1.45, 1.52, 1.52, 1.52]      # 1 < n < 2
-      gamma: [0.4, 2.0, 0.5, 0.05, 0.01, 0.01]     # k_hat adaptation gain (0 freezes)
-      lambda: [1.2, 1.2, 1.5, 0.01, 0.01, 0.01]    # sigma_hat adaptation gain (0 freezes)
-      b: [0.02, 0.02, 0.02, 0.02, 0.02, 0.02]      # tanh boundary layer (surface units)
-      h: [5.0, 5.0, 5.0, 7.0, 7.0, 7.0]            # linear reaching gain (1/s)
-      k_max: [1.0, 1.0, 1.0, 0.1, 0.1, 0.1]        # projection bound of k_hat (N*s/m; N*m*s/rad)
-      sigma_max: [50.0, 50.0, 50.0, 50.0, 50.0, 50.0]   # bound of sigma_hat (m/s^2; rad/s^2)
-      k_hat_initial: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]     # drag estimates start unknown
+      eta: [1.3431372269383592, 1.3431372269383592, 1.3431372269383592, 98.92190186407237,
+        98.92190186407237, 98.92190186407237]
+      mu: [0.836638996661066, 0.836638996661066, 0.836638996661066, 4.063932599742133,
+        4.063932599742133, 4.063932599742133]
+      p: [1.5, 1.5, 1.5, 1.6, 1.6, 1.6]
+      n: [1.45, 1.45, 1.45, 1.52, 1.52, 1.52]
+      gamma: [0.4, 2.0, 0.5, 0.05, 0.01, 0.01]
+      lambda: [0.0860787508729333, 0.0860787508729333, 0.0860787508729333,
+        0.00309459569173644, 0.00309459569173644, 0.00309459569173644]
+      b: [0.02, 0.02, 0.02, 0.02, 0.02, 0.02]
+      h: [2.476967477126884, 2.476967477126884, 2.476967477126884, 18.387108338197226,
+        18.387108338197226, 18.387108338197226]
+      k_max: [1.0, 1.0, 1.0, 0.1, 0.1, 0.1]
+      sigma_max: [50.0, 50.0, 50.0, 50.0, 50.0, 50.0]
+      k_hat_initial: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
       sigma_hat_initial: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-      epsilon: 1.0e-3                  # floor of |de| in |de|^(1-n) (unit/s)
-
-    # The three baselines were tuned by one method and budget (docs/CONTROL_LAW.md#baselines;
-    # repeat with `python -m anfitsmc_ros.core.controllers.tune --controller all`): coordinate
-    # search of four group factors per law, 33 evaluations each, on the paper scenario WITHOUT
-    # disturbances, cost = the worse position RMSE over the 20 s at 100 and 250 Hz control;
-    # start points were hand-picked round numbers (tune.START_POINTS).
-    # docs/CONTROLLERS.md gives the start points, the factors found and the costs.
+      epsilon: 0.001
+      sigma_leakage: [0.00626137522475361, 0.00626137522475361, 0.00626137522475361,
+        0.00626137522475361, 0.00626137522475361, 0.00626137522475361]
+      k_leakage: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+      adaptation_deadzone: [0.0013610675882472646, 0.0013610675882472646,
+        0.0013610675882472646, 0.0013610675882472646, 0.0013610675882472646,
+        0.0013610675882472646]
 
     # TSMC baseline: s = de + beta sig(e)^(q/p), a = ... + k tanh(s/b).
+    # Training cost 3.6913 (3 lost of 32); held-out cost 14.0368 (13 lost of 64).
     tsmc:
-      beta: [0.7, 0.7, 0.7, 48.0, 48.0, 48.0]      # surface weight (unit^(1-q/p)/s)
-      q_over_p: [0.6, 0.6, 0.6, 0.6, 0.6, 0.6]     # 0 < q/p < 1
-      k: [8.0, 8.0, 8.0, 112.0, 112.0, 112.0]      # switching gain (m/s^2; rad/s^2)
-      b: [0.1, 0.1, 0.1, 0.1, 0.1, 0.1]            # tanh boundary layer (unit/s)
-      epsilon: 1.0e-3                  # floor of |e| in |e|^(q/p-1) (unit)
+      beta: [1.9078673712389427, 1.9078673712389427, 1.9078673712389427, 94.21295266628047,
+        94.21295266628047, 94.21295266628047]
+      q_over_p: [0.7641147836268397, 0.7641147836268397, 0.7641147836268397,
+        0.7641147836268397, 0.7641147836268397, 0.7641147836268397]
+      k: [7.2917657995907215, 7.2917657995907215, 7.2917657995907215, 223.6642119064115,
+        223.6642119064115, 223.6642119064115]
+      b: [1.4164697619110294, 1.4164697619110294, 1.4164697619110294, 0.059691509832856225,
+        0.059691509832856225, 0.059691509832856225]
+      epsilon: 0.001
 
     # FTSMC baseline: s = de + alpha e + beta sig(e)^(q/p), ds/dt = -k1 s - k2 sig(s)^r.
+    # Training cost 6.0195 (5 lost of 32); held-out cost 19.0200 (18 lost of 64).
     ftsmc:
-      alpha: [5.6, 5.6, 5.6, 56.0, 56.0, 56.0]     # 1/s
-      beta: [1.0, 1.0, 1.0, 5.0, 5.0, 5.0]         # unit^(1-q/p)/s
-      q_over_p: [0.6, 0.6, 0.6, 0.6, 0.6, 0.6]     # 0 < q/p < 1
-      k1: [7.0, 7.0, 7.0, 112.0, 112.0, 112.0]     # 1/s
-      k2: [2.0, 2.0, 2.0, 5.0, 5.0, 5.0]           # unit^(1-r)/s^(2-r)
-      r: [0.5, 0.5, 0.5, 0.5, 0.5, 0.5]            # 0 < r < 1
-      epsilon: 1.0e-3                  # floor of |e| in |e|^(q/p-1) (unit)
+      alpha: [1.6213452745758181, 1.6213452745758181, 1.6213452745758181,
+        8.351765092322296, 8.351765092322296, 8.351765092322296]
+      beta: [0.3128394308040709, 0.3128394308040709, 0.3128394308040709,
+        0.5958048258043758, 0.5958048258043758, 0.5958048258043758]
+      q_over_p: [0.6, 0.6, 0.6, 0.6, 0.6, 0.6]
+      k1: [4.182658585205603, 4.182658585205603, 4.182658585205603, 48.397216251588084,
+        48.397216251588084, 48.397216251588084]
+      k2: [0.8011352444842449, 0.8011352444842449, 0.8011352444842449, 2.1547537490415984,
+        2.1547537490415984, 2.1547537490415984]
+      r: [0.5, 0.5, 0.5, 0.5, 0.5, 0.5]
+      epsilon: 0.001
 
-    # Cascaded PID: position PID -> virtual acceleration, attitude PD (ki = 0) -> torque.
+    # Cascaded PID: position PID -> virtual acceleration, attitude PD -> torque.
+    # Training cost 6.0160 (5 lost of 32); held-out cost 16.0160 (15 lost of 64).
     pid:
-      kp: [22.4, 22.4, 22.4, 1920.0, 1920.0, 480.0]   # 1/s^2
-      ki: [0.5, 0.5, 0.5, 0.0, 0.0, 0.0]              # 1/s^3
-      kd: [5.6, 5.6, 5.6, 10.0, 10.0, 5.0]              # 1/s
+      kp: [7.80685354906775, 7.80685354906775, 7.80685354906775, 563.4467335546952,
+        563.4467335546952, 107.69154276247679]
+      ki: [1.087420325430262, 1.087420325430262, 1.087420325430262, 0.0, 0.0, 0.0]
+      kd: [5.385941228715029, 5.385941228715029, 5.385941228715029, 96.52285539448036,
+        96.52285539448036, 30.044674965849214]
 
     # Shared by every law (docs/CONTROL_LAW.md#allocation). Thrust and torque limits come from
     # the motor limits in config/vehicle.yaml: torques are limited to what the rotors can add to

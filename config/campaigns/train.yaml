@@ -5,16 +5,16 @@
 # wider ranges. Every candidate of the tuner flies samples 0 .. N-1 of this file: the same
 # drawn cases (common random numbers).
 #
-# The plant family is in both files: every rotor lags its command (first-order, up to 20 ms
+# The plant family is in both files: every rotor lags its command (first-order, up to 25 ms
 # here, 30 ms held out), rotor drag the controller does not model, and odometry as a flight
 # stack delivers it (EKF-size noise with its own seed per sample, delayed by whole control
-# periods, up to 12 ms here and 20 ms held out). The X frame is judged, never trained on:
+# periods, up to 20 ms in both: the delay the goals name). The X frame is judged, never trained on:
 # heldout_x.yaml.
 name: train
 description: >-
   8 s of the paper helix on the "+" rigid body: a sinusoidal push and a torque bias from about
   2.5 s, one motor at 60-100 % from about 3 s, plant mass and inertia off the controller's by
-  up to 20 %, motor lag up to 20 ms, unmodelled rotor drag, noisy odometry delayed up to 12 ms,
+  up to 20 %, motor lag up to 25 ms, unmodelled rotor drag, noisy odometry delayed up to 20 ms,
   start within 0.2 m of the helix. For tuning, not for judging.
 scenario: ../scenarios/motor_loss.yaml
 samples: 16
@@ -115,7 +115,7 @@ vary:
     at: plant.motor_time_constant_s
     distribution: uniform
     low: 0.0
-    high: 0.02
+    high: 0.025
     fault: increasing
   - name: rotor_drag_n_s_per_m
     unit: N*s/m (the controller knows none)
@@ -127,7 +127,7 @@ vary:
     unit: s (whole control periods at 250 Hz)
     at: sensing.delay_s
     distribution: choice
-    values: [0.0, 0.004, 0.008, 0.012]
+    values: [0.0, 0.004, 0.008, 0.012, 0.016, 0.02]
     fault: increasing
   - name: noise_seed
     unit: 1 (seed of the EKF-size odometry noise)
