@@ -153,5 +153,22 @@ def test_robust_file_differs_from_table2_only_where_its_header_says():
     assert ROBUST['anfitsmc']['eta'][:3] == TABLE2['anfitsmc']['eta'][:3]
     assert {key for key, value in TABLE2['allocation'].items()
             if ROBUST['allocation'][key] != value} == {'anti_windup_per_channel'}
-    # And Table 2's file holds exactly the package's current gains.
-    assert TABLE2 == load_gains()
+    # Table 2's file holds the paper's Table 2; the shipped file holds the tuned gains.
+    assert TABLE2['anfitsmc']['eta'] == [1.5, 1.5, 1.5, 3.0, 3.0, 3.0]
+    assert TABLE2['anfitsmc']['h'] == [5.0, 5.0, 5.0, 7.0, 7.0, 7.0]
+    assert load_gains()['anfitsmc'] != TABLE2['anfitsmc']
+
+
+def test_the_shipped_gains_keep_the_vehicle_through_the_stiff_attitude_surface():
+    # The robust tuning found what the measurements pointed at: a stiff attitude surface
+    # (eta_att about 100, Table 2: 3). With it the shipped ANFITSMC keeps the vehicle at 30 %
+    # loss of a motor; with eta_att alone put back at Table 2's, the same flight is lost.
+    shipped = load_gains()
+    assert min(shipped['anfitsmc']['eta'][3:]) > 30.0
+    scenario = motor_loss(0.30)
+    log, diverged = run_closed_loop(scenario, 'anfitsmc', gains=shipped)
+    assert not diverged and worst_error_after(log, 5.0) < 0.5
+    soft = copy.deepcopy(shipped)
+    soft['anfitsmc']['eta'] = soft['anfitsmc']['eta'][:3] + TABLE2['anfitsmc']['eta'][3:]
+    _, diverged = run_closed_loop(scenario, 'anfitsmc', gains=soft)
+    assert diverged

@@ -18,9 +18,10 @@ Method (the same for every law, so the comparison is fair):
   ``len(RATES_HZ)`` flights.
 
 Run ``python -m anfitsmc_ros.core.controllers.tune --controller tsmc`` (or ``all``); it prints
-each evaluation and the tuned sections as YAML for ``config/controller.yaml``. The disturbed
-comparison is then ``python -m anfitsmc_ros.sim --scenario config/scenarios/paper.yaml
---controller all``.
+each evaluation and the tuned sections as YAML for ``config/controller_table2.yaml`` (the
+earlier baselines kept beside Table 2, its default start file; the shipped gains come from
+``campaign.tune``). The disturbed comparison is then ``python -m anfitsmc_ros.sim --scenario
+config/scenarios/paper.yaml --controller all --gains config/controller_table2.yaml``.
 """
 from __future__ import annotations
 
@@ -65,6 +66,8 @@ START_POINTS: dict[str, dict[str, list[float]]] = {
     'pid': {'kp': [4.0] * 3 + [400.0, 400.0, 100.0], 'ki': [0.5] * 3 + [0.0] * 3,
             'kd': [4.0] * 3 + [40.0, 40.0, 20.0]},
 }
+#: The file whose baselines this search made (and whose other gains it starts from).
+TABLE2_PATH = config_dir() / 'controller_table2.yaml'
 #: Control rates every candidate is flown at; the cost is the worst of them.
 RATES_HZ = (100.0, 250.0)
 #: Factors tried per sweep, relative to the best so far (1.0, the incumbent, is not re-run).
@@ -127,7 +130,7 @@ def tune(name: str, gains: dict | None = None, scenario: Scenario | None = None,
     (dict, float, int)
         The tuned gains (whole nested dict), their cost (m) and the evaluations used.
     """
-    gains = copy.deepcopy(gains if gains is not None else load_gains())
+    gains = copy.deepcopy(gains if gains is not None else load_gains(TABLE2_PATH))
     gains[name].update(copy.deepcopy(START_POINTS.get(name, {})))
     scenario = scenario if scenario is not None else undisturbed_paper_scenario()
     best_cost = tuning_cost(scenario, name, gains)
@@ -158,8 +161,9 @@ def main(argv: list[str] | None = None) -> int:
     """Command-line entry point: tune the chosen laws, print their sections as YAML."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--controller', default='all', choices=(*CONTROLLER_TYPES, 'all'))
-    parser.add_argument('--gains', default=None,
-                        help='controller param file for the gains not in START_POINTS')
+    parser.add_argument('--gains', default=str(TABLE2_PATH),
+                        help='controller param file for the gains not in START_POINTS '
+                             '(default config/controller_table2.yaml)')
     args = parser.parse_args(argv)
     names = [n for n in CONTROLLER_TYPES if n != 'anfitsmc'] if args.controller == 'all' \
         else [args.controller]
