@@ -432,9 +432,11 @@ def test_constant_torque_fault_is_carried_by_h_s_and_the_integral_takes_it_over(
                 initial_state={'position_m': [0.0, 0.0, 2.0]},
                 actuator_faults=[{'start_s': start_s, 'input': 'pitch_torque',
                                   'kind': 'constant', 'amplitude': fault_nm}])
-    log, diverged = run_closed_loop(scenario_from_dict(data), 'anfitsmc')
+    # Table 2's gains: the mechanism measured on the paper's own (h, integral, sigma_hat).
+    table2 = load_gains(config_dir() / 'controller_table2.yaml')
+    log, diverged = run_closed_loop(scenario_from_dict(data), 'anfitsmc', gains=table2)
     assert not diverged
-    g = load_gains()['anfitsmc']
+    g = table2['anfitsmc']
     iyy, h = VEHICLE.inertia_kgm2[1], g['h'][4]
     t = log.stamp_s
     s = log.surface[:, 4]

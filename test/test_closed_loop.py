@@ -67,6 +67,7 @@ def test_every_baseline_stays_bounded_on_the_disturbed_paper_scenario(name, rate
 # +0.088 N*m of pitch torque on the paper model and 8 % loss of motor 1 on the rigid body.
 MOTOR_LOSS = load_scenario(config_dir() / 'scenarios' / 'motor_loss.yaml')
 FAULT_TOLERANT = load_gains(config_dir() / 'controller_fault_tolerant.yaml')
+TABLE2 = load_gains(config_dir() / 'controller_table2.yaml')
 
 
 def paper_with_pitch_fault(fault_nm: float, rate_hz: float = 250.0):
@@ -84,17 +85,20 @@ def worst_error_after(log, start_s: float) -> float:
 
 def test_table2_pitch_fault_bound_is_the_documented_one():
     # Inside the documented bound the helix is kept...
-    log, diverged = run_closed_loop(paper_with_pitch_fault(0.075), 'anfitsmc')
+    log, diverged = run_closed_loop(paper_with_pitch_fault(0.075), 'anfitsmc', gains=TABLE2)
     assert not diverged
     assert worst_error_after(log, 5.0) < 1.0
     # ... and at the 0.33 N*m a 30 % motor loss amounts to, Table 2 is lost while the baselines
     # fly on. If this changes, re-measure and update docs/CONTROLLERS.md.
     scenario = paper_with_pitch_fault(0.33)
-    _, diverged = run_closed_loop(scenario, 'anfitsmc')
+    _, diverged = run_closed_loop(scenario, 'anfitsmc', gains=TABLE2)
     assert diverged, 'ANFITSMC (Table 2) now survives 0.33 N*m: the documented bound changed'
     for name in ('ftsmc', 'pid'):
-        log, diverged = run_closed_loop(scenario, name)
+        log, diverged = run_closed_loop(scenario, name, gains=TABLE2)
         assert not diverged and worst_error_after(log, 5.0) < 1.0, name
+    # The shipped (robustly tuned) ANFITSMC keeps that fault.
+    log, diverged = run_closed_loop(scenario, 'anfitsmc')
+    assert not diverged and worst_error_after(log, 5.0) < 1.0
 
 
 @pytest.mark.parametrize('rate_hz', [100.0, 250.0, 1000.0])
@@ -109,7 +113,7 @@ def test_fault_tolerant_gains_fly_the_motor_loss_at_every_rate(rate_hz):
 
 
 def test_fault_tolerant_gains_differ_from_table2_only_in_the_attitude_h():
-    shipped = load_gains()
+    shipped = TABLE2
     for section, values in shipped.items():
         if section != 'anfitsmc':
             assert FAULT_TOLERANT[section] == values, section

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from anfitsmc_ros.core.config import ConfigError, load_param_file
+from anfitsmc_ros.core.config import ConfigError, config_dir, load_param_file
 from anfitsmc_ros.core.controllers import (CONTROLLER_TYPES, GainError, default_gains_path,
                                            gain_rules, load_gains, make_controller,
                                            validate_gains)
@@ -32,8 +32,8 @@ TABLE_2 = {
 }
 
 
-def test_shipped_file_is_valid_and_anfitsmc_is_table_2():
-    gains = load_gains()
+def test_table2_file_is_valid_and_anfitsmc_is_table_2():
+    gains = load_gains(config_dir() / 'controller_table2.yaml')
     assert gains['controller_type'] == 'anfitsmc'
     for key, values in TABLE_2.items():
         assert gains['anfitsmc'][key] == [float(v) for v in values], key
@@ -45,6 +45,17 @@ def test_shipped_file_is_valid_and_anfitsmc_is_table_2():
     assert gains['allocation']['filter_damping'] == 0.9
     for name in CONTROLLER_TYPES:
         validate_gains(name, gains)
+
+
+def test_shipped_file_is_valid_and_keeps_what_was_not_searched():
+    shipped, table2 = load_gains(), load_gains(config_dir() / 'controller_table2.yaml')
+    assert shipped['controller_type'] == 'anfitsmc'
+    for name in CONTROLLER_TYPES:
+        validate_gains(name, shipped)
+    # The tuner searched eta, mu, h, lambda and the robust options; the rest is Table 2's.
+    for key in ('p', 'n', 'gamma', 'b', 'k_max', 'sigma_max', 'epsilon'):
+        assert shipped['anfitsmc'][key] == table2['anfitsmc'][key], key
+    assert shipped['allocation'] == table2['allocation']
 
 
 def test_every_parameter_in_the_file_has_a_rule_and_every_rule_a_parameter():
@@ -155,8 +166,8 @@ def test_rules_accept_their_boundaries_as_stated():
 
 
 def test_optional_gains_default_to_the_paper_and_are_checked_when_given():
-    gains = load_gains()
-    # Absent from config/controller.yaml (Table 2): filled in as off.
+    gains = load_gains(config_dir() / 'controller_table2.yaml')
+    # Absent from config/controller_table2.yaml (Table 2): filled in as off.
     assert gains['anfitsmc']['sigma_leakage'] == [0.0] * 6
     assert gains['anfitsmc']['k_leakage'] == [0.0] * 6
     assert gains['anfitsmc']['adaptation_deadzone'] == [0.0] * 6
