@@ -167,7 +167,7 @@ def test_report_numbers_equal_an_independent_computation_from_the_csv(campaign_r
         assert_allclose([float(row[k]) for k in ('min', 'p25', 'median', 'p75', 'max')],
                         expected, rtol=1e-5)
     # The laws differ here (a test that cannot tell them apart would prove little).
-    assert len({r['lost'] for r in rmse_rows}) > 1
+    assert len({(r['column'], r['median']) for r in rmse_rows}) == len(rmse_rows)
 
 
 def test_tolerated_fault_in_the_summary_the_report_and_by_hand_agree(campaign_run):

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from anfitsmc_ros.core.config import config_dir
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES, load_gains, make_controller
 from anfitsmc_ros.core.controllers import step as kernel_step
 from anfitsmc_ros.core.frames import euler_to_quat
@@ -19,6 +20,8 @@ from anfitsmc_ros.core.vehicle import load_vehicle
 
 VEHICLE = load_vehicle()
 GAINS = load_gains()
+# The paper's law as the numpy reference writes it (no leakage, no dead zone): Table 2's file.
+TABLE2 = load_gains(config_dir() / 'controller_table2.yaml')
 DT_S = 0.004
 
 
@@ -44,10 +47,10 @@ def call(controller, t_s, x, r, step_s):
 
 
 def test_anfitsmc_channel_against_the_law_written_with_numpy():
-    ctrl = make_controller('anfitsmc', VEHICLE, GAINS, DT_S)
+    ctrl = make_controller('anfitsmc', VEHICLE, TABLE2, DT_S)
     _, _, _, _, integral, k_hat, sigma_hat, _, _ = ctrl.kernel_args()
     integral[0], k_hat[0], sigma_hat[0] = 0.012, 0.05, 0.2
-    g = GAINS['anfitsmc']
+    g = TABLE2['anfitsmc']
     x = state_array([0.93, 0.0, 2.0], [0.38, 0.0, 0.0])
     r = reference_array([1.0, 0.0, 2.0], [0.5, 0.0, 0.0], [0.3, 0.0, 0.0])
     status, row, _ = call(ctrl, 0.0, x, r, DT_S)

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from anfitsmc_ros.core.batch import run_closed_loop
+from anfitsmc_ros.core.config import config_dir
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES, load_gains, make_controller
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT
 from anfitsmc_ros.core.scenario import flown_vehicle, load_scenario, scenario_path
@@ -35,11 +36,11 @@ class UpdateOnly:
         return self._controller.update(*args)
 
 
-def _both(scenario, name, stamps_ns=None, duration_s=None):
+def _both(scenario, name, stamps_ns=None, duration_s=None, gains=None):
     if duration_s is not None:
         scenario.duration_s = duration_s
     vehicle = load_vehicle()
-    gains = load_gains()
+    gains = load_gains() if gains is None else gains
     period_s = ns_to_s(scenario.control_period_ns)
     compiled = make_controller(name, flown_vehicle(scenario, vehicle), gains, period_s)
     python = make_controller(name, flown_vehicle(scenario, vehicle), gains, period_s)
@@ -79,7 +80,9 @@ def test_jittered_stamps_pause_for_filter_coefficients_and_match():
 
 
 def test_a_divergence_ends_both_loops_at_the_same_step():
+    # TSMC with the earlier gains (Table 2's file) loses the vehicle with a stuck motor.
     scenario = load_scenario(scenario_path('stuck_motor'))
-    (log, diverged), (log_py, diverged_py), _, _ = _both(scenario, 'tsmc')
+    table2 = load_gains(config_dir() / 'controller_table2.yaml')
+    (log, diverged), (log_py, diverged_py), _, _ = _both(scenario, 'tsmc', gains=table2)
     assert diverged and diverged_py and len(log) == len(log_py)
     np.testing.assert_array_equal(_stack(log), _stack(log_py))

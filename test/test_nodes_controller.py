@@ -306,7 +306,9 @@ def test_huge_finite_odometry_is_refused_and_the_last_command_held(peer, control
         assert messages.time_ns(peer.wrenches[-1].header.stamp) == k * PERIOD_NS
         assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), good, rtol=0, atol=0)
     peer.send(states[3], 5 * PERIOD_NS)
-    command, _ = _expected(core, trajectory, states[3], 5 * PERIOD_NS)
+    # Without the absurd samples the core's last stamp is the third's: a step of 3 periods.
+    command, _ = _expected(core, trajectory, states[3], 5 * PERIOD_NS,
+                           control_step_s(5 * PERIOD_NS, 2 * PERIOD_NS, PERIOD_NS))
     assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), command.inputs(), rtol=0,
                     atol=0)
     assert peer.spin_until(lambda: any(

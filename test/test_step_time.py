@@ -30,7 +30,9 @@ from anfitsmc_ros.core.types import ReferenceSample, VehicleState
 from anfitsmc_ros.core.vehicle import load_vehicle
 
 VEHICLE = load_vehicle()
-GAINS = load_gains()
+# Table 2's file: the independent integrals below are the paper's laws (no leakage, no dead
+# zone, which the shipped gains switch on).
+GAINS = load_gains(config_dir() / 'controller_table2.yaml')
 PAPER = load_yaml(config_dir() / 'scenarios' / 'paper.yaml')
 DURATION_S = 3.0
 
