@@ -291,6 +291,16 @@ def test_replay_flies_the_row_of_the_table(smoke_runs):
     assert 'phase1_rmse_position_m' in text.stdout and f'sample {sample}' in text.stdout
 
 
+def test_replay_of_a_sample_beyond_the_campaign_is_refused_naming_the_range():
+    result = _cli('--campaign', str(SMOKE), '--replay', '6')
+    assert result.returncode == 2
+    assert '--replay 6: the campaign has samples 0..5' in result.stderr
+    result = _cli('--campaign', str(SMOKE), '--controller', 'pid', '--replay', '6',
+                  '--samples', '7', '--json')
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)[0]['sample'] == 6
+
+
 def test_summary_has_the_documented_shape(smoke_runs):
     output, result = smoke_runs['single']
     summary = json.loads(result.stdout)

@@ -79,6 +79,10 @@ def main(argv: list[str] | None = None) -> int:
                    if v is not None}
         campaign = dataclasses.replace(campaign, **changes)
         if args.replay is not None:
+            if args.replay >= campaign.samples:
+                # A sample of a larger run than the file's: say so, and how to reach it.
+                parser.error(f'--replay {args.replay}: the campaign has samples 0..'
+                             f'{campaign.samples - 1} (--samples N reaches a larger run\'s)')
             return _replay(campaign, controllers, args.replay, args.json)
         return _run(campaign, controllers, args)
     except ValueError as err:  # ConfigError and GainError are ValueErrors naming file and key
