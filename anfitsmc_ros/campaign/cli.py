@@ -82,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.replay >= campaign.samples:
                 # A sample of a larger run than the file's: say so, and how to reach it.
                 parser.error(f'--replay {args.replay}: the campaign has samples 0..'
-                             f'{campaign.samples - 1} (--samples N reaches a larger run\'s)')
+                             f'{campaign.samples - 1} (--samples N reaches those of a larger run)')
             return _replay(campaign, controllers, args.replay, args.json)
         return _run(campaign, controllers, args)
     except ValueError as err:  # ConfigError and GainError are ValueErrors naming file and key
