@@ -26,7 +26,7 @@ import numpy as np
 from anfitsmc_ros.core.controllers import step as controller_kernel
 from anfitsmc_ros.core.controllers.base import InputRefused
 from anfitsmc_ros.core.frames import odometry_velocity, odometry_velocity_kernel
-from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SIZE, pack
+from anfitsmc_ros.core.internals import INTERNALS_SIZE, pack
 from anfitsmc_ros.core.jit import kernel
 from anfitsmc_ros.core.metrics import FlightLog, state_diverged, state_diverged_kernel
 from anfitsmc_ros.core.plant import Plant, advance_plant, make_plant, plant_state_kernel
@@ -40,8 +40,6 @@ from anfitsmc_ros.core.vehicle import VehicleParams, load_vehicle
 #: fly_kernel's outcome: flown to the end, diverged, or paused for a step the controller's
 #: command filters have no coefficients for yet (the caller prepares them and resumes).
 FLOWN, DIVERGED, NEEDS_FILTER_STEP = 0, 1, 2
-_INPUTS = sum(size for name, size in INTERNALS_LAYOUT[:-1])
-assert INTERNALS_LAYOUT[-1] == ('inputs', 4)
 
 
 def _reference_row(sample) -> list[float]:
@@ -117,7 +115,7 @@ def fly_kernel(plant_args: tuple, controller_args: tuple, odometry_args: tuple, 
         if status != controller_kernel.OK:
             return DIVERGED, k, last_ns, t_ns
         last_ns = stamp
-        inputs = rows[k, _INPUTS:_INPUTS + 4]
+        inputs = rows[k, controller_kernel.O_INPUTS:controller_kernel.O_INPUTS + 4]
         for i in range(4):
             if not np.isfinite(inputs[i]):
                 return DIVERGED, k + 1, last_ns, t_ns

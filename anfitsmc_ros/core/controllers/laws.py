@@ -145,19 +145,28 @@ def anfitsmc_advance(g: np.ndarray, robust: bool, dt_s: float, period_s: float,
 
 
 @kernel
-def tsmc_axis(g: np.ndarray, i: int, e: float, de: float, dd_ref: float, rate: float,
-              eps: float) -> tuple[float, float, int]:
-    """TSMC on channel ``i`` (tsmc.py)."""
-    qp = g[i, T_QP]
+def _terminal_powers(e: float, qp: float, eps: float) -> tuple[float, float, int]:
+    """``sig(e)^(q/p)`` and ``max(|e|, eps)^(q/p-1)`` of TSMC's and FTSMC's surfaces, checked.
+
+    The status is :func:`power_status` of the first power that Python's ``**`` refused.
+    """
     sig_e = sig(e, qp)
     status = power_status(e if e >= 0.0 else -e, sig_e)
     if status:
         return 0.0, 0.0, status
-    s = de + g[i, T_BETA] * sig_e
     floored = floored_power(e, qp - 1.0, eps)
-    status = power_status(max(abs(e), eps), floored)
+    return sig_e, floored, power_status(max(abs(e), eps), floored)
+
+
+@kernel
+def tsmc_axis(g: np.ndarray, i: int, e: float, de: float, dd_ref: float, rate: float,
+              eps: float) -> tuple[float, float, int]:
+    """TSMC on channel ``i`` (tsmc.py)."""
+    qp = g[i, T_QP]
+    sig_e, floored, status = _terminal_powers(e, qp, eps)
     if status:
         return 0.0, 0.0, status
+    s = de + g[i, T_BETA] * sig_e
     a = (dd_ref + g[i, T_BETA] * qp * floored * de
          + g[i, T_K] * math.tanh(s / g[i, T_B]) + g[i, DRAG] * rate)
     return a, s, 0
@@ -168,15 +177,10 @@ def ftsmc_axis(g: np.ndarray, i: int, e: float, de: float, dd_ref: float, rate: 
                eps: float) -> tuple[float, float, int]:
     """FTSMC on channel ``i`` (ftsmc.py)."""
     qp = g[i, F_QP]
-    sig_e = sig(e, qp)
-    status = power_status(e if e >= 0.0 else -e, sig_e)
+    sig_e, floored, status = _terminal_powers(e, qp, eps)
     if status:
         return 0.0, 0.0, status
     s = de + g[i, F_ALPHA] * e + g[i, F_BETA] * sig_e
-    floored = floored_power(e, qp - 1.0, eps)
-    status = power_status(max(abs(e), eps), floored)
-    if status:
-        return 0.0, 0.0, status
     sig_s = sig(s, g[i, F_R])
     status = power_status(s if s >= 0.0 else -s, sig_s)
     if status:
