@@ -113,15 +113,21 @@ def euler_rates_of_body_rates(roll_rad: float, pitch_rad: float, p_radps: float,
 def body_rates_from_euler_rates(euler_rad: np.ndarray,
                                 euler_rates_radps: np.ndarray) -> np.ndarray:
     """Body rates (p, q, r) from ZYX Euler-angle rates."""
-    roll, pitch, _ = euler_rad
-    droll, dpitch, dyaw = euler_rates_radps
-    sr, cr = math.sin(roll), math.cos(roll)
-    sp, cp = math.sin(pitch), math.cos(pitch)
-    return np.array([
-        droll - dyaw * sp,
-        dpitch * cr + dyaw * cp * sr,
-        -dpitch * sr + dyaw * cp * cr,
-    ])
+    roll, pitch, _ = (float(v) for v in euler_rad)
+    droll, dpitch, dyaw = (float(v) for v in euler_rates_radps)
+    return np.array(body_rates_of_euler_rates(roll, pitch, droll, dpitch, dyaw))
+
+
+@kernel
+def body_rates_of_euler_rates(roll_rad: float, pitch_rad: float, droll_radps: float,
+                              dpitch_radps: float,
+                              dyaw_radps: float) -> tuple[float, float, float]:
+    """Body rates (p, q, r) from ZYX Euler-angle rates, as floats (compiled kernel)."""
+    sr, cr = math.sin(roll_rad), math.cos(roll_rad)
+    sp, cp = math.sin(pitch_rad), math.cos(pitch_rad)
+    return (droll_radps - dyaw_radps * sp,
+            dpitch_radps * cr + dyaw_radps * cp * sr,
+            -dpitch_radps * sr + dyaw_radps * cp * cr)
 
 
 @kernel

@@ -34,7 +34,8 @@ from anfitsmc_ros.core.dynamics import (F_LAG, F_MODEL, MODEL_PAPER, MODEL_RIGID
                                         P_C, P_D, P_K, P_W_SQ_MAX, P_W_SQ_MIN,
                                         RIGID_BODY_INPUT_SIZE, RIGID_BODY_STATE_SIZE, RK4_ROWS,
                                         F_X_LAYOUT, model_params, rk4_rows)
-from anfitsmc_ros.core.frames import euler_rates_from_body_rates, quat_normalize, quat_to_euler
+from anfitsmc_ros.core.frames import (body_rates_of_euler_rates, euler_rates_from_body_rates,
+                                      quat_normalize, quat_of_euler, quat_to_euler)
 from anfitsmc_ros.core.jit import hot_kernel, kernel
 from anfitsmc_ros.core.mixer import hover_motor_speed_radps, unmix_kernel
 from anfitsmc_ros.core.scenario import (MODELS, MotorFault, PlantEffects, Scenario, Schedule,
@@ -207,19 +208,8 @@ def plant_state_kernel(model: int, x: np.ndarray, out: np.ndarray) -> None:
     if math.isinf(roll) or math.isinf(pitch) or math.isinf(yaw):
         out[6:] = math.nan      # Python's math.cos(inf) raises there
         return
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    out[6] = cr * cp * cy + sr * sp * sy
-    out[7] = sr * cp * cy - cr * sp * sy
-    out[8] = cr * sp * cy + sr * cp * sy
-    out[9] = cr * cp * sy - sr * sp * cy
-    droll, dpitch, dyaw = x[9], x[10], x[11]
-    sr, cr = math.sin(roll), math.cos(roll)
-    sp, cp = math.sin(pitch), math.cos(pitch)
-    out[10] = droll - dyaw * sp
-    out[11] = dpitch * cr + dyaw * cp * sr
-    out[12] = -dpitch * sr + dyaw * cp * cr
+    out[6], out[7], out[8], out[9] = quat_of_euler(roll, pitch, yaw)
+    out[10], out[11], out[12] = body_rates_of_euler_rates(roll, pitch, x[9], x[10], x[11])
 
 
 class Plant:
