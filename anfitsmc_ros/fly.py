@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Sequence
 
 from anfitsmc_ros.campaign.replay import replay_case, write_case
-from anfitsmc_ros.core.controllers import CONTROLLER_TYPES
+from anfitsmc_ros.core.controllers import CONTROLLER_TYPES, load_gains
 from anfitsmc_ros.core.metrics import json_safe
 from anfitsmc_ros.core.scenario import load_scenario, scenario_path
 from anfitsmc_ros.core.warm import compile_kernels
@@ -93,6 +93,11 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     replay.add_argument('--samples', type=int, default=None, metavar='N',
                         help='with --campaign: samples of the run ID comes from (default the '
                         "campaign file's; it only bounds ID)")
+    parser.add_argument('--gains', default=None, metavar='FILE',
+                        help="the controller's param file in place of config/controller.yaml "
+                             '(e.g. config/controller_table2.yaml, or one with '
+                             'allocation.odometry_delay_s for late odometry); not with --campaign '
+                             'or --mavlink')
     parser.add_argument('--real-time', action='store_true',
                         help='plant (with --mavlink: the vehicle sim and the bridge) on the wall '
                              'clock at real-time factor 1 instead of lockstep')
@@ -183,6 +188,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.campaign, args.replay, seed=args.seed, samples=args.samples)
         scenario_file = None if case else scenario_path(args.scenario).resolve()
         scenario = None if case else load_scenario(scenario_file)
+        gains_file = None
+        if args.gains is not None:
+            if case is not None or args.mavlink:
+                raise ValueError('--gains flies a simulated --scenario: a --campaign replay '
+                                 'takes its gains from the campaign, --mavlink from config/')
+            gains_file = Path(args.gains).resolve()
+            load_gains(gains_file)      # a bad file fails here, named, before any node
     except ValueError as err:       # ConfigError names the file and the key
         print(f'fly: error: {err}', file=sys.stderr)
         return EXIT_USAGE
@@ -194,6 +206,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     run = {'scenario': scenario.name if case is None else case.scenario_data['name'],
            'scenario_file': str(scenario_file), 'mode': mode, 'controllers': controllers,
            'flights': {}}
+    if gains_file is not None:
+        run['gains_file'] = str(gains_file)
     if case is not None:
         run['campaign'] = {'file': str(Path(args.campaign).resolve()),
                            'name': case.campaign.name, 'seed': case.campaign.seed,
@@ -247,7 +261,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                                        max_error_m=args.max_error_m,
                                        vehicle_file=None if files is None
                                        else files.vehicle_file,
-                                       gains_file=None if files is None else files.gains_file))
+                                       gains_file=gains_file if files is None
+                                       else files.gains_file))
             print_summary(results[-1])
     except BridgeGaveUp as err:
         print(f'fly: error: {err}', file=sys.stderr)

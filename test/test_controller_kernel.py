@@ -3,6 +3,7 @@
 """The compiled controller kernel (core.controllers.step) called as a compiled loop calls it."""
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -48,7 +49,7 @@ def call(controller, t_s, x, r, step_s):
 
 def test_anfitsmc_channel_against_the_law_written_with_numpy():
     ctrl = make_controller('anfitsmc', VEHICLE, TABLE2, DT_S)
-    _, _, _, _, integral, k_hat, sigma_hat, _, _ = ctrl.kernel_args()
+    _, _, _, _, integral, k_hat, sigma_hat, _, _, _, _ = ctrl.kernel_args()
     integral[0], k_hat[0], sigma_hat[0] = 0.012, 0.05, 0.2
     g = TABLE2['anfitsmc']
     x = state_array([0.93, 0.0, 2.0], [0.38, 0.0, 0.0])
@@ -90,6 +91,10 @@ def test_the_row_is_the_packed_command_of_update(name):
     assert called.integral == flown.integral
 
 
+#: Where the counters are in kernel_args().
+COUNTERS = 8
+
+
 def _law_arrays(controller) -> list[np.ndarray]:
     return [np.array(a, copy=True) for a in controller.kernel_args()[1:]]
 
@@ -107,11 +112,14 @@ REFUSED = [
 ]
 
 
+@pytest.mark.parametrize('delay_s', [0.0, 0.012], ids=['odometry_now', 'predicted'])
 @pytest.mark.parametrize('name', CONTROLLER_TYPES)
 @pytest.mark.parametrize('what, x, r, step_s, expected', REFUSED, ids=[c[0] for c in REFUSED])
 def test_a_refusal_leaves_every_state_array_and_the_output_unchanged(name, what, x, r, step_s,
-                                                                     expected):
-    ctrl = make_controller(name, VEHICLE, GAINS, DT_S)
+                                                                     expected, delay_s):
+    gains = copy.deepcopy(GAINS)
+    gains['allocation']['odometry_delay_s'] = delay_s
+    ctrl = make_controller(name, VEHICLE, gains, DT_S)
     good_x = state_array([2.9, 0.1, 1.8], [0.2, -0.1, 0.3], (0.05, -0.03, 0.2))
     good_r = reference_array([3.0, 0.0, 2.0], [0.0, 3.0, 0.0])
     for k in range(5):
@@ -143,18 +151,22 @@ def test_a_held_step_answers_counts_and_changes_no_state():
     status, row, _ = call(ctrl, 1.0, x, r, 3.5 * DT_S)
     assert status == kernel_step.OK and np.all(np.isfinite(row))
     after = _law_arrays(ctrl)
-    assert after[-1][0] == before[-1][0] + 1 == ctrl.steps_held
-    for a, b in zip(before[:-1], after[:-1]):
-        assert np.array_equal(a, b, equal_nan=True)
+    held = COUNTERS - 1         # _law_arrays leaves out the law code
+    assert after[held][kernel_step.N_HELD] == before[held][kernel_step.N_HELD] + 1 \
+        == ctrl.steps_held
+    for i, (a, b) in enumerate(zip(before, after)):
+        assert i == held or np.array_equal(a, b, equal_nan=True)
 
 
 @kernel
 def _compiled_flight(law, axis_gains, constants, filter_coefficients, integral, k_hat,
-                     sigma_hat, filters, counters, x, r, step_s, steps, rows, quats):
+                     sigma_hat, filters, counters, history, observer, x, r, step_s, steps, rows,
+                     quats):
     for k in range(steps):
         status = kernel_step.controller_step(law, axis_gains, constants, filter_coefficients,
                                              integral, k_hat, sigma_hat, filters, counters,
-                                             k * step_s, x, r, step_s, rows[k], quats[k])
+                                             history, observer, k * step_s, x, r, step_s,
+                                             rows[k], quats[k])
         if status != 0:
             return status
     return 0

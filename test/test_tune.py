@@ -42,7 +42,8 @@ def tiny_campaign_data(path: Path, samples: int = 2) -> dict:
     for key in ('plant', 'sensing'):
         del data['overrides'][key]
     data['vary'] = [q for q in data['vary']
-                    if not str(q['at']).startswith(('plant.', 'sensing.'))]
+                    if not any(str(at).startswith(('plant.', 'sensing.', 'controller.'))
+                               for at in (q['at'] if isinstance(q['at'], list) else [q['at']]))]
     data['overrides']['duration_s'] = 1.5
     data['overrides']['phases'] = [[0.0, 0.5], [0.5, 1.5]]
     for quantity in data['vary']:

@@ -16,7 +16,7 @@ import os
 import numpy as np
 
 from anfitsmc_ros.campaign.columns import OUTCOME_COLUMNS, PHASE_METRICS, phase_column
-from anfitsmc_ros.campaign.spec import Campaign, parse_path, set_path
+from anfitsmc_ros.campaign.spec import Campaign, is_controller_path, parse_path, set_path
 from anfitsmc_ros.core.batch import run_closed_loop
 from anfitsmc_ros.core.config import ConfigError
 from anfitsmc_ros.core.controllers import default_gains_path, load_gains
@@ -46,14 +46,29 @@ def sample_mapping(campaign: Campaign, sample_id: int) -> tuple[dict, dict]:
     """Return the scenario mapping of one sample (not validated) and its draws.
 
     The mapping is the campaign's base scenario with each drawn value set where its quantity
-    says: what a scenario file of this case holds (``fly --campaign FILE --replay ID``).
+    says: what a scenario file of this case holds (``fly --campaign FILE --replay ID``). The
+    values drawn for the controller's gains go in through :func:`sample_gains`.
     """
     draws = draw_sample(campaign, sample_id)
     data = copy.deepcopy(campaign.base)
     for quantity in campaign.vary:
         for text in quantity.at:
-            set_path(data, parse_path(text), draws[quantity.name])
+            path = parse_path(text)
+            if not is_controller_path(path):
+                set_path(data, path, draws[quantity.name])
     return data, draws
+
+
+def sample_gains(campaign: Campaign, draws: dict, gains: dict) -> dict:
+    """Return ``gains`` with the drawn values at the ``controller.`` paths (a copy if any)."""
+    out = gains
+    for quantity in campaign.vary:
+        for text in quantity.at:
+            path = parse_path(text)
+            if is_controller_path(path):
+                out = copy.deepcopy(gains) if out is gains else out
+                set_path(out, path[1:], draws[quantity.name])
+    return out
 
 
 def sample_scenario(campaign: Campaign, sample_id: int) -> tuple[Scenario, dict]:
@@ -108,7 +123,8 @@ def fly_case(campaign: Campaign, controller: str, sample_id: int,
     """Fly one sample with one controller through the batch simulator; the table row.
 
     ``gains`` (the controller node's nested parameters, as :func:`load_gains` returns them)
-    replaces the campaign's gains file: the tuner flies its candidates this way.
+    replaces the campaign's gains file: the tuner flies its candidates this way. Either way the
+    draws at ``controller.`` paths go into them (:func:`sample_gains`).
 
     Returns
     -------
@@ -120,6 +136,7 @@ def fly_case(campaign: Campaign, controller: str, sample_id: int,
     vehicle = _load_once(load_vehicle, campaign.vehicle_path, default_vehicle_path())
     if gains is None:   # validated and never changed by the flight, but a copy all the same
         gains = copy.deepcopy(_load_once(load_gains, campaign.gains_path, default_gains_path()))
+    gains = sample_gains(campaign, draws, gains)
     log, diverged = run_closed_loop(scenario, controller, vehicle, gains)
     error_m = log.position_error_m()
     end_time_s = float(log.stamp_s[-1]) if len(log) else 0.0

@@ -4,9 +4,10 @@
 
 :func:`~anfitsmc_ros.campaign.outcome.fly_case` flies three things: the drawn scenario, the
 vehicle the controller believes (the campaign's ``vehicle:`` file, else config/vehicle.yaml)
-and the gains (its ``gains:`` file, else config/controller.yaml). :func:`write_case` writes
-them as a scenario file and, where the campaign names its own, as the param files the
-controller and plant_sim nodes read in place of config/vehicle.yaml and config/controller.yaml.
+and the gains (its ``gains:`` file, else config/controller.yaml, with the values drawn at
+``controller.`` paths). :func:`write_case` writes them as a scenario file and, where the
+campaign names its own or draws into the gains, as the param files the controller and
+plant_sim nodes read in place of config/vehicle.yaml and config/controller.yaml.
 Everything the draws may change lives in the scenario (plant vehicle scale, plant effects,
 sensing, disturbances, faults, the ``vehicle:`` values of both sides): plant_sim and reference
 read it whole, and fly gives the controller its ``vehicle:`` values. So a lockstep flight of the
@@ -23,8 +24,8 @@ from pathlib import Path
 
 import yaml
 
-from anfitsmc_ros.campaign.outcome import sample_mapping, sample_scenario
-from anfitsmc_ros.campaign.spec import Campaign, load_campaign
+from anfitsmc_ros.campaign.outcome import sample_gains, sample_mapping, sample_scenario
+from anfitsmc_ros.campaign.spec import Campaign, is_controller_path, load_campaign, parse_path
 from anfitsmc_ros.core.config import load_yaml
 from anfitsmc_ros.core.controllers import load_gains
 from anfitsmc_ros.core.vehicle import VehicleParams, load_vehicle
@@ -42,7 +43,8 @@ class ReplayCase:
     draws: dict
     scenario_data: dict                 # the scenario mapping, as its file will hold it
     vehicle: VehicleParams | None       # the campaign's vehicle file, None: config/vehicle.yaml
-    gains: dict | None                  # the campaign's gains file, None: config/controller.yaml
+    gains: dict | None                  # the campaign's gains file with the draws at
+    #                                     controller. paths; None: config/controller.yaml
 
 
 @dataclass(frozen=True)
@@ -84,6 +86,9 @@ def replay_case(campaign_file: str | Path, sample_id: int, seed: int | None = No
                            f'{campaign.seed} ({base})')
     vehicle = None if campaign.vehicle_path is None else load_vehicle(campaign.vehicle_path)
     gains = None if campaign.gains_path is None else load_gains(campaign.gains_path)
+    if any(is_controller_path(parse_path(text)) for q in campaign.vary for text in q.at):
+        # Draws that go into the gains: the case has its own gains file.
+        gains = sample_gains(campaign, draws, load_gains(campaign.gains_path))
     return ReplayCase(campaign=campaign, sample_id=sample_id, draws=draws, scenario_data=data,
                       vehicle=vehicle, gains=gains)
 
@@ -113,8 +118,9 @@ def write_case(case: ReplayCase, folder: Path) -> ReplayFiles:
         _check_read_back(vehicle_file, {'vehicle': load_vehicle(vehicle_file).to_mapping()},
                          {'vehicle': case.vehicle.to_mapping()})
     if case.gains is not None:
+        source = campaign.gains_path or 'config/controller.yaml'
         gains_file = _write(folder / GAINS_FILE,
-                            [*header, f'The gains of {campaign.gains_path}'],
+                            [*header, f'The gains of {source} with the draws'],
                             {'/**/controller': {'ros__parameters': case.gains}})
         _check_read_back(gains_file, load_gains(gains_file), case.gains)
     return ReplayFiles(scenario_file, vehicle_file, gains_file)

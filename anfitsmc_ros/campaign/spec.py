@@ -15,9 +15,13 @@ A campaign file (``config/campaigns/*.yaml``, docs/CAMPAIGNS.md) is a YAML mappi
          distribution: uniform, low: 4.0, high: 6.0}
 
 Each varied quantity sets one number (or several, ``at`` is a list) of the scenario mapping,
-addressed as ``key.key[index]``. Distributions: ``uniform {low, high}``, ``normal {mean, std,
-low, high}`` (truncated to [low, high]), ``choice {values, weights (optional)}``, ``integer
-{low, high}`` (each integer of [low, high] equally likely: a noise seed), ``fixed {value}``.
+addressed as ``key.key[index]``, or of the controller's gains, addressed from ``controller.``
+(``controller.allocation.odometry_delay_s``: the nested parameters of the gains file, which
+the controller flies the sample with; the same draw at ``sensing.delay_s`` and there is a
+flight stack that knows its odometry's latency). Distributions: ``uniform {low, high}``,
+``normal {mean, std, low, high}`` (truncated to [low, high]), ``choice {values, weights
+(optional)}``, ``integer {low, high}`` (each integer of [low, high] equally likely: a noise
+seed), ``fixed {value}``.
 Every malformed file fails at load with a ConfigError naming the file and the key.
 """
 from __future__ import annotations
@@ -33,6 +37,7 @@ import numpy as np
 from anfitsmc_ros.campaign.columns import OUTCOME_COLUMNS, PHASE_PREFIX
 from anfitsmc_ros.core.config import (ConfigError, get_number, load_yaml, named_document,
                                       reject_unknown_keys)
+from anfitsmc_ros.core.controllers import GainError, load_gains, validate_section
 from anfitsmc_ros.core.plant import make_plant
 from anfitsmc_ros.core.scenario import Scenario, scenario_from_dict
 from anfitsmc_ros.core.vehicle import load_vehicle
@@ -58,6 +63,8 @@ _PATH = re.compile(r'[A-Za-z_]\w*(\[\d+\])*(\.[A-Za-z_]\w*(\[\d+\])*)*\Z')
 _PATH_TOKEN = re.compile(r'([A-Za-z_]\w*)|\[(\d+)\]')
 # A truncated normal is drawn by rejection; below this mass in [low, high] it would spin.
 _MIN_NORMAL_MASS = 1e-3
+#: The first key of a path into the controller's gains instead of the scenario.
+CONTROLLER_ROOT = 'controller'
 
 
 @dataclass(frozen=True)
@@ -140,6 +147,11 @@ def first_disturbance_s(scenario: Scenario) -> float:
     return min(starts) if starts else 0.0
 
 
+def is_controller_path(path: tuple[str | int, ...]) -> bool:
+    """Whether a parsed ``at`` path addresses the controller's gains (``controller.<section>``)."""
+    return path[0] == CONTROLLER_ROOT
+
+
 def parse_path(text: str) -> tuple[str | int, ...]:
     """Split ``'disturbances[0].amplitude'`` into ``('disturbances', 0, 'amplitude')``.
 
@@ -205,7 +217,11 @@ def campaign_from_dict(data: dict, source: str | Path) -> Campaign:
     base.update(copy.deepcopy(overrides))
     nominal = _build(base, source, 'overrides', vehicle_path)
     success = _success(data.get('success', {}), source)
-    vary = _quantities(data['vary'], base, source)
+    try:
+        gains = load_gains(gains_path)
+    except ConfigError as err:
+        raise ConfigError(source, 'gains', f'{err}') from err
+    vary = _quantities(data['vary'], base, gains, source)
     campaign = Campaign(name=name, source=source, scenario_path=scenario_path, base=base,
                         vary=vary, success=success, samples=samples, seed=seed,
                         phases=tuple(nominal.phases), description=description,
@@ -215,8 +231,15 @@ def campaign_from_dict(data: dict, source: str | Path) -> Campaign:
     for index, quantity in enumerate(vary):
         for value in quantity.extremes():
             data_at_edge = copy.deepcopy(base)
+            gains_at_edge = copy.deepcopy(gains)
             for text in quantity.at:
-                set_path(data_at_edge, parse_path(text), value)
+                path = parse_path(text)
+                if is_controller_path(path):
+                    set_path(gains_at_edge, path[1:], value)
+                    _check_section(gains_at_edge, path[1], source, f'vary[{index}]',
+                                   f'{quantity.name} = {value!r} ')
+                else:
+                    set_path(data_at_edge, path, value)
             _build(data_at_edge, source, f'vary[{index}]', vehicle_path,
                    f'{quantity.name} = {value!r} ')
     return campaign
@@ -258,6 +281,14 @@ def _build(data: dict, source: str, key: str, vehicle_path: str | None,
     return scenario
 
 
+def _check_section(gains: dict, section, source: str, key: str, what: str) -> None:
+    """Validate the gains section a varied value went into; a ConfigError names ``key``."""
+    try:
+        validate_section(section, gains[section])
+    except GainError as err:
+        raise ConfigError(source, key, f'{what}gives invalid gains: {err}') from err
+
+
 def _success(spec, source: str) -> SuccessRule:
     if not isinstance(spec, dict):
         raise ConfigError(source, 'success', 'must be a mapping')
@@ -274,7 +305,7 @@ def _success(spec, source: str) -> SuccessRule:
     return SuccessRule(bound, from_s)
 
 
-def _quantities(entries, base: dict, source: str) -> tuple[Quantity, ...]:
+def _quantities(entries, base: dict, gains: dict, source: str) -> tuple[Quantity, ...]:
     if not isinstance(entries, list) or not entries:
         raise ConfigError(source, 'vary', 'must be a non-empty list of varied quantities')
     quantities: list[Quantity] = []
@@ -282,14 +313,14 @@ def _quantities(entries, base: dict, source: str) -> tuple[Quantity, ...]:
         key = f'vary[{index}]'
         if not isinstance(entry, dict):
             raise ConfigError(source, key, 'must be a mapping')
-        quantity = _quantity(entry, key, base, source)
+        quantity = _quantity(entry, key, base, gains, source)
         if any(q.name == quantity.name for q in quantities):
             raise ConfigError(source, f'{key}.name', f'{quantity.name!r} is named twice')
         quantities.append(quantity)
     return tuple(quantities)
 
 
-def _quantity(entry: dict, key: str, base: dict, source: str) -> Quantity:
+def _quantity(entry: dict, key: str, base: dict, gains: dict, source: str) -> Quantity:
     distribution = entry.get('distribution')
     if distribution not in DISTRIBUTIONS:
         raise ConfigError(source, f'{key}.distribution',
@@ -322,12 +353,20 @@ def _quantity(entry: dict, key: str, base: dict, source: str) -> Quantity:
                               f'got {text!r}')
         try:
             path = parse_path(text)
-            set_path(copy.deepcopy(base), path, 0.0)
+            if is_controller_path(path):
+                if len(path) < 3:
+                    raise ValueError(f'{text!r}: a path into the gains names a section and a '
+                                     'parameter (controller.allocation.odometry_delay_s)')
+                set_path(copy.deepcopy(gains), path[1:], 0.0)
+            else:
+                set_path(copy.deepcopy(base), path, 0.0)
         except ValueError as err:
             raise ConfigError(source, where, str(err)) from err
         except KeyError as err:
-            raise ConfigError(source, where, f'{text!r}: the scenario (with the overrides) has '
-                              f'no {err.args[0]}') from err
+            owner = ('the gains file' if is_controller_path(path)
+                     else 'the scenario (with the overrides)')
+            raise ConfigError(source, where, f'{text!r}: {owner} has no '
+                              f'{err.args[0]}') from err
     params = _params(entry, distribution, key, source)
     fault = entry.get('fault')
     if fault is not None and fault not in FAULT_DIRECTIONS:

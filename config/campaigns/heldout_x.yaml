@@ -112,8 +112,10 @@ vary:
     low: 0.0
     high: 0.9
   - name: odometry_delay_s
-    unit: s (whole control periods at 250 Hz)
-    at: sensing.delay_s
+    unit: s (whole control periods at 250 Hz; the controller is told it and predicts over it)
+    at:
+      - sensing.delay_s
+      - controller.allocation.odometry_delay_s
     distribution: choice
     values: [0.0, 0.004, 0.008, 0.012, 0.016, 0.02]
     fault: increasing

@@ -175,7 +175,13 @@ class ControllerBase:
         self._k_hat = np.zeros(6)
         self._sigma_hat = np.zeros(6)
         self._filters = np.zeros((2, len(STATE_COLUMNS)))
-        self._counters = np.zeros(1, dtype=np.int64)
+        self._counters = np.zeros(step.COUNTERS_SIZE, dtype=np.int64)
+        #: The odometry's latency the update predicts over (s; allocation.odometry_delay_s).
+        self.odometry_delay_s = float(alloc['odometry_delay_s'])
+        # The inputs sent over the last delay and one period more (step.predict_state,
+        # step.observe_bias), one row per update, and the bias observer's states.
+        self._history = np.zeros((math.ceil(self.odometry_delay_s / dt_s - 1e-9) + 1, 4))
+        self._observer = np.zeros((2, 6))
         self._axis_gains = np.zeros((6, laws.GAIN_COLUMNS))
         self._axis_gains[:, laws.DRAG] = self._nominal_drag
         constants = {
@@ -188,7 +194,8 @@ class ControllerBase:
             **{f'scale_{axis}': j for axis, j in zip(AXES, self._scale)},
             'thrust_coeff_n_s2': rotor[0], 'arm_length_m': rotor[1],
             'torque_coeff_nm_s2': rotor[2], 'rotor_azimuth_rad': rotor[3], 'w2_min': rotor[4],
-            'w2_max': rotor[5], 'period_s': dt_s, 'max_step_s': self.max_step_s, 'robust': 0.0}
+            'w2_max': rotor[5], 'period_s': dt_s, 'max_step_s': self.max_step_s, 'robust': 0.0,
+            'odometry_delay_s': alloc['odometry_delay_s']}
         self._constants = np.array([float(constants[key]) for key in step.CONSTANT_NAMES])
         wn, zeta = alloc['filter_natural_frequency_radps'], alloc['filter_damping']
         #: Command filters of the desired roll and pitch (value, rate, acceleration after a
@@ -201,7 +208,8 @@ class ControllerBase:
         # Both filters have the same coefficients: the kernel reads the roll filter's rows.
         self._kernel_args = (self.law_code, self._axis_gains, self._constants,
                              self.roll_filter.coefficients, self._integral, self._k_hat,
-                             self._sigma_hat, self._filters, self._counters)
+                             self._sigma_hat, self._filters, self._counters, self._history,
+                             self._observer)
         self._row = np.zeros(INTERNALS_SIZE)
         self._quat = np.zeros(4)
         self._state_in = np.zeros(13)
@@ -219,21 +227,28 @@ class ControllerBase:
     @property
     def steps_held(self) -> int:
         """Updates whose step exceeded max_step_s: answered, states held (never reset)."""
-        return int(self._counters[0])
+        return int(self._counters[step.N_HELD])
 
     def kernel_args(self) -> tuple:
         """Return the leading arguments of ``step.controller_step`` for this controller.
 
         ``(law, axis_gains, constants, filter_coefficients, integral, k_hat, sigma_hat,
-        filters, counters)``: the states are this object's own arrays, mutated in place by
-        the kernel; the same tuple serves the whole life of the controller (reset() and the
-        filter coefficients for another step length write into the same arrays).
+        filters, counters, history, observer)``: the states are this object's own arrays,
+        mutated in place by the kernel; the same tuple serves the whole life of the controller
+        (reset() and the filter coefficients for another step length write into the same
+        arrays).
         """
         return self._kernel_args
 
     def reset(self) -> None:
-        """Zero the integrals, restart the command filters, reset the estimates."""
+        """Zero the integrals, restart the filters and estimates, forget the inputs sent.
+
+        The prediction (allocation.odometry_delay_s) then starts from the odometry alone.
+        """
         self._integral[:] = 0.0
+        self._history[:] = 0.0
+        self._observer[:] = 0.0
+        self._counters[step.N_STORED:] = 0
         self.roll_filter.reset()
         self.pitch_filter.reset()
         self._reset_estimates()

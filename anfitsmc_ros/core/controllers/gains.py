@@ -29,6 +29,9 @@ N_AXES = len(AXES)
 #: Largest magnitude any gain may have: beyond it a value is a typo or an overflow in waiting
 #: (``h = 1e300`` times a surface of 1e9 is inf), never a tuning.
 GAIN_MAGNITUDE_MAX = 1e6
+#: Longest odometry latency a controller predicts over (s): beyond 0.1 s a model-based
+#: prediction of a multirotor with unmodelled faults is a guess, not a compensation.
+MAX_PREDICTION_S = 0.1
 
 
 class GainError(ValueError):
@@ -195,6 +198,11 @@ _RULES: dict[str, dict[str, GainRule]] = {
             'anti_windup_per_channel', 'anti-windup: 0 holds the x, y, z integrals together on '
             'a thrust or tilt clamp (the paper), 1 holds x, y on either and z on the thrust only',
             choices=(0.0, 1.0), default=0.0),
+        'odometry_delay_s': _scalar(
+            'odometry_delay_s', "the odometry's known latency: each update first predicts "
+            'the state this far forward with the commands sent meanwhile (s; 0 = none)',
+            lower=0.0, upper=MAX_PREDICTION_S, lower_closed=True, upper_closed=True,
+            default=0.0),
     },
 }
 

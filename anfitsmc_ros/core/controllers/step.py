@@ -8,10 +8,13 @@
                              out_row, out_quat)
 
 ``kernel_args()`` is ``(law, axis_gains, constants, filter_coefficients, integral, k_hat,
-sigma_hat, filters, counters)``: the law code (laws.ANFITSMC ...), the (6, GAIN_COLUMNS) gain
-table, the CONSTANT_NAMES vector, the command filters' (2, 9) coefficient rows, and the states
-the kernel mutates in place: the error integrals (6), the estimates (6, 6; zeros for a law that
-does not adapt), the two filters (2, 4: roll, pitch) and ``counters`` (int64: steps held).
+sigma_hat, filters, counters, history)``: the law code (laws.ANFITSMC ...), the
+(6, GAIN_COLUMNS) gain table, the CONSTANT_NAMES vector, the command filters' (2, 9) coefficient
+rows, and the states the kernel mutates in place: the error integrals (6), the estimates (6, 6;
+zeros for a law that does not adapt), the two filters (2, 4: roll, pitch), ``counters``
+(int64, COUNTERS_SIZE: steps held, and the history's fill and next row) and ``history``
+(rows, 4): a ring of the last inputs sent, which :func:`predict_state` flies the odometry
+forward with when ``odometry_delay_s`` > 0.
 ``state`` (13) is position, velocity (world, as odometry carries it), quaternion wxyz, body
 rates; ``reference`` (12) is position, velocity, acceleration, yaw, yaw rate, yaw acceleration;
 ``step_s`` the time since the last update (the period for a first update). It writes the
@@ -28,6 +31,16 @@ import numpy as np
 from anfitsmc_ros.core.controllers import laws
 from anfitsmc_ros.core.controllers.allocation import allocate, limit_torques
 from anfitsmc_ros.core.controllers.command_filter import filter_step
+from anfitsmc_ros.core.controllers.layout import (CONSTANT_NAMES, COUNTERS_SIZE, C_DELAY, C_EPS,
+                                                  C_GRAVITY, C_GYRO_PITCH, C_GYRO_ROLL,
+                                                  C_GYRO_YAW, C_MASS, C_MAX_STEP, C_PERIOD,
+                                                  C_PER_CHANNEL, C_ROBUST, C_ROTOR_AZIMUTH,
+                                                  C_ROTOR_C, C_ROTOR_D, C_ROTOR_K, C_SCALE_PITCH,
+                                                  C_SCALE_ROLL, C_SCALE_YAW, C_THRUST_MAX,
+                                                  C_THRUST_MIN, C_TILT_MAX, C_VERTICAL_FLOOR,
+                                                  C_W2_MAX, C_W2_MIN, N_HELD, N_NEXT, N_OBSERVED,
+                                                  N_STORED)
+from anfitsmc_ros.core.controllers.prediction import observe_bias, predict_state
 from anfitsmc_ros.core.frames import (euler_of_quat, euler_rates_of_body_rates, quat_of_euler,
                                       wrap_angle)
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SIZE
@@ -43,18 +56,6 @@ POWER_OVERFLOW = laws.POWER_OVERFLOW                # a power of finite numbers 
 POWER_ZERO_DIVISION = laws.POWER_ZERO_DIVISION      # 0 to a negative power
 STATES_OVERFLOW = 7         # the integrated states are not finite
 FILTER_STEP_UNKNOWN = 8     # no filter coefficients for step_s (CommandFilter.prepare)
-
-#: The scalar constants of a controller, in the order of its ``constants`` vector.
-CONSTANT_NAMES = (
-    'mass_kg', 'gravity_mps2', 'thrust_min_n', 'thrust_max_n', 'tilt_max_rad',
-    'vertical_floor_mps2', 'anti_windup_per_channel', 'epsilon',
-    'gyro_roll', 'gyro_pitch', 'gyro_yaw', 'scale_x', 'scale_y', 'scale_z', 'scale_roll',
-    'scale_pitch', 'scale_yaw', 'thrust_coeff_n_s2', 'arm_length_m', 'torque_coeff_nm_s2',
-    'rotor_azimuth_rad', 'w2_min', 'w2_max', 'period_s', 'max_step_s', 'robust')
-(C_MASS, C_GRAVITY, C_THRUST_MIN, C_THRUST_MAX, C_TILT_MAX, C_VERTICAL_FLOOR,
- C_PER_CHANNEL, C_EPS, C_GYRO_ROLL, C_GYRO_PITCH, C_GYRO_YAW, C_SCALE_X, C_SCALE_Y, C_SCALE_Z,
- C_SCALE_ROLL, C_SCALE_PITCH, C_SCALE_YAW, C_ROTOR_C, C_ROTOR_D, C_ROTOR_K, C_ROTOR_AZIMUTH,
- C_W2_MIN, C_W2_MAX, C_PERIOD, C_MAX_STEP, C_ROBUST) = range(len(CONSTANT_NAMES))
 
 #: Offsets of the internals fields (core.internals.INTERNALS_LAYOUT), compile-time constants.
 _OFFSETS = {}
@@ -260,14 +261,17 @@ def law_step(law: int, g: np.ndarray, c: np.ndarray, filter_coefficients: np.nda
 def controller_step(law: int, axis_gains: np.ndarray, constants: np.ndarray,
                     filter_coefficients: np.ndarray, integral: np.ndarray, k_hat: np.ndarray,
                     sigma_hat: np.ndarray, filters: np.ndarray, counters: np.ndarray,
-                    t_s: float, state: np.ndarray, reference: np.ndarray, step_s: float,
-                    out_row: np.ndarray, out_quat: np.ndarray) -> int:
+                    history: np.ndarray, observer: np.ndarray, t_s: float, state: np.ndarray,
+                    reference: np.ndarray, step_s: float, out_row: np.ndarray,
+                    out_quat: np.ndarray) -> int:
     """One control update with the step rules (module docstring); returns a status code.
 
     A step longer than ``max_step_s`` (base.MAX_STEP_PERIODS periods) is answered from the
-    states as they are (a step of length 0) and leaves them unchanged; ``counters[0]`` (steps
-    held) counts it. The filters step by row 0 of ``filter_coefficients`` for the period, by
-    row 1 for the step length in its first column, else :data:`FILTER_STEP_UNKNOWN`.
+    states as they are (a step of length 0) and leaves them unchanged; ``counters[N_HELD]``
+    (steps held) counts it. With ``odometry_delay_s`` > 0 the law answers
+    :func:`predict_state`'s prediction of the state instead of ``state`` itself. The filters
+    step by row 0 of ``filter_coefficients`` for the period, by row 1 for the step length in
+    its first column, else :data:`FILTER_STEP_UNKNOWN`.
     """
     if not (math.isfinite(step_s) and step_s > 0.0):
         return STEP_INVALID
@@ -280,11 +284,46 @@ def controller_step(law: int, axis_gains: np.ndarray, constants: np.ndarray,
         dt_s, row = step_s, 1
     else:
         return FILTER_STEP_UNKNOWN
+    predicting = constants[C_DELAY] > 0.0
+    if predicting:
+        if not math.isfinite(state.sum()):
+            return STATE_NONFINITE
+        bias = np.empty(6)
+        observe_bias(constants, axis_gains, counters, history, observer, state, bias)
+        flown = np.empty(13)
+        predict_state(constants, axis_gains, counters, history, bias, state, flown)
+        if not math.isfinite(flown.sum()):     # finite odometry the model cannot fly
+            return LAW_NONFINITE
+    else:
+        flown = state
     status = law_step(law, axis_gains, constants, filter_coefficients, integral, k_hat,
-                      sigma_hat, filters, t_s, state, reference, dt_s, row, not held, out_row,
+                      sigma_hat, filters, t_s, flown, reference, dt_s, row, not held, out_row,
                       out_quat)
-    if status == OK and held:
-        counters[0] += 1
+    if status != OK:
+        return status
+    if held:
+        counters[N_HELD] += 1
+    if predicting:
+        # The log keeps the odometry as it came (what the vehicle was measured at); the law
+        # acted on the prediction.
+        for j in range(3):
+            out_row[O_POSITION + j] = state[j]
+        roll, pitch, yaw = euler_of_quat(state[6], state[7], state[8], state[9])
+        out_row[O_EULER], out_row[O_EULER + 1], out_row[O_EULER + 2] = roll, pitch, yaw
+    if predicting:
+        observer[0, :] = bias
+        observer[1, 0], observer[1, 1], observer[1, 2] = state[10], state[11], state[12]
+        observer[1, 3], observer[1, 4], observer[1, 5] = state[3], state[4], state[5]
+        counters[N_OBSERVED] = 1
+        # Every answer, a held one too, is a command the vehicle flies: the next predictions
+        # fly it too.
+        rows = history.shape[0]
+        next_row = counters[N_NEXT]
+        for i in range(4):
+            history[next_row, i] = out_row[O_INPUTS + i]
+        counters[N_NEXT] = (next_row + 1) % rows
+        if counters[N_STORED] < rows:
+            counters[N_STORED] += 1
     return status
 
 
@@ -300,12 +339,16 @@ def warm_up() -> None:
     constants = np.zeros(len(CONSTANT_NAMES))
     coefficients = np.zeros((2, 9))
     integral, k_hat, sigma_hat = np.zeros(6), np.zeros(6), np.zeros(6)
-    filters, counters = np.zeros((2, 4)), np.zeros(1, dtype=np.int64)
+    filters, counters = np.zeros((2, 4)), np.zeros(COUNTERS_SIZE, dtype=np.int64)
+    history, observer = np.zeros((2, 4)), np.zeros((2, 6))
     state, reference = np.zeros(13), np.zeros(12)
     state[6] = 1.0
     row, quat = np.zeros(INTERNALS_SIZE), np.zeros(4)
     controller_step(laws.ANFITSMC, gains, constants, coefficients, integral, k_hat, sigma_hat,
-                    filters, counters, 0.0, state, reference, 1.0, row, quat)
+                    filters, counters, history, observer, 0.0, state, reference, 1.0, row,
+                    quat)
+    observe_bias(constants, gains, counters, history, observer, state, row[:6])
+    predict_state(constants, gains, counters, history, row[:6], state, row[:13])
     law_step(laws.ANFITSMC, gains, constants, coefficients, integral, k_hat, sigma_hat,
              filters, 0.0, state, reference, 0.0, -1, False, row, quat)
     filter_step(filters[0], coefficients[0], 0.0, True)

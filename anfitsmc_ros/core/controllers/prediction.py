@@ -1,0 +1,155 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The prediction over the odometry's latency (``allocation.odometry_delay_s``), compiled.
+
+Odometry stamped now describes the vehicle some milliseconds ago (an EKF's output, a motion
+capture frame through a network): a loop closed on it acts on the past, and a stiff attitude
+loop loses its phase margin to it. Before the law, :func:`step.controller_step` flies the
+odometry forward over the delay with the inputs it sent since (:func:`predict_state`), as a
+flight stack's output predictor does, plus what the model misses as the last samples showed it
+(:func:`observe_bias`). The same for all four laws, so the comparison between them stays fair.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from anfitsmc_ros.core.controllers import laws
+from anfitsmc_ros.core.controllers.layout import (C_DELAY, C_GRAVITY, C_GYRO_PITCH,
+                                                  C_GYRO_ROLL, C_GYRO_YAW, C_MASS, C_PERIOD,
+                                                  C_SCALE_PITCH, C_SCALE_ROLL, C_SCALE_YAW,
+                                                  N_NEXT, N_OBSERVED, N_STORED)
+from anfitsmc_ros.core.jit import kernel
+
+#: Time constant of the prediction's bias observer (s): long against the odometry's noise
+#: (50 samples at 250 Hz), short against a fault's onset.
+OBSERVER_TIME_CONSTANT_S = 0.2
+
+
+@kernel
+def _model_accelerations(constants: np.ndarray, axis_gains: np.ndarray, inputs: np.ndarray,
+                         wx: float, wy: float, wz: float, qw: float, qx: float, qy: float,
+                         qz: float, vx: float, vy: float, vz: float
+                         ) -> tuple[float, float, float, float, float, float]:
+    """Return the controller's model's body angular and world linear accelerations.
+
+    Euler's equations with the nominal inertia and angular drag; the thrust along the body z
+    axis with the nominal mass and linear drag, and gravity.
+    """
+    ax = (constants[C_GYRO_ROLL] * wy * wz + inputs[1] / constants[C_SCALE_ROLL]
+          - axis_gains[3, laws.DRAG] * wx)
+    ay = (constants[C_GYRO_PITCH] * wx * wz + inputs[2] / constants[C_SCALE_PITCH]
+          - axis_gains[4, laws.DRAG] * wy)
+    az = (constants[C_GYRO_YAW] * wx * wy + inputs[3] / constants[C_SCALE_YAW]
+          - axis_gains[5, laws.DRAG] * wz)
+    accel = inputs[0] / constants[C_MASS]
+    # The body z axis in the world frame: the third column of R(q).
+    lx = accel * 2.0 * (qx * qz + qw * qy) - axis_gains[0, laws.DRAG] * vx
+    ly = accel * 2.0 * (qy * qz - qw * qx) - axis_gains[1, laws.DRAG] * vy
+    lz = (accel * (1.0 - 2.0 * (qx * qx + qy * qy)) - constants[C_GRAVITY]
+          - axis_gains[2, laws.DRAG] * vz)
+    return ax, ay, az, lx, ly, lz
+
+
+@kernel
+def _input_age(counters: np.ndarray, rows: int, age: int) -> int:
+    """Return the history row of the ``age``-th newest input (1 = the last one sent)."""
+    return (counters[N_NEXT] - age) % rows
+
+
+@kernel
+def observe_bias(constants: np.ndarray, axis_gains: np.ndarray, counters: np.ndarray,
+                 history: np.ndarray, observer: np.ndarray, state: np.ndarray,
+                 bias: np.ndarray) -> None:
+    """Update the estimate of what the model misses (``bias``, 6) from two odometry samples.
+
+    Between the previous odometry (``observer[1]``: its body rates and world velocity) and
+    ``state``, one period apart and both ``d`` old, the vehicle flew inputs this controller
+    sent about ``d + T`` ago. The difference between the measured change of rates and velocity
+    and the model's change under those inputs, per second, is an acceleration the model does
+    not have: a lost motor, a wrong mass or inertia, a push. ``bias`` (body angular
+    accelerations, then world linear ones) follows it through a first-order filter of time
+    constant OBSERVER_TIME_CONSTANT_S, which averages the odometry's noise out; the
+    prediction adds it. The first sample only starts the observer.
+    """
+    bias[:] = observer[0]
+    rows = history.shape[0]
+    period_s = constants[C_PERIOD]
+    n = int(math.ceil(constants[C_DELAY] / period_s - 1e-9))
+    if counters[N_OBSERVED] == 0 or counters[N_STORED] < n + 1:
+        return
+    prev = observer[1]
+    f = constants[C_DELAY] - (n - 1) * period_s
+    old = history[_input_age(counters, rows, n + 1)]
+    newer = history[_input_age(counters, rows, n)]
+    model = np.empty(6)
+    a = _model_accelerations(constants, axis_gains, old, prev[0], prev[1], prev[2], state[6],
+                             state[7], state[8], state[9], prev[3], prev[4], prev[5])
+    b = _model_accelerations(constants, axis_gains, newer, prev[0], prev[1], prev[2], state[6],
+                             state[7], state[8], state[9], prev[3], prev[4], prev[5])
+    for i in range(6):
+        model[i] = (f * a[i] + (period_s - f) * b[i]) / period_s
+    measured = np.empty(6)
+    measured[0], measured[1], measured[2] = state[10] - prev[0], state[11] - prev[1], \
+        state[12] - prev[2]
+    measured[3], measured[4], measured[5] = state[3] - prev[3], state[4] - prev[4], \
+        state[5] - prev[5]
+    gain = 1.0 - math.exp(-period_s / OBSERVER_TIME_CONSTANT_S)
+    for i in range(6):
+        bias[i] += gain * (measured[i] / period_s - model[i] - bias[i])
+
+
+@kernel
+def predict_state(constants: np.ndarray, axis_gains: np.ndarray, counters: np.ndarray,
+                  history: np.ndarray, bias: np.ndarray, state: np.ndarray,
+                  out: np.ndarray) -> None:
+    """Fly the odometry ``state`` (13) forward over ``odometry_delay_s`` into ``out``.
+
+    Odometry stamped now describes the vehicle ``d = odometry_delay_s`` ago; since then the
+    vehicle has flown the inputs this controller sent, which ``history`` holds (newest at row
+    ``counters[N_NEXT] - 1``). With ``d = (n - 1) T + f``, ``0 < f <= T`` (T the control
+    period), the n-th newest input acted for ``f``, the n - 1 newer ones for T each, as the
+    plant holds each command for one period. Each input is flown through the controller's
+    model (:func:`_model_accelerations`) plus the observed ``bias`` (:func:`observe_bias`):
+    the rates first, then the exact rotation by them over the interval, then velocity and
+    position. At the start of a flight only the inputs sent so far are flown.
+    """
+    out[:] = state
+    delay_s = constants[C_DELAY]
+    period_s = constants[C_PERIOD]
+    n = int(math.ceil(delay_s / period_s - 1e-9))
+    stored = counters[N_STORED]
+    flown = n if n < stored else stored
+    rows = history.shape[0]
+    px, py, pz, vx, vy, vz = out[0], out[1], out[2], out[3], out[4], out[5]
+    qw, qx, qy, qz = out[6], out[7], out[8], out[9]
+    wx, wy, wz = out[10], out[11], out[12]
+    for j in range(flown):
+        age = flown - j                     # 1 = the newest input
+        h = delay_s - (n - 1) * period_s if age == n else period_s
+        inputs = history[_input_age(counters, rows, age)]
+        ax, ay, az, _, _, _ = _model_accelerations(constants, axis_gains, inputs, wx, wy, wz,
+                                                   qw, qx, qy, qz, vx, vy, vz)
+        wx, wy, wz = wx + h * (ax + bias[0]), wy + h * (ay + bias[1]), wz + h * (az + bias[2])
+        rate = math.sqrt(wx * wx + wy * wy + wz * wz)
+        if rate > 0.0:
+            half = 0.5 * rate * h
+            k = math.sin(half) / rate
+            dw, dx, dy, dz = math.cos(half), wx * k, wy * k, wz * k
+            qw, qx, qy, qz = (qw * dw - qx * dx - qy * dy - qz * dz,
+                              qw * dx + qx * dw + qy * dz - qz * dy,
+                              qw * dy - qx * dz + qy * dw + qz * dx,
+                              qw * dz + qx * dy - qy * dx + qz * dw)
+            norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+            qw, qx, qy, qz = qw / norm, qx / norm, qy / norm, qz / norm
+        _, _, _, lx, ly, lz = _model_accelerations(constants, axis_gains, inputs, wx, wy, wz,
+                                                   qw, qx, qy, qz, vx, vy, vz)
+        lx, ly, lz = lx + bias[3], ly + bias[4], lz + bias[5]
+        px += h * vx + 0.5 * h * h * lx
+        py += h * vy + 0.5 * h * h * ly
+        pz += h * vz + 0.5 * h * h * lz
+        vx, vy, vz = vx + h * lx, vy + h * ly, vz + h * lz
+    out[0], out[1], out[2], out[3], out[4], out[5] = px, py, pz, vx, vy, vz
+    out[6], out[7], out[8], out[9] = qw, qx, qy, qz
+    out[10], out[11], out[12] = wx, wy, wz
