@@ -8,12 +8,15 @@
 # (docs/CONTROLLERS.md, "Robust tuning"): CMA-ES (cma 4.6.0), popsize 12 x 20 generations =
 # 240 evaluations per law, seed 1, on samples 0..31 of config/campaigns/train.yaml (seed 11:
 # the rigid body with a push, a torque bias, a motor at 60-100 %, mass and inertia +-20 %,
-# motor lag up to 25 ms, rotor drag, noisy odometry delayed up to 20 ms), cost = P90 position
-# RMSE after the first disturbance + 1e-4 m per N*m/s of torque chattering + 1 m per lost
-# vehicle, searched parameters in config/tuning/space.yaml, start point
-# config/controller_table2.yaml; judged on config/campaigns/heldout.yaml (README). Reproduce:
+# motor lag up to 25 ms, rotor drag, noisy odometry delayed up to 20 ms that the controller is
+# NOT told of: trained blind, flown told, see docs/CONTROLLERS.md#late-odometry-the-prediction),
+# cost = P90 position RMSE after the first disturbance + 1e-4 m per N*m/s of torque chattering
+# + 1 m per lost vehicle, searched parameters in config/tuning/space.yaml, start point
+# config/controller_table2.yaml; judged on config/campaigns/heldout.yaml and heldout_x.yaml,
+# which tell the controller each sample's delay (README). Reproduce:
 #   python -m anfitsmc_ros.campaign.tune --controller all --train-samples 32 \
-#       --heldout-samples 64 --popsize 12 --generations 20 --seed 1 --output DIR
+#       --heldout-samples 64 --popsize 12 --generations 20 --seed 1 \
+#       --gains config/controller_table2.yaml --output DIR
 # then copy each law's section of DIR/controller_<law>.yaml here. The paper's Table 2 (and the
 # earlier baselines) are config/controller_table2.yaml.
 /**/controller:
@@ -22,7 +25,7 @@
     control_rate_hz: 250.0             # Hz
 
     # ANFITSMC (docs/CONTROL_LAW.md), robust options on: leakage and dead zone tuned.
-    # Training cost 6.0176 (5 lost of 32); held-out cost 14.0177 (13 lost of 64).
+    # Training cost 6.0176 (5 lost of 32, blind); held-out cost 0.2928 (0 lost of 64, told).
     anfitsmc:
       eta: [1.3431372269383592, 1.3431372269383592, 1.3431372269383592, 98.92190186407237,
         98.92190186407237, 98.92190186407237]
@@ -49,7 +52,7 @@
         0.0013610675882472646]
 
     # TSMC baseline: s = de + beta sig(e)^(q/p), a = ... + k tanh(s/b).
-    # Training cost 3.6913 (3 lost of 32); held-out cost 14.0368 (13 lost of 64).
+    # Training cost 3.6913 (3 lost of 32, blind); held-out cost 0.6222 (0 lost of 64, told).
     tsmc:
       beta: [1.9078673712389427, 1.9078673712389427, 1.9078673712389427, 94.21295266628047,
         94.21295266628047, 94.21295266628047]
@@ -62,7 +65,7 @@
       epsilon: 0.001
 
     # FTSMC baseline: s = de + alpha e + beta sig(e)^(q/p), ds/dt = -k1 s - k2 sig(s)^r.
-    # Training cost 6.0195 (5 lost of 32); held-out cost 19.0200 (18 lost of 64).
+    # Training cost 6.0195 (5 lost of 32, blind); held-out cost 5.4211 (5 lost of 64, told).
     ftsmc:
       alpha: [1.6213452745758181, 1.6213452745758181, 1.6213452745758181,
         8.351765092322296, 8.351765092322296, 8.351765092322296]
@@ -77,7 +80,7 @@
       epsilon: 0.001
 
     # Cascaded PID: position PID -> virtual acceleration, attitude PD -> torque.
-    # Training cost 6.0160 (5 lost of 32); held-out cost 16.0160 (15 lost of 64).
+    # Training cost 6.0160 (5 lost of 32, blind); held-out cost 4.4439 (4 lost of 64, told).
     pid:
       kp: [7.80685354906775, 7.80685354906775, 7.80685354906775, 563.4467335546952,
         563.4467335546952, 107.69154276247679]
@@ -93,3 +96,10 @@
       vertical_accel_floor_mps2: 1.0           # floor of u_z + g (m/s^2): never inverted
       filter_natural_frequency_radps: 40.0     # roll/pitch command filter (rad/s)
       filter_damping: 0.9                      # (-)
+      # The odometry's latency (s), which every update first predicts the state over
+      # (docs/CONTROL_LAW.md#late-odometry): 0 for odometry of the present (the paper, plant_sim
+      # without sensing:), else what the estimator's output lags the vehicle by.
+      odometry_delay_s: 0.0
+      # The motors' first-order lag the prediction believes in (s; only with a delay above):
+      # the middle of the training campaign's 0-25 ms. Set your vehicle's.
+      motor_time_constant_s: 0.0125

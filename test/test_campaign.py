@@ -108,6 +108,12 @@ MALFORMED = [
         'distribution': 'uniform', 'low': 1.0, 'high': 100.0}), 'vary[5]'),
     ('motor index out of range', _set(['vary', 3, 'values'], [1, 2, 3, 5]), 'vary[3]'),
     ('fault of no direction', _set(['vary', 4, 'fault'], 'sideways'), 'vary[4].fault'),
+    ('gain the gains file lacks', _set(['vary', 1, 'at'], 'controller.allocation.nope'),
+     'vary[1].at'),
+    ('gains section without a gain', _set(['vary', 1, 'at'], 'controller.allocation'),
+     'vary[1].at'),
+    ('a delay the gain rule refuses at the edge',
+     _set(['vary', 1, 'at'], 'controller.allocation.odometry_delay_s'), 'vary[1]'),
 ]
 
 
@@ -291,6 +297,40 @@ def test_replay_flies_the_row_of_the_table(smoke_runs):
     assert 'phase1_rmse_position_m' in text.stdout and f'sample {sample}' in text.stdout
 
 
+def _told_delay_campaign(folder: Path) -> Path:
+    """Write the smoke campaign with a drawn odometry delay the controller is told."""
+    data = yaml.safe_load(SMOKE.read_text())
+    data['scenario'] = str(REPO / 'config' / 'scenarios' / 'motor_loss.yaml')
+    data['overrides']['sensing'] = {'delay_s': 0.0, 'seed': 1}
+    data['vary'].append({'name': 'odometry_delay_s', 'unit': 's', 'distribution': 'choice',
+                         'values': [0.004, 0.008, 0.012],
+                         'at': ['sensing.delay_s', 'controller.allocation.odometry_delay_s']})
+    path = folder / 'told.yaml'
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def test_draws_into_the_gains_reach_the_controller_and_the_replayed_files(tmp_path):
+    from anfitsmc_ros.campaign.replay import replay_case, write_case
+    from anfitsmc_ros.core.controllers import load_gains
+    campaign = load_campaign(_told_delay_campaign(tmp_path))
+    scenario, draws = sample_scenario(campaign, 2)
+    assert scenario.sensing.delay_s == draws['odometry_delay_s'] > 0.0
+    gains = load_gains()
+    gains['allocation']['odometry_delay_s'] = draws['odometry_delay_s']
+    by_hand, _ = run_closed_loop(scenario, 'pid', load_vehicle(), gains)
+    row = fly_case(campaign, 'pid', 2)
+    assert row['rmse_position_m'] == float(np.sqrt(np.mean(by_hand.position_error_m() ** 2)))
+    blind, _ = run_closed_loop(scenario, 'pid', load_vehicle(), load_gains())
+    assert row['rmse_position_m'] != float(np.sqrt(np.mean(blind.position_error_m() ** 2)))
+    # Replayed, the case carries its own gains file with the drawn delay; the scenario
+    # mapping has no controller key.
+    case = replay_case(campaign.source, 2)
+    assert 'controller' not in case.scenario_data
+    files = write_case(case, tmp_path / 'replay')
+    assert load_gains(files.gains_file) == gains
+
+
 def test_replay_of_a_sample_beyond_the_campaign_is_refused_naming_the_range():
     result = _cli('--campaign', str(SMOKE), '--replay', '6')
     assert result.returncode == 2
@@ -312,6 +352,17 @@ def test_summary_has_the_documented_shape(smoke_runs):
     assert all('unit' in v and 'distribution' in v for v in meta['varied'])
     table = pd.read_csv(output / 'samples.csv')
     assert set(summary['controllers']) == set(CONTROLLER_TYPES)
+    # Every two laws on the same drawn cases, counted from the table itself.
+    kept = {name: dict(zip(table[table.controller == name]['sample'],
+                           table[table.controller == name]['success']))
+            for name in CONTROLLER_TYPES}
+    assert [(p['first'], p['second']) for p in summary['paired']] == [
+        (a, b) for i, a in enumerate(CONTROLLER_TYPES) for b in CONTROLLER_TYPES[i + 1:]]
+    for pair in summary['paired']:
+        a, b = kept[pair['first']], kept[pair['second']]
+        assert pair['cases'] == 6
+        assert pair['only_first'] == sum(1 for s in a if a[s] and not b[s])
+        assert pair['only_second'] == sum(1 for s in a if b[s] and not a[s])
     for name, result in summary['controllers'].items():
         mine = table[table.controller == name]
         assert result['samples'] == len(mine)

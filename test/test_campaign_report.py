@@ -207,6 +207,22 @@ def test_tolerated_fault_in_the_summary_the_report_and_by_hand_agree(campaign_ru
     assert len(values) > 1, 'every law tolerates the same: the check would prove little'
 
 
+def test_the_reports_paired_table_is_the_summarys_and_the_tables(campaign_run):
+    output, _ = campaign_run
+    summary = json.loads((output / 'summary.json').read_text())
+    table = pd.read_csv(output / 'samples.csv')
+    rows = _markdown_tables((output / 'campaign_report.md').read_text())['Paired: the same cases']
+    assert [(r['first'], r['second'], int(r['cases']), int(r['kept only by the first']),
+             int(r['kept only by the second'])) for r in rows] == \
+        [(p['first'], p['second'], p['cases'], p['only_first'], p['only_second'])
+         for p in summary['paired']]
+    kept = table.pivot(index='sample', columns='controller', values='success')
+    for pair in summary['paired']:
+        a, b = kept[pair['first']], kept[pair['second']]
+        assert pair['only_first'] == int((a & ~b).sum())
+        assert pair['only_second'] == int((b & ~a).sum())
+
+
 # ----------------------------------------------------------------------------- the rules
 def test_binning_rule_on_known_values():
     # Equal counts between quantiles: 20 values, 4 bins of 5 (numpy's linear quantiles).

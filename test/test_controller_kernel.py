@@ -12,6 +12,7 @@ from numpy.testing import assert_allclose
 
 from anfitsmc_ros.core.config import config_dir
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES, load_gains, make_controller
+from anfitsmc_ros.core.controllers import layout
 from anfitsmc_ros.core.controllers import step as kernel_step
 from anfitsmc_ros.core.frames import euler_to_quat
 from anfitsmc_ros.core.internals import INTERNALS_SIZE, pack, unpack
@@ -152,7 +153,7 @@ def test_a_held_step_answers_counts_and_changes_no_state():
     assert status == kernel_step.OK and np.all(np.isfinite(row))
     after = _law_arrays(ctrl)
     held = COUNTERS - 1         # _law_arrays leaves out the law code
-    assert after[held][kernel_step.N_HELD] == before[held][kernel_step.N_HELD] + 1 \
+    assert after[held][layout.N_HELD] == before[held][layout.N_HELD] + 1 \
         == ctrl.steps_held
     for i, (a, b) in enumerate(zip(before, after)):
         assert i == held or np.array_equal(a, b, equal_nan=True)

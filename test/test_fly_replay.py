@@ -151,3 +151,20 @@ def test_the_written_case_is_the_campaigns_sample(tmp_path):
     # A campaign without vehicle and gains files flies config/'s: no files are written then.
     plain = write_case(replay_case(CONFIG / 'campaigns' / 'smoke.yaml', 0), tmp_path / 'plain')
     assert (plain.vehicle_file, plain.gains_file) == (None, None)
+
+
+def test_a_gains_file_is_checked_before_any_node_and_not_mixed_with_a_replay(tmp_path, capsys):
+    from anfitsmc_ros.fly import main
+    out = tmp_path / 'flights'
+    smoke = str(CONFIG / 'campaigns' / 'smoke.yaml')
+    shipped = str(CONFIG / 'controller.yaml')
+    assert main(['--campaign', smoke, '--replay', '0', '--gains', shipped,
+                 '--output', str(out)]) == 2
+    assert '--gains flies a simulated --scenario' in capsys.readouterr().err
+    bad = tmp_path / 'bad.yaml'
+    text = (CONFIG / 'controller.yaml').read_text()
+    assert 'filter_damping: 0.9' in text
+    bad.write_text(text.replace('filter_damping: 0.9', 'filter_damping: -0.9'))
+    assert main(['--scenario', 'hover', '--gains', str(bad), '--output', str(out)]) == 2
+    err = capsys.readouterr().err
+    assert str(bad) in err and 'allocation.filter_damping' in err and not out.exists()

@@ -18,6 +18,7 @@ from numpy.testing import assert_allclose
 
 from anfitsmc_ros.bag import read_flight_log, topic_counts
 from anfitsmc_ros.core.batch import run_closed_loop
+from anfitsmc_ros.core.controllers import load_gains
 from anfitsmc_ros.core.metrics import compute_metrics
 from anfitsmc_ros.core.scenario import load_scenario
 from node_harness import CONFIG, REPO
@@ -51,22 +52,39 @@ def short_sensed_scenario(path):
     return path
 
 
-@pytest.mark.parametrize('make_scenario', [short_paper_scenario, short_sensed_scenario],
-                         ids=['perfect_state', 'delayed_noisy_odometry'])
+@pytest.mark.parametrize('make_scenario, told_delay_s',
+                         [(short_paper_scenario, None), (short_sensed_scenario, None),
+                          (short_sensed_scenario, 0.008)],
+                         ids=['perfect_state', 'delayed_noisy_odometry', 'predicted_odometry'])
 def test_lockstep_flight_through_ros_equals_the_batch_simulator(ros_env, ros_domain_id, tmp_path,
-                                                                make_scenario):
+                                                                make_scenario, told_delay_s):
     scenario_file = make_scenario(tmp_path / 'short.yaml')
     out = tmp_path / 'flights'
+    gains, options = None, []
+    if told_delay_s is not None:
+        # The controller node told the latency (fly --gains): it predicts, as the batch does.
+        data = yaml.safe_load((CONFIG / 'controller.yaml').read_text())
+        data['/**/controller']['ros__parameters']['allocation']['odometry_delay_s'] = \
+            told_delay_s
+        gains_file = tmp_path / 'told.yaml'
+        gains_file.write_text(yaml.safe_dump(data))
+        gains = load_gains(gains_file)
+        assert gains['allocation']['odometry_delay_s'] == told_delay_s
+        options = ['--gains', str(gains_file)]
     run = subprocess.run(
         [sys.executable, '-m', 'anfitsmc_ros.fly', '--scenario', str(scenario_file),
-         '--domain-id', str(ros_domain_id), '--output', str(out), '--no-report', '--quiet'],
-        env=ros_env, cwd=REPO, capture_output=True, text=True, timeout=180)
+         '--domain-id', str(ros_domain_id), '--output', str(out), '--no-report', '--quiet',
+         *options], env=ros_env, cwd=REPO, capture_output=True, text=True, timeout=180)
     assert run.returncode == 0, run.stdout + run.stderr
     assert '0 late commands' in run.stdout
 
     scenario = load_scenario(scenario_file)
-    batch_log, diverged = run_closed_loop(scenario, 'anfitsmc')
+    batch_log, diverged = run_closed_loop(scenario, 'anfitsmc', gains=gains)
     assert not diverged
+    if gains is not None:
+        # The prediction acted: the same odometry, other commands.
+        blind_log, _ = run_closed_loop(scenario, 'anfitsmc')
+        assert not (blind_log.inputs == batch_log.inputs).all()
     if scenario.sensing is not None:
         # The odometry model acted: the controller saw other states than the perfect ones.
         perfect_log, _ = run_closed_loop(dataclasses.replace(scenario, sensing=None), 'anfitsmc')

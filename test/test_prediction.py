@@ -2,8 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """The controller's prediction over the odometry's latency (allocation.odometry_delay_s).
 
-The prediction (step.predict_state) is checked against an independent integration of the
-rigid body; its bias observer (step.observe_bias) against a disturbance of known size; the
+The prediction (prediction.predict_state) is checked against an independent integration of the
+rigid body; its bias observer (prediction.observe_bias) against a disturbance of known size; the
 mechanism against a flight that late odometry loses and the prediction keeps; and the contracts
 (refusals change nothing, reset forgets, the rule bounds the delay).
 """
@@ -19,7 +19,7 @@ from numpy.testing import assert_allclose
 from anfitsmc_ros.core.batch import run_closed_loop
 from anfitsmc_ros.core.controllers import (GainError, InputRefused, load_gains, make_controller,
                                            validate_gains)
-from anfitsmc_ros.core.controllers import step
+from anfitsmc_ros.core.controllers import layout, prediction
 from anfitsmc_ros.core.controllers.laws import DRAG
 from anfitsmc_ros.core.scenario import scenario_from_dict
 from anfitsmc_ros.core.types import ReferenceSample, VehicleState
@@ -45,9 +45,9 @@ def _rigid_body_rk4(x: np.ndarray, inputs: np.ndarray, h: float, constants: np.n
     Written from the equations, not from the kernel: q' = q (x) (0, w) / 2, Euler's equations
     J w' = tau - w x J w - J D w, m v' = U1 R(q) e3 - m g e3 - m D v.
     """
-    mass, g = constants[step.C_MASS], constants[step.C_GRAVITY]
-    inertia = np.array([constants[step.C_SCALE_ROLL], constants[step.C_SCALE_PITCH],
-                        constants[step.C_SCALE_YAW]])
+    mass, g = constants[layout.C_MASS], constants[layout.C_GRAVITY]
+    inertia = np.array([constants[layout.C_SCALE_ROLL], constants[layout.C_SCALE_PITCH],
+                        constants[layout.C_SCALE_YAW]])
 
     def derivative(s):
         v, q, w = s[3:6], s[6:10], s[10:13]
@@ -82,7 +82,7 @@ def test_prediction_flies_the_inputs_sent_since_the_odometry_through_the_rigid_b
     """A fractional delay: the n-th newest input for the fraction, the newer ones a period."""
     delay_s = 0.0175            # 4 full periods and 1.5 ms of the 5th newest input
     ctrl = _controller(delay_s)
-    law, gains, constants, _, _, _, _, _, counters, history, _ = ctrl.kernel_args()
+    _, gains, constants, _, _, _, _, _, counters, history, _ = ctrl.kernel_args()
     vehicle = load_vehicle()
     hover_n = vehicle.mass_kg * vehicle.gravity_mps2
     # Six inputs sent, oldest first: only the five newest act over the delay.
@@ -93,13 +93,13 @@ def test_prediction_flies_the_inputs_sent_since_the_odometry_through_the_rigid_b
                      [hover_n * 1.2, 0.0, -0.02, 0.002],
                      [hover_n * 1.0, 0.025, 0.01, 0.001]])
     history[:len(sent)] = sent
-    counters[step.N_STORED] = len(sent)
-    counters[step.N_NEXT] = len(sent) % history.shape[0]
+    counters[layout.N_STORED] = len(sent)
+    counters[layout.N_NEXT] = len(sent) % history.shape[0]
     odometry = np.array([1.0, -2.0, 3.0, 0.5, -0.3, 0.2, 0.98, 0.1, -0.12, 0.1, 0.8, -0.6,
                          0.4])
     odometry[6:10] /= np.linalg.norm(odometry[6:10])
     predicted = np.empty(13)
-    step.predict_state(constants, gains, counters, history, np.zeros(6), odometry, predicted)
+    prediction.predict_state(constants, gains, counters, history, np.zeros(6), odometry, predicted)
 
     drag = gains[:, DRAG]
     expected = _rigid_body_rk4(odometry, sent[1], 0.0015, constants, drag)
@@ -201,7 +201,7 @@ def test_a_refused_input_leaves_the_prediction_as_it_was_and_reset_forgets_it():
     for k in range(6):
         ctrl.update(k * PERIOD_S, state, reference)
     before = _prediction_states(ctrl)
-    assert before[0][step.N_STORED] == 4 and before[0][step.N_OBSERVED] == 1
+    assert before[0][layout.N_STORED] == 4 and before[0][layout.N_OBSERVED] == 1
     bad = copy.deepcopy(state)
     bad.body_rates_radps = np.array([math.nan, 0.0, 0.0])
     with pytest.raises(InputRefused):
@@ -214,7 +214,7 @@ def test_a_refused_input_leaves_the_prediction_as_it_was_and_reset_forgets_it():
         assert_allclose(got, want, rtol=0, atol=0)
     ctrl.reset()
     counters, history, observer = _prediction_states(ctrl)
-    assert counters[step.N_STORED] == counters[step.N_NEXT] == counters[step.N_OBSERVED] == 0
+    assert counters[layout.N_STORED] == counters[layout.N_NEXT] == counters[layout.N_OBSERVED] == 0
     assert not history.any() and not observer.any()
 
 
@@ -260,3 +260,29 @@ def test_every_law_flies_the_prediction(law):
         a = told.update(k * PERIOD_S, state, reference)
         b = blind.update(k * PERIOD_S, state, reference)
     assert not np.array_equal(a.inputs(), b.inputs())
+
+
+def test_a_believed_motor_lag_enters_the_history_as_the_lags_mean_response():
+    """History rows are the mean over each period of a first-order lag's response.
+
+    Integrated here numerically from the commands the controller answered with.
+    """
+    tau_s = 0.02
+    gains = _gains(0.012)
+    gains['allocation']['motor_time_constant_s'] = tau_s
+    ctrl = make_controller('anfitsmc', load_vehicle(), gains, PERIOD_S)
+    _, state, reference = _hover_inputs()
+    commands = []
+    for k in range(3):
+        state = copy.deepcopy(state)
+        state.body_rates_radps = state.body_rates_radps * (1.0 + k)
+        commands.append(ctrl.update(k * PERIOD_S, state, reference).inputs())
+    history = ctrl.kernel_args()[9]
+    t = np.linspace(0.0, PERIOD_S, 20001)
+    lag_output = commands[0]            # the lag starts at the first command
+    for k, command in enumerate(commands):
+        response = command[:, None] + (lag_output - command)[:, None] * np.exp(-t / tau_s)
+        mean = np.trapezoid(response, t, axis=1) / PERIOD_S
+        assert_allclose(history[k], mean, rtol=1e-8, atol=1e-9)
+        lag_output = response[:, -1]
+    assert not np.allclose(history[1], commands[1])     # the lag acted

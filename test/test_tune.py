@@ -21,7 +21,7 @@ import yaml
 
 from anfitsmc_ros.campaign import draw_sample, load_campaign
 from anfitsmc_ros.campaign import tune
-from anfitsmc_ros.campaign.spec import campaign_from_dict
+from anfitsmc_ros.campaign.spec import campaign_from_dict, is_controller_path, parse_path
 from anfitsmc_ros.core.config import load_yaml
 from anfitsmc_ros.core.controllers import load_gains
 
@@ -197,14 +197,24 @@ def test_the_heldout_summary_has_the_campaign_shape_and_its_own_draws(tuned):
 def test_the_heldout_campaign_draws_other_values_from_wider_ranges():
     train, heldout = load_campaign(TRAIN), load_campaign(HELDOUT)
     assert train.seed != heldout.seed
-    assert [q.name for q in train.vary] == [q.name for q in heldout.vary]
+    # The same world is drawn (every quantity with a scenario path); what the controller is
+    # told differs: training is blind, judging tells the delay and a believed motor lag.
+    def world(campaign):
+        return [q.name for q in campaign.vary
+                if not all(is_controller_path(parse_path(at)) for at in q.at)]
+    assert world(train) == world(heldout)
+    told = [q for q in heldout.vary if q.name not in world(heldout)]
+    assert [q.name for q in told] == ['believed_motor_time_constant_s']
+    assert not any(is_controller_path(parse_path(at)) for q in train.vary for at in q.at)
     continuous = [q.name for q in train.vary if q.distribution == 'uniform']
     seen = {(name, draw_sample(train, i)[name]) for i in range(train.samples)
             for name in continuous}
     for i in range(heldout.samples):
         drawn = draw_sample(heldout, i)
         assert not any((name, drawn[name]) in seen for name in continuous), i
-    for a, b in zip(train.vary, heldout.vary):
+    held_out = {q.name: q for q in heldout.vary}
+    for a in train.vary:
+        b = held_out[a.name]
         if a.distribution == 'uniform':
             assert b.params['low'] <= a.params['low'] and b.params['high'] >= a.params['high']
             assert (b.params['low'], b.params['high']) != (a.params['low'], a.params['high'])

@@ -34,8 +34,9 @@ import numpy as np  # noqa: E402
 from anfitsmc_ros.campaign.columns import PHASE_PREFIX, phase_column  # noqa: E402
 from anfitsmc_ros.campaign.runner import Progress  # noqa: E402
 from anfitsmc_ros.campaign.summary import (MIN_BIN_SAMPLES, SUMMARY_NAME,  # noqa: E402
-                                           TOLERATED_SUCCESS, binned_success, quantity_bins,
-                                           sample_values, tolerated_faults, wilson_interval)
+                                           TOLERATED_SUCCESS, binned_success,
+                                           paired_comparison, quantity_bins, sample_values,
+                                           tolerated_faults, wilson_interval)
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES  # noqa: E402
 
 REPORT_NAME = 'campaign_report.md'
@@ -207,7 +208,7 @@ def report_numbers(header: list[str], rows: list[dict], summary: dict | None = N
                        'last': index == len(columns) - 1, 'per': per})
     return {'controllers': controllers, 'overall': overall, 'quantities': quantities,
             'faults': faults, 'tolerated': tolerated_faults(rows, controllers, faults),
-            'phases': phases}
+            'phases': phases, 'paired': paired_comparison(rows, controllers)}
 
 
 def _phase_times(summary: dict | None) -> list[tuple[float, float]]:
@@ -392,6 +393,14 @@ def report_markdown(numbers: dict, figures: list[Path], table_path: Path,
         lines.append(f'| {name} | {o["samples"]} | {o["successes"]} | '
                      f'{_rate(o["success_rate"])} | {_rate(low)} | {_rate(high)} | '
                      f'{o["lost"]} |')
+    lines += ['', '## Paired: the same cases', '',
+              'Every law flies the same drawn cases: per two laws, the vehicles only one of '
+              'them kept, and the exact two-sided McNemar p-value of that split.', '',
+              '| first | second | cases | kept only by the first | kept only by the second | '
+              'p-value |', '|---|---|---|---|---|---|']
+    for pair in numbers['paired']:
+        lines.append(f'| {pair["first"]} | {pair["second"]} | {pair["cases"]} | '
+                     f'{pair["only_first"]} | {pair["only_second"]} | {pair["p_value"]:.3g} |')
     lines += ['', '## Tolerated fault at 90 % success', '',
               f'Rule: the bins of the fault size are walked from the healthy end (the lowest '
               f'for a fault that grows with the value, the highest for one that grows as it '

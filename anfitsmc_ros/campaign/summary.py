@@ -9,7 +9,8 @@ Shape (docs/CAMPAIGNS.md#the-summary)::
                             "diverged", "phases": [{start_s, end_s, flights,
                             "rmse_position_m": {p50, p90, p99, max}}, ...],
                             "worst": [sample ids],
-                            "tolerated_fault": {quantity: {value, every_bin_passed}}}}}
+                            "tolerated_fault": {quantity: {value, every_bin_passed}}}},
+     "paired": [{first, second, cases, only_first, only_second, p_value}, ...]}
 
 Percentiles are numpy's linear interpolation over the flights that did not diverge
 (``flights`` says how many); with none they are null.
@@ -17,6 +18,11 @@ Percentiles are numpy's linear interpolation over the flights that did not diver
 The binning of a drawn quantity (:func:`quantity_bins`) and the tolerated fault
 (:func:`tolerated_fault`) live here too, so that the summary and the campaign report
 (``campaign.report``) compute them one way (docs/CAMPAIGNS.md, "The report").
+
+``paired`` compares every two laws on the cases both flew (every law flies the same drawn
+cases): how many vehicles only the first kept, how many only the second, and the exact
+two-sided McNemar p-value of that split (:func:`paired_comparison`); a far stronger test of
+"ahead" than two overlapping intervals, since the common cases cancel out.
 """
 from __future__ import annotations
 
@@ -201,6 +207,44 @@ def tolerated_faults(rows: list[dict], controllers: list[str],
     return out
 
 
+def mcnemar_p_value(only_first: int, only_second: int) -> float:
+    """Return the exact two-sided McNemar p-value of a split of discordant pairs.
+
+    Under "neither law keeps more vehicles", each case kept by exactly one of them is that of
+    the first with probability 1/2: the p-value is twice the binomial tail of the smaller
+    count, capped at 1 (1 when no case is discordant).
+    """
+    cases = only_first + only_second
+    if cases == 0:
+        return 1.0
+    smaller = min(only_first, only_second)
+    tail = sum(math.comb(cases, i) for i in range(smaller + 1)) / 2.0 ** cases
+    return min(1.0, 2.0 * tail)
+
+
+def paired_comparison(rows: list[dict], controllers: list[str]) -> list[dict]:
+    """Compare every two laws (in ``controllers`` order) on the cases both flew.
+
+    A case is a row's ``(table, sample)``: ``table`` (optional, default 0) tells apart the
+    samples of several campaigns pooled into one list of rows.
+    """
+    kept: dict = {}
+    for row in rows:
+        kept.setdefault(row['controller'], {})[(row.get('table', 0), row['sample'])] = \
+            bool(row['success'])
+    out = []
+    for i, first in enumerate(controllers):
+        for second in controllers[i + 1:]:
+            a, b = kept.get(first, {}), kept.get(second, {})
+            common = sorted(set(a) & set(b))
+            only_first = sum(1 for case in common if a[case] and not b[case])
+            only_second = sum(1 for case in common if b[case] and not a[case])
+            out.append({'first': first, 'second': second, 'cases': len(common),
+                        'only_first': only_first, 'only_second': only_second,
+                        'p_value': mcnemar_p_value(only_first, only_second)})
+    return out
+
+
 def summarize(campaign: Campaign, controllers: list[str], rows: list[dict]) -> dict:
     """Return the summary of a finished campaign (rows as :func:`outcome.fly_case` gives)."""
     out: dict = {'campaign': {
@@ -238,4 +282,5 @@ def summarize(campaign: Campaign, controllers: list[str], rows: list[dict]) -> d
             'worst': worst_samples(mine),
             'tolerated_fault': tolerated[name],
         }
+    out['paired'] = paired_comparison(rows, list(controllers))
     return out

@@ -23,6 +23,7 @@ from typing import Sequence
 
 import numpy as np
 
+from anfitsmc_ros.core.controllers import layout
 from anfitsmc_ros.core.controllers import step as controller_kernel
 from anfitsmc_ros.core.controllers.base import InputRefused
 from anfitsmc_ros.core.frames import odometry_velocity, odometry_velocity_kernel
@@ -91,7 +92,7 @@ def fly_kernel(plant_args: tuple, controller_args: tuple, odometry_args: tuple, 
     last_step = stamps_ns.shape[0] - 1
     model = plant_args[1][0]
     ring, count, sigmas, normals = odometry_args
-    max_step_s = controller_args[2][controller_kernel.C_MAX_STEP]
+    max_step_s = controller_args[2][layout.C_MAX_STEP]
     coefficients = controller_args[3]
     for k in range(first, last_step + 1):
         stamp = stamps_ns[k]

@@ -129,6 +129,12 @@ vary:
     distribution: choice
     values: [0.0, 0.004, 0.008, 0.012, 0.016, 0.02]
     fault: increasing
+  - name: believed_motor_time_constant_s
+    unit: s (the lag the controller's prediction believes the motors have; the middle of
+      train.yaml's 0-25 ms, since the controller does not know the drawn one)
+    at: controller.allocation.motor_time_constant_s
+    distribution: fixed
+    value: 0.0125
   - name: noise_seed
     unit: 1 (seed of the EKF-size odometry noise)
     at: sensing.seed

@@ -10,6 +10,12 @@
 # stack delivers it (EKF-size noise with its own seed per sample, delayed by whole control
 # periods, up to 20 ms in both: the delay the goals name). The X frame is judged, never trained on:
 # heldout_x.yaml.
+#
+# Trained blind, flown told: here the controller is not told the delay, so its prediction
+# (allocation.odometry_delay_s) is off and the gains must keep the vehicle on late odometry
+# alone; the held-out files tell it each sample's delay. Gains tuned with the prediction on
+# fitted this envelope tighter and kept fewer vehicles beyond it (docs/CONTROLLERS.md,
+# "Late odometry: the prediction").
 name: train
 description: >-
   8 s of the paper helix on the "+" rigid body: a sinusoidal push and a torque bias from about
@@ -124,10 +130,8 @@ vary:
     low: 0.0
     high: 0.6
   - name: odometry_delay_s
-    unit: s (whole control periods at 250 Hz; the controller is told it and predicts over it)
-    at:
-      - sensing.delay_s
-      - controller.allocation.odometry_delay_s
+    unit: s (whole control periods at 250 Hz; the controller is not told it)
+    at: sensing.delay_s
     distribution: choice
     values: [0.0, 0.004, 0.008, 0.012, 0.016, 0.02]
     fault: increasing

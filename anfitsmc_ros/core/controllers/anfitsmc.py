@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 
-from anfitsmc_ros.core.controllers import laws, step
+from anfitsmc_ros.core.controllers import laws, layout
 from anfitsmc_ros.core.controllers.base import ControllerBase, StateVector
 
 
@@ -59,7 +59,7 @@ class Anfitsmc(ControllerBase):
         table[:, laws.A_K_LEAK] = gains['k_leakage']
         table[:, laws.A_SIGMA_LEAK] = gains['sigma_leakage']
         # All off (Table 2): the advance takes the paper's loop, untouched, bit for bit.
-        self._constants[step.C_ROBUST] = float(any(
+        self._constants[layout.C_ROBUST] = float(any(
             v > 0.0 for v in (*gains['k_leakage'], *gains['sigma_leakage'],
                               *gains['adaptation_deadzone'])))
         #: The estimates per axis, over the kernel's arrays.

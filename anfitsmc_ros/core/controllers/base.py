@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from anfitsmc_ros.core.controllers import laws, step
+from anfitsmc_ros.core.controllers import laws, layout, prediction, step
 from anfitsmc_ros.core.controllers.command_filter import STATE_COLUMNS, CommandFilter
 from anfitsmc_ros.core.controllers.gains import ALLOCATION, validate_gains
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SIZE
@@ -175,13 +175,13 @@ class ControllerBase:
         self._k_hat = np.zeros(6)
         self._sigma_hat = np.zeros(6)
         self._filters = np.zeros((2, len(STATE_COLUMNS)))
-        self._counters = np.zeros(step.COUNTERS_SIZE, dtype=np.int64)
+        self._counters = np.zeros(layout.COUNTERS_SIZE, dtype=np.int64)
         #: The odometry's latency the update predicts over (s; allocation.odometry_delay_s).
         self.odometry_delay_s = float(alloc['odometry_delay_s'])
         # The inputs sent over the last delay and one period more (step.predict_state,
         # step.observe_bias), one row per update, and the bias observer's states.
         self._history = np.zeros((math.ceil(self.odometry_delay_s / dt_s - 1e-9) + 1, 4))
-        self._observer = np.zeros((2, 6))
+        self._observer = np.zeros((prediction.OBSERVER_ROWS, 6))
         self._axis_gains = np.zeros((6, laws.GAIN_COLUMNS))
         self._axis_gains[:, laws.DRAG] = self._nominal_drag
         constants = {
@@ -195,8 +195,9 @@ class ControllerBase:
             'thrust_coeff_n_s2': rotor[0], 'arm_length_m': rotor[1],
             'torque_coeff_nm_s2': rotor[2], 'rotor_azimuth_rad': rotor[3], 'w2_min': rotor[4],
             'w2_max': rotor[5], 'period_s': dt_s, 'max_step_s': self.max_step_s, 'robust': 0.0,
-            'odometry_delay_s': alloc['odometry_delay_s']}
-        self._constants = np.array([float(constants[key]) for key in step.CONSTANT_NAMES])
+            'odometry_delay_s': alloc['odometry_delay_s'],
+            'motor_time_constant_s': alloc['motor_time_constant_s']}
+        self._constants = np.array([float(constants[key]) for key in layout.CONSTANT_NAMES])
         wn, zeta = alloc['filter_natural_frequency_radps'], alloc['filter_damping']
         #: Command filters of the desired roll and pitch (value, rate, acceleration after a
         #: step): views of rows 0 and 1 of the kernel's filter states.
@@ -227,7 +228,7 @@ class ControllerBase:
     @property
     def steps_held(self) -> int:
         """Updates whose step exceeded max_step_s: answered, states held (never reset)."""
-        return int(self._counters[step.N_HELD])
+        return int(self._counters[layout.N_HELD])
 
     def kernel_args(self) -> tuple:
         """Return the leading arguments of ``step.controller_step`` for this controller.
@@ -248,7 +249,7 @@ class ControllerBase:
         self._integral[:] = 0.0
         self._history[:] = 0.0
         self._observer[:] = 0.0
-        self._counters[step.N_STORED:] = 0
+        self._counters[layout.N_STORED:] = 0
         self.roll_filter.reset()
         self.pitch_filter.reset()
         self._reset_estimates()

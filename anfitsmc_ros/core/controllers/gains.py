@@ -203,6 +203,10 @@ _RULES: dict[str, dict[str, GainRule]] = {
             'the state this far forward with the commands sent meanwhile (s; 0 = none)',
             lower=0.0, upper=MAX_PREDICTION_S, lower_closed=True, upper_closed=True,
             default=0.0),
+        'motor_time_constant_s': _scalar(
+            'motor_time_constant_s', 'first-order time constant the prediction believes the '
+            'motors follow their commands with (s; 0 = at once; used with odometry_delay_s)',
+            lower=0.0, upper=0.1, lower_closed=True, upper_closed=True, default=0.0),
     },
 }
 

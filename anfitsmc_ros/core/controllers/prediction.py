@@ -17,7 +17,8 @@ import numpy as np
 
 from anfitsmc_ros.core.controllers import laws
 from anfitsmc_ros.core.controllers.layout import (C_DELAY, C_GRAVITY, C_GYRO_PITCH,
-                                                  C_GYRO_ROLL, C_GYRO_YAW, C_MASS, C_PERIOD,
+                                                  C_GYRO_ROLL, C_GYRO_YAW, C_MASS, C_MOTOR_TAU,
+                                                  C_PERIOD,
                                                   C_SCALE_PITCH, C_SCALE_ROLL, C_SCALE_YAW,
                                                   N_NEXT, N_OBSERVED, N_STORED)
 from anfitsmc_ros.core.jit import kernel
@@ -25,6 +26,9 @@ from anfitsmc_ros.core.jit import kernel
 #: Time constant of the prediction's bias observer (s): long against the odometry's noise
 #: (50 samples at 250 Hz), short against a fault's onset.
 OBSERVER_TIME_CONSTANT_S = 0.2
+#: Rows of the ``observer`` array: the bias estimate; the previous odometry's body rates and
+#: world velocity; the believed motor lag's output at the end of the last interval (4 of 6).
+OBSERVER_ROWS = 3
 
 
 @kernel
@@ -153,3 +157,37 @@ def predict_state(constants: np.ndarray, axis_gains: np.ndarray, counters: np.nd
     out[0], out[1], out[2], out[3], out[4], out[5] = px, py, pz, vx, vy, vz
     out[6], out[7], out[8], out[9] = qw, qx, qy, qz
     out[10], out[11], out[12] = wx, wy, wz
+
+
+@kernel
+def remember(constants: np.ndarray, counters: np.ndarray, history: np.ndarray,
+             observer: np.ndarray, bias: np.ndarray, state: np.ndarray,
+             inputs: np.ndarray) -> None:
+    """Commit an answered update: the observer's states and the input the vehicle now flies.
+
+    With ``motor_time_constant_s`` = τ > 0 the motors are believed to follow a command
+    through a first-order lag: the history holds, per interval, the mean over the period of
+    the lag's response to the command (from where the lag stood), ``u + (u0 - u) τ/T
+    (1 - e^(-T/τ))``, and the observer the lag's output at the interval's end; τ = 0 holds the
+    command itself. The first input starts the lag at the command.
+    """
+    observer[0, :] = bias
+    observer[1, 0], observer[1, 1], observer[1, 2] = state[10], state[11], state[12]
+    observer[1, 3], observer[1, 4], observer[1, 5] = state[3], state[4], state[5]
+    counters[N_OBSERVED] = 1
+    rows = history.shape[0]
+    row = counters[N_NEXT]
+    tau = constants[C_MOTOR_TAU]
+    period_s = constants[C_PERIOD]
+    started = counters[N_STORED] > 0
+    decay = math.exp(-period_s / tau) if tau > 0.0 else 0.0
+    for i in range(4):
+        if tau > 0.0:
+            start = observer[2, i] if started else inputs[i]
+            history[row, i] = inputs[i] + (start - inputs[i]) * tau / period_s * (1.0 - decay)
+            observer[2, i] = inputs[i] + (start - inputs[i]) * decay
+        else:
+            history[row, i] = inputs[i]
+    counters[N_NEXT] = (row + 1) % rows
+    if counters[N_STORED] < rows:
+        counters[N_STORED] += 1

@@ -38,9 +38,9 @@ from anfitsmc_ros.core.controllers.layout import (CONSTANT_NAMES, COUNTERS_SIZE,
                                                   C_ROTOR_C, C_ROTOR_D, C_ROTOR_K, C_SCALE_PITCH,
                                                   C_SCALE_ROLL, C_SCALE_YAW, C_THRUST_MAX,
                                                   C_THRUST_MIN, C_TILT_MAX, C_VERTICAL_FLOOR,
-                                                  C_W2_MAX, C_W2_MIN, N_HELD, N_NEXT, N_OBSERVED,
-                                                  N_STORED)
-from anfitsmc_ros.core.controllers.prediction import observe_bias, predict_state
+                                                  C_W2_MAX, C_W2_MIN, N_HELD)
+from anfitsmc_ros.core.controllers.prediction import (OBSERVER_ROWS, observe_bias, predict_state,
+                                                      remember)
 from anfitsmc_ros.core.frames import (euler_of_quat, euler_rates_of_body_rates, quat_of_euler,
                                       wrap_angle)
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SIZE
@@ -310,20 +310,10 @@ def controller_step(law: int, axis_gains: np.ndarray, constants: np.ndarray,
             out_row[O_POSITION + j] = state[j]
         roll, pitch, yaw = euler_of_quat(state[6], state[7], state[8], state[9])
         out_row[O_EULER], out_row[O_EULER + 1], out_row[O_EULER + 2] = roll, pitch, yaw
-    if predicting:
-        observer[0, :] = bias
-        observer[1, 0], observer[1, 1], observer[1, 2] = state[10], state[11], state[12]
-        observer[1, 3], observer[1, 4], observer[1, 5] = state[3], state[4], state[5]
-        counters[N_OBSERVED] = 1
         # Every answer, a held one too, is a command the vehicle flies: the next predictions
         # fly it too.
-        rows = history.shape[0]
-        next_row = counters[N_NEXT]
-        for i in range(4):
-            history[next_row, i] = out_row[O_INPUTS + i]
-        counters[N_NEXT] = (next_row + 1) % rows
-        if counters[N_STORED] < rows:
-            counters[N_STORED] += 1
+        remember(constants, counters, history, observer, bias, state,
+                 out_row[O_INPUTS:O_INPUTS + 4])
     return status
 
 
@@ -340,7 +330,7 @@ def warm_up() -> None:
     coefficients = np.zeros((2, 9))
     integral, k_hat, sigma_hat = np.zeros(6), np.zeros(6), np.zeros(6)
     filters, counters = np.zeros((2, 4)), np.zeros(COUNTERS_SIZE, dtype=np.int64)
-    history, observer = np.zeros((2, 4)), np.zeros((2, 6))
+    history, observer = np.zeros((2, 4)), np.zeros((OBSERVER_ROWS, 6))
     state, reference = np.zeros(13), np.zeros(12)
     state[6] = 1.0
     row, quat = np.zeros(INTERNALS_SIZE), np.zeros(4)
@@ -349,6 +339,7 @@ def warm_up() -> None:
                     quat)
     observe_bias(constants, gains, counters, history, observer, state, row[:6])
     predict_state(constants, gains, counters, history, row[:6], state, row[:13])
+    remember(constants, counters, history, observer, row[:6], state, row[:4])
     law_step(laws.ANFITSMC, gains, constants, coefficients, integral, k_hat, sigma_hat,
              filters, 0.0, state, reference, 0.0, -1, False, row, quat)
     filter_step(filters[0], coefficients[0], 0.0, True)
