@@ -286,3 +286,22 @@ def test_a_believed_motor_lag_enters_the_history_as_the_lags_mean_response():
         assert_allclose(history[k], mean, rtol=1e-8, atol=1e-9)
         lag_output = response[:, -1]
     assert not np.allclose(history[1], commands[1])     # the lag acted
+
+
+def test_a_sample_that_is_not_one_period_late_holds_the_bias():
+    """A late sample (1.5 periods) or a gap would divide the change by the wrong time."""
+    _, state, reference = _hover_inputs()
+    ctrl = _controller(0.008)
+    for k in range(6):
+        moved = copy.deepcopy(state)
+        moved.body_rates_radps = state.body_rates_radps * (1.0 + 0.1 * k)
+        ctrl.update(k * PERIOD_S, moved, reference)
+    observer = ctrl.kernel_args()[10]
+    before = observer[0].copy()
+    assert before.any()
+    late = copy.deepcopy(state)
+    late.body_rates_radps = state.body_rates_radps * 3.0
+    ctrl.update(6.5 * PERIOD_S, late, reference, 1.5 * PERIOD_S)
+    assert_allclose(observer[0], before, rtol=0, atol=0)
+    ctrl.update(7.5 * PERIOD_S, late, reference, PERIOD_S)
+    assert not np.array_equal(observer[0], before)

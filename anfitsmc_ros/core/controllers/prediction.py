@@ -65,7 +65,7 @@ def _input_age(counters: np.ndarray, rows: int, age: int) -> int:
 @kernel
 def observe_bias(constants: np.ndarray, axis_gains: np.ndarray, counters: np.ndarray,
                  history: np.ndarray, observer: np.ndarray, state: np.ndarray,
-                 bias: np.ndarray) -> None:
+                 one_period: bool, bias: np.ndarray) -> None:
     """Update the estimate of what the model misses (``bias``, 6) from two odometry samples.
 
     Between the previous odometry (``observer[1]``: its body rates and world velocity) and
@@ -75,13 +75,15 @@ def observe_bias(constants: np.ndarray, axis_gains: np.ndarray, counters: np.nda
     not have: a lost motor, a wrong mass or inertia, a push. ``bias`` (body angular
     accelerations, then world linear ones) follows it through a first-order filter of time
     constant OBSERVER_TIME_CONSTANT_S, which averages the odometry's noise out; the
-    prediction adds it. The first sample only starts the observer.
+    prediction adds it. The first sample only starts the observer. Two samples that are not
+    one period apart (``one_period`` False: a late sample, a gap) hold the estimate: the
+    difference would be divided by the wrong time and the inputs between them misplaced.
     """
     bias[:] = observer[0]
     rows = history.shape[0]
     period_s = constants[C_PERIOD]
     n = int(math.ceil(constants[C_DELAY] / period_s - 1e-9))
-    if counters[N_OBSERVED] == 0 or counters[N_STORED] < n + 1:
+    if not one_period or counters[N_OBSERVED] == 0 or counters[N_STORED] < n + 1:
         return
     prev = observer[1]
     f = constants[C_DELAY] - (n - 1) * period_s

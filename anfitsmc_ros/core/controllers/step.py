@@ -289,7 +289,8 @@ def controller_step(law: int, axis_gains: np.ndarray, constants: np.ndarray,
         if not math.isfinite(state.sum()):
             return STATE_NONFINITE
         bias = np.empty(6)
-        observe_bias(constants, axis_gains, counters, history, observer, state, bias)
+        observe_bias(constants, axis_gains, counters, history, observer, state,
+                     dt_s == constants[C_PERIOD], bias)
         flown = np.empty(13)
         predict_state(constants, axis_gains, counters, history, bias, state, flown)
         if not math.isfinite(flown.sum()):     # finite odometry the model cannot fly
@@ -337,7 +338,7 @@ def warm_up() -> None:
     controller_step(laws.ANFITSMC, gains, constants, coefficients, integral, k_hat, sigma_hat,
                     filters, counters, history, observer, 0.0, state, reference, 1.0, row,
                     quat)
-    observe_bias(constants, gains, counters, history, observer, state, row[:6])
+    observe_bias(constants, gains, counters, history, observer, state, True, row[:6])
     predict_state(constants, gains, counters, history, row[:6], state, row[:13])
     remember(constants, counters, history, observer, row[:6], state, row[:4])
     law_step(laws.ANFITSMC, gains, constants, coefficients, integral, k_hat, sigma_hat,
