@@ -52,14 +52,12 @@ def _record_flight(scenario, vehicle, gains):
 
 
 @kernel
-def _kernel_loop(law, axis_gains, constants, filter_coefficients, integral, k_hat, sigma_hat,
-                 filters, counters, times_s, states, references, step_s, rows, quats):
+def _kernel_loop(controller_args, times_s, states, references, step_s, rows, quats):
     """Call the controller kernel on every recorded step from compiled code; count refusals."""
     refused = 0
     for k in range(times_s.shape[0]):
-        status = controller_step(law, axis_gains, constants, filter_coefficients, integral,
-                                 k_hat, sigma_hat, filters, counters, times_s[k], states[k],
-                                 references[k], step_s, rows[k], quats[k])
+        status = controller_step(*controller_args, times_s[k], states[k], references[k], step_s,
+                                 rows[k], quats[k])
         refused += status != 0
     return refused
 
@@ -78,7 +76,7 @@ def _kernel_alone(name, scenario, vehicle, gains, steps, repeats):
     for _ in range(repeats):
         controller = make_controller(name, vehicle, gains, ns_to_s(scenario.control_period_ns))
         start = time.perf_counter_ns()
-        _kernel_loop(*controller.kernel_args(), times_s, states, references, controller.dt_s,
+        _kernel_loop(controller.kernel_args(), times_s, states, references, controller.dt_s,
                      rows, quats)
         per_call_us.append((time.perf_counter_ns() - start) / 1e3 / len(steps))
     return statistics.median(per_call_us)
