@@ -433,6 +433,38 @@ def test_late_odometry_is_counted_and_answered_for_its_real_step(peer, controlle
     assert int(values['odometry_out_of_order']) == 0
 
 
+def test_told_the_delay_the_node_predicts_as_the_core_and_reports_the_bias(peer,
+                                                                         controller_process):
+    times_ns, samples = _knots()
+    controller_process('allocation.odometry_delay_s:=0.008')
+    peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
+    peer.wait_for_controller()
+    gains = load_gains()
+    gains['allocation']['odometry_delay_s'] = 0.008
+    core, trajectory = _reference_controller(times_ns, samples, gains)
+    blind, _ = _reference_controller(times_ns, samples)
+    states = _states(12, seed=5)
+    differs = False
+    for k, state in enumerate(states):
+        t_ns = k * PERIOD_NS
+        peer.send(state, t_ns)
+        command, _ = _expected(core, trajectory, state, t_ns)
+        assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), command.inputs(),
+                        rtol=1e-12, atol=1e-12)
+        differs |= not np.allclose(_expected(blind, trajectory, state, t_ns)[0].inputs(),
+                                   command.inputs(), rtol=1e-9, atol=1e-12)
+    assert differs, 'the prediction never changed a command: the test would prove little'
+    assert peer.spin_until(lambda: peer.statuses and
+                           int(_latest_values(peer)['updates']) == len(states))
+    values = _latest_values(peer)
+    assert float(values['odometry_delay_s']) == 0.008
+    for key, part in (('prediction_bias_body_radps2', slice(0, 3)),
+                      ('prediction_bias_world_mps2', slice(3, 6))):
+        assert_allclose([float(v) for v in values[key].split(',')],
+                        core.prediction_bias[part], rtol=1e-3, atol=1e-9)
+    assert core.prediction_bias.any()
+
+
 @pytest.mark.parametrize('sim_time', [True, False])
 def test_future_stamped_odometry_is_rejected_and_never_blocks_the_next(peer, controller_process,
                                                                        sim_time):

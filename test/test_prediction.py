@@ -174,7 +174,8 @@ def test_bias_observer_measures_what_the_model_does_not_have():
     ctrl = _controller(0.008)
     _, diverged = run_closed_loop(scenario, 'anfitsmc', controller=ctrl)
     assert not diverged
-    bias = ctrl.kernel_args()[-1][0]
+    bias = ctrl.prediction_bias
+    assert_allclose(bias, ctrl.kernel_args()[-1][0], rtol=0, atol=0)
     assert_allclose(bias[:3], [0.5, 0.5, 0.5], atol=0.05)
     assert_allclose(bias[3:], [0.0, 0.0, 0.0], atol=0.05)
 

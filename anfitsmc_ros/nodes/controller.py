@@ -529,6 +529,12 @@ class ControllerNode(Node):
             values['saturation_share'] = (self._counts['updates_saturated'] /
                                           self._counts['updates'])
         values.update(self._estimates_at_bounds())
+        values['odometry_delay_s'] = self._controller.odometry_delay_s
+        if self._controller.odometry_delay_s > 0.0:
+            # What the prediction's model misses: a lost motor shows up here first.
+            bias = self._controller.prediction_bias
+            values['prediction_bias_body_radps2'] = ','.join(f'{v:.4g}' for v in bias[:3])
+            values['prediction_bias_world_mps2'] = ','.join(f'{v:.4g}' for v in bias[3:])
         status = messages.diagnostic_status(f'{self.get_fully_qualified_name()}: controller',
                                             level, message, values, hardware_id=self._kind)
         array = DiagnosticArray()

@@ -230,6 +230,15 @@ class ControllerBase:
         """Updates whose step exceeded max_step_s: answered, states held (never reset)."""
         return int(self._counters[layout.N_HELD])
 
+    @property
+    def prediction_bias(self) -> np.ndarray:
+        """The prediction's observed bias: body angular (rad/s^2), then world linear (m/s^2).
+
+        What the model misses, as the last odometry samples showed it (a lost motor's torque,
+        a wrong mass, a push); zeros without a prediction (``odometry_delay_s`` 0).
+        """
+        return self._observer[0].copy()
+
     def kernel_args(self) -> tuple:
         """Return the leading arguments of ``step.controller_step`` for this controller.
 
