@@ -59,14 +59,20 @@ def sample_mapping(campaign: Campaign, sample_id: int) -> tuple[dict, dict]:
     return data, draws
 
 
+def draws_into_gains(campaign: Campaign) -> bool:
+    """Whether any quantity of the campaign sets a gain (an ``at`` path ``controller.``)."""
+    return any(is_controller_path(parse_path(text)) for q in campaign.vary for text in q.at)
+
+
 def sample_gains(campaign: Campaign, draws: dict, gains: dict) -> dict:
     """Return ``gains`` with the drawn values at the ``controller.`` paths (a copy if any)."""
-    out = gains
+    if not draws_into_gains(campaign):
+        return gains
+    out = copy.deepcopy(gains)
     for quantity in campaign.vary:
         for text in quantity.at:
             path = parse_path(text)
             if is_controller_path(path):
-                out = copy.deepcopy(gains) if out is gains else out
                 set_path(out, path[1:], draws[quantity.name])
     return out
 

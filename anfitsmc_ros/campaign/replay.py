@@ -24,8 +24,9 @@ from pathlib import Path
 
 import yaml
 
-from anfitsmc_ros.campaign.outcome import sample_gains, sample_mapping, sample_scenario
-from anfitsmc_ros.campaign.spec import Campaign, is_controller_path, load_campaign, parse_path
+from anfitsmc_ros.campaign.outcome import (draws_into_gains, sample_gains, sample_mapping,
+                                           sample_scenario)
+from anfitsmc_ros.campaign.spec import Campaign, load_campaign
 from anfitsmc_ros.core.config import load_yaml
 from anfitsmc_ros.core.controllers import load_gains
 from anfitsmc_ros.core.vehicle import VehicleParams, load_vehicle
@@ -86,7 +87,7 @@ def replay_case(campaign_file: str | Path, sample_id: int, seed: int | None = No
                            f'{campaign.seed} ({base})')
     vehicle = None if campaign.vehicle_path is None else load_vehicle(campaign.vehicle_path)
     gains = None if campaign.gains_path is None else load_gains(campaign.gains_path)
-    if any(is_controller_path(parse_path(text)) for q in campaign.vary for text in q.at):
+    if draws_into_gains(campaign):
         # Draws that go into the gains: the case has its own gains file.
         gains = sample_gains(campaign, draws, load_gains(campaign.gains_path))
     return ReplayCase(campaign=campaign, sample_id=sample_id, draws=draws, scenario_data=data,

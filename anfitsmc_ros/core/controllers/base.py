@@ -178,9 +178,10 @@ class ControllerBase:
         self._counters = np.zeros(layout.COUNTERS_SIZE, dtype=np.int64)
         #: The odometry's latency the update predicts over (s; allocation.odometry_delay_s).
         self.odometry_delay_s = float(alloc['odometry_delay_s'])
-        # The inputs sent over the last delay and one period more (step.predict_state,
-        # step.observe_bias), one row per update, and the bias observer's states.
-        self._history = np.zeros((math.ceil(self.odometry_delay_s / dt_s - 1e-9) + 1, 4))
+        # The inputs sent over the last delay and one period more (prediction.predict_state,
+        # prediction.observe_bias), one row per update, and the bias observer's states.
+        delay_inputs, _ = prediction.delay_periods(self.odometry_delay_s, dt_s)
+        self._history = np.zeros((delay_inputs + 1, 4))
         self._observer = np.zeros((prediction.OBSERVER_ROWS, 6))
         self._axis_gains = np.zeros((6, laws.GAIN_COLUMNS))
         self._axis_gains[:, laws.DRAG] = self._nominal_drag

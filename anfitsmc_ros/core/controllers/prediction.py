@@ -32,28 +32,41 @@ OBSERVER_ROWS = 3
 
 
 @kernel
-def _model_accelerations(constants: np.ndarray, axis_gains: np.ndarray, inputs: np.ndarray,
-                         wx: float, wy: float, wz: float, qw: float, qx: float, qy: float,
-                         qz: float, vx: float, vy: float, vz: float
-                         ) -> tuple[float, float, float, float, float, float]:
-    """Return the controller's model's body angular and world linear accelerations.
+def delay_periods(delay_s: float, period_s: float) -> tuple[int, float]:
+    """Return ``(n, f)`` with ``delay_s = (n - 1) T + f``, ``0 < f <= T`` (``n`` 0 for none).
 
-    Euler's equations with the nominal inertia and angular drag; the thrust along the body z
-    axis with the nominal mass and linear drag, and gravity.
+    The n-th newest input acted over the last ``f`` of its period within the delay, the
+    n - 1 newer ones over a whole period each; the ring keeps n + 1 inputs.
     """
+    n = int(math.ceil(delay_s / period_s - 1e-9))
+    return n, delay_s - (n - 1) * period_s
+
+
+@kernel
+def _angular_accelerations(constants: np.ndarray, axis_gains: np.ndarray, inputs: np.ndarray,
+                           wx: float, wy: float, wz: float) -> tuple[float, float, float]:
+    """Return the model's body angular accelerations (Euler's equations, nominal J and drag)."""
     ax = (constants[C_GYRO_ROLL] * wy * wz + inputs[1] / constants[C_SCALE_ROLL]
           - axis_gains[3, laws.DRAG] * wx)
     ay = (constants[C_GYRO_PITCH] * wx * wz + inputs[2] / constants[C_SCALE_PITCH]
           - axis_gains[4, laws.DRAG] * wy)
     az = (constants[C_GYRO_YAW] * wx * wy + inputs[3] / constants[C_SCALE_YAW]
           - axis_gains[5, laws.DRAG] * wz)
+    return ax, ay, az
+
+
+@kernel
+def _linear_accelerations(constants: np.ndarray, axis_gains: np.ndarray, inputs: np.ndarray,
+                          qw: float, qx: float, qy: float, qz: float, vx: float, vy: float,
+                          vz: float) -> tuple[float, float, float]:
+    """Return the model's world linear accelerations (thrust on body z, nominal m and drag)."""
     accel = inputs[0] / constants[C_MASS]
     # The body z axis in the world frame: the third column of R(q).
     lx = accel * 2.0 * (qx * qz + qw * qy) - axis_gains[0, laws.DRAG] * vx
     ly = accel * 2.0 * (qy * qz - qw * qx) - axis_gains[1, laws.DRAG] * vy
     lz = (accel * (1.0 - 2.0 * (qx * qx + qy * qy)) - constants[C_GRAVITY]
           - axis_gains[2, laws.DRAG] * vz)
-    return ax, ay, az, lx, ly, lz
+    return lx, ly, lz
 
 
 @kernel
@@ -82,18 +95,20 @@ def observe_bias(constants: np.ndarray, axis_gains: np.ndarray, counters: np.nda
     bias[:] = observer[0]
     rows = history.shape[0]
     period_s = constants[C_PERIOD]
-    n = int(math.ceil(constants[C_DELAY] / period_s - 1e-9))
+    n, f = delay_periods(constants[C_DELAY], period_s)
     if not one_period or counters[N_OBSERVED] == 0 or counters[N_STORED] < n + 1:
         return
     prev = observer[1]
-    f = constants[C_DELAY] - (n - 1) * period_s
+    # The model's change over the period: the older input for f, the newer for T - f.
     old = history[_input_age(counters, rows, n + 1)]
     newer = history[_input_age(counters, rows, n)]
+    a = (*_angular_accelerations(constants, axis_gains, old, prev[0], prev[1], prev[2]),
+         *_linear_accelerations(constants, axis_gains, old, state[6], state[7], state[8],
+                                state[9], prev[3], prev[4], prev[5]))
+    b = (*_angular_accelerations(constants, axis_gains, newer, prev[0], prev[1], prev[2]),
+         *_linear_accelerations(constants, axis_gains, newer, state[6], state[7], state[8],
+                                state[9], prev[3], prev[4], prev[5]))
     model = np.empty(6)
-    a = _model_accelerations(constants, axis_gains, old, prev[0], prev[1], prev[2], state[6],
-                             state[7], state[8], state[9], prev[3], prev[4], prev[5])
-    b = _model_accelerations(constants, axis_gains, newer, prev[0], prev[1], prev[2], state[6],
-                             state[7], state[8], state[9], prev[3], prev[4], prev[5])
     for i in range(6):
         model[i] = (f * a[i] + (period_s - f) * b[i]) / period_s
     measured = np.empty(6)
@@ -116,15 +131,15 @@ def predict_state(constants: np.ndarray, axis_gains: np.ndarray, counters: np.nd
     vehicle has flown the inputs this controller sent, which ``history`` holds (newest at row
     ``counters[N_NEXT] - 1``). With ``d = (n - 1) T + f``, ``0 < f <= T`` (T the control
     period), the n-th newest input acted for ``f``, the n - 1 newer ones for T each, as the
-    plant holds each command for one period. Each input is flown through the controller's
-    model (:func:`_model_accelerations`) plus the observed ``bias`` (:func:`observe_bias`):
+    plant holds each command for one period (:func:`delay_periods`). Each input is flown through
+    the controller's model (:func:`_angular_accelerations`, :func:`_linear_accelerations`) plus
+    the observed ``bias`` (:func:`observe_bias`):
     the rates first, then the exact rotation by them over the interval, then velocity and
     position. At the start of a flight only the inputs sent so far are flown.
     """
     out[:] = state
-    delay_s = constants[C_DELAY]
     period_s = constants[C_PERIOD]
-    n = int(math.ceil(delay_s / period_s - 1e-9))
+    n, f = delay_periods(constants[C_DELAY], period_s)
     stored = counters[N_STORED]
     flown = n if n < stored else stored
     rows = history.shape[0]
@@ -133,10 +148,9 @@ def predict_state(constants: np.ndarray, axis_gains: np.ndarray, counters: np.nd
     wx, wy, wz = out[10], out[11], out[12]
     for j in range(flown):
         age = flown - j                     # 1 = the newest input
-        h = delay_s - (n - 1) * period_s if age == n else period_s
+        h = f if age == n else period_s
         inputs = history[_input_age(counters, rows, age)]
-        ax, ay, az, _, _, _ = _model_accelerations(constants, axis_gains, inputs, wx, wy, wz,
-                                                   qw, qx, qy, qz, vx, vy, vz)
+        ax, ay, az = _angular_accelerations(constants, axis_gains, inputs, wx, wy, wz)
         wx, wy, wz = wx + h * (ax + bias[0]), wy + h * (ay + bias[1]), wz + h * (az + bias[2])
         rate = math.sqrt(wx * wx + wy * wy + wz * wz)
         if rate > 0.0:
@@ -149,8 +163,8 @@ def predict_state(constants: np.ndarray, axis_gains: np.ndarray, counters: np.nd
                               qw * dz + qx * dy - qy * dx + qz * dw)
             norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
             qw, qx, qy, qz = qw / norm, qx / norm, qy / norm, qz / norm
-        _, _, _, lx, ly, lz = _model_accelerations(constants, axis_gains, inputs, wx, wy, wz,
-                                                   qw, qx, qy, qz, vx, vy, vz)
+        lx, ly, lz = _linear_accelerations(constants, axis_gains, inputs, qw, qx, qy, qz, vx,
+                                           vy, vz)
         lx, ly, lz = lx + bias[3], ly + bias[4], lz + bias[5]
         px += h * vx + 0.5 * h * h * lx
         py += h * vy + 0.5 * h * h * ly

@@ -8,13 +8,14 @@
                              out_row, out_quat)
 
 ``kernel_args()`` is ``(law, axis_gains, constants, filter_coefficients, integral, k_hat,
-sigma_hat, filters, counters, history)``: the law code (laws.ANFITSMC ...), the
-(6, GAIN_COLUMNS) gain table, the CONSTANT_NAMES vector, the command filters' (2, 9) coefficient
-rows, and the states the kernel mutates in place: the error integrals (6), the estimates (6, 6;
-zeros for a law that does not adapt), the two filters (2, 4: roll, pitch), ``counters``
-(int64, COUNTERS_SIZE: steps held, and the history's fill and next row) and ``history``
-(rows, 4): a ring of the last inputs sent, which :func:`predict_state` flies the odometry
-forward with when ``odometry_delay_s`` > 0.
+sigma_hat, filters, counters, history, observer)``: the law code (laws.ANFITSMC ...), the
+(6, GAIN_COLUMNS) gain table, the CONSTANT_NAMES vector (``layout``), the command filters'
+(2, 9) coefficient rows, and the states the kernel mutates in place: the error integrals (6),
+the estimates (6, 6; zeros for a law that does not adapt), the two filters (2, 4: roll,
+pitch), ``counters`` (int64, COUNTERS_SIZE: steps held, the history's fill and next row,
+whether the observer has a sample), ``history`` (rows, 4: a ring of the last inputs sent) and
+``observer`` (OBSERVER_ROWS, 6), which ``prediction`` flies the odometry forward with when
+``odometry_delay_s`` > 0.
 ``state`` (13) is position, velocity (world, as odometry carries it), quaternion wxyz, body
 rates; ``reference`` (12) is position, velocity, acceleration, yaw, yaw rate, yaw acceleration;
 ``step_s`` the time since the last update (the period for a first update). It writes the
@@ -39,8 +40,8 @@ from anfitsmc_ros.core.controllers.layout import (CONSTANT_NAMES, COUNTERS_SIZE,
                                                   C_SCALE_ROLL, C_SCALE_YAW, C_THRUST_MAX,
                                                   C_THRUST_MIN, C_TILT_MAX, C_VERTICAL_FLOOR,
                                                   C_W2_MAX, C_W2_MIN, N_HELD)
-from anfitsmc_ros.core.controllers.prediction import (OBSERVER_ROWS, observe_bias, predict_state,
-                                                      remember)
+from anfitsmc_ros.core.controllers.prediction import (OBSERVER_ROWS, delay_periods,
+                                                      observe_bias, predict_state, remember)
 from anfitsmc_ros.core.frames import (euler_of_quat, euler_rates_of_body_rates, quat_of_euler,
                                       wrap_angle)
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SIZE
@@ -338,11 +339,9 @@ def warm_up() -> None:
     controller_step(laws.ANFITSMC, gains, constants, coefficients, integral, k_hat, sigma_hat,
                     filters, counters, history, observer, 0.0, state, reference, 1.0, row,
                     quat)
-    observe_bias(constants, gains, counters, history, observer, state, True, row[:6])
-    predict_state(constants, gains, counters, history, row[:6], state, row[:13])
-    remember(constants, counters, history, observer, row[:6], state, row[:4])
     law_step(laws.ANFITSMC, gains, constants, coefficients, integral, k_hat, sigma_hat,
              filters, 0.0, state, reference, 0.0, -1, False, row, quat)
+    delay_periods(0.0, 1.0)
     filter_step(filters[0], coefficients[0], 0.0, True)
     allocate(0.0, 0.0, 0.0, 0.0, 1.0, 9.81, 0.0, 1.0, 0.5, 1.0)
     limit_torques(1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0, 1.0)
