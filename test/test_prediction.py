@@ -181,14 +181,13 @@ def test_bias_observer_measures_what_the_model_does_not_have():
 
 
 def _hover_inputs():
-    vehicle = load_vehicle()
     state = VehicleState(position_m=np.array([0.0, 0.0, 1.0]), velocity_mps=np.zeros(3),
                          quaternion_wxyz=np.array([1.0, 0.0, 0.0, 0.0]),
                          body_rates_radps=np.array([0.1, -0.2, 0.05]))
     reference = ReferenceSample(position_m=np.array([0.2, 0.0, 1.0]), velocity_mps=np.zeros(3),
                                 acceleration_mps2=np.zeros(3), yaw_rad=0.0, yaw_rate_radps=0.0,
                                 yaw_acceleration_radps2=0.0)
-    return vehicle, state, reference
+    return state, reference
 
 
 def _prediction_states(ctrl) -> list[np.ndarray]:
@@ -197,7 +196,7 @@ def _prediction_states(ctrl) -> list[np.ndarray]:
 
 
 def test_a_refused_input_leaves_the_prediction_as_it_was_and_reset_forgets_it():
-    _, state, reference = _hover_inputs()
+    state, reference = _hover_inputs()
     ctrl = _controller(0.012)
     for k in range(6):
         ctrl.update(k * PERIOD_S, state, reference)
@@ -224,7 +223,7 @@ def test_the_first_updates_predict_over_the_inputs_sent_so_far():
 
     An update without any answers the odometry as it came.
     """
-    _, state, reference = _hover_inputs()
+    state, reference = _hover_inputs()
     told = _controller(0.02)
     blind = _controller(0.0)
     first_told = told.update(0.0, state, reference)
@@ -236,7 +235,7 @@ def test_the_first_updates_predict_over_the_inputs_sent_so_far():
 
 
 def test_the_logged_position_is_the_odometry_as_it_came():
-    _, state, reference = _hover_inputs()
+    state, reference = _hover_inputs()
     ctrl = _controller(0.02)
     for k in range(8):
         command = ctrl.update(k * PERIOD_S, state, reference)
@@ -255,7 +254,7 @@ def test_the_delay_rule_refuses_what_cannot_be_predicted(value):
 @pytest.mark.parametrize('law', ['tsmc', 'ftsmc', 'pid'])
 def test_every_law_flies_the_prediction(law):
     """One prediction for all four laws: the comparison between them stays fair."""
-    _, state, reference = _hover_inputs()
+    state, reference = _hover_inputs()
     told, blind = _controller(0.012, law), _controller(0.0, law)
     for k in range(5):
         a = told.update(k * PERIOD_S, state, reference)
@@ -272,7 +271,7 @@ def test_a_believed_motor_lag_enters_the_history_as_the_lags_mean_response():
     gains = _gains(0.012)
     gains['allocation']['motor_time_constant_s'] = tau_s
     ctrl = make_controller('anfitsmc', load_vehicle(), gains, PERIOD_S)
-    _, state, reference = _hover_inputs()
+    state, reference = _hover_inputs()
     commands = []
     for k in range(3):
         state = copy.deepcopy(state)
@@ -291,7 +290,7 @@ def test_a_believed_motor_lag_enters_the_history_as_the_lags_mean_response():
 
 def test_a_sample_that_is_not_one_period_late_holds_the_bias():
     """A late sample (1.5 periods) or a gap would divide the change by the wrong time."""
-    _, state, reference = _hover_inputs()
+    state, reference = _hover_inputs()
     ctrl = _controller(0.008)
     for k in range(6):
         moved = copy.deepcopy(state)
