@@ -103,3 +103,8 @@
       # The motors' first-order lag the prediction believes in (s; only with a delay above):
       # the middle of the training campaign's 0-25 ms. Set your vehicle's.
       motor_time_constant_s: 0.0125
+      # The tilt is commanded for the heading the vehicle will have this long ahead at its
+      # present yaw rate (s; docs/CONTROLLERS.md#a-stuck-motor-the-heading-lead): it changes
+      # little while yaw is held, and keeps a vehicle whose stuck rotor makes it spin.
+      # Chosen on config/campaigns/stuck_train.yaml (0-60 ms), judged on stuck_heldout*.yaml.
+      heading_lead_s: 0.03

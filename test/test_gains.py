@@ -56,11 +56,14 @@ def test_shipped_file_is_valid_and_keeps_what_was_not_searched():
     for key in ('p', 'n', 'gamma', 'b', 'k_max', 'sigma_max', 'epsilon'):
         assert shipped['anfitsmc'][key] == table2['anfitsmc'][key], key
     # The allocation is Table 2's but for the prediction's belief about the motors, which acts
-    # only with a delay: and the shipped delay is 0, so the paper's flight is the paper's.
-    believed = ('motor_time_constant_s',)
-    assert {k: v for k, v in shipped['allocation'].items() if k not in believed} == \
-        {k: v for k, v in table2['allocation'].items() if k not in believed}
+    # only with a delay (and the shipped delay is 0), and the heading lead, chosen after the
+    # tuning on the stuck-motor campaign; Table 2's file keeps the paper's 0.
+    chosen_after = ('motor_time_constant_s', 'heading_lead_s')
+    assert {k: v for k, v in shipped['allocation'].items() if k not in chosen_after} == \
+        {k: v for k, v in table2['allocation'].items() if k not in chosen_after}
     assert shipped['allocation']['odometry_delay_s'] == 0.0
+    assert shipped['allocation']['heading_lead_s'] == 0.03
+    assert table2['allocation']['heading_lead_s'] == 0.0
 
 
 def test_every_parameter_in_the_file_has_a_rule_and_every_rule_a_parameter():

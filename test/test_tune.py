@@ -230,3 +230,25 @@ def test_a_cluster_gives_the_same_trace_as_this_process_over_generations():
         remote = tune.tune_law(LAW, space, train, start, popsize=2, generations=3, seed=5,
                                client=client)
     assert remote.trace == local.trace
+
+
+@pytest.mark.parametrize('at, hit', [
+    ('controller.pid.kp[4]', True),        # kp on roll, pitch, yaw is searched as one group
+    ('controller.pid.kp[5]', True),        # yaw's kp, a group of its own
+    ('controller.pid.ki[4]', False),       # only the position axes' ki are searched
+    ('controller.pid.kd[0]', True),
+    ('controller.allocation.heading_lead_s', False),    # nothing in allocation is searched
+])
+def test_a_draw_into_a_searched_gain_is_refused_before_any_flight(at, hit):
+    # The draw would replace every candidate's value: the search would move nothing it flies.
+    data = tiny_campaign_data(TRAIN)
+    data['vary'].append({'name': 'drawn_gain', 'unit': '1', 'at': at, 'distribution': 'fixed',
+                         'value': 0.03 if 'allocation' in at else 5.0})
+    train = campaign_from_dict(data, TRAIN)
+    parameters = tune.load_space().laws[LAW]
+    hits = tune.drawn_searched_gains(train, parameters)
+    assert bool(hits) == hit
+    if hit:
+        with pytest.raises(ValueError, match=r"'drawn_gain' draws into .*searches|the search"):
+            tune.tune_law(LAW, tune.load_space(), train, load_gains(), popsize=POPSIZE,
+                          generations=GENERATIONS, seed=1)

@@ -35,14 +35,14 @@ import sys
 import textwrap
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 import yaml
 
 from anfitsmc_ros.campaign.runner import (PACKAGE_ROOT, Progress, dask_client, fly_cases,
                                           write_table)
-from anfitsmc_ros.campaign.spec import Campaign, load_campaign
+from anfitsmc_ros.campaign.spec import Campaign, is_controller_path, load_campaign, parse_path
 from anfitsmc_ros.campaign.summary import SUMMARY_NAME, TABLE_NAME, summarize
 from anfitsmc_ros.core.config import ConfigError, config_dir, load_yaml
 from anfitsmc_ros.core.controllers import (ALLOCATION, CONTROLLER_TYPES, GainError, load_gains,
@@ -277,6 +277,29 @@ class LawResult:
     trace: list[dict]
 
 
+def drawn_searched_gains(campaign: Campaign, parameters: Sequence[Parameter]) -> list[str]:
+    """Say which of the campaign's draws land on a searched gain (one text each; [] if none).
+
+    A quantity at ``controller.<section>.<gain>`` (``[i]`` for one axis) hits a parameter that
+    searches that gain of that section on that axis, or on any axis when no index is given.
+    """
+    hits = []
+    for quantity in campaign.vary:
+        for text in quantity.at:
+            path = parse_path(text)
+            if not is_controller_path(path) or len(path) < 3:
+                continue
+            section, gain = path[1], path[2]
+            index = path[3] if len(path) > 3 and isinstance(path[3], int) else None
+            for parameter in parameters:
+                if (parameter.section, parameter.gain) != (section, gain):
+                    continue
+                if index is None or parameter.axes is None or index in parameter.axes:
+                    hits.append(f'quantity {quantity.name!r} draws into {text}, which the '
+                                f'search sets ({parameter.name})')
+    return hits
+
+
 def tune_law(law: str, space: SearchSpace, train: Campaign, start: dict, *, popsize: int,
              generations: int, seed: int, client=None,
              log: Callable[[str], object] = lambda text: None) -> LawResult:
@@ -304,6 +327,10 @@ def tune_law(law: str, space: SearchSpace, train: Campaign, start: dict, *, pops
     if seed < 1:
         raise ValueError(f'the seed must be >= 1 (cma reads 0 as the clock), got {seed}')
     parameters = space.laws[law]
+    overridden = drawn_searched_gains(train, parameters)
+    if overridden:
+        raise ValueError(f"{train.source}: {overridden[0]}; a draw replaces every candidate's "
+                         f'value, so the search would not move what it flies')
     x0 = [p.coordinate(p.read(start)) for p in parameters]
     bound_m = train.success.position_error_below_m
     options = {'bounds': [0.0, SCALE], 'popsize': popsize, 'seed': seed, 'verbose': -9,

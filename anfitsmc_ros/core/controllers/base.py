@@ -197,7 +197,8 @@ class ControllerBase:
             'torque_coeff_nm_s2': rotor[2], 'rotor_azimuth_rad': rotor[3], 'w2_min': rotor[4],
             'w2_max': rotor[5], 'period_s': dt_s, 'max_step_s': self.max_step_s, 'robust': 0.0,
             'odometry_delay_s': alloc['odometry_delay_s'],
-            'motor_time_constant_s': alloc['motor_time_constant_s']}
+            'motor_time_constant_s': alloc['motor_time_constant_s'],
+            'heading_lead_s': alloc['heading_lead_s']}
         self._constants = np.array([float(constants[key]) for key in layout.CONSTANT_NAMES])
         wn, zeta = alloc['filter_natural_frequency_radps'], alloc['filter_damping']
         #: Command filters of the desired roll and pitch (value, rate, acceleration after a

@@ -207,6 +207,12 @@ _RULES: dict[str, dict[str, GainRule]] = {
             'motor_time_constant_s', 'first-order time constant the prediction believes the '
             'motors follow their commands with (s; 0 = at once; used with odometry_delay_s)',
             lower=0.0, upper=0.1, lower_closed=True, upper_closed=True, default=0.0),
+        'heading_lead_s': _scalar(
+            'heading_lead_s', 'the tilt is commanded for the heading the vehicle will have '
+            'this long ahead at its present yaw rate, psi + tau dpsi/dt: the attitude loop '
+            'realises a tilt that late, and a spinning vehicle (yaw given up to a stuck motor) '
+            'turns meanwhile (s; 0 = the present heading, the paper)',
+            lower=0.0, upper=0.1, lower_closed=True, upper_closed=True, default=0.0),
     },
 }
 

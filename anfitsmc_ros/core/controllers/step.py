@@ -34,7 +34,8 @@ from anfitsmc_ros.core.controllers.allocation import allocate, limit_torques
 from anfitsmc_ros.core.controllers.command_filter import filter_step
 from anfitsmc_ros.core.controllers.layout import (CONSTANT_NAMES, COUNTERS_SIZE, C_DELAY, C_EPS,
                                                   C_GRAVITY, C_GYRO_PITCH, C_GYRO_ROLL,
-                                                  C_GYRO_YAW, C_MASS, C_MAX_STEP, C_PERIOD,
+                                                  C_GYRO_YAW, C_HEADING_LEAD, C_MASS, C_MAX_STEP,
+                                                  C_PERIOD,
                                                   C_PER_CHANNEL, C_ROBUST, C_ROTOR_AZIMUTH,
                                                   C_ROTOR_C, C_ROTOR_D, C_ROTOR_K, C_SCALE_PITCH,
                                                   C_SCALE_ROLL, C_SCALE_YAW, C_THRUST_MAX,
@@ -145,8 +146,10 @@ def law_step(law: int, g: np.ndarray, c: np.ndarray, filter_coefficients: np.nda
     if status:
         return status
 
+    # The tilt is realised an attitude-loop lag later; a spinning vehicle turns meanwhile.
+    heading = yaw + c[C_HEADING_LEAD] * dyaw
     thrust_n, roll_cmd, pitch_cmd, sat_thrust, sat_tilt = allocate(
-        ux, uy, uz, yaw, c[C_MASS], c[C_GRAVITY], c[C_THRUST_MIN], c[C_THRUST_MAX],
+        ux, uy, uz, heading, c[C_MASS], c[C_GRAVITY], c[C_THRUST_MIN], c[C_THRUST_MAX],
         c[C_TILT_MAX], c[C_VERTICAL_FLOOR])
     if new_filters[0, 3] == 0.0:
         # Bumpless engagement: the desired attitude starts where the vehicle is and moves to
