@@ -43,3 +43,31 @@ def test_compile_kernels_names_an_unknown_part():
     with pytest.raises(ValueError, match="unknown parts \\['planet'\\]"):
         compile_kernels(('plant', 'planet'))
     compile_kernels(PARTS)      # every part, from the cache the session start filled
+
+
+def test_old_cache_folders_are_pruned_and_recent_or_foreign_ones_kept(tmp_path):
+    now = 1.0e9
+    day = 86400.0
+    ages = {'a' * 16: 5 * day, 'b' * 16: 4 * day, 'c' * 16: 3 * day, 'd' * 16: 2 * day,
+            'e' * 16: 1 * day, 'f' * 16: 60.0, 'notahash': 9 * day}
+    for name, age in ages.items():
+        (tmp_path / name).mkdir()
+        (tmp_path / name / 'index.nbi').write_text('x')
+        os.utime(tmp_path / name, (now - age, now - age))
+    in_use = tmp_path / ('a' * 16)      # the oldest, but the one this process uses
+    removed = jit.prune_caches(tmp_path, keep=in_use, now_s=now)
+    # Kept: the one in use and the three most recently used others (f, e, d); c and b are
+    # older and idle. f is recent anyway; a folder not named like a hash is not ours.
+    assert sorted(p.name for p in removed) == ['b' * 16, 'c' * 16]
+    assert sorted(p.name for p in tmp_path.iterdir()) == \
+        sorted(['a' * 16, 'd' * 16, 'e' * 16, 'f' * 16, 'notahash'])
+
+
+def test_a_recently_used_cache_folder_survives_however_many_there_are(tmp_path):
+    now = 1.0e9
+    for i in range(8):
+        folder = tmp_path / f'{i:016x}'
+        folder.mkdir()
+        os.utime(folder, (now - 60.0 * i, now - 60.0 * i))     # all used within 8 minutes
+    assert jit.prune_caches(tmp_path, keep=tmp_path / f'{0:016x}', now_s=now) == []
+    assert len(list(tmp_path.iterdir())) == 8

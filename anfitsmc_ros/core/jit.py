@@ -14,12 +14,18 @@ the compilation (about 10-20 s for all kernels). numba checks a cache entry agai
 source file only, so a kernel calling a changed kernel of another module would keep the old
 machine code; the cache therefore lives in a folder named after a hash of every source file of
 the core (``$XDG_CACHE_HOME/anfitsmc_ros/numba/<hash>``, default ``~/.cache``): any change to
-the core starts a fresh cache. A ``NUMBA_CACHE_DIR`` set by the user wins.
+the core starts a fresh cache. A ``NUMBA_CACHE_DIR`` set by the user wins. Each version's folder
+is tens of megabytes, so the folders of other versions are pruned: the :data:`KEEP_CACHES` most
+recently used stay, and none touched in the last :data:`IDLE_BEFORE_PRUNE_S` (another process
+may be compiling into it).
 """
 from __future__ import annotations
 
 import hashlib
 import os
+import re
+import shutil
+import time
 from pathlib import Path
 
 import numba
@@ -27,6 +33,11 @@ from numba.core import types
 from numba.extending import intrinsic
 
 _CORE = Path(__file__).resolve().parent
+#: Cache folders kept, the one in use included (the most recently used first).
+KEEP_CACHES = 4
+#: A cache folder used this recently (s) is never pruned.
+IDLE_BEFORE_PRUNE_S = 3600.0
+_CACHE_NAME = re.compile(r'[0-9a-f]{16}\Z')
 
 
 def _sources_hash() -> str:
@@ -42,14 +53,43 @@ def _cache_dir() -> Path:
     return Path(base) / 'anfitsmc_ros' / 'numba' / _sources_hash()
 
 
+def prune_caches(root: Path, keep: Path, now_s: float | None = None) -> list[Path]:
+    """Remove the cache folders under ``root`` past the :data:`KEEP_CACHES` most recently used.
+
+    ``keep`` (the folder in use) always stays, and so does any folder used within
+    :data:`IDLE_BEFORE_PRUNE_S`; only folders named like a sources hash are touched. Failures
+    are ignored: a folder left behind costs disk space, never a flight.
+
+    Returns
+    -------
+    list of Path
+        The folders removed.
+    """
+    now_s = time.time() if now_s is None else now_s
+    try:
+        folders = [p for p in root.iterdir() if p.is_dir() and _CACHE_NAME.match(p.name)]
+        used = {p: p.stat().st_mtime for p in folders}
+    except OSError:
+        return []
+    others = sorted((p for p in folders if p != keep), key=used.get, reverse=True)
+    removed = []
+    for folder in others[KEEP_CACHES - 1:]:
+        if now_s - used[folder] >= IDLE_BEFORE_PRUNE_S:
+            shutil.rmtree(folder, ignore_errors=True)
+            removed.append(folder)
+    return removed
+
+
 def _use_keyed_cache() -> None:
     if os.environ.get('NUMBA_CACHE_DIR'):
         return
     folder = _cache_dir()
     try:
         folder.mkdir(parents=True, exist_ok=True)
+        os.utime(folder)        # "used": what pruning orders by
     except OSError:     # no writable home: numba's own locations (next to the sources)
         return
+    prune_caches(folder.parent, keep=folder)
     # Read by numba when a cached function is decorated, so it must be set before any kernel.
     numba.config.CACHE_DIR = str(folder)
 
