@@ -14,16 +14,19 @@ import numpy as np
 from anfitsmc_ros.core.jit import fma, kernel
 
 
+@kernel
+def quat_product(aw: float, ax: float, ay: float, az: float, bw: float, bx: float, by: float,
+                 bz: float) -> tuple[float, float, float, float]:
+    """Hamilton product ``a ⊗ b`` of two (w, x, y, z) quaternions, as floats (compiled kernel)."""
+    return (aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw)
+
+
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product ``a ⊗ b`` of two (w, x, y, z) quaternions."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.array([
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    ])
+    return np.array(quat_product(*(float(v) for v in a), *(float(v) for v in b)))
 
 
 def quat_conjugate(q: np.ndarray) -> np.ndarray:

@@ -43,6 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from anfitsmc_ros.core.config import ConfigError, brief, get_number, reject_unknown_keys
+from anfitsmc_ros.core.frames import quat_product
 from anfitsmc_ros.core.jit import fma, kernel
 from anfitsmc_ros.core.timebase import NS_PER_S
 from anfitsmc_ros.core.types import VehicleState
@@ -142,12 +143,9 @@ def measure_odometry(ring: np.ndarray, count: np.ndarray, sigmas: np.ndarray,
         return
     half = 0.5 * angle
     scale = math.sin(half) / angle
-    bw, bx, by, bz = math.cos(half), rotation[0] * scale, rotation[1] * scale, rotation[2] * scale
-    aw, ax, ay, az = delayed[6], delayed[7], delayed[8], delayed[9]
-    out[6] = aw * bw - ax * bx - ay * by - az * bz
-    out[7] = aw * bx + ax * bw + ay * bz - az * by
-    out[8] = aw * by - ax * bz + ay * bw + az * bx
-    out[9] = aw * bz + ax * by - ay * bx + az * bw
+    out[6], out[7], out[8], out[9] = quat_product(
+        delayed[6], delayed[7], delayed[8], delayed[9],
+        math.cos(half), rotation[0] * scale, rotation[1] * scale, rotation[2] * scale)
     norm = math.sqrt(_squared_norm(out[6:10]))
     for i in range(6, 10):
         out[i] = out[i] / norm
