@@ -107,4 +107,6 @@
       # present yaw rate (s; docs/CONTROLLERS.md#a-stuck-motor-the-heading-lead): it changes
       # little while yaw is held, and keeps a vehicle whose stuck rotor makes it spin.
       # Chosen on config/campaigns/stuck_train.yaml (0-60 ms), judged on stuck_heldout*.yaml.
+      # The gains above were tuned without it; with it ANFITSMC's training cost is 5.0155 (4 lost
+      # of 32) instead of 6.0176 (5 lost).
       heading_lead_s: 0.03
