@@ -465,6 +465,31 @@ def test_told_the_delay_the_node_predicts_as_the_core_and_reports_the_bias(peer,
     assert core.prediction_bias.any()
 
 
+def test_the_node_leads_the_heading_as_the_core_with_the_parameter_it_was_given(
+        peer, controller_process):
+    # A spinning vehicle (r = 20 rad/s, as with a stuck rotor): the lead turns the tilt by
+    # tau r, so the node given 70 ms must answer as the core given 70 ms, not as the shipped.
+    times_ns, samples = _knots()
+    controller_process('allocation.heading_lead_s:=0.07')
+    peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
+    peer.wait_for_controller()
+    gains = load_gains()
+    gains['allocation']['heading_lead_s'] = 0.07
+    core, trajectory = _reference_controller(times_ns, samples, gains)
+    shipped, _ = _reference_controller(times_ns, samples)
+    states = _states(8, seed=11)
+    for state in states:
+        state.body_rates_radps = np.array([0.0, 0.0, 20.0])
+    for k, state in enumerate(states):
+        t_ns = k * PERIOD_NS
+        peer.send(state, t_ns)
+        command, _ = _expected(core, trajectory, state, t_ns)
+        assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), command.inputs(),
+                        rtol=1e-12, atol=1e-12)
+        other, _ = _expected(shipped, trajectory, state, t_ns)
+        assert not np.allclose(other.inputs(), command.inputs(), rtol=1e-6, atol=1e-9)
+
+
 @pytest.mark.parametrize('sim_time', [True, False])
 def test_future_stamped_odometry_is_rejected_and_never_blocks_the_next(peer, controller_process,
                                                                        sim_time):
