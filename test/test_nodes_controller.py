@@ -490,6 +490,33 @@ def test_the_node_leads_the_heading_as_the_core_with_the_parameter_it_was_given(
         assert not np.allclose(other.inputs(), command.inputs(), rtol=1e-6, atol=1e-9)
 
 
+def test_a_spinning_vehicle_is_reported_as_yaw_lost_and_a_steady_one_is_not(
+        peer, controller_process):
+    times_ns, samples = _knots()
+    # The checks wait for /diagnostics after the last odometry: no timeout meanwhile.
+    controller_process('odom_timeout_s:=60.0')
+    peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
+    peer.wait_for_controller()
+    steady = _states(6, seed=13)     # yaw rates of about 0.1 rad/s
+    for k, state in enumerate(steady):
+        peer.send(state, k * PERIOD_NS)
+    assert peer.spin_until(lambda: peer.statuses and
+                           int(_latest_values(peer)['updates']) == len(steady))
+    assert peer.statuses[-1].level == messages.LEVEL_OK
+    assert float(_latest_values(peer)['yaw_rate_abs_mean_radps']) < 1.0
+    spinning = _states(6, seed=17)
+    for state in spinning:
+        state.body_rates_radps = np.array([0.0, 0.0, -22.0])
+    for k, state in enumerate(spinning, start=len(steady)):
+        peer.send(state, k * PERIOD_NS)
+    # The period that saw only the spin says so, and keeps saying so while nothing new comes.
+    assert peer.spin_until(lambda: peer.statuses and
+                           float(_latest_values(peer)['yaw_rate_abs_mean_radps']) == 22.0)
+    status = peer.statuses[-1]
+    assert status.level == messages.LEVEL_WARN
+    assert 'yaw lost: spinning at 22.0 rad/s' in status.message
+
+
 @pytest.mark.parametrize('sim_time', [True, False])
 def test_future_stamped_odometry_is_rejected_and_never_blocks_the_next(peer, controller_process,
                                                                        sim_time):

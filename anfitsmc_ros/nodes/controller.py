@@ -69,6 +69,10 @@ for _name, _size in INTERNALS_LAYOUT:
 
 #: A warning of one kind (a stable key, not its text) is logged at most once per this (s).
 WARN_REPEAT_S = 5.0
+#: Mean |body yaw rate| over a diagnostics period above which yaw is reported lost (rad/s):
+#: ten times the largest yaw rate the shipped references command (0.5 rad/s, the waypoints'
+#: turn), a quarter of the spin a stuck rotor causes (20-30 rad/s).
+SPIN_WARN_RADPS = 5.0
 #: /clock as rclpy's own TimeSource reads it: the newest sample only.
 _CLOCK_PROBE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
@@ -142,6 +146,8 @@ class ControllerNode(Node):
                             odometry_late=0, odometry_gap_held=0,
                             commands_held=0, commands_nonfinite=0, law_restarts=0,
                             updates_saturated=0, updates=0)
+        # Sum of |body yaw rate| and updates since the last /diagnostics, and the last mean.
+        self._spin_sum_radps, self._spin_updates, self._spin_radps = 0.0, 0, math.nan
         self._last_good_wall = None        # steady-clock time of the last valid odometry
         self._last_stamp_ns = None
         self._last_command = None          # (wrench values, attitude) answering _last_stamp_ns
@@ -364,6 +370,8 @@ class ControllerNode(Node):
         self._last_internals = internals
         self._counts['commands_published'] += 1
         self._counts['updates'] += 1
+        self._spin_sum_radps += abs(float(state.body_rates_radps[2]))
+        self._spin_updates += 1
         if np.any(internals[_OFFSETS['saturated']] > 0.5):
             self._counts['updates_saturated'] += 1
 
@@ -520,6 +528,15 @@ class ControllerNode(Node):
             message = f'commanding; last problem: {self._last_rejection}'
         else:
             level, message = messages.LEVEL_OK, 'commanding'
+        if self._spin_updates:      # else the last period's mean stands: nothing new was seen
+            self._spin_radps = self._spin_sum_radps / self._spin_updates
+            self._spin_sum_radps, self._spin_updates = 0.0, 0
+        if level == messages.LEVEL_OK and not self._stopped and \
+                self._spin_radps > SPIN_WARN_RADPS:
+            # Still commanding, but yaw is gone: what a stuck or lost rotor does to a vehicle.
+            level = messages.LEVEL_WARN
+            message = (f'commanding; yaw lost: spinning at {self._spin_radps:.1f} rad/s '
+                       '(a stuck or failed rotor?)')
         values = {'controller_type': self._kind,
                   'odom_age_s': (now - self._last_good_wall) if self._last_good_wall else math.nan,
                   'odom_timeout_s': self._odom_timeout_s,
@@ -530,6 +547,7 @@ class ControllerNode(Node):
                                           self._counts['updates'])
         values.update(self._estimates_at_bounds())
         values['odometry_delay_s'] = self._controller.odometry_delay_s
+        values['yaw_rate_abs_mean_radps'] = self._spin_radps
         if self._controller.odometry_delay_s > 0.0:
             # What the prediction's model misses: a lost motor shows up here first.
             bias = self._controller.prediction_bias
