@@ -433,27 +433,44 @@ def test_late_odometry_is_counted_and_answered_for_its_real_step(peer, controlle
     assert int(values['odometry_out_of_order']) == 0
 
 
-def test_told_the_delay_the_node_predicts_as_the_core_and_reports_the_bias(peer,
-                                                                         controller_process):
+def _node_and_cores(peer: PlantPeer, controller_process, key: str, value: float) -> tuple:
+    """Start the node with ``allocation.<key>`` = ``value``; the core given it, and the shipped."""
     times_ns, samples = _knots()
-    controller_process('allocation.odometry_delay_s:=0.008')
+    controller_process(f'allocation.{key}:={value!r}')
     peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
     peer.wait_for_controller()
     gains = load_gains()
-    gains['allocation']['odometry_delay_s'] = 0.008
+    gains['allocation'][key] = value
     core, trajectory = _reference_controller(times_ns, samples, gains)
-    blind, _ = _reference_controller(times_ns, samples)
-    states = _states(12, seed=5)
-    differs = False
+    shipped, _ = _reference_controller(times_ns, samples)
+    return core, shipped, trajectory
+
+
+def _answers_as(peer: PlantPeer, core, other, trajectory, states) -> list[bool]:
+    """Send ``states`` one period apart: the node must answer each as ``core`` does.
+
+    Returns, per state, whether ``other`` (the same law without the setting under test) would
+    have answered differently: a test that the setting changed nothing would prove little.
+    """
+    differs = []
     for k, state in enumerate(states):
         t_ns = k * PERIOD_NS
         peer.send(state, t_ns)
         command, _ = _expected(core, trajectory, state, t_ns)
         assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), command.inputs(),
                         rtol=1e-12, atol=1e-12)
-        differs |= not np.allclose(_expected(blind, trajectory, state, t_ns)[0].inputs(),
-                                   command.inputs(), rtol=1e-9, atol=1e-12)
-    assert differs, 'the prediction never changed a command: the test would prove little'
+        differs.append(not np.allclose(_expected(other, trajectory, state, t_ns)[0].inputs(),
+                                       command.inputs(), rtol=1e-9, atol=1e-12))
+    return differs
+
+
+def test_told_the_delay_the_node_predicts_as_the_core_and_reports_the_bias(peer,
+                                                                         controller_process):
+    core, blind, trajectory = _node_and_cores(peer, controller_process, 'odometry_delay_s',
+                                              0.008)
+    states = _states(12, seed=5)
+    differs = _answers_as(peer, core, blind, trajectory, states)
+    assert any(differs), 'the prediction never changed a command: the test would prove little'
     assert peer.spin_until(lambda: peer.statuses and
                            int(_latest_values(peer)['updates']) == len(states))
     values = _latest_values(peer)
@@ -469,25 +486,12 @@ def test_the_node_leads_the_heading_as_the_core_with_the_parameter_it_was_given(
         peer, controller_process):
     # A spinning vehicle (r = 20 rad/s, as with a stuck rotor): the lead turns the tilt by
     # tau r, so the node given 70 ms must answer as the core given 70 ms, not as the shipped.
-    times_ns, samples = _knots()
-    controller_process('allocation.heading_lead_s:=0.07')
-    peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
-    peer.wait_for_controller()
-    gains = load_gains()
-    gains['allocation']['heading_lead_s'] = 0.07
-    core, trajectory = _reference_controller(times_ns, samples, gains)
-    shipped, _ = _reference_controller(times_ns, samples)
+    core, shipped, trajectory = _node_and_cores(peer, controller_process, 'heading_lead_s',
+                                                0.07)
     states = _states(8, seed=11)
     for state in states:
         state.body_rates_radps = np.array([0.0, 0.0, 20.0])
-    for k, state in enumerate(states):
-        t_ns = k * PERIOD_NS
-        peer.send(state, t_ns)
-        command, _ = _expected(core, trajectory, state, t_ns)
-        assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), command.inputs(),
-                        rtol=1e-12, atol=1e-12)
-        other, _ = _expected(shipped, trajectory, state, t_ns)
-        assert not np.allclose(other.inputs(), command.inputs(), rtol=1e-6, atol=1e-9)
+    assert all(_answers_as(peer, core, shipped, trajectory, states))
 
 
 def test_a_spinning_vehicle_is_reported_as_yaw_lost_and_a_steady_one_is_not(
