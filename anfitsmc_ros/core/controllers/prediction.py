@@ -18,9 +18,9 @@ import numpy as np
 from anfitsmc_ros.core.controllers import laws
 from anfitsmc_ros.core.controllers.layout import (C_DELAY, C_GRAVITY, C_GYRO_PITCH,
                                                   C_GYRO_ROLL, C_GYRO_YAW, C_MASS, C_MOTOR_TAU,
-                                                  C_PERIOD,
-                                                  C_SCALE_PITCH, C_SCALE_ROLL, C_SCALE_YAW,
-                                                  N_NEXT, N_OBSERVED, N_STORED)
+                                                  C_PERIOD, C_SCALE_PITCH, C_SCALE_ROLL,
+                                                  C_SCALE_YAW, N_NEXT, N_OBSERVED, N_STORED)
+from anfitsmc_ros.core.frames import quat_product
 from anfitsmc_ros.core.jit import kernel
 
 #: Time constant of the prediction's bias observer (s): long against the odometry's noise
@@ -156,11 +156,8 @@ def predict_state(constants: np.ndarray, axis_gains: np.ndarray, counters: np.nd
         if rate > 0.0:
             half = 0.5 * rate * h
             k = math.sin(half) / rate
-            dw, dx, dy, dz = math.cos(half), wx * k, wy * k, wz * k
-            qw, qx, qy, qz = (qw * dw - qx * dx - qy * dy - qz * dz,
-                              qw * dx + qx * dw + qy * dz - qz * dy,
-                              qw * dy - qx * dz + qy * dw + qz * dx,
-                              qw * dz + qx * dy - qy * dx + qz * dw)
+            qw, qx, qy, qz = quat_product(qw, qx, qy, qz, math.cos(half), wx * k, wy * k,
+                                          wz * k)
             norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
             qw, qx, qy, qz = qw / norm, qx / norm, qy / norm, qz / norm
         lx, ly, lz = _linear_accelerations(constants, axis_gains, inputs, qw, qx, qy, qz, vx,

@@ -35,12 +35,12 @@ from anfitsmc_ros.core.controllers.command_filter import filter_step
 from anfitsmc_ros.core.controllers.layout import (CONSTANT_NAMES, COUNTERS_SIZE, C_DELAY, C_EPS,
                                                   C_GRAVITY, C_GYRO_PITCH, C_GYRO_ROLL,
                                                   C_GYRO_YAW, C_HEADING_LEAD, C_MASS, C_MAX_STEP,
-                                                  C_PERIOD,
-                                                  C_PER_CHANNEL, C_ROBUST, C_ROTOR_AZIMUTH,
-                                                  C_ROTOR_C, C_ROTOR_D, C_ROTOR_K, C_SCALE_PITCH,
-                                                  C_SCALE_ROLL, C_SCALE_YAW, C_THRUST_MAX,
-                                                  C_THRUST_MIN, C_TILT_MAX, C_VERTICAL_FLOOR,
-                                                  C_W2_MAX, C_W2_MIN, N_HELD)
+                                                  C_PERIOD, C_PER_CHANNEL, C_ROBUST,
+                                                  C_ROTOR_AZIMUTH, C_ROTOR_C, C_ROTOR_D,
+                                                  C_ROTOR_K, C_SCALE_PITCH, C_SCALE_ROLL,
+                                                  C_SCALE_YAW, C_THRUST_MAX, C_THRUST_MIN,
+                                                  C_TILT_MAX, C_VERTICAL_FLOOR, C_W2_MAX,
+                                                  C_W2_MIN, N_HELD)
 from anfitsmc_ros.core.controllers.prediction import (OBSERVER_ROWS, delay_periods,
                                                       observe_bias, predict_state, remember)
 from anfitsmc_ros.core.frames import (euler_of_quat, euler_rates_of_body_rates, quat_of_euler,
