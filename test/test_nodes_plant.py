@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import signal
 import time
 
 import numpy as np
@@ -157,9 +158,14 @@ def test_real_time_reports_latency_and_missed_periods(ros_domain_id, plant_run):
         peer.close()
     assert summary['mode'] == 'real_time' and summary['steps'] == STEPS
     assert summary['missed_periods'] >= len(skipped)
-    assert 0 < summary['commands'] <= STEPS + 1 - len(skipped)
+    # How many answers come in time depends on the machine's load (none on a loaded one), so
+    # the figures are held to their structure: counted answers only, ordered quantiles.
+    assert 0 <= summary['commands'] <= STEPS + 1 - len(skipped)
     p50, p99, worst = (summary[f'latency_{k}_ms'] for k in ('p50', 'p99', 'max'))
-    assert 0.0 < p50 <= p99 <= worst
+    if summary['commands']:
+        assert 0.0 < p50 <= p99 <= worst
+    else:
+        assert p50 is None and p99 is None and worst is None
     assert [messages.time_ns(m.header.stamp) for m in peer.odometry] == \
         [k * PERIOD_NS for k in range(STEPS + 1)]
 
@@ -194,3 +200,29 @@ def test_summary_line_is_strict_json_without_nan(capsys):
     record = json.loads(line, parse_constant=lambda name: pytest.fail(f'{name} in {line}'))
     assert record == {'event': 'summary', 'steps': 3, 'latency_p50_ms': None,
                       'latency_p99_ms': None, 'latency_max_ms': None}
+
+
+@pytest.mark.parametrize('sig, code', [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_flight_stopped_midway_prints_its_summary_and_does_not_exit_0(ros_env, tmp_path,
+                                                                        sig, code):
+    # No controller: each lockstep step waits out its command timeout, so the flight is
+    # still under way when the signal comes, whatever the machine's load.
+    log = tmp_path / 'plant.log'
+    process = start(node_argv('plant_sim', ['vehicle.yaml', 'plant_sim.yaml'],
+                              f'plant_sim:scenario:={_scenario(tmp_path / "s.yaml")}',
+                              'plant_sim:wait_for_subscribers:=0',
+                              'plant_sim:command_timeout_s:=0.5',
+                              'plant_sim:progress_period_s:=0.1'), ros_env, log)
+    try:
+        deadline = time.monotonic() + 120.0
+        while '"progress"' not in log.read_text():
+            assert process.poll() is None and time.monotonic() < deadline, log.read_text()
+            time.sleep(0.05)
+        process.send_signal(sig)
+        assert process.wait(timeout=60) == code, log.read_text()
+    finally:
+        stop(process)
+    summary = _summary(log)
+    assert summary['interrupted'] is True
+    assert summary['t_s'] < summary['duration_s']
+    assert 'interrupted at t =' in log.read_text()

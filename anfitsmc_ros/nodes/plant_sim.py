@@ -18,10 +18,13 @@ Before t_0 the node waits until ``wait_for_subscribers`` nodes subscribe to ``od
 controller subscribes once it holds a reference; the recorder counts too). At the end of the
 scenario it publishes a final diagnostics summary, prints it as one JSON line on stdout and
 exits 0. Progress goes to stdout as JSON lines too (``{"event": "progress", ...}``), for ``fly``.
+Stopped before the end (Ctrl-C, SIGTERM), it still prints the summary, marked ``interrupted``
+with the flight time reached, and exits 130 (SIGINT) or 143 (SIGTERM): the flight is not whole.
 """
 from __future__ import annotations
 
 import math
+import signal
 import sys
 import time
 from typing import Any
@@ -31,7 +34,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -54,6 +57,9 @@ from anfitsmc_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, ODOM
     PLANT_DATA_QOS, no_events_publisher, no_events_subscription
 
 EXIT_NO_PEERS = 3
+#: Exit status of a flight stopped before its end, as a shell reports the signal (128 + n).
+EXIT_INTERRUPTED = 128 + signal.SIGINT
+EXIT_TERMINATED = 128 + signal.SIGTERM
 
 
 def latency_stats(latencies_s: list[float]) -> dict:
@@ -226,11 +232,16 @@ class PlantSimNode(Node):
             out['missed_share'] = self.counts['missed_periods'] / max(self.counts['steps'], 1)
         return out
 
-    def publish_diagnostics(self, final: bool = False) -> None:
-        """Publish the ``/diagnostics`` summary: WARN naming late, rejected or missed commands."""
+    def publish_diagnostics(self, final: bool = False, interrupted: bool = False) -> None:
+        """Publish the ``/diagnostics`` summary: WARN naming late, rejected or missed commands.
+
+        ``interrupted``: the flight was stopped before its end (WARN, with the time reached).
+        """
         summary = self.summary()
         problems = [f'{summary[k]} {k.replace("_", " ")}' for k in
                     ('late_commands', 'rejected_commands', 'missed_periods') if summary[k]]
+        if interrupted:
+            problems.insert(0, f'interrupted at t = {summary["t_s"]:.3f} s')
         level = messages.LEVEL_WARN if problems else messages.LEVEL_OK
         message = ('finished' if final else 'running') + (': ' + ', '.join(problems)
                                                           if problems else '')
@@ -377,20 +388,41 @@ def _fly(node: PlantSimNode) -> int:
         return EXIT_NO_PEERS
     hot = HotPath(node, executor)
     hot.add(node.command_subscription)
-    if node.lockstep:
-        node.run_lockstep(hot)
-    else:
-        node.run_real_time(hot)
-    node.publish_diagnostics(final=True)
+    code = 0
+    try:
+        if node.lockstep:
+            node.run_lockstep(hot)
+        else:
+            node.run_real_time(hot)
+    except KeyboardInterrupt:
+        code = EXIT_INTERRUPTED
+    except ExternalShutdownException:
+        code = EXIT_TERMINATED
+    except RuntimeError:
+        # SIGTERM shuts the context down under a waiting loop: rclpy then raises RCLError
+        # (a RuntimeError) about the invalid context. Any other RuntimeError is a fault.
+        if node.context.ok():
+            raise
+        code = EXIT_TERMINATED
+    if code == 0 and not node.context.ok():
+        code = EXIT_TERMINATED      # the loops end quietly when the context is shut down
+    if node.context.ok():       # after a signal rclpy may have shut the context down
+        node.publish_diagnostics(final=True, interrupted=bool(code))
     summary = node.summary()
+    if code:
+        summary['interrupted'] = True
+        node.get_logger().warn(
+            f'interrupted at t = {summary["t_s"]:.3f} s of {summary["duration_s"]:g} s: '
+            'the flight is not whole')
     # Strict JSON: a figure with nothing to measure (no latency without answers) is null.
     emit_event(events.SUMMARY, summary)
-    node.get_logger().info('finished: ' + ', '.join(
+    node.get_logger().info(('interrupted: ' if code else 'finished: ') + ', '.join(
         f'{k} = {v:.4g}' if isinstance(v, float) else f'{k} = {v}'
         for k, v in summary.items()))
-    # A lagging recorder still holds unacknowledged samples: deliver them before exiting.
-    node.wait_for_delivery(timeout_s=10.0)
-    return 0
+    if code == 0:
+        # A lagging recorder still holds unacknowledged samples: deliver them before exiting.
+        node.wait_for_delivery(timeout_s=10.0)
+    return code
 
 
 def main(args: list[str] | None = None) -> int:
