@@ -130,6 +130,8 @@ def test_lockstep_steps_the_core_plant_with_each_command_and_counts_a_late_one(
             plant.step(held, PERIOD_NS)
     # The lumped disturbance is published with the state it acts on (zero before 0.1 s).
     accel = [[m.accel.linear.x, m.accel.angular.z] for m in peer.disturbance]
+    # Its linear part acts in the world frame, and the message says so.
+    assert {m.header.frame_id for m in peer.disturbance} == {messages.WORLD_FRAME}
     assert len(accel) == STEPS + 1
     assert np.all(np.array(accel[:25]) == 0.0) and np.any(np.array(accel[25:]) != 0.0)
 

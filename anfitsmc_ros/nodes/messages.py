@@ -257,8 +257,12 @@ def array_msg(values: Sequence[float], label: str) -> Float64MultiArray:
 
 
 def disturbance_to_accel(disturbance: np.ndarray, t_ns: int,
-                         frame_id: str = BODY_FRAME) -> AccelStamped:
-    """``plant/disturbance``: the lumped disturbance (6,), linear m/s^2 then angular rad/s^2."""
+                         frame_id: str = WORLD_FRAME) -> AccelStamped:
+    """``plant/disturbance``: the lumped disturbance (6,), linear m/s^2 then angular rad/s^2.
+
+    Framed ``odom``: the linear part acts in the world frame. The angular part is on the
+    model's attitude channels (docs/NODES.md#topics), which one frame id cannot name.
+    """
     msg = AccelStamped()
     msg.header.stamp = time_msg(t_ns)
     msg.header.frame_id = frame_id

@@ -127,7 +127,8 @@ class PlantSimNode(Node):
             WrenchStamped, 'cmd_wrench', self._on_command, COMMAND_QOS, raw=True,
             event_callbacks=no_events_subscription())
         self._odom_cdr = cdr.OdometryEncoder(messages.WORLD_FRAME, messages.BODY_FRAME)
-        self._disturbance_cdr = cdr.VectorPairEncoder(messages.BODY_FRAME)
+        # The linear part acts in the world frame (docs/NODES.md#topics).
+        self._disturbance_cdr = cdr.VectorPairEncoder(messages.WORLD_FRAME)
         self._motors_cdr = cdr.Float64ArrayEncoder([('motor_speeds_radps', 4, 4)])
 
         hover_n = self._vehicle.mass_kg * self._vehicle.gravity_mps2
