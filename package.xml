@@ -24,10 +24,18 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- Not in rosdep's base keys: installed with pip (see README). -->
+  <exec_depend>python3-pandas</exec_depend>
+  <exec_depend>python3-serial</exec_depend>
+  <exec_depend>python3-dask</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
+  <!-- Not in rosdep's base keys: installed with pip (requirements.txt). -->
   <exec_depend>python3-pymavlink</exec_depend>
+  <exec_depend>python3-rosbags</exec_depend>
+  <exec_depend>python3-cma</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-xdist</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

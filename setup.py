@@ -19,14 +19,20 @@ setup(
         ('share/' + PACKAGE + '/config/campaigns', glob('config/campaigns/*.yaml')),
         ('share/' + PACKAGE + '/config/tuning', glob('config/tuning/*.yaml')),
     ],
-    install_requires=['setuptools', 'numpy', 'PyYAML'],
+    # The runtime set of requirements.txt (pinned there). rclpy and the message packages come
+    # from ROS (package.xml) or its PyPI wheels; pip cannot tell which, so they are not listed.
+    install_requires=['setuptools', 'numpy>=1.26,<3', 'numba', 'PyYAML>=6.0', 'pymavlink',
+                      'pyserial', 'rosbags', 'matplotlib>=3.8,<4', 'dask[distributed]', 'cma',
+                      'pandas'],
+    # fly --mavlink --router mavproxy puts MAVProxy between the bridge and the vehicle.
+    extras_require={'router': ['MAVProxy']},
     zip_safe=True,
     maintainer='anfitsmc_ros maintainers',
     maintainer_email='maintainers@anfitsmc-ros.dev',
     description='ANFITSMC quadcopter control for ROS 2 Jazzy: controller, plant simulator, '
                 'MAVLink bridge, flight recording and reports.',
     license='Apache-2.0',
-    tests_require=['pytest'],
+    tests_require=['pytest', 'pytest-xdist', 'hypothesis', 'mcap', 'mcap-ros2-support'],
     entry_points={
         'console_scripts': [
             'controller = anfitsmc_ros.nodes.controller:main',
