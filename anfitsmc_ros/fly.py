@@ -228,7 +228,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     # Once, here, before any child: the nodes then load the compiled kernels from the cache
     # instead of compiling them (a minute after a change of the core) inside the flight.
-    compile_kernels()
+    compile_kernels(('controller', 'plant'), lambda line: print(f'fly: {line}', flush=True))
     env = child_env(args.domain_id)
     # Ctrl-C and SIGTERM both end the flight the same way: children stopped in order; more of
     # them hurry the stop instead of breaking it off.

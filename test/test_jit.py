@@ -4,8 +4,11 @@
 from __future__ import annotations
 
 import os
+import re
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 from anfitsmc_ros.core import jit
 
@@ -24,17 +27,53 @@ def test_any_change_to_a_core_source_moves_the_cache(tmp_path, monkeypatch):
     assert jit._sources_hash() not in (first, second)
 
 
-def test_the_cache_folder_is_the_users_and_an_explicit_one_wins(tmp_path):
+def test_the_cache_folder_is_the_venvs_else_the_users_and_an_explicit_one_wins(
+        tmp_path, monkeypatch):
     code = 'import numba, anfitsmc_ros.core.jit; print(numba.config.CACHE_DIR)'
     env = {**os.environ, 'XDG_CACHE_HOME': str(tmp_path)}
     env.pop('NUMBA_CACHE_DIR', None)
     out = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
                          text=True, check=True).stdout.split()[-1]
-    assert out == str(tmp_path / 'anfitsmc_ros' / 'numba' / jit._sources_hash())
+    writable_venv = sys.prefix != sys.base_prefix and os.access(sys.prefix, os.W_OK)
+    root = (Path(sys.prefix) / 'var' / 'cache' if writable_venv else tmp_path)
+    assert out == str(root / 'anfitsmc_ros' / 'numba' / jit._sources_hash())
     env['NUMBA_CACHE_DIR'] = str(tmp_path / 'mine')
     out = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
                          text=True, check=True).stdout.split()[-1]
     assert out == str(tmp_path / 'mine')
+    # Outside a venv, or in one that cannot be written, the user's cache.
+    monkeypatch.setenv('XDG_CACHE_HOME', str(tmp_path))
+    venv_root = Path(sys.prefix) / 'var' / 'cache' / 'anfitsmc_ros' / 'numba'
+    monkeypatch.setattr(os, 'access', lambda path, mode: True)
+    assert jit._cache_root() == (venv_root if sys.prefix != sys.base_prefix else
+                                 tmp_path / 'anfitsmc_ros' / 'numba')
+    monkeypatch.setattr(os, 'access', lambda path, mode: False)
+    assert jit._cache_root() == tmp_path / 'anfitsmc_ros' / 'numba'
+    monkeypatch.setattr(sys, 'prefix', sys.base_prefix)
+    monkeypatch.setattr(os, 'access', lambda path, mode: True)
+    assert jit._cache_root() == tmp_path / 'anfitsmc_ros' / 'numba'
+
+
+def test_a_part_not_in_the_cache_is_announced_on_the_first_line_then_loads_silently(tmp_path):
+    # The kernels in a cache of their own, as a fresh install or a change of the core leaves
+    # it before core.warm ran: numba's entries copied (so the test need not compile for a
+    # minute), the parts' records of core.warm left out.
+    import numba
+    cache = tmp_path / 'cache'
+    shutil.copytree(numba.config.CACHE_DIR, cache,
+                    ignore=shutil.ignore_patterns('compiled-*'))
+    env = {**os.environ, 'NUMBA_CACHE_DIR': str(cache)}
+    code = 'from anfitsmc_ros.core.warm import compile_kernels; compile_kernels(("controller",))'
+    first = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
+                           text=True, check=True, timeout=300).stderr.splitlines()
+    assert first[0].startswith('compiling the kernels of controller once'), first
+    assert re.search(r'about \d+ s', first[0]) and str(cache) in first[0]
+    assert re.fullmatch(r'kernels compiled in \d+ s', first[-1]), first
+    assert sorted(p.name for p in cache.glob('compiled-*')) == \
+        [f'compiled-controller-{jit._sources_hash()}']
+    again = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
+                           text=True, check=True, timeout=300)
+    assert again.stderr == ''
 
 
 def test_compile_kernels_names_an_unknown_part():

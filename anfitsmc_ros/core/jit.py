@@ -10,14 +10,20 @@ machine code. ``NUMBA_DISABLE_JIT=1`` runs the very same source as Python, for a
 every kernel reports non-finite results through its return value, as the Python code did.
 
 **Cache.** Compiled code is cached on disk, so only the first process after a change pays for
-the compilation (about 10-20 s for all kernels). numba checks a cache entry against its own
+the compilation (about a minute for all kernels on 2 cores; ``python -m anfitsmc_ros.core.warm``
+does it ahead, and ``make venv`` runs that). numba checks a cache entry against its own
 source file only, so a kernel calling a changed kernel of another module would keep the old
 machine code; the cache therefore lives in a folder named after a hash of every source file of
-the core (``$XDG_CACHE_HOME/anfitsmc_ros/numba/<hash>``, default ``~/.cache``): any change to
-the core starts a fresh cache. A ``NUMBA_CACHE_DIR`` set by the user wins. Each version's folder
-is tens of megabytes, so the folders of other versions are pruned: the :data:`KEEP_CACHES` most
-recently used stay, and none touched in the last :data:`IDLE_BEFORE_PRUNE_S` (another process
-may be compiling into it).
+the core: any change to the core starts a fresh cache. The folder belongs to the installation
+when it is a writable virtual environment (``<venv>/var/cache/anfitsmc_ros/numba/<hash>``:
+compiled when the venv is made, whoever runs it afterwards), else to the user
+(``$XDG_CACHE_HOME/anfitsmc_ros/numba/<hash>``, default ``~/.cache``). A ``NUMBA_CACHE_DIR`` set
+by the user wins. Each version's folder is tens of megabytes, so the folders of other versions
+are pruned: the :data:`KEEP_CACHES` most recently used stay, and none touched in the last
+:data:`IDLE_BEFORE_PRUNE_S` (another process may be compiling into it).
+
+:func:`kernels_cached` and :func:`mark_cached` keep track of which parts (core.warm) the cache
+in use already holds, so a process about to compile can say so before it starts.
 """
 from __future__ import annotations
 
@@ -25,6 +31,7 @@ import hashlib
 import os
 import re
 import shutil
+import sys
 import time
 from pathlib import Path
 
@@ -48,9 +55,43 @@ def _sources_hash() -> str:
     return digest.hexdigest()[:16]
 
 
-def _cache_dir() -> Path:
+def _cache_root() -> Path:
+    """Where the cache folders of every version live: the venv's, else the user's."""
+    in_venv = sys.prefix != sys.base_prefix
+    if in_venv and os.access(sys.prefix, os.W_OK):
+        return Path(sys.prefix) / 'var' / 'cache' / 'anfitsmc_ros' / 'numba'
     base = os.environ.get('XDG_CACHE_HOME') or str(Path.home() / '.cache')
-    return Path(base) / 'anfitsmc_ros' / 'numba' / _sources_hash()
+    return Path(base) / 'anfitsmc_ros' / 'numba'
+
+
+def _cache_dir() -> Path:
+    return _cache_root() / _sources_hash()
+
+
+def _marker(part: str) -> Path | None:
+    # The hash is in the name too: a NUMBA_CACHE_DIR of the user is not keyed by version.
+    folder = numba.config.CACHE_DIR
+    return Path(folder) / f'compiled-{part}-{_sources_hash()}' if folder else None
+
+
+def kernels_cached(part: str) -> bool:
+    """Whether the kernels of ``part`` (a core.warm part) are in the cache in use.
+
+    False when :func:`mark_cached` was not called for this version of the core, or when there
+    is no cache folder of ours (numba's own locations): then a process may have to compile.
+    """
+    marker = _marker(part)
+    return marker is not None and marker.exists()
+
+
+def mark_cached(part: str) -> None:
+    """Record that the kernels of ``part`` are compiled into the cache in use."""
+    marker = _marker(part)
+    if marker is not None:
+        try:
+            marker.touch()
+        except OSError:     # a read-only cache: the next process announces a compilation
+            pass
 
 
 def prune_caches(root: Path, keep: Path, now_s: float | None = None) -> list[Path]:

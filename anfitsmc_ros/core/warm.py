@@ -7,14 +7,68 @@ of the core's sources (core.jit), a second from the cache afterwards. A process 
 answer in time (a node in lockstep, a test's child) calls the part it runs first; ``fly`` and
 the test session call :func:`compile_kernels` before they start any child, so the children load
 the cache instead of compiling inside the flight's timeouts.
+
+A part not yet in the cache (core.jit.kernels_cached) is announced before it compiles, with an
+estimate, and its progress is reported every :data:`PROGRESS_PERIOD_S`: a cold start is never
+silent. ``python -m anfitsmc_ros.core.warm`` compiles every part ahead (``make venv`` runs it).
 """
 from __future__ import annotations
 
+import sys
+import threading
+import time
+from typing import Callable
+
 import numpy as np
+
+from anfitsmc_ros.core import jit
 
 #: What each part compiles: the controller's update, the plant and odometry as plant_sim steps
 #: them, the batch simulator's compiled loop.
 PARTS = ('controller', 'plant', 'loop')
+#: Compilation of each part from an empty cache (s, on one core of a 2-core x86-64 machine):
+#: what the announcement quotes. A busy machine takes longer (measured under a load of 15:
+#: controller 57 s and plant 173 s of CPU time).
+COMPILE_ESTIMATE_S = {'controller': 55.0, 'plant': 95.0, 'loop': 60.0}
+#: How often a compilation in progress says it still runs (s).
+PROGRESS_PERIOD_S = 10.0
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+class _Progress:
+    """Announce a compilation, then report its elapsed time every PROGRESS_PERIOD_S."""
+
+    def __init__(self, parts: tuple[str, ...], log: Callable[[str], None]) -> None:
+        self._log = log
+        self._cold = [part for part in parts if not jit.kernels_cached(part)]
+        self._done = threading.Event()
+        self._part = ''
+        self._start_s = time.monotonic()
+
+    def __enter__(self) -> '_Progress':
+        if self._cold:
+            estimate_s = sum(COMPILE_ESTIMATE_S[part] for part in self._cold)
+            self._log(f'compiling the kernels of {", ".join(self._cold)} once for this version '
+                      f'of the core: about {estimate_s:.0f} s (longer on a busy machine); '
+                      f'cached afterwards in {jit.numba.config.CACHE_DIR or "numba defaults"}')
+            threading.Thread(target=self._report, name='compile progress', daemon=True).start()
+        return self
+
+    def part(self, part: str) -> None:
+        self._part = part
+
+    def _report(self) -> None:
+        while not self._done.wait(PROGRESS_PERIOD_S):
+            self._log(f'compiling the kernels of {self._part}: '
+                      f'{time.monotonic() - self._start_s:.0f} s so far')
+
+    def __exit__(self, *exc_info) -> None:
+        self._done.set()
+        if self._cold and exc_info[0] is None:
+            self._log(f'kernels compiled in {time.monotonic() - self._start_s:.0f} s')
 
 
 def _scenario(model: str):
@@ -37,8 +91,13 @@ def _scenario(model: str):
     return scenario_from_dict(spec, f'<warm-up {model}>')
 
 
-def compile_kernels(parts: tuple[str, ...] = PARTS) -> None:
+def compile_kernels(parts: tuple[str, ...] = PARTS,
+                    log: Callable[[str], None] = _stderr) -> None:
     """Call every kernel of ``parts`` once (compiling it, or loading it from the cache).
+
+    A process compiles only the parts it runs (a controller ``('controller',)``). Parts not
+    in the cache are announced through ``log`` (one line, default stderr) with an estimate, and
+    their progress follows; parts in the cache load silently (about a second).
 
     Raises
     ------
@@ -48,6 +107,13 @@ def compile_kernels(parts: tuple[str, ...] = PARTS) -> None:
     unknown = set(parts) - set(PARTS)
     if unknown:
         raise ValueError(f'compile_kernels: unknown parts {sorted(unknown)}; known: {PARTS}')
+    with _Progress(parts, log) as progress:
+        _call_kernels(parts, progress)
+    for part in parts:
+        jit.mark_cached(part)
+
+
+def _call_kernels(parts: tuple[str, ...], progress: _Progress) -> None:
     from anfitsmc_ros.core.batch import run_closed_loop
     from anfitsmc_ros.core.controllers.step import warm_up
     from anfitsmc_ros.core.metrics import state_diverged
@@ -55,11 +121,13 @@ def compile_kernels(parts: tuple[str, ...] = PARTS) -> None:
     from anfitsmc_ros.core.sensing import OdometryModel
     from anfitsmc_ros.core.vehicle import load_vehicle
     if 'controller' in parts:
+        progress.part('controller')
         warm_up()
     vehicle = load_vehicle()
     for model in ('paper', 'rigid_body'):
         scenario = _scenario(model)
         if 'plant' in parts:
+            progress.part(f'plant ({model})')
             plant = make_plant(scenario, vehicle)
             odometry = OdometryModel(scenario.sensing)
             truth = plant.state()
@@ -71,4 +139,10 @@ def compile_kernels(parts: tuple[str, ...] = PARTS) -> None:
             plant.applied_inputs()
             plant.motor_speeds_radps()
         if 'loop' in parts:
+            progress.part(f'loop ({model})')
             run_closed_loop(scenario, 'anfitsmc', vehicle)
+
+
+if __name__ == '__main__':
+    # Ahead of any flight (make venv): the parts named (default every part), announced as above.
+    compile_kernels(tuple(sys.argv[1:]) or PARTS)

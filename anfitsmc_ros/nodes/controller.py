@@ -50,7 +50,7 @@ from anfitsmc_ros.core.config import ConfigError, flatten, unflatten
 from anfitsmc_ros.core.controllers import (CONTROLLER_TYPES, GainError, InputRefused, gain_rules,
                                            load_gains, make_controller, validate_gains,
                                            validate_section)
-from anfitsmc_ros.core.controllers.step import warm_up
+from anfitsmc_ros.core.warm import compile_kernels
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, pack
 from anfitsmc_ros.core.reference import PiecewiseTrajectory
 from anfitsmc_ros.core.timebase import control_period_ns, control_step_s, ns_to_s
@@ -105,7 +105,7 @@ class ControllerNode(Node):
         self._controller = make_controller(self._kind, self._vehicle, self._gains, dt_s)
         # The compiled law before the first odometry: in lockstep the plant waits for the
         # answer, and a compilation (seconds, once after a source change) must not be in it.
-        warm_up()
+        compile_kernels(('controller',), self.get_logger().warning)
 
         # Per-step topics: no QoS event handlers (see qos.no_events_publisher).
         self._wrench_pub = self.create_publisher(WrenchStamped, 'cmd_wrench', COMMAND_QOS,

@@ -94,7 +94,7 @@ class PlantSimNode(Node):
         # The compiled plant before the first step: in lockstep the controller waits for the
         # next odometry, and a compilation (a minute, once after a source change) must not be
         # in that wait.
-        compile_kernels(('plant',))
+        compile_kernels(('plant',), self.get_logger().warning)
         self.lockstep = bool(get('lockstep'))
         self._command_timeout_s = float(get('command_timeout_s'))
         self._wait_for = int(get('wait_for_subscribers'))
