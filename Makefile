@@ -2,18 +2,30 @@
 #   make fly    simulated flight of the paper's scenario (ANFITSMC, lockstep), bag + report in runs/
 #   make test   the test suite without the real-time flights (make test-realtime runs those)
 PYTHON ?= python3
-VENV := .venv
+VENV ?= .venv
 VPY := $(VENV)/bin/python
+# The runtime set (requirements.txt) with the nodes' kernels compiled; the test set on top.
 STAMP := $(VENV)/.installed
+TEST_STAMP := $(VENV)/.installed-test
+# pytest-xdist workers of make test (each test claims its own ROS domain, test/conftest.py;
+# tests sharing a module fixture stay on one worker).
+TEST_WORKERS ?= 2
 
 .PHONY: venv fly compare test test-realtime bench clean
 
+# The last step compiles the kernels the nodes run into the venv's numba cache (core.jit), so
+# the first flight or `ros2 run` loads them instead of compiling for a minute.
 $(STAMP): requirements.txt setup.py
 	test -x $(VPY) || $(PYTHON) -m venv $(VENV)
 	$(VPY) -m pip install --quiet --upgrade pip
 	$(VPY) -m pip install --quiet -r requirements.txt
 	$(VPY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(VPY) -m anfitsmc_ros.core.warm controller plant
 	touch $(STAMP)
+
+$(TEST_STAMP): $(STAMP) requirements-test.txt
+	$(VPY) -m pip install --quiet -r requirements-test.txt
+	touch $(TEST_STAMP)
 
 venv: $(STAMP)
 
@@ -24,10 +36,13 @@ compare: $(STAMP)
 	$(VPY) -m anfitsmc_ros.fly --controller all --output runs/compare
 
 # Real-time MAVLink flights depend on the machine's load: out of the default suite.
-test: $(STAMP)
-	$(VPY) -m pytest -q -m "not realtime" test
+# pytest's status 5 (no test collected) would pass for an empty run if unnamed: it fails, said.
+test: $(TEST_STAMP)
+	$(VPY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup -m "not realtime" test; status=$$?; \
+	if [ $$status -eq 5 ]; then echo 'make test: pytest collected no test' >&2; fi; \
+	exit $$status
 
-test-realtime: $(STAMP)
+test-realtime: $(TEST_STAMP)
 	$(VPY) -m pytest -q -m realtime test
 
 bench: $(STAMP)

@@ -19,10 +19,32 @@ def pytest_sessionstart(session) -> None:
     """Compile every kernel (or load them from the cache) before any test runs.
 
     The child processes the tests start then load the cache instead of each compiling for
-    seconds on a fresh clone, inside timeouts meant for the flight.
+    seconds on a fresh clone, inside timeouts meant for the flight. Under pytest-xdist only the
+    controlling process does it, before it starts the workers (its own hook runs last), so
+    the workers never compile into the cache at the same time.
     """
+    if hasattr(session.config, 'workerinput'):
+        return
     from anfitsmc_ros.core.warm import compile_kernels
-    compile_kernels()
+    compile_kernels(log=lambda line: print(f'test session: {line}', file=sys.stderr,
+                                           flush=True))
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """Under pytest-xdist, keep the tests that share a module's fixture on one worker.
+
+    A module- or session-scoped fixture of a test module (a campaign, a tuning run) is built
+    once per worker that runs its tests; grouped (``--dist loadgroup``), it is built once.
+    """
+    if not config.pluginmanager.hasplugin('xdist'):
+        return
+    for item in items:
+        file_id = item.nodeid.split('::')[0]
+        info = getattr(item, '_fixtureinfo', None)
+        definitions = info.name2fixturedefs.values() if info is not None else ()
+        if any(defs[-1].scope != 'function' and defs[-1].baseid == file_id
+               for defs in definitions if defs):
+            item.add_marker(pytest.mark.xdist_group(file_id))
 
 
 def _claim_domain_id() -> int:

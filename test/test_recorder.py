@@ -313,7 +313,9 @@ def test_sigkill_keeps_every_message_taken_before_the_last_flush(ros_env, tmp_pa
     reader.start()
     publisher = start_publisher(ros_env, 5000)
     try:
-        while len(lines) < 4:      # several flushes while messages keep coming
+        # Several flushes that each wrote more, while messages keep coming. The age policy
+        # may flush before the first message arrives (0 on disk): that is no flush of data.
+        while len(set(lines) - {0}) < 3:
             assert recorder.poll() is None and publisher.poll() is None
             time.sleep(0.05)
         recorder.kill()
@@ -322,7 +324,7 @@ def test_sigkill_keeps_every_message_taken_before_the_last_flush(ros_env, tmp_pa
     finally:
         publisher.kill()
         publisher.communicate()
-    assert lines == sorted(lines) and lines[-1] > lines[0] > 0
+    assert lines == sorted(lines) and len(set(lines) - {0}) >= 3
     subprocess.run([sys.executable, '-m', 'anfitsmc_ros.bag', '--reindex', str(bag_dir)],
                    env=ros_env, cwd=REPO, check=True, capture_output=True, timeout=60)
     counts = bag.topic_counts(bag_dir)
