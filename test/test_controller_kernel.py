@@ -12,7 +12,6 @@ from numpy.testing import assert_allclose
 
 from anfitsmc_ros.core.config import config_dir
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES, load_gains, make_controller
-from anfitsmc_ros.core.controllers import layout
 from anfitsmc_ros.core.controllers import step as kernel_step
 from anfitsmc_ros.core.frames import euler_to_quat
 from anfitsmc_ros.core.internals import INTERNALS_SIZE, pack, unpack
@@ -50,8 +49,8 @@ def call(controller, t_s, x, r, step_s):
 
 def test_anfitsmc_channel_against_the_law_written_with_numpy():
     ctrl = make_controller('anfitsmc', VEHICLE, TABLE2, DT_S)
-    _, _, _, _, integral, k_hat, sigma_hat, _, _, _, _ = ctrl.kernel_args()
-    integral[0], k_hat[0], sigma_hat[0] = 0.012, 0.05, 0.2
+    states = ctrl.kernel_args()[kernel_step.KERNEL_ARGS.index('states')]
+    states[0]['integral'], states[0]['k_hat'], states[0]['sigma_hat'] = 0.012, 0.05, 0.2
     g = TABLE2['anfitsmc']
     x = state_array([0.93, 0.0, 2.0], [0.38, 0.0, 0.0])
     r = reference_array([1.0, 0.0, 2.0], [0.5, 0.0, 0.0], [0.3, 0.0, 0.0])
@@ -92,12 +91,21 @@ def test_the_row_is_the_packed_command_of_update(name):
     assert called.integral == flown.integral
 
 
-#: Where the counters are in kernel_args().
-COUNTERS = 8
+def _law_arrays(controller) -> dict[str, np.ndarray]:
+    return {name: np.array(a, copy=True)
+            for name, a in zip(kernel_step.KERNEL_ARGS, controller.kernel_args())}
 
 
-def _law_arrays(controller) -> list[np.ndarray]:
-    return [np.array(a, copy=True) for a in controller.kernel_args()[1:]]
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    if a.dtype.names:           # a record: field by field
+        return all(_same(a[name], b[name]) for name in a.dtype.names)
+    return np.array_equal(a, b, equal_nan=True)
+
+
+def _changed(a: np.ndarray) -> bool:
+    if a.dtype.names:
+        return any(_changed(a[name]) for name in a.dtype.names)
+    return bool(np.any(a != 0))
 
 
 REFUSED = [
@@ -126,7 +134,9 @@ def test_a_refusal_leaves_every_state_array_and_the_output_unchanged(name, what,
     for k in range(5):
         assert call(ctrl, k * DT_S, good_x, good_r, DT_S)[0] == kernel_step.OK
     before = _law_arrays(ctrl)
-    assert any(np.any(a != 0.0) for a in before[3:8])         # states that can change
+    # states that can change
+    assert any(_changed(before[name]) for name in ('states', 'filters', 'counters', 'history',
+                                                    'observer'))
     row, quat = np.full(INTERNALS_SIZE, 7.0), np.full(4, 7.0)
     status = kernel_step.controller_step(*ctrl.kernel_args(), 5 * DT_S,
                                          good_x if x is None else x,
@@ -137,8 +147,8 @@ def test_a_refusal_leaves_every_state_array_and_the_output_unchanged(name, what,
     else:
         assert status == expected
     after = _law_arrays(ctrl)
-    for a, b in zip(before, after):
-        assert np.array_equal(a, b, equal_nan=True)
+    for name in kernel_step.KERNEL_ARGS:
+        assert _same(before[name], after[name]), name
     assert np.all(row == 7.0) and np.all(quat == 7.0)
 
 
@@ -152,21 +162,16 @@ def test_a_held_step_answers_counts_and_changes_no_state():
     status, row, _ = call(ctrl, 1.0, x, r, 3.5 * DT_S)
     assert status == kernel_step.OK and np.all(np.isfinite(row))
     after = _law_arrays(ctrl)
-    held = COUNTERS - 1         # _law_arrays leaves out the law code
-    assert after[held][layout.N_HELD] == before[held][layout.N_HELD] + 1 \
+    assert after['counters'][0]['held'] == before['counters'][0]['held'] + 1 \
         == ctrl.steps_held
-    for i, (a, b) in enumerate(zip(before, after)):
-        assert i == held or np.array_equal(a, b, equal_nan=True)
+    for name in kernel_step.KERNEL_ARGS:
+        assert name == 'counters' or _same(before[name], after[name]), name
 
 
 @kernel
-def _compiled_flight(law, axis_gains, constants, filter_coefficients, integral, k_hat,
-                     sigma_hat, filters, counters, history, observer, x, r, step_s, steps, rows,
-                     quats):
+def _compiled_flight(controller_args, x, r, step_s, steps, rows, quats):
     for k in range(steps):
-        status = kernel_step.controller_step(law, axis_gains, constants, filter_coefficients,
-                                             integral, k_hat, sigma_hat, filters, counters,
-                                             history, observer, k * step_s, x, r, step_s,
+        status = kernel_step.controller_step(*controller_args, k * step_s, x, r, step_s,
                                              rows[k], quats[k])
         if status != 0:
             return status
@@ -180,7 +185,7 @@ def test_a_compiled_loop_leaves_the_object_where_update_would(name):
     steps = 40
     compiled = make_controller(name, VEHICLE, GAINS, DT_S)
     rows, quats = np.zeros((steps, INTERNALS_SIZE)), np.zeros((steps, 4))
-    assert _compiled_flight(*compiled.kernel_args(), x, r, DT_S, steps, rows, quats) == 0
+    assert _compiled_flight(compiled.kernel_args(), x, r, DT_S, steps, rows, quats) == 0
     python = make_controller(name, VEHICLE, GAINS, DT_S)
     state, reference = as_objects(x, r)
     for k in range(steps):

@@ -19,8 +19,8 @@ from numpy.testing import assert_allclose
 from anfitsmc_ros.core.batch import run_closed_loop
 from anfitsmc_ros.core.controllers import (GainError, InputRefused, load_gains, make_controller,
                                            validate_gains)
-from anfitsmc_ros.core.controllers import layout, prediction
-from anfitsmc_ros.core.controllers.laws import DRAG
+from anfitsmc_ros.core.controllers import prediction
+from anfitsmc_ros.core.controllers.step import KERNEL_ARGS
 from anfitsmc_ros.core.scenario import scenario_from_dict
 from anfitsmc_ros.core.types import ReferenceSample, VehicleState
 from anfitsmc_ros.core.vehicle import load_vehicle
@@ -45,9 +45,9 @@ def _rigid_body_rk4(x: np.ndarray, inputs: np.ndarray, h: float, constants: np.n
     Written from the equations, not from the kernel: q' = q (x) (0, w) / 2, Euler's equations
     J w' = tau - w x J w - J D w, m v' = U1 R(q) e3 - m g e3 - m D v.
     """
-    mass, g = constants[layout.C_MASS], constants[layout.C_GRAVITY]
-    inertia = np.array([constants[layout.C_SCALE_ROLL], constants[layout.C_SCALE_PITCH],
-                        constants[layout.C_SCALE_YAW]])
+    c = constants[0]
+    mass, g = c['mass_kg'], c['gravity_mps2']
+    inertia = np.array([c['scale_roll'], c['scale_pitch'], c['scale_yaw']])
 
     def derivative(s):
         v, q, w = s[3:6], s[6:10], s[10:13]
@@ -82,7 +82,9 @@ def test_prediction_flies_the_inputs_sent_since_the_odometry_through_the_rigid_b
     """A fractional delay: the n-th newest input for the fraction, the newer ones a period."""
     delay_s = 0.0175            # 4 full periods and 1.5 ms of the 5th newest input
     ctrl = _controller(delay_s)
-    _, gains, constants, _, _, _, _, _, counters, history, _ = ctrl.kernel_args()
+    args = dict(zip(KERNEL_ARGS, ctrl.kernel_args()))
+    gains, constants, counters, history = (args[name] for name in ('gains', 'constants',
+                                                                   'counters', 'history'))
     vehicle = load_vehicle()
     hover_n = vehicle.mass_kg * vehicle.gravity_mps2
     # Six inputs sent, oldest first: only the five newest act over the delay.
@@ -93,15 +95,16 @@ def test_prediction_flies_the_inputs_sent_since_the_odometry_through_the_rigid_b
                      [hover_n * 1.2, 0.0, -0.02, 0.002],
                      [hover_n * 1.0, 0.025, 0.01, 0.001]])
     history[:len(sent)] = sent
-    counters[layout.N_STORED] = len(sent)
-    counters[layout.N_NEXT] = len(sent) % history.shape[0]
+    counters['stored'] = len(sent)
+    counters['next'] = len(sent) % history.shape[0]
     odometry = np.array([1.0, -2.0, 3.0, 0.5, -0.3, 0.2, 0.98, 0.1, -0.12, 0.1, 0.8, -0.6,
                          0.4])
     odometry[6:10] /= np.linalg.norm(odometry[6:10])
     predicted = np.empty(13)
-    prediction.predict_state(constants, gains, counters, history, np.zeros(6), odometry, predicted)
+    prediction.predict_state(constants[0], gains, counters, history, np.zeros(6), odometry,
+                             predicted)
 
-    drag = gains[:, DRAG]
+    drag = gains['drag']
     expected = _rigid_body_rk4(odometry, sent[1], 0.0015, constants, drag)
     for inputs in sent[2:]:
         expected = _rigid_body_rk4(expected, inputs, PERIOD_S, constants, drag)
@@ -175,7 +178,7 @@ def test_bias_observer_measures_what_the_model_does_not_have():
     _, diverged = run_closed_loop(scenario, 'anfitsmc', controller=ctrl)
     assert not diverged
     bias = ctrl.prediction_bias
-    assert_allclose(bias, ctrl.kernel_args()[-1][0], rtol=0, atol=0)
+    assert_allclose(bias, ctrl.kernel_args()[KERNEL_ARGS.index('observer')][0], rtol=0, atol=0)
     assert_allclose(bias[:3], [0.5, 0.5, 0.5], atol=0.05)
     assert_allclose(bias[3:], [0.0, 0.0, 0.0], atol=0.05)
 
@@ -191,8 +194,8 @@ def _hover_inputs():
 
 
 def _prediction_states(ctrl) -> list[np.ndarray]:
-    args = ctrl.kernel_args()
-    return [args[8].copy(), args[9].copy(), args[10].copy()]
+    args = dict(zip(KERNEL_ARGS, ctrl.kernel_args()))
+    return [args[name].copy() for name in ('counters', 'history', 'observer')]
 
 
 def test_a_refused_input_leaves_the_prediction_as_it_was_and_reset_forgets_it():
@@ -201,7 +204,7 @@ def test_a_refused_input_leaves_the_prediction_as_it_was_and_reset_forgets_it():
     for k in range(6):
         ctrl.update(k * PERIOD_S, state, reference)
     before = _prediction_states(ctrl)
-    assert before[0][layout.N_STORED] == 4 and before[0][layout.N_OBSERVED] == 1
+    assert before[0][0]['stored'] == 4 and before[0][0]['observed'] == 1
     bad = copy.deepcopy(state)
     bad.body_rates_radps = np.array([math.nan, 0.0, 0.0])
     with pytest.raises(InputRefused):
@@ -211,10 +214,10 @@ def test_a_refused_input_leaves_the_prediction_as_it_was_and_reset_forgets_it():
     with pytest.raises(InputRefused):
         ctrl.update(6 * PERIOD_S, huge, reference)
     for got, want in zip(_prediction_states(ctrl), before):
-        assert_allclose(got, want, rtol=0, atol=0)
+        assert got.tobytes() == want.tobytes()
     ctrl.reset()
     counters, history, observer = _prediction_states(ctrl)
-    assert counters[layout.N_STORED] == counters[layout.N_NEXT] == counters[layout.N_OBSERVED] == 0
+    assert counters[0]['stored'] == counters[0]['next'] == counters[0]['observed'] == 0
     assert not history.any() and not observer.any()
 
 
@@ -277,7 +280,7 @@ def test_a_believed_motor_lag_enters_the_history_as_the_lags_mean_response():
         state = copy.deepcopy(state)
         state.body_rates_radps = state.body_rates_radps * (1.0 + k)
         commands.append(ctrl.update(k * PERIOD_S, state, reference).inputs())
-    history = ctrl.kernel_args()[9]
+    history = ctrl.kernel_args()[KERNEL_ARGS.index('history')]
     t = np.linspace(0.0, PERIOD_S, 20001)
     lag_output = commands[0]            # the lag starts at the first command
     for k, command in enumerate(commands):
@@ -296,7 +299,7 @@ def test_a_sample_that_is_not_one_period_late_holds_the_bias():
         moved = copy.deepcopy(state)
         moved.body_rates_radps = state.body_rates_radps * (1.0 + 0.1 * k)
         ctrl.update(k * PERIOD_S, moved, reference)
-    observer = ctrl.kernel_args()[10]
+    observer = ctrl.kernel_args()[KERNEL_ARGS.index('observer')]
     before = observer[0].copy()
     assert before.any()
     late = copy.deepcopy(state)

@@ -19,7 +19,7 @@ from anfitsmc_ros.bag.info import (
     BagError,
     _torn,
 )
-from anfitsmc_ros.core.internals import INTERNALS_LAYOUT
+from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, field_slices
 from anfitsmc_ros.core.timebase import NS_PER_S
 
 
@@ -153,17 +153,14 @@ def read_internals(bag_dir: str | Path, topic: str = INTERNALS_TOPIC) -> np.ndar
 
 
 def _layout_index(layout: Sequence[tuple[str, int]], bag_dir) -> np.ndarray:
-    offsets, offset = {}, 0
-    for name, size in layout:
-        offsets[name] = (offset, size)
-        offset += size
+    recorded = field_slices(layout)
     index = []
     for name, size in INTERNALS_LAYOUT:
-        if name not in offsets or offsets[name][1] != size:
+        part = recorded.get(name)
+        if part is None or part.stop - part.start != size:
             raise BagError(f'{bag_dir}: internals field {name!r} (size {size}) is missing from '
                            f'the recorded layout {list(layout)}')
-        start = offsets[name][0]
-        index.extend(range(start, start + size))
+        index.extend(range(part.start, part.stop))
     return np.asarray(index, dtype=int)
 
 

@@ -164,9 +164,15 @@ def load_space(path: str | Path | None = None) -> SearchSpace:
         raise ConfigError(source, 'cost.percentile', 'must be within 0..100')
     if cost.chattering_weight_m_per_nm_per_s < 0.0 or cost.lost_penalty_m <= 0.0:
         raise ConfigError(source, 'cost', 'the weight must be >= 0 and the penalty > 0')
-    laws_data = data.get('laws')
-    if not isinstance(laws_data, dict) or not laws_data:
-        raise ConfigError(source, 'laws', 'must map each law to its list of parameters')
+    # Each law's coordinates are declared with the law (registry.Law.search); the file may
+    # replace a law's list.
+    from anfitsmc_ros.core.controllers import registry
+    laws_data = {name: registry.search_space(name) for name in registry.names()
+                 if registry.get(name).search}
+    file_laws = data.get('laws', {})
+    if not isinstance(file_laws, dict):
+        raise ConfigError(source, 'laws', 'must map laws to their lists of parameters')
+    laws_data.update(file_laws)
     laws = {}
     for law, entries in laws_data.items():
         if law not in CONTROLLER_TYPES:

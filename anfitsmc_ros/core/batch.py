@@ -23,11 +23,10 @@ from typing import Sequence
 
 import numpy as np
 
-from anfitsmc_ros.core.controllers import layout
 from anfitsmc_ros.core.controllers import step as controller_kernel
 from anfitsmc_ros.core.controllers.base import InputRefused
 from anfitsmc_ros.core.frames import odometry_velocity, odometry_velocity_kernel
-from anfitsmc_ros.core.internals import INTERNALS_SIZE, pack
+from anfitsmc_ros.core.internals import AT, INTERNALS_SIZE, pack
 from anfitsmc_ros.core.jit import kernel
 from anfitsmc_ros.core.metrics import FlightLog, state_diverged, state_diverged_kernel
 from anfitsmc_ros.core.plant import Plant, advance_plant, make_plant, plant_state_kernel
@@ -92,8 +91,8 @@ def fly_kernel(plant_args: tuple, controller_args: tuple, odometry_args: tuple, 
     last_step = stamps_ns.shape[0] - 1
     model = plant_args[1][0]
     ring, count, sigmas, normals = odometry_args
-    max_step_s = controller_args[2][layout.C_MAX_STEP]
-    coefficients = controller_args[3]
+    constants, coefficients = controller_args[1], controller_args[2]
+    max_step_s = constants[0].max_step_s
     for k in range(first, last_step + 1):
         stamp = stamps_ns[k]
         plant_state_kernel(model, x, truth)
@@ -116,7 +115,7 @@ def fly_kernel(plant_args: tuple, controller_args: tuple, odometry_args: tuple, 
         if status != controller_kernel.OK:
             return DIVERGED, k, last_ns, t_ns
         last_ns = stamp
-        inputs = rows[k, controller_kernel.O_INPUTS:controller_kernel.O_INPUTS + 4]
+        inputs = rows[k, AT.inputs:AT.inputs + 4]
         for i in range(4):
             if not np.isfinite(inputs[i]):
                 return DIVERGED, k + 1, last_ns, t_ns

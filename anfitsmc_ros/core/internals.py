@@ -9,6 +9,9 @@ without it are measured by one code path (core.metrics).
 """
 from __future__ import annotations
 
+from collections import namedtuple
+from typing import Sequence
+
 import numpy as np
 
 from anfitsmc_ros.core.types import Command, ReferenceSample
@@ -32,6 +35,23 @@ INTERNALS_LAYOUT: tuple[tuple[str, int], ...] = (
 INTERNALS_SIZE = sum(size for _, size in INTERNALS_LAYOUT)
 
 
+def field_slices(layout: Sequence[tuple[str, int]]) -> dict[str, slice]:
+    """Return where each field of ``layout`` (name, size) sits in its vector."""
+    out, offset = {}, 0
+    for name, size in layout:
+        out[name] = slice(offset, offset + size)
+        offset += size
+    return out
+
+
+#: Where each field sits in the vector: the one computation of the layout's offsets.
+INTERNALS_SLICES: dict[str, slice] = field_slices(INTERNALS_LAYOUT)
+#: The fields' first indices as a named tuple, which compiled code reads as constants
+#: (``row[AT.surface + i]``).
+InternalsOffsets = namedtuple('InternalsOffsets', [name for name, _ in INTERNALS_LAYOUT])
+AT = InternalsOffsets(*(part.start for part in INTERNALS_SLICES.values()))
+
+
 def pack(stamp_s: float, reference: ReferenceSample, command: Command) -> np.ndarray:
     """Flatten one update into the wire vector; missing internals are zeros."""
     values = dict(command.internals)
@@ -40,24 +60,18 @@ def pack(stamp_s: float, reference: ReferenceSample, command: Command) -> np.nda
     values['velocity_desired_mps'] = reference.velocity_mps
     values['inputs'] = command.inputs()
     out = np.zeros(INTERNALS_SIZE)
-    offset = 0
     for name, size in INTERNALS_LAYOUT:
         if name in values:
-            out[offset:offset + size] = np.asarray(values[name], dtype=float).reshape(size)
-        offset += size
+            out[INTERNALS_SLICES[name]] = np.asarray(values[name], dtype=float).reshape(size)
     return out
 
 
 def unpack(vector: np.ndarray,
            labels: list[tuple[str, int]] | None = None) -> dict[str, np.ndarray]:
     """Split a wire vector (or an (N, size) stack of them) back into named fields."""
-    labels = list(labels or INTERNALS_LAYOUT)
+    slices = INTERNALS_SLICES if labels is None else field_slices(labels)
     vector = np.asarray(vector, dtype=float)
-    out: dict[str, np.ndarray] = {}
-    offset = 0
-    for name, size in labels:
-        out[name] = vector[..., offset:offset + size]
-        offset += size
-    if vector.shape[-1] != offset:
-        raise ValueError(f'internals vector has {vector.shape[-1]} values, layout needs {offset}')
-    return out
+    size = max((part.stop for part in slices.values()), default=0)
+    if vector.shape[-1] != size:
+        raise ValueError(f'internals vector has {vector.shape[-1]} values, layout needs {size}')
+    return {name: vector[..., part] for name, part in slices.items()}

@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 #: What each part compiles: the controller's update, the plant and odometry as plant_sim steps
-#: them, the batch simulator's compiled loop.
+#: them, the batch simulator's compiled loop. The update and the loop are compiled once per
+#: registered law (for its gain record), so both warm every law of the registry.
 PARTS = ('controller', 'plant', 'loop')
 
 
@@ -49,6 +50,7 @@ def compile_kernels(parts: tuple[str, ...] = PARTS) -> None:
     if unknown:
         raise ValueError(f'compile_kernels: unknown parts {sorted(unknown)}; known: {PARTS}')
     from anfitsmc_ros.core.batch import run_closed_loop
+    from anfitsmc_ros.core.controllers import registry
     from anfitsmc_ros.core.controllers.step import warm_up
     from anfitsmc_ros.core.metrics import state_diverged
     from anfitsmc_ros.core.plant import make_plant
@@ -71,4 +73,5 @@ def compile_kernels(parts: tuple[str, ...] = PARTS) -> None:
             plant.applied_inputs()
             plant.motor_speeds_radps()
         if 'loop' in parts:
-            run_closed_loop(scenario, 'anfitsmc', vehicle)
+            for name in registry.names():
+                run_closed_loop(scenario, name, vehicle)

@@ -2,28 +2,31 @@
 # SPDX-License-Identifier: Apache-2.0
 """The controllers behind one small interface (``types.Controller``).
 
-``make_controller(name, vehicle, gains, dt_s)`` builds one of :data:`CONTROLLER_TYPES`; the gains
-are the nested ``ros__parameters`` of the ``controller`` node (``config/controller.yaml``, read by
+``make_controller(name, vehicle, gains, dt_s)`` builds one of the registered laws
+(:mod:`registry`; :data:`CONTROLLER_TYPES` lists them); the gains are the nested
+``ros__parameters`` of the ``controller`` node (``config/controller.yaml``, read by
 :func:`load_gains`). :func:`gain_rules` gives each parameter's description and rule; the ROS node
 turns them into ParameterDescriptors and refuses what :func:`validate_gains` refuses.
 """
 from __future__ import annotations
 
-from anfitsmc_ros.core.controllers.anfitsmc import Anfitsmc
+from anfitsmc_ros.core.controllers import registry
 from anfitsmc_ros.core.controllers.base import ControllerBase, InputRefused
-from anfitsmc_ros.core.controllers.ftsmc import Ftsmc
-from anfitsmc_ros.core.controllers.gains import (ALLOCATION, CONTROLLER_TYPES, GainError,
-                                                 GainRule, default_gains_path, gain_rules,
-                                                 load_gains, validate_gains, validate_section)
-from anfitsmc_ros.core.controllers.pid import Pid
-from anfitsmc_ros.core.controllers.tsmc import Tsmc
+from anfitsmc_ros.core.controllers.gains import (ALLOCATION, GainError, GainRule,
+                                                 default_gains_path, gain_rules, load_gains,
+                                                 validate_gains, validate_section)
 from anfitsmc_ros.core.vehicle import VehicleParams
-
-_CLASSES = {'anfitsmc': Anfitsmc, 'tsmc': Tsmc, 'ftsmc': Ftsmc, 'pid': Pid}
 
 __all__ = ['ALLOCATION', 'CONTROLLER_TYPES', 'ControllerBase', 'GainError', 'GainRule',
            'InputRefused', 'default_gains_path', 'gain_rules', 'load_gains', 'make_controller',
            'validate_gains', 'validate_section']
+
+
+def __getattr__(name: str):
+    # The laws registered now, in report order (registry.names()).
+    if name == 'CONTROLLER_TYPES':
+        return registry.names()
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
 
 
 def make_controller(name: str, vehicle: VehicleParams, gains: dict | None,
@@ -33,7 +36,7 @@ def make_controller(name: str, vehicle: VehicleParams, gains: dict | None,
     Parameters
     ----------
     name
-        One of :data:`CONTROLLER_TYPES`.
+        A registered law (:data:`CONTROLLER_TYPES`).
     vehicle
         The vehicle parameters (``core.vehicle.load_vehicle()``).
     gains
@@ -46,7 +49,5 @@ def make_controller(name: str, vehicle: VehicleParams, gains: dict | None,
     GainError
         For an unknown ``name`` or an invalid gain (the parameter and the rule are named).
     """
-    if name not in _CLASSES:
-        raise GainError(f'controller_type = {name!r}: must be one of '
-                        f'{", ".join(CONTROLLER_TYPES)}')
-    return _CLASSES[name](vehicle, load_gains() if gains is None else gains, dt_s)
+    law = registry.get(name)
+    return ControllerBase(law, vehicle, load_gains() if gains is None else gains, dt_s)

@@ -1,25 +1,27 @@
 # Copyright 2026 The anfitsmc_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-"""What every law shares: the state arrays, the gain tables, the one call of the kernel.
+"""The controller object of every law: its records, the one call of the kernel, the refusals.
 
 The update itself is the compiled :func:`~anfitsmc_ros.core.controllers.step.controller_step`
-(errors, the law per channel from ``laws.py``, allocation, command filter, torque assembly,
-saturation, anti-windup, the step rules and the refusal contract), done one way for all laws.
-A law's class only fills its gain table (:meth:`ControllerBase._configure`) and says which
-states it has. The states are numpy arrays the kernel mutates in place
-(:meth:`ControllerBase.kernel_args`), so a compiled closed loop that calls the kernel leaves the
-object where the flight left it.
+(errors, the law per channel, allocation, command filter, torque assembly, saturation,
+anti-windup, the step rules and the refusal contract), done one way for all laws. The law
+(``registry.Law``) fills its gain records and names its states. The records are numpy arrays
+the kernel mutates in place (:meth:`ControllerBase.kernel_args`), so a compiled closed loop that
+calls the kernel leaves the object where the flight left it.
 """
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
-from anfitsmc_ros.core.controllers import laws, layout, prediction, step
+from anfitsmc_ros.core.controllers import prediction, step
 from anfitsmc_ros.core.controllers.command_filter import STATE_COLUMNS, CommandFilter
 from anfitsmc_ros.core.controllers.gains import ALLOCATION, validate_gains
-from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SIZE
+from anfitsmc_ros.core.controllers.layout import CHANNEL_STATES, CONSTANTS, COUNTERS, DRAG_FIELD
+from anfitsmc_ros.core.controllers.registry import Law
+from anfitsmc_ros.core.internals import INTERNALS_SIZE, INTERNALS_SLICES
 from anfitsmc_ros.core.mixer import input_limits, rotor_coefficients
 from anfitsmc_ros.core.types import AXES, Command, ReferenceSample, VehicleState
 from anfitsmc_ros.core.vehicle import VehicleParams
@@ -29,6 +31,7 @@ from anfitsmc_ros.core.vehicle import VehicleParams
 #: as they are, which are then held, not integrated: Euler over a long gap with the errors of
 #: its end would wind the integrals and estimates up by what the vehicle never flew.
 MAX_STEP_PERIODS = 3.0
+
 
 def _largest(values) -> float:
     return max(abs(float(v)) for v in values)
@@ -50,15 +53,16 @@ _COMMAND_FIELDS = ('position_m', 'euler_desired_rad', 'euler_rad', 'virtual_acce
                    'surface', 'k_hat', 'sigma_hat', 'saturated')
 
 
-def _field_slices() -> dict[str, slice]:
-    out, offset = {}, 0
-    for name, size in INTERNALS_LAYOUT:
-        out[name] = slice(offset, offset + size)
-        offset += size
-    return out
+def _machine_code(dispatcher, args: tuple):
+    """Return the compiled ``dispatcher`` for the types of ``args``, callable from Python.
 
-
-_SLICES = _field_slices()
+    Calling it skips numba's per-call resolution of the argument types, which costs about a
+    microsecond per structured array (the records); the controller's arrays never change type.
+    Under ``NUMBA_DISABLE_JIT`` the kernel is a plain function and is returned as it is.
+    """
+    if not hasattr(dispatcher, 'compile'):
+        return dispatcher
+    return dispatcher.compile(tuple(numba.typeof(value) for value in args))
 
 
 class StateVector:
@@ -115,10 +119,12 @@ class InputRefused(ValueError):
 
 
 class ControllerBase:
-    """Shared part of the four laws; subclasses set :attr:`name`, :attr:`law_code`, the hooks.
+    """A controller flying one registered law (``make_controller`` builds it).
 
     Parameters
     ----------
+    law
+        The law (``registry.get(name)``).
     vehicle
         The vehicle parameters (``core.vehicle.load_vehicle()``).
     gains
@@ -129,11 +135,10 @@ class ControllerBase:
         unless :meth:`update` is told the step (the time since the last sample).
     """
 
-    name = ''
-    #: The law's code in the kernel (laws.ANFITSMC, TSMC, FTSMC, PID).
-    law_code = -1
-
-    def __init__(self, vehicle: VehicleParams, gains: dict, dt_s: float):
+    def __init__(self, law: Law, vehicle: VehicleParams, gains: dict, dt_s: float):
+        #: The law flown and its name (a controller type).
+        self.law = law
+        self.name = law.name
         dt_s = float(dt_s)
         if not math.isfinite(dt_s) or dt_s <= 0.0:
             raise ValueError(f'dt_s = {dt_s}: the control period must be a finite number > 0')
@@ -170,12 +175,10 @@ class ControllerBase:
                  float(vehicle.motor_speed_max_radps) ** 2)
         self.tilt_max_rad = math.radians(alloc['tilt_max_deg'])
         self.vertical_floor_mps2 = alloc['vertical_accel_floor_mps2']
-        # The kernel's arrays (kernel_args): the states it mutates and what it reads.
-        self._integral = np.zeros(6)
-        self._k_hat = np.zeros(6)
-        self._sigma_hat = np.zeros(6)
+        # The kernel's records (kernel_args): the states it mutates and what it reads.
+        self._states = np.zeros(6, CHANNEL_STATES)
         self._filters = np.zeros((2, len(STATE_COLUMNS)))
-        self._counters = np.zeros(layout.COUNTERS_SIZE, dtype=np.int64)
+        self._counters = np.zeros(1, COUNTERS)
         #: The odometry's latency the update predicts over (s; allocation.odometry_delay_s).
         self.odometry_delay_s = float(alloc['odometry_delay_s'])
         # The inputs sent over the last delay and one period more (prediction.predict_state,
@@ -183,54 +186,51 @@ class ControllerBase:
         delay_inputs, _ = prediction.delay_periods(self.odometry_delay_s, dt_s)
         self._history = np.zeros((delay_inputs + 1, 4))
         self._observer = np.zeros((prediction.OBSERVER_ROWS, 6))
-        self._axis_gains = np.zeros((6, laws.GAIN_COLUMNS))
-        self._axis_gains[:, laws.DRAG] = self._nominal_drag
+        self._gains = np.zeros(6, law.dtype)
+        self._gains[DRAG_FIELD] = self._nominal_drag
+        self._constants = np.zeros(1, CONSTANTS)
         constants = {
             'mass_kg': self.mass_kg, 'gravity_mps2': self.gravity_mps2,
             'thrust_min_n': self.thrust_min_n, 'thrust_max_n': self.thrust_max_n,
             'tilt_max_rad': self.tilt_max_rad, 'vertical_floor_mps2': self.vertical_floor_mps2,
             'anti_windup_per_channel': alloc['anti_windup_per_channel'],
-            'epsilon': float(self.gains.get('epsilon', 0.0)),
             'gyro_roll': gyro[0], 'gyro_pitch': gyro[1], 'gyro_yaw': gyro[2],
             **{f'scale_{axis}': j for axis, j in zip(AXES, self._scale)},
             'thrust_coeff_n_s2': rotor[0], 'arm_length_m': rotor[1],
             'torque_coeff_nm_s2': rotor[2], 'rotor_azimuth_rad': rotor[3], 'w2_min': rotor[4],
-            'w2_max': rotor[5], 'period_s': dt_s, 'max_step_s': self.max_step_s, 'robust': 0.0,
+            'w2_max': rotor[5], 'period_s': dt_s, 'max_step_s': self.max_step_s,
             'odometry_delay_s': alloc['odometry_delay_s'],
             'motor_time_constant_s': alloc['motor_time_constant_s'],
             'heading_lead_s': alloc['heading_lead_s']}
-        self._constants = np.array([float(constants[key]) for key in layout.CONSTANT_NAMES])
+        for key in CONSTANTS.names:
+            self._constants[key] = float(constants[key])
         wn, zeta = alloc['filter_natural_frequency_radps'], alloc['filter_damping']
         #: Command filters of the desired roll and pitch (value, rate, acceleration after a
         #: step): views of rows 0 and 1 of the kernel's filter states.
         self.roll_filter = CommandFilter(wn, zeta, dt_s, self._filters, 0)
         self.pitch_filter = CommandFilter(wn, zeta, dt_s, self._filters, 1)
-        #: Error integrals per axis (explicit Euler, anti-windup); used by ANFITSMC and PID.
-        self.integral = StateVector(self._integral)
-        self._configure(self.gains)
+        #: Error integrals per axis (explicit Euler, anti-windup); a law that has none keeps 0.
+        self.integral = StateVector(self._states['integral'])
+        for state in law.states:
+            if state != 'integral':     # the law's own states (ANFITSMC: k_hat, sigma_hat)
+                setattr(self, state, StateVector(self._states[state]))
+        law.configure(self._gains, self.gains, self._scale, dt_s)
         # Both filters have the same coefficients: the kernel reads the roll filter's rows.
-        self._kernel_args = (self.law_code, self._axis_gains, self._constants,
-                             self.roll_filter.coefficients, self._integral, self._k_hat,
-                             self._sigma_hat, self._filters, self._counters, self._history,
+        self._kernel_args = (self._gains, self._constants, self.roll_filter.coefficients,
+                             self._states, self._filters, self._counters, self._history,
                              self._observer)
         self._row = np.zeros(INTERNALS_SIZE)
         self._quat = np.zeros(4)
         self._state_in = np.zeros(13)
         self._reference_in = np.zeros(12)
+        self._controller_step = None        # the machine code of the update, at first use
         self.reset()
-
-    # ----------------------------------------------------------------------------- hooks
-    def _configure(self, gains: dict) -> None:
-        """Fill the law's columns of the gain table (``laws.py``) from the validated gains."""
-
-    def _reset_estimates(self) -> None:
-        """Return adaptive estimates to their initial values."""
 
     # ----------------------------------------------------------------------------- interface
     @property
     def steps_held(self) -> int:
         """Updates whose step exceeded max_step_s: answered, states held (never reset)."""
-        return int(self._counters[layout.N_HELD])
+        return int(self._counters[0]['held'])
 
     @property
     def prediction_bias(self) -> np.ndarray:
@@ -244,8 +244,8 @@ class ControllerBase:
     def kernel_args(self) -> tuple:
         """Return the leading arguments of ``step.controller_step`` for this controller.
 
-        ``(law, axis_gains, constants, filter_coefficients, integral, k_hat, sigma_hat,
-        filters, counters, history, observer)``: the states are this object's own arrays,
+        ``(gains, constants, filter_coefficients, states, filters, counters, history,
+        observer)`` (``step`` module docstring): the states are this object's own arrays,
         mutated in place by the kernel; the same tuple serves the whole life of the controller
         (reset() and the filter coefficients for another step length write into the same
         arrays).
@@ -257,13 +257,15 @@ class ControllerBase:
 
         The prediction (allocation.odometry_delay_s) then starts from the odometry alone.
         """
-        self._integral[:] = 0.0
+        self._states[:] = 0
+        for state, values in self.law.initial_states(self.gains).items():
+            self._states[state] = values
         self._history[:] = 0.0
         self._observer[:] = 0.0
-        self._counters[layout.N_STORED:] = 0
+        for count in ('stored', 'next', 'observed'):
+            self._counters[count] = 0
         self.roll_filter.reset()
         self.pitch_filter.reset()
-        self._reset_estimates()
 
     def update(self, t_s: float, state: VehicleState, reference: ReferenceSample,
                dt_s: float | None = None) -> Command:
@@ -299,8 +301,11 @@ class ControllerBase:
             if step_s <= self.max_step_s:
                 self.roll_filter.prepare(step_s)
         self._load(state, reference)
-        status = step.controller_step(*self._kernel_args, float(t_s), self._state_in,
-                                      self._reference_in, step_s, self._row, self._quat)
+        args = (*self._kernel_args, float(t_s), self._state_in, self._reference_in, step_s,
+                self._row, self._quat)
+        if self._controller_step is None:
+            self._controller_step = _machine_code(step.controller_step, args)
+        status = self._controller_step(*args)
         if status != step.OK:
             self._refuse(status, state, reference)
         return self._command()
@@ -310,9 +315,8 @@ class ControllerBase:
         filter_step_s = self._filter_step_s
         row = -1 if filter_step_s == 0.0 else self.roll_filter.prepare(filter_step_s)
         self._load(state, reference)
-        status = step.law_step(self.law_code, self._axis_gains, self._constants,
-                               self.roll_filter.coefficients, self._integral, self._k_hat,
-                               self._sigma_hat, self._filters, float(t_s), self._state_in,
+        status = step.law_step(self._gains, self._constants, self.roll_filter.coefficients,
+                               self._states, self._filters, float(t_s), self._state_in,
                                self._reference_in, float(self._step_s), row, True, self._row,
                                self._quat)
         if status != step.OK:
@@ -338,8 +342,8 @@ class ControllerBase:
         """Build the Command of the kernel's last answer (its internals row and attitude)."""
         row = self._row
         values = row.tolist()
-        internals = {name: tuple(values[_SLICES[name]]) for name in _COMMAND_FIELDS}
-        thrust = _SLICES['inputs'].start
+        internals = {name: tuple(values[INTERNALS_SLICES[name]]) for name in _COMMAND_FIELDS}
+        thrust = INTERNALS_SLICES['inputs'].start
         return Command(thrust_n=values[thrust], torque_nm=row[thrust + 1:thrust + 4].copy(),
                        attitude_wxyz=self._quat.copy(), internals=internals)
 
@@ -359,5 +363,5 @@ class ControllerBase:
                            'rad/s: refusing the input, states untouched')
 
     def _estimates(self) -> tuple:
-        """Return the law's own per-axis states that persist between updates; default: none."""
-        return ()
+        """Return the law's own per-axis states that persist between updates."""
+        return tuple(getattr(self, state) for state in self.law.states if state != 'integral')

@@ -7,7 +7,7 @@ capture frame through a network): a loop closed on it acts on the past, and a st
 loop loses its phase margin to it. Before the law, :func:`step.controller_step` flies the
 odometry forward over the delay with the inputs it sent since (:func:`predict_state`), as a
 flight stack's output predictor does, plus what the model misses as the last samples showed it
-(:func:`observe_bias`). The same for all four laws, so the comparison between them stays fair.
+(:func:`observe_bias`). The same for every law, so the comparison between them stays fair.
 """
 from __future__ import annotations
 
@@ -15,11 +15,6 @@ import math
 
 import numpy as np
 
-from anfitsmc_ros.core.controllers import laws
-from anfitsmc_ros.core.controllers.layout import (C_DELAY, C_GRAVITY, C_GYRO_PITCH,
-                                                  C_GYRO_ROLL, C_GYRO_YAW, C_MASS, C_MOTOR_TAU,
-                                                  C_PERIOD, C_SCALE_PITCH, C_SCALE_ROLL,
-                                                  C_SCALE_YAW, N_NEXT, N_OBSERVED, N_STORED)
 from anfitsmc_ros.core.frames import quat_product
 from anfitsmc_ros.core.jit import kernel
 
@@ -43,40 +38,36 @@ def delay_periods(delay_s: float, period_s: float) -> tuple[int, float]:
 
 
 @kernel
-def _angular_accelerations(constants: np.ndarray, axis_gains: np.ndarray, inputs: np.ndarray,
+def _angular_accelerations(c, gains: np.ndarray, inputs: np.ndarray,
                            wx: float, wy: float, wz: float) -> tuple[float, float, float]:
     """Return the model's body angular accelerations (Euler's equations, nominal J and drag)."""
-    ax = (constants[C_GYRO_ROLL] * wy * wz + inputs[1] / constants[C_SCALE_ROLL]
-          - axis_gains[3, laws.DRAG] * wx)
-    ay = (constants[C_GYRO_PITCH] * wx * wz + inputs[2] / constants[C_SCALE_PITCH]
-          - axis_gains[4, laws.DRAG] * wy)
-    az = (constants[C_GYRO_YAW] * wx * wy + inputs[3] / constants[C_SCALE_YAW]
-          - axis_gains[5, laws.DRAG] * wz)
+    ax = c.gyro_roll * wy * wz + inputs[1] / c.scale_roll - gains[3].drag * wx
+    ay = c.gyro_pitch * wx * wz + inputs[2] / c.scale_pitch - gains[4].drag * wy
+    az = c.gyro_yaw * wx * wy + inputs[3] / c.scale_yaw - gains[5].drag * wz
     return ax, ay, az
 
 
 @kernel
-def _linear_accelerations(constants: np.ndarray, axis_gains: np.ndarray, inputs: np.ndarray,
+def _linear_accelerations(c, gains: np.ndarray, inputs: np.ndarray,
                           qw: float, qx: float, qy: float, qz: float, vx: float, vy: float,
                           vz: float) -> tuple[float, float, float]:
     """Return the model's world linear accelerations (thrust on body z, nominal m and drag)."""
-    accel = inputs[0] / constants[C_MASS]
+    accel = inputs[0] / c.mass_kg
     # The body z axis in the world frame: the third column of R(q).
-    lx = accel * 2.0 * (qx * qz + qw * qy) - axis_gains[0, laws.DRAG] * vx
-    ly = accel * 2.0 * (qy * qz - qw * qx) - axis_gains[1, laws.DRAG] * vy
-    lz = (accel * (1.0 - 2.0 * (qx * qx + qy * qy)) - constants[C_GRAVITY]
-          - axis_gains[2, laws.DRAG] * vz)
+    lx = accel * 2.0 * (qx * qz + qw * qy) - gains[0].drag * vx
+    ly = accel * 2.0 * (qy * qz - qw * qx) - gains[1].drag * vy
+    lz = accel * (1.0 - 2.0 * (qx * qx + qy * qy)) - c.gravity_mps2 - gains[2].drag * vz
     return lx, ly, lz
 
 
 @kernel
 def _input_age(counters: np.ndarray, rows: int, age: int) -> int:
     """Return the history row of the ``age``-th newest input (1 = the last one sent)."""
-    return (counters[N_NEXT] - age) % rows
+    return (counters[0].next - age) % rows
 
 
 @kernel
-def observe_bias(constants: np.ndarray, axis_gains: np.ndarray, counters: np.ndarray,
+def observe_bias(c, gains: np.ndarray, counters: np.ndarray,
                  history: np.ndarray, observer: np.ndarray, state: np.ndarray,
                  one_period: bool, bias: np.ndarray) -> None:
     """Update the estimate of what the model misses (``bias``, 6) from two odometry samples.
@@ -94,19 +85,19 @@ def observe_bias(constants: np.ndarray, axis_gains: np.ndarray, counters: np.nda
     """
     bias[:] = observer[0]
     rows = history.shape[0]
-    period_s = constants[C_PERIOD]
-    n, f = delay_periods(constants[C_DELAY], period_s)
-    if not one_period or counters[N_OBSERVED] == 0 or counters[N_STORED] < n + 1:
+    period_s = c.period_s
+    n, f = delay_periods(c.odometry_delay_s, period_s)
+    if not one_period or counters[0].observed == 0 or counters[0].stored < n + 1:
         return
     prev = observer[1]
     # The model's change over the period: the older input for f, the newer for T - f.
     old = history[_input_age(counters, rows, n + 1)]
     newer = history[_input_age(counters, rows, n)]
-    a = (*_angular_accelerations(constants, axis_gains, old, prev[0], prev[1], prev[2]),
-         *_linear_accelerations(constants, axis_gains, old, state[6], state[7], state[8],
+    a = (*_angular_accelerations(c, gains, old, prev[0], prev[1], prev[2]),
+         *_linear_accelerations(c, gains, old, state[6], state[7], state[8],
                                 state[9], prev[3], prev[4], prev[5]))
-    b = (*_angular_accelerations(constants, axis_gains, newer, prev[0], prev[1], prev[2]),
-         *_linear_accelerations(constants, axis_gains, newer, state[6], state[7], state[8],
+    b = (*_angular_accelerations(c, gains, newer, prev[0], prev[1], prev[2]),
+         *_linear_accelerations(c, gains, newer, state[6], state[7], state[8],
                                 state[9], prev[3], prev[4], prev[5]))
     model = np.empty(6)
     for i in range(6):
@@ -122,14 +113,14 @@ def observe_bias(constants: np.ndarray, axis_gains: np.ndarray, counters: np.nda
 
 
 @kernel
-def predict_state(constants: np.ndarray, axis_gains: np.ndarray, counters: np.ndarray,
+def predict_state(c, gains: np.ndarray, counters: np.ndarray,
                   history: np.ndarray, bias: np.ndarray, state: np.ndarray,
                   out: np.ndarray) -> None:
     """Fly the odometry ``state`` (13) forward over ``odometry_delay_s`` into ``out``.
 
     Odometry stamped now describes the vehicle ``d = odometry_delay_s`` ago; since then the
     vehicle has flown the inputs this controller sent, which ``history`` holds (newest at row
-    ``counters[N_NEXT] - 1``). With ``d = (n - 1) T + f``, ``0 < f <= T`` (T the control
+    ``counters.next - 1``). With ``d = (n - 1) T + f``, ``0 < f <= T`` (T the control
     period), the n-th newest input acted for ``f``, the n - 1 newer ones for T each, as the
     plant holds each command for one period (:func:`delay_periods`). Each input is flown through
     the controller's model (:func:`_angular_accelerations`, :func:`_linear_accelerations`) plus
@@ -138,9 +129,9 @@ def predict_state(constants: np.ndarray, axis_gains: np.ndarray, counters: np.nd
     position. At the start of a flight only the inputs sent so far are flown.
     """
     out[:] = state
-    period_s = constants[C_PERIOD]
-    n, f = delay_periods(constants[C_DELAY], period_s)
-    stored = counters[N_STORED]
+    period_s = c.period_s
+    n, f = delay_periods(c.odometry_delay_s, period_s)
+    stored = counters[0].stored
     flown = n if n < stored else stored
     rows = history.shape[0]
     px, py, pz, vx, vy, vz = out[0], out[1], out[2], out[3], out[4], out[5]
@@ -150,7 +141,7 @@ def predict_state(constants: np.ndarray, axis_gains: np.ndarray, counters: np.nd
         age = flown - j                     # 1 = the newest input
         h = f if age == n else period_s
         inputs = history[_input_age(counters, rows, age)]
-        ax, ay, az = _angular_accelerations(constants, axis_gains, inputs, wx, wy, wz)
+        ax, ay, az = _angular_accelerations(c, gains, inputs, wx, wy, wz)
         wx, wy, wz = wx + h * (ax + bias[0]), wy + h * (ay + bias[1]), wz + h * (az + bias[2])
         rate = math.sqrt(wx * wx + wy * wy + wz * wz)
         if rate > 0.0:
@@ -160,7 +151,7 @@ def predict_state(constants: np.ndarray, axis_gains: np.ndarray, counters: np.nd
                                           wz * k)
             norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
             qw, qx, qy, qz = qw / norm, qx / norm, qy / norm, qz / norm
-        lx, ly, lz = _linear_accelerations(constants, axis_gains, inputs, qw, qx, qy, qz, vx,
+        lx, ly, lz = _linear_accelerations(c, gains, inputs, qw, qx, qy, qz, vx,
                                            vy, vz)
         lx, ly, lz = lx + bias[3], ly + bias[4], lz + bias[5]
         px += h * vx + 0.5 * h * h * lx
@@ -173,7 +164,7 @@ def predict_state(constants: np.ndarray, axis_gains: np.ndarray, counters: np.nd
 
 
 @kernel
-def remember(constants: np.ndarray, counters: np.ndarray, history: np.ndarray,
+def remember(c, counters: np.ndarray, history: np.ndarray,
              observer: np.ndarray, bias: np.ndarray, state: np.ndarray,
              inputs: np.ndarray) -> None:
     """Commit an answered update: the observer's states and the input the vehicle now flies.
@@ -187,12 +178,13 @@ def remember(constants: np.ndarray, counters: np.ndarray, history: np.ndarray,
     observer[0, :] = bias
     observer[1, 0], observer[1, 1], observer[1, 2] = state[10], state[11], state[12]
     observer[1, 3], observer[1, 4], observer[1, 5] = state[3], state[4], state[5]
-    counters[N_OBSERVED] = 1
+    count = counters[0]
+    count.observed = 1
     rows = history.shape[0]
-    row = counters[N_NEXT]
-    tau = constants[C_MOTOR_TAU]
-    period_s = constants[C_PERIOD]
-    started = counters[N_STORED] > 0
+    row = count.next
+    tau = c.motor_time_constant_s
+    period_s = c.period_s
+    started = count.stored > 0
     decay = math.exp(-period_s / tau) if tau > 0.0 else 0.0
     for i in range(4):
         if tau > 0.0:
@@ -201,6 +193,6 @@ def remember(constants: np.ndarray, counters: np.ndarray, history: np.ndarray,
             observer[2, i] = inputs[i] + (start - inputs[i]) * decay
         else:
             history[row, i] = inputs[i]
-    counters[N_NEXT] = (row + 1) % rows
-    if counters[N_STORED] < rows:
-        counters[N_STORED] += 1
+    count.next = (row + 1) % rows
+    if count.stored < rows:
+        count.stored += 1
