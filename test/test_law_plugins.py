@@ -57,8 +57,13 @@ def toy():
     registry.unregister(TOY.name)
 
 
+#: The shipped gain file, read before the toy law is registered (a gain file must hold a
+#: section for every registered law).
+SHIPPED_GAINS = load_gains()
+
+
 def _gains() -> dict:
-    gains = copy.deepcopy(load_gains())
+    gains = copy.deepcopy(SHIPPED_GAINS)
     gains[TOY.name] = copy.deepcopy(TOY_GAINS)
     return gains
 
