@@ -24,7 +24,8 @@ import numpy as np
 from anfitsmc_ros.core import jit
 
 #: What each part compiles: the controller's update, the plant and odometry as plant_sim steps
-#: them, the batch simulator's compiled loop.
+#: them, the batch simulator's compiled loop. The update and the loop are compiled once per
+#: registered law (for its gain record), so both warm every law of the registry.
 PARTS = ('controller', 'plant', 'loop')
 #: Compilation of each part from an empty cache (s, on one core of a 2-core x86-64 machine):
 #: what the announcement quotes. A busy machine takes longer (measured under a load of 15:
@@ -115,6 +116,7 @@ def compile_kernels(parts: tuple[str, ...] = PARTS,
 
 def _call_kernels(parts: tuple[str, ...], progress: _Progress) -> None:
     from anfitsmc_ros.core.batch import run_closed_loop
+    from anfitsmc_ros.core.controllers import registry
     from anfitsmc_ros.core.controllers.step import warm_up
     from anfitsmc_ros.core.metrics import state_diverged
     from anfitsmc_ros.core.plant import make_plant
@@ -140,7 +142,8 @@ def _call_kernels(parts: tuple[str, ...], progress: _Progress) -> None:
             plant.motor_speeds_radps()
         if 'loop' in parts:
             progress.part(f'loop ({model})')
-            run_closed_loop(scenario, 'anfitsmc', vehicle)
+            for name in registry.names():
+                run_closed_loop(scenario, name, vehicle)
 
 
 if __name__ == '__main__':
