@@ -32,6 +32,7 @@ from typing import Sequence
 
 from anfitsmc_ros.campaign.replay import replay_case, write_case
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES, load_gains
+from anfitsmc_ros.core.entry import command
 from anfitsmc_ros.core.metrics import json_safe
 from anfitsmc_ros.core.scenario import load_scenario, scenario_path
 from anfitsmc_ros.core.warm import compile_kernels
@@ -180,6 +181,7 @@ def _check_replay(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
             parser.error(f'--{name} {value}: must be >= {minimum}')
 
 
+@command('fly')
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``fly``; returns the exit status."""
     args = parse_args(argv)

@@ -32,7 +32,8 @@ matplotlib.use('Agg')   # files only: no display on a companion computer or in C
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from anfitsmc_ros.bag import BagError, Flight, TornBagError, read_flight  # noqa: E402
+from anfitsmc_ros.bag import BagError, Flight, read_flight  # noqa: E402
+from anfitsmc_ros.core.entry import command  # noqa: E402
 from anfitsmc_ros.core.metrics import FlightLog, compute_metrics, json_safe  # noqa: E402
 from anfitsmc_ros.core.types import AXES  # noqa: E402
 
@@ -354,6 +355,7 @@ def write_report(bag_dirs: Sequence[str | Path], out_dir: str | Path) -> dict:
     return {'flights': entries, 'comparison': comparison}
 
 
+@command('report')
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m anfitsmc_ros.report BAG... [--output DIR]``."""
     if argv is None:
@@ -370,15 +372,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="output folder (default: 'report' beside the first bag)")
     options = parser.parse_args(argv)
     out_dir = options.output or options.bags[0].resolve().parent / 'report'
-    try:
-        result = write_report(options.bags, out_dir)
-    except TornBagError as err:
-        # Not a bad argument but a bag to repair first: its own exit status, and the fix.
-        print(f'report: {err}', file=sys.stderr)
-        return 2
-    except (BagError, ValueError) as err:
-        print(f'report: {err}', file=sys.stderr)
-        return 1
+    # A bag that cannot be read (TornBagError names the fix), an output that cannot be
+    # written: the command wrapper prints the one line and exits 2.
+    result = write_report(options.bags, out_dir)
     for entry in result['flights']:
         first = entry['metrics'][0] if entry['metrics'] else {}
         print(f"{entry['name']}: {entry['samples']} samples, position RMSE "

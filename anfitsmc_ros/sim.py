@@ -22,9 +22,11 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
 
 from anfitsmc_ros.core.batch import run_closed_loop
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES, load_gains
+from anfitsmc_ros.core.entry import command
 from anfitsmc_ros.core.metrics import compute_metrics, json_safe
 from anfitsmc_ros.core.scenario import Scenario, load_scenario
 from anfitsmc_ros.core.vehicle import load_vehicle
@@ -92,6 +94,23 @@ def run(scenario_path: str, controllers: list[str], vehicle_path: str | None = N
     return results, scenario
 
 
+def positions_file(text: str) -> Path:
+    """Read the ``--positions`` file: a ``.npz`` name in an existing folder (argparse type).
+
+    numpy would append ``.npz`` to any other name (``/`` becomes ``/.npz``), writing a file
+    that was not named.
+    """
+    path = Path(text)
+    if text.endswith(('/', '.')) or path.is_dir():
+        raise argparse.ArgumentTypeError(f'{text!r} is a folder: name a .npz file')
+    if path.suffix != '.npz':
+        raise argparse.ArgumentTypeError(f'{text!r}: the file name must end in .npz')
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f'{text!r}: no folder {str(path.parent)!r}')
+    return path
+
+
+@command('sim')
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point (``sim``); returns the exit status."""
     parser = argparse.ArgumentParser(
@@ -110,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
                              'with the simulated vehicle behaving as this autopilot')
     parser.add_argument('--bridge-mode', choices=BRIDGE_MODES, default='attitude',
                         help='with --autopilot: the setpoint the bridge sends (default attitude)')
-    parser.add_argument('--positions', default=None,
+    parser.add_argument('--positions', default=None, type=positions_file,
                         help="with --json: also write each flight's stamps and positions "
                              '(.npz, arrays <controller>_stamp_s, <controller>_position_m)')
     args = parser.parse_args(argv)
@@ -119,12 +138,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.bridge_mode == 'actuator' and args.autopilot == 'ardupilot':
         parser.error('--bridge-mode actuator needs --autopilot px4')
     names = list(CONTROLLER_TYPES) if args.controller == 'all' else [args.controller]
-    try:
-        results, scenario = run(args.scenario, names, args.vehicle, args.gains,
-                                args.autopilot, args.bridge_mode)
-    except ValueError as err:  # ConfigError and GainError are ValueErrors naming file and key
-        print(f'sim: error: {err}', file=sys.stderr)
-        return 2
+    # A bad scenario, vehicle or gains file is a ConfigError / GainError naming file and key:
+    # the command wrapper prints it and exits 2.
+    results, scenario = run(args.scenario, names, args.vehicle, args.gains,
+                            args.autopilot, args.bridge_mode)
     if args.positions:
         import numpy as np
         np.savez(args.positions, **{f'{n}_{key}': getattr(r['log'], key)

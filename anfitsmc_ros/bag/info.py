@@ -7,6 +7,8 @@ import math
 from pathlib import Path
 from typing import Any, Sequence
 
+from anfitsmc_ros.core.config import parameter_text
+
 #: Sidecar file in the bag directory with the flight description (YAML mapping).
 FLIGHT_INFO_FILE = 'flight.yaml'
 #: Key of the same description in metadata.yaml's custom_data.
@@ -66,7 +68,7 @@ def recorder_parameters(info: dict) -> list[str]:
     args = []
     for key in ('scenario', 'controller'):
         if info.get(key):
-            args += ['-p', f'flight.{key}:={info[key]}']
+            args += ['-p', f'flight.{key}:={parameter_text(str(info[key]))}']
     for key in ('control_rate_hz', 'duration_s'):
         if info.get(key) is not None:
             args += ['-p', f'flight.{key}:={float(info[key])!r}']
@@ -77,8 +79,8 @@ def recorder_parameters(info: dict) -> list[str]:
     if events:
         args += ['-p', 'flight.event_times_s:=['
                  + ','.join(repr(float(e['t_s'])) for e in events) + ']']
-        args += ['-p', 'flight.event_labels:=['
-                 + ','.join("'" + str(e['label']).replace("'", '') + "'" for e in events) + ']']
+        args += ['-p', 'flight.event_labels:='
+                 + parameter_text([str(e['label']) for e in events])]
     return args
 
 

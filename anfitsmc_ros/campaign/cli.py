@@ -20,15 +20,15 @@ import argparse
 import dataclasses
 import json
 import math
-import sys
 from pathlib import Path
 
 from anfitsmc_ros.campaign.outcome import fly_case, table_columns
 from anfitsmc_ros.campaign.report import write_campaign_report
 from anfitsmc_ros.campaign.runner import Progress, run_cases, write_table
-from anfitsmc_ros.campaign.spec import Campaign, load_campaign
+from anfitsmc_ros.campaign.spec import Campaign, check_samples, load_campaign
 from anfitsmc_ros.campaign.summary import SUMMARY_NAME, TABLE_NAME, summarize
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES
+from anfitsmc_ros.core.entry import command
 from anfitsmc_ros.core.metrics import json_safe
 
 
@@ -60,6 +60,7 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+@command('campaign')
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status."""
     parser = _parser()
@@ -73,24 +74,20 @@ def main(argv: list[str] | None = None) -> int:
         if value is not None and value < (1 if name == 'samples' else 0):
             parser.error(f'--{name} must be >= {1 if name == "samples" else 0}, got {value}')
     controllers = list(CONTROLLER_TYPES) if args.controller == 'all' else [args.controller]
-    try:
-        campaign = load_campaign(args.campaign)
-        changes = {k: v for k, v in (('samples', args.samples), ('seed', args.seed))
-                   if v is not None}
-        campaign = dataclasses.replace(campaign, **changes)
-        if args.replay is not None:
-            if args.replay >= campaign.samples:
-                # A sample of a larger run than the file's: say so, and how to reach it.
-                parser.error(f'--replay {args.replay}: the campaign has samples 0..'
-                             f'{campaign.samples - 1} (--samples N reaches those of a larger run)')
-            return _replay(campaign, controllers, args.replay, args.json)
-        return _run(campaign, controllers, args)
-    except ValueError as err:  # ConfigError and GainError are ValueErrors naming file and key
-        print(f'campaign: error: {err}', file=sys.stderr)
-        return 2
-    except (RuntimeError, OSError) as err:
-        print(f'campaign: error: {err}', file=sys.stderr)
-        return 1
+    # ConfigError and GainError name the file and key (exit 2); a scheduler that does not
+    # answer is an OSError (exit 1): the command wrapper prints the one line.
+    campaign = load_campaign(args.campaign)
+    changes = {k: v for k, v in (('samples', args.samples), ('seed', args.seed))
+               if v is not None}
+    campaign = dataclasses.replace(campaign, **changes)
+    if args.replay is not None:
+        if args.replay >= campaign.samples:
+            # A sample of a larger run than the file's: say so, and how to reach it.
+            parser.error(f'--replay {args.replay}: the campaign has samples 0..'
+                         f'{campaign.samples - 1} (--samples N reaches those of a larger run)')
+        return _replay(campaign, controllers, args.replay, args.json)
+    check_samples(campaign.samples, '--samples')
+    return _run(campaign, controllers, args)
 
 
 def _run(campaign: Campaign, controllers: list[str], args: argparse.Namespace) -> int:

@@ -38,6 +38,7 @@ from anfitsmc_ros.campaign.summary import (MIN_BIN_SAMPLES, SUMMARY_NAME,  # noq
                                            paired_comparison, quantity_bins, sample_values,
                                            tolerated_faults, wilson_interval)
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES  # noqa: E402
+from anfitsmc_ros.core.entry import command  # noqa: E402
 
 REPORT_NAME = 'campaign_report.md'
 RMSE_FIGURE = 'rmse_position.png'
@@ -77,6 +78,8 @@ def read_table(path: str | Path) -> tuple[list[str], list[dict]]:
             lines = list(csv.reader(stream))
     except OSError as err:
         raise TableError(f'{path}: cannot read the table ({err.strerror})') from err
+    except (UnicodeDecodeError, csv.Error) as err:   # a binary file named as the table
+        raise TableError(f'{path}: not a CSV text table ({err})') from err
     if not lines:
         raise TableError(f'{path}: empty file, expected a header line')
     header = lines[0]
@@ -492,6 +495,7 @@ def write_campaign_report(table_path: str | Path, out_dir: str | Path | None = N
     return {'numbers': numbers, 'figures': figures, 'report': report}
 
 
+@command('campaign.report')
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m anfitsmc_ros.campaign.report --table FILE [--output DIR]``."""
     parser = argparse.ArgumentParser(
@@ -503,11 +507,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="output folder (default: the table's)")
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     args = parser.parse_args(argv)
-    try:
-        result = write_campaign_report(args.table, args.output, progress=not args.quiet)
-    except TableError as err:
-        print(f'campaign.report: error: {err}', file=sys.stderr)
-        return 2
+    # TableError names the file, line and column (exit 2, by the command wrapper).
+    result = write_campaign_report(args.table, args.output, progress=not args.quiet)
     print(f'report: {result["report"]} ({len(result["figures"])} figures)')
     return 0
 

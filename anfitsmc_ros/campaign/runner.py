@@ -16,10 +16,11 @@ import tempfile
 import time
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Callable, Iterator, TextIO
+from itertools import islice
+from typing import Callable, Iterable, Iterator, TextIO
 
 from anfitsmc_ros.campaign.outcome import fly_case
-from anfitsmc_ros.campaign.spec import Campaign
+from anfitsmc_ros.campaign.spec import Campaign, check_samples
 
 #: The folder that holds the ``anfitsmc_ros`` package: on the workers' PYTHONPATH.
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]
@@ -110,27 +111,34 @@ def run_cases(campaign: Campaign, controllers: list[str], *, workers: int | None
     advance : callable, optional
         Called with 1 after each finished case (the progress bar).
     """
-    cases = [(name, sample, None) for name in controllers for sample in range(campaign.samples)]
+    check_samples(campaign.samples, 'samples')
+    # Drawn as they are flown, never listed whole: a campaign's cases cost no memory up front.
+    cases = ((name, sample, None) for name in controllers for sample in range(campaign.samples))
+    total = len(controllers) * campaign.samples
     if scheduler is None and workers == 0:
-        return fly_cases(campaign, cases, None, advance)
+        return fly_cases(campaign, cases, None, advance, total=total)
     with dask_client(workers, scheduler) as client:
-        return fly_cases(campaign, cases, client, advance)
+        return fly_cases(campaign, cases, client, advance, total=total)
 
 
-def fly_cases(campaign: Campaign, cases: list[tuple[str, int, dict | None]], client=None,
-              advance: Callable[[int], None] | None = None) -> list[dict]:
+def fly_cases(campaign: Campaign, cases: Iterable[tuple[str, int, dict | None]], client=None,
+              advance: Callable[[int], None] | None = None,
+              total: int | None = None) -> list[dict]:
     """Fly the cases ``(controller, sample, gains or None)`` and return their rows in order.
 
     Parameters
     ----------
     campaign : Campaign
-    cases : list of (str, int, dict or None)
-        ``gains`` None flies the campaign's gains file (:func:`outcome.fly_case`).
+    cases : iterable of (str, int, dict or None)
+        ``gains`` None flies the campaign's gains file (:func:`outcome.fly_case`). Taken as
+        they are flown: at most a few chunks per worker are drawn ahead.
     client : distributed.Client, optional
         Flies the cases on its cluster, up to CHUNK_CASES a task; None flies them in this
         process.
     advance : callable, optional
         Called with 1 after each finished case (the progress bar).
+    total : int, optional
+        How many cases there are (default ``len(cases)``): sizes the chunks.
     """
     tick = advance or (lambda count: None)
     if client is None:
@@ -140,22 +148,37 @@ def fly_cases(campaign: Campaign, cases: list[tuple[str, int, dict | None]], cli
             tick(1)
         return rows
     from distributed import as_completed
+    total = len(cases) if total is None else total  # type: ignore[arg-type]
     # Sent once to every worker instead of once per task.
     # hash=False: a new key per call; scattering equal data again would share the old key, and
     # releasing the old future (the previous generation of a tuning) would lose it.
     shared = client.scatter(campaign, broadcast=True, hash=False)
     # A flight takes tens of milliseconds, the scheduler's round trip per task a few: cases go
-    # in chunks, enough of them to keep every worker busy to the end.
+    # in chunks, enough of them to keep every worker busy to the end, and only a window of
+    # chunks is drawn and submitted ahead of the finished ones.
     workers = max(1, len(client.scheduler_info().get('workers', {})))
-    size = max(1, min(CHUNK_CASES, len(cases) // (4 * workers)))
-    chunks = [cases[i:i + size] for i in range(0, len(cases), size)]
-    futures = client.map(_fly_chunk, [shared] * len(chunks), chunks, pure=False)
-    order = {future.key: index for index, future in enumerate(futures)}
-    done: list[list[dict] | None] = [None] * len(chunks)
-    for future in as_completed(futures):
-        index = order[future.key]
+    size = max(1, min(CHUNK_CASES, total // (4 * workers)))
+    window = 8 * workers
+    source = iter(cases)
+    done: list[list[dict] | None] = []
+    order: dict = {}
+    running = as_completed()
+
+    def submit() -> None:
+        chunk = list(islice(source, size))
+        if chunk:
+            future = client.submit(_fly_chunk, shared, chunk, pure=False)
+            order[future.key] = (len(done), len(chunk))
+            done.append(None)
+            running.add(future)
+
+    for _ in range(window):
+        submit()
+    for future in running:
+        index, count = order.pop(future.key)
         done[index] = future.result()
-        tick(len(chunks[index]))
+        tick(count)
+        submit()
     return [row for chunk in done for row in chunk]
 
 

@@ -50,6 +50,9 @@ DISTRIBUTIONS = {            # distribution -> (required keys, optional keys)
     'fixed': (('value',), ()),
 }
 FIRST_DISTURBANCE = 'first_disturbance'
+#: Most samples of one run (file or ``--samples``): the table's rows are held for the summary
+#: (about 2 kB a row, per law), and 20 000 samples give a success rate within +-0.7 %.
+MAX_SAMPLES = 20_000
 _REQUIRED = ('name', 'scenario', 'vary')
 _OPTIONAL = ('description', 'samples', 'seed', 'overrides', 'success', 'vehicle', 'gains')
 _QUANTITY_KEYS = ('name', 'unit', 'at', 'distribution')
@@ -205,7 +208,7 @@ def campaign_from_dict(data: dict, source: str | Path) -> Campaign:
     scenario_path = _file(data, 'scenario', folder, source)
     vehicle_path = _file(data, 'vehicle', folder, source) if 'vehicle' in data else None
     gains_path = _file(data, 'gains', folder, source) if 'gains' in data else None
-    samples = _count(data, 'samples', 100, source, minimum=1)
+    samples = _count(data, 'samples', 100, source, minimum=1, maximum=MAX_SAMPLES)
     seed = _count(data, 'seed', 0, source, minimum=0)
     try:
         base = load_yaml(scenario_path)
@@ -262,11 +265,21 @@ def _file(data: dict, key: str, folder: Path, source: str) -> str:
     return str(path)
 
 
-def _count(data: dict, key: str, default: int, source: str, minimum: int) -> int:
+def _count(data: dict, key: str, default: int, source: str, minimum: int,
+           maximum: int | None = None) -> int:
     value = data.get(key, default)
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise ConfigError(source, key, f'must be an integer >= {minimum}, got {value!r}')
+    if maximum is not None and value > maximum:
+        raise ConfigError(source, key, f'{value} is more than {maximum} (MAX_SAMPLES)')
     return value
+
+
+def check_samples(samples: int, where: str) -> int:
+    """Return ``samples`` if it is 1 .. :data:`MAX_SAMPLES`; a ValueError names ``where``."""
+    if not 1 <= samples <= MAX_SAMPLES:
+        raise ValueError(f'{where} {samples}: must be within 1 .. {MAX_SAMPLES} (MAX_SAMPLES)')
+    return samples
 
 
 def _build(data: dict, source: str, key: str, vehicle_path: str | None,

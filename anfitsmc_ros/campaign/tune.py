@@ -42,11 +42,13 @@ import yaml
 
 from anfitsmc_ros.campaign.runner import (PACKAGE_ROOT, Progress, dask_client, fly_cases,
                                           write_table)
-from anfitsmc_ros.campaign.spec import Campaign, is_controller_path, load_campaign, parse_path
+from anfitsmc_ros.campaign.spec import (Campaign, check_samples, is_controller_path,
+                                        load_campaign, parse_path)
 from anfitsmc_ros.campaign.summary import SUMMARY_NAME, TABLE_NAME, summarize
 from anfitsmc_ros.core.config import ConfigError, config_dir, load_yaml
 from anfitsmc_ros.core.controllers import (ALLOCATION, CONTROLLER_TYPES, GainError, load_gains,
                                            validate_gains)
+from anfitsmc_ros.core.entry import command
 
 #: The scaled range of every coordinate CMA-ES sees.
 SCALE = 10.0
@@ -558,6 +560,7 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+@command('tune')
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status (2 for a bad file or option)."""
     parser = _parser()
@@ -568,21 +571,18 @@ def main(argv: list[str] | None = None) -> int:
         if value is not None and value < minimum:
             parser.error(f'--{name.replace("_", "-")} must be >= {minimum}, got {value}')
     laws = list(CONTROLLER_TYPES) if args.controller == 'all' else [args.controller]
-    try:
-        space = load_space(args.space)
-        train = _with_samples(load_campaign(args.train), args.train_samples)
-        heldout = _with_samples(load_campaign(args.heldout), args.heldout_samples)
-        start = load_gains(args.gains)
-        start_source = _shown(args.gains) if args.gains else 'config/controller.yaml'
-        report = run(laws, space, train, heldout, start, Path(args.output),
-                     popsize=args.popsize, generations=args.generations, seed=args.seed,
-                     workers=args.workers, scheduler=args.scheduler,
-                     log=(lambda text: None) if args.quiet else
-                     (lambda text: print(text, file=sys.stderr, flush=True)),
-                     start_source=start_source)
-    except ValueError as err:
-        print(f'tune: error: {err}', file=sys.stderr)
-        return 2
+    # Bad files exit 2, a scheduler that does not answer 1 (the command wrapper says which).
+    space = load_space(args.space)
+    train = _with_samples(load_campaign(args.train), args.train_samples)
+    heldout = _with_samples(load_campaign(args.heldout), args.heldout_samples)
+    start = load_gains(args.gains)
+    start_source = _shown(args.gains) if args.gains else 'config/controller.yaml'
+    report = run(laws, space, train, heldout, start, Path(args.output),
+                 popsize=args.popsize, generations=args.generations, seed=args.seed,
+                 workers=args.workers, scheduler=args.scheduler,
+                 log=(lambda text: None) if args.quiet else
+                 (lambda text: print(text, file=sys.stderr, flush=True)),
+                 start_source=start_source)
     summary = json.loads((Path(args.output) / HELDOUT_DIR / SUMMARY_NAME).read_text())
     print(f'held-out campaign {heldout.name}: {heldout.samples} samples, seed {heldout.seed}; '
           f'{args.popsize} x {args.generations} evaluations per law on {train.samples} '
@@ -592,7 +592,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _with_samples(campaign: Campaign, samples: int | None) -> Campaign:
-    return campaign if samples is None else dataclasses.replace(campaign, samples=samples)
+    if samples is None:
+        return campaign
+    return dataclasses.replace(campaign, samples=check_samples(samples, 'samples'))
 
 
 if __name__ == '__main__':

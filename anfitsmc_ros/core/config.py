@@ -10,6 +10,7 @@ Parameter files use the ROS 2 layout ``node_name: {ros__parameters: {...}}``; th
 """
 from __future__ import annotations
 
+import json
 import math
 import re
 import reprlib
@@ -264,6 +265,22 @@ def unflatten(flat: dict[str, Any]) -> dict:
             node = node.setdefault(part, {})
         node[leaf] = value
     return nested
+
+
+def parameter_text(value: Any) -> str:
+    """Write ``value`` as the text of a ``-p name:=<text>`` override that rcl reads back as it.
+
+    rcl reads that text as YAML: a string is double-quoted (JSON's escapes are YAML's), so
+    names like ``true``, ``123``, ``*a``, ``#x``, ``a: b`` or ``-x`` stay strings; a list is a
+    flow sequence of such items.
+    """
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, (int, float)):
+        return repr(float(value)) if isinstance(value, float) else str(value)
+    if isinstance(value, (list, tuple)):
+        return '[' + ','.join(parameter_text(item) for item in value) + ']'
+    return json.dumps(str(value))
 
 
 _BRIEF = reprlib.Repr()

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 from anfitsmc_ros.core import events
-from anfitsmc_ros.core.config import config_dir
+from anfitsmc_ros.core.config import config_dir, parameter_text
 from anfitsmc_ros.core.scenario import Scenario
 from anfitsmc_ros.flight.event_stream import EventStream
 from anfitsmc_ros.flight.processes import Child, ChildFailed, ChildSpec, ProcessGroup
@@ -36,13 +36,8 @@ def node_command(name: str, param_files: Sequence[str], params: dict[str, object
     for param_file in param_files:
         argv += ['--params-file', str(config / param_file)]
     for key, value in params.items():
-        if isinstance(value, bool):
-            text = 'true' if value else 'false'
-        elif isinstance(value, float):
-            text = repr(value)
-        else:
-            text = str(value)
-        argv += ['-p', f'{node_name}:{key}:={text}']
+        # Quoted: an output folder named '*a' or 'true' is a path, not YAML to interpret.
+        argv += ['-p', f'{node_name}:{key}:={parameter_text(value)}']
     return argv + list(extra)
 
 

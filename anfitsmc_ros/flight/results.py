@@ -41,10 +41,15 @@ class FlightResult:
 def metrics_from_bag(bag_dir: Path, scenario: Scenario, controller: str, summary: dict,
                      max_error_m: float = DEFAULT_MAX_ERROR_M) -> tuple[dict, dict]:
     """Read ``({controller: {'diverged', 'phases', 'end_time_s'}}, error_bound)`` from the bag."""
-    from anfitsmc_ros.bag import read_flight_log
-    from anfitsmc_ros.core.metrics import compute_metrics, is_diverged, worst_position_error
-    log = read_flight_log(bag_dir)
-    diverged = bool(summary.get('diverged', False)) or (len(log) > 0 and is_diverged(log))
+    from anfitsmc_ros.bag import INTERNALS_TOPIC, read_flight_log, topic_counts
+    from anfitsmc_ros.core.metrics import (FlightLog, compute_metrics, is_diverged,
+                                           worst_position_error)
+    recorded = sum(count for topic, count in topic_counts(bag_dir).items()
+                   if topic.endswith('/' + INTERNALS_TOPIC))
+    # A flight that diverged at its first step has no controller step in the bag: an empty
+    # log, a diverged flight (exit 3), not an unreadable bag.
+    log = read_flight_log(bag_dir) if recorded else FlightLog.from_internals([])
+    diverged = bool(summary.get('diverged', False)) or len(log) == 0 or is_diverged(log)
     metrics = {controller: {'diverged': diverged,
                             'phases': compute_metrics(log, scenario.phases),
                             'end_time_s': float(log.stamp_s[-1]) if len(log) else 0.0}}

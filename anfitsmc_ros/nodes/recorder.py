@@ -32,7 +32,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.duration import Duration, Infinite
@@ -46,7 +46,9 @@ from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 from anfitsmc_ros.bag import (FLIGHT_INFO_FILE, FLIGHT_INFO_KEY, LOST_KEY, flush_writer,
                               make_flight_info, open_chunk_bytes, open_writer)
 from anfitsmc_ros.core.events import RECORDING, emit_event
-from anfitsmc_ros.nodes import float_range, integer_range
+from anfitsmc_ros.core.entry import EXIT_FAILED, EXIT_OK, describe_os_error
+from anfitsmc_ros.nodes import float_range, integer_range, run_node
+from anfitsmc_ros.nodes.params import NodeParameters
 from anfitsmc_ros.nodes.qos import TOPIC_TYPES, qos_for
 
 #: The bridge's state topic: recorded when some node publishes it (its type is discovered).
@@ -147,32 +149,35 @@ def ensure_type(typestore, msgtype: str) -> None:
 class Recorder(Node):
     """Raw subscriptions to the flight's topics, written into one MCAP bag."""
 
-    def __init__(self):
+    def __init__(self, argv: list[str] | None = None):
         super().__init__('recorder')
-        self.declare_parameter('output_dir', '', ParameterDescriptor(
+        # Checked as the other nodes check theirs: a value out of range, of the wrong type or
+        # not finite is one line and exit 2 (nodes.params), never rclpy's traceback.
+        params = NodeParameters(self, argv)
+        params.declare('output_dir', '', ParameterDescriptor(
             description="bag directory to create (must not exist); '' = bags/flight_<UTC time>"))
-        self.declare_parameter('topics', DEFAULT_TOPICS, ParameterDescriptor(
+        params.declare('topics', DEFAULT_TOPICS, ParameterDescriptor(
             description="topics as 'name:package/msg/Type' (relative names resolve in the node's "
                         "namespace); a name without ':type' is recorded once it is published"))
-        self.declare_parameter('queue_depth', 10000, ParameterDescriptor(
+        params.declare('queue_depth', 10000, ParameterDescriptor(
             description='subscription history depth per topic (messages): the buffer that '
                         'absorbs bursts while the bag is written',
             integer_range=integer_range(1, 1_000_000)))
-        self.declare_parameter('flush_period_s', 0.25, ParameterDescriptor(
+        params.declare('flush_period_s', 0.25, ParameterDescriptor(
             description='the open MCAP chunk is closed, flushed and fsynced once it is this old '
                         '(s, wall clock): the most a SIGKILL can lose of what was taken',
             floating_point_range=float_range(0.01, 60.0)))
-        self.declare_parameter('flush_chunk_bytes', 262144, ParameterDescriptor(
+        params.declare('flush_chunk_bytes', 262144, ParameterDescriptor(
             description='... or once it holds this many bytes (at most 1 MiB, where rosbags '
                         'closes a chunk itself without flushing it)',
             integer_range=integer_range(1024, 1 << 20)))
-        self.declare_parameter('fsync', True, ParameterDescriptor(
+        params.declare('fsync', True, ParameterDescriptor(
             description='fsync the bag at every flush (survives an OS crash, not only SIGKILL)'))
-        self.declare_parameter('ready_topics', [''], ParameterDescriptor(
+        params.declare('ready_topics', [''], ParameterDescriptor(
             description="topics of 'topics' whose subscriptions must each have matched a "
                         "publisher before the recorder prints its 'recording' event (fly "
                         "starts the flight after it); [''] = none, the event comes at once"))
-        self.declare_parameter('drain_timeout_s', 8.0, ParameterDescriptor(
+        params.declare('drain_timeout_s', 8.0, ParameterDescriptor(
             description='after SIGINT/SIGTERM, keep taking queued messages until none came for '
                         '0.2 s or this long has passed (s)',
             floating_point_range=float_range(0.0, 60.0)))
@@ -189,6 +194,7 @@ class Recorder(Node):
                  'disturbance / fault onsets (s)'),
                 ('flight.event_labels', Parameter.Type.STRING_ARRAY, 'one label per onset')):
             self.declare_parameter(name, kind, ParameterDescriptor(description=what))
+        params.finish()
 
         self._queue_depth = self.get_parameter('queue_depth').value
         self._drain_timeout_s = float(self.get_parameter('drain_timeout_s').value)
@@ -397,34 +403,50 @@ class Recorder(Node):
             self.get_logger().warning(f'messages lost before they reached the recorder: {lost}')
 
 
-def main(args: list[str] | None = None) -> int:
-    """Record until SIGINT/SIGTERM, then drain, close the bag and exit 0."""
+    def abandon(self) -> None:
+        """Stop writing after a write failed (a full disk): what was flushed stays on disk."""
+        self._closed = True
+
+    def destroy_node(self) -> None:  # noqa: D102 (rclpy's)
+        try:
+            self.close()
+        except OSError as err:      # the bag stays torn: --reindex keeps what was flushed
+            self.get_logger().error(f'bag not closed: {describe_os_error(err)}')
+        super().destroy_node()
+
+
+def _record(recorder: Recorder) -> int:
+    """Record until SIGINT/SIGTERM, drain, close; exit 1 naming the bag if a write fails."""
     # rclpy's handlers would shut the context down (or raise) in the middle of a write; ours
     # only ask the loop below to stop.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = []
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda number, frame: stop.append(number))
-    recorder = None
+    executor = SingleThreadedExecutor()
+    executor.add_node(recorder)
     try:
-        recorder = Recorder()
-        executor = SingleThreadedExecutor()
-        executor.add_node(recorder)
         while not stop and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
         recorder.drain(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, OSError) as err:
-        print(f'recorder: {err}', file=sys.stderr)
-        return 2
-    finally:
-        if recorder is not None:
-            recorder.close()
-            recorder.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return 0
+        recorder.close()
+    except OSError as err:      # a full disk, a bag folder removed: the run failed
+        recorder.abandon()
+        print(f'recorder: error: writing {recorder.bag_dir} failed ({describe_os_error(err)}); '
+              'every message flushed before is on disk: python -m anfitsmc_ros.bag --reindex '
+              f'{recorder.bag_dir}', file=sys.stderr, flush=True)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def main(args: list[str] | None = None) -> int:
+    """Record until SIGINT/SIGTERM, then drain, close the bag and exit 0.
+
+    A bad parameter, an output_dir that exists or cannot be made, or an uninstalled type: one
+    line and exit 2; a write that fails while recording (disk full): one line and exit 1.
+    """
+    return run_node('recorder', lambda: Recorder(args), _record, args,
+                    bad_parameter=(ValueError, OSError),
+                    signal_handler_options=SignalHandlerOptions.NO)
 
 
 if __name__ == '__main__':

@@ -1,0 +1,95 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The one way a command line of the package ends: an exit code and, on failure, one line.
+
+Every ``main()`` (sim, report, campaign and its sub-commands, bag, fly, the simulated vehicle,
+the recorder) is wrapped by :func:`command`. What a user can cause becomes one line on stderr,
+``<prog>: error: <what>``, and a documented exit code instead of a traceback:
+
+- :data:`EXIT_BAD_INPUT` (2): a bad option or file (ValueError and its kin: ConfigError,
+  GainError, BagError, UnicodeDecodeError), a file or folder that cannot be read or written;
+- :data:`EXIT_FAILED` (1): the run itself failed: out of memory, the disk full, a service
+  (a Dask scheduler) that cannot be reached, a RuntimeError;
+- :data:`EXIT_INTERRUPTED` (130): Ctrl-C.
+
+A command's own codes (fly's 3 for a diverged flight) are what its ``main`` returns; argparse's
+exit 2 passes through. Anything else is a bug and keeps its traceback.
+"""
+from __future__ import annotations
+
+import errno
+import functools
+import sys
+from typing import Callable, TypeVar
+
+#: Exit codes shared by every command line.
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+#: OSError numbers that mean the run failed, not that the user named a bad path.
+_RUN_FAILURES = {errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.ENOMEM, errno.EPIPE,
+                 errno.ECONNREFUSED, errno.ECONNRESET, errno.ETIMEDOUT, errno.EHOSTUNREACH,
+                 errno.ENETUNREACH, errno.EADDRNOTAVAIL}
+
+Main = TypeVar('Main', bound=Callable[..., int])
+
+
+def one_line(text: object) -> str:
+    """``text`` on one line (newlines and runs of blanks folded): the first line is read."""
+    return ' '.join(str(text).split())
+
+
+def describe_os_error(err: OSError) -> str:
+    """``'<reason>: <path>'`` of an OSError, the path quoted; the reason alone if it has none."""
+    reason = err.strerror or str(err) or type(err).__name__
+    paths = [p for p in (err.filename, getattr(err, 'filename2', None)) if p is not None]
+    return reason + ''.join(f': {str(p)!r}' for p in paths)
+
+
+def exit_code_of(err: BaseException) -> tuple[int, str]:
+    """Give the exit code and the one-line message for an expected failure ``err``.
+
+    Raises ``err`` again when it is not one (a bug: it keeps its traceback).
+    """
+    if isinstance(err, KeyboardInterrupt):
+        return EXIT_INTERRUPTED, 'interrupted'
+    if isinstance(err, MemoryError):
+        return EXIT_FAILED, f'out of memory{": " + str(err) if str(err) else ""}'
+    if isinstance(err, UnicodeError):
+        return EXIT_BAD_INPUT, f'not UTF-8 text ({one_line(err)})'
+    if isinstance(err, OSError):
+        failed = err.errno in _RUN_FAILURES or isinstance(err, (ConnectionError,
+                                                                 TimeoutError))
+        if err.errno is None and err.filename is None:
+            failed = True       # dask, sockets: a service that did not answer
+        return (EXIT_FAILED if failed else EXIT_BAD_INPUT), describe_os_error(err)
+    if isinstance(err, ValueError):
+        return EXIT_BAD_INPUT, one_line(err)
+    if isinstance(err, RuntimeError):
+        return EXIT_FAILED, one_line(err)
+    raise err
+
+
+def run_command(prog: str, body: Callable[[], int | None]) -> int:
+    """Run ``body()`` and return its exit code; an expected failure prints one line instead.
+
+    ``SystemExit`` (argparse's usage errors, ``--help``) passes through untouched.
+    """
+    try:
+        return body() or EXIT_OK
+    except (Exception, KeyboardInterrupt) as err:
+        code, text = exit_code_of(err)
+        try:
+            print(f'{prog}: error: {text}', file=sys.stderr, flush=True)
+        except OSError:     # stderr itself is gone: the exit code still says it
+            pass
+        return code
+
+
+def command(prog: str) -> Callable[[Main], Main]:
+    """Decorate a ``main(argv=None) -> int`` so it ends as :func:`run_command` says."""
+    def wrap(main: Main) -> Main:
+        @functools.wraps(main)
+        def wrapped(*args, **kwargs) -> int:
+            return run_command(prog, lambda: main(*args, **kwargs))
+        return wrapped  # type: ignore[return-value]
+    return wrap
