@@ -25,6 +25,7 @@ written out like any other (bag, metrics.json, report), then ``fly`` exits 3 nam
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -38,7 +39,8 @@ from anfitsmc_ros.core.scenario import load_scenario, scenario_path
 from anfitsmc_ros.core.warm import compile_kernels
 from anfitsmc_ros.flight.commands import ROUTERS
 from anfitsmc_ros.flight.mavlink_flight import BridgeGaveUp, fly_mavlink
-from anfitsmc_ros.flight.output import REPLAY_DIR, OutputError, prepare_output, write_marker
+from anfitsmc_ros.flight.output import (REPLAY_DIR, OutputError, adopt_flight, flight_folder,
+                                        prepare_output, write_marker)
 from anfitsmc_ros.flight.processes import INTERRUPTS, ChildFailed, child_env
 from anfitsmc_ros.flight.results import (DEFAULT_MAX_ERROR_M, FlightResult,
                                          diverged_controllers, over_error_bound, print_summary)
@@ -244,11 +246,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'fly: sample {case.sample_id} of campaign {case.campaign.name!r} (seed '
               f'{case.campaign.seed}): {drawn}; its files in {output / REPLAY_DIR}', flush=True)
     results: list[FlightResult] = []
+    flown = None        # the folder of the flight under way
     try:
         for controller in controllers:
+            # Beside an earlier flight of this controller until this one is complete.
+            flown = flight_folder(output, controller)
             if args.mavlink:
                 results.append(fly_mavlink(scenario, scenario_file, controller,
-                                           output / controller, env, quiet=args.quiet,
+                                           flown, env, quiet=args.quiet,
                                            timeout_s=args.timeout, mode=args.bridge_mode,
                                            profile=args.autopilot,
                                            max_error_m=args.max_error_m,
@@ -257,7 +262,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                            vehicle_params=None if args.vehicle_params is None
                                            else Path(args.vehicle_params).resolve()))
             else:
-                results.append(fly_one(scenario, scenario_file, controller, output / controller,
+                results.append(fly_one(scenario, scenario_file, controller, flown,
                                        env, real_time=args.real_time, quiet=args.quiet,
                                        timeout_s=args.timeout, rt_priority=args.rt_priority,
                                        max_error_m=args.max_error_m,
@@ -265,14 +270,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                                        else files.vehicle_file,
                                        gains_file=gains_file if files is None
                                        else files.gains_file))
+            results[-1] = _adopted(results[-1], output, flown)
+            flown = None
             print_summary(results[-1])
     except BridgeGaveUp as err:
         print(f'fly: error: {err}', file=sys.stderr)
+        _kept(output, flown)
         return EXIT_BRIDGE_GAVE_UP
     except (ChildFailed, TimeoutError) as err:
         print(f'fly: error: {err}', file=sys.stderr)
+        _kept(output, flown)
         return EXIT_CHILD_FAILED
     except KeyboardInterrupt as err:
+        _kept(output, flown)
         # Interrupted names what became of each child; a bare one came between flights.
         fates = str(err) or 'no node was running'
         closed = ' and the bag closed' if fates.startswith('every node') else ''
@@ -281,6 +291,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'\nfly: interrupted; {fates}{closed}{killed}', file=sys.stderr)
         return EXIT_INTERRUPTED
     return _finish(args, output, run, results)
+
+
+def _adopted(result: FlightResult, output: Path, flown: Path) -> FlightResult:
+    """Move the complete flight in ``flown`` into its controller's place (its paths too)."""
+    final = adopt_flight(output, result.controller, flown)
+    return dataclasses.replace(result, out_dir=final,
+                               bag_dir=None if result.bag_dir is None else final / 'bag')
+
+
+def _kept(output: Path, flown: Path | None) -> None:
+    """Say that a flight that did not complete left the earlier one in place."""
+    if flown is not None and flown.name.startswith('.'):
+        controller = flown.name[1:].rsplit('.', 1)[0]
+        print(f'fly: the earlier flight in {output / controller} is kept; the files of this '
+              f'one are in {flown}', file=sys.stderr)
 
 
 def _finish(args: argparse.Namespace, output: Path, run: dict,

@@ -43,11 +43,16 @@ def _check_bag_dir(bag_dir: str | Path) -> Path:
 def read_metadata(bag_dir: str | Path) -> dict:
     """Read the ``rosbag2_bagfile_information`` mapping of ``metadata.yaml``."""
     bag_dir = _check_bag_dir(bag_dir)
-    with (bag_dir / 'metadata.yaml').open(encoding='utf-8') as stream:
-        data = yaml.safe_load(stream)
-    if not isinstance(data, dict) or 'rosbag2_bagfile_information' not in data:
-        raise BagError(f'{bag_dir}/metadata.yaml: no rosbag2_bagfile_information mapping')
-    return data['rosbag2_bagfile_information']
+    path = bag_dir / 'metadata.yaml'
+    try:
+        data = yaml.safe_load(path.read_text(encoding='utf-8'))
+    except (UnicodeDecodeError, yaml.YAMLError) as err:
+        problem = ' '.join(str(err).split())
+        raise BagError(f'{path}: not a rosbag2 metadata file ({problem})') from None
+    info = data.get('rosbag2_bagfile_information') if isinstance(data, dict) else None
+    if not isinstance(info, dict):
+        raise BagError(f'{path}: no rosbag2_bagfile_information mapping')
+    return info
 
 
 def read_flight_info(bag_dir: str | Path) -> dict:
@@ -84,8 +89,13 @@ def lost_messages(bag_dir: str | Path) -> dict[str, int] | None:
 
 def topic_counts(bag_dir: str | Path) -> dict[str, int]:
     """Messages per topic as metadata.yaml states them."""
-    return {entry['topic_metadata']['name']: int(entry['message_count'])
-            for entry in read_metadata(bag_dir)['topics_with_message_count']}
+    entries = read_metadata(bag_dir).get('topics_with_message_count')
+    try:
+        return {str(entry['topic_metadata']['name']): int(entry['message_count'])
+                for entry in entries}
+    except (KeyError, TypeError, ValueError):
+        raise BagError(f'{Path(bag_dir) / "metadata.yaml"}: topics_with_message_count is not a '
+                       'list of {topic_metadata: {name}, message_count}') from None
 
 
 def _match(names: Iterable[str], topic: str) -> str | None:

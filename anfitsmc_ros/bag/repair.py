@@ -3,6 +3,7 @@
 """Repair of a bag whose recorder was killed: a record-by-record MCAP scan and ``--reindex``."""
 from __future__ import annotations
 
+import os
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -10,7 +11,7 @@ from pathlib import Path
 import yaml
 
 from anfitsmc_ros.bag.info import FLIGHT_INFO_FILE, FLIGHT_INFO_KEY, LOST_KEY, BagError
-from anfitsmc_ros.bag.read import read_metadata
+from anfitsmc_ros.bag.read import read_metadata, topic_counts
 from anfitsmc_ros.bag.write import TYPE_HASH_KEY, open_writer, type_hash
 
 #: Key in custom_data of what ``--reindex`` found: YAML mapping (see :func:`reindex`).
@@ -57,6 +58,10 @@ class _Cut(Exception):
     """The bytes end inside a record."""
 
 
+class _Damaged(Exception):
+    """A whole record whose content is not MCAP (scan_mcap names the file)."""
+
+
 class _Cursor:
     def __init__(self, data, pos: int = 0, end: int | None = None):
         self.data, self.pos = data, pos
@@ -79,7 +84,11 @@ class _Cursor:
         return int.from_bytes(self.take(8), 'little')
 
     def string(self) -> str:
-        return bytes(self.take(self.u32())).decode('utf-8')
+        start = self.pos
+        try:
+            return bytes(self.take(self.u32())).decode('utf-8')
+        except UnicodeDecodeError:
+            raise _Damaged(f'a string at byte {start} is not UTF-8') from None
 
 
 def _parse_records(cursor: _Cursor, scan: McapScan, top_level: bool) -> int:
@@ -142,8 +151,12 @@ def _parse_chunk(body: _Cursor, scan: McapScan) -> None:
     if compression != 'zstd':
         raise BagError(f'MCAP chunk compression {compression!r} is not supported')
     import zstandard
-    inner = zstandard.ZstdDecompressor().decompress(bytes(records.take(records.end
-                                                                       - records.pos)))
+    try:
+        inner = zstandard.ZstdDecompressor().decompress(bytes(records.take(records.end
+                                                                           - records.pos)))
+    except zstandard.ZstdError as err:
+        raise _Damaged(f'a zstd chunk at byte {body.pos} cannot be decompressed ({err})') \
+            from None
     _parse_records(_Cursor(inner), scan, top_level=False)
 
 
@@ -177,13 +190,23 @@ def scan_mcap(path: str | Path) -> McapScan:
     BagError
         The file does not start like an MCAP file.
     """
+    if not Path(path).is_file():
+        raise BagError(f'{path}: not a file')
     data = Path(path).read_bytes()
     scan = McapScan({}, {}, [], False, len(data), 0)
     if data[:len(MCAP_MAGIC)] != MCAP_MAGIC[:len(data)]:
         raise BagError(f'{path}: not an MCAP file (bad magic)')
     if len(data) < len(MCAP_MAGIC):
         return scan
-    intact = _parse_records(_Cursor(memoryview(data), len(MCAP_MAGIC)), scan, top_level=True)
+    try:
+        intact = _parse_records(_Cursor(memoryview(data), len(MCAP_MAGIC)), scan,
+                                top_level=True)
+    except _Damaged as err:
+        raise BagError(f'{path}: damaged MCAP: {err}') from None
+    undeclared = sorted({c for c, _, _ in scan.messages} - set(scan.channels))
+    if undeclared:
+        raise BagError(f'{path}: damaged MCAP: messages on channel ids {undeclared} that no '
+                       'Channel record declares')
     # Complete = the footer and the closing magic after it: the file as its writer ended it.
     scan.complete = scan.complete and data[intact:] == MCAP_MAGIC
     if scan.complete:
@@ -222,10 +245,15 @@ def reindex(bag_dir: str | Path) -> dict[str, int]:
             old_meta = read_metadata(bag_dir)
         except (BagError, yaml.YAMLError):
             old_meta = None     # a torn metadata.yaml says nothing to rely on
-    custom = {str(k): str(v) for k, v in ((old_meta or {}).get('custom_data') or {}).items()}
+    old_custom = (old_meta or {}).get('custom_data') or {}
+    custom = {str(k): str(v) for k, v in old_custom.items()} \
+        if isinstance(old_custom, dict) else {}
     info_file = bag_dir / FLIGHT_INFO_FILE
     if FLIGHT_INFO_KEY not in custom and info_file.is_file():
-        custom[FLIGHT_INFO_KEY] = info_file.read_text(encoding='utf-8')
+        try:
+            custom[FLIGHT_INFO_KEY] = info_file.read_text(encoding='utf-8')
+        except UnicodeDecodeError:
+            pass        # a damaged sidecar: the bag is rebuilt without a flight description
 
     counts = {channel.topic: 0 for _, channel in sorted(scan.channels.items())}
     for channel_id, _, _ in scan.messages:
@@ -233,12 +261,18 @@ def reindex(bag_dir: str | Path) -> dict[str, int]:
     if not scan.complete:
         before = None
         if old_meta is not None:
-            before = {e['topic_metadata']['name']: int(e['message_count'])
-                      for e in old_meta.get('topics_with_message_count') or []}
+            try:
+                before = topic_counts(bag_dir)
+            except BagError:
+                before = None   # counts that cannot be read say nothing of what was lost
         lost: dict | str = 'unknown'
         if before is not None:
             lost = {t: n - counts.get(t, 0) for t, n in before.items() if n > counts.get(t, 0)}
-            earlier = yaml.safe_load(custom.get(LOST_KEY, '{}') or '{}') or {}
+            try:
+                earlier = yaml.safe_load(custom.get(LOST_KEY, '{}') or '{}') or {}
+                earlier = {str(t): int(n) for t, n in earlier.items()}
+            except (yaml.YAMLError, AttributeError, TypeError, ValueError):
+                earlier = {}    # a junk count is no count
             total = {t: int(earlier.get(t, 0)) + lost.get(t, 0) for t in {*earlier, *lost}}
             custom[LOST_KEY] = yaml.safe_dump({t: n for t, n in sorted(total.items()) if n}
                                               ) if any(total.values()) else '{}'
@@ -255,25 +289,48 @@ def reindex(bag_dir: str | Path) -> dict[str, int]:
         }
         custom[REINDEX_KEY] = yaml.safe_dump(record, sort_keys=False)
 
-    # Written under the bag's own name (the MCAP embeds its file name) in a scratch folder.
+    # The bag's own files are replaced: refuse before writing anything when they cannot be.
+    if not os.access(bag_dir, os.W_OK | os.X_OK) or not os.access(source, os.W_OK):
+        raise BagError(f'{bag_dir}: cannot rewrite the bag there (read-only); copy it to a '
+                       'writable folder and reindex the copy')
+    profiles = {}
+    for channel_id, channel in sorted(scan.channels.items()):
+        schema = scan.schemas.get(channel.schema_id)
+        if schema is None:
+            raise BagError(f'{source}: channel {channel.topic!r} has no schema record')
+        try:
+            schema.data.decode('utf-8')
+            profiles[channel_id] = parse_qos(channel.metadata.get('offered_qos_profiles', ''))
+        except Exception as err:    # rosbags' parser: YAML, key and type errors alike
+            raise BagError(f'{source}: channel {channel.topic!r}: unreadable schema or '
+                           f'offered_qos_profiles ({type(err).__name__}: {err})') from None
+    # Written under the bag's own name (the MCAP embeds its file name) in a scratch folder,
+    # which is gone afterwards whatever happens.
     scratch = bag_dir.parent / f'.{bag_dir.name}.reindex'
     if scratch.exists():
         shutil.rmtree(scratch)
     scratch.mkdir()
-    work = scratch / source.stem
+    try:
+        _rewrite(scan, source, scratch / source.stem, custom, profiles, bag_dir)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    return counts
+
+
+def _rewrite(scan: McapScan, source: Path, work: Path, custom: dict, profiles: dict,
+             bag_dir: Path) -> None:
+    """Write the scanned records as a complete bag in ``work``, then move it over the old one."""
     writer = open_writer(work)
     for key, value in custom.items():
         writer.set_custom_data(key, value)
     connections = {}
     for channel_id, channel in sorted(scan.channels.items()):
-        schema = scan.schemas.get(channel.schema_id)
-        if schema is None:
-            raise BagError(f'{source}: channel {channel.topic!r} has no schema record')
+        schema = scan.schemas[channel.schema_id]
         hash_text = channel.metadata.get(TYPE_HASH_KEY) or type_hash(schema.name)
         connections[channel_id] = writer.add_connection(
             channel.topic, schema.name, msgdef=schema.data.decode('utf-8'),
             serialization_format=channel.message_encoding,
-            offered_qos_profiles=parse_qos(channel.metadata.get('offered_qos_profiles', '')))
+            offered_qos_profiles=profiles[channel_id])
         if hash_text != connections[channel_id].digest:
             raise BagError(f'{source}: channel {channel.topic!r} has type hash {hash_text}, '
                            f'the installed {schema.name} has {connections[channel_id].digest}')
@@ -284,8 +341,6 @@ def reindex(bag_dir: str | Path) -> dict[str, int]:
     # The MCAP first, then metadata.yaml: a bag with metadata.yaml is always a complete one.
     rebuilt.replace(source)
     (work / 'metadata.yaml').replace(bag_dir / 'metadata.yaml')
-    shutil.rmtree(scratch)
-    return counts
 
 
 def reindex_record(bag_dir: str | Path) -> dict | None:

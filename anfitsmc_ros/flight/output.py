@@ -5,11 +5,15 @@
 ``fly --output DIR`` writes ``DIR/flight.json`` (the marker: which run wrote the folder, and
 each flight's verdict), ``DIR/<controller>/{bag,metrics.json,logs}``, ``DIR/report/`` and,
 for a replayed campaign sample, ``DIR/replay/`` (the case's files). A folder is an earlier
-output of fly when it holds the marker, or only that layout (folders made before the marker
-existed). Such a folder is reused: each controller flown now replaces its folder whole, and
-the report and the replay folder are removed (the report is written again from this run's
-bags), so nothing stale stays mixed with the new flights. Any other folder that holds files is
-refused unless the user says ``--overwrite`` (then only those same entries are replaced).
+output of fly when it holds the marker (the layout alone is not enough: a folder of someone
+else's ``pid/bag`` is not fly's to replace). Such a folder is reused: each controller flown now
+replaces its folder whole, but only once its new flight is complete: a flight whose folder
+exists already is flown into ``DIR/.<controller>.new`` and renamed into place when it has
+ended (diverged flights included); a flight that failed or was interrupted leaves the earlier
+one as it was. The report goes as soon as a flight it describes is replaced (it is written
+again from this run's bags) and the replay folder at the start, so nothing stale stays mixed
+with the new flights. Any other folder that holds files is refused unless the user says
+``--overwrite`` (then only those same entries are replaced).
 """
 from __future__ import annotations
 
@@ -18,7 +22,6 @@ import shutil
 from pathlib import Path
 from typing import Sequence
 
-from anfitsmc_ros.core.controllers import CONTROLLER_TYPES
 
 #: The marker fly writes at the top of its output folder.
 MARKER = 'flight.json'
@@ -36,24 +39,49 @@ class OutputError(Exception):
     """The output folder cannot be used (the message names it and says why)."""
 
 
+#: Suffix of the folder a flight is flown into while an earlier one holds its place.
+STAGING_SUFFIX = '.new'
+
+
 def is_fly_output(folder: Path) -> bool:
-    """Whether ``folder`` is an earlier output of fly (its marker, or only fly's layout)."""
+    """Whether ``folder`` is an earlier output of fly: it holds fly's marker."""
     marker = folder / MARKER
-    if marker.is_file():
-        try:
-            return json.loads(marker.read_text(encoding='utf-8')).get('written_by') == WRITER
-        except (OSError, ValueError, AttributeError):
-            return False
-    entries = list(folder.iterdir())
-    flights = [e for e in entries if e.is_dir() and e.name in CONTROLLER_TYPES]
-    if not flights:
+    if not marker.is_file():
         return False
-    for entry in entries:
-        if entry.name == REPORT_DIR and entry.is_dir():
-            continue
-        if entry not in flights or not {p.name for p in entry.iterdir()} <= set(FLIGHT_ENTRIES):
-            return False
-    return True
+    try:
+        return json.loads(marker.read_text(encoding='utf-8')).get('written_by') == WRITER
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def flight_folder(folder: Path, controller: str) -> Path:
+    """Return where to fly ``controller``: its own folder, or beside the earlier flight there.
+
+    An earlier flight stays in place until :func:`adopt_flight` replaces it with the new one.
+    """
+    final = folder / controller
+    staging = folder / f'.{controller}{STAGING_SUFFIX}'
+    _remove(staging)
+    return staging if final.exists() or final.is_symlink() else final
+
+
+def adopt_flight(folder: Path, controller: str, flown: Path) -> Path:
+    """Put the complete flight in ``flown`` in ``controller``'s place; return that place.
+
+    The earlier flight is moved aside, the new one renamed in, then the earlier one removed
+    (renames within one folder: never a moment without a whole flight in place). The report
+    no longer describes the folder and is removed.
+    """
+    final = folder / controller
+    if flown == final:
+        return final
+    old = folder / f'.{controller}.old'
+    _remove(old)
+    final.rename(old)
+    flown.rename(final)
+    _remove(old)
+    _remove(folder / REPORT_DIR)
+    return final
 
 
 def prepare_output(folder: Path, controllers: Sequence[str], overwrite: bool,
@@ -78,8 +106,9 @@ def prepare_output(folder: Path, controllers: Sequence[str], overwrite: bool,
         # Written first: it proves the folder is writable before anything is removed.
         write_marker(folder, run)
         # A replayed sample's files describe the run that wrote them: never left to another.
-        for name in [*controllers, REPORT_DIR, REPLAY_DIR]:
-            _remove(folder / name)
+        # The flights (and the report on them) are replaced one by one, each once its new
+        # flight is complete (flight_folder, adopt_flight).
+        _remove(folder / REPLAY_DIR)
     except OSError as err:
         raise OutputError(f'--output {folder}: cannot write there ({err.strerror or err})') \
             from None
