@@ -415,13 +415,8 @@ class Recorder(Node):
         super().destroy_node()
 
 
-def _record(recorder: Recorder) -> int:
-    """Record until SIGINT/SIGTERM, drain, close; exit 1 naming the bag if a write fails."""
-    # rclpy's handlers would shut the context down (or raise) in the middle of a write; ours
-    # only ask the loop below to stop.
-    stop = []
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda number, frame: stop.append(number))
+def _record(recorder: Recorder, stop: list) -> int:
+    """Record until ``stop`` holds a signal, drain, close; exit 1 if a write fails."""
     executor = SingleThreadedExecutor()
     executor.add_node(recorder)
     try:
@@ -444,7 +439,13 @@ def main(args: list[str] | None = None) -> int:
     A bad parameter, an output_dir that exists or cannot be made, or an uninstalled type: one
     line and exit 2; a write that fails while recording (disk full): one line and exit 1.
     """
-    return run_node('recorder', lambda: Recorder(args), _record, args,
+    # rclpy's handlers would shut the context down (or raise) in the middle of a write; ours
+    # only ask the loop to stop. Installed first: a signal while the bag is being opened still
+    # ends in a closed bag.
+    stop: list = []
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda number, frame: stop.append(number))
+    return run_node('recorder', lambda: Recorder(args), lambda node: _record(node, stop), args,
                     bad_parameter=(ValueError, OSError),
                     signal_handler_options=SignalHandlerOptions.NO)
 
