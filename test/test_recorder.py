@@ -410,3 +410,47 @@ def test_unknown_ready_topic_is_refused(ros_env, tmp_path):
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 2 and "ready_topics: ['/no_such_topic']" in out
     assert not (tmp_path / 'a').exists()
+
+
+def _file_size_limit(limit_bytes: int):
+    """Build a preexec_fn: files of the child and its children stop at ``limit_bytes``.
+
+    The kernel then fails the write that would pass it (EFBIG), as a full disk fails it with
+    ENOSPC: the same OSError at the same write, made without mounting a small file system.
+    SIGXFSZ, which would kill the process instead, is ignored (inherited across exec).
+    """
+    import resource
+
+    def limit() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit_bytes, limit_bytes))
+    return limit
+
+
+def test_a_write_that_fails_mid_flight_ends_in_one_line_and_a_repairable_bag(ros_env, tmp_path):
+    bag_dir = tmp_path / 'flight'
+    recorder = subprocess.Popen(
+        [sys.executable, '-m', 'anfitsmc_ros.nodes.recorder', '--ros-args',
+         '--params-file', str(REPO / 'config' / 'recorder.yaml'),
+         '-p', f'output_dir:={bag_dir}', '-p', 'use_sim_time:=true',
+         '-p', 'flush_period_s:=0.05', *bag.recorder_parameters(FLIGHT_INFO)],
+        env=ros_env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=_file_size_limit(200_000))
+    publisher = start_publisher(ros_env, 3000)
+    try:
+        _, stderr = recorder.communicate(timeout=180)
+    finally:
+        for proc in (recorder, publisher):
+            if proc.poll() is None:
+                proc.kill()
+            proc.communicate()
+    assert recorder.returncode == 1, stderr
+    assert 'Traceback' not in stderr, stderr
+    line = next(text for text in stderr.splitlines() if text.startswith('recorder: error:'))
+    assert str(bag_dir) in line and 'File too large' in line and '--reindex' in line, line
+    # What was flushed before the failed write is a bag once repaired.
+    repaired = subprocess.run([sys.executable, '-m', 'anfitsmc_ros.bag', '--reindex',
+                               str(bag_dir)], env=ros_env, capture_output=True, text=True,
+                              timeout=120)
+    assert repaired.returncode == 0, repaired.stderr
+    assert bag.topic_counts(bag_dir)['/controller/internals'] > 0
