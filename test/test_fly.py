@@ -308,7 +308,7 @@ def test_output_that_cannot_be_written_is_a_clear_error(kind, tmp_path):
 
 
 def test_an_earlier_output_is_replaced_whole_per_controller(ros_env, ros_domain_id, tmp_path):
-    # What an earlier `fly --controller all` left (the layout, before flight.json existed).
+    # What an earlier `fly --controller all` left.
     out = tmp_path / 'flights'
     for controller in ('anfitsmc', 'tsmc'):
         (out / controller / 'bag').mkdir(parents=True)
@@ -318,8 +318,10 @@ def test_an_earlier_output_is_replaced_whole_per_controller(ros_env, ros_domain_
         (out / controller / 'metrics.json').write_text('{}')
     (out / 'report').mkdir()
     (out / 'report' / 'comparison.md').write_text('old comparison')
+    (out / 'flight.json').write_text('{"written_by": "anfitsmc_ros.fly"}')
     run = _fly(tmp_path, ros_env, ros_domain_id, '--output', str(out), '--no-report')
     assert run.returncode == 0, run.stdout + run.stderr
+    assert not (out / '.anfitsmc.new').exists() and not (out / '.anfitsmc.old').exists()
     # The controller flown now: a new folder, nothing of the old one left in it.
     assert not (out / 'anfitsmc' / 'bag' / 'stale_0.mcap').exists()
     assert not (out / 'anfitsmc' / 'logs' / 'old_node.log').exists()
@@ -330,6 +332,54 @@ def test_an_earlier_output_is_replaced_whole_per_controller(ros_env, ros_domain_
     marker = json.loads((out / 'flight.json').read_text())
     assert marker['written_by'] == 'anfitsmc_ros.fly' and marker['controllers'] == ['anfitsmc']
     assert marker['flights']['anfitsmc']['error_bound']['exceeded'] is False
+
+
+def test_a_folder_with_flys_layout_but_no_marker_is_not_taken_for_flys(
+        ros_env, ros_domain_id, tmp_path):
+    out = tmp_path / 'flights'
+    (out / 'pid' / 'bag').mkdir(parents=True)
+    (out / 'pid' / 'bag' / 'mine.mcap').write_text("not fly's")
+    run = _fly(tmp_path, ros_env, ros_domain_id, '--output', str(out), '--controller', 'pid')
+    assert run.returncode == 2, run.stdout + run.stderr
+    assert 'is not an earlier output of fly (no flight.json)' in run.stderr
+    assert (out / 'pid' / 'bag' / 'mine.mcap').read_text() == "not fly's"
+
+
+def test_a_rerun_that_fails_keeps_the_earlier_flight_whole(ros_env, ros_domain_id, tmp_path):
+    out = tmp_path / 'flights'
+    first = _fly(tmp_path, ros_env, ros_domain_id, '--output', str(out), '--no-report')
+    assert first.returncode == 0, first.stdout + first.stderr
+    earlier = len(read_flight_log(out / 'anfitsmc' / 'bag'))
+    # The re-run gives up after a second of wall time, long before its flight ends.
+    slow = tmp_path / 'slow.yaml'
+    slow.write_text(_HOVER_PUSH.replace('duration_s: 0.6', 'duration_s: 600.0')
+                    .replace('[0.2, 0.6]', '[0.2, 600.0]'))
+    run = subprocess.run(
+        [sys.executable, '-m', 'anfitsmc_ros.fly', '--scenario', str(slow), '--domain-id',
+         str(ros_domain_id), '--quiet', '--output', str(out), '--timeout', '1',
+         '--no-report'], env=ros_env, cwd=REPO, capture_output=True, text=True, timeout=180)
+    assert run.returncode == 1, run.stdout + run.stderr
+    assert f'the earlier flight in {out / "anfitsmc"} is kept' in run.stderr
+    assert len(read_flight_log(out / 'anfitsmc' / 'bag')) == earlier
+    assert (out / '.anfitsmc.new' / 'logs').is_dir()     # the failed flight's files, named
+
+
+def test_a_flight_that_diverges_at_its_first_step_exits_3(ros_env, ros_domain_id, tmp_path):
+    scenario_file = tmp_path / 'far.yaml'
+    scenario_file.write_text(_HOVER_PUSH.replace(
+        '  type: hover\n  position_m: [0.0, 0.0, 2.0]\n',
+        '  type: helix\n  radius_m: 1.0e+300\n  angular_rate_radps: 1.0\n'
+        '  start_altitude_m: 2.0\n  climb_rate_mps: 0.5\n'))
+    out = tmp_path / 'flights'
+    run = subprocess.run(
+        [sys.executable, '-m', 'anfitsmc_ros.fly', '--scenario', str(scenario_file),
+         '--domain-id', str(ros_domain_id), '--quiet', '--output', str(out)],
+        env=ros_env, cwd=REPO, capture_output=True, text=True, timeout=180)
+    assert run.returncode == 3, run.stdout + run.stderr
+    assert 'Traceback' not in run.stderr and 'BagError' not in run.stderr
+    assert 'fly: the flight with anfitsmc diverged' in run.stderr
+    assert 'DIVERGED at t = 0.000 s' in run.stdout
+    assert json.loads((out / 'anfitsmc' / 'metrics.json').read_text())['anfitsmc']['diverged']
 
 
 def test_a_flight_past_the_error_bound_is_written_out_then_exits_3(

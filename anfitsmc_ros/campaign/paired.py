@@ -20,6 +20,7 @@ import pandas as pd
 
 from anfitsmc_ros.campaign.summary import paired_comparison
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES
+from anfitsmc_ros.core.entry import command
 
 
 def pooled_rows(tables: Sequence[Path]) -> tuple[list[dict], list[str]]:
@@ -38,6 +39,7 @@ def pooled_rows(tables: Sequence[Path]) -> tuple[list[dict], list[str]]:
     return rows, order
 
 
+@command('paired')
 def main(argv: Sequence[str] | None = None) -> int:
     """Print the paired comparison of the tables given; 2 for a table that cannot be read."""
     parser = argparse.ArgumentParser(prog='python -m anfitsmc_ros.campaign.paired',
