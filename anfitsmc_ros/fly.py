@@ -328,10 +328,13 @@ def _finish(args: argparse.Namespace, output: Path, run: dict,
         run['flights'][result.controller] = {
             'diverged': result.controller in diverged, 'error_bound': result.error_bound}
     write_marker(output, json_safe(run))
-    if measured and not args.no_report:
+    # A flight that diverged at its first step has no step to draw: it is left out of the report.
+    drawn = [r.bag_dir for r in results if r.metrics and
+             any(entry['steps'] for entry in r.metrics.values())]
+    if drawn and not args.no_report:
         try:
             from anfitsmc_ros.report import write_report
-            report = write_report([r.bag_dir for r in results], output / 'report')
+            report = write_report(drawn, output / 'report')
             print(f'report: {output / "report"} '
                   f'({sum(len(f.get("figures", [])) for f in report["flights"])} figures)')
         except Exception as err:  # the flight and its metrics stand even if plotting fails

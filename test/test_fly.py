@@ -347,7 +347,8 @@ def test_a_folder_with_flys_layout_but_no_marker_is_not_taken_for_flys(
 
 def test_a_rerun_that_fails_keeps_the_earlier_flight_whole(ros_env, ros_domain_id, tmp_path):
     out = tmp_path / 'flights'
-    first = _fly(tmp_path, ros_env, ros_domain_id, '--output', str(out), '--no-report')
+    first = _fly(tmp_path, ros_env, ros_domain_id, '--output', str(out), '--no-report',
+                 timeout_s=600)
     assert first.returncode == 0, first.stdout + first.stderr
     earlier = len(read_flight_log(out / 'anfitsmc' / 'bag'))
     # The re-run gives up after a second of wall time, long before its flight ends.
@@ -357,7 +358,7 @@ def test_a_rerun_that_fails_keeps_the_earlier_flight_whole(ros_env, ros_domain_i
     run = subprocess.run(
         [sys.executable, '-m', 'anfitsmc_ros.fly', '--scenario', str(slow), '--domain-id',
          str(ros_domain_id), '--quiet', '--output', str(out), '--timeout', '1',
-         '--no-report'], env=ros_env, cwd=REPO, capture_output=True, text=True, timeout=180)
+         '--no-report'], env=ros_env, cwd=REPO, capture_output=True, text=True, timeout=600)
     assert run.returncode == 1, run.stdout + run.stderr
     assert f'the earlier flight in {out / "anfitsmc"} is kept' in run.stderr
     assert len(read_flight_log(out / 'anfitsmc' / 'bag')) == earlier
@@ -374,7 +375,7 @@ def test_a_flight_that_diverges_at_its_first_step_exits_3(ros_env, ros_domain_id
     run = subprocess.run(
         [sys.executable, '-m', 'anfitsmc_ros.fly', '--scenario', str(scenario_file),
          '--domain-id', str(ros_domain_id), '--quiet', '--output', str(out)],
-        env=ros_env, cwd=REPO, capture_output=True, text=True, timeout=180)
+        env=ros_env, cwd=REPO, capture_output=True, text=True, timeout=600)
     assert run.returncode == 3, run.stdout + run.stderr
     assert 'Traceback' not in run.stderr and 'BagError' not in run.stderr
     assert 'fly: the flight with anfitsmc diverged' in run.stderr

@@ -34,13 +34,13 @@ class FlightResult:
     out_dir: Path
     bag_dir: Path | None
     summary: dict = field(default_factory=dict)
-    metrics: dict | None = None        # {controller: {'diverged', 'phases', 'end_time_s'}}
+    metrics: dict | None = None   # {controller: {'diverged', 'phases', 'end_time_s', 'steps'}}
     error_bound: dict | None = None
 
 
 def metrics_from_bag(bag_dir: Path, scenario: Scenario, controller: str, summary: dict,
                      max_error_m: float = DEFAULT_MAX_ERROR_M) -> tuple[dict, dict]:
-    """Read ``({controller: {'diverged', 'phases', 'end_time_s'}}, error_bound)`` from the bag."""
+    """Read ``({controller: {'diverged', 'phases', 'end_time_s', 'steps'}}, bound)``."""
     from anfitsmc_ros.bag import INTERNALS_TOPIC, read_flight_log, topic_counts
     from anfitsmc_ros.core.metrics import (FlightLog, compute_metrics, is_diverged,
                                            worst_position_error)
@@ -52,7 +52,8 @@ def metrics_from_bag(bag_dir: Path, scenario: Scenario, controller: str, summary
     diverged = bool(summary.get('diverged', False)) or len(log) == 0 or is_diverged(log)
     metrics = {controller: {'diverged': diverged,
                             'phases': compute_metrics(log, scenario.phases),
-                            'end_time_s': float(log.stamp_s[-1]) if len(log) else 0.0}}
+                            'end_time_s': float(log.stamp_s[-1]) if len(log) else 0.0,
+                            'steps': len(log)}}
     onset_s = disturbance_onset_s(scenario)
     from_s = 0.0 if onset_s is None else onset_s
     worst_m, at_s = worst_position_error(log, from_s)
