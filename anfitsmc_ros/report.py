@@ -327,11 +327,12 @@ def write_report(bag_dirs: Sequence[str | Path], out_dir: str | Path) -> dict:
     if not bag_dirs:
         raise BagError('no bag given')
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     runs = []
     for bag_dir in bag_dirs:
         flight = read_flight(bag_dir)
         runs.append((flight, FlightLog.from_internals(flight.internals)))
+    # Only once every bag has been read: a bag that cannot be leaves no empty output behind.
+    out_dir.mkdir(parents=True, exist_ok=True)
     if len(runs) == 1:
         return {'flights': [_report_one(*runs[0], out_dir)], 'comparison': None}
 

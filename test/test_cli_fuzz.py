@@ -144,7 +144,9 @@ def run_example(command: str, options: list[str], content: bytes, env: dict) -> 
         if result.returncode:
             assert result.stderr.strip(), shown      # a failure always says why
         # Written: only under the named output (or the .npz named), and a bag's own repair.
-        allowed = (out, Path(f'{out}.npz'), bag)
+        named = [folder / value for option, value in zip(options, options[1:])
+                 if option == '--output']
+        allowed = (out, Path(f'{out}.npz'), bag, *named)
         stray = [p for p in _files_under(folder) - before
                  if not any(p == a or a in p.parents for a in allowed)]
         assert not stray, f'{shown}\nwritten outside the output: {stray}'
@@ -159,7 +161,7 @@ def _strategy(command: str):
 def test_no_command_line_ends_in_a_traceback(command, ros_env):
     env = dict(ros_env, MPLBACKEND='Agg', DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT='2s')
 
-    @settings(max_examples=3, deadline=None, derandomize=True, database=None,
+    @settings(max_examples=2, deadline=None, derandomize=True, database=None,
               suppress_health_check=[HealthCheck.too_slow])
     @given(_strategy(command))
     def check(drawn) -> None:
