@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from anfitsmc_ros.core.config import flatten, unflatten
@@ -116,6 +116,14 @@ COMMANDS = {
 }
 
 
+#: Inputs the bad-input sweep found ending in a traceback: always tried, before the drawn ones.
+SWEEP_FOUND = {
+    'bag': ([], b'{unclosed: ['),                          # junk metadata.yaml: YAMLError
+    'campaign.report': ([], b'\x7fELF\x02\x01\x01\x00\xd0\xff'),  # a binary as the table
+    'report': ([], b'\xff\xfe not text'),                  # a metadata.yaml that is not UTF-8
+}
+
+
 def _files_under(folder: Path) -> set[Path]:
     return {p for p in folder.rglob('*')}
 
@@ -161,11 +169,12 @@ def _strategy(command: str):
 def test_no_command_line_ends_in_a_traceback(command, ros_env):
     env = dict(ros_env, MPLBACKEND='Agg', DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT='2s')
 
-    @settings(max_examples=2, deadline=None, derandomize=True, database=None,
-              suppress_health_check=[HealthCheck.too_slow])
-    @given(_strategy(command))
     def check(drawn) -> None:
         options, content = drawn
         run_example(command, options, content, env)
 
-    check()
+    test = given(_strategy(command))(check)
+    if command in SWEEP_FOUND:
+        test = example(SWEEP_FOUND[command])(test)
+    settings(max_examples=2, deadline=None, derandomize=True, database=None,
+             suppress_health_check=[HealthCheck.too_slow])(test)()
