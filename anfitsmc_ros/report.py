@@ -32,7 +32,8 @@ matplotlib.use('Agg')   # files only: no display on a companion computer or in C
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from anfitsmc_ros.bag import BagError, Flight, TornBagError, read_flight  # noqa: E402
+from anfitsmc_ros.bag import BagError, Flight, read_flight  # noqa: E402
+from anfitsmc_ros.core.entry import command  # noqa: E402
 from anfitsmc_ros.core.metrics import FlightLog, compute_metrics, json_safe  # noqa: E402
 from anfitsmc_ros.core.types import AXES  # noqa: E402
 
@@ -326,11 +327,12 @@ def write_report(bag_dirs: Sequence[str | Path], out_dir: str | Path) -> dict:
     if not bag_dirs:
         raise BagError('no bag given')
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     runs = []
     for bag_dir in bag_dirs:
         flight = read_flight(bag_dir)
         runs.append((flight, FlightLog.from_internals(flight.internals)))
+    # Only once every bag has been read: a bag that cannot be leaves no empty output behind.
+    out_dir.mkdir(parents=True, exist_ok=True)
     if len(runs) == 1:
         return {'flights': [_report_one(*runs[0], out_dir)], 'comparison': None}
 
@@ -354,6 +356,7 @@ def write_report(bag_dirs: Sequence[str | Path], out_dir: str | Path) -> dict:
     return {'flights': entries, 'comparison': comparison}
 
 
+@command('report')
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m anfitsmc_ros.report BAG... [--output DIR]``."""
     if argv is None:
@@ -370,15 +373,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="output folder (default: 'report' beside the first bag)")
     options = parser.parse_args(argv)
     out_dir = options.output or options.bags[0].resolve().parent / 'report'
-    try:
-        result = write_report(options.bags, out_dir)
-    except TornBagError as err:
-        # Not a bad argument but a bag to repair first: its own exit status, and the fix.
-        print(f'report: {err}', file=sys.stderr)
-        return 2
-    except (BagError, ValueError) as err:
-        print(f'report: {err}', file=sys.stderr)
-        return 1
+    # A bag that cannot be read (TornBagError names the fix), an output that cannot be
+    # written: the command wrapper prints the one line and exits 2.
+    result = write_report(options.bags, out_dir)
     for entry in result['flights']:
         first = entry['metrics'][0] if entry['metrics'] else {}
         print(f"{entry['name']}: {entry['samples']} samples, position RMSE "
