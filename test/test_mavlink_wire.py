@@ -189,14 +189,75 @@ def test_unsigned_heartbeats_do_not_keep_a_dead_signed_vehicle_alive(closing, ke
 
 def test_signing_mismatch_is_its_own_state(pty_pair, closing, key_file):
     master, device = pty_pair
-    link, _ = make_link(0, connection=device, signing={'key_file': str(key_file), 'link_id': 1})
+    link, _ = make_link(0, connection=device, heartbeat_timeout_s=1.0,
+                        signing={'key_file': str(key_file), 'link_id': 1})
     closing(link)
     peer = PtyPeer(master)
     other_key = encoder(1, 1, os.urandom(32))
     assert link.state_name() == 'waiting_heartbeat'
     peer.write(heartbeat('px4', False, POSCTL).pack(other_key))
-    assert wait_for(lambda: link.state_name() == 'signing_mismatch', 2.0, peer.read)
+    assert wait_for(lambda: link.counters['bad_signature'] == 1, 2.0, peer.read)
+    # One frame is not a mismatch: the autopilot's frames must fail the key for the grace
+    # of a whole heartbeat_timeout_s.
+    assert link.state_name() == 'waiting_heartbeat'
+
+    def beat():
+        peer.write(heartbeat('px4', False, POSCTL).pack(other_key))
+        peer.read()
+        time.sleep(0.05)
+    assert wait_for(lambda: link.state_name() == 'signing_mismatch', 10.0, beat)
     assert link.flavour is None and link.status()['state'] == 'signing_mismatch'
+
+
+def test_a_stranger_signing_with_another_key_is_no_mismatch(closing, key_file):
+    """Wrong-key frames of another system or component never make the state, whatever long."""
+    link, _ = make_link(0, connection='udpin:127.0.0.1:0', heartbeat_timeout_s=0.5,
+                        system_id=1, offboard_on_start=True, signing={'key_file': str(key_file),
+                                                         'link_id': 1})
+    closing(link)
+    address = ('127.0.0.1', link.conn.local_port)
+    stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    for ids in ((7, 1), (1, 191)):
+        forged = encoder(*ids, os.urandom(32))
+        for _ in range(30):
+            stranger.sendto(heartbeat('px4', False, POSCTL).pack(forged), address)
+            time.sleep(0.05)
+    assert wait_for(lambda: link.counters['bad_signature'] == 60, 5.0)
+    assert link.state_name() == 'waiting_heartbeat'
+    stranger.close()
+
+
+def test_a_forged_frame_before_the_first_heartbeat_is_no_mismatch(closing, key_file):
+    """From any port, before the autopilot's first heartbeat: a signed bridge still waits."""
+    link, _ = make_link(0, connection='udpin:127.0.0.1:0', offboard_on_start=True,
+                        signing={'key_file': str(key_file), 'link_id': 1})
+    closing(link)
+    address = ('127.0.0.1', link.conn.local_port)
+    stranger, autopilot = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
+    stranger.sendto(heartbeat('px4', False, POSCTL).pack(encoder(1, 1, os.urandom(32))),
+                    address)
+    assert wait_for(lambda: link.counters['bad_signature'] == 1, 2.0)
+    assert link.state_name() == 'waiting_heartbeat'
+    autopilot.sendto(heartbeat('px4', False, POSCTL).pack(
+        encoder(1, 1, key_file.read_bytes())), address)
+    assert wait_for(lambda: link.flavour == 'px4', 2.0)
+    assert link.state_name() != 'signing_mismatch' and not link.offboard.gave_up
+    stranger.close()
+    autopilot.close()
+
+
+def test_a_replayed_signed_heartbeat_is_counted_rejected(pty_pair, closing, key_file):
+    """docs/HARDWARE.md: replays are rejected_unsigned (never unsigned_ignored)."""
+    master, device = pty_pair
+    link, _ = make_link(0, connection=device, signing={'key_file': str(key_file), 'link_id': 1})
+    closing(link)
+    peer = PtyPeer(master)
+    frame = heartbeat('px4', False, POSCTL).pack(encoder(1, 1, key_file.read_bytes()))
+    peer.write(frame)
+    assert wait_for(lambda: link.flavour == 'px4', 2.0, peer.read)
+    peer.write(frame)                      # the same bytes again: a replay
+    assert wait_for(lambda: link.counters['rejected_unsigned'] == 1, 2.0, peer.read)
+    assert link.counters['unsigned_ignored'] == 0
 
 
 def test_key_file_readable_by_others_is_refused(key_file):

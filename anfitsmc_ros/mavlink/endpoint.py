@@ -11,7 +11,10 @@ future timestamp locks the real sender out). :class:`Endpoint` stands in front o
   the next datagram. Serial and TCP are byte streams, where a frame may span reads.
 - With signing on, the 48-bit signature of each signed frame is computed and compared
   (:func:`signature_ok`) before pymavlink sees the frame; a frame that fails is dropped and
-  counted (``bad_signature``), so it cannot move pymavlink's stream timestamps.
+  counted (``bad_signature``), so it cannot move pymavlink's stream timestamps, and its
+  sender's ids go to ``on_bad_signature``. A frame with the key's signature that pymavlink
+  refuses (an old timestamp: a replay) is dropped and counted in ``rejected_unsigned``, a
+  replayed HEARTBEAT too (pymavlink would pass it on as unsigned).
 - UDP has one peer: for ``udpout`` the destination; for ``udpin`` the configured peer address
   or else the first sender of a valid frame (a verified signed one when signing is on), released
   after ``peer_timeout_s`` of silence. Datagrams from anyone else are counted
@@ -42,6 +45,7 @@ SIGNATURE_BLOCK_BYTES = 13        # link id (1) + timestamp (6) + signature (6)
 SIGNATURE_BYTES = 6
 _V2_OVERHEAD = 12                 # header 10 + CRC 2
 _V1_OVERHEAD = 8                  # header 6 + CRC 2
+_V2_SYSTEM, _V2_COMPONENT = 5, 6  # header bytes of the sender's system and component
 UDP_MAX_DATAGRAM = 65535
 #: The counters an endpoint adds to (the owner's counters dict must hold them).
 ENDPOINT_COUNTERS = ('garbage_bytes', 'bad_crc', 'bad_frames', 'rejected_unsigned',
@@ -183,6 +187,8 @@ class Endpoint:
         self._peer_seen_s = 0.0
         self._stream_rest = b''
         self.last_bad_signature_s: float | None = None
+        #: Called with (system, component) of each frame whose signature fails the key.
+        self.on_bad_signature: Callable[[int, int], None] | None = None
         kind, _, rest = connection.partition(':')
         if kind in ('udpin', 'udpout', 'udp'):
             self._open_udp(kind, rest, peer_address)
@@ -275,6 +281,8 @@ class Endpoint:
             if crc_ok(frame):
                 self.counters['bad_signature'] += 1
                 self.last_bad_signature_s = self._clock()
+                if self.on_bad_signature is not None:
+                    self.on_bad_signature(frame[_V2_SYSTEM], frame[_V2_COMPONENT])
             else:
                 self.counters['bad_crc'] += 1
             return False
@@ -282,6 +290,11 @@ class Endpoint:
         for msg in self._decoder.decode(frame):
             if msg.get_type() == 'BAD_DATA':
                 count_bad_data(self.counters, msg)
+                continue
+            if self.key is not None and is_signed(frame) and not msg.get_signed():
+                # The key's signature, but pymavlink refused its timestamp: a replay. It lets a
+                # replayed HEARTBEAT through as if unsigned; it is a rejected frame all the same.
+                self.counters['rejected_unsigned'] += 1
                 continue
             if isinstance(msg, mavlink.MAVLink_unknown):
                 # another dialect's message (ArduPilot sends many): its checksum cannot be
