@@ -90,7 +90,8 @@ def sigkill_loss(env: dict, workdir: Path) -> tuple[int, float]:
     import yaml
     bag_dir = workdir / f'killed_{len(list(workdir.iterdir()))}'
     config = REPO / 'config' / 'recorder.yaml'
-    flush_s = yaml.safe_load(config.read_text())['recorder']['ros__parameters']['flush_period_s']
+    section = yaml.safe_load(config.read_text())['/**/recorder']
+    flush_s = section['ros__parameters']['flush_period_s']
     recorder = subprocess.Popen(
         [sys.executable, '-m', 'anfitsmc_ros.nodes.recorder', '--ros-args', '--params-file',
          str(config), '-p', f'output_dir:={bag_dir}', '-p', 'use_sim_time:=true'],

@@ -1,6 +1,6 @@
 # The MAVLink bridge (mavlink_bridge): controller commands -> autopilot setpoints, telemetry -> odom.
 # Hardware: set connection (and baud) for your link, setpoint.mode for your firmware (docs/HARDWARE.md).
-mavlink_bridge:
+/**/mavlink_bridge:
   ros__parameters:
     # connection: /dev/ttyAMA0 (serial), udpin:ADDR:PORT, udpout:HOST:PORT, tcp:HOST:PORT.
     # The default listens on this host only; read docs/HARDWARE.md before 0.0.0.0.
@@ -15,10 +15,12 @@ mavlink_bridge:
     check_guid_options: true               # ArduPilot: refuse GUIDED unless GUID_OPTIONS bit 3 (thrust is thrust)
     telemetry_source: 'local_position'     # local_position (LOCAL_POSITION_NED + ATTITUDE_QUATERNION) | odometry (331)
     telemetry_rate_hz: 250.0               # requested with MAV_CMD_SET_MESSAGE_INTERVAL
+    telemetry_max_age_s: 0.1               # a state whose position is older than its attitude by more (s, autopilot clock): not published, commands stopped, rates asked for again
     stream_before_mode_s: 1.2              # setpoints stream this long (s, > 1) before OFFBOARD / GUIDED is asked
     mode_attempts: 3                       # a refused mode request is retried after another stream interval
     setpoint_timeout_s: 0.3                # setpoints older than this (s): stop forwarding, failsafe_action
     failsafe_action: 'land'                # land | hold
+    handback_action: 'hold'                # land | hold: when the companion cannot keep up or the telemetry is stale (hold: PX4 AUTO.LOITER, ArduPilot LOITER / ALT_HOLD)
     heartbeat_period_s: 1.0                # companion HEARTBEAT (type 18, autopilot 8)
     heartbeat_timeout_s: 5.0               # no autopilot heartbeat this long (~5 missed): link lost, streaming stops
     command_timeout_s: 0.5                 # wait for COMMAND_ACK before re-sending with confirmation + 1
@@ -30,6 +32,16 @@ mavlink_bridge:
     lockstep: false                        # against a lockstep vehicle sim: sim time, /clock
     vehicle_file: ''                       # '' = config/vehicle.yaml: mass and gravity for the normalisation
     diagnostics_period_s: 1.0              # /diagnostics period (s)
+    handback:                              # real time: hand the vehicle back when one bound is passed (docs/HARDWARE.md, "Hand-back")
+      enabled: true
+      window_s: 1.0                        # the fractions below are over this much time (s)
+      telemetry_gap_s: 0.1                 # no telemetry state for this long (s; 25 periods at 250 Hz)
+      telemetry_lag_s: 0.1                 # a state this much later behind the autopilot clock than the least lag seen (s)
+      answer_late_s: 0.02                  # a command later than this after its odometry is a missed control period (s)
+      missed_fraction: 0.25                # missed periods over the states of the window
+      lost_fraction: 0.2                   # autopilot messages lost in the window (MAVLink sequence numbers)
+      heartbeat_gap_s: 2.5                 # no autopilot heartbeat for this long (s; 2.5 periods at 1 Hz)
+      min_samples: 50                      # a fraction counts once its window holds this many samples
     signing:
       key_file: ''                         # file with the 32-byte key (raw or 64 hex digits); '' = signing off
       link_id: 1                           # MAVLink 2 signing link id of this companion (0..255)

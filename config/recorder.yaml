@@ -1,7 +1,7 @@
 # Parameters of the `recorder` node (docs/REPORTS.md). The topic list defaults to every topic
 # of a flight (anfitsmc_ros/nodes/qos.py TOPIC_TYPES) plus `bridge/state` when it is published;
 # give `topics: ['name:package/msg/Type', ...]` here or with -p to record others.
-recorder:
+/**/recorder:
   ros__parameters:
     queue_depth: 10000       # messages per topic the subscription holds while the bag is written: a
                              # whole 20 s flight at 250 Hz (5001 steps) fits twice, however fast it runs

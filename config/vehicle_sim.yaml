@@ -1,8 +1,8 @@
 # The simulated vehicle behind MAVLink (mavlink_vehicle_sim): an autopilot profile in front of
 # the rigid-body plant of config/vehicle.yaml, flying a scenario's initial state and disturbances.
-mavlink_vehicle_sim:
+/**/mavlink_vehicle_sim:
   ros__parameters:
-    connection: 'udpin:127.0.0.1:14540'   # where the bridge reaches it (udpin: one peer)
+    connection: 'udpout:127.0.0.1:14540'  # sends to the bridge's udpin port, as PX4 SITL does
     peer_address: ''                       # udpin: the one companion (HOST:PORT); '' = first valid
     peer_timeout_s: 3.0                    # udpin: a peer silent this long (s) is released
     profile: 'px4'                         # px4 | ardupilot: whose rules the autopilot keeps

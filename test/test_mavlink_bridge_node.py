@@ -113,7 +113,10 @@ def test_bridge_node_services_odometry_diagnostics_and_failsafe(ros_env, ros_dom
     bridge = start(node_argv('mavlink_bridge', ['mavlink_bridge.yaml'],
                              f'mavlink_bridge:connection:=udpout:127.0.0.1:{vehicle.port}',
                              'mavlink_bridge:stream_before_mode_s:=1.1',
-                             'mavlink_bridge:diagnostics_period_s:=0.3'),
+                             'mavlink_bridge:diagnostics_period_s:=0.3',
+                             # the stale-setpoint failsafe is the rule under test, not a
+                             # hand-back of the test process's pauses
+                             'mavlink_bridge:handback.enabled:=false'),
                    ros_env, tmp_path / 'bridge.log')
     peer = RosPeer(ros_domain_id)
     try:

@@ -107,7 +107,7 @@ def test_fly_ends_at_once_with_the_bridges_reason_when_offboard_is_refused(ros_e
     # A vehicle that wants a setpoint stream longer than any flight before it takes OFFBOARD:
     # the bridge's attempts (mode_attempts, stream_before_mode_s apart) are all refused.
     params = yaml.safe_load((config_dir() / 'vehicle_sim.yaml').read_text())
-    params['mavlink_vehicle_sim']['ros__parameters']['offboard_stream_s'] = 1.0e6
+    params['/**/mavlink_vehicle_sim']['ros__parameters']['offboard_stream_s'] = 1.0e6
     params_file = tmp_path / 'refusing_vehicle.yaml'
     params_file.write_text(yaml.safe_dump(params))
     process = subprocess.run(

@@ -55,8 +55,12 @@ def make_link(port: int, **overrides) -> tuple[MavlinkLink, list]:
     params = load_param_file(config_dir() / 'mavlink_bridge.yaml', 'mavlink_bridge')
     # setpoint_timeout_s 0.5: the test thread is the 'controller' here, and on a loaded machine
     # it can pause longer than the default 0.3 s
+    # handback off: these tests assert other rules while holding control in real time, and the
+    # real-time watch would hand back whenever the machine pauses the test thread (its own
+    # tests are in test_mavlink_handback.py)
     params.update({'connection': f'udpout:127.0.0.1:{port}', 'heartbeat_period_s': 0.2,
-                   'command_timeout_s': 0.2, 'setpoint_timeout_s': 0.5})
+                   'command_timeout_s': 0.2, 'setpoint_timeout_s': 0.5,
+                   'handback': {'enabled': False}})
     params.update(overrides)
     events: list = []
     link = MavlinkLink(LinkConfig.from_params(params, 2.0, 9.81),

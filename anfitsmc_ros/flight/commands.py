@@ -140,12 +140,14 @@ def router_argv(python: str, vehicle_port: int, companion_port: int,
 
     MAVProxy as on a companion computer: its master sends to the vehicle's UDP port, its one
     output listens on ``companion_port`` for the bridge, no shell (``--daemon``: nothing is
-    read from stdin). It writes mav.tlog and mav.parm where it runs (the flight's output).
+    read from stdin), ``--streamrate=-1``: it never sends REQUEST_DATA_STREAM, so the stream
+    rates stay the ones the bridge asked for. It writes mav.tlog and mav.parm where it runs
+    (the flight's output).
     """
     if router not in ROUTERS:
         raise ValueError(f'unknown MAVLink router {router!r} (one of {", ".join(ROUTERS)})')
     return [python, '-m', 'MAVProxy.mavproxy', f'--master=udpout:127.0.0.1:{vehicle_port}',
-            f'--out=udpin:127.0.0.1:{companion_port}', '--daemon', '--nowait']
+            f'--out=udpin:127.0.0.1:{companion_port}', '--daemon', '--nowait', '--streamrate=-1']
 
 
 def bridge_params(port: int, mode: str = 'attitude', lockstep: bool = False) -> dict:

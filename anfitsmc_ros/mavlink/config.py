@@ -10,6 +10,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from anfitsmc_ros.core.config import ConfigError, ParamReader, dataclass_defaults
 from anfitsmc_ros.mavlink import modes
 from anfitsmc_ros.mavlink.endpoint import parse_udp_address
+from anfitsmc_ros.mavlink.failsafe import HandbackBounds
 from anfitsmc_ros.mavlink.setpoints import SetpointConfig
 from anfitsmc_ros.mavlink.telemetry import SOURCES
 
@@ -31,10 +32,12 @@ class LinkConfig:
     ardupilot_mode: str = 'guided'
     telemetry_source: str = 'local_position'
     telemetry_rate_hz: float = 250.0
+    telemetry_max_age_s: float = 0.1     # a state's position older than its attitude by this
     stream_before_mode_s: float = 1.2
     mode_attempts: int = 3
     setpoint_timeout_s: float = 0.3
     failsafe_action: str = 'land'
+    handback_action: str = 'hold'        # when the companion cannot keep up (failsafe.py)
     heartbeat_period_s: float = 1.0
     heartbeat_timeout_s: float = 5.0
     command_timeout_s: float = 0.5
@@ -45,6 +48,7 @@ class LinkConfig:
     offboard_on_start: bool = False
     check_guid_options: bool = True       # ArduPilot: refuse GUIDED unless GUID_OPTIONS bit 3
     setpoint: SetpointConfig = field(default_factory=SetpointConfig)
+    handback: HandbackBounds = field(default_factory=HandbackBounds)
 
     @classmethod
     def from_params(cls, params: dict, mass_kg: float, gravity_mps2: float,
@@ -83,10 +87,13 @@ class LinkConfig:
             ardupilot_mode=read.choice('ardupilot_mode', tuple(modes.APM_OFFBOARD_MODES)),
             telemetry_source=read.choice('telemetry_source', SOURCES),
             telemetry_rate_hz=read.number('telemetry_rate_hz', positive=True, maximum=1000.0),
+            telemetry_max_age_s=read.number('telemetry_max_age_s', positive=True,
+                                            maximum=60.0),
             stream_before_mode_s=read.number('stream_before_mode_s', minimum=0.0),
             mode_attempts=read.integer('mode_attempts', 1, 100),
             setpoint_timeout_s=read.number('setpoint_timeout_s', positive=True),
             failsafe_action=read.choice('failsafe_action', FAILSAFE_ACTIONS),
+            handback_action=read.choice('handback_action', FAILSAFE_ACTIONS),
             heartbeat_period_s=heartbeat_period,
             heartbeat_timeout_s=heartbeat_timeout,
             command_timeout_s=read.number('command_timeout_s', positive=True),
@@ -98,4 +105,5 @@ class LinkConfig:
             check_guid_options=read.flag('check_guid_options'),
             setpoint=SetpointConfig.from_params(params.get('setpoint', {}), mass_kg, gravity_mps2,
                                                 source),
+            handback=HandbackBounds.from_params(params.get('handback', {}), source),
         )

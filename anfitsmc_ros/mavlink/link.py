@@ -28,7 +28,8 @@ module:
   parsed on its own, UDP has one peer, and with signing on each signed frame's signature is
   checked before pymavlink sees it. With signing on only verified frames touch the link's
   state: an unsigned HEARTBEAT (which pymavlink lets through) is counted and ignored. Signed
-  traffic that fails the key, with no verified autopilot heartbeat, is the state
+  frames of the autopilot's own system and component that fail the key for a whole
+  ``heartbeat_timeout_s``, with no verified autopilot heartbeat meanwhile, are the state
   ``signing_mismatch``. Garbage, bad-CRC, partial, foreign and rejected packets are counted.
 """
 from __future__ import annotations
@@ -53,14 +54,20 @@ from anfitsmc_ros.mavlink.setpoints import build_setpoint
 from anfitsmc_ros.mavlink.telemetry import SOURCE_MESSAGES, TelemetryAssembler
 from anfitsmc_ros.mavlink.wire import count_bad_data, param_name
 
+#: ArduPilot's stream group of each telemetry message it puts in one (REQUEST_DATA_STREAM);
+#: ATTITUDE_QUATERNION and ODOMETRY are in none, they come by SET_MESSAGE_INTERVAL only.
+DATA_STREAM_GROUPS = {mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: mavlink.MAV_DATA_STREAM_POSITION}
 #: ArduPilot mode changes show in its (1 Hz) heartbeat this long after their ACK.
 MODE_SETTLE_S = 1.5
 _NOT_AUTOPILOT_TYPES = (mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER)
 COUNTER_NAMES = ('packets_sent', 'packets_received', 'setpoints_sent', 'setpoints_rejected',
                  *ENDPOINT_COUNTERS, 'unsigned_ignored', 'acks_ignored',
                  'commands_sent', 'commands_refused', 'commands_timed_out',
-                 'telemetry_rejected', 'heartbeat_losses', 'failsafes', 'stream_stalls',
+                 'telemetry_rejected', 'telemetry_stale', 'rate_requests', 'messages_lost',
+                 'heartbeat_losses', 'failsafes', 'handbacks', 'stream_stalls',
                  'setpoints_resent')
+#: Stream rates are asked for again at most this often (s) while a telemetry part is stale.
+RATE_REQUEST_PERIOD_S = 1.0
 
 
 class MavlinkLink:
@@ -75,12 +82,16 @@ class MavlinkLink:
         ``on_event(level, text)`` with level ``'info' | 'warn' | 'error'``, for the node's log.
     clock : callable
         Monotonic seconds (``time.monotonic``).
+    real_time : bool
+        The link runs on the wall clock (not a lockstep vehicle's sim time): the real-time
+        watch (:class:`~anfitsmc_ros.mavlink.failsafe.RealTimeWatch`) runs when
+        ``config.handback.enabled``.
     """
 
     def __init__(self, config: LinkConfig,
                  on_state: Callable[[VehicleState], None] | None = None,
                  on_event: Callable[[str, str], None] | None = None,
-                 clock: Callable[[], float] = time.monotonic):
+                 clock: Callable[[], float] = time.monotonic, real_time: bool = True):
         self.config = config
         self._on_state = on_state
         self._on_event = on_event
@@ -106,11 +117,20 @@ class MavlinkLink:
         self.last_setpoint = None           # the last setpoint message written
         self.stream_start_s: float | None = None
         self.failsafe = False
+        self.handed_back: str | None = None     # why, when the failsafe is a hand-back
+        #: why the telemetry is stale (a part older than telemetry_max_age_s), else None
+        self.telemetry_stale: str | None = None
+        self._rates_requested_s: float | None = None
+        self.watch = failsafe.RealTimeWatch(config.handback) \
+            if real_time and config.handback.enabled else None
         self.offboard = OffboardMode(self.report)
         self.ardupilot = ArduPilotParams(self.report)
         self.commands = CommandEngine(self._send_command_long, clock, config.command_timeout_s,
                                       config.command_retries, self.counters, self._warn)
         self._next_heartbeat_s = 0.0
+        # Frames of the autopilot's system and component failing our key, since no verified
+        # heartbeat: (first, last) time seen.
+        self._mismatch_s: tuple[float, float] | None = None
         self.last_error = ''
 
     # --- life cycle ------------------------------------------------------------------------
@@ -135,6 +155,7 @@ class MavlinkLink:
             raise ConnectionError(
                 f'cannot open MAVLink connection {cfg.connection!r}: {err}') from err
         if cfg.signing_key_file:
+            self.conn.on_bad_signature = self._bad_signature
             self.report('info', f'MAVLink 2 signing on (link id {cfg.signing_link_id})')
         if cfg.offboard_on_start:
             self.start_offboard()
@@ -196,6 +217,10 @@ class MavlinkLink:
             return
         if self.flavour is None or src != self.target_system:
             return
+        if self.watch is not None and msg.get_srcComponent() == self.target_component:
+            with self._lock:
+                self.watch.message(self._clock(), msg.get_seq())
+                self.counters['messages_lost'] = self.watch.lost
         if kind == 'COMMAND_ACK':
             with self._lock:
                 if self.target_component and msg.get_srcComponent() != self.target_component:
@@ -211,8 +236,39 @@ class MavlinkLink:
         else:
             state = self.telemetry.update(msg)
             self.counters['telemetry_rejected'] = self.telemetry.rejected
-            if state is not None and self._on_state is not None:
+            if state is None or not self._fresh():
+                return
+            if self._on_state is not None:
                 self._on_state(state)
+
+    def _fresh(self) -> bool:
+        """Check the new state's parts against ``telemetry_max_age_s``; True to pass it on.
+
+        A stale part stops the commands by the stale rule (a hand-back while the bridge holds
+        control), is reported once, and the stream rates are asked for again.
+        """
+        part, age_s = self.telemetry.ages.oldest()
+        bound_s = self.config.telemetry_max_age_s
+        now_s = self._clock()
+        with self._lock:
+            if age_s <= bound_s:
+                if self.watch is not None:
+                    self.watch.state(now_s, self.telemetry.stamp_us * 1e-6)
+                if self.telemetry_stale is not None:
+                    self.telemetry_stale = None
+                    self.report('info', 'telemetry fresh again')
+                return True
+            self.counters['telemetry_stale'] += 1
+            if self.telemetry_stale is None:
+                self.telemetry_stale = (f'telemetry stale: {part} {age_s:.3f} s old '
+                                        f'(> telemetry_max_age_s {bound_s:g} s)')
+                self.last_error = self.telemetry_stale
+                self.report('error', f'{self.telemetry_stale}; stream rates asked for again')
+                failsafe.hand_back(self, self.telemetry_stale)
+                self._request_telemetry()
+            elif now_s - self._rates_requested_s >= RATE_REQUEST_PERIOD_S:
+                self._request_telemetry()       # still stale: once a second
+            return False
 
     def _handle_heartbeat(self, msg) -> None:
         if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID or msg.type in _NOT_AUTOPILOT_TYPES:
@@ -238,6 +294,9 @@ class MavlinkLink:
             elif src != self.target_system:
                 return
             self.last_heartbeat_s = self._clock()
+            self._mismatch_s = None         # a verified heartbeat: the key is the autopilot's
+            if self.watch is not None:
+                self.watch.heartbeat(self.last_heartbeat_s)
             if self.link_lost:
                 self.link_lost = False
                 self.report('info', 'autopilot heartbeat back; streaming resumes')
@@ -286,10 +345,28 @@ class MavlinkLink:
                 self.target_system, self.target_component, name.encode(), -1))
 
     def _request_telemetry(self) -> None:
+        """Ask for the telemetry source's messages at ``telemetry_rate_hz``.
+
+        MAV_CMD_SET_MESSAGE_INTERVAL per message (PX4 and ArduPilot); ArduPilot also takes the
+        older REQUEST_DATA_STREAM for a message's group, sent when it refuses or does not
+        answer the interval (PX4 has no stream groups to fall back to).
+        """
+        self._rates_requested_s = self._clock()
+        self.counters['rate_requests'] += 1
         interval_us = 1e6 / self.config.telemetry_rate_hz
         for msg_id in SOURCE_MESSAGES[self.config.telemetry_source]:
             self.send_command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us),
-                              f'SET_MESSAGE_INTERVAL({msg_id})')
+                              f'SET_MESSAGE_INTERVAL({msg_id})', on_done=self._interval_answered)
+
+    def _interval_answered(self, request: CommandRequest) -> None:
+        group = DATA_STREAM_GROUPS.get(int(request.params[0]))
+        if request.accepted or self.flavour != modes.ARDUPILOT or group is None:
+            return
+        rate_hz = max(int(round(self.config.telemetry_rate_hz)), 1)
+        self.report('warn', f'{request.label} not taken ({request.text}): '
+                    f'REQUEST_DATA_STREAM({group}) at {rate_hz} Hz instead')
+        self._write(self.conn.mav.request_data_stream_encode(
+            self.target_system, self.target_component, group, rate_hz, 1))
 
     # --- user requests ---------------------------------------------------------------------
 
@@ -305,6 +382,9 @@ class MavlinkLink:
         """
         with self._lock:
             self.failsafe = False
+            self.handed_back = None
+            if self.watch is not None:
+                self.watch.restart(self._clock())
             self.offboard.want()
 
     def land(self) -> CommandRequest:
@@ -333,7 +413,14 @@ class MavlinkLink:
 
     def forwarding(self) -> bool:
         """Return True when submitted setpoints go out on the wire."""
-        return self.flavour is not None and not self.link_lost and not self.failsafe
+        return (self.flavour is not None and not self.link_lost and not self.failsafe
+                and self.telemetry_stale is None)
+
+    def answered(self, latency_s: float) -> None:
+        """Tell the real-time watch a command came ``latency_s`` after its odometry."""
+        if self.watch is not None:
+            with self._lock:
+                self.watch.answer(self._clock(), latency_s)
 
     def submit(self, thrust_n: float, torque_nm: np.ndarray, attitude_wxyz: np.ndarray,
                time_us: int | None = None) -> bool:
@@ -398,6 +485,7 @@ class MavlinkLink:
             self._read_ardupilot_params(now_s)
             failsafe.check_heartbeat(self, now_s)
             failsafe.check_setpoints(self, now_s)
+            failsafe.check_realtime(self, now_s)
             self._maybe_request_mode(now_s)
 
     def _maybe_request_mode(self, now_s: float) -> None:
@@ -456,7 +544,7 @@ class MavlinkLink:
         if self.link_lost:
             return 'link_lost'
         if self.failsafe:
-            return 'failsafe'
+            return 'handed_back' if self.handed_back else 'failsafe'
         if self.offboard.active:
             return 'offboard'
         if self.offboard.wanted:
@@ -465,11 +553,34 @@ class MavlinkLink:
             return 'streaming'
         return 'connected'
 
+    def _bad_signature(self, system: int, component: int) -> None:
+        """Note a frame failing our key (from the endpoint, link thread), if the autopilot's.
+
+        Only frames with the autopilot's system (once known, or ``system_id``) and component
+        (``autopilot_component_id``, 0 = any) can show the autopilot signs with another key;
+        anyone else's say nothing about it.
+        """
+        cfg = self.config
+        expected_system = self.target_system if self.flavour is not None else cfg.system_id
+        if expected_system and system != expected_system:
+            return
+        if cfg.autopilot_component_id and component != cfg.autopilot_component_id:
+            return
+        now_s = self._clock()
+        with self._lock:
+            recent = self._mismatch_s is not None and \
+                now_s - self._mismatch_s[1] <= cfg.heartbeat_timeout_s
+            self._mismatch_s = (self._mismatch_s[0] if recent else now_s, now_s)
+
     def _signing_mismatch(self) -> bool:
-        # Signed traffic failing our key lately: the autopilot (or someone) signs with another.
-        seen_s = self.conn.last_bad_signature_s if self.conn is not None else None
-        return seen_s is not None and \
-            self._clock() - seen_s <= self.config.heartbeat_timeout_s
+        # The autopilot's own frames have failed our key for a whole heartbeat_timeout_s (the
+        # grace a heartbeat has to arrive in), lately, with no verified heartbeat meanwhile:
+        # it signs with another key. One forged frame before its first heartbeat is not that.
+        if self._mismatch_s is None:
+            return False
+        first_s, last_s = self._mismatch_s
+        timeout_s = self.config.heartbeat_timeout_s
+        return last_s - first_s >= timeout_s and self._clock() - last_s <= timeout_s
 
     def status(self) -> dict:
         """Return a diagnostics snapshot: state, autopilot, mode, armed, counters, last error."""
@@ -480,6 +591,8 @@ class MavlinkLink:
                     'armed': self.armed, 'heartbeat_age_s': age,
                     'stream_s': self.stream_duration_s(), 'mode': self.config.setpoint.mode,
                     'signing': bool(self.config.signing_key_file),
+                    'position_age_s': self.telemetry.ages.position_s,
+                    'telemetry_lag_s': self.watch.lag_s if self.watch is not None else 0.0,
                     'last_error': self.last_error, **self.counters}
 
 

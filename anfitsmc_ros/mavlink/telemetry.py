@@ -7,7 +7,9 @@ Two sources, as the autopilot is configured to stream them:
 - ``local_position``: LOCAL_POSITION_NED (position, world NED velocity) + ATTITUDE_QUATERNION
   (attitude NED<-FRD, FRD body rates). A state is produced on each ATTITUDE_QUATERNION once a
   position has been received, with the latest position (the vehicle simulator and PX4 send the
-  position first at equal rates).
+  position first at equal rates). The state says how old its position is: the autopilot's
+  ``time_boot_ms`` of the attitude minus that of the position (:class:`PartAges`); a router
+  or a stream rate that starves one message shows there, and the link refuses such a state.
 - ``odometry``: ODOMETRY (331). ``frame_id`` must be MAV_FRAME_LOCAL_NED (or LOCAL_FRD, taken
   as NED); the velocity is in ``child_frame_id``: MAV_FRAME_BODY_FRD (rotated to the world with
   the attitude) or a local frame (already world). Anything else is rejected with a reason.
@@ -15,6 +17,8 @@ Two sources, as the autopilot is configured to stream them:
 Non-finite values (PX4 sends NaN for unknown fields) are rejected and counted, never passed on.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -37,6 +41,26 @@ SOURCE_MESSAGES = {
 
 class TelemetryError(ValueError):
     """A telemetry message that cannot become a state (the message says why)."""
+
+
+@dataclass(frozen=True)
+class PartAges:
+    """How old each part of the last state is (s) at the stamp of the message completing it.
+
+    On the autopilot's own clock (``time_boot_ms`` / ``time_usec``), so neither the link's
+    delay nor the companion's load changes it: ``attitude_s`` is 0 (the attitude completes a
+    state), ``position_s`` is how long before it the position and velocity were measured.
+    An ODOMETRY carries both parts at once: both 0.
+    """
+
+    attitude_s: float = 0.0
+    position_s: float = 0.0
+
+    def oldest(self) -> tuple[str, float]:
+        """(part name, age in s) of the older part."""
+        if self.position_s > self.attitude_s:
+            return 'position/velocity (LOCAL_POSITION_NED)', self.position_s
+        return 'attitude', self.attitude_s
 
 
 def odometry_to_state(msg) -> VehicleState:
@@ -94,8 +118,11 @@ class TelemetryAssembler:
         self.state: VehicleState | None = None
         #: the autopilot's stamp (us since boot) of the message that completed ``state``
         self.stamp_us: int | None = None
+        #: how old each part of ``state`` is (autopilot clock)
+        self.ages = PartAges()
         self._position_ned: np.ndarray | None = None
         self._velocity_ned: np.ndarray | None = None
+        self._position_ms: int | None = None
 
     def update(self, msg) -> VehicleState | None:
         """Feed one message; returns a new state when this message completes one."""
@@ -106,6 +133,7 @@ class TelemetryAssembler:
                     return None
                 state = odometry_to_state(msg)
                 stamp_us = int(msg.time_usec)
+                ages = PartAges()
             elif kind == 'LOCAL_POSITION_NED':
                 # Both checked before either is kept: a position never pairs with an older
                 # velocity.
@@ -113,6 +141,7 @@ class TelemetryAssembler:
                 velocity = _finite(np.array([msg.vx, msg.vy, msg.vz]),
                                    'LOCAL_POSITION_NED velocity')
                 self._position_ned, self._velocity_ned = position, velocity
+                self._position_ms = int(msg.time_boot_ms)
                 return None
             elif kind == 'ATTITUDE_QUATERNION':
                 if self._position_ned is None:
@@ -124,11 +153,14 @@ class TelemetryAssembler:
                                      velocity_mps=ned_to_enu(self._velocity_ned),
                                      quaternion_wxyz=q_enu, body_rates_radps=frd_to_flu(rates))
                 stamp_us = int(msg.time_boot_ms) * 1000
+                # A position stamped after the attitude is no older than it: age 0.
+                ages = PartAges(position_s=max(int(msg.time_boot_ms) - self._position_ms, 0)
+                                * 1e-3)
             else:
                 return None
         except TelemetryError as err:
             self.rejected += 1
             self.last_error = str(err)
             return None
-        self.state, self.stamp_us = state, stamp_us
+        self.state, self.stamp_us, self.ages = state, stamp_us, ages
         return state

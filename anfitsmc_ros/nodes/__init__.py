@@ -81,6 +81,39 @@ def wait_for_acks(publishers: list, timeout_s: float) -> bool:
     return done
 
 
+#: Options that ask a node for its help instead of starting it (before ``--ros-args``).
+HELP_OPTIONS = ('-h', '--help')
+
+
+def help_requested(args: list[str] | None = None) -> bool:
+    """Tell whether the node's own options (those before ``--ros-args``) ask for help."""
+    argv = list(sys.argv if args is None else args)[1:]
+    if '--ros-args' in argv:
+        argv = argv[:argv.index('--ros-args')]
+    return any(option in HELP_OPTIONS for option in argv)
+
+
+def node_help(name: str, description: str, parameters: list[tuple[str, str]] = ()) -> str:
+    """Build the ``--help`` text of a node: usage, what it is, its parameters if listed.
+
+    ``description`` is the node module's docstring (its first paragraph is used);
+    ``parameters`` are (name, description) pairs.
+    """
+    import textwrap
+    summary = ' '.join((description or '').strip().split('\n\n')[0].split())
+    files = (f'Parameters: config/{name}.yaml holds the defaults; a --params-file section '
+             f"'/**/{name}:' (or '/**:') applies in any namespace, and -p NAME:=VALUE on this "
+             'command line wins over every file.')
+    lines = [f'usage: {name} [--ros-args [--params-file FILE] [-p NAME:=VALUE] '
+             '[-r __ns:=/NAMESPACE] ...]', '', textwrap.fill(summary, 79), '',
+             textwrap.fill(files, 79)]
+    if parameters:
+        lines += ['', 'parameters:']
+        lines += [textwrap.fill(f'{key}: {text}', 79, initial_indent='  ',
+                                subsequent_indent='      ') for key, text in parameters]
+    return '\n'.join(lines) + '\n'
+
+
 def run_node(name: str, make_node: Callable[[], Any],
              run: Callable[[Any], int | None] | None = None, args: list[str] | None = None, *,
              bad_parameter: tuple[type[Exception], ...] = (ConfigError,),
@@ -88,16 +121,22 @@ def run_node(name: str, make_node: Callable[[], Any],
     """Run the body of a node's ``main()``: init rclpy, build the node, run it, always clean up.
 
     ``make_node()`` builds the node (its constructor reads and checks the parameters);
-    ``run(node)`` runs it and may return an exit status (default: spin it with
-    :func:`make_executor` until the context shuts down). Exit status: what ``run`` returned, or
-    0, also on Ctrl-C (KeyboardInterrupt) and when the context is shut down from outside
-    (ExternalShutdownException); :data:`EXIT_BAD_PARAMETER` after printing one line
+    ``-h`` / ``--help`` among the node's own options prints :func:`node_help` and returns 0
+    without starting rclpy. ``run(node)`` runs it and may return an exit status (default:
+    spin it with :func:`make_executor` until the context shuts down). Exit status: what ``run``
+    returned, or 0, also on Ctrl-C (KeyboardInterrupt) and when the context is shut down from
+    outside (ExternalShutdownException); :data:`EXIT_BAD_PARAMETER` after printing one line
     ``<name>: invalid parameter: <error>`` on stderr when the param files or ``-p`` values are
     malformed (checked by :func:`~anfitsmc_ros.nodes.params.preflight` before rclpy reads
     them), when rclpy refuses them, or when building or running raises one of
     ``bad_parameter``, a ParameterError, a GainError or an rclpy ParameterException. Then the
     node is destroyed and rclpy shut down.
     """
+    if help_requested(args):
+        # Help only: no rclpy, no node. The node module's docstring says what it is for.
+        module = sys.modules.get(getattr(make_node, '__module__', ''), None)
+        sys.stdout.write(node_help(name, getattr(module, '__doc__', '') or ''))
+        return 0
     import rclpy
     from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException

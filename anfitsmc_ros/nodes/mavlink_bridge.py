@@ -26,7 +26,9 @@ rule: heartbeats, stream-before-mode, ACKs and retries, failsafes, signing):
   answered back in the setpoint, re-sends its last setpoint for a re-sent stamp (the controller
   is not asked again), and streams a hold setpoint before flight time starts.
 - Real time: telemetry gaps longer than 1.5 telemetry periods are counted
-  (``telemetry_late``, ``telemetry_missed`` in diagnostics and the summary).
+  (``telemetry_late``, ``telemetry_missed`` in diagnostics and the summary); each command's
+  delay after its odometry goes to the link's real-time watch, which hands the vehicle back to
+  the autopilot (``handback_action``, state ``handed_back``) when the companion cannot keep up.
 
 Parameters come from ``config/mavlink_bridge.yaml`` (the defaults) and a ``--params-file``.
 """
@@ -61,8 +63,9 @@ from anfitsmc_ros.mavlink.config import LinkConfig
 from anfitsmc_ros.mavlink.link import MavlinkLink
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from anfitsmc_ros.nodes import (EXIT_BAD_PARAMETER, cdr, float_range, integer_range,
-                                make_executor, messages)
+from anfitsmc_ros.nodes import (EXIT_BAD_PARAMETER, cdr, float_range, help_requested,
+                                integer_range, make_executor, messages, node_help)
+from anfitsmc_ros.nodes.params import NodeParameters, ParameterError, preflight
 from anfitsmc_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS
 
 NODE_NAME = 'mavlink_bridge'
@@ -103,6 +106,10 @@ PARAMETERS = (
     ('telemetry_source', S, None, 'local_position (LOCAL_POSITION_NED + ATTITUDE_QUATERNION) | '
      'odometry (331)'),
     ('telemetry_rate_hz', D, (0.0, 1000.0), 'requested with MAV_CMD_SET_MESSAGE_INTERVAL (Hz)'),
+    ('telemetry_max_age_s', D, (0.0, 60.0),
+     'a state whose position is older than its attitude by more than this (s, autopilot clock) '
+     'is not published; the commands stop (handback_action in control) and the rates are '
+     'asked for again'),
     ('stream_before_mode_s', D, (0.0, 3600.0),
      'setpoints stream this long (s) before OFFBOARD / GUIDED is asked'),
     ('mode_attempts', INT, (1, 100),
@@ -110,6 +117,21 @@ PARAMETERS = (
     ('setpoint_timeout_s', D, None,
      'setpoints older than this (s): stop forwarding, failsafe_action'),
     ('failsafe_action', S, None, 'land | hold'),
+    ('handback_action', S, None, 'land | hold: asked for when the companion cannot keep up or '
+     'the telemetry is stale (hold: PX4 AUTO.LOITER, ArduPilot LOITER / ALT_HOLD)'),
+    ('handback.enabled', B, None, 'real time: hand back when a bound below is passed'),
+    ('handback.window_s', D, (0.0, 3600.0), 'the fractions are over this much time (s)'),
+    ('handback.telemetry_gap_s', D, (0.0, 3600.0), 'no telemetry state for this long (s)'),
+    ('handback.telemetry_lag_s', D, (0.0, 3600.0),
+     'a state arriving this much (s) later behind the autopilot clock than the least lag seen'),
+    ('handback.answer_late_s', D, (0.0, 3600.0),
+     'a command later than this (s) after its odometry is a missed control period'),
+    ('handback.missed_fraction', D, (0.0, 1.0), 'missed periods over the states of the window'),
+    ('handback.lost_fraction', D, (0.0, 1.0),
+     'autopilot messages lost in the window (MAVLink sequence numbers)'),
+    ('handback.heartbeat_gap_s', D, (0.0, 3600.0), 'no autopilot heartbeat for this long (s)'),
+    ('handback.min_samples', INT, (1, 1_000_000),
+     'a fraction counts once its window holds this many samples'),
     ('heartbeat_period_s', D, None, 'companion HEARTBEAT period (s; type 18, autopilot 8)'),
     ('heartbeat_timeout_s', D, None,
      'no autopilot heartbeat this long (s, > 2 periods): link lost, streaming stops'),
@@ -159,17 +181,22 @@ def parameter_descriptor(name: str, kind: int, bounds: tuple | None,
 class MavlinkBridgeNode(Node):
     """Subscribes the controller's commands, drives the link, publishes odometry and health."""
 
-    def __init__(self) -> None:
+    def __init__(self, argv: list[str] | None = None) -> None:
         super().__init__(NODE_NAME)
         defaults_file = config_dir() / 'mavlink_bridge.yaml'
         defaults = flatten(load_param_file(defaults_file, NODE_NAME))
         unknown = set(defaults) - {entry[0] for entry in PARAMETERS}
         if unknown:
             raise ConfigError(defaults_file, sorted(unknown)[0], 'is not a bridge parameter')
+        # NodeParameters: the node's own -p wins over the files in any namespace, and every
+        # value is checked against its descriptor before the link sees it.
+        declared = NodeParameters(self, argv)
         for entry in PARAMETERS:
             if entry[0] not in defaults:
                 raise ConfigError(defaults_file, entry[0], 'is missing')
-            self.declare_parameter(entry[0], defaults[entry[0]], parameter_descriptor(*entry))
+            declared.declare(entry[0], defaults[entry[0]], parameter_descriptor(*entry))
+        declared.finish()
+        declared.log_start()
         params = unflatten({entry[0]: self._plain(self.get_parameter(entry[0]).value)
                             for entry in PARAMETERS})
         vehicle = load_vehicle(params['vehicle_file'] or None)
@@ -204,7 +231,9 @@ class MavlinkBridgeNode(Node):
         # Lockstep: every clock of the link (heartbeats, retries, stream, failsafes) is sim time.
         link_clock = (lambda: self._sim_s) if self.lockstep else time.monotonic
         self.link = MavlinkLink(config, on_state=self._on_state, on_event=self._on_event,
-                                clock=link_clock)
+                                clock=link_clock, real_time=not self.lockstep)
+        #: real time: when each odom stamp was published (monotonic s), for the answer's delay
+        self._published_s: dict[int, float] = {}
         self.create_subscription(WrenchStamped, 'cmd_wrench', self._on_wrench, COMMAND_QOS)
         self.create_subscription(QuaternionStamped, 'cmd_attitude', self._on_attitude,
                                  COMMAND_QOS)
@@ -261,6 +290,9 @@ class MavlinkBridgeNode(Node):
         if self._last_stamp_ns is not None and stamp_ns <= self._last_stamp_ns:
             stamp_ns = self._last_stamp_ns + 1
         self._last_stamp_ns = stamp_ns
+        self._published_s[stamp_ns] = now_s
+        if len(self._published_s) > companion.PAIRING_WINDOW:
+            del self._published_s[next(iter(self._published_s))]      # the oldest
         self._odom_pub.publish(messages.state_to_odometry(state, stamp_ns))
 
     def _on_lockstep_state(self, state: VehicleState, stamp_us: int) -> None:
@@ -320,6 +352,9 @@ class MavlinkBridgeNode(Node):
             return
         inputs, attitude = command
         if not self.lockstep:
+            published_s = self._published_s.pop(stamp_ns, None)
+            if published_s is not None:
+                self.link.answered(time.monotonic() - published_s)
             self.link.submit(inputs[0], inputs[1:4], attitude)
             return
         if self._stamps.epoch_us is None:
@@ -392,7 +427,8 @@ class MavlinkBridgeNode(Node):
 
         The mode refused past its attempts (or not to be asked for), signed traffic failing
         our key, the autopilot's heartbeat lost (before control: nothing to fly with; after
-        it: control is gone), or the stale-setpoint failsafe.
+        it: control is gone), the stale-setpoint failsafe, or a hand-back (stale telemetry,
+        not keeping up).
         """
         if self.link.offboard.gave_up:
             return 'offboard_refused', self.link.offboard.text
@@ -401,14 +437,15 @@ class MavlinkBridgeNode(Node):
         if state == 'signing_mismatch':
             return state, ('the autopilot signs its MAVLink frames with another key than '
                            'signing.key_file: no verified heartbeat')
-        if state in ('link_lost', 'failsafe'):
+        if state in ('link_lost', 'failsafe', 'handed_back'):
             return state, status['last_error'] or state
         return None
 
     def _publish_diagnostics(self) -> None:
         status = {**self.link.status(), **self._late, 'lockstep': self.lockstep}
         state = status['state']
-        if state in ('link_lost', 'failsafe', 'waiting_heartbeat', 'signing_mismatch'):
+        if state in ('link_lost', 'failsafe', 'handed_back', 'waiting_heartbeat',
+                     'signing_mismatch'):
             level = messages.LEVEL_ERROR if state != 'waiting_heartbeat' else messages.LEVEL_WARN
         elif any(status[key] for key in ('commands_refused', 'rejected_unsigned', 'bad_crc',
                                           'bad_signature', 'foreign_datagrams')):
@@ -419,7 +456,7 @@ class MavlinkBridgeNode(Node):
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
         array.status = [messages.diagnostic_status(
-            f'{self.get_name()}: link', level, message, status,
+            f'{self.get_fully_qualified_name()}: link', level, message, status,
             hardware_id=self.link.config.connection)]
         self._diag_pub.publish(array)
 
@@ -438,12 +475,21 @@ def _spin_quietly(executor) -> None:
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point of ``ros2 run anfitsmc_ros mavlink_bridge``."""
-    rclpy.init(args=args)
+    """Entry point of ``ros2 run anfitsmc_ros mavlink_bridge`` (``--help``: the parameters)."""
+    if help_requested(args):
+        sys.stdout.write(node_help(NODE_NAME, __doc__, [(name, text)
+                                                        for name, _, _, text in PARAMETERS]))
+        return 0
+    try:
+        preflight(sys.argv if args is None else args)
+        rclpy.init(args=args)
+    except (ParameterError, RuntimeError) as err:      # RCLError is a RuntimeError
+        print(f'{NODE_NAME}: invalid parameter: {" ".join(str(err).split())}', file=sys.stderr)
+        return EXIT_BAD_PARAMETER
     node = executor = service_executor = service_thread = None
     code = 0
     try:
-        node = MavlinkBridgeNode()
+        node = MavlinkBridgeNode(args)
         service_executor = SingleThreadedExecutor()
         service_executor.add_node(node.service_node)
         service_thread = threading.Thread(target=_spin_quietly, args=(service_executor,),
@@ -452,8 +498,8 @@ def main(args: list[str] | None = None) -> int:
         executor = make_executor()
         executor.add_node(node)
         executor.spin()
-    except (ConfigError, InvalidParameterValueException) as err:
-        print(f'{NODE_NAME}: invalid parameter: {err}', file=sys.stderr)
+    except (ConfigError, InvalidParameterValueException, ParameterError) as err:
+        print(f'{NODE_NAME}: invalid parameter: {" ".join(str(err).split())}', file=sys.stderr)
         code = EXIT_BAD_PARAMETER
     except ConnectionError as err:
         print(f'{NODE_NAME}: {err}', file=sys.stderr)
