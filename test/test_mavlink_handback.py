@@ -122,6 +122,15 @@ def test_a_telemetry_gap_and_a_growing_lag_are_late_odometry():
     assert 'arrives 0.150 s late' in watch.check(now_s)
 
 
+def test_clocks_drifting_apart_are_no_late_odometry():
+    watch = RealTimeWatch(BOUNDS)
+    for k in range(50_000):                    # 2000 s at 25 Hz, the clocks 100 ppm apart
+        now_s = k * 0.04
+        watch.heartbeat(now_s)
+        watch.state(now_s, now_s * (1.0 - 100e-6))
+    assert watch.lag_s < 0.001 and watch.check(now_s) is None
+
+
 def test_a_heartbeat_gap_and_too_few_samples():
     watch = RealTimeWatch(BOUNDS)
     watch.heartbeat(0.0)

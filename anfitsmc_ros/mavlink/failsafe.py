@@ -32,6 +32,8 @@ MavlinkLink = Any
 #: or a duplicate (a router repeating a frame), not 200 lost messages.
 _SEQ_MODULUS = 256
 _SEQ_REORDER = 128
+#: How fast (s per s) the least lag seen may creep up: 1000 ppm.
+LAG_CREEP = 1e-3
 
 
 def check_heartbeat(link: MavlinkLink, now_s: float) -> None:
@@ -168,7 +170,12 @@ class RealTimeWatch:
         self._late: deque = deque()         # times of late answers
 
     def restart(self, now_s: float) -> None:
-        """Forget the windows and gaps (control starts again); the clocks' offset is kept."""
+        """Forget the windows, gaps and the clocks' offset (control starts again).
+
+        The offset is learnt again from the stream that runs before the mode is asked for.
+        """
+        self._least_lag_s = None
+        self.lag_s = 0.0
         self._messages.clear()
         self._states.clear()
         self._late.clear()
@@ -190,8 +197,12 @@ class RealTimeWatch:
         self._messages.append((now_s, lost))
 
     def state(self, now_s: float, stamp_s: float) -> None:
-        """One state, received at ``now_s``, stamped ``stamp_s`` by the autopilot."""
+        """Count one state, received at ``now_s``, stamped ``stamp_s`` by the autopilot."""
         lag_s = now_s - stamp_s
+        if self._least_lag_s is not None and self._last_state_s is not None:
+            # The two clocks drift apart (a crystal's tens of ppm): the least lag may creep
+            # up by LAG_CREEP per second, far faster than drift, far slower than a queue.
+            self._least_lag_s += LAG_CREEP * max(now_s - self._last_state_s, 0.0)
         if self._least_lag_s is None or lag_s < self._least_lag_s:
             self._least_lag_s = lag_s
         self.lag_s = lag_s - self._least_lag_s

@@ -234,6 +234,7 @@ class MavlinkBridgeNode(Node):
                                 clock=link_clock, real_time=not self.lockstep)
         #: real time: when each odom stamp was published (monotonic s), for the answer's delay
         self._published_s: dict[int, float] = {}
+        self._published_lock = threading.Lock()
         self.create_subscription(WrenchStamped, 'cmd_wrench', self._on_wrench, COMMAND_QOS)
         self.create_subscription(QuaternionStamped, 'cmd_attitude', self._on_attitude,
                                  COMMAND_QOS)
@@ -290,9 +291,10 @@ class MavlinkBridgeNode(Node):
         if self._last_stamp_ns is not None and stamp_ns <= self._last_stamp_ns:
             stamp_ns = self._last_stamp_ns + 1
         self._last_stamp_ns = stamp_ns
-        self._published_s[stamp_ns] = now_s
-        if len(self._published_s) > companion.PAIRING_WINDOW:
-            del self._published_s[next(iter(self._published_s))]      # the oldest
+        with self._published_lock:      # the link thread writes, the executor's reads
+            self._published_s[stamp_ns] = now_s
+            if len(self._published_s) > companion.PAIRING_WINDOW:
+                del self._published_s[next(iter(self._published_s))]      # the oldest
         self._odom_pub.publish(messages.state_to_odometry(state, stamp_ns))
 
     def _on_lockstep_state(self, state: VehicleState, stamp_us: int) -> None:
@@ -352,7 +354,8 @@ class MavlinkBridgeNode(Node):
             return
         inputs, attitude = command
         if not self.lockstep:
-            published_s = self._published_s.pop(stamp_ns, None)
+            with self._published_lock:
+                published_s = self._published_s.pop(stamp_ns, None)
             if published_s is not None:
                 self.link.answered(time.monotonic() - published_s)
             self.link.submit(inputs[0], inputs[1:4], attitude)
