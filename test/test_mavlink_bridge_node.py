@@ -97,7 +97,7 @@ class StandInController:
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
-            if status.name.startswith('mavlink_bridge'):
+            if status.name == '/mavlink_bridge: link':
                 self.diagnostics.append({kv.key: kv.value for kv in status.values})
 
     def call(self, peer: RosPeer, name: str, timeout_s: float = 15.0):
@@ -209,7 +209,7 @@ def test_bridge_refuses_an_open_key_and_reports_a_signing_mismatch(ros_env, ros_
                                              durability=DurabilityPolicy.TRANSIENT_LOCAL))
     peer.node.create_subscription(
         DiagnosticArray, '/diagnostics',
-        lambda m: reports.extend(s for s in m.status if s.name.startswith('mavlink_bridge')),
+        lambda m: reports.extend(s for s in m.status if s.name == '/mavlink_bridge: link'),
         DIAGNOSTICS_QOS)
     # An autopilot that signs with another key: its heartbeats are signed, and wrong.
     other = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
