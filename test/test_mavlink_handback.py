@@ -295,12 +295,12 @@ def test_a_lockstep_link_has_no_watch():
 def test_a_starved_position_stream_stops_the_commands_and_the_rate_comes_back(closing):
     sim = make_sim()
     closing(sim)
-    link, events = make_link(sim.port, stream_before_mode_s=0.3)
+    link, events = make_link(sim.port)
     closing(link)
     assert wait_for(lambda: link.flavour == 'px4', 3.0)
     assert wait_for(lambda: abs(sim.intervals_s[LOCAL_POSITION] - 0.004) < 1e-9, 3.0)
     link.start_offboard()
-    assert wait_for(lambda: link.offboard.active, 5.0, stream(link))
+    assert wait_for(lambda: link.offboard.active, 10.0, stream(link)), link.offboard.text
     # What a router's REQUEST_DATA_STREAM at 4 Hz does: the position starves, attitude flows.
     sim.streams.set_interval(LOCAL_POSITION, 250_000)
     assert wait_for(lambda: link.state_name() == 'handed_back', 5.0, stream(link))

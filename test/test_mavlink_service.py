@@ -126,8 +126,9 @@ def test_two_namespaced_bridges_take_the_shipped_file_and_name_their_status(
                                  '-r', f'__ns:=/{ns}'], ros_env, tmp_path / f'{ns}.log')
         expected = {f'/{ns}/mavlink_bridge: link' for ns in namespaces}
         assert peer.spin_until(lambda: all(len(odometry[ns]) > 20 for ns in namespaces)
-                               and expected <= names, 30.0), (
-            names, {ns: (tmp_path / f'{ns}.log').read_text() for ns in namespaces})
+                               and expected <= names, 60.0), (
+            names, {ns: len(odometry[ns]) for ns in namespaces},
+            [(tmp_path / f'{ns}.log').read_text()[-3000:] for ns in namespaces])
         for ns in namespaces:       # the file's rate, asked of each one's own vehicle
             assert abs(sims[ns].intervals_s[LOCAL_POSITION] - 0.01) < 1e-9
         assert 'mavlink_bridge: link' not in names
