@@ -15,7 +15,10 @@ as ``stress-ng --cpu 2`` on a 2-core machine), and counts how each ended:
   stale-telemetry or real-time rule) or its stale-setpoint failsafe acted (``failsafe``), with
   the reason on /diagnostics and in its log;
 - off the helix: flown to the end, not diverged, but outside 1.5x;
-- diverged: the flight's divergence test, or any other end (a child failed, a timeout).
+- not flown: the bridge gave up before flight time started (the vehicle never left the
+  autopilot's hands: no heartbeat, the mode refused);
+- diverged: the flight's divergence test, or any other end in flight (a child failed, a
+  timeout, the link lost).
 
 The goal (docs/HARDWARE.md, "Hand-back"): none diverges. Not part of the test suite.
 """
@@ -42,8 +45,8 @@ from anfitsmc_ros.flight.mavlink_flight import BridgeGaveUp, fly_mavlink  # noqa
 from anfitsmc_ros.flight.processes import ChildFailed, child_env  # noqa: E402
 from anfitsmc_ros.mavlink.twin import run_mavlink_twin  # noqa: E402
 
-ON_HELIX, HANDED_BACK, OFF_HELIX, DIVERGED = ('on the helix', 'declared hand-back',
-                                              'off the helix', 'diverged')
+ON_HELIX, HANDED_BACK, OFF_HELIX, DIVERGED, NOT_FLOWN = (
+    'on the helix', 'declared hand-back', 'off the helix', 'diverged', 'not flown')
 #: The bridge's gave-up states that are a declared hand-back to the autopilot.
 HANDBACK_STATES = ('handed_back', 'failsafe')
 
@@ -57,7 +60,9 @@ def fly_once(scenario, path: Path, output: Path, env: dict, twin: list[float],
                              router=router)
         entry = result.metrics['anfitsmc']
     except BridgeGaveUp as err:
-        if err.state in HANDBACK_STATES and err.flying:
+        if not err.flying:
+            return NOT_FLOWN, str(err)
+        if err.state in HANDBACK_STATES:
             return HANDED_BACK, f'{err.state}: {err.reason}'
         return DIVERGED, str(err)
     except (ChildFailed, TimeoutError, KeyError) as err:
@@ -113,7 +118,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f'run {run}: {outcome}: {detail}; load average {os.getloadavg()[0]:.1f}',
                   flush=True)
     print(f'{args.runs} real-time flights, {args.load} busy loops: ' + ', '.join(
-        f'{name} {counts[name]}' for name in (ON_HELIX, HANDED_BACK, OFF_HELIX, DIVERGED)),
+        f'{name} {counts[name]}'
+        for name in (ON_HELIX, HANDED_BACK, OFF_HELIX, DIVERGED, NOT_FLOWN)),
         flush=True)
     return 1 if counts[DIVERGED] else 0
 
