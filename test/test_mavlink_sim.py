@@ -66,7 +66,8 @@ def _squared_speeds_within_limits(inputs, vehicle) -> bool:
     w2 = inputs_to_motor_speeds_sq(inputs, vehicle)
     low = vehicle.motor_speed_min_radps ** 2
     high = vehicle.motor_speed_max_radps ** 2
-    return bool(np.all(w2 >= low * (1 - 1e-9)) and np.all(w2 <= high * (1 + 1e-9)))
+    slack = 1e-9 * high         # rounding of the round trip; a rotor at its limit may be 0
+    return bool(np.all(w2 >= low - slack) and np.all(w2 <= high + slack))
 
 
 @pytest.mark.parametrize('rates_flu', [[50.0, 0.0, 0.0], [0.0, -50.0, 20.0], [30, 30, -30]])
@@ -191,7 +192,8 @@ def test_no_legal_message_crashes_the_vehicle(profile):
         for start in range(0, len(fuzz), 400):
             batch = fuzz[start:start + 400]
             ours += sum(1 for m in batch
-                        if m.get_type() == 'COMMAND_LONG' and m.target_system in (0, 1))
+                        if m.get_type() == 'COMMAND_LONG' and m.target_system in (0, 1)
+                        and m.target_component in (0, 1))
             frames = [m.pack(mav) for m in batch]
             for i in range(0, len(frames), 20):
                 peer.sendto(b''.join(frames[i:i + 20]), ('127.0.0.1', port))

@@ -29,15 +29,13 @@ ArduPilot (AC_AttitudeControl, AC_AttitudeControl_Multi, AC_PID)
     motors saturated that axis unless it unwinds. Rate setpoints (attitude ignored) slew at
     ATC_ACCEL_*_MAX and are integrated into the attitude target as ArduPilot does.
 
-Normalised torque to N*m (:func:`torque_authority_nm`) is the allocation of the firmware for
-this "+" quad with thrust linear in the motor command: PX4's pseudo-inverse with its roll/pitch
-normalisation puts ``1/sqrt(2)`` of the motor range on each of the two rotors of an axis and
-the yaw column's largest entry at 1 (``sqrt(2) d T``, ``4 k T``); ArduPilot's AP_MotorsMatrix
-scales its roll, pitch and yaw factors to 0.5 (``d T``, ``2 k T``); ``T`` is one rotor's thrust
-range, ``k`` its drag torque per newton of thrust. What the rotors can give is then the core's:
-thrust and tilt through :func:`~anfitsmc_ros.core.controllers.allocation.allocate`, the torques
-through :func:`~anfitsmc_ros.core.controllers.allocation.limit_torques` (thrust kept, the
-torques clamped: a simplification of both firmwares' desaturation, which can trade thrust).
+Normalised torque and thrust become the inputs [U1..U4] through the firmware's own mixing
+(:mod:`.mixing`): PX4's control allocator (effectiveness matrix, pseudo-inverse, sequential
+desaturation) or ArduPilot's motor matrix (factors, yaw headroom, attitude before throttle). The
+position hold turns an acceleration into an attitude and a thrust as PX4's position controller
+does: the thrust axis from the horizontal demand and gravity, tilted at most ``max_tilt_rad``, the
+thrust from the vertical demand over the cosine of the tilt. Nothing here is shared with the
+project's own controllers: it stands for the autopilot they fly.
 """
 from __future__ import annotations
 
@@ -45,18 +43,14 @@ import math
 
 import numpy as np
 
-from anfitsmc_ros.core.config import ConfigError
-from anfitsmc_ros.core.controllers.allocation import allocate, limit_torques
-from anfitsmc_ros.core.frames import (
-    euler_to_quat,
-    quat_to_rotation_matrix,
-)
-from anfitsmc_ros.core.mixer import input_limits, rotor_coefficients
+from anfitsmc_ros.core.frames import quat_to_rotation_matrix
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.core.vehicle import VehicleParams
 from anfitsmc_ros.mavlink import modes
 from anfitsmc_ros.mavlink.sim.ardupilot_loops import ArduPilotLoops
 from anfitsmc_ros.mavlink.sim.config import SimConfig
+from anfitsmc_ros.mavlink.sim.loop_math import quat_of_rotation_matrix
+from anfitsmc_ros.mavlink.sim.mixing import ArduPilotMixer, Px4Mixer, Rotors
 from anfitsmc_ros.mavlink.sim.px4_loops import Px4Loops
 
 #: The vertical acceleration (with g) the position hold never goes below, in g: no inverted
@@ -69,34 +63,11 @@ VERTICAL_FLOOR_G = 0.2
 COS_TILT_FLOOR = 0.5
 
 
-def torque_authority_nm(profile: str, vehicle: VehicleParams) -> np.ndarray:
-    """Torque (N*m, roll pitch yaw) of a normalised torque of 1 in the profile's allocation.
-
-    Parameters
-    ----------
-    profile : str
-        ``modes.PX4`` or ``modes.ARDUPILOT``.
-    vehicle : VehicleParams
-        The "+" quad of ``core.mixer``.
-
-    Returns
-    -------
-    numpy.ndarray
-        PX4: ``(sqrt(2) d T, sqrt(2) d T, 4 k T)``; ArduPilot: ``(d T, d T, 2 k T)``.
-    """
-    if vehicle.rotor_layout != 'plus':
-        # The mappings below are the firmwares' allocation for a "+" quad; an X frame's is
-        # not modelled yet, and a wrong authority would mis-scale every torque silently.
-        raise ConfigError('<vehicle>', 'vehicle.rotor_layout',
-                          f'the simulated autopilot models a "+" quad only, got '
-                          f'{vehicle.rotor_layout!r}')
-    c, d, k_nm_s2, _ = rotor_coefficients(vehicle)
-    span_n = c * (vehicle.motor_speed_max_radps ** 2 - vehicle.motor_speed_min_radps ** 2)
-    drag_m = k_nm_s2 / c
-    if profile == modes.PX4:
-        return np.array([math.sqrt(2.0) * d * span_n, math.sqrt(2.0) * d * span_n,
-                         4.0 * drag_m * span_n])
-    return np.array([d * span_n, d * span_n, 2.0 * drag_m * span_n])
+#: ArduPilot's MOT_YAW_HEADROOM default (200 of 1000): the yaw always given, whatever it costs.
+ARDUPILOT_YAW_HEADROOM = 0.2
+#: ArduPilot's ATC_THR_MIX_MAX default: in automatic flight the throttle may rise halfway from
+#: the demand towards hover to keep attitude authority.
+ARDUPILOT_THROTTLE_MIX = 0.5
 
 
 class InnerLoops:
@@ -118,16 +89,17 @@ class InnerLoops:
         self.vehicle = vehicle
         self.dt_s = 1.0 / config.rate_hz
         self.weight_n = vehicle.mass_kg * vehicle.gravity_mps2
-        limits = input_limits(vehicle)
-        self.thrust_min_n = limits['thrust_min_n']
-        self.thrust_max_n = limits['thrust_max_n']
-        self._rotor = (*rotor_coefficients(vehicle), vehicle.motor_speed_min_radps ** 2,
-                       vehicle.motor_speed_max_radps ** 2)
-        self.torque_authority_nm = torque_authority_nm(config.profile, vehicle)
+        rotors = Rotors.of_vehicle(vehicle)
+        self.thrust_min_n = float(rotors.idle_inputs()[0])
+        self.thrust_max_n = float(rotors.inputs(np.ones(rotors.count))[0])
         if config.profile == modes.PX4:
+            self.mixer = Px4Mixer(rotors)
             self.law = Px4Loops(self._firmware_params(), self.dt_s)
         else:
+            self.mixer = ArduPilotMixer(rotors, rotors.throttle(self.weight_n),
+                                        ARDUPILOT_THROTTLE_MIX, ARDUPILOT_YAW_HEADROOM)
             self.law = ArduPilotLoops(self._firmware_params(), self.dt_s)
+        self.torque_authority_nm = self.mixer.torque_authority_nm
 
     def _firmware_params(self) -> dict:
         cfg = self.config
@@ -179,12 +151,30 @@ class InnerLoops:
                  + np.asarray(cfg.velocity_gain_per_s) * (velocity_sp - st.velocity_mps))
         if landing:
             accel[2] = cfg.velocity_gain_per_s[2] * (velocity_sp[2] - st.velocity_mps[2])
+        q_desired, thrust_n = self._thrust_vector(accel, yaw_rad)
+        return self.attitude(st, q_desired, thrust_n)
+
+    def _thrust_vector(self, accel_mps2: np.ndarray, yaw_rad: float) -> tuple[np.ndarray, float]:
+        # PX4's acceleration control: the thrust axis points along (-a_xy, g) (the vertical
+        # demand does not tilt it), tilted at most max_tilt_rad; the thrust then meets the
+        # vertical demand, floored at VERTICAL_FLOOR_G (never inverted, never a free fall).
         g = self.vehicle.gravity_mps2
-        m = self.vehicle.mass_kg
-        thrust_n, roll, pitch, _, _ = allocate(
-            float(accel[0]), float(accel[1]), float(accel[2]), yaw_rad, m, g,
-            self.thrust_min_n, self.thrust_max_n, cfg.max_tilt_rad, VERTICAL_FLOOR_G * g)
-        return self.attitude(st, euler_to_quat(roll, pitch, yaw_rad), thrust_n)
+        axis = np.array([accel_mps2[0], accel_mps2[1], g])
+        axis /= np.linalg.norm(axis)
+        tilt_max = self.config.max_tilt_rad
+        if axis[2] < math.cos(tilt_max):
+            horizontal = axis[:2] / np.linalg.norm(axis[:2])
+            axis = np.array([*(math.sin(tilt_max) * horizontal), math.cos(tilt_max)])
+        vertical = max(float(accel_mps2[2]) + g, VERTICAL_FLOOR_G * g)
+        thrust_n = self.vehicle.mass_kg * vertical / axis[2]
+        thrust_n = min(max(thrust_n, self.thrust_min_n), self.thrust_max_n)
+        # PX4's bodyzToAttitude: body x is the heading's direction made normal to the axis.
+        heading_y = np.array([-math.sin(yaw_rad), math.cos(yaw_rad), 0.0])
+        body_x = np.cross(heading_y, axis)
+        body_x /= np.linalg.norm(body_x)
+        body_y = np.cross(axis, body_x)
+        rotation = np.column_stack([body_x, body_y, axis])
+        return quat_of_rotation_matrix(rotation), thrust_n
 
     def attitude(self, st: VehicleState, q_desired: np.ndarray, thrust_n: float) -> list[float]:
         """Track an attitude (ENU<-FLU) with the profile's attitude loop, then its rate loop."""
@@ -199,20 +189,14 @@ class InnerLoops:
 
     def _rate_loop(self, st: VehicleState, rates_sp: np.ndarray, thrust_n: float) -> list[float]:
         torque_norm = self.law.rate_torque(st, rates_sp)
-        inputs, saturated = self._limited(thrust_n, torque_norm * self.torque_authority_nm)
+        inputs, saturated = self.mixer.mix_inputs(thrust_n, torque_norm)
         self.law.saturation(torque_norm, saturated)
         return inputs
 
     def output(self, thrust_n: float, torque_nm) -> list[float]:
-        """``[U1..U4]`` within what the rotors can do: thrust limits, then the torques left."""
-        return self._limited(thrust_n, torque_nm)[0]
-
-    def _limited(self, thrust_n: float, torque_nm) -> tuple[list[float], np.ndarray]:
-        thrust_n = min(max(float(thrust_n), self.thrust_min_n), self.thrust_max_n)
-        roll, pitch, yaw, *saturated = limit_torques(thrust_n, float(torque_nm[0]),
-                                                     float(torque_nm[1]), float(torque_nm[2]),
-                                                     *self._rotor)
-        return [thrust_n, roll, pitch, yaw], np.array(saturated, dtype=bool)
+        """``[U1..U4]`` the firmware's mixing gives a thrust (N) and torques (N*m, FLU)."""
+        torque_norm = np.asarray(torque_nm, dtype=float) / self.torque_authority_nm
+        return self.mixer.mix_inputs(thrust_n, torque_norm)[0]
 
 
 def cos_tilt(st: VehicleState) -> float:

@@ -95,3 +95,26 @@ def rotation_vector(q: np.ndarray) -> np.ndarray:
         return np.zeros(3)
     angle = math.remainder(2.0 * math.atan2(sin_half, q[0]), 2.0 * math.pi)
     return np.asarray(q[1:]) / sin_half * angle
+
+
+def quat_of_rotation_matrix(rotation: np.ndarray) -> np.ndarray:
+    """Return the unit quaternion (w first, w >= 0) of a rotation matrix.
+
+    Shepperd's choice of the largest of the four squared components keeps the division away
+    from zero for every attitude, upside down included.
+    """
+    r = np.asarray(rotation, dtype=float)
+    trace = r[0, 0] + r[1, 1] + r[2, 2]
+    squares = (1.0 + trace, 1.0 + 2.0 * r[0, 0] - trace, 1.0 + 2.0 * r[1, 1] - trace,
+               1.0 + 2.0 * r[2, 2] - trace)
+    largest = int(np.argmax(squares))
+    s = 2.0 * math.sqrt(squares[largest])       # 4 times the largest component
+    if largest == 0:
+        q = (s / 4.0, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s)
+    elif largest == 1:
+        q = ((r[2, 1] - r[1, 2]) / s, s / 4.0, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s)
+    elif largest == 2:
+        q = ((r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, s / 4.0, (r[1, 2] + r[2, 1]) / s)
+    else:
+        q = ((r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, s / 4.0)
+    return _canonical(np.array(q))

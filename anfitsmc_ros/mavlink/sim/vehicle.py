@@ -42,6 +42,13 @@ from anfitsmc_ros.mavlink.wire import whole
 
 NS_PER_MS = 1_000_000
 DISARM_FORCE_MAGIC = 21196       # MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm
+#: ArduPilot's Quaternion::is_unit_length tolerance: an attitude target further from unit norm
+#: is ill-defined and ignored (PX4 ignores a degenerate one too: it cannot be normalised).
+UNIT_QUATERNION_TOLERANCE = 1e-3
+#: What a MAV_CMD_COMPONENT_ARM_DISARM param1 other than exactly 1 (arm) or 0 (disarm) gets:
+#: PX4's commander denies it, ArduPilot's GCS answers UNSUPPORTED.
+ARM_PARAM_REFUSAL = {modes.PX4: mavlink.MAV_RESULT_DENIED,
+                     modes.ARDUPILOT: mavlink.MAV_RESULT_UNSUPPORTED}
 #: A setpoint gap longer than this (s) starts a new stream (PX4 needs more than 2 Hz).
 STREAM_GAP_S = 0.5
 
@@ -112,6 +119,7 @@ class VehicleSim:
         self.hold_position = np.array(self.scenario.initial_state.position_m, dtype=float)
         self.hold_yaw = float(quat_to_euler(self.scenario.initial_state.quaternion_wxyz)[2])
         self.setpoint = None              # (kind, payload, receive time)
+        self._last_setpoint_good = True
         self.stream_start_s: float | None = None
         self.last_setpoint_s: float | None = None
         self.streams = StreamSchedule(config.profile, config.telemetry_rates_hz)
@@ -127,6 +135,7 @@ class VehicleSim:
         self.counters = {'setpoints': 0, 'commands': 0, 'arm_requests': 0, 'mode_requests': 0,
                          'telemetry_sent': 0, 'failsafes': 0, 'handler_errors': 0,
                          'setpoints_stale': 0, 'telemetry_resent': 0, 'lockstep_steps': 0,
+                         'setpoints_ignored': 0, 'control_errors': 0, 'commands_not_for_us': 0,
                          **{name: 0 for name in ENDPOINT_COUNTERS}}
         self.events: list[str] = []        # STATUSTEXTs sent, for tests and logs
         self.conn: Endpoint | None = None
@@ -234,9 +243,23 @@ class VehicleSim:
             self.battery.update(now_s - self._last_step_s, self.armed)
         self._last_step_s = now_s
         if self.flying:
-            inputs = self._control(now_s)
-            self.plant.step(inputs, self.period_ns)
+            self.plant.step(self._guarded_control(now_s), self.period_ns)
             self._ground_contact()
+
+    def _guarded_control(self, now_s: float) -> list[float]:
+        # A setpoint that passed the checks on arrival must still never end the vehicle: if
+        # its loops fail, it is dropped (counted, told) and the period is flown without it,
+        # as the mode's own fallback (PX4's hold, ArduPilot's GUID_TIMEOUT level hold).
+        try:
+            return self._control(now_s)
+        except (ValueError, ArithmeticError) as err:
+            if self.setpoint is None:
+                raise
+            self.counters['control_errors'] += 1
+            self._on_event({'event': 'setpoint_dropped', 'message': self.setpoint[0],
+                            'error': f'{type(err).__name__}: {err}'})
+            self.setpoint = None
+            return self._control(now_s)
 
     # --- lockstep -----------------------------------------------------------------------------
 
@@ -346,8 +369,14 @@ class VehicleSim:
         target = getattr(msg, 'target_system', self.config.system_id)
         if target not in (0, self.config.system_id):
             return
+        component = getattr(msg, 'target_component', 0)
+        if component not in (0, self.config.component_id):
+            # Another component of this system (a camera, a gimbal): PX4 and ArduPilot leave
+            # it to that component and neither execute nor acknowledge it.
+            self.counters['commands_not_for_us'] += kind in ('COMMAND_LONG', 'COMMAND_INT')
+            return
         now_s = self._clock()
-        if kind == 'COMMAND_LONG':
+        if kind in ('COMMAND_LONG', 'COMMAND_INT'):
             self._command(msg)
         elif kind == 'SET_ATTITUDE_TARGET':
             self._setpoint('attitude_target', msg, now_s)
@@ -366,16 +395,33 @@ class VehicleSim:
         if not all(math.isfinite(v) for v in values):
             self.counters['bad_frames'] += 1
             return
+        if (kind == 'attitude_target'
+                and not msg.type_mask & mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE):
+            norm = math.sqrt(sum(v * v for v in msg.q))
+            if abs(norm - 1.0) > UNIT_QUATERNION_TOLERANCE:
+                self._ignore_setpoint(f'SET_ATTITUDE_TARGET.q has norm {norm:.3g}, '
+                                      f'not 1 within {UNIT_QUATERNION_TOLERANCE:g}')
+                return
         if self.lockstep and _answered_ms(kind, msg) != self.time_boot_ms():
             # Lockstep: only the answer to this step counts (a late copy of an earlier one,
             # or a re-send, changes nothing).
             self.counters['setpoints_stale'] += 1
             return
         self.counters['setpoints'] += 1
+        self._last_setpoint_good = True
         if self.last_setpoint_s is None or now_s - self.last_setpoint_s > STREAM_GAP_S:
             self.stream_start_s = now_s     # a gap starts a new stream (PX4 needs > 2 Hz)
         self.last_setpoint_s = now_s
         self.setpoint = (kind, msg, now_s)
+
+    def _ignore_setpoint(self, reason: str) -> None:
+        # Ignored as the firmwares ignore it: the last good setpoint (or the mode's fallback)
+        # flies on. Told once per run of bad setpoints, counted every time.
+        first = self.counters['setpoints_ignored'] == 0 or self._last_setpoint_good
+        self.counters['setpoints_ignored'] += 1
+        self._last_setpoint_good = False
+        if first:
+            self._on_event({'event': 'setpoint_ignored', 'reason': reason})
 
     # --- commands -----------------------------------------------------------------------------
 
@@ -389,7 +435,13 @@ class VehicleSim:
         cmd = msg.command
         if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             self.counters['arm_requests'] += 1
-            self._ack(msg, self._arm(msg.param1 > 0.5, whole(msg.param2) == DISARM_FORCE_MAGIC))
+            if msg.param1 not in (0.0, 1.0):      # NaN, 2, 1e38, inf: neither arm nor disarm
+                self._statustext(f'Arm/disarm refused: param1 {msg.param1} is not 1 or 0',
+                                 mavlink.MAV_SEVERITY_CRITICAL)
+                self._ack(msg, ARM_PARAM_REFUSAL[self.config.profile])
+                return
+            self._ack(msg, self._arm(msg.param1 == 1.0,
+                                     whole(msg.param2) == DISARM_FORCE_MAGIC))
         elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
             self.counters['mode_requests'] += 1
             self._ack(msg, self._set_mode(msg))
