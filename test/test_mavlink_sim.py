@@ -265,3 +265,43 @@ def test_handler_errors_print_as_json_lines(capsys):
     print_event({'event': 'handler_error', 'message': 'COMMAND_LONG', 'error': 'E: x'})
     assert json.loads(capsys.readouterr().out) == {'event': 'handler_error',
                                                    'message': 'COMMAND_LONG', 'error': 'E: x'}
+
+
+def _start_vehicle(ros_env) -> tuple[subprocess.Popen, dict]:
+    proc = subprocess.Popen([sys.executable, '-m', 'anfitsmc_ros.mavlink.vehicle_sim',
+                             '--connection', 'udpin:127.0.0.1:0'], env=ros_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return proc, json.loads(proc.stdout.readline())
+
+
+def test_cli_warms_its_kernels_before_the_loop_and_says_so_first(ros_env):
+    proc, listening = _start_vehicle(ros_env)
+    try:
+        assert listening['event'] == 'listening'
+        assert listening['kernels_ready_s'] >= 0.0      # measured before the socket opened
+        first = proc.stderr.readline()
+        assert first.startswith(f'{NODE}: loading the compiled plant') and ' s ' in first
+        assert proc.stderr.readline().startswith(f'{NODE}: kernels ready in ')
+    finally:
+        proc.kill()
+        proc.communicate(timeout=60)
+
+
+def test_cli_writes_its_stopped_event_on_sigterm(ros_env):
+    proc, listening = _start_vehicle(ros_env)
+    assert listening['event'] == 'listening'
+    proc.terminate()
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    stopped = json.loads(out.splitlines()[-1])
+    assert stopped['event'] == 'stopped' and 'commands' in stopped
+
+
+def test_warm_up_flies_the_plant_before_any_heartbeat(monkeypatch):
+    from anfitsmc_ros.mavlink.sim import vehicle as vehicle_module
+    stepped = []
+    real_step = vehicle_module.Plant.step
+    monkeypatch.setattr(vehicle_module.Plant, 'step',
+                        lambda plant, *a, **k: (stepped.append(1), real_step(plant, *a, **k))[1])
+    vehicle_module.warm_up(SimConfig.from_params(sim_params(connection='udpin:127.0.0.1:0')))
+    assert len(stepped) == 3       # the compiled plant has run: the first arm cannot compile it

@@ -5,20 +5,28 @@
 Run it with ``mavlink_vehicle_sim --ros-args --params-file config/vehicle_sim.yaml`` (as
 ``ros2 run`` and ``fly`` do) or ``python -m anfitsmc_ros.mavlink.vehicle_sim --connection
 udpin:127.0.0.1:14540``. It prints one JSON line ``{"event": "listening", "port": N}`` once its
-socket is open, and ``{"event": "stopped", ...counters}`` at exit.
+socket is open (after its kernels are compiled or loaded: ``kernels_ready_s``), and ``{"event":
+"stopped", ...counters}`` at exit, on Ctrl-C and SIGTERM alike.
 """
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import time
 from pathlib import Path
 
 from anfitsmc_ros.core.config import ConfigError, config_dir, load_param_file
 from anfitsmc_ros.core.events import LISTENING, STOPPED, emit_event
 from anfitsmc_ros.mavlink.modes import PROFILES
 from anfitsmc_ros.mavlink.sim import SimConfig, VehicleSim
+from anfitsmc_ros.mavlink.sim.vehicle import warm_up
 
 NODE_NAME = 'mavlink_vehicle_sim'
+#: What the first log line promises: loading the compiled kernels from the cache takes about a
+#: second; compiling them after a change of the core's sources takes this long on a busy 2-core
+#: machine (measured 95 s at load 5-9).
+COLD_COMPILE_ESTIMATE_S = 100
 
 
 def parser() -> argparse.ArgumentParser:
@@ -48,18 +56,31 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """``mavlink_vehicle_sim``: run the simulated vehicle until Ctrl-C (or ``--duration``)."""
     args = parser().parse_args(sys.argv[1:] if argv is None else argv)
+    # Said first: a peer waiting for the first heartbeat must know why it does not come yet.
+    print(f'{NODE_NAME}: loading the compiled plant and autopilot before the first heartbeat '
+          f'(about 1 s from the kernel cache; up to about {COLD_COMPILE_ESTIMATE_S} s to '
+          f'compile after a change of the core)', file=sys.stderr, flush=True)
     path = Path(args.params_file) if args.params_file else config_dir() / 'vehicle_sim.yaml'
     try:
         params = load_param_file(path, NODE_NAME)
         for key in ('connection', 'profile', 'scenario'):
             if getattr(args, key):
                 params[key] = getattr(args, key)
-        sim = VehicleSim(SimConfig.from_params(params, str(path)), lockstep=args.lockstep)
+        config = SimConfig.from_params(params, str(path))
+        started_s = time.monotonic()
+        warm_up(config)
+        ready_s = time.monotonic() - started_s
+        sim = VehicleSim(config, lockstep=args.lockstep)
         port = sim.open()
     except (ConfigError, OSError, ValueError) as err:
         print(f'{NODE_NAME}: {err}', file=sys.stderr)
         return 2
-    emit_event(LISTENING, {'port': port, 'profile': sim.config.profile})
+    print(f'{NODE_NAME}: kernels ready in {ready_s:.1f} s', file=sys.stderr, flush=True)
+    # SIGTERM (a supervisor, ``fly`` shutting down) ends the loop as Ctrl-C does, so the
+    # counters of the run are still written.
+    signal.signal(signal.SIGTERM, lambda _signum, _frame: sim.request_stop())
+    emit_event(LISTENING, {'port': port, 'profile': sim.config.profile,
+                           'kernels_ready_s': round(ready_s, 3)})
     try:
         if args.lockstep:
             sim.run_lockstep(args.duration, args.resend_s)

@@ -140,6 +140,7 @@ class VehicleSim:
         self.events: list[str] = []        # STATUSTEXTs sent, for tests and logs
         self.conn: Endpoint | None = None
         self._running = False
+        self._stop_requested = False
         self._thread = None
         self.lock = threading.Lock()
 
@@ -184,6 +185,14 @@ class VehicleSim:
         self._thread = threading.Thread(target=self.run, name='vehicle-sim', daemon=True)
         self._thread.start()
 
+    def request_stop(self) -> None:
+        """Make :meth:`run` / :meth:`run_lockstep` return after the present period (a signal).
+
+        Kept if it comes before the loop starts: a stop asked for is never forgotten.
+        """
+        self._stop_requested = True
+        self._running = False
+
     def stop(self) -> None:
         """Stop the background thread and close the endpoint."""
         self._running = False
@@ -194,7 +203,7 @@ class VehicleSim:
 
     def run(self, duration_s: float | None = None) -> None:
         """Step at ``rate_hz`` on the wall clock until stopped (or ``duration_s``)."""
-        self._running = True
+        self._running = not self._stop_requested
         period_s = self.period_ns / NS_PER_S
         start = self._clock()
         next_s = start
@@ -319,7 +328,7 @@ class VehicleSim:
         flies the period. A wait longer than ``resend_s`` (wall clock: a lost datagram, a
         companion not listening yet) sends the same bytes again, as often as needed.
         """
-        self._running = True
+        self._running = not self._stop_requested
         end_ns = None if duration_s is None else int(round(duration_s * NS_PER_S))
         while self._running:
             with self.lock:
@@ -648,6 +657,23 @@ class VehicleSim:
             for mid in due:                      # position before attitude: see config.py
                 self._send(requests.stream_message(self, mid, st, t_ms))
                 self.counters['telemetry_sent'] += 1
+
+
+def warm_up(config: SimConfig, vehicle: VehicleParams | None = None) -> None:
+    """Fly a scratch copy of the vehicle a few periods, so its kernels compile (or load) now.
+
+    numba compiles a kernel at its first call: without this, the first arm would compile the
+    plant inside the loop, with no heartbeat for as long as that takes. Nothing is sent; the
+    scratch vehicle has no endpoint.
+    """
+    scratch = VehicleSim(config, vehicle, clock=lambda: 0.0, on_event=lambda _event: None)
+    scratch._statustext = lambda text, severity=0: None
+    scratch._arm(True, False)
+    for _ in range(3):
+        scratch.advance(0.0)
+    state = scratch.state()
+    for msg_id in scratch.intervals_s:
+        requests.stream_message(scratch, msg_id, state, 0)
 
 
 def _answered_ms(kind: str, msg) -> int:
