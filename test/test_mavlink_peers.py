@@ -94,6 +94,11 @@ async def mavsdk_flight(port: int) -> dict:
         seen['in_air_before'] = (await first(tel.in_air()))
         seen['mode_before'] = await first(tel.flight_mode())
         seen['armable'] = (await first(tel.health(), lambda h: h.is_armable)).is_armable
+        # Parameters: a REAL32 read, written and read back; an INT32 (PX4 bytewise) read.
+        seen['xy_p'] = await drone.param.get_param_float('MPC_XY_P')
+        await drone.param.set_param_float('MPC_XY_P', 1.25)
+        seen['xy_p_set'] = await drone.param.get_param_float('MPC_XY_P')
+        seen['loss_action'] = await drone.param.get_param_int('COM_OBL_RC_ACT')
         await drone.action.arm()
         await first(tel.armed(), lambda armed: armed)
         try:                                       # MAVSDK's own rule: no setpoint yet
@@ -133,6 +138,8 @@ def test_mavsdk_flies_the_px4_profile_offboard(vehicle):
     assert seen['home'].absolute_altitude_m == pytest.approx(488.0, abs=0.01)
     assert seen['attitude'].yaw_deg == pytest.approx(90.0, abs=1.0)     # ENU yaw 0 = east
     assert 14.0 < seen['battery'].voltage_v < 16.9 and seen['armable']
+    assert seen['xy_p'] > 0.0 and seen['xy_p_set'] == pytest.approx(1.25)
+    assert seen['loss_action'] == 4                    # COM_OBL_RC_ACT Land (vehicle_sim.yaml)
     assert seen['mode_before'].name == 'POSCTL' and seen['in_air_before'] is False  # disarmed
     assert seen['start_without_setpoint'] == 'NO_SETPOINT_SET'
     assert seen['start_at_once'] != 'accepted'         # refused by the vehicle: too soon

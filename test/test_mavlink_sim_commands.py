@@ -17,7 +17,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from anfitsmc_ros.mavlink import modes
 from anfitsmc_ros.mavlink.sim import VehicleSim
 import test_mavlink_sim_protocol as protocol
-from test_mavlink_sim_protocol import Rig, arm, set_mode
+from test_mavlink_sim_protocol import STEP_S, Rig, arm, set_mode
 
 ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
 rig = protocol.rig                     # the fixture: a vehicle on a fake clock and a GCS
@@ -134,3 +134,35 @@ def test_a_setpoint_failing_in_the_loops_is_dropped_and_the_vehicle_flies_on(rig
     assert r.sim.counters['control_errors'] == 1 and r.sim.setpoint is None
     assert [e['event'] for e in events] == ['setpoint_dropped'] and 'boom' in events[0]['error']
     assert r.sim.armed and np.all(np.isfinite(r.sim.state().position_m))
+
+
+def test_ardupilot_streams_what_dronekit_waits_for(rig):
+    r = rig(profile='ardupilot')
+    r.send(mavlink.MAVLink_request_data_stream_message(1, 1, mavlink.MAV_DATA_STREAM_ALL, 4, 1))
+    r.run(STEP_S * 10)
+    r.clear()
+    r.run(2.0)
+    (gps, *_) = r.of('GPS_RAW_INT')
+    assert gps.fix_type == mavlink.GPS_FIX_TYPE_3D_FIX and gps.satellites_visible > 0
+    (hud, *_) = r.of('VFR_HUD')
+    assert hud.heading == 90                      # ENU yaw 0 faces east
+    assert len(r.of('GPS_RAW_INT')) == len(r.of('VFR_HUD')) == 8
+
+
+def test_ardupilot_guided_takeoff_climbs_to_param7_and_needs_arming(rig):
+    r = rig(profile='ardupilot', scenario='hover')
+    takeoff = mavlink.MAV_CMD_NAV_TAKEOFF
+    assert set_mode(r, modes.APM_GUIDED) == mavlink.MAV_RESULT_ACCEPTED
+    r.command(takeoff, 0, 0, 0, 0, 0, 0, 2.0)
+    r.settle()
+    assert r.acks(takeoff) == [mavlink.MAV_RESULT_FAILED]          # not armed
+    assert arm(r) == mavlink.MAV_RESULT_ACCEPTED
+    r.send(mavlink.MAVLink_command_int_message(1, 1, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                               takeoff, 0, 0, 0.0, 0.0, 0.0, 0.0, 0, 0, 2.0))
+    r.settle()
+    assert r.acks(takeoff)[-1] == mavlink.MAV_RESULT_ACCEPTED
+    r.run(8.0)
+    assert float(r.sim.state().position_m[2]) == pytest.approx(
+        r.sim.config.ground_z_m + 2.0, abs=0.05)
+    assert set_mode(r, modes.APM_LAND) == mavlink.MAV_RESULT_ACCEPTED
+    protocol.wait_answer(r, lambda: not r.sim.armed, max_s=15.0)

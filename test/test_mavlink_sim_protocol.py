@@ -162,8 +162,8 @@ def test_set_message_interval_sets_default_and_off(rig):
     r.clear()
     r.run(1.0)
     assert len(r.of('ATTITUDE')) == 100
-    r.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, 1e5)
-    r.settle()
+    r.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE, 1e5)
+    r.settle()                                     # a message it never sends
     assert r.acks(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL)[-1] == mavlink.MAV_RESULT_DENIED
 
 
@@ -191,6 +191,11 @@ def test_request_message_and_home_position_answer_once(rig):
     assert gpi.relative_alt == round(float(start_m[2]) * 1000)
     assert gpi.alt == round((cfg.home_alt_m + float(start_m[2])) * 1000)
     r.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT)
+    r.settle()
+    r.run(0.2)
+    (gps,) = r.of('GPS_RAW_INT')                   # a 3D fix where the vehicle is
+    assert gps.fix_type == mavlink.GPS_FIX_TYPE_3D_FIX and gps.lat == gpi.lat
+    r.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE)
     r.settle()
     assert r.acks(mavlink.MAV_CMD_REQUEST_MESSAGE)[-1] == mavlink.MAV_RESULT_UNSUPPORTED
     r.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
@@ -226,8 +231,8 @@ def test_param_list_sends_every_parameter_with_index_and_count(rig, profile):
         assert {'GUID_OPTIONS', 'GUID_TIMEOUT', 'ATC_ANGLE_BOOST', 'MOT_THST_HOVER',
                 'ANGLE_MAX', 'ATC_RAT_RLL_P'} <= names
         assert _values(r)['ATC_ANGLE_BOOST'].param_type == mavlink.MAV_PARAM_TYPE_INT8
-        assert _values(r)['ANGLE_MAX'].param_value == pytest.approx(
-            math.degrees(r.sim.config.max_tilt_rad) * 100.0, rel=1e-6)
+        assert _values(r)['ANGLE_MAX'].param_value == round(      # an INT16: whole cdeg
+            math.degrees(r.sim.config.max_tilt_rad) * 100.0)
 
 
 def test_param_table_follows_the_config_fields():
@@ -281,7 +286,7 @@ def test_param_read_by_name_and_by_index(rig):
     assert values[1].param_id == param_table(r.sim.config, 'ardupilot')[0].name
 
 
-def test_param_set_echoes_changes_the_vehicle_and_refuses_a_wrong_type(rig):
+def test_param_set_echoes_changes_the_vehicle_and_takes_real32_as_ardupilot_does(rig):
     r = rig(profile='ardupilot', guid_options=8)
     real32, int32 = mavlink.MAV_PARAM_TYPE_REAL32, mavlink.MAV_PARAM_TYPE_INT32
     r.send(mavlink.MAVLink_param_set_message(1, 1, b'GUID_OPTIONS', 0.0, int32))
@@ -290,21 +295,36 @@ def test_param_set_echoes_changes_the_vehicle_and_refuses_a_wrong_type(rig):
     assert (echo.param_id, echo.param_value, echo.param_type) == ('GUID_OPTIONS', 0.0, int32)
     assert r.sim.config.guid_options == 0          # the climb-rate semantics are on now
     r.clear()
-    r.send(mavlink.MAVLink_param_set_message(1, 1, b'GUID_OPTIONS', 8.0, real32))   # wrong type
+    # ArduPilot sets by the parameter's own type (DroneKit always sends REAL32).
+    r.send(mavlink.MAVLink_param_set_message(1, 1, b'GUID_OPTIONS', 8.0, real32))
     r.send(mavlink.MAVLink_param_set_message(1, 1, b'MOT_THST_HOVER', 2.0, real32))  # > 0.95
     r.send(mavlink.MAVLink_param_set_message(1, 1, b'MOT_THST_HOVER', math.nan, real32))
     r.send(mavlink.MAVLink_param_set_message(1, 1, b'ATC_RAT_RLL_P', 0.2, real32))
     r.send(mavlink.MAVLink_param_set_message(1, 1, b'ATC_RATE_FF_ENAB', 2.0, real32))  # > 1
     r.run(0.2)
     echoes = [(m.param_id, m.param_value) for m in r.of('PARAM_VALUE')]
-    assert echoes == [('GUID_OPTIONS', 0.0), ('MOT_THST_HOVER', 0.5), ('MOT_THST_HOVER', 0.5),
+    assert echoes == [('GUID_OPTIONS', 8.0), ('MOT_THST_HOVER', 0.5), ('MOT_THST_HOVER', 0.5),
                       ('ATC_RAT_RLL_P', pytest.approx(0.2)), ('ATC_RATE_FF_ENAB', 1.0)]
-    assert r.sim.config.guid_options == 0 and r.sim.config.hover_thrust == 0.5
+    assert r.sim.config.guid_options == 8 and r.sim.config.hover_thrust == 0.5
     gain = struct.unpack('<f', struct.pack('<f', 0.2))[0]      # 0.2 as the float32 sent
     assert r.sim.config.ardupilot['ATC_RAT_RLL_P'] == gain
     assert r.sim.loops.law.kp[0] == gain                 # the loop flies the new gain now
     assert r.sim.config.ardupilot['ATC_RATE_FF_ENAB'] == 1.0
-    assert len([m for m in r.of('STATUSTEXT') if 'type mismatch' in m.text]) == 1
+    # An INT16 goes out whole, and what was read can be written back (as REAL32 too).
+    r.clear()
+    r.send(mavlink.MAVLink_param_request_read_message(1, 1, b'ANGLE_MAX', -1))
+    r.run(0.2)
+    (angle,) = r.of('PARAM_VALUE')
+    assert angle.param_type == mavlink.MAV_PARAM_TYPE_INT16
+    assert angle.param_value == round(angle.param_value) == round(
+        math.degrees(r.sim.config.max_tilt_rad) * 100.0)
+    r.clear()
+    r.send(mavlink.MAVLink_param_set_message(1, 1, b'ANGLE_MAX', angle.param_value, real32))
+    r.send(mavlink.MAVLink_param_set_message(1, 1, b'ANGLE_MAX', 2999.995, real32))
+    r.run(0.2)
+    assert [m.param_value for m in r.of('PARAM_VALUE')] == [angle.param_value, 3000.0]
+    assert r.sim.config.max_tilt_rad == pytest.approx(math.radians(30.0))
+    assert not [m for m in r.of('STATUSTEXT') if 'ANGLE_MAX' in m.text]
 
 
 def test_px4_integer_parameters_are_bytewise_int32(rig):
@@ -319,6 +339,11 @@ def test_px4_integer_parameters_are_bytewise_int32(rig):
     r.send(mavlink.MAVLink_param_set_message(1, 1, b'COM_OBL_RC_ACT', hold, int32))
     r.run(0.2)
     assert r.sim.config.offboard_loss_action == 'hold'
+    r.send(mavlink.MAVLink_param_set_message(1, 1, b'COM_OBL_RC_ACT', 4.0,
+                                             mavlink.MAV_PARAM_TYPE_REAL32))   # PX4: by type
+    r.run(0.2)
+    assert r.sim.config.offboard_loss_action == 'hold'
+    assert len([m for m in r.of('STATUSTEXT') if 'type mismatch' in m.text]) == 1
     r.send(mavlink.MAVLink_param_set_message(1, 1, b'MPC_XY_P', 1.5,
                                              mavlink.MAV_PARAM_TYPE_REAL32))
     r.run(0.2)

@@ -10,15 +10,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from pymavlink.dialects.v20 import common as mavlink
+from pymavlink.dialects.v20 import ardupilotmega
 
 from anfitsmc_ros.core.config import ConfigError, ParamReader, dataclass_defaults
 from anfitsmc_ros.mavlink import modes
 
 #: The messages the vehicle can stream, in the order it sends them when several are due at once
 #: (position before attitude: the bridge pairs each attitude with the latest position).
-TELEMETRY_IDS = {name: getattr(mavlink, f'MAVLINK_MSG_ID_{name}') for name in (
-    'SYS_STATUS', 'EXTENDED_SYS_STATE', 'HOME_POSITION', 'BATTERY_STATUS', 'GLOBAL_POSITION_INT',
+#: EKF_STATUS_REPORT is ArduPilot's own (its dialect); the others are common messages.
+TELEMETRY_IDS = {name: getattr(ardupilotmega, f'MAVLINK_MSG_ID_{name}') for name in (
+    'SYS_STATUS', 'GPS_RAW_INT', 'EKF_STATUS_REPORT', 'EXTENDED_SYS_STATE', 'HOME_POSITION',
+    'BATTERY_STATUS', 'VFR_HUD', 'GLOBAL_POSITION_INT',
     'LOCAL_POSITION_NED', 'ODOMETRY', 'ATTITUDE', 'ATTITUDE_QUATERNION')}
 
 #: PX4 mc_att_control and mc_rate_control (v1.14+ defaults; gains in normalised torque per

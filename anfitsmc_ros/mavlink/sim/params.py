@@ -167,6 +167,10 @@ def _field_spec(item, profile: str):
     return per_profile[profile], unit
 
 
+#: What ArduPilot's AP_Param::set_float adds before truncating a value for an integer parameter.
+ARDUPILOT_INTEGER_ROUNDING = 0.01
+
+
 def encode(profile: str, mav_type: int, value: float) -> float:
     """Encode a value as PARAM_VALUE.param_value: PX4 integers bytewise, else a C cast."""
     if profile == modes.PX4 and mav_type in INTEGER_TYPES:
@@ -252,8 +256,11 @@ class ParamServer:
         return next((i for i, p in enumerate(table) if p.name == name), None)
 
     def _send_value(self, param: Param, index: int, count: int) -> None:
+        value = self.value(param)
+        if param.mav_type in INTEGER_TYPES:
+            value = round(value)    # the firmware holds an integer: ANGLE_MAX 3438, not 3437.75
         self._send(mavlink.MAVLink_param_value_message(
-            param.name.encode(), encode(self.profile, param.mav_type, self.value(param)),
+            param.name.encode(), encode(self.profile, param.mav_type, value),
             param.mav_type, count, index))
 
     def _set(self, msg) -> None:
@@ -268,13 +275,23 @@ class ParamServer:
         self._send_value(param, index, len(table))
 
     def _apply(self, param: Param, msg) -> str:
-        if msg.param_type != param.mav_type:
-            return 'type mismatch'
-        value = decode(self.profile, param.mav_type, msg.param_value)
-        if not math.isfinite(value):
-            return 'not a finite value'
-        if param.mav_type in INTEGER_TYPES and value != round(value):
-            return 'not an integer'
+        if self.profile == modes.ARDUPILOT:
+            # ArduPilot sets a parameter by its own type whatever PARAM_SET.param_type says
+            # (DroneKit always sends REAL32), an integer one as its set_float does: the value
+            # plus 0.01, truncated.
+            value = float(msg.param_value)
+            if not math.isfinite(value):
+                return 'not a finite value'
+            if param.mav_type in INTEGER_TYPES:
+                value = float(math.trunc(value + ARDUPILOT_INTEGER_ROUNDING))
+        else:
+            if msg.param_type != param.mav_type:
+                return 'type mismatch'
+            value = decode(self.profile, param.mav_type, msg.param_value)
+            if not math.isfinite(value):
+                return 'not a finite value'
+            if param.mav_type in INTEGER_TYPES and value != round(value):
+                return 'not an integer'
         current = getattr(self.config, param.field)
         if param.key is not None:
             new = {**current, param.key: value}     # a new dict: the config's is not touched

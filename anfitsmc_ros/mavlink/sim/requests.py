@@ -83,6 +83,13 @@ def stream_message(sim, msg_id: int, st, t_ms: int):
         return telemetry.sys_status(sim.battery, cfg.position_estimate)
     if msg_id == mavlink.MAVLINK_MSG_ID_BATTERY_STATUS:
         return telemetry.battery_status(sim.battery)
+    if msg_id == mavlink.MAVLINK_MSG_ID_GPS_RAW_INT:
+        return telemetry.gps_raw_int(st, t_ms, home, cfg.position_estimate)
+    if msg_id == mavlink.MAVLINK_MSG_ID_VFR_HUD:
+        hover_pct = int(round(100.0 * cfg.hover_thrust)) if sim.armed else 0
+        return telemetry.vfr_hud(st, home, hover_pct)
+    if msg_id == TELEMETRY_IDS['EKF_STATUS_REPORT']:
+        return telemetry.ekf_status_report(cfg.position_estimate)
     if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
         return mavlink.MAVLink_autopilot_version_message(
             CAPABILITIES | PARAM_ENCODING[cfg.profile], 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,

@@ -9,8 +9,9 @@ Default rates (Hz) are each firmware's on a companion link:
   ODOMETRY 30, ATTITUDE 100, ATTITUDE_QUATERNION 50.
 - ArduPilot Copter: every ``SRn_*`` stream group defaults to 0 (``GCS_MAVLink_Parameters.cpp``):
   nothing but HEARTBEAT until a ground station asks, with REQUEST_DATA_STREAM (a group: EXT_STAT
-  = SYS_STATUS, POSITION = GLOBAL_POSITION_INT + LOCAL_POSITION_NED, EXTRA1 = ATTITUDE, EXTRA3 =
-  BATTERY_STATUS) or SET_MESSAGE_INTERVAL (one message).
+  = SYS_STATUS + GPS_RAW_INT, POSITION = GLOBAL_POSITION_INT + LOCAL_POSITION_NED, EXTRA1 =
+  ATTITUDE, EXTRA2 = VFR_HUD, EXTRA3 = BATTERY_STATUS + EKF_STATUS_REPORT) or
+  SET_MESSAGE_INTERVAL (one message).
 
 ``telemetry_rates_hz`` of config/vehicle_sim.yaml replaces some of these defaults. The schedule
 runs on the time it is given (``now_s``), never on a clock of its own, so a lockstep loop can
@@ -32,10 +33,11 @@ DEFAULT_RATES_HZ = {
 }
 #: ArduPilot's stream groups (REQUEST_DATA_STREAM.req_stream_id) -> the messages modelled in each.
 ARDUPILOT_DATA_STREAMS = {
-    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: ('SYS_STATUS',),
+    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: ('SYS_STATUS', 'GPS_RAW_INT'),
     mavlink.MAV_DATA_STREAM_POSITION: ('GLOBAL_POSITION_INT', 'LOCAL_POSITION_NED'),
     mavlink.MAV_DATA_STREAM_EXTRA1: ('ATTITUDE',),
-    mavlink.MAV_DATA_STREAM_EXTRA3: ('BATTERY_STATUS',),
+    mavlink.MAV_DATA_STREAM_EXTRA2: ('VFR_HUD',),
+    mavlink.MAV_DATA_STREAM_EXTRA3: ('BATTERY_STATUS', 'EKF_STATUS_REPORT'),
 }
 ARDUPILOT_DATA_STREAMS[mavlink.MAV_DATA_STREAM_ALL] = tuple(
     name for names in ARDUPILOT_DATA_STREAMS.values() for name in names)

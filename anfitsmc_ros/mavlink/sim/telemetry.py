@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from pymavlink.dialects.v20 import common as mavlink
+from pymavlink.dialects.v20 import ardupilotmega, common as mavlink
 
 from anfitsmc_ros.core.frames import quat_to_rotation_matrix
 from anfitsmc_ros.core.types import VehicleState
@@ -138,3 +138,47 @@ def battery_status(battery):
         0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767, cells,
         int(round(battery.current_a * 100.0)), int(round(battery.consumed_mah)), -1,
         int(round(battery.remaining_pct)))
+
+
+#: GPS_RAW_INT of a healthy receiver: a 3D fix, 1 m horizontal and vertical dilution (cm).
+GPS_FIX = mavlink.GPS_FIX_TYPE_3D_FIX
+GPS_DILUTION_CM = 100
+GPS_SATELLITES = 12
+#: EKF_STATUS_REPORT flags of an EKF with a position estimate (what DroneKit's is_armable and
+#: ArduPilot's GUIDED need); without one only the attitude and vertical estimates are good.
+EKF_POSITION_FLAGS = (ardupilotmega.EKF_ATTITUDE | ardupilotmega.EKF_VELOCITY_HORIZ
+                      | ardupilotmega.EKF_VELOCITY_VERT | ardupilotmega.EKF_POS_HORIZ_REL
+                      | ardupilotmega.EKF_POS_HORIZ_ABS | ardupilotmega.EKF_POS_VERT_ABS
+                      | ardupilotmega.EKF_PRED_POS_HORIZ_REL
+                      | ardupilotmega.EKF_PRED_POS_HORIZ_ABS)
+EKF_ATTITUDE_FLAGS = (ardupilotmega.EKF_ATTITUDE | ardupilotmega.EKF_VELOCITY_VERT
+                      | ardupilotmega.EKF_POS_VERT_ABS | ardupilotmega.EKF_CONST_POS_MODE)
+
+
+def gps_raw_int(st: VehicleState, t_ms: int, home: tuple, position_estimate: bool):
+    """GPS_RAW_INT: the state's position as a receiver reports it (no fix without a position)."""
+    lat, lon, alt = enu_to_geodetic(st.position_m, home)
+    north, east = float(st.velocity_mps[1]), float(st.velocity_mps[0])
+    speed_cms = int(round(math.hypot(north, east) * 100.0))
+    course_cdeg = int(round(math.degrees(math.atan2(east, north)) * 100.0)) % 36000
+    fix = GPS_FIX if position_estimate else mavlink.GPS_FIX_TYPE_NO_FIX
+    return mavlink.MAVLink_gps_raw_int_message(
+        t_ms * 1000, fix, int(round(lat * 1e7)), int(round(lon * 1e7)),
+        int(round(alt * 1000.0)), GPS_DILUTION_CM, GPS_DILUTION_CM, speed_cms, course_cdeg,
+        GPS_SATELLITES if position_estimate else 0)
+
+
+def vfr_hud(st: VehicleState, home: tuple, throttle_pct: int):
+    """VFR_HUD: ground speed, heading (deg), throttle (%), altitude AMSL and climb rate."""
+    north, east = _heading_ne(st)
+    heading_deg = int(round(math.degrees(math.atan2(east, north)))) % 360
+    speed = math.hypot(float(st.velocity_mps[0]), float(st.velocity_mps[1]))
+    _, _, alt = enu_to_geodetic(st.position_m, home)
+    return mavlink.MAVLink_vfr_hud_message(speed, speed, heading_deg, throttle_pct, alt,
+                                           float(st.velocity_mps[2]))
+
+
+def ekf_status_report(position_estimate: bool):
+    """EKF_STATUS_REPORT (ArduPilot): healthy flags, small variances."""
+    flags = EKF_POSITION_FLAGS if position_estimate else EKF_ATTITUDE_FLAGS
+    return ardupilotmega.MAVLink_ekf_status_report_message(flags, 0.1, 0.1, 0.1, 0.1, 0.0)

@@ -119,6 +119,8 @@ class VehicleSim:
         self.hold_position = np.array(self.scenario.initial_state.position_m, dtype=float)
         self.hold_yaw = float(quat_to_euler(self.scenario.initial_state.quaternion_wxyz)[2])
         self.setpoint = None              # (kind, payload, receive time)
+        #: ArduPilot GUIDED: the position a MAV_CMD_NAV_TAKEOFF climbs to (None: none asked)
+        self.guided_target_m: np.ndarray | None = None
         self._last_setpoint_good = True
         self.stream_start_s: float | None = None
         self.last_setpoint_s: float | None = None
@@ -422,6 +424,7 @@ class VehicleSim:
             self.stream_start_s = now_s     # a gap starts a new stream (PX4 needs > 2 Hz)
         self.last_setpoint_s = now_s
         self.setpoint = (kind, msg, now_s)
+        self.guided_target_m = None      # an attitude target takes over from a takeoff
 
     def _ignore_setpoint(self, reason: str) -> None:
         # Ignored as the firmwares ignore it: the last good setpoint (or the mode's fallback)
@@ -454,6 +457,9 @@ class VehicleSim:
         elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
             self.counters['mode_requests'] += 1
             self._ack(msg, self._set_mode(msg))
+        elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF and self.config.profile == modes.ARDUPILOT:
+            self._ack(msg, self._takeoff(msg.z if msg.get_type() == 'COMMAND_INT'
+                                         else msg.param7))
         elif cmd == mavlink.MAV_CMD_NAV_LAND:
             self._enter_land()
             self._ack(msg, mavlink.MAV_RESULT_ACCEPTED)
@@ -471,6 +477,10 @@ class VehicleSim:
             if not self.armed:
                 self.armed = True
                 self.flying = True
+                if self.conn is not None:       # home is set at arming, and told
+                    self._send(requests.stream_message(
+                        self, mavlink.MAVLINK_MSG_ID_HOME_POSITION, self.state(),
+                        self.time_boot_ms()))
                 st = self.state()
                 self.hold_position = np.array(st.position_m)
                 self.hold_yaw = float(quat_to_euler(st.quaternion_wxyz)[2])
@@ -479,6 +489,19 @@ class VehicleSim:
         if self.flying and not force and airborne:
             return mavlink.MAV_RESULT_DENIED     # PX4 and ArduPilot refuse to disarm in the air
         self._disarm()
+        return mavlink.MAV_RESULT_ACCEPTED
+
+    def _takeoff(self, altitude_m: float) -> int:
+        # ArduPilot's GUIDED takeoff: armed, in GUIDED, to param7 metres above home (the
+        # ground); an attitude target sent afterwards takes over, as in GUIDED it would.
+        if (not self.armed or self.custom_mode != modes.APM_GUIDED
+                or not math.isfinite(altitude_m) or altitude_m <= 0.0):
+            return mavlink.MAV_RESULT_FAILED
+        st = self.state()
+        self.guided_target_m = np.array([st.position_m[0], st.position_m[1],
+                                         self.config.ground_z_m + altitude_m])
+        self.hold_yaw = float(quat_to_euler(st.quaternion_wxyz)[2])
+        self.setpoint = None
         return mavlink.MAV_RESULT_ACCEPTED
 
     def _disarm(self) -> None:
@@ -501,6 +524,7 @@ class VehicleSim:
             return refusal
         custom_mode = mode.custom_mode
         now_s = self._clock()
+        self.guided_target_m = None
         self.autopilot.entered(custom_mode)
         if mode.behaviour == modes.LAND:
             self._enter_land()
@@ -608,6 +632,9 @@ class VehicleSim:
                          and now_s - self.last_setpoint_s <= cfg.guid_timeout_s)
                 if fresh:
                     return self._track_setpoint(st)
+                if self.guided_target_m is not None:
+                    return self.loops.position(st, self.guided_target_m, np.zeros(3),
+                                               self.hold_yaw, False)
                 # GUID_TIMEOUT: level, hold yaw, zero climb rate.
                 yaw = float(quat_to_euler(st.quaternion_wxyz)[2])
                 thrust = self.loops.climb_rate_thrust(st, 0.0)
