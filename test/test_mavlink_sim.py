@@ -3,7 +3,7 @@
 """The simulated vehicle on its own: its command line as ``ros2 run`` starts it, its loops.
 
 The command line runs as a real process; the loops are checked against the rotors of
-config/vehicle.yaml (what the core's allocation allows), not against their own formulas.
+config/vehicle.yaml (the plant's own mixing matrix), not against their own formulas.
 """
 from __future__ import annotations
 
