@@ -42,6 +42,13 @@ from anfitsmc_ros.mavlink.wire import whole
 
 NS_PER_MS = 1_000_000
 DISARM_FORCE_MAGIC = 21196       # MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm
+#: ArduPilot's Quaternion::is_unit_length tolerance: an attitude target further from unit norm
+#: is ill-defined and ignored (PX4 ignores a degenerate one too: it cannot be normalised).
+UNIT_QUATERNION_TOLERANCE = 1e-3
+#: What a MAV_CMD_COMPONENT_ARM_DISARM param1 other than exactly 1 (arm) or 0 (disarm) gets:
+#: PX4's commander denies it, ArduPilot's GCS answers UNSUPPORTED.
+ARM_PARAM_REFUSAL = {modes.PX4: mavlink.MAV_RESULT_DENIED,
+                     modes.ARDUPILOT: mavlink.MAV_RESULT_UNSUPPORTED}
 #: A setpoint gap longer than this (s) starts a new stream (PX4 needs more than 2 Hz).
 STREAM_GAP_S = 0.5
 
@@ -112,6 +119,9 @@ class VehicleSim:
         self.hold_position = np.array(self.scenario.initial_state.position_m, dtype=float)
         self.hold_yaw = float(quat_to_euler(self.scenario.initial_state.quaternion_wxyz)[2])
         self.setpoint = None              # (kind, payload, receive time)
+        #: ArduPilot GUIDED: the position a MAV_CMD_NAV_TAKEOFF climbs to (None: none asked)
+        self.guided_target_m: np.ndarray | None = None
+        self._last_setpoint_good = True
         self.stream_start_s: float | None = None
         self.last_setpoint_s: float | None = None
         self.streams = StreamSchedule(config.profile, config.telemetry_rates_hz)
@@ -127,10 +137,12 @@ class VehicleSim:
         self.counters = {'setpoints': 0, 'commands': 0, 'arm_requests': 0, 'mode_requests': 0,
                          'telemetry_sent': 0, 'failsafes': 0, 'handler_errors': 0,
                          'setpoints_stale': 0, 'telemetry_resent': 0, 'lockstep_steps': 0,
+                         'setpoints_ignored': 0, 'control_errors': 0, 'commands_not_for_us': 0,
                          **{name: 0 for name in ENDPOINT_COUNTERS}}
         self.events: list[str] = []        # STATUSTEXTs sent, for tests and logs
         self.conn: Endpoint | None = None
         self._running = False
+        self._stop_requested = False
         self._thread = None
         self.lock = threading.Lock()
 
@@ -175,6 +187,14 @@ class VehicleSim:
         self._thread = threading.Thread(target=self.run, name='vehicle-sim', daemon=True)
         self._thread.start()
 
+    def request_stop(self) -> None:
+        """Make :meth:`run` / :meth:`run_lockstep` return after the present period (a signal).
+
+        Kept if it comes before the loop starts: a stop asked for is never forgotten.
+        """
+        self._stop_requested = True
+        self._running = False
+
     def stop(self) -> None:
         """Stop the background thread and close the endpoint."""
         self._running = False
@@ -185,7 +205,7 @@ class VehicleSim:
 
     def run(self, duration_s: float | None = None) -> None:
         """Step at ``rate_hz`` on the wall clock until stopped (or ``duration_s``)."""
-        self._running = True
+        self._running = not self._stop_requested
         period_s = self.period_ns / NS_PER_S
         start = self._clock()
         next_s = start
@@ -234,9 +254,23 @@ class VehicleSim:
             self.battery.update(now_s - self._last_step_s, self.armed)
         self._last_step_s = now_s
         if self.flying:
-            inputs = self._control(now_s)
-            self.plant.step(inputs, self.period_ns)
+            self.plant.step(self._guarded_control(now_s), self.period_ns)
             self._ground_contact()
+
+    def _guarded_control(self, now_s: float) -> list[float]:
+        # A setpoint that passed the checks on arrival must still never end the vehicle: if
+        # its loops fail, it is dropped (counted, told) and the period is flown without it,
+        # as the mode's own fallback (PX4's hold, ArduPilot's GUID_TIMEOUT level hold).
+        try:
+            return self._control(now_s)
+        except (ValueError, ArithmeticError) as err:
+            if self.setpoint is None:
+                raise
+            self.counters['control_errors'] += 1
+            self._on_event({'event': 'setpoint_dropped', 'message': self.setpoint[0],
+                            'error': f'{type(err).__name__}: {err}'})
+            self.setpoint = None
+            return self._control(now_s)
 
     # --- lockstep -----------------------------------------------------------------------------
 
@@ -296,7 +330,7 @@ class VehicleSim:
         flies the period. A wait longer than ``resend_s`` (wall clock: a lost datagram, a
         companion not listening yet) sends the same bytes again, as often as needed.
         """
-        self._running = True
+        self._running = not self._stop_requested
         end_ns = None if duration_s is None else int(round(duration_s * NS_PER_S))
         while self._running:
             with self.lock:
@@ -346,8 +380,14 @@ class VehicleSim:
         target = getattr(msg, 'target_system', self.config.system_id)
         if target not in (0, self.config.system_id):
             return
+        component = getattr(msg, 'target_component', 0)
+        if component not in (0, self.config.component_id):
+            # Another component of this system (a camera, a gimbal): PX4 and ArduPilot leave
+            # it to that component and neither execute nor acknowledge it.
+            self.counters['commands_not_for_us'] += kind in ('COMMAND_LONG', 'COMMAND_INT')
+            return
         now_s = self._clock()
-        if kind == 'COMMAND_LONG':
+        if kind in ('COMMAND_LONG', 'COMMAND_INT'):
             self._command(msg)
         elif kind == 'SET_ATTITUDE_TARGET':
             self._setpoint('attitude_target', msg, now_s)
@@ -366,16 +406,34 @@ class VehicleSim:
         if not all(math.isfinite(v) for v in values):
             self.counters['bad_frames'] += 1
             return
+        if (kind == 'attitude_target'
+                and not msg.type_mask & mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE):
+            norm = math.sqrt(sum(v * v for v in msg.q))
+            if abs(norm - 1.0) > UNIT_QUATERNION_TOLERANCE:
+                self._ignore_setpoint(f'SET_ATTITUDE_TARGET.q has norm {norm:.3g}, '
+                                      f'not 1 within {UNIT_QUATERNION_TOLERANCE:g}')
+                return
         if self.lockstep and _answered_ms(kind, msg) != self.time_boot_ms():
             # Lockstep: only the answer to this step counts (a late copy of an earlier one,
             # or a re-send, changes nothing).
             self.counters['setpoints_stale'] += 1
             return
         self.counters['setpoints'] += 1
+        self._last_setpoint_good = True
         if self.last_setpoint_s is None or now_s - self.last_setpoint_s > STREAM_GAP_S:
             self.stream_start_s = now_s     # a gap starts a new stream (PX4 needs > 2 Hz)
         self.last_setpoint_s = now_s
         self.setpoint = (kind, msg, now_s)
+        self.guided_target_m = None      # an attitude target takes over from a takeoff
+
+    def _ignore_setpoint(self, reason: str) -> None:
+        # Ignored as the firmwares ignore it: the last good setpoint (or the mode's fallback)
+        # flies on. Told once per run of bad setpoints, counted every time.
+        first = self.counters['setpoints_ignored'] == 0 or self._last_setpoint_good
+        self.counters['setpoints_ignored'] += 1
+        self._last_setpoint_good = False
+        if first:
+            self._on_event({'event': 'setpoint_ignored', 'reason': reason})
 
     # --- commands -----------------------------------------------------------------------------
 
@@ -389,10 +447,19 @@ class VehicleSim:
         cmd = msg.command
         if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             self.counters['arm_requests'] += 1
-            self._ack(msg, self._arm(msg.param1 > 0.5, whole(msg.param2) == DISARM_FORCE_MAGIC))
+            if msg.param1 not in (0.0, 1.0):      # NaN, 2, 1e38, inf: neither arm nor disarm
+                self._statustext(f'Arm/disarm refused: param1 {msg.param1} is not 1 or 0',
+                                 mavlink.MAV_SEVERITY_CRITICAL)
+                self._ack(msg, ARM_PARAM_REFUSAL[self.config.profile])
+                return
+            self._ack(msg, self._arm(msg.param1 == 1.0,
+                                     whole(msg.param2) == DISARM_FORCE_MAGIC))
         elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
             self.counters['mode_requests'] += 1
             self._ack(msg, self._set_mode(msg))
+        elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF and self.config.profile == modes.ARDUPILOT:
+            self._ack(msg, self._takeoff(msg.z if msg.get_type() == 'COMMAND_INT'
+                                         else msg.param7))
         elif cmd == mavlink.MAV_CMD_NAV_LAND:
             self._enter_land()
             self._ack(msg, mavlink.MAV_RESULT_ACCEPTED)
@@ -410,6 +477,10 @@ class VehicleSim:
             if not self.armed:
                 self.armed = True
                 self.flying = True
+                if self.conn is not None:       # home is set at arming, and told
+                    self._send(requests.stream_message(
+                        self, mavlink.MAVLINK_MSG_ID_HOME_POSITION, self.state(),
+                        self.time_boot_ms()))
                 st = self.state()
                 self.hold_position = np.array(st.position_m)
                 self.hold_yaw = float(quat_to_euler(st.quaternion_wxyz)[2])
@@ -418,6 +489,19 @@ class VehicleSim:
         if self.flying and not force and airborne:
             return mavlink.MAV_RESULT_DENIED     # PX4 and ArduPilot refuse to disarm in the air
         self._disarm()
+        return mavlink.MAV_RESULT_ACCEPTED
+
+    def _takeoff(self, altitude_m: float) -> int:
+        # ArduPilot's GUIDED takeoff: armed, in GUIDED, to param7 metres above home (the
+        # ground); an attitude target sent afterwards takes over, as in GUIDED it would.
+        if (not self.armed or self.custom_mode != modes.APM_GUIDED
+                or not math.isfinite(altitude_m) or altitude_m <= 0.0):
+            return mavlink.MAV_RESULT_FAILED
+        st = self.state()
+        self.guided_target_m = np.array([st.position_m[0], st.position_m[1],
+                                         self.config.ground_z_m + altitude_m])
+        self.hold_yaw = float(quat_to_euler(st.quaternion_wxyz)[2])
+        self.setpoint = None
         return mavlink.MAV_RESULT_ACCEPTED
 
     def _disarm(self) -> None:
@@ -440,6 +524,7 @@ class VehicleSim:
             return refusal
         custom_mode = mode.custom_mode
         now_s = self._clock()
+        self.guided_target_m = None
         self.autopilot.entered(custom_mode)
         if mode.behaviour == modes.LAND:
             self._enter_land()
@@ -547,6 +632,9 @@ class VehicleSim:
                          and now_s - self.last_setpoint_s <= cfg.guid_timeout_s)
                 if fresh:
                     return self._track_setpoint(st)
+                if self.guided_target_m is not None:
+                    return self.loops.position(st, self.guided_target_m, np.zeros(3),
+                                               self.hold_yaw, False)
                 # GUID_TIMEOUT: level, hold yaw, zero climb rate.
                 yaw = float(quat_to_euler(st.quaternion_wxyz)[2])
                 thrust = self.loops.climb_rate_thrust(st, 0.0)
@@ -596,6 +684,23 @@ class VehicleSim:
             for mid in due:                      # position before attitude: see config.py
                 self._send(requests.stream_message(self, mid, st, t_ms))
                 self.counters['telemetry_sent'] += 1
+
+
+def warm_up(config: SimConfig, vehicle: VehicleParams | None = None) -> None:
+    """Fly a scratch copy of the vehicle a few periods, so its kernels compile (or load) now.
+
+    numba compiles a kernel at its first call: without this, the first arm would compile the
+    plant inside the loop, with no heartbeat for as long as that takes. Nothing is sent; the
+    scratch vehicle has no endpoint.
+    """
+    scratch = VehicleSim(config, vehicle, clock=lambda: 0.0, on_event=lambda _event: None)
+    scratch._statustext = lambda text, severity=0: None
+    scratch._arm(True, False)
+    for _ in range(3):
+        scratch.advance(0.0)
+    state = scratch.state()
+    for msg_id in scratch.intervals_s:
+        requests.stream_message(scratch, msg_id, state, 0)
 
 
 def _answered_ms(kind: str, msg) -> int:
