@@ -23,6 +23,7 @@ from numpy.testing import assert_allclose
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -247,13 +248,15 @@ def test_nan_odometry_never_gives_a_nan_command(peer, controller_process):
     for k, state in enumerate(states):
         peer.send(state, k * PERIOD_NS)
     good = messages.wrench_to_inputs(peer.wrenches[-1])
-    # Non-finite odometry within the timeout: answered with the last good command, same stamp.
+    # Non-finite odometry within the timeout: answered with the last good command, stamped
+    # with the odometry that command answers (never the refused one's).
     k = len(states)
     for which in range(4):
         count = len(peer.wrenches)
         peer.odom_pub.publish(_bad_odometry(states[-1], k * PERIOD_NS, which))
         assert peer.spin_until(lambda: len(peer.wrenches) > count)
-        assert messages.time_ns(peer.wrenches[-1].header.stamp) == k * PERIOD_NS
+        answered_ns = (len(states) - 1) * PERIOD_NS
+        assert messages.time_ns(peer.wrenches[-1].header.stamp) == answered_ns
         assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), good, rtol=0, atol=0)
         k += 1
     # Only non-finite odometry for longer than odom_timeout_s: ERROR, and no command any more.
@@ -282,9 +285,10 @@ def test_nan_odometry_never_gives_a_nan_command(peer, controller_process):
 
 
 def test_huge_finite_odometry_is_refused_and_the_last_command_held(peer, controller_process):
-    # Finite but absurd odometry (1e210 m; 1e300 m/s) overflows the ANFITSMC arithmetic: the
-    # node holds its last command and lives on, and the law's states are untouched, so the next
-    # valid odometry gets exactly what the core gives without the absurd ones.
+    # Finite but absurd odometry (1e210 m; 1e300 m/s) is outside the envelope: the node holds
+    # its last command (stamped with the odometry it answers) and lives on, and the law's
+    # states are untouched, so the next valid odometry gets exactly what the core gives
+    # without the absurd ones.
     times_ns, samples = _knots()
     controller_process('controller:odom_timeout_s:=5.0')
     peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
@@ -303,7 +307,7 @@ def test_huge_finite_odometry_is_refused_and_the_last_command_held(peer, control
         count = len(peer.wrenches)
         peer.odom_pub.publish(messages.state_to_odometry(state, k * PERIOD_NS))
         assert peer.spin_until(lambda: len(peer.wrenches) > count)
-        assert messages.time_ns(peer.wrenches[-1].header.stamp) == k * PERIOD_NS
+        assert messages.time_ns(peer.wrenches[-1].header.stamp) == 2 * PERIOD_NS
         assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), good, rtol=0, atol=0)
     peer.send(states[3], 5 * PERIOD_NS)
     # Without the absurd samples the core's last stamp is the third's: a step of 3 periods.
@@ -312,8 +316,9 @@ def test_huge_finite_odometry_is_refused_and_the_last_command_held(peer, control
     assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), command.inputs(), rtol=0,
                     atol=0)
     assert peer.spin_until(lambda: any(
-        'rejected by the control law' in s.message and
-        int(messages.diagnostic_values(s)['odometry_rejected']) == 2 for s in peer.statuses))
+        'outside the envelope' in s.message and
+        int(messages.diagnostic_values(s)['odometry_outside_envelope']) == 2
+        for s in peer.statuses))
 
 
 def test_stale_odometry_stops_the_commands_and_diagnostics_say_why(peer, controller_process):
@@ -535,10 +540,10 @@ def test_future_stamped_odometry_is_rejected_and_never_blocks_the_next(peer, con
     for k, state in enumerate(states):
         clock_pub.publish(Clock(clock=messages.time_msg(k * PERIOD_NS)))
         if k in (4, 8):
-            # From the future: answered (held command, its own stamp) but never kept.
+            # From the future: answered with the held command of the stamp it answers.
             bad_ns = k * PERIOD_NS + future_ns[k // 8]
             peer.send(state, bad_ns)
-            assert messages.time_ns(peer.wrenches[-1].header.stamp) == bad_ns
+            assert messages.time_ns(peer.wrenches[-1].header.stamp) == (k - 1) * PERIOD_NS
         peer.send(state, k * PERIOD_NS)
         command, _ = _expected(core, trajectory, state, k * PERIOD_NS)
         assert messages.time_ns(peer.wrenches[-1].header.stamp) == k * PERIOD_NS
@@ -650,16 +655,98 @@ def test_repeated_warnings_are_throttled_by_kind_not_text(peer, controller_proce
     peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
     peer.wait_for_controller()
     state = _states(1)[0]
+    far = VehicleState(np.array([2e4, 0.0, 1.0]), state.velocity_mps, state.quaternion_wxyz,
+                       state.body_rates_radps)
     started = time.monotonic()
-    peer.send(state, 110 * PERIOD_NS)     # within the future tolerance of sim time 0
-    for k in range(100):          # each older than the last answered, each stamp different
-        peer.send(state, k * PERIOD_NS)
+    peer.send(state, 0)
+    for k in range(1, 101):       # each outside the envelope, each text different
+        far.position_m[0] = 2e4 + k
+        peer.send(far, k * PERIOD_NS)
     assert peer.spin_until(lambda: peer.statuses and
-                           int(_latest_values(peer)['odometry_out_of_order']) == 100)
+                           int(_latest_values(peer)['odometry_outside_envelope']) == 100)
     elapsed_s = time.monotonic() - started
     log = (tmp_path / 'controller0.log').read_text()
-    warned = [line for line in log.splitlines() if 'is not after the last one' in line]
+    warned = [line for line in log.splitlines() if 'outside the envelope' in line]
     # One line per WARN_REPEAT_S of the burst at most, however slow the machine (text
     # throttling would log all 100); each later line says how many it stood for.
     assert 1 <= len(warned) <= 1 + math.ceil(elapsed_s / WARN_REPEAT_S), (elapsed_s, warned)
     assert all('more like it' in line for line in warned[1:]), warned
+
+
+def test_a_second_flight_from_stamp_zero_is_flown_by_a_fresh_law_and_said(peer,
+                                                                         controller_process):
+    # What plant_sim started twice does: a flight, its end, then stamps from 0 again. The
+    # second flight is answered as a fresh law answers it; /diagnostics and the log say so.
+    times_ns, samples = _knots()
+    controller_process('odom_timeout_s:=0.2', 'diagnostics_period_s:=0.2')
+    peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
+    peer.wait_for_controller()
+    diagnostics_pub = peer.node.create_publisher(DiagnosticArray, '/diagnostics',
+                                                 DIAGNOSTICS_QOS)
+    for k, state in enumerate(_states(30, seed=21)):
+        peer.send(state, k * PERIOD_NS)
+    final = DiagnosticArray()
+    final.status = [messages.diagnostic_status('/plant_sim: plant_sim', messages.LEVEL_OK,
+                                               'finished', {'steps': 30})]
+    assert peer.spin_until(lambda: diagnostics_pub.get_subscription_count() >= 1)
+    diagnostics_pub.publish(final)
+    assert peer.spin_until(lambda: peer.statuses and 'flight ended' in peer.statuses[-1].message)
+    core, trajectory = _reference_controller(times_ns, samples)
+    for k, state in enumerate(_states(20, seed=22)):
+        peer.send(state, k * PERIOD_NS)
+        command, _ = _expected(core, trajectory, state, k * PERIOD_NS)
+        assert messages.time_ns(peer.wrenches[-1].header.stamp) == k * PERIOD_NS
+        assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), command.inputs(),
+                        rtol=1e-12, atol=1e-12)
+    assert peer.spin_until(lambda: int(_latest_values(peer)['updates']) == 50)
+    values = _latest_values(peer)
+    assert int(values['new_flights']) == 1 and int(values['odometry_rejected']) == 0
+    message = peer.statuses[-1].message
+    assert 'odometry stamps jumped back from 0.116 s to 0 s' in message
+    assert 'the law restarted' in message
+    # Its end, then a refused sample: never OK while refusing.
+    assert peer.spin_until(lambda: peer.statuses[-1].level == DiagnosticStatus.ERROR
+                           and 'stale' in peer.statuses[-1].message)
+    diagnostics_pub.publish(final)
+    assert peer.spin_until(lambda: peer.statuses[-1].level == DiagnosticStatus.OK)
+    peer.odom_pub.publish(_bad_odometry(_states(1)[0], 99 * PERIOD_NS, 1))
+    assert peer.spin_until(lambda: peer.statuses[-1].level == DiagnosticStatus.ERROR
+                           and 'refused since' in peer.statuses[-1].message)
+
+
+def test_a_best_effort_odometry_publisher_is_reported_on_the_log_and_diagnostics(
+        peer, controller_process, tmp_path):
+    times_ns, samples = _knots()
+    controller_process()
+    peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
+    peer.wait_for_controller()
+    best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+    publisher = peer.node.create_publisher(Odometry, 'odom', best_effort)
+    assert peer.spin_until(lambda: any('RELIABILITY' in s.message for s in peer.statuses))
+    status = [s for s in peer.statuses if 'RELIABILITY' in s.message][-1]
+    assert status.level == DiagnosticStatus.ERROR      # nothing commanded: waiting for odometry
+    assert 'odom: a publisher offers a QoS (RELIABILITY policy)' in status.message
+    assert int(messages.diagnostic_values(status)['qos_incompatible']) >= 1
+    assert 'RELIABILITY policy' in (tmp_path / 'controller0.log').read_text()
+    publisher.destroy()
+
+
+def test_a_long_reference_is_refused_at_once_and_a_zero_quaternion_is_refused(
+        peer, controller_process):
+    controller_process()
+    assert peer.spin_until(lambda: peer.reference_pub.get_subscription_count() >= 1)
+    times_ns, samples = _knots(0.1)
+    msg = messages.knots_to_trajectory_msg(times_ns, samples)
+    msg.points[3].transforms[0].rotation.w = 0.0
+    msg.points[3].transforms[0].rotation.z = 0.0
+    peer.reference_pub.publish(msg)
+    assert peer.spin_until(lambda: any('norm 0 differs from 1' in s.message
+                                       for s in peer.statuses))
+    many = 100_000
+    knot = samples[0]
+    long_msg = messages.knots_to_trajectory_msg([k * PERIOD_NS for k in range(many)],
+                                                [knot] * many)
+    peer.reference_pub.publish(long_msg)
+    assert peer.spin_until(lambda: any('100000 points is more than' in s.message
+                                       for s in peer.statuses), timeout_s=60.0)
+    assert peer.odom_pub.get_subscription_count() == 0

@@ -89,21 +89,33 @@ def odometry_from_cdr(buf: bytes) -> tuple[int, VehicleState]:
 
     Raises ValueError for bytes that are not little-endian CDR of the expected size.
     """
+    t_ns, _, _, state = odometry_with_frames_from_cdr(buf)
+    return t_ns, state
+
+
+def odometry_with_frames_from_cdr(buf: bytes) -> tuple[int, str, str, VehicleState]:
+    """(stamp ns, frame_id, child_frame_id, state) of serialized nav_msgs/Odometry.
+
+    As :func:`odometry_from_cdr`, with the frames the envelope checks.
+    """
     _check(buf)
     sec, nanosec = _STAMP.unpack_from(buf, 4)
-    offset = _read_string_end(buf, 8)
-    offset += -offset % 4
-    offset = _read_string_end(buf, offset)
+    frame_end = _read_string_end(buf, 8)
+    child_start = frame_end + (-frame_end % 4)
+    offset = _read_string_end(buf, child_start)
+    child_end = offset
     offset += -offset % 8
     if 4 + offset + 8 * (7 + 36 + 6 + 36) != len(buf):
         raise ValueError(f'odometry of {len(buf)} bytes: not the Odometry layout')
     px, py, pz, qx, qy, qz, qw = _POSE.unpack_from(buf, 4 + offset)
     vx, vy, vz, wx, wy, wz = _TWIST.unpack_from(buf, 4 + offset + 8 * 43)
     q = (qw, qx, qy, qz)
-    return sec * NS_PER_S + nanosec, VehicleState(
+    frame_id = bytes(buf[4 + 12:4 + frame_end - 1]).decode('utf-8', 'replace')
+    child_frame_id = bytes(buf[4 + child_start + 4:4 + child_end - 1]).decode('utf-8',
+                                                                             'replace')
+    return sec * NS_PER_S + nanosec, frame_id, child_frame_id, VehicleState(
         position_m=np.array([px, py, pz]), velocity_mps=body_to_world(q, (vx, vy, vz)),
         quaternion_wxyz=np.array(q), body_rates_radps=np.array([wx, wy, wz]))
-
 
 
 # --- geometry_msgs WrenchStamped / QuaternionStamped / AccelStamped ---------------------------
@@ -184,3 +196,86 @@ def clock_to_cdr(t_ns: int) -> bytes:
     """rosgraph_msgs/Clock bytes."""
     sec, nanosec = divmod(int(t_ns), NS_PER_S)
     return _LITTLE_ENDIAN_CDR + _STAMP.pack(sec, nanosec)
+
+
+# --- trajectory_msgs/MultiDOFJointTrajectory ---------------------------------------------------
+
+def _point_layout(start: int) -> tuple[dict[str, int], int]:
+    """Field offsets (from ``start``) and size of a point with one transform, velocity, accel."""
+    offsets, at = {}, start
+    for name, size in (('transforms', 56), ('velocities', 48), ('accelerations', 48)):
+        offsets[f'{name}_count'] = at - start
+        at += 4
+        at += -at % 8
+        offsets[name] = at - start
+        at += size
+    offsets['time_from_start'] = at - start
+    return offsets, at + 8 - start
+
+
+def trajectory_header_from_cdr(buf: bytes) -> tuple[int, str, list[str], int, int]:
+    """(stamp ns, frame_id, joint_names, points, payload offset of the first point)."""
+    _check(buf)
+    sec, nanosec = _STAMP.unpack_from(buf, 4)
+    end = _read_string_end(buf, 8)
+    frame_id = bytes(buf[4 + 12:4 + end - 1]).decode('utf-8', 'replace')
+    at = end + (-end % 4)
+    (names,) = _U32.unpack_from(buf, 4 + at)
+    at += 4
+    joints = []
+    for _ in range(min(names, 64)):
+        end = _read_string_end(buf, at)
+        joints.append(bytes(buf[4 + at + 4:4 + end - 1]).decode('utf-8', 'replace'))
+        at = end + (-end % 4)
+    if names > 64:
+        raise ValueError(f'{names} joint names')
+    (points,) = _U32.unpack_from(buf, 4 + at)
+    return sec * NS_PER_S + nanosec, frame_id, joints, points, at + 4
+
+
+_POINT_FIELDS = [('transforms_count', '<u4'), ('translation', '<f8', 3),
+                 ('rotation', '<f8', 4), ('velocities_count', '<u4'), ('velocity', '<f8', 6),
+                 ('accelerations_count', '<u4'), ('acceleration', '<f8', 6), ('sec', '<i4'),
+                 ('nanosec', '<u4')]
+
+
+def _point_dtype(start: int, itemsize: int) -> tuple[np.dtype, int]:
+    """Build the dtype of a point starting at payload offset ``start``, and the point's size."""
+    offsets, size = _point_layout(start)
+    at = [offsets['transforms_count'], offsets['transforms'], offsets['transforms'] + 24,
+          offsets['velocities_count'], offsets['velocities'], offsets['accelerations_count'],
+          offsets['accelerations'], offsets['time_from_start'],
+          offsets['time_from_start'] + 4]
+    return np.dtype({'names': [f[0] for f in _POINT_FIELDS],
+                     'formats': [f[1] if len(f) == 2 else (f[1], f[2]) for f in _POINT_FIELDS],
+                     'offsets': at, 'itemsize': itemsize or size}), size
+
+
+def trajectory_points_from_cdr(buf: bytes, points: int, start: int) -> np.ndarray:
+    """Read the points of a serialized trajectory as one structured array (no per-point objects).
+
+    Only for the layout the package sends (one transform, velocity and acceleration each);
+    raises ValueError otherwise, and the caller decodes the message with rclpy. Fields:
+    ``translation`` (3), ``rotation`` (x, y, z, w), ``velocity``/``acceleration`` (linear x, y,
+    z, angular x, y, z), ``sec``, ``nanosec``. A point's size depends on its alignment: the
+    first may be shorter, every later one starts 8-aligned and has one size.
+    """
+    _, first = _point_dtype(start, 0)
+    _, rest = _point_dtype(start + first, 0)
+    # The serializer may pad the end to a multiple of 8.
+    if rest % 8 or points == 0 or \
+            not 0 <= len(buf) - (4 + start + first + (points - 1) * rest) < 8:
+        raise ValueError('not the one-transform trajectory layout')
+    table = np.empty(points, dtype=np.dtype(_POINT_FIELDS))
+    for offset, count, stride in ((start, 1, first), (start + first, points - 1, rest)):
+        if count:
+            dtype, _ = _point_dtype(offset, 0)
+            part = np.ndarray((count,), dtype=dtype, buffer=buf, offset=4 + offset,
+                              strides=(stride,))
+            chosen = slice(0, 1) if offset == start else slice(1, None)
+            for name in table.dtype.names:
+                table[name][chosen] = part[name]
+    for name in ('transforms_count', 'velocities_count', 'accelerations_count'):
+        if np.any(table[name] != 1):
+            raise ValueError('not the one-transform trajectory layout')
+    return table

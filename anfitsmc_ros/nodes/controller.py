@@ -13,14 +13,11 @@ difference (``timebase.control_step_s``): a late sample (``odometry_late`` in th
 over its real gap up to ``MAX_STEP_PERIODS`` periods; beyond that it is answered with the states
 held (``odometry_gap_held``). A repeated stamp gets the last command, the states untouched.
 
-Bad input (see docs/NODES.md): non-finite odometry, odometry the control law refuses
-(``InputRefused``: finite but too large for its arithmetic), and odometry stamped in the future
-of the node clock (or jumping ahead on another clock), is rejected and counted and answered with
-the last good command for at most ``odom_timeout_s`` (steady clock); it never becomes the stamp
-the next odometry is compared with. After that, or when odometry stops arriving, the node stops
-commanding and reports ERROR on ``/diagnostics`` with the reason (OK when the plant_sim of its
-namespace finished the flight). Invalid parameters are refused at start-up (exit code 2) and on
-``set_parameters`` (the reason names the parameter and the rule; the old values stay in force).
+Which odometry the law answers, repeats or refuses, and when a new flight restarts it, is the
+pure ``core.gate.OdometryGate`` (docs/NODES.md, "The odometry gate"); this node translates the
+messages and the gate's verdicts, and reports them on the log and ``/diagnostics``. Invalid
+parameters are refused at start-up (exit code 2) and on ``set_parameters`` (the reason names
+the parameter and the rule; the old values stay in force).
 """
 from __future__ import annotations
 
@@ -37,6 +34,7 @@ from geometry_msgs.msg import QuaternionStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import QoSPolicyKind, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -46,6 +44,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from anfitsmc_ros.core import envelope, gate
 from anfitsmc_ros.core.config import ConfigError, flatten, unflatten
 from anfitsmc_ros.core.controllers import (CONTROLLER_TYPES, GainError, InputRefused, gain_rules,
                                            load_gains, make_controller, validate_gains,
@@ -53,13 +52,13 @@ from anfitsmc_ros.core.controllers import (CONTROLLER_TYPES, GainError, InputRef
 from anfitsmc_ros.core.controllers.step import warm_up
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, pack
 from anfitsmc_ros.core.reference import PiecewiseTrajectory
-from anfitsmc_ros.core.timebase import control_period_ns, control_step_s, ns_to_s
+from anfitsmc_ros.core.timebase import control_period_ns, ns_to_s
 from anfitsmc_ros.nodes import (
     HotPath, cdr, declare_vehicle_parameters, float_range, integer_range, make_executor,
     messages, plain_value, run_node, vehicle_from_parameters, wait_for_acks)
 from anfitsmc_ros.nodes.params import NodeParameters
 from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, INTERNALS_QOS, ODOM_QOS, \
-    REFERENCE_QOS, no_events_publisher, no_events_subscription
+    REFERENCE_QOS, no_events_publisher
 
 _OFFSETS = {}
 _offset = 0
@@ -93,10 +92,14 @@ class ControllerNode(Node):
         super().__init__('controller', **node_options)
         self._params = NodeParameters(self, argv)
         self._gain_names = self._declare_parameters()
-        self._odom_timeout_s = self.get_parameter('odom_timeout_s').value
-        self._norm_tolerance = self.get_parameter('quaternion_norm_tolerance').value
-        self._future_tolerance_s = self.get_parameter('odom_future_tolerance_s').value
         self._period_ns = control_period_ns(self.get_parameter('control_rate_hz').value)
+        self._gate = gate.OdometryGate(
+            self._period_ns, self.get_parameter('odom_timeout_s').value,
+            self.get_parameter('odom_future_tolerance_s').value,
+            self.get_parameter('quaternion_norm_tolerance').value)
+        self._counts = dict(reference_rejected=0, commands_published=0, law_restarts=0,
+                            qos_incompatible=0, updates_saturated=0, updates=0)
+        self._qos_problem = ''          # the last incompatible QoS an endpoint offered
         dt_s = ns_to_s(self._period_ns)
         self._dt_s = dt_s
         # Start-up check: GainError / ConfigError propagate to main(), which exits non-zero.
@@ -118,13 +121,16 @@ class ControllerNode(Node):
                                                     event_callbacks=no_events_publisher())
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
                                                       DIAGNOSTICS_QOS)
+        # Raw: a long reference is measured and refused before it is decoded (envelope).
         self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference,
-                                 REFERENCE_QOS)
+                                 REFERENCE_QOS, raw=True,
+                                 event_callbacks=self._qos_events('reference'))
         # The end of a simulated flight: the final status of the plant_sim of this namespace.
         namespace = self.get_namespace().rstrip('/')
         self._plant_status_name = f'{namespace}/plant_sim: plant_sim'
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
-                                 DIAGNOSTICS_QOS)
+                                 DIAGNOSTICS_QOS,
+                                 event_callbacks=self._qos_events('/diagnostics'))
         # On sim time the node clock follows /clock through the executor, up to a service
         # period late; a stamp that looks ahead of it is checked against the newest /clock.
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
@@ -132,7 +138,6 @@ class ControllerNode(Node):
             ClockMsg, '/clock', self._on_clock, _CLOCK_PROBE_QOS, raw=True) \
             if self._sim_time else None
         self._probe_ns = 0
-        self._jump: tuple[int, float] | None = None   # last rejected jump: (stamp, steady time)
         # The odometry subscription is created once a valid reference is in: a plant waiting
         # for its odometry subscriber then knows the controller can answer from the first step.
         self._odom_sub = None
@@ -141,30 +146,21 @@ class ControllerNode(Node):
         self.hot_path: HotPath | None = None
         self._trajectory: PiecewiseTrajectory | None = None
 
-        self._counts = dict(odometry_received=0, odometry_rejected=0, odometry_out_of_order=0,
-                            odometry_future=0, reference_rejected=0, commands_published=0,
-                            odometry_late=0, odometry_gap_held=0,
-                            commands_held=0, commands_nonfinite=0, law_restarts=0,
-                            updates_saturated=0, updates=0)
         # Sum of |body yaw rate| and updates since the last /diagnostics, and the last mean.
         self._spin_sum_radps, self._spin_updates, self._spin_radps = 0.0, 0, math.nan
-        self._last_good_wall = None        # steady-clock time of the last valid odometry
-        self._last_stamp_ns = None
-        self._last_command = None          # (wrench values, attitude) answering _last_stamp_ns
+        self._last_command = None          # (wrench values, attitude) answering gate.last_ns
         self._wrench_cdr = cdr.VectorPairEncoder(messages.BODY_FRAME)
         self._attitude_cdr = cdr.QuaternionEncoder(messages.WORLD_FRAME)
         self._internals_cdr = cdr.Float64ArrayEncoder(
             [(name, size, size) for name, size in INTERNALS_LAYOUT])
         self._last_internals = None
-        # Not commanding when set: (cause, with_age); the text is rebuilt at each publish.
-        self._stopped: tuple[str, bool] | None = None
-        self._flight_finished = False      # the plant_sim of this namespace ended the flight
-        self._last_rejection = ''
+        self._reference_problem = ''
         self._warned: dict[str, list] = {}    # warning key -> [steady time logged, suppressed]
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.get_parameter('diagnostics_period_s').value,
                           self._publish_diagnostics, clock=steady)
-        self.create_timer(max(self._odom_timeout_s / 5.0, 0.005), self._watchdog, clock=steady)
+        self.create_timer(max(self._gate.odom_timeout_s / 5.0, 0.005), self._watchdog,
+                          clock=steady)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         # Added last, so it runs first: the node never sees a value of the wrong type or range.
         self._params.finish()
@@ -180,7 +176,8 @@ class ControllerNode(Node):
         declare('control_rate_hz', 250.0, ParameterDescriptor(
             description='control rate (Hz); must equal the rate the odometry arrives at, the '
             'integral and adaptive states advance by 1/rate per update', read_only=True,
-            floating_point_range=float_range(1.0, 10000.0)))
+            floating_point_range=float_range(envelope.CONTROL_RATE_MIN_HZ,
+                                             envelope.CONTROL_RATE_MAX_HZ)))
         declare('odom_timeout_s', 0.5, ParameterDescriptor(
             description='longest time (s, steady clock) without valid odometry before the '
             'controller stops commanding', floating_point_range=float_range(0.001, 60.0)))
@@ -256,23 +253,23 @@ class ControllerNode(Node):
                 self.get_logger().info(f'gains changed ({", ".join(sorted(gain_changes))}); '
                                        f'{kind} restarted')
         if 'odom_timeout_s' in changes:
-            self._odom_timeout_s = float(changes['odom_timeout_s'])
+            self._gate.odom_timeout_s = float(changes['odom_timeout_s'])
         if 'quaternion_norm_tolerance' in changes:
-            self._norm_tolerance = float(changes['quaternion_norm_tolerance'])
+            self._gate.norm_tolerance = float(changes['quaternion_norm_tolerance'])
         if 'odom_future_tolerance_s' in changes:
-            self._future_tolerance_s = float(changes['odom_future_tolerance_s'])
+            self._gate.future_tolerance_s = float(changes['odom_future_tolerance_s'])
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------------- reference
-    def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
+    def _on_reference(self, data: bytes) -> None:
         try:
-            times_ns, samples = messages.trajectory_msg_to_knots(msg)
+            times_ns, samples = messages.trajectory_cdr_to_knots(data)
             trajectory = PiecewiseTrajectory([ns_to_s(int(t)) for t in times_ns], samples)
         except ValueError as err:
             self._counts['reference_rejected'] += 1
-            self._last_rejection = f'reference rejected: {err}'
-            self.get_logger().error(f'{self._last_rejection}; keeping the previous reference'
-                                    if self._trajectory else self._last_rejection)
+            self._reference_problem = f'reference rejected: {err}'
+            self.get_logger().error(f'{self._reference_problem}; keeping the previous reference'
+                                    if self._trajectory else self._reference_problem)
             return
         self._trajectory = trajectory
         first_s, last_s = ns_to_s(int(times_ns[0])), ns_to_s(int(times_ns[-1]))
@@ -297,70 +294,80 @@ class ControllerNode(Node):
         # Raw: the bytes are decoded by cdr.odometry_from_cdr, no message object per step.
         self._odom_sub = self.create_subscription(
             Odometry, 'odom', self._on_odometry, ODOM_QOS, raw=True,
-            event_callbacks=no_events_subscription())
+            event_callbacks=self._qos_events('odom'))
         if self.hot_path is not None:
             self.hot_path.add(self._odom_sub)
 
     # -------------------------------------------------------------------------- odometry
+    def _qos_events(self, topic: str) -> SubscriptionEventCallbacks:
+        """Report an endpoint of ``topic`` whose QoS or type cannot match ours (log, diagnostics).
+
+        Events are waited on by the executor only (every service period), never per step.
+        """
+        def incompatible(info, what: str) -> None:
+            self._counts['qos_incompatible'] += 1
+            self._qos_problem = (f'{topic}: a publisher offers {what} incompatible with this '
+                                 f'subscription ({info.total_count} so far); its messages are '
+                                 'not received (QoS in docs/NODES.md)')
+            self.get_logger().error(self._qos_problem)
+
+        def policy(info) -> None:
+            kind = QoSPolicyKind(info.last_policy_kind).name
+            incompatible(info, f'a QoS ({kind} policy)')
+        return SubscriptionEventCallbacks(
+            incompatible_qos=policy,
+            incompatible_type=lambda info: incompatible(info, 'another message type'),
+            use_default_callbacks=False)
+
     def _on_odometry(self, data: bytes) -> None:
         now = time.monotonic()
-        self._counts['odometry_received'] += 1
         try:
-            t_ns, state = cdr.odometry_from_cdr(data)
+            t_ns, frame_id, child_frame_id, state = cdr.odometry_with_frames_from_cdr(data)
         except ValueError:      # not little-endian CDR: let rclpy decode it
             msg = deserialize_message(data, Odometry)
             t_ns, state = messages.time_ns(msg.header.stamp), messages.odometry_to_state(msg)
-        if not state.is_finite():
-            self._reject(t_ns, now, 'odometry_nonfinite', 'odometry rejected: non-finite value')
+            frame_id, child_frame_id = msg.header.frame_id, msg.child_frame_id
+        verdict = self._gate.admit(
+            t_ns, state, frame_id, child_frame_id, now, self.get_clock().now().nanoseconds,
+            self._newest_clock_ns if self._clock_probe is not None else None)
+        if verdict.action == gate.REPEAT:
+            # The same state again (a re-sent message): the same answer, states untouched.
+            self._send(t_ns, *self._last_command)
             return
-        if messages.quaternion_norm_error(state) > self._norm_tolerance:
-            self._reject(t_ns, now, 'odometry_quaternion', 'odometry rejected: quaternion norm '
-                         f'{np.linalg.norm(state.quaternion_wxyz):.6g} is not 1')
+        if verdict.action == gate.REFUSE:
+            self._refused(verdict)
             return
-        if self._last_stamp_ns is not None and t_ns <= self._last_stamp_ns:
-            if t_ns == self._last_stamp_ns and self._last_command is not None \
-                    and not self._stopped:
-                # The same state again (a re-sent message): the same answer, states untouched.
-                self._send(t_ns, *self._last_command)
-                return
-            self._counts['odometry_out_of_order'] += 1
-            self._reject(t_ns, now, 'odometry_out_of_order', f'odometry rejected: stamp {t_ns} '
-                         f'ns is not after the last one answered ({self._last_stamp_ns} ns)')
-            return
-        future = self._future_stamp(t_ns, now)
-        if future:
-            # Never kept as the last stamp: the next valid odometry is answered as usual.
-            self._counts['odometry_future'] += 1
-            self._reject(t_ns, now, 'odometry_future', future)
-            return
+        if verdict.new_flight:
+            # Fresh integral, adaptive and filter states: nothing of the last flight carries.
+            self._controller = make_controller(self._kind, self._vehicle, self._gains,
+                                               self._dt_s)
+            self._counts['law_restarts'] += 1
+            self._last_command = None
+            self.get_logger().warn(f'new flight: {verdict.new_flight}; {self._kind} restarted')
         t_s = ns_to_s(t_ns)
         reference = self._trajectory.sample(t_s)
-        # The step is the stamps' difference (None: exactly one period, the nominal flight);
-        # beyond the law's cap it answers from its states and holds them (steps_held).
-        dt_s = control_step_s(t_ns, self._last_stamp_ns, self._period_ns)
         held_before = self._controller.steps_held
         try:
-            command = self._controller.update(t_s, state, reference, dt_s)
-        except InputRefused as err:     # e.g. a finite position of 1e210 m: states untouched
-            self._reject(t_ns, now, 'odometry_refused',
-                         f'odometry rejected by the control law: {err}')
+            command = self._controller.update(t_s, state, reference, verdict.dt_s)
+        except InputRefused as err:     # states untouched
+            self._refused(self._gate.refuse(
+                'odometry_refused', f'odometry rejected by the control law: {err}', now))
             return
         inputs = command.inputs()
         if not (np.all(np.isfinite(inputs)) and np.all(np.isfinite(command.attitude_wxyz))):
-            self._counts['commands_nonfinite'] += 1
-            self._reject(t_ns, now, 'command_nonfinite', 'controller produced a non-finite '
-                         'command', odometry=False)
+            self._gate.counts['commands_nonfinite'] += 1
+            self._refused(self._gate.refuse(
+                'command_nonfinite', 'controller produced a non-finite command', now,
+                odometry=False))
             return
-        if self._stopped:
-            self.get_logger().info(f'valid odometry again after: {self._stop_text(now)}; '
-                                   'commanding')
-            self._stopped = None
-            self._flight_finished = False
-        if self._last_stamp_ns is not None and t_ns - self._last_stamp_ns > self._period_ns:
-            self._counts['odometry_late'] += 1
-        self._counts['odometry_gap_held'] += self._controller.steps_held - held_before
-        self._last_good_wall = now
-        self._last_stamp_ns = t_ns
+        resumed = self._gate.answered(t_ns, now, verdict,
+                                      self._controller.steps_held - held_before)
+        if resumed:
+            self.get_logger().info(f'valid odometry again after: {resumed}; commanding')
+        if verdict.returned:
+            self._warn('odometry_gap_returned', (
+                f'odometry at {t_s:.9g} s continues the stream from before the gap: the '
+                'sample that opened the gap is taken as odd'))
         # cmd_wrench first: the plant waits for it alone.
         self._last_command = ((0.0, 0.0, inputs[0], inputs[1], inputs[2], inputs[3]),
                               command.attitude_wxyz)
@@ -375,47 +382,13 @@ class ControllerNode(Node):
         if np.any(internals[_OFFSETS['saturated']] > 0.5):
             self._counts['updates_saturated'] += 1
 
-    def _future_stamp(self, t_ns: int, now: float) -> str:
-        """Why the stamp ``t_ns`` cannot be from the clock of this flight ('' if it can be).
-
-        Ahead of the node clock by more than ``odom_future_tolerance_s``; or, for a node whose
-        clock says nothing about the stamps (wall clock, flight-time stamps), ahead of the last
-        stamp answered by more than the steady time since plus the tolerance. Two exceptions
-        keep a stream that really moved on from stalling: flight time starting (from a negative
-        pre-flight stamp to 0 .. tolerance, the MAVLink convention), and a stamp that continues
-        the previous rejected jump (a new timeline, adopted at its second sample).
-        """
-        tolerance_ns = int(self._future_tolerance_s * 1e9)
-        clock_ns = self.get_clock().now().nanoseconds
-        if t_ns > clock_ns + tolerance_ns and self._clock_probe is not None:
-            clock_ns = max(clock_ns, self._newest_clock_ns())
-        if t_ns > clock_ns + tolerance_ns:
-            return (f'odometry rejected: stamp {ns_to_s(t_ns):.9g} s is '
-                    f'{ns_to_s(t_ns - clock_ns):.6g} s ahead of the node clock '
-                    f'({"sim" if self._sim_time else "system"} time '
-                    f'{ns_to_s(clock_ns):.9g} s; odom_future_tolerance_s = '
-                    f'{self._future_tolerance_s:g})')
-        if self._last_stamp_ns is None or self._last_good_wall is None:
-            return ''
-        elapsed_ns = int((now - self._last_good_wall) * 1e9)
-        jump_ns = t_ns - self._last_stamp_ns
-        if jump_ns <= elapsed_ns + tolerance_ns or \
-                (self._last_stamp_ns < 0 and 0 <= t_ns <= tolerance_ns):
-            self._jump = None
-            return ''
-        if self._jump is not None:
-            jumped_ns, jumped_wall = self._jump
-            if 0 < t_ns - jumped_ns <= int((now - jumped_wall) * 1e9) + tolerance_ns:
-                self._jump = None
-                self.get_logger().warn(
-                    f'odometry stamps moved on to a new timeline at {ns_to_s(t_ns):.9g} s '
-                    f'(from {ns_to_s(self._last_stamp_ns):.9g} s)')
-                return ''
-        self._jump = (t_ns, now)
-        return (f'odometry rejected: stamp {ns_to_s(t_ns):.9g} s jumps '
-                f'{ns_to_s(jump_ns):.6g} s ahead of the last one answered within '
-                f'{ns_to_s(elapsed_ns):.3g} s (another clock?; odom_future_tolerance_s = '
-                f'{self._future_tolerance_s:g})')
+    def _refused(self, verdict: gate.Verdict) -> None:
+        """Log a refusal; hold (the command of the odometry it answers, that stamp) or stop."""
+        self._warn(verdict.key, verdict.reason)
+        if verdict.stop:
+            self._report_stop(verdict.stop)
+        elif verdict.hold_ns is not None and self._last_command is not None:
+            self._send(verdict.hold_ns, *self._last_command)
 
     def _on_clock(self, data: bytes) -> None:
         if data[:4] == b'\x00\x01\x00\x00' and len(data) == 12:     # little-endian CDR
@@ -423,7 +396,11 @@ class ControllerNode(Node):
             t_ns = sec * 1_000_000_000 + nanosec
         else:
             t_ns = messages.time_ns(deserialize_message(data, ClockMsg).clock)
-        self._probe_ns = max(self._probe_ns, t_ns)
+        if t_ns < self._probe_ns - int(self._gate.future_tolerance_s * 1e9):
+            self._warn('clock_jumped_back', f'/clock jumped back from '
+                       f'{ns_to_s(self._probe_ns):.9g} s to {ns_to_s(t_ns):.9g} s')
+        # The latest, not the largest: one forged /clock must not open the future for good.
+        self._probe_ns = t_ns
 
     def _newest_clock_ns(self) -> int:
         """Take the newest /clock waiting in the probe (now, not at the executor's turn)."""
@@ -448,62 +425,27 @@ class ControllerNode(Node):
         self.get_logger().warn(text + (f' ({suppressed} more like it in the last '
                                        f'{WARN_REPEAT_S:g} s not logged)' if suppressed else ''))
 
-    def _reject(self, t_ns: int, now: float, key: str, reason: str,
-                odometry: bool = True) -> None:
-        """Count a rejected input (``odometry``: the odometry, else the law's own output).
-
-        Hold the last good command while it is recent enough.
-        """
-        if odometry:
-            self._counts['odometry_rejected'] += 1
-        self._warn(key, reason)
-        self._last_rejection = reason
-        if self._stopped:
-            return
-        age_s = math.inf if self._last_good_wall is None else now - self._last_good_wall
-        if self._last_command is None:
-            self._stop(f'{reason}; no command to hold', with_age=False)
-            return
-        if age_s > self._odom_timeout_s:
-            self._stop(reason)
-            return
-        self._send(t_ns, *self._last_command)
-        self._counts['commands_held'] += 1
-
     def _send(self, t_ns: int, wrench_values, attitude_wxyz) -> None:
         """cmd_wrench (force x, y, z, torque x, y, z) and cmd_attitude stamped ``t_ns``."""
         self._wrench_pub.publish(self._wrench_cdr.encode(wrench_values, t_ns))
         self._attitude_pub.publish(self._attitude_cdr.encode(attitude_wxyz, t_ns))
 
-    def _stop_text(self, now: float) -> str:
-        """Why the node is not commanding, with the odometry age as of ``now``."""
-        cause, with_age = self._stopped
-        if not with_age:
-            return cause
-        age_s = math.inf if self._last_good_wall is None else now - self._last_good_wall
-        return (f'{cause}; no valid odometry for {age_s:.3f} s '
-                f'(odom_timeout_s = {self._odom_timeout_s:g})')
-
-    def _stop(self, cause: str, with_age: bool = True) -> None:
-        self._stopped = (cause, with_age)
-        text = self._stop_text(time.monotonic())
-        if self._flight_finished:
+    def _report_stop(self, text: str) -> None:
+        if self._gate.flight_finished:
             self.get_logger().info(f'flight ended (plant_sim finished); not commanding: {text}')
         else:
             self.get_logger().error(f'stopped commanding: {text}')
         self._publish_diagnostics()
 
     def _watchdog(self) -> None:
-        if self._stopped or self._last_good_wall is None:
-            return
-        age_s = time.monotonic() - self._last_good_wall
-        if age_s > self._odom_timeout_s:
-            self._stop('odometry stale')
+        text = self._gate.watch(time.monotonic())
+        if text:
+            self._report_stop(text)
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
             if status.name == self._plant_status_name and status.message.startswith('finished'):
-                self._flight_finished = True
+                self._gate.flight_finished = True
 
     def wait_for_delivery(self, timeout_s: float) -> bool:
         """Until every subscriber acknowledged every command and internals vector."""
@@ -513,35 +455,32 @@ class ControllerNode(Node):
     # ----------------------------------------------------------------------- diagnostics
     def _publish_diagnostics(self) -> None:
         now = time.monotonic()
-        if self._stopped and self._flight_finished:
-            level = messages.LEVEL_OK
-            message = f'flight ended (plant_sim finished); not commanding: {self._stop_text(now)}'
-        elif self._stopped:
-            level, message = messages.LEVEL_ERROR, self._stop_text(now)
-        elif self._trajectory is None:
-            level, message = messages.LEVEL_WARN, 'waiting for a valid reference' + (
-                f'; {self._last_rejection}' if self._last_rejection else '')
-        elif self._last_good_wall is None:
-            level, message = messages.LEVEL_WARN, 'waiting for odometry'
-        elif self._counts['odometry_rejected'] or self._counts['reference_rejected']:
-            level = messages.LEVEL_WARN
-            message = f'commanding; last problem: {self._last_rejection}'
-        else:
-            level, message = messages.LEVEL_OK, 'commanding'
+        level, message = self._gate.status(now)
+        if self._trajectory is None:
+            level, message = gate.WARN, 'waiting for a valid reference' + (
+                f'; {self._reference_problem}' if self._reference_problem else '')
+        elif self._reference_problem and level == gate.OK:
+            level, message = gate.WARN, f'{message}; last problem: {self._reference_problem}'
+        if self._qos_problem:
+            # Messages are being lost to it: an error while nothing is commanded.
+            level = max(level, gate.WARN if self._gate.last_wall_s is not None and
+                        not self._gate.stopped else gate.ERROR)
+            message = f'{message}; {self._qos_problem}'
         if self._spin_updates:      # else the last period's mean stands: nothing new was seen
             self._spin_radps = self._spin_sum_radps / self._spin_updates
             self._spin_sum_radps, self._spin_updates = 0.0, 0
-        if level == messages.LEVEL_OK and not self._stopped and \
+        if level == gate.OK and not self._gate.stopped and \
                 self._spin_radps > SPIN_WARN_RADPS:
             # Still commanding, but yaw is gone: what a stuck or lost rotor does to a vehicle.
-            level = messages.LEVEL_WARN
+            level = gate.WARN
             message = (f'commanding; yaw lost: spinning at {self._spin_radps:.1f} rad/s '
                        '(a stuck or failed rotor?)')
+        last_ns = self._gate.last_ns
         values = {'controller_type': self._kind,
-                  'odom_age_s': (now - self._last_good_wall) if self._last_good_wall else math.nan,
-                  'odom_timeout_s': self._odom_timeout_s,
-                  **self._counts,
-                  'last_stamp_s': ns_to_s(self._last_stamp_ns) if self._last_stamp_ns else 0.0}
+                  'odom_age_s': self._gate.odometry_age_s(now),
+                  'odom_timeout_s': self._gate.odom_timeout_s,
+                  **self._gate.counts, **self._counts,
+                  'last_stamp_s': ns_to_s(last_ns) if last_ns else 0.0}
         if self._counts['updates']:
             values['saturation_share'] = (self._counts['updates_saturated'] /
                                           self._counts['updates'])
@@ -554,7 +493,8 @@ class ControllerNode(Node):
             values['prediction_bias_body_radps2'] = ','.join(f'{v:.4g}' for v in bias[:3])
             values['prediction_bias_world_mps2'] = ','.join(f'{v:.4g}' for v in bias[3:])
         status = messages.diagnostic_status(f'{self.get_fully_qualified_name()}: controller',
-                                            level, message, values, hardware_id=self._kind)
+                                            int(level), message, values,
+                                            hardware_id=self._kind)
         array = DiagnosticArray()
         # The node clock: sim time on use_sim_time, as every other node of a flight stamps.
         array.header.stamp = self.get_clock().now().to_msg()

@@ -10,6 +10,7 @@ batch simulator use the very same times.
 from __future__ import annotations
 
 import math
+import struct
 from typing import Iterable, Sequence
 
 import numpy as np
@@ -18,16 +19,19 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import (AccelStamped, QuaternionStamped, Transform, Twist,
                                WrenchStamped)
 from nav_msgs.msg import Odometry
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
+from anfitsmc_ros.core import envelope
 from anfitsmc_ros.core.frames import body_to_world, world_to_body, yaw_to_quat
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SIZE
-from anfitsmc_ros.core.timebase import ns_to_stamp, stamp_to_ns
+from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_stamp, stamp_to_ns
 from anfitsmc_ros.core.types import Command, ReferenceSample, VehicleState
+from anfitsmc_ros.nodes import cdr
 
-WORLD_FRAME = 'odom'
-BODY_FRAME = 'base_link'
+WORLD_FRAME = envelope.WORLD_FRAME
+BODY_FRAME = envelope.BODY_FRAME
 
 
 # --- stamps -------------------------------------------------------------------------------
@@ -148,43 +152,93 @@ def trajectory_msg_to_knots(
         msg: MultiDOFJointTrajectory) -> tuple[np.ndarray, list[ReferenceSample]]:
     """Knot times (integer ns, absolute) and samples of a reference message.
 
-    Raises ValueError naming the problem for an empty trajectory, times that do not strictly
-    increase, a non-finite value, or a point without exactly one transform. Yaw is recovered
-    from the quaternion and unwrapped along the knots, so a yaw turning past +-pi stays smooth.
+    Raises ValueError naming the problem for an empty trajectory, a frame or joint other than
+    ``odom`` / ``base_link``, more points than the envelope takes, times that do not strictly
+    increase, a non-finite value or one outside the envelope (``core.envelope``), or a point
+    without exactly one transform. Yaw is recovered from the quaternion and unwrapped along
+    the knots, so a yaw turning past +-pi stays smooth.
     """
     points = msg.points
-    if len(points) == 0:
-        raise ValueError('reference trajectory is empty (no points)')
-    stamp_ns = time_ns(msg.header.stamp)
-    times_ns = np.empty(len(points), dtype=np.int64)
-    rows = np.empty((len(points), 12))
+    _check_reference_header(msg.header.frame_id, msg.joint_names, len(points))
+    offsets_ns = np.empty(len(points), dtype=np.int64)
+    rows = np.empty((len(points), 19))
     for i, point in enumerate(points):
         if len(point.transforms) != 1:
             raise ValueError(f'reference point {i} has {len(point.transforms)} transforms, '
                              'expected exactly 1 (joint base_link)')
-        times_ns[i] = stamp_ns + time_ns(point.time_from_start)
+        offsets_ns[i] = time_ns(point.time_from_start)
         tr = point.transforms[0]
         vel = point.velocities[0] if point.velocities else Twist()
         acc = point.accelerations[0] if point.accelerations else Twist()
         q = tr.rotation
-        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
         rows[i] = (tr.translation.x, tr.translation.y, tr.translation.z,
+                   q.x, q.y, q.z, q.w,
                    vel.linear.x, vel.linear.y, vel.linear.z,
+                   vel.angular.x, vel.angular.y, vel.angular.z,
                    acc.linear.x, acc.linear.y, acc.linear.z,
-                   yaw, vel.angular.z, acc.angular.z)
+                   acc.angular.x, acc.angular.y, acc.angular.z)
+    return _knots(time_ns(msg.header.stamp), offsets_ns, rows)
+
+
+def trajectory_cdr_to_knots(data: bytes) -> tuple[np.ndarray, list[ReferenceSample]]:
+    """As :func:`trajectory_msg_to_knots`, of the serialized message.
+
+    The header and the length are read first, so a reference longer than the envelope is
+    refused before anything else is decoded; the package's own layout (one transform,
+    velocity and acceleration per point) is then read without a Python object per point.
+    """
+    try:
+        stamp_ns, frame_id, joints, count, start = cdr.trajectory_header_from_cdr(data)
+    except (ValueError, struct.error):
+        return trajectory_msg_to_knots(deserialize_message(data, MultiDOFJointTrajectory))
+    _check_reference_header(frame_id, joints, count)
+    try:
+        table = cdr.trajectory_points_from_cdr(data, count, start)
+    except ValueError:
+        return trajectory_msg_to_knots(deserialize_message(data, MultiDOFJointTrajectory))
+    offsets_ns = table['sec'].astype(np.int64) * NS_PER_S + table['nanosec']
+    rows = np.concatenate((table['translation'], table['rotation'], table['velocity'],
+                           table['acceleration']), axis=1)
+    return _knots(stamp_ns, offsets_ns, rows)
+
+
+def _check_reference_header(frame_id: str, joint_names, points: int) -> None:
+    if points == 0:
+        raise ValueError('reference trajectory is empty (no points)')
+    problem = envelope.reference_problem(frame_id, joint_names, points)
+    if problem:
+        raise ValueError(f'reference {problem}')
+
+
+def _knots(stamp_ns: int, offsets_ns: np.ndarray,
+           rows: np.ndarray) -> tuple[np.ndarray, list[ReferenceSample]]:
+    """Check per-point rows against the envelope and make them knots.
+
+    Rows: translation (3), rotation (x, y, z, w), velocity and acceleration (linear, angular).
+    """
     bad = ~np.all(np.isfinite(rows), axis=1)
     if np.any(bad):
         raise ValueError(f'reference point {int(np.argmax(bad))} has a non-finite value')
+    times_ns = stamp_ns + offsets_ns
     if len(times_ns) > 1 and np.any(np.diff(times_ns) <= 0):
         i = int(np.argmax(np.diff(times_ns) <= 0))
         raise ValueError(f'reference times do not strictly increase (point {i + 1} at '
                          f'{times_ns[i + 1]} ns after point {i} at {times_ns[i]} ns)')
-    yaw = np.unwrap(rows[:, 9])
-    samples = [ReferenceSample(position_m=row[0:3].copy(), velocity_mps=row[3:6].copy(),
-                               acceleration_mps2=row[6:9].copy(), yaw_rad=float(yaw[i]),
-                               yaw_rate_radps=float(row[10]),
-                               yaw_acceleration_radps2=float(row[11]))
-               for i, row in enumerate(rows)]
+    position, (qx, qy, qz, qw) = rows[:, 0:3], rows[:, 3:7].T
+    velocity, acceleration = rows[:, 7:13], rows[:, 13:19]
+    problem = envelope.reference_rows_problem(
+        position, velocity[:, :3], acceleration[:, :3], np.stack((qw, qx, qy, qz), axis=1),
+        velocity[:, 5], acceleration[:, 5])
+    if problem:
+        raise ValueError(f'reference {problem}')
+    # math.atan2, not numpy's: the yaw the batch simulator has, to the bit (test_lockstep.py).
+    yaw = np.unwrap([math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+                     for w, x, y, z in zip(qw.tolist(), qx.tolist(), qy.tolist(), qz.tolist())])
+    samples = [ReferenceSample(position_m=position[i].copy(), velocity_mps=velocity[i, :3].copy(),
+                               acceleration_mps2=acceleration[i, :3].copy(),
+                               yaw_rad=float(yaw[i]), yaw_rate_radps=float(velocity[i, 5]),
+                               yaw_acceleration_radps2=float(acceleration[i, 5]))
+               for i in range(len(rows))]
     return times_ns, samples
 
 
@@ -301,7 +355,7 @@ def diagnostic_values(status: DiagnosticStatus) -> dict[str, str]:
 __all__ = [
     'WORLD_FRAME', 'BODY_FRAME', 'time_msg', 'time_ns', 'duration_msg',
     'state_to_odometry', 'odometry_to_state', 'quaternion_norm_error',
-    'knots_to_trajectory_msg', 'trajectory_msg_to_knots',
+    'knots_to_trajectory_msg', 'trajectory_msg_to_knots', 'trajectory_cdr_to_knots',
     'command_to_wrench', 'wrench_to_inputs', 'command_to_attitude',
     'internals_to_msg', 'msg_to_internals', 'array_msg', 'disturbance_to_accel',
     'diagnostic_status', 'diagnostic_values', 'LEVEL_OK', 'LEVEL_WARN', 'LEVEL_ERROR',
