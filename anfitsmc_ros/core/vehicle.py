@@ -15,6 +15,7 @@ from typing import Any, Mapping
 
 from anfitsmc_ros.core.config import (ConfigError, config_dir, get_number, get_vector,
                                       load_param_file)
+from anfitsmc_ros.core.envelope import VEHICLE_MAXIMA
 
 
 def _checked(length: int | None = None, **bounds: Any) -> Any:
@@ -69,16 +70,23 @@ class VehicleParams:
         sit, hence the mixer, the allocation and the torque limits (``core.mixer``).
     """
 
-    mass_kg: float = _checked(positive=True)
-    gravity_mps2: float = _checked(positive=True)
-    thrust_coeff_n_s2: float = _checked(positive=True)
-    arm_length_m: float = _checked(positive=True)
-    torque_coeff_nm_s2: float = _checked(positive=True)
-    motor_speed_min_radps: float = _checked(minimum=0.0)
-    motor_speed_max_radps: float = _checked(positive=True)
-    inertia_kgm2: Vector3 = _checked(3, positive=True)
-    drag_linear_n_s_per_m: Vector3 = _checked(3, minimum=0.0)
-    drag_angular_nm_s_per_rad: Vector3 = _checked(3, minimum=0.0)
+    # Upper bounds: the physical envelope (core.envelope.VEHICLE_MAXIMA, with the reasons).
+    mass_kg: float = _checked(positive=True, maximum=VEHICLE_MAXIMA['mass_kg'])
+    gravity_mps2: float = _checked(positive=True, maximum=VEHICLE_MAXIMA['gravity_mps2'])
+    thrust_coeff_n_s2: float = _checked(positive=True,
+                                        maximum=VEHICLE_MAXIMA['thrust_coeff_n_s2'])
+    arm_length_m: float = _checked(positive=True, maximum=VEHICLE_MAXIMA['arm_length_m'])
+    torque_coeff_nm_s2: float = _checked(positive=True,
+                                         maximum=VEHICLE_MAXIMA['torque_coeff_nm_s2'])
+    motor_speed_min_radps: float = _checked(minimum=0.0,
+                                            maximum=VEHICLE_MAXIMA['motor_speed_min_radps'])
+    motor_speed_max_radps: float = _checked(positive=True,
+                                            maximum=VEHICLE_MAXIMA['motor_speed_max_radps'])
+    inertia_kgm2: Vector3 = _checked(3, positive=True, maximum=VEHICLE_MAXIMA['inertia_kgm2'])
+    drag_linear_n_s_per_m: Vector3 = _checked(
+        3, minimum=0.0, maximum=VEHICLE_MAXIMA['drag_linear_n_s_per_m'])
+    drag_angular_nm_s_per_rad: Vector3 = _checked(
+        3, minimum=0.0, maximum=VEHICLE_MAXIMA['drag_angular_nm_s_per_rad'])
     rotor_layout: str = field(default='plus', metadata={'length': None, 'bounds': None,
                                                         'choices': ROTOR_LAYOUTS})
 

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from anfitsmc_ros.core.config import ConfigError, config_dir, load_param_file
+from anfitsmc_ros.core import envelope
+from anfitsmc_ros.core.config import ConfigError, config_dir, get_number, load_param_file
 from anfitsmc_ros.core.types import AXES
 
 #: Controller laws, in the order the comparison reports them.
@@ -315,6 +316,9 @@ def load_gains(path: str | Path | None = None) -> dict:
             params[section] = validate_section(section, params[section])
         except GainError as err:
             raise ConfigError(path, f'{NODE_NAME}.ros__parameters', str(err)) from err
+    if 'control_rate_hz' in params:     # the node parameter's range (core.envelope)
+        get_number(params, 'control_rate_hz', path, minimum=envelope.CONTROL_RATE_MIN_HZ,
+                   maximum=envelope.CONTROL_RATE_MAX_HZ)
     kind = params.get('controller_type', CONTROLLER_TYPES[0])
     if kind not in CONTROLLER_TYPES:
         raise ConfigError(path, 'controller_type',
