@@ -108,8 +108,8 @@ def test_any_odometry_gives_a_finite_command_or_none_and_never_poisons_the_node(
         node._wrench_pub = wrenches
         node._attitude_pub = _Captured()
         node._internals_pub = _Captured()
-        node._on_reference(messages.knots_to_trajectory_msg(times_ns, samples))
-        valid = {'stamp_ns': 0, 'wall_s': time.monotonic()}
+        node._on_reference(serialize_message(messages.knots_to_trajectory_msg(times_ns, samples)))
+        valid = {'stamp_ns': 0, 'wall_s': time.monotonic(), 'new_flights': 0}
 
         def send_valid() -> bool:
             before = len(wrenches.sent)
@@ -137,10 +137,13 @@ def test_any_odometry_gives_a_finite_command_or_none_and_never_poisons_the_node(
             for data in wrenches.sent:
                 assert np.all(np.isfinite(_wrench_values(data)))
             # A stamp the node kept from the burst may be ahead of the valid stream by at
-            # most its tolerance plus the time since (a plausible sample), never by more.
-            kept_ns = node._last_stamp_ns or 0
+            # most its tolerance plus the time since (a plausible sample), never by more,
+            # unless the valid stream fell silent long enough for a new flight (core.gate).
+            kept_ns = node._gate.last_ns or 0
             slack_ns = (FUTURE_TOLERANCE_S + time.monotonic() - valid['wall_s']) * 1e9
-            assert kept_ns <= valid['stamp_ns'] + slack_ns, (kept_ns, burst)
+            assert kept_ns <= valid['stamp_ns'] + slack_ns or \
+                node._gate.counts['new_flights'] > valid['new_flights'], (kept_ns, burst)
+            valid['new_flights'] = node._gate.counts['new_flights']
             valid['stamp_ns'] = max(valid['stamp_ns'], kept_ns) + PERIOD_NS
             assert send_valid(), burst
             assert np.all(np.isfinite(_wrench_values(wrenches.sent[-1])))
