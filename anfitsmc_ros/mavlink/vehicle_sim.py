@@ -3,10 +3,11 @@
 """``mavlink_vehicle_sim``: the simulated PX4/ArduPilot vehicle (:mod:`anfitsmc_ros.mavlink.sim`).
 
 Run it with ``mavlink_vehicle_sim --ros-args --params-file config/vehicle_sim.yaml`` (as
-``ros2 run`` and ``fly`` do) or ``python -m anfitsmc_ros.mavlink.vehicle_sim --connection
-udpin:127.0.0.1:14550`` (listening itself; by default it sends to the bridge's port 14540). It prints one JSON line ``{"event": "listening", "port": N}`` once its
-socket is open (after its kernels are compiled or loaded: ``kernels_ready_s``), and ``{"event":
-"stopped", ...counters}`` at exit, on Ctrl-C and SIGTERM alike.
+``ros2 run`` and ``fly`` do; by default it sends to the bridge's listening port 14540) or
+``python -m anfitsmc_ros.mavlink.vehicle_sim --connection udpin:127.0.0.1:14550`` (listening
+itself). It prints one JSON line ``{"event": "listening", "port": N}`` once its socket is open
+(after its kernels are compiled or loaded: ``kernels_ready_s``), and ``{"event": "stopped",
+...counters}`` at exit, on Ctrl-C and SIGTERM alike.
 """
 from __future__ import annotations
 

@@ -14,7 +14,8 @@ import copy
 from pathlib import Path
 from typing import Any
 
-from anfitsmc_ros.core.config import ConfigError, config_dir, load_param_file
+from anfitsmc_ros.core import envelope
+from anfitsmc_ros.core.config import ConfigError, config_dir, get_number, load_param_file
 from anfitsmc_ros.core.controllers import registry
 from anfitsmc_ros.core.controllers.rules import POSITIVE, GainError, GainRule, scalar
 
@@ -162,6 +163,9 @@ def load_gains(path: str | Path | None = None) -> dict:
             params[section] = validate_section(section, params[section])
         except GainError as err:
             raise ConfigError(path, f'{NODE_NAME}.ros__parameters', str(err)) from err
+    if 'control_rate_hz' in params:     # the node parameter's range (core.envelope)
+        get_number(params, 'control_rate_hz', path, minimum=envelope.CONTROL_RATE_MIN_HZ,
+                   maximum=envelope.CONTROL_RATE_MAX_HZ)
     kind = params.get('controller_type', types[0])
     if kind not in types:
         raise ConfigError(path, 'controller_type', f'{kind!r} is not one of {", ".join(types)}')
