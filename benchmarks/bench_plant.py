@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from anfitsmc_ros.core.config import config_dir  # noqa: E402
 from anfitsmc_ros.core.jit import kernel  # noqa: E402
-from anfitsmc_ros.core.plant import advance_plant, make_plant  # noqa: E402
+from anfitsmc_ros.core.plant import PlantData, advance_plant, make_plant  # noqa: E402
 from anfitsmc_ros.core.scenario import load_scenario  # noqa: E402
 from anfitsmc_ros.core.vehicle import load_vehicle  # noqa: E402
 
@@ -34,11 +34,11 @@ INTERVAL_NS = 4_000_000
 
 
 @kernel
-def _fly(args: tuple, x: np.ndarray, interval_ns: int, inputs: np.ndarray) -> int:
+def _fly(plant: PlantData, x: np.ndarray, interval_ns: int, inputs: np.ndarray) -> int:
     """Call the plant once per row of ``inputs``, as a compiled closed loop does."""
     t_ns = 0
     for k in range(inputs.shape[0]):
-        t_ns = advance_plant(*args, x, t_ns, interval_ns, inputs[k])
+        t_ns = advance_plant(plant, x, t_ns, interval_ns, inputs[k])
     return t_ns
 
 
@@ -53,7 +53,7 @@ def bench(name: str, repeats: int) -> tuple[float, int, bool]:
     weight_n = vehicle.mass_kg * vehicle.gravity_mps2
     inputs = np.column_stack((weight_n * (1.0 + 0.05 * rng.standard_normal(CALLS)),
                               1e-3 * rng.standard_normal((CALLS, 3))))
-    args = plant.kernel_args()
+    args = plant.kernel_data()
     _fly(args, plant.raw_state(), INTERVAL_NS, inputs)       # warm-up (and compilation)
     times_s = []
     for _ in range(repeats):

@@ -16,7 +16,7 @@ from anfitsmc_ros.core.dynamics import (paper_model_rhs, rigid_body_rhs, rk4_ste
 from anfitsmc_ros.core.frames import (euler_rates_from_body_rates, euler_to_quat,
                                       quat_to_euler, quat_to_rotation_matrix)
 from anfitsmc_ros.core.plant import Plant
-from anfitsmc_ros.core.scenario import MotorFault, Schedule, ScheduleTerm
+from anfitsmc_ros.core.schedules import MotorFault, Schedule, ScheduleTerm
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.core.vehicle import load_vehicle
 

@@ -17,14 +17,14 @@ import pytest
 from numpy.testing import assert_allclose
 
 from anfitsmc_ros.core.config import config_dir
-from anfitsmc_ros.core.dynamics import (F_MODEL, MODEL_RIGID_BODY, model_params,
+from anfitsmc_ros.core.dynamics import (MODEL_RIGID_BODY, model_params,
                                         rigid_body_rhs_kernel)
 from anfitsmc_ros.core.frames import quat_to_rotation_matrix
 from anfitsmc_ros.core.jit import kernel
 from anfitsmc_ros.core.mixer import mixing_matrix
 from anfitsmc_ros.core.plant import advance_plant, make_plant, plant_state_kernel
-from anfitsmc_ros.core.scenario import (Schedule, ScheduleTerm, load_scenario,
-                                        schedule_at_kernel)
+from anfitsmc_ros.core.scenario import load_scenario
+from anfitsmc_ros.core.schedules import Schedule, ScheduleTerm, schedule_at_kernel
 from anfitsmc_ros.core.sensing import OdometryModel, measure_odometry, sensing_from_dict
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.core.vehicle import load_vehicle
@@ -57,7 +57,7 @@ def _rigid_body_numpy(vehicle, x, speeds, effectiveness, disturbance, rotor_k, q
 def test_rigid_body_kernel_is_the_rotation_matrix_formulation(layout):
     vehicle = dataclasses.replace(VEHICLE, rotor_layout=layout)
     rotor_k, quad_c = 0.3, 0.02
-    params, flags = model_params(MODEL_RIGID_BODY, vehicle, 0.0, rotor_k, quad_c)
+    params = model_params(MODEL_RIGID_BODY, vehicle, 0.0, rotor_k, quad_c)
     rng = np.random.default_rng(5)
     for _ in range(200):
         q = rng.standard_normal(4)
@@ -68,18 +68,18 @@ def test_rigid_body_kernel_is_the_rotation_matrix_formulation(layout):
         disturbance = rng.standard_normal(6)
         out = np.empty(13)
         failed = rigid_body_rhs_kernel(x, np.concatenate((speeds, effectiveness, disturbance)),
-                                       params, flags, out)
+                                       params, out)
         assert not failed
         assert_allclose(out, _rigid_body_numpy(vehicle, x, speeds, effectiveness, disturbance,
                                                rotor_k, quad_c), rtol=1e-10, atol=1e-10)
 
 
 def test_rigid_body_kernel_motor_lag_follows_the_clipped_command():
-    params, flags = model_params(MODEL_RIGID_BODY, VEHICLE, 0.02)
+    params = model_params(MODEL_RIGID_BODY, VEHICLE, 0.02)
     x = np.concatenate(([0.0] * 6, [1.0, 0.0, 0.0, 0.0], [0.0] * 3, [400.0, 410.0, 420.0, 430.0]))
     command = np.array([500.0, 900.0, -5.0, 430.0])
     out = np.empty(17)
-    rigid_body_rhs_kernel(x, np.concatenate((command, [1.0] * 4, [0.0] * 6)), params, flags, out)
+    rigid_body_rhs_kernel(x, np.concatenate((command, [1.0] * 4, [0.0] * 6)), params, out)
     clipped = np.clip(command, VEHICLE.motor_speed_min_radps, VEHICLE.motor_speed_max_radps)
     assert_allclose(out[13:], (clipped - x[13:]) / 0.02, rtol=1e-12)
     # The thrust comes from the rotors' own speeds, not the command.
@@ -103,31 +103,31 @@ def test_schedule_kernel_is_the_sum_of_its_terms_left_limits_included():
              ScheduleTerm(1.0, 3.0, (1, 2), 'constant', 0.25),
              ScheduleTerm(2.0, math.inf, (3,), 'sin', 0.4, 0.5)]
     schedule = Schedule(terms, 4)
-    args = schedule.kernel_args()
+    compiled = schedule.compiled()
     out = np.empty(4)
     times = [0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 1e-9, 2.0 + 1e-12]
     for t_s in times:
         for left in (False, True):
-            assert not schedule_at_kernel(*args, t_s, left, out)
+            assert not schedule_at_kernel(compiled, t_s, left, out)
             expected = np.zeros(4) if left and t_s == 0.0 else _term_sum(terms, 4, t_s, left)
             assert_allclose(out, expected, rtol=1e-12, atol=1e-12), (t_s, left)
             assert out.tolist() == schedule.at(t_s, left)
     # At a switching time the two limits differ: the constant is on from 1 s, off from 3 s.
-    schedule_at_kernel(*args, 1.0, True, out)
+    schedule_at_kernel(compiled, 1.0, True, out)
     assert out[1] == 0.0
-    schedule_at_kernel(*args, 3.0, True, out)
+    schedule_at_kernel(compiled, 3.0, True, out)
     assert out[1] == 0.25
-    schedule_at_kernel(*args, 3.0, False, out)
+    schedule_at_kernel(compiled, 3.0, False, out)
     assert out[1] == 0.0
     assert schedule.at(-1.0) == [0.0] * 4
 
 
 @kernel
-def _fly_held(args, x, t_ns, period_ns, steps, inputs, states):
+def _fly_held(plant, x, t_ns, period_ns, steps, inputs, states):
     """Fly held inputs as a compiled closed loop calls the plant: advance, then the state."""
     for k in range(steps):
-        t_ns = advance_plant(*args, x, t_ns, period_ns, inputs[k])
-        plant_state_kernel(args[1][F_MODEL], x, states[k])
+        t_ns = advance_plant(plant, x, t_ns, period_ns, inputs[k])
+        plant_state_kernel(plant.params[0].model, x, states[k])
     return t_ns
 
 
@@ -147,7 +147,7 @@ def test_advance_plant_from_a_numba_loop_equals_plant_step(name):
         expected.append(np.concatenate((state.position_m, state.velocity_mps,
                                         state.quaternion_wxyz, state.body_rates_radps)))
     x, states = compiled.raw_state(), np.empty((steps, 13))
-    t_ns = _fly_held(compiled.kernel_args(), x, 0, period_ns, steps, inputs, states)
+    t_ns = _fly_held(compiled.kernel_data(), x, 0, period_ns, steps, inputs, states)
     assert t_ns == stepped.t_ns == steps * period_ns
     assert np.array_equal(x, stepped.raw_state())
     assert np.array_equal(states, np.array(expected))
@@ -170,7 +170,7 @@ def test_odometry_kernel_with_pre_drawn_noise_equals_measure():
     assert np.array_equal(rng_a.standard_normal((300, 12)),
                           np.array([rng_b.standard_normal(12) for _ in range(300)]))
     by_call, by_kernel = OdometryModel(spec), OdometryModel(spec)
-    ring, count, sigmas, normals = by_kernel.kernel_args(300)
+    ring, count, sigmas, normals = by_kernel.kernel_data(300)
     rng = np.random.default_rng(4)
     out = np.empty(13)
     for k in range(300):

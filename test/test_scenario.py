@@ -14,7 +14,8 @@ from numpy.testing import assert_allclose
 
 from anfitsmc_ros.core.config import ConfigError
 from anfitsmc_ros.core.reference import Helix, Waypoints
-from anfitsmc_ros.core.scenario import load_scenario, motor_effectiveness_at
+from anfitsmc_ros.core.scenario import load_scenario
+from anfitsmc_ros.core.schedules import motor_effectiveness_at
 
 SCENARIOS = Path(__file__).resolve().parents[1] / 'config' / 'scenarios'
 

@@ -11,15 +11,19 @@ it held. The last step (t = duration) is answered and logged but not integrated 
 Fed other control stamps (``stamps_ns``: a jittered or late sampling), the plant flies the
 stamp differences and the controller integrates over them, as the controller node does.
 
-The loop itself is a compiled kernel (:func:`fly_kernel`) calling the plant's, the odometry's and
-the controller's kernels, the very ones the nodes call one message at a time: one
-implementation, at a few milliseconds per simulated second.
+The loop is written twice in one order, in this module only: :func:`fly_kernel`, compiled,
+calls the plant's, the odometry's and the controller's kernels (the very ones the nodes call one
+message at a time) at a few milliseconds per simulated second; :func:`fly_steps` runs the same
+steps on Python parts, a :class:`SteppedPlant` and any ``types.Controller``: a controller without
+kernels here, the MAVLink twin (``mavlink.twin``) with the simulated vehicle behind the wire.
+Both stop on the same rules: a state judged diverged (``metrics.state_diverged``), a state the
+controller refuses, or a command the plant cannot fly.
 """
 from __future__ import annotations
 
 import collections
 import pickle
-from typing import Sequence
+from typing import NamedTuple, Protocol, Sequence
 
 import numpy as np
 
@@ -30,12 +34,13 @@ from anfitsmc_ros.core.frames import odometry_velocity, odometry_velocity_kernel
 from anfitsmc_ros.core.internals import INTERNALS_SIZE, pack
 from anfitsmc_ros.core.jit import kernel
 from anfitsmc_ros.core.metrics import FlightLog, state_diverged, state_diverged_kernel
-from anfitsmc_ros.core.plant import Plant, advance_plant, make_plant, plant_state_kernel
+from anfitsmc_ros.core.plant import (Plant, PlantData, advance_plant, make_plant,
+                                     plant_state_kernel)
 from anfitsmc_ros.core.reference import PiecewiseTrajectory, Trajectory, trajectory_knots
 from anfitsmc_ros.core.scenario import Scenario, flown_vehicle
-from anfitsmc_ros.core.sensing import OdometryModel, measure_odometry
+from anfitsmc_ros.core.sensing import OdometryData, OdometryModel, measure_odometry
 from anfitsmc_ros.core.timebase import control_step_s, ns_to_s
-from anfitsmc_ros.core.types import Controller
+from anfitsmc_ros.core.types import Command, Controller, VehicleState
 from anfitsmc_ros.core.vehicle import VehicleParams, load_vehicle
 
 #: fly_kernel's outcome: flown to the end, diverged, or paused for a step the controller's
@@ -71,27 +76,41 @@ def _knot_table(trajectory: Trajectory, duration_s: float,
     return _KNOT_TABLES[key]
 
 
+class FlightData(NamedTuple):
+    """One flight's arrays for :func:`fly_kernel`: its stamps and references, what it writes."""
+
+    sensing: bool               # measure the odometry (else the odometry is the true state)
+    x: np.ndarray               # the plant's raw state (Plant.kernel_state), advanced in place
+    stamps_ns: np.ndarray       # (steps,) int64: the control stamps
+    period_ns: int              # the control period
+    period_s: float             # the controller's own step, taken for a regular stamp
+    references: np.ndarray      # (steps, 12): the reference at each stamp
+    rows: np.ndarray            # (steps, INTERNALS_SIZE): each step's logged row
+    quat: np.ndarray            # (4,) scratch of the controller's commanded attitude
+
+
 @kernel
-def fly_kernel(plant_args: tuple, controller_args: tuple, odometry_args: tuple, sensing: bool,
-               x: np.ndarray, stamps_ns: np.ndarray, period_ns: int, period_s: float,
-               references: np.ndarray, rows: np.ndarray, quat: np.ndarray, first: int,
-               last_ns: int, t_ns: int) -> tuple[int, int, int, int]:
+def fly_kernel(plant: PlantData, controller_args: tuple, odometry: OdometryData,
+               flight: FlightData, first: int, last_ns: int,
+               t_ns: int) -> tuple[int, int, int, int]:
     """Fly steps ``first ..`` of the lockstep loop; return (outcome, next step, last stamp, t_ns).
 
     Per step k: the plant's state at ``stamps_ns[k]`` (``x``, its raw state, and ``t_ns``) is
     judged (:func:`metrics.state_diverged_kernel`), measured (``sensing``: the odometry
-    model's kernel with ``odometry_args``), carried as odometry carries it
+    model's kernel on ``odometry``), carried as odometry carries it
     (:func:`frames.odometry_velocity_kernel`), answered by the controller against
     ``references[k]`` (its row written into ``rows[k]``), and the plant integrates the command
     up to the next stamp. ``last_ns`` is the previous stamp (-1: none). A refused state or a
     non-finite command is a divergence; a step the command filters need other coefficients for
     returns NEEDS_FILTER_STEP at that step, nothing of it done.
     """
+    x, stamps_ns, references, rows, quat = (flight.x, flight.stamps_ns, flight.references,
+                                            flight.rows, flight.quat)
+    period_ns, period_s = flight.period_ns, flight.period_s
     truth = np.empty(13)
     state = np.empty(13)
     last_step = stamps_ns.shape[0] - 1
-    model = plant_args[1][0]
-    ring, count, sigmas, normals = odometry_args
+    model = plant.params[0].model
     max_step_s = controller_args[2][layout.C_MAX_STEP]
     coefficients = controller_args[3]
     for k in range(first, last_step + 1):
@@ -106,8 +125,9 @@ def fly_kernel(plant_args: tuple, controller_args: tuple, odometry_args: tuple, 
             step_s = (stamp - last_ns) / 1e9
             if step_s <= max_step_s and step_s != coefficients[1, 0]:
                 return NEEDS_FILTER_STEP, k, last_ns, t_ns
-        if sensing:
-            measure_odometry(ring, count, sigmas, truth, normals[k], state)
+        if flight.sensing:
+            measure_odometry(odometry.ring, odometry.count, odometry.sigmas, truth,
+                             odometry.normals[k], state)
         else:
             state[:] = truth
         odometry_velocity_kernel(state)
@@ -121,7 +141,7 @@ def fly_kernel(plant_args: tuple, controller_args: tuple, odometry_args: tuple, 
             if not np.isfinite(inputs[i]):
                 return DIVERGED, k + 1, last_ns, t_ns
         if k < last_step:
-            t_ns = advance_plant(*plant_args, x, t_ns, stamps_ns[k + 1] - stamp, inputs)
+            t_ns = advance_plant(plant, x, t_ns, stamps_ns[k + 1] - stamp, inputs)
     return FLOWN, last_step + 1, last_ns, t_ns
 
 
@@ -173,8 +193,8 @@ def run_closed_loop(scenario: Scenario, controller_name: str,
         # Any object with update() (types.Controller): the same loop, one Python call a step.
         stamps = (range(0, len(times_s) * period_ns, period_ns) if stamps_ns is None
                   else stamps_ns)
-        return _python_loop(plant, odometry, controller, PiecewiseTrajectory(times_s, samples),
-                            stamps, period_ns)
+        return fly_steps(_SimulatedPlant(plant, odometry, stamps), controller,
+                         PiecewiseTrajectory(times_s, samples), len(stamps), period_ns)
     if stamps_ns is None:
         stamps = np.arange(len(times_s), dtype=np.int64) * period_ns
         references = knots
@@ -184,20 +204,16 @@ def run_closed_loop(scenario: Scenario, controller_name: str,
         references = np.array([_reference_row(trajectory.sample(ns_to_s(int(t))))
                                for t in stamps], dtype=float).reshape(-1, 12)
     steps = len(stamps)
-    if odometry.spec is None:
-        odometry_args = (np.zeros((1, 13)), np.zeros(1, dtype=np.int64), np.zeros(12),
-                         np.zeros((1, 12)))
-    else:
-        odometry_args = odometry.kernel_args(steps)
+    odometry_data = (OdometryData.none() if odometry.spec is None
+                     else odometry.kernel_data(steps))
     rows = np.zeros((steps, INTERNALS_SIZE))
-    quat = np.zeros(4)
-    x = plant.kernel_state()
+    flight = FlightData(odometry.spec is not None, plant.kernel_state(), stamps, period_ns,
+                        controller.dt_s, references, rows, np.zeros(4))
     step, last_ns, t_ns = 0, -1, plant.t_ns
     while True:
         outcome, step, last_ns, t_ns = fly_kernel(
-            plant.kernel_args(), controller.kernel_args(), odometry_args,
-            odometry.spec is not None, x, stamps, period_ns, controller.dt_s, references, rows,
-            quat, step, last_ns, t_ns)
+            plant.kernel_data(), controller.kernel_args(), odometry_data, flight, step, last_ns,
+            t_ns)
         if outcome != NEEDS_FILTER_STEP:
             break
         controller.roll_filter.prepare(ns_to_s(int(stamps[step]) - last_ns))
@@ -206,27 +222,42 @@ def run_closed_loop(scenario: Scenario, controller_name: str,
     return FlightLog.from_internals(rows[:taken]), outcome == DIVERGED
 
 
-def _python_loop(plant: Plant, odometry: OdometryModel, controller: Controller,
-                 reference: PiecewiseTrajectory, stamps_ns: Sequence[int],
-                 period_ns: int) -> tuple[FlightLog, bool]:
-    """:func:`fly_kernel`'s loop for a controller without kernels, one update() a step."""
-    last_step = len(stamps_ns) - 1
+class SteppedPlant(Protocol):
+    """What :func:`fly_steps` flies: a plant observed and commanded once per control step."""
+
+    def observe(self, k: int) -> tuple[int, VehicleState]:
+        """Return step ``k``'s stamp (ns) and the state divergence is judged on."""
+
+    def odometry(self, observed: VehicleState) -> VehicleState:
+        """Return the state the controller gets for the observed one, as odometry carries it."""
+
+    def flyable(self, command: Command) -> bool:
+        """Whether every value of ``command`` the plant reads is finite."""
+
+    def fly(self, k: int, t_ns: int, command: Command) -> None:
+        """Hold ``command``, answered at ``t_ns``, up to step ``k + 1``."""
+
+
+def fly_steps(plant: SteppedPlant, controller: Controller, reference: PiecewiseTrajectory,
+              steps: int, period_ns: int) -> tuple[FlightLog, bool]:
+    """:func:`fly_kernel`'s loop on Python parts, one ``update()`` a step.
+
+    Per step k: the plant's stamp and state; the reference at that stamp; divergence judged;
+    the controller answers the odometry of the state over the stamp difference
+    (``timebase.control_step_s``); the row logged; the plant flies the command up to the next
+    stamp (the last answer is logged, not flown). Returns the log and whether it diverged.
+    """
     rows = []
     diverged = False
     last_ns = None
-    for k in range(last_step + 1):
-        t_ns = int(stamps_ns[k])
+    for k in range(steps):
+        t_ns, observed = plant.observe(k)
         t_s = ns_to_s(t_ns)
-        truth = plant.state()
         target = reference.sample(t_s)
-        # Divergence is the plant's, as plant_sim judges it, not the odometry's.
-        if state_diverged(truth, target):
+        if state_diverged(observed, target):
             diverged = True
             break
-        state = odometry.measure(truth)
-        # The controller sees the state as odometry carries it (twist in the body frame), so
-        # a flight through ROS computes bit for bit the same (frames.odometry_velocity).
-        state.velocity_mps = odometry_velocity(state.quaternion_wxyz, state.velocity_mps)
+        state = plant.odometry(observed)
         try:
             command = controller.update(t_s, state, target,
                                         control_step_s(t_ns, last_ns, period_ns))
@@ -235,11 +266,34 @@ def _python_loop(plant: Plant, odometry: OdometryModel, controller: Controller,
             break
         last_ns = t_ns
         rows.append(pack(t_s, target, command))
-        inputs = command.inputs()
-        if not np.all(np.isfinite(inputs)):
+        if not plant.flyable(command):
             diverged = True
             break
-        if k < last_step:
-            plant.step(inputs, int(stamps_ns[k + 1]) - t_ns)
+        if k < steps - 1:
+            plant.fly(k, t_ns, command)
     stack = np.array(rows) if rows else np.zeros((0, INTERNALS_SIZE))
     return FlightLog.from_internals(stack), diverged
+
+
+class _SimulatedPlant:
+    """A :class:`Plant` with its odometry model at given stamps, as a :class:`SteppedPlant`."""
+
+    def __init__(self, plant: Plant, odometry: OdometryModel, stamps_ns: Sequence[int]):
+        self._plant, self._odometry, self._stamps_ns = plant, odometry, stamps_ns
+
+    def observe(self, k: int) -> tuple[int, VehicleState]:
+        # Divergence is the plant's, as plant_sim judges it, not the odometry's.
+        return int(self._stamps_ns[k]), self._plant.state()
+
+    def odometry(self, observed: VehicleState) -> VehicleState:
+        state = self._odometry.measure(observed)
+        # The controller sees the state as odometry carries it (twist in the body frame), so
+        # a flight through ROS computes bit for bit the same (frames.odometry_velocity).
+        state.velocity_mps = odometry_velocity(state.quaternion_wxyz, state.velocity_mps)
+        return state
+
+    def flyable(self, command: Command) -> bool:
+        return bool(np.all(np.isfinite(command.inputs())))
+
+    def fly(self, k: int, t_ns: int, command: Command) -> None:
+        self._plant.step(command.inputs(), int(self._stamps_ns[k + 1]) - t_ns)

@@ -26,7 +26,7 @@ Two models, both taking the :class:`~anfitsmc_ros.core.vehicle.VehicleParams` of
 The equations are compiled kernels (``core.jit``) of float64 arrays, so the plant's own
 kernel (``core.plant.advance_plant``) calls them with no Python in between: :func:`model_rhs`
 (either model, by :data:`MODEL_PAPER` / :data:`MODEL_RIGID_BODY`), its constants packed once
-by :func:`model_params` into one array (indices ``P_*``) and a few integer flags (``F_*``),
+by :func:`model_params` into one record (:data:`MODEL_PARAMS`, read by field name),
 and :func:`rk4_rows`. :class:`PaperModel`, :class:`RigidBodyModel` and the two functions are
 their Python entry points (lists in, lists out) for one call.
 """
@@ -46,34 +46,49 @@ RIGID_BODY_STATE_SIZE = 13
 #: Input sizes of the two models as the kernels take them (disturbance and health included).
 PAPER_INPUT_SIZE = 10
 RIGID_BODY_INPUT_SIZE = 14
-#: ``flags[F_MODEL]`` of :func:`model_rhs`.
+#: ``model`` of :data:`MODEL_PARAMS`.
 MODEL_PAPER = 0
 MODEL_RIGID_BODY = 1
 
-# Indices into the constants array of model_params (both models, one layout).
-P_INV_M, P_KXM, P_KYM, P_KZM, P_G = 0, 1, 2, 3, 4
-# The paper's model: (Iyy - Izz) / Ixx ..., 1 / Ixx ..., k1 / Ixx ...
-P_H_ROLL, P_H_PITCH, P_H_YAW, P_INV_IXX, P_INV_IYY, P_INV_IZZ, P_K1I, P_K2I, P_K3I = range(5, 14)
-# The rigid body: inertia, damping, speed limits, 1 / motor time constant (0: no lag), drag.
-P_IXX, P_IYY, P_IZZ, P_K1, P_K2, P_K3 = range(14, 20)
-P_W_MIN, P_W_MAX, P_INV_TAU, P_ROTOR_K, P_QUAD_C = range(20, 25)
-# The rotor constants (core.mixer) and the squared speed limits, for both models.
-P_C, P_D, P_K, P_W_SQ_MIN, P_W_SQ_MAX = range(25, 30)
-# 2.0, the exponent of a rotor's speed, as data: the model squares with libm's pow (Python's
-# ``w ** 2``), which differs from ``w * w`` by one ulp for about 0.1 % of speeds; an exponent
-# known only at run time keeps LLVM from folding pow(w, 2) into a multiplication.
-P_SPEED_EXPONENT = 30
-PARAMS_SIZE = 31
-# Indices into the integer flags array of model_params.
-F_MODEL, F_X_LAYOUT, F_LAG, F_DRAG = 0, 1, 2, 3
-FLAGS_SIZE = 4
+#: A model's constants, worked out once by :func:`model_params` (one record; both models).
+MODEL_PARAMS = np.dtype([
+    ('model', np.int64),                    # MODEL_PAPER or MODEL_RIGID_BODY
+    ('x_layout', np.bool_),                 # rotors on the diagonals (core.mixer)
+    ('motor_lag', np.bool_),                # the rotor speeds are states
+    ('drag', np.bool_),                     # rotor or quadratic body drag
+    ('inv_mass_per_kg', np.float64),
+    ('drag_x_per_kg', np.float64), ('drag_y_per_kg', np.float64),     # kx / m ... (1/s)
+    ('drag_z_per_kg', np.float64),
+    ('gravity_mps2', np.float64),
+    # The paper's model: (Iyy - Izz) / Ixx ..., 1 / Ixx ..., k1 / Ixx ...
+    ('inertia_ratio_roll', np.float64), ('inertia_ratio_pitch', np.float64),
+    ('inertia_ratio_yaw', np.float64),
+    ('inv_ixx', np.float64), ('inv_iyy', np.float64), ('inv_izz', np.float64),
+    ('damping_roll_per_ixx', np.float64), ('damping_pitch_per_iyy', np.float64),
+    ('damping_yaw_per_izz', np.float64),
+    # The rigid body: inertia (kg m^2), damping (N m s/rad), speed limits (rad/s).
+    ('ixx', np.float64), ('iyy', np.float64), ('izz', np.float64),
+    ('damping_roll', np.float64), ('damping_pitch', np.float64), ('damping_yaw', np.float64),
+    ('motor_speed_min_radps', np.float64), ('motor_speed_max_radps', np.float64),
+    ('inv_motor_time_constant_per_s', np.float64),      # 0: no lag
+    ('rotor_drag_per_kg', np.float64), ('body_drag_quadratic_per_kg', np.float64),
+    # The rotor constants (core.mixer) and the squared speed limits, for both models.
+    ('thrust_coeff_n_s2', np.float64), ('arm_length_m', np.float64),
+    ('torque_coeff_nm_s2', np.float64),
+    ('motor_speed_sq_min', np.float64), ('motor_speed_sq_max', np.float64),
+    # 2.0, the exponent of a rotor's speed, as data: the model squares with libm's pow
+    # (Python's ``w ** 2``), which differs from ``w * w`` by one ulp for about 0.1 % of
+    # speeds; an exponent known only at run time keeps LLVM from folding pow(w, 2) into a
+    # multiplication.
+    ('speed_exponent', np.float64),
+])
 
 Rhs = Callable[[float, Sequence[float], Sequence[float], VehicleParams], list]
 
 
 def model_params(model: int, params: VehicleParams, motor_time_constant_s: float = 0.0,
                  rotor_drag_n_s_per_m: float = 0.0,
-                 body_drag_quadratic_n_s2_per_m2: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+                 body_drag_quadratic_n_s2_per_m2: float = 0.0) -> np.ndarray:
     """Pack a model's constants for the kernels, worked out once.
 
     Parameters
@@ -87,9 +102,8 @@ def model_params(model: int, params: VehicleParams, motor_time_constant_s: float
 
     Returns
     -------
-    (numpy.ndarray, numpy.ndarray)
-        The float64 constants (``PARAMS_SIZE``, indices ``P_*``) and the int64 flags
-        (``FLAGS_SIZE``, indices ``F_*``).
+    numpy.ndarray
+        One :data:`MODEL_PARAMS` record, shape (1,): the kernels read ``params[0]``.
     """
     m = params.mass_kg
     kx, ky, kz = params.drag_linear_n_s_per_m
@@ -97,23 +111,33 @@ def model_params(model: int, params: VehicleParams, motor_time_constant_s: float
     c, d, k, azimuth = rotor_coefficients(params)
     w_min, w_max = params.motor_speed_min_radps, params.motor_speed_max_radps
     inv_m = 1.0 / m
-    p = np.zeros(PARAMS_SIZE)
-    p[P_INV_M:P_G + 1] = (1.0 / m, kx / m, ky / m, kz / m, params.gravity_mps2)
-    p[P_H_ROLL:P_K3I + 1] = ((iyy - izz) / ixx, (izz - ixx) / iyy, (ixx - iyy) / izz,
-                             1.0 / ixx, 1.0 / iyy, 1.0 / izz, k1 / ixx, k2 / iyy, k3 / izz)
-    p[P_IXX:P_K3 + 1] = (ixx, iyy, izz, k1, k2, k3)
-    p[P_W_MIN], p[P_W_MAX] = w_min, w_max
-    p[P_INV_TAU] = 1.0 / motor_time_constant_s if motor_time_constant_s > 0.0 else 0.0
-    p[P_ROTOR_K] = rotor_drag_n_s_per_m * inv_m
-    p[P_QUAD_C] = body_drag_quadratic_n_s2_per_m2 * inv_m
-    p[P_C:P_W_SQ_MAX + 1] = (c, d, k, w_min ** 2, w_max ** 2)
-    p[P_SPEED_EXPONENT] = 2.0
-    flags = np.zeros(FLAGS_SIZE, dtype=np.int64)
-    flags[F_MODEL] = model
-    flags[F_X_LAYOUT] = is_x_layout(azimuth)
-    flags[F_LAG] = p[P_INV_TAU] != 0.0
-    flags[F_DRAG] = bool(rotor_drag_n_s_per_m or body_drag_quadratic_n_s2_per_m2)
-    return p, flags
+    record = np.zeros(1, dtype=MODEL_PARAMS)
+    p = record[0]
+    p['inv_mass_per_kg'] = inv_m
+    p['drag_x_per_kg'], p['drag_y_per_kg'], p['drag_z_per_kg'] = kx / m, ky / m, kz / m
+    p['gravity_mps2'] = params.gravity_mps2
+    p['inertia_ratio_roll'] = (iyy - izz) / ixx
+    p['inertia_ratio_pitch'] = (izz - ixx) / iyy
+    p['inertia_ratio_yaw'] = (ixx - iyy) / izz
+    p['inv_ixx'], p['inv_iyy'], p['inv_izz'] = 1.0 / ixx, 1.0 / iyy, 1.0 / izz
+    p['damping_roll_per_ixx'] = k1 / ixx
+    p['damping_pitch_per_iyy'] = k2 / iyy
+    p['damping_yaw_per_izz'] = k3 / izz
+    p['ixx'], p['iyy'], p['izz'] = ixx, iyy, izz
+    p['damping_roll'], p['damping_pitch'], p['damping_yaw'] = k1, k2, k3
+    p['motor_speed_min_radps'], p['motor_speed_max_radps'] = w_min, w_max
+    p['inv_motor_time_constant_per_s'] = (1.0 / motor_time_constant_s
+                                          if motor_time_constant_s > 0.0 else 0.0)
+    p['rotor_drag_per_kg'] = rotor_drag_n_s_per_m * inv_m
+    p['body_drag_quadratic_per_kg'] = body_drag_quadratic_n_s2_per_m2 * inv_m
+    p['thrust_coeff_n_s2'], p['arm_length_m'], p['torque_coeff_nm_s2'] = c, d, k
+    p['motor_speed_sq_min'], p['motor_speed_sq_max'] = w_min ** 2, w_max ** 2
+    p['speed_exponent'] = 2.0
+    p['model'] = model
+    p['x_layout'] = is_x_layout(azimuth)
+    p['motor_lag'] = p['inv_motor_time_constant_per_s'] != 0.0
+    p['drag'] = bool(rotor_drag_n_s_per_m or body_drag_quadratic_n_s2_per_m2)
+    return record
 
 
 #: Rows of the RK4 scratch of :func:`rk4_rows` (a 2-D float64 array as wide as the state):
@@ -126,7 +150,7 @@ RK4_ROWS = 5
 # or view made per stage costs numba two atomic reference-count updates, which dominated the
 # step. The 1-D entry points (paper_rhs_kernel, rigid_body_rhs_kernel) wrap the same code.
 @hot_kernel
-def paper_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np.ndarray,
+def paper_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np.void,
                    outs: np.ndarray, out_row: int) -> bool:
     """Write dx/dt of the paper's state ``xs[x_row]`` for the input ``us[u_row]`` (10).
 
@@ -141,54 +165,56 @@ def paper_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np
     cr, sr = math.cos(roll), math.sin(roll)
     cp, sp = math.cos(pitch), math.sin(pitch)
     cw, sw = math.cos(yaw), math.sin(yaw)
-    a = us[u_row, 0] * p[P_INV_M]
+    a = us[u_row, 0] * p.inv_mass_per_kg
     outs[out_row, 0], outs[out_row, 1], outs[out_row, 2] = vx, vy, vz
-    outs[out_row, 3] = a * (cr * sp * cw + sr * sw) - p[P_KXM] * vx + us[u_row, 4]
-    outs[out_row, 4] = a * (cr * sp * sw - sr * cw) - p[P_KYM] * vy + us[u_row, 5]
-    outs[out_row, 5] = a * cr * cp - p[P_G] - p[P_KZM] * vz + us[u_row, 6]
+    outs[out_row, 3] = a * (cr * sp * cw + sr * sw) - p.drag_x_per_kg * vx + us[u_row, 4]
+    outs[out_row, 4] = a * (cr * sp * sw - sr * cw) - p.drag_y_per_kg * vy + us[u_row, 5]
+    outs[out_row, 5] = a * cr * cp - p.gravity_mps2 - p.drag_z_per_kg * vz + us[u_row, 6]
     outs[out_row, 6], outs[out_row, 7], outs[out_row, 8] = droll, dpitch, dyaw
-    outs[out_row, 9] = (p[P_H_ROLL] * dpitch * dyaw + us[u_row, 1] * p[P_INV_IXX]
-                        - p[P_K1I] * droll + us[u_row, 7])
-    outs[out_row, 10] = (p[P_H_PITCH] * droll * dyaw + us[u_row, 2] * p[P_INV_IYY]
-                         - p[P_K2I] * dpitch + us[u_row, 8])
-    outs[out_row, 11] = (p[P_H_YAW] * droll * dpitch + us[u_row, 3] * p[P_INV_IZZ]
-                         - p[P_K3I] * dyaw + us[u_row, 9])
+    outs[out_row, 9] = (p.inertia_ratio_roll * dpitch * dyaw + us[u_row, 1] * p.inv_ixx
+                        - p.damping_roll_per_ixx * droll + us[u_row, 7])
+    outs[out_row, 10] = (p.inertia_ratio_pitch * droll * dyaw + us[u_row, 2] * p.inv_iyy
+                         - p.damping_pitch_per_iyy * dpitch + us[u_row, 8])
+    outs[out_row, 11] = (p.inertia_ratio_yaw * droll * dpitch + us[u_row, 3] * p.inv_izz
+                         - p.damping_yaw_per_izz * dyaw + us[u_row, 9])
     return False
 
 
 @kernel
-def paper_rhs_kernel(x: np.ndarray, u: np.ndarray, p: np.ndarray, out: np.ndarray) -> bool:
+def paper_rhs_kernel(x: np.ndarray, u: np.ndarray, params: np.ndarray,
+                     out: np.ndarray) -> bool:
     """Write dx/dt of the paper's 12-element state for the 10-element input into ``out``.
 
     :func:`paper_rhs_rows` on 1-D arrays. Returns True where the Python model raised (an
     infinite angle).
     """
-    return paper_rhs_rows(x.reshape((1, x.shape[0])), 0, u.reshape((1, u.shape[0])), 0, p,
+    return paper_rhs_rows(x.reshape((1, x.shape[0])), 0, u.reshape((1, u.shape[0])), 0,
+                          params[0],
                           out.reshape((1, out.shape[0])), 0)
 
 
 @hot_kernel
-def _rotor(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np.ndarray, lag: bool,
+def _rotor(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np.void, lag: bool,
            i: int, outs: np.ndarray, out_row: int) -> tuple[float, bool]:
     """Rotor ``i``'s effective squared speed ``e w^2`` (and its lag rate into ``outs``).
 
     The second value tells whether Python's float power would have raised there (a finite
     speed whose square overflows).
     """
-    w_min, w_max, w = p[P_W_MIN], p[P_W_MAX], us[u_row, i]
+    w_min, w_max, w = p.motor_speed_min_radps, p.motor_speed_max_radps, us[u_row, i]
     commanded = w_min if w < w_min else w_max if w > w_max else w
     if lag:
         w = xs[x_row, 13 + i]
-        outs[out_row, 13 + i] = (commanded - w) * p[P_INV_TAU]
+        outs[out_row, 13 + i] = (commanded - w) * p.inv_motor_time_constant_per_s
     else:
         w = commanded
-    w_sq = w ** p[P_SPEED_EXPONENT]
+    w_sq = w ** p.speed_exponent
     return us[u_row, 4 + i] * w_sq, math.isinf(w_sq) and math.isfinite(w)
 
 
 @hot_kernel
-def rigid_body_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np.ndarray,
-                        flags: np.ndarray, outs: np.ndarray, out_row: int) -> bool:
+def rigid_body_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np.void,
+                        outs: np.ndarray, out_row: int) -> bool:
     """Write dx/dt of the rigid body's state ``xs[x_row]`` for the input ``us[u_row]`` (14).
 
     The result goes to ``outs[out_row, :13]`` (``:17`` with a motor lag). The first four
@@ -199,29 +225,29 @@ def rigid_body_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, 
     vx, vy, vz = xs[x_row, 3], xs[x_row, 4], xs[x_row, 5]
     qw, qx, qy, qz = xs[x_row, 6], xs[x_row, 7], xs[x_row, 8], xs[x_row, 9]
     pr, qr, rr = xs[x_row, 10], xs[x_row, 11], xs[x_row, 12]
-    lag = flags[F_LAG] != 0
+    lag = p.motor_lag
     w1_sq, failed1 = _rotor(xs, x_row, us, u_row, p, lag, 0, outs, out_row)
     w2_sq, failed2 = _rotor(xs, x_row, us, u_row, p, lag, 1, outs, out_row)
     w3_sq, failed3 = _rotor(xs, x_row, us, u_row, p, lag, 2, outs, out_row)
     w4_sq, failed4 = _rotor(xs, x_row, us, u_row, p, lag, 3, outs, out_row)
-    thrust, tau_x, tau_y, tau_z = mix_kernel(w1_sq, w2_sq, w3_sq, w4_sq, p[P_C], p[P_D], p[P_K],
-                                             flags[F_X_LAYOUT] != 0)
-    a = thrust * p[P_INV_M]
+    thrust, tau_x, tau_y, tau_z = mix_kernel(w1_sq, w2_sq, w3_sq, w4_sq, p.thrust_coeff_n_s2,
+                                             p.arm_length_m, p.torque_coeff_nm_s2, p.x_layout)
+    a = thrust * p.inv_mass_per_kg
     # Body z in the world: the third column of R(q).
     b3x = 2.0 * (qx * qz + qw * qy)
     b3y = 2.0 * (qy * qz - qw * qx)
     b3z = 1.0 - 2.0 * (qx * qx + qy * qy)
-    ax = a * b3x - p[P_KXM] * vx + us[u_row, 8]
-    ay = a * b3y - p[P_KYM] * vy + us[u_row, 9]
-    az = a * b3z - p[P_G] - p[P_KZM] * vz + us[u_row, 10]
-    if flags[F_DRAG]:
-        rotor_k, quad_c = p[P_ROTOR_K], p[P_QUAD_C]
+    ax = a * b3x - p.drag_x_per_kg * vx + us[u_row, 8]
+    ay = a * b3y - p.drag_y_per_kg * vy + us[u_row, 9]
+    az = a * b3z - p.gravity_mps2 - p.drag_z_per_kg * vz + us[u_row, 10]
+    if p.drag:
+        rotor_k, quad_c = p.rotor_drag_per_kg, p.body_drag_quadratic_per_kg
         along = b3x * vx + b3y * vy + b3z * vz
         speed = math.sqrt(vx * vx + vy * vy + vz * vz)
         ax -= rotor_k * (vx - along * b3x) + quad_c * speed * vx
         ay -= rotor_k * (vy - along * b3y) + quad_c * speed * vy
         az -= rotor_k * (vz - along * b3z) + quad_c * speed * vz
-    ixx, iyy, izz = p[P_IXX], p[P_IYY], p[P_IZZ]
+    ixx, iyy, izz = p.ixx, p.iyy, p.izz
     outs[out_row, 0], outs[out_row, 1], outs[out_row, 2] = vx, vy, vz
     outs[out_row, 3], outs[out_row, 4], outs[out_row, 5] = ax, ay, az
     # q' = q (x) (0, w) / 2
@@ -230,30 +256,31 @@ def rigid_body_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, 
     outs[out_row, 8] = 0.5 * (qw * qr - qx * rr + qz * pr)
     outs[out_row, 9] = 0.5 * (qw * rr + qx * qr - qy * pr)
     # Euler's equations: I w' = tau - w x (I w) - k w
-    outs[out_row, 10] = ((iyy - izz) * qr * rr + tau_x - p[P_K1] * pr) / ixx + us[u_row, 11]
-    outs[out_row, 11] = ((izz - ixx) * pr * rr + tau_y - p[P_K2] * qr) / iyy + us[u_row, 12]
-    outs[out_row, 12] = ((ixx - iyy) * pr * qr + tau_z - p[P_K3] * rr) / izz + us[u_row, 13]
+    outs[out_row, 10] = ((iyy - izz) * qr * rr + tau_x - p.damping_roll * pr) / ixx + us[u_row, 11]
+    outs[out_row, 11] = (((izz - ixx) * pr * rr + tau_y - p.damping_pitch * qr) / iyy
+                         + us[u_row, 12])
+    outs[out_row, 12] = ((ixx - iyy) * pr * qr + tau_z - p.damping_yaw * rr) / izz + us[u_row, 13]
     return failed1 or failed2 or failed3 or failed4
 
 
 @kernel
-def rigid_body_rhs_kernel(x: np.ndarray, u: np.ndarray, p: np.ndarray, flags: np.ndarray,
+def rigid_body_rhs_kernel(x: np.ndarray, u: np.ndarray, params: np.ndarray,
                           out: np.ndarray) -> bool:
     """Write dx/dt of the rigid body's 13- (17-) element state for the 14-element input.
 
     :func:`rigid_body_rhs_rows` on 1-D arrays; True where the Python model raised.
     """
-    return rigid_body_rhs_rows(x.reshape((1, x.shape[0])), 0, u.reshape((1, u.shape[0])), 0, p,
-                               flags, out.reshape((1, out.shape[0])), 0)
+    return rigid_body_rhs_rows(x.reshape((1, x.shape[0])), 0, u.reshape((1, u.shape[0])), 0,
+                               params[0], out.reshape((1, out.shape[0])), 0)
 
 
 @hot_kernel
-def model_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np.ndarray,
-                   flags: np.ndarray, outs: np.ndarray, out_row: int) -> bool:
-    """Write dx/dt of the model ``flags[F_MODEL]`` into ``outs[out_row]``; True if it failed."""
-    if flags[F_MODEL] == MODEL_PAPER:
+def model_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np.void,
+                   outs: np.ndarray, out_row: int) -> bool:
+    """Write dx/dt of the model ``p.model`` into ``outs[out_row]``; True if it failed."""
+    if p.model == MODEL_PAPER:
         return paper_rhs_rows(xs, x_row, us, u_row, p, outs, out_row)
-    return rigid_body_rhs_rows(xs, x_row, us, u_row, p, flags, outs, out_row)
+    return rigid_body_rhs_rows(xs, x_row, us, u_row, p, outs, out_row)
 
 
 @hot_kernel
@@ -278,7 +305,7 @@ def rk4_combine(x: np.ndarray, ks: np.ndarray, h_s: float, out: np.ndarray) -> N
 
 @hot_kernel
 def rk4_rows(x: np.ndarray, us: np.ndarray, u_start: int, u_mid: int, u_end: int, h_s: float,
-             p: np.ndarray, flags: np.ndarray, work: np.ndarray) -> bool:
+             p: np.void, work: np.ndarray) -> bool:
     """One RK4 step of :func:`model_rhs_rows` in place on ``x`` (1, n), inputs held per stage.
 
     The stage inputs are rows ``u_start``, ``u_mid``, ``u_end`` of ``us``; ``work`` is scratch
@@ -286,13 +313,13 @@ def rk4_rows(x: np.ndarray, us: np.ndarray, u_start: int, u_mid: int, u_end: int
     is then partly updated; the caller makes it NaN).
     """
     half = 0.5 * h_s
-    failed = model_rhs_rows(x, 0, us, u_start, p, flags, work, ROW_K1)
+    failed = model_rhs_rows(x, 0, us, u_start, p, work, ROW_K1)
     rk4_point(x, work, ROW_K1, half, work, ROW_POINT)
-    failed = model_rhs_rows(work, ROW_POINT, us, u_mid, p, flags, work, ROW_K2) or failed
+    failed = model_rhs_rows(work, ROW_POINT, us, u_mid, p, work, ROW_K2) or failed
     rk4_point(x, work, ROW_K2, half, work, ROW_POINT)
-    failed = model_rhs_rows(work, ROW_POINT, us, u_mid, p, flags, work, ROW_K3) or failed
+    failed = model_rhs_rows(work, ROW_POINT, us, u_mid, p, work, ROW_K3) or failed
     rk4_point(x, work, ROW_K3, h_s, work, ROW_POINT)
-    failed = model_rhs_rows(work, ROW_POINT, us, u_end, p, flags, work, ROW_K4) or failed
+    failed = model_rhs_rows(work, ROW_POINT, us, u_end, p, work, ROW_K4) or failed
     rk4_combine(x, work, h_s, x)
     return failed
 
@@ -311,7 +338,7 @@ class PaperModel:
     """The paper's model with its constants worked out once."""
 
     def __init__(self, params: VehicleParams):
-        self.params, self.flags = model_params(MODEL_PAPER, params)
+        self.params = model_params(MODEL_PAPER, params)
 
     def rhs(self, t: float, x: Sequence[float], u: Sequence[float]) -> list:
         """dx/dt of the 12-element state for the 10- (or 4-) element input."""
@@ -342,14 +369,13 @@ class RigidBodyModel:
     def __init__(self, params: VehicleParams, motor_time_constant_s: float = 0.0,
                  rotor_drag_n_s_per_m: float = 0.0,
                  body_drag_quadratic_n_s2_per_m2: float = 0.0):
-        self.params, self.flags = model_params(MODEL_RIGID_BODY, params, motor_time_constant_s,
-                                               rotor_drag_n_s_per_m,
-                                               body_drag_quadratic_n_s2_per_m2)
+        self.params = model_params(MODEL_RIGID_BODY, params, motor_time_constant_s,
+                                   rotor_drag_n_s_per_m, body_drag_quadratic_n_s2_per_m2)
 
     @property
     def state_size(self) -> int:
         """13, or 17 with the rotor speeds of a motor lag."""
-        return RIGID_BODY_STATE_SIZE + (4 if self.flags[F_LAG] else 0)
+        return RIGID_BODY_STATE_SIZE + (4 if self.params[0]['motor_lag'] else 0)
 
     def rhs(self, t: float, x: Sequence[float], u: Sequence[float]) -> list:
         """dx/dt of the 13- (17-) element state for the 14- (or 8- or 4-) element input.
@@ -359,8 +385,7 @@ class RigidBodyModel:
         """
         out = np.empty(self.state_size)
         if rigid_body_rhs_kernel(np.asarray(x, dtype=float)[:self.state_size],
-                                 _padded(u, RIGID_BODY_INPUT_SIZE), self.params, self.flags,
-                                 out):
+                                 _padded(u, RIGID_BODY_INPUT_SIZE), self.params, out):
             raise OverflowError('a rotor speed squared overflows')
         return out.tolist()
 

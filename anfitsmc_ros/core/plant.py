@@ -13,10 +13,11 @@ that one step, as any fixed-step integrator does.
 Time is an integer number of nanoseconds (``core.timebase``), so a flight driven over ROS (stamps
 in ns) and the batch simulator step through exactly the same instants.
 
-The stepping is one compiled kernel, :func:`advance_plant`, on the plant's own arrays
-(:meth:`Plant.kernel_args`), so a compiled closed loop calls exactly what ``Plant.step`` does::
+The stepping is one compiled kernel, :func:`advance_plant`, on the plant's own record
+(:class:`PlantData`, :meth:`Plant.kernel_data`), so a compiled closed loop calls exactly what
+``Plant.step`` does::
 
-    t_ns = advance_plant(*plant.kernel_args(), x, t_ns, duration_ns, inputs)
+    t_ns = advance_plant(plant.kernel_data(), x, t_ns, duration_ns, inputs)
 
 with ``x = plant.raw_state()`` (float64, mutated in place), ``inputs`` (4,) float64 finite and
 ``duration_ns`` a positive multiple of ``plant.physics_dt_ns``; :func:`plant_state_kernel`
@@ -25,126 +26,130 @@ turns ``x`` into what :meth:`Plant.state` returns, as one (13,) array.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
 from anfitsmc_ros.core.config import ConfigError
-from anfitsmc_ros.core.dynamics import (F_LAG, F_MODEL, MODEL_PAPER, MODEL_RIGID_BODY,
-                                        P_C, P_D, P_K, P_W_SQ_MAX, P_W_SQ_MIN,
-                                        RIGID_BODY_INPUT_SIZE, RIGID_BODY_STATE_SIZE, RK4_ROWS,
-                                        F_X_LAYOUT, model_params, rk4_rows)
+from anfitsmc_ros.core.dynamics import (MODEL_PAPER, MODEL_RIGID_BODY, RIGID_BODY_INPUT_SIZE,
+                                        RIGID_BODY_STATE_SIZE, RK4_ROWS, model_params,
+                                        rk4_rows)
 from anfitsmc_ros.core.frames import (body_rates_of_euler_rates, euler_rates_from_body_rates,
                                       quat_normalize, quat_of_euler, quat_to_euler)
 from anfitsmc_ros.core.jit import hot_kernel, kernel
 from anfitsmc_ros.core.mixer import hover_motor_speed_radps, unmix_kernel
-from anfitsmc_ros.core.scenario import (MODELS, MotorFault, PlantEffects, Scenario, Schedule,
-                                        flown_vehicle, motor_effectiveness_rows,
-                                        motor_fault_array, schedule_at_rows, stuck_speeds_rows)
+from anfitsmc_ros.core.scenario import MODELS, PlantEffects, Scenario, flown_vehicle
+from anfitsmc_ros.core.schedules import (CompiledSchedule, MotorFault, Schedule,
+                                         motor_effectiveness_rows, motor_fault_array,
+                                         schedule_at_rows, stuck_speeds_rows)
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
 from anfitsmc_ros.core.types import AXES, INPUTS, VehicleState
 from anfitsmc_ros.core.vehicle import VehicleParams, scaled_vehicle
 
 #: Size of :func:`plant_state_kernel`'s output: position, velocity, quaternion wxyz, body rates.
 STATE_VECTOR_SIZE = 13
-#: Rows of the scratch array of :meth:`Plant.kernel_args` (as wide as the largest state, 17):
+#: Rows of the scratch array ``PlantData.work`` (as wide as the largest state, 17):
 #: the RK4 rows of ``dynamics.rk4_rows`` (``ROW_*``), then three stage inputs.
 _WORK_ROWS = RK4_ROWS + 3
 _ROW_U_START, _ROW_U_MID, _ROW_U_END = RK4_ROWS, RK4_ROWS + 1, RK4_ROWS + 2
 
 
+class PlantData(NamedTuple):
+    """A plant as its kernels read it: the model, its schedules, its scratch.
+
+    The arrays are the plant's own (``work`` is overwritten by every call): one flight per
+    plant, one thread at a time.
+    """
+
+    params: np.ndarray                  # (1,) dynamics.MODEL_PARAMS: the model's constants
+    physics_dt_ns: int                  # the RK4 step
+    switch_times_s: np.ndarray          # sorted: where any schedule switches
+    disturbances: CompiledSchedule      # 6 channels (types.AXES), m/s^2 and rad/s^2
+    faults_on: bool                     # any additive actuator fault at all
+    actuator_faults: CompiledSchedule   # 4 channels (types.INPUTS), N and N*m
+    motor_faults: np.ndarray            # (n,) schedules.MOTOR_FAULT
+    stuck_on: bool                      # any stuck motor among them
+    work: np.ndarray                    # scratch: the RK4 rows, then three stage inputs
+
+
 @hot_kernel
-def applied_inputs_rows(faults_on: bool, f_edges: np.ndarray, f_const: np.ndarray,
-                        f_wave_counts: np.ndarray, f_waves: np.ndarray, f_gains: np.ndarray,
-                        inputs: np.ndarray, t_s: float, left: bool, outs: np.ndarray,
-                        row: int) -> bool:
+def applied_inputs_rows(faults_on: bool, faults: CompiledSchedule, inputs: np.ndarray,
+                        t_s: float, left: bool, outs: np.ndarray, row: int) -> bool:
     """Write ``U_r = U_ra + f_r`` (4,) at ``t_s`` into ``outs[row, :4]``; True if it failed."""
     if not faults_on:
         for i in range(4):
             outs[row, i] = inputs[i]
         return False
-    failed = schedule_at_rows(f_edges, f_const, f_wave_counts, f_waves, f_gains, t_s, left,
-                              outs, row, 0)
+    failed = schedule_at_rows(faults, t_s, left, outs, row, 0)
     for i in range(4):
         outs[row, i] = inputs[i] + outs[row, i]
     return failed
 
 
 @hot_kernel
-def motor_speeds_rows(params: np.ndarray, flags: np.ndarray, outs: np.ndarray,
-                      row: int) -> None:
+def motor_speeds_rows(p: np.void, outs: np.ndarray, row: int) -> None:
     """Turn the applied inputs ``outs[row, :4]`` into the motor speeds the mixer implies.
 
-    In place, within the motor limits.
+    In place, within the motor limits; ``p`` is the model's ``MODEL_PARAMS`` record.
     """
-    low, high = params[P_W_SQ_MIN], params[P_W_SQ_MAX]
+    low, high = p.motor_speed_sq_min, p.motor_speed_sq_max
     w1, w2, w3, w4 = unmix_kernel(outs[row, 0], outs[row, 1], outs[row, 2], outs[row, 3],
-                                  params[P_C], params[P_D], params[P_K], flags[F_X_LAYOUT] != 0)
+                                  p.thrust_coeff_n_s2, p.arm_length_m, p.torque_coeff_nm_s2,
+                                  p.x_layout)
     for i, w_sq in enumerate((w1, w2, w3, w4)):
         outs[row, i] = math.sqrt(low if w_sq < low else high if w_sq > high else w_sq)
 
 
 @hot_kernel
-def stage_input_rows(params: np.ndarray, flags: np.ndarray, d_edges: np.ndarray,
-                     d_const: np.ndarray, d_wave_counts: np.ndarray, d_waves: np.ndarray,
-                     d_gains: np.ndarray, faults_on: bool, f_edges: np.ndarray,
-                     f_const: np.ndarray, f_wave_counts: np.ndarray, f_waves: np.ndarray,
-                     f_gains: np.ndarray, motor_faults: np.ndarray, stuck_on: bool,
-                     inputs: np.ndarray, t_s: float, left: bool, outs: np.ndarray,
-                     row: int) -> bool:
+def stage_input_rows(plant: PlantData, inputs: np.ndarray, t_s: float, left: bool,
+                     outs: np.ndarray, row: int) -> bool:
     """Write the model input at one RK4 stage time into ``outs[row]``; True if a schedule failed.
 
     Paper model: ``U_r`` (4) and the disturbance (6). Rigid body: motor speeds (4, stuck
     motors held), motor effectiveness (4), disturbance (6). ``left``: the limit from the left.
     """
-    failed = applied_inputs_rows(faults_on, f_edges, f_const, f_wave_counts, f_waves, f_gains,
-                                 inputs, t_s, left, outs, row)
-    if flags[F_MODEL] == MODEL_PAPER:
-        return schedule_at_rows(d_edges, d_const, d_wave_counts, d_waves, d_gains, t_s, left,
-                                outs, row, 4) or failed
-    failed = schedule_at_rows(d_edges, d_const, d_wave_counts, d_waves, d_gains, t_s, left,
-                              outs, row, 8) or failed
-    motor_speeds_rows(params, flags, outs, row)
-    if stuck_on:
+    p = plant.params[0]
+    failed = applied_inputs_rows(plant.faults_on, plant.actuator_faults, inputs, t_s, left,
+                                 outs, row)
+    if p.model == MODEL_PAPER:
+        return schedule_at_rows(plant.disturbances, t_s, left, outs, row, 4) or failed
+    failed = schedule_at_rows(plant.disturbances, t_s, left, outs, row, 8) or failed
+    motor_speeds_rows(p, outs, row)
+    if plant.stuck_on:
         # The stuck speeds go where the effectiveness goes next (columns 4..7).
-        stuck_speeds_rows(motor_faults, t_s, left, outs, row, 4)
-        low, high = math.sqrt(params[P_W_SQ_MIN]), math.sqrt(params[P_W_SQ_MAX])
+        stuck_speeds_rows(plant.motor_faults, t_s, left, outs, row, 4)
+        low, high = math.sqrt(p.motor_speed_sq_min), math.sqrt(p.motor_speed_sq_max)
         for i in range(4):
             stuck = outs[row, 4 + i]
             if not math.isnan(stuck):
                 # Python's min(max(stuck, low), high), NaN handling included.
                 held = low if low > stuck else stuck
                 outs[row, i] = high if high < held else held
-    motor_effectiveness_rows(motor_faults, t_s, left, outs, row, 4)
+    motor_effectiveness_rows(plant.motor_faults, t_s, left, outs, row, 4)
     return failed
 
 
 @kernel
-def advance_plant(params: np.ndarray, flags: np.ndarray, h_ns: int, switch_times_s: np.ndarray,
-                  d_edges: np.ndarray, d_const: np.ndarray, d_wave_counts: np.ndarray,
-                  d_waves: np.ndarray, d_gains: np.ndarray, faults_on: bool,
-                  f_edges: np.ndarray, f_const: np.ndarray, f_wave_counts: np.ndarray,
-                  f_waves: np.ndarray, f_gains: np.ndarray, motor_faults: np.ndarray,
-                  stuck_on: bool, work: np.ndarray, x: np.ndarray, t_ns: int, duration_ns: int,
+def advance_plant(plant: PlantData, x: np.ndarray, t_ns: int, duration_ns: int,
                   inputs: np.ndarray) -> int:
     """Integrate the plant over one held-input interval, in place on ``x``; return the new time.
 
-    The arguments before ``x`` are :meth:`Plant.kernel_args`. ``inputs`` ``[U1..U4]`` (finite)
-    are held for ``duration_ns`` (a positive multiple of ``h_ns``) from ``t_ns``: RK4 steps of
-    ``h_ns``, the schedules at the stage times, the step ends at their left limits and a
-    switching time re-evaluated from its right, the quaternion renormalised after each step.
+    ``inputs`` ``[U1..U4]`` (finite) are held for ``duration_ns`` (a positive multiple of
+    ``plant.physics_dt_ns``) from ``t_ns``: RK4 steps of the physics step, the schedules at
+    the stage times, the step ends at their left limits and a switching time re-evaluated from
+    its right, the quaternion renormalised after each step.
     Where the Python model would have raised (an infinite angle, a finite overflow) the whole
     state becomes NaN and the time still advances by ``duration_ns``.
     """
-    rigid = flags[F_MODEL] == MODEL_RIGID_BODY
+    p = plant.params[0]
+    work, switch_times_s, h_ns = plant.work, plant.switch_times_s, plant.physics_dt_ns
+    rigid = p.model == MODEL_RIGID_BODY
     h_s = h_ns / NS_PER_S
     state = x.reshape((1, x.shape[0]))
     # Stage inputs live in rows of work, swapped rather than copied from step to step.
     u_start, u_mid, u_end = _ROW_U_START, _ROW_U_MID, _ROW_U_END
     t_s = t_ns / NS_PER_S
-    failed = stage_input_rows(params, flags, d_edges, d_const, d_wave_counts, d_waves, d_gains,
-                              faults_on, f_edges, f_const, f_wave_counts, f_waves, f_gains,
-                              motor_faults, stuck_on, inputs, t_s, False, work, u_start)
+    failed = stage_input_rows(plant, inputs, t_s, False, work, u_start)
     # switch_times_s is sorted and the step times increase: the next one is an index.
     next_switch, switches = 0, switch_times_s.shape[0]
     t = t_ns
@@ -157,23 +162,14 @@ def advance_plant(params: np.ndarray, flags: np.ndarray, h_ns: int, switch_times
         if next_switch < switches and switch_times_s[next_switch] == t_s:
             # A schedule switches here: the step after it starts from the new value (the
             # previous step ended on the value before the switch).
-            failed = stage_input_rows(params, flags, d_edges, d_const, d_wave_counts, d_waves,
-                                      d_gains, faults_on, f_edges, f_const, f_wave_counts,
-                                      f_waves, f_gains, motor_faults, stuck_on, inputs, t_s,
-                                      False, work, u_start) or failed
+            failed = stage_input_rows(plant, inputs, t_s, False, work, u_start) or failed
         t_mid_s = (2 * t + h_ns) / (2 * NS_PER_S)
         t_end_s = (t + h_ns) / NS_PER_S
-        failed = stage_input_rows(params, flags, d_edges, d_const, d_wave_counts, d_waves,
-                                  d_gains, faults_on, f_edges, f_const, f_wave_counts, f_waves,
-                                  f_gains, motor_faults, stuck_on, inputs, t_mid_s, False, work,
-                                  u_mid) or failed
-        failed = stage_input_rows(params, flags, d_edges, d_const, d_wave_counts, d_waves,
-                                  d_gains, faults_on, f_edges, f_const, f_wave_counts, f_waves,
-                                  f_gains, motor_faults, stuck_on, inputs, t_end_s, True, work,
-                                  u_end) or failed
+        failed = stage_input_rows(plant, inputs, t_mid_s, False, work, u_mid) or failed
+        failed = stage_input_rows(plant, inputs, t_end_s, True, work, u_end) or failed
         if failed:
             break
-        failed = rk4_rows(state, work, u_start, u_mid, u_end, h_s, params, flags, work)
+        failed = rk4_rows(state, work, u_start, u_mid, u_end, h_s, p, work)
         if failed:
             break
         if rigid:
@@ -259,21 +255,23 @@ class Plant:
         self._disturbances = disturbances or Schedule((), len(AXES))
         self._faults = actuator_faults or Schedule((), len(INPUTS))
         self._motor_faults = tuple(motor_faults)
-        self._params, self._flags = model_params(
+        self._params = model_params(
             MODEL_PAPER if model == 'paper' else MODEL_RIGID_BODY, vehicle,
             effects.motor_time_constant_s, effects.rotor_drag_n_s_per_m,
             effects.body_drag_quadratic_n_s2_per_m2)
-        self._lag = bool(self._flags[F_LAG])
+        self._lag = bool(self._params[0]['motor_lag'])
         self._inputs = np.zeros(4)
         switch_times_s = sorted(set(
             self._disturbances.switch_times_s + self._faults.switch_times_s
             + tuple(t for f in self._motor_faults for t in (f.start_s, f.end_s))))
-        self._kernel_args = (
-            self._params, self._flags, self.physics_dt_ns, np.array(switch_times_s, dtype=float),
-            *self._disturbances.kernel_args(), bool(self._faults), *self._faults.kernel_args(),
-            motor_fault_array(self._motor_faults),
-            any(f.stuck_speed_radps is not None for f in self._motor_faults),
-            np.zeros((_WORK_ROWS, RIGID_BODY_STATE_SIZE + 4)))
+        self._kernel_data = PlantData(
+            params=self._params, physics_dt_ns=self.physics_dt_ns,
+            switch_times_s=np.array(switch_times_s, dtype=float),
+            disturbances=self._disturbances.compiled(), faults_on=bool(self._faults),
+            actuator_faults=self._faults.compiled(),
+            motor_faults=motor_fault_array(self._motor_faults),
+            stuck_on=any(f.stuck_speed_radps is not None for f in self._motor_faults),
+            work=np.zeros((_WORK_ROWS, RIGID_BODY_STATE_SIZE + 4)))
         position = [float(v) for v in initial_state.position_m]
         velocity = [float(v) for v in initial_state.velocity_mps]
         if model == 'paper':
@@ -291,16 +289,9 @@ class Plant:
         if not np.all(np.isfinite(self._x)):
             raise ValueError(f'initial state is not finite: {initial_state}')
 
-    def kernel_args(self) -> tuple:
-        """Return what :func:`advance_plant` takes before the state, time, duration and inputs.
-
-        ``(params, flags, physics_dt_ns, switch_times_s, <5 disturbance arrays>, faults_on,
-        <5 actuator-fault arrays>, motor_faults, stuck_on, work)``: the model's constants and
-        flags (``dynamics.model_params``), the schedules (``Schedule.kernel_args``), the motor
-        faults (``scenario.motor_fault_array``) and scratch. The arrays are the plant's own
-        (``work`` is overwritten by every call): one flight per plant, one thread at a time.
-        """
-        return self._kernel_args
+    def kernel_data(self) -> PlantData:
+        """Return the record :func:`advance_plant` takes (the plant's own arrays)."""
+        return self._kernel_data
 
     # ------------------------------------------------------------------------ read-out
     @property
@@ -323,7 +314,7 @@ class Plant:
     def state(self) -> VehicleState:
         """Return the state every controller sees: ENU position/velocity, quaternion, FLU rates."""
         out = np.empty(STATE_VECTOR_SIZE)
-        plant_state_kernel(int(self._flags[F_MODEL]), self._x, out)
+        plant_state_kernel(int(self._params[0]['model']), self._x, out)
         return VehicleState(out[0:3], out[3:6], out[6:10], out[10:13])
 
     def disturbance(self) -> np.ndarray:
@@ -349,7 +340,7 @@ class Plant:
         if self.model == 'rigid_body':
             return self._stage_input(self.t_s)[0:4]
         out = self._applied(self.t_s).reshape(1, 4)
-        motor_speeds_rows(self._params, self._flags, out, 0)
+        motor_speeds_rows(self._params[0], out, 0)
         return out[0]
 
     # ------------------------------------------------------------------------ stepping
@@ -374,20 +365,21 @@ class Plant:
             raise ValueError(f'step duration {duration_ns} ns must be a positive multiple of '
                              f'the physics step {h_ns} ns')
         self._inputs = np.array(values)
-        self.t_ns = advance_plant(*self._kernel_args, self._x, self.t_ns, duration_ns,
+        self.t_ns = advance_plant(self._kernel_data, self._x, self.t_ns, duration_ns,
                                   self._inputs)
 
     def _applied(self, t_s: float) -> np.ndarray:
         out = np.empty((1, 4))
-        if applied_inputs_rows(*self._kernel_args[9:15], self._inputs, t_s, False, out, 0):
+        data = self._kernel_data
+        if applied_inputs_rows(data.faults_on, data.actuator_faults, self._inputs, t_s, False,
+                               out, 0):
             raise ValueError('math domain error: an infinite actuator-fault angle')
         return out[0]
 
     def _stage_input(self, t_s: float) -> np.ndarray:
         """Return the model input at one RK4 stage time (the limit from the right)."""
         out = np.zeros((1, RIGID_BODY_INPUT_SIZE))
-        if stage_input_rows(*self._kernel_args[:2], *self._kernel_args[4:17], self._inputs,
-                            t_s, False, out, 0):
+        if stage_input_rows(self._kernel_data, self._inputs, t_s, False, out, 0):
             raise ValueError('math domain error: an infinite schedule angle')
         return out[0]
 

@@ -31,14 +31,16 @@ whole number of control periods.
 
 **Kernel.** :func:`measure_odometry` is the compiled form (``core.jit``) that
 :meth:`OdometryModel.measure` calls, on raw 13-vectors (position, velocity, quaternion wxyz,
-body rates) and a delay ring of them; a compiled loop passes :meth:`OdometryModel.kernel_args`
-and one row of pre-drawn normals per sample (``rng.standard_normal((steps, 12))`` is the same
-stream as ``steps`` calls of ``standard_normal(12)``).
+body rates) and a delay ring of them; a compiled loop takes :meth:`OdometryModel.kernel_data`
+(:class:`OdometryData`) and passes its arrays with one row of pre-drawn normals per sample
+(``rng.standard_normal((steps, 12))`` is the same stream as ``steps`` calls of
+``standard_normal(12)``).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -151,6 +153,21 @@ def measure_odometry(ring: np.ndarray, count: np.ndarray, sigmas: np.ndarray,
         out[i] = out[i] / norm
 
 
+class OdometryData(NamedTuple):
+    """An odometry model as a compiled loop reads it (:func:`measure_odometry`'s arrays)."""
+
+    ring: np.ndarray        # (delay_steps + 1, 13): the last true states, a ring
+    count: np.ndarray       # (1,) int64: samples taken
+    sigmas: np.ndarray      # (12,): position, velocity, attitude, body-rate noise
+    normals: np.ndarray     # (steps, 12): each step's standard normals, pre-drawn
+
+    @classmethod
+    def none(cls) -> OdometryData:
+        """Return placeholder arrays for a flight without sensing (the loop never reads them)."""
+        return cls(np.zeros((1, 13)), np.zeros(1, dtype=np.int64), np.zeros(12),
+                   np.zeros((1, 12)))
+
+
 class OdometryModel:
     """The odometry of one flight: call :meth:`measure` once per control step, in order.
 
@@ -171,13 +188,13 @@ class OdometryModel:
                                 + [spec.attitude_sigma_rad] * 3
                                 + [spec.body_rates_sigma_radps] * 3)
 
-    def kernel_args(self, steps: int) -> tuple:
-        """Return ``(ring, count, sigmas, normals)`` for :func:`measure_odometry`.
+    def kernel_data(self, steps: int) -> OdometryData:
+        """Return the model's arrays for :func:`measure_odometry`, ``steps`` normals drawn.
 
         ``normals`` ``(steps, 12)`` are the next ``steps`` samples' draws from the model's
         stream (so taken from :meth:`measure`'s): sample ``k`` is
-        ``measure_odometry(ring, count, sigmas, truth, normals[k], out)``. The ring and count
-        are the model's own, shared with :meth:`measure`.
+        ``measure_odometry(d.ring, d.count, d.sigmas, truth, d.normals[k], out)``. The ring
+        and count are the model's own, shared with :meth:`measure`.
 
         Raises
         ------
@@ -187,7 +204,8 @@ class OdometryModel:
         """
         if self.spec is None:
             raise ValueError('no sensing: the odometry is the true state (no kernel)')
-        return self._ring, self._count, self._sigmas, self._rng.standard_normal((steps, 12))
+        return OdometryData(self._ring, self._count, self._sigmas,
+                            self._rng.standard_normal((steps, 12)))
 
     def measure(self, truth: VehicleState) -> VehicleState:
         """Return the odometry sample of this step from the true state of this step."""

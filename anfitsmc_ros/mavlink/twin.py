@@ -2,8 +2,9 @@
 # SPDX-License-Identifier: Apache-2.0
 """The batch twin of the lockstep MAVLink flight: the same closed loop in one process.
 
-Per control step k (flight time t_k), in the order of the lockstep flight
-(docs/HARDWARE.md#lockstep-mavlink):
+The loop is ``core.batch.fly_steps``; the plant it flies is the simulated vehicle behind the
+wire (:class:`_MavlinkPlant`). Per control step k (flight time t_k), in the order of the
+lockstep flight (docs/HARDWARE.md#lockstep-mavlink):
 
 1. the simulated vehicle (:class:`~anfitsmc_ros.mavlink.sim.VehicleSim` in lockstep, the
    object the UDP process runs) makes its telemetry of t_k; each message is packed to bytes
@@ -29,13 +30,13 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from anfitsmc_ros.core.controllers.base import InputRefused
+from anfitsmc_ros.core.batch import fly_steps
 from anfitsmc_ros.core.frames import odometry_velocity
-from anfitsmc_ros.core.internals import INTERNALS_SIZE, pack
-from anfitsmc_ros.core.metrics import FlightLog, state_diverged
+from anfitsmc_ros.core.metrics import FlightLog
 from anfitsmc_ros.core.reference import PiecewiseTrajectory, trajectory_knots
 from anfitsmc_ros.core.scenario import load_scenario
-from anfitsmc_ros.core.timebase import control_step_s, ns_to_s
+from anfitsmc_ros.core.timebase import ns_to_s
+from anfitsmc_ros.core.types import Command, VehicleState
 from anfitsmc_ros.core.vehicle import VehicleParams, load_vehicle
 from anfitsmc_ros.mavlink.companion import CommandPairer, LockstepStamps
 from anfitsmc_ros.mavlink.config import LinkConfig
@@ -58,6 +59,53 @@ class _Wire:
         if not parsed or len(parsed) != 1:
             raise RuntimeError(f'{msg.get_type()} did not survive packing: {parsed!r}')
         return parsed[0]
+
+
+class _MavlinkPlant:
+    """The simulated vehicle seen through the bridge's decoding and encoding (a SteppedPlant)."""
+
+    def __init__(self, sim: VehicleSim, link: LinkConfig, rate_hz: float):
+        self._sim, self._link = sim, link
+        self._down = _Wire(sim.config.system_id, sim.config.component_id)  # vehicle -> companion
+        self._up = _Wire(sim.config.system_id, link.component_id)          # companion -> vehicle
+        self._telemetry = TelemetryAssembler(link.telemetry_source)
+        self._pairer = CommandPairer(link.setpoint.mode != 'actuator')
+        self._stamps = LockstepStamps(rate_hz)
+
+    def observe(self, k: int) -> tuple[int, VehicleState]:
+        state = None
+        for msg in self._sim.lockstep_messages():
+            state = self._telemetry.update(self._down.carry(msg)) or state
+        if state is None:
+            raise RuntimeError(f'step {k}: the telemetry made no state '
+                               f'({self._telemetry.last_error})')
+        _, t_ns = self._stamps.update(self._telemetry.stamp_us, flying=True)
+        # The odometry frame round trip of the velocity comes before the divergence test here:
+        # the bridge's state is the odometry itself.
+        state.velocity_mps = odometry_velocity(state.quaternion_wxyz, state.velocity_mps)
+        return t_ns, state
+
+    def odometry(self, observed: VehicleState) -> VehicleState:
+        return observed
+
+    def flyable(self, command: Command) -> bool:
+        return bool(np.all(np.isfinite(command.inputs()))
+                    and np.all(np.isfinite(command.attitude_wxyz)))
+
+    def fly(self, k: int, t_ns: int, command: Command) -> None:
+        # As the controller publishes them: cmd_wrench, then cmd_attitude (actuator mode
+        # pairs on the wrench alone).
+        paired = self._pairer.add(t_ns, 0, list(command.inputs()))
+        paired = self._pairer.add(t_ns, 1, list(command.attitude_wxyz)) or paired
+        thrust_n, torques, attitude = paired[0][0], paired[0][1:4], paired[1]
+        setpoint = build_setpoint(self._link.setpoint, thrust_n, torques, attitude,
+                                  self._stamps.stamp_us(t_ns), self._sim.config.system_id,
+                                  self._link.autopilot_component_id,
+                                  self._telemetry.state.quaternion_wxyz)
+        self._sim.receive(self._up.carry(setpoint))
+        if not self._sim.answered():
+            raise RuntimeError(f'step {k}: the vehicle did not take the setpoint as its answer')
+        self._sim.end_step()
 
 
 def run_mavlink_twin(scenario_file: str | Path, controller_name: str, autopilot: str = 'px4',
@@ -109,59 +157,10 @@ def run_mavlink_twin(scenario_file: str | Path, controller_name: str, autopilot:
     times_s, samples = trajectory_knots(scenario.trajectory, scenario.duration_s, period_ns)
     reference = PiecewiseTrajectory(times_s, samples)
 
-    down = _Wire(sim.config.system_id, sim.config.component_id)     # vehicle -> companion
-    up = _Wire(sim.config.system_id, link.component_id)             # companion -> vehicle
-    telemetry = TelemetryAssembler(link.telemetry_source)
-    pairer = CommandPairer(link.setpoint.mode != 'actuator')
-    stamps = LockstepStamps(scenario.control_rate_hz)
+    plant = _MavlinkPlant(sim, link, scenario.control_rate_hz)
     # The bridge's SET_MESSAGE_INTERVAL of its telemetry source, as the vehicle takes it (the
     # twin has no socket for the ACK): ArduPilot streams nothing until asked.
     for msg_id in SOURCE_MESSAGES[link.telemetry_source]:
         sim.streams.set_interval(msg_id, 1e6 / link.telemetry_rate_hz)
     sim.take_control(link.stream_before_mode_s)
-    last_step = len(times_s) - 1
-    rows = []
-    diverged = False
-    last_ns = None
-    for k in range(last_step + 1):
-        state = None
-        for msg in sim.lockstep_messages():
-            state = telemetry.update(down.carry(msg)) or state
-        if state is None:
-            raise RuntimeError(f'step {k}: the telemetry made no state ({telemetry.last_error})')
-        _, t_ns = stamps.update(telemetry.stamp_us, flying=True)
-        t_s = ns_to_s(t_ns)
-        state.velocity_mps = odometry_velocity(state.quaternion_wxyz, state.velocity_mps)
-        target = reference.sample(t_s)
-        if state_diverged(state, target):
-            diverged = True
-            break
-        try:
-            command = controller.update(t_s, state, target,
-                                        control_step_s(t_ns, last_ns, period_ns))
-        except InputRefused:
-            diverged = True
-            break
-        last_ns = t_ns
-        rows.append(pack(t_s, target, command))
-        inputs = command.inputs()
-        if not (np.all(np.isfinite(inputs)) and np.all(np.isfinite(command.attitude_wxyz))):
-            diverged = True
-            break
-        # As the controller publishes them: cmd_wrench, then cmd_attitude (actuator mode
-        # pairs on the wrench alone).
-        paired = pairer.add(t_ns, 0, list(inputs))
-        paired = pairer.add(t_ns, 1, list(command.attitude_wxyz)) or paired
-        if k == last_step:
-            break       # the last answer is logged, not flown
-        thrust_n, torques, attitude = paired[0][0], paired[0][1:4], paired[1]
-        setpoint = build_setpoint(link.setpoint, thrust_n, torques, attitude,
-                                  stamps.stamp_us(t_ns), sim.config.system_id,
-                                  link.autopilot_component_id,
-                                  telemetry.state.quaternion_wxyz)
-        sim.receive(up.carry(setpoint))
-        if not sim.answered():
-            raise RuntimeError(f'step {k}: the vehicle did not take the setpoint as its answer')
-        sim.end_step()
-    stack = np.array(rows) if rows else np.zeros((0, INTERNALS_SIZE))
-    return FlightLog.from_internals(stack), diverged
+    return fly_steps(plant, controller, reference, len(times_s), period_ns)
