@@ -166,7 +166,8 @@ def test_node_commands_qualify_overrides_with_the_node_name():
                                                         'lockstep': False})
     assert argv[:4] == [sys.executable, '-m', 'anfitsmc_ros.nodes.controller', '--ros-args']
     assert argv[4] == '--params-file' and argv[5].endswith('vehicle.yaml')
-    assert argv[6:] == ['-p', 'controller:controller_type:=pid',
+    # Strings double-quoted, so rcl reads them back as strings whatever they spell.
+    assert argv[6:] == ['-p', 'controller:controller_type:="pid"',
                         '-p', 'controller:control_rate_hz:=250.0',
                         '-p', 'controller:lockstep:=false']
 
@@ -367,10 +368,11 @@ def test_a_rerun_that_fails_keeps_the_earlier_flight_whole(ros_env, ros_domain_i
 
 def test_a_flight_that_diverges_at_its_first_step_exits_3(ros_env, ros_domain_id, tmp_path):
     scenario_file = tmp_path / 'far.yaml'
+    # 100 m from its reference at t = 0: past the 50 m divergence bound, inside the envelope
+    # every input is checked against (a reference too far away is refused before any flight).
     scenario_file.write_text(_HOVER_PUSH.replace(
-        '  type: hover\n  position_m: [0.0, 0.0, 2.0]\n',
-        '  type: helix\n  radius_m: 1.0e+300\n  angular_rate_radps: 1.0\n'
-        '  start_altitude_m: 2.0\n  climb_rate_mps: 0.5\n'))
+        'initial_state:\n  position_m: [0.0, 0.0, 2.0]\n',
+        'initial_state:\n  position_m: [100.0, 0.0, 2.0]\n'))
     out = tmp_path / 'flights'
     run = subprocess.run(
         [sys.executable, '-m', 'anfitsmc_ros.fly', '--scenario', str(scenario_file),

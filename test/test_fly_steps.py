@@ -79,11 +79,13 @@ def test_each_step_observes_answers_then_flies_and_the_last_answer_is_not_flown(
     calls, log, diverged = _fly(steps=3)
     assert not diverged and len(log) == 3
     step = PERIOD_NS / 1e9
+    # dt None: the nominal period (timebase.control_step_s), so the controller integrates with
+    # the very float it was built with.
     assert calls == [
-        ('observe', 0), ('odometry',), ('update', 0.0, step), ('flyable',), ('fly', 0, 0),
-        ('observe', 1), ('odometry',), ('update', step, step), ('flyable',),
+        ('observe', 0), ('odometry',), ('update', 0.0, None), ('flyable',), ('fly', 0, 0),
+        ('observe', 1), ('odometry',), ('update', step, None), ('flyable',),
         ('fly', 1, PERIOD_NS),
-        ('observe', 2), ('odometry',), ('update', 2 * step, step), ('flyable',)]
+        ('observe', 2), ('odometry',), ('update', 2 * step, None), ('flyable',)]
 
 
 def test_a_diverged_state_ends_the_flight_before_the_controller_sees_it():

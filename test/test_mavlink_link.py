@@ -489,7 +489,7 @@ def test_vehicle_sim_config_errors_name_the_key():
     params = load_param_file(config_dir() / 'vehicle_sim.yaml', 'mavlink_vehicle_sim')
     assert SimConfig.from_params(params).profile == 'px4'
     for key, value in (('profile', 'inav'), ('rate_hz', -1.0), ('max_torque_nm', [1.0, 2.0]),
-                       ('telemetry_rates_hz', {'GPS_RAW_INT': 5.0})):
+                       ('telemetry_rates_hz', {'SCALED_PRESSURE': 5.0})):
         with pytest.raises(ConfigError, match=key):
             SimConfig.from_params({**params, key: value})
 

@@ -183,7 +183,7 @@ def test_cdr_encoders_decode_with_rclpy_to_the_message_objects():
         assert deserialize_message(data, QuaternionStamped) == \
             messages.command_to_attitude(command, t_ns)
         disturbance = rng.normal(size=6)
-        data = cdr.VectorPairEncoder('base_link').encode(disturbance, t_ns)
+        data = cdr.VectorPairEncoder('odom').encode(disturbance, t_ns)
         assert deserialize_message(data, AccelStamped) == \
             messages.disturbance_to_accel(disturbance, t_ns)
         vector = rng.normal(size=INTERNALS_SIZE)
