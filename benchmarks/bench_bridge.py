@@ -193,6 +193,7 @@ def bench_node(rate_hz: float, seconds: float) -> tuple[np.ndarray, float]:
         if not ready:
             raise RuntimeError('the bridge did not come up')
         time.sleep(1.5)                       # heartbeat seen, telemetry requests done
+
         def publish(step: int):
             wrench, attitude = WrenchStamped(), QuaternionStamped()
             wrench.header.stamp.sec = attitude.header.stamp.sec = 1 + step // 250

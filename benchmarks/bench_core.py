@@ -23,7 +23,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from anfitsmc_ros.core.batch import run_closed_loop  # noqa: E402
 from anfitsmc_ros.core.config import config_dir  # noqa: E402
-from anfitsmc_ros.core.controllers import CONTROLLER_TYPES, load_gains, make_controller  # noqa: E402
+from anfitsmc_ros.core.controllers import (  # noqa: E402
+    CONTROLLER_TYPES, load_gains, make_controller)
 from anfitsmc_ros.core.controllers.step import controller_step  # noqa: E402
 from anfitsmc_ros.core.internals import INTERNALS_SIZE  # noqa: E402
 from anfitsmc_ros.core.jit import kernel  # noqa: E402

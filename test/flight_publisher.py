@@ -91,6 +91,7 @@ def main() -> int:
 
     rclpy.init()
     node = rclpy.create_node('flight_publisher', namespace=options.namespace or None)
+
     def profile(name):
         qos = TOPIC_QOS[name]
         if options.publisher_depth and name != 'reference':

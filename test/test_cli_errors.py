@@ -140,7 +140,7 @@ def test_vehicle_sim_refuses_durations_that_mean_nothing(args, named):
     ('flight.scenario:=true', 'flight.scenario'),
 ])
 def test_recorder_parameters_are_checked_like_the_other_nodes(ros_env, tmp_path, override,
-                                                               named):
+                                                              named):
     result = subprocess.run(
         [sys.executable, '-m', 'anfitsmc_ros.nodes.recorder', '--ros-args', '--params-file',
          str(REPO / 'config' / 'recorder.yaml'), '-p', f'output_dir:={tmp_path / "bag"}',
@@ -152,7 +152,7 @@ def test_recorder_parameters_are_checked_like_the_other_nodes(ros_env, tmp_path,
 
 @pytest.mark.parametrize('name', ['*a', '#x', 'a: b', '-x', 'true'])
 def test_the_recorder_takes_output_names_that_are_not_ros_parameter_text(ros_env, tmp_path,
-                                                                          name):
+                                                                         name):
     # As fly starts it (flight.commands.node_command): the name reaches the recorder intact.
     from anfitsmc_ros.flight.commands import node_command
     argv = node_command('recorder', ['recorder.yaml'], {'output_dir': str(tmp_path / name)},

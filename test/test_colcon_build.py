@@ -30,7 +30,7 @@ def _console_scripts() -> list[str]:
 def test_colcon_build_installs_executables_index_and_config(tmp_path):
     src = tmp_path / 'src' / 'anfitsmc_ros'
     shutil.copytree(REPO, src, ignore=lambda _d, names: [n for n in names if n in _SKIP_DIRS
-                                                        or n.endswith('.egg-info')])
+                                                         or n.endswith('.egg-info')])
     colcon = Path(sys.executable).with_name('colcon')
     result = subprocess.run([str(colcon), 'build', '--base-paths', 'src'], cwd=tmp_path,
                             capture_output=True, text=True, timeout=300)

@@ -136,7 +136,7 @@ def test_a_refusal_leaves_every_state_array_and_the_output_unchanged(name, what,
     before = _law_arrays(ctrl)
     # states that can change
     assert any(_changed(before[name]) for name in ('states', 'filters', 'counters', 'history',
-                                                    'observer'))
+                                                   'observer'))
     row, quat = np.full(INTERNALS_SIZE, 7.0), np.full(4, 7.0)
     status = kernel_step.controller_step(*ctrl.kernel_args(), 5 * DT_S,
                                          good_x if x is None else x,

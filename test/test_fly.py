@@ -162,8 +162,8 @@ def test_fly_help_lists_the_exit_codes():
 
 def test_node_commands_qualify_overrides_with_the_node_name():
     argv = node_command('controller', ['vehicle.yaml'], {'controller_type': 'pid',
-                                                        'control_rate_hz': 250.0,
-                                                        'lockstep': False})
+                                                         'control_rate_hz': 250.0,
+                                                         'lockstep': False})
     assert argv[:4] == [sys.executable, '-m', 'anfitsmc_ros.nodes.controller', '--ros-args']
     assert argv[4] == '--params-file' and argv[5].endswith('vehicle.yaml')
     # Strings double-quoted, so rcl reads them back as strings whatever they spell.

@@ -1,9 +1,11 @@
 # Copyright 2026 The anfitsmc_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Lint as tests: ruff at the ament rules, and a licence header on every Python file.
+"""Lint as tests: ruff and flake8 at the ament rules, and a licence header on every Python file.
 
 The ruff configuration is ``ruff.toml`` at the repository root (99 columns, pep257 docstrings,
-single quotes). Each check is also run on a file made to break it, so that a check which stopped
+single quotes). flake8 runs with ament_flake8's pycodestyle and pyflakes rules (99 columns,
+E/W/F, W503/W504 ignored), which catch continuation-line and blank-line faults ruff does not
+report. Each check is also run on a file made to break it, so that a check which stopped
 looking (a wrong path, an empty selection) fails here instead of passing silently.
 """
 from __future__ import annotations
@@ -78,6 +80,29 @@ def test_ruff_flags_a_long_line(tmp_path):
         shutil.rmtree(probe_dir)
     assert result.returncode != 0
     assert 'E501' in result.stdout
+
+
+#: ament_flake8's rules for pycodestyle and pyflakes.
+FLAKE8_RULES = ('--max-line-length', '99', '--select', 'E,W,F', '--ignore', 'W503,W504')
+
+
+def _run_flake8(*paths: str | Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, '-m', 'flake8', *FLAKE8_RULES, *map(str, paths)],
+                          cwd=REPO, capture_output=True, text=True, timeout=300)
+
+
+def test_flake8_at_the_ament_rules_finds_nothing():
+    result = _run_flake8(*LINTED)
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_flake8_flags_continuation_and_blank_line_faults(tmp_path):
+    probe = tmp_path / 'probe.py'
+    probe.write_text('import os\nvalue = max(1,\n      2)\ndef f():\n    return os\n',
+                     encoding='utf-8')
+    result = _run_flake8(probe)
+    assert result.returncode != 0
+    assert 'E128' in result.stdout and 'E302' in result.stdout
 
 
 def test_every_python_file_carries_the_licence_header():

@@ -213,7 +213,7 @@ def test_a_stranger_signing_with_another_key_is_no_mismatch(closing, key_file):
     """Wrong-key frames of another system or component never make the state, whatever long."""
     link, _ = make_link(0, connection='udpin:127.0.0.1:0', heartbeat_timeout_s=0.5,
                         system_id=1, offboard_on_start=True, signing={'key_file': str(key_file),
-                                                         'link_id': 1})
+                                                                      'link_id': 1})
     closing(link)
     address = ('127.0.0.1', link.conn.local_port)
     stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

@@ -260,6 +260,7 @@ def test_nan_odometry_never_gives_a_nan_command(peer, controller_process):
         assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), good, rtol=0, atol=0)
         k += 1
     # Only non-finite odometry for longer than odom_timeout_s: ERROR, and no command any more.
+
     def keep_sending_bad() -> bool:
         nonlocal k
         peer.odom_pub.publish(_bad_odometry(states[-1], k * PERIOD_NS, k))
@@ -470,7 +471,7 @@ def _answers_as(peer: PlantPeer, core, other, trajectory, states) -> list[bool]:
 
 
 def test_told_the_delay_the_node_predicts_as_the_core_and_reports_the_bias(peer,
-                                                                         controller_process):
+                                                                           controller_process):
     core, blind, trajectory = _node_and_cores(peer, controller_process, 'odometry_delay_s',
                                               0.008)
     states = _states(12, seed=5)
@@ -674,7 +675,7 @@ def test_repeated_warnings_are_throttled_by_kind_not_text(peer, controller_proce
 
 
 def test_a_second_flight_from_stamp_zero_is_flown_by_a_fresh_law_and_said(peer,
-                                                                         controller_process):
+                                                                          controller_process):
     # What plant_sim started twice does: a flight, its end, then stamps from 0 again. The
     # second flight is answered as a fresh law answers it; /diagnostics and the log say so.
     times_ns, samples = _knots()

@@ -51,7 +51,7 @@ def _summary(log_path) -> dict:
 
 
 def test_two_vehicles_in_two_namespaces_fly_their_own_scenarios(ros_env, ros_domain_id,
-                                                               tmp_path):
+                                                                tmp_path):
     peer = RosPeer(ros_domain_id)
     odometry = {v: [] for v in HOVER_X_M}
     wrenches = {v: [] for v in HOVER_X_M}

@@ -81,7 +81,7 @@ def _file(tmp_path, text: str, name: str = 'p.yaml') -> str:
     ('anfitsmc.n:=[]', ['anfitsmc.n = []', 'non-empty list of numbers']),
     ('anfitsmc.hh:=1.0', ['anfitsmc.hh: unknown parameter of /controller', 'known under']),
     ('anfitsmc.h:=[1.0e300,5.0,5.0,112.0,112.0,112.0]', ['anfitsmc.h[0] = 1e+300',
-                                                        'at most 1e+06']),
+                                                         'at most 1e+06']),
     ('anfitsmc.eta:=[1,2.5,1.5,3.0,3.0,3.0]', ['anfitsmc.eta', 'one type']),
     ('controller_type:=lqr', ["controller_type = 'lqr'", 'one of']),
     ('internals_subscribers:=1.5', ['internals_subscribers = 1.5', 'an integer']),
@@ -185,7 +185,7 @@ _NUMBER = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(
                     st.sampled_from([0.0, 1.5, 1e-3, 1e6, 1e7, -1.0, 2.0]))
 _VALUE = st.one_of(_NUMBER, st.booleans(), st.sampled_from(['abc', '', '1e400', 'pid', 'tsmc']),
                    st.lists(_NUMBER, max_size=7), st.lists(st.one_of(_NUMBER, st.text(max_size=2)),
-                                                        max_size=3),
+                                                           max_size=3),
                    st.just({'x': 1.0}), st.none())
 _NAMES = sorted(flatten(load_gains())) + ['odom_timeout_s', 'quaternion_norm_tolerance',
                                           'odom_future_tolerance_s', 'internals_subscribers',

@@ -22,7 +22,7 @@ def _p_by_enumeration(only_first: int, only_second: int) -> float:
 
 
 @pytest.mark.parametrize('only_first, only_second', [(0, 0), (1, 0), (3, 3), (5, 0), (7, 2),
-                                                      (2, 9), (10, 1), (6, 5)])
+                                                     (2, 9), (10, 1), (6, 5)])
 def test_mcnemar_p_value_is_the_exact_two_sided_binomial_test(only_first, only_second):
     assert mcnemar_p_value(only_first, only_second) == pytest.approx(
         _p_by_enumeration(only_first, only_second), rel=1e-12)

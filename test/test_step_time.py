@@ -169,7 +169,7 @@ def test_a_flight_on_jittered_stamps_integrates_over_each_real_step(name):
         if k == 0:
             continue    # the filters start on the vehicle's attitude (bumpless engagement)
         for (v0, r0, _), (v1, r1, _), acceleration in zip(before['filters'], after['filters'],
-                                                           after['accelerations']):
+                                                          after['accelerations']):
             command_rad = (acceleration + 2.0 * zeta * wn * r1) / (wn * wn) + v1
             value, rate = filter_by_rk4(v0, r0, command_rad, step_s, wn, zeta)
             assert value == pytest.approx(v1, abs=1e-11)

@@ -199,6 +199,7 @@ def test_the_heldout_campaign_draws_other_values_from_wider_ranges():
     assert train.seed != heldout.seed
     # The same world is drawn (every quantity with a scenario path); what the controller is
     # told differs: training is blind, judging tells the delay and a believed motor lag.
+
     def world(campaign):
         return [q.name for q in campaign.vary
                 if not all(is_controller_path(parse_path(at)) for at in q.at)]

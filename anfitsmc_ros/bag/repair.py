@@ -122,7 +122,9 @@ def _parse_records(cursor: _Cursor, scan: McapScan, top_level: bool) -> int:
                 scan.channels[channel_id] = McapChannel(channel_id, schema_id, topic,
                                                         encoding, meta)
             elif opcode == _OP_MESSAGE:
-                channel_id, _sequence, log_time = body.u16(), body.u32(), body.u64()
+                channel_id = body.u16()
+                body.u32()      # sequence
+                log_time = body.u64()
                 body.u64()      # publish time
                 scan.messages.append((channel_id, log_time, bytes(body.take(body.end
                                                                             - body.pos))))

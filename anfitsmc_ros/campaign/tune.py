@@ -428,7 +428,7 @@ def _yaml_entry(key: str, value, indent: str) -> str:
     if isinstance(value, list):
         text = f'{indent}{key}: [' + ', '.join(_yaml_scalar(v) for v in value) + ']'
         return '\n'.join(textwrap.wrap(text, width=99, subsequent_indent=indent + '  ',
-                                        break_long_words=False, break_on_hyphens=False))
+                                       break_long_words=False, break_on_hyphens=False))
     return f'{indent}{key}: {_yaml_scalar(value)}'
 
 

@@ -58,7 +58,7 @@ def exit_code_of(err: BaseException) -> tuple[int, str]:
         return EXIT_BAD_INPUT, f'not UTF-8 text ({one_line(err)})'
     if isinstance(err, OSError):
         failed = err.errno in _RUN_FAILURES or isinstance(err, (ConnectionError,
-                                                                 TimeoutError))
+                                                                TimeoutError))
         if err.errno is None and err.filename is None:
             failed = True       # dask, sockets: a service that did not answer
         return (EXIT_FAILED if failed else EXIT_BAD_INPUT), describe_os_error(err)

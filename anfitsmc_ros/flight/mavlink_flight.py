@@ -146,6 +146,7 @@ def fly_mavlink(scenario: Scenario, scenario_file: Path, controller: str, out_di
             mode_name = 'OFFBOARD' if profile == 'px4' else 'GUIDED'
             print(f'[{controller}] {mode_name} through MAVLink: flying {scenario.duration_s:g} s '
                   f'{"in lockstep" if lockstep else "in real time"}', flush=True)
+
         def gave_up() -> BridgeGaveUp | None:
             event = bridge_events.first(events.GAVE_UP)
             return None if event is None else BridgeGaveUp(event, flying=True)

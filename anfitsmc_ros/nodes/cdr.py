@@ -112,7 +112,7 @@ def odometry_with_frames_from_cdr(buf: bytes) -> tuple[int, str, str, VehicleSta
     q = (qw, qx, qy, qz)
     frame_id = bytes(buf[4 + 12:4 + frame_end - 1]).decode('utf-8', 'replace')
     child_frame_id = bytes(buf[4 + child_start + 4:4 + child_end - 1]).decode('utf-8',
-                                                                             'replace')
+                                                                              'replace')
     return sec * NS_PER_S + nanosec, frame_id, child_frame_id, VehicleState(
         position_m=np.array([px, py, pz]), velocity_mps=body_to_world(q, (vx, vy, vz)),
         quaternion_wxyz=np.array(q), body_rates_radps=np.array([wx, wy, wz]))

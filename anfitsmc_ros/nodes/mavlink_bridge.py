@@ -82,8 +82,8 @@ STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 S, INT, D, B, DA = (ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_INTEGER,
-                  ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_BOOL,
-                  ParameterType.PARAMETER_DOUBLE_ARRAY)
+                    ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_BOOL,
+                    ParameterType.PARAMETER_DOUBLE_ARRAY)
 #: Every parameter of the bridge: (name, type, (low, high) or None, description). The defaults
 #: are config/mavlink_bridge.yaml's; LinkConfig checks the rules a range cannot say.
 PARAMETERS = (
@@ -451,7 +451,7 @@ class MavlinkBridgeNode(Node):
                      'signing_mismatch'):
             level = messages.LEVEL_ERROR if state != 'waiting_heartbeat' else messages.LEVEL_WARN
         elif any(status[key] for key in ('commands_refused', 'rejected_unsigned', 'bad_crc',
-                                          'bad_signature', 'foreign_datagrams')):
+                                         'bad_signature', 'foreign_datagrams')):
             level = messages.LEVEL_WARN
         else:
             level = messages.LEVEL_OK

@@ -227,7 +227,6 @@ def _double(name: str, value: Any, rule: str) -> float:
     return number
 
 
-
 def _within(name: str, value, ranges) -> Any:
     """Return ``value`` if it lies in every range of a descriptor, else ParameterError."""
     for bounds in ranges:
@@ -236,6 +235,7 @@ def _within(name: str, value, ranges) -> Any:
             shown = [f'{end:g}' if isinstance(end, float) else str(end) for end in (low, high)]
             raise ParameterError(f'{name} = {value!r}: must be within [{shown[0]}, {shown[1]}]')
     return value
+
 
 def checked_value(name: str, value: Any, descriptor: Any) -> Any:
     """``value`` for the parameter ``name`` as its descriptor's type, checked.

@@ -402,7 +402,6 @@ class Recorder(Node):
         if lost:
             self.get_logger().warning(f'messages lost before they reached the recorder: {lost}')
 
-
     def abandon(self) -> None:
         """Stop writing after a write failed (a full disk): what was flushed stays on disk."""
         self._closed = True

@@ -33,7 +33,7 @@ MAX_PREDICTION_S = 0.1
 
 _ALLOCATION_RULES: dict[str, GainRule] = {
     'tilt_max_deg': scalar('tilt_max_deg', 'largest commanded |roll|, |pitch| (deg)',
-                            lower=0.0, upper=90.0),
+                           lower=0.0, upper=90.0),
     'vertical_accel_floor_mps2': scalar(
         'vertical_accel_floor_mps2', 'floor of u_z + g: never command inverted flight '
         '(m/s^2)', **POSITIVE),
@@ -41,7 +41,7 @@ _ALLOCATION_RULES: dict[str, GainRule] = {
         'filter_natural_frequency_radps', 'natural frequency of the roll/pitch command '
         'filter (rad/s)', **POSITIVE),
     'filter_damping': scalar('filter_damping', 'damping ratio of the roll/pitch command '
-                              'filter (-)', **POSITIVE),
+                             'filter (-)', **POSITIVE),
     'anti_windup_per_channel': scalar(
         'anti_windup_per_channel', 'anti-windup: 0 holds the x, y, z integrals together on '
         'a thrust or tilt clamp (the paper), 1 holds x, y on either and z on the thrust only',
@@ -62,7 +62,6 @@ _ALLOCATION_RULES: dict[str, GainRule] = {
         'turns meanwhile (s; 0 = the present heading, the paper)',
         lower=0.0, upper=0.1, lower_closed=True, upper_closed=True, default=0.0),
 }
-
 
 
 def __getattr__(name: str):
