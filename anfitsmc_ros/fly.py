@@ -35,7 +35,7 @@ from anfitsmc_ros.campaign.replay import replay_case, write_case
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES, load_gains
 from anfitsmc_ros.core.entry import command
 from anfitsmc_ros.core.metrics import json_safe
-from anfitsmc_ros.core.scenario import load_scenario, scenario_path
+from anfitsmc_ros.core.scenario import check_gains_rate, load_scenario, scenario_path
 from anfitsmc_ros.core.warm import compile_kernels
 from anfitsmc_ros.flight.commands import ROUTERS
 from anfitsmc_ros.flight.mavlink_flight import BridgeGaveUp, fly_mavlink
@@ -198,7 +198,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise ValueError('--gains flies a simulated --scenario: a --campaign replay '
                                  'takes its gains from the campaign, --mavlink from config/')
             gains_file = Path(args.gains).resolve()
-            load_gains(gains_file)      # a bad file fails here, named, before any node
+            # A bad file fails here, named, before any node; so does a rate the flight
+            # cannot honour (the scenario's is the flight's).
+            check_gains_rate(scenario, load_gains(gains_file), gains_file)
     except ValueError as err:       # ConfigError names the file and the key
         print(f'fly: error: {err}', file=sys.stderr)
         return EXIT_USAGE

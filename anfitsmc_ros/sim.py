@@ -28,7 +28,7 @@ from anfitsmc_ros.core.batch import run_closed_loop
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES, load_gains
 from anfitsmc_ros.core.entry import command
 from anfitsmc_ros.core.metrics import compute_metrics, json_safe
-from anfitsmc_ros.core.scenario import Scenario, load_scenario
+from anfitsmc_ros.core.scenario import Scenario, check_gains_rate, load_scenario
 from anfitsmc_ros.core.vehicle import load_vehicle
 from anfitsmc_ros.mavlink.modes import PROFILES as AUTOPILOTS
 from anfitsmc_ros.mavlink.setpoints import MODES as BRIDGE_MODES
@@ -75,6 +75,8 @@ def run(scenario_path: str, controllers: list[str], vehicle_path: str | None = N
     scenario = load_scenario(scenario_path)
     vehicle = load_vehicle(vehicle_path)
     gains = load_gains(gains_path)
+    if gains_path is not None:      # the shipped file's rate gives way to any scenario's
+        check_gains_rate(scenario, gains, gains_path)
     results = {}
     for name in controllers:
         start = time.perf_counter()

@@ -64,6 +64,9 @@ _SUCCESS_KEYS = ('position_error_below_m', 'from_s')
 _NAME = re.compile(r'[a-z][a-z0-9_]*\Z')
 _PATH = re.compile(r'[A-Za-z_]\w*(\[\d+\])*(\.[A-Za-z_]\w*(\[\d+\])*)*\Z')
 _PATH_TOKEN = re.compile(r'([A-Za-z_]\w*)|\[(\d+)\]')
+#: Largest |low|, |high| of an ``integer`` quantity: every integer up to it is exact in the
+#: YAML float it may be written as, and numpy draws it within int64.
+MAX_INTEGER = 2 ** 53
 # A truncated normal is drawn by rejection; below this mass in [low, high] it would spin.
 _MIN_NORMAL_MASS = 1e-3
 #: The first key of a path into the controller's gains instead of the scenario.
@@ -422,6 +425,9 @@ def _params(entry: dict, distribution: str, key: str, source: str) -> dict:
             if isinstance(entry[name], bool) or not float(value).is_integer():
                 raise ConfigError(source, f'{key}.{name}', f'must be an integer, got '
                                   f'{entry[name]!r}')
+            if abs(value) > MAX_INTEGER:
+                raise ConfigError(source, f'{key}.{name}', f'{value:g} is outside '
+                                  f'|{name}| <= 2^53 = {MAX_INTEGER} (MAX_INTEGER)')
             params[name] = int(value)
         if params['high'] < params['low']:
             raise ConfigError(source, f'{key}.high', f'must be >= low ({params["low"]}), got '

@@ -37,6 +37,21 @@ REFERENCE_MAX_POINTS = 50_000
 #: Control (and odometry) rate (Hz): the node parameter's range and a gains file's.
 CONTROL_RATE_MIN_HZ = 1.0
 CONTROL_RATE_MAX_HZ = 10_000.0
+#: Angles written in a file (rad): initial roll and yaw, a reference's yaw (unwrapped, so a
+#: waypoint list may turn several times), a schedule term's phase: 100 turns either way.
+ANGLE_MAX_RAD = 200.0 * math.pi
+#: Times written in a scenario (s): its duration, schedule starts and ends, waypoint times.
+#: An hour is longer than any battery of a small multirotor.
+SCENARIO_TIME_MAX_S = 3600.0
+#: A disturbance's amplitude, a lumped acceleration: on x, y, z the reference's bound
+#: (ACCELERATION_MAX_MPS2, m/s^2); on roll, pitch, yaw the yaw acceleration's (rad/s^2).
+#: An actuator fault's amplitude: thrust (N) up to the heaviest vehicle of the envelope
+#: (1000 kg) pulling 10 g; torques (N*m) that thrust on the longest arm (10 m).
+FORCE_MAX_N = 1.0e5
+TORQUE_MAX_NM = 1.0e6
+#: Drag coefficients of a scenario's plant (rotor drag N*s/m, quadratic body drag N*s^2/m^2):
+#: the vehicle file's drag bound.
+PLANT_DRAG_MAX = 1.0e4
 #: The frames every odometry and reference message is in (REP-105, docs/SYSTEM_RULES.md).
 WORLD_FRAME = 'odom'
 BODY_FRAME = 'base_link'
@@ -65,6 +80,19 @@ def _outside(field: str, value: float, limit: float, unit: str) -> str:
     if not math.isfinite(value):
         return f'{field} = {value} is not finite'
     return f'{field} = {value:.6g} {unit} is outside the envelope (|{field}| <= {limit:g} {unit})'
+
+
+def magnitude_problem(value: float, limit: float, unit: str, name: str) -> str:
+    """Why ``|value| <= limit`` fails ('' when it holds): the value, ``|name| <= limit unit``.
+
+    For a file's number; the caller names the file and the key.
+    """
+    value = float(value)
+    if abs(value) <= limit:
+        return ''
+    if not math.isfinite(value):
+        return f'{value} is not finite'
+    return f'{value:.6g} {unit} is outside the envelope (|{name}| <= {limit:g} {unit})'
 
 
 def _each(field: str, values: Sequence[float], limit: float, unit: str) -> str:

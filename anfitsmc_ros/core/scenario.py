@@ -44,10 +44,11 @@ from typing import Any
 
 import numpy as np
 
+from anfitsmc_ros.core import envelope
 from anfitsmc_ros.core.config import (ConfigError, brief, config_dir, get_number, get_vector,
                                       load_yaml, named_document, reject_unknown_keys)
 from anfitsmc_ros.core.frames import euler_to_quat
-from anfitsmc_ros.core.reference import Trajectory, make_trajectory
+from anfitsmc_ros.core.reference import Helix, Hover, Trajectory, Waypoints, make_trajectory
 from anfitsmc_ros.core.schedules import KINDS, MotorFault, Schedule, ScheduleTerm
 from anfitsmc_ros.core.timebase import NS_PER_S, control_period_ns
 from anfitsmc_ros.core.types import AXES, INPUTS, VehicleState
@@ -57,10 +58,10 @@ from anfitsmc_ros.core.vehicle import (ROTOR_LAYOUTS, SCALAR_KEYS, VECTOR_KEYS, 
 #: The scenario flown when none is named.
 DEFAULT_SCENARIO = 'paper'
 MODELS = ('paper', 'rigid_body')
-#: Longest scenario (s): one hour.
-MAX_DURATION_S = 3600.0
+#: Longest scenario (s): one hour (the envelope's longest time).
+MAX_DURATION_S = envelope.SCENARIO_TIME_MAX_S
 #: Fastest control rate (Hz): the controller node's own limit.
-MAX_CONTROL_RATE_HZ = 10_000.0
+MAX_CONTROL_RATE_HZ = envelope.CONTROL_RATE_MAX_HZ
 #: Most control steps (duration x rate): each is a logged row (~0.5 kB) and a reference knot.
 MAX_CONTROL_STEPS = 1_000_000
 #: Most RK4 steps (duration / physics_dt_s): an hour at 0.36 ms, tens of minutes of CPU.
@@ -173,7 +174,8 @@ def scenario_from_dict(data: dict, source: str | Path = '<scenario>') -> Scenari
     name, description = named_document(data, _REQUIRED, _OPTIONAL, source)
     duration_s = get_number(data, 'duration_s', source, positive=True, maximum=MAX_DURATION_S)
     physics_dt_s = get_number(data, 'physics_dt_s', source, positive=True, maximum=0.1)
-    control_rate_hz = get_number(data, 'control_rate_hz', source, positive=True,
+    control_rate_hz = get_number(data, 'control_rate_hz', source,
+                                 minimum=envelope.CONTROL_RATE_MIN_HZ,
                                  maximum=MAX_CONTROL_RATE_HZ)
     physics_dt_ns = int(round(physics_dt_s * NS_PER_S))
     if physics_dt_ns <= 0 or abs(physics_dt_s * NS_PER_S - physics_dt_ns) > 1e-3:
@@ -215,6 +217,8 @@ def scenario_from_dict(data: dict, source: str | Path = '<scenario>') -> Scenari
     if plant_effects and model != 'rigid_body':
         raise ConfigError(source, 'plant', "needs model: rigid_body (the paper's model has no "
                           'motors and its own drag)')
+    _check_envelope(initial_state, trajectory, disturbances, actuator_faults, motor_faults,
+                    plant_effects, duration_s, physics_dt_s, source)
     sensing = None
     if 'sensing' in data:
         from anfitsmc_ros.core.sensing import sensing_from_dict
@@ -241,6 +245,9 @@ def _initial_state(spec, source: str) -> VehicleState:
         return get_vector(keyed, name, source, 3)
 
     euler = vector('euler_rad')
+    for axis, angle in zip(('roll', 'pitch', 'yaw'), euler):
+        _bounded(f'initial_state.euler_rad[{"rpy".index(axis[0])}]', angle,
+                 envelope.ANGLE_MAX_RAD, 'rad', source)
     if abs(euler[1]) >= math.pi / 2:
         raise ConfigError(source, 'initial_state.euler_rad[1]',
                           'pitch must be within (-pi/2, pi/2) '
@@ -248,6 +255,120 @@ def _initial_state(spec, source: str) -> VehicleState:
     return VehicleState(np.array(vector('position_m', required=True)),
                         np.array(vector('velocity_mps')), euler_to_quat(*euler),
                         np.array(vector('body_rates_radps')))
+
+
+def _bounded(key: str, value: float, limit: float, unit: str, source: str) -> None:
+    """Refuse ``|value| > limit`` naming the key, the value and the envelope's bound."""
+    problem = envelope.magnitude_problem(value, limit, unit, key.rsplit('.', 1)[-1])
+    if problem:
+        raise ConfigError(source, key, problem)
+
+
+def _check_envelope(initial: VehicleState, trajectory: Trajectory, disturbances: Schedule,
+                    actuator_faults: Schedule, motor_faults: list[MotorFault],
+                    plant_effects: PlantEffects, duration_s: float, physics_dt_s: float,
+                    source: str) -> None:
+    """Every number of the scenario inside the physical envelope (docs/SYSTEM_RULES.md).
+
+    Checked where the file enters, so a typo (``yaw_rad: 1e300``) is refused naming the key
+    instead of flying a nonsense (or non-finite) flight, and a campaign's draws, built into a
+    scenario at each edge of their distribution, are bounded by the same table.
+    """
+    position, speed, rate = envelope.POSITION_MAX_M, envelope.SPEED_MAX_MPS, \
+        envelope.BODY_RATE_MAX_RADPS
+    for axis, value in zip('xyz', initial.position_m):
+        _bounded(f'initial_state.position_m[{"xyz".index(axis)}]', value, position, 'm', source)
+    _bounded('initial_state.velocity_mps (norm)', float(np.linalg.norm(initial.velocity_mps)),
+             speed, 'm/s', source)
+    for i, value in enumerate(initial.body_rates_radps):
+        _bounded(f'initial_state.body_rates_radps[{i}]', value, rate, 'rad/s', source)
+    _check_trajectory(trajectory, duration_s, source)
+    nyquist_hz = 0.5 / physics_dt_s
+    for list_key, schedule, limits in (
+            ('disturbances', disturbances,
+             [(envelope.ACCELERATION_MAX_MPS2, 'm/s^2')] * 3
+             + [(envelope.YAW_ACCELERATION_MAX_RADPS2, 'rad/s^2')] * 3),
+            ('actuator_faults', actuator_faults,
+             [(envelope.FORCE_MAX_N, 'N')] + [(envelope.TORQUE_MAX_NM, 'N*m')] * 3)):
+        for i, term in enumerate(schedule.terms):
+            key = f'{list_key}[{i}]'
+            _bounded(f'{key}.start_s', term.start_s, envelope.SCENARIO_TIME_MAX_S, 's', source)
+            if math.isfinite(term.end_s):
+                _bounded(f'{key}.end_s', term.end_s, envelope.SCENARIO_TIME_MAX_S, 's', source)
+            limit, unit = min(limits[c] for c in term.channels)
+            _bounded(f'{key}.amplitude', term.amplitude, limit, unit, source)
+            if term.frequency_hz > nyquist_hz:   # the RK4 steps would alias it
+                raise ConfigError(source, f'{key}.frequency_hz',
+                                  f"{term.frequency_hz:.6g} Hz is above the physics step's "
+                                  f'Nyquist rate ({nyquist_hz:g} Hz = 0.5 / physics_dt_s)')
+            _bounded(f'{key}.phase_rad', term.phase_rad, envelope.ANGLE_MAX_RAD, 'rad', source)
+    for i, fault in enumerate(motor_faults):
+        key = f'motor_faults[{i}]'
+        _bounded(f'{key}.start_s', fault.start_s, envelope.SCENARIO_TIME_MAX_S, 's', source)
+        if math.isfinite(fault.end_s):
+            _bounded(f'{key}.end_s', fault.end_s, envelope.SCENARIO_TIME_MAX_S, 's', source)
+        if fault.stuck_speed_radps is not None:
+            _bounded(f'{key}.stuck_speed_radps', fault.stuck_speed_radps,
+                     envelope.VEHICLE_MAXIMA['motor_speed_max_radps'], 'rad/s', source)
+    for name in ('rotor_drag_n_s_per_m', 'body_drag_quadratic_n_s2_per_m2'):
+        _bounded(f'plant.{name}', getattr(plant_effects, name), envelope.PLANT_DRAG_MAX, '',
+                 source)
+
+
+def _check_trajectory(trajectory: Trajectory, duration_s: float, source: str) -> None:
+    """Check a reference's numbers, and the speeds and accelerations they make."""
+    position, speed, rate = envelope.POSITION_MAX_M, envelope.SPEED_MAX_MPS, \
+        envelope.BODY_RATE_MAX_RADPS
+    angle, acceleration = envelope.ANGLE_MAX_RAD, envelope.ACCELERATION_MAX_MPS2
+    if isinstance(trajectory, Helix):
+        for key, value, limit, unit in (
+                ('radius_m', trajectory.radius_m, position, 'm'),
+                ('center_m[0]', trajectory.center_m[0], position, 'm'),
+                ('center_m[1]', trajectory.center_m[1], position, 'm'),
+                ('start_altitude_m', trajectory.start_altitude_m, position, 'm'),
+                ('climb_rate_mps', trajectory.climb_rate_mps, speed, 'm/s'),
+                ('angular_rate_radps', trajectory.angular_rate_radps, rate, 'rad/s'),
+                ('yaw_rad', trajectory.yaw_rad, angle, 'rad'),
+                ('yaw_rate_radps', trajectory.yaw_rate_radps, rate, 'rad/s')):
+            _bounded(f'reference.{key}', value, limit, unit, source)
+        # What the numbers make: the farthest point, the speed and the centripetal pull.
+        r, w = trajectory.radius_m, trajectory.angular_rate_radps
+        for axis in (0, 1):
+            _bounded(f'reference.center_m[{axis}] + radius_m',
+                     abs(trajectory.center_m[axis]) + r, position, 'm', source)
+        _bounded('reference (altitude at the end, start_altitude_m + climb_rate_mps * '
+                 'duration_s)', trajectory.start_altitude_m
+                 + trajectory.climb_rate_mps * duration_s, position, 'm', source)
+        _bounded('reference (speed, hypot(radius_m * angular_rate_radps, climb_rate_mps))',
+                 math.hypot(r * w, trajectory.climb_rate_mps), speed, 'm/s', source)
+        _bounded('reference (acceleration, radius_m * angular_rate_radps^2)', r * w * w,
+                 acceleration, 'm/s^2', source)
+    elif isinstance(trajectory, Hover):
+        for axis, value in enumerate(trajectory.position_m):
+            _bounded(f'reference.position_m[{axis}]', value, position, 'm', source)
+        _bounded('reference.yaw_rad', trajectory.yaw_rad, angle, 'rad', source)
+    elif isinstance(trajectory, Waypoints):
+        for i, (time_s, point, yaw) in enumerate(zip(trajectory.times_s, trajectory.positions_m,
+                                                     trajectory.yaws_rad)):
+            key = f'reference.waypoints[{i}]'
+            _bounded(f'{key}.time_s', time_s, envelope.SCENARIO_TIME_MAX_S, 's', source)
+            for axis, value in enumerate(point):
+                _bounded(f'{key}.position_m[{axis}]', value, position, 'm', source)
+            _bounded(f'{key}.yaw_rad', yaw, angle, 'rad', source)
+            if i == 0:
+                continue
+            # A rest-to-rest minimum-jerk segment peaks at 1.875 d / T in speed and
+            # 10 / sqrt(3) d / T^2 in acceleration (d the distance, T the span).
+            span_s = time_s - trajectory.times_s[i - 1]
+            distance_m = float(np.linalg.norm(point - trajectory.positions_m[i - 1]))
+            turn_rad = abs(yaw - trajectory.yaws_rad[i - 1])
+            _bounded(f'{key} (peak speed from waypoints[{i - 1}])',
+                     1.875 * distance_m / span_s, speed, 'm/s', source)
+            _bounded(f'{key} (peak acceleration from waypoints[{i - 1}])',
+                     10.0 / math.sqrt(3.0) * distance_m / span_s ** 2, acceleration, 'm/s^2',
+                     source)
+            _bounded(f'{key} (peak yaw rate from waypoints[{i - 1}])',
+                     1.875 * turn_rad / span_s, rate, 'rad/s', source)
 
 
 def _window(keyed: dict, key: str, source: str) -> tuple[float, float]:
@@ -364,6 +485,24 @@ def _plant_effects(spec, source: str) -> PlantEffects:
         raise ConfigError(source, 'plant.motor_time_constant_s',
                           f'must be <= {MAX_MOTOR_TIME_CONSTANT_S} s, got {tau}')
     return PlantEffects(**values)
+
+
+def check_gains_rate(scenario: Scenario, gains: dict, gains_source: str | Path) -> None:
+    """Refuse a named gains file whose ``control_rate_hz`` is not the scenario's.
+
+    A simulated flight (``sim``, ``fly --scenario``) runs at its scenario's rate: the plant
+    steps, the reference's knots and the control period are all that rate, so a gains file
+    asking for another one cannot be honoured and is not silently overruled either.
+    """
+    if 'control_rate_hz' not in gains:
+        return
+    rate_hz = float(gains['control_rate_hz'])
+    if rate_hz != scenario.control_rate_hz:
+        raise ConfigError(gains_source, 'control_rate_hz',
+                          f"{rate_hz:g} Hz differs from the scenario's "
+                          f'{scenario.control_rate_hz:g} Hz ({scenario.source}): a simulated '
+                          "flight runs at its scenario's rate (remove the key or make them "
+                          'equal)')
 
 
 def flown_vehicle(scenario: Scenario, vehicle: VehicleParams) -> VehicleParams:

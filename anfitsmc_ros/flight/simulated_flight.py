@@ -56,8 +56,10 @@ def fly_one(scenario: Scenario, scenario_file: Path, controller: str, out_dir: P
                          for key, value in scenario.vehicle_overrides.items()}
     vehicle_params = 'vehicle.yaml' if vehicle_file is None else str(vehicle_file)
     gains_params = 'controller.yaml' if gains_file is None else str(gains_file)
+    # The gains file after fly.yaml: what it sets (odom_timeout_s) is flown, not overruled.
+    # Its control_rate_hz is the scenario's (fly refuses another) and passed as such.
     specs.append(ChildSpec('controller', node_command(
-        'controller', [vehicle_params, gains_params, 'fly.yaml'],
+        'controller', [vehicle_params, 'fly.yaml', gains_params],
         {'controller_type': controller, 'control_rate_hz': float(scenario.control_rate_hz),
          'internals_subscribers': 1 if record else 0, **vehicle_overrides},
         extra=['-p', 'use_sim_time:=true']), env, rt_priority=rt_priority))
