@@ -16,7 +16,10 @@ acknowledged) from drops in the recorder.
 Printed per row (medians over the repeats): offered and recorded messages/s, MB/s (bag size
 over the publishing time), the worst run's drops, and the recorder's CPU time per message
 (start-up and close included, so an upper bound). Last, what a SIGKILL loses at 250 steps/s:
-median and maximum steps lost over ``--kills`` runs (``--sigkill-only`` runs just that part).
+median and maximum steps lost over ``--kills`` runs (``--sigkill-only`` runs just that part):
+steps the publisher had really sent by the kill minus those the repaired bag holds, beside the
+publisher's own lag (steps a 250 Hz schedule would have sent but it had not: never published,
+so not lost) and the documented bound (one flush period plus the subscription's queue_depth).
 """
 from __future__ import annotations
 
@@ -81,24 +84,27 @@ def run_once(env: dict, rate_hz: float, steps: int, workdir: Path,
     }
 
 
-def sigkill_loss(env: dict, workdir: Path) -> tuple[int, float]:
+def sigkill_loss(env: dict, workdir: Path) -> dict:
     """Count the steps published before a SIGKILL of the recorder that reindex cannot bring back.
 
-    Returns that count and the recorder's flush period (s).
+    Returns ``lost`` (steps sent by the kill, not in the repaired bag), ``lag`` (steps the
+    250 Hz schedule had due but the publisher had not yet sent), the recorder's
+    ``flush_s`` and ``queue_depth``.
     """
+    import bisect
     import time
     import yaml
     bag_dir = workdir / f'killed_{len(list(workdir.iterdir()))}'
     config = REPO / 'config' / 'recorder.yaml'
-    section = yaml.safe_load(config.read_text())['/**/recorder']
-    flush_s = section['ros__parameters']['flush_period_s']
+    section = yaml.safe_load(config.read_text())['/**/recorder']['ros__parameters']
     recorder = subprocess.Popen(
         [sys.executable, '-m', 'anfitsmc_ros.nodes.recorder', '--ros-args', '--params-file',
          str(config), '-p', f'output_dir:={bag_dir}', '-p', 'use_sim_time:=true'],
         env=env, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     publisher = subprocess.Popen(
         [sys.executable, str(REPO / 'test' / 'flight_publisher.py'), '--steps', '2000',
-         '--rate-hz', '250'], env=env, cwd=REPO, stdout=subprocess.PIPE, text=True)
+         '--rate-hz', '250', '--publish-times'], env=env, cwd=REPO, stdout=subprocess.PIPE,
+        text=True)
     mcap = bag_dir / f'{bag_dir.name}.mcap'
     while not mcap.exists() or mcap.stat().st_size < 1_000_000:
         time.sleep(0.05)
@@ -106,11 +112,13 @@ def sigkill_loss(env: dict, workdir: Path) -> tuple[int, float]:
     killed_at = time.monotonic()
     recorder.kill()
     recorder.wait()
-    out, _ = publisher.communicate(timeout=120)
-    start = json.loads(out.strip().splitlines()[-1])['start_monotonic']
-    sent = int((killed_at - start) * 250) + 1
+    out, _ = publisher.communicate(timeout=600)
+    report = json.loads(out.strip().splitlines()[-1])
+    due = int((killed_at - report['start_monotonic']) * 250) + 1
+    sent = bisect.bisect_right(report['internals_sent_s'], killed_at)
     recovered = bag.reindex(bag_dir)['/controller/internals']
-    return sent - recovered, flush_s
+    return {'lost': sent - recovered, 'lag': max(0, due - sent),
+            'flush_s': section['flush_period_s'], 'queue_depth': section['queue_depth']}
 
 
 def _row(label: str, runs: list[dict]) -> str:
@@ -152,11 +160,15 @@ def main() -> int:
                         for _ in range(options.repeats)]
                 print(_row(f'{label}, {qos}', runs), flush=True)
         losses = [sigkill_loss(env, Path(tmp)) for _ in range(options.kills)]
-        steps = [loss for loss, _ in losses]
-        print(f'SIGKILL at 250 steps/s, flush_period_s {losses[0][1]:g}, {len(steps)} kills: '
-              f'steps lost {steps}: median {statistics.median(steps):g} '
-              f'({statistics.median(steps) / 250:.3f} s of flight), max {max(steps)} '
-              f'({max(steps) / 250:.3f} s); load average {os.getloadavg()[0]:.1f}')
+        steps = [loss['lost'] for loss in losses]
+        first = losses[0]
+        bound = int(first['flush_s'] * 250) + first['queue_depth']
+        print(f'SIGKILL at 250 steps/s, flush_period_s {first["flush_s"]:g}, queue_depth '
+              f'{first["queue_depth"]}, {len(steps)} kills: steps sent and lost {steps}: median '
+              f'{statistics.median(steps):g} ({statistics.median(steps) / 250:.3f} s of flight), '
+              f'max {max(steps)} ({max(steps) / 250:.3f} s); bound {bound} steps (one flush '
+              f'period + queue_depth); publisher lag at the kill (due, not yet sent: not lost) '
+              f'{[loss["lag"] for loss in losses]}; load average {os.getloadavg()[0]:.1f}')
     return 0
 
 

@@ -70,6 +70,8 @@ def main() -> int:
     parser.add_argument('--control-rate-hz', type=float, default=250.0,
                         help='sim-time spacing of the steps')
     parser.add_argument('--namespace', default='')
+    parser.add_argument('--publish-times', action='store_true',
+                        help='also print the monotonic time each step left (internals_sent_s)')
     parser.add_argument('--bridge-state', action='store_true',
                         help="also publish the bridge's bridge/state (std_msgs/String, transient "
                              'local), once before any subscriber exists and every 100 steps')
@@ -130,6 +132,7 @@ def main() -> int:
     knots = [ReferenceSample(np.array([3.0, 0.0, 2.0]), np.zeros(3), np.zeros(3), 0.5)]
     publish('reference', messages.knots_to_trajectory_msg([0], knots))
     start = time.monotonic()
+    sent_s: list[float] = []
     for k in range(options.steps):
         if options.rate_hz > 0:
             delay = start + k / options.rate_hz - time.monotonic()
@@ -149,6 +152,8 @@ def main() -> int:
         odom.pose.pose.orientation.w = 1.0
         publish('odom', odom)
         publish('controller/internals', messages.internals_to_msg(stack[k]))
+        if options.publish_times:
+            sent_s.append(time.monotonic())
         wrench = messages.WrenchStamped()
         wrench.header.stamp = stamp
         wrench.header.frame_id = messages.BODY_FRAME
@@ -180,8 +185,10 @@ def main() -> int:
     resolved = {node.resolve_topic_name(name): n for name, n in counts.items()}
     # start_monotonic: CLOCK_MONOTONIC is system-wide, so another process can tell which steps
     # were out at a given moment (step k leaves at start + k / rate).
-    print(json.dumps({'counts': resolved, 'wall_s': wall_s, 'start_monotonic': start}),
-          flush=True)
+    report = {'counts': resolved, 'wall_s': wall_s, 'start_monotonic': start}
+    if options.publish_times:
+        report['internals_sent_s'] = sent_s
+    print(json.dumps(report), flush=True)
     node.destroy_node()
     rclpy.shutdown()
     return 0

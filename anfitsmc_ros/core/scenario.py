@@ -257,9 +257,13 @@ def _initial_state(spec, source: str) -> VehicleState:
                         np.array(vector('body_rates_radps')))
 
 
-def _bounded(key: str, value: float, limit: float, unit: str, source: str) -> None:
-    """Refuse ``|value| > limit`` naming the key, the value and the envelope's bound."""
-    problem = envelope.magnitude_problem(value, limit, unit, key.rsplit('.', 1)[-1])
+def _bounded(key: str, value: float, limit: float, unit: str, source: str,
+             name: str = '') -> None:
+    """Refuse ``|value| > limit`` naming the key, the value and the envelope's bound.
+
+    ``name`` is the quantity in the bound (the key's last part if empty).
+    """
+    problem = envelope.magnitude_problem(value, limit, unit, name or key.rsplit('.', 1)[-1])
     if problem:
         raise ConfigError(source, key, problem)
 
@@ -278,8 +282,8 @@ def _check_envelope(initial: VehicleState, trajectory: Trajectory, disturbances:
         envelope.BODY_RATE_MAX_RADPS
     for axis, value in zip('xyz', initial.position_m):
         _bounded(f'initial_state.position_m[{"xyz".index(axis)}]', value, position, 'm', source)
-    _bounded('initial_state.velocity_mps (norm)', float(np.linalg.norm(initial.velocity_mps)),
-             speed, 'm/s', source)
+    _bounded('initial_state.velocity_mps', float(np.linalg.norm(initial.velocity_mps)),
+             speed, 'm/s', source, 'speed')
     for i, value in enumerate(initial.body_rates_radps):
         _bounded(f'initial_state.body_rates_radps[{i}]', value, rate, 'rad/s', source)
     _check_trajectory(trajectory, duration_s, source)
@@ -334,15 +338,15 @@ def _check_trajectory(trajectory: Trajectory, duration_s: float, source: str) ->
         # What the numbers make: the farthest point, the speed and the centripetal pull.
         r, w = trajectory.radius_m, trajectory.angular_rate_radps
         for axis in (0, 1):
-            _bounded(f'reference.center_m[{axis}] + radius_m',
-                     abs(trajectory.center_m[axis]) + r, position, 'm', source)
-        _bounded('reference (altitude at the end, start_altitude_m + climb_rate_mps * '
+            _bounded(f'reference (|center_m[{axis}]| + radius_m)',
+                     abs(trajectory.center_m[axis]) + r, position, 'm', source, 'position')
+        _bounded('reference (altitude at the end: start_altitude_m + climb_rate_mps * '
                  'duration_s)', trajectory.start_altitude_m
-                 + trajectory.climb_rate_mps * duration_s, position, 'm', source)
-        _bounded('reference (speed, hypot(radius_m * angular_rate_radps, climb_rate_mps))',
-                 math.hypot(r * w, trajectory.climb_rate_mps), speed, 'm/s', source)
-        _bounded('reference (acceleration, radius_m * angular_rate_radps^2)', r * w * w,
-                 acceleration, 'm/s^2', source)
+                 + trajectory.climb_rate_mps * duration_s, position, 'm', source, 'position')
+        _bounded('reference (speed: hypot(radius_m * angular_rate_radps, climb_rate_mps))',
+                 math.hypot(r * w, trajectory.climb_rate_mps), speed, 'm/s', source, 'speed')
+        _bounded('reference (acceleration: radius_m * angular_rate_radps^2)', r * w * w,
+                 acceleration, 'm/s^2', source, 'acceleration')
     elif isinstance(trajectory, Hover):
         for axis, value in enumerate(trajectory.position_m):
             _bounded(f'reference.position_m[{axis}]', value, position, 'm', source)
@@ -363,12 +367,12 @@ def _check_trajectory(trajectory: Trajectory, duration_s: float, source: str) ->
             distance_m = float(np.linalg.norm(point - trajectory.positions_m[i - 1]))
             turn_rad = abs(yaw - trajectory.yaws_rad[i - 1])
             _bounded(f'{key} (peak speed from waypoints[{i - 1}])',
-                     1.875 * distance_m / span_s, speed, 'm/s', source)
+                     1.875 * distance_m / span_s, speed, 'm/s', source, 'speed')
             _bounded(f'{key} (peak acceleration from waypoints[{i - 1}])',
                      10.0 / math.sqrt(3.0) * distance_m / span_s ** 2, acceleration, 'm/s^2',
-                     source)
+                     source, 'acceleration')
             _bounded(f'{key} (peak yaw rate from waypoints[{i - 1}])',
-                     1.875 * turn_rad / span_s, rate, 'rad/s', source)
+                     1.875 * turn_rad / span_s, rate, 'rad/s', source, 'yaw rate')
 
 
 def _window(keyed: dict, key: str, source: str) -> tuple[float, float]:

@@ -26,6 +26,24 @@ from anfitsmc_ros.flight.results import DEFAULT_MAX_ERROR_M, FlightResult, write
 STOP_ORDER = ('plant_sim', 'controller', 'reference', 'recorder')
 
 
+def controller_command(scenario: Scenario, controller: str, vehicle_file: Path | None,
+                       gains_file: Path | None, record: bool) -> list[str]:
+    """Build the controller's command line for a simulated flight of ``scenario``."""
+    # The scenario's vehicle: values (rotor_layout: x) for the controller, as the batch
+    # simulator gives them (scenario.flown_vehicle); plant_sim applies them itself (make_plant).
+    vehicle_overrides = {f'vehicle.{key}': float(value) if isinstance(value, int) else value
+                         for key, value in scenario.vehicle_overrides.items()}
+    vehicle_params = 'vehicle.yaml' if vehicle_file is None else str(vehicle_file)
+    gains_params = 'controller.yaml' if gains_file is None else str(gains_file)
+    # The gains file after fly.yaml: what it sets (odom_timeout_s) is flown, not overruled.
+    # Its control_rate_hz is the scenario's (fly refuses another) and passed as such.
+    return node_command(
+        'controller', [vehicle_params, 'fly.yaml', gains_params],
+        {'controller_type': controller, 'control_rate_hz': float(scenario.control_rate_hz),
+         'internals_subscribers': 1 if record else 0, **vehicle_overrides},
+        extra=['-p', 'use_sim_time:=true'])
+
+
 def fly_one(scenario: Scenario, scenario_file: Path, controller: str, out_dir: Path,
             env: dict[str, str], real_time: bool = False, record: bool = True,
             quiet: bool = False, timeout_s: float | None = None, rt_priority: int = 0,
@@ -50,19 +68,9 @@ def fly_one(scenario: Scenario, scenario_file: Path, controller: str, out_dir: P
                            on_line=recorder_events)] if record else []
     specs.append(ChildSpec('reference', node_command(
         'reference', ['reference.yaml'], {'scenario': str(scenario_file)}), env))
-    # The scenario's vehicle: values (rotor_layout: x) for the controller, as the batch
-    # simulator gives them (scenario.flown_vehicle); plant_sim applies them itself (make_plant).
-    vehicle_overrides = {f'vehicle.{key}': float(value) if isinstance(value, int) else value
-                         for key, value in scenario.vehicle_overrides.items()}
     vehicle_params = 'vehicle.yaml' if vehicle_file is None else str(vehicle_file)
-    gains_params = 'controller.yaml' if gains_file is None else str(gains_file)
-    # The gains file after fly.yaml: what it sets (odom_timeout_s) is flown, not overruled.
-    # Its control_rate_hz is the scenario's (fly refuses another) and passed as such.
-    specs.append(ChildSpec('controller', node_command(
-        'controller', [vehicle_params, 'fly.yaml', gains_params],
-        {'controller_type': controller, 'control_rate_hz': float(scenario.control_rate_hz),
-         'internals_subscribers': 1 if record else 0, **vehicle_overrides},
-        extra=['-p', 'use_sim_time:=true']), env, rt_priority=rt_priority))
+    specs.append(ChildSpec('controller', controller_command(
+        scenario, controller, vehicle_file, gains_file, record), env, rt_priority=rt_priority))
     plant = ChildSpec('plant_sim', node_command(
         'plant_sim', [vehicle_params, 'plant_sim.yaml'],
         {'scenario': str(scenario_file), 'lockstep': not real_time,
