@@ -174,6 +174,10 @@ SCENARIO_CASES = [
     ('rotor drag 1e300', _set(('plant', 'rotor_drag_n_s_per_m'), 1e300),
      ['plant.rotor_drag_n_s_per_m', '1e+300']),
     ('control rate 0.001 Hz', _set(('control_rate_hz',), 0.001), ['control_rate_hz', '>= 1.0']),
+    # Names that YAML reads as no string (the recorder's bag description needs one).
+    ('name true', _set(('name',), True), ['name: must be a non-empty string, got True']),
+    ('name 123', _set(('name',), 123), ['name: must be a non-empty string, got 123']),
+    ('name [a, b]', _set(('name',), ['a', 'b']), ['name: must be a non-empty string']),
 ]
 
 
@@ -230,6 +234,18 @@ def test_fly_refuses_a_scenario_outside_the_envelope_before_any_node(tmp_path, m
     scenario = scenario_with(tmp_path / 'bad.yaml', _set(('reference', 'yaw_rad'), 1e300))
     assert_refused(fly.main, ['--scenario', str(scenario), '--output', str(tmp_path / 'out'),
                               '--quiet'], tmp_path, monkeypatch, 'reference.yaw_rad', '1e+300')
+
+
+def test_fly_keeps_a_folder_that_only_looks_like_its_output(tmp_path, monkeypatch):
+    # pid/bag without flight.json is not fly's: refused, its bag untouched.
+    bag = tmp_path / 'out' / 'pid' / 'bag' / 'bag.mcap'
+    bag.parent.mkdir(parents=True)
+    bag.write_bytes(b'earlier')
+    scenario = scenario_with(tmp_path / 'ok.yaml', lambda data: None)
+    assert_refused(fly.main, ['--scenario', str(scenario), '--controller', 'pid', '--output',
+                              str(tmp_path / 'out'), '--quiet'], tmp_path, monkeypatch,
+                   'no flight.json', '--overwrite')
+    assert bag.read_bytes() == b'earlier'
 
 
 def test_fly_flies_the_gains_file_odom_timeout(tmp_path, ros_domain_id):
