@@ -190,6 +190,8 @@ def _hover() -> dict:
 def _mutate(data: dict, draw) -> None:
     kind = draw(st.sampled_from(['set', 'delete', 'unknown', 'huge_initial', 'terms']))
     if kind == 'huge_initial':
+        if not isinstance(data.get('initial_state'), dict):     # an earlier mutation's
+            return
         data['initial_state']['position_m'] = draw(st.lists(
             st.floats(min_value=-1.7e308, max_value=1.7e308), min_size=3, max_size=3))
         return

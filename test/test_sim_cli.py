@@ -200,10 +200,16 @@ def test_cli_names_a_file_that_is_not_utf8_text(tmp_path):
     assert 'Traceback' not in result.stderr and result.stdout == ''
 
 
-def test_cli_reports_divergence_for_a_huge_finite_initial_state(tmp_path):
+def test_cli_refuses_a_huge_finite_initial_state_and_reports_a_far_one_diverged(tmp_path):
     data = yaml.safe_load((SCENARIOS / 'hover.yaml').read_text())
     data['initial_state']['position_m'] = [1e210, -1e300, 1e300]
     path = tmp_path / 'far.yaml'
+    path.write_text(yaml.safe_dump(data))
+    result = _sim('--scenario', str(path), '--controller', 'all', '--json')
+    assert result.returncode == 2, result.stderr
+    assert 'initial_state.position_m[0]: 1e+210 m is outside the envelope' in result.stderr
+    # Inside the envelope but 100 m from its reference: past the divergence bound at once.
+    data['initial_state']['position_m'] = [100.0, 0.0, 2.0]
     path.write_text(yaml.safe_dump(data))
     result = _sim('--scenario', str(path), '--controller', 'all', '--json')
     assert result.returncode == 0, result.stderr
