@@ -22,7 +22,8 @@
 /**/controller:
   ros__parameters:
     controller_type: anfitsmc          # anfitsmc | tsmc | ftsmc | pid
-    control_rate_hz: 250.0             # Hz
+    # No control_rate_hz: a simulated flight runs at its scenario's rate (sim and fly refuse a
+    # gains file asking for another); the controller node's own default is 250 Hz.
 
     # ANFITSMC (docs/CONTROL_LAW.md), robust options on: leakage and dead zone tuned.
     # Training cost 6.0176 (5 lost of 32, blind); held-out cost 0.2928 (0 lost of 64, told).

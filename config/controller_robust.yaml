@@ -21,7 +21,8 @@
 /**/controller:
   ros__parameters:
     controller_type: anfitsmc          # anfitsmc | tsmc | ftsmc | pid
-    control_rate_hz: 250.0             # Hz; 100..1000 Hz all stay stable on the paper scenario
+    # No control_rate_hz: a simulated flight runs at its scenario's rate (sim and fly refuse a
+    # gains file asking for another); the controller node's own default is 250 Hz.
 
     # ANFITSMC: Table 2 of the paper (docs/CONTROL_LAW.md#gains) except the attitude eta and the
     # robust adaptation (see above).
