@@ -222,6 +222,19 @@ def test_sim_refuses_a_gains_file_rate_it_cannot_fly(tmp_path, monkeypatch, rate
                    monkeypatch, 'gains.yaml', 'control_rate_hz', named)
 
 
+def test_every_shipped_gains_file_flies_every_shipped_scenario():
+    # A copy of a shipped gains file (the documented way to tell the controller a delay) is
+    # never refused for its rate: the shipped files set none.
+    from anfitsmc_ros.core.controllers import load_gains
+    from anfitsmc_ros.core.scenario import check_gains_rate
+    scenarios = [load_scenario(path) for path in sorted((CONFIG / 'scenarios').glob('*.yaml'))]
+    assert {s.control_rate_hz for s in scenarios} >= {100.0, 250.0}
+    for path in sorted(CONFIG.glob('controller*.yaml')):
+        gains = load_gains(path)
+        for scenario in scenarios:
+            check_gains_rate(scenario, gains, path)
+
+
 def test_fly_refuses_a_gains_file_rate_before_any_node(tmp_path, monkeypatch):
     gains = _gains_with(tmp_path / 'gains.yaml', control_rate_hz=100.0)
     scenario = scenario_with(tmp_path / 'ok.yaml', lambda data: None)
