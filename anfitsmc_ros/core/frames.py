@@ -4,6 +4,8 @@
 
 The quaternion ``q`` rotates body (FLU) vectors into the world (ENU): ``v_world = R(q) v_body``.
 Euler angles are ZYX: ``R = Rz(yaw) Ry(pitch) Rx(roll)``, the convention of the paper's model.
+Each conversion ``a_to_b`` takes and returns numpy arrays; ``a_to_b_kernel`` is the compiled
+kernel on floats it calls (docs/CORE.md, section 3).
 """
 from __future__ import annotations
 
@@ -15,8 +17,8 @@ from anfitsmc_ros.core.jit import fma, kernel
 
 
 @kernel
-def quat_product(aw: float, ax: float, ay: float, az: float, bw: float, bx: float, by: float,
-                 bz: float) -> tuple[float, float, float, float]:
+def quat_multiply_kernel(aw: float, ax: float, ay: float, az: float, bw: float, bx: float,
+                         by: float, bz: float) -> tuple[float, float, float, float]:
     """Hamilton product ``a ⊗ b`` of two (w, x, y, z) quaternions, as floats (compiled kernel)."""
     return (aw * bw - ax * bx - ay * by - az * bz,
             aw * bx + ax * bw + ay * bz - az * by,
@@ -26,7 +28,7 @@ def quat_product(aw: float, ax: float, ay: float, az: float, bw: float, bx: floa
 
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product ``a ⊗ b`` of two (w, x, y, z) quaternions."""
-    return np.array(quat_product(*(float(v) for v in a), *(float(v) for v in b)))
+    return np.array(quat_multiply_kernel(*(float(v) for v in a), *(float(v) for v in b)))
 
 
 def quat_conjugate(q: np.ndarray) -> np.ndarray:
@@ -54,12 +56,12 @@ def quat_to_rotation_matrix(q: np.ndarray) -> np.ndarray:
 
 def euler_to_quat(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
     """Quaternion of ZYX Euler angles."""
-    return np.array(quat_of_euler(float(roll_rad), float(pitch_rad), float(yaw_rad)))
+    return np.array(euler_to_quat_kernel(float(roll_rad), float(pitch_rad), float(yaw_rad)))
 
 
 @kernel
-def quat_of_euler(roll_rad: float, pitch_rad: float,
-                  yaw_rad: float) -> tuple[float, float, float, float]:
+def euler_to_quat_kernel(roll_rad: float, pitch_rad: float,
+                         yaw_rad: float) -> tuple[float, float, float, float]:
     """Quaternion ``(w, x, y, z)`` of ZYX Euler angles, as floats (compiled kernel)."""
     cr, sr = math.cos(roll_rad / 2), math.sin(roll_rad / 2)
     cp, sp = math.cos(pitch_rad / 2), math.sin(pitch_rad / 2)
@@ -73,11 +75,11 @@ def quat_of_euler(roll_rad: float, pitch_rad: float,
 def quat_to_euler(q: np.ndarray) -> np.ndarray:
     """ZYX Euler angles ``[roll, pitch, yaw]`` (rad) of a unit quaternion."""
     w, x, y, z = q
-    return np.array(euler_of_quat(float(w), float(x), float(y), float(z)))
+    return np.array(quat_to_euler_kernel(float(w), float(x), float(y), float(z)))
 
 
 @kernel
-def euler_of_quat(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+def quat_to_euler_kernel(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
     """ZYX Euler angles ``(roll, pitch, yaw)`` (rad) of a unit quaternion (compiled kernel)."""
     roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     # Python's max(-1, min(1, v)), NaN included (it gives 1.0): comparisons written out.
@@ -98,13 +100,14 @@ def euler_rates_from_body_rates(euler_rad: np.ndarray, body_rates_radps: np.ndar
     """ZYX Euler-angle rates from body rates (p, q, r); singular at pitch = ±90°."""
     roll, pitch, _ = euler_rad
     p, q, r = body_rates_radps
-    return np.array(euler_rates_of_body_rates(float(roll), float(pitch), float(p), float(q),
-                                              float(r)))
+    return np.array(euler_rates_from_body_rates_kernel(float(roll), float(pitch), float(p),
+                                                       float(q), float(r)))
 
 
 @kernel
-def euler_rates_of_body_rates(roll_rad: float, pitch_rad: float, p_radps: float,
-                              q_radps: float, r_radps: float) -> tuple[float, float, float]:
+def euler_rates_from_body_rates_kernel(roll_rad: float, pitch_rad: float, p_radps: float,
+                                       q_radps: float,
+                                       r_radps: float) -> tuple[float, float, float]:
     """ZYX Euler-angle rates from body rates, as floats (compiled kernel)."""
     sr, cr = math.sin(roll_rad), math.cos(roll_rad)
     cp, tp = math.cos(pitch_rad), math.tan(pitch_rad)
@@ -118,13 +121,13 @@ def body_rates_from_euler_rates(euler_rad: np.ndarray,
     """Body rates (p, q, r) from ZYX Euler-angle rates."""
     roll, pitch, _ = (float(v) for v in euler_rad)
     droll, dpitch, dyaw = (float(v) for v in euler_rates_radps)
-    return np.array(body_rates_of_euler_rates(roll, pitch, droll, dpitch, dyaw))
+    return np.array(body_rates_from_euler_rates_kernel(roll, pitch, droll, dpitch, dyaw))
 
 
 @kernel
-def body_rates_of_euler_rates(roll_rad: float, pitch_rad: float, droll_radps: float,
-                              dpitch_radps: float,
-                              dyaw_radps: float) -> tuple[float, float, float]:
+def body_rates_from_euler_rates_kernel(roll_rad: float, pitch_rad: float, droll_radps: float,
+                                       dpitch_radps: float,
+                                       dyaw_radps: float) -> tuple[float, float, float]:
     """Body rates (p, q, r) from ZYX Euler-angle rates, as floats (compiled kernel)."""
     sr, cr = math.sin(roll_rad), math.cos(roll_rad)
     sp, cp = math.sin(pitch_rad), math.cos(pitch_rad)
@@ -140,8 +143,8 @@ def wrap_angle(angle_rad: float) -> float:
 
 
 @kernel
-def rotate_to_body(qw: float, qx: float, qy: float, qz: float, vx: float, vy: float,
-                   vz: float) -> tuple[float, float, float]:
+def world_to_body_kernel(qw: float, qx: float, qy: float, qz: float, vx: float, vy: float,
+                         vz: float) -> tuple[float, float, float]:
     """``R(q)^T v`` (compiled kernel): a world vector in the body frame.
 
     Each component is the fused multiply-add chain numpy's ``R.T @ v`` (OpenBLAS) computes, so
@@ -156,8 +159,8 @@ def rotate_to_body(qw: float, qx: float, qy: float, qz: float, vx: float, vy: fl
 
 
 @kernel
-def rotate_to_world(qw: float, qx: float, qy: float, qz: float, vx: float, vy: float,
-                    vz: float) -> tuple[float, float, float]:
+def body_to_world_kernel(qw: float, qx: float, qy: float, qz: float, vx: float, vy: float,
+                         vz: float) -> tuple[float, float, float]:
     """``R(q) v`` in plain floats (compiled kernel): a body vector in the world frame."""
     return ((1 - 2 * (qy * qy + qz * qz)) * vx + 2 * (qx * qy - qw * qz) * vy
             + 2 * (qx * qz + qw * qy) * vz,
@@ -171,19 +174,19 @@ def rotate_to_world(qw: float, qx: float, qy: float, qz: float, vx: float, vy: f
 def odometry_velocity_kernel(state: np.ndarray) -> None:
     """Apply :func:`odometry_velocity` in place to a 13-vector (position, velocity, q, rates)."""
     qw, qx, qy, qz = state[6], state[7], state[8], state[9]
-    bx, by, bz = rotate_to_body(qw, qx, qy, qz, state[3], state[4], state[5])
-    state[3], state[4], state[5] = rotate_to_world(qw, qx, qy, qz, bx, by, bz)
+    bx, by, bz = world_to_body_kernel(qw, qx, qy, qz, state[3], state[4], state[5])
+    state[3], state[4], state[5] = body_to_world_kernel(qw, qx, qy, qz, bx, by, bz)
 
 
 def world_to_body(q: np.ndarray, v_world: np.ndarray) -> np.ndarray:
     """Express a world (ENU) vector in the body frame (FLU): ``R(q)^T v``.
 
     The body frame is the one odometry's twist is carried in (the kernel
-    :func:`rotate_to_body`, as the compiled loop computes it).
+    :func:`world_to_body_kernel`, as the compiled loop computes it).
     """
     w, x, y, z = (float(c) for c in q)
     vx, vy, vz = (float(c) for c in v_world)
-    return np.array(rotate_to_body(w, x, y, z, vx, vy, vz))
+    return np.array(world_to_body_kernel(w, x, y, z, vx, vy, vz))
 
 
 def body_to_world(q, v_body) -> np.ndarray:
@@ -193,7 +196,7 @@ def body_to_world(q, v_body) -> np.ndarray:
     """
     w, x, y, z = (float(c) for c in q)
     vx, vy, vz = (float(c) for c in v_body)
-    return np.array(rotate_to_world(w, x, y, z, vx, vy, vz))
+    return np.array(body_to_world_kernel(w, x, y, z, vx, vy, vz))
 
 
 def odometry_velocity(q: np.ndarray, v_world: np.ndarray) -> np.ndarray:

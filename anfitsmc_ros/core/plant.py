@@ -34,8 +34,9 @@ from anfitsmc_ros.core.config import ConfigError
 from anfitsmc_ros.core.dynamics import (MODEL_PAPER, MODEL_RIGID_BODY, RIGID_BODY_INPUT_SIZE,
                                         RIGID_BODY_STATE_SIZE, RK4_ROWS, model_params,
                                         rk4_rows)
-from anfitsmc_ros.core.frames import (body_rates_of_euler_rates, euler_rates_from_body_rates,
-                                      quat_normalize, quat_of_euler, quat_to_euler)
+from anfitsmc_ros.core.frames import (body_rates_from_euler_rates_kernel,
+                                      euler_rates_from_body_rates, euler_to_quat_kernel,
+                                      quat_normalize, quat_to_euler)
 from anfitsmc_ros.core.jit import hot_kernel, kernel
 from anfitsmc_ros.core.mixer import hover_motor_speed_radps, unmix_kernel
 from anfitsmc_ros.core.scenario import MODELS, PlantEffects, Scenario, flown_vehicle
@@ -204,8 +205,8 @@ def plant_state_kernel(model: int, x: np.ndarray, out: np.ndarray) -> None:
     if math.isinf(roll) or math.isinf(pitch) or math.isinf(yaw):
         out[6:] = math.nan      # Python's math.cos(inf) raises there
         return
-    out[6], out[7], out[8], out[9] = quat_of_euler(roll, pitch, yaw)
-    out[10], out[11], out[12] = body_rates_of_euler_rates(roll, pitch, x[9], x[10], x[11])
+    out[6], out[7], out[8], out[9] = euler_to_quat_kernel(roll, pitch, yaw)
+    out[10], out[11], out[12] = body_rates_from_euler_rates_kernel(roll, pitch, x[9], x[10], x[11])
 
 
 class Plant:

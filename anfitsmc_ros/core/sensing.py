@@ -45,7 +45,7 @@ from typing import NamedTuple
 import numpy as np
 
 from anfitsmc_ros.core.config import ConfigError, brief, get_number, reject_unknown_keys
-from anfitsmc_ros.core.frames import quat_product
+from anfitsmc_ros.core.frames import quat_multiply_kernel
 from anfitsmc_ros.core.jit import fma, kernel
 from anfitsmc_ros.core.timebase import NS_PER_S
 from anfitsmc_ros.core.types import VehicleState
@@ -145,7 +145,7 @@ def measure_odometry(ring: np.ndarray, count: np.ndarray, sigmas: np.ndarray,
         return
     half = 0.5 * angle
     scale = math.sin(half) / angle
-    out[6], out[7], out[8], out[9] = quat_product(
+    out[6], out[7], out[8], out[9] = quat_multiply_kernel(
         delayed[6], delayed[7], delayed[8], delayed[9],
         math.cos(half), rotation[0] * scale, rotation[1] * scale, rotation[2] * scale)
     norm = math.sqrt(_squared_norm(out[6:10]))

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from anfitsmc_ros.core.frames import quat_product
+from anfitsmc_ros.core.frames import quat_multiply_kernel
 from anfitsmc_ros.core.jit import kernel
 
 #: Time constant of the prediction's bias observer (s): long against the odometry's noise
@@ -147,8 +147,8 @@ def predict_state(c, gains: np.ndarray, counters: np.ndarray,
         if rate > 0.0:
             half = 0.5 * rate * h
             k = math.sin(half) / rate
-            qw, qx, qy, qz = quat_product(qw, qx, qy, qz, math.cos(half), wx * k, wy * k,
-                                          wz * k)
+            qw, qx, qy, qz = quat_multiply_kernel(qw, qx, qy, qz, math.cos(half), wx * k,
+                                                  wy * k, wz * k)
             norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
             qw, qx, qy, qz = qw / norm, qx / norm, qy / norm, qz / norm
         lx, ly, lz = _linear_accelerations(c, gains, inputs, qw, qx, qy, qz, vx,

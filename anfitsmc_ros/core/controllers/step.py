@@ -34,8 +34,8 @@ from anfitsmc_ros.core.controllers.layout import CHANNEL_STATES, CONSTANTS, COUN
 from anfitsmc_ros.core.controllers.prediction import (OBSERVER_ROWS, delay_periods,
                                                       observe_bias, predict_state, remember)
 from anfitsmc_ros.core.controllers.registry import advance_states, channel_law
-from anfitsmc_ros.core.frames import (euler_of_quat, euler_rates_of_body_rates, quat_of_euler,
-                                      wrap_angle)
+from anfitsmc_ros.core.frames import (euler_rates_from_body_rates_kernel, euler_to_quat_kernel,
+                                      quat_to_euler_kernel, wrap_angle)
 from anfitsmc_ros.core.internals import AT, INTERNALS_SIZE
 from anfitsmc_ros.core.jit import kernel
 
@@ -80,8 +80,8 @@ def law_step(gains: np.ndarray, constants: np.ndarray, filter_coefficients: np.n
     if not math.isfinite(rx + ry + rz + rvx + rvy + rvz + rax + ray + raz
                          + yaw_d + dyaw_d + ddyaw_d):
         return REFERENCE_NONFINITE
-    roll, pitch, yaw = euler_of_quat(qw, qx, qy, qz)
-    droll, dpitch, dyaw = euler_rates_of_body_rates(roll, pitch, bp, bq, br)
+    roll, pitch, yaw = quat_to_euler_kernel(qw, qx, qy, qz)
+    droll, dpitch, dyaw = euler_rates_from_body_rates_kernel(roll, pitch, bp, bq, br)
     c = constants[0]
     # Scratch: the states as they will be if this update is accepted.
     new_states = states.copy()
@@ -199,7 +199,8 @@ def law_step(gains: np.ndarray, constants: np.ndarray, filter_coefficients: np.n
     out_row[AT.saturated + 4] = 1.0 if sat_yaw else 0.0
     out_row[AT.inputs], out_row[AT.inputs + 1] = thrust_n, roll_t
     out_row[AT.inputs + 2], out_row[AT.inputs + 3] = pitch_t, yaw_t
-    out_quat[0], out_quat[1], out_quat[2], out_quat[3] = quat_of_euler(roll_d, pitch_d, yaw_d)
+    out_quat[0], out_quat[1], out_quat[2], out_quat[3] = euler_to_quat_kernel(roll_d, pitch_d,
+                                                                              yaw_d)
     if commit:
         states[:] = new_states
         filters[:, :] = new_filters
@@ -256,7 +257,7 @@ def controller_step(gains: np.ndarray, constants: np.ndarray, filter_coefficient
         # acted on the prediction.
         for j in range(3):
             out_row[AT.position_m + j] = state[j]
-        roll, pitch, yaw = euler_of_quat(state[6], state[7], state[8], state[9])
+        roll, pitch, yaw = quat_to_euler_kernel(state[6], state[7], state[8], state[9])
         out_row[AT.euler_rad], out_row[AT.euler_rad + 1], out_row[AT.euler_rad + 2] = \
             roll, pitch, yaw
         # Every answer, a held one too, is a command the vehicle flies: the next predictions
@@ -294,9 +295,9 @@ def warm_up(names: tuple[str, ...] | None = None) -> None:
     filter_step(filters[0], coefficients[0], 0.0, True)
     allocate(0.0, 0.0, 0.0, 0.0, 1.0, 9.81, 0.0, 1.0, 0.5, 1.0)
     limit_torques(1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0, 1.0)
-    euler_of_quat(1.0, 0.0, 0.0, 0.0)
-    euler_rates_of_body_rates(0.0, 0.0, 0.0, 0.0, 0.0)
-    quat_of_euler(0.0, 0.0, 0.0)
+    quat_to_euler_kernel(1.0, 0.0, 0.0, 0.0)
+    euler_rates_from_body_rates_kernel(0.0, 0.0, 0.0, 0.0, 0.0)
+    euler_to_quat_kernel(0.0, 0.0, 0.0)
     wrap_angle(0.0)
     sliding.sig(0.5, 0.5)
     sliding.floored_power(0.5, -0.5, 0.1)
