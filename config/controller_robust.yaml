@@ -44,7 +44,7 @@
       adaptation_deadzone: [0.02, 0.02, 0.02, 0.02, 0.02, 0.02]  # no adaptation for |s| < it
 
     # The three baselines were tuned by one method and budget (docs/CONTROL_LAW.md#baselines;
-    # repeat with `python -m anfitsmc_ros.core.controllers.tune --controller all`): coordinate
+    # repeat with `python -m anfitsmc_ros.tune_baselines --controller all`): coordinate
     # search of four group factors per law, 33 evaluations each, on the paper scenario WITHOUT
     # disturbances, cost = the worse position RMSE over the 20 s at 100 and 250 Hz control;
     # start points were hand-picked round numbers (tune.START_POINTS).

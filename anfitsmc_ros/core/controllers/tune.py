@@ -1,31 +1,13 @@
 # Copyright 2026 The anfitsmc_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Tune a controller's gains the way every law in the comparison was tuned.
+"""The coordinate search that tuned the earlier baselines (``config/controller_table2.yaml``).
 
-Why one method for all: docs/CONTROL_LAW.md#baselines; results: docs/CONTROLLERS.md.
-
-Method (the same for every law, so the comparison is fair):
-
-* scenario: the paper's scenario (``config/scenarios/paper.yaml``) **without** its disturbances
-  and faults, flown at each control rate of :data:`RATES_HZ`;
-* cost: the worst of the flights' position RMSE over the whole flight (m); a diverged flight
-  costs infinity (docs/CONTROL_LAW.md#paper-scenario: 100 Hz must stay as stable as 250 Hz);
-* search: coordinate search over four knobs per law, each knob a common factor on one group of
-  gains (e.g. the position ``kp``); start from :data:`START_POINTS` (ANFITSMC: the file's
-  Table 2); sweep every knob over the
-  factors ``FACTORS[sweep]`` keeping the best, ``SWEEPS`` sweeps;
-* budget: ``1 + SWEEPS * 4 * len(FACTORS[sweep])`` evaluations per law (33 by default), each
-  ``len(RATES_HZ)`` flights.
-
-Run ``python -m anfitsmc_ros.core.controllers.tune --controller tsmc`` (or ``all``); it prints
-each evaluation and the tuned sections as YAML for ``config/controller_table2.yaml`` (the
-earlier baselines kept beside Table 2, its default start file; the shipped gains come from
-``campaign.tune``). The disturbed comparison is then ``python -m anfitsmc_ros.sim --scenario
-config/scenarios/paper.yaml --controller all --gains config/controller_table2.yaml``.
+One method and budget for every law, as plain functions: :func:`tune` on the undisturbed paper
+scenario flown at :data:`RATES_HZ`. Method and results: docs/CONTROLLERS.md, "Tuning the
+baselines"; the command line: ``python -m anfitsmc_ros.tune_baselines``.
 """
 from __future__ import annotations
 
-import argparse
 import copy
 import dataclasses
 import math
@@ -33,10 +15,8 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Sequence
 
-import yaml
-
 from anfitsmc_ros.core.config import config_dir, load_yaml
-from anfitsmc_ros.core.controllers.gains import CONTROLLER_TYPES, load_gains, validate_gains
+from anfitsmc_ros.core.controllers.gains import load_gains, validate_gains
 
 if TYPE_CHECKING:
     from anfitsmc_ros.core.scenario import Scenario
@@ -123,7 +103,7 @@ def _scaled(gains: dict, name: str, knob: tuple[str, tuple[int, ...]], factor: f
 
 def tune(name: str, gains: dict | None = None, scenario: Scenario | None = None,
          log: Callable[[str], object] = print) -> tuple[dict, float, int]:
-    """Coordinate search of the module docstring for law ``name``.
+    """Coordinate search for law ``name`` (docs/CONTROLLERS.md, "Tuning the baselines").
 
     Returns
     -------
@@ -157,25 +137,5 @@ def tune(name: str, gains: dict | None = None, scenario: Scenario | None = None,
     return gains, best_cost, evaluations
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point: tune the chosen laws, print their sections as YAML."""
-    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    parser.add_argument('--controller', default='all', choices=(*CONTROLLER_TYPES, 'all'))
-    parser.add_argument('--gains', default=str(TABLE2_PATH),
-                        help='controller param file for the gains not in START_POINTS '
-                             '(default config/controller_table2.yaml)')
-    args = parser.parse_args(argv)
-    names = [n for n in CONTROLLER_TYPES if n != 'anfitsmc'] if args.controller == 'all' \
-        else [args.controller]
-    start = load_gains(args.gains)
-    tuned = {}
-    for name in names:
-        gains, _, _ = tune(name, start)
-        tuned[name] = {k: ([round(x, 4) for x in v] if isinstance(v, list) else v)
-                       for k, v in gains[name].items()}
-    sys.stdout.write(yaml.safe_dump(tuned, default_flow_style=None, sort_keys=False))
-    return 0
-
-
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit('moved: python -m anfitsmc_ros.tune_baselines')
