@@ -4,10 +4,10 @@
 
 The layers, bottom up (docs/ARCHITECTURE.md draws them):
 
-- ``core``: models, controllers, references, scenarios, metrics; numpy and the standard library.
+- ``core``: models, controllers, references, scenarios, metrics; numpy, numba, PyYAML, stdlib.
 - ``mavlink`` (pymavlink) and ``bag`` (rosbags): each on the core only.
-- ``tools``: the ROS-free command lines ``sim``, ``report`` and ``campaign``; ``sim`` may fly
-  the MAVLink closed loop in process, so tools may import ``mavlink``.
+- ``tools``: the ROS-free command lines ``sim``, ``report``, ``campaign``, ``tune_baselines``;
+  ``sim`` may fly the MAVLink closed loop in process, so tools may import ``mavlink``.
 - ``nodes``: the rclpy translators; the only importers of ``nodes``.
 - ``flight``: the orchestration of child processes for ``fly``; starts nodes by their command
   lines, never imports them.
@@ -28,7 +28,7 @@ PACKAGE = 'anfitsmc_ros'
 GROUP_OF = {
     PACKAGE: 'core', 'core': 'core',
     'mavlink': 'mavlink', 'bag': 'bag',
-    'sim': 'tools', 'report': 'tools', 'campaign': 'tools',
+    'sim': 'tools', 'report': 'tools', 'campaign': 'tools', 'tune_baselines': 'tools',
     'nodes': 'nodes',
     'flight': 'flight',
     'fly': 'cli',
