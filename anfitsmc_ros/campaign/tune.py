@@ -1,8 +1,5 @@
 # Copyright 2026 The anfitsmc_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-# Longer than 400 lines on purpose: the tuner is one pipeline (space, candidates, cost, CMA-ES
-# loop, held-out judgement, output files) whose parts share the campaign and the space; each part
-# is a function.
 r"""Robust tuning of every law by one method: CMA-ES over a training campaign, judged held out.
 
     python -m anfitsmc_ros.campaign.tune --controller all --popsize 6 --generations 3 \

@@ -1,8 +1,5 @@
 # Copyright 2026 The anfitsmc_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-# Longer than 400 lines on purpose: one module for every file the package reads: the safe YAML
-# loader, ROS 2 param files without ROS and the typed getters share one error type and one set of
-# limits.
 """Loading ROS 2 parameter files and scenario files without ROS.
 
 Parameter files use the ROS 2 layout ``node_name: {ros__parameters: {...}}``; the wildcard

@@ -76,8 +76,8 @@ MODEL_PARAMS = np.dtype([
     ('thrust_coeff_n_s2', np.float64), ('arm_length_m', np.float64),
     ('torque_coeff_nm_s2', np.float64),
     ('motor_speed_sq_min', np.float64), ('motor_speed_sq_max', np.float64),
-    # 2.0, the exponent of a rotor's speed, as data: the model squares with libm's pow
-    # (Python's ``w ** 2``), which differs from ``w * w`` by one ulp for about 0.1 % of
+    # 2.0, the exponent of a rotor's speed, as data: the model squares with libm's pow (the
+    # results were made with it), which differs from ``w * w`` by one ulp for about 0.1 % of
     # speeds; an exponent known only at run time keeps LLVM from folding pow(w, 2) into a
     # multiplication.
     ('speed_exponent', np.float64),
@@ -154,7 +154,7 @@ def paper_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np
                    outs: np.ndarray, out_row: int) -> bool:
     """Write dx/dt of the paper's state ``xs[x_row]`` for the input ``us[u_row]`` (10).
 
-    The result goes to ``outs[out_row, :12]``. Returns True where the Python model raised (an
+    The result goes to ``outs[out_row, :12]``. Returns True where the model has no value (an
     infinite angle): the caller makes the state NaN.
     """
     vx, vy, vz = xs[x_row, 3], xs[x_row, 4], xs[x_row, 5]
@@ -185,7 +185,7 @@ def paper_rhs_kernel(x: np.ndarray, u: np.ndarray, params: np.ndarray,
                      out: np.ndarray) -> bool:
     """Write dx/dt of the paper's 12-element state for the 10-element input into ``out``.
 
-    :func:`paper_rhs_rows` on 1-D arrays. Returns True where the Python model raised (an
+    :func:`paper_rhs_rows` on 1-D arrays. Returns True where the model has no value (an
     infinite angle).
     """
     return paper_rhs_rows(x.reshape((1, x.shape[0])), 0, u.reshape((1, u.shape[0])), 0,
@@ -198,8 +198,8 @@ def _rotor(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np.void, l
            i: int, outs: np.ndarray, out_row: int) -> tuple[float, bool]:
     """Rotor ``i``'s effective squared speed ``e w^2`` (and its lag rate into ``outs``).
 
-    The second value tells whether Python's float power would have raised there (a finite
-    speed whose square overflows).
+    The second value tells whether the square overflowed (a finite speed whose square is
+    infinite).
     """
     w_min, w_max, w = p.motor_speed_min_radps, p.motor_speed_max_radps, us[u_row, i]
     commanded = w_min if w < w_min else w_max if w > w_max else w
@@ -219,8 +219,8 @@ def rigid_body_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, 
 
     The result goes to ``outs[out_row, :13]`` (``:17`` with a motor lag). The first four
     inputs are the commanded rotor speeds; without a motor lag they are the speeds, with one
-    the speeds in the state follow them. Returns True where the Python model raised (a rotor
-    speed whose square overflows).
+    the speeds in the state follow them. Returns True where the model has no value (a
+    rotor speed whose square overflows).
     """
     vx, vy, vz = xs[x_row, 3], xs[x_row, 4], xs[x_row, 5]
     qw, qx, qy, qz = xs[x_row, 6], xs[x_row, 7], xs[x_row, 8], xs[x_row, 9]
@@ -268,7 +268,7 @@ def rigid_body_rhs_kernel(x: np.ndarray, u: np.ndarray, params: np.ndarray,
                           out: np.ndarray) -> bool:
     """Write dx/dt of the rigid body's 13- (17-) element state for the 14-element input.
 
-    :func:`rigid_body_rhs_rows` on 1-D arrays; True where the Python model raised.
+    :func:`rigid_body_rhs_rows` on 1-D arrays; True where the model has no value.
     """
     return rigid_body_rhs_rows(x.reshape((1, x.shape[0])), 0, u.reshape((1, u.shape[0])), 0,
                                params[0], out.reshape((1, out.shape[0])), 0)

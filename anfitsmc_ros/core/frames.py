@@ -82,7 +82,7 @@ def quat_to_euler(q: np.ndarray) -> np.ndarray:
 def quat_to_euler_kernel(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
     """ZYX Euler angles ``(roll, pitch, yaw)`` (rad) of a unit quaternion (compiled kernel)."""
     roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    # Python's max(-1, min(1, v)), NaN included (it gives 1.0): comparisons written out.
+    # Clamped into [-1, 1], a NaN to 1.0: the comparisons written out fix that order.
     sin_pitch = 2 * (w * y - z * x)
     sin_pitch = sin_pitch if sin_pitch < 1.0 else 1.0
     sin_pitch = sin_pitch if sin_pitch > -1.0 else -1.0
@@ -147,8 +147,8 @@ def world_to_body_kernel(qw: float, qx: float, qy: float, qz: float, vx: float, 
                          vz: float) -> tuple[float, float, float]:
     """``R(q)^T v`` (compiled kernel): a world vector in the body frame.
 
-    Each component is the fused multiply-add chain numpy's ``R.T @ v`` (OpenBLAS) computes, so
-    the odometry's twist kept its bits when this replaced it (``test_frames``).
+    Each component is the fused multiply-add chain numpy's ``R.T @ v`` (OpenBLAS) computes
+    (:func:`~anfitsmc_ros.core.jit.fma`).
     """
     r00, r01, r02 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)
     r10, r11, r12 = 2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)

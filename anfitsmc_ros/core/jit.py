@@ -1,29 +1,10 @@
 # Copyright 2026 The anfitsmc_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The one decorator of the core's compiled kernels.
+"""The one decorator of the core's compiled kernels, and the disk cache they share.
 
-A kernel is a plain function of floats, ints and float64/int64 arrays (no Python objects), so
-numba compiles it once and the nodes, the batch simulator and the campaigns all run the same
-machine code. ``NUMBA_DISABLE_JIT=1`` runs the very same source as Python, for a debugger.
-
-``error_model='numpy'``: a division by zero gives Inf/NaN as numpy does, instead of raising;
-every kernel reports non-finite results through its return value, as the Python code did.
-
-**Cache.** Compiled code is cached on disk, so only the first process after a change pays for
-the compilation (about a minute for all kernels on 2 cores; ``python -m anfitsmc_ros.core.warm``
-does it ahead, and ``make venv`` runs that). numba checks a cache entry against its own
-source file only, so a kernel calling a changed kernel of another module would keep the old
-machine code; the cache therefore lives in a folder named after a hash of every source file of
-the core: any change to the core starts a fresh cache. The folder belongs to the installation
-when it is a writable virtual environment (``<venv>/var/cache/anfitsmc_ros/numba/<hash>``:
-compiled when the venv is made, whoever runs it afterwards), else to the user
-(``$XDG_CACHE_HOME/anfitsmc_ros/numba/<hash>``, default ``~/.cache``). A ``NUMBA_CACHE_DIR`` set
-by the user wins. Each version's folder is tens of megabytes, so the folders of other versions
-are pruned: the :data:`KEEP_CACHES` most recently used stay, and none touched in the last
-:data:`IDLE_BEFORE_PRUNE_S` (another process may be compiling into it).
-
-:func:`kernels_cached` and :func:`mark_cached` keep track of which parts (core.warm) the cache
-in use already holds, so a process about to compile can say so before it starts.
+A kernel is a numba function of floats, ints and float64/int64 arrays that the nodes, the batch
+simulator and the campaigns all run; ``NUMBA_DISABLE_JIT=1`` runs the same source as Python.
+The error model, the cache folder and its pruning: docs/CORE.md, "Compiled kernels".
 """
 from __future__ import annotations
 
@@ -149,9 +130,8 @@ hot_kernel = numba.njit(cache=True, nogil=True, error_model='numpy', inline='alw
 def fma(typingctx, a, b, c):
     """Compute ``a * b + c`` rounded once (LLVM's fma, exact on every CPU).
 
-    Where the Python code it replaced went through numpy's BLAS (``v @ v``, ``R.T @ v``),
-    OpenBLAS computed a chain of fused multiply-adds; the kernels write the same chain so the
-    numbers stayed the same bits.
+    Where numpy's BLAS (``v @ v``, ``R.T @ v``) would compute a chain of fused multiply-adds,
+    the kernels write that chain, so they and numpy on the same floats give the same bits.
     """
     sig = types.float64(types.float64, types.float64, types.float64)
 

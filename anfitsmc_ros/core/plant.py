@@ -123,7 +123,7 @@ def stage_input_rows(plant: PlantData, inputs: np.ndarray, t_s: float, left: boo
         for i in range(4):
             stuck = outs[row, 4 + i]
             if not math.isnan(stuck):
-                # Python's min(max(stuck, low), high), NaN handling included.
+                # The stuck speed clamped into the rotor's speed range.
                 held = low if low > stuck else stuck
                 outs[row, i] = high if high < held else held
     motor_effectiveness_rows(plant.motor_faults, t_s, left, outs, row, 4)
@@ -139,8 +139,8 @@ def advance_plant(plant: PlantData, x: np.ndarray, t_ns: int, duration_ns: int,
     ``plant.physics_dt_ns``) from ``t_ns``: RK4 steps of the physics step, the schedules at
     the stage times, the step ends at their left limits and a switching time re-evaluated from
     its right, the quaternion renormalised after each step.
-    Where the Python model would have raised (an infinite angle, a finite overflow) the whole
-    state becomes NaN and the time still advances by ``duration_ns``.
+    Where the model has no value (an infinite angle, a rotor speed whose square overflows) the
+    whole state becomes NaN and the time still advances by ``duration_ns``.
     """
     p = plant.params[0]
     work, switch_times_s, h_ns = plant.work, plant.switch_times_s, plant.physics_dt_ns
@@ -203,7 +203,7 @@ def plant_state_kernel(model: int, x: np.ndarray, out: np.ndarray) -> None:
     out[:6] = x[:6]
     roll, pitch, yaw = x[6], x[7], x[8]
     if math.isinf(roll) or math.isinf(pitch) or math.isinf(yaw):
-        out[6:] = math.nan      # Python's math.cos(inf) raises there
+        out[6:] = math.nan      # an infinite angle is no attitude
         return
     out[6], out[7], out[8], out[9] = euler_to_quat_kernel(roll, pitch, yaw)
     out[10], out[11], out[12] = body_rates_from_euler_rates_kernel(roll, pitch, x[9], x[10], x[11])

@@ -87,7 +87,7 @@ def schedule_at_rows(schedule: CompiledSchedule, t_s: float, left: bool, outs: n
     """Write a compiled schedule's vector at ``t_s`` into ``outs[row, col:col + size]``.
 
     ``size`` is ``schedule.const.shape[1]``; ``left`` as in :meth:`Schedule.at`. Returns True
-    if it failed: a wave whose angle is infinite (Python's ``math.sin`` raises there). Rows of
+    if it failed: a wave whose angle is infinite (its sine has no value). Rows of
     a 2-D array, not a slice: the plant's hot path.
     """
     edges, const, waves, gains = schedule.edges, schedule.const, schedule.waves, schedule.gains
@@ -97,7 +97,7 @@ def schedule_at_rows(schedule: CompiledSchedule, t_s: float, left: bool, outs: n
             outs[row, col + i] = 0.0
         return False
     segment = _bisect(edges, t_s, left) - 1
-    if segment < 0:             # NaN with left=True: Python's index -1, the last segment
+    if segment < 0:             # NaN with left=True: the last segment
         segment += edges.shape[0]
     for i in range(size):
         outs[row, col + i] = const[segment, i]

@@ -1,8 +1,5 @@
 # Copyright 2026 The anfitsmc_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-# Longer than 400 lines on purpose: one class is the companion side of one link (its thread,
-# dispatch and state); commands, the mode request, failsafes, framing and config are their own
-# modules.
 """The companion side of the MAVLink link: connection, heartbeats, mode and arming, failsafe.
 
 One :class:`MavlinkLink` per autopilot. A background thread reads the connection, dispatches

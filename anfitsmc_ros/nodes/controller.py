@@ -1,8 +1,5 @@
 # Copyright 2026 The anfitsmc_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-# Longer than 400 lines on purpose: one node whose callbacks (odometry, reference, parameters,
-# diagnostics) share the law, the held command, the stamp rules and the counters; the law itself is
-# in core and the message packing in messages.py and cdr.py.
 """The ``controller`` node: odometry + reference in, thrust/torque and attitude commands out.
 
 Every valid odometry message is answered by one ``cmd_wrench`` and one ``cmd_attitude`` with the

@@ -1,7 +1,5 @@
 # Copyright 2026 The anfitsmc_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-# Longer than 400 lines on purpose: one node whose topics, services, lockstep clock and diagnostics
-# share one link; everything MAVLink is in anfitsmc_ros.mavlink, and the parameter table is data.
 """The ``mavlink_bridge`` node: commands to the autopilot, its telemetry back as ``odom``.
 
 A thin translator around ``anfitsmc_ros.mavlink.link.MavlinkLink`` (which holds every MAVLink

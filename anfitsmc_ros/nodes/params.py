@@ -1,7 +1,5 @@
 # Copyright 2026 The anfitsmc_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-# Longer than 400 lines on purpose: the checks of a ROS parameter (preflight of files and -p
-# values, declaration, unknown names, run-time writes) are one contract; split, they drifted apart.
 """Node parameters that no param file, override or ``set_parameters`` can turn into a traceback.
 
 rcl resolves a node's parameters from its ``--params-file``s and ``-p`` overrides; the nodes of

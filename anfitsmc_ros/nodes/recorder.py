@@ -1,7 +1,5 @@
 # Copyright 2026 The anfitsmc_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-# Longer than 400 lines on purpose: one node whose subscription, flush policy and signal-safe close
-# share the writer and its counters; the bag format itself lives in anfitsmc_ros.bag.
 """``recorder``: every topic of a flight into a rosbag2 bag (MCAP storage), written with rosbags.
 
 Subscriptions are raw: the serialized CDR bytes go into the bag untouched, with the node clock's

@@ -1,8 +1,5 @@
 # Copyright 2026 The anfitsmc_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-# Longer than 400 lines on purpose: one simulated autopilot whose loop (real time or lockstep),
-# message dispatch, arming, failsafes and ground contact share one vehicle state; its loops, modes,
-# streams, requests, parameters and telemetry are their own modules.
 """The simulated vehicle: its autopilot's rules in front of the rigid-body plant.
 
 See :mod:`anfitsmc_ros.mavlink.sim` for the rules it keeps.
