@@ -30,7 +30,8 @@ from pymavlink.dialects.v20 import common as mavlink
 from anfitsmc_ros.core.config import config_dir, flatten, load_param_file
 from anfitsmc_ros.mavlink.sim import SimConfig, VehicleSim
 from anfitsmc_ros.nodes import messages
-from anfitsmc_ros.nodes.mavlink_bridge import NODE_NAME, PARAMETERS
+from anfitsmc_ros.nodes.mavlink_bridge import NODE_NAME
+from anfitsmc_ros.nodes.mavlink_bridge_params import PARAMETERS
 from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS
 
 from node_harness import RosPeer, node_argv, start, stop

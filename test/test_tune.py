@@ -20,7 +20,7 @@ import pytest
 import yaml
 
 from anfitsmc_ros.campaign import draw_sample, load_campaign
-from anfitsmc_ros.campaign import tune
+from anfitsmc_ros.campaign import tune, tuning_space
 from anfitsmc_ros.campaign.spec import campaign_from_dict, is_controller_path, parse_path
 from anfitsmc_ros.core.config import load_yaml
 from anfitsmc_ros.core.controllers import load_gains
@@ -136,7 +136,7 @@ def test_the_same_seed_gives_the_same_files_and_another_seed_other_candidates(tm
 def test_a_candidate_breaking_a_gain_rule_is_penalised_not_raised(tmp_path):
     # q/p searched up to 1.5 while the rule is 0 < q/p < 1: the upper half of the range is
     # refused; every refused candidate costs invalid_cost and none of them is flown.
-    space_data = load_yaml(tune.default_space_path())
+    space_data = load_yaml(tuning_space.default_space_path())
     space_data['laws'] = {'tsmc': [
         {'name': 'q_over_p', 'gain': 'q_over_p', 'axes': [0, 1, 2, 3, 4, 5], 'low': 0.9,
          'high': 1.5},
