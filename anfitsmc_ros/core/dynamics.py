@@ -2,33 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """Vehicle models as right-hand sides ``f(t, x, u, params) -> dx/dt`` and an RK4 step.
 
-Two models, both taking the :class:`~anfitsmc_ros.core.vehicle.VehicleParams` of
-:func:`~anfitsmc_ros.core.vehicle.load_vehicle` as ``params`` (python-control's
-``updfcn(t, x, u, params)`` convention):
-
-* :func:`paper_model_rhs` -- the paper's model (docs/CONTROL_LAW.md#plant-model), second order in
-  position and ZYX Euler angles. State (12,) ``[x, y, z, vx, vy, vz, roll, pitch, yaw,
-  droll, dpitch, dyaw]`` (world ENU, rad, rad/s). Input (10,) ``[U1, U2, U3, U4, dx, dy, dz,
-  droll, dpitch, dyaw]``: the inputs as applied (after the additive actuator faults,
-  ``U_r = U_ra + f_r``) and the lumped disturbance accelerations (m/s^2, rad/s^2) added to the
-  right-hand side. A 4-element input means no disturbance.
-* :func:`rigid_body_rhs` -- a full rigid body: quaternion attitude (w, x, y, z; ENU <- FLU), body
-  rates (FLU), ``I w' = tau - w x I w - k w``, the same linear drag on world velocity, gravity;
-  optionally (:class:`RigidBodyModel`) a first-order motor lag, rotor drag and quadratic body
-  drag. State (13,) ``[position(3), velocity(3), quaternion(4), body_rates(3)]`` (17 with the
-  rotor speeds of a motor lag). Input (14,)
-  ``[w1..w4 motor speeds (rad/s), e1..e4 motor effectiveness (1 = healthy), lumped disturbance
-  (6,)]`` (linear in world m/s^2, angular about body axes rad/s^2); 4 or 8 elements mean healthy
-  motors and no disturbance. Speeds are clipped to the motor limits; each rotor's thrust and
-  reaction torque are scaled by its effectiveness and mixed with :func:`mixer.mix` for the
-  vehicle's rotor layout.
-
-The equations are compiled kernels (``core.jit``) of float64 arrays, so the plant's own
-kernel (``core.plant.advance_plant``) calls them with no Python in between: :func:`model_rhs`
-(either model, by :data:`MODEL_PAPER` / :data:`MODEL_RIGID_BODY`), its constants packed once
-by :func:`model_params` into one record (:data:`MODEL_PARAMS`, read by field name),
-and :func:`rk4_rows`. :class:`PaperModel`, :class:`RigidBodyModel` and the two functions are
-their Python entry points (lists in, lists out) for one call.
+The paper's model (:func:`paper_model_rhs`, Euler angles) and a full rigid body
+(:func:`rigid_body_rhs`, quaternion, optional motor lag and drag), each a compiled kernel on
+float64 arrays with its constants in one :data:`MODEL_PARAMS` record, and :func:`rk4_rows`.
+States, inputs and equations: docs/CORE.md, section 2 "Models".
 """
 from __future__ import annotations
 

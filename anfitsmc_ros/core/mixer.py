@@ -2,33 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """The rotor mixing of the "+" (the paper's) and X layouts and the input limits they imply.
 
-See docs/CONTROL_LAW.md#rotor-mixing-and-input-limits.
-
-``c`` the thrust coefficient (N*s^2), ``d`` the arm length (m), ``k`` the rotor drag-torque
-coefficient (N*m*s^2, the paper's kp; :class:`~anfitsmc_ros.core.vehicle.VehicleParams`). A
-rotor at ``(x_i, y_i)`` (FLU body frame) thrusting ``c w_i^2`` along body z gives the torque
-``(c w_i^2 y_i, -c w_i^2 x_i)`` about body x and y; rotors 1 and 3 react ``+k w^2`` about z,
-2 and 4 ``-k w^2``. "+" layout: motors 1 front (+x), 2 right (-y), 3 back (-x), 4 left (+y)::
-
-    U1 = c  (w1^2 + w2^2 + w3^2 + w4^2)
-    U2 = d c (w4^2 - w2^2)
-    U3 = d c (w3^2 - w1^2)
-    U4 = k  (w1^2 - w2^2 + w3^2 - w4^2)
-
-X layout: the "+" rotated by 45 degrees clockwise seen from above, so motors 1 front-right,
-2 back-right, 3 back-left, 4 front-left, each at ``s = d / sqrt(2)`` from both body axes (the
-diagonal pairs 1-3 and 2-4 still spin alike)::
-
-    U2 = s c (-w1^2 - w2^2 + w3^2 + w4^2)
-    U3 = s c (-w1^2 + w2^2 + w3^2 - w4^2)
-
-The layout travels with the rotor constants as the azimuth of rotor 1 from body +x
-(:data:`LAYOUT_AZIMUTH_RAD`: 0 for "+", -pi/4 for X), a float like the others, so every caller
-that passes :func:`rotor_coefficients` on (the plant, the laws' torque limits) gets it.
-
-The scalar kernels (:func:`mix_kernel`, :func:`unmix_kernel`) work on plain floats and are
-compiled (``core.jit``): the plant calls them at every RK4 stage from its own kernels.
-``mix``/``unmix`` are their Python entry points.
+The mixing and its inverse are compiled kernels on floats (:func:`mix_kernel`,
+:func:`unmix_kernel`) that the plant calls at every RK4 stage; ``mix``/``unmix`` are their
+Python entry points. Equations, layouts and limits: docs/CORE.md, section 1, and
+docs/CONTROL_LAW.md#rotor-mixing-and-input-limits.
 """
 from __future__ import annotations
 

@@ -2,26 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """The simulated vehicle: a model, its disturbance and fault schedules, stepped in integer ns.
 
-``Plant.step(inputs, duration_ns)`` holds the commanded inputs ``U_ra`` constant over the
-interval (zero-order hold) and integrates with RK4 at the physics step. The disturbance, the
-additive actuator faults ``f_r`` (``U_r = U_ra + f_r``) and the motor effectiveness are evaluated
-at every RK4 stage time; at the end of a step they are taken as the limit from the left, so a
-term switching exactly on a physics-step boundary (the usual case: 5 s, 10 s) acts from that
-boundary on, without leaking into the step before it. A switch inside a step is smeared over
-that one step, as any fixed-step integrator does.
-
-Time is an integer number of nanoseconds (``core.timebase``), so a flight driven over ROS (stamps
-in ns) and the batch simulator step through exactly the same instants.
-
-The stepping is one compiled kernel, :func:`advance_plant`, on the plant's own record
-(:class:`PlantData`, :meth:`Plant.kernel_data`), so a compiled closed loop calls exactly what
-``Plant.step`` does::
-
-    t_ns = advance_plant(plant.kernel_data(), x, t_ns, duration_ns, inputs)
-
-with ``x = plant.raw_state()`` (float64, mutated in place), ``inputs`` (4,) float64 finite and
-``duration_ns`` a positive multiple of ``plant.physics_dt_ns``; :func:`plant_state_kernel`
-turns ``x`` into what :meth:`Plant.state` returns, as one (13,) array.
+``Plant.step(inputs, duration_ns)`` holds the inputs over the interval and integrates RK4 at the
+physics step; the stepping is one compiled kernel, :func:`advance_plant`, on the plant's record
+(:class:`PlantData`), which a compiled closed loop calls too. Stage times, left limits and the
+kernel's calling convention: docs/CORE.md, section 3 "Plant".
 """
 from __future__ import annotations
 
