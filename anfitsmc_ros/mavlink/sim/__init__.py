@@ -30,8 +30,8 @@ reported (``on_event``, a JSON line on stdout by default). Until it is armed the
 at the scenario's initial state (as on a stand); its own position hold flies every non-offboard
 mode, LAND descends and disarms on the ground.
 
-Modules: :mod:`.config` (SimConfig), :mod:`.vehicle` (VehicleSim: connection, commands, modes,
-failsafe, the period), :mod:`.control` (the autopilot's loops), :mod:`.mixing` (the
+Modules: :mod:`.config` (SimConfig), :mod:`.vehicle` (VehicleSim: connection, failsafe, the
+period), :mod:`.commanding` (setpoints, commands, arming, modes), :mod:`.control` (the autopilot's loops), :mod:`.mixing` (the
 firmware's motor mixing), :mod:`.telemetry` (what it sends). The command line is
 :mod:`anfitsmc_ros.mavlink.vehicle_sim`.
 """
