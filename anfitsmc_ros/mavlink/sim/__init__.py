@@ -31,9 +31,9 @@ at the scenario's initial state (as on a stand); its own position hold flies eve
 mode, LAND descends and disarms on the ground.
 
 Modules: :mod:`.config` (SimConfig), :mod:`.vehicle` (VehicleSim: connection, failsafe, the
-period), :mod:`.commanding` (setpoints, commands, arming, modes), :mod:`.control` (the autopilot's loops), :mod:`.mixing` (the
-firmware's motor mixing), :mod:`.telemetry` (what it sends). The command line is
-:mod:`anfitsmc_ros.mavlink.vehicle_sim`.
+period), :mod:`.commanding` (setpoints, commands, arming, modes), :mod:`.control` (the
+autopilot's loops), :mod:`.mixing` (the firmware's motor mixing), :mod:`.telemetry` (what it
+sends). The command line is :mod:`anfitsmc_ros.mavlink.vehicle_sim`.
 """
 from anfitsmc_ros.mavlink.sim.config import TELEMETRY_IDS, SimConfig
 from anfitsmc_ros.mavlink.sim.vehicle import VehicleSim
