@@ -27,6 +27,17 @@ from anfitsmc_ros.core.controllers.layout import CHANNEL_STATES, DRAG_FIELD
 from anfitsmc_ros.core.controllers.rules import GainError, GainRule, SearchRange
 
 
+def copy_gains(records: np.ndarray, gains: dict, scale: list[float], dt_s: float) -> None:
+    """Fill each field of a law's gain record but ``drag`` from the gain of the same name.
+
+    The default ``configure`` of :class:`Law`: the record of a law whose kernel reads its gains
+    as the file gives them.
+    """
+    for name in records.dtype.names:
+        if name != DRAG_FIELD:
+            records[name] = gains[name]
+
+
 @dataclass(frozen=True)
 class Law:
     """One control law, as its module declares it.
@@ -36,7 +47,8 @@ class Law:
     (smaller, larger, rule text: ``'n < p'``; ``<=`` allows equality). ``record`` is the dtype
     of its per-channel gain record after ``drag`` (the kernel's view of the gains, derived ones
     included) and ``configure(records, gains, scale, dt_s)`` fills it from the validated
-    section (``scale`` J per channel: the mass, then the principal inertias). ``axis`` is the
+    section (``scale`` J per channel: the mass, then the principal inertias; by default
+    :func:`copy_gains`). ``axis`` is the
     compiled per-channel law::
 
         axis(gains, states, e, de, dd_ref, rate) -> (a, s, aux, status)
@@ -57,9 +69,9 @@ class Law:
     title: str
     gains: dict[str, GainRule]
     record: tuple[tuple[str, type], ...]
-    configure: Callable
     axis: Callable
     advance: Callable
+    configure: Callable = copy_gains
     states: tuple[str, ...] = ()
     order_rules: tuple[tuple[str, str, str], ...] = ()
     initial_states: Callable[[dict], dict] = field(default=lambda gains: {})

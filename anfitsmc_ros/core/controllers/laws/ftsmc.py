@@ -44,11 +44,6 @@ def ftsmc_axis(gains, states, e: float, de: float, dd_ref: float,
 _FIELDS = ('alpha', 'beta', 'q_over_p', 'k1', 'k2', 'r', 'epsilon')
 
 
-def _configure(records: np.ndarray, gains: dict, scale: list[float], dt_s: float) -> None:
-    for name in _FIELDS:
-        records[name] = gains[name]
-
-
 LAW = register(Law(
     name='ftsmc',
     title='fast terminal sliding mode control',
@@ -63,7 +58,6 @@ LAW = register(Law(
         'epsilon': scalar('epsilon', 'floor of |e| in |e|^(q/p-1) (axis unit)', **POSITIVE),
     },
     record=tuple((name, np.float64) for name in _FIELDS),
-    configure=_configure,
     axis=ftsmc_axis,
     advance=integrate_nothing,
     search=(SearchRange('alpha_position', 'alpha', POSITION, 0.5, 50.0),

@@ -30,11 +30,6 @@ def pid_axis(gains, states, e: float, de: float, dd_ref: float,
             + gains.drag * rate), 0.0, 0.0, 0
 
 
-def _configure(records: np.ndarray, gains: dict, scale: list[float], dt_s: float) -> None:
-    for name in ('kp', 'ki', 'kd'):
-        records[name] = gains[name]
-
-
 LAW = register(Law(
     name='pid',
     title='cascaded PID (position PID, attitude PD)',
@@ -45,7 +40,6 @@ LAW = register(Law(
         'kd': per_axis('kd', 'derivative gain (1/s)', **POSITIVE),
     },
     record=(('kp', np.float64), ('ki', np.float64), ('kd', np.float64)),
-    configure=_configure,
     axis=pid_axis,
     advance=integrate_errors,
     states=('integral',),

@@ -35,11 +35,6 @@ def tsmc_axis(gains, states, e: float, de: float, dd_ref: float,
     return a, s, 0.0, 0
 
 
-def _configure(records: np.ndarray, gains: dict, scale: list[float], dt_s: float) -> None:
-    for name in ('beta', 'q_over_p', 'k', 'b', 'epsilon'):
-        records[name] = gains[name]
-
-
 LAW = register(Law(
     name='tsmc',
     title='terminal sliding mode control',
@@ -52,7 +47,6 @@ LAW = register(Law(
         'epsilon': scalar('epsilon', 'floor of |e| in |e|^(q/p-1) (axis unit)', **POSITIVE),
     },
     record=tuple((name, np.float64) for name in ('beta', 'q_over_p', 'k', 'b', 'epsilon')),
-    configure=_configure,
     axis=tsmc_axis,
     advance=integrate_nothing,
     search=(SearchRange('beta_position', 'beta', POSITION, 0.05, 20.0),
