@@ -2,33 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """Vehicle models as right-hand sides ``f(t, x, u, params) -> dx/dt`` and an RK4 step.
 
-Two models, both taking the :class:`~anfitsmc_ros.core.vehicle.VehicleParams` of
-:func:`~anfitsmc_ros.core.vehicle.load_vehicle` as ``params`` (python-control's
-``updfcn(t, x, u, params)`` convention):
-
-* :func:`paper_model_rhs` -- the paper's model (docs/CONTROL_LAW.md#plant-model), second order in
-  position and ZYX Euler angles. State (12,) ``[x, y, z, vx, vy, vz, roll, pitch, yaw,
-  droll, dpitch, dyaw]`` (world ENU, rad, rad/s). Input (10,) ``[U1, U2, U3, U4, dx, dy, dz,
-  droll, dpitch, dyaw]``: the inputs as applied (after the additive actuator faults,
-  ``U_r = U_ra + f_r``) and the lumped disturbance accelerations (m/s^2, rad/s^2) added to the
-  right-hand side. A 4-element input means no disturbance.
-* :func:`rigid_body_rhs` -- a full rigid body: quaternion attitude (w, x, y, z; ENU <- FLU), body
-  rates (FLU), ``I w' = tau - w x I w - k w``, the same linear drag on world velocity, gravity;
-  optionally (:class:`RigidBodyModel`) a first-order motor lag, rotor drag and quadratic body
-  drag. State (13,) ``[position(3), velocity(3), quaternion(4), body_rates(3)]`` (17 with the
-  rotor speeds of a motor lag). Input (14,)
-  ``[w1..w4 motor speeds (rad/s), e1..e4 motor effectiveness (1 = healthy), lumped disturbance
-  (6,)]`` (linear in world m/s^2, angular about body axes rad/s^2); 4 or 8 elements mean healthy
-  motors and no disturbance. Speeds are clipped to the motor limits; each rotor's thrust and
-  reaction torque are scaled by its effectiveness and mixed with :func:`mixer.mix` for the
-  vehicle's rotor layout.
-
-The equations are compiled kernels (``core.jit``) of float64 arrays, so the plant's own
-kernel (``core.plant.advance_plant``) calls them with no Python in between: :func:`model_rhs`
-(either model, by :data:`MODEL_PAPER` / :data:`MODEL_RIGID_BODY`), its constants packed once
-by :func:`model_params` into one record (:data:`MODEL_PARAMS`, read by field name),
-and :func:`rk4_rows`. :class:`PaperModel`, :class:`RigidBodyModel` and the two functions are
-their Python entry points (lists in, lists out) for one call.
+The paper's model (:func:`paper_model_rhs`, Euler angles) and a full rigid body
+(:func:`rigid_body_rhs`, quaternion, optional motor lag and drag), each a compiled kernel on
+float64 arrays with its constants in one :data:`MODEL_PARAMS` record, and :func:`rk4_rows`.
+States, inputs and equations: docs/CORE.md, section 2 "Models".
 """
 from __future__ import annotations
 
@@ -76,8 +53,8 @@ MODEL_PARAMS = np.dtype([
     ('thrust_coeff_n_s2', np.float64), ('arm_length_m', np.float64),
     ('torque_coeff_nm_s2', np.float64),
     ('motor_speed_sq_min', np.float64), ('motor_speed_sq_max', np.float64),
-    # 2.0, the exponent of a rotor's speed, as data: the model squares with libm's pow
-    # (Python's ``w ** 2``), which differs from ``w * w`` by one ulp for about 0.1 % of
+    # 2.0, the exponent of a rotor's speed, as data: the model squares with libm's pow (the
+    # results were made with it), which differs from ``w * w`` by one ulp for about 0.1 % of
     # speeds; an exponent known only at run time keeps LLVM from folding pow(w, 2) into a
     # multiplication.
     ('speed_exponent', np.float64),
@@ -154,7 +131,7 @@ def paper_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np
                    outs: np.ndarray, out_row: int) -> bool:
     """Write dx/dt of the paper's state ``xs[x_row]`` for the input ``us[u_row]`` (10).
 
-    The result goes to ``outs[out_row, :12]``. Returns True where the Python model raised (an
+    The result goes to ``outs[out_row, :12]``. Returns True where the model has no value (an
     infinite angle): the caller makes the state NaN.
     """
     vx, vy, vz = xs[x_row, 3], xs[x_row, 4], xs[x_row, 5]
@@ -185,7 +162,7 @@ def paper_rhs_kernel(x: np.ndarray, u: np.ndarray, params: np.ndarray,
                      out: np.ndarray) -> bool:
     """Write dx/dt of the paper's 12-element state for the 10-element input into ``out``.
 
-    :func:`paper_rhs_rows` on 1-D arrays. Returns True where the Python model raised (an
+    :func:`paper_rhs_rows` on 1-D arrays. Returns True where the model has no value (an
     infinite angle).
     """
     return paper_rhs_rows(x.reshape((1, x.shape[0])), 0, u.reshape((1, u.shape[0])), 0,
@@ -198,8 +175,8 @@ def _rotor(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np.void, l
            i: int, outs: np.ndarray, out_row: int) -> tuple[float, bool]:
     """Rotor ``i``'s effective squared speed ``e w^2`` (and its lag rate into ``outs``).
 
-    The second value tells whether Python's float power would have raised there (a finite
-    speed whose square overflows).
+    The second value tells whether the square overflowed (a finite speed whose square is
+    infinite).
     """
     w_min, w_max, w = p.motor_speed_min_radps, p.motor_speed_max_radps, us[u_row, i]
     commanded = w_min if w < w_min else w_max if w > w_max else w
@@ -219,8 +196,8 @@ def rigid_body_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, 
 
     The result goes to ``outs[out_row, :13]`` (``:17`` with a motor lag). The first four
     inputs are the commanded rotor speeds; without a motor lag they are the speeds, with one
-    the speeds in the state follow them. Returns True where the Python model raised (a rotor
-    speed whose square overflows).
+    the speeds in the state follow them. Returns True where the model has no value (a
+    rotor speed whose square overflows).
     """
     vx, vy, vz = xs[x_row, 3], xs[x_row, 4], xs[x_row, 5]
     qw, qx, qy, qz = xs[x_row, 6], xs[x_row, 7], xs[x_row, 8], xs[x_row, 9]
@@ -268,7 +245,7 @@ def rigid_body_rhs_kernel(x: np.ndarray, u: np.ndarray, params: np.ndarray,
                           out: np.ndarray) -> bool:
     """Write dx/dt of the rigid body's 13- (17-) element state for the 14-element input.
 
-    :func:`rigid_body_rhs_rows` on 1-D arrays; True where the Python model raised.
+    :func:`rigid_body_rhs_rows` on 1-D arrays; True where the model has no value.
     """
     return rigid_body_rhs_rows(x.reshape((1, x.shape[0])), 0, u.reshape((1, u.shape[0])), 0,
                                params[0], out.reshape((1, out.shape[0])), 0)

@@ -2,26 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """The simulated vehicle: a model, its disturbance and fault schedules, stepped in integer ns.
 
-``Plant.step(inputs, duration_ns)`` holds the commanded inputs ``U_ra`` constant over the
-interval (zero-order hold) and integrates with RK4 at the physics step. The disturbance, the
-additive actuator faults ``f_r`` (``U_r = U_ra + f_r``) and the motor effectiveness are evaluated
-at every RK4 stage time; at the end of a step they are taken as the limit from the left, so a
-term switching exactly on a physics-step boundary (the usual case: 5 s, 10 s) acts from that
-boundary on, without leaking into the step before it. A switch inside a step is smeared over
-that one step, as any fixed-step integrator does.
-
-Time is an integer number of nanoseconds (``core.timebase``), so a flight driven over ROS (stamps
-in ns) and the batch simulator step through exactly the same instants.
-
-The stepping is one compiled kernel, :func:`advance_plant`, on the plant's own record
-(:class:`PlantData`, :meth:`Plant.kernel_data`), so a compiled closed loop calls exactly what
-``Plant.step`` does::
-
-    t_ns = advance_plant(plant.kernel_data(), x, t_ns, duration_ns, inputs)
-
-with ``x = plant.raw_state()`` (float64, mutated in place), ``inputs`` (4,) float64 finite and
-``duration_ns`` a positive multiple of ``plant.physics_dt_ns``; :func:`plant_state_kernel`
-turns ``x`` into what :meth:`Plant.state` returns, as one (13,) array.
+``Plant.step(inputs, duration_ns)`` holds the inputs over the interval and integrates RK4 at the
+physics step; the stepping is one compiled kernel, :func:`advance_plant`, on the plant's record
+(:class:`PlantData`), which a compiled closed loop calls too. Stage times, left limits and the
+kernel's calling convention: docs/CORE.md, section 3 "Plant".
 """
 from __future__ import annotations
 
@@ -34,8 +18,9 @@ from anfitsmc_ros.core.config import ConfigError
 from anfitsmc_ros.core.dynamics import (MODEL_PAPER, MODEL_RIGID_BODY, RIGID_BODY_INPUT_SIZE,
                                         RIGID_BODY_STATE_SIZE, RK4_ROWS, model_params,
                                         rk4_rows)
-from anfitsmc_ros.core.frames import (body_rates_of_euler_rates, euler_rates_from_body_rates,
-                                      quat_normalize, quat_of_euler, quat_to_euler)
+from anfitsmc_ros.core.frames import (body_rates_from_euler_rates_kernel,
+                                      euler_rates_from_body_rates, euler_to_quat_kernel,
+                                      quat_normalize, quat_to_euler)
 from anfitsmc_ros.core.jit import hot_kernel, kernel
 from anfitsmc_ros.core.mixer import hover_motor_speed_radps, unmix_kernel
 from anfitsmc_ros.core.scenario import MODELS, PlantEffects, Scenario, flown_vehicle
@@ -122,7 +107,7 @@ def stage_input_rows(plant: PlantData, inputs: np.ndarray, t_s: float, left: boo
         for i in range(4):
             stuck = outs[row, 4 + i]
             if not math.isnan(stuck):
-                # Python's min(max(stuck, low), high), NaN handling included.
+                # The stuck speed clamped into the rotor's speed range.
                 held = low if low > stuck else stuck
                 outs[row, i] = high if high < held else held
     motor_effectiveness_rows(plant.motor_faults, t_s, left, outs, row, 4)
@@ -138,8 +123,8 @@ def advance_plant(plant: PlantData, x: np.ndarray, t_ns: int, duration_ns: int,
     ``plant.physics_dt_ns``) from ``t_ns``: RK4 steps of the physics step, the schedules at
     the stage times, the step ends at their left limits and a switching time re-evaluated from
     its right, the quaternion renormalised after each step.
-    Where the Python model would have raised (an infinite angle, a finite overflow) the whole
-    state becomes NaN and the time still advances by ``duration_ns``.
+    Where the model has no value (an infinite angle, a rotor speed whose square overflows) the
+    whole state becomes NaN and the time still advances by ``duration_ns``.
     """
     p = plant.params[0]
     work, switch_times_s, h_ns = plant.work, plant.switch_times_s, plant.physics_dt_ns
@@ -202,10 +187,10 @@ def plant_state_kernel(model: int, x: np.ndarray, out: np.ndarray) -> None:
     out[:6] = x[:6]
     roll, pitch, yaw = x[6], x[7], x[8]
     if math.isinf(roll) or math.isinf(pitch) or math.isinf(yaw):
-        out[6:] = math.nan      # Python's math.cos(inf) raises there
+        out[6:] = math.nan      # an infinite angle is no attitude
         return
-    out[6], out[7], out[8], out[9] = quat_of_euler(roll, pitch, yaw)
-    out[10], out[11], out[12] = body_rates_of_euler_rates(roll, pitch, x[9], x[10], x[11])
+    out[6], out[7], out[8], out[9] = euler_to_quat_kernel(roll, pitch, yaw)
+    out[10], out[11], out[12] = body_rates_from_euler_rates_kernel(roll, pitch, x[9], x[10], x[11])
 
 
 class Plant:
