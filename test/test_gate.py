@@ -225,3 +225,60 @@ def test_stale_odometry_stops_and_valid_odometry_resumes_saying_after_what():
     assert verdict.action == ANSWER and not verdict.new_flight
     assert 'odometry stale' in flight.gate.answered(10 * PERIOD_NS, flight.now_s, verdict)
     assert flight.gate.status(flight.now_s)[0] == OK
+
+
+def _rates(rates_radps: float) -> VehicleState:
+    return VehicleState(np.array([0.0, 0.0, 1.0]), np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]),
+                        np.array([0.0, rates_radps, 0.0]))
+
+
+@pytest.mark.parametrize('state, frame, named', [
+    (_rates(1e200), 'odom', 'twist.twist.angular.y = 1e+200 rad/s is outside the envelope '
+                            '(|twist.twist.angular.y| <= 100 rad/s)'),
+    (_state(speed=1e150), 'odom', 'twist.twist.linear: norm 1e+150 m/s is outside the envelope '
+                                  '(<= 100 m/s)'),
+    (_state(x=1e6), 'odom', 'pose.pose.position.x = 1e+06 m is outside the envelope '
+                            '(|pose.pose.position.x| <= 10000 m)'),
+    (_state(), 'map', "header.frame_id = 'map' is not 'odom'"),
+], ids=['rates_1e200', 'velocity_1e150', 'position_1e6', 'frame_map'])
+def test_one_odometry_outside_the_envelope_two_periods_ahead_moves_nothing(state, frame, named):
+    # The sweep's one-message divergence: x = 1e6 m two periods ahead. Refused naming field,
+    # value and bound; held at the answered stamp; the timeline and the real stream untouched.
+    flight = Flight()
+    flight.stream(0, 10)
+    verdict = flight.send(11 * PERIOD_NS, state, frame=frame)
+    assert verdict.action == REFUSE and verdict.key == 'odometry_envelope'
+    assert named in verdict.reason and '\n' not in verdict.reason
+    assert verdict.hold_ns == 9 * PERIOD_NS and flight.gate.last_ns == 9 * PERIOD_NS
+    # The next real sample is one period after the last answered, before the odd one's stamp.
+    verdict = flight.send(10 * PERIOD_NS)
+    assert verdict.action == ANSWER and verdict.dt_s is None and not verdict.returned
+    flight.stream(11, 100)
+    counts = flight.gate.counts
+    assert counts['odometry_rejected'] == counts['odometry_outside_envelope'] == 1
+    assert counts['odometry_out_of_order'] == counts['odometry_future'] == 0
+    assert flight.restarts == 0 and counts['odometry_late'] == 0
+
+
+def test_a_burst_of_nan_odometry_never_gives_a_command_a_stamp_it_does_not_answer():
+    # 10 000 NaN odometry, each stamped one period after the one before: every held command
+    # carries the last answered stamp (the sweep found 6 246 future-stamped ones), the gate
+    # stops after odom_timeout_s and valid odometry is answered at once after the burst.
+    flight = Flight(timeout_s=0.5)
+    flight.stream(0, 10)
+    nan = _state(x=float('nan'))
+    stops = 0
+    for k in range(10, 10_010):
+        verdict = flight.send(k * PERIOD_NS, nan)
+        assert verdict.action == REFUSE and 'pose.pose.position.x = nan' in verdict.reason
+        assert verdict.hold_ns in (None, 9 * PERIOD_NS)
+        stops += bool(verdict.stop)
+    assert set(flight.held) == {9 * PERIOD_NS} and flight.gate.last_ns == 9 * PERIOD_NS
+    # Held for odom_timeout_s of steady time (one period per sample), then stopped once.
+    assert abs(len(flight.held) - 0.5 / PERIOD_S) <= 1 and stops == 1 and flight.gate.stopped
+    assert flight.gate.status(flight.now_s)[0] == ERROR
+    assert flight.gate.counts['odometry_rejected'] == 10_000
+    verdict = flight.send(10_010 * PERIOD_NS)
+    assert verdict.action == ANSWER
+    flight.stream(10_011, 10)
+    assert flight.gate.status(flight.now_s)[0] != ERROR

@@ -111,6 +111,52 @@ def test_bad_trajectories_are_rejected_with_the_reason():
         messages.trajectory_msg_to_knots(msg)
 
 
+def _far(msg) -> None:
+    msg.points[2].transforms[0].translation.y = 1e300
+
+
+def _zero_quaternion(msg) -> None:
+    rotation = msg.points[1].transforms[0].rotation
+    rotation.w = rotation.x = rotation.y = rotation.z = 0.0
+
+
+@pytest.mark.parametrize('decode', ['message', 'cdr'])
+@pytest.mark.parametrize('spoil, named', [
+    (_far, 'reference point 2: transforms[0].translation.y = 1e+300 m is outside the envelope '
+           '(|transforms[0].translation.y| <= 10000 m)'),
+    (_zero_quaternion, 'reference point 1: transforms[0].rotation: norm 0 differs from 1 by '
+                       'more than 0.001'),
+], ids=['position_1e300', 'zero_quaternion'])
+def test_a_reference_outside_the_envelope_is_refused_naming_point_field_value_bound(
+        decode, spoil, named):
+    # The sweep: 1e300 m was taken (finiteness only) and the flight diverged; a zero
+    # quaternion passed without comment. Both decoders (the node reads the CDR one) refuse.
+    times_ns, samples = _knots(4, 4_000_000)
+    msg = messages.knots_to_trajectory_msg(times_ns, samples)
+    spoil(msg)
+    with pytest.raises(ValueError) as err:
+        if decode == 'cdr':
+            messages.trajectory_cdr_to_knots(serialize_message(msg))
+        else:
+            messages.trajectory_msg_to_knots(msg)
+    assert str(err.value) == named
+
+
+def test_a_reference_longer_than_the_envelope_is_refused_before_its_points_are_read():
+    # 100 000 valid points stalled the controller about 7 s. The CDR decoder reads the header
+    # and the length first: the points behind them are never looked at, so even bytes that are
+    # no points at all give the length's refusal, not a decoding error.
+    times_ns, samples = _knots(2, 4_000_000)
+    msg = messages.knots_to_trajectory_msg(times_ns, samples)
+    from anfitsmc_ros.nodes import cdr
+    data = bytearray(serialize_message(msg))
+    *_, points, start = cdr.trajectory_header_from_cdr(bytes(data))
+    assert points == 2 and data[start:start + 4] == (2).to_bytes(4, 'little')
+    data[start:start + 4] = (100_000).to_bytes(4, 'little')      # the point count
+    with pytest.raises(ValueError, match='100000 points is more than the envelope.s 50000'):
+        messages.trajectory_cdr_to_knots(bytes(data))
+
+
 def test_command_messages_and_internals_layout():
     command = Command(thrust_n=7.5, torque_nm=np.array([0.01, -0.02, 0.003]),
                       attitude_wxyz=euler_to_quat(0.1, 0.0, 0.2),
