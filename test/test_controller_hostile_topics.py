@@ -6,7 +6,8 @@ Odometry outside the envelope (body rates 1e200 rad/s, 1e150 m/s, x = 1e6 m two 
 ahead, frame ``map``) and a burst of 10 000 NaN odometry, each handed to the node's own
 callback as the bytes DDS delivers: no command stamped with a refused sample, no internals
 vector (the flight's log) for it, and the real stream's commands exactly the core's without
-the odd messages (no one-message divergence).
+the odd messages (no one-message divergence). One stamp inside ``odom_future_tolerance_s``
+never locks the real stream out.
 
 The node is built in this process (test_odometry_fuzz.py); its publishers are captured.
 """
@@ -114,4 +115,29 @@ def test_a_burst_of_10000_nan_odometry_holds_only_the_answered_stamp():
             assert _stamp_ns(wrenches.sent[-1]) == k * PERIOD_NS
             assert_allclose(_wrench_values(wrenches.sent[-1]), command.inputs(),
                             rtol=1e-12, atol=1e-12)
+    _run_controller(body)
+
+
+def test_one_stamp_inside_the_future_tolerance_never_locks_out_the_real_stream():
+    # The sweep: +0.4 s (inside odom_future_tolerance_s) was kept as the last answered and the
+    # next 99 real odometry were refused as out of order. Each real sample must be answered
+    # with a command of its own stamp, the odd one counted as the gap's odd sample.
+    times_ns, samples = _knots()
+    states = _states(120, seed=17)
+
+    def body(node) -> None:
+        wrenches, internals = _captured(node)
+        node._on_reference(serialize_message(messages.knots_to_trajectory_msg(times_ns,
+                                                                              samples)))
+        for k, state in enumerate(states):
+            if k == 20:
+                node._on_odometry(serialize_message(messages.state_to_odometry(
+                    state, (k - 1) * PERIOD_NS + 400_000_000)))
+            node._on_odometry(serialize_message(messages.state_to_odometry(state,
+                                                                           k * PERIOD_NS)))
+            assert _stamp_ns(wrenches.sent[-1]) == k * PERIOD_NS, k
+            assert np.all(np.isfinite(_wrench_values(wrenches.sent[-1])))
+        counts = node._gate.counts
+        assert counts['odometry_rejected'] == 0 and counts['odometry_gap_returned'] == 1
+        assert counts['new_flights'] == 0
     _run_controller(body)
