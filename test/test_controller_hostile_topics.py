@@ -7,7 +7,8 @@ ahead, frame ``map``) and a burst of 10 000 NaN odometry, each handed to the nod
 callback as the bytes DDS delivers: no command stamped with a refused sample, no internals
 vector (the flight's log) for it, and the real stream's commands exactly the core's without
 the odd messages (no one-message divergence). One stamp inside ``odom_future_tolerance_s``
-never locks the real stream out.
+never locks the real stream out; a forged /clock and three odometry an hour ahead never move
+the timeline (the node's steady clock advanced per message, so load cannot make a silence).
 
 The node is built in this process (test_odometry_fuzz.py); its publishers are captured.
 """
@@ -141,3 +142,62 @@ def test_one_stamp_inside_the_future_tolerance_never_locks_out_the_real_stream()
         assert counts['odometry_rejected'] == 0 and counts['odometry_gap_returned'] == 1
         assert counts['new_flights'] == 0
     _run_controller(body)
+
+
+class _SteadyClock:
+    """The node's steady clock, advanced one control period per odometry the test sends.
+
+    The gate tells a stream that still flows from one that fell silent by steady time; a
+    loaded machine must not turn the first into the second.
+    """
+
+    def __init__(self) -> None:
+        self.now_s = 1000.0
+
+    def monotonic(self) -> float:
+        return self.now_s
+
+    def tick(self) -> None:
+        self.now_s += PERIOD_NS * 1e-9
+
+
+def test_a_forged_clock_and_three_odometry_an_hour_ahead_never_move_the_timeline(monkeypatch):
+    # The sweep: /clock forged at +1 h, then three odometry at +1 h, moved the controller to a
+    # new timeline and every real odometry after was refused (diverged at 6.2 s). The node
+    # takes the forged /clock (its own callback, the bytes DDS delivers) and still refuses the
+    # three, holding the answered stamp; the real /clock and stream go on as if none came.
+    from anfitsmc_ros.nodes import cdr
+    from anfitsmc_ros.nodes import controller as controller_module
+    times_ns, samples = _knots()
+    states = _states(60, seed=19)
+    core, trajectory = _reference_controller(times_ns, samples)
+    steady = _SteadyClock()
+    monkeypatch.setattr(controller_module, 'time', steady)
+    hour_ns = 3600 * 10 ** 9
+
+    def body(node) -> None:
+        wrenches, internals = _captured(node)
+        node._on_reference(serialize_message(messages.knots_to_trajectory_msg(times_ns,
+                                                                              samples)))
+        for k, state in enumerate(states):
+            if k == 20:
+                node._on_clock(cdr.clock_to_cdr(hour_ns))
+                logged = len(internals.sent)
+                for i in range(3):
+                    steady.tick()
+                    node._on_odometry(serialize_message(messages.state_to_odometry(
+                        state, hour_ns + i * PERIOD_NS)))
+                    assert _stamp_ns(wrenches.sent[-1]) == 19 * PERIOD_NS
+                assert len(internals.sent) == logged
+            node._on_clock(cdr.clock_to_cdr(k * PERIOD_NS))
+            steady.tick()
+            node._on_odometry(serialize_message(messages.state_to_odometry(state,
+                                                                           k * PERIOD_NS)))
+            command, _ = _expected(core, trajectory, state, k * PERIOD_NS)
+            assert _stamp_ns(wrenches.sent[-1]) == k * PERIOD_NS, k
+            assert_allclose(_wrench_values(wrenches.sent[-1]), command.inputs(),
+                            rtol=1e-12, atol=1e-12)
+        counts = node._gate.counts
+        assert counts['odometry_future'] == 3 and counts['new_flights'] == 0
+        assert counts['odometry_out_of_order'] == 0
+    _run_controller(body, 'use_sim_time:=true')

@@ -73,11 +73,13 @@ def _wrench_values(data) -> np.ndarray:
     return messages.wrench_to_inputs(msg)
 
 
-def _run_controller(body) -> None:
+def _run_controller(body, *params: str) -> None:
     argv = ['controller', '--ros-args']
     for name in ('vehicle.yaml', 'controller.yaml', 'fly.yaml'):
         argv += ['--params-file', str(CONFIG / name)]
     argv += ['-p', 'odom_timeout_s:=60.0', '-p', f'odom_future_tolerance_s:={FUTURE_TOLERANCE_S}']
+    for param in params:
+        argv += ['-p', param]
     failures: list = []
 
     def run(node) -> int:
