@@ -193,3 +193,46 @@ def test_optional_gains_default_to_the_paper_and_are_checked_when_given():
         bad[section][key] = value
         with pytest.raises(GainError, match=named.replace('[', r'\[').replace(']', r'\]')):
             validate_gains('anfitsmc', bad)
+
+
+def test_a_gain_change_restarts_only_what_the_changed_gains_rules_name():
+    from anfitsmc_ros.core.controllers import restarted_states
+    before = load_gains()
+    after = copy.deepcopy(before)
+    after['anfitsmc']['eta'][1] *= 2.0            # carries over
+    after['anfitsmc']['k_hat_initial'][4] = 0.01  # re-seeds k_hat on pitch
+    after['allocation']['odometry_delay_s'] = 0.02
+    assert restarted_states('anfitsmc', validate_gains('anfitsmc', before),
+                            validate_gains('anfitsmc', after)) == {'k_hat': (4,),
+                                                                   'prediction': ()}
+    after = copy.deepcopy(before)
+    after['pid']['ki'][0] += 1.0
+    after['pid']['kp'][2] += 1.0
+    assert restarted_states('pid', validate_gains('pid', before),
+                            validate_gains('pid', after)) == {'integral': (0,)}
+
+
+def test_carry_over_keeps_the_states_and_restarts_the_named_channels():
+    gains = load_gains()
+    old = make_controller('anfitsmc', load_vehicle(), gains, 0.004)
+    old.integral[:] = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
+    old.k_hat[:] = [0.01] * 6
+    old.sigma_hat[:] = [0.2] * 6
+    changed = copy.deepcopy(gains)
+    changed['anfitsmc']['sigma_hat_initial'][3] = 0.7
+    new = make_controller('anfitsmc', load_vehicle(), changed, 0.004)
+    new.carry_over(old, {'sigma_hat': (3,)})
+    assert new.integral == [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
+    assert new.k_hat == [0.01] * 6
+    assert new.sigma_hat == [0.2, 0.2, 0.2, 0.7, 0.2, 0.2]
+    with pytest.raises(ValueError, match='another law starts afresh'):
+        make_controller('pid', load_vehicle(), gains, 0.004).carry_over(old, {})
+
+
+def test_a_rule_restarting_an_unknown_state_is_refused_and_the_docs_list_the_rules():
+    from anfitsmc_ros.core.controllers.gains import restarts_table
+    from anfitsmc_ros.core.controllers.rules import per_axis
+    with pytest.raises(GainError, match=r"restarts \['k_tilde'\]"):
+        per_axis('g', 'a gain', restarts=('k_tilde',))
+    text = (Path(__file__).resolve().parents[1] / 'docs' / 'CONTROLLERS.md').read_text()
+    assert restarts_table() in text

@@ -31,7 +31,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from anfitsmc_ros.core.config import flatten
 from anfitsmc_ros.core.controllers import load_gains, make_controller
 from anfitsmc_ros.core.frames import euler_to_quat
-from anfitsmc_ros.core.internals import pack
+from anfitsmc_ros.core.internals import INTERNALS_SLICES, pack
 from anfitsmc_ros.core.reference import PiecewiseTrajectory, trajectory_knots
 from anfitsmc_ros.core.scenario import load_scenario
 from anfitsmc_ros.core.timebase import control_step_s, ns_to_s
@@ -581,10 +581,87 @@ def test_unchanged_values_and_other_laws_gains_do_not_restart_the_law(peer, cont
     fly(range(6, 11))          # the same law, its integral and adaptive states kept
     assert peer.spin_until(lambda: peer.statuses and int(_latest_values(peer)['updates']) >= 11)
     assert int(_latest_values(peer)['law_restarts']) == 0
-    # A value the active law uses: it restarts, once, and the count says so.
+    # A value the active law uses: it goes on (bumpless), counted as a gain change.
     result = _set_parameter(peer, Parameter('anfitsmc.h', value=[6.0] * 6))
     assert result.successful, result.reason
+    assert peer.spin_until(lambda: int(_latest_values(peer)['gain_changes']) == 1)
+    assert int(_latest_values(peer)['law_restarts']) == 0
+    # Another law: it starts afresh, and the count says so.
+    result = _set_parameter(peer, Parameter('controller_type', value='pid'))
+    assert result.successful, result.reason
     assert peer.spin_until(lambda: int(_latest_values(peer)['law_restarts']) == 1)
+
+
+def _smooth_states(trajectory: PiecewiseTrajectory, count: int) -> list[VehicleState]:
+    """States a little off the reference, changing smoothly.
+
+    A flight whose commands move by a bounded step each period, so a jump at a gain change
+    stands out.
+    """
+    out = []
+    for k in range(count):
+        t_s = ns_to_s(k * PERIOD_NS)
+        reference = trajectory.sample(t_s)
+        out.append(VehicleState(
+            position_m=np.asarray(reference.position_m) + [0.05 * math.sin(3 * t_s),
+                                                           0.05 * math.cos(2 * t_s),
+                                                           -0.03 * t_s],
+            velocity_mps=np.asarray(reference.velocity_mps) + [0.15 * math.cos(3 * t_s),
+                                                               -0.1 * math.sin(2 * t_s), -0.03],
+            quaternion_wxyz=euler_to_quat(0.02 * math.sin(4 * t_s), -0.02 * math.cos(4 * t_s),
+                                          reference.yaw_rad + 0.03 * math.sin(2 * t_s)),
+            body_rates_radps=np.array([0.08 * math.cos(4 * t_s), 0.08 * math.sin(4 * t_s),
+                                       0.06 * math.cos(2 * t_s)])))
+    return out
+
+
+@pytest.mark.parametrize('gain, value, restarted', [
+    ('eta', 1.1 * load_gains()['anfitsmc']['eta'][5], False),   # carries over
+    ('sigma_hat_initial', 0.5, True)])                            # re-seeds sigma_hat
+def test_a_gain_change_in_flight_is_bumpless_and_restarts_only_what_its_rule_names(
+        peer, controller_process, gain, value, restarted):
+    # One gain of the yaw channel changed at step 30 of 60, by the parameter service. Yaw
+    # feeds no other channel here (no torque saturates): the other five channels' estimates
+    # and surfaces (hence integrals) must go on exactly as in a flight without the change.
+    times_ns, samples = _knots()
+    controller_process()
+    peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
+    peer.wait_for_controller()
+    plain, trajectory = _reference_controller(times_ns, samples)
+    states = _smooth_states(trajectory, 60)
+    expected = []
+    for k, state in enumerate(states):
+        if k == 30:
+            values = list(load_gains()['anfitsmc'][gain])
+            values[5] = value
+            result = _set_parameter(peer, Parameter(f'anfitsmc.{gain}', value=values))
+            assert result.successful, result.reason
+        peer.send(state, k * PERIOD_NS)
+        expected.append(_expected(plain, trajectory, state, k * PERIOD_NS)[1])
+    assert peer.spin_until(lambda: len(peer.internals) == 60)
+    flown = np.array([m.data for m in peer.internals])
+    expected = np.array(expected)
+    for name in ('k_hat', 'sigma_hat', 'surface'):
+        part = INTERNALS_SLICES[name]
+        assert_allclose(flown[:, part][:, :5], expected[:, part][:, :5], rtol=1e-12,
+                        atol=1e-15, err_msg=f'{name} of a channel whose gains did not change')
+    assert_allclose(flown[:30], expected[:30], rtol=1e-12, atol=1e-15)
+    # The yaw channel: each estimate goes on from where it was, or restarts at its new
+    # initial value; it then moves by no more than one of its own steps.
+    sigma_yaw = flown[:, INTERNALS_SLICES['sigma_hat']][:, 5]
+    k_yaw = flown[:, INTERNALS_SLICES['k_hat']][:, 5]
+    sigma_from = value if restarted else sigma_yaw[29]
+    for series, origin in ((k_yaw, k_yaw[29]), (sigma_yaw, sigma_from)):
+        steps = np.abs(np.diff(series))
+        normal = np.delete(steps, 29).max()
+        assert abs(series[30] - origin) <= normal, (series[28:32], origin)
+    # No torque jump beyond the flight's own step-to-step bound.
+    torques = flown[:, INTERNALS_SLICES['inputs']][:, 1:]
+    steps = np.abs(np.diff(torques, axis=0))
+    assert np.all(steps[29] <= np.delete(steps, 29, axis=0).max(axis=0)), steps[29]
+    assert peer.spin_until(lambda: int(_latest_values(peer)['updates']) == 60)
+    values = _latest_values(peer)
+    assert int(values['gain_changes']) == 1 and int(values['law_restarts']) == 0
 
 
 def test_bad_values_at_run_time_are_refused_with_the_reason(peer, controller_process):

@@ -47,12 +47,13 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from anfitsmc_ros.core import envelope, gate
 from anfitsmc_ros.core.config import ConfigError, flatten, unflatten
 from anfitsmc_ros.core.controllers import (CONTROLLER_TYPES, GainError, InputRefused, gain_rules,
-                                           load_gains, make_controller, validate_gains,
-                                           validate_section)
+                                           load_gains, make_controller, restarted_states,
+                                           validate_gains, validate_section)
 from anfitsmc_ros.core.warm import compile_kernels
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SLICES, pack
 from anfitsmc_ros.core.reference import PiecewiseTrajectory
 from anfitsmc_ros.core.timebase import control_period_ns, ns_to_s
+from anfitsmc_ros.core.types import AXES
 from anfitsmc_ros.nodes import (
     HotPath, cdr, declare_vehicle_parameters, float_range, integer_range, make_executor,
     messages, plain_value, run_node, vehicle_from_parameters, wait_for_acks)
@@ -93,7 +94,7 @@ class ControllerNode(Node):
             self.get_parameter('odom_future_tolerance_s').value,
             self.get_parameter('quaternion_norm_tolerance').value)
         self._counts = dict(reference_rejected=0, commands_published=0, law_restarts=0,
-                            qos_incompatible=0, updates_saturated=0, updates=0)
+                            gain_changes=0, qos_incompatible=0, updates_saturated=0, updates=0)
         self._qos_problem = ''          # the last incompatible QoS an endpoint offered
         dt_s = ns_to_s(self._period_ns)
         self._dt_s = dt_s
@@ -239,14 +240,22 @@ class ControllerNode(Node):
             except (GainError, ValueError) as err:
                 self.get_logger().warn(f'parameter change refused: {err}')
                 return SetParametersResult(successful=False, reason=str(err))
-            self._kind, self._gains = kind, gains
-            # Only a value the active law uses restarts it (fresh integral and adaptive
-            # states): a `ros2 param load` of a dump, or a gain of another law, leaves it be.
+            # Only a value the active law uses reaches it: a `ros2 param load` of a dump, or a
+            # gain of another law, leaves it be. Another law starts afresh; the same law goes
+            # on bumpless, restarting only what the changed gains' rules name.
             if controller is not None:
+                changed = ', '.join(sorted(gain_changes))
+                if kind == self._kind:
+                    restart = restarted_states(kind, used_now, used_next)
+                    controller.carry_over(self._controller, restart)
+                    self._counts['gain_changes'] += 1
+                    self.get_logger().info(f'gains changed ({changed}); {kind} goes on, ' + (
+                        _restart_text(restart) if restart else 'every state carried over'))
+                else:
+                    self._counts['law_restarts'] += 1
+                    self.get_logger().info(f'gains changed ({changed}); {kind} started')
                 self._controller = controller
-                self._counts['law_restarts'] += 1
-                self.get_logger().info(f'gains changed ({", ".join(sorted(gain_changes))}); '
-                                       f'{kind} restarted')
+            self._kind, self._gains = kind, gains
         if 'odom_timeout_s' in changes:
             self._gate.odom_timeout_s = float(changes['odom_timeout_s'])
         if 'quaternion_norm_tolerance' in changes:
@@ -510,6 +519,12 @@ class ControllerNode(Node):
                                                 zip(('x', 'y', 'z', 'roll', 'pitch', 'yaw'), at)
                                                 if hit) or 'none'
         return out
+
+
+def _restart_text(restart: dict[str, tuple[int, ...]]) -> str:
+    """``k_hat restarted on z, yaw``: what a gain change restarted, for the log."""
+    return '; '.join(f'{state} restarted on ' + ', '.join(AXES[i] for i in channels)
+                     if channels else f'{state} restarted' for state, channels in restart.items())
 
 
 def main(args: list[str] | None = None) -> int:

@@ -14,12 +14,13 @@ from anfitsmc_ros.core.controllers import registry
 from anfitsmc_ros.core.controllers.base import ControllerBase, InputRefused
 from anfitsmc_ros.core.controllers.gains import (ALLOCATION, GainError, GainRule,
                                                  default_gains_path, gain_rules, load_gains,
-                                                 validate_gains, validate_section)
+                                                 restarted_states, validate_gains,
+                                                 validate_section)
 from anfitsmc_ros.core.vehicle import VehicleParams
 
 __all__ = ['ALLOCATION', 'CONTROLLER_TYPES', 'ControllerBase', 'GainError', 'GainRule',
            'InputRefused', 'default_gains_path', 'gain_rules', 'load_gains', 'make_controller',
-           'validate_gains', 'validate_section']
+           'restarted_states', 'validate_gains', 'validate_section']
 
 
 def __getattr__(name: str):

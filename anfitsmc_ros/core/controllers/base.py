@@ -21,6 +21,7 @@ from anfitsmc_ros.core.controllers.command_filter import STATE_COLUMNS, CommandF
 from anfitsmc_ros.core.controllers.gains import ALLOCATION, validate_gains
 from anfitsmc_ros.core.controllers.layout import CHANNEL_STATES, CONSTANTS, COUNTERS, DRAG_FIELD
 from anfitsmc_ros.core.controllers.registry import Law
+from anfitsmc_ros.core.controllers.rules import PREDICTION
 from anfitsmc_ros.core.internals import INTERNALS_SIZE, INTERNALS_SLICES
 from anfitsmc_ros.core.mixer import input_limits, rotor_coefficients
 from anfitsmc_ros.core.types import AXES, Command, ReferenceSample, VehicleState
@@ -266,6 +267,33 @@ class ControllerBase:
             self._counters[count] = 0
         self.roll_filter.reset()
         self.pitch_filter.reset()
+
+    def carry_over(self, previous: ControllerBase,
+                   restart: dict[str, tuple[int, ...]]) -> None:
+        """Go on with ``previous``'s flight under this controller's gains (a bumpless change).
+
+        The integrals, estimates, command filters and prediction of ``previous`` (the same law,
+        other gains) are taken over, except what ``restart`` names (``gains.restarted_states``:
+        state -> channels), which starts again from its initial value; ``rules.PREDICTION``
+        forgets the inputs sent and the observed bias. An estimate outside this controller's
+        projection bounds is clipped at its next update, as the law projects every step.
+        """
+        if previous.law is not self.law:
+            raise ValueError(f'carry_over: {previous.name} cannot hand its states to {self.name}'
+                             ': another law starts afresh')
+        self._states[:] = previous._states
+        initial = self.law.initial_states(self.gains)
+        for state, channels in restart.items():
+            if state in CHANNEL_STATES.names:
+                for i in channels:
+                    self._states[i][state] = initial[state][i] if state in initial else 0.0
+        self._filters[:] = previous._filters
+        self._counters['held'] = previous._counters['held']
+        if PREDICTION not in restart and self._history.shape == previous._history.shape:
+            self._history[:] = previous._history
+            self._observer[:] = previous._observer
+            for count in ('stored', 'next', 'observed'):
+                self._counters[count] = previous._counters[count]
 
     def update(self, t_s: float, state: VehicleState, reference: ReferenceSample,
                dt_s: float | None = None) -> Command:

@@ -17,10 +17,12 @@ from typing import Any
 from anfitsmc_ros.core import envelope
 from anfitsmc_ros.core.config import ConfigError, config_dir, get_number, load_param_file
 from anfitsmc_ros.core.controllers import registry
-from anfitsmc_ros.core.controllers.rules import POSITIVE, GainError, GainRule, scalar
+from anfitsmc_ros.core.controllers.rules import PREDICTION, POSITIVE, GainError, GainRule, \
+    N_AXES, scalar
 
 __all__ = ['ALLOCATION', 'GainError', 'GainRule', 'default_gains_path',
-           'gain_rules', 'load_gains', 'validate_gains', 'validate_section']
+           'gain_rules', 'load_gains', 'restarted_states', 'restarts_table', 'validate_gains',
+           'validate_section']
 
 #: The section shared by every law (allocation, command filter, limits).
 ALLOCATION = 'allocation'
@@ -50,11 +52,12 @@ _ALLOCATION_RULES: dict[str, GainRule] = {
         'odometry_delay_s', "the odometry's known latency: each update first predicts "
         'the state this far forward with the commands sent meanwhile (s; 0 = none)',
         lower=0.0, upper=MAX_PREDICTION_S, lower_closed=True, upper_closed=True,
-        default=0.0),
+        default=0.0, restarts=(PREDICTION,)),
     'motor_time_constant_s': scalar(
         'motor_time_constant_s', 'first-order time constant the prediction believes the '
         'motors follow their commands with (s; 0 = at once; used with odometry_delay_s)',
-        lower=0.0, upper=0.1, lower_closed=True, upper_closed=True, default=0.0),
+        lower=0.0, upper=0.1, lower_closed=True, upper_closed=True, default=0.0,
+        restarts=(PREDICTION,)),
     'heading_lead_s': scalar(
         'heading_lead_s', 'the tilt is commanded for the heading the vehicle will have '
         'this long ahead at its present yaw rate, psi + tau dpsi/dt: the attitude loop '
@@ -136,6 +139,41 @@ def validate_gains(name: str, gains: Any) -> dict:
             raise GainError(f'{section}: missing section')
         out[section] = validate_section(section, gains[section])
     return out
+
+
+def restarted_states(name: str, before: dict, after: dict) -> dict[str, tuple[int, ...]]:
+    """Return what a gain change of law ``name`` restarts: state -> its channels.
+
+    ``before`` and ``after`` are :func:`validate_gains` results. Each changed gain restarts
+    what its rule's ``restarts`` names, on the channels whose value changed (all six for a
+    scalar gain; none for ``rules.PREDICTION``, which is the vehicle's); nothing else restarts
+    (an empty dict: everything carries over).
+    """
+    out: dict[str, set[int]] = {}
+    for section in (name, ALLOCATION):
+        for key, rule in gain_rules(section).items():
+            old, new = before[section][key], after[section][key]
+            if old == new or not rule.restarts:
+                continue
+            channels = range(N_AXES) if rule.length is None else \
+                [i for i, (a, b) in enumerate(zip(old, new)) if a != b]
+            for state in rule.restarts:
+                # The prediction is one for the vehicle, not per channel.
+                out.setdefault(state, set()).update(() if state == PREDICTION else channels)
+    return {state: tuple(sorted(channels)) for state, channels in sorted(out.items())}
+
+
+def restarts_table() -> str:
+    """Return the table of docs/CONTROLLERS.md of the gains whose change restarts a state."""
+    lines = ['| section | gain | a change restarts |', '| --- | --- | --- |']
+    for section in (*registry.names(), ALLOCATION):
+        for key, rule in gain_rules(section).items():
+            where = 'all channels' if rule.length is None else 'the channels changed'
+            what = ['the prediction (inputs sent, observed bias)' if state == PREDICTION
+                    else f'{state} ({where})' for state in rule.restarts]
+            if what:
+                lines.append(f'| {section} | `{key}` | {", ".join(what)} |')
+    return '\n'.join(lines) + '\n'
 
 
 def default_gains_path() -> Path:

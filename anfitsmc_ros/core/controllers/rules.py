@@ -12,9 +12,14 @@ import numbers
 from dataclasses import dataclass
 from typing import Any
 
+from anfitsmc_ros.core.controllers.layout import CHANNEL_STATES
 from anfitsmc_ros.core.types import AXES
 
 N_AXES = len(AXES)
+#: What a gain change may restart (``GainRule.restarts``): a per-channel state of
+#: ``layout.CHANNEL_STATES``, or the prediction (the inputs sent and the bias observer).
+PREDICTION = 'prediction'
+RESTARTABLE = (*CHANNEL_STATES.names, PREDICTION)
 #: Largest magnitude any gain may have: beyond it a value is a typo or an overflow in waiting
 #: (``h = 1e300`` times a surface of 1e9 is inf), never a tuning.
 GAIN_MAGNITUDE_MAX = 1e6
@@ -47,6 +52,11 @@ class GainRule:
     set, lists the only values allowed (a switch written as a double). ``default``, when set,
     makes the parameter optional: a gain file without it gets this value (every optional
     parameter defaults to the paper's behaviour, so older gain files fly as before).
+
+    ``restarts`` names what a change of this gain in flight makes meaningless (names of
+    :data:`RESTARTABLE`): those states restart, from their initial values, on the channels
+    whose value changed (all six for a scalar); every other state carries over, so a gain
+    change is bumpless (docs/CONTROLLERS.md, "Gain changes in flight").
     """
 
     symbol: str
@@ -58,6 +68,13 @@ class GainRule:
     upper_closed: bool = False
     choices: tuple[float, ...] | None = None
     default: float | None = None
+    restarts: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        unknown = sorted(set(self.restarts) - set(RESTARTABLE))
+        if unknown:
+            raise GainError(f'{self.symbol}: restarts {unknown}: must name states of '
+                            f'{", ".join(RESTARTABLE)}')
 
     def text(self) -> str:
         """Return the rule as a user reads it, e.g. ``1 < n < 2`` or ``gamma >= 0``."""

@@ -169,10 +169,14 @@ LAW = register(Law(
                           **POSITIVE),
         'sigma_max': per_axis('sigma_max', 'upper projection bound of sigma_hat (m/s^2; '
                               'rad/s^2)', **POSITIVE),
+        # Setting an initial estimate in flight is how an estimate is re-seeded: it restarts
+        # there. Every other gain leaves the estimates and the integral as they are (they
+        # still mean drag, disturbance bound and error integral); a lowered bound clips them.
         'k_hat_initial': per_axis('k_hat_initial', 'initial drag estimate, 0 <= k_hat <= '
-                                  'k_max', **NON_NEGATIVE),
+                                  'k_max', restarts=('k_hat',), **NON_NEGATIVE),
         'sigma_hat_initial': per_axis('sigma_hat_initial', 'initial disturbance-bound '
-                                      'estimate, 0 <= sigma_hat <= sigma_max', **NON_NEGATIVE),
+                                      'estimate, 0 <= sigma_hat <= sigma_max',
+                                      restarts=('sigma_hat',), **NON_NEGATIVE),
         'epsilon': scalar('epsilon', 'floor of |de| in |de|^(1-n) (axis unit per s)',
                           **POSITIVE),
         # Robust adaptation (docs/CONTROL_LAW.md#robust-adaptation); 0 = off = the paper.

@@ -40,8 +40,10 @@ LAW = register(Law(
     title='cascaded PID (position PID, attitude PD)',
     gains={
         'kp': per_axis('kp', 'proportional gain (1/s^2)', **POSITIVE),
+        # The integral was summed for the old ki (with ki = 0 it only grew): ki * integral
+        # of a new ki would be a step of arbitrary size, a fresh integral is not.
         'ki': per_axis('ki', 'integral gain (1/s^3; 0 = none, the attitude loop is PD)',
-                       **NON_NEGATIVE),
+                       restarts=('integral',), **NON_NEGATIVE),
         'kd': per_axis('kd', 'derivative gain (1/s)', **POSITIVE),
     },
     record=(('kp', np.float64), ('ki', np.float64), ('kd', np.float64)),
