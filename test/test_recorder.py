@@ -456,3 +456,15 @@ def test_a_write_that_fails_mid_flight_ends_in_one_line_and_a_repairable_bag(ros
                               timeout=120)
     assert repaired.returncode == 0, repaired.stderr
     assert bag.topic_counts(bag_dir)['/controller/internals'] > 0
+
+
+def test_help_lists_the_recorders_parameters_without_starting_it(ros_env):
+    done = subprocess.run([sys.executable, '-m', 'anfitsmc_ros.nodes.recorder', '--help'],
+                          env=ros_env, capture_output=True, text=True, timeout=60,
+                          stdin=subprocess.DEVNULL, cwd=REPO)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith('usage: recorder [--ros-args'), done.stdout
+    for name in ('output_dir:', 'topics:', 'flush_period_s:', 'ready_topics:',
+                 'drain_timeout_s:'):
+        assert name in done.stdout, done.stdout
+    assert '[INFO]' not in done.stdout + done.stderr          # no node was started

@@ -117,12 +117,14 @@ def node_help(name: str, description: str, parameters: list[tuple[str, str]] = (
 def run_node(name: str, make_node: Callable[[], Any],
              run: Callable[[Any], int | None] | None = None, args: list[str] | None = None, *,
              bad_parameter: tuple[type[Exception], ...] = (ConfigError,),
-             signal_handler_options=None) -> int:
+             signal_handler_options=None,
+             help_parameters: list[tuple[str, str]] = ()) -> int:
     """Run the body of a node's ``main()``: init rclpy, build the node, run it, always clean up.
 
     ``make_node()`` builds the node (its constructor reads and checks the parameters);
-    ``-h`` / ``--help`` among the node's own options prints :func:`node_help` and returns 0
-    without starting rclpy. ``run(node)`` runs it and may return an exit status (default:
+    ``-h`` / ``--help`` among the node's own options prints :func:`node_help` (with
+    ``help_parameters``, (name, description) pairs) and returns 0 without starting rclpy.
+    ``run(node)`` runs it and may return an exit status (default:
     spin it with :func:`make_executor` until the context shuts down). Exit status: what ``run``
     returned, or 0, also on Ctrl-C (KeyboardInterrupt) and when the context is shut down from
     outside (ExternalShutdownException); :data:`EXIT_BAD_PARAMETER` after printing one line
@@ -135,7 +137,8 @@ def run_node(name: str, make_node: Callable[[], Any],
     if help_requested(args):
         # Help only: no rclpy, no node. The node module's docstring says what it is for.
         module = sys.modules.get(getattr(make_node, '__module__', ''), None)
-        sys.stdout.write(node_help(name, getattr(module, '__doc__', '') or ''))
+        sys.stdout.write(node_help(name, getattr(module, '__doc__', '') or '',
+                                   help_parameters))
         return 0
     import rclpy
     from rclpy.exceptions import ParameterException

@@ -146,6 +146,31 @@ def ensure_type(typestore, msgtype: str) -> None:
                          f'({type(err).__name__}: {err})') from err
 
 
+#: The recorder's own parameters: (name, default, description, descriptor bounds); ``--help``
+#: lists them.
+PARAMETERS = (
+    ('output_dir', '', "bag directory to create (must not exist); '' = bags/flight_<UTC time>",
+     {}),
+    ('topics', DEFAULT_TOPICS, "topics as 'name:package/msg/Type' (relative names resolve in "
+     "the node's namespace); a name without ':type' is recorded once it is published", {}),
+    ('queue_depth', 10000, 'subscription history depth per topic (messages): the buffer that '
+     'absorbs bursts while the bag is written',
+     {'integer_range': integer_range(1, 1_000_000)}),
+    ('flush_period_s', 0.25, 'the open MCAP chunk is closed, flushed and fsynced once it is '
+     'this old (s, wall clock): the most a SIGKILL can lose of what was taken',
+     {'floating_point_range': float_range(0.01, 60.0)}),
+    ('flush_chunk_bytes', 262144, '... or once it holds this many bytes (at most 1 MiB, where '
+     'rosbags closes a chunk itself without flushing it)',
+     {'integer_range': integer_range(1024, 1 << 20)}),
+    ('fsync', True, 'fsync the bag at every flush (survives an OS crash, not only SIGKILL)', {}),
+    ('ready_topics', [''], "topics of 'topics' whose subscriptions must each have matched a "
+     "publisher before the recorder prints its 'recording' event (fly starts the flight after "
+     "it); [''] = none, the event comes at once", {}),
+    ('drain_timeout_s', 8.0, 'after SIGINT/SIGTERM, keep taking queued messages until none came '
+     'for 0.2 s or this long has passed (s)', {'floating_point_range': float_range(0.0, 60.0)}),
+)
+
+
 class Recorder(Node):
     """Raw subscriptions to the flight's topics, written into one MCAP bag."""
 
@@ -154,33 +179,9 @@ class Recorder(Node):
         # Checked as the other nodes check theirs: a value out of range, of the wrong type or
         # not finite is one line and exit 2 (nodes.params), never rclpy's traceback.
         params = NodeParameters(self, argv)
-        params.declare('output_dir', '', ParameterDescriptor(
-            description="bag directory to create (must not exist); '' = bags/flight_<UTC time>"))
-        params.declare('topics', DEFAULT_TOPICS, ParameterDescriptor(
-            description="topics as 'name:package/msg/Type' (relative names resolve in the node's "
-                        "namespace); a name without ':type' is recorded once it is published"))
-        params.declare('queue_depth', 10000, ParameterDescriptor(
-            description='subscription history depth per topic (messages): the buffer that '
-                        'absorbs bursts while the bag is written',
-            integer_range=integer_range(1, 1_000_000)))
-        params.declare('flush_period_s', 0.25, ParameterDescriptor(
-            description='the open MCAP chunk is closed, flushed and fsynced once it is this old '
-                        '(s, wall clock): the most a SIGKILL can lose of what was taken',
-            floating_point_range=float_range(0.01, 60.0)))
-        params.declare('flush_chunk_bytes', 262144, ParameterDescriptor(
-            description='... or once it holds this many bytes (at most 1 MiB, where rosbags '
-                        'closes a chunk itself without flushing it)',
-            integer_range=integer_range(1024, 1 << 20)))
-        params.declare('fsync', True, ParameterDescriptor(
-            description='fsync the bag at every flush (survives an OS crash, not only SIGKILL)'))
-        params.declare('ready_topics', [''], ParameterDescriptor(
-            description="topics of 'topics' whose subscriptions must each have matched a "
-                        "publisher before the recorder prints its 'recording' event (fly "
-                        "starts the flight after it); [''] = none, the event comes at once"))
-        params.declare('drain_timeout_s', 8.0, ParameterDescriptor(
-            description='after SIGINT/SIGTERM, keep taking queued messages until none came for '
-                        '0.2 s or this long has passed (s)',
-            floating_point_range=float_range(0.0, 60.0)))
+        for name, default, description, bounds in PARAMETERS:
+            params.declare(name, default, ParameterDescriptor(description=description,
+                                                              **bounds))
         # The flight description (bag.flight_info; fly passes bag.recorder_parameters(info)):
         # stored as flight.yaml beside the bag at once and in metadata.yaml's custom_data.
         for name, kind, what in (
@@ -446,7 +447,8 @@ def main(args: list[str] | None = None) -> int:
         signal.signal(signum, lambda number, frame: stop.append(number))
     return run_node('recorder', lambda: Recorder(args), lambda node: _record(node, stop), args,
                     bad_parameter=(ValueError, OSError),
-                    signal_handler_options=SignalHandlerOptions.NO)
+                    signal_handler_options=SignalHandlerOptions.NO,
+                    help_parameters=[(name, text) for name, _, text, _ in PARAMETERS])
 
 
 if __name__ == '__main__':
