@@ -828,3 +828,25 @@ def test_a_long_reference_is_refused_at_once_and_a_zero_quaternion_is_refused(
     assert peer.spin_until(lambda: any('100000 points is more than' in s.message
                                        for s in peer.statuses), timeout_s=60.0)
     assert peer.odom_pub.get_subscription_count() == 0
+
+
+@pytest.mark.parametrize('log_levels, rcl_debug', [(['debug'], False),
+                                                   (['debug', 'rcl:=debug'], True)])
+def test_debug_level_shows_the_packages_lines_and_rcls_only_when_asked(ros_env, tmp_path,
+                                                                       log_levels, rcl_debug):
+    argv = node_argv('controller', CONTROLLER_FILES)
+    for level in log_levels:
+        argv += ['--log-level', level]
+    log = tmp_path / 'controller.log'
+    process = start(argv, ros_env, log)
+    try:
+        # The loop's first turn says how it waits, at debug; a diagnostics period follows.
+        deadline = time.monotonic() + 120.0
+        while time.monotonic() < deadline and 'diagnostics: level' not in log.read_text():
+            assert process.poll() is None, log.read_text()
+            time.sleep(0.1)
+    finally:
+        stop(process)
+    text = log.read_text()
+    assert '[DEBUG]' in text and 'idle: waiting on events' in text, text[-2000:]
+    assert ('[rcl]' in text) == rcl_debug, text[-2000:]

@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from typing import TYPE_CHECKING, Any, Callable
 
@@ -114,6 +115,43 @@ def node_help(name: str, description: str, parameters: list[tuple[str, str]] = (
     return '\n'.join(lines) + '\n'
 
 
+#: The loggers of the ROS client library and middleware beneath the nodes: a plain
+#: ``--log-level debug`` leaves them at info (their wait-set lines, hundreds a second, would
+#: bury the package's own), unless the command line names them (``--log-level rcl:=debug``).
+MIDDLEWARE_LOGGERS = ('rcl', 'rclpy', 'rmw_fastrtps_cpp', 'rmw_fastrtps_shared_cpp',
+                      'rmw_cyclonedds_cpp', 'rmw_dds_common')
+_BELOW_INFO = ('debug',)
+
+
+def quiet_middleware(argv: list[str]) -> list[str]:
+    """Return ``argv`` with ``--log-level <logger>:=info`` added for every middleware logger.
+
+    Only when ``--ros-args`` sets the default level below info (``--log-level debug``) and
+    that logger is not given a level of its own.
+    """
+    inside, below_info, named = False, False, set()
+    tokens = iter(argv)
+    for token in tokens:
+        if token == '--ros-args':
+            inside = True
+        elif token == '--':
+            inside = False
+        elif inside and token == '--log-level':
+            rule = next(tokens, '')
+            logger, _, level = rule.rpartition(':=')
+            if logger:
+                named.add(logger)
+            elif level.lower() in _BELOW_INFO:
+                below_info = True
+    if not below_info:
+        return list(argv)
+    extra = []
+    for logger in MIDDLEWARE_LOGGERS:
+        if logger not in named:
+            extra += ['--log-level', f'{logger}:=info']
+    return [*argv, *([] if inside else ['--ros-args']), *extra]
+
+
 def run_node(name: str, make_node: Callable[[], Any],
              run: Callable[[Any], int | None] | None = None, args: list[str] | None = None, *,
              bad_parameter: tuple[type[Exception], ...] = (ConfigError,),
@@ -154,8 +192,9 @@ def run_node(name: str, make_node: Callable[[], Any],
         return EXIT_BAD_PARAMETER
 
     try:
-        preflight(sys.argv if args is None else args)
-        rclpy.init(args=args, signal_handler_options=signal_handler_options)
+        argv = sys.argv if args is None else args
+        preflight(argv)
+        rclpy.init(args=quiet_middleware(argv), signal_handler_options=signal_handler_options)
     except (ParameterError, RuntimeError) as err:      # RCLError is a RuntimeError
         return refuse(err)
     node = None
@@ -199,14 +238,25 @@ class HotPath:
     subscriptions are waited on in a wait set of their own (what ``rclpy.wait_for_message``
     does) and their callbacks run at once; the executor still serves everything else (reference,
     parameters, timers, /clock) every ``service_period_s``.
+
+    Idle (no hot subscription yet, or no hot message for ``IDLE_AFTER_S``), :meth:`spin`
+    waits in the executor alone, for up to ``IDLE_WAIT_S``: it wakes on what is ready (a
+    timer, a service request, and the hot subscriptions too, which are the node's), instead of
+    polling every service period. The first hot message makes it hot again.
     """
 
-    def __init__(self, node, executor, service_period_s: float = 0.01):
+    #: No hot message for this long (s) and the node is idle.
+    IDLE_AFTER_S = 1.0
+    #: The longest an idle wait lasts (s): how late a stop flag set by a Python signal handler
+    #: (which runs once the wait returns) is seen.
+    IDLE_WAIT_S = 0.25
+
+    def __init__(self, node, executor, service_period_s: float = 0.01, clock=None):
         import time
 
         from rclpy.impl.implementation_singleton import rclpy_implementation
         from rclpy.signals import SignalHandlerGuardCondition
-        self._time = time.monotonic
+        self._time = clock or time.monotonic
         self._impl = rclpy_implementation
         self._node = node
         self._executor = executor
@@ -215,11 +265,24 @@ class HotPath:
         self._subscriptions: list = []
         self._wait_set = None
         self._sigint = SignalHandlerGuardCondition(context=node.context)
+        self._last_hot_s = -math.inf        # when a hot message was last handled
 
     def add(self, subscription) -> None:
         """Handle ``subscription`` on the hot path from now on."""
+        callback = subscription.callback
+
+        def noted(message) -> None:
+            # Whoever takes it (this wait set, or the executor while idle), it makes us hot.
+            self._last_hot_s = self._time()
+            callback(message)
+        subscription.callback = noted
         self._subscriptions.append(subscription)
         self._wait_set = None
+
+    def idle(self) -> bool:
+        """Tell whether there is no hot subscription, or no hot message for IDLE_AFTER_S."""
+        return not self._subscriptions or \
+            self._time() - self._last_hot_s > self.IDLE_AFTER_S
 
     def spin_once(self, timeout_s: float) -> int:
         """Wait at most ``timeout_s`` for hot messages and handle them; return how many.
@@ -259,5 +322,15 @@ class HotPath:
     def spin(self, stop=lambda: False) -> None:
         """Until the context shuts down or ``stop()`` is true."""
         context = self._node.context
+        was_idle = None
         while context.ok() and not stop():
-            self.spin_once(self._period_s)
+            idle = self.idle()
+            if idle != was_idle:
+                self._node.get_logger().debug('idle: waiting on events' if idle else
+                                              'hot: serving the node every '
+                                              f'{self._period_s:g} s')
+                was_idle = idle
+            if idle:
+                self._executor.spin_once(timeout_sec=self.IDLE_WAIT_S)
+            else:
+                self.spin_once(self._period_s)

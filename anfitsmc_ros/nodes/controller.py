@@ -504,6 +504,7 @@ class ControllerNode(Node):
         array.header.stamp = self.get_clock().now().to_msg()
         array.status = [status]
         self._diagnostics_pub.publish(array)
+        self.get_logger().debug(f'diagnostics: level {int(level)}: {message}')
 
     def _estimates_at_bounds(self) -> dict:
         """How many k_hat / sigma_hat are at 0 or at their projection bound (adaptive law only)."""
