@@ -47,10 +47,10 @@ def variants() -> dict[str, dict]:
         out[f'eta{eta:g}'] = _with(table2, eta=table2['anfitsmc']['eta'][:3] + [eta] * 3)
     out['robust'] = load_gains(config_dir() / 'controller_robust.yaml')
     no_aw = copy.deepcopy(out['robust'])
-    no_aw['allocation']['anti_windup_per_channel'] = 0.0
+    no_aw['allocation']['anti_windup_per_channel'] = False
     out['robust_joint_aw'] = no_aw
     out['eta200_aw'] = copy.deepcopy(out['eta200'])
-    out['eta200_aw']['allocation']['anti_windup_per_channel'] = 1.0
+    out['eta200_aw']['allocation']['anti_windup_per_channel'] = True
     return out
 
 

@@ -7,7 +7,7 @@
 #     time constant instead of only growing under a model mismatch;
 #   adaptation_deadzone = 0.02 (= b, the tanh boundary layer) on every axis: inside the boundary
 #     layer nothing adapts, so noise-level surfaces do not ratchet the estimates;
-#   allocation.anti_windup_per_channel = 1: z keeps integrating while only the tilt clamps.
+#   allocation.anti_windup_per_channel = true: z keeps integrating while only the tilt clamps.
 # How chosen: by hand from the batch-simulator measurements of docs/CONTROLLERS.md (eta_att in
 # {25, 50, 100, 200}; sigma_leakage in {0.1, 0.5, 1}, dead zone in {0, 0.01, 0.02}) on the paper
 # scenario, motor_loss (bisected tolerated loss at 100/250/1000 Hz) and a 1.3x mass and inertia
@@ -82,4 +82,4 @@
       vertical_accel_floor_mps2: 1.0           # floor of u_z + g (m/s^2): never inverted
       filter_natural_frequency_radps: 40.0     # roll/pitch command filter (rad/s)
       filter_damping: 0.9                      # (-)
-      anti_windup_per_channel: 1.0             # 1: z holds on the thrust only; Table 2: 0
+      anti_windup_per_channel: true            # z holds on the thrust only; Table 2: false

@@ -179,15 +179,15 @@ def test_optional_gains_default_to_the_paper_and_are_checked_when_given():
     assert gains['anfitsmc']['sigma_leakage'] == [0.0] * 6
     assert gains['anfitsmc']['k_leakage'] == [0.0] * 6
     assert gains['anfitsmc']['adaptation_deadzone'] == [0.0] * 6
-    assert gains['allocation']['anti_windup_per_channel'] == 0.0
+    assert gains['allocation']['anti_windup_per_channel'] is False
     assert gain_rules('allocation')['anti_windup_per_channel'].text() == \
-        'anti_windup_per_channel in {0, 1}'
+        'anti_windup_per_channel: true or false'
     for section, key, value, named in (
             ('anfitsmc', 'sigma_leakage', [0.0, 0.0, 0.0, -0.1, 0.0, 0.0],
              'anfitsmc.sigma_leakage[3]'),
             ('anfitsmc', 'adaptation_deadzone', [0.0] * 5, 'anfitsmc.adaptation_deadzone'),
             ('allocation', 'anti_windup_per_channel', 0.5, 'allocation.anti_windup_per_channel'),
-            ('allocation', 'anti_windup_per_channel', True,
+            ('allocation', 'anti_windup_per_channel', 'true',
              'allocation.anti_windup_per_channel')):
         bad = copy.deepcopy(gains)
         bad[section][key] = value
@@ -236,3 +236,14 @@ def test_a_rule_restarting_an_unknown_state_is_refused_and_the_docs_list_the_rul
         per_axis('g', 'a gain', restarts=('k_tilde',))
     text = (Path(__file__).resolve().parents[1] / 'docs' / 'CONTROLLERS.md').read_text()
     assert restarts_table() in text
+
+
+@pytest.mark.parametrize('value, taken', [(True, True), (False, False), (1.0, True),
+                                          (0.0, False), (1, True)])
+def test_the_anti_windup_switch_is_a_flag_and_its_old_spelling_is_read_as_one(value, taken):
+    gains = load_gains()
+    gains['allocation']['anti_windup_per_channel'] = value
+    assert validate_gains('anfitsmc', gains)['allocation']['anti_windup_per_channel'] is taken
+    # The kernel sees the same number the old double gave it: flights are unchanged.
+    controller = make_controller('anfitsmc', load_vehicle(), gains, 0.004)
+    assert controller.kernel_args()[1]['anti_windup_per_channel'][0] == float(taken)

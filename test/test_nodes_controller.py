@@ -211,12 +211,15 @@ def test_refused_gain_change_names_the_rule_and_keeps_the_old_value(peer, contro
         command, _ = _expected(core, trajectory, state, k * PERIOD_NS)
         assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), command.inputs(),
                         rtol=1e-12, atol=1e-12)
-    # An accepted change takes effect: the commands now follow the new gains.
+    # An accepted change takes effect: the commands now follow the new gains, from the states
+    # the flight had (h restarts nothing).
     gains = load_gains()
     gains['anfitsmc']['h'] = [8.0] * 6
     result = _set_parameter(peer, Parameter('anfitsmc.h', Parameter.Type.DOUBLE_ARRAY, [8.0] * 6))
     assert result.successful, result.reason
-    core, trajectory = _reference_controller(times_ns, samples, gains)
+    changed, _ = _reference_controller(times_ns, samples, gains)
+    changed.carry_over(core, {})
+    core = changed
     for k, state in enumerate(_states(5, seed=4), start=10):
         peer.send(state, k * PERIOD_NS)
         command, _ = _expected(core, trajectory, state, k * PERIOD_NS)
@@ -659,7 +662,8 @@ def test_a_gain_change_in_flight_is_bumpless_and_restarts_only_what_its_rule_nam
     torques = flown[:, INTERNALS_SLICES['inputs']][:, 1:]
     steps = np.abs(np.diff(torques, axis=0))
     assert np.all(steps[29] <= np.delete(steps, 29, axis=0).max(axis=0)), steps[29]
-    assert peer.spin_until(lambda: int(_latest_values(peer)['updates']) == 60)
+    assert peer.spin_until(lambda: peer.statuses and
+                           int(_latest_values(peer)['updates']) == 60)
     values = _latest_values(peer)
     assert int(values['gain_changes']) == 1 and int(values['law_restarts']) == 0
 
@@ -850,3 +854,33 @@ def test_debug_level_shows_the_packages_lines_and_rcls_only_when_asked(ros_env, 
     text = log.read_text()
     assert '[DEBUG]' in text and 'idle: waiting on events' in text, text[-2000:]
     assert ('[rcl]' in text) == rcl_debug, text[-2000:]
+
+
+def test_the_anti_windup_switch_is_a_bool_parameter_taking_its_old_spelling(
+        peer, ros_env, tmp_path):
+    # A gain file of before, where the switch was a double: read as the flag it is.
+    old_file = tmp_path / 'old_allocation.yaml'
+    old_file.write_text('/**/controller:\n  ros__parameters:\n    allocation:\n'
+                        '      anti_windup_per_channel: 1.0\n')
+    node = start(node_argv('controller', [*CONTROLLER_FILES, str(old_file)]), ros_env,
+                 tmp_path / 'controller.log')
+    try:
+        assert _get_parameter(peer, 'allocation.anti_windup_per_channel') is True
+        for value, taken in ((False, False), (1.0, True), (0.0, False)):
+            result = _set_parameter(peer, Parameter('allocation.anti_windup_per_channel',
+                                                    value=value))
+            assert result.successful, result.reason
+            assert _get_parameter(peer, 'allocation.anti_windup_per_channel') is taken
+        result = _set_parameter(peer, Parameter('allocation.anti_windup_per_channel',
+                                                value=0.5))
+        # Refused by rclpy's type check (a double is no bool), the old value kept.
+        assert not result.successful and 'BOOL' in result.reason, result.reason
+        assert _get_parameter(peer, 'allocation.anti_windup_per_channel') is False
+    finally:
+        stop(node)
+    log = tmp_path / 'refused.log'
+    process = start(node_argv('controller', CONTROLLER_FILES,
+                              'allocation.anti_windup_per_channel:=0.5'), ros_env, log)
+    assert process.wait(timeout=60) == 2
+    text = log.read_text()
+    assert 'allocation.anti_windup_per_channel = 0.5' in text and 'true or false' in text, text

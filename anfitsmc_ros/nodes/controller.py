@@ -202,7 +202,10 @@ class ControllerNode(Node):
             descriptor = ParameterDescriptor(
                 description=rule.description if rule else name,
                 additional_constraints=rule.text() if rule else '')
-            declare(name, value, descriptor)
+            # A flag is a bool parameter; its old spelling (0.0 / 1.0) is taken as one.
+            declare(name, value, descriptor,
+                    (lambda v, rule=rule, name=name: rule.check(name, v))
+                    if rule is not None and rule.flag else None)
             names.append(name)
         declare_vehicle_parameters(self._params)
         return names

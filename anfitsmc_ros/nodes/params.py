@@ -27,7 +27,7 @@ import sys
 from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import yaml
 
@@ -322,12 +322,17 @@ class NodeParameters:
                         isinstance(section.get('ros__parameters'), dict):
                     self._meant.update(flatten(section['ros__parameters']))
         self._descriptors: dict[str, Any] = {}
+        self._spellings: dict[str, Callable[[Any], Any]] = {}
 
-    def declare(self, name: str, default: Any, descriptor: Any) -> Any:
+    def declare(self, name: str, default: Any, descriptor: Any,
+                spelling: Callable[[Any], Any] | None = None) -> Any:
         """Declare ``name`` (type of ``default``) with its checked value; that value.
 
         The value is the node's own ``-p`` override, else what rcl resolved from the param
-        files, else ``default``. Raises ParameterError naming the parameter, value and rule.
+        files, else ``default``. ``spelling``, when given, turns another accepted spelling of a
+        value into the parameter's type first (a flag's old 0.0 / 1.0), at start-up and on
+        ``set_parameters``; it raises ValueError for a value it does not take. Raises
+        ParameterError naming the parameter, value and rule.
         """
         from rclpy.parameter import Parameter
         descriptor.type = Parameter.Type.from_parameter_value(default).value
@@ -341,6 +346,12 @@ class NodeParameters:
         if value is None:
             raise ParameterError(f'{name} has no value (an empty list or null): must be '
                                  f'{_type_word(descriptor.type)}')
+        if spelling is not None:
+            self._spellings[name] = spelling
+            try:
+                value = spelling(value)
+            except ValueError as err:
+                raise ParameterError(str(err)) from err
         value = checked_value(name, value, descriptor)
         self._node.declare_parameter(name, value, descriptor, ignore_override=True)
         self._descriptors[name] = descriptor
@@ -385,6 +396,14 @@ class NodeParameters:
         for parameter in parameters:
             descriptor = self._descriptors.get(parameter.name)
             value = parameter.value
+            spelling = self._spellings.get(parameter.name)
+            if spelling is not None:
+                try:
+                    value = spelling(value)
+                except ValueError:
+                    pass            # refused with its reason by _check
+                else:
+                    parameter = Parameter(parameter.name, value=value)
             if descriptor is not None and descriptor.type in (T.PARAMETER_DOUBLE,
                                                               T.PARAMETER_DOUBLE_ARRAY):
                 try:

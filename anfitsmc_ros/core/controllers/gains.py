@@ -18,7 +18,7 @@ from anfitsmc_ros.core import envelope
 from anfitsmc_ros.core.config import ConfigError, config_dir, get_number, load_param_file
 from anfitsmc_ros.core.controllers import registry
 from anfitsmc_ros.core.controllers.rules import PREDICTION, POSITIVE, GainError, GainRule, \
-    N_AXES, scalar
+    N_AXES, flag, scalar
 
 __all__ = ['ALLOCATION', 'GainError', 'GainRule', 'default_gains_path',
            'gain_rules', 'load_gains', 'restarted_states', 'restarts_table', 'validate_gains',
@@ -44,10 +44,10 @@ _ALLOCATION_RULES: dict[str, GainRule] = {
         'filter (rad/s)', **POSITIVE),
     'filter_damping': scalar('filter_damping', 'damping ratio of the roll/pitch command '
                              'filter (-)', **POSITIVE),
-    'anti_windup_per_channel': scalar(
-        'anti_windup_per_channel', 'anti-windup: 0 holds the x, y, z integrals together on '
-        'a thrust or tilt clamp (the paper), 1 holds x, y on either and z on the thrust only',
-        choices=(0.0, 1.0), default=0.0),
+    'anti_windup_per_channel': flag(
+        'anti_windup_per_channel', 'anti-windup: false holds the x, y, z integrals together '
+        'on a thrust or tilt clamp (the paper), true holds x, y on either and z on the thrust '
+        'only', default=False),
     'odometry_delay_s': scalar(
         'odometry_delay_s', "the odometry's known latency: each update first predicts "
         'the state this far forward with the commands sent meanwhile (s; 0 = none)',

@@ -69,6 +69,9 @@ class GainRule:
     choices: tuple[float, ...] | None = None
     default: float | None = None
     restarts: tuple[str, ...] = ()
+    #: A switch: true or false. The numbers 0 and 1 (how older gain files wrote it, as a
+    #: double with ``choices`` (0, 1)) are read as false and true.
+    flag: bool = False
 
     def __post_init__(self) -> None:
         unknown = sorted(set(self.restarts) - set(RESTARTABLE))
@@ -78,6 +81,8 @@ class GainRule:
 
     def text(self) -> str:
         """Return the rule as a user reads it, e.g. ``1 < n < 2`` or ``gamma >= 0``."""
+        if self.flag:
+            return f'{self.symbol}: true or false'
         if self.choices is not None:
             return f'{self.symbol} in {{{", ".join(_fmt(c) for c in self.choices)}}}'
         low = '<=' if self.lower_closed else '<'
@@ -90,8 +95,13 @@ class GainRule:
             return f'{self.symbol} {up} {_fmt(self.upper)}'
         return f'{self.symbol} finite'
 
-    def check(self, name: str, value: Any) -> list[float] | float:
-        """``value`` as float(s) if it obeys the rule, else GainError naming ``name``, the rule."""
+    def check(self, name: str, value: Any) -> list[float] | float | bool:
+        """``value`` as float(s) if it obeys the rule, else GainError naming ``name``, the rule.
+
+        A flag's value is a bool.
+        """
+        if self.flag:
+            return self._check_flag(name, value)
         if self.length is None:
             return self._check_number(name, value)
         if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
@@ -101,6 +111,14 @@ class GainRule:
             raise GainError(f'{name} has {len(value)} values: must be a list of {self.length} '
                             f'numbers (one per axis {", ".join(AXES)})')
         return [self._check_number(f'{name}[{i}]', v) for i, v in enumerate(value)]
+
+    def _check_flag(self, name: str, value: Any) -> bool:
+        if isinstance(value, bool):
+            return value
+        if isinstance(value, numbers.Real) and float(value) in (0.0, 1.0):
+            return float(value) == 1.0          # the old spelling, 0.0 / 1.0
+        raise GainError(f'{name} = {value!r}: must be true or false (the old spelling 0.0 / '
+                        '1.0 is read as false / true)')
 
     def _check_number(self, name: str, value: Any) -> float:
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
@@ -121,10 +139,12 @@ class GainRule:
             raise GainError(f'{name} = {number:g} breaks the rule {self.text()}')
         return number
 
-    def default_value(self) -> list[float] | float:
+    def default_value(self) -> list[float] | float | bool:
         """Return an absent optional parameter's value (a list of six for a per-axis one)."""
         if self.default is None:
             raise GainError(f'{self.symbol} has no default: it is required')
+        if self.flag:
+            return bool(self.default)
         return float(self.default) if self.length is None else [float(self.default)] * self.length
 
 
@@ -140,6 +160,11 @@ def per_axis(symbol: str, description: str, **bounds) -> GainRule:
 def scalar(symbol: str, description: str, **bounds) -> GainRule:
     """Return the rule of a scalar gain."""
     return GainRule(symbol, description, None, **bounds)
+
+
+def flag(symbol: str, description: str, default: bool) -> GainRule:
+    """Return the rule of a switch (true or false)."""
+    return GainRule(symbol, description, None, default=default, flag=True)
 
 
 #: Bounds of a gain that must be > 0, and of one that must be >= 0.
