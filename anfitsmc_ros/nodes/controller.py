@@ -1,8 +1,9 @@
 # Copyright 2026 The anfitsmc_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-# Longer than 400 lines on purpose: one node whose callbacks (odometry, reference, parameters,
-# diagnostics) share the law, the held command, the stamp rules and the counters; the law itself is
-# in core and the message packing in messages.py and cdr.py.
+# Longer than 400 lines on purpose: one node whose callbacks (odometry, reference, parameter
+# writes, diagnostics) share the law, the held command, the stamp rules and the counters; the law
+# is in core, the message packing in messages.py and cdr.py, the parameters' declaration in
+# controller_params.py.
 """The ``controller`` node: odometry + reference in, thrust/torque and attitude commands out.
 
 Every valid odometry message is answered by one ``cmd_wrench`` and one ``cmd_attitude`` with the
@@ -32,7 +33,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import QuaternionStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
@@ -44,19 +45,18 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from anfitsmc_ros.core import envelope, gate
-from anfitsmc_ros.core.config import ConfigError, flatten, unflatten
-from anfitsmc_ros.core.controllers import (CONTROLLER_TYPES, GainError, InputRefused, gain_rules,
-                                           load_gains, make_controller, restarted_states,
-                                           validate_gains, validate_section)
+from anfitsmc_ros.core import gate
+from anfitsmc_ros.core.config import ConfigError
+from anfitsmc_ros.core.controllers import (GainError, InputRefused, make_controller,
+                                           restarted_states, validate_gains)
 from anfitsmc_ros.core.warm import compile_kernels
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SLICES, pack
 from anfitsmc_ros.core.reference import PiecewiseTrajectory
 from anfitsmc_ros.core.timebase import control_period_ns, ns_to_s
-from anfitsmc_ros.core.types import AXES
-from anfitsmc_ros.nodes import (
-    HotPath, cdr, declare_vehicle_parameters, float_range, integer_range, make_executor,
-    messages, plain_value, run_node, vehicle_from_parameters, wait_for_acks)
+from anfitsmc_ros.nodes import (HotPath, cdr, make_executor, messages, run_node,
+                                vehicle_from_parameters, wait_for_acks)
+from anfitsmc_ros.nodes.controller_params import declare_controller_parameters, \
+    gains_from_parameters, restart_text
 from anfitsmc_ros.nodes.params import NodeParameters
 from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, INTERNALS_QOS, ODOM_QOS, \
     REFERENCE_QOS, no_events_publisher
@@ -87,7 +87,7 @@ class ControllerNode(Node):
     def __init__(self, argv: list[str] | None = None, **node_options: Any) -> None:
         super().__init__('controller', **node_options)
         self._params = NodeParameters(self, argv)
-        self._gain_names = self._declare_parameters()
+        self._gain_names = declare_controller_parameters(self._params)
         self._period_ns = control_period_ns(self.get_parameter('control_rate_hz').value)
         self._gate = gate.OdometryGate(
             self._period_ns, self.get_parameter('odom_timeout_s').value,
@@ -100,7 +100,7 @@ class ControllerNode(Node):
         self._dt_s = dt_s
         # Start-up check: GainError / ConfigError propagate to main(), which exits non-zero.
         self._vehicle = vehicle_from_parameters(self)
-        self._kind, self._gains = self._gains_from_parameters({})
+        self._kind, self._gains = gains_from_parameters(self, self._gain_names, {})
         self._controller = make_controller(self._kind, self._vehicle, self._gains, dt_s)
         # The compiled law before the first odometry: in lockstep the plant waits for the
         # answer, and a compilation (seconds, once after a source change) must not be in it.
@@ -164,78 +164,13 @@ class ControllerNode(Node):
         self.get_logger().info(f'{self._kind} at {1.0 / dt_s:g} Hz, waiting for a reference')
 
     # ------------------------------------------------------------------------ parameters
-    def _declare_parameters(self) -> list[str]:
-        declare = self._params.declare
-        declare('controller_type', CONTROLLER_TYPES[0], ParameterDescriptor(
-            description='control law', additional_constraints='one of ' +
-            ', '.join(CONTROLLER_TYPES)))
-        declare('control_rate_hz', 250.0, ParameterDescriptor(
-            description='control rate (Hz); must equal the rate the odometry arrives at, the '
-            'integral and adaptive states advance by 1/rate per update', read_only=True,
-            floating_point_range=float_range(envelope.CONTROL_RATE_MIN_HZ,
-                                             envelope.CONTROL_RATE_MAX_HZ)))
-        declare('odom_timeout_s', 0.5, ParameterDescriptor(
-            description='longest time (s, steady clock) without valid odometry before the '
-            'controller stops commanding', floating_point_range=float_range(0.001, 60.0)))
-        declare('odom_future_tolerance_s', 0.5, ParameterDescriptor(
-            description='odometry stamped further than this (s) ahead of the node clock (sim '
-            'time on use_sim_time), or jumping further ahead of the last one answered than the '
-            'steady time since, is rejected', floating_point_range=float_range(0.001, 3600.0)))
-        declare('quaternion_norm_tolerance', 1e-3, ParameterDescriptor(
-            description='odometry whose quaternion norm differs from 1 by more is rejected (-)',
-            floating_point_range=float_range(1e-9, 0.5)))
-        declare('internals_subscribers', 0, ParameterDescriptor(
-            description='subscribe to odom only once controller/internals has this many '
-            'subscribers (fly: 1, the recorder), so a recording holds every step',
-            read_only=True, integer_range=integer_range(0, 100)))
-        declare('diagnostics_period_s', 1.0, ParameterDescriptor(
-            description='period of the /diagnostics status (s, steady clock)', read_only=True,
-            floating_point_range=float_range(0.01, 60.0)))
-        # Gains: defaults from the package's config/controller.yaml, overridden by the
-        # --params-file given; each descriptor carries the rule validate_gains enforces.
-        names = []
-        for name, value in flatten(load_gains()).items():
-            section, _, key = name.partition('.')
-            if not key:
-                continue        # controller_type, control_rate_hz: declared above
-            rule = gain_rules(section).get(key)
-            descriptor = ParameterDescriptor(
-                description=rule.description if rule else name,
-                additional_constraints=rule.text() if rule else '')
-            # A flag is a bool parameter; its old spelling (0.0 / 1.0) is taken as one.
-            declare(name, value, descriptor,
-                    (lambda v, rule=rule, name=name: rule.check(name, v))
-                    if rule is not None and rule.flag else None)
-            names.append(name)
-        declare_vehicle_parameters(self._params)
-        return names
-
-    def _gains_from_parameters(self, changes: dict) -> tuple[str, dict]:
-        """Return (controller type, nested gains) with ``changes`` (name -> value) applied.
-
-        Validated: the active law's sections, and every section a change touches (a law
-        switched to later must not find a gain that was let in broken).
-        """
-        flat = {name: plain_value(self.get_parameter(name).value) for name in self._gain_names}
-        kind = self.get_parameter('controller_type').value
-        for name, value in changes.items():
-            if name == 'controller_type':
-                kind = value
-            elif name in flat:
-                flat[name] = plain_value(value)
-        gains = unflatten(flat)
-        validate_gains(kind, gains)
-        for section in sorted({name.partition('.')[0] for name in changes if '.' in name}):
-            validate_section(section, gains[section])
-        return kind, gains
-
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         changes = {p.name: p.value for p in parameters}
         gain_changes = {k: v for k, v in changes.items()
                         if k == 'controller_type' or k in self._gain_names}
         if gain_changes:
             try:
-                kind, gains = self._gains_from_parameters(gain_changes)
+                kind, gains = gains_from_parameters(self, self._gain_names, gain_changes)
                 used_now = validate_gains(self._kind, self._gains)
                 used_next = validate_gains(kind, gains)
                 controller = make_controller(kind, self._vehicle, gains, self._dt_s) \
@@ -253,7 +188,7 @@ class ControllerNode(Node):
                     controller.carry_over(self._controller, restart)
                     self._counts['gain_changes'] += 1
                     self.get_logger().info(f'gains changed ({changed}); {kind} goes on, ' + (
-                        _restart_text(restart) if restart else 'every state carried over'))
+                        restart_text(restart) if restart else 'every state carried over'))
                 else:
                     self._counts['law_restarts'] += 1
                     self.get_logger().info(f'gains changed ({changed}); {kind} started')
@@ -523,12 +458,6 @@ class ControllerNode(Node):
                                                 zip(('x', 'y', 'z', 'roll', 'pitch', 'yaw'), at)
                                                 if hit) or 'none'
         return out
-
-
-def _restart_text(restart: dict[str, tuple[int, ...]]) -> str:
-    """``k_hat restarted on z, yaw``: what a gain change restarted, for the log."""
-    return '; '.join(f'{state} restarted on ' + ', '.join(AXES[i] for i in channels)
-                     if channels else f'{state} restarted' for state, channels in restart.items())
 
 
 def main(args: list[str] | None = None) -> int:
