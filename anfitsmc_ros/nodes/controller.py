@@ -29,7 +29,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import QuaternionStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
@@ -41,18 +41,18 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from anfitsmc_ros.core import envelope, gate
-from anfitsmc_ros.core.config import ConfigError, flatten, unflatten
-from anfitsmc_ros.core.controllers import (CONTROLLER_TYPES, GainError, InputRefused, gain_rules,
-                                           load_gains, make_controller, validate_gains,
-                                           validate_section)
+from anfitsmc_ros.core import gate
+from anfitsmc_ros.core.config import ConfigError
+from anfitsmc_ros.core.controllers import (GainError, InputRefused, make_controller,
+                                           restarted_states, validate_gains)
 from anfitsmc_ros.core.warm import compile_kernels
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SLICES, pack
 from anfitsmc_ros.core.reference import PiecewiseTrajectory
 from anfitsmc_ros.core.timebase import control_period_ns, ns_to_s
-from anfitsmc_ros.nodes import (
-    HotPath, cdr, declare_vehicle_parameters, float_range, integer_range, make_executor,
-    messages, plain_value, run_node, vehicle_from_parameters, wait_for_acks)
+from anfitsmc_ros.nodes import (HotPath, cdr, make_executor, messages, run_node,
+                                vehicle_from_parameters, wait_for_acks)
+from anfitsmc_ros.nodes.controller_params import declare_controller_parameters, \
+    gains_from_parameters, restart_text
 from anfitsmc_ros.nodes.params import NodeParameters
 from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, INTERNALS_QOS, ODOM_QOS, \
     REFERENCE_QOS, no_events_publisher
@@ -83,20 +83,20 @@ class ControllerNode(Node):
     def __init__(self, argv: list[str] | None = None, **node_options: Any) -> None:
         super().__init__('controller', **node_options)
         self._params = NodeParameters(self, argv)
-        self._gain_names = self._declare_parameters()
+        self._gain_names = declare_controller_parameters(self._params)
         self._period_ns = control_period_ns(self.get_parameter('control_rate_hz').value)
         self._gate = gate.OdometryGate(
             self._period_ns, self.get_parameter('odom_timeout_s').value,
             self.get_parameter('odom_future_tolerance_s').value,
             self.get_parameter('quaternion_norm_tolerance').value)
         self._counts = dict(reference_rejected=0, commands_published=0, law_restarts=0,
-                            qos_incompatible=0, updates_saturated=0, updates=0)
+                            gain_changes=0, qos_incompatible=0, updates_saturated=0, updates=0)
         self._qos_problem = ''          # the last incompatible QoS an endpoint offered
         dt_s = ns_to_s(self._period_ns)
         self._dt_s = dt_s
         # Start-up check: GainError / ConfigError propagate to main(), which exits non-zero.
         self._vehicle = vehicle_from_parameters(self)
-        self._kind, self._gains = self._gains_from_parameters({})
+        self._kind, self._gains = gains_from_parameters(self, self._gain_names, {})
         self._controller = make_controller(self._kind, self._vehicle, self._gains, dt_s)
         # The compiled law before the first odometry: in lockstep the plant waits for the
         # answer, and a compilation (seconds, once after a source change) must not be in it.
@@ -160,75 +160,13 @@ class ControllerNode(Node):
         self.get_logger().info(f'{self._kind} at {1.0 / dt_s:g} Hz, waiting for a reference')
 
     # ------------------------------------------------------------------------ parameters
-    def _declare_parameters(self) -> list[str]:
-        declare = self._params.declare
-        declare('controller_type', CONTROLLER_TYPES[0], ParameterDescriptor(
-            description='control law', additional_constraints='one of ' +
-            ', '.join(CONTROLLER_TYPES)))
-        declare('control_rate_hz', 250.0, ParameterDescriptor(
-            description='control rate (Hz); must equal the rate the odometry arrives at, the '
-            'integral and adaptive states advance by 1/rate per update', read_only=True,
-            floating_point_range=float_range(envelope.CONTROL_RATE_MIN_HZ,
-                                             envelope.CONTROL_RATE_MAX_HZ)))
-        declare('odom_timeout_s', 0.5, ParameterDescriptor(
-            description='longest time (s, steady clock) without valid odometry before the '
-            'controller stops commanding', floating_point_range=float_range(0.001, 60.0)))
-        declare('odom_future_tolerance_s', 0.5, ParameterDescriptor(
-            description='odometry stamped further than this (s) ahead of the node clock (sim '
-            'time on use_sim_time), or jumping further ahead of the last one answered than the '
-            'steady time since, is rejected', floating_point_range=float_range(0.001, 3600.0)))
-        declare('quaternion_norm_tolerance', 1e-3, ParameterDescriptor(
-            description='odometry whose quaternion norm differs from 1 by more is rejected (-)',
-            floating_point_range=float_range(1e-9, 0.5)))
-        declare('internals_subscribers', 0, ParameterDescriptor(
-            description='subscribe to odom only once controller/internals has this many '
-            'subscribers (fly: 1, the recorder), so a recording holds every step',
-            read_only=True, integer_range=integer_range(0, 100)))
-        declare('diagnostics_period_s', 1.0, ParameterDescriptor(
-            description='period of the /diagnostics status (s, steady clock)', read_only=True,
-            floating_point_range=float_range(0.01, 60.0)))
-        # Gains: defaults from the package's config/controller.yaml, overridden by the
-        # --params-file given; each descriptor carries the rule validate_gains enforces.
-        names = []
-        for name, value in flatten(load_gains()).items():
-            section, _, key = name.partition('.')
-            if not key:
-                continue        # controller_type, control_rate_hz: declared above
-            rule = gain_rules(section).get(key)
-            descriptor = ParameterDescriptor(
-                description=rule.description if rule else name,
-                additional_constraints=rule.text() if rule else '')
-            declare(name, value, descriptor)
-            names.append(name)
-        declare_vehicle_parameters(self._params)
-        return names
-
-    def _gains_from_parameters(self, changes: dict) -> tuple[str, dict]:
-        """Return (controller type, nested gains) with ``changes`` (name -> value) applied.
-
-        Validated: the active law's sections, and every section a change touches (a law
-        switched to later must not find a gain that was let in broken).
-        """
-        flat = {name: plain_value(self.get_parameter(name).value) for name in self._gain_names}
-        kind = self.get_parameter('controller_type').value
-        for name, value in changes.items():
-            if name == 'controller_type':
-                kind = value
-            elif name in flat:
-                flat[name] = plain_value(value)
-        gains = unflatten(flat)
-        validate_gains(kind, gains)
-        for section in sorted({name.partition('.')[0] for name in changes if '.' in name}):
-            validate_section(section, gains[section])
-        return kind, gains
-
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         changes = {p.name: p.value for p in parameters}
         gain_changes = {k: v for k, v in changes.items()
                         if k == 'controller_type' or k in self._gain_names}
         if gain_changes:
             try:
-                kind, gains = self._gains_from_parameters(gain_changes)
+                kind, gains = gains_from_parameters(self, self._gain_names, gain_changes)
                 used_now = validate_gains(self._kind, self._gains)
                 used_next = validate_gains(kind, gains)
                 controller = make_controller(kind, self._vehicle, gains, self._dt_s) \
@@ -236,14 +174,22 @@ class ControllerNode(Node):
             except (GainError, ValueError) as err:
                 self.get_logger().warn(f'parameter change refused: {err}')
                 return SetParametersResult(successful=False, reason=str(err))
-            self._kind, self._gains = kind, gains
-            # Only a value the active law uses restarts it (fresh integral and adaptive
-            # states): a `ros2 param load` of a dump, or a gain of another law, leaves it be.
+            # Only a value the active law uses reaches it: a `ros2 param load` of a dump, or a
+            # gain of another law, leaves it be. Another law starts afresh; the same law goes
+            # on bumpless, restarting only what the changed gains' rules name.
             if controller is not None:
+                changed = ', '.join(sorted(gain_changes))
+                if kind == self._kind:
+                    restart = restarted_states(kind, used_now, used_next)
+                    controller.carry_over(self._controller, restart)
+                    self._counts['gain_changes'] += 1
+                    self.get_logger().info(f'gains changed ({changed}); {kind} goes on, ' + (
+                        restart_text(restart) if restart else 'every state carried over'))
+                else:
+                    self._counts['law_restarts'] += 1
+                    self.get_logger().info(f'gains changed ({changed}); {kind} started')
                 self._controller = controller
-                self._counts['law_restarts'] += 1
-                self.get_logger().info(f'gains changed ({", ".join(sorted(gain_changes))}); '
-                                       f'{kind} restarted')
+            self._kind, self._gains = kind, gains
         if 'odom_timeout_s' in changes:
             self._gate.odom_timeout_s = float(changes['odom_timeout_s'])
         if 'quaternion_norm_tolerance' in changes:
@@ -492,6 +438,7 @@ class ControllerNode(Node):
         array.header.stamp = self.get_clock().now().to_msg()
         array.status = [status]
         self._diagnostics_pub.publish(array)
+        self.get_logger().debug(f'diagnostics: level {int(level)}: {message}')
 
     def _estimates_at_bounds(self) -> dict:
         """How many k_hat / sigma_hat are at 0 or at their projection bound (adaptive law only)."""
