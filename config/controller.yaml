@@ -21,7 +21,7 @@
 # earlier baselines) are config/controller_table2.yaml.
 /**/controller:
   ros__parameters:
-    controller_type: anfitsmc          # anfitsmc | tsmc | ftsmc | pid
+    controller_type: anfitsmc          # anfitsmc | tsmc | ftsmc | pid | se3
     control_rate_hz: 250.0             # Hz
 
     # ANFITSMC (docs/CONTROL_LAW.md), robust options on: leakage and dead zone tuned.
@@ -87,6 +87,12 @@
       ki: [1.087420325430262, 1.087420325430262, 1.087420325430262, 0.0, 0.0, 0.0]
       kd: [5.385941228715029, 5.385941228715029, 5.385941228715029, 96.52285539448036,
         96.52285539448036, 30.044674965849214]
+
+    # Geometric SE(3) (docs/CONTROL_LAW.md#baselines), the start point of its tuning: chosen,
+    # not tuned; critically damped, position at 3 rad/s, roll/pitch at 20 rad/s, yaw at 10 rad/s.
+    se3:
+      k_error: [9.0, 9.0, 9.0, 400.0, 400.0, 100.0]     # kx/m (1/s^2); kR/J (1/s^2)
+      k_rate: [6.0, 6.0, 6.0, 40.0, 40.0, 20.0]         # kv/m (1/s); kOmega/J (1/s)
 
     # Shared by every law (docs/CONTROL_LAW.md#allocation). Thrust and torque limits come from
     # the motor limits in config/vehicle.yaml: torques are limited to what the rotors can add to

@@ -16,7 +16,7 @@
 # Rules (checked at load, at start-up and on `ros2 param set`): anfitsmc.gain_rules().
 /**/controller:
   ros__parameters:
-    controller_type: anfitsmc          # anfitsmc | tsmc | ftsmc | pid
+    controller_type: anfitsmc          # anfitsmc | tsmc | ftsmc | pid | se3
     control_rate_hz: 250.0             # Hz; 100..1000 Hz all stay stable on the paper scenario
 
     # ANFITSMC: Table 2 of the paper (docs/CONTROL_LAW.md#gains) except h on roll, pitch, yaw
@@ -66,6 +66,12 @@
       kp: [22.4, 22.4, 22.4, 1920.0, 1920.0, 480.0]   # 1/s^2
       ki: [0.5, 0.5, 0.5, 0.0, 0.0, 0.0]              # 1/s^3
       kd: [5.6, 5.6, 5.6, 10.0, 10.0, 5.0]              # 1/s
+
+    # Geometric SE(3) (docs/CONTROL_LAW.md#baselines), the start point of its tuning: chosen,
+    # not tuned; critically damped, position at 3 rad/s, roll/pitch at 20 rad/s, yaw at 10 rad/s.
+    se3:
+      k_error: [9.0, 9.0, 9.0, 400.0, 400.0, 100.0]     # kx/m (1/s^2); kR/J (1/s^2)
+      k_rate: [6.0, 6.0, 6.0, 40.0, 40.0, 20.0]         # kv/m (1/s); kOmega/J (1/s)
 
     # Shared by every law (docs/CONTROL_LAW.md#allocation). Thrust and torque limits come from
     # the motor limits in config/vehicle.yaml: torques are limited to what the rotors can add to

@@ -29,3 +29,13 @@ CHANNEL_STATES = np.dtype([(name, np.float64) for name in ('integral', 'k_hat', 
 #: The field every law's gain record starts with: the channel's nominal drag k/J (1/s), which
 #: the laws cancel and the prediction flies.
 DRAG_FIELD = 'drag'
+#: What the position stage hands the attitude stage and what that stage gives back (one record
+#: per update, scratch): the commanded acceleration u (without g) and the measured Euler angles
+#: and their rates in; the collective thrust, the torques before the rotor limits, the desired
+#: attitude as Euler angles with the desired roll and pitch rates, and the saturations out.
+ATTITUDE_STAGE = np.dtype([
+    *((name, np.float64) for name in (
+        'ux', 'uy', 'uz', 'roll', 'pitch', 'yaw', 'roll_rate', 'pitch_rate', 'yaw_rate',
+        'thrust_n', 'roll_nm', 'pitch_nm', 'yaw_nm', 'roll_d', 'pitch_d', 'yaw_d',
+        'roll_rate_d', 'pitch_rate_d')),
+    ('thrust_saturated', np.bool_), ('tilt_saturated', np.bool_)], align=True)

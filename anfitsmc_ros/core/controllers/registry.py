@@ -51,6 +51,18 @@ class Law:
     ``states`` names the CHANNEL_STATES fields the law integrates; ``initial_states(gains)``
     gives the values a reset starts them from (absent ones start at 0). ``search`` lists the
     coordinates the tuner searches, in its order. ``rank`` orders the laws in reports.
+
+    ``attitude``, when set, is the law's own compiled attitude stage, for a law whose attitude
+    is not three Euler channels (the geometric SE(3) law works on the rotation itself)::
+
+        attitude(gains, states, c, filter_coefficients, filter_row, filters, state, reference,
+                 stage, errors, rates, surfaces, aux) -> status
+
+    It reads the ``layout.ATTITUDE_STAGE`` record ``stage`` (the position channels' ``u`` and
+    the measured Euler angles), fills its outputs (thrust, torques before the rotor limits,
+    desired attitude, saturations) and channels 3-5 of ``errors``, ``rates``, ``surfaces``
+    and ``aux``. Unset, the law flies ``attitude.per_channel_attitude``: allocation, command
+    filter and ``axis`` on roll, pitch and yaw.
     """
 
     name: str
@@ -65,6 +77,7 @@ class Law:
     initial_states: Callable[[dict], dict] = field(default=lambda gains: {})
     search: tuple[SearchRange, ...] = ()
     rank: int = 100
+    attitude: Callable | None = None
 
     @property
     def dtype(self) -> np.dtype:
@@ -146,6 +159,26 @@ def _advance_states(gains, dt_s, period_s, states, errors, rates, surfaces, aux,
 
     def implementation(gains, dt_s, period_s, states, errors, rates, surfaces, aux, frozen):
         advance(gains, dt_s, period_s, states, errors, rates, surfaces, aux, frozen)
+    return implementation
+
+
+def attitude_stage(gains, states, c, filter_coefficients, filter_row, filters, state, reference,
+                   stage, errors, rates, surfaces, aux):
+    """Run the attitude stage of the law owning ``gains``' records (compiled code only)."""
+    raise NotImplementedError('attitude_stage is resolved by numba when it compiles the update')
+
+
+@overload(attitude_stage)
+def _attitude_stage(gains, states, c, filter_coefficients, filter_row, filters, state,
+                    reference, stage, errors, rates, surfaces, aux):
+    from anfitsmc_ros.core.controllers.attitude import per_channel_attitude
+    own = _law_of(gains.dtype).attitude
+    run = per_channel_attitude if own is None else own
+
+    def implementation(gains, states, c, filter_coefficients, filter_row, filters, state,
+                       reference, stage, errors, rates, surfaces, aux):
+        return run(gains, states, c, filter_coefficients, filter_row, filters, state,
+                   reference, stage, errors, rates, surfaces, aux)
     return implementation
 
 

@@ -30,10 +30,11 @@ import numpy as np
 from anfitsmc_ros.core.controllers import laws, registry
 from anfitsmc_ros.core.controllers.allocation import allocate, limit_torques
 from anfitsmc_ros.core.controllers.command_filter import filter_step
-from anfitsmc_ros.core.controllers.layout import CHANNEL_STATES, CONSTANTS, COUNTERS
+from anfitsmc_ros.core.controllers.layout import (ATTITUDE_STAGE, CHANNEL_STATES, CONSTANTS,
+                                                  COUNTERS)
 from anfitsmc_ros.core.controllers.prediction import (OBSERVER_ROWS, delay_periods,
                                                       observe_bias, predict_state, remember)
-from anfitsmc_ros.core.controllers.registry import advance_states, channel_law
+from anfitsmc_ros.core.controllers.registry import advance_states, attitude_stage, channel_law
 from anfitsmc_ros.core.frames import (euler_of_quat, euler_rates_of_body_rates, quat_of_euler,
                                       wrap_angle)
 from anfitsmc_ros.core.internals import AT, INTERNALS_SIZE
@@ -80,69 +81,50 @@ def law_step(gains: np.ndarray, constants: np.ndarray, filter_coefficients: np.n
     if not math.isfinite(rx + ry + rz + rvx + rvy + rvz + rax + ray + raz
                          + yaw_d + dyaw_d + ddyaw_d):
         return REFERENCE_NONFINITE
-    roll, pitch, yaw = euler_of_quat(qw, qx, qy, qz)
-    droll, dpitch, dyaw = euler_rates_of_body_rates(roll, pitch, bp, bq, br)
     c = constants[0]
     # Scratch: the states as they will be if this update is accepted.
     new_states = states.copy()
     new_filters = filters.copy()
     tanh_s = np.zeros(6)
-    e0, e1, e2 = rx - px, ry - py, rz - pz
-    de0, de1, de2 = rvx - vx, rvy - vy, rvz - vz
-    ux, s0, tanh_s[0], status = channel_law(gains[0], states[0], e0, de0, rax, vx)
+    errors = np.empty(6)
+    rates = np.empty(6)
+    surfaces = np.empty(6)
+    errors[0], errors[1], errors[2] = rx - px, ry - py, rz - pz
+    rates[0], rates[1], rates[2] = vx, vy, vz
+    ux, surfaces[0], tanh_s[0], status = channel_law(gains[0], states[0], errors[0], rvx - vx,
+                                                     rax, vx)
     if status:
         return status
-    uy, s1, tanh_s[1], status = channel_law(gains[1], states[1], e1, de1, ray, vy)
+    uy, surfaces[1], tanh_s[1], status = channel_law(gains[1], states[1], errors[1], rvy - vy,
+                                                     ray, vy)
     if status:
         return status
-    uz, s2, tanh_s[2], status = channel_law(gains[2], states[2], e2, de2, raz, vz)
-    if status:
-        return status
-
-    # The tilt is realised an attitude-loop lag later; a spinning vehicle turns meanwhile.
-    heading = yaw + c.heading_lead_s * dyaw
-    thrust_n, roll_cmd, pitch_cmd, sat_thrust, sat_tilt = allocate(
-        ux, uy, uz, heading, c.mass_kg, c.gravity_mps2, c.thrust_min_n, c.thrust_max_n,
-        c.tilt_max_rad, c.vertical_floor_mps2)
-    if new_filters[0, 3] == 0.0:
-        # Bumpless engagement: the desired attitude starts where the vehicle is and moves to
-        # the allocation's command through the filter, so the first update does not put a
-        # step of up to tilt_max into the attitude errors.
-        new_filters[0, 0], new_filters[0, 1], new_filters[0, 2] = roll, droll, 0.0
-        new_filters[1, 0], new_filters[1, 1], new_filters[1, 2] = pitch, dpitch, 0.0
-        new_filters[0, 3] = new_filters[1, 3] = 1.0
-    move = filter_row >= 0
-    row = filter_row if move else 0
-    filter_step(new_filters[0], filter_coefficients[row], roll_cmd, move)
-    filter_step(new_filters[1], filter_coefficients[row], pitch_cmd, move)
-    roll_d, droll_d, ddroll_d = new_filters[0, 0], new_filters[0, 1], new_filters[0, 2]
-    pitch_d, dpitch_d, ddpitch_d = new_filters[1, 0], new_filters[1, 1], new_filters[1, 2]
-
-    e3, e4 = roll_d - roll, pitch_d - pitch
-    e5 = wrap_angle(yaw_d - yaw)
-    de3, de4, de5 = droll_d - droll, dpitch_d - dpitch, dyaw_d - dyaw
-    a3, s3, tanh_s[3], status = channel_law(gains[3], states[3], e3, de3, ddroll_d, droll)
-    if status:
-        return status
-    a4, s4, tanh_s[4], status = channel_law(gains[4], states[4], e4, de4, ddpitch_d, dpitch)
-    if status:
-        return status
-    a5, s5, tanh_s[5], status = channel_law(gains[5], states[5], e5, de5, ddyaw_d, dyaw)
+    uz, surfaces[2], tanh_s[2], status = channel_law(gains[2], states[2], errors[2], rvz - vz,
+                                                     raz, vz)
     if status:
         return status
 
-    # U = J (a - H qa qb): the model adds H qa qb, the law cancels it.
+    scratch = np.zeros(1, ATTITUDE_STAGE)
+    stage = scratch[0]
+    stage.ux, stage.uy, stage.uz = ux, uy, uz
+    stage.roll, stage.pitch, stage.yaw = euler_of_quat(qw, qx, qy, qz)
+    stage.roll_rate, stage.pitch_rate, stage.yaw_rate = euler_rates_of_body_rates(
+        stage.roll, stage.pitch, bp, bq, br)
+    status = attitude_stage(gains, states, c, filter_coefficients, filter_row, new_filters,
+                            state, reference, stage, errors, rates, surfaces, tanh_s)
+    if status:
+        return status
+    thrust_n = stage.thrust_n
+    sat_thrust, sat_tilt = stage.thrust_saturated, stage.tilt_saturated
+    roll_d, pitch_d = stage.roll_d, stage.pitch_d
     roll_t, pitch_t, yaw_t, sat_roll, sat_pitch, sat_yaw = limit_torques(
-        thrust_n,
-        c.scale_roll * (a3 - c.gyro_roll * dpitch * dyaw),
-        c.scale_pitch * (a4 - c.gyro_pitch * droll * dyaw),
-        c.scale_yaw * (a5 - c.gyro_yaw * droll * dpitch),
-        c.thrust_coeff_n_s2, c.arm_length_m, c.torque_coeff_nm_s2, c.rotor_azimuth_rad,
-        c.w2_min, c.w2_max)
+        thrust_n, stage.roll_nm, stage.pitch_nm, stage.yaw_nm, c.thrust_coeff_n_s2,
+        c.arm_length_m, c.torque_coeff_nm_s2, c.rotor_azimuth_rad, c.w2_min, c.w2_max)
 
     # Every output and surface finite, else nothing is integrated (a refusal).
-    if not math.isfinite(thrust_n + roll_t + pitch_t + yaw_t + ux + uy + uz + s0 + s1 + s2
-                         + s3 + s4 + s5 + roll_d + pitch_d + droll_d + dpitch_d):
+    if not math.isfinite(thrust_n + roll_t + pitch_t + yaw_t + ux + uy + uz + surfaces[0]
+                         + surfaces[1] + surfaces[2] + surfaces[3] + surfaces[4] + surfaces[5]
+                         + roll_d + pitch_d + stage.roll_rate_d + stage.pitch_rate_d):
         return LAW_NONFINITE
     horizontal_frozen = sat_thrust or sat_tilt
     # Per channel, z holds on the thrust only: with the tilt clamped the allocation still
@@ -151,13 +133,6 @@ def law_step(gains: np.ndarray, constants: np.ndarray, filter_coefficients: np.n
     frozen = np.empty(6, np.bool_)
     frozen[0], frozen[1], frozen[2] = horizontal_frozen, horizontal_frozen, vertical_frozen
     frozen[3], frozen[4], frozen[5] = sat_roll, sat_pitch, sat_yaw
-    errors = np.empty(6)
-    errors[0], errors[1], errors[2], errors[3], errors[4], errors[5] = e0, e1, e2, e3, e4, e5
-    rates = np.empty(6)
-    rates[0], rates[1], rates[2], rates[3], rates[4], rates[5] = vx, vy, vz, droll, dpitch, dyaw
-    surfaces = np.empty(6)
-    surfaces[0], surfaces[1], surfaces[2] = s0, s1, s2
-    surfaces[3], surfaces[4], surfaces[5] = s3, s4, s5
     advance_states(gains, dt_s, c.period_s, new_states, errors, rates, surfaces, tanh_s,
                    frozen)
     # The outputs were checked before the integration; the integrated states are checked
@@ -183,9 +158,9 @@ def law_step(gains: np.ndarray, constants: np.ndarray, filter_coefficients: np.n
         out_row[AT.velocity_desired_mps + j] = reference[3 + j]
         out_row[AT.position_m + j] = state[j]
     out_row[AT.euler_desired_rad], out_row[AT.euler_desired_rad + 1] = roll_d, pitch_d
-    out_row[AT.euler_desired_rad + 2] = yaw_d
-    out_row[AT.euler_rad], out_row[AT.euler_rad + 1], out_row[AT.euler_rad + 2] = \
-        roll, pitch, yaw
+    out_row[AT.euler_desired_rad + 2] = stage.yaw_d
+    out_row[AT.euler_rad], out_row[AT.euler_rad + 1] = stage.roll, stage.pitch
+    out_row[AT.euler_rad + 2] = stage.yaw
     out_row[AT.virtual_accel_mps2], out_row[AT.virtual_accel_mps2 + 1] = ux, uy
     out_row[AT.virtual_accel_mps2 + 2] = uz
     for j in range(6):
@@ -199,7 +174,8 @@ def law_step(gains: np.ndarray, constants: np.ndarray, filter_coefficients: np.n
     out_row[AT.saturated + 4] = 1.0 if sat_yaw else 0.0
     out_row[AT.inputs], out_row[AT.inputs + 1] = thrust_n, roll_t
     out_row[AT.inputs + 2], out_row[AT.inputs + 3] = pitch_t, yaw_t
-    out_quat[0], out_quat[1], out_quat[2], out_quat[3] = quat_of_euler(roll_d, pitch_d, yaw_d)
+    out_quat[0], out_quat[1], out_quat[2], out_quat[3] = quat_of_euler(roll_d, pitch_d,
+                                                                       stage.yaw_d)
     if commit:
         states[:] = new_states
         filters[:, :] = new_filters
