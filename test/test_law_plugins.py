@@ -114,5 +114,5 @@ def test_two_laws_with_one_gain_record_are_refused(toy):
 
 def test_the_gains_table_in_the_docs_is_the_registry_s():
     text = (DOCS / 'CONTROLLERS.md').read_text(encoding='utf-8')
-    assert registry.names() == ('anfitsmc', 'tsmc', 'ftsmc', 'pid')
+    assert registry.names() == ('anfitsmc', 'tsmc', 'ftsmc', 'pid', 'se3')
     assert registry.gains_table() in text

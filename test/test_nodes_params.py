@@ -117,6 +117,16 @@ def test_bad_param_file_exits_2_naming_the_parameter(capsys, tmp_path, text, nam
         assert part in line, line
 
 
+def test_the_geometric_law_is_a_controller_type_of_the_node(capsys):
+    code, seen = start_up('controller', '-p', 'controller_type:=se3')
+    assert code == 0, capsys.readouterr().err
+    assert seen['controller_type'] == 'se3'
+    assert list(seen['se3.k_error']) == load_gains()['se3']['k_error']
+    code, _ = start_up('controller', '-p', 'controller_type:=se3', '-p', 'se3.k_rate:=[1.0]')
+    assert code == EXIT_BAD_PARAMETER
+    assert 'se3.k_rate' in refusal(capsys)
+
+
 def test_integers_for_doubles_are_taken_when_exact(capsys, tmp_path):
     exact = _file(tmp_path, '/**/controller:\n  ros__parameters:\n    anfitsmc:\n'
                   '      h: [5, 5, 5, 112, 112, 112]\n')

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 #: The table's fixed columns; the varied quantities come between ``sample`` and ``success``.
 OUTCOME_COLUMNS = (
-    'controller',                       # anfitsmc, tsmc, ftsmc or pid
+    'controller',                       # a registered law: anfitsmc, tsmc, ftsmc, pid, se3
     'sample',                           # the sample id, 0 .. samples - 1
     'success',                          # the campaign's success rule held
     'diverged',                         # the batch simulator stopped the flight

@@ -17,7 +17,7 @@
 # with the gain rules (core/controllers/gains.py, validate_gains): a candidate breaking one is
 # not flown and costs more than any flown candidate can.
 #
-# The allocation section is shared by the four laws in one controller file, so nothing in it
+# The allocation section is shared by every law in one controller file, so nothing in it
 # is searched: each law is tuned (and shipped) with the same allocation, the start file's.
 sigma0: 2.0
 cost:

@@ -14,6 +14,8 @@ mutates in place: the ``layout.CHANNEL_STATES`` records, the two filters (2, 4: 
 the ``layout.COUNTERS`` record, ``history`` (rows, 4: a ring of the last inputs sent) and
 ``observer`` (OBSERVER_ROWS, 6), which ``prediction`` flies the odometry forward with when
 ``odometry_delay_s`` > 0. numba compiles the update once per law, for its gain record.
+The position channels run the law's ``axis``; the attitude stage is the law's own
+(``registry.Law.attitude``) or the shared per-channel one (``attitude.per_channel_attitude``).
 ``state`` (13) is position, velocity (world, as odometry carries it), quaternion wxyz, body
 rates; ``reference`` (12) is position, velocity, acceleration, yaw, yaw rate, yaw acceleration;
 ``step_s`` the time since the last update (the period for a first update). It writes the

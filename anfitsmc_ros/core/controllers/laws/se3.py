@@ -148,7 +148,7 @@ def se3_attitude(gains: np.ndarray, states: np.ndarray, c, filter_coefficients: 
 
 @kernel
 def _quat_of_rotation(rotation: np.ndarray) -> tuple[float, float, float, float]:
-    """The unit quaternion (w, x, y, z) of a rotation matrix (the largest-pivot branch)."""
+    """Return the unit quaternion (w, x, y, z) of a rotation matrix (largest-pivot branch)."""
     trace = rotation[0, 0] + rotation[1, 1] + rotation[2, 2]
     if trace > 0.0:
         s = 2.0 * math.sqrt(1.0 + trace)
