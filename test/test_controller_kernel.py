@@ -134,9 +134,11 @@ def test_a_refusal_leaves_every_state_array_and_the_output_unchanged(name, what,
     for k in range(5):
         assert call(ctrl, k * DT_S, good_x, good_r, DT_S)[0] == kernel_step.OK
     before = _law_arrays(ctrl)
-    # states that can change
-    assert any(_changed(before[name]) for name in ('states', 'filters', 'counters', 'history',
-                                                   'observer'))
+    # states that can change; a law with no states and its own attitude stage (no command
+    # filter) keeps nothing between updates unless it predicts.
+    keeps_nothing = not ctrl.law.states and ctrl.law.attitude is not None and delay_s == 0.0
+    assert keeps_nothing or any(_changed(before[name]) for name in (
+        'states', 'filters', 'counters', 'history', 'observer'))
     row, quat = np.full(INTERNALS_SIZE, 7.0), np.full(4, 7.0)
     status = kernel_step.controller_step(*ctrl.kernel_args(), 5 * DT_S,
                                          good_x if x is None else x,
