@@ -439,7 +439,8 @@ def test_a_numeric_success_start_is_used(tmp_path):
 
 def test_progress_bar_goes_to_stderr(smoke_runs):
     result = smoke_runs['dask'][1]
-    assert '24/24 flights' in result.stderr
+    flights = len(CONTROLLER_TYPES) * load_campaign(SMOKE).samples     # every law, every sample
+    assert f'{flights}/{flights} flights' in result.stderr
     assert 'ETA' not in result.stdout
 
 

@@ -18,7 +18,7 @@ from numpy.testing import assert_allclose
 from anfitsmc_ros.core.batch import run_closed_loop
 from anfitsmc_ros.core.config import config_dir
 from anfitsmc_ros.core.controllers import (CONTROLLER_TYPES, GainError, load_gains,
-                                           make_controller, validate_gains)
+                                           make_controller, registry, validate_gains)
 from anfitsmc_ros.core.frames import euler_to_quat
 from anfitsmc_ros.core.scenario import load_scenario
 from anfitsmc_ros.core.types import ReferenceSample, VehicleState
@@ -46,7 +46,19 @@ def _desired_tilt(law: str, lead_s: float, yaw_rad: float, yaw_rate_radps: float
     return np.asarray(command.internals['euler_desired_rad'])[:2]
 
 
-@pytest.mark.parametrize('law', CONTROLLER_TYPES)
+#: The laws that fly the shared attitude stage, where the lead acts (SE(3) builds its desired
+#: attitude from the reference's yaw and has no lead).
+LEAD_LAWS = [law for law in CONTROLLER_TYPES if registry.get(law).attitude is None]
+
+
+def test_the_lead_acts_on_the_laws_of_the_shared_stage_only():
+    assert LEAD_LAWS == ['anfitsmc', 'tsmc', 'ftsmc', 'pid']
+    yaw, rate = 0.3, 20.0
+    led, unled = _desired_tilt('se3', 0.03, yaw, rate), _desired_tilt('se3', 0.0, yaw, rate)
+    assert np.array_equal(led, unled)
+
+
+@pytest.mark.parametrize('law', LEAD_LAWS)
 def test_the_lead_commands_the_tilt_of_the_heading_ahead(law):
     # Level, so the Euler yaw rate is the body rate r: the allocation must see psi + tau r.
     # The horizontal laws do not read the yaw, so the vehicle turned by tau r and given no lead
@@ -87,7 +99,9 @@ def test_a_stuck_motor_spins_the_vehicle_and_the_lead_keeps_it():
 def test_no_shipped_law_diverges_on_a_family_scenario(name):
     scenario = load_scenario(SCENARIOS / f'{name}.yaml')
     lost = [law for law in CONTROLLER_TYPES if run_closed_loop(scenario, law)[1]]
-    assert lost == []
+    # The geometric law's one rotation error loses the spinning vehicle of a stuck motor
+    # (docs/RESULTS.md, the stuck-motor campaigns: it keeps 0 of 200); the others keep it.
+    assert lost == (['se3'] if name == 'stuck_motor' else [])
 
 
 @pytest.mark.parametrize('value', [-0.01, 0.11, math.nan])

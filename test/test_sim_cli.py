@@ -156,7 +156,7 @@ def test_cli_json_for_all_controllers_on_the_paper_scenario():
     result = _sim('--scenario', str(SCENARIOS / 'paper.yaml'), '--controller', 'all', '--json')
     assert result.returncode == 0, result.stderr
     data = json.loads(result.stdout)
-    assert list(data) == ['anfitsmc', 'tsmc', 'ftsmc', 'pid']
+    assert list(data) == ['anfitsmc', 'tsmc', 'ftsmc', 'pid', 'se3']
     for name, entry in data.items():
         assert set(entry) == {'diverged', 'phases'}
         assert entry['diverged'] is False, name
@@ -208,4 +208,4 @@ def test_cli_reports_divergence_for_a_huge_finite_initial_state(tmp_path):
     result = _sim('--scenario', str(path), '--controller', 'all', '--json')
     assert result.returncode == 0, result.stderr
     assert {name: entry['diverged'] for name, entry in json.loads(result.stdout).items()} == \
-        {'anfitsmc': True, 'tsmc': True, 'ftsmc': True, 'pid': True}
+        {'anfitsmc': True, 'tsmc': True, 'ftsmc': True, 'pid': True, 'se3': True}
