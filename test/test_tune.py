@@ -79,7 +79,7 @@ def tuned(tmp_path_factory) -> Path:
 
 def test_the_search_space_covers_every_law_with_the_robust_options():
     space = tune.load_space()
-    assert set(space.laws) == {'anfitsmc', 'tsmc', 'ftsmc', 'pid'}
+    assert set(space.laws) == {'anfitsmc', 'tsmc', 'ftsmc', 'pid', 'se3'}
     names = {p.name for p in space.laws['anfitsmc']}
     assert {'eta_attitude', 'sigma_leakage', 'adaptation_deadzone'} <= names
     # One controller file serves the four laws: none may tune the allocation they share.
