@@ -4,15 +4,17 @@
 
 Allocation of the position stage's acceleration to thrust and desired roll/pitch, the command
 filter, the law's per-channel kernel on roll, pitch and yaw (Euler angles), and the torque
-assembly U = J (a - H qa qb) (docs/CONTROL_LAW.md#allocation).
+assembly U = J (a - H qa qb) (docs/CONTROL_LAW.md#allocation); and :func:`attitude_stage`,
+which numba resolves to the law's own stage or this one when it compiles the update.
 """
 from __future__ import annotations
 
 import numpy as np
+from numba.extending import overload
 
 from anfitsmc_ros.core.controllers.allocation import allocate
 from anfitsmc_ros.core.controllers.command_filter import filter_step
-from anfitsmc_ros.core.controllers.registry import channel_law
+from anfitsmc_ros.core.controllers.registry import channel_law, law_of_record
 from anfitsmc_ros.core.frames import wrap_angle
 from anfitsmc_ros.core.jit import kernel
 
@@ -74,3 +76,22 @@ def per_channel_attitude(gains: np.ndarray, states: np.ndarray, c, filter_coeffi
     stage.roll_rate_d, stage.pitch_rate_d = droll_d, dpitch_d
     stage.thrust_saturated, stage.tilt_saturated = sat_thrust, sat_tilt
     return 0
+
+
+def attitude_stage(gains, states, c, filter_coefficients, filter_row, filters, state, reference,
+                   stage, errors, rates, surfaces, aux):
+    """Run the attitude stage of the law owning ``gains``' records (compiled code only)."""
+    raise NotImplementedError('attitude_stage is resolved by numba when it compiles the update')
+
+
+@overload(attitude_stage)
+def _attitude_stage(gains, states, c, filter_coefficients, filter_row, filters, state,
+                    reference, stage, errors, rates, surfaces, aux):
+    own = law_of_record(gains.dtype).attitude
+    run = per_channel_attitude if own is None else own
+
+    def implementation(gains, states, c, filter_coefficients, filter_row, filters, state,
+                       reference, stage, errors, rates, surfaces, aux):
+        return run(gains, states, c, filter_coefficients, filter_row, filters, state,
+                   reference, stage, errors, rates, surfaces, aux)
+    return implementation

@@ -127,7 +127,8 @@ def get(name: str) -> Law:
     return _LAWS[name]
 
 
-def _law_of(record_type) -> Law:
+def law_of_record(record_type) -> Law:
+    """Return the law whose gain record has numba type ``record_type`` (for overloads)."""
     law = _BY_RECORD.get(record_type)
     if law is None:
         raise TypeError(f'no registered law has the gain record {record_type}')
@@ -146,7 +147,7 @@ def advance_states(gains, dt_s, period_s, states, errors, rates, surfaces, aux, 
 
 @overload(channel_law)
 def _channel_law(gains, states, e, de, dd_ref, rate):
-    axis = _law_of(gains).axis
+    axis = law_of_record(gains).axis
 
     def implementation(gains, states, e, de, dd_ref, rate):
         return axis(gains, states, e, de, dd_ref, rate)
@@ -155,30 +156,10 @@ def _channel_law(gains, states, e, de, dd_ref, rate):
 
 @overload(advance_states)
 def _advance_states(gains, dt_s, period_s, states, errors, rates, surfaces, aux, frozen):
-    advance = _law_of(gains.dtype).advance
+    advance = law_of_record(gains.dtype).advance
 
     def implementation(gains, dt_s, period_s, states, errors, rates, surfaces, aux, frozen):
         advance(gains, dt_s, period_s, states, errors, rates, surfaces, aux, frozen)
-    return implementation
-
-
-def attitude_stage(gains, states, c, filter_coefficients, filter_row, filters, state, reference,
-                   stage, errors, rates, surfaces, aux):
-    """Run the attitude stage of the law owning ``gains``' records (compiled code only)."""
-    raise NotImplementedError('attitude_stage is resolved by numba when it compiles the update')
-
-
-@overload(attitude_stage)
-def _attitude_stage(gains, states, c, filter_coefficients, filter_row, filters, state,
-                    reference, stage, errors, rates, surfaces, aux):
-    from anfitsmc_ros.core.controllers.attitude import per_channel_attitude
-    own = _law_of(gains.dtype).attitude
-    run = per_channel_attitude if own is None else own
-
-    def implementation(gains, states, c, filter_coefficients, filter_row, filters, state,
-                       reference, stage, errors, rates, surfaces, aux):
-        return run(gains, states, c, filter_coefficients, filter_row, filters, state,
-                   reference, stage, errors, rates, surfaces, aux)
     return implementation
 
 

@@ -36,7 +36,8 @@ from anfitsmc_ros.core.controllers.layout import (ATTITUDE_STAGE, CHANNEL_STATES
                                                   COUNTERS)
 from anfitsmc_ros.core.controllers.prediction import (OBSERVER_ROWS, delay_periods,
                                                       observe_bias, predict_state, remember)
-from anfitsmc_ros.core.controllers.registry import advance_states, attitude_stage, channel_law
+from anfitsmc_ros.core.controllers.attitude import attitude_stage
+from anfitsmc_ros.core.controllers.registry import advance_states, channel_law
 from anfitsmc_ros.core.frames import (euler_of_quat, euler_rates_of_body_rates, quat_of_euler,
                                       wrap_angle)
 from anfitsmc_ros.core.internals import AT, INTERNALS_SIZE
