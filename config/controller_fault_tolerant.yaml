@@ -16,7 +16,7 @@
 # Rules (checked at load, at start-up and on `ros2 param set`): anfitsmc.gain_rules().
 /**/controller:
   ros__parameters:
-    controller_type: anfitsmc          # anfitsmc | tsmc | ftsmc | pid
+    controller_type: anfitsmc          # anfitsmc | tsmc | ftsmc | pid | se3
     # No control_rate_hz: a simulated flight runs at its scenario's rate (sim and fly refuse a
     # gains file asking for another); the controller node's own default is 250 Hz.
 
@@ -67,6 +67,15 @@
       kp: [22.4, 22.4, 22.4, 1920.0, 1920.0, 480.0]   # 1/s^2
       ki: [0.5, 0.5, 0.5, 0.0, 0.0, 0.0]              # 1/s^3
       kd: [5.6, 5.6, 5.6, 10.0, 10.0, 5.0]              # 1/s
+
+    # Geometric SE(3) (docs/CONTROL_LAW.md#baselines): tuned by the same run's method and budget
+    # (--controller se3, start point the se3 section of config/controller_table2.yaml).
+    # Training cost 0.2586 (0 lost of 32, blind); held-out cost 5.3798 (5 lost of 64, told).
+    se3:
+      k_error: [26.12494692573289, 26.12494692573289, 26.12494692573289, 462.9684608373444,
+        462.9684608373444, 44.23624975051286]
+      k_rate: [8.410333330032616, 8.410333330032616, 8.410333330032616, 43.25168662815133,
+        43.25168662815133, 29.905219160104927]
 
     # Shared by every law (docs/CONTROL_LAW.md#allocation). Thrust and torque limits come from
     # the motor limits in config/vehicle.yaml: torques are limited to what the rotors can add to

@@ -63,6 +63,18 @@ class Law:
     ``states`` names the CHANNEL_STATES fields the law integrates; ``initial_states(gains)``
     gives the values a reset starts them from (absent ones start at 0). ``search`` lists the
     coordinates the tuner searches, in its order. ``rank`` orders the laws in reports.
+
+    ``attitude``, when set, is the law's own compiled attitude stage, for a law whose attitude
+    is not three Euler channels (the geometric SE(3) law works on the rotation itself)::
+
+        attitude(gains, states, c, filter_coefficients, filter_row, filters, state, reference,
+                 stage, errors, rates, surfaces, aux) -> status
+
+    It reads the ``layout.ATTITUDE_STAGE`` record ``stage`` (the position channels' ``u`` and
+    the measured Euler angles), fills its outputs (thrust, torques before the rotor limits,
+    desired attitude, saturations) and channels 3-5 of ``errors``, ``rates``, ``surfaces``
+    and ``aux``. Unset, the law flies ``attitude.per_channel_attitude``: allocation, command
+    filter and ``axis`` on roll, pitch and yaw.
     """
 
     name: str
@@ -77,6 +89,7 @@ class Law:
     initial_states: Callable[[dict], dict] = field(default=lambda gains: {})
     search: tuple[SearchRange, ...] = ()
     rank: int = 100
+    attitude: Callable | None = None
 
     @property
     def dtype(self) -> np.dtype:
@@ -126,7 +139,8 @@ def get(name: str) -> Law:
     return _LAWS[name]
 
 
-def _law_of(record_type) -> Law:
+def law_of_record(record_type) -> Law:
+    """Return the law whose gain record has numba type ``record_type`` (for overloads)."""
     law = _BY_RECORD.get(record_type)
     if law is None:
         raise TypeError(f'no registered law has the gain record {record_type}')
@@ -145,7 +159,7 @@ def advance_states(gains, dt_s, period_s, states, errors, rates, surfaces, aux, 
 
 @overload(channel_law)
 def _channel_law(gains, states, e, de, dd_ref, rate):
-    axis = _law_of(gains).axis
+    axis = law_of_record(gains).axis
 
     def implementation(gains, states, e, de, dd_ref, rate):
         return axis(gains, states, e, de, dd_ref, rate)
@@ -154,7 +168,7 @@ def _channel_law(gains, states, e, de, dd_ref, rate):
 
 @overload(advance_states)
 def _advance_states(gains, dt_s, period_s, states, errors, rates, surfaces, aux, frozen):
-    advance = _law_of(gains.dtype).advance
+    advance = law_of_record(gains.dtype).advance
 
     def implementation(gains, dt_s, period_s, states, errors, rates, surfaces, aux, frozen):
         advance(gains, dt_s, period_s, states, errors, rates, surfaces, aux, frozen)
