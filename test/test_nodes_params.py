@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 
 from anfitsmc_ros.core.config import flatten, node_name_matches
 from anfitsmc_ros.core.controllers import load_gains
-from anfitsmc_ros.nodes import EXIT_BAD_PARAMETER, run_node
+from anfitsmc_ros.nodes import EXIT_BAD_PARAMETER, MIDDLEWARE_LOGGERS, quiet_middleware, run_node
 from anfitsmc_ros.nodes.controller import ControllerNode
 from anfitsmc_ros.nodes.params import parse_value
 from anfitsmc_ros.nodes.plant_sim import PlantSimNode
@@ -245,3 +245,28 @@ def test_real_executables_exit_2_with_one_line(ros_env, tmp_path, node, params, 
     assert [line for line in text.splitlines() if line.strip()] == [
         line for line in text.splitlines() if line.startswith(f'{node}: invalid parameter: ')]
     assert named in text
+
+
+@pytest.mark.parametrize('argv, quieted, opens_section', [
+    (['node', '--ros-args', '--log-level', 'debug'], set(MIDDLEWARE_LOGGERS), False),
+    # The section closed by '--': the added rules need a section of their own.
+    (['node', '--ros-args', '--log-level', 'DEBUG', '--', 'tail'], set(MIDDLEWARE_LOGGERS),
+     True),
+    # A middleware logger the user names keeps the user's level.
+    (['node', '--ros-args', '--log-level', 'debug', '--log-level', 'rcl:=debug'],
+     set(MIDDLEWARE_LOGGERS) - {'rcl'}, False),
+    (['node', '--ros-args', '-p', 'log_level:=debug'], set(), False),
+    (['node', '--ros-args', '--log-level', 'info'], set(), False),
+    # Only a --log-level inside --ros-args is rcl's.
+    (['node', '--log-level', 'debug'], set(), False),
+])
+def test_debug_keeps_the_middleware_loggers_at_info_unless_named(argv, quieted, opens_section):
+    out = quiet_middleware(argv)
+    assert out[:len(argv)] == argv
+    extra = out[len(argv):]
+    if opens_section:
+        assert extra[0] == '--ros-args'
+        extra = extra[1:]
+    added = {extra[i + 1].partition(':=')[0] for i in range(0, len(extra), 2)
+             if extra[i] == '--log-level' and extra[i + 1].endswith(':=info')}
+    assert added == quieted and len(extra) == 2 * len(quieted)

@@ -9,6 +9,7 @@ import sys
 from typing import TYPE_CHECKING, Any, Callable
 
 from anfitsmc_ros.core.config import ConfigError
+from anfitsmc_ros.nodes.ros_args import ros_arguments
 
 if TYPE_CHECKING:
     from anfitsmc_ros.core.vehicle import VehicleParams
@@ -129,27 +130,17 @@ def quiet_middleware(argv: list[str]) -> list[str]:
     Only when ``--ros-args`` sets the default level below info (``--log-level debug``) and
     that logger is not given a level of its own.
     """
-    inside, below_info, named = False, False, set()
-    tokens = iter(argv)
-    for token in tokens:
-        if token == '--ros-args':
-            inside = True
-        elif token == '--':
-            inside = False
-        elif inside and token == '--log-level':
-            rule = next(tokens, '')
-            logger, _, level = rule.rpartition(':=')
-            if logger:
-                named.add(logger)
-            elif level.lower() in _BELOW_INFO:
-                below_info = True
+    ros_args = ros_arguments(argv)
+    rules = [rule.rpartition(':=') for rule in ros_args.log_levels]
+    named = {logger for logger, _, _ in rules if logger}
+    below_info = any(not logger and level.lower() in _BELOW_INFO for logger, _, level in rules)
     if not below_info:
         return list(argv)
     extra = []
     for logger in MIDDLEWARE_LOGGERS:
         if logger not in named:
             extra += ['--log-level', f'{logger}:=info']
-    return [*argv, *([] if inside else ['--ros-args']), *extra]
+    return [*argv, *([] if ros_args.ends_inside else ['--ros-args']), *extra]
 
 
 def run_node(name: str, make_node: Callable[[], Any],

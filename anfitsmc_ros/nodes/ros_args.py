@@ -35,6 +35,10 @@ class RosArguments:
     overrides: list[tuple[str, str, str]] = field(default_factory=list)
     #: ``-r __ns:=...``, '' when not given.
     namespace: str = ''
+    #: ``--log-level`` rules (``debug``, ``rcl:=info``), in order.
+    log_levels: list[str] = field(default_factory=list)
+    #: Whether the command line ends inside a ``--ros-args`` section (more may be appended).
+    ends_inside: bool = False
 
 
 # ros2 options that take one argument (so that argument is not read as an option).
@@ -66,6 +70,9 @@ def ros_arguments(argv: list[str] | None = None) -> RosArguments:
             argument = next(tokens, '')
             if token in ('-r', '--remap') and argument.startswith('__ns:='):
                 out.namespace = argument.partition(':=')[2]
+            elif token == '--log-level':
+                out.log_levels.append(argument)
+    out.ends_inside = inside
     return out
 
 
