@@ -68,14 +68,11 @@
       ki: [0.5, 0.5, 0.5, 0.0, 0.0, 0.0]              # 1/s^3
       kd: [5.6, 5.6, 5.6, 10.0, 10.0, 5.0]              # 1/s
 
-    # Geometric SE(3) (docs/CONTROL_LAW.md#baselines): tuned by the same run's method and budget
-    # (--controller se3, start point the se3 section of config/controller_table2.yaml).
-    # Training cost 0.2586 (0 lost of 32, blind); held-out cost 5.3798 (5 lost of 64, told).
+    # Geometric SE(3) (docs/CONTROL_LAW.md#baselines), the start point of its tuning: chosen,
+    # not tuned; critically damped, position at 3 rad/s, roll/pitch at 20 rad/s, yaw at 10 rad/s.
     se3:
-      k_error: [26.12494692573289, 26.12494692573289, 26.12494692573289, 462.9684608373444,
-        462.9684608373444, 44.23624975051286]
-      k_rate: [8.410333330032616, 8.410333330032616, 8.410333330032616, 43.25168662815133,
-        43.25168662815133, 29.905219160104927]
+      k_error: [9.0, 9.0, 9.0, 400.0, 400.0, 100.0]     # kx/m (1/s^2); kR/J (1/s^2)
+      k_rate: [6.0, 6.0, 6.0, 40.0, 40.0, 20.0]         # kv/m (1/s); kOmega/J (1/s)
 
     # Shared by every law (docs/CONTROL_LAW.md#allocation). Thrust and torque limits come from
     # the motor limits in config/vehicle.yaml: torques are limited to what the rotors can add to

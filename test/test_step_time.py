@@ -21,7 +21,7 @@ from numpy.testing import assert_allclose
 
 from anfitsmc_ros.core.batch import run_closed_loop
 from anfitsmc_ros.core.config import config_dir, load_yaml
-from anfitsmc_ros.core.controllers import CONTROLLER_TYPES, load_gains, make_controller
+from anfitsmc_ros.core.controllers import CONTROLLER_TYPES, load_gains, make_controller, registry
 from anfitsmc_ros.core.controllers.base import MAX_STEP_PERIODS, InputRefused
 from anfitsmc_ros.core.frames import euler_rates_from_body_rates, quat_to_euler, wrap_angle
 from anfitsmc_ros.core.scenario import scenario_from_dict
@@ -248,9 +248,12 @@ def test_a_gap_beyond_the_cap_is_answered_with_the_states_held(name):
     copy_ctrl = copy.deepcopy(ctrl)
     copy_ctrl._step_s, copy_ctrl._filter_step_s = 0.0, 0.0
     assert np.array_equal(copy_ctrl._update(1.0, state, reference).inputs(), command.inputs())
-    # Up to the cap the gap is integrated.
+    # Up to the cap the gap is answered, not held; the shared attitude stage then steps its
+    # command filters (a law with its own stage, SE(3), has no filter to step).
     ctrl.update(1.0, state, reference, cap_s)
-    assert ctrl.steps_held == 1 and spy._states()['filters'] != held['filters']
+    assert ctrl.steps_held == 1
+    if registry.get(name).attitude is None:
+        assert spy._states()['filters'] != held['filters']
 
 
 def test_a_nominal_step_given_is_the_fixed_step_flight_and_a_bad_step_is_refused():
