@@ -49,6 +49,10 @@ def main(port: int, altitude_m: float) -> dict:
                 heading_flying=vehicle.heading)
     vehicle.mode = VehicleMode('LAND')
     wait_for(lambda: not vehicle.armed, 'the disarm after LAND')
+    # The heartbeat that says disarmed can come before the next position message: wait for the
+    # position to say the vehicle is on the ground instead of reading one sent while landing.
+    wait_for(lambda: abs(vehicle.location.global_relative_frame.alt) < 0.1,
+             'the ground altitude after the disarm')
     seen.update(landed_alt_m=vehicle.location.global_relative_frame.alt,
                 mode=vehicle.mode.name, armed=vehicle.armed)
     vehicle.close()
