@@ -107,6 +107,9 @@ def law_step(gains: np.ndarray, constants: np.ndarray, filter_coefficients: np.n
     if status:
         return status
 
+    # ``stage`` points into ``scratch`` and holds no reference to it: numba frees an array after
+    # the array's own last use, so ``scratch`` is named again below, after the last use of
+    # ``stage`` (else every write to the record lands in freed memory).
     scratch = np.zeros(1, ATTITUDE_STAGE)
     stage = scratch[0]
     stage.ux, stage.uy, stage.uz = ux, uy, uz
@@ -177,8 +180,8 @@ def law_step(gains: np.ndarray, constants: np.ndarray, filter_coefficients: np.n
     out_row[AT.saturated + 4] = 1.0 if sat_yaw else 0.0
     out_row[AT.inputs], out_row[AT.inputs + 1] = thrust_n, roll_t
     out_row[AT.inputs + 2], out_row[AT.inputs + 3] = pitch_t, yaw_t
-    out_quat[0], out_quat[1], out_quat[2], out_quat[3] = euler_to_quat_kernel(roll_d, pitch_d,
-                                                                              stage.yaw_d)
+    out_quat[0], out_quat[1], out_quat[2], out_quat[3] = euler_to_quat_kernel(
+        roll_d, pitch_d, scratch[0].yaw_d)
     if commit:
         states[:] = new_states
         filters[:, :] = new_filters
