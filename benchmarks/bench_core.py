@@ -32,6 +32,7 @@ from anfitsmc_ros.core.plant import make_plant  # noqa: E402
 from anfitsmc_ros.core.reference import PiecewiseTrajectory, trajectory_knots  # noqa: E402
 from anfitsmc_ros.core.scenario import load_scenario  # noqa: E402
 from anfitsmc_ros.core.timebase import ns_to_s  # noqa: E402
+from anfitsmc_ros.core.types import REFERENCE_RECORD, STATE_RECORD, fill_record  # noqa: E402
 from anfitsmc_ros.core.vehicle import load_vehicle  # noqa: E402
 
 
@@ -57,7 +58,7 @@ def _kernel_loop(controller_args, times_s, states, references, step_s, rows, qua
     """Call the controller kernel on every recorded step from compiled code; count refusals."""
     refused = 0
     for k in range(times_s.shape[0]):
-        status = controller_step(*controller_args, times_s[k], states[k], references[k], step_s,
+        status = controller_step(controller_args, times_s[k], states[k], references[k], step_s,
                                  rows[k], quats[k])
         refused += status != 0
     return refused
@@ -66,12 +67,11 @@ def _kernel_loop(controller_args, times_s, states, references, step_s, rows, qua
 def _kernel_alone(name, scenario, vehicle, gains, steps, repeats):
     """Median time (us) of one controller_step called from a compiled loop."""
     times_s = np.array([t_s for t_s, _, _, _ in steps])
-    states = np.array([np.concatenate((s.position_m, s.velocity_mps, s.quaternion_wxyz,
-                                       s.body_rates_radps)) for _, s, _, _ in steps])
-    references = np.array([np.concatenate((r.position_m, r.velocity_mps, r.acceleration_mps2,
-                                           (r.yaw_rad, r.yaw_rate_radps,
-                                            r.yaw_acceleration_radps2)))
-                           for _, _, r, _ in steps])
+    states = np.zeros(len(steps), STATE_RECORD)
+    references = np.zeros(len(steps), REFERENCE_RECORD)
+    for k, (_, state, reference, _) in enumerate(steps):
+        fill_record(states[k], state)
+        fill_record(references[k], reference)
     rows, quats = np.zeros((len(steps), INTERNALS_SIZE)), np.zeros((len(steps), 4))
     per_call_us = []
     for _ in range(repeats):

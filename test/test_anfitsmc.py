@@ -228,7 +228,7 @@ def test_torque_limits_are_what_the_rotors_can_add_to_the_thrust():
     for _ in range(300):
         thrust = rng.uniform(0.5, 59.0)
         demand = rng.normal(0.0, [2.0, 2.0, 0.6])
-        roll, pitch, yaw, *flags = limit_torques(thrust, *demand, *rotor, low, high)
+        roll, pitch, yaw, *flags = limit_torques(thrust, tuple(demand), rotor, (low, high))
         w2 = np.array(unmix([thrust, roll, pitch, yaw], *rotor))
         assert np.all(w2 >= low - 1e-6) and np.all(w2 <= high + 1e-6)
         for got, want, flag in zip((roll, pitch, yaw), demand, flags):
@@ -248,9 +248,9 @@ def test_torque_limits_are_what_the_rotors_can_add_to_the_thrust():
     # Never beyond the one-axis bounds of core.mixer.input_limits.
     limits = input_limits(VEHICLE)['torque_max_nm']
     half = 2.0 * c * (low + high)       # the thrust with the most room
-    got = limit_torques(half, 10.0, -10.0, 0.0, *rotor, low, high)
+    got = limit_torques(half, (10.0, -10.0, 0.0), rotor, (low, high))
     assert_allclose(got[:2], [limits[0], -limits[1]], rtol=1e-12)
-    got = limit_torques(half, 0.0, 0.0, 10.0, *rotor, low, high)
+    got = limit_torques(half, (0.0, 0.0, 10.0), rotor, (low, high))
     assert_allclose(got[2], limits[2], rtol=1e-12)
 
 
@@ -259,7 +259,7 @@ def test_allocation_realises_the_virtual_acceleration_through_the_model():
     limits = input_limits(VEHICLE)
     for ux, uy, uz, yaw in ((1.0, -2.0, 0.5, 0.5), (-3.0, 0.5, -1.0, -2.0), (0.0, 0.0, 0.0, 1.0)):
         thrust, roll, pitch, sat_t, sat_tilt = allocate(
-            ux, uy, uz, yaw, m, g, limits['thrust_min_n'], limits['thrust_max_n'],
+            (ux, uy, uz), yaw, m, g, (limits['thrust_min_n'], limits['thrust_max_n']),
             math.radians(35.0), 1.0)
         assert not sat_t and not sat_tilt
         # The model's translational equations with these inputs give back (ux, uy, uz).
@@ -271,14 +271,14 @@ def test_allocation_realises_the_virtual_acceleration_through_the_model():
 def test_allocation_clamps_tilt_with_vertical_priority_and_floors_the_vertical():
     m, g = VEHICLE.mass_kg, VEHICLE.gravity_mps2
     tilt = math.radians(35.0)
-    thrust, roll, pitch, sat_t, sat_tilt = allocate(0.0, 40.0, 0.0, 0.0, m, g, 0.0, 60.0,
+    thrust, roll, pitch, sat_t, sat_tilt = allocate((0.0, 40.0, 0.0), 0.0, m, g, (0.0, 60.0),
                                                     tilt, 1.0)
     assert sat_tilt and roll == pytest.approx(-tilt) and pitch == 0.0
     assert_allclose(thrust * math.cos(roll) * math.cos(pitch) / m, g, rtol=1e-12)
-    thrust, roll, pitch, sat_t, sat_tilt = allocate(0.0, 0.0, -30.0, 0.0, m, g, 0.0, 60.0,
+    thrust, roll, pitch, sat_t, sat_tilt = allocate((0.0, 0.0, -30.0), 0.0, m, g, (0.0, 60.0),
                                                     tilt, 1.0)
     assert sat_t and thrust == pytest.approx(m * 1.0)
-    thrust, *_, sat_t, _ = allocate(0.0, 0.0, 50.0, 0.0, m, g, 0.0, 60.0, tilt, 1.0)
+    thrust, *_, sat_t, _ = allocate((0.0, 0.0, 50.0), 0.0, m, g, (0.0, 60.0), tilt, 1.0)
     assert sat_t and thrust == 60.0
 
 
@@ -396,9 +396,10 @@ def test_engagement_is_bumpless_the_filter_starts_at_the_vehicle_attitude():
     command = ctrl.update(0.0, state, ref)
     ux, uy, uz = command.internals['virtual_accel_mps2']
     limits = input_limits(VEHICLE)
-    _, roll_cmd, pitch_cmd, *_ = allocate(ux, uy, uz, 0.3, VEHICLE.mass_kg,
-                                          VEHICLE.gravity_mps2, limits['thrust_min_n'],
-                                          limits['thrust_max_n'], math.radians(35.0), 1.0)
+    _, roll_cmd, pitch_cmd, *_ = allocate((ux, uy, uz), 0.3, VEHICLE.mass_kg,
+                                          VEHICLE.gravity_mps2, (limits['thrust_min_n'],
+                                                                 limits['thrust_max_n']),
+                                          math.radians(35.0), 1.0)
     for j, cmd in ((0, roll_cmd), (1, pitch_cmd)):
         filt = CommandFilter(40.0, 0.9, DT_S)
         filt.start(euler[j], rates[j])

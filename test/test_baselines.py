@@ -144,8 +144,9 @@ def test_baselines_do_not_adapt_and_share_allocation_and_limits(name):
     assert list(command.internals['sigma_hat']) == [0.0] * 6
     ux, uy, uz = command.internals['virtual_accel_mps2']
     limits = input_limits(VEHICLE)
-    thrust, *_ = allocate(ux, uy, uz, EULER[2], VEHICLE.mass_kg, VEHICLE.gravity_mps2,
-                          limits['thrust_min_n'], limits['thrust_max_n'], math.radians(35.0), 1.0)
+    thrust, *_ = allocate((ux, uy, uz), EULER[2], VEHICLE.mass_kg, VEHICLE.gravity_mps2,
+                          (limits['thrust_min_n'], limits['thrust_max_n']), math.radians(35.0),
+                          1.0)
     assert_allclose(command.thrust_n, thrust, rtol=1e-12)
     # A wild yaw demand is clamped to what the rotors can give, the same way for every law:
     # every squared motor speed within its limits, one of them on a limit.

@@ -13,10 +13,12 @@ from numpy.testing import assert_allclose
 from anfitsmc_ros.core.config import config_dir
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES, load_gains, make_controller
 from anfitsmc_ros.core.controllers import step as kernel_step
+from anfitsmc_ros.core.controllers.layout import KEPT_FIELDS
 from anfitsmc_ros.core.frames import euler_to_quat
 from anfitsmc_ros.core.internals import INTERNALS_SIZE, pack, unpack
 from anfitsmc_ros.core.jit import kernel
-from anfitsmc_ros.core.types import ReferenceSample, VehicleState
+from anfitsmc_ros.core.types import (REFERENCE_RECORD, STATE_RECORD, ReferenceSample,
+                                     VehicleState, as_floats, state_of_record)
 from anfitsmc_ros.core.vehicle import load_vehicle
 
 VEHICLE = load_vehicle()
@@ -27,29 +29,35 @@ DT_S = 0.004
 
 
 def state_array(position, velocity=(0.0, 0.0, 0.0), euler=(0.0, 0.0, 0.0),
-                rates=(0.0, 0.0, 0.0)) -> np.ndarray:
-    return np.concatenate((position, velocity, euler_to_quat(*euler), rates)).astype(float)
+                rates=(0.0, 0.0, 0.0)) -> np.void:
+    records = np.zeros(1, STATE_RECORD)
+    as_floats(records)[0] = np.concatenate((position, velocity, euler_to_quat(*euler), rates))
+    return records[0]
 
 
 def reference_array(position, velocity=(0.0, 0.0, 0.0), acceleration=(0.0, 0.0, 0.0),
-                    yaw=(0.0, 0.0, 0.0)) -> np.ndarray:
-    return np.concatenate((position, velocity, acceleration, yaw)).astype(float)
+                    yaw=(0.0, 0.0, 0.0)) -> np.void:
+    records = np.zeros(1, REFERENCE_RECORD)
+    as_floats(records)[0] = np.concatenate((position, velocity, acceleration, yaw))
+    return records[0]
 
 
-def as_objects(x: np.ndarray, r: np.ndarray) -> tuple[VehicleState, ReferenceSample]:
-    return (VehicleState(x[0:3].copy(), x[3:6].copy(), x[6:10].copy(), x[10:13].copy()),
-            ReferenceSample(r[0:3].copy(), r[3:6].copy(), r[6:9].copy(), *r[9:12]))
+def as_objects(x: np.void, r: np.void) -> tuple[VehicleState, ReferenceSample]:
+    return (state_of_record(x),
+            ReferenceSample(r['position_m'].copy(), r['velocity_mps'].copy(),
+                            r['acceleration_mps2'].copy(), float(r['yaw_rad']),
+                            float(r['yaw_rate_radps']), float(r['yaw_acceleration_radps2'])))
 
 
 def call(controller, t_s, x, r, step_s):
     row, quat = np.zeros(INTERNALS_SIZE), np.zeros(4)
-    status = kernel_step.controller_step(*controller.kernel_args(), t_s, x, r, step_s, row, quat)
+    status = kernel_step.controller_step(controller.kernel_args(), t_s, x, r, step_s, row, quat)
     return status, row, quat
 
 
 def test_anfitsmc_channel_against_the_law_written_with_numpy():
     ctrl = make_controller('anfitsmc', VEHICLE, TABLE2, DT_S)
-    states = ctrl.kernel_args()[kernel_step.KERNEL_ARGS.index('states')]
+    states = ctrl.kernel_args().states
     states[0]['integral'], states[0]['k_hat'], states[0]['sigma_hat'] = 0.012, 0.05, 0.2
     g = TABLE2['anfitsmc']
     x = state_array([0.93, 0.0, 2.0], [0.38, 0.0, 0.0])
@@ -92,8 +100,8 @@ def test_the_row_is_the_packed_command_of_update(name):
 
 
 def _law_arrays(controller) -> dict[str, np.ndarray]:
-    return {name: np.array(a, copy=True)
-            for name, a in zip(kernel_step.KERNEL_ARGS, controller.kernel_args())}
+    memory = controller.kernel_args()
+    return {name: np.array(getattr(memory, name), copy=True) for name in KEPT_FIELDS}
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
@@ -140,7 +148,7 @@ def test_a_refusal_leaves_every_state_array_and_the_output_unchanged(name, what,
     assert keeps_nothing or any(_changed(before[name]) for name in (
         'states', 'filters', 'counters', 'history', 'observer'))
     row, quat = np.full(INTERNALS_SIZE, 7.0), np.full(4, 7.0)
-    status = kernel_step.controller_step(*ctrl.kernel_args(), 5 * DT_S,
+    status = kernel_step.controller_step(ctrl.kernel_args(), 5 * DT_S,
                                          good_x if x is None else x,
                                          good_r if r is None else r, step_s, row, quat)
     if expected is None:        # overflow: which code depends on the law's arithmetic
@@ -149,7 +157,7 @@ def test_a_refusal_leaves_every_state_array_and_the_output_unchanged(name, what,
     else:
         assert status == expected
     after = _law_arrays(ctrl)
-    for name in kernel_step.KERNEL_ARGS:
+    for name in KEPT_FIELDS:
         assert _same(before[name], after[name]), name
     assert np.all(row == 7.0) and np.all(quat == 7.0)
 
@@ -166,14 +174,14 @@ def test_a_held_step_answers_counts_and_changes_no_state():
     after = _law_arrays(ctrl)
     assert after['counters'][0]['held'] == before['counters'][0]['held'] + 1 \
         == ctrl.steps_held
-    for name in kernel_step.KERNEL_ARGS:
+    for name in KEPT_FIELDS:
         assert name == 'counters' or _same(before[name], after[name]), name
 
 
 @kernel
 def _compiled_flight(controller_args, x, r, step_s, steps, rows, quats):
     for k in range(steps):
-        status = kernel_step.controller_step(*controller_args, k * step_s, x, r, step_s,
+        status = kernel_step.controller_step(controller_args, k * step_s, x, r, step_s,
                                              rows[k], quats[k])
         if status != 0:
             return status

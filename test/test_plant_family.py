@@ -78,7 +78,7 @@ def test_x_frame_limit_torques_keep_every_rotor_within_its_limits():
     for _ in range(500):
         thrust = rng.uniform(0.5, 59.0)
         demand = rng.normal(0.0, [2.0, 2.0, 0.6])
-        roll, pitch, yaw, *flags = limit_torques(thrust, *demand, *coeffs, low, high)
+        roll, pitch, yaw, *flags = limit_torques(thrust, tuple(demand), coeffs, (low, high))
         w2 = np.array(unmix([thrust, roll, pitch, yaw], *coeffs))
         assert np.all(w2 >= low - 1e-6 * high) and np.all(w2 <= high + 1e-6 * high)
         for got, want, flag in zip((roll, pitch, yaw), demand, flags):
@@ -104,10 +104,10 @@ def test_the_plus_limits_on_an_x_frame_leave_rotors_outside_their_limits():
     """Why the layout must reach the allocation: '+' room on X rotors overdrives them."""
     low, high = X.motor_speed_min_radps ** 2, X.motor_speed_max_radps ** 2
     thrust = 4 * X.thrust_coeff_n_s2 * 0.8 * high
-    plus_limited = limit_torques(thrust, 1.2, 1.2, 0.0, *rotor_coefficients(PLUS), low, high)
+    plus_limited = limit_torques(thrust, (1.2, 1.2, 0.0), rotor_coefficients(PLUS), (low, high))
     w2 = np.array(unmix([thrust, *plus_limited[:3]], *rotor_coefficients(X)))
     assert w2.max() > high
-    x_limited = limit_torques(thrust, 1.2, 1.2, 0.0, *rotor_coefficients(X), low, high)
+    x_limited = limit_torques(thrust, (1.2, 1.2, 0.0), rotor_coefficients(X), (low, high))
     w2 = np.array(unmix([thrust, *x_limited[:3]], *rotor_coefficients(X)))
     assert w2.max() <= high * (1 + 1e-12)
 

@@ -26,7 +26,7 @@ from anfitsmc_ros.core.plant import advance_plant, make_plant, plant_state_kerne
 from anfitsmc_ros.core.scenario import load_scenario
 from anfitsmc_ros.core.schedules import Schedule, ScheduleTerm, schedule_at_kernel
 from anfitsmc_ros.core.sensing import OdometryModel, measure_odometry, sensing_from_dict
-from anfitsmc_ros.core.types import VehicleState
+from anfitsmc_ros.core.types import STATE_RECORD, as_floats, state_of_record
 from anfitsmc_ros.core.vehicle import load_vehicle
 
 VEHICLE = load_vehicle()
@@ -146,11 +146,11 @@ def test_advance_plant_from_a_numba_loop_equals_plant_step(name):
         state = stepped.state()
         expected.append(np.concatenate((state.position_m, state.velocity_mps,
                                         state.quaternion_wxyz, state.body_rates_radps)))
-    x, states = compiled.raw_state(), np.empty((steps, 13))
+    x, states = compiled.raw_state(), np.zeros(steps, STATE_RECORD)
     t_ns = _fly_held(compiled.kernel_data(), x, 0, period_ns, steps, inputs, states)
     assert t_ns == stepped.t_ns == steps * period_ns
     assert np.array_equal(x, stepped.raw_state())
-    assert np.array_equal(states, np.array(expected))
+    assert np.array_equal(as_floats(states), np.array(expected))
 
 
 def test_advance_plant_overflow_makes_the_state_nan_and_advances_time():
@@ -172,14 +172,14 @@ def test_odometry_kernel_with_pre_drawn_noise_equals_measure():
     by_call, by_kernel = OdometryModel(spec), OdometryModel(spec)
     ring, count, sigmas, normals = by_kernel.kernel_data(300)
     rng = np.random.default_rng(4)
-    out = np.empty(13)
+    records = np.zeros(2, STATE_RECORD)
+    truth, out = as_floats(records)
     for k in range(300):
         q = rng.standard_normal(4)
-        truth = np.concatenate((rng.standard_normal(6), q / np.linalg.norm(q),
-                                rng.standard_normal(3)))
-        sample = by_call.measure(VehicleState(truth[0:3], truth[3:6], truth[6:10],
-                                              truth[10:13]))
-        measure_odometry(ring, count, sigmas, truth, normals[k], out)
+        truth[:] = np.concatenate((rng.standard_normal(6), q / np.linalg.norm(q),
+                                   rng.standard_normal(3)))
+        sample = by_call.measure(state_of_record(records[0]))
+        measure_odometry(ring, count, sigmas, records[0], normals[k], records[1])
         assert np.array_equal(out, np.concatenate((sample.position_m, sample.velocity_mps,
                                                    sample.quaternion_wxyz,
                                                    sample.body_rates_radps))), k

@@ -20,9 +20,8 @@ from anfitsmc_ros.core.batch import run_closed_loop
 from anfitsmc_ros.core.controllers import (GainError, InputRefused, load_gains, make_controller,
                                            validate_gains)
 from anfitsmc_ros.core.controllers import prediction
-from anfitsmc_ros.core.controllers.step import KERNEL_ARGS
 from anfitsmc_ros.core.scenario import scenario_from_dict
-from anfitsmc_ros.core.types import ReferenceSample, VehicleState
+from anfitsmc_ros.core.types import STATE_RECORD, ReferenceSample, VehicleState, as_floats
 from anfitsmc_ros.core.vehicle import load_vehicle
 
 PERIOD_S = 0.004
@@ -82,9 +81,9 @@ def test_prediction_flies_the_inputs_sent_since_the_odometry_through_the_rigid_b
     """A fractional delay: the n-th newest input for the fraction, the newer ones a period."""
     delay_s = 0.0175            # 4 full periods and 1.5 ms of the 5th newest input
     ctrl = _controller(delay_s)
-    args = dict(zip(KERNEL_ARGS, ctrl.kernel_args()))
-    gains, constants, counters, history = (args[name] for name in ('gains', 'constants',
-                                                                   'counters', 'history'))
+    memory = ctrl.kernel_args()
+    gains, constants, counters, history = (memory.gains, memory.constants, memory.counters,
+                                           memory.history)
     vehicle = load_vehicle()
     hover_n = vehicle.mass_kg * vehicle.gravity_mps2
     # Six inputs sent, oldest first: only the five newest act over the delay.
@@ -97,12 +96,11 @@ def test_prediction_flies_the_inputs_sent_since_the_odometry_through_the_rigid_b
     history[:len(sent)] = sent
     counters['stored'] = len(sent)
     counters['next'] = len(sent) % history.shape[0]
-    odometry = np.array([1.0, -2.0, 3.0, 0.5, -0.3, 0.2, 0.98, 0.1, -0.12, 0.1, 0.8, -0.6,
-                         0.4])
-    odometry[6:10] /= np.linalg.norm(odometry[6:10])
-    predicted = np.empty(13)
-    prediction.predict_state(constants[0], gains, counters, history, np.zeros(6), odometry,
-                             predicted)
+    records = np.zeros(2, STATE_RECORD)
+    odometry, predicted = as_floats(records)
+    odometry[:] = [1.0, -2.0, 3.0, 0.5, -0.3, 0.2, 0.98, 0.1, -0.12, 0.1, 0.8, -0.6, 0.4]
+    records[0]['quaternion_wxyz'] /= np.linalg.norm(records[0]['quaternion_wxyz'])
+    prediction.predict_state(memory, np.zeros(6), records[0], records[1])
 
     drag = gains['drag']
     expected = _rigid_body_rk4(odometry, sent[1], 0.0015, constants, drag)
@@ -178,7 +176,7 @@ def test_bias_observer_measures_what_the_model_does_not_have():
     _, diverged = run_closed_loop(scenario, 'anfitsmc', controller=ctrl)
     assert not diverged
     bias = ctrl.prediction_bias
-    assert_allclose(bias, ctrl.kernel_args()[KERNEL_ARGS.index('observer')][0], rtol=0, atol=0)
+    assert_allclose(bias, ctrl.kernel_args().observer[0], rtol=0, atol=0)
     assert_allclose(bias[:3], [0.5, 0.5, 0.5], atol=0.05)
     assert_allclose(bias[3:], [0.0, 0.0, 0.0], atol=0.05)
 
@@ -194,8 +192,8 @@ def _hover_inputs():
 
 
 def _prediction_states(ctrl) -> list[np.ndarray]:
-    args = dict(zip(KERNEL_ARGS, ctrl.kernel_args()))
-    return [args[name].copy() for name in ('counters', 'history', 'observer')]
+    memory = ctrl.kernel_args()
+    return [getattr(memory, name).copy() for name in ('counters', 'history', 'observer')]
 
 
 def test_a_refused_input_leaves_the_prediction_as_it_was_and_reset_forgets_it():
@@ -280,7 +278,7 @@ def test_a_believed_motor_lag_enters_the_history_as_the_lags_mean_response():
         state = copy.deepcopy(state)
         state.body_rates_radps = state.body_rates_radps * (1.0 + k)
         commands.append(ctrl.update(k * PERIOD_S, state, reference).inputs())
-    history = ctrl.kernel_args()[KERNEL_ARGS.index('history')]
+    history = ctrl.kernel_args().history
     t = np.linspace(0.0, PERIOD_S, 20001)
     lag_output = commands[0]            # the lag starts at the first command
     for k, command in enumerate(commands):
@@ -299,7 +297,7 @@ def test_a_sample_that_is_not_one_period_late_holds_the_bias():
         moved = copy.deepcopy(state)
         moved.body_rates_radps = state.body_rates_radps * (1.0 + 0.1 * k)
         ctrl.update(k * PERIOD_S, moved, reference)
-    observer = ctrl.kernel_args()[KERNEL_ARGS.index('observer')]
+    observer = ctrl.kernel_args().observer
     before = observer[0].copy()
     assert before.any()
     late = copy.deepcopy(state)

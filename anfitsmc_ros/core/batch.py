@@ -29,6 +29,7 @@ import numpy as np
 
 from anfitsmc_ros.core.controllers import step as controller_kernel
 from anfitsmc_ros.core.controllers.base import InputRefused
+from anfitsmc_ros.core.controllers.layout import ControllerMemory
 from anfitsmc_ros.core.frames import odometry_velocity, odometry_velocity_kernel
 from anfitsmc_ros.core.internals import AT, INTERNALS_SIZE, pack
 from anfitsmc_ros.core.jit import kernel
@@ -39,7 +40,8 @@ from anfitsmc_ros.core.reference import PiecewiseTrajectory, Trajectory, traject
 from anfitsmc_ros.core.scenario import Scenario, flown_vehicle
 from anfitsmc_ros.core.sensing import OdometryData, OdometryModel, measure_odometry
 from anfitsmc_ros.core.timebase import control_step_s, ns_to_s
-from anfitsmc_ros.core.types import Command, Controller, VehicleState
+from anfitsmc_ros.core.types import (REFERENCE_RECORD, STATE_RECORD, Command, Controller,
+                                     ReferenceSample, VehicleState, fill_record)
 from anfitsmc_ros.core.vehicle import VehicleParams, load_vehicle
 
 #: fly_kernel's outcome: flown to the end, diverged, or paused for a step the controller's
@@ -47,9 +49,12 @@ from anfitsmc_ros.core.vehicle import VehicleParams, load_vehicle
 FLOWN, DIVERGED, NEEDS_FILTER_STEP = 0, 1, 2
 
 
-def _reference_row(sample) -> list[float]:
-    return [*sample.position_m, *sample.velocity_mps, *sample.acceleration_mps2,
-            sample.yaw_rad, sample.yaw_rate_radps, sample.yaw_acceleration_radps2]
+def _reference_records(samples: Sequence[ReferenceSample]) -> np.ndarray:
+    """Return the samples as an array of ``types.REFERENCE_RECORD``."""
+    table = np.zeros(len(samples), REFERENCE_RECORD)
+    for record, sample in zip(table, samples):
+        fill_record(record, sample)
+    return table
 
 
 _KNOT_TABLES: collections.OrderedDict = collections.OrderedDict()
@@ -58,7 +63,7 @@ _KNOT_TABLES_KEPT = 16
 
 def _knot_table(trajectory: Trajectory, duration_s: float,
                 period_ns: int) -> tuple[list[float], list, np.ndarray]:
-    """Return the reference knots of a trajectory: (times, samples, an (n, 12) table), kept.
+    """Return the reference knots of a trajectory: (times, samples, their records), kept.
 
     A campaign flies one trajectory thousands of times, each sample with its own equal copy of
     it; sampling it is the loop's only Python, so the table is kept per trajectory content.
@@ -66,7 +71,7 @@ def _knot_table(trajectory: Trajectory, duration_s: float,
     key = (pickle.dumps(trajectory), float(duration_s), int(period_ns))
     if key not in _KNOT_TABLES:
         times_s, samples = trajectory_knots(trajectory, duration_s, period_ns)
-        table = np.array([_reference_row(k) for k in samples], dtype=float).reshape(-1, 12)
+        table = _reference_records(samples)
         table.setflags(write=False)
         _KNOT_TABLES[key] = (times_s, samples, table)
         if len(_KNOT_TABLES) > _KNOT_TABLES_KEPT:
@@ -83,13 +88,14 @@ class FlightData(NamedTuple):
     stamps_ns: np.ndarray       # (steps,) int64: the control stamps
     period_ns: int              # the control period
     period_s: float             # the controller's own step, taken for a regular stamp
-    references: np.ndarray      # (steps, 12): the reference at each stamp
+    references: np.ndarray      # (steps,) types.REFERENCE_RECORD: the reference at each stamp
     rows: np.ndarray            # (steps, INTERNALS_SIZE): each step's logged row
     quat: np.ndarray            # (4,) scratch of the controller's commanded attitude
+    states: np.ndarray          # (2,) types.STATE_RECORD scratch: the true state, the odometry
 
 
 @kernel
-def fly_kernel(plant: PlantData, controller_args: tuple, odometry: OdometryData,
+def fly_kernel(plant: PlantData, controller: ControllerMemory, odometry: OdometryData,
                flight: FlightData, first: int, last_ns: int,
                t_ns: int) -> tuple[int, int, int, int]:
     """Fly steps ``first ..`` of the lockstep loop; return (outcome, next step, last stamp, t_ns).
@@ -106,17 +112,16 @@ def fly_kernel(plant: PlantData, controller_args: tuple, odometry: OdometryData,
     x, stamps_ns, references, rows, quat = (flight.x, flight.stamps_ns, flight.references,
                                             flight.rows, flight.quat)
     period_ns, period_s = flight.period_ns, flight.period_s
-    truth = np.empty(13)
-    state = np.empty(13)
+    truth, state = flight.states[0], flight.states[1]
     last_step = stamps_ns.shape[0] - 1
     model = plant.params[0].model
-    constants, coefficients = controller_args[1], controller_args[2]
-    max_step_s = constants[0].max_step_s
+    coefficients = controller.filter_coefficients
+    max_step_s = controller.constants[0].max_step_s
     for k in range(first, last_step + 1):
         stamp = stamps_ns[k]
         plant_state_kernel(model, x, truth)
         reference = references[k]
-        if state_diverged_kernel(truth, reference[0], reference[1], reference[2]):
+        if state_diverged_kernel(truth, reference.position_m):
             return DIVERGED, k, last_ns, t_ns
         if last_ns < 0 or stamp - last_ns == period_ns:
             step_s = period_s
@@ -128,10 +133,10 @@ def fly_kernel(plant: PlantData, controller_args: tuple, odometry: OdometryData,
             measure_odometry(odometry.ring, odometry.count, odometry.sigmas, truth,
                              odometry.normals[k], state)
         else:
-            state[:] = truth
+            flight.states[1] = truth
         odometry_velocity_kernel(state)
-        status = controller_kernel.controller_step(*controller_args, stamp / 1e9, state,
-                                                   reference, step_s, rows[k], quat)
+        status = controller_kernel.controller_step(controller, stamp / 1e9, state, reference,
+                                                   step_s, rows[k], quat)
         if status != controller_kernel.OK:
             return DIVERGED, k, last_ns, t_ns
         last_ns = stamp
@@ -200,14 +205,14 @@ def run_closed_loop(scenario: Scenario, controller_name: str,
     else:
         stamps = np.array([int(t) for t in stamps_ns], dtype=np.int64)
         trajectory = PiecewiseTrajectory(times_s, samples)
-        references = np.array([_reference_row(trajectory.sample(ns_to_s(int(t))))
-                               for t in stamps], dtype=float).reshape(-1, 12)
+        references = _reference_records([trajectory.sample(ns_to_s(int(t))) for t in stamps])
     steps = len(stamps)
     odometry_data = (OdometryData.none() if odometry.spec is None
                      else odometry.kernel_data(steps))
     rows = np.zeros((steps, INTERNALS_SIZE))
     flight = FlightData(odometry.spec is not None, plant.kernel_state(), stamps, period_ns,
-                        controller.dt_s, references, rows, np.zeros(4))
+                        controller.dt_s, references, rows, np.zeros(4),
+                        np.zeros(2, STATE_RECORD))
     step, last_ns, t_ns = 0, -1, plant.t_ns
     while True:
         outcome, step, last_ns, t_ns = fly_kernel(

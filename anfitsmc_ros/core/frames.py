@@ -171,11 +171,12 @@ def body_to_world_kernel(qw: float, qx: float, qy: float, qz: float, vx: float, 
 
 
 @kernel
-def odometry_velocity_kernel(state: np.ndarray) -> None:
-    """Apply :func:`odometry_velocity` in place to a 13-vector (position, velocity, q, rates)."""
-    qw, qx, qy, qz = state[6], state[7], state[8], state[9]
-    bx, by, bz = world_to_body_kernel(qw, qx, qy, qz, state[3], state[4], state[5])
-    state[3], state[4], state[5] = body_to_world_kernel(qw, qx, qy, qz, bx, by, bz)
+def odometry_velocity_kernel(state: np.void) -> None:
+    """Apply :func:`odometry_velocity` in place to a ``types.STATE_RECORD``."""
+    q, v = state.quaternion_wxyz, state.velocity_mps
+    qw, qx, qy, qz = q[0], q[1], q[2], q[3]
+    bx, by, bz = world_to_body_kernel(qw, qx, qy, qz, v[0], v[1], v[2])
+    v[0], v[1], v[2] = body_to_world_kernel(qw, qx, qy, qz, bx, by, bz)
 
 
 def world_to_body(q: np.ndarray, v_world: np.ndarray) -> np.ndarray:

@@ -31,7 +31,7 @@ import numpy as np
 
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SIZE, unpack
 from anfitsmc_ros.core.jit import kernel
-from anfitsmc_ros.core.types import ReferenceSample, VehicleState
+from anfitsmc_ros.core.types import STATE_RECORD, ReferenceSample, VehicleState, fill_record
 
 #: A flight has diverged once the position error exceeds this (m) ...
 DIVERGED_POSITION_ERROR_M = 50.0
@@ -178,34 +178,52 @@ def state_diverged(state: VehicleState, reference: ReferenceSample) -> bool:
     Total on any input: a huge finite state (1e300 m) is diverged, never an exception; a
     reference with NaN or Inf counts as diverged too.
     """
-    rx, ry, rz = reference.position_m.tolist()
-    return bool(state_diverged_kernel(np.concatenate((
-        state.position_m, state.velocity_mps, state.quaternion_wxyz,
-        state.body_rates_radps)).astype(float), rx, ry, rz))
+    record = np.zeros(1, STATE_RECORD)[0]
+    fill_record(record, state)
+    return bool(state_diverged_kernel(record, np.asarray(reference.position_m, dtype=float)))
 
 
 @kernel
-def state_diverged_kernel(state: np.ndarray, rx: float, ry: float, rz: float) -> bool:
-    """:func:`state_diverged` on a 13-vector (position, velocity, quaternion wxyz, rates)."""
-    total = rx + ry + rz
-    for i in range(13):
-        total += state[i]
-    if not math.isfinite(total):
+def state_sum(state: np.void, total: float) -> float:
+    """Return ``total`` plus every value of a ``types.STATE_RECORD``, in field order.
+
+    Finite unless a value is NaN or Inf or the sum overflows: the kernels' one-branch test
+    that a state is finite.
+    """
+    for i in range(3):
+        total += state.position_m[i]
+    for i in range(3):
+        total += state.velocity_mps[i]
+    for i in range(4):
+        total += state.quaternion_wxyz[i]
+    for i in range(3):
+        total += state.body_rates_radps[i]
+    return total
+
+
+@kernel
+def state_diverged_kernel(state: np.void, position_ref_m: np.ndarray) -> bool:
+    """:func:`state_diverged` on a ``types.STATE_RECORD`` and the reference position (3,)."""
+    rx, ry, rz = position_ref_m[0], position_ref_m[1], position_ref_m[2]
+    position, velocity = state.position_m, state.velocity_mps
+    quat, rates = state.quaternion_wxyz, state.body_rates_radps
+    if not math.isfinite(state_sum(state, rx + ry + rz)):
         # A sum of finite floats is finite unless it overflows: then look one by one.
-        for value in (rx, ry, rz):
+        for value in (rx, ry, rz, quat[0], quat[1], quat[2], quat[3]):
             if not math.isfinite(value):
                 return True
-        for i in range(13):
-            if not math.isfinite(state[i]):
+        for i in range(3):
+            if not (math.isfinite(position[i]) and math.isfinite(velocity[i])
+                    and math.isfinite(rates[i])):
                 return True
-    dx, dy, dz = rx - state[0], ry - state[1], rz - state[2]
+    dx, dy, dz = rx - position[0], ry - position[1], rz - position[2]
     # One component beyond the limit is enough, and below it the squares cannot overflow.
     limit = DIVERGED_POSITION_ERROR_M
     if not (-limit <= dx <= limit and -limit <= dy <= limit and -limit <= dz <= limit):
         return True
     if math.sqrt(dx * dx + dy * dy + dz * dz) > limit:
         return True
-    qx, qy = state[7], state[8]
+    qx, qy = quat[1], quat[2]
     # World-z component of the body z axis: cos(tilt).
     return 1.0 - 2.0 * (qx * qx + qy * qy) < _COS_TILT_LIMIT
 

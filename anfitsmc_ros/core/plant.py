@@ -28,11 +28,9 @@ from anfitsmc_ros.core.schedules import (CompiledSchedule, MotorFault, Schedule,
                                          motor_effectiveness_rows, motor_fault_array,
                                          schedule_at_rows, stuck_speeds_rows)
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
-from anfitsmc_ros.core.types import AXES, INPUTS, VehicleState
+from anfitsmc_ros.core.types import AXES, INPUTS, STATE_RECORD, VehicleState, state_of_record
 from anfitsmc_ros.core.vehicle import VehicleParams, scaled_vehicle
 
-#: Size of :func:`plant_state_kernel`'s output: position, velocity, quaternion wxyz, body rates.
-STATE_VECTOR_SIZE = 13
 #: Rows of the scratch array ``PlantData.work`` (as wide as the largest state, 17):
 #: the RK4 rows of ``dynamics.rk4_rows`` (``ROW_*``), then three stage inputs.
 _WORK_ROWS = RK4_ROWS + 3
@@ -174,23 +172,32 @@ def advance_plant(plant: PlantData, x: np.ndarray, t_ns: int, duration_ns: int,
 
 
 @kernel
-def plant_state_kernel(model: int, x: np.ndarray, out: np.ndarray) -> None:
-    """Write the state every controller sees into ``out`` (13,).
+def plant_state_kernel(model: int, x: np.ndarray, out: np.void) -> None:
+    """Write the state every controller sees into ``out`` (a ``types.STATE_RECORD``).
 
-    ENU position, velocity, quaternion wxyz (ENU <- FLU), FLU body rates; the paper model's
-    ZYX Euler angles and rates converted (``frames.euler_to_quat``,
-    ``frames.body_rates_from_euler_rates``), NaN attitude and rates for an infinite angle.
+    ENU position, velocity, quaternion wxyz (ENU <- FLU), FLU body rates; the rigid body's
+    state starts with them, the paper model's ZYX Euler angles and rates are converted
+    (``frames.euler_to_quat``, ``frames.body_rates_from_euler_rates``), NaN attitude and rates
+    for an infinite angle.
     """
+    for i in range(3):
+        out.position_m[i] = x[i]
+        out.velocity_mps[i] = x[3 + i]
+    q, rates = out.quaternion_wxyz, out.body_rates_radps
     if model != MODEL_PAPER:
-        out[:] = x[:STATE_VECTOR_SIZE]
+        for i in range(4):
+            q[i] = x[6 + i]
+        for i in range(3):
+            rates[i] = x[10 + i]
         return
-    out[:6] = x[:6]
     roll, pitch, yaw = x[6], x[7], x[8]
     if math.isinf(roll) or math.isinf(pitch) or math.isinf(yaw):
-        out[6:] = math.nan      # an infinite angle is no attitude
+        q[:] = math.nan      # an infinite angle is no attitude
+        rates[:] = math.nan
         return
-    out[6], out[7], out[8], out[9] = euler_to_quat_kernel(roll, pitch, yaw)
-    out[10], out[11], out[12] = body_rates_from_euler_rates_kernel(roll, pitch, x[9], x[10], x[11])
+    q[0], q[1], q[2], q[3] = euler_to_quat_kernel(roll, pitch, yaw)
+    rates[0], rates[1], rates[2] = body_rates_from_euler_rates_kernel(roll, pitch, x[9], x[10],
+                                                                      x[11])
 
 
 class Plant:
@@ -298,9 +305,9 @@ class Plant:
 
     def state(self) -> VehicleState:
         """Return the state every controller sees: ENU position/velocity, quaternion, FLU rates."""
-        out = np.empty(STATE_VECTOR_SIZE)
-        plant_state_kernel(int(self._params[0]['model']), self._x, out)
-        return VehicleState(out[0:3], out[3:6], out[6:10], out[10:13])
+        out = np.zeros(1, STATE_RECORD)
+        plant_state_kernel(int(self._params[0]['model']), self._x, out[0])
+        return state_of_record(out[0])
 
     def disturbance(self) -> np.ndarray:
         """Return the lumped disturbance (6,) now.

@@ -30,8 +30,8 @@ whole number of control periods.
 ``seed``: 12 normals per sample, in that order.
 
 **Kernel.** :func:`measure_odometry` is the compiled form (``core.jit``) that
-:meth:`OdometryModel.measure` calls, on raw 13-vectors (position, velocity, quaternion wxyz,
-body rates) and a delay ring of them; a compiled loop takes :meth:`OdometryModel.kernel_data`
+:meth:`OdometryModel.measure` calls, on ``types.STATE_RECORD`` records and a delay ring of
+them; a compiled loop takes :meth:`OdometryModel.kernel_data`
 (:class:`OdometryData`) and passes its arrays with one row of pre-drawn normals per sample
 (``rng.standard_normal((steps, 12))`` is the same stream as ``steps`` calls of
 ``standard_normal(12)``).
@@ -48,7 +48,7 @@ from anfitsmc_ros.core.config import ConfigError, brief, get_number, reject_unkn
 from anfitsmc_ros.core.frames import quat_multiply_kernel
 from anfitsmc_ros.core.jit import fma, kernel
 from anfitsmc_ros.core.timebase import NS_PER_S
-from anfitsmc_ros.core.types import VehicleState
+from anfitsmc_ros.core.types import STATE_RECORD, VehicleState, fill_record, state_of_record
 
 #: Longest odometry delay (s).
 MAX_DELAY_S = 0.1
@@ -120,43 +120,46 @@ def _squared_norm(v: np.ndarray) -> float:
 
 @kernel
 def measure_odometry(ring: np.ndarray, count: np.ndarray, sigmas: np.ndarray,
-                     truth: np.ndarray, normals: np.ndarray, out: np.ndarray) -> None:
-    """Write one odometry sample (13,) into ``out`` from this step's true state ``truth`` (13,).
+                     truth: np.void, normals: np.ndarray, out: np.void) -> None:
+    """Write one odometry sample into ``out`` from this step's true state ``truth``.
 
-    ``ring`` ``(delay_steps + 1, 13)`` holds the last samples and ``count`` (1,) int64 how many
-    were taken (both updated); ``normals`` (12,) are this sample's standard normals, scaled by
-    ``sigmas`` (12,). Before ``delay_steps`` samples exist the oldest one is the initial state.
+    Both are ``types.STATE_RECORD`` records; ``ring`` ``(delay_steps + 1,)`` of them holds the
+    last samples and ``count`` (1,) int64 how many were taken (both updated); ``normals``
+    (12,) are this sample's standard normals, scaled by ``sigmas`` (12,): position, velocity,
+    attitude, body rates. Before ``delay_steps`` samples exist the oldest one is the initial
+    state.
     """
     slots = ring.shape[0]
     n = count[0]
-    ring[n % slots, :] = truth
+    ring[n % slots] = truth
     count[0] = n + 1
     delayed = ring[max(n - (slots - 1), 0) % slots]
     noise = normals * sigmas
     for i in range(3):
-        out[i] = delayed[i] + noise[i]
-        out[3 + i] = delayed[3 + i] + noise[3 + i]
-        out[10 + i] = delayed[10 + i] + noise[9 + i]
+        out.position_m[i] = delayed.position_m[i] + noise[i]
+        out.velocity_mps[i] = delayed.velocity_mps[i] + noise[3 + i]
+        out.body_rates_radps[i] = delayed.body_rates_radps[i] + noise[9 + i]
     # q (x) exp(dtheta / 2): q turned by a small body-frame rotation vector.
     rotation = noise[6:9]
     angle = math.sqrt(_squared_norm(rotation))
+    q, turned = delayed.quaternion_wxyz, out.quaternion_wxyz
     if angle == 0.0:
-        out[6:10] = delayed[6:10]
+        turned[:] = q
         return
     half = 0.5 * angle
     scale = math.sin(half) / angle
-    out[6], out[7], out[8], out[9] = quat_multiply_kernel(
-        delayed[6], delayed[7], delayed[8], delayed[9],
+    turned[0], turned[1], turned[2], turned[3] = quat_multiply_kernel(
+        q[0], q[1], q[2], q[3],
         math.cos(half), rotation[0] * scale, rotation[1] * scale, rotation[2] * scale)
-    norm = math.sqrt(_squared_norm(out[6:10]))
-    for i in range(6, 10):
-        out[i] = out[i] / norm
+    norm = math.sqrt(_squared_norm(turned))
+    for i in range(4):
+        turned[i] = turned[i] / norm
 
 
 class OdometryData(NamedTuple):
     """An odometry model as a compiled loop reads it (:func:`measure_odometry`'s arrays)."""
 
-    ring: np.ndarray        # (delay_steps + 1, 13): the last true states, a ring
+    ring: np.ndarray        # (delay_steps + 1,) types.STATE_RECORD: the last true states
     count: np.ndarray       # (1,) int64: samples taken
     sigmas: np.ndarray      # (12,): position, velocity, attitude, body-rate noise
     normals: np.ndarray     # (steps, 12): each step's standard normals, pre-drawn
@@ -164,7 +167,7 @@ class OdometryData(NamedTuple):
     @classmethod
     def none(cls) -> OdometryData:
         """Return placeholder arrays for a flight without sensing (the loop never reads them)."""
-        return cls(np.zeros((1, 13)), np.zeros(1, dtype=np.int64), np.zeros(12),
+        return cls(np.zeros(1, STATE_RECORD), np.zeros(1, dtype=np.int64), np.zeros(12),
                    np.zeros((1, 12)))
 
 
@@ -181,7 +184,7 @@ class OdometryModel:
         self.spec = spec
         if spec is None:
             return
-        self._ring = np.zeros((spec.delay_steps + 1, 13))
+        self._ring = np.zeros(spec.delay_steps + 1, STATE_RECORD)
         self._count = np.zeros(1, dtype=np.int64)
         self._rng = np.random.default_rng(spec.seed)
         self._sigmas = np.array([spec.position_sigma_m] * 3 + [spec.velocity_sigma_mps] * 3
@@ -211,9 +214,8 @@ class OdometryModel:
         """Return the odometry sample of this step from the true state of this step."""
         if self.spec is None:
             return truth
-        out = np.empty(13)
-        measure_odometry(self._ring, self._count, self._sigmas,
-                         np.concatenate((truth.position_m, truth.velocity_mps,
-                                         truth.quaternion_wxyz, truth.body_rates_radps)),
-                         self._rng.standard_normal(12), out)
-        return VehicleState(out[0:3], out[3:6], out[6:10], out[10:13])
+        records = np.zeros(2, STATE_RECORD)
+        fill_record(records[0], truth)
+        measure_odometry(self._ring, self._count, self._sigmas, records[0],
+                         self._rng.standard_normal(12), records[1])
+        return state_of_record(records[1])

@@ -47,6 +47,38 @@ class ReferenceSample:
     yaw_acceleration_radps2: float = 0.0
 
 
+#: The vehicle state as the compiled kernels read it: one record, the fields of
+#: :class:`VehicleState` (world ENU position and velocity, quaternion ENU <- FLU, FLU rates).
+STATE_RECORD = np.dtype([('position_m', np.float64, (3,)), ('velocity_mps', np.float64, (3,)),
+                         ('quaternion_wxyz', np.float64, (4,)),
+                         ('body_rates_radps', np.float64, (3,))])
+#: The reference as the compiled kernels read it: the fields of :class:`ReferenceSample`.
+REFERENCE_RECORD = np.dtype([
+    ('position_m', np.float64, (3,)), ('velocity_mps', np.float64, (3,)),
+    ('acceleration_mps2', np.float64, (3,)), ('yaw_rad', np.float64),
+    ('yaw_rate_radps', np.float64), ('yaw_acceleration_radps2', np.float64)])
+
+
+def as_floats(records: np.ndarray) -> np.ndarray:
+    """Return an array of STATE_RECORD or REFERENCE_RECORD as floats, one row per record.
+
+    A view (no copy) whose columns are the record's fields in their order: the form bags,
+    tables and numpy's maths take.
+    """
+    return records.view(np.float64).reshape(records.shape + (-1,))
+
+
+def fill_record(record: np.void, sample: VehicleState | ReferenceSample) -> None:
+    """Write ``sample``'s fields into ``record`` (a STATE_RECORD or REFERENCE_RECORD)."""
+    for name in record.dtype.names:
+        record[name] = getattr(sample, name)
+
+
+def state_of_record(record: np.void) -> VehicleState:
+    """Return the VehicleState of a STATE_RECORD (copies)."""
+    return VehicleState(*(np.array(record[name]) for name in STATE_RECORD.names))
+
+
 @dataclass
 class Command:
     """What a controller asks of the vehicle after one update."""

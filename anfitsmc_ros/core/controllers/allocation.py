@@ -14,11 +14,10 @@ from anfitsmc_ros.core.jit import kernel
 
 
 @kernel
-def allocate(ux: float, uy: float, uz: float, yaw_rad: float, mass_kg: float,
-             gravity_mps2: float, thrust_min_n: float, thrust_max_n: float,
-             tilt_max_rad: float, vertical_floor_mps2: float
-             ) -> tuple[float, float, float, bool, bool]:
-    """Compute collective thrust and desired roll/pitch realising ``(ux, uy, uz)`` (uz without g).
+def allocate(u_mps2: tuple[float, float, float], yaw_rad: float, mass_kg: float,
+             gravity_mps2: float, thrust_range_n: tuple[float, float], tilt_max_rad: float,
+             vertical_floor_mps2: float) -> tuple[float, float, float, bool, bool]:
+    """Compute collective thrust and desired roll/pitch realising ``u = (ux, uy, uz)`` (without g).
 
     ``U1 = m sqrt(ux^2 + uy^2 + (uz + g)^2)`` clamped to the thrust limits,
     ``roll = asin(m (ux s_psi - uy c_psi) / |m u|)``, ``pitch = atan2(ux c_psi + uy s_psi,
@@ -34,6 +33,8 @@ def allocate(ux: float, uy: float, uz: float, yaw_rad: float, mass_kg: float,
         ``(thrust_n, roll_rad, pitch_rad, thrust_saturated, tilt_saturated)``; the floor on
         ``uz + g`` counts as a thrust saturation.
     """
+    ux, uy, uz = u_mps2
+    thrust_min_n, thrust_max_n = thrust_range_n
     vertical = uz + gravity_mps2
     thrust_saturated = False
     if vertical < vertical_floor_mps2:
@@ -69,14 +70,16 @@ def _clamp(value: float, low: float, high: float) -> tuple[float, bool]:
 
 
 @kernel
-def limit_torques(thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: float,
-                  thrust_coeff_n_s2: float, arm_length_m: float, torque_coeff_nm_s2: float,
-                  rotor_azimuth_rad: float, w2_min: float,
-                  w2_max: float) -> tuple[float, float, float, bool, bool, bool]:
+def limit_torques(thrust_n: float, torques_nm: tuple[float, float, float],
+                  rotor: tuple[float, float, float, float],
+                  speed_sq_range: tuple[float, float]
+                  ) -> tuple[float, float, float, bool, bool, bool]:
     """Torques clamped to what the four rotors can add to ``thrust_n`` within their speed limits.
 
-    The rotor constants are ``core.mixer.rotor_coefficients`` (``c`` thrust coefficient, ``d``
-    arm length, ``k`` rotor drag-torque coefficient, the layout's rotor azimuth). With
+    ``torques_nm`` are the demanded roll, pitch and yaw torques; ``rotor`` the constants of
+    ``core.mixer.rotor_coefficients`` (``c`` thrust coefficient, ``d`` arm length, ``k`` rotor
+    drag-torque coefficient, the layout's rotor azimuth); ``speed_sq_range`` the squared motor
+    speed limits ``(w2_min, w2_max)``. With
     ``T = U1/4c`` and ``Y = U4/4k`` the squared speeds are ``T + a_i + Y`` on motors 1, 3 and
     ``T + a_i - Y`` on motors 2, 4, where ``a_i`` is the roll/pitch share of motor i:
 
@@ -97,6 +100,9 @@ def limit_torques(thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: floa
     tuple
         ``(roll_nm, pitch_nm, yaw_nm, roll_saturated, pitch_saturated, yaw_saturated)``.
     """
+    roll_nm, pitch_nm, yaw_nm = torques_nm
+    thrust_coeff_n_s2, arm_length_m, torque_coeff_nm_s2, rotor_azimuth_rad = rotor
+    w2_min, w2_max = speed_sq_range
     c = thrust_coeff_n_s2
     t = thrust_n / (4.0 * c)
     x_frame = rotor_azimuth_rad != 0.0

@@ -14,29 +14,29 @@ from numba.extending import overload
 
 from anfitsmc_ros.core.controllers.allocation import allocate
 from anfitsmc_ros.core.controllers.command_filter import filter_step
-from anfitsmc_ros.core.controllers.registry import channel_law, law_of_record
+from anfitsmc_ros.core.controllers.layout import ControllerMemory
+from anfitsmc_ros.core.controllers.registry import channel_law, law_of_record, memory_gains_type
 from anfitsmc_ros.core.frames import wrap_angle
 from anfitsmc_ros.core.jit import kernel
 
 
 @kernel
-def per_channel_attitude(gains: np.ndarray, states: np.ndarray, c, filter_coefficients:
-                         np.ndarray, filter_row: int, filters: np.ndarray, state: np.ndarray,
-                         reference: np.ndarray, stage, errors: np.ndarray, rates: np.ndarray,
-                         surfaces: np.ndarray, aux: np.ndarray) -> int:
-    """Fill ``stage``'s outputs and channels 3-5 of the arrays; return 0 or a refusal status.
+def per_channel_attitude(memory: ControllerMemory, filter_row: int, filters: np.ndarray,
+                         state: np.void, reference: np.void, stage: np.void) -> int:
+    """Fill ``stage``'s outputs and channels 3-5 of ``memory.channels``; 0 or a refusal status.
 
-    ``c`` is the ``layout.CONSTANTS`` record, ``stage`` the ``layout.ATTITUDE_STAGE`` record,
-    ``filters`` the command filters to step (the update's scratch copy); ``errors``, ``rates``,
-    ``surfaces`` and ``aux`` are what the law's ``advance`` integrates.
+    ``stage`` is the ``layout.ATTITUDE_STAGE`` record, ``filters`` the command filters to step
+    (the update's scratch copy).
     """
+    gains, states, channels = memory.gains, memory.states, memory.channels
+    c = memory.constants[0]
     roll, pitch, yaw = stage.roll, stage.pitch, stage.yaw
     droll, dpitch, dyaw = stage.roll_rate, stage.pitch_rate, stage.yaw_rate
     # The tilt is realised an attitude-loop lag later; a spinning vehicle turns meanwhile.
     heading = yaw + c.heading_lead_s * dyaw
     thrust_n, roll_cmd, pitch_cmd, sat_thrust, sat_tilt = allocate(
-        stage.ux, stage.uy, stage.uz, heading, c.mass_kg, c.gravity_mps2, c.thrust_min_n,
-        c.thrust_max_n, c.tilt_max_rad, c.vertical_floor_mps2)
+        (stage.ux, stage.uy, stage.uz), heading, c.mass_kg, c.gravity_mps2,
+        (c.thrust_min_n, c.thrust_max_n), c.tilt_max_rad, c.vertical_floor_mps2)
     if filters[0, 3] == 0.0:
         # Bumpless engagement: the desired attitude starts where the vehicle is and moves to
         # the allocation's command through the filter, so the first update does not put a
@@ -46,27 +46,31 @@ def per_channel_attitude(gains: np.ndarray, states: np.ndarray, c, filter_coeffi
         filters[0, 3] = filters[1, 3] = 1.0
     move = filter_row >= 0
     row = filter_row if move else 0
-    filter_step(filters[0], filter_coefficients[row], roll_cmd, move)
-    filter_step(filters[1], filter_coefficients[row], pitch_cmd, move)
+    filter_step(filters[0], memory.filter_coefficients[row], roll_cmd, move)
+    filter_step(filters[1], memory.filter_coefficients[row], pitch_cmd, move)
     roll_d, droll_d, ddroll_d = filters[0, 0], filters[0, 1], filters[0, 2]
     pitch_d, dpitch_d, ddpitch_d = filters[1, 0], filters[1, 1], filters[1, 2]
-    yaw_d, dyaw_d, ddyaw_d = reference[9], reference[10], reference[11]
+    yaw_d, dyaw_d, ddyaw_d = (reference.yaw_rad, reference.yaw_rate_radps,
+                              reference.yaw_acceleration_radps2)
 
     e3, e4 = roll_d - roll, pitch_d - pitch
     e5 = wrap_angle(yaw_d - yaw)
     de3, de4, de5 = droll_d - droll, dpitch_d - dpitch, dyaw_d - dyaw
-    a3, surfaces[3], aux[3], status = channel_law(gains[3], states[3], e3, de3, ddroll_d, droll)
+    roll_c, pitch_c, yaw_c = channels[3], channels[4], channels[5]
+    a3, roll_c.surface, roll_c.aux, status = channel_law(gains[3], states[3], e3, de3,
+                                                         ddroll_d, droll)
     if status:
         return status
-    a4, surfaces[4], aux[4], status = channel_law(gains[4], states[4], e4, de4, ddpitch_d,
-                                                  dpitch)
+    a4, pitch_c.surface, pitch_c.aux, status = channel_law(gains[4], states[4], e4, de4,
+                                                           ddpitch_d, dpitch)
     if status:
         return status
-    a5, surfaces[5], aux[5], status = channel_law(gains[5], states[5], e5, de5, ddyaw_d, dyaw)
+    a5, yaw_c.surface, yaw_c.aux, status = channel_law(gains[5], states[5], e5, de5, ddyaw_d,
+                                                       dyaw)
     if status:
         return status
-    errors[3], errors[4], errors[5] = e3, e4, e5
-    rates[3], rates[4], rates[5] = droll, dpitch, dyaw
+    roll_c.error, pitch_c.error, yaw_c.error = e3, e4, e5
+    roll_c.rate, pitch_c.rate, yaw_c.rate = droll, dpitch, dyaw
     # U = J (a - H qa qb): the model adds H qa qb, the law cancels it.
     stage.thrust_n = thrust_n
     stage.roll_nm = c.scale_roll * (a3 - c.gyro_roll * dpitch * dyaw)
@@ -78,20 +82,16 @@ def per_channel_attitude(gains: np.ndarray, states: np.ndarray, c, filter_coeffi
     return 0
 
 
-def attitude_stage(gains, states, c, filter_coefficients, filter_row, filters, state, reference,
-                   stage, errors, rates, surfaces, aux):
-    """Run the attitude stage of the law owning ``gains``' records (compiled code only)."""
+def attitude_stage(memory, filter_row, filters, state, reference, stage):
+    """Run the attitude stage of the law owning ``memory.gains``' records (compiled code only)."""
     raise NotImplementedError('attitude_stage is resolved by numba when it compiles the update')
 
 
 @overload(attitude_stage)
-def _attitude_stage(gains, states, c, filter_coefficients, filter_row, filters, state,
-                    reference, stage, errors, rates, surfaces, aux):
-    own = law_of_record(gains.dtype).attitude
+def _attitude_stage(memory, filter_row, filters, state, reference, stage):
+    own = law_of_record(memory_gains_type(memory).dtype).attitude
     run = per_channel_attitude if own is None else own
 
-    def implementation(gains, states, c, filter_coefficients, filter_row, filters, state,
-                       reference, stage, errors, rates, surfaces, aux):
-        return run(gains, states, c, filter_coefficients, filter_row, filters, state,
-                   reference, stage, errors, rates, surfaces, aux)
+    def implementation(memory, filter_row, filters, state, reference, stage):
+        return run(memory, filter_row, filters, state, reference, stage)
     return implementation

@@ -17,14 +17,16 @@ import numba
 import numpy as np
 
 from anfitsmc_ros.core.controllers import prediction, step
-from anfitsmc_ros.core.controllers.command_filter import STATE_COLUMNS, CommandFilter
+from anfitsmc_ros.core.controllers.command_filter import CommandFilter
 from anfitsmc_ros.core.controllers.gains import ALLOCATION, validate_gains
-from anfitsmc_ros.core.controllers.layout import CHANNEL_STATES, CONSTANTS, COUNTERS, DRAG_FIELD
+from anfitsmc_ros.core.controllers.layout import (CHANNEL_STATES, CONSTANTS, DRAG_FIELD,
+                                                  ControllerMemory)
 from anfitsmc_ros.core.controllers.registry import Law
 from anfitsmc_ros.core.controllers.rules import PREDICTION
 from anfitsmc_ros.core.internals import INTERNALS_SIZE, INTERNALS_SLICES
 from anfitsmc_ros.core.mixer import input_limits, rotor_coefficients
-from anfitsmc_ros.core.types import AXES, Command, ReferenceSample, VehicleState
+from anfitsmc_ros.core.types import (AXES, REFERENCE_RECORD, STATE_RECORD, Command,
+                                     ReferenceSample, VehicleState, fill_record)
 from anfitsmc_ros.core.vehicle import VehicleParams
 
 #: The longest step an update integrates over, in control periods. A later sample (a gap of
@@ -176,20 +178,18 @@ class ControllerBase:
                  float(vehicle.motor_speed_max_radps) ** 2)
         self.tilt_max_rad = math.radians(alloc['tilt_max_deg'])
         self.vertical_floor_mps2 = alloc['vertical_accel_floor_mps2']
-        # The kernel's records (kernel_args): the states it mutates and what it reads.
-        self._states = np.zeros(6, CHANNEL_STATES)
-        self._filters = np.zeros((2, len(STATE_COLUMNS)))
-        self._counters = np.zeros(1, COUNTERS)
         #: The odometry's latency the update predicts over (s; allocation.odometry_delay_s).
         self.odometry_delay_s = float(alloc['odometry_delay_s'])
-        # The inputs sent over the last delay and one period more (prediction.predict_state,
-        # prediction.observe_bias), one row per update, and the bias observer's states.
+        # The kernel's records (kernel_args): the states it mutates and what it reads. The
+        # history holds the inputs sent over the last delay and one period more
+        # (prediction.predict_state, prediction.observe_bias), one row per update.
         delay_inputs, _ = prediction.delay_periods(self.odometry_delay_s, dt_s)
-        self._history = np.zeros((delay_inputs + 1, 4))
-        self._observer = np.zeros((prediction.OBSERVER_ROWS, 6))
-        self._gains = np.zeros(6, law.dtype)
+        memory = ControllerMemory.zeros(law.dtype, history_rows=delay_inputs + 1)
+        self._states, self._filters, self._counters = memory.states, memory.filters, \
+            memory.counters
+        self._history, self._observer = memory.history, memory.observer
+        self._gains, self._constants = memory.gains, memory.constants
         self._gains[DRAG_FIELD] = self._nominal_drag
-        self._constants = np.zeros(1, CONSTANTS)
         constants = {
             'mass_kg': self.mass_kg, 'gravity_mps2': self.gravity_mps2,
             'thrust_min_n': self.thrust_min_n, 'thrust_max_n': self.thrust_max_n,
@@ -217,13 +217,12 @@ class ControllerBase:
                 setattr(self, state, StateVector(self._states[state]))
         law.configure(self._gains, self.gains, self._scale, dt_s)
         # Both filters have the same coefficients: the kernel reads the roll filter's rows.
-        self._kernel_args = (self._gains, self._constants, self.roll_filter.coefficients,
-                             self._states, self._filters, self._counters, self._history,
-                             self._observer)
+        self._memory = memory._replace(filter_coefficients=self.roll_filter.coefficients)
         self._row = np.zeros(INTERNALS_SIZE)
         self._quat = np.zeros(4)
-        self._state_in = np.zeros(13)
-        self._reference_in = np.zeros(12)
+        # The kernel's input records, which _load fills.
+        self._state_in = np.zeros(1, STATE_RECORD)[0]
+        self._reference_in = np.zeros(1, REFERENCE_RECORD)[0]
         self._controller_step = None        # the machine code of the update, at first use
         self.reset()
 
@@ -242,16 +241,14 @@ class ControllerBase:
         """
         return self._observer[0].copy()
 
-    def kernel_args(self) -> tuple:
-        """Return the leading arguments of ``step.controller_step`` for this controller.
+    def kernel_args(self) -> ControllerMemory:
+        """Return the first argument of ``step.controller_step`` for this controller.
 
-        ``(gains, constants, filter_coefficients, states, filters, counters, history,
-        observer)`` (``step`` module docstring): the states are this object's own arrays,
-        mutated in place by the kernel; the same tuple serves the whole life of the controller
-        (reset() and the filter coefficients for another step length write into the same
-        arrays).
+        The arrays are this object's own, mutated in place by the kernel; the same memory
+        serves the whole life of the controller (reset() and the filter coefficients for
+        another step length write into the same arrays).
         """
-        return self._kernel_args
+        return self._memory
 
     def reset(self) -> None:
         """Zero the integrals, restart the filters and estimates, forget the inputs sent.
@@ -328,9 +325,9 @@ class ControllerBase:
                                    'number > 0: refusing the input, states untouched')
             if step_s <= self.max_step_s:
                 self.roll_filter.prepare(step_s)
-        self._load(state, reference)
-        args = (*self._kernel_args, float(t_s), self._state_in, self._reference_in, step_s,
-                self._row, self._quat)
+        state_in, reference_in = self._load(state, reference)
+        args = (self._memory, float(t_s), state_in, reference_in, step_s, self._row,
+                self._quat)
         if self._controller_step is None:
             self._controller_step = _machine_code(step.controller_step, args)
         status = self._controller_step(*args)
@@ -342,29 +339,18 @@ class ControllerBase:
         """Run the update proper over ``_step_s``, filters by ``_filter_step_s``, no step rules."""
         filter_step_s = self._filter_step_s
         row = -1 if filter_step_s == 0.0 else self.roll_filter.prepare(filter_step_s)
-        self._load(state, reference)
-        status = step.law_step(self._gains, self._constants, self.roll_filter.coefficients,
-                               self._states, self._filters, float(t_s), self._state_in,
-                               self._reference_in, float(self._step_s), row, True, self._row,
-                               self._quat)
+        state_in, reference_in = self._load(state, reference)
+        status = step.law_step(self._memory, float(t_s), state_in, reference_in,
+                               float(self._step_s), row, True, self._row, self._quat)
         if status != step.OK:
             self._refuse(status, state, reference)
         return self._command()
 
-    def _load(self, state: VehicleState, reference: ReferenceSample) -> None:
-        """Copy the state and the reference into the kernel's input arrays."""
-        x = self._state_in
-        x[0:3] = state.position_m
-        x[3:6] = state.velocity_mps
-        x[6:10] = state.quaternion_wxyz
-        x[10:13] = state.body_rates_radps
-        r = self._reference_in
-        r[0:3] = reference.position_m
-        r[3:6] = reference.velocity_mps
-        r[6:9] = reference.acceleration_mps2
-        r[9] = reference.yaw_rad
-        r[10] = reference.yaw_rate_radps
-        r[11] = reference.yaw_acceleration_radps2
+    def _load(self, state: VehicleState, reference: ReferenceSample) -> tuple[np.void, np.void]:
+        """Copy the state and the reference into the kernel's input records; return them."""
+        fill_record(self._state_in, state)
+        fill_record(self._reference_in, reference)
+        return self._state_in, self._reference_in
 
     def _command(self) -> Command:
         """Build the Command of the kernel's last answer (its internals row and attitude)."""

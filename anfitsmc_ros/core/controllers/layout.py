@@ -8,8 +8,17 @@ per-channel gain record is declared by the law (:mod:`registry`).
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
+from anfitsmc_ros.core.controllers.command_filter import COEFFICIENT_COLUMNS, STATE_COLUMNS
+from anfitsmc_ros.core.types import STATE_RECORD
+
+#: Rows of a controller's ``observer`` array (the odometry prediction's bias observer): the bias
+#: estimate; the previous odometry's body rates and world velocity; the believed motor lag's
+#: output at the end of the last interval (4 of 6).
+OBSERVER_ROWS = 3
 #: The scalar constants of a controller (one record; the kernel reads ``constants[0]``).
 CONSTANTS = np.dtype([(name, np.float64) for name in (
     'mass_kg', 'gravity_mps2', 'thrust_min_n', 'thrust_max_n', 'tilt_max_rad',
@@ -39,3 +48,45 @@ ATTITUDE_STAGE = np.dtype([
         'thrust_n', 'roll_nm', 'pitch_nm', 'yaw_nm', 'roll_d', 'pitch_d', 'yaw_d',
         'roll_rate_d', 'pitch_rate_d')),
     ('thrust_saturated', np.bool_), ('tilt_saturated', np.bool_)], align=True)
+#: What one update computes per channel (x, y, z, roll, pitch, yaw; scratch) and the law's
+#: ``advance`` integrates: the error, its channel's rate, the surface, the law's own value
+#: (ANFITSMC: tanh(s/b)) and whether anti-windup holds the channel's integral.
+CHANNEL_SIGNALS = np.dtype([
+    *((name, np.float64) for name in ('error', 'rate', 'surface', 'aux')),
+    ('frozen', np.bool_)], align=True)
+
+
+#: The fields of :class:`ControllerMemory` that persist from one update to the next (the rest
+#: is scratch, overwritten by every update).
+KEPT_FIELDS = ('gains', 'constants', 'filter_coefficients', 'states', 'filters', 'counters',
+               'history', 'observer')
+
+
+class ControllerMemory(NamedTuple):
+    """Everything a controller's kernel reads and mutates, its own arrays (``kernel_args()``).
+
+    The kernel mutates ``states``, ``filters``, ``counters``, ``history`` and ``observer`` in
+    place and overwrites the scratch (``stage``, ``channels``, ``predicted``) every update.
+    """
+
+    gains: np.ndarray                   # (6,) the law's gain record (registry.Law.dtype)
+    constants: np.ndarray               # (1,) CONSTANTS
+    filter_coefficients: np.ndarray     # (2, 9) command_filter.COEFFICIENT_COLUMNS
+    states: np.ndarray                  # (6,) CHANNEL_STATES
+    filters: np.ndarray                 # (2, 4) roll, pitch: command_filter.STATE_COLUMNS
+    counters: np.ndarray                # (1,) COUNTERS
+    history: np.ndarray                 # (rows, 4): a ring of the last inputs sent
+    observer: np.ndarray                # (OBSERVER_ROWS, 6): the bias observer
+    stage: np.ndarray                   # (1,) ATTITUDE_STAGE, scratch
+    channels: np.ndarray                # (6,) CHANNEL_SIGNALS, scratch
+    predicted: np.ndarray               # (1,) types.STATE_RECORD: the state flown, scratch
+
+    @classmethod
+    def zeros(cls, gains: np.dtype, history_rows: int) -> ControllerMemory:
+        """Return a memory of zeros for a law's gain record ``gains``."""
+        return cls(np.zeros(6, gains), np.zeros(1, CONSTANTS),
+                   np.zeros((2, len(COEFFICIENT_COLUMNS))), np.zeros(6, CHANNEL_STATES),
+                   np.zeros((2, len(STATE_COLUMNS))), np.zeros(1, COUNTERS),
+                   np.zeros((history_rows, 4)), np.zeros((OBSERVER_ROWS, 6)),
+                   np.zeros(1, ATTITUDE_STAGE), np.zeros(6, CHANNEL_SIGNALS),
+                   np.zeros(1, STATE_RECORD))

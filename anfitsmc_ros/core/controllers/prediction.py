@@ -15,15 +15,13 @@ import math
 
 import numpy as np
 
+from anfitsmc_ros.core.controllers.layout import ControllerMemory
 from anfitsmc_ros.core.frames import quat_multiply_kernel
 from anfitsmc_ros.core.jit import kernel
 
 #: Time constant of the prediction's bias observer (s): long against the odometry's noise
 #: (50 samples at 250 Hz), short against a fault's onset.
 OBSERVER_TIME_CONSTANT_S = 0.2
-#: Rows of the ``observer`` array: the bias estimate; the previous odometry's body rates and
-#: world velocity; the believed motor lag's output at the end of the last interval (4 of 6).
-OBSERVER_ROWS = 3
 
 
 @kernel
@@ -49,9 +47,11 @@ def _angular_accelerations(c, gains: np.ndarray, inputs: np.ndarray,
 
 @kernel
 def _linear_accelerations(c, gains: np.ndarray, inputs: np.ndarray,
-                          qw: float, qx: float, qy: float, qz: float, vx: float, vy: float,
-                          vz: float) -> tuple[float, float, float]:
+                          quaternion_wxyz: tuple[float, float, float, float],
+                          velocity_mps: tuple[float, float, float]) -> tuple[float, float, float]:
     """Return the model's world linear accelerations (thrust on body z, nominal m and drag)."""
+    qw, qx, qy, qz = quaternion_wxyz
+    vx, vy, vz = velocity_mps
     accel = inputs[0] / c.mass_kg
     # The body z axis in the world frame: the third column of R(q).
     lx = accel * 2.0 * (qx * qz + qw * qy) - gains[0].drag * vx
@@ -67,9 +67,8 @@ def _input_age(counters: np.ndarray, rows: int, age: int) -> int:
 
 
 @kernel
-def observe_bias(c, gains: np.ndarray, counters: np.ndarray,
-                 history: np.ndarray, observer: np.ndarray, state: np.ndarray,
-                 one_period: bool, bias: np.ndarray) -> None:
+def observe_bias(memory: ControllerMemory, state: np.void, one_period: bool,
+                 bias: np.ndarray) -> None:
     """Update the estimate of what the model misses (``bias``, 6) from two odometry samples.
 
     Between the previous odometry (``observer[1]``: its body rates and world velocity) and
@@ -83,6 +82,8 @@ def observe_bias(c, gains: np.ndarray, counters: np.ndarray,
     one period apart (``one_period`` False: a late sample, a gap) hold the estimate: the
     difference would be divided by the wrong time and the inputs between them misplaced.
     """
+    c, gains, counters = memory.constants[0], memory.gains, memory.counters
+    history, observer = memory.history, memory.observer
     bias[:] = observer[0]
     rows = history.shape[0]
     period_s = c.period_s
@@ -93,30 +94,29 @@ def observe_bias(c, gains: np.ndarray, counters: np.ndarray,
     # The model's change over the period: the older input for f, the newer for T - f.
     old = history[_input_age(counters, rows, n + 1)]
     newer = history[_input_age(counters, rows, n)]
+    q = state.quaternion_wxyz
+    quat = (q[0], q[1], q[2], q[3])
     a = (*_angular_accelerations(c, gains, old, prev[0], prev[1], prev[2]),
-         *_linear_accelerations(c, gains, old, state[6], state[7], state[8],
-                                state[9], prev[3], prev[4], prev[5]))
+         *_linear_accelerations(c, gains, old, quat, (prev[3], prev[4], prev[5])))
     b = (*_angular_accelerations(c, gains, newer, prev[0], prev[1], prev[2]),
-         *_linear_accelerations(c, gains, newer, state[6], state[7], state[8],
-                                state[9], prev[3], prev[4], prev[5]))
+         *_linear_accelerations(c, gains, newer, quat, (prev[3], prev[4], prev[5])))
     model = np.empty(6)
     for i in range(6):
         model[i] = (f * a[i] + (period_s - f) * b[i]) / period_s
     measured = np.empty(6)
-    measured[0], measured[1], measured[2] = state[10] - prev[0], state[11] - prev[1], \
-        state[12] - prev[2]
-    measured[3], measured[4], measured[5] = state[3] - prev[3], state[4] - prev[4], \
-        state[5] - prev[5]
+    rates, velocity = state.body_rates_radps, state.velocity_mps
+    for i in range(3):
+        measured[i] = rates[i] - prev[i]
+        measured[3 + i] = velocity[i] - prev[3 + i]
     gain = 1.0 - math.exp(-period_s / OBSERVER_TIME_CONSTANT_S)
     for i in range(6):
         bias[i] += gain * (measured[i] / period_s - model[i] - bias[i])
 
 
 @kernel
-def predict_state(c, gains: np.ndarray, counters: np.ndarray,
-                  history: np.ndarray, bias: np.ndarray, state: np.ndarray,
-                  out: np.ndarray) -> None:
-    """Fly the odometry ``state`` (13) forward over ``odometry_delay_s`` into ``out``.
+def predict_state(memory: ControllerMemory, bias: np.ndarray, state: np.void,
+                  out: np.void) -> None:
+    """Fly the odometry ``state`` forward over ``odometry_delay_s`` into ``out`` (STATE_RECORD).
 
     Odometry stamped now describes the vehicle ``d = odometry_delay_s`` ago; since then the
     vehicle has flown the inputs this controller sent, which ``history`` holds (newest at row
@@ -128,15 +128,16 @@ def predict_state(c, gains: np.ndarray, counters: np.ndarray,
     the rates first, then the exact rotation by them over the interval, then velocity and
     position. At the start of a flight only the inputs sent so far are flown.
     """
-    out[:] = state
+    c, gains, counters, history = memory.constants[0], memory.gains, memory.counters, \
+        memory.history
     period_s = c.period_s
     n, f = delay_periods(c.odometry_delay_s, period_s)
     stored = counters[0].stored
     flown = n if n < stored else stored
     rows = history.shape[0]
-    px, py, pz, vx, vy, vz = out[0], out[1], out[2], out[3], out[4], out[5]
-    qw, qx, qy, qz = out[6], out[7], out[8], out[9]
-    wx, wy, wz = out[10], out[11], out[12]
+    (px, py, pz), (vx, vy, vz) = _vector(state.position_m), _vector(state.velocity_mps)
+    qw, qx, qy, qz = _quaternion(state.quaternion_wxyz)
+    wx, wy, wz = _vector(state.body_rates_radps)
     for j in range(flown):
         age = flown - j                     # 1 = the newest input
         h = f if age == n else period_s
@@ -151,21 +152,31 @@ def predict_state(c, gains: np.ndarray, counters: np.ndarray,
                                                   wy * k, wz * k)
             norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
             qw, qx, qy, qz = qw / norm, qx / norm, qy / norm, qz / norm
-        lx, ly, lz = _linear_accelerations(c, gains, inputs, qw, qx, qy, qz, vx,
-                                           vy, vz)
+        lx, ly, lz = _linear_accelerations(c, gains, inputs, (qw, qx, qy, qz), (vx, vy, vz))
         lx, ly, lz = lx + bias[3], ly + bias[4], lz + bias[5]
         px += h * vx + 0.5 * h * h * lx
         py += h * vy + 0.5 * h * h * ly
         pz += h * vz + 0.5 * h * h * lz
         vx, vy, vz = vx + h * lx, vy + h * ly, vz + h * lz
-    out[0], out[1], out[2], out[3], out[4], out[5] = px, py, pz, vx, vy, vz
-    out[6], out[7], out[8], out[9] = qw, qx, qy, qz
-    out[10], out[11], out[12] = wx, wy, wz
+    out.position_m[0], out.position_m[1], out.position_m[2] = px, py, pz
+    out.velocity_mps[0], out.velocity_mps[1], out.velocity_mps[2] = vx, vy, vz
+    q = out.quaternion_wxyz
+    q[0], q[1], q[2], q[3] = qw, qx, qy, qz
+    out.body_rates_radps[0], out.body_rates_radps[1], out.body_rates_radps[2] = wx, wy, wz
 
 
 @kernel
-def remember(c, counters: np.ndarray, history: np.ndarray,
-             observer: np.ndarray, bias: np.ndarray, state: np.ndarray,
+def _vector(values: np.ndarray) -> tuple[float, float, float]:
+    return values[0], values[1], values[2]
+
+
+@kernel
+def _quaternion(values: np.ndarray) -> tuple[float, float, float, float]:
+    return values[0], values[1], values[2], values[3]
+
+
+@kernel
+def remember(memory: ControllerMemory, bias: np.ndarray, state: np.void,
              inputs: np.ndarray) -> None:
     """Commit an answered update: the observer's states and the input the vehicle now flies.
 
@@ -175,10 +186,12 @@ def remember(c, counters: np.ndarray, history: np.ndarray,
     (1 - e^(-T/τ))``, and the observer the lag's output at the interval's end; τ = 0 holds the
     command itself. The first input starts the lag at the command.
     """
+    c, history, observer = memory.constants[0], memory.history, memory.observer
     observer[0, :] = bias
-    observer[1, 0], observer[1, 1], observer[1, 2] = state[10], state[11], state[12]
-    observer[1, 3], observer[1, 4], observer[1, 5] = state[3], state[4], state[5]
-    count = counters[0]
+    for i in range(3):
+        observer[1, i] = state.body_rates_radps[i]
+        observer[1, 3 + i] = state.velocity_mps[i]
+    count = memory.counters[0]
     count.observed = 1
     rows = history.shape[0]
     row = count.next

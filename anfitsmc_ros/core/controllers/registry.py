@@ -58,23 +58,25 @@ class Law:
     surface, a value handed to ``advance``, 0 or a refusal status), and ``advance`` integrates
     the states of an accepted update in place::
 
-        advance(gains, dt_s, period_s, states, errors, rates, surfaces, aux, frozen) -> None
+        advance(gains, dt_s, period_s, states, channels) -> None
 
-    ``states`` names the CHANNEL_STATES fields the law integrates; ``initial_states(gains)``
-    gives the values a reset starts them from (absent ones start at 0). ``search`` lists the
-    coordinates the tuner searches, in its order. ``rank`` orders the laws in reports.
+    (``channels``: the update's ``layout.CHANNEL_SIGNALS``, error, rate, surface, aux and
+    anti-windup per channel). ``states`` names the CHANNEL_STATES fields the law integrates;
+    ``initial_states(gains)`` gives the values a reset starts them from (absent ones start at
+    0). ``search`` lists the coordinates the tuner searches, in its order. ``rank`` orders the
+    laws in reports.
 
     ``attitude``, when set, is the law's own compiled attitude stage, for a law whose attitude
     is not three Euler channels (the geometric SE(3) law works on the rotation itself)::
 
-        attitude(gains, states, c, filter_coefficients, filter_row, filters, state, reference,
-                 stage, errors, rates, surfaces, aux) -> status
+        attitude(memory, filter_row, filters, state, reference, stage) -> status
 
-    It reads the ``layout.ATTITUDE_STAGE`` record ``stage`` (the position channels' ``u`` and
-    the measured Euler angles), fills its outputs (thrust, torques before the rotor limits,
-    desired attitude, saturations) and channels 3-5 of ``errors``, ``rates``, ``surfaces``
-    and ``aux``. Unset, the law flies ``attitude.per_channel_attitude``: allocation, command
-    filter and ``axis`` on roll, pitch and yaw.
+    It reads the controller's ``layout.ControllerMemory``, the ``types.STATE_RECORD`` and
+    ``types.REFERENCE_RECORD`` records and the ``layout.ATTITUDE_STAGE`` record ``stage`` (the
+    position channels' ``u`` and the measured Euler angles), fills the stage's outputs (thrust,
+    torques before the rotor limits, desired attitude, saturations) and channels 3-5 of
+    ``memory.channels``. Unset, the law flies ``attitude.per_channel_attitude``: allocation,
+    command filter and ``axis`` on roll, pitch and yaw.
     """
 
     name: str
@@ -152,7 +154,7 @@ def channel_law(gains, states, e, de, dd_ref, rate):
     raise NotImplementedError('channel_law is resolved by numba when it compiles the update')
 
 
-def advance_states(gains, dt_s, period_s, states, errors, rates, surfaces, aux, frozen):
+def advance_states(gains, dt_s, period_s, states, channels):
     """Integrate the states as the law owning ``gains``' records does (compiled code only)."""
     raise NotImplementedError('advance_states is resolved by numba when it compiles the update')
 
@@ -167,12 +169,17 @@ def _channel_law(gains, states, e, de, dd_ref, rate):
 
 
 @overload(advance_states)
-def _advance_states(gains, dt_s, period_s, states, errors, rates, surfaces, aux, frozen):
+def _advance_states(gains, dt_s, period_s, states, channels):
     advance = law_of_record(gains.dtype).advance
 
-    def implementation(gains, dt_s, period_s, states, errors, rates, surfaces, aux, frozen):
-        advance(gains, dt_s, period_s, states, errors, rates, surfaces, aux, frozen)
+    def implementation(gains, dt_s, period_s, states, channels):
+        advance(gains, dt_s, period_s, states, channels)
     return implementation
+
+
+def memory_gains_type(memory):
+    """Return the numba type of ``memory.gains`` of a ``layout.ControllerMemory`` type."""
+    return memory.types[memory.fields.index('gains')]
 
 
 def search_space(name: str) -> list[dict]:

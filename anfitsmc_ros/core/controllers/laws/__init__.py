@@ -47,16 +47,14 @@ def terminal_powers(e: float, qp: float, eps: float) -> tuple[float, float, int]
 
 @kernel
 def integrate_errors(gains: np.ndarray, dt_s: float, period_s: float, states: np.ndarray,
-                     errors: np.ndarray, rates: np.ndarray, surfaces: np.ndarray,
-                     aux: np.ndarray, frozen: np.ndarray) -> None:
+                     channels: np.ndarray) -> None:
     """Explicit Euler on the error integrals; anti-windup holds a saturated channel's."""
     for i in range(6):
-        if not frozen[i]:
-            states[i].integral += dt_s * errors[i]
+        if not channels[i].frozen:
+            states[i].integral += dt_s * channels[i].error
 
 
 @kernel
 def integrate_nothing(gains: np.ndarray, dt_s: float, period_s: float, states: np.ndarray,
-                      errors: np.ndarray, rates: np.ndarray, surfaces: np.ndarray,
-                      aux: np.ndarray, frozen: np.ndarray) -> None:
+                      channels: np.ndarray) -> None:
     """Integrate nothing: the ``advance`` of a law without states."""

@@ -77,30 +77,31 @@ def anfitsmc_axis(gains, states, e: float, de: float, dd_ref: float,
 
 @kernel
 def anfitsmc_advance(gains: np.ndarray, dt_s: float, period_s: float, states: np.ndarray,
-                     errors: np.ndarray, rates: np.ndarray, surfaces: np.ndarray,
-                     tanh_s: np.ndarray, frozen: np.ndarray) -> None:
+                     channels: np.ndarray) -> None:
     """Integrate the integrals and estimates over ``dt_s`` in place (explicit Euler).
 
     ``robust`` 0 is the paper's loop; 1 adds the leakages (their exact decay over the step)
-    and the dead zone.
+    and the dead zone. A channel's ``aux`` is its ``tanh(s/b)``.
     """
     if gains[0].robust == 0.0:
         for i in range(6):
-            g, x, s = gains[i], states[i], surfaces[i]
-            if not frozen[i]:           # anti-windup: a saturated channel's integral holds
-                x.integral += dt_s * errors[i]
-            k = x.k_hat + dt_s * g.gamma_over_j * rates[i] * s
+            g, x, signals = gains[i], states[i], channels[i]
+            s = signals.surface
+            if not signals.frozen:      # anti-windup: a saturated channel's integral holds
+                x.integral += dt_s * signals.error
+            k = x.k_hat + dt_s * g.gamma_over_j * signals.rate * s
             k_max = g.k_max
             x.k_hat = 0.0 if k < 0.0 else (k_max if k > k_max else k)
-            sig_new = x.sigma_hat + dt_s * g.lambda_gain * s * tanh_s[i]
+            sig_new = x.sigma_hat + dt_s * g.lambda_gain * s * signals.aux
             sigma_max = g.sigma_max
             x.sigma_hat = 0.0 if sig_new < 0.0 else (sigma_max if sig_new > sigma_max
                                                      else sig_new)
         return
     for i in range(6):
-        g, x, s = gains[i], states[i], surfaces[i]
-        if not frozen[i]:
-            x.integral += dt_s * errors[i]
+        g, x, signals = gains[i], states[i], channels[i]
+        s = signals.surface
+        if not signals.frozen:
+            x.integral += dt_s * signals.error
         if (s if s >= 0.0 else -s) < g.deadzone:
             continue                    # inside the dead zone nothing adapts, nor leaks
         if dt_s != period_s:            # the exact decay over this step, not over the period
@@ -111,13 +112,13 @@ def anfitsmc_advance(gains: np.ndarray, dt_s: float, period_s: float, states: np
         k = x.k_hat
         if k_decay != 1.0:
             k = g.k_rest + (k - g.k_rest) * k_decay
-        k += dt_s * g.gamma_over_j * rates[i] * s
+        k += dt_s * g.gamma_over_j * signals.rate * s
         k_max = g.k_max
         x.k_hat = 0.0 if k < 0.0 else (k_max if k > k_max else k)
         sig_new = x.sigma_hat
         if sigma_decay != 1.0:
             sig_new = g.sigma_rest + (sig_new - g.sigma_rest) * sigma_decay
-        sig_new += dt_s * g.lambda_gain * s * tanh_s[i]
+        sig_new += dt_s * g.lambda_gain * s * signals.aux
         sigma_max = g.sigma_max
         x.sigma_hat = 0.0 if sig_new < 0.0 else (sigma_max if sig_new > sigma_max else sig_new)
 

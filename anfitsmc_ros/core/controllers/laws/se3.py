@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from anfitsmc_ros.core.controllers.laws import integrate_nothing
+from anfitsmc_ros.core.controllers.layout import ControllerMemory
 from anfitsmc_ros.core.controllers.registry import Law, register
 from anfitsmc_ros.core.controllers.rules import POSITIVE, SearchRange, per_axis
 from anfitsmc_ros.core.frames import quat_to_euler_kernel
@@ -93,11 +94,10 @@ def _relative(desired: np.ndarray, rotation: np.ndarray, i: int, j: int) -> floa
 
 
 @kernel
-def se3_attitude(gains: np.ndarray, states: np.ndarray, c, filter_coefficients: np.ndarray,
-                 filter_row: int, filters: np.ndarray, state: np.ndarray,
-                 reference: np.ndarray, stage, errors: np.ndarray, rates: np.ndarray,
-                 surfaces: np.ndarray, aux: np.ndarray) -> int:
+def se3_attitude(memory: ControllerMemory, filter_row: int, filters: np.ndarray,
+                 state: np.void, reference: np.void, stage: np.void) -> int:
     """Thrust and torques of the geometric law (``registry.Law.attitude``); no filter."""
+    gains, c = memory.gains, memory.constants[0]
     fx, fy, fz = stage.ux, stage.uy, stage.uz + c.gravity_mps2
     thrust_saturated = False
     if fz < c.vertical_floor_mps2:
@@ -111,9 +111,10 @@ def se3_attitude(gains: np.ndarray, states: np.ndarray, c, filter_coefficients: 
         # horizontal one to the tilt limit without turning it.
         fx, fy = fx * horizontal_max / horizontal, fy * horizontal_max / horizontal
     desired = np.empty((3, 3))
-    desired_rotation(fx, fy, fz, reference[9], desired)
+    desired_rotation(fx, fy, fz, reference.yaw_rad, desired)
     rotation = np.empty((3, 3))
-    rotation_of_quat(state[6], state[7], state[8], state[9], rotation)
+    q = state.quaternion_wxyz
+    rotation_of_quat(q[0], q[1], q[2], q[3], rotation)
     thrust_n = c.mass_kg * (fx * rotation[0, 2] + fy * rotation[1, 2] + fz * rotation[2, 2])
     if thrust_n > c.thrust_max_n:
         thrust_n, thrust_saturated = c.thrust_max_n, True
@@ -121,8 +122,9 @@ def se3_attitude(gains: np.ndarray, states: np.ndarray, c, filter_coefficients: 
         thrust_n, thrust_saturated = c.thrust_min_n, True
     er0, er1, er2 = attitude_error(desired, rotation)
     # R^T R_d Omega_d = dyaw_ref R^T e3 (the third row of R), likewise its derivative.
-    wx, wy, wz = state[10], state[11], state[12]
-    yaw_rate, yaw_accel = reference[10], reference[11]
+    body_rates = state.body_rates_radps
+    wx, wy, wz = body_rates[0], body_rates[1], body_rates[2]
+    yaw_rate, yaw_accel = reference.yaw_rate_radps, reference.yaw_acceleration_radps2
     dx, dy, dz = yaw_rate * rotation[2, 0], yaw_rate * rotation[2, 1], yaw_rate * rotation[2, 2]
     jx, jy, jz = c.scale_roll, c.scale_pitch, c.scale_yaw
     g3, g4, g5 = gains[3], gains[4], gains[5]
@@ -139,10 +141,10 @@ def se3_attitude(gains: np.ndarray, states: np.ndarray, c, filter_coefficients: 
     qd = _quat_of_rotation(desired)
     stage.roll_d, stage.pitch_d, stage.yaw_d = quat_to_euler_kernel(qd[0], qd[1], qd[2], qd[3])
     stage.roll_rate_d, stage.pitch_rate_d = 0.0, 0.0
-    errors[3], errors[4], errors[5] = er0, er1, er2
-    rates[3], rates[4], rates[5] = wx, wy, wz
-    surfaces[3], surfaces[4], surfaces[5] = 0.0, 0.0, 0.0
-    aux[3], aux[4], aux[5] = 0.0, 0.0, 0.0
+    channels = memory.channels
+    for i, error, rate in ((3, er0, wx), (4, er1, wy), (5, er2, wz)):
+        channels[i].error, channels[i].rate = error, rate
+        channels[i].surface, channels[i].aux = 0.0, 0.0
     return 0
 
 
