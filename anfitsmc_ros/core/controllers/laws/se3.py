@@ -169,11 +169,6 @@ def _quat_of_rotation(rotation: np.ndarray) -> tuple[float, float, float, float]
             (rotation[1, 2] + rotation[2, 1]) / s, 0.25 * s)
 
 
-def _configure(records: np.ndarray, gains: dict, scale: list[float], dt_s: float) -> None:
-    for name in ('k_error', 'k_rate'):
-        records[name] = gains[name]
-
-
 LAW = register(Law(
     name='se3',
     title='geometric tracking on SE(3) (Lee, Leok, McClamroch 2010)',
@@ -184,7 +179,6 @@ LAW = register(Law(
                            **POSITIVE),
     },
     record=(('k_error', np.float64), ('k_rate', np.float64)),
-    configure=_configure,
     axis=se3_position,
     advance=integrate_nothing,
     attitude=se3_attitude,
