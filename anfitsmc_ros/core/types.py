@@ -74,6 +74,15 @@ def fill_record(record: np.void, sample: VehicleState | ReferenceSample) -> None
         record[name] = getattr(sample, name)
 
 
+def field_views(records: np.ndarray) -> dict[str, np.ndarray]:
+    """Return a float view of each field of ``records[0]``, by name (a scalar field: length 1).
+
+    For a path called once per control period: writing into these views costs what writing
+    slices of a float array does, a third of :func:`fill_record` (numpy's scalar path).
+    """
+    return {name: records[name][0:1].reshape(-1) for name in records.dtype.names}
+
+
 def state_of_record(record: np.void) -> VehicleState:
     """Return the VehicleState of a STATE_RECORD (copies)."""
     return VehicleState(*(np.array(record[name]) for name in STATE_RECORD.names))

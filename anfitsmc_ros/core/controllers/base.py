@@ -26,7 +26,7 @@ from anfitsmc_ros.core.controllers.rules import PREDICTION
 from anfitsmc_ros.core.internals import INTERNALS_SIZE, INTERNALS_SLICES
 from anfitsmc_ros.core.mixer import input_limits, rotor_coefficients
 from anfitsmc_ros.core.types import (AXES, REFERENCE_RECORD, STATE_RECORD, Command,
-                                     ReferenceSample, VehicleState, fill_record)
+                                     ReferenceSample, VehicleState, field_views)
 from anfitsmc_ros.core.vehicle import VehicleParams
 
 #: The longest step an update integrates over, in control periods. A later sample (a gap of
@@ -220,9 +220,10 @@ class ControllerBase:
         self._memory = memory._replace(filter_coefficients=self.roll_filter.coefficients)
         self._row = np.zeros(INTERNALS_SIZE)
         self._quat = np.zeros(4)
-        # The kernel's input records, which _load fills.
-        self._state_in = np.zeros(1, STATE_RECORD)[0]
-        self._reference_in = np.zeros(1, REFERENCE_RECORD)[0]
+        # The kernel's input records and the views of their fields that _load fills.
+        states, references = np.zeros(1, STATE_RECORD), np.zeros(1, REFERENCE_RECORD)
+        self._state_in, self._reference_in = states[0], references[0]
+        self._state_fields, self._reference_fields = field_views(states), field_views(references)
         self._controller_step = None        # the machine code of the update, at first use
         self.reset()
 
@@ -348,8 +349,17 @@ class ControllerBase:
 
     def _load(self, state: VehicleState, reference: ReferenceSample) -> tuple[np.void, np.void]:
         """Copy the state and the reference into the kernel's input records; return them."""
-        fill_record(self._state_in, state)
-        fill_record(self._reference_in, reference)
+        x, r = self._state_fields, self._reference_fields
+        x['position_m'][:] = state.position_m
+        x['velocity_mps'][:] = state.velocity_mps
+        x['quaternion_wxyz'][:] = state.quaternion_wxyz
+        x['body_rates_radps'][:] = state.body_rates_radps
+        r['position_m'][:] = reference.position_m
+        r['velocity_mps'][:] = reference.velocity_mps
+        r['acceleration_mps2'][:] = reference.acceleration_mps2
+        r['yaw_rad'][0] = reference.yaw_rad
+        r['yaw_rate_radps'][0] = reference.yaw_rate_radps
+        r['yaw_acceleration_radps2'][0] = reference.yaw_acceleration_radps2
         return self._state_in, self._reference_in
 
     def _command(self) -> Command:
