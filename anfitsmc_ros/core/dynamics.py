@@ -117,15 +117,22 @@ def model_params(model: int, params: VehicleParams, motor_time_constant_s: float
     return record
 
 
-#: Rows of the RK4 scratch of :func:`rk4_rows` (a 2-D float64 array as wide as the state):
-#: the four stage slopes and the point at which the next stage is evaluated.
-ROW_K1, ROW_K2, ROW_K3, ROW_K4, ROW_POINT = 0, 1, 2, 3, 4
-RK4_ROWS = 5
+#: The fields of the RK4 scratch of :func:`rk4_rows`: the four stage slopes and the point at
+#: which the next stage is evaluated.
+RK4_FIELDS = ('k1', 'k2', 'k3', 'k4', 'point')
+#: The widest state (the rigid body with its four rotor speeds), the width of a plant's scratch.
+MAX_STATE_SIZE = RIGID_BODY_STATE_SIZE + 4
 
 
-# The hot path works on rows of one 2-D scratch array, passed whole with row indices: a slice
-# or view made per stage costs numba two atomic reference-count updates, which dominated the
-# step. The 1-D entry points (paper_rhs_kernel, rigid_body_rhs_kernel) wrap the same code.
+def rk4_scratch(width: int) -> np.dtype:
+    """Return the record of :func:`rk4_rows`' scratch, each field (1, ``width``)."""
+    return np.dtype([(name, np.float64, (1, width)) for name in RK4_FIELDS])
+
+
+# The hot path works on rows of 2-D arrays, passed whole with row indices, and on the fields of
+# a scratch record (views that hold no reference count): a slice or view made per stage costs
+# numba two atomic reference-count updates, which dominated the step. The 1-D entry points
+# (paper_rhs_kernel, rigid_body_rhs_kernel) wrap the same code.
 @hot_kernel
 def paper_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np.void,
                    outs: np.ndarray, out_row: int) -> bool:
@@ -261,42 +268,43 @@ def model_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np
 
 
 @hot_kernel
-def rk4_point(x: np.ndarray, ks: np.ndarray, k_row: int, h_s: float, outs: np.ndarray,
-              out_row: int) -> None:
-    """``outs[out_row] = x + h ks[k_row]`` (``x`` (1, n)): where RK4 evaluates its next stage."""
+def rk4_point(x: np.ndarray, k: np.ndarray, h_s: float, out: np.ndarray) -> None:
+    """``out = x + h k`` (each (1, n) or wider): where RK4 evaluates its next stage."""
     for i in range(x.shape[1]):
-        outs[out_row, i] = x[0, i] + h_s * ks[k_row, i]
+        out[0, i] = x[0, i] + h_s * k[0, i]
 
 
 @hot_kernel
-def rk4_combine(x: np.ndarray, ks: np.ndarray, h_s: float, out: np.ndarray) -> None:
+def rk4_combine(x: np.ndarray, work: np.void, h_s: float, out: np.ndarray) -> None:
     """Write the end of one RK4 step, ``x + h/6 (k1 + 2 (k2 + k3) + k4)``, into ``out``.
 
-    ``k1..k4`` are rows ``ROW_K*`` of ``ks``; ``x`` and ``out`` (1, n), ``out`` may be ``x``.
+    ``work`` is the :func:`rk4_scratch` record; ``x`` and ``out`` (1, n), ``out`` may be ``x``.
     """
     sixth = h_s / 6.0
+    k1, k2, k3, k4 = work.k1, work.k2, work.k3, work.k4
     for i in range(x.shape[1]):
-        out[0, i] = x[0, i] + sixth * (ks[ROW_K1, i] + 2.0 * (ks[ROW_K2, i] + ks[ROW_K3, i])
-                                       + ks[ROW_K4, i])
+        out[0, i] = x[0, i] + sixth * (k1[0, i] + 2.0 * (k2[0, i] + k3[0, i]) + k4[0, i])
 
 
 @hot_kernel
-def rk4_rows(x: np.ndarray, us: np.ndarray, u_start: int, u_mid: int, u_end: int, h_s: float,
-             p: np.void, work: np.ndarray) -> bool:
+def rk4_rows(x: np.ndarray, u_start: np.ndarray, u_mid: np.ndarray, u_end: np.ndarray,
+             h_s: float, p: np.void, work: np.void) -> bool:
     """One RK4 step of :func:`model_rhs_rows` in place on ``x`` (1, n), inputs held per stage.
 
-    The stage inputs are rows ``u_start``, ``u_mid``, ``u_end`` of ``us``; ``work`` is scratch
-    of shape ``(RK4_ROWS, n)`` at least (rows ``ROW_*``). Returns True if a stage failed (``x``
-    is then partly updated; the caller makes it NaN).
+    ``u_start``, ``u_mid``, ``u_end`` (1, m) are the inputs at the stage times; ``work`` is a
+    record with the fields of :func:`rk4_scratch` (at least n wide), taken from an array the
+    caller keeps. Returns True if a stage failed (``x`` is then partly updated; the caller
+    makes it NaN).
     """
     half = 0.5 * h_s
-    failed = model_rhs_rows(x, 0, us, u_start, p, work, ROW_K1)
-    rk4_point(x, work, ROW_K1, half, work, ROW_POINT)
-    failed = model_rhs_rows(work, ROW_POINT, us, u_mid, p, work, ROW_K2) or failed
-    rk4_point(x, work, ROW_K2, half, work, ROW_POINT)
-    failed = model_rhs_rows(work, ROW_POINT, us, u_mid, p, work, ROW_K3) or failed
-    rk4_point(x, work, ROW_K3, h_s, work, ROW_POINT)
-    failed = model_rhs_rows(work, ROW_POINT, us, u_end, p, work, ROW_K4) or failed
+    k1, k2, k3, k4, point = work.k1, work.k2, work.k3, work.k4, work.point
+    failed = model_rhs_rows(x, 0, u_start, 0, p, k1, 0)
+    rk4_point(x, k1, half, point)
+    failed = model_rhs_rows(point, 0, u_mid, 0, p, k2, 0) or failed
+    rk4_point(x, k2, half, point)
+    failed = model_rhs_rows(point, 0, u_mid, 0, p, k3, 0) or failed
+    rk4_point(x, k3, h_s, point)
+    failed = model_rhs_rows(point, 0, u_end, 0, p, k4, 0) or failed
     rk4_combine(x, work, h_s, x)
     return failed
 
@@ -418,13 +426,14 @@ def rk4_step_stages(f: Callable[[float, Sequence[float], Sequence[float]], list]
     tm = t_s + half if t_mid_s is None else t_mid_s
     te = t_s + h_s if t_end_s is None else t_end_s
     x = np.array(x, dtype=float).reshape(1, -1)
-    work = np.empty((RK4_ROWS, x.shape[1]))
-    work[ROW_K1] = f(t_s, x[0].tolist(), u1)
-    rk4_point(x, work, ROW_K1, half, work, ROW_POINT)
-    work[ROW_K2] = f(tm, work[ROW_POINT].tolist(), u2)
-    rk4_point(x, work, ROW_K2, half, work, ROW_POINT)
-    work[ROW_K3] = f(tm, work[ROW_POINT].tolist(), u2)
-    rk4_point(x, work, ROW_K3, h_s, work, ROW_POINT)
-    work[ROW_K4] = f(te, work[ROW_POINT].tolist(), u4)
-    rk4_combine(x, work, h_s, x)
+    scratch = np.zeros(1, rk4_scratch(x.shape[1]))
+    k1, k2, k3, k4, point = (scratch[name][0] for name in RK4_FIELDS)
+    k1[0] = f(t_s, x[0].tolist(), u1)
+    rk4_point(x, k1, half, point)
+    k2[0] = f(tm, point[0].tolist(), u2)
+    rk4_point(x, k2, half, point)
+    k3[0] = f(tm, point[0].tolist(), u2)
+    rk4_point(x, k3, h_s, point)
+    k4[0] = f(te, point[0].tolist(), u4)
+    rk4_combine(x, scratch[0], h_s, x)
     return x[0].tolist()

@@ -15,9 +15,9 @@ from typing import NamedTuple, Sequence
 import numpy as np
 
 from anfitsmc_ros.core.config import ConfigError
-from anfitsmc_ros.core.dynamics import (MODEL_PAPER, MODEL_RIGID_BODY, RIGID_BODY_INPUT_SIZE,
-                                        RIGID_BODY_STATE_SIZE, RK4_ROWS, model_params,
-                                        rk4_rows)
+from anfitsmc_ros.core.dynamics import (MAX_STATE_SIZE, MODEL_PAPER, MODEL_RIGID_BODY,
+                                        RIGID_BODY_INPUT_SIZE, RK4_FIELDS, model_params,
+                                        rk4_rows, rk4_scratch)
 from anfitsmc_ros.core.frames import (body_rates_from_euler_rates_kernel,
                                       euler_rates_from_body_rates, euler_to_quat_kernel,
                                       quat_normalize, quat_to_euler)
@@ -31,10 +31,12 @@ from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
 from anfitsmc_ros.core.types import AXES, INPUTS, STATE_RECORD, VehicleState, state_of_record
 from anfitsmc_ros.core.vehicle import VehicleParams, scaled_vehicle
 
-#: Rows of the scratch array ``PlantData.work`` (as wide as the largest state, 17):
-#: the RK4 rows of ``dynamics.rk4_rows`` (``ROW_*``), then three stage inputs.
-_WORK_ROWS = RK4_ROWS + 3
-_ROW_U_START, _ROW_U_MID, _ROW_U_END = RK4_ROWS, RK4_ROWS + 1, RK4_ROWS + 2
+_RK4 = rk4_scratch(MAX_STATE_SIZE)
+#: The record of ``PlantData.work``: the scratch of ``dynamics.rk4_rows`` (as wide as the
+#: largest state), then the model's input at the three stage times of a step (1, 14).
+PLANT_SCRATCH = np.dtype([*((name, _RK4.fields[name][0]) for name in RK4_FIELDS),
+                          *((name, np.float64, (1, RIGID_BODY_INPUT_SIZE))
+                            for name in ('u_start', 'u_mid', 'u_end'))])
 
 
 class PlantData(NamedTuple):
@@ -52,7 +54,7 @@ class PlantData(NamedTuple):
     actuator_faults: CompiledSchedule   # 4 channels (types.INPUTS), N and N*m
     motor_faults: np.ndarray            # (n,) schedules.MOTOR_FAULT
     stuck_on: bool                      # any stuck motor among them
-    work: np.ndarray                    # scratch: the RK4 rows, then three stage inputs
+    work: np.ndarray                    # (1,) PLANT_SCRATCH: RK4's stages, the stage inputs
 
 
 @hot_kernel
@@ -125,14 +127,15 @@ def advance_plant(plant: PlantData, x: np.ndarray, t_ns: int, duration_ns: int,
     whole state becomes NaN and the time still advances by ``duration_ns``.
     """
     p = plant.params[0]
-    work, switch_times_s, h_ns = plant.work, plant.switch_times_s, plant.physics_dt_ns
+    switch_times_s, h_ns = plant.switch_times_s, plant.physics_dt_ns
+    work = plant.work[0]
     rigid = p.model == MODEL_RIGID_BODY
     h_s = h_ns / NS_PER_S
     state = x.reshape((1, x.shape[0]))
-    # Stage inputs live in rows of work, swapped rather than copied from step to step.
-    u_start, u_mid, u_end = _ROW_U_START, _ROW_U_MID, _ROW_U_END
+    # The stage inputs are fields of work, swapped rather than copied from step to step.
+    u_start, u_mid, u_end = work.u_start, work.u_mid, work.u_end
     t_s = t_ns / NS_PER_S
-    failed = stage_input_rows(plant, inputs, t_s, False, work, u_start)
+    failed = stage_input_rows(plant, inputs, t_s, False, u_start, 0)
     # switch_times_s is sorted and the step times increase: the next one is an index.
     next_switch, switches = 0, switch_times_s.shape[0]
     t = t_ns
@@ -145,14 +148,14 @@ def advance_plant(plant: PlantData, x: np.ndarray, t_ns: int, duration_ns: int,
         if next_switch < switches and switch_times_s[next_switch] == t_s:
             # A schedule switches here: the step after it starts from the new value (the
             # previous step ended on the value before the switch).
-            failed = stage_input_rows(plant, inputs, t_s, False, work, u_start) or failed
+            failed = stage_input_rows(plant, inputs, t_s, False, u_start, 0) or failed
         t_mid_s = (2 * t + h_ns) / (2 * NS_PER_S)
         t_end_s = (t + h_ns) / NS_PER_S
-        failed = stage_input_rows(plant, inputs, t_mid_s, False, work, u_mid) or failed
-        failed = stage_input_rows(plant, inputs, t_end_s, True, work, u_end) or failed
+        failed = stage_input_rows(plant, inputs, t_mid_s, False, u_mid, 0) or failed
+        failed = stage_input_rows(plant, inputs, t_end_s, True, u_end, 0) or failed
         if failed:
             break
-        failed = rk4_rows(state, work, u_start, u_mid, u_end, h_s, p, work)
+        failed = rk4_rows(state, u_start, u_mid, u_end, h_s, p, work)
         if failed:
             break
         if rigid:
@@ -263,7 +266,7 @@ class Plant:
             actuator_faults=self._faults.compiled(),
             motor_faults=motor_fault_array(self._motor_faults),
             stuck_on=any(f.stuck_speed_radps is not None for f in self._motor_faults),
-            work=np.zeros((_WORK_ROWS, RIGID_BODY_STATE_SIZE + 4)))
+            work=np.zeros(1, PLANT_SCRATCH))
         position = [float(v) for v in initial_state.position_m]
         velocity = [float(v) for v in initial_state.velocity_mps]
         if model == 'paper':
