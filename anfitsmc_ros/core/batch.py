@@ -2,22 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """The ROS-free closed loop: plant and controller stepped in integer-nanosecond control steps.
 
-It follows the lockstep of docs/SYSTEM_RULES.md#lockstep exactly, so a flight through ROS
-reproduces it: at step k, ``t_k = ns_to_s(k * period_ns)``; the plant's state at t_k is the
-odometry; the reference is the scenario trajectory sampled at the knots the reference node sends
-(:func:`reference.trajectory_knots`, interpolated by :class:`reference.PiecewiseTrajectory`);
-the controller answers with a command stamped t_k; the plant integrates one control period with
-it held. The last step (t = duration) is answered and logged but not integrated further.
-Fed other control stamps (``stamps_ns``: a jittered or late sampling), the plant flies the
-stamp differences and the controller integrates over them, as the controller node does.
-
-The loop is written twice in one order, in this module only: :func:`fly_kernel`, compiled,
-calls the plant's, the odometry's and the controller's kernels (the very ones the nodes call one
-message at a time) at a few milliseconds per simulated second; :func:`fly_steps` runs the same
-steps on Python parts, a :class:`SteppedPlant` and any ``types.Controller``: a controller without
-kernels here, the MAVLink twin (``mavlink.twin``) with the simulated vehicle behind the wire.
-Both stop on the same rules: a state judged diverged (``metrics.state_diverged``), a state the
-controller refuses, or a command the plant cannot fly.
+The lockstep order of docs/SYSTEM_RULES.md#lockstep, written once compiled (:func:`fly_kernel`)
+and once on Python parts (:func:`fly_steps`), side by side here; docs/CORE.md, section 7.
 """
 from __future__ import annotations
 

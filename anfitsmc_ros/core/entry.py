@@ -2,18 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """The one way a command line of the package ends: an exit code and, on failure, one line.
 
-Every ``main()`` (sim, report, campaign and its sub-commands, bag, fly, the simulated vehicle,
-the recorder) is wrapped by :func:`command`. What a user can cause becomes one line on stderr,
-``<prog>: error: <what>``, and a documented exit code instead of a traceback:
-
-- :data:`EXIT_BAD_INPUT` (2): a bad option or file (ValueError and its kin: ConfigError,
-  GainError, BagError, UnicodeDecodeError), a file or folder that cannot be read or written;
-- :data:`EXIT_FAILED` (1): the run itself failed: out of memory, the disk full, a service
-  (a Dask scheduler) that cannot be reached, a RuntimeError;
-- :data:`EXIT_INTERRUPTED` (130): Ctrl-C.
-
-A command's own codes (fly's 3 for a diverged flight) are what its ``main`` returns; argparse's
-exit 2 passes through. Anything else is a bug and keeps its traceback.
+Every ``main()`` is wrapped by :func:`command`; which error gives which code: docs/CORE.md,
+section 9.
 """
 from __future__ import annotations
 

@@ -2,23 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """The event lines a child process prints on stdout for ``fly``: one JSON object per line.
 
-A line is ``{"event": NAME, ...fields}`` in strict JSON (numpy values as plain numbers, NaN and
-infinities as ``null``), so any JSON reader takes it. Emitters (plant_sim, the MAVLink bridge,
-the simulated vehicle) write with :func:`emit_event`; ``fly`` reads with :func:`parse_event`.
-Any other stdout line (a log line, a partial line) is not an event and is ignored by the reader.
-
-Events in use:
-
-* ``progress`` (plant_sim): ``t_s``, ``duration_s``.
-* ``summary`` (plant_sim, the bridge): the counters at the end of a run.
-* ``offboard`` (the bridge): flight time starts (OFFBOARD/GUIDED accepted), ``vehicle_mode``.
-* ``gave_up`` (the bridge): the flight it was asked for cannot happen or go on, ``state``
-  (``offboard_refused``, ``signing_mismatch``, ``link_lost``, ``failsafe``) and ``reason``
-  (the bridge's own text); once per offboard request. ``fly`` ends the flight on it.
-* ``listening`` (the simulated vehicle): ``port``, ``profile`` once its socket is open.
-* ``stopped`` (the simulated vehicle): its counters at exit.
-* ``recording`` (the recorder): ``topics``, once each of its ``ready_topics`` subscriptions
-  has matched a publisher (fly starts the plant or the bridge only then).
+:func:`emit_event` writes them, :func:`parse_event` reads them; the events in use and their
+fields: docs/ARCHITECTURE.md, "Child events".
 """
 from __future__ import annotations
 

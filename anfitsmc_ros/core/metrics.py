@@ -2,25 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """Flight logs and the per-phase metrics of docs/CONTROL_LAW.md#metrics-and-phases.
 
-A :class:`FlightLog` is the stack of controller-internals vectors (``core.internals``), one row
-per control step, whether it comes from the batch simulator or from a bag: one code path
-measures both.
-
-Definitions (per phase, over the log's samples in it; phases are ``[start, end)`` except the
-last, which is closed ``[start, end]``):
-
-* ``rmse_position_m``: sqrt(mean |p_d - p|^2), the Euclidean position error.
-* ``max_position_error_m``: max |p_d - p|.
-* ``rmse_attitude_rad``: sqrt(mean(e_roll^2 + e_pitch^2 + e_yaw^2)), errors of the measured
-  Euler angles against the desired ones (roll/pitch after the command filter), wrapped to
-  [-pi, pi).
-* ``rmse_yaw_rad``: sqrt(mean e_yaw^2).
-* ``effort[4]``: integral of |U_i| dt, each command held one control period (rectangle rule).
-* ``chattering_per_s[4]``: total variation sum |U_i[k+1] - U_i[k]| over consecutive samples of
-  the phase, divided by the time they span.
-* ``saturation_share``: fraction of samples with any saturation flag set.
-* ``k_hat_final[6]``, ``sigma_hat_final[6]``: the estimates at the phase's last sample.
-* ``samples``: how many samples the phase has (a phase without samples gives NaN metrics).
+A :class:`FlightLog` is the stack of controller-internals rows (``core.internals``), from the
+batch simulator or from a bag alike: one code path measures both.
 """
 from __future__ import annotations
 

@@ -2,37 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """Scenario files: reference, initial state, duration, disturbance and fault schedules, rates.
 
-A scenario is a plain YAML mapping (see ``config/scenarios/paper.yaml`` and docs/CORE.md)::
-
-    name: paper
-    duration_s: 20.0
-    physics_dt_s: 0.001
-    control_rate_hz: 250.0
-    model: paper                      # or rigid_body
-    initial_state: {position_m: [3.0, 0.0, 2.0]}   # velocity_mps, euler_rad, body_rates_radps
-    reference: {type: helix, ...}     # see reference.make_trajectory
-    disturbances:                     # lumped accelerations (m/s^2, rad/s^2)
-      - {start_s: 5.0, axes: [x, y, z], kind: sin, amplitude: 1.0, frequency_hz: 1.5}
-    actuator_faults:                  # additive f_r (N or N*m): U_r = U_ra + f_r
-      - {start_s: 10.0, input: thrust, kind: constant, amplitude: -2.0}
-    motor_faults:                     # rigid body only
-      - {start_s: 5.0, motor: 1, effectiveness: 0.7}     # loss of effectiveness
-      - {start_s: 8.0, motor: 2, stuck_speed_radps: 400.0}   # rotor held at a speed
-    vehicle: {rotor_layout: x}        # the vehicle flown, controller and plant alike
-    plant_vehicle:                    # the plant's vehicle against the controller's
-      scale: {mass_kg: 1.2, inertia_kgm2: [1.1, 1.1, 1.0]}
-    plant:                            # what only the plant has (rigid body only)
-      {motor_time_constant_s: 0.02, rotor_drag_n_s_per_m: 0.3,
-       body_drag_quadratic_n_s2_per_m2: 0.02}
-    sensing:                          # odometry as a flight stack delivers it (core.sensing)
-      {delay_s: 0.01, seed: 7, noise: {position_m: 0.02}}
-    phases: [[0.0, 5.0], [5.0, 10.0], [10.0, 20.0]]
-
-Every malformed file fails at load with a ConfigError naming the file and the key; unknown keys
-are refused too, so a typo is never silently ignored. A scenario is bounded so that no file can
-exhaust memory or time: ``duration_s <= MAX_DURATION_S``, ``control_rate_hz <=
-MAX_CONTROL_RATE_HZ``, at most ``MAX_CONTROL_STEPS`` control steps and ``MAX_PHYSICS_STEPS``
-physics steps over the duration, at most ``MAX_LIST_ENTRIES`` entries in each list.
+The keys and their rules: docs/CORE.md, section 5. Every malformed file, unknown key or bound
+passed (the ``MAX_*`` constants) fails at load with a ConfigError naming the file and the key.
 """
 from __future__ import annotations
 

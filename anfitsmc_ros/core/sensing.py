@@ -2,39 +2,9 @@
 # SPDX-License-Identifier: Apache-2.0
 """Odometry as a flight stack delivers it: delayed, noisy samples of the plant's state.
 
-One implementation for both loops: the batch simulator (``core.batch``) and the ``plant_sim``
-node each build an :class:`OdometryModel` from the scenario's ``sensing:`` section and call
-:meth:`OdometryModel.measure` once per control step, on the same steps and in the same order, so
-a lockstep flight through ROS still equals the batch simulator bit for bit.
-
-The scenario section (every key optional; ``sensing: {}`` is the defaults)::
-
-    sensing:
-      delay_s: 0.01           # whole control periods, 0 .. MAX_DELAY_S
-      seed: 7                 # of the noise; the same seed, the same flight
-      noise:                  # white Gaussian sigmas, an EKF's size by default (DEFAULT_NOISE)
-        {position_m: 0.02, velocity_mps: 0.03, attitude_rad: 0.005, body_rates_radps: 0.01}
-
-**Rate.** The odometry comes once per control period: in lockstep the controller answers
-each odometry message and the plant waits for that answer, so the odometry rate *is* the
-control rate (``control_rate_hz``, e.g. 100 Hz for a flight stack's 100 Hz odometry); a
-slower odometry means a slower control loop, the command held for a whole odometry period.
-
-**Delay.** The sample of ``t_k`` is the true state of ``t_k - delay_s`` (the initial state
-until then), an exact shift by ``delay_s / period`` samples; ``delay_s`` must therefore be a
-whole number of control periods.
-
-**Noise.** Independent white Gaussian noise, per sample, on position (m) and world velocity
-(m/s) per axis, on the attitude as a small body-frame rotation ``q (x) exp(dtheta / 2)``
-(rad per axis) and on the body rates (rad/s per axis), drawn from numpy's PCG64 seeded with
-``seed``: 12 normals per sample, in that order.
-
-**Kernel.** :func:`measure_odometry` is the compiled form (``core.jit``) that
-:meth:`OdometryModel.measure` calls, on ``types.STATE_RECORD`` records and a delay ring of
-them; a compiled loop takes :meth:`OdometryModel.kernel_data`
-(:class:`OdometryData`) and passes its arrays with one row of pre-drawn normals per sample
-(``rng.standard_normal((steps, 12))`` is the same stream as ``steps`` calls of
-``standard_normal(12)``).
+The batch simulator and the ``plant_sim`` node call the same :class:`OdometryModel` on the same
+steps, so a lockstep flight equals the batch one bit for bit; the delay, the noise and the rate:
+docs/CORE.md, "Sensing".
 """
 from __future__ import annotations
 

@@ -2,15 +2,9 @@
 # SPDX-License-Identifier: Apache-2.0
 """Compile the core's kernels (or load them from the cache) before anything waits on them.
 
-numba compiles a kernel at its first call: about a minute for all of them once after a change
-of the core's sources (core.jit), a second from the cache afterwards. A process that must
-answer in time (a node in lockstep, a test's child) calls the part it runs first; ``fly`` and
-the test session call :func:`compile_kernels` before they start any child, so the children load
-the cache instead of compiling inside the flight's timeouts.
-
-A part not yet in the cache (core.jit.kernels_cached) is announced before it compiles, with an
-estimate, and its progress is reported every :data:`PROGRESS_PERIOD_S`: a cold start is never
-silent. ``python -m anfitsmc_ros.core.warm`` compiles every part ahead (``make venv`` runs it).
+``fly`` and the test session call :func:`compile_kernels` before they start a child, so the
+children load the cache; a cold compile is announced and its progress reported (docs/CORE.md,
+section 3). ``python -m anfitsmc_ros.core.warm`` compiles every part ahead.
 """
 from __future__ import annotations
 

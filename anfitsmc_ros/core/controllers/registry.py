@@ -2,15 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """The registry of control laws: a law is one module that calls :func:`register`.
 
-Everything that lists the laws derives from here: the controller types, ``make_controller``,
-the gain rules and validation, the node's parameter descriptors, the kernels' warm-up, the
-tuner's search space and the gains table of docs/CONTROLLERS.md. The compiled update
-dispatches on the type of the law's gain record: numba resolves :func:`channel_law` and
-:func:`advance_states` to the law's own kernels when it compiles the update for that record,
-so each law gets its own machine code and no branch on a law code is left at run time.
-
-The laws shipped with the package are the modules of ``core/controllers/laws/``, imported
-here; another is registered by importing its module before the controller is made.
+Everything that lists the laws derives from here, and the compiled update dispatches on the
+type of the law's gain record (docs/CONTROLLERS.md, "Adding a control law").
 """
 from __future__ import annotations
 

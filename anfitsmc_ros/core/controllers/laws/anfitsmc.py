@@ -2,20 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """ANFITSMC: adaptive non-singular fast integral terminal sliding mode control.
 
-Written out, with the derivation of M and N, in docs/CONTROL_LAW.md. Per channel
-(e = reference - state, J = m or I, k the drag on the channel's rate):
-
-    s = ∫e + e + eta sig(e)^p + mu sig(de)^n
-    a = dd_ref + M (e + de) max(|de|, eps)^(1-n) + N |e|^(p-1) sig(de)^(2-n)
-        + (k_hat/J) rate + sigma_hat tanh(s/b) + h s,          M = 1/(mu n), N = eta p/(mu n)
-    d/dt k_hat     = (gamma/J) rate s - k_leak (k_hat - k_hat(0))          onto [0, k_max]
-    d/dt sigma_hat = lambda s tanh(s/b) - sigma_leak (sigma_hat - sigma_hat(0))
-                                                                        onto [0, sigma_max]
-    both frozen while |s| < adaptation_deadzone      (leakages, dead zone: 0 = off = paper)
-
-The surface of step k uses the integral up to step k-1, the estimates those after step k-1; the
-leakage is integrated exactly over the step (a factor exp(-leak dt)). While a channel's output
-saturates its integral holds (anti-windup); the estimates keep adapting, bounded.
+The law per channel, its adaptation, the robust variant and the order of the updates are
+written out in docs/CONTROL_LAW.md; the gain record is filled by :func:`_configure`.
 """
 from __future__ import annotations
 

@@ -2,23 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """Geometric tracking on SE(3) (Lee, Leok, McClamroch, CDC 2010; docs/CONTROL_LAW.md#baselines).
 
-Position, per axis, per unit mass (the paper's kx, kv are m times ``k_error``, ``k_rate``):
-
-    F/m = a_ref + k_error e + k_rate de + g e3 + (k_drag/m) v        e = x_ref - x
-
-thrust f = F . R e3; desired attitude R_d = [b1d, b2d, b3d] with b3d = F/|F|,
-b2d = b3d x b1c / |b3d x b1c|, b1d = b2d x b3d, b1c = (cos yaw_ref, sin yaw_ref, 0). Attitude on
-SO(3), per body axis (the paper's kR, kOmega are J times ``k_error``, ``k_rate``)::
-
-    e_R = 1/2 vee(R_d^T R - R^T R_d)        e_Omega = Omega - R^T R_d Omega_d
-    M = J (-k_error e_R - k_rate e_Omega - Omega x R^T R_d Omega_d + R^T R_d dOmega_d)
-        + Omega x J Omega + J (k_drag/J) Omega
-
-Omega_d keeps the reference's yaw rate about the vertical, Omega_d = dyaw_ref R_d^T e3 and
-dOmega_d = ddyaw_ref R_d^T e3; the part from b3d turning is dropped (it is the derivative of F,
-which needs the jerk of the error, i.e. the measured acceleration that odometry does not carry).
-The force is held in the envelope every law flies: u_z + g floored, the tilt clamped keeping
-the vertical demand, the thrust clamped to the motors' limits. No states, no surface (0).
+Position per axis per unit mass, attitude on SO(3) per body axis, both with ``k_error`` and
+``k_rate``; no states, no surface. The equations and what is dropped: docs/CONTROL_LAW.md.
 """
 from __future__ import annotations
 
