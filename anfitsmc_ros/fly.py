@@ -4,23 +4,10 @@
 
     python -m anfitsmc_ros.fly                         # the paper scenario, ANFITSMC, lockstep
     python -m anfitsmc_ros.fly --controller all --output flights
-    python -m anfitsmc_ros.fly --scenario hover --real-time --domain-id 42
     python -m anfitsmc_ros.fly --campaign config/campaigns/smoke.yaml --replay 3 --output DIR
 
-This module is the command line only; the flight itself is ``anfitsmc_ros.flight`` (child
-processes, their command lines and events, progress, results, the output folder). Each flight is
-recorded to ``DIR/<controller>/bag``; at the end the per-phase metrics are computed from that
-bag, printed, and written to ``DIR/<controller>/metrics.json`` in the batch simulator's shape;
-the report goes to ``DIR/report`` and ``DIR/flight.json`` records the run and its verdicts.
-``--campaign FILE --replay ID`` flies sample ID of a Monte Carlo campaign: its drawn case is
-written to ``DIR/replay`` (``anfitsmc_ros.campaign.replay``) and flown as that scenario file
-would be; in lockstep its metrics equal the campaign table's row of the sample.
-
-A child that dies early stops the flight, and ``fly`` exits 1 naming it, its exit code and the
-end of its log. Ctrl-C stops every child in order, so the bag is closed and valid (a second
-Ctrl-C hurries the stop, a third kills what still runs; fly then says which). A flight that
-diverged, or whose position error passed ``--max-error-m`` after the first disturbance, is
-written out like any other (bag, metrics.json, report), then ``fly`` exits 3 naming it.
+The command line only; the flight is ``anfitsmc_ros.flight``. Outputs, replay and exit codes:
+docs/NODES.md and the README.
 """
 from __future__ import annotations
 

@@ -2,20 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """Flight reports from bags: PNG figures and the per-phase metrics (Markdown + JSON).
 
-The metrics are those of docs/CONTROL_LAW.md#metrics-and-phases.
-
-One bag::
-
     python -m anfitsmc_ros.report runs/paper/bag --output runs/paper/report
-    ros2 run anfitsmc_ros report runs/paper/bag
 
-writes ``trajectory_3d.png, position_error.png, attitude.png, inputs.png, estimates.png`` (and
-``disturbance.png`` when the plant's disturbance was recorded), ``metrics.md`` and
-``metrics.json``. Several bags (a comparison) write each flight's report in a subfolder named
-after its controller, plus one comparison figure per quantity (``compare_*.png``) and one
-table (``comparison.md``, ``comparison.json``). Phases and disturbance/fault onsets come from
-the bag's flight description (:func:`anfitsmc_ros.bag.read_flight_info`) and are marked on every
-time plot. The library entry point is :func:`write_report`.
+One bag, or several for a comparison; the files written: docs/REPORTS.md. The library entry
+point is :func:`write_report`.
 """
 from __future__ import annotations
 

@@ -3,18 +3,9 @@
 """Batch simulation without ROS: fly a scenario with one or all controllers, print the metrics.
 
     python -m anfitsmc_ros.sim --scenario config/scenarios/paper.yaml --controller all
-    python -m anfitsmc_ros.sim --scenario config/scenarios/paper.yaml --controller anfitsmc --json
-    python -m anfitsmc_ros.sim --scenario config/scenarios/paper.yaml --autopilot px4 \
-        --bridge-mode attitude
+    python -m anfitsmc_ros.sim --scenario config/scenarios/paper.yaml --autopilot px4
 
-With ``--autopilot`` it flies the batch twin of the lockstep MAVLink flight
-(:mod:`anfitsmc_ros.mavlink.twin`: the bridge's encoding, the simulated autopilot's loops and
-its rigid-body plant, the telemetry decoding), which ``fly --mavlink`` equals.
-
-The table has one row per scenario phase and controller; ``--json`` prints one JSON object
-``{controller: {"diverged": bool, "phases": [{start_s, end_s, rmse_position_m, ...}, ...]}}``
-(non-finite values as null). A bad scenario, vehicle or gains file exits with status 2 and a
-message naming the file and the key.
+Options, the table and ``--json``: docs/CORE.md, section 7.
 """
 from __future__ import annotations
 

@@ -2,21 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """Reading flights back from rosbag2 (MCAP) bags, and repairing a bag whose recorder was killed.
 
-Everything a report needs comes from the bag directory the ``recorder`` wrote:
-
-- ``controller/internals`` (std_msgs/Float64MultiArray, field labels in ``layout.dim``, layout in
-  :mod:`anfitsmc_ros.core.internals`): desired and measured position and angles, U1..U4, k̂, σ̂;
-- ``plant/disturbance`` (geometry_msgs/AccelStamped): the lumped disturbance, when simulated;
-- the flight description (scenario, controller, phases, disturbance and fault onsets): the
-  ``anfitsmc_ros.flight`` entry of ``metadata.yaml``'s custom_data, and the same YAML in the
-  sidecar ``flight.yaml`` written when recording starts (so it survives a killed recorder).
-
-Command line::
-
     python -m anfitsmc_ros.bag --reindex BAG_DIR   # rebuild metadata.yaml + MCAP summary
     python -m anfitsmc_ros.bag BAG_DIR             # topics and counts
 
-ROS-free: rosbags and the mcap library only.
+What a bag holds and how it is read: docs/REPORTS.md. ROS-free: rosbags and mcap only.
 """
 from anfitsmc_ros.bag.info import (  # noqa: F401 (the package API)
     DISTURBANCE_TOPIC,

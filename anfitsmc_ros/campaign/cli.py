@@ -1,18 +1,11 @@
 # Copyright 2026 The anfitsmc_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-r"""The ``campaign`` command line: run a Monte Carlo campaign, or replay one of its samples.
+"""The ``campaign`` command line: run a Monte Carlo campaign, or replay one of its samples.
 
     python -m anfitsmc_ros.campaign --campaign config/campaigns/paper_faults.yaml \
         --controller all --samples 200 --seed 1 --output runs/campaign [--json]
-    python -m anfitsmc_ros.campaign --campaign config/campaigns/paper_faults.yaml \
-        --controller anfitsmc --seed 1 --replay 17
 
-A run writes ``OUTPUT/samples.csv`` (one row per controller and sample),
-``OUTPUT/summary.json`` and, unless ``--no-report``, the campaign report (figures and
-``campaign_report.md``, :mod:`anfitsmc_ros.campaign.report`); ``--json`` prints the summary on
-stdout. ``--replay ID`` flies that
-one case in this process and prints its row. A progress bar goes to stderr. A bad campaign,
-scenario, vehicle or gains file exits with status 2, naming the file and the key.
+What a run writes: docs/CAMPAIGNS.md.
 """
 from __future__ import annotations
 

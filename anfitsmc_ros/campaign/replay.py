@@ -2,19 +2,9 @@
 # SPDX-License-Identifier: Apache-2.0
 """One campaign sample as the files a flight takes: ``fly --campaign FILE --replay ID``.
 
-:func:`~anfitsmc_ros.campaign.outcome.fly_case` flies three things: the drawn scenario, the
-vehicle the controller believes (the campaign's ``vehicle:`` file, else config/vehicle.yaml)
-and the gains (its ``gains:`` file, else config/controller.yaml, with the values drawn at
-``controller.`` paths). :func:`write_case` writes them as a scenario file and, where the
-campaign names its own or draws into the gains, as the param files the controller and
-plant_sim nodes read in place of config/vehicle.yaml and config/controller.yaml.
-Everything the draws may change lives in the scenario (plant vehicle scale, plant effects,
-sensing, disturbances, faults, the ``vehicle:`` values of both sides): plant_sim and reference
-read it whole, and fly gives the controller its ``vehicle:`` values. So a lockstep flight of the
-files equals the campaign's row of the sample bit for bit.
-
-Each file is read back after writing and compared with what the batch simulator flies; a
-difference (a value YAML did not carry exactly) is an error, never a silently different case.
+:func:`write_case` writes the drawn scenario and, where needed, the vehicle and gains param
+files, reads each back and compares it with what the batch simulator flies, so a lockstep
+flight of the files equals the campaign's row (docs/CAMPAIGNS.md).
 """
 from __future__ import annotations
 

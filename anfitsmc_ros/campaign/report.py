@@ -1,19 +1,10 @@
 # Copyright 2026 The anfitsmc_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-r"""The campaign report: success rate against each drawn quantity and the RMSE spread, per law.
+"""The campaign report: success rate against each drawn quantity and the RMSE spread, per law.
 
-    python -m anfitsmc_ros.campaign.report --table runs/campaign/samples.csv \
-        [--output DIR] [--quiet]
+    python -m anfitsmc_ros.campaign.report --table runs/campaign/samples.csv [--output DIR]
 
-reads the campaign table back (the csv module: every column but ``controller`` must be a
-number, ``success`` and ``diverged`` ``True``/``False``) and writes into DIR (default: the
-table's folder) ``success_<quantity>.png`` for every drawn quantity that takes more than one
-value, ``rmse_position.png`` and ``campaign_report.md`` with the numbers of every figure. The
-``summary.json`` beside the table, when there is one, gives the units, the phases, the success
-rule and which quantities are fault sizes (the tolerated fault at 90 % success). The rules
-(binning, tolerated fault) are those of :mod:`anfitsmc_ros.campaign.summary`;
-docs/CAMPAIGNS.md, "The report". A table with a missing column or a value that is not a number
-exits with status 2, naming the file, the line and the column. Nothing opens a window.
+The table it reads and the figures it writes: docs/CAMPAIGNS.md, "The report".
 """
 from __future__ import annotations
 

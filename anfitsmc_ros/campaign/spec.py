@@ -2,27 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """Campaign files: a base scenario, the distribution of every varied quantity, success.
 
-A campaign file (``config/campaigns/*.yaml``, docs/CAMPAIGNS.md) is a YAML mapping::
-
-    name: paper_faults
-    scenario: ../scenarios/paper.yaml   # relative to the campaign file
-    samples: 200                        # defaults of --samples and --seed
-    seed: 1
-    overrides: {model: rigid_body}      # top-level scenario keys replaced before any draw
-    success: {position_error_below_m: 1.0, from_s: first_disturbance}
-    vary:
-      - {name: disturbance_onset_s, unit: s, at: [disturbances[0].start_s],
-         distribution: uniform, low: 4.0, high: 6.0}
-
-Each varied quantity sets one number (or several, ``at`` is a list) of the scenario mapping,
-addressed as ``key.key[index]``, or of the controller's gains, addressed from ``controller.``
-(``controller.allocation.odometry_delay_s``: the nested parameters of the gains file, which
-the controller flies the sample with; the same draw at ``sensing.delay_s`` and there is a
-flight stack that knows its odometry's latency). Distributions: ``uniform {low, high}``,
-``normal {mean, std, low, high}`` (truncated to [low, high]), ``choice {values, weights
-(optional)}``, ``integer {low, high}`` (each integer of [low, high] equally likely: a noise
-seed), ``fixed {value}``.
-Every malformed file fails at load with a ConfigError naming the file and the key.
+The file's keys, addressing and distributions: docs/CAMPAIGNS.md. Every malformed file fails
+at load with a ConfigError naming the file and the key.
 """
 from __future__ import annotations
 

@@ -2,27 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """The campaign summary: success rate with its Wilson interval, per-phase RMSE percentiles.
 
-Shape (docs/CAMPAIGNS.md#the-summary)::
-
-    {"campaign": {name, file, scenario, samples, seed, controllers, success, varied, table},
-     "controllers": {name: {"samples", "successes", "success_rate", "success_ci95": [lo, hi],
-                            "diverged", "phases": [{start_s, end_s, flights,
-                            "rmse_position_m": {p50, p90, p99, max}}, ...],
-                            "worst": [sample ids],
-                            "tolerated_fault": {quantity: {value, every_bin_passed}}}},
-     "paired": [{first, second, cases, only_first, only_second, p_value}, ...]}
-
-Percentiles are numpy's linear interpolation over the flights that did not diverge
-(``flights`` says how many); with none they are null.
-
-The binning of a drawn quantity (:func:`quantity_bins`) and the tolerated fault
-(:func:`tolerated_fault`) live here too, so that the summary and the campaign report
-(``campaign.report``) compute them one way (docs/CAMPAIGNS.md, "The report").
-
-``paired`` compares every two laws on the cases both flew (every law flies the same drawn
-cases): how many vehicles only the first kept, how many only the second, and the exact
-two-sided McNemar p-value of that split (:func:`paired_comparison`); a far stronger test of
-"ahead" than two overlapping intervals, since the common cases cancel out.
+Also the binning of a drawn quantity, the tolerated fault and the paired McNemar comparison, so
+the summary and the report compute them one way. Shape and rules: docs/CAMPAIGNS.md.
 """
 from __future__ import annotations
 

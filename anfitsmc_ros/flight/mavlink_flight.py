@@ -2,35 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """``fly --mavlink``: controller -> bridge -> MAVLink (UDP loopback) -> simulated vehicle -> back.
 
-The child processes, in start order (one :class:`ProcessGroup`, so they are started, watched
-and stopped exactly as in a simulated flight):
-
-1. ``recorder`` into ``<output>/bag`` (when installed), ``reference`` and ``controller``;
-   the rest once the recorder has matched their publishers (its ``recording`` event);
-2. ``mavlink_vehicle_sim`` on ``udpin:127.0.0.1:0``: it prints the port it was given (a
-   ``listening`` event);
-3. with ``router='mavproxy'``, ``mavlink_router``: MAVProxy between the two, its master on
-   the vehicle's port, its output on a port fly chose (docs/HARDWARE.md#a-mavlink-router);
-4. ``mavlink_bridge`` with ``udpout:127.0.0.1:<port>`` (the vehicle's or the router's),
-   ``offboard_on_start`` and ``arm_on_start`` (a simulated vehicle has nobody to press the
-   button).
-
-Lockstep (the default, docs/HARDWARE.md#lockstep-mavlink): the vehicle sim runs on sim time
-and takes a step only once the setpoint answering its telemetry has come; the bridge publishes
-``/clock`` (flight time) before each ``odom``, the controller and recorder run on sim time, and
-the vehicle sim (the main child) exits when the last step is answered. The flight is the same
-on every run and equals the batch twin (``sim --autopilot``).
-
-Real time (``--real-time``): everything on the wall clock; the bridge stamps odometry with flight
-time, 0 when OFFBOARD is accepted (its ``offboard`` event; negative before, when the controller
-holds the reference's first point), and the simulated vehicle starts the scenario's disturbance
-clock at that instant, so phases and metrics mean what they mean in the batch simulator. The flight
-lasts the scenario's duration from the switch; metrics come from the bag as for every flight
-(``flight.results``).
-
-When the bridge gives up (its ``gave_up`` event: the mode refused past its attempts, signing
-mismatch, heartbeat lost, failsafe), before or during the flight, the flight ends at once with
-:class:`BridgeGaveUp` and the bridge's reason, instead of waiting out a timeout.
+The child processes in start order, lockstep and real time, and what ends the flight:
+docs/HARDWARE.md#lockstep-mavlink and docs/NODES.md.
 """
 from __future__ import annotations
 

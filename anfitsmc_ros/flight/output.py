@@ -2,18 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """The output folder of ``fly``: what may be written into, and what an earlier run left.
 
-``fly --output DIR`` writes ``DIR/flight.json`` (the marker: which run wrote the folder, and
-each flight's verdict), ``DIR/<controller>/{bag,metrics.json,logs}``, ``DIR/report/`` and,
-for a replayed campaign sample, ``DIR/replay/`` (the case's files). A folder is an earlier
-output of fly when it holds the marker (the layout alone is not enough: a folder of someone
-else's ``pid/bag`` is not fly's to replace). Such a folder is reused: each controller flown now
-replaces its folder whole, but only once its new flight is complete: a flight whose folder
-exists already is flown into ``DIR/.<controller>.new`` and renamed into place when it has
-ended (diverged flights included); a flight that failed or was interrupted leaves the earlier
-one as it was. The report goes as soon as a flight it describes is replaced (it is written
-again from this run's bags) and the replay folder at the start, so nothing stale stays mixed
-with the new flights. Any other folder that holds files is refused unless the user says
-``--overwrite`` (then only those same entries are replaced).
+What goes where, when an earlier output is reused and when a folder is refused: docs/NODES.md.
 """
 from __future__ import annotations
 

@@ -2,16 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """COMMAND_LONG with acknowledgement: send, wait for COMMAND_ACK, re-send, give up.
 
-Every COMMAND_LONG waits for its COMMAND_ACK; without one within ``timeout_s`` it is re-sent
-with ``confirmation + 1``, up to ``retries`` times. One command of each id is in flight at a
-time (an ACK names only the command id); later ones queue behind it. MAV_RESULT_IN_PROGRESS
-restarts the wait.
-
-An ACK answers our request only when it is addressed to us: its target_system /
-target_component (MAVLink 2 extension fields) are our ids, or 0/0. PX4 addresses every ACK to
-the command's sender; ArduPilot does too (GCS_MAVLINK::handle_command_long), but a MAVLink 1
-ACK has no target fields and some ArduPilot ACKs (the one sent before a reboot) leave them 0.
-An ACK of the same command id for a ground station on the same link is not ours.
+The retries, the queue per command id and which ACK answers a command: docs/HARDWARE.md,
+section 5.
 """
 from __future__ import annotations
 

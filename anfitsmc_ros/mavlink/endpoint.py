@@ -2,23 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """The wire end both sides of a link read and write through: frames, signatures, one peer.
 
-pymavlink on its own parses across UDP datagrams, takes every UDP sender as a destination, and
-records a signed stream's timestamp before it checks the signature (so one forged frame with a
-future timestamp locks the real sender out). :class:`Endpoint` stands in front of it:
-
-- Frames are cut out of the bytes here (:func:`split_frames`). A UDP datagram is parsed on its
-  own: a partial frame at its end is dropped and counted (``partial_frames``), never joined to
-  the next datagram. Serial and TCP are byte streams, where a frame may span reads.
-- With signing on, the 48-bit signature of each signed frame is computed and compared
-  (:func:`signature_ok`) before pymavlink sees the frame; a frame that fails is dropped and
-  counted (``bad_signature``), so it cannot move pymavlink's stream timestamps, and its
-  sender's ids go to ``on_bad_signature``. A frame with the key's signature that pymavlink
-  refuses (an old timestamp: a replay) is dropped and counted in ``rejected_unsigned``, a
-  replayed HEARTBEAT too (pymavlink would pass it on as unsigned).
-- UDP has one peer: for ``udpout`` the destination; for ``udpin`` the configured peer address
-  or else the first sender of a valid frame (a verified signed one when signing is on), released
-  after ``peer_timeout_s`` of silence. Datagrams from anyone else are counted
-  (``foreign_datagrams``) and not parsed; everything sent goes to the peer only.
+:class:`Endpoint` stands in front of pymavlink: frames cut per datagram, signatures checked
+before pymavlink sees a frame, one UDP peer; the rules and counters: docs/HARDWARE.md.
 """
 from __future__ import annotations
 

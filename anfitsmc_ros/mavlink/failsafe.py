@@ -2,20 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """The companion's failsafes, checked by the link thread at every tick.
 
-- No autopilot heartbeat for ``heartbeat_timeout_s``: report, stop streaming (the stream resumes
-  with the next heartbeat).
-- Setpoints older than ``setpoint_timeout_s`` while the bridge holds control (the autopilot
-  accepted our OFFBOARD / GUIDED request and has not left the mode since): stop forwarding
-  (latched until the mode is requested again) and ask for LAND (or hold).
-- Stale setpoints before that are a stall of the stream, not a failsafe: the stream stops (a
-  wanted mode is asked for only after a new stream has run ``stream_before_mode_s``), the stall
-  is reported and counted (``stream_stalls``), and nothing is commanded. The autopilot is then
-  still in the pilot's mode (POSCTL, LOITER): a LAND there would land a vehicle flown by hand.
-- A hand-back (:func:`hand_back`) is the same rule for another reason: a telemetry part older
-  than ``telemetry_max_age_s``, or the companion not keeping up in real time
-  (:class:`RealTimeWatch` against :class:`HandbackBounds`). While the bridge holds control it
-  stops forwarding (latched) and asks for ``handback_action`` (the autopilot's own hold, or
-  LAND); before, the stream stops and nothing is commanded.
+Heartbeat loss, stale setpoints, stream stalls and the hand-back, and what each does:
+docs/HARDWARE.md.
 """
 from __future__ import annotations
 

@@ -2,20 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """Building the setpoint messages the autopilot takes, from the controller's command (ENU/FLU).
 
-Modes (docs/SYSTEM_RULES.md#mavlink-bridge, docs/HARDWARE.md#1-which-mode-for-which-firmware):
-
-- ``attitude``: SET_ATTITUDE_TARGET with the desired attitude (NED<-FRD) and the normalised
-  thrust; body rates ignored.
-- ``rates``: SET_ATTITUDE_TARGET with body rates (FRD) and thrust; attitude ignored. The rates
-  come from the attitude error (desired vs. the last telemetry attitude) through a proportional
-  gain, the way the autopilot's own attitude loop would produce them.
-- ``actuator``: SET_ACTUATOR_CONTROL_TARGET, group 0 = roll, pitch, yaw torque (FRD, -1..1) and
-  thrust (0..1). PX4 up to v1.13 only.
-
-Normalisation (from the config, never from code): ``hover`` maps ``U1 = m g`` to the autopilot's
-hover throttle (``norm = hover_thrust * U1 / (m g)``); ``max`` maps ``max_thrust_n`` to 1.
-Torques map ``max_torque_nm`` to +-1. Every value is clamped and checked finite: nothing out of
-range or NaN is ever encoded.
+The modes (attitude, rates, actuator: docs/SYSTEM_RULES.md#mavlink-bridge) and the normalisation
+of thrust and torques (docs/HARDWARE.md, section 5); every value is clamped and checked finite.
 """
 from __future__ import annotations
 

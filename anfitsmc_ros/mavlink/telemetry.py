@@ -2,19 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """Autopilot telemetry (NED/FRD) -> ``core.types.VehicleState`` (ENU/FLU).
 
-Two sources, as the autopilot is configured to stream them:
-
-- ``local_position``: LOCAL_POSITION_NED (position, world NED velocity) + ATTITUDE_QUATERNION
-  (attitude NED<-FRD, FRD body rates). A state is produced on each ATTITUDE_QUATERNION once a
-  position has been received, with the latest position (the vehicle simulator and PX4 send the
-  position first at equal rates). The state says how old its position is: the autopilot's
-  ``time_boot_ms`` of the attitude minus that of the position (:class:`PartAges`); a router
-  or a stream rate that starves one message shows there, and the link refuses such a state.
-- ``odometry``: ODOMETRY (331). ``frame_id`` must be MAV_FRAME_LOCAL_NED (or LOCAL_FRD, taken
-  as NED); the velocity is in ``child_frame_id``: MAV_FRAME_BODY_FRD (rotated to the world with
-  the attitude) or a local frame (already world). Anything else is rejected with a reason.
-
-Non-finite values (PX4 sends NaN for unknown fields) are rejected and counted, never passed on.
+From LOCAL_POSITION_NED + ATTITUDE_QUATERNION (with the position's age, :class:`PartAges`) or
+from ODOMETRY; which frames are taken and what is rejected: docs/HARDWARE.md, section 5.
 """
 from __future__ import annotations
 

@@ -2,26 +2,9 @@
 # SPDX-License-Identifier: Apache-2.0
 """The batch twin of the lockstep MAVLink flight: the same closed loop in one process.
 
-The loop is ``core.batch.fly_steps``; the plant it flies is the simulated vehicle behind the
-wire (:class:`_MavlinkPlant`). Per control step k (flight time t_k), in the order of the
-lockstep flight (docs/HARDWARE.md#lockstep-mavlink):
-
-1. the simulated vehicle (:class:`~anfitsmc_ros.mavlink.sim.VehicleSim` in lockstep, the
-   object the UDP process runs) makes its telemetry of t_k; each message is packed to bytes
-   and parsed back, so float32 rounding is the wire's;
-2. the bridge's telemetry assembler (:class:`~anfitsmc_ros.mavlink.telemetry.
-   TelemetryAssembler`) turns them into the state; the odometry frame round trip of the
-   velocity is the one the controller sees over ROS (``frames.odometry_velocity``);
-3. the controller answers with the reference sampled at t_k (the reference node's knots);
-4. the bridge's encoding (:class:`~anfitsmc_ros.mavlink.companion.CommandPairer`,
-   :func:`~anfitsmc_ros.mavlink.setpoints.build_setpoint` with the answered stamp), packed
-   and parsed, goes to the vehicle, whose inner loops and plant fly one period.
-
-The vehicle is armed at the scenario's initial state, holds position for the bridge's
-``stream_before_mode_s`` (the pre-flight of a lockstep flight: its inner loops run through it)
-and switches to the offboard mode with the scenario's clock at 0: the state a lockstep flight
-has at flight time 0 when the hover before the switch is exact (no disturbance or fault before
-it; the loops' state is then the same after any hover of one period or more).
+``core.batch.fly_steps`` flies the simulated vehicle behind the wire (:class:`_MavlinkPlant`):
+every message packed to bytes and parsed back, in the order of the lockstep flight
+(docs/HARDWARE.md#lockstep-mavlink), so ``fly --mavlink`` equals it.
 """
 from __future__ import annotations
 

@@ -2,19 +2,9 @@
 # SPDX-License-Identifier: Apache-2.0
 """The ``controller`` node: odometry + reference in, thrust/torque and attitude commands out.
 
-Every valid odometry message is answered by one ``cmd_wrench`` and one ``cmd_attitude`` with the
-odometry's stamp, and one ``controller/internals`` vector. The control time is the odometry stamp
-(integer ns -> s with ``core.timebase``), never the node clock, so a lockstep flight through ROS
-computes exactly what the batch simulator computes. The law integrates over the stamps'
-difference (``timebase.control_step_s``): a late sample (``odometry_late`` in the diagnostics)
-over its real gap up to ``MAX_STEP_PERIODS`` periods; beyond that it is answered with the states
-held (``odometry_gap_held``). A repeated stamp gets the last command, the states untouched.
-
-Which odometry the law answers, repeats or refuses, and when a new flight restarts it, is the
-pure ``core.gate.OdometryGate`` (docs/NODES.md, "The odometry gate"); this node translates the
-messages and the gate's verdicts, and reports them on the log and ``/diagnostics``. Invalid
-parameters are refused at start-up (exit code 2) and on ``set_parameters`` (the reason names
-the parameter and the rule; the old values stay in force).
+Every valid odometry message is answered by one ``cmd_wrench``, one ``cmd_attitude`` and one
+``controller/internals`` with the odometry's stamp; which odometry is answered is the pure
+``core.gate.OdometryGate``. The node translates messages and reports (docs/NODES.md).
 """
 from __future__ import annotations
 

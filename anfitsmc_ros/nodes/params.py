@@ -2,20 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """Node parameters that no param file, override or ``set_parameters`` can turn into a traceback.
 
-rcl resolves a node's parameters from its ``--params-file``s and ``-p`` overrides; the nodes of
-this package add, on top (docs/NODES.md, "Bad input"):
-
-- :func:`~anfitsmc_ros.nodes.ros_args.preflight`, before rclpy starts (module ``ros_args``):
-  every param file must be YAML whose lists hold one type, and so must every ``-p`` value (rcl
-  would end in an RCLError traceback); the error names the file, the key and the value.
-- precedence: ``-p name:=value`` (or ``-p <node>:name:=value``) on the node's own command line
-  wins over every param file, in any namespace. rcl lets a node's own file section
-  (``/**/controller:``) win over a plain ``-p``, and drops ``-p controller:name:=...`` under
-  ``-r __ns:=/uav1`` (it matches the fully qualified name), both silently.
-- :class:`NodeParameters`: each declared value is checked against its descriptor (type, finite,
-  range) at start-up and on ``set_parameters``; an integer is taken for a double when it is
-  exactly representable (``-p control_rate_hz:=250``); an unknown name under a known prefix
-  (``anfitsmc.hh``), or in a section or override meant for this very node, is refused.
+:class:`NodeParameters` checks every value against its descriptor and gives ``-p`` on the node's
+own command line precedence over every file; the rules: docs/NODES.md, "Bad input".
 """
 from __future__ import annotations
 

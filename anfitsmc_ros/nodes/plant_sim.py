@@ -2,24 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """The ``plant_sim`` node: the simulated vehicle, and the clock of a simulated flight.
 
-``odom`` is what the scenario's sensing model (``core.sensing``: delay, noise) makes of the
-plant's state, sampled once per published odometry as ``core.batch`` samples it.
-
-Lockstep (default): publish ``/clock`` and ``odom`` at t_k, wait for the ``cmd_wrench`` stamped
-t_k, integrate one control period with ``core.plant`` and go on with t_{k+1}. A command that does
-not come within ``command_timeout_s`` is counted (``late_commands``) and the previous one held.
-The flight is deterministic and runs as fast as the nodes answer.
-
-Real time (``lockstep: false``): the plant free-runs on the steady clock at real-time factor 1,
-applying the newest command at each period, and measures odometry -> command latency (p50, p99,
-max) and missed control periods (no answer to odometry t_k before t_{k+1} is due).
-
-Before t_0 the node waits until ``wait_for_subscribers`` nodes subscribe to ``odom`` (the
-controller subscribes once it holds a reference; the recorder counts too). At the end of the
-scenario it publishes a final diagnostics summary, prints it as one JSON line on stdout and
-exits 0. Progress goes to stdout as JSON lines too (``{"event": "progress", ...}``), for ``fly``.
-Stopped before the end (Ctrl-C, SIGTERM), it still prints the summary, marked ``interrupted``
-with the flight time reached, and exits 130 (SIGINT) or 143 (SIGTERM): the flight is not whole.
+It publishes the plant's odometry (through the scenario's sensing model) and integrates each
+command, in lockstep or in real time; its rules, events and exit codes: docs/NODES.md.
 """
 from __future__ import annotations
 

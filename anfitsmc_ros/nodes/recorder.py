@@ -2,18 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """``recorder``: every topic of a flight into a rosbag2 bag (MCAP storage), written with rosbags.
 
-Subscriptions are raw: the serialized CDR bytes go into the bag untouched, with the node clock's
-receive time (sim time under ``use_sim_time``) as the log time. The bag directory holds
-``metadata.yaml`` and ``<name>.mcap`` with every message definition embedded, so ``ros2 bag
-info/play``, Foxglove and the rosbags / mcap readers all open it.
-
-Shutdown: SIGINT and SIGTERM only set a flag (rclpy's own handlers are not installed), so a
-signal never interrupts a write; the spin loop then drains what already arrived and closes the
-bag. Against SIGKILL the open chunk is closed, flushed and fsynced as soon as it is
-``flush_period_s`` old or ``flush_chunk_bytes`` large (checked at every message, and by a timer
-when none comes): a killed recorder leaves every message it had taken before the last flush on
-disk, and ``python -m anfitsmc_ros.bag --reindex DIR`` turns that into a complete bag. Each flush
-is logged at debug level as ``flushed: N messages on disk`` (docs/REPORTS.md section 2).
+Raw CDR bytes with the receive time, a bag every rosbag2 reader opens, and a shutdown and
+flushing that survive signals: docs/REPORTS.md section 2.
 """
 from __future__ import annotations
 

@@ -2,31 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """The simulated autopilot's flight modes: which it flies, when it arms, what each one does.
 
-Modes (HEARTBEAT.custom_mode as :mod:`anfitsmc_ros.mavlink.modes` packs it):
-
-=============  =================  ==========================================================
-behaviour      PX4                ArduPilot Copter
-=============  =================  ==========================================================
-position hold  POSCTL, AUTO.LOITER  LOITER (5), BRAKE (17)
-altitude hold  ALTCTL             ALT_HOLD (2)
-stabilize      --                 STABILIZE (0)
-offboard       OFFBOARD           GUIDED (4), GUIDED_NOGPS (20)
-land           AUTO.LAND          LAND (9)
-return         AUTO.RTL           RTL (6)
-=============  =================  ==========================================================
-
-With no sticks (there is no RC), a position hold keeps the point and yaw where it was entered;
-an altitude hold levels and keeps the height (drifting with the wind); STABILIZE levels with the
-throttle at mid stick, the hover thrust. LAND descends at ``land_speed_mps`` and disarms on the
-ground; RTL climbs to ``rtl_altitude_m`` above home (if lower), flies to home (the local origin),
-then lands as LAND does.
-
-Arming checks modelled (both firmwares refuse to arm in the modes that would fly the vehicle
-away by themselves): PX4 refuses in AUTO.LAND and AUTO.RTL (TEMPORARILY_REJECTED, "Arming
-denied"); ArduPilot refuses in LAND, RTL and BRAKE (FAILED, "Arm: Mode not armable"). Without a
-position estimate (``position_estimate: false``) the modes that need one (position hold, RTL,
-ArduPilot GUIDED) cannot be entered (PX4 DENIED, ArduPilot FAILED) and arming in them is
-refused. Not modelled: RC, throttle-low, calibration, battery or geofence checks.
+The mode table, what each mode does without sticks and the arming checks modelled:
+docs/HARDWARE.md, section 7.
 """
 from __future__ import annotations
 

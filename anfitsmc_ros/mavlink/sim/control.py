@@ -2,40 +2,9 @@
 # SPDX-License-Identifier: Apache-2.0
 """The simulated autopilot's own loops: position -> attitude -> body rates -> torques, thrust.
 
-The attitude and rate loops are those of the firmware the profile stands for, with its
-parameters (:class:`~anfitsmc_ros.mavlink.sim.config.SimConfig` ``px4`` / ``ardupilot``, by
-their firmware names), run once per sim period (``1 / rate_hz``):
-
-PX4 (mc_att_control, mc_rate_control)
-    Quaternion P control: the desired attitude is split into a reduced attitude (the shortest
-    turn of the thrust axis) and a yaw turn, the yaw turn scaled by MC_YAW_WEIGHT (the yaw gain
-    divided by it, so small yaw errors keep MC_YAW_P); error ``2 Im(q^-1 q_d)`` times MC_*_P,
-    clamped to MC_*RATE_MAX. Rate PID in normalised torque: P and I on the rate error, D on the
-    measured angular acceleration (the backward difference of the rate through a 2-pole
-    Butterworth at IMU_DGYRO_CUTOFF), FF on the rate setpoint, all but FF scaled by MC_*RATE_K;
-    the integrator is clamped to MC_*_INT_LIM, its gain fades with large errors (PX4's
-    ``1 - (e / 400 deg/s)^2``), and it stops growing towards a side the allocation saturated
-    the period before. The yaw torque passes a first-order low pass at MC_YAW_TQ_CUTOFF.
-ArduPilot (AC_AttitudeControl, AC_AttitudeControl_Multi, AC_PID)
-    ``input_quaternion``: with ATC_RATE_FF_ENAB a shaped attitude target moves towards the
-    setpoint at the rate of the square-root controller (1 / ATC_INPUT_TC, ATC_ACCEL_*_MAX)
-    with its rate changing at most ATC_ACCEL_*_MAX; the target's rate is fed forward. The
-    error to the target is split into thrust-vector and heading parts, each through the
-    square-root controller with ATC_ANG_*_P and half the acceleration limit (clamped to
-    40..720 deg/s^2, yaw 10..120); above 30 deg of thrust error the feed-forward fades out, above
-    60 deg yaw holds its rate. Rate PID (ATC_RAT_*): target, error and D filters (FLTT, FLTE,
-    FLTD, first order; a cutoff at or above the Nyquist rate of the loop is off), D on the
-    error, FF on the filtered target, the integrator clamped to IMAX and frozen while the
-    motors saturated that axis unless it unwinds. Rate setpoints (attitude ignored) slew at
-    ATC_ACCEL_*_MAX and are integrated into the attitude target as ArduPilot does.
-
-Normalised torque and thrust become the inputs [U1..U4] through the firmware's own mixing
-(:mod:`.mixing`): PX4's control allocator (effectiveness matrix, pseudo-inverse, sequential
-desaturation) or ArduPilot's motor matrix (factors, yaw headroom, attitude before throttle). The
-position hold turns an acceleration into an attitude and a thrust as PX4's position controller
-does: the thrust axis from the horizontal demand and gravity, tilted at most ``max_tilt_rad``, the
-thrust from the vertical demand over the cosine of the tilt. Nothing here is shared with the
-project's own controllers: it stands for the autopilot they fly.
+The attitude and rate loops of PX4 and ArduPilot with their parameters, once per sim period,
+then the firmware's mixing (:mod:`.mixing`); nothing is shared with the project's controllers.
+What each loop does: docs/HARDWARE.md, "The simulated vehicle's inner loops".
 """
 from __future__ import annotations
 

@@ -2,27 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """The simulated autopilot's motor mixing: PX4's control allocator and ArduPilot's motor matrix.
 
-Both start from the airframe as the firmwares describe it, each rotor's position and spin
-(:class:`Rotors`), and end in motor commands ``0..1`` that map linearly onto the rotors' squared
-speed range (thrust linear in the command, as with PX4's THR_MDL_FAC 0 and ArduPilot's
-MOT_THST_EXPO linearisation). The vehicle's [U1..U4] are then what those commands produce.
-
-PX4 (control_allocator, multicopter, airmode off)
-    The effectiveness matrix of the rotors (thrust and torque per unit command) is inverted with
-    the pseudo-inverse; its roll and pitch columns are normalised together (``sqrt(|col|^2 /
-    (n_nonzero / 2))``), its yaw column by its largest entry and its thrust column by the mean
-    of its entries. Saturation is removed in sequence: thrust is only ever lowered, then roll
-    and pitch are scaled back, then yaw is added with 15 % extra headroom above full command
-    and scaled back, then thrust lowered again; commands are clipped to 0..1.
-ArduPilot (AP_MotorsMatrix ``output_armed_stabilizing``)
-    Roll, pitch and yaw factors from the rotor angles and spins, each axis scaled to +-0.5.
-    Yaw gets what room the roll and pitch leave around the throttle of best attitude authority,
-    but never less than MOT_YAW_HEADROOM; roll, pitch and yaw are scaled together when they do
-    not fit in the motor range, and the throttle is then moved as close to the demand as the
-    range allows (attitude before throttle; the throttle may rise up to the average of the
-    demand and hover, ATC_THR_MIX_MAX).
-
-Each mixer returns the inputs [U1..U4] and which torque axes it could not give in full.
+From the airframe (:class:`Rotors`) to motor commands 0..1 and the inputs [U1..U4] they produce,
+with each firmware's desaturation; docs/HARDWARE.md, section 7.
 """
 from __future__ import annotations
 

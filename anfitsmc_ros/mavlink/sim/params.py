@@ -2,28 +2,9 @@
 # SPDX-License-Identifier: Apache-2.0
 """The simulated vehicle's parameter protocol: its settings under the firmware's names.
 
-The table is built from the live :class:`~anfitsmc_ros.mavlink.sim.config.SimConfig` each time
-(its fields in order), so a field added to the config joins the protocol by naming its
-firmware parameters, either here in :data:`FIELD_PARAMS` or in the field's own metadata
-(``field(default=..., metadata={'mavlink_param': {'px4': 'MPC_LAND_ALT1', 'ardupilot': ...}})``,
-a name per element for a vector field). A field without a name for a firmware is not one of
-its parameters. The firmware inner loops' parameters (the config's ``px4`` / ``ardupilot``
-dict, :data:`~anfitsmc_ros.mavlink.sim.config.PX4_DEFAULTS`) are the profile's own, at that
-field's place in the table, by name, REAL32 in the firmware's units. A mapping that names a
-field the config does not have, or two parameters of one name, raise :class:`ParamTableError`
-when the table is built (the vehicle does not start), never a silently shorter table.
-
-Types are each firmware's: PX4 sends INT32 (bytewise in the float field, PX4's
-MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE) or REAL32; ArduPilot INT8 / INT16 / INT32 /
-REAL32 as it declares them, the value C-cast to the float field. Units are the firmware's (deg,
-centidegrees, cm/s) and converted to the config's (rad, m/s).
-
-Requests: PARAM_REQUEST_LIST (every PARAM_VALUE with its index and the count),
-PARAM_REQUEST_READ (by name, or by index when ``param_index`` >= 0), PARAM_SET (the new value
-echoed as PARAM_VALUE; refused, with a STATUSTEXT and the unchanged value echoed, when the type
-is not the parameter's, the value not finite, not whole for an integer, or outside the config's
-rule). An inner-loop gain set applies at once, the loops' state kept (``retune``), as PX4 and
-ArduPilot apply a parameter in flight.
+The table is built from the live ``SimConfig`` each time, from :data:`FIELD_PARAMS` or a
+field's ``mavlink_param`` metadata; a mapping naming an unknown field, or two parameters of one
+name, raise :class:`ParamTableError`. Types, units and requests: docs/HARDWARE.md, section 7.
 """
 from __future__ import annotations
 

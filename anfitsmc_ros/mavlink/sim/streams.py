@@ -2,20 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """What the simulated vehicle streams and when: default rates per firmware, message intervals.
 
-Default rates (Hz) are each firmware's on a companion link:
-
-- PX4 (``MAV_x_MODE`` = Onboard, ``mavlink_main.cpp``): SYS_STATUS 5, EXTENDED_SYS_STATE 5,
-  HOME_POSITION 0.5, BATTERY_STATUS 0.5, GLOBAL_POSITION_INT 50, LOCAL_POSITION_NED 30,
-  ODOMETRY 30, ATTITUDE 100, ATTITUDE_QUATERNION 50.
-- ArduPilot Copter: every ``SRn_*`` stream group defaults to 0 (``GCS_MAVLink_Parameters.cpp``):
-  nothing but HEARTBEAT until a ground station asks, with REQUEST_DATA_STREAM (a group: EXT_STAT
-  = SYS_STATUS + GPS_RAW_INT, POSITION = GLOBAL_POSITION_INT + LOCAL_POSITION_NED, EXTRA1 =
-  ATTITUDE, EXTRA2 = VFR_HUD, EXTRA3 = BATTERY_STATUS + EKF_STATUS_REPORT) or
-  SET_MESSAGE_INTERVAL (one message).
-
-``telemetry_rates_hz`` of config/vehicle_sim.yaml replaces some of these defaults. The schedule
-runs on the time it is given (``now_s``), never on a clock of its own, so a lockstep loop can
-drive it with simulated time and a test with a fake clock.
+The firmwares' default rates and stream groups: docs/HARDWARE.md, section 7. The schedule runs
+on the time it is given (``now_s``), never on a clock of its own.
 """
 from __future__ import annotations
 
