@@ -49,6 +49,15 @@ def _captured(node) -> tuple[_Captured, _Captured]:
     return wrenches, internals
 
 
+def _answer_as_the_core(node, wrenches, core, trajectory, state, k: int) -> None:
+    """Send step ``k``'s odometry; its command must be the core controller's, stamped k."""
+    node._on_odometry(serialize_message(messages.state_to_odometry(state, k * PERIOD_NS)))
+    command, _ = _expected(core, trajectory, state, k * PERIOD_NS)
+    assert _stamp_ns(wrenches.sent[-1]) == k * PERIOD_NS
+    assert_allclose(_wrench_values(wrenches.sent[-1]), command.inputs(), rtol=1e-12,
+                    atol=1e-12)
+
+
 def test_odometry_outside_the_envelope_never_reaches_the_law_the_log_or_the_stamps():
     times_ns, samples = _knots()
     states = _states(30, seed=11)
@@ -71,12 +80,7 @@ def test_odometry_outside_the_envelope_never_reaches_the_law_the_log_or_the_stam
                 assert _stamp_ns(wrenches.sent[-1]) == (k - 1) * PERIOD_NS
                 assert_allclose(_wrench_values(wrenches.sent[-1]),
                                 _wrench_values(wrenches.sent[-2]), rtol=0, atol=0)
-            node._on_odometry(serialize_message(messages.state_to_odometry(state,
-                                                                           k * PERIOD_NS)))
-            command, _ = _expected(core, trajectory, state, k * PERIOD_NS)
-            assert _stamp_ns(wrenches.sent[-1]) == k * PERIOD_NS
-            assert_allclose(_wrench_values(wrenches.sent[-1]), command.inputs(),
-                            rtol=1e-12, atol=1e-12)
+            _answer_as_the_core(node, wrenches, core, trajectory, state, k)
         assert len(internals.sent) == len(states)
         counts = node._gate.counts
         assert counts['odometry_outside_envelope'] == len(odd_at)
@@ -110,12 +114,7 @@ def test_a_burst_of_10000_nan_odometry_holds_only_the_answered_stamp():
         assert node._gate.counts['odometry_rejected'] == 10_000
         # The real stream goes on where it was: the core's commands, as if no NaN came.
         for k, state in enumerate(states[4:], start=4):
-            node._on_odometry(serialize_message(messages.state_to_odometry(state,
-                                                                           k * PERIOD_NS)))
-            command, _ = _expected(core, trajectory, state, k * PERIOD_NS)
-            assert _stamp_ns(wrenches.sent[-1]) == k * PERIOD_NS
-            assert_allclose(_wrench_values(wrenches.sent[-1]), command.inputs(),
-                            rtol=1e-12, atol=1e-12)
+            _answer_as_the_core(node, wrenches, core, trajectory, state, k)
     _run_controller(body)
 
 
