@@ -30,6 +30,9 @@ INTERNALS_LAYOUT: tuple[tuple[str, int], ...] = (
     ('sigma_hat', 6),                # disturbance-bound estimates
     ('saturated', 5),                # 1.0 where saturated, flags in types.SATURATION_FLAGS order
     ('inputs', 4),                   # U1..U4 as commanded (N, N*m)
+    ('rotor_effectiveness', 4),      # the fault observer's estimate (1 where none is isolated)
+    ('fault_decision', 1),           # 0 nominal, 1 degraded, 2 lost, 3 stuck (core fault.py)
+    ('fault_motor', 1),              # the motor decided on, 1..4 (0: none)
 )
 
 INTERNALS_SIZE = sum(size for _, size in INTERNALS_LAYOUT)

@@ -41,6 +41,10 @@ DIVERGED_TILT_RAD = math.pi / 2
 _COS_TILT_LIMIT = math.cos(DIVERGED_TILT_RAD) - 1e-12
 
 
+#: The fault observer's fields and their values in a layout older than them.
+_FAULT_DEFAULTS = {'rotor_effectiveness': 1.0, 'fault_decision': 0.0, 'fault_motor': 0.0}
+
+
 @dataclass
 class FlightLog:
     """Per-control-step arrays, one field per entry of ``core.internals.INTERNALS_LAYOUT``.
@@ -60,6 +64,9 @@ class FlightLog:
     sigma_hat: np.ndarray
     saturated: np.ndarray
     inputs: np.ndarray
+    rotor_effectiveness: np.ndarray
+    fault_decision: np.ndarray
+    fault_motor: np.ndarray
 
     @classmethod
     def from_internals(cls, stack, labels: list[tuple[str, int]] | None = None) -> 'FlightLog':
@@ -77,6 +84,9 @@ class FlightLog:
         fields = unpack(array, labels)
         values = {}
         for name, size in INTERNALS_LAYOUT:
+            if name in _FAULT_DEFAULTS and name not in fields:
+                # Written before the fault observer: no rotor was ever found faulty.
+                fields[name] = np.full((array.shape[0], size), _FAULT_DEFAULTS[name])
             if name not in fields or fields[name].shape[-1] != size:
                 raise ValueError(f'internals stack has no field {name!r} of size {size}')
             values[name] = fields[name][:, 0] if name == 'stamp_s' else fields[name]

@@ -18,6 +18,7 @@ import numpy as np
 
 from anfitsmc_ros.core.controllers import prediction, step
 from anfitsmc_ros.core.controllers.command_filter import CommandFilter
+from anfitsmc_ros.core.controllers.fault import configure_fault, reset_fault
 from anfitsmc_ros.core.controllers.gains import ALLOCATION, validate_gains
 from anfitsmc_ros.core.controllers.layout import (CHANNEL_STATES, CONSTANTS, DRAG_FIELD,
                                                   ControllerMemory)
@@ -189,6 +190,9 @@ class ControllerBase:
             memory.counters
         self._history, self._observer = memory.history, memory.observer
         self._gains, self._constants = memory.gains, memory.constants
+        # The rotor fault observer's settings (allocation.fault_tolerance); reset() its memory.
+        configure_fault(memory.fault, vehicle, alloc, dt_s)
+        self._fault = memory.fault
         self._gains[DRAG_FIELD] = self._nominal_drag
         constants = {
             'mass_kg': self.mass_kg, 'gravity_mps2': self.gravity_mps2,
@@ -233,6 +237,12 @@ class ControllerBase:
         return int(self._counters[0]['held'])
 
     @property
+    def fault_decision(self) -> tuple[int, int, np.ndarray]:
+        """The rotor fault observer's ``(decision, motor 1..4 or 0, effectiveness (4,))``."""
+        f = self._fault[0]
+        return int(f['decision']), int(f['motor']) + 1, f['effectiveness'].copy()
+
+    @property
     def prediction_bias(self) -> np.ndarray:
         """The prediction's observed bias: body angular (rad/s^2), then world linear (m/s^2).
 
@@ -260,6 +270,7 @@ class ControllerBase:
             self._states[state] = values
         self._history[:] = 0.0
         self._observer[:] = 0.0
+        reset_fault(self._fault)
         for count in ('stored', 'next', 'observed'):
             self._counters[count] = 0
         self.roll_filter.reset()
@@ -289,6 +300,11 @@ class ControllerBase:
         if PREDICTION not in restart and self._history.shape == previous._history.shape:
             self._history[:] = previous._history
             self._observer[:] = previous._observer
+        if self._fault['enabled'][0] == previous._fault['enabled'][0]:
+            for name in ('decision', 'motor', 'candidate', 'timer_s', 'observed', 'residual',
+                         'prev_rates', 'prev_velocity', 'lag_w2', 'sent', 'sent_next',
+                         'sent_count', 'effectiveness', 'produced_w2', 'best'):
+                self._fault[name] = previous._fault[name]
             for count in ('stored', 'next', 'observed'):
                 self._counters[count] = previous._counters[count]
 

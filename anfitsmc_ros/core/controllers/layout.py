@@ -13,6 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from anfitsmc_ros.core.controllers.command_filter import COEFFICIENT_COLUMNS, STATE_COLUMNS
+from anfitsmc_ros.core.controllers.fault import FAULT
 from anfitsmc_ros.core.types import STATE_RECORD
 
 #: Rows of a controller's ``observer`` array (the odometry prediction's bias observer): the bias
@@ -59,14 +60,15 @@ CHANNEL_SIGNALS = np.dtype([
 #: The fields of :class:`ControllerMemory` that persist from one update to the next (the rest
 #: is scratch, overwritten by every update).
 KEPT_FIELDS = ('gains', 'constants', 'filter_coefficients', 'states', 'filters', 'counters',
-               'history', 'observer')
+               'history', 'observer', 'fault')
 
 
 class ControllerMemory(NamedTuple):
     """Everything a controller's kernel reads and mutates, its own arrays (``kernel_args()``).
 
-    The kernel mutates ``states``, ``filters``, ``counters``, ``history`` and ``observer`` in
-    place and overwrites the scratch (``stage``, ``channels``, ``predicted``) every update.
+    The kernel mutates ``states``, ``filters``, ``counters``, ``history``, ``observer`` and
+    ``fault`` in place and overwrites the scratch (``stage``, ``channels``, ``predicted``,
+    ``fault_scratch``) every update.
     """
 
     gains: np.ndarray                   # (6,) the law's gain record (registry.Law.dtype)
@@ -80,6 +82,8 @@ class ControllerMemory(NamedTuple):
     stage: np.ndarray                   # (1,) ATTITUDE_STAGE, scratch
     channels: np.ndarray                # (6,) CHANNEL_SIGNALS, scratch
     predicted: np.ndarray               # (1,) types.STATE_RECORD: the state flown, scratch
+    fault: np.ndarray                   # (1,) fault.FAULT: the rotor fault observer
+    fault_scratch: np.ndarray           # (1,) fault.FAULT: its next state, scratch
 
     @classmethod
     def zeros(cls, gains: np.dtype, history_rows: int) -> ControllerMemory:
@@ -89,4 +93,4 @@ class ControllerMemory(NamedTuple):
                    np.zeros((2, len(STATE_COLUMNS))), np.zeros(1, COUNTERS),
                    np.zeros((history_rows, 4)), np.zeros((OBSERVER_ROWS, 6)),
                    np.zeros(1, ATTITUDE_STAGE), np.zeros(6, CHANNEL_SIGNALS),
-                   np.zeros(1, STATE_RECORD))
+                   np.zeros(1, STATE_RECORD), np.zeros(1, FAULT), np.zeros(1, FAULT))

@@ -20,6 +20,7 @@ from anfitsmc_ros.core.controllers import laws, registry
 from anfitsmc_ros.core.controllers.allocation import allocate, limit_torques
 from anfitsmc_ros.core.controllers.attitude import attitude_stage
 from anfitsmc_ros.core.controllers.command_filter import filter_step
+from anfitsmc_ros.core.controllers.fault import observe_rotors, reallocate, report, spinning
 from anfitsmc_ros.core.controllers.layout import ControllerMemory
 from anfitsmc_ros.core.controllers.prediction import (delay_periods, observe_bias,
                                                       predict_state, remember)
@@ -185,6 +186,19 @@ def controller_step(memory: ControllerMemory, t_s: float, state: np.void, refere
     else:
         return FILTER_STEP_UNKNOWN
     predicting = c.odometry_delay_s > 0.0
+    # The rotor fault observer (core.controllers.fault) on the memory's scratch copy of its
+    # record, committed with an accepted answer: it reads the odometry as it came.
+    memory.fault_scratch[0] = memory.fault[0]
+    rotors = memory.fault_scratch[0]
+    if math.isfinite(state_sum(state, 0.0)):
+        observe_rotors(rotors, state, dt_s == c.period_s, c.period_s)
+    on_three = spinning(rotors)
+    attitude_states = np.empty((3, 3))
+    for i in range(3):
+        channel = memory.states[3 + i]
+        attitude_states[i, 0] = channel.integral
+        attitude_states[i, 1] = channel.k_hat
+        attitude_states[i, 2] = channel.sigma_hat
     bias = np.empty(6)
     if predicting:
         if not math.isfinite(state_sum(state, 0.0)):
@@ -196,11 +210,27 @@ def controller_step(memory: ControllerMemory, t_s: float, state: np.void, refere
             return LAW_NONFINITE
         status = law_step(memory, t_s, flown, reference, dt_s, row, not held, out_row,
                           out_quat)
+        if status == OK:
+            reallocate(rotors, flown, out_row[AT.virtual_accel_mps2:AT.virtual_accel_mps2 + 3],
+                       out_row[AT.inputs:AT.inputs + 4])
     else:
         status = law_step(memory, t_s, state, reference, dt_s, row, not held, out_row,
                           out_quat)
+        if status == OK:
+            reallocate(rotors, state, out_row[AT.virtual_accel_mps2:AT.virtual_accel_mps2 + 3],
+                       out_row[AT.inputs:AT.inputs + 4])
     if status != OK:
         return status
+    if on_three:
+        # The law's attitude channels are off while the vehicle spins: their states wait
+        # for the return as they were.
+        for i in range(3):
+            channel = memory.states[3 + i]
+            channel.integral = attitude_states[i, 0]
+            channel.k_hat = attitude_states[i, 1]
+            channel.sigma_hat = attitude_states[i, 2]
+    report(rotors, out_row)
+    memory.fault[0] = memory.fault_scratch[0]
     if held:
         memory.counters[0].held += 1
     if predicting:
