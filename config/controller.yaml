@@ -120,3 +120,6 @@
       # The gains above were tuned without it; with it ANFITSMC's training cost is 5.0155 (4 lost
       # of 32) instead of 6.0176 (5 lost).
       heading_lead_s: 0.03
+      # The rotor fault observer and re-allocation (docs/FAULTS.md); the fault campaigns turn it
+      # on (config/campaigns/fault_*.yaml).
+      fault_tolerance: false

@@ -54,7 +54,8 @@ _PROBLEMS = {
 }
 #: The internals fields a Command carries (the rest are the stamp, the reference and U).
 _COMMAND_FIELDS = ('position_m', 'euler_desired_rad', 'euler_rad', 'virtual_accel_mps2',
-                   'surface', 'k_hat', 'sigma_hat', 'saturated')
+                   'surface', 'k_hat', 'sigma_hat', 'saturated', 'rotor_effectiveness',
+                   'fault_decision', 'fault_motor')
 
 
 def _machine_code(dispatcher, args: tuple):

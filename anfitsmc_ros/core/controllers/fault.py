@@ -46,6 +46,12 @@ CHANNEL_WEIGHTS = (0.05, 1.0, 1.0, 1.0)
 #: Time a fault must persist before it is declared, and a recovery before it is withdrawn (s).
 CONFIRM_S = 0.02
 RECOVER_S = 0.5
+#: How far the motors' true lag may be from the believed one (s): the campaigns' plants lag
+#: 0-20 ms, the controller believes 12.5 ms. A command that moves makes the speeds the
+#: observer believes flown uncertain by this times their rate; the fault must exceed that.
+LAG_UNCERTAINTY_S = 0.0125
+#: Time constant over which that uncertainty is remembered (s).
+MARGIN_TIME_CONSTANT_S = 0.05
 #: A rotor within this share of its command counts as recovered.
 RECOVERED_LOSS = 0.08
 #: A rotor producing less than this share of the hover thrust is lost, more is stuck.
@@ -54,6 +60,11 @@ LOST_PRODUCED_SHARE = 0.2
 #: to the thrust direction asked for (1/s; docs/FAULTS.md).
 SPIN_RATE_GAIN = 8.0
 MOMENTUM_GAIN = 10.0
+NUTATION_GAIN = 30.0
+#: Below this share of the spin rate the vehicle spins up with the pair at this share of
+#: their top speed squared.
+SPIN_UP_SHARE = 0.5
+SPIN_UP_SPEED_SHARE = 0.8
 
 FAULT = np.dtype([
     # settings
@@ -68,13 +79,14 @@ FAULT = np.dtype([
     ('torque_coeff', np.float64), ('w2_min', np.float64), ('w2_max', np.float64),
     ('w2_hover', np.float64), ('spin_rate_radps', np.float64), ('tilt_max_rad', np.float64),
     ('vertical_floor_mps2', np.float64), ('momentum_gain', np.float64),
+    ('three_rotor', np.int64),
     # memory
     ('decision', np.int64), ('motor', np.int64), ('candidate', np.int64),
     ('timer_s', np.float64), ('observed', np.int64), ('residual', np.float64, (4,)),
     ('prev_rates', np.float64, (3,)), ('prev_velocity', np.float64, (3,)),
     ('lag_w2', np.float64, (4,)), ('sent', np.float64, (SENT_ROWS, 4)),
     ('sent_next', np.int64), ('sent_count', np.int64), ('effectiveness', np.float64, (4,)),
-    ('produced_w2', np.float64), ('best', np.int64)], align=True)
+    ('produced_w2', np.float64), ('best', np.int64), ('margin_w2', np.float64)], align=True)
 
 
 def configure_fault(record: np.ndarray, vehicle: VehicleParams, alloc: dict,
@@ -112,7 +124,20 @@ def configure_fault(record: np.ndarray, vehicle: VehicleParams, alloc: dict,
     f['tilt_max_rad'] = math.radians(float(alloc.get('tilt_max_deg', 35.0)))
     f['vertical_floor_mps2'] = float(alloc.get('vertical_accel_floor_mps2', 1.0))
     f['momentum_gain'] = MOMENTUM_GAIN
+    f['three_rotor'] = 1 if alloc.get('fault_three_rotor_flight', False) else 0
     reset_fault(record)
+
+
+def describe(decision: int, motor: int, effectiveness: float) -> tuple[int, str]:
+    """Return ``(severity, text)`` of a decision: 0 nominal, 1 degraded (warn), 2 lost or stuck.
+
+    ``motor`` is 1..4 (0: none), ``effectiveness`` the isolated rotor's estimate.
+    """
+    if decision == NOMINAL:
+        return 0, 'rotors nominal'
+    severity = 1 if decision == DEGRADED else 2
+    return severity, (f'motor {motor} {DECISIONS[decision]}: estimated effectiveness '
+                      f'{effectiveness:.2f}')
 
 
 def reset_fault(record: np.ndarray) -> None:
@@ -120,7 +145,7 @@ def reset_fault(record: np.ndarray) -> None:
     f = record[0]
     for name in ('decision', 'candidate', 'timer_s', 'observed', 'residual', 'prev_rates',
                  'prev_velocity', 'lag_w2', 'sent', 'sent_next', 'sent_count',
-                 'produced_w2', 'best'):
+                 'produced_w2', 'best', 'margin_w2'):
         f[name] = 0
     f['motor'] = -1
     f['candidate'] = -1
@@ -189,6 +214,14 @@ def observe_rotors(f, state: np.void, one_period: bool, period_s: float) -> None
                 model += f.mixing[j, i] * acted[i]
             normalized = (measured[j] - model) / f.row_scale[j]
             f.residual[j] += f.filter_gain * (normalized - f.residual[j])
+        newer = f.sent[(f.sent_next - 1) % SENT_ROWS]
+        older = f.sent[(f.sent_next - 2) % SENT_ROWS]
+        moved = 0.0
+        for i in range(4):
+            moved += abs(newer[i] - older[i])
+        margin = moved / period_s * LAG_UNCERTAINTY_S
+        decayed = f.margin_w2 * math.exp(-period_s / MARGIN_TIME_CONSTANT_S)
+        f.margin_w2 = margin if margin > decayed else decayed
         _fit(f, acted, period_s)
     f.observed = 1
     for j in range(3):
@@ -223,7 +256,7 @@ def _fit(f, acted: np.ndarray, period_s: float) -> None:
     f.effectiveness[motor] = eta
     lost_or_stuck = LOST if produced < LOST_PRODUCED_SHARE * f.w2_hover else STUCK
     if f.decision == NOMINAL:
-        if abs(1.0 - eta) > f.degraded_loss:
+        if abs(produced - acted[motor]) > f.degraded_loss * commanded + f.margin_w2:
             if f.candidate == best:
                 f.timer_s += period_s
             else:
@@ -253,7 +286,7 @@ def _fit(f, acted: np.ndarray, period_s: float) -> None:
 @kernel
 def spinning(f) -> bool:
     """Whether the vehicle flies on three rotors (lost or stuck: the law's attitude is off)."""
-    return f.enabled == 1 and (f.decision == LOST or f.decision == STUCK)
+    return f.enabled == 1 and f.three_rotor == 1 and (f.decision == LOST or f.decision == STUCK)
 
 
 @kernel
@@ -271,7 +304,9 @@ def reallocate(f, state: np.void, accel: np.ndarray, inputs: np.ndarray) -> None
         _remember(f, inputs, w2)
         return
     m = f.motor
-    if f.decision == DEGRADED:
+    if not spinning(f):
+        # Degraded, or lost or stuck without the three-rotor flight: the rotor's command is
+        # scaled by the inverse of its effectiveness (floored), the others keep theirs.
         _speeds(f, inputs, w2)
         eta = f.effectiveness[m]
         if eta < f.lost_effectiveness:
@@ -291,7 +326,7 @@ def reallocate(f, state: np.void, accel: np.ndarray, inputs: np.ndarray) -> None
 
 @kernel
 def _speeds(f, inputs: np.ndarray, w2: np.ndarray) -> None:
-    """The squared speeds the nominal mixing makes of ``inputs``, within the limits."""
+    """Write into ``w2`` the squared speeds the nominal mixing makes of ``inputs``, limited."""
     for i in range(4):
         value = 0.0
         for j in range(4):
@@ -316,7 +351,7 @@ def _remember(f, inputs: np.ndarray, w2: np.ndarray) -> None:
 
 @kernel
 def _spin_speeds(f, state: np.void, accel: np.ndarray, w2: np.ndarray) -> None:
-    """Squared speeds of the spinning flight on three rotors (module docstring)."""
+    """Write into ``w2`` the squared speeds of the spinning flight on three rotors."""
     m = f.motor
     g = f.gravity_mps2
     # The thrust direction the position stage asks for, tilt limited, never inverted.
@@ -379,14 +414,31 @@ def _spin_speeds(f, state: np.void, accel: np.ndarray, w2: np.ndarray) -> None:
         yaw_low, yaw_high = yaw_high, yaw_low
     yaw_nm = _clip(yaw_nm, yaw_low, yaw_high)
     pair = 0.5 * (total - s * yaw_nm / k)
+    if abs(r) < SPIN_UP_SHARE * f.spin_rate_radps:
+        # Spinning up: the pair near its top speed spins the vehicle up fastest (a brief
+        # climb), since only the spin lets the one torque axis left act on every direction.
+        top = 2.0 * SPIN_UP_SPEED_SHARE * f.w2_max
+        pair = top if top > pair else pair
     w2_opposite = _clip(pair - produced + s * yaw_nm / k, f.w2_min, f.w2_max)
     # The angular momentum H = J w turns to |H| n at the momentum gain (dH/dt is the torque,
     # in the world frame: no gyroscopic term); only its component on the pair's axis can be
     # commanded, which the spin turns through every direction once a revolution.
     hx, hy, hz = ixx * rates[0], f.inertia[1] * rates[1], izz * r
     magnitude = math.sqrt(hx * hx + hy * hy + hz * hz)
-    roll_nm = f.momentum_gain * (magnitude * n1 - (cx * hx + cy * hy))
+    # Nutation damped toward the spin's equilibrium roll rate, at which the opposite rotor's
+    # torque is balanced by (Izz - Ixx) p r.
+    torque = d * c * (w2_opposite - produced)
+    r_now = r if abs(r) > 1.0 else math.copysign(1.0, spin)
+    p_eq = _clip(-torque / ((izz - ixx) * r_now), -f.spin_rate_radps, f.spin_rate_radps)
+    p1 = cx * rates[0] + cy * rates[1]
+    roll_nm = (f.momentum_gain * (magnitude * n1 - (cx * hx + cy * hy))
+               - NUTATION_GAIN * ixx * (p1 - p_eq))
     difference = roll_nm / (d * c)
+    # The torque first: the pair's sum gives way to keep both rotors within their limits.
+    room = 2.0 * (f.w2_max - f.w2_min)
+    difference = _clip(difference, -room, room)
+    top = 2.0 * f.w2_max - abs(difference)
+    pair = _clip(pair, abs(difference) + 2.0 * f.w2_min, top)
     w2[m] = f.w2_hover
     w2[opposite] = w2_opposite
     w2[a] = 0.5 * (pair - difference)

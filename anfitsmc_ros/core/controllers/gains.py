@@ -66,19 +66,23 @@ _ALLOCATION_RULES: dict[str, GainRule] = {
         lower=0.0, upper=0.1, lower_closed=True, upper_closed=True, default=0.0),
     'fault_tolerance': flag(
         'fault_tolerance', 'the rotor fault observer and re-allocation (docs/FAULTS.md): a '
-        'rotor found degraded gets its command scaled, a lost or stuck one the spinning '
-        'flight on three rotors; false flies every input as the law gives it (the paper)',
+        'rotor found faulty gets its command scaled by the inverse of its estimated '
+        'effectiveness; false flies every input as the law gives it (the paper)',
         default=False),
+    'fault_three_rotor_flight': flag(
+        'fault_three_rotor_flight', 'a rotor found lost or stuck makes the vehicle give up '
+        'yaw and spin on the three rotors left (experimental: docs/FAULTS.md says what it '
+        'does not yet keep)', default=False),
     'fault_degraded_loss': scalar(
         'fault_degraded_loss', 'share of its command a rotor must miss (or exceed) for '
-        'fault_confirm time before it is declared faulty (-)', lower=0.0, upper=1.0,
+        '20 ms before it is declared faulty (-)', lower=0.0, upper=1.0,
         default=0.2),
     'fault_lost_effectiveness': scalar(
         'fault_lost_effectiveness', 'effectiveness below which a faulty rotor is flown '
         'around (lost or stuck: the spinning flight) instead of scaled (-)', lower=0.0,
         upper=1.0, default=0.4),
     'fault_spin_rate_radps': scalar(
-        'fault_spin_rate_radps', 'yaw rate held on three rotors (rad/s)', lower=5.0,
+        'fault_spin_rate_radps', 'yaw rate held in the three-rotor flight (rad/s)', lower=5.0,
         upper=100.0, lower_closed=True, upper_closed=True, default=30.0),
 }
 
