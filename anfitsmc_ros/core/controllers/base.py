@@ -18,7 +18,7 @@ import numpy as np
 
 from anfitsmc_ros.core.controllers import prediction, step
 from anfitsmc_ros.core.controllers.command_filter import CommandFilter
-from anfitsmc_ros.core.controllers.fault import configure_fault, reset_fault
+from anfitsmc_ros.core.controllers.fault import FAULT_MEMORY, configure_fault, reset_fault
 from anfitsmc_ros.core.controllers.gains import ALLOCATION, validate_gains
 from anfitsmc_ros.core.controllers.layout import (CHANNEL_STATES, CONSTANTS, DRAG_FIELD,
                                                   ControllerMemory)
@@ -301,13 +301,12 @@ class ControllerBase:
         if PREDICTION not in restart and self._history.shape == previous._history.shape:
             self._history[:] = previous._history
             self._observer[:] = previous._observer
-        if self._fault['enabled'][0] == previous._fault['enabled'][0]:
-            for name in ('decision', 'motor', 'candidate', 'timer_s', 'observed', 'residual',
-                         'prev_rates', 'prev_velocity', 'lag_w2', 'sent', 'sent_next',
-                         'sent_count', 'effectiveness', 'produced_w2', 'best'):
-                self._fault[name] = previous._fault[name]
             for count in ('stored', 'next', 'observed'):
                 self._counters[count] = previous._counters[count]
+        if self._fault['enabled'][0] == previous._fault['enabled'][0]:
+            # What the fault observer saw and decided survives a change of gains.
+            for name in FAULT_MEMORY:
+                self._fault[name] = previous._fault[name]
 
     def update(self, t_s: float, state: VehicleState, reference: ReferenceSample,
                dt_s: float | None = None) -> Command:

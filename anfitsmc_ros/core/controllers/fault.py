@@ -13,12 +13,13 @@ isolation), estimates the isolated rotor's effectiveness and decides: nominal, d
 lost or stuck, with a confirmation time and a hysteresis to return.
 
 :func:`reallocate` then changes the law's inputs: nominal leaves them as they are (bit for
-bit); degraded scales the faulty rotor's command by the inverse of its effectiveness (the
-inverse of ``A diag(eta)``); lost or stuck gives up yaw and flies the thrust direction on the
-three rotors left while the vehicle spins at a set rate about a tilted axis (the primary-axis
-solution of Mueller and D'Andrea, ICRA 2014): the opposite rotor balances the yaw torque, the
-pair across controls the thrust axis through a linear-quadratic regulator about that spin,
-the law's position stage keeps giving the acceleration.
+bit); degraded, lost or stuck scales the faulty rotor's command by the inverse of its
+effectiveness (the inverse of ``A diag(eta)``, the effectiveness floored). With
+``fault_three_rotor_flight`` (experimental, off) lost or stuck instead gives up yaw and flies
+the thrust direction on the three rotors left while the vehicle spins (after Mueller and
+D'Andrea, ICRA 2014): the opposite rotor balances the yaw torque at a set spin rate, the pair
+across turns the angular momentum toward the thrust direction the law's position stage asks
+for; docs/FAULTS.md says what it does not yet keep.
 """
 from __future__ import annotations
 
@@ -54,8 +55,10 @@ LAG_UNCERTAINTY_S = 0.0125
 MARGIN_TIME_CONSTANT_S = 0.05
 #: A rotor within this share of its command counts as recovered.
 RECOVERED_LOSS = 0.08
-#: A rotor producing less than this share of the hover thrust is lost, more is stuck.
-LOST_PRODUCED_SHARE = 0.2
+#: Share of the residual's weighted energy one rotor's column must explain before a fault is
+#: counted: an external torque (the paper's disturbances act on roll, pitch and yaw at once)
+#: is explained by no single rotor of the "+" frame (at most 0.65 of it for equal torques).
+FIT_SHARE = 0.85
 #: Yaw-rate loop of the spinning flight (1/s), and the rate at which the angular momentum turns
 #: to the thrust direction asked for (1/s; docs/FAULTS.md).
 SPIN_RATE_GAIN = 8.0
@@ -86,7 +89,10 @@ FAULT = np.dtype([
     ('prev_rates', np.float64, (3,)), ('prev_velocity', np.float64, (3,)),
     ('lag_w2', np.float64, (4,)), ('sent', np.float64, (SENT_ROWS, 4)),
     ('sent_next', np.int64), ('sent_count', np.int64), ('effectiveness', np.float64, (4,)),
-    ('produced_w2', np.float64), ('best', np.int64), ('margin_w2', np.float64)], align=True)
+    ('produced_w2', np.float64), ('best', np.int64), ('margin_w2', np.float64),
+    ('rate_w2', np.float64, (4,))], align=True)
+#: The fields of :data:`FAULT` that are memory (the rest are settings).
+FAULT_MEMORY = FAULT.names[FAULT.names.index('decision'):]
 
 
 def configure_fault(record: np.ndarray, vehicle: VehicleParams, alloc: dict,
@@ -143,9 +149,7 @@ def describe(decision: int, motor: int, effectiveness: float) -> tuple[int, str]
 def reset_fault(record: np.ndarray) -> None:
     """Forget what the observer saw and decided (a new flight)."""
     f = record[0]
-    for name in ('decision', 'candidate', 'timer_s', 'observed', 'residual', 'prev_rates',
-                 'prev_velocity', 'lag_w2', 'sent', 'sent_next', 'sent_count',
-                 'produced_w2', 'best', 'margin_w2'):
+    for name in FAULT_MEMORY:
         f[name] = 0
     f['motor'] = -1
     f['candidate'] = -1
@@ -216,10 +220,14 @@ def observe_rotors(f, state: np.void, one_period: bool, period_s: float) -> None
             f.residual[j] += f.filter_gain * (normalized - f.residual[j])
         newer = f.sent[(f.sent_next - 1) % SENT_ROWS]
         older = f.sent[(f.sent_next - 2) % SENT_ROWS]
+        # The rates go through the residual's own low-pass: a command that chatters about a
+        # mean moves the residual little, one that ramps (a start-up transient) moves it much.
         moved = 0.0
         for i in range(4):
-            moved += abs(newer[i] - older[i])
-        margin = moved / period_s * LAG_UNCERTAINTY_S
+            rate = (newer[i] - older[i]) / period_s
+            f.rate_w2[i] += f.filter_gain * (rate - f.rate_w2[i])
+            moved += abs(f.rate_w2[i])
+        margin = moved * LAG_UNCERTAINTY_S
         decayed = f.margin_w2 * math.exp(-period_s / MARGIN_TIME_CONSTANT_S)
         f.margin_w2 = margin if margin > decayed else decayed
         _fit(f, acted, period_s)
@@ -234,6 +242,9 @@ def _fit(f, acted: np.ndarray, period_s: float) -> None:
     """Fit the residual rotor by rotor, estimate the isolated rotor's effectiveness, decide."""
     deltas = np.empty(4)
     best, best_explained = 0, -1.0
+    energy = 0.0
+    for j in range(4):
+        energy += CHANNEL_WEIGHTS[j] * f.residual[j] * f.residual[j]
     for i in range(4):
         num, den = 0.0, 0.0
         for j in range(4):
@@ -254,27 +265,34 @@ def _fit(f, acted: np.ndarray, period_s: float) -> None:
     for i in range(4):
         f.effectiveness[i] = 1.0
     f.effectiveness[motor] = eta
-    lost_or_stuck = LOST if produced < LOST_PRODUCED_SHARE * f.w2_hover else STUCK
     if f.decision == NOMINAL:
-        if abs(produced - acted[motor]) > f.degraded_loss * commanded + f.margin_w2:
+        if (abs(produced - acted[motor]) > f.degraded_loss * commanded + f.margin_w2
+                and best_explained >= FIT_SHARE * energy):
             if f.candidate == best:
                 f.timer_s += period_s
             else:
                 f.candidate, f.timer_s = best, period_s
             if f.timer_s >= CONFIRM_S - 1e-12:
                 f.motor, f.timer_s = best, 0.0
-                if eta < f.lost_effectiveness or eta > 1.0 + f.degraded_loss:
-                    f.decision = lost_or_stuck
+                if eta > 1.0 + f.degraded_loss:
+                    # More than its command: a loss cannot do that, a stuck rotor can.
+                    f.decision = STUCK
+                elif eta < f.lost_effectiveness:
+                    f.decision = LOST
                 else:
                     f.decision = DEGRADED
         else:
             f.candidate, f.timer_s = -1, 0.0
         return
-    if f.decision == DEGRADED and eta < f.lost_effectiveness:
-        f.decision, f.timer_s = lost_or_stuck, 0.0
-        return
-    if f.decision != DEGRADED:
-        f.decision = lost_or_stuck
+    if f.decision == DEGRADED:
+        # Once its command is scaled, what the rotor produces says nothing of the law's ask:
+        # the estimate alone escalates (a degraded rotor giving more than asked is stuck).
+        if eta < f.lost_effectiveness:
+            f.decision, f.timer_s = LOST, 0.0
+            return
+        if eta > 1.0 + f.degraded_loss:
+            f.decision, f.timer_s = STUCK, 0.0
+            return
     if abs(1.0 - eta) < RECOVERED_LOSS:
         f.timer_s += period_s
         if f.timer_s >= RECOVER_S - 1e-12:
@@ -304,16 +322,18 @@ def reallocate(f, state: np.void, accel: np.ndarray, inputs: np.ndarray) -> None
         _remember(f, inputs, w2)
         return
     m = f.motor
-    if not spinning(f):
-        # Degraded, or lost or stuck without the three-rotor flight: the rotor's command is
-        # scaled by the inverse of its effectiveness (floored), the others keep theirs.
+    if spinning(f):
+        _spin_speeds(f, state, accel, w2)
+    else:
+        # The rotor's command scaled by the inverse of its effectiveness (floored), the others
+        # keep theirs: the rotors produce what the law asked for while the rotor has the speed.
         _speeds(f, inputs, w2)
         eta = f.effectiveness[m]
         if eta < f.lost_effectiveness:
             eta = f.lost_effectiveness
-        w2[m] = w2[m] / eta
-    else:
-        _spin_speeds(f, state, accel, w2)
+        w2[m] = _clip(w2[m] / eta, f.w2_min, f.w2_max)
+        if f.decision == LOST:
+            _without_yaw(f, inputs, w2)
     for i in range(4):
         w2[i] = _clip(w2[i], f.w2_min, f.w2_max)
     for j in range(4):
@@ -322,6 +342,47 @@ def reallocate(f, state: np.void, accel: np.ndarray, inputs: np.ndarray) -> None
             value += f.mixing[j, i] * w2[i]
         inputs[j] = value
     _remember(f, inputs, w2)
+
+
+@kernel
+def _without_yaw(f, inputs: np.ndarray, w2: np.ndarray) -> None:
+    """Give the thrust, roll and pitch of ``inputs`` to the three rotors left; yaw goes free.
+
+    The lost rotor keeps its command ``w2[m]`` and is believed to produce its estimated share
+    of it; the other three solve the rest of ``[U1, U2, U3]`` (Cramer's rule on their three
+    columns), so the yaw torque is whatever that leaves: the vehicle spins, which the heading
+    lead lets the Euler laws fly (CONTROLLERS.md, a stuck motor).
+    """
+    m = f.motor
+    live = np.empty(3, np.int64)
+    k = 0
+    for i in range(4):
+        if i != m:
+            live[k] = i
+            k += 1
+    produced = f.effectiveness[m] * w2[m]
+    rest = np.empty(3)
+    for j in range(3):
+        rest[j] = inputs[j] - f.mixing[j, m] * produced
+    columns = np.empty((3, 3))
+    for j in range(3):
+        for c in range(3):
+            columns[j, c] = f.mixing[j, live[c]]
+    det = _det3(columns)
+    if abs(det) < 1e-12:
+        return
+    for c in range(3):
+        swapped = columns.copy()
+        for j in range(3):
+            swapped[j, c] = rest[j]
+        w2[live[c]] = _clip(_det3(swapped) / det, f.w2_min, f.w2_max)
+
+
+@kernel
+def _det3(a: np.ndarray) -> float:
+    return (a[0, 0] * (a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1])
+            - a[0, 1] * (a[1, 0] * a[2, 2] - a[1, 2] * a[2, 0])
+            + a[0, 2] * (a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]))
 
 
 @kernel
