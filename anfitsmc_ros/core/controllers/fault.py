@@ -361,15 +361,17 @@ def _without_yaw(f, inputs: np.ndarray, w2: np.ndarray) -> None:
             live[k] = i
             k += 1
     produced = f.effectiveness[m] * w2[m]
+    # Each row in units of one rotor's squared speed (row_scale), so the determinant is of
+    # order one whatever the units of thrust and torque.
     rest = np.empty(3)
     for j in range(3):
-        rest[j] = inputs[j] - f.mixing[j, m] * produced
+        rest[j] = (inputs[j] - f.mixing[j, m] * produced) / f.row_scale[j]
     columns = np.empty((3, 3))
     for j in range(3):
         for c in range(3):
-            columns[j, c] = f.mixing[j, live[c]]
+            columns[j, c] = f.mixing[j, live[c]] / f.row_scale[j]
     det = _det3(columns)
-    if abs(det) < 1e-12:
+    if abs(det) < 1e-9:
         return
     for c in range(3):
         swapped = columns.copy()
