@@ -22,7 +22,16 @@ OUTCOME_COLUMNS = (
     # Total variation per second of U2 + U3 + U4 from success_from_s on (NaN: under 2 steps).
     'chattering_torque_after_from_nm_per_s',
     'rmse_position_m',                  # over the whole flight
+    # Position RMSE from SETTLE_S after success_from_s on (NaN: no step): a complete rotor
+    # loss is judged once the re-allocation has had the time to settle.
+    'rmse_position_settled_m',
+    # The rotor fault observer's first decision other than nominal (NaN: none, or off), and
+    # the motor it named then (1..4, 0: none): isolation time and false alarms.
+    'fault_declared_at_s',
+    'fault_declared_motor',
 )
+#: Time after success_from_s at which ``rmse_position_settled_m`` starts (s).
+SETTLE_S = 2.0
 #: Per phase: (column suffix, key of core.metrics.compute_metrics, channel of a 4-vector).
 PHASE_METRICS = (
     ('rmse_position_m', 'rmse_position_m', None),

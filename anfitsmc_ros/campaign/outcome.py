@@ -15,7 +15,8 @@ import os
 
 import numpy as np
 
-from anfitsmc_ros.campaign.columns import OUTCOME_COLUMNS, PHASE_METRICS, phase_column
+from anfitsmc_ros.campaign.columns import (OUTCOME_COLUMNS, PHASE_METRICS, SETTLE_S,
+                                           phase_column)
 from anfitsmc_ros.campaign.spec import Campaign, is_controller_path, parse_path, set_path
 from anfitsmc_ros.core.batch import run_closed_loop
 from anfitsmc_ros.core.config import ConfigError
@@ -152,6 +153,8 @@ def fly_case(campaign: Campaign, controller: str, sample_id: int,
     # The same metrics as a phase, over [from_s, end]: RMSE and torque chattering after onset.
     after_metrics = compute_metrics(log, [(from_s, max(end_time_s, from_s))])[0] \
         if len(log) else {'rmse_position_m': math.nan, 'chattering_per_s': [math.nan] * 4}
+    settled = error_m[log.stamp_s >= from_s + SETTLE_S]
+    declared = np.flatnonzero(log.fault_decision[:, 0] != 0) if len(log) else np.empty(0)
     row: dict = {'controller': controller, 'sample': int(sample_id), **draws}
     row.update(
         success=bool(not diverged and max_after_m < campaign.success.position_error_below_m),
@@ -163,6 +166,10 @@ def fly_case(campaign: Campaign, controller: str, sample_id: int,
         rmse_position_after_from_m=float(after_metrics['rmse_position_m']),
         chattering_torque_after_from_nm_per_s=float(sum(after_metrics['chattering_per_s'][1:])),
         rmse_position_m=float(np.sqrt(np.mean(error_m ** 2))) if len(log) else math.nan,
+        rmse_position_settled_m=float(np.sqrt(np.mean(settled ** 2))) if settled.size
+        else math.nan,
+        fault_declared_at_s=float(log.stamp_s[declared[0]]) if declared.size else math.nan,
+        fault_declared_motor=int(log.fault_motor[declared[0], 0]) if declared.size else 0,
     )
     for index, phase in enumerate(compute_metrics(log, campaign.phases)):
         for suffix, key, channel in PHASE_METRICS:
