@@ -884,3 +884,63 @@ def test_the_anti_windup_switch_is_a_bool_parameter_taking_its_old_spelling(
     assert process.wait(timeout=60) == 2
     text = log.read_text()
     assert 'allocation.anti_windup_per_channel = 0.5' in text and 'true or false' in text, text
+
+
+def _faulty_hover_states(steps: int, motor: int, effectiveness: float, start_s: float):
+    """Return the odometry of a hover whose motor loses effectiveness at start_s, and its knots.
+
+    A core loop flown by the core controller with the observer on, as the node will fly it.
+    """
+    from anfitsmc_ros.core.batch import _SimulatedPlant, fly_steps
+    from anfitsmc_ros.core.plant import make_plant
+    from anfitsmc_ros.core.scenario import scenario_from_dict
+    from anfitsmc_ros.core.sensing import OdometryModel
+    data = {'name': 'hover_fault', 'duration_s': steps * PERIOD_NS * 1e-9, 'physics_dt_s': 0.001,
+            'control_rate_hz': 1e9 / PERIOD_NS, 'model': 'rigid_body',
+            'initial_state': {'position_m': [0.0, 0.0, 2.0]},
+            'reference': {'type': 'hover', 'position_m': [0.0, 0.0, 2.0], 'yaw_rad': 0.3},
+            'motor_faults': [{'start_s': start_s, 'motor': motor,
+                              'effectiveness': effectiveness}]}
+    scenario = scenario_from_dict(data)
+    times_s, samples = trajectory_knots(scenario.trajectory, scenario.duration_s, PERIOD_NS)
+    times_ns = [k * PERIOD_NS for k in range(len(times_s))]
+    gains = load_gains()
+    gains['allocation']['fault_tolerance'] = True
+    core, trajectory = _reference_controller(times_ns, samples, gains)
+    states = []
+
+    class Recording:
+        dt_s = core.dt_s
+
+        def update(self, t_s, state, reference, dt_s=None):
+            states.append(state)
+            return core.update(t_s, state, reference, dt_s)
+    plant = _SimulatedPlant(make_plant(scenario, load_vehicle()), OdometryModel(None),
+                            times_ns)
+    fly_steps(plant, Recording(), trajectory, steps, PERIOD_NS)
+    return states, times_ns, samples
+
+
+def test_a_degraded_motor_is_reported_on_diagnostics_and_the_log_naming_it(
+        peer, controller_process, tmp_path):
+    states, times_ns, samples = _faulty_hover_states(125, motor=2, effectiveness=0.5,
+                                                     start_s=0.2)
+    controller_process('odom_timeout_s:=60.0', 'allocation.fault_tolerance:=true')
+    peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
+    peer.wait_for_controller()
+    for k, state in enumerate(states):
+        peer.send(state, k * PERIOD_NS)
+    assert peer.spin_until(lambda: peer.statuses and
+                           int(_latest_values(peer)['updates']) == len(states))
+    status = peer.statuses[-1]
+    assert status.level == messages.LEVEL_WARN
+    assert 'motor 2 degraded: estimated effectiveness 0.' in status.message
+    values = _latest_values(peer)
+    assert values['fault_decision'] == 'degraded' and int(values['fault_motor']) == 2
+    estimate = float(values['rotor_effectiveness'].split(',')[1])
+    assert abs(estimate - 0.5) < 0.1
+    decisions = [messages.msg_to_internals(m)[0][INTERNALS_SLICES['fault_decision']][0]
+                 for m in peer.internals]
+    assert decisions[0] == 0.0 and decisions[-1] == 1.0
+    log = (tmp_path / 'controller0.log').read_text()
+    assert 'rotor fault observer: motor 2 degraded' in log

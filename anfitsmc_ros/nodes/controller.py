@@ -43,6 +43,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from anfitsmc_ros.core import gate
 from anfitsmc_ros.core.config import ConfigError
+from anfitsmc_ros.core.controllers import fault
 from anfitsmc_ros.core.controllers import (GainError, InputRefused, make_controller,
                                            restarted_states, validate_gains)
 from anfitsmc_ros.core.warm import compile_kernels
@@ -146,6 +147,8 @@ class ControllerNode(Node):
         self._internals_cdr = cdr.Float64ArrayEncoder(
             [(name, size, size) for name, size in INTERNALS_LAYOUT])
         self._last_internals = None
+        # The rotor fault observer's last (decision, motor), logged once per change.
+        self._fault_seen = (fault.NOMINAL, 0)
         self._reference_problem = ''
         self._warned: dict[str, list] = {}    # warning key -> [steady time logged, suppressed]
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -317,8 +320,34 @@ class ControllerNode(Node):
         self._counts['updates'] += 1
         self._spin_sum_radps += abs(float(state.body_rates_radps[2]))
         self._spin_updates += 1
+        self._report_fault(internals)
         if np.any(internals[INTERNALS_SLICES['saturated']] > 0.5):
             self._counts['updates_saturated'] += 1
+
+    def _fault_now(self, internals: np.ndarray) -> tuple[int, int, float]:
+        """Return the observer's (decision, motor 1..4 or 0, estimated effectiveness) in a row."""
+        decision = int(internals[INTERNALS_SLICES['fault_decision']][0])
+        motor = int(internals[INTERNALS_SLICES['fault_motor']][0])
+        estimates = internals[INTERNALS_SLICES['rotor_effectiveness']]
+        return decision, motor, float(estimates[motor - 1]) if motor else 1.0
+
+    def _report_fault(self, internals: np.ndarray) -> None:
+        """Log a change of the rotor fault observer's decision, once per change."""
+        decision, motor, estimate = self._fault_now(internals)
+        if (decision, motor) == self._fault_seen:
+            return
+        self._fault_seen = (decision, motor)
+        severity, text = fault.describe(decision, motor, estimate)
+        logger = self.get_logger()
+        if severity == 0:
+            logger.info(f'rotor fault observer: {text} again; the law flies as before')
+        elif severity == 1:
+            logger.warn(f'rotor fault observer: {text}; its command is scaled')
+        elif decision == fault.LOST:
+            logger.error(f'rotor fault observer: {text}; yaw given up, the other three rotors '
+                         'carry the thrust, roll and pitch')
+        else:
+            logger.error(f'rotor fault observer: {text}; its command is scaled')
 
     def _refused(self, verdict: gate.Verdict) -> None:
         """Log a refusal; hold (the command of the odometry it answers, that stamp) or stop."""
@@ -413,6 +442,12 @@ class ControllerNode(Node):
             level = gate.WARN
             message = (f'commanding; yaw lost: spinning at {self._spin_radps:.1f} rad/s '
                        '(a stuck or failed rotor?)')
+        if self._last_internals is not None:
+            decision, motor, estimate = self._fault_now(self._last_internals)
+            severity, text = fault.describe(decision, motor, estimate)
+            if severity:
+                level = max(level, gate.WARN if severity == 1 else gate.ERROR)
+                message = f'{message}; {text}'
         last_ns = self._gate.last_ns
         values = {'controller_type': self._kind,
                   'odom_age_s': self._gate.odometry_age_s(now),
@@ -425,6 +460,12 @@ class ControllerNode(Node):
         values.update(self._estimates_at_bounds())
         values['odometry_delay_s'] = self._controller.odometry_delay_s
         values['yaw_rate_abs_mean_radps'] = self._spin_radps
+        if self._last_internals is not None:
+            decision, motor, estimate = self._fault_now(self._last_internals)
+            values['fault_decision'] = fault.DECISIONS[decision]
+            values['fault_motor'] = motor
+            values['rotor_effectiveness'] = ','.join(
+                f'{v:.3g}' for v in self._last_internals[INTERNALS_SLICES['rotor_effectiveness']])
         if self._controller.odometry_delay_s > 0.0:
             # What the prediction's model misses: a lost motor shows up here first.
             bias = self._controller.prediction_bias
