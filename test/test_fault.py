@@ -19,6 +19,7 @@ from anfitsmc_ros.core.config import config_dir, load_yaml
 from anfitsmc_ros.core.controllers import fault, load_gains, make_controller
 from anfitsmc_ros.core.mixer import inputs_to_motor_speeds_sq, mixing_matrix
 from anfitsmc_ros.core.scenario import load_scenario, scenario_from_dict
+from anfitsmc_ros.core.types import STATE_RECORD
 from anfitsmc_ros.core.vehicle import load_vehicle
 
 LAW = 'anfitsmc'
@@ -39,6 +40,13 @@ def _hover(faults: list, layout: str = 'plus', duration_s: float = 4.0):
             'reference': {'type': 'hover', 'position_m': [0.0, 0.0, 2.0], 'yaw_rad': 0.3},
             'vehicle': {'rotor_layout': layout}, 'motor_faults': faults}
     return scenario_from_dict(data)
+
+
+def _hovering_state() -> np.void:
+    states = np.zeros(1, STATE_RECORD)
+    states[0]['position_m'] = [0.0, 0.0, 2.0]
+    states[0]['quaternion_wxyz'] = [1.0, 0.0, 0.0, 0.0]
+    return states[0]
 
 
 def _first(log, condition) -> float:
@@ -69,10 +77,9 @@ def test_a_known_loss_is_isolated_within_0_3_s_and_its_effectiveness_estimated(
 def test_the_degraded_allocation_scales_the_faulty_rotor_alone_and_nominal_is_untouched():
     vehicle = load_vehicle()
     controller = make_controller(LAW, vehicle, _gains(), 0.004)
-    record = controller.kernel_args()[-1]
-    f = record[0]
+    f = controller.kernel_args().fault[0]
     inputs = np.array([20.0, 0.05, -0.08, 0.01])
-    state = np.array([0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    state = _hovering_state()
     accel = np.zeros(3)
     nominal = inputs.copy()
     fault.reallocate(f, state, accel, nominal)
@@ -94,7 +101,7 @@ def test_the_degraded_allocation_scales_the_faulty_rotor_alone_and_nominal_is_un
 def test_a_lost_rotor_is_flown_around_the_other_three_carrying_thrust_roll_and_pitch(layout):
     vehicle = dataclasses.replace(load_vehicle(), rotor_layout=layout)
     controller = make_controller(LAW, vehicle, _gains(), 0.004)
-    f = controller.kernel_args()[-1][0]
+    f = controller.kernel_args().fault[0]
     f['decision'], f['motor'] = fault.LOST, 1
     f['effectiveness'] = [1.0, 0.0, 1.0, 1.0]
     # A thrust and torques three rotors can give (the lost one's torque is one-signed: the
@@ -102,7 +109,7 @@ def test_a_lost_rotor_is_flown_around_the_other_three_carrying_thrust_roll_and_p
     hover_w2 = inputs_to_motor_speeds_sq(np.array([9.81 * vehicle.mass_kg, 0, 0, 0]), vehicle)
     inputs = mixing_matrix(vehicle) @ (hover_w2 * np.array([1.1, 0.0, 0.6, 0.9]))
     inputs[3] = 0.0
-    state = np.array([0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    state = _hovering_state()
     flown = inputs.copy()
     fault.reallocate(f, state, np.zeros(3), flown)
     w2 = inputs_to_motor_speeds_sq(flown, vehicle)
