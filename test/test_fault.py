@@ -9,7 +9,6 @@ nominal flights of every shipped scenario raise no alarm and fly bit for bit as 
 from __future__ import annotations
 
 import copy
-import dataclasses
 
 import numpy as np
 import pytest
@@ -17,7 +16,7 @@ import pytest
 from anfitsmc_ros.core.batch import run_closed_loop
 from anfitsmc_ros.core.config import config_dir, load_yaml
 from anfitsmc_ros.core.controllers import fault, load_gains, make_controller
-from anfitsmc_ros.core.mixer import inputs_to_motor_speeds_sq, mixing_matrix
+from anfitsmc_ros.core.mixer import inputs_to_motor_speeds_sq
 from anfitsmc_ros.core.scenario import load_scenario, scenario_from_dict
 from anfitsmc_ros.core.types import STATE_RECORD
 from anfitsmc_ros.core.vehicle import load_vehicle
@@ -97,27 +96,20 @@ def test_the_degraded_allocation_scales_the_faulty_rotor_alone_and_nominal_is_un
     np.testing.assert_allclose(produced, before, rtol=1e-12)
 
 
-@pytest.mark.parametrize('layout', ['plus', 'x'])
-def test_a_lost_rotor_is_flown_around_the_other_three_carrying_thrust_roll_and_pitch(layout):
-    vehicle = dataclasses.replace(load_vehicle(), rotor_layout=layout)
+def test_a_lost_rotor_gets_its_command_scaled_at_the_floor_and_the_others_keep_theirs():
+    vehicle = load_vehicle()
     controller = make_controller(LAW, vehicle, _gains(), 0.004)
     f = controller.kernel_args().fault[0]
     f['decision'], f['motor'] = fault.LOST, 1
-    f['effectiveness'] = [1.0, 0.0, 1.0, 1.0]
-    # A thrust and torques three rotors can give (the lost one's torque is one-signed: the
-    # rotor opposite it must make up what it no longer gives), and no yaw, as a law asks.
-    hover_w2 = inputs_to_motor_speeds_sq(np.array([9.81 * vehicle.mass_kg, 0, 0, 0]), vehicle)
-    inputs = mixing_matrix(vehicle) @ (hover_w2 * np.array([1.1, 0.0, 0.6, 0.9]))
-    inputs[3] = 0.0
-    state = _hovering_state()
+    f['effectiveness'] = [1.0, 0.05, 1.0, 1.0]
+    inputs = np.array([20.0, 0.05, -0.08, 0.01])
     flown = inputs.copy()
-    fault.reallocate(f, state, np.zeros(3), flown)
-    w2 = inputs_to_motor_speeds_sq(flown, vehicle)
-    produced = w2 * np.array([1.0, 0.0, 1.0, 1.0])
-    # What the rotors then produce: the law's thrust and torques, all but yaw.
-    achieved = mixing_matrix(vehicle) @ produced
-    np.testing.assert_allclose(achieved[:3], inputs[:3], rtol=1e-9, atol=1e-12)
-    assert abs(achieved[3]) > 0.01
+    fault.reallocate(f, _hovering_state(), np.zeros(3), flown)
+    before = inputs_to_motor_speeds_sq(inputs, vehicle)
+    after = inputs_to_motor_speeds_sq(flown, vehicle)
+    np.testing.assert_allclose(after[[0, 2, 3]], before[[0, 2, 3]], rtol=1e-12)
+    # Scaled by the inverse of the floor, not of the estimate (which would ask 20 times more).
+    np.testing.assert_allclose(after[1], before[1] / f['lost_effectiveness'], rtol=1e-12)
 
 
 def test_a_rotor_that_recovers_returns_the_vehicle_to_the_nominal_allocation():

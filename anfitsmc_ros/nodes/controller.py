@@ -343,11 +343,9 @@ class ControllerNode(Node):
             logger.info(f'rotor fault observer: {text} again; the law flies as before')
         elif severity == 1:
             logger.warn(f'rotor fault observer: {text}; its command is scaled')
-        elif decision == fault.LOST:
-            logger.error(f'rotor fault observer: {text}; yaw given up, the other three rotors '
-                         'carry the thrust, roll and pitch')
         else:
-            logger.error(f'rotor fault observer: {text}; its command is scaled')
+            logger.error(f'rotor fault observer: {text}; its command is scaled (floored), the '
+                         'law flies on')
 
     def _refused(self, verdict: gate.Verdict) -> None:
         """Log a refusal; hold (the command of the odometry it answers, that stamp) or stop."""

@@ -327,13 +327,13 @@ def reallocate(f, state: np.void, accel: np.ndarray, inputs: np.ndarray) -> None
     else:
         # The rotor's command scaled by the inverse of its effectiveness (floored), the others
         # keep theirs: the rotors produce what the law asked for while the rotor has the speed.
+        # Giving a lost rotor's thrust, roll and pitch to the other three with yaw free was
+        # measured worse on the held-out fault campaigns (docs/FAULTS.md).
         _speeds(f, inputs, w2)
         eta = f.effectiveness[m]
         if eta < f.lost_effectiveness:
             eta = f.lost_effectiveness
-        w2[m] = _clip(w2[m] / eta, f.w2_min, f.w2_max)
-        if f.decision == LOST:
-            _without_yaw(f, inputs, w2)
+        w2[m] = w2[m] / eta
     for i in range(4):
         w2[i] = _clip(w2[i], f.w2_min, f.w2_max)
     for j in range(4):
@@ -342,49 +342,6 @@ def reallocate(f, state: np.void, accel: np.ndarray, inputs: np.ndarray) -> None
             value += f.mixing[j, i] * w2[i]
         inputs[j] = value
     _remember(f, inputs, w2)
-
-
-@kernel
-def _without_yaw(f, inputs: np.ndarray, w2: np.ndarray) -> None:
-    """Give the thrust, roll and pitch of ``inputs`` to the three rotors left; yaw goes free.
-
-    The lost rotor keeps its command ``w2[m]`` and is believed to produce its estimated share
-    of it; the other three solve the rest of ``[U1, U2, U3]`` (Cramer's rule on their three
-    columns), so the yaw torque is whatever that leaves: the vehicle spins, which the heading
-    lead lets the Euler laws fly (CONTROLLERS.md, a stuck motor).
-    """
-    m = f.motor
-    live = np.empty(3, np.int64)
-    k = 0
-    for i in range(4):
-        if i != m:
-            live[k] = i
-            k += 1
-    produced = f.effectiveness[m] * w2[m]
-    # Each row in units of one rotor's squared speed (row_scale), so the determinant is of
-    # order one whatever the units of thrust and torque.
-    rest = np.empty(3)
-    for j in range(3):
-        rest[j] = (inputs[j] - f.mixing[j, m] * produced) / f.row_scale[j]
-    columns = np.empty((3, 3))
-    for j in range(3):
-        for c in range(3):
-            columns[j, c] = f.mixing[j, live[c]] / f.row_scale[j]
-    det = _det3(columns)
-    if abs(det) < 1e-9:
-        return
-    for c in range(3):
-        swapped = columns.copy()
-        for j in range(3):
-            swapped[j, c] = rest[j]
-        w2[live[c]] = _clip(_det3(swapped) / det, f.w2_min, f.w2_max)
-
-
-@kernel
-def _det3(a: np.ndarray) -> float:
-    return (a[0, 0] * (a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1])
-            - a[0, 1] * (a[1, 0] * a[2, 2] - a[1, 2] * a[2, 0])
-            + a[0, 2] * (a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]))
 
 
 @kernel
