@@ -120,6 +120,5 @@
       # The gains above were tuned without it; with it ANFITSMC's training cost is 5.0155 (4 lost
       # of 32) instead of 6.0176 (5 lost).
       heading_lead_s: 0.03
-      # The rotor fault observer and re-allocation (docs/FAULTS.md); the fault campaigns turn it
-      # on (config/campaigns/fault_*.yaml).
-      fault_tolerance: false
+      # The rotor fault observer and re-allocation, allocation.fault_tolerance (docs/FAULTS.md),
+      # is left at its default, off; the fault campaigns turn it on (config/campaigns/fault_*).
