@@ -52,6 +52,12 @@ def synthetic_fields(t_s: np.ndarray) -> dict[str, np.ndarray]:
         'sigma_hat': 0.5 + 0.1 * t[:, None] * ones,
         'saturated': (np.sin(11 * t) > 0.9)[:, None].astype(float) * np.ones((t.size, 5)),
         'inputs': inputs,
+        # Motor 3 found degraded from 1 s on: the estimate falls from 1 to 0.6.
+        'rotor_effectiveness': np.column_stack([np.ones(t.size), np.ones(t.size),
+                                                np.where(t >= 1.0, 0.6, 1.0),
+                                                np.ones(t.size)]),
+        'fault_decision': (t >= 1.0)[:, None].astype(float),
+        'fault_motor': 3.0 * (t >= 1.0)[:, None],
     }
 
 

@@ -112,7 +112,8 @@ def test_loop_is_the_lockstep_of_odometry_command_and_one_period(vehicle):
     assert np.array_equal(np.array(rows)[:, :], np.column_stack([
         log.stamp_s, log.position_desired_m, log.velocity_desired_mps, log.position_m,
         log.euler_desired_rad, log.euler_rad, log.virtual_accel_mps2, log.surface, log.k_hat,
-        log.sigma_hat, log.saturated, log.inputs]))
+        log.sigma_hat, log.saturated, log.inputs, log.rotor_effectiveness, log.fault_decision,
+        log.fault_motor]))
 
 
 def test_controller_sees_the_scenario_trajectory_at_the_knots(vehicle):
