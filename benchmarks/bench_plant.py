@@ -54,15 +54,15 @@ def bench(name: str, repeats: int) -> tuple[float, int, bool]:
     inputs = np.column_stack((weight_n * (1.0 + 0.05 * rng.standard_normal(CALLS)),
                               1e-3 * rng.standard_normal((CALLS, 3))))
     args = plant.kernel_data()
-    _fly(args, plant.raw_state(), INTERVAL_NS, inputs)       # warm-up (and compilation)
+    _fly(args, plant.kernel_state().copy(), INTERVAL_NS, inputs)   # warm-up (and compilation)
     times_s = []
     for _ in range(repeats):
-        x = plant.raw_state()
+        x = plant.kernel_state().copy()
         start = time.perf_counter()
         _fly(args, x, INTERVAL_NS, inputs)
         times_s.append(time.perf_counter() - start)
     return (statistics.median(times_s), CALLS * INTERVAL_NS // plant.physics_dt_ns,
-            bool(np.all(np.isfinite(x))))
+            bool(np.all(np.isfinite(x.view(np.float64)))))
 
 
 def main() -> None:

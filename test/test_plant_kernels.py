@@ -146,10 +146,11 @@ def test_advance_plant_from_a_numba_loop_equals_plant_step(name):
         state = stepped.state()
         expected.append(np.concatenate((state.position_m, state.velocity_mps,
                                         state.quaternion_wxyz, state.body_rates_radps)))
-    x, states = compiled.raw_state(), np.zeros(steps, STATE_RECORD)
-    t_ns = _fly_held(compiled.kernel_data(), x, 0, period_ns, steps, inputs, states)
+    states = np.zeros(steps, STATE_RECORD)
+    t_ns = _fly_held(compiled.kernel_data(), compiled.kernel_state(), 0, period_ns, steps, inputs,
+                     states)
     assert t_ns == stepped.t_ns == steps * period_ns
-    assert np.array_equal(x, stepped.raw_state())
+    assert np.array_equal(compiled.raw_state(), stepped.raw_state())
     assert np.array_equal(as_floats(states), np.array(expected))
 
 

@@ -70,7 +70,7 @@ class FlightData(NamedTuple):
     """One flight's arrays for :func:`fly_kernel`: its stamps and references, what it writes."""
 
     sensing: bool               # measure the odometry (else the odometry is the true state)
-    x: np.ndarray               # the plant's raw state (Plant.kernel_state), advanced in place
+    x: np.ndarray               # (1,) dynamics.MODEL_STATE (Plant.kernel_state), advanced in place
     stamps_ns: np.ndarray       # (steps,) int64: the control stamps
     period_ns: int              # the control period
     period_s: float             # the controller's own step, taken for a regular stamp

@@ -4,7 +4,8 @@
 
 The paper's model (:func:`paper_model_rhs`, Euler angles) and a full rigid body
 (:func:`rigid_body_rhs`, quaternion, optional motor lag and drag), each a compiled kernel on
-float64 arrays with its constants in one :data:`MODEL_PARAMS` record, and :func:`rk4_rows`.
+named records (:data:`MODEL_STATE`, :data:`MODEL_INPUT`) with its constants in one
+:data:`MODEL_PARAMS` record, and :func:`rk4_advance`.
 States, inputs and equations: docs/CORE.md, section 2 "Models".
 """
 from __future__ import annotations
@@ -14,15 +15,12 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from anfitsmc_ros.core.jit import hot_kernel, kernel
+from anfitsmc_ros.core.jit import hot_kernel
 from anfitsmc_ros.core.mixer import is_x_layout, mix_kernel, rotor_coefficients
 from anfitsmc_ros.core.vehicle import VehicleParams
 
 PAPER_STATE_SIZE = 12
 RIGID_BODY_STATE_SIZE = 13
-#: Input sizes of the two models as the kernels take them (disturbance and health included).
-PAPER_INPUT_SIZE = 10
-RIGID_BODY_INPUT_SIZE = 14
 #: ``model`` of :data:`MODEL_PARAMS`.
 MODEL_PAPER = 0
 MODEL_RIGID_BODY = 1
@@ -117,113 +115,116 @@ def model_params(model: int, params: VehicleParams, motor_time_constant_s: float
     return record
 
 
-#: The fields of the RK4 scratch of :func:`rk4_rows`: the four stage slopes and the point at
-#: which the next stage is evaluated.
+#: The state of either model as the kernels read it (one record): the paper's model uses
+#: position, velocity and the ZYX Euler angles and their rates; the rigid body position,
+#: velocity, the quaternion wxyz (ENU <- FLU), the FLU body rates and, with a motor lag, the
+#: rotor speeds. A model leaves the other's fields at 0; RK4 steps only the fields it uses.
+MODEL_STATE = np.dtype([
+    ('position_m', np.float64, (3,)), ('velocity_mps', np.float64, (3,)),
+    ('euler_rad', np.float64, (3,)), ('euler_rates_radps', np.float64, (3,)),
+    ('quaternion_wxyz', np.float64, (4,)), ('body_rates_radps', np.float64, (3,)),
+    ('rotor_speeds_radps', np.float64, (4,))])
+#: The fields of :data:`MODEL_STATE` each model integrates, in the order of its raw state.
+PAPER_FIELDS = ('position_m', 'velocity_mps', 'euler_rad', 'euler_rates_radps')
+RIGID_BODY_FIELDS = ('position_m', 'velocity_mps', 'quaternion_wxyz', 'body_rates_radps')
+MOTOR_LAG_FIELDS = RIGID_BODY_FIELDS + ('rotor_speeds_radps',)
+#: The input of either model at one instant (one record): the paper's model takes the applied
+#: inputs U1..U4 (N, N*m, ``types.INPUTS``), the rigid body the commanded rotor speeds and each
+#: motor's effectiveness; both the lumped disturbance (``types.AXES``: m/s^2 on x, y, z, rad/s^2
+#: on roll, pitch, yaw).
+MODEL_INPUT = np.dtype([
+    ('applied_inputs', np.float64, (4,)), ('rotor_speeds_radps', np.float64, (4,)),
+    ('effectiveness', np.float64, (4,)), ('disturbance', np.float64, (6,))])
+#: The fields of the RK4 scratch of :func:`rk4_advance`: the four stage slopes and the point at
+#: which the next stage is evaluated, each a :data:`MODEL_STATE`.
 RK4_FIELDS = ('k1', 'k2', 'k3', 'k4', 'point')
-#: The widest state (the rigid body with its four rotor speeds), the width of a plant's scratch.
-MAX_STATE_SIZE = RIGID_BODY_STATE_SIZE + 4
+RK4_SCRATCH = np.dtype([(name, MODEL_STATE) for name in RK4_FIELDS])
 
 
-def rk4_scratch(width: int) -> np.dtype:
-    """Return the record of :func:`rk4_rows`' scratch, each field (1, ``width``)."""
-    return np.dtype([(name, np.float64, (1, width)) for name in RK4_FIELDS])
-
-
-# The hot path works on rows of 2-D arrays, passed whole with row indices, and on the fields of
-# a scratch record (views that hold no reference count): a slice or view made per stage costs
-# numba two atomic reference-count updates, which dominated the step. The 1-D entry points
-# (paper_rhs_kernel, rigid_body_rhs_kernel) wrap the same code.
+# The hot path passes records and their fields (views that hold no reference count): a slice or
+# view made per stage costs numba two atomic reference-count updates, which dominated the step.
 @hot_kernel
-def paper_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np.void,
-                   outs: np.ndarray, out_row: int) -> bool:
-    """Write dx/dt of the paper's state ``xs[x_row]`` for the input ``us[u_row]`` (10).
+def paper_derivative(x: np.void, u: np.void, p: np.void, out: np.void) -> bool:
+    """Write dx/dt of the paper's state ``x`` for the input ``u`` into ``out``.
 
-    The result goes to ``outs[out_row, :12]``. Returns True where the model has no value (an
-    infinite angle): the caller makes the state NaN.
+    ``x``, ``out``: :data:`MODEL_STATE`; ``u``: :data:`MODEL_INPUT`. Returns True where the
+    model has no value (an infinite angle): the caller makes the state NaN.
     """
-    vx, vy, vz = xs[x_row, 3], xs[x_row, 4], xs[x_row, 5]
-    roll, pitch, yaw = xs[x_row, 6], xs[x_row, 7], xs[x_row, 8]
-    droll, dpitch, dyaw = xs[x_row, 9], xs[x_row, 10], xs[x_row, 11]
+    velocity, euler, rates = x.velocity_mps, x.euler_rad, x.euler_rates_radps
+    vx, vy, vz = velocity[0], velocity[1], velocity[2]
+    roll, pitch, yaw = euler[0], euler[1], euler[2]
+    droll, dpitch, dyaw = rates[0], rates[1], rates[2]
     if math.isinf(roll) or math.isinf(pitch) or math.isinf(yaw):
         return True
     cr, sr = math.cos(roll), math.sin(roll)
     cp, sp = math.cos(pitch), math.sin(pitch)
     cw, sw = math.cos(yaw), math.sin(yaw)
-    a = us[u_row, 0] * p.inv_mass_per_kg
-    outs[out_row, 0], outs[out_row, 1], outs[out_row, 2] = vx, vy, vz
-    outs[out_row, 3] = a * (cr * sp * cw + sr * sw) - p.drag_x_per_kg * vx + us[u_row, 4]
-    outs[out_row, 4] = a * (cr * sp * sw - sr * cw) - p.drag_y_per_kg * vy + us[u_row, 5]
-    outs[out_row, 5] = a * cr * cp - p.gravity_mps2 - p.drag_z_per_kg * vz + us[u_row, 6]
-    outs[out_row, 6], outs[out_row, 7], outs[out_row, 8] = droll, dpitch, dyaw
-    outs[out_row, 9] = (p.inertia_ratio_roll * dpitch * dyaw + us[u_row, 1] * p.inv_ixx
-                        - p.damping_roll_per_ixx * droll + us[u_row, 7])
-    outs[out_row, 10] = (p.inertia_ratio_pitch * droll * dyaw + us[u_row, 2] * p.inv_iyy
-                         - p.damping_pitch_per_iyy * dpitch + us[u_row, 8])
-    outs[out_row, 11] = (p.inertia_ratio_yaw * droll * dpitch + us[u_row, 3] * p.inv_izz
-                         - p.damping_yaw_per_izz * dyaw + us[u_row, 9])
+    inputs, disturbance = u.applied_inputs, u.disturbance
+    a = inputs[0] * p.inv_mass_per_kg
+    out_v, out_a = out.position_m, out.velocity_mps
+    out_v[0], out_v[1], out_v[2] = vx, vy, vz
+    out_a[0] = a * (cr * sp * cw + sr * sw) - p.drag_x_per_kg * vx + disturbance[0]
+    out_a[1] = a * (cr * sp * sw - sr * cw) - p.drag_y_per_kg * vy + disturbance[1]
+    out_a[2] = a * cr * cp - p.gravity_mps2 - p.drag_z_per_kg * vz + disturbance[2]
+    out_rates, out_acc = out.euler_rad, out.euler_rates_radps
+    out_rates[0], out_rates[1], out_rates[2] = droll, dpitch, dyaw
+    out_acc[0] = (p.inertia_ratio_roll * dpitch * dyaw + inputs[1] * p.inv_ixx
+                  - p.damping_roll_per_ixx * droll + disturbance[3])
+    out_acc[1] = (p.inertia_ratio_pitch * droll * dyaw + inputs[2] * p.inv_iyy
+                  - p.damping_pitch_per_iyy * dpitch + disturbance[4])
+    out_acc[2] = (p.inertia_ratio_yaw * droll * dpitch + inputs[3] * p.inv_izz
+                  - p.damping_yaw_per_izz * dyaw + disturbance[5])
     return False
 
 
-@kernel
-def paper_rhs_kernel(x: np.ndarray, u: np.ndarray, params: np.ndarray,
-                     out: np.ndarray) -> bool:
-    """Write dx/dt of the paper's 12-element state for the 10-element input into ``out``.
-
-    :func:`paper_rhs_rows` on 1-D arrays. Returns True where the model has no value (an
-    infinite angle).
-    """
-    return paper_rhs_rows(x.reshape((1, x.shape[0])), 0, u.reshape((1, u.shape[0])), 0,
-                          params[0],
-                          out.reshape((1, out.shape[0])), 0)
-
-
 @hot_kernel
-def _rotor(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np.void, lag: bool,
-           i: int, outs: np.ndarray, out_row: int) -> tuple[float, bool]:
-    """Rotor ``i``'s effective squared speed ``e w^2`` (and its lag rate into ``outs``).
+def _rotor(x: np.void, u: np.void, p: np.void, lag: bool, i: int,
+           out: np.void) -> tuple[float, bool]:
+    """Rotor ``i``'s effective squared speed ``e w^2`` (and its lag rate into ``out``).
 
     The second value tells whether the square overflowed (a finite speed whose square is
     infinite).
     """
-    w_min, w_max, w = p.motor_speed_min_radps, p.motor_speed_max_radps, us[u_row, i]
+    w_min, w_max, w = p.motor_speed_min_radps, p.motor_speed_max_radps, u.rotor_speeds_radps[i]
     commanded = w_min if w < w_min else w_max if w > w_max else w
     if lag:
-        w = xs[x_row, 13 + i]
-        outs[out_row, 13 + i] = (commanded - w) * p.inv_motor_time_constant_per_s
+        w = x.rotor_speeds_radps[i]
+        out.rotor_speeds_radps[i] = (commanded - w) * p.inv_motor_time_constant_per_s
     else:
         w = commanded
     w_sq = w ** p.speed_exponent
-    return us[u_row, 4 + i] * w_sq, math.isinf(w_sq) and math.isfinite(w)
+    return u.effectiveness[i] * w_sq, math.isinf(w_sq) and math.isfinite(w)
 
 
 @hot_kernel
-def rigid_body_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np.void,
-                        outs: np.ndarray, out_row: int) -> bool:
-    """Write dx/dt of the rigid body's state ``xs[x_row]`` for the input ``us[u_row]`` (14).
+def rigid_body_derivative(x: np.void, u: np.void, p: np.void, out: np.void) -> bool:
+    """Write dx/dt of the rigid body's state ``x`` for the input ``u`` into ``out``.
 
-    The result goes to ``outs[out_row, :13]`` (``:17`` with a motor lag). The first four
-    inputs are the commanded rotor speeds; without a motor lag they are the speeds, with one
-    the speeds in the state follow them. Returns True where the model has no value (a
+    ``x``, ``out``: :data:`MODEL_STATE` (the rotor speeds only with a motor lag); ``u``:
+    :data:`MODEL_INPUT`. Without a motor lag the commanded rotor speeds are the speeds, with
+    one the speeds in the state follow them. Returns True where the model has no value (a
     rotor speed whose square overflows).
     """
-    vx, vy, vz = xs[x_row, 3], xs[x_row, 4], xs[x_row, 5]
-    qw, qx, qy, qz = xs[x_row, 6], xs[x_row, 7], xs[x_row, 8], xs[x_row, 9]
-    pr, qr, rr = xs[x_row, 10], xs[x_row, 11], xs[x_row, 12]
+    velocity, q, rates = x.velocity_mps, x.quaternion_wxyz, x.body_rates_radps
+    vx, vy, vz = velocity[0], velocity[1], velocity[2]
+    qw, qx, qy, qz = q[0], q[1], q[2], q[3]
+    pr, qr, rr = rates[0], rates[1], rates[2]
     lag = p.motor_lag
-    w1_sq, failed1 = _rotor(xs, x_row, us, u_row, p, lag, 0, outs, out_row)
-    w2_sq, failed2 = _rotor(xs, x_row, us, u_row, p, lag, 1, outs, out_row)
-    w3_sq, failed3 = _rotor(xs, x_row, us, u_row, p, lag, 2, outs, out_row)
-    w4_sq, failed4 = _rotor(xs, x_row, us, u_row, p, lag, 3, outs, out_row)
+    w1_sq, failed1 = _rotor(x, u, p, lag, 0, out)
+    w2_sq, failed2 = _rotor(x, u, p, lag, 1, out)
+    w3_sq, failed3 = _rotor(x, u, p, lag, 2, out)
+    w4_sq, failed4 = _rotor(x, u, p, lag, 3, out)
     thrust, tau_x, tau_y, tau_z = mix_kernel(w1_sq, w2_sq, w3_sq, w4_sq, p.thrust_coeff_n_s2,
                                              p.arm_length_m, p.torque_coeff_nm_s2, p.x_layout)
     a = thrust * p.inv_mass_per_kg
+    disturbance = u.disturbance
     # Body z in the world: the third column of R(q).
     b3x = 2.0 * (qx * qz + qw * qy)
     b3y = 2.0 * (qy * qz - qw * qx)
     b3z = 1.0 - 2.0 * (qx * qx + qy * qy)
-    ax = a * b3x - p.drag_x_per_kg * vx + us[u_row, 8]
-    ay = a * b3y - p.drag_y_per_kg * vy + us[u_row, 9]
-    az = a * b3z - p.gravity_mps2 - p.drag_z_per_kg * vz + us[u_row, 10]
+    ax = a * b3x - p.drag_x_per_kg * vx + disturbance[0]
+    ay = a * b3y - p.drag_y_per_kg * vy + disturbance[1]
+    az = a * b3z - p.gravity_mps2 - p.drag_z_per_kg * vz + disturbance[2]
     if p.drag:
         rotor_k, quad_c = p.rotor_drag_per_kg, p.body_drag_quadratic_per_kg
         along = b3x * vx + b3y * vy + b3z * vz
@@ -232,91 +233,176 @@ def rigid_body_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, 
         ay -= rotor_k * (vy - along * b3y) + quad_c * speed * vy
         az -= rotor_k * (vz - along * b3z) + quad_c * speed * vz
     ixx, iyy, izz = p.ixx, p.iyy, p.izz
-    outs[out_row, 0], outs[out_row, 1], outs[out_row, 2] = vx, vy, vz
-    outs[out_row, 3], outs[out_row, 4], outs[out_row, 5] = ax, ay, az
+    out_v, out_a = out.position_m, out.velocity_mps
+    out_v[0], out_v[1], out_v[2] = vx, vy, vz
+    out_a[0], out_a[1], out_a[2] = ax, ay, az
     # q' = q (x) (0, w) / 2
-    outs[out_row, 6] = -0.5 * (qx * pr + qy * qr + qz * rr)
-    outs[out_row, 7] = 0.5 * (qw * pr + qy * rr - qz * qr)
-    outs[out_row, 8] = 0.5 * (qw * qr - qx * rr + qz * pr)
-    outs[out_row, 9] = 0.5 * (qw * rr + qx * qr - qy * pr)
+    out_q = out.quaternion_wxyz
+    out_q[0] = -0.5 * (qx * pr + qy * qr + qz * rr)
+    out_q[1] = 0.5 * (qw * pr + qy * rr - qz * qr)
+    out_q[2] = 0.5 * (qw * qr - qx * rr + qz * pr)
+    out_q[3] = 0.5 * (qw * rr + qx * qr - qy * pr)
     # Euler's equations: I w' = tau - w x (I w) - k w
-    outs[out_row, 10] = ((iyy - izz) * qr * rr + tau_x - p.damping_roll * pr) / ixx + us[u_row, 11]
-    outs[out_row, 11] = (((izz - ixx) * pr * rr + tau_y - p.damping_pitch * qr) / iyy
-                         + us[u_row, 12])
-    outs[out_row, 12] = ((ixx - iyy) * pr * qr + tau_z - p.damping_yaw * rr) / izz + us[u_row, 13]
+    out_w = out.body_rates_radps
+    out_w[0] = ((iyy - izz) * qr * rr + tau_x - p.damping_roll * pr) / ixx + disturbance[3]
+    out_w[1] = ((izz - ixx) * pr * rr + tau_y - p.damping_pitch * qr) / iyy + disturbance[4]
+    out_w[2] = ((ixx - iyy) * pr * qr + tau_z - p.damping_yaw * rr) / izz + disturbance[5]
     return failed1 or failed2 or failed3 or failed4
 
 
-@kernel
+@hot_kernel
+def model_derivative(x: np.void, u: np.void, p: np.void, out: np.void) -> bool:
+    """Write dx/dt of the model ``p.model`` into ``out``; True if it failed."""
+    if p.model == MODEL_PAPER:
+        return paper_derivative(x, u, p, out)
+    return rigid_body_derivative(x, u, p, out)
+
+
+@hot_kernel
+def _point(x: np.ndarray, k: np.ndarray, h_s: float, out: np.ndarray) -> None:
+    """``out = x + h k`` on one field."""
+    for i in range(x.shape[0]):
+        out[i] = x[i] + h_s * k[i]
+
+
+@hot_kernel
+def _combine(x: np.ndarray, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray, k4: np.ndarray,
+             h_s: float, out: np.ndarray) -> None:
+    """``out = x + h/6 (k1 + 2 (k2 + k3) + k4)`` on one field; ``out`` may be ``x``."""
+    sixth = h_s / 6.0
+    for i in range(x.shape[0]):
+        out[i] = x[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+
+
+@hot_kernel
+def rk4_point(x: np.void, k: np.void, h_s: float, p: np.void, out: np.void) -> None:
+    """``out = x + h k`` on the fields model ``p`` integrates: RK4's next evaluation point."""
+    _point(x.position_m, k.position_m, h_s, out.position_m)
+    _point(x.velocity_mps, k.velocity_mps, h_s, out.velocity_mps)
+    if p.model == MODEL_PAPER:
+        _point(x.euler_rad, k.euler_rad, h_s, out.euler_rad)
+        _point(x.euler_rates_radps, k.euler_rates_radps, h_s, out.euler_rates_radps)
+        return
+    _point(x.quaternion_wxyz, k.quaternion_wxyz, h_s, out.quaternion_wxyz)
+    _point(x.body_rates_radps, k.body_rates_radps, h_s, out.body_rates_radps)
+    if p.motor_lag:
+        _point(x.rotor_speeds_radps, k.rotor_speeds_radps, h_s, out.rotor_speeds_radps)
+
+
+@hot_kernel
+def rk4_combine(x: np.void, work: np.void, h_s: float, p: np.void) -> None:
+    """Move ``x`` to the end of one RK4 step, ``x + h/6 (k1 + 2 (k2 + k3) + k4)``.
+
+    ``work`` is the :data:`RK4_SCRATCH` record; only the fields model ``p`` integrates change.
+    """
+    k1, k2, k3, k4 = work.k1, work.k2, work.k3, work.k4
+    _combine(x.position_m, k1.position_m, k2.position_m, k3.position_m, k4.position_m, h_s,
+             x.position_m)
+    _combine(x.velocity_mps, k1.velocity_mps, k2.velocity_mps, k3.velocity_mps,
+             k4.velocity_mps, h_s, x.velocity_mps)
+    if p.model == MODEL_PAPER:
+        _combine(x.euler_rad, k1.euler_rad, k2.euler_rad, k3.euler_rad, k4.euler_rad, h_s,
+                 x.euler_rad)
+        _combine(x.euler_rates_radps, k1.euler_rates_radps, k2.euler_rates_radps,
+                 k3.euler_rates_radps, k4.euler_rates_radps, h_s, x.euler_rates_radps)
+        return
+    _combine(x.quaternion_wxyz, k1.quaternion_wxyz, k2.quaternion_wxyz, k3.quaternion_wxyz,
+             k4.quaternion_wxyz, h_s, x.quaternion_wxyz)
+    _combine(x.body_rates_radps, k1.body_rates_radps, k2.body_rates_radps,
+             k3.body_rates_radps, k4.body_rates_radps, h_s, x.body_rates_radps)
+    if p.motor_lag:
+        _combine(x.rotor_speeds_radps, k1.rotor_speeds_radps, k2.rotor_speeds_radps,
+                 k3.rotor_speeds_radps, k4.rotor_speeds_radps, h_s, x.rotor_speeds_radps)
+
+
+@hot_kernel
+def rk4_advance(x: np.void, u_start: np.void, u_mid: np.void, u_end: np.void, h_s: float,
+                p: np.void, work: np.void) -> bool:
+    """One RK4 step of :func:`model_derivative` in place on ``x``, inputs held per stage.
+
+    ``x``: :data:`MODEL_STATE`; ``u_start``, ``u_mid``, ``u_end``: the :data:`MODEL_INPUT` at
+    the stage times; ``work``: a record with the fields of :data:`RK4_SCRATCH`, taken from an
+    array the caller keeps. Returns True if a stage failed (``x`` is then partly updated; the
+    caller makes it NaN).
+    """
+    half = 0.5 * h_s
+    k1, k2, k3, k4, point = work.k1, work.k2, work.k3, work.k4, work.point
+    failed = model_derivative(x, u_start, p, k1)
+    rk4_point(x, k1, half, p, point)
+    failed = model_derivative(point, u_mid, p, k2) or failed
+    rk4_point(x, k2, half, p, point)
+    failed = model_derivative(point, u_mid, p, k3) or failed
+    rk4_point(x, k3, h_s, p, point)
+    failed = model_derivative(point, u_end, p, k4) or failed
+    rk4_combine(x, work, h_s, p)
+    return failed
+
+
+def state_record(fields: Sequence[str], x: Sequence[float]) -> np.ndarray:
+    """Return the raw state ``x`` (the values of ``fields`` in order) as a (1,) MODEL_STATE."""
+    record = np.zeros(1, MODEL_STATE)
+    values = np.asarray(x, dtype=float)
+    start = 0
+    for name in fields:
+        size = MODEL_STATE.fields[name][0].shape[0]
+        record[0][name] = values[start:start + size]
+        start += size
+    if start != values.shape[0]:
+        raise ValueError(f'a state of {", ".join(fields)} has {start} values, got '
+                         f'{values.shape[0]}')
+    return record
+
+
+def state_values(fields: Sequence[str], record: np.ndarray) -> np.ndarray:
+    """Return the raw state of ``fields`` in a (1,) MODEL_STATE ``record`` (a new array)."""
+    return np.concatenate([record[0][name] for name in fields])
+
+
+def input_record(field: str, u: Sequence[float]) -> np.ndarray:
+    """Return a model input as a (1,) MODEL_INPUT record: missing health 1, disturbances 0.
+
+    ``u``: the model's own inputs (``field``: ``applied_inputs`` or ``rotor_speeds_radps``),
+    then for the rigid body the four effectiveness values, then the disturbance (6).
+    """
+    record = np.zeros(1, MODEL_INPUT)
+    values = [float(v) for v in u]
+    record[0][field] = values[:4]
+    rest = values[4:]
+    if field == 'rotor_speeds_radps':
+        record[0]['effectiveness'] = rest[:4] if rest else [1.0] * 4
+        rest = rest[4:]
+    if rest:
+        record[0]['disturbance'] = rest
+    return record
+
+
+def paper_rhs_kernel(x: np.ndarray, u: np.ndarray, params: np.ndarray,
+                     out: np.ndarray) -> bool:
+    """Write dx/dt of the paper's 12-element state for the 10-element input into ``out``.
+
+    :func:`paper_derivative` on flat arrays. Returns True where the model has no value (an
+    infinite angle).
+    """
+    result = np.zeros(1, MODEL_STATE)
+    failed = paper_derivative(state_record(PAPER_FIELDS, x)[0],
+                              input_record('applied_inputs', u)[0], params[0], result[0])
+    out[:] = state_values(PAPER_FIELDS, result)
+    return failed
+
+
 def rigid_body_rhs_kernel(x: np.ndarray, u: np.ndarray, params: np.ndarray,
                           out: np.ndarray) -> bool:
     """Write dx/dt of the rigid body's 13- (17-) element state for the 14-element input.
 
-    :func:`rigid_body_rhs_rows` on 1-D arrays; True where the model has no value.
+    :func:`rigid_body_derivative` on flat arrays; True where the model has no value.
     """
-    return rigid_body_rhs_rows(x.reshape((1, x.shape[0])), 0, u.reshape((1, u.shape[0])), 0,
-                               params[0], out.reshape((1, out.shape[0])), 0)
-
-
-@hot_kernel
-def model_rhs_rows(xs: np.ndarray, x_row: int, us: np.ndarray, u_row: int, p: np.void,
-                   outs: np.ndarray, out_row: int) -> bool:
-    """Write dx/dt of the model ``p.model`` into ``outs[out_row]``; True if it failed."""
-    if p.model == MODEL_PAPER:
-        return paper_rhs_rows(xs, x_row, us, u_row, p, outs, out_row)
-    return rigid_body_rhs_rows(xs, x_row, us, u_row, p, outs, out_row)
-
-
-@hot_kernel
-def rk4_point(x: np.ndarray, k: np.ndarray, h_s: float, out: np.ndarray) -> None:
-    """``out = x + h k`` (each (1, n) or wider): where RK4 evaluates its next stage."""
-    for i in range(x.shape[1]):
-        out[0, i] = x[0, i] + h_s * k[0, i]
-
-
-@hot_kernel
-def rk4_combine(x: np.ndarray, work: np.void, h_s: float, out: np.ndarray) -> None:
-    """Write the end of one RK4 step, ``x + h/6 (k1 + 2 (k2 + k3) + k4)``, into ``out``.
-
-    ``work`` is the :func:`rk4_scratch` record; ``x`` and ``out`` (1, n), ``out`` may be ``x``.
-    """
-    sixth = h_s / 6.0
-    k1, k2, k3, k4 = work.k1, work.k2, work.k3, work.k4
-    for i in range(x.shape[1]):
-        out[0, i] = x[0, i] + sixth * (k1[0, i] + 2.0 * (k2[0, i] + k3[0, i]) + k4[0, i])
-
-
-@hot_kernel
-def rk4_rows(x: np.ndarray, u_start: np.ndarray, u_mid: np.ndarray, u_end: np.ndarray,
-             h_s: float, p: np.void, work: np.void) -> bool:
-    """One RK4 step of :func:`model_rhs_rows` in place on ``x`` (1, n), inputs held per stage.
-
-    ``u_start``, ``u_mid``, ``u_end`` (1, m) are the inputs at the stage times; ``work`` is a
-    record with the fields of :func:`rk4_scratch` (at least n wide), taken from an array the
-    caller keeps. Returns True if a stage failed (``x`` is then partly updated; the caller
-    makes it NaN).
-    """
-    half = 0.5 * h_s
-    k1, k2, k3, k4, point = work.k1, work.k2, work.k3, work.k4, work.point
-    failed = model_rhs_rows(x, 0, u_start, 0, p, k1, 0)
-    rk4_point(x, k1, half, point)
-    failed = model_rhs_rows(point, 0, u_mid, 0, p, k2, 0) or failed
-    rk4_point(x, k2, half, point)
-    failed = model_rhs_rows(point, 0, u_mid, 0, p, k3, 0) or failed
-    rk4_point(x, k3, h_s, point)
-    failed = model_rhs_rows(point, 0, u_end, 0, p, k4, 0) or failed
-    rk4_combine(x, work, h_s, x)
+    fields = MOTOR_LAG_FIELDS if params[0]['motor_lag'] else RIGID_BODY_FIELDS
+    result = np.zeros(1, MODEL_STATE)
+    failed = rigid_body_derivative(state_record(fields, x)[0],
+                                   input_record('rotor_speeds_radps', u)[0], params[0],
+                                   result[0])
+    out[:] = state_values(fields, result)
     return failed
-
-
-def _padded(u: Sequence[float], size: int) -> np.ndarray:
-    """Return the input as the kernels take it: missing health entries 1, disturbances 0."""
-    out = np.zeros(size)
-    n = len(u)
-    out[:n] = [float(v) for v in u]
-    if size == RIGID_BODY_INPUT_SIZE and n < 8:
-        out[4:8] = 1.0
-    return out
 
 
 class PaperModel:
@@ -328,8 +414,7 @@ class PaperModel:
     def rhs(self, t: float, x: Sequence[float], u: Sequence[float]) -> list:
         """dx/dt of the 12-element state for the 10- (or 4-) element input."""
         out = np.empty(PAPER_STATE_SIZE)
-        if paper_rhs_kernel(np.asarray(x, dtype=float), _padded(u, PAPER_INPUT_SIZE),
-                            self.params, out):
+        if paper_rhs_kernel(np.asarray(x, dtype=float), u, self.params, out):
             raise ValueError('math domain error: an infinite angle')
         return out.tolist()
 
@@ -370,7 +455,7 @@ class RigidBodyModel:
         """
         out = np.empty(self.state_size)
         if rigid_body_rhs_kernel(np.asarray(x, dtype=float)[:self.state_size],
-                                 _padded(u, RIGID_BODY_INPUT_SIZE), self.params, out):
+                                 u, self.params, out):
             raise OverflowError('a rotor speed squared overflows')
         return out.tolist()
 
@@ -425,15 +510,10 @@ def rk4_step_stages(f: Callable[[float, Sequence[float], Sequence[float]], list]
     half = 0.5 * h_s
     tm = t_s + half if t_mid_s is None else t_mid_s
     te = t_s + h_s if t_end_s is None else t_end_s
-    x = np.array(x, dtype=float).reshape(1, -1)
-    scratch = np.zeros(1, rk4_scratch(x.shape[1]))
-    k1, k2, k3, k4, point = (scratch[name][0] for name in RK4_FIELDS)
-    k1[0] = f(t_s, x[0].tolist(), u1)
-    rk4_point(x, k1, half, point)
-    k2[0] = f(tm, point[0].tolist(), u2)
-    rk4_point(x, k2, half, point)
-    k3[0] = f(tm, point[0].tolist(), u2)
-    rk4_point(x, k3, h_s, point)
-    k4[0] = f(te, point[0].tolist(), u4)
-    rk4_combine(x, scratch[0], h_s, x)
-    return x[0].tolist()
+    # Element by element, the arithmetic of rk4_point and rk4_combine.
+    x = np.array(x, dtype=float)
+    k1 = np.array(f(t_s, x.tolist(), u1), dtype=float)
+    k2 = np.array(f(tm, (x + half * k1).tolist(), u2), dtype=float)
+    k3 = np.array(f(tm, (x + half * k2).tolist(), u2), dtype=float)
+    k4 = np.array(f(te, (x + h_s * k3).tolist(), u4), dtype=float)
+    return (x + (h_s / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)).tolist()

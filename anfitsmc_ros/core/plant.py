@@ -15,9 +15,10 @@ from typing import NamedTuple, Sequence
 import numpy as np
 
 from anfitsmc_ros.core.config import ConfigError
-from anfitsmc_ros.core.dynamics import (MAX_STATE_SIZE, MODEL_PAPER, MODEL_RIGID_BODY,
-                                        RIGID_BODY_INPUT_SIZE, RK4_FIELDS, model_params,
-                                        rk4_rows, rk4_scratch)
+from anfitsmc_ros.core.dynamics import (MODEL_INPUT, MODEL_PAPER, MODEL_RIGID_BODY,
+                                        MOTOR_LAG_FIELDS, PAPER_FIELDS,
+                                        RIGID_BODY_FIELDS, RK4_SCRATCH, model_params,
+                                        rk4_advance, state_record, state_values)
 from anfitsmc_ros.core.frames import (body_rates_from_euler_rates_kernel,
                                       euler_rates_from_body_rates, euler_to_quat_kernel,
                                       quat_normalize, quat_to_euler)
@@ -25,18 +26,17 @@ from anfitsmc_ros.core.jit import hot_kernel, kernel
 from anfitsmc_ros.core.mixer import hover_motor_speed_radps, unmix_kernel
 from anfitsmc_ros.core.scenario import MODELS, PlantEffects, Scenario, flown_vehicle
 from anfitsmc_ros.core.schedules import (CompiledSchedule, MotorFault, Schedule,
-                                         motor_effectiveness_rows, motor_fault_array,
-                                         schedule_at_rows, stuck_speeds_rows)
+                                         motor_effectiveness_kernel, motor_fault_array,
+                                         schedule_at_kernel, stuck_speeds_kernel)
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
 from anfitsmc_ros.core.types import AXES, INPUTS, STATE_RECORD, VehicleState, state_of_record
 from anfitsmc_ros.core.vehicle import VehicleParams, scaled_vehicle
 
-_RK4 = rk4_scratch(MAX_STATE_SIZE)
-#: The record of ``PlantData.work``: the scratch of ``dynamics.rk4_rows`` (as wide as the
-#: largest state), then the model's input at the three stage times of a step (1, 14).
-PLANT_SCRATCH = np.dtype([*((name, _RK4.fields[name][0]) for name in RK4_FIELDS),
-                          *((name, np.float64, (1, RIGID_BODY_INPUT_SIZE))
-                            for name in ('u_start', 'u_mid', 'u_end'))])
+#: The record of ``PlantData.work``: the scratch of ``dynamics.rk4_advance`` (each a
+#: ``dynamics.MODEL_STATE``), then the model's input at the three stage times of a step (each a
+#: ``dynamics.MODEL_INPUT``).
+PLANT_SCRATCH = np.dtype([*((name, RK4_SCRATCH.fields[name][0]) for name in RK4_SCRATCH.names),
+                          *((name, MODEL_INPUT) for name in ('u_start', 'u_mid', 'u_end'))])
 
 
 class PlantData(NamedTuple):
@@ -58,59 +58,63 @@ class PlantData(NamedTuple):
 
 
 @hot_kernel
-def applied_inputs_rows(faults_on: bool, faults: CompiledSchedule, inputs: np.ndarray,
-                        t_s: float, left: bool, outs: np.ndarray, row: int) -> bool:
-    """Write ``U_r = U_ra + f_r`` (4,) at ``t_s`` into ``outs[row, :4]``; True if it failed."""
+def applied_inputs_kernel(faults_on: bool, faults: CompiledSchedule, inputs: np.ndarray,
+                          t_s: float, left: bool, out: np.ndarray) -> bool:
+    """Write ``U_r = U_ra + f_r`` (4,) at ``t_s`` into ``out``; True if it failed."""
     if not faults_on:
         for i in range(4):
-            outs[row, i] = inputs[i]
+            out[i] = inputs[i]
         return False
-    failed = schedule_at_rows(faults, t_s, left, outs, row, 0)
+    failed = schedule_at_kernel(faults, t_s, left, out)
     for i in range(4):
-        outs[row, i] = inputs[i] + outs[row, i]
+        out[i] = inputs[i] + out[i]
     return failed
 
 
 @hot_kernel
-def motor_speeds_rows(p: np.void, outs: np.ndarray, row: int) -> None:
-    """Turn the applied inputs ``outs[row, :4]`` into the motor speeds the mixer implies.
+def motor_speeds_kernel(p: np.void, applied: np.ndarray, out: np.ndarray) -> None:
+    """Write the motor speeds the mixer implies for the applied inputs (4,) into ``out`` (4,).
 
-    In place, within the motor limits; ``p`` is the model's ``MODEL_PARAMS`` record.
+    Within the motor limits; ``p`` is the model's ``MODEL_PARAMS`` record; ``out`` may be
+    ``applied``.
     """
     low, high = p.motor_speed_sq_min, p.motor_speed_sq_max
-    w1, w2, w3, w4 = unmix_kernel(outs[row, 0], outs[row, 1], outs[row, 2], outs[row, 3],
+    w1, w2, w3, w4 = unmix_kernel(applied[0], applied[1], applied[2], applied[3],
                                   p.thrust_coeff_n_s2, p.arm_length_m, p.torque_coeff_nm_s2,
                                   p.x_layout)
     for i, w_sq in enumerate((w1, w2, w3, w4)):
-        outs[row, i] = math.sqrt(low if w_sq < low else high if w_sq > high else w_sq)
+        out[i] = math.sqrt(low if w_sq < low else high if w_sq > high else w_sq)
 
 
 @hot_kernel
-def stage_input_rows(plant: PlantData, inputs: np.ndarray, t_s: float, left: bool,
-                     outs: np.ndarray, row: int) -> bool:
-    """Write the model input at one RK4 stage time into ``outs[row]``; True if a schedule failed.
+def stage_input_kernel(plant: PlantData, inputs: np.ndarray, t_s: float, left: bool,
+                       u: np.void) -> bool:
+    """Write the model input at one RK4 stage time into ``u``; True if a schedule failed.
 
-    Paper model: ``U_r`` (4) and the disturbance (6). Rigid body: motor speeds (4, stuck
-    motors held), motor effectiveness (4), disturbance (6). ``left``: the limit from the left.
+    ``u`` is a ``dynamics.MODEL_INPUT``: the applied inputs and the disturbance; for the rigid
+    body also the motor speeds (stuck motors held) and the motor effectiveness. ``left``: the
+    limit from the left.
     """
     p = plant.params[0]
-    failed = applied_inputs_rows(plant.faults_on, plant.actuator_faults, inputs, t_s, left,
-                                 outs, row)
+    applied = u.applied_inputs
+    failed = applied_inputs_kernel(plant.faults_on, plant.actuator_faults, inputs, t_s, left,
+                                   applied)
+    failed = schedule_at_kernel(plant.disturbances, t_s, left, u.disturbance) or failed
     if p.model == MODEL_PAPER:
-        return schedule_at_rows(plant.disturbances, t_s, left, outs, row, 4) or failed
-    failed = schedule_at_rows(plant.disturbances, t_s, left, outs, row, 8) or failed
-    motor_speeds_rows(p, outs, row)
+        return failed
+    speeds, effectiveness = u.rotor_speeds_radps, u.effectiveness
+    motor_speeds_kernel(p, applied, speeds)
     if plant.stuck_on:
-        # The stuck speeds go where the effectiveness goes next (columns 4..7).
-        stuck_speeds_rows(plant.motor_faults, t_s, left, outs, row, 4)
+        # The stuck speeds go where the effectiveness goes next.
+        stuck_speeds_kernel(plant.motor_faults, t_s, left, effectiveness)
         low, high = math.sqrt(p.motor_speed_sq_min), math.sqrt(p.motor_speed_sq_max)
         for i in range(4):
-            stuck = outs[row, 4 + i]
+            stuck = effectiveness[i]
             if not math.isnan(stuck):
                 # The stuck speed clamped into the rotor's speed range.
                 held = low if low > stuck else stuck
-                outs[row, i] = high if high < held else held
-    motor_effectiveness_rows(plant.motor_faults, t_s, left, outs, row, 4)
+                speeds[i] = high if high < held else held
+    motor_effectiveness_kernel(plant.motor_faults, t_s, left, effectiveness)
     return failed
 
 
@@ -118,6 +122,8 @@ def stage_input_rows(plant: PlantData, inputs: np.ndarray, t_s: float, left: boo
 def advance_plant(plant: PlantData, x: np.ndarray, t_ns: int, duration_ns: int,
                   inputs: np.ndarray) -> int:
     """Integrate the plant over one held-input interval, in place on ``x``; return the new time.
+
+    ``x`` is the plant's state, a (1,) ``dynamics.MODEL_STATE`` array (``Plant.kernel_state``).
 
     ``inputs`` ``[U1..U4]`` (finite) are held for ``duration_ns`` (a positive multiple of
     ``plant.physics_dt_ns``) from ``t_ns``: RK4 steps of the physics step, the schedules at
@@ -131,11 +137,11 @@ def advance_plant(plant: PlantData, x: np.ndarray, t_ns: int, duration_ns: int,
     work = plant.work[0]
     rigid = p.model == MODEL_RIGID_BODY
     h_s = h_ns / NS_PER_S
-    state = x.reshape((1, x.shape[0]))
+    state = x[0]
     # The stage inputs are fields of work, swapped rather than copied from step to step.
     u_start, u_mid, u_end = work.u_start, work.u_mid, work.u_end
     t_s = t_ns / NS_PER_S
-    failed = stage_input_rows(plant, inputs, t_s, False, u_start, 0)
+    failed = stage_input_kernel(plant, inputs, t_s, False, u_start)
     # switch_times_s is sorted and the step times increase: the next one is an index.
     next_switch, switches = 0, switch_times_s.shape[0]
     t = t_ns
@@ -148,28 +154,29 @@ def advance_plant(plant: PlantData, x: np.ndarray, t_ns: int, duration_ns: int,
         if next_switch < switches and switch_times_s[next_switch] == t_s:
             # A schedule switches here: the step after it starts from the new value (the
             # previous step ended on the value before the switch).
-            failed = stage_input_rows(plant, inputs, t_s, False, u_start, 0) or failed
+            failed = stage_input_kernel(plant, inputs, t_s, False, u_start) or failed
         t_mid_s = (2 * t + h_ns) / (2 * NS_PER_S)
         t_end_s = (t + h_ns) / NS_PER_S
-        failed = stage_input_rows(plant, inputs, t_mid_s, False, u_mid, 0) or failed
-        failed = stage_input_rows(plant, inputs, t_end_s, True, u_end, 0) or failed
+        failed = stage_input_kernel(plant, inputs, t_mid_s, False, u_mid) or failed
+        failed = stage_input_kernel(plant, inputs, t_end_s, True, u_end) or failed
         if failed:
             break
-        failed = rk4_rows(state, u_start, u_mid, u_end, h_s, p, work)
+        failed = rk4_advance(state, u_start, u_mid, u_end, h_s, p, work)
         if failed:
             break
         if rigid:
             # RK4 does not preserve the unit norm; renormalise so R(q) stays a rotation.
-            qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+            q = state.quaternion_wxyz
+            qw, qx, qy, qz = q[0], q[1], q[2], q[3]
             norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
             if norm > 0.0 and math.isfinite(norm):
-                x[6], x[7], x[8], x[9] = qw / norm, qx / norm, qy / norm, qz / norm
+                q[0], q[1], q[2], q[3] = qw / norm, qx / norm, qy / norm, qz / norm
         u_start, u_end = u_end, u_start
         t += h_ns
     if failed:
         # A state that leaves the floats becomes NaN: the plant then reports divergence
         # through its state (metrics.state_diverged) instead of raising.
-        x[:] = math.nan
+        x.view(np.float64)[:] = math.nan
         return t_ns + duration_ns
     return t
 
@@ -178,29 +185,31 @@ def advance_plant(plant: PlantData, x: np.ndarray, t_ns: int, duration_ns: int,
 def plant_state_kernel(model: int, x: np.ndarray, out: np.void) -> None:
     """Write the state every controller sees into ``out`` (a ``types.STATE_RECORD``).
 
-    ENU position, velocity, quaternion wxyz (ENU <- FLU), FLU body rates; the rigid body's
-    state starts with them, the paper model's ZYX Euler angles and rates are converted
-    (``frames.euler_to_quat``, ``frames.body_rates_from_euler_rates``), NaN attitude and rates
-    for an infinite angle.
+    ``x`` is the plant's (1,) ``dynamics.MODEL_STATE``. ENU position, velocity, quaternion wxyz
+    (ENU <- FLU), FLU body rates: the rigid body's own fields; the paper model's ZYX Euler
+    angles and rates converted (``frames.euler_to_quat``,
+    ``frames.body_rates_from_euler_rates``), NaN attitude and rates for an infinite angle.
     """
+    state = x[0]
     for i in range(3):
-        out.position_m[i] = x[i]
-        out.velocity_mps[i] = x[3 + i]
+        out.position_m[i] = state.position_m[i]
+        out.velocity_mps[i] = state.velocity_mps[i]
     q, rates = out.quaternion_wxyz, out.body_rates_radps
     if model != MODEL_PAPER:
         for i in range(4):
-            q[i] = x[6 + i]
+            q[i] = state.quaternion_wxyz[i]
         for i in range(3):
-            rates[i] = x[10 + i]
+            rates[i] = state.body_rates_radps[i]
         return
-    roll, pitch, yaw = x[6], x[7], x[8]
+    euler, euler_rates = state.euler_rad, state.euler_rates_radps
+    roll, pitch, yaw = euler[0], euler[1], euler[2]
     if math.isinf(roll) or math.isinf(pitch) or math.isinf(yaw):
         q[:] = math.nan      # an infinite angle is no attitude
         rates[:] = math.nan
         return
     q[0], q[1], q[2], q[3] = euler_to_quat_kernel(roll, pitch, yaw)
-    rates[0], rates[1], rates[2] = body_rates_from_euler_rates_kernel(roll, pitch, x[9], x[10],
-                                                                      x[11])
+    rates[0], rates[1], rates[2] = body_rates_from_euler_rates_kernel(
+        roll, pitch, euler_rates[0], euler_rates[1], euler_rates[2])
 
 
 class Plant:
@@ -273,15 +282,19 @@ class Plant:
             euler = quat_to_euler(quat_normalize(initial_state.quaternion_wxyz))
             rates = euler_rates_from_body_rates(euler, initial_state.body_rates_radps)
             x = position + velocity + euler.tolist() + rates.tolist()
+            self._fields = PAPER_FIELDS
         else:
             quat = quat_normalize(initial_state.quaternion_wxyz)
             x = (position + velocity + quat.tolist()
                  + [float(v) for v in initial_state.body_rates_radps])
+            self._fields = RIGID_BODY_FIELDS
             if self._lag:
                 x += [min(max(hover_motor_speed_radps(vehicle), vehicle.motor_speed_min_radps),
                           vehicle.motor_speed_max_radps)] * 4
-        self._x = np.array(x, dtype=float)
-        if not np.all(np.isfinite(self._x)):
+                self._fields = MOTOR_LAG_FIELDS
+        #: (1,) dynamics.MODEL_STATE: the fields of ``self._fields`` are the model's state.
+        self._x = state_record(self._fields, x)
+        if not np.all(np.isfinite(x)):
             raise ValueError(f'initial state is not finite: {initial_state}')
 
     def kernel_data(self) -> PlantData:
@@ -295,16 +308,17 @@ class Plant:
         return ns_to_s(self.t_ns)
 
     def kernel_state(self) -> np.ndarray:
-        """Return the raw state array itself, which :func:`advance_plant` mutates in place."""
+        """Return the (1,) ``dynamics.MODEL_STATE`` that :func:`advance_plant` mutates in place."""
         return self._x
 
     def raw_state(self) -> np.ndarray:
         """Return the model's own state vector (a copy).
 
-        12 entries for the paper model, 13 for the rigid body, 17 with the rotor speeds of a
-        motor lag.
+        The model's fields of ``dynamics.MODEL_STATE`` in order: 12 entries for the paper model
+        (``dynamics.PAPER_FIELDS``), 13 for the rigid body, 17 with the rotor speeds of a motor
+        lag.
         """
-        return self._x.copy()
+        return state_values(self._fields, self._x)
 
     def state(self) -> VehicleState:
         """Return the state every controller sees: ENU position/velocity, quaternion, FLU rates."""
@@ -331,12 +345,12 @@ class Plant:
         no motors, the speeds the mixer implies for the applied inputs.
         """
         if self._lag:
-            return self._x[13:17].copy()
+            return self._x[0]['rotor_speeds_radps'].copy()
         if self.model == 'rigid_body':
-            return self._stage_input(self.t_s)[0:4]
-        out = self._applied(self.t_s).reshape(1, 4)
-        motor_speeds_rows(self._params[0], out, 0)
-        return out[0]
+            return self._stage_input(self.t_s)['rotor_speeds_radps'].copy()
+        out = self._applied(self.t_s)
+        motor_speeds_kernel(self._params[0], out, out)
+        return out
 
     # ------------------------------------------------------------------------ stepping
     def step(self, inputs: Sequence[float], duration_ns: int) -> None:
@@ -364,17 +378,17 @@ class Plant:
                                   self._inputs)
 
     def _applied(self, t_s: float) -> np.ndarray:
-        out = np.empty((1, 4))
+        out = np.empty(4)
         data = self._kernel_data
-        if applied_inputs_rows(data.faults_on, data.actuator_faults, self._inputs, t_s, False,
-                               out, 0):
+        if applied_inputs_kernel(data.faults_on, data.actuator_faults, self._inputs, t_s, False,
+                                 out):
             raise ValueError('math domain error: an infinite actuator-fault angle')
-        return out[0]
+        return out
 
-    def _stage_input(self, t_s: float) -> np.ndarray:
-        """Return the model input at one RK4 stage time (the limit from the right)."""
-        out = np.zeros((1, RIGID_BODY_INPUT_SIZE))
-        if stage_input_rows(self._kernel_data, self._inputs, t_s, False, out, 0):
+    def _stage_input(self, t_s: float) -> np.void:
+        """Return the model input (a MODEL_INPUT) at one RK4 stage time, from the right."""
+        out = np.zeros(1, MODEL_INPUT)
+        if stage_input_kernel(self._kernel_data, self._inputs, t_s, False, out[0]):
             raise ValueError('math domain error: an infinite schedule angle')
         return out[0]
 

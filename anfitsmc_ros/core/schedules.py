@@ -15,7 +15,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from anfitsmc_ros.core.jit import hot_kernel, kernel
+from anfitsmc_ros.core.jit import hot_kernel
 
 KINDS = ('sin', 'cos', 'constant')
 
@@ -82,25 +82,25 @@ def _bisect(edges: np.ndarray, t_s: float, left: bool) -> int:
 
 
 @hot_kernel
-def schedule_at_rows(schedule: CompiledSchedule, t_s: float, left: bool, outs: np.ndarray,
-                     row: int, col: int) -> bool:
-    """Write a compiled schedule's vector at ``t_s`` into ``outs[row, col:col + size]``.
+def schedule_at_kernel(schedule: CompiledSchedule, t_s: float, left: bool,
+                       out: np.ndarray) -> bool:
+    """Write a compiled schedule's vector at ``t_s`` into ``out`` (size,); True if it failed.
 
-    ``size`` is ``schedule.const.shape[1]``; ``left`` as in :meth:`Schedule.at`. Returns True
-    if it failed: a wave whose angle is infinite (its sine has no value). Rows of
-    a 2-D array, not a slice: the plant's hot path.
+    ``size`` is ``schedule.const.shape[1]``; ``left`` as in :meth:`Schedule.at`. It fails on a
+    wave whose angle is infinite (its sine has no value). ``out`` is a field of the plant's
+    stage input in the hot path.
     """
     edges, const, waves, gains = schedule.edges, schedule.const, schedule.waves, schedule.gains
     size = const.shape[1]
     if t_s < 0.0 or (left and t_s <= 0.0):
         for i in range(size):
-            outs[row, col + i] = 0.0
+            out[i] = 0.0
         return False
     segment = _bisect(edges, t_s, left) - 1
     if segment < 0:             # NaN with left=True: the last segment
         segment += edges.shape[0]
     for i in range(size):
-        outs[row, col + i] = const[segment, i]
+        out[i] = const[segment, i]
     failed = False
     for w in range(schedule.wave_counts[segment]):
         angle = waves[segment, w, 0] * t_s + waves[segment, w, 1]
@@ -110,18 +110,8 @@ def schedule_at_rows(schedule: CompiledSchedule, t_s: float, left: bool, outs: n
         for i in range(size):
             a, b = gains[segment, w, 0, i], gains[segment, w, 1, i]
             if a != 0.0 or b != 0.0:
-                outs[row, col + i] += a * s + b * c
+                out[i] += a * s + b * c
     return failed
-
-
-@kernel
-def schedule_at_kernel(schedule: CompiledSchedule, t_s: float, left: bool,
-                       out: np.ndarray) -> bool:
-    """Write a compiled schedule's vector at ``t_s`` into ``out`` (size,); True if it failed.
-
-    :func:`schedule_at_rows` on a 1-D array.
-    """
-    return schedule_at_rows(schedule, t_s, left, out.reshape((1, out.shape[0])), 0, 0)
 
 
 class Schedule:
@@ -239,32 +229,31 @@ def _fault_active(faults: np.ndarray, j: int, t_s: float, left: bool) -> bool:
 
 
 @hot_kernel
-def motor_effectiveness_rows(faults: np.ndarray, t_s: float, left: bool, outs: np.ndarray,
-                             row: int, col: int) -> None:
-    """Write the effectiveness of motors 1..4 at ``t_s`` into ``outs[row, col:col + 4]``.
+def motor_effectiveness_kernel(faults: np.ndarray, t_s: float, left: bool,
+                               out: np.ndarray) -> None:
+    """Write the effectiveness of motors 1..4 at ``t_s`` into ``out`` (4,).
 
     ``faults`` is :func:`motor_fault_array`; overlapping faults on one motor multiply.
     """
     for i in range(4):
-        outs[row, col + i] = 1.0
+        out[i] = 1.0
     for j in range(faults.shape[0]):
         if _fault_active(faults, j, t_s, left):
-            outs[row, col + faults[j].motor] *= faults[j].effectiveness
+            out[faults[j].motor] *= faults[j].effectiveness
 
 
 @hot_kernel
-def stuck_speeds_rows(faults: np.ndarray, t_s: float, left: bool, outs: np.ndarray, row: int,
-                      col: int) -> None:
-    """Write each motor's stuck speed at ``t_s`` into ``outs[row, col:col + 4]`` (NaN: free).
+def stuck_speeds_kernel(faults: np.ndarray, t_s: float, left: bool, out: np.ndarray) -> None:
+    """Write each motor's stuck speed at ``t_s`` into ``out`` (4,; NaN: free).
 
     The last active fault of a motor wins.
     """
     for i in range(4):
-        outs[row, col + i] = math.nan
+        out[i] = math.nan
     for j in range(faults.shape[0]):
         stuck = faults[j].stuck_speed_radps
         if not math.isnan(stuck) and _fault_active(faults, j, t_s, left):
-            outs[row, col + faults[j].motor] = stuck
+            out[faults[j].motor] = stuck
 
 
 def motor_effectiveness_at(faults: Sequence[MotorFault], t_s: float,
@@ -273,14 +262,14 @@ def motor_effectiveness_at(faults: Sequence[MotorFault], t_s: float,
 
     ``left=True`` gives the limit from the left, as :meth:`Schedule.at`.
     """
-    out = np.empty((1, 4))
-    motor_effectiveness_rows(motor_fault_array(faults), float(t_s), bool(left), out, 0, 0)
-    return out[0].tolist()
+    out = np.empty(4)
+    motor_effectiveness_kernel(motor_fault_array(faults), float(t_s), bool(left), out)
+    return out.tolist()
 
 
 def stuck_speeds_at(faults: Sequence[MotorFault], t_s: float,
                     left: bool = False) -> list[float | None]:
     """Return each motor's (1..4) stuck speed at ``t_s`` (None: free); the last fault wins."""
-    out = np.empty((1, 4))
-    stuck_speeds_rows(motor_fault_array(faults), float(t_s), bool(left), out, 0, 0)
-    return [None if math.isnan(v) else v for v in out[0].tolist()]
+    out = np.empty(4)
+    stuck_speeds_kernel(motor_fault_array(faults), float(t_s), bool(left), out)
+    return [None if math.isnan(v) else v for v in out.tolist()]
