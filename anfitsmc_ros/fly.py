@@ -36,7 +36,7 @@ from anfitsmc_ros.core.controllers import CONTROLLER_TYPES, load_gains
 from anfitsmc_ros.core.entry import command
 from anfitsmc_ros.core.metrics import json_safe
 from anfitsmc_ros.core.scenario import check_gains_rate, load_scenario, scenario_path
-from anfitsmc_ros.core.warm import compile_kernels
+from anfitsmc_ros.core.warm import compile_ahead
 from anfitsmc_ros.flight.commands import ROUTERS
 from anfitsmc_ros.flight.mavlink_flight import BridgeGaveUp, fly_mavlink
 from anfitsmc_ros.flight.output import (REPLAY_DIR, OutputError, adopt_flight, flight_folder,
@@ -234,7 +234,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     # Once, here, before any child: the nodes then load the compiled kernels from the cache
     # instead of compiling them (a minute after a change of the core) inside the flight.
-    compile_kernels(('controller', 'plant'), lambda line: print(f'fly: {line}', flush=True))
+    # Only the laws flown; the plant beside the update, in processes of their own.
+    compile_ahead(('controller', 'plant'), lambda line: print(f'fly: {line}', flush=True),
+                  laws=controllers)
     env = child_env(args.domain_id)
     # Ctrl-C and SIGTERM both end the flight the same way: children stopped in order; more of
     # them hurry the stop instead of breaking it off.

@@ -30,6 +30,7 @@ from anfitsmc_ros.core.entry import command
 from anfitsmc_ros.core.metrics import compute_metrics, json_safe
 from anfitsmc_ros.core.scenario import Scenario, check_gains_rate, load_scenario
 from anfitsmc_ros.core.vehicle import load_vehicle
+from anfitsmc_ros.core.warm import compile_kernels
 from anfitsmc_ros.mavlink.modes import PROFILES as AUTOPILOTS
 from anfitsmc_ros.mavlink.setpoints import MODES as BRIDGE_MODES
 
@@ -77,6 +78,9 @@ def run(scenario_path: str, controllers: list[str], vehicle_path: str | None = N
     gains = load_gains(gains_path)
     if gains_path is not None:      # the shipped file's rate gives way to any scenario's
         check_gains_rate(scenario, gains, gains_path)
+    # Announced (stderr) if not in the cache, and outside each flight's wall time.
+    compile_kernels(('loop',) if autopilot is None else ('controller', 'plant'),
+                    laws=controllers)
     results = {}
     for name in controllers:
         start = time.perf_counter()

@@ -16,7 +16,7 @@ _held_locks: list = []
 
 
 def pytest_sessionstart(session) -> None:
-    """Compile every kernel (or load them from the cache) before any test runs.
+    """Compile every kernel not in the cache before any test runs (core.warm.compile_ahead).
 
     The child processes the tests start then load the cache instead of each compiling for
     seconds on a fresh clone, inside timeouts meant for the flight. Under pytest-xdist only the
@@ -25,9 +25,8 @@ def pytest_sessionstart(session) -> None:
     """
     if hasattr(session.config, 'workerinput'):
         return
-    from anfitsmc_ros.core.warm import compile_kernels
-    compile_kernels(log=lambda line: print(f'test session: {line}', file=sys.stderr,
-                                           flush=True))
+    from anfitsmc_ros.core.warm import compile_ahead
+    compile_ahead(log=lambda line: print(f'test session: {line}', file=sys.stderr, flush=True))
 
 
 def pytest_collection_modifyitems(config, items) -> None:

@@ -54,33 +54,93 @@ def test_the_cache_folder_is_the_venvs_else_the_users_and_an_explicit_one_wins(
     assert jit._cache_root() == tmp_path / 'anfitsmc_ros' / 'numba'
 
 
-def test_a_part_not_in_the_cache_is_announced_on_the_first_line_then_loads_silently(tmp_path):
-    # The kernels in a cache of their own, as a fresh install or a change of the core leaves
-    # it before core.warm ran: numba's entries copied (so the test need not compile for a
-    # minute), the parts' records of core.warm left out.
+def _cache_without_records(tmp_path: Path) -> dict[str, str]:
+    """Return an environment using a cache without core.warm's records of the parts.
+
+    As a fresh install or a change of the core leaves it before core.warm ran: numba's
+    entries copied (so the test need not compile for minutes), the records left out.
+    """
     import numba
     cache = tmp_path / 'cache'
     shutil.copytree(numba.config.CACHE_DIR, cache,
                     ignore=shutil.ignore_patterns('compiled-*'))
-    env = {**os.environ, 'NUMBA_CACHE_DIR': str(cache)}
-    code = 'from anfitsmc_ros.core.warm import compile_kernels; compile_kernels(("controller",))'
+    return {**os.environ, 'NUMBA_CACHE_DIR': str(cache)}
+
+
+def _records(env: dict[str, str]) -> list[str]:
+    suffix = f'-{jit._sources_hash()}-{jit._location()}'
+    names = sorted(p.name for p in Path(env['NUMBA_CACHE_DIR']).glob('compiled-*'))
+    assert all(name.endswith(suffix) for name in names), names
+    return [name[len('compiled-'):-len(suffix)] for name in names]
+
+
+def test_a_part_not_in_the_cache_is_announced_on_the_first_line_then_loads_silently(tmp_path):
+    env = _cache_without_records(tmp_path)
+    code = ('from anfitsmc_ros.core.warm import compile_kernels; '
+            'compile_kernels(("controller",), laws=("pid", "anfitsmc"))')
     first = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
                            text=True, check=True, timeout=300).stderr.splitlines()
-    assert first[0].startswith('compiling the kernels of controller once'), first
-    assert re.search(r'about \d+ s', first[0]) and str(cache) in first[0]
+    assert first[0].startswith('compiling the kernels of controller (pid, anfitsmc) once'), \
+        first
+    assert re.search(r'about \d+ s', first[0]) and env['NUMBA_CACHE_DIR'] in first[0]
     assert re.fullmatch(r'kernels compiled in \d+ s', first[-1]), first
-    assert sorted(p.name for p in cache.glob('compiled-*')) == \
-        [f'compiled-controller-{jit._sources_hash()}']
+    # Only the laws asked for are recorded: another law's update may still have to compile.
+    assert _records(env) == ['controller.anfitsmc', 'controller.pid']
     again = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
                            text=True, check=True, timeout=300)
     assert again.stderr == ''
 
 
-def test_compile_kernels_names_an_unknown_part():
+def test_the_warm_command_compiles_the_parts_apart_and_then_does_nothing(tmp_path):
+    env = _cache_without_records(tmp_path)
+    command = [sys.executable, '-m', 'anfitsmc_ros.core.warm', 'controller', 'plant',
+               '--laws', 'tsmc']
+    first = subprocess.run(command, env=env, capture_output=True, text=True, check=True,
+                           timeout=300).stderr.splitlines()
+    # The whole, with its estimate, before anything compiles; then each process's own lines.
+    assert re.match(r'compiling the kernels of controller \(tsmc\), plant once .*, '
+                    r'2 processes at once: about \d+ s', first[0]), first
+    assert {line.split(' ')[0] for line in first[1:-1]} == {'[controller]', '[plant]'}, first
+    assert any(line.startswith('[plant] compiling the kernels of plant once')
+               for line in first), first
+    assert re.fullmatch(r'kernels compiled in \d+ s', first[-1]), first
+    assert _records(env) == ['controller.tsmc', 'plant']
+    again = subprocess.run(command, env=env, capture_output=True, text=True, check=True,
+                           timeout=60)
+    assert again.stderr == ''
+
+
+def test_a_rewritten_or_moved_source_file_is_no_longer_recorded_as_compiled(tmp_path,
+                                                                            monkeypatch):
+    # numba drops an entry whose source file's stamp changed (a checkout rewrites files with
+    # the same text) and files entries by the sources' folder: in either case the record must
+    # not claim the kernels are there. On a copy of the sources, not the ones in use.
+    copy = tmp_path / 'core'
+    shutil.copytree(jit._CORE, copy, ignore=shutil.ignore_patterns('__pycache__'))
+    monkeypatch.setattr(jit, '_CORE', copy)
+    here = jit._location()
+    assert jit._location() == here
+    source = copy / 'jit.py'
+    stat = source.stat()
+    os.utime(source, ns=(stat.st_atime_ns, stat.st_mtime_ns + 1_000_000_000))
+    assert jit._location() != here
+    os.utime(source, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+    assert jit._location() == here
+    moved = tmp_path / 'elsewhere'
+    copy.rename(moved)
+    monkeypatch.setattr(jit, '_CORE', moved)
+    assert jit._location() != here
+
+
+def test_compile_kernels_names_an_unknown_part_or_law():
     import pytest
-    from anfitsmc_ros.core.warm import PARTS, compile_kernels
+    from anfitsmc_ros.core.warm import PARTS, compile_kernels, main
     with pytest.raises(ValueError, match="unknown parts \\['planet'\\]"):
         compile_kernels(('plant', 'planet'))
+    with pytest.raises(ValueError, match="unknown laws \\['lqr'\\]"):
+        compile_kernels(('controller',), laws=('pid', 'lqr'))
+    with pytest.raises(SystemExit):
+        main(['controller', '--laws', 'lqr'])
     compile_kernels(PARTS)      # every part, from the cache the session start filled
 
 

@@ -30,6 +30,7 @@ from anfitsmc_ros.campaign.summary import SUMMARY_NAME, TABLE_NAME, summarize
 from anfitsmc_ros.core.controllers import CONTROLLER_TYPES
 from anfitsmc_ros.core.entry import command
 from anfitsmc_ros.core.metrics import json_safe
+from anfitsmc_ros.core.warm import compile_ahead, compile_kernels
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -93,6 +94,9 @@ def main(argv: list[str] | None = None) -> int:
 def _run(campaign: Campaign, controllers: list[str], args: argparse.Namespace) -> int:
     output = Path(args.output)
     output.mkdir(parents=True, exist_ok=True)
+    # The workers load the compiled loop of the laws flown instead of each compiling it,
+    # silently, at once.
+    compile_ahead(('loop',), laws=controllers)
     progress = Progress(len(controllers) * campaign.samples, enabled=not args.quiet)
     rows = run_cases(campaign, controllers, workers=args.workers, scheduler=args.scheduler,
                      advance=progress.advance)
@@ -112,6 +116,7 @@ def _run(campaign: Campaign, controllers: list[str], args: argparse.Namespace) -
 
 
 def _replay(campaign: Campaign, controllers: list[str], sample_id: int, as_json: bool) -> int:
+    compile_kernels(('loop',), laws=controllers)
     rows = [fly_case(campaign, name, sample_id) for name in controllers]
     if as_json:
         print(json.dumps(json_safe(rows), indent=1, allow_nan=False))

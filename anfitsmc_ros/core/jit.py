@@ -49,17 +49,34 @@ def _cache_dir() -> Path:
     return _cache_root() / _sources_hash()
 
 
+def _location() -> str:
+    """Return a short key of where the core's sources are, and of their files' stamps.
+
+    numba files a kernel under a hash of its source folder's path, and drops an entry whose
+    source file's modification time or size differ from those it was compiled from: the same
+    sources at another path (a second clone) or rewritten (a checkout, a stash) compile afresh,
+    so a part is recorded per location and stamps too.
+    """
+    digest = hashlib.sha1(str(_CORE).encode())
+    for path in sorted(_CORE.rglob('*.py')):
+        stat = path.stat()
+        digest.update(f'{path.relative_to(_CORE).as_posix()} {stat.st_mtime!r} '
+                      f'{stat.st_size}'.encode())
+    return digest.hexdigest()[:8]
+
+
 def _marker(part: str) -> Path | None:
     # The hash is in the name too: a NUMBA_CACHE_DIR of the user is not keyed by version.
     folder = numba.config.CACHE_DIR
-    return Path(folder) / f'compiled-{part}-{_sources_hash()}' if folder else None
+    return Path(folder) / f'compiled-{part}-{_sources_hash()}-{_location()}' if folder else None
 
 
 def kernels_cached(part: str) -> bool:
     """Whether the kernels of ``part`` (a core.warm part) are in the cache in use.
 
-    False when :func:`mark_cached` was not called for this version of the core, or when there
-    is no cache folder of ours (numba's own locations): then a process may have to compile.
+    False when :func:`mark_cached` was not called for this version of the core at this
+    location since its files were written, or when there is no cache folder of ours (numba's
+    own locations): then a process may have to compile.
     """
     marker = _marker(part)
     return marker is not None and marker.exists()

@@ -2,22 +2,27 @@
 # SPDX-License-Identifier: Apache-2.0
 """Compile the core's kernels (or load them from the cache) before anything waits on them.
 
-numba compiles a kernel at its first call: about a minute for all of them once after a change
-of the core's sources (core.jit), a second from the cache afterwards. A process that must
-answer in time (a node in lockstep, a test's child) calls the part it runs first; ``fly`` and
-the test session call :func:`compile_kernels` before they start any child, so the children load
-the cache instead of compiling inside the flight's timeouts.
+numba compiles a kernel at its first call: minutes for all of them once after a change of the
+core's sources (core.jit), a second from the cache afterwards. A process that must answer in
+time (a node in lockstep, a test's child) calls the part it runs first, for the laws it flies
+only; ``fly`` and the test session fill the cache before they start any child, so the children
+load it instead of compiling inside the flight's timeouts.
 
 A part not yet in the cache (core.jit.kernels_cached) is announced before it compiles, with an
 estimate, and its progress is reported every :data:`PROGRESS_PERIOD_S`: a cold start is never
-silent. ``python -m anfitsmc_ros.core.warm`` compiles every part ahead (``make venv`` runs it).
+silent. ``python -m anfitsmc_ros.core.warm [PART ...] [--laws a,b]`` fills the cache ahead
+(``make venv`` runs it), the independent parts in processes of their own at once
+(:func:`compile_ahead`).
 """
 from __future__ import annotations
 
+import argparse
+import os
+import subprocess
 import sys
 import threading
 import time
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -25,12 +30,15 @@ from anfitsmc_ros.core import jit
 
 #: What each part compiles: the controller's update, the plant and odometry as plant_sim steps
 #: them, the batch simulator's compiled loop. The update and the loop are compiled once per
-#: registered law (for its gain record), so both warm every law of the registry.
+#: law (for its gain record): those two parts are compiled for the laws asked for.
 PARTS = ('controller', 'plant', 'loop')
-#: Compilation of each part from an empty cache (s, on one core of a 2-core x86-64 machine):
-#: what the announcement quotes. A busy machine takes longer (measured under a load of 15:
-#: controller 57 s and plant 173 s of CPU time).
-COMPILE_ESTIMATE_S = {'controller': 55.0, 'plant': 95.0, 'loop': 60.0}
+#: The parts compiled per law.
+PER_LAW = ('controller', 'loop')
+#: Compilation of each part from an empty cache (s, on one core of a 2-core x86-64 machine
+#: shared with other work, load about 6): what the announcement quotes. A per-law part costs
+#: its first law's figure, then the other figure for each further law (the kernels every law
+#: shares are compiled with the first).
+COMPILE_ESTIMATE_S = {'controller': (30.0, 13.0), 'plant': (145.0, 0.0), 'loop': (40.0, 16.0)}
 #: How often a compilation in progress says it still runs (s).
 PROGRESS_PERIOD_S = 10.0
 
@@ -39,22 +47,74 @@ def _stderr(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
+def _record(part: str, law: str | None) -> str:
+    """Return the name under which core.jit records ``part`` (for ``law``) as cached."""
+    return part if law is None else f'{part}.{law}'
+
+
+def _units(parts: Sequence[str], laws: Sequence[str]) -> list[tuple[str, str | None]]:
+    return [(part, law) for part in parts
+            for law in (laws if part in PER_LAW else (None,))]
+
+
+def describe(units: Sequence[tuple[str, str | None]]) -> str:
+    """Name the parts of ``units`` with their laws: ``controller (anfitsmc, pid), plant``."""
+    laws: dict[str, list[str]] = {}
+    for part, law in units:
+        laws.setdefault(part, [])
+        if law is not None:
+            laws[part].append(law)
+    return ', '.join(f'{part} ({", ".join(names)})' if names else part
+                     for part, names in laws.items())
+
+
+def _estimate_s(units: Sequence[tuple[str, str | None]]) -> float:
+    total, seen = 0.0, set()
+    for part, _ in units:
+        first_s, further_s = COMPILE_ESTIMATE_S[part]
+        total += further_s if part in seen else first_s
+        seen.add(part)
+    return total
+
+
+def _check(parts: Sequence[str], laws: Sequence[str] | None) -> tuple[str, ...]:
+    """Return ``laws`` (default every registered law); ValueError naming an unknown part/law."""
+    unknown = set(parts) - set(PARTS)
+    if unknown:
+        raise ValueError(f'compile_kernels: unknown parts {sorted(unknown)}; known: {PARTS}')
+    from anfitsmc_ros.core.controllers import registry
+    if laws is None:
+        return registry.names()
+    unknown = set(laws) - set(registry.names())
+    if unknown:
+        raise ValueError(f'compile_kernels: unknown laws {sorted(unknown)}; '
+                         f'known: {registry.names()}')
+    return tuple(laws)
+
+
+def cold_parts(parts: Sequence[str] = PARTS,
+               laws: Sequence[str] | None = None) -> list[tuple[str, str | None]]:
+    """Return the (part, law) pairs of ``parts`` not in the cache (law None: not per law)."""
+    laws = _check(parts, laws)
+    return [unit for unit in _units(parts, laws) if not jit.kernels_cached(_record(*unit))]
+
+
 class _Progress:
     """Announce a compilation, then report its elapsed time every PROGRESS_PERIOD_S."""
 
-    def __init__(self, parts: tuple[str, ...], log: Callable[[str], None]) -> None:
+    def __init__(self, cold: list[tuple[str, str | None]], log: Callable[[str], None]) -> None:
         self._log = log
-        self._cold = [part for part in parts if not jit.kernels_cached(part)]
+        self._cold = cold
         self._done = threading.Event()
         self._part = ''
         self._start_s = time.monotonic()
 
     def __enter__(self) -> '_Progress':
         if self._cold:
-            estimate_s = sum(COMPILE_ESTIMATE_S[part] for part in self._cold)
-            self._log(f'compiling the kernels of {", ".join(self._cold)} once for this version '
-                      f'of the core: about {estimate_s:.0f} s (longer on a busy machine); '
-                      f'cached afterwards in {jit.numba.config.CACHE_DIR or "numba defaults"}')
+            self._log(f'compiling the kernels of {describe(self._cold)} once for this '
+                      f'version of the core: about {_estimate_s(self._cold):.0f} s (longer on '
+                      f'a busy machine); cached afterwards in '
+                      f'{jit.numba.config.CACHE_DIR or "numba defaults"}')
             threading.Thread(target=self._report, name='compile progress', daemon=True).start()
         return self
 
@@ -92,31 +152,117 @@ def _scenario(model: str):
     return scenario_from_dict(spec, f'<warm-up {model}>')
 
 
-def compile_kernels(parts: tuple[str, ...] = PARTS,
-                    log: Callable[[str], None] = _stderr) -> None:
-    """Call every kernel of ``parts`` once (compiling it, or loading it from the cache).
+def compile_kernels(parts: Sequence[str] = PARTS,
+                    log: Callable[[str], None] = _stderr,
+                    laws: Sequence[str] | None = None) -> None:
+    """Call every kernel of ``parts`` once in this process (compiling it, or loading it).
 
-    A process compiles only the parts it runs (a controller ``('controller',)``). Parts not
-    in the cache are announced through ``log`` (one line, default stderr) with an estimate, and
+    A process compiles only the parts it runs, for the laws it flies (a controller
+    ``('controller',)`` for its own law; ``laws`` None: every registered law). Parts not in
+    the cache are announced through ``log`` (one line, default stderr) with an estimate, and
     their progress follows; parts in the cache load silently (about a second).
 
     Raises
     ------
     ValueError
-        For a part not in :data:`PARTS`.
+        For a part not in :data:`PARTS` or a law not registered.
     """
-    unknown = set(parts) - set(PARTS)
-    if unknown:
-        raise ValueError(f'compile_kernels: unknown parts {sorted(unknown)}; known: {PARTS}')
-    with _Progress(parts, log) as progress:
-        _call_kernels(parts, progress)
-    for part in parts:
-        jit.mark_cached(part)
+    laws = _check(parts, laws)
+    cold = cold_parts(parts, laws)
+    with _Progress(cold, log) as progress:
+        _call_kernels(tuple(parts), laws, progress)
+    for unit in _units(parts, laws):
+        jit.mark_cached(_record(*unit))
 
 
-def _call_kernels(parts: tuple[str, ...], progress: _Progress) -> None:
+def compile_ahead(parts: Sequence[str] = PARTS, log: Callable[[str], None] = _stderr,
+                  laws: Sequence[str] | None = None, jobs: int | None = None) -> None:
+    """Fill the cache with ``parts`` for ``laws`` (as :func:`compile_kernels`), in parallel.
+
+    For a process that runs no kernel itself (``make venv``, the test session, ``fly``
+    before its children): nothing is loaded when every part is cached. Otherwise the cold
+    parts compile in processes of their own (``jobs`` > 1, default one per core): the plant
+    beside the controller's update, then the loop (which calls both, so it comes second and
+    loads them). One process (``jobs`` 1, or a single cold part) compiles here.
+
+    Raises
+    ------
+    ValueError
+        For a part not in :data:`PARTS` or a law not registered.
+    RuntimeError
+        When a compiling process fails (its exit status; its output went to ``log``).
+    """
+    laws = _check(parts, laws)
+    cold = cold_parts(parts, laws)
+    if not cold:
+        return
+    jobs = max(1, os.cpu_count() or 1) if jobs is None else max(1, jobs)
+    if jobs == 1 or len({part for part, _ in cold}) == 1:
+        compile_kernels([part for part in parts if any(part == p for p, _ in cold)], log,
+                        laws)
+        return
+    # The loop calls the update and the plant, so it compiles after them and loads theirs.
+    phases = [_by_part([unit for unit in cold if unit[0] != 'loop']),
+              _by_part([unit for unit in cold if unit[0] == 'loop'])]
+    phases = [groups for groups in phases if groups]
+    estimate_s = sum(max(_estimate_s(group) for group in groups) for groups in phases)
+    start_s = time.monotonic()
+    log(f'compiling the kernels of {describe(cold)} once for this version of the core, '
+        f'{max(len(groups) for groups in phases)} processes at once: about {estimate_s:.0f} s '
+        f'(longer on a busy machine); cached afterwards in '
+        f'{jit.numba.config.CACHE_DIR or "numba defaults"}')
+    for groups in phases:
+        _run_processes(groups, log)
+    log(f'kernels compiled in {time.monotonic() - start_s:.0f} s')
+
+
+def _by_part(units: list[tuple[str, str | None]]) -> list[list[tuple[str, str | None]]]:
+    """Group ``units`` by part: one process compiles every law of a part.
+
+    numba adds a signature to a kernel's cache index by reading the index, adding to it and
+    writing it back: two processes compiling the same kernel for two laws at once could each
+    write back an index without the other's law. Different parts compile different kernels.
+    """
+    groups: dict[str, list[tuple[str, str | None]]] = {}
+    for unit in units:
+        groups.setdefault(unit[0], []).append(unit)
+    return list(groups.values())
+
+
+def _relay(stream, prefix: str, log: Callable[[str], None]) -> None:
+    for line in stream:
+        log(f'{prefix}{line.rstrip()}')
+
+
+def _run_processes(groups: list[list[tuple[str, str | None]]],
+                   log: Callable[[str], None]) -> None:
+    children = []
+    for group in groups:
+        parts = list(dict.fromkeys(part for part, _ in group))
+        laws = sorted({law for _, law in group if law is not None})
+        command = [sys.executable, '-m', 'anfitsmc_ros.core.warm', '--jobs', '1', *parts]
+        if laws:
+            command += ['--laws', ','.join(laws)]
+        children.append(subprocess.Popen(command, stdin=subprocess.DEVNULL,
+                                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                         text=True))
+    # Each child's lines as they come (its announcement and progress), through ``log``.
+    readers = [threading.Thread(target=_relay, args=(child.stdout, f'[{group[0][0]}] ', log),
+                                daemon=True)
+               for child, group in zip(children, groups)]
+    for reader in readers:
+        reader.start()
+    failed = [(child.args, child.wait()) for child in children]
+    for reader in readers:
+        reader.join()
+    failed = [(args, code) for args, code in failed if code != 0]
+    if failed:
+        raise RuntimeError('; '.join(f'{" ".join(args[1:])} exited with status {code}'
+                                     for args, code in failed))
+
+
+def _call_kernels(parts: tuple[str, ...], laws: tuple[str, ...], progress: _Progress) -> None:
     from anfitsmc_ros.core.batch import run_closed_loop
-    from anfitsmc_ros.core.controllers import registry
     from anfitsmc_ros.core.controllers.step import warm_up
     from anfitsmc_ros.core.metrics import state_diverged
     from anfitsmc_ros.core.plant import make_plant
@@ -124,7 +270,9 @@ def _call_kernels(parts: tuple[str, ...], progress: _Progress) -> None:
     from anfitsmc_ros.core.vehicle import load_vehicle
     if 'controller' in parts:
         progress.part('controller')
-        warm_up()
+        warm_up(laws)
+    if 'plant' not in parts and 'loop' not in parts:
+        return
     vehicle = load_vehicle()
     for model in ('paper', 'rigid_body'):
         scenario = _scenario(model)
@@ -142,10 +290,30 @@ def _call_kernels(parts: tuple[str, ...], progress: _Progress) -> None:
             plant.motor_speeds_radps()
         if 'loop' in parts:
             progress.part(f'loop ({model})')
-            for name in registry.names():
+            for name in laws:
                 run_closed_loop(scenario, name, vehicle)
 
 
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m anfitsmc_ros.core.warm``: fill the cache ahead (make venv runs it)."""
+    cli = argparse.ArgumentParser(prog='python -m anfitsmc_ros.core.warm',
+                                  description='Compile the kernels of the parts named into the '
+                                              'numba cache (default every part).')
+    cli.add_argument('parts', nargs='*', metavar='PART', help=f'of {", ".join(PARTS)}')
+    cli.add_argument('--laws', help='comma-separated laws of the per-law parts '
+                                    f'({", ".join(PER_LAW)}); default every registered law')
+    cli.add_argument('--jobs', type=int, help='processes compiling at once (default: cores)')
+    args = cli.parse_args(argv)
+    laws = None if args.laws is None else tuple(filter(None, args.laws.split(',')))
+    try:
+        compile_ahead(tuple(args.parts) or PARTS, laws=laws, jobs=args.jobs)
+    except ValueError as err:
+        cli.error(str(err))
+    except RuntimeError as err:
+        print(f'warm: {err}', file=sys.stderr)
+        return 1
+    return 0
+
+
 if __name__ == '__main__':
-    # Ahead of any flight (make venv): the parts named (default every part), announced as above.
-    compile_kernels(tuple(sys.argv[1:]) or PARTS)
+    sys.exit(main())

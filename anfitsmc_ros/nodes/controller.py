@@ -100,7 +100,7 @@ class ControllerNode(Node):
         self._controller = make_controller(self._kind, self._vehicle, self._gains, dt_s)
         # The compiled law before the first odometry: in lockstep the plant waits for the
         # answer, and a compilation (seconds, once after a source change) must not be in it.
-        compile_kernels(('controller',), self.get_logger().warning)
+        compile_kernels(('controller',), self.get_logger().warning, laws=(self._kind,))
 
         # Per-step topics: no QoS event handlers (see qos.no_events_publisher).
         self._wrench_pub = self.create_publisher(WrenchStamped, 'cmd_wrench', COMMAND_QOS,
@@ -169,6 +169,8 @@ class ControllerNode(Node):
                 kind, gains = gains_from_parameters(self, self._gain_names, gain_changes)
                 used_now = validate_gains(self._kind, self._gains)
                 used_next = validate_gains(kind, gains)
+                if kind != self._kind:      # its update, announced if not in the cache
+                    compile_kernels(('controller',), self.get_logger().warning, laws=(kind,))
                 controller = make_controller(kind, self._vehicle, gains, self._dt_s) \
                     if (kind, used_next) != (self._kind, used_now) else None
             except (GainError, ValueError) as err:
