@@ -155,7 +155,7 @@ def test_bridge_node_services_odometry_diagnostics_and_failsafe(ros_env, ros_dom
         assert 'OFFBOARD' in answer.message and vehicle.mode_name() == 'OFFBOARD'
         answer = ctl.call(peer, 'arm')
         assert answer.success and vehicle.armed
-        assert peer.spin_until(lambda: ctl.states and ctl.states[-1] == 'offboard', 5.0)
+        assert peer.spin_until(lambda: ctl.states and ctl.states[-1] == 'offboard')
         peer.spin_for(0.5)
         stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in ctl.odom[-50:]]
         assert all(b > a for a, b in zip(stamps, stamps[1:])) and 0.0 < stamps[-1] < 10.0
@@ -172,8 +172,8 @@ def test_bridge_node_services_odometry_diagnostics_and_failsafe(ros_env, ros_dom
             assert key in diag
         # The controller goes quiet: the bridge stops forwarding and asks for LAND.
         ctl.answering = False
-        assert peer.spin_until(lambda: ctl.states[-1] == 'failsafe', 5.0)
-        assert peer.spin_until(lambda: vehicle.mode_name() == 'AUTO.LAND', 5.0)
+        assert peer.spin_until(lambda: ctl.states[-1] == 'failsafe')
+        assert peer.spin_until(lambda: vehicle.mode_name() == 'AUTO.LAND')
         assert vehicle.counters['failsafes'] == 0       # the bridge's request, not PX4's timer
     finally:
         peer.close()

@@ -35,7 +35,7 @@ from anfitsmc_ros.nodes.qos import DIAGNOSTICS_QOS
 
 from node_harness import RosPeer, node_argv, start, stop
 from test_mavlink_bridge_node import StandInController
-from test_mavlink_link import HOVER_Q, WEIGHT_N, make_link, make_sim, stream, wait_for
+from test_mavlink_link import DEADLINE_S, HOVER_Q, WEIGHT_N, make_link, make_sim, stream, wait_for
 
 LOCAL_POSITION = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 POSCTL = modes.px4_custom_mode(modes.PX4_MAIN_POSCTL)
@@ -297,16 +297,16 @@ def test_a_starved_position_stream_stops_the_commands_and_the_rate_comes_back(cl
     closing(sim)
     link, events = make_link(sim.port)
     closing(link)
-    assert wait_for(lambda: link.flavour == 'px4', 3.0)
-    assert wait_for(lambda: abs(sim.intervals_s[LOCAL_POSITION] - 0.004) < 1e-9, 3.0)
+    assert wait_for(lambda: link.flavour == 'px4', DEADLINE_S)
+    assert wait_for(lambda: abs(sim.intervals_s[LOCAL_POSITION] - 0.004) < 1e-9, DEADLINE_S)
     link.start_offboard()
     assert wait_for(lambda: link.offboard.active, 10.0, stream(link)), link.offboard.text
     # What a router's REQUEST_DATA_STREAM at 4 Hz does: the position starves, attitude flows.
     sim.streams.set_interval(LOCAL_POSITION, 250_000)
-    assert wait_for(lambda: link.state_name() == 'handed_back', 5.0, stream(link))
+    assert wait_for(lambda: link.state_name() == 'handed_back', DEADLINE_S, stream(link))
     assert link.last_error.startswith('telemetry stale: position/velocity')
-    assert wait_for(lambda: sim.mode_name() == 'AUTO.LOITER', 3.0)
-    assert wait_for(lambda: abs(sim.intervals_s[LOCAL_POSITION] - 0.004) < 1e-9, 3.0)
+    assert wait_for(lambda: sim.mode_name() == 'AUTO.LOITER', DEADLINE_S)
+    assert wait_for(lambda: abs(sim.intervals_s[LOCAL_POSITION] - 0.004) < 1e-9, DEADLINE_S)
     assert link.counters['rate_requests'] >= 2 and not link.forwarding()
 
 
@@ -385,7 +385,7 @@ def test_a_bridge_behind_a_lossy_link_hands_back_and_says_why(ros_env, ros_domai
             'handed_back: cannot keep up'), 5.0)
         values = {kv.key: kv.value for kv in reasons[-1].values}
         assert int(values['handbacks']) == 1 and int(values['messages_lost']) > 0
-        assert peer.spin_until(lambda: sim.mode_name() == 'AUTO.LOITER', 5.0)
+        assert peer.spin_until(lambda: sim.mode_name() == 'AUTO.LOITER')
         assert ctl.odom
     finally:
         peer.close()

@@ -27,6 +27,10 @@ from anfitsmc_ros.mavlink.wire import read_signing_key
 
 HOVER_Q = np.array([1.0, 0.0, 0.0, 0.0])
 WEIGHT_N = 2.0 * 9.81
+#: How long a test waits for an event it asserts comes. A deadline, not a latency: it returns
+#: as soon as the event is there, and a loaded machine can delay a thread by seconds (latency
+#: figures belong to the benchmarks and the realtime-marked flights).
+DEADLINE_S = 10.0
 
 
 def wait_for(condition, timeout_s: float, step=None) -> bool:
@@ -78,7 +82,7 @@ def connect(closing, sim_overrides=None, link_overrides=None):
     closing(sim)
     link, events = make_link(sim.port, **(link_overrides or {}))
     closing(link)
-    assert wait_for(lambda: link.flavour is not None, 3.0), 'no autopilot heartbeat'
+    assert wait_for(lambda: link.flavour is not None, DEADLINE_S), 'no autopilot heartbeat'
     return sim, link, events
 
 
@@ -88,7 +92,7 @@ def test_heartbeat_identity_and_detection(closing):
     seen = []
     original = sim._handle
     sim._handle = lambda msg: (seen.append(msg), original(msg))[1]
-    assert wait_for(lambda: any(m.get_type() == 'HEARTBEAT' for m in seen), 2.0)
+    assert wait_for(lambda: any(m.get_type() == 'HEARTBEAT' for m in seen), DEADLINE_S)
     hb = next(m for m in seen if m.get_type() == 'HEARTBEAT')
     assert (hb.type, hb.autopilot) == (mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
                                        mavlink.MAV_AUTOPILOT_INVALID)
@@ -104,23 +108,24 @@ def test_px4_refuses_offboard_before_the_stream_and_bridge_recovers(closing):
     sim, link, events = connect(closing, {'offboard_stream_s': 0.8},
                                 {'stream_before_mode_s': 0.1, 'mode_attempts': 10})
     link.start_offboard()
-    assert wait_for(lambda: link.offboard.active, 8.0, stream(link)), link.offboard.text
+    assert wait_for(lambda: link.offboard.active, DEADLINE_S, stream(link)), link.offboard.text
     assert link.counters['commands_refused'] >= 1
     assert any('MAV_RESULT_TEMPORARILY_REJECTED' in text for _, text in events)
     assert sim.mode_name() == 'OFFBOARD'
     # never armed: nobody asked
     assert sim.counters['arm_requests'] == 0 and not sim.armed
-    assert wait_for(lambda: link.vehicle_mode == 'OFFBOARD' and not link.armed, 2.0, stream(link))
+    assert wait_for(lambda: link.vehicle_mode == 'OFFBOARD' and not link.armed, DEADLINE_S,
+                    stream(link))
 
 
 def test_mode_is_not_requested_before_the_stream_has_run(closing):
     sim, link, _ = connect(closing, {}, {'stream_before_mode_s': 1.2})
     link.start_offboard()
     start = time.monotonic()
-    assert wait_for(lambda: sim.counters['mode_requests'] > 0, 4.0, stream(link))
+    assert wait_for(lambda: sim.counters['mode_requests'] > 0, DEADLINE_S, stream(link))
     assert link.stream_duration_s() > 1.2
     assert time.monotonic() - start > 1.2
-    assert wait_for(lambda: link.offboard.active, 2.0, stream(link))
+    assert wait_for(lambda: link.offboard.active, DEADLINE_S, stream(link))
 
 
 def test_arming_only_on_request(closing):
@@ -128,20 +133,20 @@ def test_arming_only_on_request(closing):
     wait_for(lambda: False, 0.5, stream(link))
     assert not sim.armed and sim.counters['arm_requests'] == 0
     request = link.arm(True)
-    assert request.wait(2.0), request.text
+    assert request.wait(DEADLINE_S), request.text
     assert sim.armed
-    assert wait_for(lambda: link.armed, 2.0)
+    assert wait_for(lambda: link.armed, DEADLINE_S)
 
 
 def test_stale_setpoints_request_land_and_stop_streaming(closing):
     sim, link, events = connect(closing, {'offboard_loss_timeout_s': 30.0},
                                 {'stream_before_mode_s': 1.1})
-    assert link.arm(True).wait(2.0)
+    assert link.arm(True).wait(DEADLINE_S)
     link.start_offboard()
-    assert wait_for(lambda: link.offboard.active, 5.0, stream(link))
-    assert wait_for(lambda: link.failsafe, 2.0)            # no more setpoints (> 0.5 s)
+    assert wait_for(lambda: link.offboard.active, DEADLINE_S, stream(link))
+    assert wait_for(lambda: link.failsafe, DEADLINE_S)     # no more setpoints (> 0.5 s)
     # The bridge asked for the landing, not PX4's timer.
-    assert wait_for(lambda: sim.mode_name() == 'AUTO.LAND', 2.0)
+    assert wait_for(lambda: sim.mode_name() == 'AUTO.LAND', DEADLINE_S)
     assert sim.counters['failsafes'] == 0
     assert link.state_name() == 'failsafe'
     received = sim.counters['setpoints']
@@ -155,17 +160,18 @@ def test_px4_offboard_loss_failsafe_lands(closing):
     sim, link, _ = connect(closing, {'offboard_loss_timeout_s': 0.3},
                            {'setpoint_timeout_s': 20.0})
     link.start_offboard()
-    assert wait_for(lambda: link.offboard.active, 5.0, stream(link))
-    assert wait_for(lambda: sim.mode_name() == 'AUTO.LAND', 2.0)
+    assert wait_for(lambda: link.offboard.active, DEADLINE_S, stream(link))
+    assert wait_for(lambda: sim.mode_name() == 'AUTO.LAND', DEADLINE_S)
     assert sim.counters['failsafes'] == 1
-    assert wait_for(lambda: not link.offboard.active and link.vehicle_mode == 'AUTO.LAND', 2.0)
+    assert wait_for(lambda: not link.offboard.active and link.vehicle_mode == 'AUTO.LAND',
+                    DEADLINE_S)
 
 
 def test_autopilot_heartbeat_loss_is_detected(closing):
     sim, link, events = connect(closing, {}, {'heartbeat_timeout_s': 1.0})
     assert link.submit(WEIGHT_N, np.zeros(3), HOVER_Q)
     sim.stop()
-    assert wait_for(lambda: link.link_lost, 3.0)
+    assert wait_for(lambda: link.link_lost, DEADLINE_S)
     assert link.counters['heartbeat_losses'] == 1 and link.state_name() == 'link_lost'
     assert not link.submit(WEIGHT_N, np.zeros(3), HOVER_Q)
     assert any('heartbeat lost' in text for _, text in events)
@@ -193,7 +199,7 @@ def test_garbage_and_bad_crc_are_counted_and_skipped(closing):
         peer.sendto(garbage[:600], address)
         peer.sendto(_corrupted(heartbeat), address)
     peer.sendto(heartbeat, address)
-    assert wait_for(lambda: link.flavour == 'px4', 3.0)
+    assert wait_for(lambda: link.flavour == 'px4', DEADLINE_S)
     assert link.counters['bad_crc'] == 5
     assert link.counters['garbage_bytes'] == 5 * 600
     # fully random bytes (markers included) never crash the link either
@@ -214,7 +220,7 @@ def test_vehicle_sim_survives_garbage(closing):
         peer.sendto(rng.integers(0, 256, 300, dtype=np.uint8).tobytes(), ('127.0.0.1', sim.port))
     link, _ = make_link(sim.port)
     closing(link)
-    assert wait_for(lambda: link.flavour == 'px4', 3.0)
+    assert wait_for(lambda: link.flavour == 'px4', DEADLINE_S)
     assert sim.counters['garbage_bytes'] + sim.counters['bad_crc'] + sim.counters['bad_frames'] > 0
     peer.close()
 
@@ -239,15 +245,15 @@ def test_signing_rejects_unsigned_commands_accepts_signed(closing, key_file):
         unsigned.sendto(mavlink.MAVLink_command_long_message(
             1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0, *[0.0] * 6).pack(mav),
             ('127.0.0.1', sim.port))
-    assert wait_for(lambda: sim.counters['rejected_unsigned'] >= 4, 2.0)
+    assert wait_for(lambda: sim.counters['rejected_unsigned'] >= 4, DEADLINE_S)
     with pytest.raises(socket.timeout):
         unsigned.recvfrom(4096)
     assert not sim.armed and sim.counters['arm_requests'] == 0
     unsigned.close()
     signed, _ = make_link(sim.port, signing={'key_file': key_file, 'link_id': 2})
     closing(signed)
-    assert wait_for(lambda: signed.flavour == 'px4', 3.0)
-    assert signed.arm(True).wait(2.0)
+    assert wait_for(lambda: signed.flavour == 'px4', DEADLINE_S)
+    assert signed.arm(True).wait(DEADLINE_S)
     assert sim.armed and sim.counters['arm_requests'] == 1
 
 
@@ -286,11 +292,11 @@ def test_ardupilot_thrust_semantics_follow_guid_options(closing):
                                {'ardupilot_mode': 'guided_nogps', 'stream_before_mode_s': 1.05,
                                 'check_guid_options': options != 0})
         assert link.flavour == 'ardupilot'
-        assert link.arm(True).wait(2.0)
+        assert link.arm(True).wait(DEADLINE_S)
         link.start_offboard()
         # thrust field 0.75: a climb rate of 1.25 m/s (bit 3 clear) or 1.5 x hover thrust (set)
         push = stream(link, thrust_n=1.5 * WEIGHT_N)
-        assert wait_for(lambda: link.offboard.active, 5.0, push)
+        assert wait_for(lambda: link.offboard.active, DEADLINE_S, push)
         assert sim.mode_name() == 'GUIDED_NOGPS'
         wait_for(lambda: False, 1.5, push)
         climbs[options] = sim.state().velocity_mps[2]
@@ -301,10 +307,10 @@ def test_ardupilot_thrust_semantics_follow_guid_options(closing):
 def test_ardupilot_guid_timeout_levels_and_holds_altitude(closing):
     sim, link, _ = connect(closing, {'profile': 'ardupilot', 'guid_timeout_s': 0.3},
                            {'stream_before_mode_s': 1.05, 'setpoint_timeout_s': 20.0})
-    assert link.arm(True).wait(2.0)
+    assert link.arm(True).wait(DEADLINE_S)
     link.start_offboard()
     tilt = euler_to_quat(0.3, 0.0, 0.0)
-    assert wait_for(lambda: link.offboard.active, 5.0, stream(link, q=tilt))
+    assert wait_for(lambda: link.offboard.active, DEADLINE_S, stream(link, q=tilt))
     # ArduPilot's shaped attitude target (ATC_INPUT_TC 0.15 s) settles within about a second.
     wait_for(lambda: False, 1.0, stream(link, q=tilt))
     assert quat_to_euler(sim.state().quaternion_wxyz)[0] == pytest.approx(0.3, abs=0.05)
@@ -323,22 +329,27 @@ def test_actuator_setpoints_are_applied_as_frd_torques(closing):
                             'stream_before_mode_s': 1.05})
     torque_flu = np.array([0.01, -0.02, 0.004])
     level = lambda: link.submit(WEIGHT_N, np.zeros(3), HOVER_Q)  # noqa: E731
-    assert link.arm(True).wait(2.0)
+    assert link.arm(True).wait(DEADLINE_S)
     link.start_offboard()
-    assert wait_for(lambda: link.offboard.active, 5.0, level)
+    assert wait_for(lambda: link.offboard.active, DEADLINE_S, level)
+    # 0.4 s of the vehicle's time, however long a loaded machine takes to fly it: the
+    # sample count and the rates built up depend on the simulated time, not the wall clock.
     samples = []
-    end = time.monotonic() + 0.4
-    while time.monotonic() < end:
+    deadline = time.monotonic() + DEADLINE_S * 3
+    while not samples or samples[-1][0] < samples[0][0] + 0.4:
+        assert time.monotonic() < deadline, samples[-1:]
         link.submit(WEIGHT_N, torque_flu, HOVER_Q)
         with sim.lock:
             samples.append((sim.plant.t_s, np.array(sim.state().body_rates_radps)))
         time.sleep(0.004)
     # Independent prediction: each axis I w' = tau - k w (no coupling while only small rates
-    # build up), solved exactly from the first sample after the torque took effect.
+    # build up), solved exactly from the first sample after the torque took effect (50 ms of
+    # the vehicle's time after the first setpoint: a stream of them has reached it by then).
     vehicle = sim.vehicle
     inertia = np.array(vehicle.inertia_kgm2)
     damping = np.array(vehicle.drag_angular_nm_s_per_rad)
-    (t0, w0), (t1, w1) = samples[5], samples[-1]
+    t0, w0 = next(sample for sample in samples if sample[0] >= samples[0][0] + 0.05)
+    t1, w1 = samples[-1]
     decay = np.exp(-damping * (t1 - t0) / inertia)
     predicted = w0 * decay + torque_flu / damping * (1.0 - decay)
     np.testing.assert_allclose(w1, predicted, rtol=0.15, atol=0.02)
@@ -347,8 +358,8 @@ def test_actuator_setpoints_are_applied_as_frd_torques(closing):
 
 def test_odometry_telemetry_matches_the_vehicle(closing):
     sim, link, _ = connect(closing, {}, {'telemetry_source': 'odometry'})
-    assert link.arm(True).wait(2.0)
-    assert link.land().wait(2.0)                 # descending: a velocity to check
+    assert link.arm(True).wait(DEADLINE_S)
+    assert link.land().wait(DEADLINE_S)                 # descending: a velocity to check
     assert wait_for(lambda: link.telemetry.state is not None
                     and link.telemetry.state.velocity_mps[2] < -0.3, 3.0)
     with sim.lock:
@@ -376,10 +387,10 @@ def test_rates_mode_turns_the_vehicle_toward_the_desired_attitude(closing):
     sim, link, _ = connect(closing, {'offboard_loss_timeout_s': 30.0},
                            {'setpoint': {**setpoint, 'mode': 'rates'},
                             'stream_before_mode_s': 1.05})
-    assert wait_for(lambda: link.telemetry.state is not None, 2.0)
-    assert link.arm(True).wait(2.0)
+    assert wait_for(lambda: link.telemetry.state is not None, DEADLINE_S)
+    assert link.arm(True).wait(DEADLINE_S)
     link.start_offboard()
-    assert wait_for(lambda: link.offboard.active, 5.0, stream(link))
+    assert wait_for(lambda: link.offboard.active, DEADLINE_S, stream(link))
     target = euler_to_quat(0.0, 0.0, 0.4)        # 0.4 rad to the left of the start yaw (0)
     assert wait_for(lambda: abs(quat_to_euler(sim.state().quaternion_wxyz)[2] - 0.4) < 0.02,
                     5.0, stream(link, q=target))
@@ -396,8 +407,8 @@ def test_tcp_connection_string(closing):
     closing(sim)
     link, _ = make_link(0, connection=f'tcp:127.0.0.1:{port}')
     closing(link)
-    assert wait_for(lambda: link.flavour == 'px4' and link.telemetry.state is not None, 5.0)
-    assert link.arm(True).wait(2.0) and sim.armed
+    assert wait_for(lambda: link.flavour == 'px4' and link.telemetry.state is not None, DEADLINE_S)
+    assert link.arm(True).wait(DEADLINE_S) and sim.armed
 
 
 def test_serial_link_at_921600_on_a_pseudo_terminal(closing):
@@ -411,7 +422,7 @@ def test_serial_link_at_921600_on_a_pseudo_terminal(closing):
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     os.write(master, mavlink.MAVLink_heartbeat_message(
         mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 3, 3).pack(mav))
-    assert wait_for(lambda: link.flavour == 'px4', 3.0)
+    assert wait_for(lambda: link.flavour == 'px4', DEADLINE_S)
     assert link.submit(WEIGHT_N, np.zeros(3), HOVER_Q)
     parser = mavlink.MAVLink(None)
     parser.robust_parsing = True
@@ -437,7 +448,7 @@ def test_ardupilot_guided_refused_while_thrust_would_be_a_climb_rate(closing):
     sim, link, events = connect(closing, {'profile': 'ardupilot', 'guid_options': 0,
                                           'angle_boost': True}, {'stream_before_mode_s': 1.05})
     link.start_offboard()
-    assert wait_for(link.offboard.done.is_set, 5.0, stream(link))
+    assert wait_for(link.offboard.done.is_set, DEADLINE_S, stream(link))
     assert not link.offboard.active and 'GUID_OPTIONS = 0' in link.offboard.text
     assert sim.counters['mode_requests'] == 0 and sim.mode_name() == 'LOITER'
     assert link.ardupilot.values == {'GUID_OPTIONS': 0.0, 'ATC_ANGLE_BOOST': 1.0}
@@ -457,7 +468,7 @@ def test_commands_retry_with_confirmation_and_name_the_refusal(closing):
     parser = mavlink.MAVLink(None)
     peer.sendto(mavlink.MAVLink_heartbeat_message(
         mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 3, 3).pack(mav), address)
-    assert wait_for(lambda: link.flavour == 'px4', 2.0)
+    assert wait_for(lambda: link.flavour == 'px4', DEADLINE_S)
     arms: list = []
 
     def receive(answer=None):
@@ -501,7 +512,7 @@ def test_stream_stall_before_control_commands_nothing(closing):
     link.start_offboard()
     wait_for(lambda: False, 0.3, stream(link))
     time.sleep(0.8)                                          # > setpoint_timeout_s 0.5
-    assert wait_for(lambda: link.stream_start_s is None, 1.0)          # the stall is seen
+    assert wait_for(lambda: link.stream_start_s is None, DEADLINE_S)   # the stall is seen
     assert not wait_for(lambda: sim.mode_name() != 'POSCTL', 0.5)     # no LAND, no HOLD
     assert not link.failsafe and link.counters['failsafes'] == 0
     assert link.counters['stream_stalls'] == 1
@@ -509,7 +520,7 @@ def test_stream_stall_before_control_commands_nothing(closing):
     assert any(level == 'warn' and 'nothing commanded' in text for level, text in events)
     # The stream resumes: the mode is asked for once it has run its full interval again.
     resumed_s = time.monotonic()
-    assert wait_for(lambda: link.offboard.active, 5.0, stream(link))
+    assert wait_for(lambda: link.offboard.active, DEADLINE_S, stream(link))
     assert time.monotonic() - resumed_s > 1.2 and sim.mode_name() == 'OFFBOARD'
 
 
@@ -525,7 +536,7 @@ def test_only_acks_addressed_to_the_bridge_answer_its_commands(closing):
     peer.sendto(mavlink.MAVLink_heartbeat_message(
         mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 3, 3).pack(autopilot),
         address)
-    assert wait_for(lambda: link.flavour == 'px4', 2.0)
+    assert wait_for(lambda: link.flavour == 'px4', DEADLINE_S)
     arm = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
 
     def ack(mav, target_system, target_component):
@@ -538,12 +549,12 @@ def test_only_acks_addressed_to_the_bridge_answer_its_commands(closing):
     peer.sendto(mavlink.MAVLink_heartbeat_message(
         mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 1, 3 << 16, 3, 3).pack(autopilot),
         address)
-    assert wait_for(lambda: link.vehicle_mode == 'POSCTL', 2.0)
+    assert wait_for(lambda: link.vehicle_mode == 'POSCTL', DEADLINE_S)
     assert not request.done.is_set()
     assert link.counters['acks_ignored'] == 2
     peer.sendto(ack(autopilot, 1, 191), address)       # PX4: addressed to the sender
-    assert request.wait(2.0) and request.accepted
+    assert request.wait(DEADLINE_S) and request.accepted
     broadcast = link.arm(False)
     peer.sendto(ack(autopilot, 0, 0), address)         # MAVLink 1 / older ArduPilot: 0/0
-    assert broadcast.wait(2.0)
+    assert broadcast.wait(DEADLINE_S)
     peer.close()

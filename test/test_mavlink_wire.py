@@ -28,7 +28,7 @@ from anfitsmc_ros.mavlink.link import MavlinkLink
 from anfitsmc_ros.mavlink.sim.telemetry import heartbeat, telemetry_message
 from anfitsmc_ros.mavlink.wire import read_signing_key
 
-from test_mavlink_link import make_link, make_sim, wait_for
+from test_mavlink_link import DEADLINE_S, make_link, make_sim, wait_for
 
 STATE = VehicleState(np.array([1.0, 2.0, 3.0]), np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]),
                      np.zeros(3))
@@ -124,7 +124,7 @@ def test_forged_future_timestamp_does_not_lock_the_companion_out(pty_pair, closi
     peer.write(forged)
     peer.write(mavlink.MAVLink_command_long_message(
         1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0, *[0.0] * 6).pack(companion))
-    assert wait_for(lambda: peer.acks(mavlink.MAV_CMD_COMPONENT_ARM_DISARM), 3.0, peer.read)
+    assert wait_for(lambda: peer.acks(mavlink.MAV_CMD_COMPONENT_ARM_DISARM), DEADLINE_S, peer.read)
     ack = peer.acks(mavlink.MAV_CMD_COMPONENT_ARM_DISARM)[0]
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED and sim.armed
     assert sim.counters['bad_signature'] == 1 and sim.mode_name() == 'POSCTL'
@@ -149,12 +149,12 @@ def test_forged_frame_does_not_stop_the_bridge_odometry(pty_pair, closing, key_f
             peer.write(telemetry_message(msg_id, STATE, 0, 'body_frd').pack(autopilot))
         peer.read()
     peer.write(heartbeat('px4', False, POSCTL).pack(autopilot))
-    assert wait_for(lambda: link.flavour == 'px4' and len(states) > 5, 3.0, telemetry)
+    assert wait_for(lambda: link.flavour == 'px4' and len(states) > 5, DEADLINE_S, telemetry)
     peer.write(telemetry_message(mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, STATE, 0,
                                  'body_frd').pack(encoder(1, 1, os.urandom(32), link_id=0,
                                                           timestamp=FUTURE_TIMESTAMP)))
     before = len(states)
-    assert wait_for(lambda: len(states) > before + 20, 3.0, telemetry)
+    assert wait_for(lambda: len(states) > before + 20, DEADLINE_S, telemetry)
     assert link.counters['bad_signature'] == 1 and link.state_name() == 'connected'
 
 
@@ -164,9 +164,9 @@ def test_unsigned_heartbeats_do_not_keep_a_dead_signed_vehicle_alive(closing, ke
     link, events = make_link(sim.port, heartbeat_timeout_s=1.0,
                              signing={'key_file': str(key_file), 'link_id': 2})
     closing(link)
-    assert wait_for(lambda: link.flavour == 'px4', 3.0)
-    assert link.arm(True).wait(2.0)
-    assert wait_for(lambda: link.armed, 2.0)
+    assert wait_for(lambda: link.flavour == 'px4', DEADLINE_S)
+    assert link.arm(True).wait(DEADLINE_S)
+    assert wait_for(lambda: link.armed, DEADLINE_S)
     port = sim.port
     sim.stop()
     # Someone takes the dead vehicle's address and claims it is alive, armed, in OFFBOARD.
@@ -182,7 +182,7 @@ def test_unsigned_heartbeats_do_not_keep_a_dead_signed_vehicle_alive(closing, ke
             spoofer.sendto(lie, address)
         except socket.timeout:
             pass
-    assert wait_for(lambda: link.link_lost, 3.0, spoof)
+    assert wait_for(lambda: link.link_lost, DEADLINE_S, spoof)
     assert link.vehicle_mode == 'POSCTL' and link.counters['unsigned_ignored'] > 0
     spoofer.close()
 
@@ -196,7 +196,7 @@ def test_signing_mismatch_is_its_own_state(pty_pair, closing, key_file):
     other_key = encoder(1, 1, os.urandom(32))
     assert link.state_name() == 'waiting_heartbeat'
     peer.write(heartbeat('px4', False, POSCTL).pack(other_key))
-    assert wait_for(lambda: link.counters['bad_signature'] == 1, 2.0, peer.read)
+    assert wait_for(lambda: link.counters['bad_signature'] == 1, DEADLINE_S, peer.read)
     # One frame is not a mismatch: the autopilot's frames must fail the key for the grace
     # of a whole heartbeat_timeout_s.
     assert link.state_name() == 'waiting_heartbeat'
@@ -222,7 +222,7 @@ def test_a_stranger_signing_with_another_key_is_no_mismatch(closing, key_file):
         for _ in range(30):
             stranger.sendto(heartbeat('px4', False, POSCTL).pack(forged), address)
             time.sleep(0.05)
-    assert wait_for(lambda: link.counters['bad_signature'] == 60, 5.0)
+    assert wait_for(lambda: link.counters['bad_signature'] == 60, DEADLINE_S)
     assert link.state_name() == 'waiting_heartbeat'
     stranger.close()
 
@@ -236,11 +236,11 @@ def test_a_forged_frame_before_the_first_heartbeat_is_no_mismatch(closing, key_f
     stranger, autopilot = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
     stranger.sendto(heartbeat('px4', False, POSCTL).pack(encoder(1, 1, os.urandom(32))),
                     address)
-    assert wait_for(lambda: link.counters['bad_signature'] == 1, 2.0)
+    assert wait_for(lambda: link.counters['bad_signature'] == 1, DEADLINE_S)
     assert link.state_name() == 'waiting_heartbeat'
     autopilot.sendto(heartbeat('px4', False, POSCTL).pack(
         encoder(1, 1, key_file.read_bytes())), address)
-    assert wait_for(lambda: link.flavour == 'px4', 2.0)
+    assert wait_for(lambda: link.flavour == 'px4', DEADLINE_S)
     assert link.state_name() != 'signing_mismatch' and not link.offboard.gave_up
     stranger.close()
     autopilot.close()
@@ -254,9 +254,9 @@ def test_a_replayed_signed_heartbeat_is_counted_rejected(pty_pair, closing, key_
     peer = PtyPeer(master)
     frame = heartbeat('px4', False, POSCTL).pack(encoder(1, 1, key_file.read_bytes()))
     peer.write(frame)
-    assert wait_for(lambda: link.flavour == 'px4', 2.0, peer.read)
+    assert wait_for(lambda: link.flavour == 'px4', DEADLINE_S, peer.read)
     peer.write(frame)                      # the same bytes again: a replay
-    assert wait_for(lambda: link.counters['rejected_unsigned'] == 1, 2.0, peer.read)
+    assert wait_for(lambda: link.counters['rejected_unsigned'] == 1, DEADLINE_S, peer.read)
     assert link.counters['unsigned_ignored'] == 0
 
 
@@ -277,7 +277,7 @@ def test_partial_frame_is_not_joined_to_the_next_datagram(closing):
     _, address = peer.recvfrom(4096)
     mav = encoder(1, 1)
     peer.sendto(heartbeat('px4', True, OFFBOARD).pack(mav), address)
-    assert wait_for(lambda: link.vehicle_mode == 'OFFBOARD', 2.0)
+    assert wait_for(lambda: link.vehicle_mode == 'OFFBOARD', DEADLINE_S)
     # A datagram that ends in half a HEARTBEAT, and one that starts with its other half: the
     # two halves are one frame only to a parser that carries bytes across datagrams.
     landing = heartbeat('px4', True, LAND).pack(mav)
@@ -286,7 +286,7 @@ def test_partial_frame_is_not_joined_to_the_next_datagram(closing):
     peer.sendto(heartbeat('px4', True, OFFBOARD).pack(mav), address)
     # the last HEARTBEAT says POSCTL: once it is seen, every datagram before it was handled
     peer.sendto(heartbeat('px4', True, POSCTL).pack(mav), address)
-    assert wait_for(lambda: link.vehicle_mode == 'POSCTL', 2.0)
+    assert wait_for(lambda: link.vehicle_mode == 'POSCTL', DEADLINE_S)
     assert link.counters['packets_received'] == 4           # no reassembled AUTO.LAND among them
     assert link.counters['partial_frames'] == 1
     peer.close()
@@ -304,7 +304,7 @@ def test_vehicle_sim_streams_to_its_one_peer(closing):
     closing(sim)
     link, _ = make_link(sim.port)
     closing(link)
-    assert wait_for(lambda: link.flavour == 'px4' and link.telemetry.state is not None, 3.0)
+    assert wait_for(lambda: link.flavour == 'px4' and link.telemetry.state is not None, DEADLINE_S)
     # Other hosts send one valid frame each from fresh ports: none of them gets telemetry.
     strangers = []
     for _ in range(5):
@@ -318,7 +318,7 @@ def test_vehicle_sim_streams_to_its_one_peer(closing):
             stranger.recvfrom(4096)
         stranger.close()
     assert sim.counters['foreign_datagrams'] == 5
-    assert link.arm(True).wait(2.0)        # the peer is still served
+    assert link.arm(True).wait(DEADLINE_S)        # the peer is still served
 
 
 def test_bridge_udpin_accepts_one_peer(closing):
@@ -329,10 +329,10 @@ def test_bridge_udpin_accepts_one_peer(closing):
     for sock in (first, second):
         sock.settimeout(0.5)
     first.sendto(heartbeat('px4', False, POSCTL).pack(encoder(1, 1)), address)
-    assert wait_for(lambda: link.flavour == 'px4', 2.0)
+    assert wait_for(lambda: link.flavour == 'px4', DEADLINE_S)
     first.recvfrom(4096)                   # the link answers its peer ...
     second.sendto(heartbeat('px4', True, OFFBOARD).pack(encoder(1, 1)), address)
-    assert wait_for(lambda: link.counters['foreign_datagrams'] == 1, 2.0)
+    assert wait_for(lambda: link.counters['foreign_datagrams'] == 1, DEADLINE_S)
     assert link.vehicle_mode == 'POSCTL' and not link.armed
     with pytest.raises(socket.timeout):    # ... and no one else
         second.recvfrom(4096)
@@ -349,10 +349,10 @@ def test_bridge_udpin_peer_address_is_the_only_peer(closing):
     closing(link)
     address = ('127.0.0.1', link.conn.local_port)
     other.sendto(heartbeat('px4', False, POSCTL).pack(encoder(1, 1)), address)
-    assert wait_for(lambda: link.counters['foreign_datagrams'] == 1, 2.0)
+    assert wait_for(lambda: link.counters['foreign_datagrams'] == 1, DEADLINE_S)
     assert link.flavour is None
     chosen.sendto(heartbeat('px4', False, POSCTL).pack(encoder(1, 1)), address)
-    assert wait_for(lambda: link.flavour == 'px4', 2.0)
+    assert wait_for(lambda: link.flavour == 'px4', DEADLINE_S)
     with pytest.raises(ConfigError, match='peer_address'):
         make_link(0, connection='udpout:127.0.0.1:9', peer_address='127.0.0.1:1')
     chosen.close()

@@ -176,8 +176,10 @@ def test_every_odometry_gets_one_command_of_its_stamp_equal_to_the_core(peer, co
         command, internals = _expected(core, trajectory, state, k * PERIOD_NS)
         expected_inputs.append(command.inputs())
         expected_internals.append(internals)
-    assert peer.spin_until(lambda: len(peer.attitudes) >= len(states)
-                           and len(peer.internals) >= len(states))
+    # Every topic's answers there (the topics are not ordered among themselves), then a
+    # moment for any answer too many.
+    assert peer.spin_until(lambda: min(len(peer.wrenches), len(peer.attitudes),
+                                       len(peer.internals)) >= len(states))
     peer.spin_for(0.2)
     stamps = [k * PERIOD_NS for k in range(len(states))]
     assert [messages.time_ns(m.header.stamp) for m in peer.wrenches] == stamps

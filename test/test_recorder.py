@@ -292,9 +292,16 @@ def test_sigkill_keeps_the_flushed_chunks_and_reindex_rebuilds_the_bag(ros_env, 
 
 
 def flushed_counts(recorder: subprocess.Popen, lines: list) -> None:
-    """Collect the recorder's ``flushed: N messages on disk`` debug lines (a reader thread)."""
+    """Collect the recorder's ``flushed: N messages on disk`` debug lines (a reader thread).
+
+    Only those after its ``recording`` event: before it, a topic may not have matched yet.
+    """
+    from anfitsmc_ros.core.events import RECORDING, parse_event
+    recording = False
     for line in recorder.stdout:
-        if 'flushed: ' in line:
+        event = parse_event(line)
+        recording = recording or (event is not None and event['event'] == RECORDING)
+        if recording and 'flushed: ' in line:
             lines.append(int(line.split('flushed: ')[1].split()[0]))
 
 
@@ -307,7 +314,11 @@ def test_sigkill_keeps_every_message_taken_before_the_last_flush(ros_env, tmp_pa
     bag_dir = tmp_path / 'flight'
     flush = (['-p', 'flush_period_s:=0.25'] if policy == 'age' else
              ['-p', 'flush_period_s:=60.0', '-p', 'flush_chunk_bytes:=16384'])
-    recorder = start_recorder(ros_env, bag_dir, *flush, '--log-level', 'recorder:=debug')
+    # Flushes counted from the moment every topic the publisher sends has matched: before
+    # that, on a loaded machine, a flush may hold none of a topic's messages yet.
+    ready = "ready_topics:=['/clock','odom','controller/internals','cmd_wrench']"
+    recorder = start_recorder(ros_env, bag_dir, *flush, '-p', ready,
+                              '--log-level', 'recorder:=debug')
     lines: list[int] = []
     reader = threading.Thread(target=flushed_counts, args=(recorder, lines), daemon=True)
     reader.start()
