@@ -21,7 +21,6 @@ from pathlib import Path
 from anfitsmc_ros.core.config import config_dir, load_param_file
 from anfitsmc_ros.core.entry import command
 from anfitsmc_ros.core.events import LISTENING, STOPPED, emit_event
-from anfitsmc_ros.core.warm import compile_kernels
 from anfitsmc_ros.mavlink.modes import PROFILES
 from anfitsmc_ros.mavlink.sim import SimConfig, VehicleSim
 from anfitsmc_ros.mavlink.sim.vehicle import warm_up
@@ -95,9 +94,6 @@ def main(argv: list[str] | None = None) -> int:
             params[key] = getattr(args, key)
     config = SimConfig.from_params(params, str(path))
     started_s = time.monotonic()
-    # The plant's kernels with their progress when they compile; the autopilot's with them.
-    compile_kernels(('plant',), lambda line: print(f'{NODE_NAME}: {line}', file=sys.stderr,
-                                                   flush=True))
     warm_up(config)
     ready_s = time.monotonic() - started_s
     sim = VehicleSim(config, lockstep=args.lockstep)
