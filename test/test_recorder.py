@@ -23,6 +23,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from anfitsmc_ros import bag
 from anfitsmc_ros.core.internals import INTERNALS_SIZE
+from anfitsmc_ros.nodes.recorder import TAKE_BURST
 
 from flight_publisher import PHASES_S, synthetic_internals
 
@@ -326,7 +327,11 @@ def test_sigkill_keeps_every_message_taken_before_the_last_flush(ros_env, tmp_pa
     try:
         # Several flushes that each wrote more, while messages keep coming. The age policy
         # may flush before the first message arrives (0 on disk): that is no flush of data.
-        while len(set(lines) - {0}) < 3:
+        # A recorder behind takes up to TAKE_BURST queued messages of one topic per callback,
+        # every ready topic in turn: on a loaded machine the first flushes may hold a single
+        # topic. Two rounds of bursts on every topic bound when each is on disk.
+        enough = 2 * TAKE_BURST * len(TYPES)
+        while len(set(lines) - {0}) < 3 or not lines or lines[-1] < enough:
             assert recorder.poll() is None and publisher.poll() is None
             time.sleep(0.05)
         recorder.kill()
