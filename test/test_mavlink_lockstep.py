@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import json
 import multiprocessing
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,6 +26,7 @@ from anfitsmc_ros.core.scenario import load_scenario
 from anfitsmc_ros.flight.mavlink_flight import fly_mavlink
 from anfitsmc_ros.mavlink.twin import run_mavlink_twin
 
+REPO = Path(__file__).resolve().parents[1]
 #: The lockstep flight and the twin differ only by float arithmetic order, never by time.
 TOLERANCE_M = 1e-6
 
@@ -57,10 +60,27 @@ def _assert_equals_twin(result, path, profile, mode):
         assert abs(got['rmse_position_m'] - want['rmse_position_m']) < TOLERANCE_M, (got, want)
 
 
-def test_lockstep_mavlink_is_repeatable_and_equals_the_twin(ros_env, tmp_path):
+@pytest.fixture(scope='module')
+def quiet_flight(tmp_path_factory):
+    """Return the helix cut flown once (PX4, attitude): ``(scenario, result, metrics.json)``.
+
+    Flown once for the tests that compare another flight of it with this one.
+    """
+    from conftest import _claim_domain_id
+    tmp_path = tmp_path_factory.mktemp('quiet_flight')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(_claim_domain_id()),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1',
+               PYTHONPATH=os.pathsep.join(filter(None, [str(REPO),
+                                                        os.environ.get('PYTHONPATH')])))
+    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
     path = _helix_cut(tmp_path)
-    first, first_json = _fly(path, tmp_path, 'first', ros_env)
-    second, second_json = _fly(path, tmp_path, 'second', ros_env)
+    result, metrics_json = _fly(path, tmp_path, 'quiet', env)
+    return path, result, metrics_json
+
+
+def test_lockstep_mavlink_is_repeatable_and_equals_the_twin(quiet_flight, ros_env, tmp_path):
+    path, first, first_json = quiet_flight
+    _, second_json = _fly(path, tmp_path, 'second', ros_env)
     assert first_json == second_json
     _assert_equals_twin(first, path, 'px4', 'attitude')
 
@@ -72,9 +92,8 @@ def _burn(seconds: float) -> None:
         pass
 
 
-def test_lockstep_mavlink_under_load_is_the_same_flight(ros_env, tmp_path):
-    path = _helix_cut(tmp_path)
-    quiet, quiet_json = _fly(path, tmp_path, 'quiet', ros_env)
+def test_lockstep_mavlink_under_load_is_the_same_flight(quiet_flight, ros_env, tmp_path):
+    path, _, quiet_json = quiet_flight
     # A CPU-burning process beside the flight, bounded in time (it ends by itself).
     burner = multiprocessing.get_context('spawn').Process(target=_burn, args=(120.0,))
     burner.start()
