@@ -7,8 +7,9 @@ VPY := $(VENV)/bin/python
 # The runtime set (requirements.txt) with the nodes' kernels compiled; the test set on top.
 STAMP := $(VENV)/.installed
 TEST_STAMP := $(VENV)/.installed-test
-# pytest-xdist workers of make test (each test claims its own ROS domain, test/conftest.py;
-# tests sharing a module fixture stay on one worker).
+# pytest-xdist workers of make test (each test claims its own ROS domain, test/conftest.py).
+# --dist loadfile: a test file's tests run on one worker, so a module fixture (a campaign, a
+# flight several tests compare with) is built once, not once per worker.
 TEST_WORKERS ?= 2
 
 .PHONY: venv fly compare test test-realtime bench clean
@@ -38,7 +39,7 @@ compare: $(STAMP)
 # Real-time MAVLink flights depend on the machine's load: out of the default suite.
 # pytest's status 5 (no test collected) would pass for an empty run if unnamed: it fails, said.
 test: $(TEST_STAMP)
-	$(VPY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup -m "not realtime" test; status=$$?; \
+	$(VPY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile -m "not realtime" test; status=$$?; \
 	if [ $$status -eq 5 ]; then echo 'make test: pytest collected no test' >&2; fi; \
 	exit $$status
 

@@ -29,23 +29,6 @@ def pytest_sessionstart(session) -> None:
     compile_ahead(log=lambda line: print(f'test session: {line}', file=sys.stderr, flush=True))
 
 
-def pytest_collection_modifyitems(config, items) -> None:
-    """Under pytest-xdist, keep the tests that share a module's fixture on one worker.
-
-    A module- or session-scoped fixture of a test module (a campaign, a tuning run) is built
-    once per worker that runs its tests; grouped (``--dist loadgroup``), it is built once.
-    """
-    if not config.pluginmanager.hasplugin('xdist'):
-        return
-    for item in items:
-        file_id = item.nodeid.split('::')[0]
-        info = getattr(item, '_fixtureinfo', None)
-        definitions = info.name2fixturedefs.values() if info is not None else ()
-        if any(defs[-1].scope != 'function' and defs[-1].baseid == file_id
-               for defs in definitions if defs):
-            item.add_marker(pytest.mark.xdist_group(file_id))
-
-
 def _claim_domain_id() -> int:
     """Claim a ROS_DOMAIN_ID no other test process on this machine holds (flock per id)."""
     _LOCK_DIR.mkdir(parents=True, exist_ok=True)
