@@ -16,7 +16,7 @@ _held_locks: list = []
 
 
 def pytest_sessionstart(session) -> None:
-    """Compile every kernel (or load them from the cache) before any test runs.
+    """Compile every kernel not in the cache before any test runs (core.warm.compile_ahead).
 
     The child processes the tests start then load the cache instead of each compiling for
     seconds on a fresh clone, inside timeouts meant for the flight. Under pytest-xdist only the
@@ -25,26 +25,8 @@ def pytest_sessionstart(session) -> None:
     """
     if hasattr(session.config, 'workerinput'):
         return
-    from anfitsmc_ros.core.warm import compile_kernels
-    compile_kernels(log=lambda line: print(f'test session: {line}', file=sys.stderr,
-                                           flush=True))
-
-
-def pytest_collection_modifyitems(config, items) -> None:
-    """Under pytest-xdist, keep the tests that share a module's fixture on one worker.
-
-    A module- or session-scoped fixture of a test module (a campaign, a tuning run) is built
-    once per worker that runs its tests; grouped (``--dist loadgroup``), it is built once.
-    """
-    if not config.pluginmanager.hasplugin('xdist'):
-        return
-    for item in items:
-        file_id = item.nodeid.split('::')[0]
-        info = getattr(item, '_fixtureinfo', None)
-        definitions = info.name2fixturedefs.values() if info is not None else ()
-        if any(defs[-1].scope != 'function' and defs[-1].baseid == file_id
-               for defs in definitions if defs):
-            item.add_marker(pytest.mark.xdist_group(file_id))
+    from anfitsmc_ros.core.warm import compile_ahead
+    compile_ahead(log=lambda line: print(f'test session: {line}', file=sys.stderr, flush=True))
 
 
 def _claim_domain_id() -> int:
