@@ -361,7 +361,13 @@ def test_a_bridge_behind_a_lossy_link_hands_back_and_says_why(ros_env, ros_domai
     bridge = start(node_argv('mavlink_bridge', ['mavlink_bridge.yaml'],
                              f'mavlink_bridge:connection:=udpout:127.0.0.1:{relay.port}',
                              'mavlink_bridge:diagnostics_period_s:=0.3',
-                             'mavlink_bridge:offboard_on_start:=true'),
+                             'mavlink_bridge:offboard_on_start:=true',
+                             # Only the lost-message bound may act: on a loaded machine the
+                             # stand-in's late answers or a slow telemetry path would pass the
+                             # real-time bounds first, which other tests pin.
+                             *(f'mavlink_bridge:handback.{name}:={value}' for name, value in (
+                                 ('missed_fraction', 1.0), ('telemetry_lag_s', 3600.0),
+                                 ('telemetry_gap_s', 60.0), ('heartbeat_gap_s', 60.0)))),
                    ros_env, tmp_path / 'bridge.log')
     peer = RosPeer(ros_domain_id)
     reasons: list = []
@@ -383,6 +389,7 @@ def test_a_bridge_behind_a_lossy_link_hands_back_and_says_why(ros_env, ros_domai
             states, (tmp_path / 'bridge.log').read_text())
         assert peer.spin_until(lambda: reasons and reasons[-1].message.startswith(
             'handed_back: cannot keep up'), 5.0)
+        assert 'autopilot messages lost' in reasons[-1].message, reasons[-1].message
         values = {kv.key: kv.value for kv in reasons[-1].values}
         assert int(values['handbacks']) == 1 and int(values['messages_lost']) > 0
         assert peer.spin_until(lambda: sim.mode_name() == 'AUTO.LOITER')
