@@ -312,7 +312,11 @@ def test_internals_follow_the_layout_and_the_attitude_command_matches():
     command = ctrl.update(0.0, state, ref)
     own = {'position_m', 'euler_desired_rad', 'euler_rad', 'virtual_accel_mps2', 'surface',
            'k_hat', 'sigma_hat', 'saturated'}
-    assert set(command.internals) == own
+    # Every law's command carries the shared rotor fault observer's fields, off or on.
+    shared = {'rotor_effectiveness', 'fault_decision', 'fault_motor'}
+    assert set(command.internals) == own | shared
+    assert_allclose(command.internals['rotor_effectiveness'], np.ones(4))
+    assert command.internals['fault_motor'][0] == 0.0
     sizes = dict(INTERNALS_LAYOUT)
     for key, value in command.internals.items():
         assert len(value) == sizes[key]
