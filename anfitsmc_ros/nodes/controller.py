@@ -432,12 +432,16 @@ class ControllerNode(Node):
             level = gate.WARN
             message = (f'commanding; yaw lost: spinning at {self._spin_radps:.1f} rad/s '
                        '(a stuck or failed rotor?)')
+        fault_values = {}
         if self._last_internals is not None:
             decision, motor, estimate = self._fault_now(self._last_internals)
             severity, text = fault.describe(decision, motor, estimate)
             if severity:
                 level = max(level, gate.WARN if severity == 1 else gate.ERROR)
                 message = f'{message}; {text}'
+            fault_values = {'fault_decision': fault.DECISIONS[decision], 'fault_motor': motor,
+                            'rotor_effectiveness': ','.join(f'{v:.3g}' for v in (
+                                self._last_internals[INTERNALS_SLICES['rotor_effectiveness']]))}
         last_ns = self._gate.last_ns
         values = {'controller_type': self._kind,
                   'odom_age_s': self._gate.odometry_age_s(now),
@@ -450,12 +454,7 @@ class ControllerNode(Node):
         values.update(self._estimates_at_bounds())
         values['odometry_delay_s'] = self._controller.odometry_delay_s
         values['yaw_rate_abs_mean_radps'] = self._spin_radps
-        if self._last_internals is not None:
-            decision, motor, estimate = self._fault_now(self._last_internals)
-            values['fault_decision'] = fault.DECISIONS[decision]
-            values['fault_motor'] = motor
-            values['rotor_effectiveness'] = ','.join(
-                f'{v:.3g}' for v in self._last_internals[INTERNALS_SLICES['rotor_effectiveness']])
+        values.update(fault_values)
         if self._controller.odometry_delay_s > 0.0:
             # What the prediction's model misses: a lost motor shows up here first.
             bias = self._controller.prediction_bias
