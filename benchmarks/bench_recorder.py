@@ -4,7 +4,7 @@
 
     python benchmarks/bench_recorder.py [--repeats 3]
 
-The stand-in flight publisher (test/flight_publisher.py: every topic of a flight, 7 messages a
+The stand-in flight publisher (test/flight_publisher.py: every topic of a flight, 8 messages a
 control step) publishes over real DDS to a real ``recorder`` process (config/recorder.yaml) on
 a private ROS_DOMAIN_ID; the recorder is then stopped with SIGINT and its bag compared with
 what was published. Each pace (control steps per second; "burst" = a whole paper-length flight

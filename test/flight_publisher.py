@@ -61,6 +61,26 @@ def synthetic_fields(t_s: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
+def synthetic_motor_faults(t_s: float) -> dict[str, list[float]]:
+    """Return the plant's truth at ``t_s``: motor 3 at 0.6 from 1 s on, as estimated."""
+    return {'stamp_s': [float(t_s)],
+            'motor_effectiveness': [1.0, 1.0, 0.6 if t_s >= 1.0 else 1.0, 1.0],
+            'stuck_speed_radps': [float('nan')] * 4}
+
+
+def motor_faults_msg(t_s: float):
+    """``plant/motor_faults`` at ``t_s``, one labelled dimension per field, as plant_sim sends."""
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    from anfitsmc_ros.bag import MOTOR_FAULTS_LAYOUT
+    fields = synthetic_motor_faults(t_s)
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=name, size=size, stride=size)
+                      for name, size in MOTOR_FAULTS_LAYOUT]
+    msg.data = [v for name, _ in MOTOR_FAULTS_LAYOUT for v in fields[name]]
+    return msg
+
+
 def synthetic_internals(t_s: np.ndarray) -> np.ndarray:
     """Build the (N, INTERNALS_SIZE) stack of internals vectors at ``t_s``, in the wire order."""
     fields = synthetic_fields(t_s)
@@ -176,6 +196,7 @@ def main() -> int:
         disturbance = np.full(6, np.sin(3 * np.pi * times_s[k]) if times_s[k] >= 0.8 else 0.0)
         publish('plant/disturbance', messages.disturbance_to_accel(disturbance, t_ns))
         publish('plant/motor_speeds', messages.array_msg([400.0 + k % 7] * 4, 'motor_speed_radps'))
+        publish('plant/motor_faults', motor_faults_msg(times_s[k]))
         if options.bridge_state and k % 100 == 99:
             publish('bridge/state', String(data=f'offboard {k}'))
         if k % 250 == 0:

@@ -39,6 +39,7 @@ TYPES = {
     'controller/internals': 'std_msgs/msg/Float64MultiArray',
     'plant/disturbance': 'geometry_msgs/msg/AccelStamped',
     'plant/motor_speeds': 'std_msgs/msg/Float64MultiArray',
+    'plant/motor_faults': 'std_msgs/msg/Float64MultiArray',
     '/clock': 'rosgraph_msgs/msg/Clock', '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
     'bridge/state': 'std_msgs/msg/String',
 }

@@ -13,6 +13,8 @@ from anfitsmc_ros.bag.info import (  # noqa: F401 (the package API)
     FLIGHT_INFO_KEY,
     INTERNALS_TOPIC,
     LOST_KEY,
+    MOTOR_FAULTS_LAYOUT,
+    MOTOR_FAULTS_TOPIC,
     BagError,
     TornBagError,
     flight_info,
@@ -21,6 +23,7 @@ from anfitsmc_ros.bag.info import (  # noqa: F401 (the package API)
 )
 from anfitsmc_ros.bag.read import (  # noqa: F401 (the package API)
     Flight,
+    MotorFaultTruth,
     log_to_internals,
     lost_messages,
     read_disturbance,
@@ -30,6 +33,7 @@ from anfitsmc_ros.bag.read import (  # noqa: F401 (the package API)
     read_internals,
     read_messages,
     read_metadata,
+    read_motor_faults,
     topic_counts,
 )
 from anfitsmc_ros.bag.repair import (  # noqa: F401 (the package API)

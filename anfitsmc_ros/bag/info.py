@@ -17,6 +17,15 @@ FLIGHT_INFO_KEY = 'anfitsmc_ros.flight'
 LOST_KEY = 'anfitsmc_ros.lost_messages'
 INTERNALS_TOPIC = 'controller/internals'
 DISTURBANCE_TOPIC = 'plant/disturbance'
+#: The plant's rotor faults as it flies them (plant_sim), one message per control step: a
+#: std_msgs/Float64MultiArray whose ``layout.dim`` labels these fields (label, size) in order.
+#: ``stuck_speed_radps`` is NaN for a motor that is not stuck.
+MOTOR_FAULTS_TOPIC = 'plant/motor_faults'
+MOTOR_FAULTS_LAYOUT: tuple[tuple[str, int], ...] = (
+    ('stamp_s', 1),                  # the plant time of the odometry published with it (s)
+    ('motor_effectiveness', 4),      # share of its healthy thrust and torque, motors 1..4
+    ('stuck_speed_radps', 4),        # the speed a stuck motor is held at (NaN: free)
+)
 
 
 class BagError(ValueError):

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any, Iterable, NamedTuple, Sequence
 
 import numpy as np
 import yaml
@@ -16,6 +16,8 @@ from anfitsmc_ros.bag.info import (
     FLIGHT_INFO_KEY,
     INTERNALS_TOPIC,
     LOST_KEY,
+    MOTOR_FAULTS_LAYOUT,
+    MOTOR_FAULTS_TOPIC,
     BagError,
     _torn,
 )
@@ -195,6 +197,52 @@ def read_disturbance(bag_dir: str | Path) -> tuple[np.ndarray, np.ndarray] | Non
     return t_s, values
 
 
+class MotorFaultTruth(NamedTuple):
+    """The plant's rotor faults over a flight: one row per step of ``plant/motor_faults``."""
+
+    t_s: np.ndarray                     # (N,)
+    effectiveness: np.ndarray           # (N, 4), motors 1..4
+    stuck_speed_radps: np.ndarray       # (N, 4), NaN where the motor is free
+
+    def faulty(self) -> np.ndarray:
+        """(N, 4) booleans: the motor produces less than its healthy share, or is stuck."""
+        return (self.effectiveness < 1.0) | np.isfinite(self.stuck_speed_radps)
+
+
+def read_motor_faults(bag_dir: str | Path) -> MotorFaultTruth | None:
+    """Read ``plant/motor_faults``, the plant's rotor faults; None when the bag has none.
+
+    A bag of an older plant_sim has none, nor one of a flight through MAVLink (its vehicle
+    publishes no ROS topic). The fields are found by their ``layout.dim`` labels, so the
+    message's order may change; a field missing from it is an error naming it.
+    """
+    if _match(topic_counts(bag_dir), MOTOR_FAULTS_TOPIC) is None:
+        return None
+    messages = read_messages(bag_dir, MOTOR_FAULTS_TOPIC)
+    if not messages:
+        return None
+    rows, cached_layout, parts = [], None, None
+    for _, msg in messages:
+        layout = tuple((d.label, int(d.size)) for d in msg.layout.dim)
+        if layout != cached_layout:
+            parts = field_slices(layout)
+            for name, size in MOTOR_FAULTS_LAYOUT:
+                part = parts.get(name)
+                if part is None or part.stop - part.start != size:
+                    raise BagError(f'{bag_dir}: {MOTOR_FAULTS_TOPIC} field {name!r} (size '
+                                   f'{size}) is missing from the recorded layout {list(layout)}')
+            cached_layout = layout
+        data = np.asarray(msg.data, dtype=float)
+        if data.size != sum(size for _, size in layout):
+            raise BagError(f'{bag_dir}: a {MOTOR_FAULTS_TOPIC} message has {data.size} values, '
+                           f'its layout.dim says {sum(size for _, size in layout)}')
+        rows.append(np.concatenate([data[parts[name]] for name, _ in MOTOR_FAULTS_LAYOUT]))
+    stack = np.vstack(rows)
+    fields = {name: stack[:, part] for name, part in field_slices(MOTOR_FAULTS_LAYOUT).items()}
+    return MotorFaultTruth(fields['stamp_s'][:, 0], fields['motor_effectiveness'],
+                           fields['stuck_speed_radps'])
+
+
 @dataclass
 class Flight:
     """One recorded flight as the report uses it."""
@@ -205,6 +253,7 @@ class Flight:
     counts: dict[str, int] = field(default_factory=dict)
     disturbance: tuple[np.ndarray, np.ndarray] | None = None
     lost: dict[str, int] | None = None          # see lost_messages
+    motor_faults: MotorFaultTruth | None = None  # the plant's truth, see read_motor_faults
 
     @property
     def name(self) -> str:
@@ -217,7 +266,8 @@ def read_flight(bag_dir: str | Path) -> Flight:
     bag_dir = _check_bag_dir(bag_dir)
     return Flight(bag_dir=bag_dir, info=read_flight_info(bag_dir),
                   internals=read_internals(bag_dir), counts=topic_counts(bag_dir),
-                  disturbance=read_disturbance(bag_dir), lost=lost_messages(bag_dir))
+                  disturbance=read_disturbance(bag_dir), lost=lost_messages(bag_dir),
+                  motor_faults=read_motor_faults(bag_dir))
 
 
 # --- writing without ROS ------------------------------------------------------------------

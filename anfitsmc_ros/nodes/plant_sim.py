@@ -7,11 +7,12 @@ command, in lockstep or in real time; its rules, events and exit codes: docs/NOD
 """
 from __future__ import annotations
 
+import bisect
 import math
 import signal
 import sys
 import time
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -24,12 +25,14 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64MultiArray
 
+from anfitsmc_ros.bag import MOTOR_FAULTS_LAYOUT, MOTOR_FAULTS_TOPIC
 from anfitsmc_ros.core import events
 from anfitsmc_ros.core.events import emit_event
 from anfitsmc_ros.core.frames import world_to_body
 from anfitsmc_ros.core.metrics import state_diverged
 from anfitsmc_ros.core.plant import make_plant
 from anfitsmc_ros.core.scenario import load_scenario, scenario_path
+from anfitsmc_ros.core.schedules import MotorFault, motor_effectiveness_at, stuck_speeds_at
 from anfitsmc_ros.core.sensing import OdometryModel
 from anfitsmc_ros.core.warm import compile_kernels
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
@@ -54,6 +57,29 @@ def latency_stats(latencies_s: list[float]) -> dict:
     ms = np.asarray(latencies_s) * 1e3
     return {'latency_p50_ms': float(np.percentile(ms, 50)),
             'latency_p99_ms': float(np.percentile(ms, 99)), 'latency_max_ms': float(ms.max())}
+
+
+class MotorFaultTruth:
+    """The plant's rotor faults as a step function of time, for ``plant/motor_faults``.
+
+    Evaluated once per switch with the plant's own schedule functions (so the values are those
+    the plant integrates, ``core.schedules``), then looked up per step: no compiled call, and
+    no allocation of the fault records, on the lockstep's path.
+    """
+
+    def __init__(self, faults: Sequence[MotorFault]) -> None:
+        self._switches_s = sorted({t for f in faults for t in (f.start_s, f.end_s)
+                                   if math.isfinite(t)})
+        # Before the first switch every motor is healthy; from each switch on (a fault acts
+        # on [start, end)) its value there holds until the next.
+        self._rows = [np.array([1.0] * 4 + [math.nan] * 4)] + [
+            np.array(motor_effectiveness_at(faults, t)
+                     + [math.nan if v is None else v for v in stuck_speeds_at(faults, t)])
+            for t in self._switches_s]
+
+    def at(self, t_s: float) -> np.ndarray:
+        """Effectiveness (4) then stuck speed (4, NaN: free) of motors 1..4 at ``t_s``."""
+        return self._rows[bisect.bisect_right(self._switches_s, t_s)]
 
 
 class PlantSimNode(Node):
@@ -105,6 +131,8 @@ class PlantSimNode(Node):
                                                       PLANT_DATA_QOS, event_callbacks=events())
         self._motors_pub = self.create_publisher(Float64MultiArray, 'plant/motor_speeds',
                                                  PLANT_DATA_QOS, event_callbacks=events())
+        self._faults_pub = self.create_publisher(Float64MultiArray, MOTOR_FAULTS_TOPIC,
+                                                 PLANT_DATA_QOS, event_callbacks=events())
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
                                                       DIAGNOSTICS_QOS)
         self.command_subscription = self.create_subscription(
@@ -114,6 +142,11 @@ class PlantSimNode(Node):
         # The linear part acts in the world frame (docs/NODES.md#topics).
         self._disturbance_cdr = cdr.VectorPairEncoder(messages.WORLD_FRAME)
         self._motors_cdr = cdr.Float64ArrayEncoder([('motor_speeds_radps', 4, 4)])
+        # The truth the fault observer's estimate is drawn against (docs/FAULTS.md).
+        self._faults_cdr = cdr.Float64ArrayEncoder(
+            [(name, size, size) for name, size in MOTOR_FAULTS_LAYOUT])
+        self._fault_truth = MotorFaultTruth(self.scenario.motor_faults)
+        self._faults_row = np.zeros(sum(size for _, size in MOTOR_FAULTS_LAYOUT))
 
         hover_n = self._vehicle.mass_kg * self._vehicle.gravity_mps2
         #: Held when no command has come yet: hover thrust, no torque.
@@ -203,6 +236,10 @@ class PlantSimNode(Node):
         self._disturbance_pub.publish(self._disturbance_cdr.encode(self.plant.disturbance(),
                                                                    t_ns))
         self._motors_pub.publish(self._motors_cdr.encode(self.plant.motor_speeds_radps()))
+        t_s = ns_to_s(t_ns)
+        self._faults_row[0] = t_s
+        self._faults_row[1:] = self._fault_truth.at(t_s)
+        self._faults_pub.publish(self._faults_cdr.encode(self._faults_row))
 
     def summary(self) -> dict:
         """Counters and (real time) latency figures of the flight so far."""
@@ -253,7 +290,8 @@ class PlantSimNode(Node):
     def wait_for_delivery(self, timeout_s: float) -> bool:
         """Until every subscriber acknowledged everything published (reliable QoS)."""
         done = wait_for_acks((self._clock_pub, self._odom_pub, self._disturbance_pub,
-                              self._motors_pub, self._diagnostics_pub), timeout_s)
+                              self._motors_pub, self._faults_pub, self._diagnostics_pub),
+                             timeout_s)
         if not done:
             self.get_logger().warn(f'not every message was acknowledged within {timeout_s:g} s')
         return done

@@ -28,7 +28,7 @@ REFERENCE_QOS = _reliable(1, DurabilityPolicy.TRANSIENT_LOCAL)
 COMMAND_QOS = _reliable(PER_STEP_DEPTH)
 #: ``controller/internals``: at the control rate, what every metric is computed from.
 INTERNALS_QOS = _reliable(PER_STEP_DEPTH)
-#: ``plant/disturbance`` and ``plant/motor_speeds``.
+#: ``plant/disturbance``, ``plant/motor_speeds`` and ``plant/motor_faults``.
 PLANT_DATA_QOS = _reliable(PER_STEP_DEPTH)
 #: ``/clock``: reliable, one per step as well.
 CLOCK_QOS = _reliable(PER_STEP_DEPTH)
@@ -45,6 +45,7 @@ TOPIC_QOS: dict[str, QoSProfile] = {
     'controller/internals': INTERNALS_QOS,
     'plant/disturbance': PLANT_DATA_QOS,
     'plant/motor_speeds': PLANT_DATA_QOS,
+    'plant/motor_faults': PLANT_DATA_QOS,
     '/clock': CLOCK_QOS,
     '/diagnostics': DIAGNOSTICS_QOS,
 }
@@ -58,6 +59,7 @@ TOPIC_TYPES: dict[str, str] = {
     'controller/internals': 'std_msgs/msg/Float64MultiArray',
     'plant/disturbance': 'geometry_msgs/msg/AccelStamped',
     'plant/motor_speeds': 'std_msgs/msg/Float64MultiArray',
+    'plant/motor_faults': 'std_msgs/msg/Float64MultiArray',
     '/clock': 'rosgraph_msgs/msg/Clock',
     '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
 }
