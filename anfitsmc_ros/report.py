@@ -23,6 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from anfitsmc_ros.bag import BagError, Flight, read_flight  # noqa: E402
+from anfitsmc_ros.core.controllers import fault  # noqa: E402
 from anfitsmc_ros.core.entry import command  # noqa: E402
 from anfitsmc_ros.core.metrics import FlightLog, compute_metrics, json_safe  # noqa: E402
 from anfitsmc_ros.core.types import AXES  # noqa: E402
@@ -31,6 +32,11 @@ FIGURE_DPI = 110
 INPUT_LABELS = ('U1 thrust (N)', 'U2 roll torque (N m)', 'U3 pitch torque (N m)',
                 'U4 yaw torque (N m)')
 ANGLE_LABELS = ('roll', 'pitch', 'yaw')
+#: Shading of the fault observer's decisions in the rotor-fault figure.
+DECISION_COLOURS = {fault.DEGRADED: 'tab:orange', fault.LOST: 'tab:red',
+                    fault.STUCK: 'tab:purple'}
+#: The rotor-fault figure's effectiveness axis stops here: a rotor stuck high reads far above 1.
+EFFECTIVENESS_AXIS_MAX = 2.0
 #: Columns of the comparison table: (metrics key, header, format).
 TABLE_COLUMNS = (
     ('rmse_position_m', 'pos. RMSE (m)', '{:.4f}'),
@@ -59,6 +65,87 @@ def _fmt(value, pattern: str) -> str:
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return 'n/a'
     return pattern.format(value)
+
+
+def fault_summary(flight: Flight, log: FlightLog) -> dict | None:
+    """Summarise a flight's rotor fault and what the fault observer made of it (or None).
+
+    None when the plant's truth (``plant/motor_faults``) shows no faulty motor and the
+    observer's estimate and decision never left nominal (the observer off, or nothing to see).
+    Otherwise ``{'onset_s', 'faulty_motor', 'truth', 'declared_at_s', 'declared',
+    'declared_motor', 'isolation_s', 'right_motor', 'final_s', 'final_decision',
+    'final_motor', 'final_estimate', 'final_truth'}``: the onset is the first step at which a
+    motor is faulty in the truth (None without a truth or a fault), the declaration the
+    observer's first decision other than nominal (as the campaign table's
+    ``fault_declared_at_s``), ``isolation_s`` the time from the onset to it and
+    ``right_motor`` whether it names the faulty motor (None where a term is missing).
+    """
+    truth = flight.motor_faults
+    faulty = truth.faulty() if truth is not None else np.zeros((0, 4), bool)
+    decision = log.fault_decision[:, 0].astype(int) if len(log) else np.zeros(0, int)
+    declared = np.flatnonzero(decision != fault.NOMINAL)
+    estimated = bool(len(log)) and bool(np.any(log.rotor_effectiveness != 1.0))
+    if not (faulty.any() or declared.size or estimated):
+        return None
+    out: dict = dict.fromkeys(('onset_s', 'faulty_motor', 'truth', 'declared_at_s', 'declared',
+                               'declared_motor', 'isolation_s', 'right_motor', 'final_s',
+                               'final_decision', 'final_motor', 'final_estimate',
+                               'final_truth'))
+    if faulty.any():
+        row = int(np.flatnonzero(faulty.any(axis=1))[0])
+        motor = int(np.flatnonzero(faulty[row])[0])
+        out['onset_s'] = float(truth.t_s[row])
+        out['faulty_motor'] = motor + 1
+        stuck = truth.stuck_speed_radps[row, motor]
+        out['truth'] = (f'stuck at {stuck:g} rad/s' if np.isfinite(stuck)
+                        else f'effectiveness {truth.effectiveness[row, motor]:g}')
+    if declared.size:
+        first = int(declared[0])
+        out['declared_at_s'] = float(log.stamp_s[first])
+        out['declared'] = fault.DECISIONS[decision[first]]
+        out['declared_motor'] = int(log.fault_motor[first, 0])
+        if out['onset_s'] is not None:
+            out['isolation_s'] = out['declared_at_s'] - out['onset_s']
+            out['right_motor'] = out['declared_motor'] == out['faulty_motor']
+    if len(log):
+        out['final_s'] = float(log.stamp_s[-1])
+        out['final_decision'] = fault.DECISIONS[decision[-1]]
+        out['final_motor'] = int(log.fault_motor[-1, 0])
+        out['final_estimate'] = [float(v) for v in log.rotor_effectiveness[-1]]
+        if truth is not None and truth.t_s.size:
+            # The truth's last row at or before the last step (the first if none is).
+            at = max(int(np.searchsorted(truth.t_s, log.stamp_s[-1], side='right')) - 1, 0)
+            out['final_truth'] = [float(v) for v in truth.effectiveness[at]]
+    return out
+
+
+def fault_markdown(summary: dict) -> str:
+    """Write the report's rotor-fault lines (:func:`fault_summary`)."""
+    lines = ['## Rotor faults', '']
+    if summary['onset_s'] is not None:
+        lines.append(f"Plant: motor {summary['faulty_motor']} at {summary['truth']} from "
+                     f"{summary['onset_s']:g} s (the onset).")
+    else:
+        lines.append('Plant: no rotor fault recorded (no `plant/motor_faults` in the bag, or '
+                     'every motor healthy).')
+    if summary['declared_at_s'] is None:
+        lines.append('Observer: no decision other than nominal.')
+    else:
+        text = (f"Observer: first decision **{summary['declared']}, motor "
+                f"{summary['declared_motor']}** at {summary['declared_at_s']:.3f} s")
+        if summary['isolation_s'] is not None:
+            which = 'the faulty motor' if summary['right_motor'] else 'NOT the faulty motor'
+            text += f"; isolation time {summary['isolation_s']:.3f} s, {which}"
+        lines.append(text + '.')
+    if summary['final_s'] is not None:
+        estimate = ' / '.join(f'{v:.3f}' for v in summary['final_estimate'])
+        text = (f"At the end ({summary['final_s']:.3f} s): {summary['final_decision']}"
+                + (f", motor {summary['final_motor']}" if summary['final_motor'] else '')
+                + f'; estimated effectiveness of motors 1-4 {estimate}')
+        if summary['final_truth'] is not None:
+            text += ' (plant: ' + ' / '.join(f'{v:g}' for v in summary['final_truth']) + ')'
+        lines.append(text + '.')
+    return '\n'.join(lines) + '\n'
 
 
 # --- figures --------------------------------------------------------------------------------
@@ -173,6 +260,61 @@ def flight_figures(flight: Flight, log: FlightLog, out_dir: Path) -> list[Path]:
     return figures
 
 
+def fault_figure(flight: Flight, log: FlightLog, summary: dict, out_dir: Path) -> Path:
+    """Per rotor: the observer's estimated effectiveness against the plant's, the decisions."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+    t = log.stamp_s
+    truth = flight.motor_faults
+    decision = log.fault_decision[:, 0].astype(int)
+    motor = log.fault_motor[:, 0].astype(int)
+    fig, axes = _time_figure(4, f"{flight.name}: rotor effectiveness, the fault observer's "
+                                'estimate against the plant')
+    shown = set()
+    top = max(1.15, min(EFFECTIVENESS_AXIS_MAX, float(np.nanmax(log.rotor_effectiveness,
+                                                                initial=1.0)) + 0.1))
+    for i in range(4):
+        ax = axes[i, 0]
+        for code, colour in DECISION_COLOURS.items():
+            on = (decision == code) & (motor == i + 1)
+            if on.any():
+                ax.fill_between(t, 0.0, 1.0, where=on, step='post', color=colour, alpha=0.2,
+                                transform=ax.get_xaxis_transform(), linewidth=0)
+                shown.add(code)
+        if truth is not None:
+            ax.step(truth.t_s, truth.effectiveness[:, i], where='post', color='k',
+                    linestyle='--', linewidth=1.1)
+            stuck = np.isfinite(truth.stuck_speed_radps[:, i])
+            if stuck.any():
+                first = int(np.flatnonzero(stuck)[0])
+                ax.annotate(f'stuck at {truth.stuck_speed_radps[first, i]:g} rad/s',
+                            xy=(float(truth.t_s[first]), 0.05),
+                            xycoords=('data', 'axes fraction'), fontsize=7)
+        ax.plot(t, np.minimum(log.rotor_effectiveness[:, i], EFFECTIVENESS_AXIS_MAX),
+                color='tab:blue', linewidth=0.9)
+        ax.set_ylim(-0.05, top)
+        ax.set_ylabel(f'motor {i + 1}')
+    if summary['declared_at_s'] is not None and 1 <= summary['declared_motor'] <= 4:
+        ax = axes[summary['declared_motor'] - 1, 0]
+        ax.axvline(summary['declared_at_s'], color='k', linewidth=0.8)
+        ax.annotate(f"{summary['declared']} at {summary['declared_at_s']:.3f} s",
+                    xy=(summary['declared_at_s'], 0.5), xycoords=('data', 'axes fraction'),
+                    xytext=(3, 0), textcoords='offset points', fontsize=8)
+    _mark(axes, flight.info)
+    if summary['onset_s'] is not None and not any(
+            float(e['t_s']) == summary['onset_s'] for e in flight.info.get('events') or []):
+        for ax in axes[:, 0]:
+            ax.axvline(summary['onset_s'], color='tab:red', linestyle='--', linewidth=0.9)
+    handles = [Line2D([], [], color='tab:blue', label='estimate (observer)')]
+    if truth is not None:
+        handles.append(Line2D([], [], color='k', linestyle='--', label='truth (plant)'))
+    handles.append(Line2D([], [], color='tab:red', linestyle='--', label='onset'))
+    handles += [Patch(color=DECISION_COLOURS[code], alpha=0.3, label=fault.DECISIONS[code])
+                for code in sorted(shown)]
+    axes[0, 0].legend(handles=handles, fontsize=7, ncol=len(handles), loc='lower left')
+    return _save(fig, out_dir / 'rotor_faults.png')
+
+
 def comparison_figures(runs: list[tuple[Flight, FlightLog]], out_dir: Path) -> list[Path]:
     """One figure per quantity with every flight in it; returns the paths."""
     info = runs[0][0].info
@@ -275,10 +417,15 @@ def _report_one(flight: Flight, log: FlightLog, out_dir: Path) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     metrics = json_safe(compute_metrics(log, flight_phases(flight, log)))
     figures = flight_figures(flight, log, out_dir)
+    faults = fault_summary(flight, log)
+    if faults is not None and len(log):
+        figures.append(fault_figure(flight, log, faults, out_dir))
     entry = {'bag': str(flight.bag_dir), 'name': flight.name, 'info': flight.info,
              'samples': len(log), 'topic_counts': flight.counts, 'lost_messages': flight.lost,
-             'metrics': metrics, 'figures': [str(p) for p in figures]}
+             'metrics': metrics, 'faults': faults, 'figures': [str(p) for p in figures]}
     markdown = metrics_markdown(flight.name, metrics, flight.info)
+    if faults is not None:
+        markdown += '\n' + fault_markdown(faults)
     if flight.lost:
         markdown += (f'\n**Incomplete recording**: DDS reported messages lost before they '
                      f'reached the recorder: {flight.lost}.\n')
@@ -304,8 +451,10 @@ def write_report(bag_dirs: Sequence[str | Path], out_dir: str | Path) -> dict:
     -------
     dict
         ``{'flights': [{'bag', 'name', 'info', 'samples', 'topic_counts', 'lost_messages'
-        (bag.lost_messages), 'metrics' (the compute_metrics list, NaN as None), 'figures',
-        'tables'}], 'comparison': None or {'figures', 'tables'}}``.
+        (bag.lost_messages), 'metrics' (the compute_metrics list, NaN as None), 'faults'
+        (:func:`fault_summary`: None without a rotor fault or a fault decision; else also
+        ``rotor_faults.png`` among the figures), 'figures', 'tables'}], 'comparison': None or
+        {'figures', 'tables'}}``.
 
     Raises
     ------

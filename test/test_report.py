@@ -98,13 +98,23 @@ def test_report_of_a_recorded_flight_matches_an_independent_computation(ros_env,
     assert on_disk['lost_messages'] == {}
 
     names = sorted(Path(p).name for p in entry['figures'])
-    assert names == sorted(FLIGHT_FIGURES + ('disturbance.png',))
+    # The publisher's plant has motor 3 at 0.6 from 1 s, which its observer declares then.
+    assert names == sorted(FLIGHT_FIGURES + ('disturbance.png', 'rotor_faults.png'))
     for path in entry['figures']:
         check_png(Path(path))
+    assert on_disk['faults'] == {
+        'onset_s': 1.0, 'faulty_motor': 3, 'truth': 'effectiveness 0.6',
+        'declared_at_s': 1.0, 'declared': 'degraded', 'declared_motor': 3, 'isolation_s': 0.0,
+        'right_motor': True, 'final_s': times[-1], 'final_decision': 'degraded',
+        'final_motor': 3, 'final_estimate': [1.0, 1.0, 0.6, 1.0],
+        'final_truth': [1.0, 1.0, 0.6, 1.0]}
     markdown = (tmp_path / 'report' / 'metrics.md').read_text()
     assert '| pos. RMSE (m) | ' + ' | '.join(f"{m['rmse_position_m']:.4f}" for m in want) \
         in markdown
     assert 'disturbance at 0.8 s' in markdown
+    assert 'Plant: motor 3 at effectiveness 0.6 from 1 s (the onset).' in markdown
+    assert ('first decision **degraded, motor 3** at 1.000 s; isolation time 0.000 s, the '
+            'faulty motor') in markdown
 
 
 def test_bag_of_a_batch_flight_reports_the_batch_simulator_metrics(tmp_path):
@@ -236,5 +246,10 @@ def test_report_of_a_lockstep_flight_through_ros_has_the_batch_simulator_metrics
         for key in ('effort', 'chattering_per_s', 'k_hat_final', 'sigma_hat_final'):
             assert_allclose(got[key], want[key], rtol=1e-6, atol=1e-8, err_msg=key)
         assert got['saturation_share'] == want['saturation_share']
+    # No rotor fault and the observer off: no rotor-fault figure, no fault lines.
+    assert written['faults'] is None
+    assert sorted(Path(p).name for p in written['figures']) == \
+        sorted(FLIGHT_FIGURES + ('disturbance.png',))
+    assert 'Rotor faults' not in (out / 'report' / 'metrics.md').read_text()
     for path in written['figures']:
         check_png(Path(path))
