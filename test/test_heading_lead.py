@@ -101,7 +101,10 @@ def test_no_shipped_law_diverges_on_a_family_scenario(name):
     lost = [law for law in CONTROLLER_TYPES if run_closed_loop(scenario, law)[1]]
     # The geometric law's one rotation error loses the spinning vehicle of a stuck motor
     # (docs/RESULTS.md, the stuck-motor campaigns: it keeps 0 of 200); the others keep it.
-    assert lost == (['se3'] if name == 'stuck_motor' else [])
+    # A rotor lost completely is not yet flyable (docs/FAULTS.md, "What is left"): ANFITSMC
+    # and SE(3) lose the vehicle within 0.2 s; the three others fly on, far off the helix.
+    expected = {'stuck_motor': ['se3'], 'motor_loss_complete': ['anfitsmc', 'se3']}
+    assert lost == expected.get(name, [])
 
 
 @pytest.mark.parametrize('value', [-0.01, 0.11, math.nan])

@@ -19,7 +19,7 @@ from numpy.testing import assert_allclose
 from anfitsmc_ros.bag import read_flight_log, topic_counts
 from anfitsmc_ros.core.batch import run_closed_loop
 from anfitsmc_ros.core.controllers import load_gains
-from anfitsmc_ros.core.metrics import compute_metrics
+from anfitsmc_ros.core.metrics import compute_metrics, json_safe
 from anfitsmc_ros.core.scenario import load_scenario
 from node_harness import CONFIG, REPO
 
@@ -50,6 +50,39 @@ def short_sensed_scenario(path):
     data['sensing'] = {'delay_s': 0.008, 'seed': 3}
     path.write_text(yaml.safe_dump(data))
     return path
+
+
+#: The topics a simulated flight publishes once per control step.
+PER_STEP_TOPICS = ('odom', 'cmd_wrench', 'cmd_attitude', 'controller/internals',
+                   'plant/disturbance', 'plant/motor_speeds', 'plant/motor_faults', 'clock')
+
+
+def assert_flight_is_the_batch_flight(flight_dir, controller: str, batch_log, batch_diverged,
+                                      phases) -> None:
+    """Check that a fly flight (``flight_dir``: bag, metrics.json) is the batch flight.
+
+    Every per-step topic has one message per step the batch logged (the recorder missed
+    nothing and both ended at the same step), the logs are equal bit for bit and the per-phase
+    metrics fly wrote are the batch simulator's.
+    """
+    ros_log = read_flight_log(flight_dir / 'bag')
+    counts = topic_counts(flight_dir / 'bag')
+    for topic in PER_STEP_TOPICS:
+        assert counts['/' + topic] == len(batch_log), (topic, counts)
+    assert len(ros_log) == len(batch_log)
+    assert_allclose(ros_log.stamp_s, batch_log.stamp_s, rtol=0, atol=0)
+    assert_allclose(ros_log.position_desired_m, batch_log.position_desired_m, rtol=0, atol=0)
+    # Bit for bit: the batch loop also sees the velocity as odometry carries it (body frame),
+    # doubles cross DDS unchanged, and both sides use the same conversions and the same knots.
+    for name in ('position_m', 'euler_rad', 'inputs', 'k_hat', 'sigma_hat', 'surface',
+                 'rotor_effectiveness', 'fault_decision', 'fault_motor'):
+        assert_allclose(getattr(ros_log, name), getattr(batch_log, name), rtol=0, atol=0,
+                        err_msg=name)
+    written = json.loads((flight_dir / 'metrics.json').read_text())
+    assert list(written) == [controller]
+    assert written[controller]['diverged'] is batch_diverged
+    expected = json_safe(compute_metrics(batch_log, phases))
+    assert written[controller]['phases'] == expected
 
 
 @pytest.mark.parametrize('make_scenario, told_delay_s',
@@ -89,28 +122,10 @@ def test_lockstep_flight_through_ros_equals_the_batch_simulator(ros_env, ros_dom
         # The odometry model acted: the controller saw other states than the perfect ones.
         perfect_log, _ = run_closed_loop(dataclasses.replace(scenario, sensing=None), 'anfitsmc')
         assert not (perfect_log.position_m == batch_log.position_m).all()
-    ros_log = read_flight_log(out / 'anfitsmc' / 'bag')
-    # The recorder missed nothing: every per-step topic has one message per step.
-    counts = topic_counts(out / 'anfitsmc' / 'bag')
-    for topic in ('odom', 'cmd_wrench', 'cmd_attitude', 'controller/internals',
-                  'plant/disturbance', 'plant/motor_speeds', 'clock'):
-        assert counts['/' + topic] == 1001, counts
-    assert len(ros_log) == len(batch_log) == 1001
-    assert_allclose(ros_log.stamp_s, batch_log.stamp_s, rtol=0, atol=0)
-    assert_allclose(ros_log.position_desired_m, batch_log.position_desired_m, rtol=0, atol=0)
-    # Bit for bit: the batch loop also sees the velocity as odometry carries it (body frame),
-    # doubles cross DDS unchanged, and both sides use the same conversions and the same knots.
-    for name in ('position_m', 'euler_rad', 'inputs', 'k_hat', 'sigma_hat', 'surface'):
-        assert_allclose(getattr(ros_log, name), getattr(batch_log, name), rtol=0, atol=0,
-                        err_msg=name)
-
-    written = json.loads((out / 'anfitsmc' / 'metrics.json').read_text())
-    assert list(written) == ['anfitsmc'] and written['anfitsmc']['diverged'] is False
+    assert len(batch_log) == 1001
+    assert_flight_is_the_batch_flight(out / 'anfitsmc', 'anfitsmc', batch_log, diverged,
+                                      scenario.phases)
     expected = compute_metrics(batch_log, scenario.phases)
-    assert len(written['anfitsmc']['phases']) == len(expected) == 3
-    for got, want in zip(written['anfitsmc']['phases'], expected):
-        assert (got['start_s'], got['end_s']) == (want['start_s'], want['end_s'])
-        assert got['rmse_position_m'] == want['rmse_position_m']
-        assert got['k_hat_final'] == list(want['k_hat_final'])
+    assert len(expected) == 3
     # fly printed the same per-phase table the batch simulator prints.
     assert f'{expected[0]["rmse_position_m"]:10.4f}'.strip() in run.stdout
