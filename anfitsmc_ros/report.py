@@ -282,8 +282,9 @@ def fault_figure(flight: Flight, log: FlightLog, summary: dict, out_dir: Path) -
                                 transform=ax.get_xaxis_transform(), linewidth=0)
                 shown.add(code)
         if truth is not None:
+            # Over the estimate: once it has converged the two coincide.
             ax.step(truth.t_s, truth.effectiveness[:, i], where='post', color='k',
-                    linestyle='--', linewidth=1.1)
+                    linestyle='--', linewidth=1.1, zorder=3)
             stuck = np.isfinite(truth.stuck_speed_radps[:, i])
             if stuck.any():
                 first = int(np.flatnonzero(stuck)[0])
