@@ -100,6 +100,26 @@ def test_missing_field_and_ambiguous_topic_are_named(tmp_path):
         bag.read_internals(tmp_path / 'nowhere')
 
 
+def test_motor_faults_are_read_by_their_labels_and_absent_ones_are_none(tmp_path):
+    # Written in another order than plant_sim's: the labels, not the order, place the fields.
+    layout = [('stuck_speed_radps', 4), ('stamp_s', 1), ('motor_effectiveness', 4)]
+    rows = [[np.nan, np.nan, 350.0, np.nan, 0.0, 1.0, 0.5, 1.0, 1.0],
+            [np.nan, np.nan, np.nan, np.nan, 0.004, 1.0, 1.0, 1.0, 0.25]]
+    write_arrays(tmp_path / 'faults', {'/uav1/plant/motor_faults': [(layout, r) for r in rows]})
+    truth = bag.read_motor_faults(tmp_path / 'faults')
+    assert_allclose(truth.t_s, [0.0, 0.004], rtol=0, atol=0)
+    assert_allclose(truth.effectiveness, [[1.0, 0.5, 1.0, 1.0], [1.0, 1.0, 1.0, 0.25]])
+    assert truth.stuck_speed_radps[0, 2] == 350.0
+    assert np.isnan(truth.stuck_speed_radps[1]).all()
+    assert truth.faulty().tolist() == [[False, True, True, False], [False, False, False, True]]
+
+    write_arrays(tmp_path / 'short', {'/plant/motor_faults': [(layout[1:], rows[0][4:])]})
+    with pytest.raises(bag.BagError, match="'stuck_speed_radps' .* is missing"):
+        bag.read_motor_faults(tmp_path / 'short')
+    write_arrays(tmp_path / 'none', {'/controller/internals': []})
+    assert bag.read_motor_faults(tmp_path / 'none') is None
+
+
 def test_reindex_recovers_the_whole_chunks_of_a_torn_file(tmp_path):
     times = np.arange(6000) * 0.004
     info = {'scenario': 'synthetic', 'controller': 'tsmc', 'phases_s': [[0.0, 24.0]]}
