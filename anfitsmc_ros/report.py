@@ -265,7 +265,7 @@ def fault_figure(flight: Flight, log: FlightLog, summary: dict, out_dir: Path) -
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
     t = log.stamp_s
-    truth = flight.motor_faults
+    truth = None if flight.motor_faults is None else flight.motor_faults.held_at(t)
     decision = log.fault_decision[:, 0].astype(int)
     motor = log.fault_motor[:, 0].astype(int)
     fig, axes = _time_figure(4, f"{flight.name}: rotor effectiveness, the fault observer's "

@@ -196,7 +196,9 @@ def main() -> int:
         disturbance = np.full(6, np.sin(3 * np.pi * times_s[k]) if times_s[k] >= 0.8 else 0.0)
         publish('plant/disturbance', messages.disturbance_to_accel(disturbance, t_ns))
         publish('plant/motor_speeds', messages.array_msg([400.0 + k % 7] * 4, 'motor_speed_radps'))
-        publish('plant/motor_faults', motor_faults_msg(times_s[k]))
+        if k == 0 or (synthetic_motor_faults(times_s[k])['motor_effectiveness']
+                      != synthetic_motor_faults(times_s[k - 1])['motor_effectiveness']):
+            publish('plant/motor_faults', motor_faults_msg(times_s[k]))   # on change, as plant_sim
         if options.bridge_state and k % 100 == 99:
             publish('bridge/state', String(data=f'offboard {k}'))
         if k % 250 == 0:

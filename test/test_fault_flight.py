@@ -64,11 +64,13 @@ def test_a_partial_loss_through_ros_reports_the_estimate_against_the_plant(
     run = fly(ros_env, ros_domain_id, scenario_file, out)
     assert run.returncode == 0, run.stdout + run.stderr
 
-    # The bag: the plant's truth at every step, motor 1 at 0.7 from the onset on.
+    # The bag: the plant's truth at its first step and at the onset's, motor 1 at 0.7 from the
+    # onset on; held, it gives every step's.
     bag_dir = out / 'anfitsmc' / 'bag'
-    truth = read_motor_faults(bag_dir)
+    changes = read_motor_faults(bag_dir)
     log = read_flight_log(bag_dir)
-    assert np.array_equal(truth.t_s, log.stamp_s)
+    assert changes.t_s.tolist() == [0.0, 5.0]
+    truth = changes.held_at(log.stamp_s)
     before = truth.t_s < 5.0
     assert np.all(truth.effectiveness[before] == 1.0)
     assert np.all(truth.effectiveness[~before] == [0.7, 1.0, 1.0, 1.0])
@@ -133,7 +135,7 @@ def test_a_complete_loss_through_ros_is_the_batch_flight_and_declared_lost_in_th
     assert lost.size and 5.0 <= log.stamp_s[lost[0]] <= 5.0 + ISOLATION_S
     assert np.all(motor[decision != fault.NOMINAL] == 1)
     truth = read_motor_faults(out / 'anfitsmc' / 'bag')
-    assert np.all(truth.effectiveness[truth.t_s >= 5.0, 0] == 0.0)
+    assert truth.t_s.tolist() == [0.0, 5.0] and truth.effectiveness[1].tolist() == [0, 1, 1, 1]
     assert log.rotor_effectiveness[-1, 0] < 0.05
     # The controller said so in its log, once, as an error naming the motor.
     controller_log = (out / 'anfitsmc' / 'logs' / 'controller.log').read_text()

@@ -54,7 +54,7 @@ def short_sensed_scenario(path):
 
 #: The topics a simulated flight publishes once per control step.
 PER_STEP_TOPICS = ('odom', 'cmd_wrench', 'cmd_attitude', 'controller/internals',
-                   'plant/disturbance', 'plant/motor_speeds', 'plant/motor_faults', 'clock')
+                   'plant/disturbance', 'plant/motor_speeds', 'clock')
 
 
 def assert_flight_is_the_batch_flight(flight_dir, controller: str, batch_log, batch_diverged,

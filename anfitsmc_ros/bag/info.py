@@ -17,9 +17,10 @@ FLIGHT_INFO_KEY = 'anfitsmc_ros.flight'
 LOST_KEY = 'anfitsmc_ros.lost_messages'
 INTERNALS_TOPIC = 'controller/internals'
 DISTURBANCE_TOPIC = 'plant/disturbance'
-#: The plant's rotor faults as it flies them (plant_sim), one message per control step: a
+#: The plant's rotor faults as it flies them (plant_sim): a
 #: std_msgs/Float64MultiArray whose ``layout.dim`` labels these fields (label, size) in order.
 #: ``stuck_speed_radps`` is NaN for a motor that is not stuck.
+#: Sent at the plant's first step and at the first step after each change (a step function).
 MOTOR_FAULTS_TOPIC = 'plant/motor_faults'
 MOTOR_FAULTS_LAYOUT: tuple[tuple[str, int], ...] = (
     ('stamp_s', 1),                  # the plant time of the odometry published with it (s)

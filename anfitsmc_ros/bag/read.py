@@ -198,7 +198,11 @@ def read_disturbance(bag_dir: str | Path) -> tuple[np.ndarray, np.ndarray] | Non
 
 
 class MotorFaultTruth(NamedTuple):
-    """The plant's rotor faults over a flight: one row per step of ``plant/motor_faults``."""
+    """The plant's rotor faults over a flight, a step function: each row holds until the next.
+
+    As read from ``plant/motor_faults`` a row is a change (plant_sim publishes at its first
+    step and at the first step after each switch); :meth:`held_at` gives one row per step.
+    """
 
     t_s: np.ndarray                     # (N,)
     effectiveness: np.ndarray           # (N, 4), motors 1..4
@@ -207,6 +211,15 @@ class MotorFaultTruth(NamedTuple):
     def faulty(self) -> np.ndarray:
         """(N, 4) booleans: the motor produces less than its healthy share, or is stuck."""
         return (self.effectiveness < 1.0) | np.isfinite(self.stuck_speed_radps)
+
+    def held_at(self, t_s: np.ndarray) -> 'MotorFaultTruth':
+        """Return the rows in force at each of ``t_s`` (s): the last change at or before it.
+
+        Before the first change (never, for plant_sim's bags) the first row holds.
+        """
+        t_s = np.asarray(t_s, dtype=float)
+        rows = np.maximum(np.searchsorted(self.t_s, t_s, side='right') - 1, 0)
+        return MotorFaultTruth(t_s, self.effectiveness[rows], self.stuck_speed_radps[rows])
 
 
 def read_motor_faults(bag_dir: str | Path) -> MotorFaultTruth | None:

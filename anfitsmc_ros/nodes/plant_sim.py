@@ -147,6 +147,7 @@ class PlantSimNode(Node):
             [(name, size, size) for name, size in MOTOR_FAULTS_LAYOUT])
         self._fault_truth = MotorFaultTruth(self.scenario.motor_faults)
         self._faults_row = np.zeros(sum(size for _, size in MOTOR_FAULTS_LAYOUT))
+        self._faults_sent: np.ndarray | None = None
 
         hover_n = self._vehicle.mass_kg * self._vehicle.gravity_mps2
         #: Held when no command has come yet: hover thrust, no torque.
@@ -236,10 +237,15 @@ class PlantSimNode(Node):
         self._disturbance_pub.publish(self._disturbance_cdr.encode(self.plant.disturbance(),
                                                                    t_ns))
         self._motors_pub.publish(self._motors_cdr.encode(self.plant.motor_speeds_radps()))
+        # The truth changes only at a fault's switch: sent at the first step and at each change,
+        # not with every step's messages (bag.MotorFaultTruth.held_at gives it per step).
         t_s = ns_to_s(t_ns)
-        self._faults_row[0] = t_s
-        self._faults_row[1:] = self._fault_truth.at(t_s)
-        self._faults_pub.publish(self._faults_cdr.encode(self._faults_row))
+        faults = self._fault_truth.at(t_s)
+        if faults is not self._faults_sent:
+            self._faults_sent = faults
+            self._faults_row[0] = t_s
+            self._faults_row[1:] = faults
+            self._faults_pub.publish(self._faults_cdr.encode(self._faults_row))
 
     def summary(self) -> dict:
         """Counters and (real time) latency figures of the flight so far."""
