@@ -59,6 +59,44 @@ def test_the_wrapper_sorts_failures_into_bad_input_and_failed_runs():
         exit_code_of(AttributeError('no such attribute'))
 
 
+# A child that leaves one reference cycle with a finalizer as the last thing it does, then ends
+# the way its argument says: the finalizer runs only if the interpreter's last garbage
+# collection does (made last, so that no collection during the imports takes it earlier).
+_CYCLE_CHILD = """
+import sys
+from anfitsmc_ros.core.entry import run_command
+from anfitsmc_ros.nodes import run_node
+class Finalized:
+    def __del__(self):
+        print('finalized at exit', flush=True)
+def leave_a_cycle():
+    item = Finalized()
+    item.self = item
+def refused():
+    leave_a_cycle()
+    raise ValueError('probe: refused')
+how = sys.argv[1]
+if how == 'plain':
+    leave_a_cycle()
+elif how == 'command':
+    sys.exit(run_command('probe', leave_a_cycle))
+else:
+    sys.exit(run_node('probe', refused, None, ['probe'], bad_parameter=(ValueError,)))
+"""
+
+
+@pytest.mark.parametrize('how', ['command', 'node'])
+def test_commands_and_nodes_skip_the_last_garbage_collection(ros_env, how):
+    def child(mode: str) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, '-c', _CYCLE_CHILD, mode], env=ros_env,
+                              capture_output=True, text=True, timeout=120)
+    plain = child('plain')
+    assert plain.returncode == 0 and 'finalized at exit' in plain.stdout, plain
+    ended = child(how)
+    assert ended.returncode == (0 if how == 'command' else 2), ended.stdout + ended.stderr
+    assert 'finalized at exit' not in ended.stdout, ended.stdout
+
+
 def test_sim_positions_must_name_a_npz_file(tmp_path):
     scenario = str(REPO / 'config' / 'scenarios' / 'hover.yaml')
     for target, problem in ((f'{tmp_path}/', 'is a folder'), (str(tmp_path), 'is a folder'),

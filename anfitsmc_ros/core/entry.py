@@ -7,8 +7,10 @@ section 9.
 """
 from __future__ import annotations
 
+import atexit
 import errno
 import functools
+import gc
 import sys
 from typing import Callable, TypeVar
 
@@ -59,11 +61,32 @@ def exit_code_of(err: BaseException) -> tuple[int, str]:
     raise err
 
 
+_exit_collection_skipped = False
+
+
+def skip_final_collection() -> None:
+    """Have this process skip the interpreter's last cyclic garbage collection at exit.
+
+    The kernels leave numba's and llvmlite's objects by the hundred thousand, and Python's last
+    collection walks them all: 1-2 s of each node's stop on a busy 2-core machine, and a flight
+    stops its nodes one after the other (docs/NODES.md, `fly`). The collection frees nothing
+    the end of the process would not: every file of the package is closed, every bag flushed,
+    before ``main()`` returns. ``gc.freeze`` from an exit handler (atexit runs before that
+    collection) leaves the objects alive until the process is gone.
+    """
+    global _exit_collection_skipped
+    if not _exit_collection_skipped:
+        _exit_collection_skipped = True
+        atexit.register(gc.freeze)
+
+
 def run_command(prog: str, body: Callable[[], int | None]) -> int:
     """Run ``body()`` and return its exit code; an expected failure prints one line instead.
 
-    ``SystemExit`` (argparse's usage errors, ``--help``) passes through untouched.
+    ``SystemExit`` (argparse's usage errors, ``--help``) passes through untouched. The process
+    skips its last garbage collection (:func:`skip_final_collection`).
     """
+    skip_final_collection()
     try:
         return body() or EXIT_OK
     except (Exception, KeyboardInterrupt) as err:

@@ -174,7 +174,10 @@ def run_node(name: str, make_node: Callable[[], Any],
     from rclpy.executors import ExternalShutdownException
 
     from anfitsmc_ros.core.controllers import GainError
+    from anfitsmc_ros.core.entry import skip_final_collection
     from anfitsmc_ros.nodes.params import ParameterError, preflight
+
+    skip_final_collection()
 
     def refuse(err: Exception) -> int:
         # One line, whatever the error's text: fly and users read the first line of stderr.
