@@ -34,9 +34,13 @@ INTERVAL_NS = 4_000_000
 
 
 @kernel
-def _fly(plant: PlantData, x: np.ndarray, interval_ns: int, inputs: np.ndarray) -> int:
-    """Call the plant once per row of ``inputs``, as a compiled closed loop does."""
-    t_ns = 0
+def _fly(plant: PlantData, x: np.ndarray, t_ns: int, interval_ns: int, inputs: np.ndarray) -> int:
+    """Call the plant once per row of ``inputs`` from ``t_ns``, as a compiled closed loop does.
+
+    The start time is an argument, as in the batch loop: a literal 0 here would have numba
+    compile the whole plant once more for the signature ``t_ns: Literal[int](0)`` (minutes on
+    a busy machine) instead of linking the one plant_sim and the loop already cached.
+    """
     for k in range(inputs.shape[0]):
         t_ns = advance_plant(plant, x, t_ns, interval_ns, inputs[k])
     return t_ns
@@ -54,12 +58,12 @@ def bench(name: str, repeats: int) -> tuple[float, int, bool]:
     inputs = np.column_stack((weight_n * (1.0 + 0.05 * rng.standard_normal(CALLS)),
                               1e-3 * rng.standard_normal((CALLS, 3))))
     args = plant.kernel_data()
-    _fly(args, plant.kernel_state().copy(), INTERVAL_NS, inputs)   # warm-up (and compilation)
+    _fly(args, plant.kernel_state().copy(), 0, INTERVAL_NS, inputs)   # warm-up, compilation
     times_s = []
     for _ in range(repeats):
         x = plant.kernel_state().copy()
         start = time.perf_counter()
-        _fly(args, x, INTERVAL_NS, inputs)
+        _fly(args, x, 0, INTERVAL_NS, inputs)
         times_s.append(time.perf_counter() - start)
     return (statistics.median(times_s), CALLS * INTERVAL_NS // plant.physics_dt_ns,
             bool(np.all(np.isfinite(x.view(np.float64)))))
