@@ -40,12 +40,24 @@ def _check_bag_dir(bag_dir: str | Path) -> Path:
     return bag_dir
 
 
+# metadata.yaml and the YAML texts in its custom_data are written by the recorder or rosbag2,
+# not by hand (a user's files go through core.config's checking loader): libyaml's parser,
+# PyYAML's C binding where it is built with it, reads them several times faster than the
+# pure-Python one, which took half of the time of reindexing a bag.
+_BAG_YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+
+
+def parse_bag_yaml(text: str) -> Any:
+    """Parse a YAML text of a bag (metadata.yaml, a custom_data value) as ``yaml.safe_load``."""
+    return yaml.load(text, Loader=_BAG_YAML_LOADER)
+
+
 def read_metadata(bag_dir: str | Path) -> dict:
     """Read the ``rosbag2_bagfile_information`` mapping of ``metadata.yaml``."""
     bag_dir = _check_bag_dir(bag_dir)
     path = bag_dir / 'metadata.yaml'
     try:
-        data = yaml.safe_load(path.read_text(encoding='utf-8'))
+        data = parse_bag_yaml(path.read_text(encoding='utf-8'))
     except (UnicodeDecodeError, yaml.YAMLError) as err:
         problem = ' '.join(str(err).split())
         raise BagError(f'{path}: not a rosbag2 metadata file ({problem})') from None
@@ -65,7 +77,7 @@ def read_flight_info(bag_dir: str | Path) -> dict:
         text = (bag_dir / FLIGHT_INFO_FILE).read_text(encoding='utf-8')
     if not text:
         return {}
-    info = yaml.safe_load(text)
+    info = parse_bag_yaml(text)
     if not isinstance(info, dict):
         raise BagError(f'{bag_dir}: the flight description is not a YAML mapping')
     return info
@@ -81,7 +93,7 @@ def lost_messages(bag_dir: str | Path) -> dict[str, int] | None:
     text = (read_metadata(bag_dir).get('custom_data') or {}).get(LOST_KEY)
     if text is None:
         return None
-    lost = yaml.safe_load(text) or {}
+    lost = parse_bag_yaml(text) or {}
     if not isinstance(lost, dict):
         raise BagError(f'{bag_dir}: custom_data {LOST_KEY} is not a mapping')
     return {str(topic): int(n) for topic, n in lost.items()}

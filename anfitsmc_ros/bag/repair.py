@@ -11,7 +11,7 @@ from pathlib import Path
 import yaml
 
 from anfitsmc_ros.bag.info import FLIGHT_INFO_FILE, FLIGHT_INFO_KEY, LOST_KEY, BagError
-from anfitsmc_ros.bag.read import read_metadata, topic_counts
+from anfitsmc_ros.bag.read import parse_bag_yaml, read_metadata, topic_counts
 from anfitsmc_ros.bag.write import TYPE_HASH_KEY, open_writer, type_hash
 
 #: Key in custom_data of what ``--reindex`` found: YAML mapping (see :func:`reindex`).
@@ -271,7 +271,7 @@ def reindex(bag_dir: str | Path) -> dict[str, int]:
         if before is not None:
             lost = {t: n - counts.get(t, 0) for t, n in before.items() if n > counts.get(t, 0)}
             try:
-                earlier = yaml.safe_load(custom.get(LOST_KEY, '{}') or '{}') or {}
+                earlier = parse_bag_yaml(custom.get(LOST_KEY, '{}') or '{}') or {}
                 earlier = {str(t): int(n) for t, n in earlier.items()}
             except (yaml.YAMLError, AttributeError, TypeError, ValueError):
                 earlier = {}    # a junk count is no count
@@ -348,4 +348,4 @@ def _rewrite(scan: McapScan, source: Path, work: Path, custom: dict, profiles: d
 def reindex_record(bag_dir: str | Path) -> dict | None:
     """Return what ``--reindex`` recorded about a torn bag (see :func:`reindex`), or None."""
     text = (read_metadata(bag_dir).get('custom_data') or {}).get(REINDEX_KEY)
-    return yaml.safe_load(text) if text else None
+    return parse_bag_yaml(text) if text else None
