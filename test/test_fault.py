@@ -9,14 +9,16 @@ nominal flights of every shipped scenario raise no alarm and fly bit for bit as 
 from __future__ import annotations
 
 import copy
+import dataclasses
 
 import numpy as np
 import pytest
 
 from anfitsmc_ros.core.batch import run_closed_loop
 from anfitsmc_ros.core.config import config_dir, load_yaml
-from anfitsmc_ros.core.controllers import fault, load_gains, make_controller
-from anfitsmc_ros.core.mixer import inputs_to_motor_speeds_sq
+from anfitsmc_ros.core.controllers import fault, load_gains, make_controller, spin
+from anfitsmc_ros.core.mixer import (inputs_to_motor_speeds_sq, mixing_matrix,
+                                     motor_speeds_sq_to_inputs)
 from anfitsmc_ros.core.scenario import load_scenario, scenario_from_dict
 from anfitsmc_ros.core.types import STATE_RECORD
 from anfitsmc_ros.core.vehicle import load_vehicle
@@ -171,3 +173,112 @@ def test_the_decision_reads_as_a_diagnostics_level_and_text():
         1, 'motor 3 degraded: estimated effectiveness 0.51')
     assert fault.describe(fault.LOST, 1, 0.0)[0] == 2
     assert 'motor 2 stuck' in fault.describe(fault.STUCK, 2, 0.7)[1]
+
+
+# The flight on three rotors (core.controllers.spin).
+
+def _three_rotor_gains(**allocation) -> dict:
+    return _gains(fault_three_rotor_flight=True, motor_time_constant_s=0.01, **allocation)
+
+
+@pytest.mark.parametrize('layout, motor', [('plus', 0), ('plus', 3), ('x', 0), ('x', 2)])
+def test_the_relaxed_hover_balances_the_torques_and_carries_the_weight(layout, motor):
+    vehicle = dataclasses.replace(load_vehicle(), rotor_layout=layout)
+    hover = spin.relaxed_hover(vehicle, motor, -30.0)
+    thrusts = np.zeros(4)
+    thrusts[hover.opposite] = hover.opposite_thrust_n
+    low, high = hover.pair
+    pair_n = hover.total_thrust_n - hover.opposite_thrust_n
+    thrusts[low] = thrusts[high] = 0.5 * pair_n
+    # The torques the mixer makes of those speeds, against Euler's equations at constant rates.
+    inputs = motor_speeds_sq_to_inputs(thrusts / vehicle.thrust_coeff_n_s2, vehicle)
+    np.testing.assert_allclose(inputs[0], hover.total_thrust_n, rtol=1e-12)
+    w = hover.rates_radps
+    inertia = np.array(vehicle.inertia_kgm2)
+    damping = np.array(vehicle.drag_angular_nm_s_per_rad)
+    np.testing.assert_allclose(inputs[1:], np.cross(w, inertia * w) + damping * w, atol=1e-9)
+    assert w[2] == -30.0 and thrusts[motor] == 0.0 and np.all(thrusts >= 0.0)
+    # The spin axis is world up: the thrust along it is the weight.
+    np.testing.assert_allclose(hover.axis, w / np.linalg.norm(w) * np.sign(w[2]), rtol=1e-12)
+    np.testing.assert_allclose(hover.total_thrust_n * hover.axis[2],
+                               vehicle.mass_kg * vehicle.gravity_mps2, rtol=1e-12)
+
+
+def _discretised(a: np.ndarray, b: np.ndarray, period_s: float) -> tuple:
+    # Zero-order hold by integrating the augmented system (independent of spin._expm).
+    n, m = b.shape
+    block = np.zeros((n + m, n + m))
+    block[:n, :n], block[:n, n:] = a, b
+    phi, steps = np.eye(n + m), 400
+    h = period_s / steps
+    for _ in range(steps):
+        k1 = block @ phi
+        k2 = block @ (phi + 0.5 * h * k1)
+        k3 = block @ (phi + 0.5 * h * k2)
+        k4 = block @ (phi + h * k3)
+        phi = phi + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return phi[:n, :n], phi[:n, n:]
+
+
+@pytest.mark.parametrize('layout', ['plus', 'x'])
+def test_the_lqr_closes_every_point_of_the_spin_up_schedule_stably(layout):
+    vehicle = dataclasses.replace(load_vehicle(), rotor_layout=layout)
+    design = spin.design(vehicle, 1, 30.0, 0.01, 0.004)
+    for k in range(spin.SCHEDULE_POINTS):
+        a_d, b_d = _discretised(design.continuous_a[k], design.continuous_b[k], 0.004)
+        radius = np.max(np.abs(np.linalg.eigvals(a_d - b_d @ design.gains[k])))
+        assert radius < 1.0
+    # At the set rate the open loop is not asymptotically stable (the nutation is undamped but
+    # for the body's damping, and the direction drifts); the closed loop settles in < 1 s.
+    open_radius = np.max(np.abs(np.linalg.eigvals(_discretised(
+        design.continuous_a[-1], design.continuous_b[-1], 0.004)[0])))
+    assert open_radius > 0.999
+    assert design.closed_loop_radius[-1] ** 250 < 0.05
+
+
+def test_the_doubling_algorithm_solves_the_discrete_riccati_equation():
+    rng = np.random.default_rng(5)
+    a = rng.normal(size=(4, 4))
+    b = rng.normal(size=(4, 2))
+    q, r = np.diag([1.0, 2.0, 0.5, 1.0]), np.diag([0.3, 0.7])
+    gain = spin.discrete_lqr(a, b, q, r)
+    # The plain Riccati iteration, slow but obvious, to the same gain.
+    p = q.copy()
+    for _ in range(5000):
+        p = q + a.T @ p @ a - a.T @ p @ b @ np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
+    np.testing.assert_allclose(gain, np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a), rtol=1e-8)
+
+
+def test_a_stuck_rotor_keeps_the_scaled_allocation_with_the_three_rotor_flight_on():
+    controller = make_controller(LAW, load_vehicle(), _three_rotor_gains(), 0.004)
+    f = controller.kernel_args().fault[0]
+    f['decision'], f['motor'] = fault.STUCK, 1
+    assert not fault.spinning(f)
+    f['decision'] = fault.LOST
+    assert fault.spinning(f)
+
+
+@pytest.mark.parametrize('layout, motor', [('plus', 1), ('x', 3)])
+def test_a_complete_loss_is_flown_on_three_rotors_along_the_helix(layout, motor):
+    data = load_yaml(CONFIG / 'scenarios' / 'motor_loss.yaml')
+    data.update(duration_s=12.0, phases=[[0.0, 5.0], [5.0, 12.0]],
+                motor_faults=[{'start_s': 5.0, 'motor': motor, 'effectiveness': 0.0}],
+                vehicle={'rotor_layout': layout})
+    log, diverged = run_closed_loop(scenario_from_dict(data), LAW, gains=_three_rotor_gains())
+    assert not diverged
+    t = log.stamp_s
+    lost = _first(log, log.fault_decision[:, 0] == fault.LOST)
+    assert 5.0 < lost < 5.1
+    after = t >= lost
+    assert np.all(log.fault_decision[after, 0] == fault.LOST)
+    error = log.position_error_m()
+    assert np.max(error[after]) < 1.0
+    assert np.sqrt(np.mean(error[t >= 7.0] ** 2)) < 0.2
+    # The lost rotor is asked for nothing: the three others carry the vehicle.
+    unmixing = np.linalg.inv(mixing_matrix(_vehicle(layout)))
+    speeds = log.inputs[t >= lost + 0.1] @ unmixing.T
+    assert np.all(np.abs(speeds[:, motor - 1]) < 1e-6 * speeds.max())
+
+
+def _vehicle(layout: str):
+    return dataclasses.replace(load_vehicle(), rotor_layout=layout)

@@ -15,11 +15,9 @@ lost or stuck, with a confirmation time and a hysteresis to return.
 :func:`reallocate` then changes the law's inputs: nominal leaves them as they are (bit for
 bit); degraded, lost or stuck scales the faulty rotor's command by the inverse of its
 effectiveness (the inverse of ``A diag(eta)``, the effectiveness floored). With
-``fault_three_rotor_flight`` (experimental, off) lost or stuck instead gives up yaw and flies
-the thrust direction on the three rotors left while the vehicle spins (after Mueller and
-D'Andrea, ICRA 2014): the opposite rotor balances the yaw torque at a set spin rate, the pair
-across turns the angular momentum toward the thrust direction the law's position stage asks
-for; docs/FAULTS.md says what it does not yet keep.
+``fault_three_rotor_flight`` a lost rotor instead makes the vehicle give up yaw and fly the
+thrust direction on the three rotors left while it spins (after Mueller and D'Andrea, ICRA
+2014: the LQR about the relaxed hover, core.controllers.spin).
 """
 from __future__ import annotations
 
@@ -27,6 +25,9 @@ import math
 
 import numpy as np
 
+from anfitsmc_ros.core.controllers import spin
+from anfitsmc_ros.core.controllers.spin import (SCHEDULE_POINTS, SPIN_INPUTS, SPIN_STATES,
+                                                spin_speeds)
 from anfitsmc_ros.core.internals import AT
 from anfitsmc_ros.core.jit import kernel
 from anfitsmc_ros.core.mixer import hover_motor_speed_radps, mixing_matrix
@@ -59,15 +60,6 @@ RECOVERED_LOSS = 0.08
 #: counted: an external torque (the paper's disturbances act on roll, pitch and yaw at once)
 #: is explained by no single rotor of the "+" frame (at most 0.65 of it for equal torques).
 FIT_SHARE = 0.85
-#: Yaw-rate loop of the spinning flight (1/s), and the rate at which the angular momentum turns
-#: to the thrust direction asked for (1/s; docs/FAULTS.md).
-SPIN_RATE_GAIN = 8.0
-MOMENTUM_GAIN = 10.0
-NUTATION_GAIN = 30.0
-#: Below this share of the spin rate the vehicle spins up with the pair at this share of
-#: their top speed squared.
-SPIN_UP_SHARE = 0.5
-SPIN_UP_SPEED_SHARE = 0.8
 
 FAULT = np.dtype([
     # settings
@@ -80,9 +72,15 @@ FAULT = np.dtype([
     ('rotor_x_m', np.float64, (4,)), ('rotor_y_m', np.float64, (4,)),
     ('yaw_sign', np.float64, (4,)), ('arm_m', np.float64), ('thrust_coeff', np.float64),
     ('torque_coeff', np.float64), ('w2_min', np.float64), ('w2_max', np.float64),
-    ('w2_hover', np.float64), ('spin_rate_radps', np.float64), ('tilt_max_rad', np.float64),
-    ('vertical_floor_mps2', np.float64), ('momentum_gain', np.float64),
-    ('three_rotor', np.int64),
+    ('w2_hover', np.float64), ('tilt_max_rad', np.float64),
+    ('vertical_floor_mps2', np.float64), ('three_rotor', np.int64),
+    # the three-rotor flight per lost rotor (core.controllers.spin.fill)
+    ('spin_signed_rate_radps', np.float64, (4,)), ('spin_rate_share', np.float64, (4, 3)),
+    ('spin_axis', np.float64, (4, 3)), ('spin_opposite_n', np.float64, (4, SCHEDULE_POINTS)),
+    ('spin_difference_n', np.float64, (4, SCHEDULE_POINTS)),
+    ('spin_gain', np.float64, (4, SCHEDULE_POINTS, SPIN_INPUTS, SPIN_STATES)),
+    ('spin_roles', np.int64, (4, 3)), ('spin_lag_decay', np.float64),
+    ('thrust_max_n', np.float64),
     # memory
     ('decision', np.int64), ('motor', np.int64), ('candidate', np.int64),
     ('timer_s', np.float64), ('observed', np.int64), ('residual', np.float64, (4,)),
@@ -90,7 +88,8 @@ FAULT = np.dtype([
     ('lag_w2', np.float64, (4,)), ('sent', np.float64, (SENT_ROWS, 4)),
     ('sent_next', np.int64), ('sent_count', np.int64), ('effectiveness', np.float64, (4,)),
     ('produced_w2', np.float64), ('best', np.int64), ('margin_w2', np.float64),
-    ('rate_w2', np.float64, (4,))], align=True)
+    ('rate_w2', np.float64, (4,)), ('spin_entered', np.int64),
+    ('spin_lagged_n', np.float64, (SPIN_INPUTS,))], align=True)
 #: The fields of :data:`FAULT` that are memory (the rest are settings).
 FAULT_MEMORY = FAULT.names[FAULT.names.index('decision'):]
 
@@ -102,7 +101,6 @@ def configure_fault(record: np.ndarray, vehicle: VehicleParams, alloc: dict,
     f['enabled'] = 1 if alloc.get('fault_tolerance', False) else 0
     f['degraded_loss'] = alloc.get('fault_degraded_loss', 0.2)
     f['lost_effectiveness'] = alloc.get('fault_lost_effectiveness', 0.4)
-    f['spin_rate_radps'] = alloc.get('fault_spin_rate_radps', 30.0)
     f['filter_gain'] = 1.0 - math.exp(-period_s / RESIDUAL_TIME_CONSTANT_S)
     f['delay_periods'] = int(round(float(alloc.get('odometry_delay_s', 0.0)) / period_s))
     tau = float(alloc.get('motor_time_constant_s', 0.0))
@@ -129,8 +127,9 @@ def configure_fault(record: np.ndarray, vehicle: VehicleParams, alloc: dict,
     f['w2_hover'] = hover_motor_speed_radps(vehicle) ** 2
     f['tilt_max_rad'] = math.radians(float(alloc.get('tilt_max_deg', 35.0)))
     f['vertical_floor_mps2'] = float(alloc.get('vertical_accel_floor_mps2', 1.0))
-    f['momentum_gain'] = MOMENTUM_GAIN
     f['three_rotor'] = 1 if alloc.get('fault_three_rotor_flight', False) else 0
+    if f['enabled'] == 1 and f['three_rotor'] == 1:
+        spin.fill(f, vehicle, float(alloc.get('fault_spin_rate_radps', 30.0)), tau, period_s)
     reset_fault(record)
 
 
@@ -293,6 +292,11 @@ def _fit(f, acted: np.ndarray, period_s: float) -> None:
         if eta > 1.0 + f.degraded_loss:
             f.decision, f.timer_s = STUCK, 0.0
             return
+    if spinning(f):
+        # Flown at zero while the vehicle spins, the rotor says nothing of its health: the
+        # decision holds (a vehicle returned to the law with a rotor still lost is lost).
+        f.timer_s = 0.0
+        return
     if abs(1.0 - eta) < RECOVERED_LOSS:
         f.timer_s += period_s
         if f.timer_s >= RECOVER_S - 1e-12:
@@ -303,8 +307,12 @@ def _fit(f, acted: np.ndarray, period_s: float) -> None:
 
 @kernel
 def spinning(f) -> bool:
-    """Whether the vehicle flies on three rotors (lost or stuck: the law's attitude is off)."""
-    return f.enabled == 1 and f.three_rotor == 1 and (f.decision == LOST or f.decision == STUCK)
+    """Whether the vehicle flies on three rotors (a rotor lost: the law's attitude is off).
+
+    A stuck rotor still produces thrust the relaxed hover of core.controllers.spin does not
+    have: it keeps the scaled allocation.
+    """
+    return f.enabled == 1 and f.three_rotor == 1 and f.decision == LOST
 
 
 @kernel
@@ -319,12 +327,14 @@ def reallocate(f, state: np.void, accel: np.ndarray, inputs: np.ndarray) -> None
         return
     w2 = np.empty(4)
     if f.decision == NOMINAL:
+        f.spin_entered = 0
         _remember(f, inputs, w2)
         return
     m = f.motor
     if spinning(f):
-        _spin_speeds(f, state, accel, w2)
+        spin_speeds(f, state, accel, w2)
     else:
+        f.spin_entered = 0
         # The rotor's command scaled by the inverse of its effectiveness (floored), the others
         # keep theirs: the rotors produce what the law asked for while the rotor has the speed.
         # Giving a lost rotor's thrust, roll and pitch to the other three with yaw free was
@@ -367,102 +377,6 @@ def _remember(f, inputs: np.ndarray, w2: np.ndarray) -> None:
     f.sent_next = (row + 1) % SENT_ROWS
     if f.sent_count < SENT_ROWS:
         f.sent_count += 1
-
-
-@kernel
-def _spin_speeds(f, state: np.void, accel: np.ndarray, w2: np.ndarray) -> None:
-    """Write into ``w2`` the squared speeds of the spinning flight on three rotors."""
-    m = f.motor
-    g = f.gravity_mps2
-    # The thrust direction the position stage asks for, tilt limited, never inverted.
-    ux, uy, uz = accel[0], accel[1], accel[2] + g
-    if uz < f.vertical_floor_mps2:
-        uz = f.vertical_floor_mps2
-    horizontal = math.sqrt(ux * ux + uy * uy)
-    limit = uz * math.tan(f.tilt_max_rad)
-    if horizontal > limit:
-        ux, uy = ux * limit / horizontal, uy * limit / horizontal
-    norm = math.sqrt(ux * ux + uy * uy + uz * uz)
-    nx, ny, nz = ux / norm, uy / norm, uz / norm
-    # In the body frame: n_b = R^T n.
-    quat, rates = state.quaternion_wxyz, state.body_rates_radps
-    qw, qx, qy, qz = quat[0], quat[1], quat[2], quat[3]
-    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-    r01 = 2.0 * (qx * qy - qw * qz)
-    r02 = 2.0 * (qx * qz + qw * qy)
-    r10 = 2.0 * (qx * qy + qw * qz)
-    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-    r12 = 2.0 * (qy * qz - qw * qx)
-    r20 = 2.0 * (qx * qz - qw * qy)
-    r21 = 2.0 * (qy * qz + qw * qx)
-    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
-    bx = r00 * nx + r10 * ny + r20 * nz
-    by = r01 * nx + r11 * ny + r21 * nz
-    bz = r02 * nx + r12 * ny + r22 * nz
-    # The frame whose x axis points at the lost rotor, y 90 degrees on (z shared).
-    arm = math.hypot(f.rotor_x_m[m], f.rotor_y_m[m])
-    cx, cy = f.rotor_x_m[m] / arm, f.rotor_y_m[m] / arm
-    n1 = cx * bx + cy * by
-    r = rates[2]
-    # The other rotors: the opposite one (x' = -d) and the pair at y' = -d (a) and +d (b).
-    opposite, a, b = -1, -1, -1
-    for i in range(4):
-        if i == m:
-            continue
-        along = cx * f.rotor_x_m[i] + cy * f.rotor_y_m[i]
-        across = -cy * f.rotor_x_m[i] + cx * f.rotor_y_m[i]
-        if along < -0.5 * arm:
-            opposite = i
-        elif across < 0.0:
-            a = i
-        else:
-            b = i
-    s = f.yaw_sign[m]
-    spin = -s * f.spin_rate_radps
-    c, k, d = f.thrust_coeff, f.torque_coeff, f.arm_m
-    produced = f.produced_w2 if f.produced_w2 > 0.0 else 0.0
-    mass = f.mass_kg
-    share = bz if bz > 0.5 else 0.5
-    thrust = mass * norm / share
-    izz, ixx = f.inertia[2], f.inertia[0]
-    yaw_nm = izz * SPIN_RATE_GAIN * (spin - r) + f.drag_angular[2] * r
-    # The yaw torque the opposite rotor can balance within its speed range.
-    total = thrust / c
-    yaw_low = s * k * (2.0 * (f.w2_min + produced) - total)
-    yaw_high = s * k * (2.0 * (f.w2_max + produced) - total)
-    if yaw_low > yaw_high:
-        yaw_low, yaw_high = yaw_high, yaw_low
-    yaw_nm = _clip(yaw_nm, yaw_low, yaw_high)
-    pair = 0.5 * (total - s * yaw_nm / k)
-    if abs(r) < SPIN_UP_SHARE * f.spin_rate_radps:
-        # Spinning up: the pair near its top speed spins the vehicle up fastest (a brief
-        # climb), since only the spin lets the one torque axis left act on every direction.
-        top = 2.0 * SPIN_UP_SPEED_SHARE * f.w2_max
-        pair = top if top > pair else pair
-    w2_opposite = _clip(pair - produced + s * yaw_nm / k, f.w2_min, f.w2_max)
-    # The angular momentum H = J w turns to |H| n at the momentum gain (dH/dt is the torque,
-    # in the world frame: no gyroscopic term); only its component on the pair's axis can be
-    # commanded, which the spin turns through every direction once a revolution.
-    hx, hy, hz = ixx * rates[0], f.inertia[1] * rates[1], izz * r
-    magnitude = math.sqrt(hx * hx + hy * hy + hz * hz)
-    # Nutation damped toward the spin's equilibrium roll rate, at which the opposite rotor's
-    # torque is balanced by (Izz - Ixx) p r.
-    torque = d * c * (w2_opposite - produced)
-    r_now = r if abs(r) > 1.0 else math.copysign(1.0, spin)
-    p_eq = _clip(-torque / ((izz - ixx) * r_now), -f.spin_rate_radps, f.spin_rate_radps)
-    p1 = cx * rates[0] + cy * rates[1]
-    roll_nm = (f.momentum_gain * (magnitude * n1 - (cx * hx + cy * hy))
-               - NUTATION_GAIN * ixx * (p1 - p_eq))
-    difference = roll_nm / (d * c)
-    # The torque first: the pair's sum gives way to keep both rotors within their limits.
-    room = 2.0 * (f.w2_max - f.w2_min)
-    difference = _clip(difference, -room, room)
-    top = 2.0 * f.w2_max - abs(difference)
-    pair = _clip(pair, abs(difference) + 2.0 * f.w2_min, top)
-    w2[m] = f.w2_hover
-    w2[opposite] = w2_opposite
-    w2[a] = 0.5 * (pair - difference)
-    w2[b] = 0.5 * (pair + difference)
 
 
 @kernel
