@@ -17,6 +17,7 @@ import pytest
 from anfitsmc_ros.core.batch import run_closed_loop
 from anfitsmc_ros.core.config import config_dir, load_yaml
 from anfitsmc_ros.core.controllers import fault, load_gains, make_controller, spin
+from anfitsmc_ros.core.controllers.gains import gain_rules
 from anfitsmc_ros.core.mixer import (inputs_to_motor_speeds_sq, mixing_matrix,
                                      motor_speeds_sq_to_inputs)
 from anfitsmc_ros.core.scenario import load_scenario, scenario_from_dict
@@ -100,7 +101,7 @@ def test_the_degraded_allocation_scales_the_faulty_rotor_alone_and_nominal_is_un
 
 def test_a_lost_rotor_gets_its_command_scaled_at_the_floor_and_the_others_keep_theirs():
     vehicle = load_vehicle()
-    controller = make_controller(LAW, vehicle, _gains(), 0.004)
+    controller = make_controller(LAW, vehicle, _gains(fault_three_rotor_flight=False), 0.004)
     f = controller.kernel_args().fault[0]
     f['decision'], f['motor'] = fault.LOST, 1
     f['effectiveness'] = [1.0, 0.05, 1.0, 1.0]
@@ -247,6 +248,13 @@ def test_the_doubling_algorithm_solves_the_discrete_riccati_equation():
     for _ in range(5000):
         p = q + a.T @ p @ a - a.T @ p @ b @ np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
     np.testing.assert_allclose(gain, np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a), rtol=1e-8)
+
+
+def test_a_spin_rate_without_a_relaxed_hover_in_the_rotors_limits_is_refused():
+    with pytest.raises(ValueError, match='fault_spin_rate_radps = 20'):
+        spin.design(load_vehicle(), 0, 20.0, 0.01, 0.004)
+    assert gain_rules('allocation')['fault_spin_rate_radps'].lower == 25.0
+    spin.design(load_vehicle(), 0, 25.0, 0.01, 0.004)
 
 
 def test_a_stuck_rotor_keeps_the_scaled_allocation_with_the_three_rotor_flight_on():

@@ -70,19 +70,24 @@ _ALLOCATION_RULES: dict[str, GainRule] = {
         'effectiveness; false flies every input as the law gives it (the paper)',
         default=False),
     'fault_three_rotor_flight': flag(
-        'fault_three_rotor_flight', 'a rotor found lost or stuck makes the vehicle give up '
-        'yaw and spin on the three rotors left (experimental: docs/FAULTS.md says what it '
-        'does not yet keep)', default=False),
+        'fault_three_rotor_flight', 'a rotor found lost makes the vehicle give up yaw and '
+        'spin on the three rotors left, its thrust direction flown by an LQR about the '
+        'relaxed hover (docs/FAULTS.md); false scales a lost rotor like a degraded one',
+        default=True),
     'fault_degraded_loss': scalar(
         'fault_degraded_loss', 'share of its command a rotor must miss (or exceed) for '
         '20 ms before it is declared faulty (-)', lower=0.0, upper=1.0,
         default=0.2),
     'fault_lost_effectiveness': scalar(
-        'fault_lost_effectiveness', 'effectiveness below which a faulty rotor is flown '
-        'around (lost or stuck: the spinning flight) instead of scaled (-)', lower=0.0,
+        'fault_lost_effectiveness', 'effectiveness below which a faulty rotor is declared '
+        'lost: flown around on the three others (fault_three_rotor_flight) instead of '
+        'scaled (-)', lower=0.0,
         upper=1.0, default=0.4),
     'fault_spin_rate_radps': scalar(
-        'fault_spin_rate_radps', 'yaw rate held in the three-rotor flight (rad/s)', lower=5.0,
+        'fault_spin_rate_radps', 'yaw rate of the relaxed hover the three-rotor flight '
+        'holds (rad/s; at 25 the vehicle of config/vehicle.yaml tilts its spin axis 36 '
+        'degrees from body z and asks 80 % of its top thrust of the opposite rotor)',
+        lower=25.0,
         upper=100.0, lower_closed=True, upper_closed=True, default=30.0),
 }
 

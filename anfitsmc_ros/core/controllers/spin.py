@@ -262,6 +262,12 @@ def design(vehicle: VehicleParams, motor: int, spin_rate_radps: float,
     # opposite rotor is low, spins the vehicle against the lost rotor's sense.
     signed = -yaw_sign * abs(float(spin_rate_radps))
     hover = relaxed_hover(vehicle, motor, signed)
+    top_n = vehicle.thrust_coeff_n_s2 * vehicle.motor_speed_max_radps ** 2
+    pair_n = hover.total_thrust_n - hover.opposite_thrust_n
+    if hover.opposite_thrust_n > top_n or pair_n > 2.0 * top_n:
+        raise ValueError(f'allocation.fault_spin_rate_radps = {spin_rate_radps:g}: the relaxed '
+                         f'hover with rotor {motor + 1} lost needs more thrust than the rotors '
+                         f'have ({hover.opposite_thrust_n:.1f} N of {top_n:.1f} N opposite)')
     roles = (hover.opposite,) + hover.pair
     torque_per_thrust = _torque_per_thrust(vehicle)
     rate_share = hover.rates_radps / signed
