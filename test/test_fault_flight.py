@@ -4,8 +4,8 @@
 
 The plant's truth (``plant/motor_faults``) and the fault observer's estimate and decisions
 (``controller/internals``) are in the bag; the report draws one against the other and names the
-isolation time; a complete loss flown through ROS is the batch simulator's flight, up to the
-step where both judge the vehicle lost.
+isolation time; a complete loss flown through ROS (on three rotors) is the batch simulator's
+flight.
 """
 from __future__ import annotations
 
@@ -98,9 +98,9 @@ def test_a_partial_loss_through_ros_reports_the_estimate_against_the_plant(
             f"isolation time {faults['isolation_s']:.3f} s, the faulty motor") in markdown
 
 
-def test_a_complete_loss_through_ros_is_the_batch_flight_and_declared_lost_in_the_bag(
+def test_a_complete_loss_through_ros_is_the_batch_flight_flown_on_three_rotors(
         ros_env, ros_domain_id, tmp_path):
-    scenario_file = short_fault_scenario('motor_loss_complete', tmp_path / 'lost.yaml', 6.0)
+    scenario_file = short_fault_scenario('motor_loss_complete', tmp_path / 'lost.yaml', 8.0)
     out = tmp_path / 'flights'
     run = fly(ros_env, ros_domain_id, scenario_file, out)
     batch = subprocess.run(
@@ -108,38 +108,42 @@ def test_a_complete_loss_through_ros_is_the_batch_flight_and_declared_lost_in_th
          '--gains', str(OBSERVER_GAINS), '--json'],
         env=ros_env, cwd=REPO, capture_output=True, text=True, timeout=600)
     assert batch.returncode == 0, batch.stderr
-    # The vehicle is lost (no law flies on three rotors yet): the plant ended the flight where
-    # the batch simulator ends it, at the first state judged diverged (non-finite, > 50 m from
-    # the reference or tilted past 90 deg); fly says so and exits 3.
-    assert run.returncode == 3, run.stdout + run.stderr
-    assert 'fly: the flight with anfitsmc diverged' in run.stderr
+    # The vehicle is kept (the flight on three rotors), and it is the batch simulator's flight.
+    assert run.returncode == 0, run.stdout + run.stderr
     assert '0 late commands' in run.stdout
     sim_numbers = json.loads(batch.stdout)['anfitsmc']
     fly_numbers = json.loads((out / 'anfitsmc' / 'metrics.json').read_text())['anfitsmc']
-    assert sim_numbers['diverged'] is True
+    assert sim_numbers['diverged'] is False
     assert fly_numbers == sim_numbers
     scenario = load_scenario(scenario_file)
     batch_log, diverged = run_closed_loop(scenario, 'anfitsmc',
                                           gains=load_gains(OBSERVER_GAINS))
-    assert diverged and 5.0 < batch_log.stamp_s[-1] < 6.0
+    assert not diverged
     assert_flight_is_the_batch_flight(out / 'anfitsmc', 'anfitsmc', batch_log, diverged,
                                       scenario.phases)
-    # The table fly printed is the one the batch simulator prints, divergence line included.
-    assert f'DIVERGED at t = {batch_log.stamp_s[-1]:.3f} s' in run.stdout
 
-    # The bag: motor 1 declared lost within 0.3 s of the onset, and never another motor.
+    # The bag: motor 1 declared lost within 0.3 s of the onset and held lost while the vehicle
+    # spins, never another motor; the vehicle within 1 m of the helix from the onset on.
     log = read_flight_log(out / 'anfitsmc' / 'bag')
     decision, motor = log.fault_decision[:, 0], log.fault_motor[:, 0]
     assert np.all(decision[log.stamp_s < 5.0] == fault.NOMINAL)
     lost = np.flatnonzero(decision == fault.LOST)
     assert lost.size and 5.0 <= log.stamp_s[lost[0]] <= 5.0 + ISOLATION_S
+    assert np.all(decision[lost[0]:] == fault.LOST)
     assert np.all(motor[decision != fault.NOMINAL] == 1)
+    error_m = np.linalg.norm(log.position_desired_m - log.position_m, axis=1)
+    assert np.max(error_m[log.stamp_s >= 5.0]) < 1.0
+    # Yaw is given up: the heading turns through whole revolutions in the last second.
+    yaw_rad = np.unwrap(log.euler_rad[:, 2])
+    last_s = log.stamp_s >= log.stamp_s[-1] - 1.0
+    assert abs(yaw_rad[last_s][-1] - yaw_rad[last_s][0]) > 4 * np.pi
     truth = read_motor_faults(out / 'anfitsmc' / 'bag')
     assert truth.t_s.tolist() == [0.0, 5.0] and truth.effectiveness[1].tolist() == [0, 1, 1, 1]
     assert log.rotor_effectiveness[-1, 0] < 0.05
-    # The controller said so in its log, once, as an error naming the motor.
+    # The controller said so in its log, once, as an error naming the motor and the strategy.
     controller_log = (out / 'anfitsmc' / 'logs' / 'controller.log').read_text()
     assert controller_log.count('rotor fault observer: motor 1 lost') == 1
+    assert 'the vehicle spins on the three rotors left' in controller_log
     faults = json.loads((out / 'report' / 'metrics.json').read_text())['faults']
     assert (faults['declared'], faults['declared_motor'], faults['right_motor']) == \
         ('lost', 1, True)

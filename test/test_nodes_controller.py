@@ -555,11 +555,12 @@ def test_future_stamped_odometry_is_rejected_and_never_blocks_the_next(peer, con
         assert messages.time_ns(peer.wrenches[-1].header.stamp) == k * PERIOD_NS
         assert_allclose(messages.wrench_to_inputs(peer.wrenches[-1]), command.inputs(),
                         rtol=1e-12, atol=1e-12)
+    # A status can come out between two odometry messages: wait for one that has seen them all.
     assert peer.spin_until(lambda: peer.statuses and
-                           int(_latest_values(peer)['odometry_future']) == 2)
+                           int(_latest_values(peer)['commands_published']) == len(states))
     values = _latest_values(peer)
+    assert int(values['odometry_future']) == 2
     assert int(values['odometry_out_of_order']) == 0
-    assert int(values['commands_published']) == len(states)
 
 
 def test_unchanged_values_and_other_laws_gains_do_not_restart_the_law(peer, controller_process):

@@ -336,8 +336,15 @@ class ControllerNode(Node):
         elif severity == 1:
             logger.warn(f'rotor fault observer: {text}; its command is scaled')
         else:
-            logger.error(f'rotor fault observer: {text}; its command is scaled (floored), the '
-                         'law flies on')
+            logger.error(f'rotor fault observer: {text}; {self._fault_strategy(decision)}')
+
+    def _fault_strategy(self, decision: int) -> str:
+        """Say what the allocation does about a lost or stuck rotor (docs/FAULTS.md)."""
+        three_rotors = self._gains.get('allocation', {}).get('fault_three_rotor_flight', 0.0)
+        if decision == fault.LOST and three_rotors:
+            return ('it is flown at zero: yaw given up, the vehicle spins on the three rotors '
+                    'left')
+        return 'its command is scaled (floored), the law flies on'
 
     def _refused(self, verdict: gate.Verdict) -> None:
         """Log a refusal; hold (the command of the odometry it answers, that stamp) or stop."""
@@ -439,6 +446,8 @@ class ControllerNode(Node):
             if severity:
                 level = max(level, gate.WARN if severity == 1 else gate.ERROR)
                 message = f'{message}; {text}'
+                if severity == 2:
+                    message = f'{message}; {self._fault_strategy(decision)}'
             fault_values = {'fault_decision': fault.DECISIONS[decision], 'fault_motor': motor,
                             'rotor_effectiveness': ','.join(f'{v:.3g}' for v in (
                                 self._last_internals[INTERNALS_SLICES['rotor_effectiveness']]))}
