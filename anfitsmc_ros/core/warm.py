@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -27,11 +28,12 @@ from anfitsmc_ros.core import jit
 PARTS = ('controller', 'plant', 'loop')
 #: The parts compiled per law.
 PER_LAW = ('controller', 'loop')
-#: Compilation of each part from an empty cache (s, on one core of a 2-core x86-64 machine
-#: shared with other work, load about 6): what the announcement quotes. A per-law part costs
-#: its first law's figure, then the other figure for each further law (the kernels every law
-#: shares are compiled with the first).
-COMPILE_ESTIMATE_S = {'controller': (30.0, 13.0), 'plant': (145.0, 0.0), 'loop': (40.0, 16.0)}
+#: Compilation of each part from an empty cache on an idle core (s): the CPU time of each
+#: (time.process_time) measured on a 2-core x86-64 machine at load average 7-8, the controller
+#: and the plant compiling at once. A per-law part costs its first law's figure, then the
+#: other figure for each further law (the kernels every law shares are compiled with the
+#: first). The announcement scales them by the machine's load (:func:`_expected`).
+COMPILE_ESTIMATE_S = {'controller': (19.0, 8.5), 'plant': (61.0, 0.0), 'loop': (4.5, 3.5)}
 #: How often a compilation in progress says it still runs (s).
 PROGRESS_PERIOD_S = 10.0
 
@@ -59,6 +61,25 @@ def describe(units: Sequence[tuple[str, str | None]]) -> str:
             laws[part].append(law)
     return ', '.join(f'{part} ({", ".join(names)})' if names else part
                      for part, names in laws.items())
+
+
+def _expected(estimate_s: float, processes: int = 1) -> str:
+    """Say how long ``estimate_s`` of compilation on ``processes`` takes on this machine now.
+
+    A process gets about cores / (load + processes) of a core when the cores are busy: on an
+    idle machine the estimate stands, on a loaded one it is stretched by that share (the
+    1-minute load average, which does not yet count the processes about to start).
+    """
+    cores = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except OSError:         # no load average on this platform
+        return f'about {estimate_s:.0f} s on idle cores'
+    stretch = max(1.0, (load + processes) / cores)
+    if stretch < 1.25:
+        return f'about {estimate_s:.0f} s'
+    return (f'about {estimate_s * stretch:.0f} s at this load (load average {load:.1f} on '
+            f'{cores} cores; {estimate_s:.0f} s on idle cores)')
 
 
 def _estimate_s(units: Sequence[tuple[str, str | None]]) -> float:
@@ -105,9 +126,8 @@ class _Progress:
     def __enter__(self) -> '_Progress':
         if self._cold:
             self._log(f'compiling the kernels of {describe(self._cold)} once for this '
-                      f'version of the core: about {_estimate_s(self._cold):.0f} s (longer on '
-                      f'a busy machine); cached afterwards in '
-                      f'{jit.numba.config.CACHE_DIR or "numba defaults"}')
+                      f'version of the core: {_expected(_estimate_s(self._cold))}; cached '
+                      f'afterwards in {jit.numba.config.CACHE_DIR or "numba defaults"}')
             threading.Thread(target=self._report, name='compile progress', daemon=True).start()
         return self
 
@@ -200,10 +220,10 @@ def compile_ahead(parts: Sequence[str] = PARTS, log: Callable[[str], None] = _st
     phases = [groups for groups in phases if groups]
     estimate_s = sum(max(_estimate_s(group) for group in groups) for groups in phases)
     start_s = time.monotonic()
+    processes = max(len(groups) for groups in phases)
     log(f'compiling the kernels of {describe(cold)} once for this version of the core, '
-        f'{max(len(groups) for groups in phases)} processes at once: about {estimate_s:.0f} s '
-        f'(longer on a busy machine); cached afterwards in '
-        f'{jit.numba.config.CACHE_DIR or "numba defaults"}')
+        f'{processes} processes at once: {_expected(estimate_s, processes)}; cached '
+        f'afterwards in {jit.numba.config.CACHE_DIR or "numba defaults"}')
     for groups in phases:
         _run_processes(groups, log)
     log(f'kernels compiled in {time.monotonic() - start_s:.0f} s')
@@ -245,7 +265,14 @@ def _run_processes(groups: list[list[tuple[str, str | None]]],
                for child, group in zip(children, groups)]
     for reader in readers:
         reader.start()
-    failed = [(child.args, child.wait()) for child in children]
+    try:
+        failed = [(child.args, child.wait()) for child in children]
+    except BaseException:
+        # Interrupted (Ctrl-C, SIGTERM): no compilation goes on without the one that asked.
+        for child in children:
+            child.kill()
+            child.wait()
+        raise
     for reader in readers:
         reader.join()
     failed = [(args, code) for args, code in failed if code != 0]
@@ -309,4 +336,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
+    # SIGTERM (a stopped make, a killed job) unwinds as SystemExit: the compiling children go too.
+    signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
     sys.exit(main())
