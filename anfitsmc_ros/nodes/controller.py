@@ -44,6 +44,7 @@ from anfitsmc_ros.nodes import (HotPath, cdr, make_executor, messages, run_node,
                                 vehicle_from_parameters, wait_for_acks)
 from anfitsmc_ros.nodes.controller_params import declare_controller_parameters, \
     gains_from_parameters, restart_text
+from anfitsmc_ros.nodes.kernels import KernelLoad
 from anfitsmc_ros.nodes.params import NodeParameters
 from anfitsmc_ros.nodes.qos import COMMAND_QOS, DIAGNOSTICS_QOS, INTERNALS_QOS, ODOM_QOS, \
     REFERENCE_QOS, no_events_publisher
@@ -89,9 +90,10 @@ class ControllerNode(Node):
         self._vehicle = vehicle_from_parameters(self)
         self._kind, self._gains = gains_from_parameters(self, self._gain_names, {})
         self._controller = make_controller(self._kind, self._vehicle, self._gains, dt_s)
-        # The compiled law before the first odometry: in lockstep the plant waits for the
-        # answer, and a compilation (seconds, once after a source change) must not be in it.
-        compile_kernels(('controller',), self.get_logger().warning, laws=(self._kind,))
+        # The compiled law before the first odometry (in lockstep the plant waits for the
+        # answer, and a load or compilation must not be in it), on a thread: the parameter
+        # services answer meanwhile, and odometry is taken once the kernels are in.
+        self.kernels = KernelLoad(('controller',), (self._kind,), self.get_logger().warning)
 
         # Per-step topics: no QoS event handlers (see qos.no_events_publisher).
         self._wrench_pub = self.create_publisher(WrenchStamped, 'cmd_wrench', COMMAND_QOS,
@@ -125,6 +127,7 @@ class ControllerNode(Node):
         # for its odometry subscriber then knows the controller can answer from the first step.
         self._odom_sub = None
         self._readiness_timer = None
+        self._waits_said: set[str] = set()
         #: Set by main(): the odometry subscription is waited on there, not in the executor.
         self.hot_path: HotPath | None = None
         self._trajectory: PiecewiseTrajectory | None = None
@@ -211,13 +214,20 @@ class ControllerNode(Node):
         self._subscribe_odometry()
 
     def _subscribe_odometry(self) -> None:
-        """Take odometry once there is a reference and ``internals_subscribers`` readers."""
+        """Take odometry once there are a reference, the kernels and the internals readers."""
         if self._odom_sub is not None:
             return
         wanted = self.get_parameter('internals_subscribers').value
+        waits = [] if self.kernels.ready else \
+            [f'{self.kernels.state()}: odometry is taken once they are in']
         if self._internals_pub.get_subscription_count() < wanted:
+            waits.append(f'waiting for {wanted} controller/internals subscriber(s)')
+        if waits:
+            for text in waits:
+                if text not in self._waits_said:        # each wait said once
+                    self._waits_said.add(text)
+                    self.get_logger().info(text)
             if self._readiness_timer is None:
-                self.get_logger().info(f'waiting for {wanted} controller/internals subscriber(s)')
                 self._readiness_timer = self.create_timer(
                     0.05, self._subscribe_odometry, clock=Clock(clock_type=ClockType.STEADY_TIME))
             return
@@ -418,6 +428,9 @@ class ControllerNode(Node):
                 f'; {self._reference_problem}' if self._reference_problem else '')
         elif self._reference_problem and level == gate.OK:
             level, message = gate.WARN, f'{message}; last problem: {self._reference_problem}'
+        if not self.kernels.ready:      # no odometry is taken before the law's kernels are in
+            level = gate.ERROR if self.kernels.error else max(level, gate.WARN)
+            message = f'not commanding: {self.kernels.state()}; {message}'
         if self._qos_problem:
             # Messages are being lost to it: an error while nothing is commanded.
             level = max(level, gate.WARN if self._gate.last_wall_s is not None and
@@ -494,15 +507,19 @@ def main(args: list[str] | None = None) -> int:
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stopping.append(True))
 
-    def run(node: ControllerNode) -> None:
+    def run(node: ControllerNode) -> int:
         executor = make_executor()
         executor.add_node(node)
         node.hot_path = HotPath(node, executor)
-        node.hot_path.spin(stop=lambda: bool(stopping))
+        node.hot_path.spin(stop=lambda: bool(stopping) or node.kernels.error is not None)
+        if node.kernels.error is not None:
+            node.get_logger().error(f'{node.kernels.state()}; exiting')
+            return 1
         if node.get_parameter('internals_subscribers').value > 0:
             # A recorder is part of the flight: it gets the last steps before this node goes.
             # (Acknowledgements follow the writer's heartbeats: this takes up to ~3 s.)
             node.wait_for_delivery(timeout_s=5.0)
+        return 0
 
     return run_node('controller', lambda: ControllerNode(args), run, args,
                     bad_parameter=(GainError, ConfigError),
