@@ -89,11 +89,12 @@ class ControllerNode(Node):
         # Start-up check: GainError / ConfigError propagate to main(), which exits non-zero.
         self._vehicle = vehicle_from_parameters(self)
         self._kind, self._gains = gains_from_parameters(self, self._gain_names, {})
-        self._controller = make_controller(self._kind, self._vehicle, self._gains, dt_s)
-        # The compiled law before the first odometry (in lockstep the plant waits for the
-        # answer, and a load or compilation must not be in it), on a thread: the parameter
-        # services answer meanwhile, and odometry is taken once the kernels are in.
-        self.kernels = KernelLoad(('controller',), (self._kind,), self.get_logger().warning)
+        # The compiled law, and the law built on it, before the first odometry (in lockstep
+        # the plant waits for the answer, and a load or compilation must not be in it), on a
+        # thread: the parameter services answer meanwhile; odometry is taken once they are in.
+        self._controller = None
+        self.kernels = KernelLoad(('controller',), (self._kind,), self.get_logger().warning,
+                                  then=self._build_first_controller)
 
         # Per-step topics: no QoS event handlers (see qos.no_events_publisher).
         self._wrench_pub = self.create_publisher(WrenchStamped, 'cmd_wrench', COMMAND_QOS,
@@ -155,11 +156,17 @@ class ControllerNode(Node):
         self._params.log_start()
         self.get_logger().info(f'{self._kind} at {1.0 / dt_s:g} Hz, waiting for a reference')
 
+    def _build_first_controller(self) -> None:
+        # On the load's thread; a gain change waits for it (_on_set_parameters).
+        self._controller = make_controller(self._kind, self._vehicle, self._gains, self._dt_s)
+
     # ------------------------------------------------------------------------ parameters
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         changes = {p.name: p.value for p in parameters}
         gain_changes = {k: v for k, v in changes.items()
                         if k == 'controller_type' or k in self._gain_names}
+        if gain_changes and not self.kernels.wait():    # a law to change needs the first one
+            return SetParametersResult(successful=False, reason=self.kernels.state())
         if gain_changes:
             try:
                 kind, gains = gains_from_parameters(self, self._gain_names, gain_changes)
@@ -263,6 +270,8 @@ class ControllerNode(Node):
             use_default_callbacks=False)
 
     def _on_odometry(self, data: bytes) -> None:
+        if self._controller is None and not self.kernels.wait():
+            return      # not subscribed before the law is in; a direct call waits for it
         now = time.monotonic()
         try:
             t_ns, frame_id, child_frame_id, state = cdr.odometry_with_frames_from_cdr(data)
@@ -465,10 +474,11 @@ class ControllerNode(Node):
             values['saturation_share'] = (self._counts['updates_saturated'] /
                                           self._counts['updates'])
         values.update(self._estimates_at_bounds())
-        values['odometry_delay_s'] = self._controller.odometry_delay_s
+        delay_s = self._controller.odometry_delay_s if self._controller is not None else 0.0
+        values['odometry_delay_s'] = delay_s
         values['yaw_rate_abs_mean_radps'] = self._spin_radps
         values.update(fault_values)
-        if self._controller.odometry_delay_s > 0.0:
+        if delay_s > 0.0:
             # What the prediction's model misses: a lost motor shows up here first.
             bias = self._controller.prediction_bias
             values['prediction_bias_body_radps2'] = ','.join(f'{v:.4g}' for v in bias[:3])
@@ -512,6 +522,8 @@ def main(args: list[str] | None = None) -> int:
         executor.add_node(node)
         node.hot_path = HotPath(node, executor)
         node.hot_path.spin(stop=lambda: bool(stopping) or node.kernels.error is not None)
+        if isinstance(node.kernels.error, (GainError, ConfigError)):
+            raise node.kernels.error        # a law the parameters cannot build: exit 2, named
         if node.kernels.error is not None:
             node.get_logger().error(f'{node.kernels.state()}; exiting')
             return 1

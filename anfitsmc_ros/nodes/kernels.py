@@ -20,11 +20,13 @@ class KernelLoad:
     """Load ``parts`` for ``laws`` (:func:`core.warm.compile_kernels`) on a daemon thread.
 
     ``log`` takes the compilation's announcement and progress when a part is not in the cache
-    (a loaded cache is silent). ``load`` runs on the thread (default compile_kernels).
+    (a loaded cache is silent). ``then`` runs on the thread after the load (what the node
+    builds from the kernels: numba's first call of a process costs a second of its own);
+    ``load`` is the load itself (default compile_kernels).
     """
 
     def __init__(self, parts: Sequence[str], laws: Sequence[str],
-                 log: Callable[[str], None],
+                 log: Callable[[str], None], then: Callable[[], None] | None = None,
                  load: Callable[..., None] | None = None) -> None:
         self.parts, self.laws = tuple(parts), tuple(laws)
         self.what = describe([(part, law) for part in self.parts
@@ -36,6 +38,7 @@ class KernelLoad:
         self.seconds: float | None = None
         self._done = threading.Event()
         self._load = compile_kernels if load is None else load
+        self._then = then
         self._log = log
         self._thread = threading.Thread(target=self._run, name='kernel load', daemon=True)
         self._thread.start()
@@ -44,6 +47,8 @@ class KernelLoad:
         start_s = time.monotonic()
         try:
             self._load(self.parts, self._log, laws=self.laws)
+            if self._then is not None:
+                self._then()
         except BaseException as err:    # reported by the node: it exits, it does not command
             self.error = err
         finally:
