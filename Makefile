@@ -14,14 +14,30 @@ TEST_WORKERS ?= 2
 
 .PHONY: venv fly compare test test-realtime bench clean
 
-# The last step compiles the kernels the nodes run into the venv's numba cache (core.jit), so
-# the first flight or `ros2 run` loads them instead of compiling for a minute.
+# The core needs numpy, numba and PyYAML only (pinned in requirements.txt with the rest): they
+# go in first, and the kernels `make fly` flies (the ANFITSMC update, the plant) compile into
+# the venv's numba cache (core.jit) while pip installs the rest, so the first flight or
+# `ros2 run` loads them instead of compiling. The other laws compile on first use, announced
+# (`python -m anfitsmc_ros.core.warm controller plant` compiles them all ahead). A failed
+# compile fails the step, after pip, with its status; the compile's lines come as they go.
+# The core's set goes in without byte-compiling (--no-compile): pip would compile all of
+# numpy and numba (5 s of CPU) before the kernels can start, where the compiling processes
+# compile only the modules they import. The rest is byte-compiled by pip meanwhile, so the
+# flight's processes do not each compile what they import (that cost the flight 13 s).
+CORE_PINS := grep -iE '^(numpy|numba|pyyaml)[<>=!~ ]' requirements.txt
+PIP := $(VPY) -m pip install --quiet
 $(STAMP): requirements.txt setup.py
 	test -x $(VPY) || $(PYTHON) -m venv $(VENV)
-	$(VPY) -m pip install --quiet --upgrade pip
-	$(VPY) -m pip install --quiet -r requirements.txt
-	$(VPY) -m pip install --quiet --no-deps --no-build-isolation -e .
-	$(VPY) -m anfitsmc_ros.core.warm controller plant
+	$(PIP) --no-compile $$($(CORE_PINS))
+	$(VPY) -m anfitsmc_ros.core.warm controller plant --laws anfitsmc & compiling=$$!; \
+	$(PIP) --upgrade pip && $(PIP) -r requirements.txt && \
+	$(PIP) --no-deps --no-build-isolation -e .; installed=$$?; \
+	if [ $$installed -ne 0 ]; then echo "make: pip failed (status $$installed)" >&2; fi; \
+	wait $$compiling; compiled=$$?; \
+	if [ $$compiled -ne 0 ]; then \
+	  echo "make: compiling the kernels failed (status $$compiled; its output is above)" >&2; \
+	fi; \
+	[ $$installed -eq 0 ] && [ $$compiled -eq 0 ]
 	touch $(STAMP)
 
 $(TEST_STAMP): $(STAMP) requirements-test.txt
