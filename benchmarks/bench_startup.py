@@ -53,6 +53,10 @@ def one_run(node, client, odom_pub, env: dict[str, str], timeout_s: float) -> di
     argv = [sys.executable, '-m', 'anfitsmc_ros.nodes.controller', '--ros-args',
             '--params-file', str(CONFIG / 'vehicle.yaml'),
             '--params-file', str(CONFIG / 'controller.yaml')]
+    for _ in range(20):     # a graph as it is now: no endpoint of an earlier run left in it
+        rclpy.spin_once(node, timeout_sec=0.01)
+    if client.service_is_ready() or odom_pub.get_subscription_count():
+        raise RuntimeError('another controller is on this ROS_DOMAIN_ID: pick another one')
     start_s = time.monotonic()
     child = subprocess.Popen(argv, cwd=REPO, env=env, stdin=subprocess.DEVNULL,
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

@@ -1,0 +1,78 @@
+# Copyright 2026 The anfitsmc_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The kernels' compile from an empty cache, part by part: what core.warm's estimates quote.
+
+    NUMBA_CACHE_DIR=$(mktemp -d) python benchmarks/bench_compile.py controller [--laws a,b]
+    NUMBA_CACHE_DIR=$(mktemp -d) python benchmarks/bench_compile.py plant
+
+Runs a part's warm-up (core.warm) in this process, law by law for the update, and prints the
+wall time and the CPU time (``time.process_time``) of each, with the load average: the CPU
+time is what the part takes on an idle core (``COMPILE_ESTIMATE_S``). Without an empty
+``NUMBA_CACHE_DIR`` it measures loading the cache instead, and says so. The two parts run at
+once as ``make venv`` runs them: two of these in two shells, one cache folder each.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+import numpy as np  # noqa: E402
+
+from anfitsmc_ros.core import warm  # noqa: E402
+
+
+def _timed(label: str, call, *args) -> None:
+    wall_s, cpu_s = time.monotonic(), time.process_time()
+    call(*args)
+    print(f'{label}: {time.monotonic() - wall_s:.1f} s wall, '
+          f'{time.process_time() - cpu_s:.1f} s CPU (load average {os.getloadavg()[0]:.1f})',
+          flush=True)
+
+
+def _plant() -> None:
+    from anfitsmc_ros.core.metrics import state_diverged
+    from anfitsmc_ros.core.plant import make_plant
+    from anfitsmc_ros.core.sensing import OdometryModel
+    from anfitsmc_ros.core.vehicle import load_vehicle
+    vehicle = load_vehicle()
+    for model in ('paper', 'rigid_body'):     # as core.warm calls them
+        scenario = warm._scenario(model)
+        plant = make_plant(scenario, vehicle)
+        truth = plant.state()
+        OdometryModel(scenario.sensing).measure(truth)
+        state_diverged(truth, scenario.trajectory.sample(0.0))
+        plant.step(np.full(4, 0.1) + [vehicle.mass_kg * vehicle.gravity_mps2, 0, 0, 0],
+                   scenario.control_period_ns)
+        plant.disturbance()
+        plant.applied_inputs()
+        plant.motor_speeds_radps()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; prints the figures."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('part', choices=('controller', 'plant'))
+    parser.add_argument('--laws', default='anfitsmc,tsmc,ftsmc,pid,se3',
+                        help="the update's laws, in order (the first costs the most)")
+    args = parser.parse_args(argv)
+    cache = os.environ.get('NUMBA_CACHE_DIR', '')
+    empty = bool(cache) and not any(Path(cache).iterdir())
+    print(f'{args.part} from {"an empty cache" if empty else "the cache (not empty: loads)"}'
+          f' on {os.cpu_count()} cores', flush=True)
+    if args.part == 'plant':
+        _timed('plant', _plant)
+        return 0
+    from anfitsmc_ros.core.controllers.step import warm_up
+    for law in filter(None, args.laws.split(',')):
+        _timed(f'controller {law}', warm_up, (law,))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
