@@ -24,8 +24,6 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-import numpy as np  # noqa: E402
-
 from anfitsmc_ros.core import warm  # noqa: E402
 
 
@@ -38,22 +36,10 @@ def _timed(label: str, call, *args) -> None:
 
 
 def _plant() -> None:
-    from anfitsmc_ros.core.metrics import state_diverged
-    from anfitsmc_ros.core.plant import make_plant
-    from anfitsmc_ros.core.sensing import OdometryModel
     from anfitsmc_ros.core.vehicle import load_vehicle
     vehicle = load_vehicle()
     for model in ('paper', 'rigid_body'):     # as core.warm calls them
-        scenario = warm._scenario(model)
-        plant = make_plant(scenario, vehicle)
-        truth = plant.state()
-        OdometryModel(scenario.sensing).measure(truth)
-        state_diverged(truth, scenario.trajectory.sample(0.0))
-        plant.step(np.full(4, 0.1) + [vehicle.mass_kg * vehicle.gravity_mps2, 0, 0, 0],
-                   scenario.control_period_ns)
-        plant.disturbance()
-        plant.applied_inputs()
-        plant.motor_speeds_radps()
+        warm.exercise_plant(warm._scenario(model), vehicle)
 
 
 def main(argv: list[str] | None = None) -> int:

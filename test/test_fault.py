@@ -206,7 +206,7 @@ def test_the_relaxed_hover_balances_the_torques_and_carries_the_weight(layout, m
 
 
 def _discretised(a: np.ndarray, b: np.ndarray, period_s: float) -> tuple:
-    # Zero-order hold by integrating the augmented system (independent of spin._expm).
+    # Zero-order hold by integrating the augmented system (independent of matrix_exponential).
     n, m = b.shape
     block = np.zeros((n + m, n + m))
     block[:n, :n], block[:n, n:] = a, b

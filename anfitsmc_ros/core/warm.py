@@ -281,12 +281,25 @@ def _run_processes(groups: list[list[tuple[str, str | None]]],
                                      for args, code in failed))
 
 
-def _call_kernels(parts: tuple[str, ...], laws: tuple[str, ...], progress: _Progress) -> None:
-    from anfitsmc_ros.core.batch import run_closed_loop
-    from anfitsmc_ros.core.controllers.step import warm_up
+def exercise_plant(scenario, vehicle) -> None:
+    """Call every kernel plant_sim calls, once, on ``scenario``'s plant (compiling them)."""
     from anfitsmc_ros.core.metrics import state_diverged
     from anfitsmc_ros.core.plant import make_plant
     from anfitsmc_ros.core.sensing import OdometryModel
+    plant = make_plant(scenario, vehicle)
+    truth = plant.state()
+    OdometryModel(scenario.sensing).measure(truth)
+    state_diverged(truth, scenario.trajectory.sample(0.0))
+    plant.step(np.full(4, 0.1) + [vehicle.mass_kg * vehicle.gravity_mps2, 0, 0, 0],
+               scenario.control_period_ns)
+    plant.disturbance()
+    plant.applied_inputs()
+    plant.motor_speeds_radps()
+
+
+def _call_kernels(parts: tuple[str, ...], laws: tuple[str, ...], progress: _Progress) -> None:
+    from anfitsmc_ros.core.batch import run_closed_loop
+    from anfitsmc_ros.core.controllers.step import warm_up
     from anfitsmc_ros.core.vehicle import load_vehicle
     if 'controller' in parts:
         progress.part('controller')
@@ -298,16 +311,7 @@ def _call_kernels(parts: tuple[str, ...], laws: tuple[str, ...], progress: _Prog
         scenario = _scenario(model)
         if 'plant' in parts:
             progress.part(f'plant ({model})')
-            plant = make_plant(scenario, vehicle)
-            odometry = OdometryModel(scenario.sensing)
-            truth = plant.state()
-            odometry.measure(truth)
-            state_diverged(truth, scenario.trajectory.sample(0.0))
-            plant.step(np.full(4, 0.1) + [vehicle.mass_kg * vehicle.gravity_mps2, 0, 0, 0],
-                       scenario.control_period_ns)
-            plant.disturbance()
-            plant.applied_inputs()
-            plant.motor_speeds_radps()
+            exercise_plant(scenario, vehicle)
         if 'loop' in parts:
             progress.part(f'loop ({model})')
             for name in laws:

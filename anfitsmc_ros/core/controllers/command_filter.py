@@ -19,8 +19,12 @@ import numpy as np
 from anfitsmc_ros.core.jit import kernel
 
 
-def _expm(matrix: np.ndarray) -> np.ndarray:
-    """Matrix exponential by scaling and squaring of a Taylor series (small matrices only)."""
+def matrix_exponential(matrix: np.ndarray) -> np.ndarray:
+    """Matrix exponential by scaling and squaring of a Taylor series (small matrices only).
+
+    The discretisations of the core (the command filters, the three-rotor flight's LQR) use it:
+    numpy has none and scipy is not a dependency.
+    """
     norm = float(np.max(np.sum(np.abs(matrix), axis=1)))
     squarings = max(0, int(math.ceil(math.log2(norm))) + 1) if norm > 0.5 else 0
     scaled = matrix / (2.0 ** squarings)
@@ -95,7 +99,7 @@ class CommandFilter:
 
     def _discretise(self, dt_s: float) -> tuple:
         """(a11, a12, a21, a22, b1, b2) of the exact zero-order-hold step of ``dt_s``."""
-        ad = _expm(self._a * dt_s)
+        ad = matrix_exponential(self._a * dt_s)
         bd = np.linalg.solve(self._a, (ad - np.eye(2)) @ self._b)
         return (float(ad[0, 0]), float(ad[0, 1]), float(ad[1, 0]), float(ad[1, 1]),
                 float(bd[0]), float(bd[1]))

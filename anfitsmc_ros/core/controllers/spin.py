@@ -36,6 +36,7 @@ import math
 
 import numpy as np
 
+from anfitsmc_ros.core.controllers.command_filter import matrix_exponential
 from anfitsmc_ros.core.jit import kernel
 from anfitsmc_ros.core.mixer import mixing_matrix
 from anfitsmc_ros.core.vehicle import VehicleParams
@@ -171,20 +172,6 @@ def relaxed_hover(vehicle: VehicleParams, motor: int, spin_rate_radps: float) ->
                         float(opposite_n), 0.0, float(total_n))
 
 
-def _expm(matrix: np.ndarray) -> np.ndarray:
-    """Return the matrix exponential (scaling and squaring of the Taylor series)."""
-    norm = np.linalg.norm(matrix, 1)
-    squarings = max(0, int(math.ceil(math.log2(norm))) + 1) if norm > 0.0 else 0
-    scaled = matrix / 2.0 ** squarings
-    result, term = np.eye(len(matrix)), np.eye(len(matrix))
-    for k in range(1, 20):
-        term = term @ scaled / k
-        result = result + term
-    for _ in range(squarings):
-        result = result @ result
-    return result
-
-
 def discrete_lqr(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
     """Return the gain ``K`` of ``u = -K x`` minimising ``sum x'Qx + u'Ru``, ``x+ = Ax + Bu``.
 
@@ -299,7 +286,7 @@ def design(vehicle: VehicleParams, motor: int, spin_rate_radps: float,
         block = np.zeros((SPIN_STATES + SPIN_INPUTS, SPIN_STATES + SPIN_INPUTS))
         block[:SPIN_STATES, :SPIN_STATES] = a * period_s
         block[:SPIN_STATES, SPIN_STATES:] = b * period_s
-        exponential = _expm(block)
+        exponential = matrix_exponential(block)
         a_d = exponential[:SPIN_STATES, :SPIN_STATES]
         b_d = exponential[:SPIN_STATES, SPIN_STATES:]
         gains[k] = discrete_lqr(a_d, b_d, q, r)
