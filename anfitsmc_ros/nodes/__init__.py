@@ -230,6 +230,10 @@ class HotPath:
     does) and their callbacks run at once; the executor still serves everything else (reference,
     parameters, timers, /clock) every ``service_period_s``.
 
+    ``batch_s`` > 0: after a wake-up that handled messages, sleep that long before the next
+    wait, so one wake-up takes what several steps sent (a node off the control path: the
+    recorder); its callbacks must then take what is queued behind the first message.
+
     Idle (no hot subscription yet, or no hot message for ``IDLE_AFTER_S``), :meth:`spin`
     waits in the executor alone, for up to ``IDLE_WAIT_S``: it wakes on what is ready (a
     timer, a service request, and the hot subscriptions too, which are the node's), instead of
@@ -242,12 +246,15 @@ class HotPath:
     #: (which runs once the wait returns) is seen.
     IDLE_WAIT_S = 0.25
 
-    def __init__(self, node, executor, service_period_s: float = 0.01, clock=None):
+    def __init__(self, node, executor, service_period_s: float = 0.01, clock=None,
+                 batch_s: float = 0.0):
         import time
 
         from rclpy.impl.implementation_singleton import rclpy_implementation
         from rclpy.signals import SignalHandlerGuardCondition
         self._time = clock or time.monotonic
+        self._sleep = time.sleep
+        self._batch_s = batch_s
         self._impl = rclpy_implementation
         self._node = node
         self._executor = executor
@@ -323,5 +330,5 @@ class HotPath:
                 was_idle = idle
             if idle:
                 self._executor.spin_once(timeout_sec=self.IDLE_WAIT_S)
-            else:
-                self.spin_once(self._period_s)
+            elif self.spin_once(self._period_s) and self._batch_s > 0.0:
+                self._sleep(self._batch_s)

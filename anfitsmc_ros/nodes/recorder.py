@@ -14,7 +14,6 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-import rclpy
 import yaml
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
@@ -35,7 +34,7 @@ from anfitsmc_ros.bag import (FLIGHT_INFO_FILE, FLIGHT_INFO_KEY, LOST_KEY, flush
                               make_flight_info, open_chunk_bytes, open_writer)
 from anfitsmc_ros.core.events import RECORDING, emit_event
 from anfitsmc_ros.core.entry import EXIT_FAILED, EXIT_OK, describe_os_error
-from anfitsmc_ros.nodes import float_range, integer_range, run_node
+from anfitsmc_ros.nodes import HotPath, float_range, integer_range, run_node
 from anfitsmc_ros.nodes.params import NodeParameters
 from anfitsmc_ros.nodes.qos import TOPIC_TYPES, qos_for
 
@@ -47,6 +46,13 @@ DEFAULT_TOPICS = [f'{name}:{msgtype}' for name, msgtype in TOPIC_TYPES.items()] 
 #: Messages taken from one subscription in one callback when several are queued: a recorder
 #: that fell behind catches up without a wait-set round trip per message.
 TAKE_BURST = 200
+#: Recording, the recorder sleeps this long (s) after each wake-up that took messages, so one
+#: wake-up takes the messages of several steps (a lockstep step sends seven within ~0.2 ms).
+#: DDS acknowledges the samples as they arrive, so the publishers never wait on it.
+BATCH_S = 0.005
+#: How often (s) the executor serves the rest of the recorder while messages come: timers (the
+#: flush policy, readiness, discovery), lost-sample events, parameter services.
+SERVICE_PERIOD_S = 0.02
 
 
 def parse_topic_spec(spec: str) -> tuple[str, str]:
@@ -234,6 +240,8 @@ class Recorder(Node):
         self._readers: dict[str, object] = {}     # resolved name -> subscription
         self._pending: dict[str, str] = {}      # resolved name -> configured name (no type yet)
         self._closed = False
+        #: Set by _record(): the recorded topics are waited on there, not in the executor.
+        self.hot_path: HotPath | None = None
 
         # Subscriptions exist before the first spin: the plant counts odom's subscribers.
         try:
@@ -315,6 +323,17 @@ class Recorder(Node):
             msg_class, resolved, on_message, profile, raw=True, event_callbacks=events))
         self._raw_subscriptions.append(subscription[0])
         self._readers[resolved] = subscription[0]
+        if self.hot_path is not None:
+            self.hot_path.add(subscription[0])
+
+    def hot_subscriptions(self) -> list:
+        """Return the subscriptions a recording waits on directly: the clock's, then the topics.
+
+        Under ``use_sim_time`` the clock's is rclpy's own /clock subscription (TimeSource): the
+        receive times then follow /clock as promptly as the messages are taken.
+        """
+        clock = [s for s in self.subscriptions if s.topic_name == '/clock' and not s.raw]
+        return clock + list(self._raw_subscriptions)
 
     def _report_ready(self) -> None:
         """Print the ``recording`` event once every ready topic's reader has matched a writer.
@@ -407,9 +426,15 @@ def _record(recorder: Recorder, stop: list) -> int:
     """Record until ``stop`` holds a signal, drain, close; exit 1 if a write fails."""
     executor = SingleThreadedExecutor()
     executor.add_node(recorder)
+    # rclpy's executor rebuilds its wait set of every entity for each message: seven messages a
+    # step cost it more than the writing (docs/NODES.md#benchmark). The topics are waited on in
+    # a wait set of their own, several steps per wake-up; the executor serves the rest.
+    hot = HotPath(recorder, executor, service_period_s=SERVICE_PERIOD_S, batch_s=BATCH_S)
+    for subscription in recorder.hot_subscriptions():
+        hot.add(subscription)
+    recorder.hot_path = hot
     try:
-        while not stop and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+        hot.spin(stop=lambda: bool(stop))
         recorder.drain(executor)
         recorder.close()
     except OSError as err:      # a full disk, a bag folder removed: the run failed
