@@ -143,6 +143,27 @@ def quiet_middleware(argv: list[str]) -> list[str]:
     return [*argv, *([] if ros_args.ends_inside else ['--ros-args']), *extra]
 
 
+#: Timer slack (ns) of a node's threads: how late the kernel may end a timed wait to batch
+#: wake-ups. Linux's default, 50 us, made every zero-timeout wait of the executor sleep ~90 us
+#: and every real-time period end up to 50 us late (docs/NODES.md#benchmark).
+TIMER_SLACK_NS = 1000
+_PR_SET_TIMERSLACK = 29
+
+
+def precise_wakeups(slack_ns: int = TIMER_SLACK_NS) -> bool:
+    """Set this thread's timer slack to ``slack_ns``; return whether the system took it.
+
+    Threads started afterwards (the middleware's, once rclpy is initialised) inherit it; a
+    system without prctl (not Linux) keeps its own and the node runs as before.
+    """
+    import ctypes
+    try:
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return False
+    return prctl(_PR_SET_TIMERSLACK, ctypes.c_ulong(slack_ns), 0, 0, 0) == 0
+
+
 def run_node(name: str, make_node: Callable[[], Any],
              run: Callable[[Any], int | None] | None = None, args: list[str] | None = None, *,
              bad_parameter: tuple[type[Exception], ...] = (ConfigError,),
@@ -153,6 +174,7 @@ def run_node(name: str, make_node: Callable[[], Any],
     ``make_node()`` builds the node (its constructor reads and checks the parameters);
     ``-h`` / ``--help`` among the node's own options prints :func:`node_help` (with
     ``help_parameters``, (name, description) pairs) and returns 0 without starting rclpy.
+    The process's timed waits are made precise first (:func:`precise_wakeups`).
     ``run(node)`` runs it and may return an exit status (default:
     spin it with :func:`make_executor` until the context shuts down). Exit status: what ``run``
     returned, or 0, also on Ctrl-C (KeyboardInterrupt) and when the context is shut down from
@@ -182,6 +204,7 @@ def run_node(name: str, make_node: Callable[[], Any],
         print(f'{name}: invalid parameter: {text}', file=sys.stderr)
         return EXIT_BAD_PARAMETER
 
+    precise_wakeups()       # before rclpy starts the middleware's threads
     try:
         argv = sys.argv if args is None else args
         preflight(argv)
@@ -246,7 +269,12 @@ class HotPath:
     #: (which runs once the wait returns) is seen.
     IDLE_WAIT_S = 0.25
 
-    def __init__(self, node, executor, service_period_s: float = 0.01, clock=None,
+    #: How often (s) the executor serves the rest of a hot node. Each turn costs ~0.1-0.15 ms
+    #: of CPU (its wait set rebuilt from every entity) and more of wall time; a lockstep step
+    #: at 4x real time is 1 ms (docs/NODES.md#benchmark).
+    SERVICE_PERIOD_S = 0.05
+
+    def __init__(self, node, executor, service_period_s: float = SERVICE_PERIOD_S, clock=None,
                  batch_s: float = 0.0):
         import time
 

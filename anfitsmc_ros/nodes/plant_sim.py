@@ -33,6 +33,7 @@ from anfitsmc_ros.core.scenario import load_scenario, scenario_path
 from anfitsmc_ros.core.sensing import OdometryModel
 from anfitsmc_ros.core.warm import compile_kernels
 from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
+from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.nodes import (
     HotPath, cdr, declare_vehicle_parameters, float_range, integer_range, make_executor,
     messages, run_node, vehicle_from_parameters, wait_for_acks)
@@ -191,11 +192,11 @@ class PlantSimNode(Node):
         self._inputs = inputs
 
     # ------------------------------------------------------------------------ publishing
-    def _publish_state(self, t_ns: int) -> None:
+    def _publish_state(self, t_ns: int, true_state: VehicleState) -> None:
         # Serialized directly (nodes/cdr.py): /clock first, so nodes on sim time are at t_k
         # when the odometry of t_k arrives; then what the controller waits for.
         self._clock_pub.publish(cdr.clock_to_cdr(t_ns))
-        state = self._odometry.measure(self.plant.state())
+        state = self._odometry.measure(true_state)
         q = state.quaternion_wxyz
         velocity_body = world_to_body(q, state.velocity_mps)
         self._odom_pub.publish(self._odom_cdr.encode(state.position_m, q, velocity_body,
@@ -287,10 +288,11 @@ class PlantSimNode(Node):
         plant = self.plant
         for k in range(self.steps + 1):
             t_ns = k * self.period_ns
-            if self._check_diverged(t_ns):
+            state = plant.state()       # read once a step: the check and the odometry share it
+            if self._check_diverged(t_ns, state):
                 break
             self._awaiting_ns, self._answer = t_ns, None
-            self._publish_state(t_ns)
+            self._publish_state(t_ns, state)
             deadline = time.monotonic() + self._command_timeout_s
             while self._answer is None:
                 remaining = deadline - time.monotonic()
@@ -313,8 +315,8 @@ class PlantSimNode(Node):
             self._periodic(wall, plant.t_ns)
         self._awaiting_ns = None
 
-    def _check_diverged(self, t_ns: int) -> bool:
-        if self.diverged or not state_diverged(self.plant.state(),
+    def _check_diverged(self, t_ns: int, state: VehicleState) -> bool:
+        if self.diverged or not state_diverged(state,
                                                self.scenario.trajectory.sample(ns_to_s(t_ns))):
             return self.diverged
         self.diverged = True
@@ -336,7 +338,8 @@ class PlantSimNode(Node):
                     self.counts['missed_periods'] += 1
                 plant.step(self._inputs, self.period_ns)
                 self.counts['steps'] += 1
-            if self._check_diverged(t_ns):
+            state = plant.state()
+            if self._check_diverged(t_ns, state):
                 break
             now = time.monotonic()
             if now > due + period_s:
@@ -345,7 +348,7 @@ class PlantSimNode(Node):
             # Late answers still count for latency, up to 10 periods late.
             self._published_wall.pop(t_ns - 10 * self.period_ns, None)
             self._published_wall[t_ns] = time.monotonic()
-            self._publish_state(t_ns)
+            self._publish_state(t_ns, state)
             if k == self.steps:
                 break
             next_due = due + period_s
