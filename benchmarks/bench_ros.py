@@ -3,7 +3,8 @@
 """Benchmark: flights through ROS 2 with the real node processes (as ``fly`` runs them).
 
     python benchmarks/bench_ros.py [--repeat 3] [--real-time-s 10] [--domain-id 77]
-                                   [--rt-priority 20] [--skip-real-time] [--profile DIR]
+                                   [--rt-priority 20] [--skip-real-time] [--skip-lockstep]
+                                   [--profile DIR]
 
 1. Lockstep speed: the paper scenario (20 s, control 250 Hz, RK4 1 kHz) in lockstep, with and
    without the recorder; median wall time and real-time factor (goal >= 4x,
@@ -179,6 +180,7 @@ def main(argv=None) -> int:
                         help='length of the real-time flight (s)')
     parser.add_argument('--domain-id', type=int, default=77)
     parser.add_argument('--skip-real-time', action='store_true')
+    parser.add_argument('--skip-lockstep', action='store_true')
     parser.add_argument('--rt-priority', type=int, default=20,
                         help='SCHED_FIFO priority of the second set of runs (0: skip them)')
     parser.add_argument('--profile', type=Path, metavar='DIR',
@@ -198,7 +200,7 @@ def main(argv=None) -> int:
         configs = [(True, 0), (False, 0)]
         if args.rt_priority:
             configs += [(True, args.rt_priority), (False, args.rt_priority)]
-        for record, priority in configs:
+        for record, priority in [] if args.skip_lockstep else configs:
             label = (f'{"with" if record else "without"} recorder, '
                      + (f'SCHED_FIFO {priority}' if priority else 'normal priority'))
             factors, walls, late, cpu = [], [], [], []
