@@ -8,6 +8,8 @@ which wait the loop chose, never about how long anything took.
 """
 from __future__ import annotations
 
+import time
+
 from nav_msgs.msg import Odometry
 
 from anfitsmc_ros.nodes import HotPath
@@ -61,3 +63,53 @@ def test_an_idle_node_waits_on_events_and_a_hot_one_serves_every_period(ros_doma
         assert _recorded_waits(peer, hot, 3) == [HotPath.IDLE_WAIT_S] * 3
     finally:
         peer.close()
+
+
+def test_a_batching_hot_path_sleeps_only_after_a_wake_up_that_took_messages(ros_domain_id):
+    peer = RosPeer(ros_domain_id, 'hot_batch_test')
+    try:
+        clock = _Clock()        # frozen: the node stays hot, the executor is served once
+        hot = HotPath(peer.node, peer.executor, service_period_s=0.05, clock=clock,
+                      batch_s=0.005)
+        sleeps: list = []
+        hot._sleep = sleeps.append
+        seen = []
+        subscription = peer.node.create_subscription(Odometry, 'odom', seen.append, ODOM_QOS)
+        hot.add(subscription)
+        subscription.callback(Odometry())       # hot from now on
+        assert hot.spin_once(0.0) == 0          # the executor's turn, nothing to take
+        publisher = peer.node.create_publisher(Odometry, 'odom', ODOM_QOS)
+        assert peer.spin_until(lambda: publisher.get_subscription_count() >= 1)
+        turns = iter(range(3))
+        hot.spin(stop=lambda: next(turns) == 2)     # nothing published: no sleep
+        assert sleeps == [] and len(seen) == 1
+        publisher.publish(Odometry())
+        publisher.publish(Odometry())
+        deadline = time.monotonic() + 20.0     # delivery, not a verdict on its speed
+        hot.spin(stop=lambda: len(seen) == 3 or time.monotonic() > deadline)
+        # One message per subscription and turn (this callback takes no more): a sleep after
+        # each of the two turns that took one, none after the empty turns between.
+        assert len(seen) == 3 and sleeps == [0.005, 0.005]
+    finally:
+        peer.close()
+
+
+def test_precise_wakeups_sets_the_timer_slack_of_the_thread_that_asks():
+    import ctypes
+    import threading
+
+    from anfitsmc_ros.nodes import TIMER_SLACK_NS, precise_wakeups
+    set_timerslack, get_timerslack = 29, 30
+    prctl = ctypes.CDLL(None).prctl
+    seen = {}
+
+    def ask() -> None:
+        prctl(set_timerslack, ctypes.c_ulong(50_000), 0, 0, 0)     # Linux's default
+        seen['before'] = prctl(get_timerslack, 0, 0, 0, 0)
+        seen['taken'] = precise_wakeups()
+        seen['after'] = prctl(get_timerslack, 0, 0, 0, 0)
+    thread = threading.Thread(target=ask)   # its own slack: the test process keeps its own
+    thread.start()
+    thread.join()
+    assert seen['before'] == 50_000
+    assert seen['taken'] and seen['after'] == TIMER_SLACK_NS
