@@ -203,7 +203,7 @@ def main(argv=None) -> int:
         for record, priority in [] if args.skip_lockstep else configs:
             label = (f'{"with" if record else "without"} recorder, '
                      + (f'SCHED_FIFO {priority}' if priority else 'normal priority'))
-            factors, walls, late, cpu = [], [], [], []
+            factors, walls, late, cpu, bagged = [], [], [], [], []
             for i in range(args.repeat):
                 run = f'lock{"_rec" if record else ""}_fifo{priority}_{i}'
                 out = tmp / run
@@ -214,12 +214,15 @@ def main(argv=None) -> int:
                 walls.append(result.summary['wall_s'])
                 late.append(result.summary['late_commands'])
                 cpu.append(watch.cpu_per_step_us(result.summary['steps']))
+                if result.metrics:      # controller steps the bag holds (5001: all of them)
+                    bagged.append(result.metrics['anfitsmc']['steps'])
             per_node = ', '.join(
                 f'{name} {statistics.median(c[name] for c in cpu):.0f}'
                 for name in NODES if all(name in c for c in cpu))
             print(f'lockstep paper 20 s, anfitsmc, {label}: median wall '
                   f'{statistics.median(walls):.2f} s = {statistics.median(factors):.2f}x real '
-                  f'time (runs: {", ".join(f"{f:.2f}x" for f in factors)}; late commands {late}); '
+                  f'time (runs: {", ".join(f"{f:.2f}x" for f in factors)}; late commands {late}'
+                  + (f'; steps in the bag {bagged}' if bagged else '') + '); '
                   f'CPU per step (us, median): {per_node}; load average '
                   f'{os.getloadavg()[0]:.1f}', flush=True)
         if not args.skip_real_time:
