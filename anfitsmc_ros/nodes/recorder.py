@@ -8,7 +8,6 @@ flushing that survive signals: docs/REPORTS.md section 2.
 from __future__ import annotations
 
 import importlib
-import os
 import signal
 import sys
 import time
@@ -423,21 +422,6 @@ class Recorder(Node):
         super().destroy_node()
 
 
-def batch_scheduling() -> bool:
-    """Schedule this process (and the threads it starts later) SCHED_BATCH; whether it took.
-
-    Still normal priority and a fair share of the CPU, but a message waking the recorder no
-    longer preempts the node it lands beside: seven messages a step woke it, each time in the
-    middle of the plant's or the controller's step (docs/NODES.md#benchmark). DDS queues and
-    acknowledges for it as before, so it only runs later, never loses a sample for it.
-    """
-    try:
-        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
-    except (AttributeError, OSError):     # not Linux: the default policy
-        return False
-    return True
-
-
 def _record(recorder: Recorder, stop: list) -> int:
     """Record until ``stop`` holds a signal, drain, close; exit 1 if a write fails."""
     executor = SingleThreadedExecutor()
@@ -474,7 +458,6 @@ def main(args: list[str] | None = None) -> int:
     stop: list = []
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda number, frame: stop.append(number))
-    batch_scheduling()
     return run_node('recorder', lambda: Recorder(args), lambda node: _record(node, stop), args,
                     bad_parameter=(ValueError, OSError),
                     signal_handler_options=SignalHandlerOptions.NO,
