@@ -66,6 +66,10 @@ def fly_one(scenario: Scenario, scenario_file: Path, controller: str, out_dir: P
     recorder_events = EventStream()
     specs = [recorder_spec(bag_dir, scenario, controller, env, sim_time=True,
                            on_line=recorder_events)] if record else []
+    if record and rt_priority:
+        # SCHED_FIFO too, one below the nodes: at normal priority it only got what they left and
+        # fell more than a writer's history behind (docs/NODES.md#benchmark).
+        specs[0].rt_priority = max(rt_priority - 1, 1)
     specs.append(ChildSpec('reference', node_command(
         'reference', ['reference.yaml'], {'scenario': str(scenario_file)}), env))
     vehicle_params = 'vehicle.yaml' if vehicle_file is None else str(vehicle_file)
