@@ -119,7 +119,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                              'vehicle, as on a companion computer (docs/HARDWARE.md)')
     parser.add_argument('--rt-priority', type=int, default=0, metavar='P',
                         help='run plant_sim and controller SCHED_FIFO at priority P (1..99; '
-                        'needs root or CAP_SYS_NICE): steadier latency on a busy machine')
+                        "needs root or CAP_SYS_NICE), a simulated flight's recorder at P - 1: "
+                        'steadier latency on a busy machine')
     parser.add_argument('--timeout', type=_positive, default=None,
                         metavar='S', help='give up on a flight after S seconds of wall time')
     parser.add_argument('--max-error-m', type=_positive,
