@@ -269,7 +269,7 @@ class HotPath:
     #: (which runs once the wait returns) is seen.
     IDLE_WAIT_S = 0.25
 
-    #: How often (s) the executor serves the rest of a hot node. Each turn costs ~0.1-0.15 ms
+    #: How often (s) the executor serves the rest of a hot node. Each turn costs ~0.13-0.17 ms
     #: of CPU (its wait set rebuilt from every entity) and more of wall time; a lockstep step
     #: at 4x real time is 1 ms (docs/NODES.md#benchmark).
     SERVICE_PERIOD_S = 0.05
