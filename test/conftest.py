@@ -10,9 +10,16 @@ from pathlib import Path
 
 import pytest
 
+from anfitsmc_ros.flight.processes import use_dds_profile
+
 REPO = Path(__file__).resolve().parents[1]
 _LOCK_DIR = Path(os.environ.get('TMPDIR', '/tmp')) / 'anfitsmc_ros_domain_locks'
 _held_locks: list = []
+
+# The nodes the tests start and the test processes' own nodes find each other and deliver a
+# flight's last samples with fly's Fast DDS timing (docs/NODES.md#middleware): this process's
+# participants are the ones a child started later must hear re-announce.
+use_dds_profile(os.environ)
 
 
 def pytest_sessionstart(session) -> None:

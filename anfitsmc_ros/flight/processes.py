@@ -86,13 +86,38 @@ def _child_setup(rt_priority: int) -> Callable[[], None]:
     return setup
 
 
+#: Where Fast DDS looks for XML profiles: the variable (2.x, what Jazzy ships; 3.x's name), and
+#: the file of the working directory it reads when neither is set.
+_DDS_PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+_DDS_PROFILE_IN_CWD = ('DEFAULT_FASTRTPS_PROFILES.xml', 'DEFAULT_FASTDDS_PROFILES.xml')
+
+
+def use_dds_profile(env: dict[str, str] | os._Environ, cwd: Path | None = None) -> bool:
+    """Point Fast DDS at config/fastdds.xml in ``env`` unless a profile is chosen already.
+
+    The profile makes a late-started node's discovery and a flight's last acknowledgements take
+    tenths of a second instead of up to 3 s (docs/NODES.md#middleware). A profile the user chose
+    (either variable, or a default file in ``cwd``, default the working directory) is left as it
+    is. Returns whether ``env`` was changed.
+    """
+    from anfitsmc_ros.core.config import config_dir
+    folder = Path.cwd() if cwd is None else cwd
+    if any(env.get(name) for name in _DDS_PROFILE_VARIABLES) or \
+            any((folder / name).is_file() for name in _DDS_PROFILE_IN_CWD):
+        return False
+    env[_DDS_PROFILE_VARIABLES[0]] = str(config_dir() / 'fastdds.xml')
+    return True
+
+
 def child_env(domain_id: int | None, simulated: bool = True) -> dict[str, str]:
     """Build the environment of the nodes.
 
     It holds the domain, localhost discovery for a simulated flight (unless the user set it),
+    the package's Fast DDS profile (unless the user chose one, :func:`use_dds_profile`),
     unbuffered output, and this package importable.
     """
     env = dict(os.environ)
+    use_dds_profile(env)
     if domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(domain_id)
     if simulated:
