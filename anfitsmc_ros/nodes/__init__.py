@@ -223,11 +223,25 @@ def run_node(name: str, make_node: Callable[[], Any],
         code = refuse(err)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError as err:
+        if not shut_down_under_us(err):
+            raise
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def shut_down_under_us(err: RuntimeError, context=None) -> bool:
+    """Tell whether ``err`` is rclpy noticing its context was shut down (a signal), not a fault.
+
+    rclpy's SIGINT handler shuts the context down and then raises KeyboardInterrupt, but the
+    interrupt can land in a finalizer, where Python ignores it: the executor then meets the
+    invalid context and raises RCLError (a RuntimeError) instead. That is the stop asked for.
+    """
+    import rclpy
+    return not (rclpy.ok() if context is None else context.ok())
 
 
 def _spin(node) -> None:

@@ -39,7 +39,7 @@ from anfitsmc_ros.mavlink.link import MavlinkLink
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from anfitsmc_ros.nodes import (EXIT_BAD_PARAMETER, cdr, help_requested,
-                                make_executor, messages, node_help)
+                                make_executor, messages, node_help, shut_down_under_us)
 from anfitsmc_ros.nodes.mavlink_bridge_params import PARAMETERS, parameter_descriptor
 from anfitsmc_ros.nodes.params import NodeParameters, ParameterError, preflight
 from anfitsmc_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS
@@ -355,6 +355,9 @@ def _spin_quietly(executor) -> None:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError as err:
+        if not shut_down_under_us(err):
+            raise
 
 
 def main(args: list[str] | None = None) -> int:
@@ -389,6 +392,9 @@ def main(args: list[str] | None = None) -> int:
         code = EXIT_NO_LINK
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError as err:
+        if not shut_down_under_us(err):
+            raise
     finally:
         # Order matters: first nothing may publish any more (the link thread), then every
         # executor stops and joins its threads, and only then the nodes go. Destroying a node

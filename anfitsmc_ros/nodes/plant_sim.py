@@ -39,7 +39,7 @@ from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.nodes import (
     HotPath, cdr, declare_vehicle_parameters, float_range, integer_range, make_executor,
-    messages, run_node, vehicle_from_parameters, wait_for_acks)
+    messages, run_node, shut_down_under_us, vehicle_from_parameters, wait_for_acks)
 from anfitsmc_ros.nodes.params import NodeParameters
 from anfitsmc_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS, \
     PLANT_DATA_QOS, no_events_publisher, no_events_subscription
@@ -430,10 +430,10 @@ def _fly(node: PlantSimNode) -> int:
         code = EXIT_INTERRUPTED
     except ExternalShutdownException:
         code = EXIT_TERMINATED
-    except RuntimeError:
-        # SIGTERM shuts the context down under a waiting loop: rclpy then raises RCLError
-        # (a RuntimeError) about the invalid context. Any other RuntimeError is a fault.
-        if node.context.ok():
+    except RuntimeError as err:
+        # A signal shuts the context down under a waiting loop: rclpy then raises RCLError
+        # about the invalid context. Any other RuntimeError is a fault.
+        if not shut_down_under_us(err, node.context):
             raise
         code = EXIT_TERMINATED
     if code == 0 and not node.context.ok():
