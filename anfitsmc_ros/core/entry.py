@@ -80,6 +80,19 @@ def skip_final_collection() -> None:
         atexit.register(gc.freeze)
 
 
+def freeze_heap() -> None:
+    """Take every object alive now out of the cyclic garbage collector's reach, after a sweep.
+
+    For a process that has loaded its kernels and is about to run a control loop: numba's and
+    llvmlite's objects (over 100 000 in a controller) made each full collection walk them all,
+    46-99 ms measured, 12-25 control periods at 250 Hz in which nothing answers. Objects made
+    afterwards are collected as before; the frozen ones stay until the process ends, which is
+    what a node's would do anyway.
+    """
+    gc.collect()
+    gc.freeze()
+
+
 def run_command(prog: str, body: Callable[[], int | None]) -> int:
     """Run ``body()`` and return its exit code; an expected failure prints one line instead.
 

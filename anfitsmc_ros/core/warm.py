@@ -47,7 +47,8 @@ def _record(part: str, law: str | None) -> str:
     return part if law is None else f'{part}.{law}'
 
 
-def _units(parts: Sequence[str], laws: Sequence[str]) -> list[tuple[str, str | None]]:
+def units(parts: Sequence[str], laws: Sequence[str]) -> list[tuple[str, str | None]]:
+    """List the (part, law) pairs ``parts`` compile for ``laws`` (law None: not per law)."""
     return [(part, law) for part in parts
             for law in (laws if part in PER_LAW else (None,))]
 
@@ -110,7 +111,7 @@ def cold_parts(parts: Sequence[str] = PARTS,
                laws: Sequence[str] | None = None) -> list[tuple[str, str | None]]:
     """Return the (part, law) pairs of ``parts`` not in the cache (law None: not per law)."""
     laws = _check(parts, laws)
-    return [unit for unit in _units(parts, laws) if not jit.kernels_cached(_record(*unit))]
+    return [unit for unit in units(parts, laws) if not jit.kernels_cached(_record(*unit))]
 
 
 class _Progress:
@@ -184,7 +185,7 @@ def compile_kernels(parts: Sequence[str] = PARTS,
     cold = cold_parts(parts, laws)
     with _Progress(cold, log) as progress:
         _call_kernels(tuple(parts), laws, progress)
-    for unit in _units(parts, laws):
+    for unit in units(parts, laws):
         jit.mark_cached(_record(*unit))
 
 
@@ -221,8 +222,9 @@ def compile_ahead(parts: Sequence[str] = PARTS, log: Callable[[str], None] = _st
     estimate_s = sum(max(_estimate_s(group) for group in groups) for groups in phases)
     start_s = time.monotonic()
     processes = max(len(groups) for groups in phases)
+    at_once = 'one process' if processes == 1 else f'{processes} processes at once'
     log(f'compiling the kernels of {describe(cold)} once for this version of the core, '
-        f'{processes} processes at once: {_expected(estimate_s, processes)}; cached '
+        f'{at_once}: {_expected(estimate_s, processes)}; cached '
         f'afterwards in {jit.numba.config.CACHE_DIR or "numba defaults"}')
     for groups in phases:
         _run_processes(groups, log)

@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 from anfitsmc_ros.core.config import config_dir, load_param_file
-from anfitsmc_ros.core.entry import command
+from anfitsmc_ros.core.entry import command, freeze_heap
 from anfitsmc_ros.core.events import LISTENING, STOPPED, emit_event
 from anfitsmc_ros.mavlink.modes import PROFILES
 from anfitsmc_ros.mavlink.sim import SimConfig, VehicleSim
@@ -98,6 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     ready_s = time.monotonic() - started_s
     sim = VehicleSim(config, lockstep=args.lockstep)
     port = sim.open()
+    freeze_heap()       # no full collection over the kernels' objects mid-flight
     print(f'{NODE_NAME}: kernels ready in {ready_s:.1f} s', file=sys.stderr, flush=True)
     # SIGTERM (a supervisor, ``fly`` shutting down) ends the loop as Ctrl-C does, so the
     # counters of the run are still written.

@@ -36,6 +36,7 @@ from anfitsmc_ros.core.config import ConfigError
 from anfitsmc_ros.core.controllers import fault
 from anfitsmc_ros.core.controllers import (GainError, InputRefused, make_controller,
                                            restarted_states, validate_gains)
+from anfitsmc_ros.core.entry import freeze_heap
 from anfitsmc_ros.core.warm import compile_kernels
 from anfitsmc_ros.core.internals import INTERNALS_LAYOUT, INTERNALS_SLICES, pack
 from anfitsmc_ros.core.reference import PiecewiseTrajectory
@@ -159,6 +160,7 @@ class ControllerNode(Node):
     def _build_first_controller(self) -> None:
         # On the load's thread; a gain change waits for it (_on_set_parameters).
         self._controller = make_controller(self._kind, self._vehicle, self._gains, self._dt_s)
+        freeze_heap()       # before the first odometry: no full collection in flight
 
     # ------------------------------------------------------------------------ parameters
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:

@@ -13,7 +13,7 @@ import threading
 import time
 from typing import Callable, Sequence
 
-from anfitsmc_ros.core.warm import PER_LAW, cold_parts, compile_kernels, describe
+from anfitsmc_ros.core.warm import cold_parts, compile_kernels, describe, units
 
 
 class KernelLoad:
@@ -29,8 +29,7 @@ class KernelLoad:
                  log: Callable[[str], None], then: Callable[[], None] | None = None,
                  load: Callable[..., None] | None = None) -> None:
         self.parts, self.laws = tuple(parts), tuple(laws)
-        self.what = describe([(part, law) for part in self.parts
-                              for law in (self.laws if part in PER_LAW else (None,))])
+        self.what = describe(units(self.parts, self.laws))
         #: Whether the kernels are being compiled (not in the cache) rather than loaded.
         self.compiling = bool(cold_parts(self.parts, self.laws))
         #: What stopped the load, if anything (the node cannot command without its kernels).

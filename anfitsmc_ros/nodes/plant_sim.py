@@ -28,6 +28,7 @@ from std_msgs.msg import Float64MultiArray
 from anfitsmc_ros.bag import MOTOR_FAULTS_LAYOUT, MOTOR_FAULTS_TOPIC
 from anfitsmc_ros.core import events
 from anfitsmc_ros.core.events import emit_event
+from anfitsmc_ros.core.entry import freeze_heap
 from anfitsmc_ros.core.frames import world_to_body
 from anfitsmc_ros.core.metrics import state_diverged
 from anfitsmc_ros.core.plant import make_plant
@@ -418,6 +419,7 @@ def _fly(node: PlantSimNode) -> int:
     executor.add_node(node)
     if not node.wait_for_peers(executor):
         return EXIT_NO_PEERS
+    freeze_heap()       # the kernels' objects out of the collector's reach before t_0
     hot = HotPath(node, executor)
     hot.add(node.command_subscription)
     code = 0

@@ -33,7 +33,7 @@ from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 from anfitsmc_ros.bag import (FLIGHT_INFO_FILE, FLIGHT_INFO_KEY, LOST_KEY, flush_writer,
                               make_flight_info, open_chunk_bytes, open_writer)
 from anfitsmc_ros.core.events import RECORDING, emit_event
-from anfitsmc_ros.core.entry import EXIT_FAILED, EXIT_OK, describe_os_error
+from anfitsmc_ros.core.entry import EXIT_FAILED, EXIT_OK, describe_os_error, freeze_heap
 from anfitsmc_ros.nodes import HotPath, float_range, integer_range, run_node
 from anfitsmc_ros.nodes.params import NodeParameters
 from anfitsmc_ros.nodes.qos import TOPIC_TYPES, qos_for
@@ -429,6 +429,7 @@ def _record(recorder: Recorder, stop: list) -> int:
     # rclpy's executor rebuilds its wait set of every entity for each message: seven messages a
     # step cost it more than the writing (docs/NODES.md#benchmark). The topics are waited on in
     # a wait set of their own, several steps per wake-up; the executor serves the rest.
+    freeze_heap()       # a full collection would hold the writing back by tens of ms
     hot = HotPath(recorder, executor, service_period_s=SERVICE_PERIOD_S, batch_s=BATCH_S)
     for subscription in recorder.hot_subscriptions():
         hot.add(subscription)
