@@ -713,18 +713,20 @@ def test_diagnostics_text_follows_the_odometry_age(peer, controller_process):
 
 def test_the_plants_end_of_flight_is_not_an_error(peer, controller_process, tmp_path):
     times_ns, samples = _knots()
-    controller_process('odom_timeout_s:=0.2', 'diagnostics_period_s:=0.2')
+    # The end of the flight must come before the odometry is stale (1 s): the publisher is
+    # matched before the flight, so only the delivery of one message counts against it.
+    controller_process('odom_timeout_s:=1.0', 'diagnostics_period_s:=0.2')
+    diagnostics_pub = peer.node.create_publisher(DiagnosticArray, '/diagnostics',
+                                                 DIAGNOSTICS_QOS)
     peer.reference_pub.publish(messages.knots_to_trajectory_msg(times_ns, samples))
     peer.wait_for_controller()
+    assert peer.spin_until(lambda: diagnostics_pub.get_subscription_count() >= 1)
     for k, state in enumerate(_states(3)):
         peer.send(state, k * PERIOD_NS)
     # What plant_sim publishes at the end of its flight (its fully qualified name).
     final = DiagnosticArray()
     final.status = [messages.diagnostic_status('/plant_sim: plant_sim', messages.LEVEL_OK,
                                                'finished', {'steps': 2})]
-    diagnostics_pub = peer.node.create_publisher(DiagnosticArray, '/diagnostics',
-                                                 DIAGNOSTICS_QOS)
-    assert peer.spin_until(lambda: diagnostics_pub.get_subscription_count() >= 1)
     diagnostics_pub.publish(final)
     assert peer.spin_until(lambda: any('flight ended' in s.message for s in peer.statuses))
     peer.spin_for(0.5)
