@@ -29,6 +29,7 @@ from std_srvs.srv import Trigger
 from anfitsmc_ros.core import events
 from anfitsmc_ros.core.config import (ConfigError, config_dir, flatten, get_choice,
                                       load_param_file, unflatten)
+from anfitsmc_ros.core.entry import freeze_heap
 from anfitsmc_ros.core.events import emit_event
 from anfitsmc_ros.core.timebase import NS_PER_S
 from anfitsmc_ros.core.types import VehicleState
@@ -39,7 +40,7 @@ from anfitsmc_ros.mavlink.link import MavlinkLink
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from anfitsmc_ros.nodes import (EXIT_BAD_PARAMETER, cdr, help_requested,
-                                make_executor, messages, node_help)
+                                make_executor, messages, node_help, shut_down_under_us)
 from anfitsmc_ros.nodes.mavlink_bridge_params import PARAMETERS, parameter_descriptor
 from anfitsmc_ros.nodes.params import NodeParameters, ParameterError, preflight
 from anfitsmc_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS
@@ -355,6 +356,9 @@ def _spin_quietly(executor) -> None:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError as err:
+        if not shut_down_under_us(err):
+            raise
 
 
 def main(args: list[str] | None = None) -> int:
@@ -380,6 +384,7 @@ def main(args: list[str] | None = None) -> int:
         service_thread.start()
         executor = make_executor()
         executor.add_node(node)
+        freeze_heap()       # pymavlink's dialect and rclpy out of reach of a full collection
         executor.spin()
     except (ConfigError, InvalidParameterValueException, ParameterError) as err:
         print(f'{NODE_NAME}: invalid parameter: {" ".join(str(err).split())}', file=sys.stderr)
@@ -389,6 +394,9 @@ def main(args: list[str] | None = None) -> int:
         code = EXIT_NO_LINK
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError as err:
+        if not shut_down_under_us(err):
+            raise
     finally:
         # Order matters: first nothing may publish any more (the link thread), then every
         # executor stops and joins its threads, and only then the nodes go. Destroying a node

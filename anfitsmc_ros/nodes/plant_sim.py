@@ -28,6 +28,7 @@ from std_msgs.msg import Float64MultiArray
 from anfitsmc_ros.bag import MOTOR_FAULTS_LAYOUT, MOTOR_FAULTS_TOPIC
 from anfitsmc_ros.core import events
 from anfitsmc_ros.core.events import emit_event
+from anfitsmc_ros.core.entry import freeze_heap
 from anfitsmc_ros.core.frames import world_to_body
 from anfitsmc_ros.core.metrics import state_diverged
 from anfitsmc_ros.core.plant import make_plant
@@ -39,7 +40,7 @@ from anfitsmc_ros.core.timebase import NS_PER_S, ns_to_s
 from anfitsmc_ros.core.types import VehicleState
 from anfitsmc_ros.nodes import (
     HotPath, cdr, declare_vehicle_parameters, float_range, integer_range, make_executor,
-    messages, run_node, vehicle_from_parameters, wait_for_acks)
+    messages, run_node, shut_down_under_us, vehicle_from_parameters, wait_for_acks)
 from anfitsmc_ros.nodes.params import NodeParameters
 from anfitsmc_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, ODOM_QOS, \
     PLANT_DATA_QOS, no_events_publisher, no_events_subscription
@@ -418,6 +419,7 @@ def _fly(node: PlantSimNode) -> int:
     executor.add_node(node)
     if not node.wait_for_peers(executor):
         return EXIT_NO_PEERS
+    freeze_heap()       # the kernels' objects out of the collector's reach before t_0
     hot = HotPath(node, executor)
     hot.add(node.command_subscription)
     code = 0
@@ -430,10 +432,10 @@ def _fly(node: PlantSimNode) -> int:
         code = EXIT_INTERRUPTED
     except ExternalShutdownException:
         code = EXIT_TERMINATED
-    except RuntimeError:
-        # SIGTERM shuts the context down under a waiting loop: rclpy then raises RCLError
-        # (a RuntimeError) about the invalid context. Any other RuntimeError is a fault.
-        if node.context.ok():
+    except RuntimeError as err:
+        # A signal shuts the context down under a waiting loop: rclpy then raises RCLError
+        # about the invalid context. Any other RuntimeError is a fault.
+        if not shut_down_under_us(err, node.context):
             raise
         code = EXIT_TERMINATED
     if code == 0 and not node.context.ok():
