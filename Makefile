@@ -8,12 +8,12 @@ VPY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 TEST_STAMP := $(VENV)/.installed-test
 # pytest-xdist workers of make test (each test claims its own ROS domain, test/conftest.py).
-# Three on two cores: a test spends part of its time waiting for the processes it starts, and
-# a third worker fills those waits (the suite in 7 min 29 s instead of 8 min 30 s on the quiet
-# machine; it leaves the cores 3.5 % idle, so a fourth would gain nothing: README).
+# Two, one per core: three were faster on the quiet machine (7 min 29 s against 8 min 30 s)
+# but slower with a core busy (CI 18 min 41 s against 16 min 49 s) and two tests failed there
+# on the load (README).
 # --dist loadfile: a test file's tests run on one worker, so a module fixture (a campaign, a
 # flight several tests compare with) is built once, not once per worker.
-TEST_WORKERS ?= 3
+TEST_WORKERS ?= 2
 
 .PHONY: venv fly compare test test-realtime bench clean
 
