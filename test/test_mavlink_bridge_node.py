@@ -221,7 +221,10 @@ def test_bridge_refuses_an_open_key_and_reports_a_signing_mismatch(ros_env, ros_
                                              mavlink.MAV_AUTOPILOT_PX4, 0, 0, 3, 3)
 
     def mismatch_reported() -> bool:
-        os.write(master, beat.pack(other))
+        try:
+            os.write(master, beat.pack(other))
+        except BlockingIOError:     # the pty is full: a loaded bridge reads it late
+            pass
         try:
             os.read(master, 65536)           # what the bridge sends: keep the pty flowing
         except BlockingIOError:
