@@ -29,7 +29,6 @@ from std_srvs.srv import Trigger
 from anfitsmc_ros.core import events
 from anfitsmc_ros.core.config import (ConfigError, config_dir, flatten, get_choice,
                                       load_param_file, unflatten)
-from anfitsmc_ros.core.entry import freeze_heap
 from anfitsmc_ros.core.events import emit_event
 from anfitsmc_ros.core.timebase import NS_PER_S
 from anfitsmc_ros.core.types import VehicleState
@@ -384,7 +383,6 @@ def main(args: list[str] | None = None) -> int:
         service_thread.start()
         executor = make_executor()
         executor.add_node(node)
-        freeze_heap()       # pymavlink's dialect and rclpy out of reach of a full collection
         executor.spin()
     except (ConfigError, InvalidParameterValueException, ParameterError) as err:
         print(f'{NODE_NAME}: invalid parameter: {" ".join(str(err).split())}', file=sys.stderr)
